@@ -1,0 +1,32 @@
+"""lcil — language-conditional imitation learning on a Monicar-style car in Warsaw.
+
+`import lcil` registers the Gymnasium environment `lcil/Warsaw-v0`. Heavier parts
+(`lcil.BEHAVIORS`, `lcil.Policy`) load on first use so that importing the package stays
+cheap (no torch import until a model is needed).
+"""
+
+from __future__ import annotations
+
+__version__ = "0.1.0"
+
+
+def _register_envs() -> None:
+    import gymnasium
+
+    if "lcil/Warsaw-v0" not in gymnasium.registry:
+        gymnasium.register(id="lcil/Warsaw-v0", entry_point="lcil.envs.warsaw:WarsawEnv")
+
+
+_register_envs()
+
+
+def __getattr__(name: str):
+    if name == "BEHAVIORS":
+        from lcil.behaviors import BEHAVIORS
+
+        return BEHAVIORS
+    if name == "Policy":
+        from lcil.policy import Policy
+
+        return Policy
+    raise AttributeError(f"module 'lcil' has no attribute {name!r}")
