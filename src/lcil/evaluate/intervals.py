@@ -1,0 +1,87 @@
+"""Confidence intervals for closed-loop rates.
+
+Two kinds of uncertainty sit in a closed-loop success rate, and the report shows both:
+
+- **across episodes** — for one trained policy, the rate is k successes out of n
+  episodes, a binomial proportion. The Wilson score interval is used because it stays
+  inside [0, 1] and keeps its coverage at rates of 0 % and 100 % (which closed-loop
+  driving produces often), where the textbook Wald interval collapses to a point.
+- **across seeds** — for one algorithm, each training seed gives one rate; the spread
+  of those rates is summarised by the mean and the same Student-t interval that the
+  report uses for offline MSE (`lcil.evaluate.stats`), so both tables read alike.
+
+Spearman's rank correlation (offline MSE against closed-loop success) is SciPy's.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import stats as _sps
+
+
+@dataclass(frozen=True)
+class Interval:
+    """A point estimate with a two-sided confidence interval."""
+
+    estimate: float
+    """The point estimate (a rate in [0, 1] or a mean)."""
+    low: float
+    """Lower end of the interval."""
+    high: float
+    """Upper end of the interval."""
+    n: int
+    """Number of observations behind it (episodes for Wilson, seeds for t)."""
+
+    def fmt(self, percent: bool = True, digits: int = 0) -> str:
+        """`'85% [72, 93]'` (percent) or `'0.850 [0.720, 0.930]'`."""
+        if percent:
+            e, lo, hi = (100 * self.estimate, 100 * self.low, 100 * self.high)
+            return f"{e:.{digits}f}% [{lo:.{digits}f}, {hi:.{digits}f}]"
+        return f"{self.estimate:.3f} [{self.low:.3f}, {self.high:.3f}]"
+
+
+def wilson(successes: int, n: int, confidence: float = 0.95) -> Interval:
+    """Wilson score interval for `successes` out of `n` Bernoulli trials.
+
+    For n = 0 there is no information: the interval is [0, 1] around NaN.
+    """
+    if n < 0 or successes < 0 or successes > n:
+        raise ValueError(f"wilson: need 0 <= successes <= n, got successes={successes}, n={n}")
+    if n == 0:
+        return Interval(float("nan"), 0.0, 1.0, 0)
+    z = float(_sps.norm.ppf(0.5 + confidence / 2))
+    p = successes / n
+    denom = 1.0 + z * z / n
+    centre = (p + z * z / (2 * n)) / denom
+    half = z / denom * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
+    # At k = 0 or k = n the formula lands on 0 / 1 up to rounding; pin it exactly.
+    low = 0.0 if successes == 0 else max(0.0, centre - half)
+    high = 1.0 if successes == n else min(1.0, centre + half)
+    return Interval(p, float(low), float(high), n)
+
+
+def seed_interval(values, confidence: float = 0.95) -> Interval:
+    """Mean and Student-t interval of one value per seed (`lcil.evaluate.stats`).
+
+    With fewer than two seeds the width is unknown: the ends are NaN.
+    """
+    from lcil.evaluate import stats
+
+    # stats raises NotEnoughSamplesError (a ValueError) on no seeds at all.
+    v = np.asarray(values, dtype=float).ravel()
+    iv = stats.t_interval(v, confidence=confidence)
+    return Interval(float(iv.mean), float(iv.low), float(iv.high), iv.n)
+
+
+def spearman(x, y) -> tuple[float, float]:
+    """Spearman's rho and its two-sided p-value (SciPy); NaN when undefined."""
+    x = np.asarray(x, dtype=float).ravel()
+    y = np.asarray(y, dtype=float).ravel()
+    if x.size != y.size:
+        raise ValueError(f"spearman: x and y differ in length ({x.size} vs {y.size})")
+    if x.size < 3 or np.ptp(x) == 0 or np.ptp(y) == 0:
+        return float("nan"), float("nan")
+    res = _sps.spearmanr(x, y)
+    return float(res.statistic), float(res.pvalue)
