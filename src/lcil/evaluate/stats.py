@@ -1,0 +1,138 @@
+"""# Statistics across seeds
+
+The thesis reports every curve and every number of chapter 8 as a mean over independent
+runs (seeds) with a 95% confidence interval (§8.1):
+
+    b_i = mean(X_i) ± t_{.975, n-1} · sqrt(Var(X_i) / n)
+
+with `Var` the sample variance (ddof = 1) and `n` the number of seeds (the thesis wrote
+10 and 9 degrees of freedom because it had 10 runs). This is exactly
+`scipy.stats.t.interval(0.95, n - 1, loc=mean, scale=sem)`.
+
+Table 8.1 marks the lowest mean of each column in bold and puts an asterisk on every
+method whose mean differs significantly from it; we decide "significantly" with Welch's
+two-sided t-test (unequal variances, since BC has 5 seeds and the others 10) at p < 0.05.
+
+## API
+
+- `t_interval(samples, axis=0)` → `Interval(mean, low, high, n)` (a named tuple), vectorised (e.g. over
+  epochs: samples of shape (seeds, epochs)).
+- `welch_pvalue(a, b)` → two-sided p-value.
+- `mark_column({algo: samples})` → `{algo: Cell}` with `best` and `significant` flags.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+from numpy.typing import ArrayLike
+from scipy import stats as _st
+
+ALPHA = 0.05
+"""Significance level of Table 8.1's asterisks."""
+
+CONFIDENCE = 0.95
+"""Coverage of every interval (§8.1)."""
+
+
+class NotEnoughSamplesError(ValueError):
+    """A statistic was asked of an empty sample."""
+
+
+class Interval(NamedTuple):
+    """A mean with its two-sided t-interval across seeds; unpacks as (mean, low, high, n)."""
+
+    mean: np.ndarray
+    """Sample mean (the input's shape without the seed axis)."""
+    low: np.ndarray
+    """Lower bound; NaN when there is a single seed (no variance to estimate)."""
+    high: np.ndarray
+    """Upper bound; NaN when there is a single seed."""
+    n: int
+    """Number of seeds the interval is computed from."""
+
+    @property
+    def half_width(self) -> np.ndarray:
+        """t_{.975, n-1} · sqrt(Var / n)."""
+        return (self.high - self.low) / 2.0
+
+
+def t_interval(samples: ArrayLike, axis: int = 0, confidence: float = CONFIDENCE) -> Interval:
+    """Mean and t-interval of `samples` along `axis` (the seed axis), §8.1's formula."""
+    x = np.asarray(samples, dtype=np.float64)
+    if x.ndim == 0:
+        x = x[None]
+    n = x.shape[axis]
+    if n == 0:
+        raise NotEnoughSamplesError("t_interval: no samples along the seed axis")
+    mean = x.mean(axis=axis)
+    if n == 1:
+        nan = np.full_like(mean, np.nan)
+        return Interval(mean, nan, nan.copy(), 1)
+    sem = np.sqrt(x.var(axis=axis, ddof=1) / n)
+    t = _st.t.ppf(0.5 + confidence / 2.0, df=n - 1)
+    return Interval(mean, mean - t * sem, mean + t * sem, n)
+
+
+def welch_pvalue(a: ArrayLike, b: ArrayLike) -> float:
+    """Two-sided p-value of Welch's t-test for equal means of `a` and `b`.
+
+    Degenerate samples get the answer the data imply rather than scipy's NaN: two
+    constant samples are significantly different exactly when their values differ; a
+    sample of one value cannot be tested (NaN).
+    """
+    a = np.asarray(a, dtype=np.float64).ravel()
+    b = np.asarray(b, dtype=np.float64).ravel()
+    if a.size < 2 or b.size < 2:
+        return float("nan")
+    va, vb = a.var(ddof=1), b.var(ddof=1)
+    if va == 0.0 and vb == 0.0:
+        return 1.0 if a.mean() == b.mean() else 0.0
+    return float(_st.ttest_ind(a, b, equal_var=False).pvalue)
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One method's entry in one column of Table 8.1."""
+
+    mean: float
+    """Mean across seeds of the final-epoch test MSE."""
+    half_width: float
+    """Half-width of the 95% t-interval (NaN with a single seed)."""
+    n: int
+    """Number of seeds."""
+    best: bool
+    """Lowest mean of the column (shown in bold)."""
+    p_vs_best: float
+    """Welch p-value against the best method (NaN for the best itself)."""
+    significant: bool
+    """p_vs_best < ALPHA (shown with an asterisk)."""
+
+
+def mark_column(samples: Mapping[str, ArrayLike], alpha: float = ALPHA) -> dict[str, Cell]:
+    """Table 8.1's marking of one column: bold for the lowest mean, asterisk where a
+    method differs from it with Welch's p < `alpha`."""
+    if not samples:
+        raise NotEnoughSamplesError("mark_column: no methods in the column")
+    arrays = {k: np.asarray(v, dtype=np.float64).ravel() for k, v in samples.items()}
+    for k, v in arrays.items():
+        if v.size == 0:
+            raise NotEnoughSamplesError(f"mark_column: method {k!r} has no samples")
+    means = {k: float(v.mean()) for k, v in arrays.items()}
+    best = min(means, key=means.get)
+    out: dict[str, Cell] = {}
+    for k, v in arrays.items():
+        iv = t_interval(v)
+        p = float("nan") if k == best else welch_pvalue(v, arrays[best])
+        out[k] = Cell(
+            mean=means[k],
+            half_width=float(iv.half_width),
+            n=v.size,
+            best=k == best,
+            p_vs_best=p,
+            significant=bool(p < alpha),
+        )
+    return out
