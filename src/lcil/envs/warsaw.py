@@ -1,0 +1,346 @@
+"""# Warsaw
+
+`lcil/Warsaw-v0`: drive a Monicar-style car along a named behaviour's route through central
+Warsaw, following a natural-language instruction.
+
+## Description
+
+One car, Monicar's kinematic bicycle (`lcil.sim.dynamics.step`, one step per frame, no dt),
+on the shipped map of central Warsaw (`lcil.sim.mapfile.load_map`). Each episode picks a
+behaviour (e.g. `multi/left_at_krucza`), places the car at a start of the thesis's start
+distribution and gives it an instruction. The thesis learns to drive by imitation
+(`lcil.expert`), so the reward is informational.
+
+## Action Space
+
+`Box(-1, 1, (2,), float32)`: ⟨acceleration, steering⟩. Acceleration × 1 px/step² changes
+the speed (clipped to [0, 20] px/step); steering × π/6 is the steering angle (positive
+turns left, i.e. increases θ). Values outside [-1, 1] are clipped. A NaN or infinite
+action raises `InvalidActionError` (a `ValueError`).
+
+## Observation Space
+
+`Dict(state=Box(K), instruction=Text(max_length))`:
+
+* `state`: the car's features (`lcil.sim.features`). With `features="pose"` (default)
+  K = 4: ⟨x, y⟩ in px within the map bounds (x right, y down the screen), θ in [-π, π]
+  (θ = 0 points down the screen), v in [0, 20] px/step. With `features="beams"` K = 9:
+  distances (px, ≤ 500) to the road edge along 8 beams 45° apart relative to the heading,
+  then v. A callable gives whatever it returns, with its declared or inferred bounds.
+  Positions in the observation are clipped to the space's bounds; the car leaving the map
+  ends the episode.
+* `instruction`: the episode's instruction (str), fixed during the episode.
+
+The raw state ⟨x, y, θ, v⟩ is always available as `env.unwrapped.car_state`, whatever the
+features, so the expert (`lcil.expert.Expert.act`) can drive or label any episode.
+
+## Rewards
+
+`100 × (route progress gained this step)`, so a completed route earns ≈ 100; minus 10
+on the step the car leaves the road or the map, and minus 10 on a collision with an NPC.
+
+## Starting State
+
+`lcil.expert.sample_starts` with the env's `np_random`: lateral offset uniform in
+{-20, …, 20} px from the lane centre, longitudinal offset uniform in {0, …, 150} px from
+the route's entry edge, heading along the lane, speed 0.
+
+## Episode End
+
+* Terminated: the route is completed (`info["success"]`), the car leaves the road or the
+  map, or it collides with an NPC car (`info["collision"]`).
+* Truncated: after `max_steps` steps.
+
+`info` holds `behavior` (id), `route_progress` in [0, 1], `on_road`, `success`,
+`collision` and `outcome` (None while running, else "success", "off_road", "collision"
+or "timeout").
+
+## Arguments
+
+* `render_mode`: None, `"rgb_array"` (a numpy frame, no display needed) or `"human"`
+  (a pygame window; headless machines may set `SDL_VIDEODRIVER=dummy`).
+* `features`: `"pose"` (default), `"beams"`, a `lcil.sim.features.FeatureFunction` or a
+  callable `f(states (N, 4), roadmap) -> (N, K)`.
+* `behavior`: the behaviour id used when `reset` gets none; None (default) draws one of
+  `lcil.BEHAVIORS` uniformly per episode.
+* `max_steps`: step limit (default 2000, ≈ 2× the longest expert demonstration).
+* `traffic`: NPC cars (`lcil.sim.traffic`): None (default, none), an int n (n random
+  NPCs per episode) or a list of `NPCSpec`/dicts `{"behavior", "speed", "start"}`.
+* `instruction_sampler`: `f(behavior, rng) -> str` giving an episode's instruction when
+  `reset` gets none; None (default) uses the behaviour's description. The grammar
+  (`lcil.lang`) plugs in here.
+* `max_instruction_length`: the Text space's max length (characters, default 256).
+* `roadmap`: None (the shipped Warsaw map), a map file path or a `RoadMap`.
+* `frame_width`: rendered frame width (px, default 960).
+
+`reset(seed=None, options={"behavior": id, "instruction": str})`: an unknown behaviour id
+raises `lcil.behaviors.UnknownBehaviorError` listing the valid ids.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import string
+from typing import Any, Callable, Optional, Union
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from lcil.behaviors import BEHAVIORS, Behavior, get_behavior
+from lcil.expert import sample_starts
+from lcil.sim.dynamics import step as dynamics_step
+from lcil.sim.features import FeatureFunction, make_features
+from lcil.sim.mapfile import load_map
+from lcil.sim.road import RoadMap
+from lcil.sim.route import ReferencePath
+from lcil.sim.traffic import Traffic, TrafficSpec, parse_traffic, random_specs
+
+#: Default step limit: the longest behaviours take ≈ 1200 expert steps.
+DEFAULT_MAX_STEPS = 2000
+#: Reward scale: a completed route earns ≈ PROGRESS_REWARD.
+PROGRESS_REWARD = 100.0
+#: Penalty (reward units) on the step the car leaves the road/map or hits an NPC.
+FAILURE_PENALTY = 10.0
+#: Characters an instruction may use, beyond those of the behaviours' descriptions.
+BASE_CHARSET = string.ascii_letters + string.digits + " ,.;:'\"!?-()/&"
+_OPTION_KEYS = ("behavior", "instruction")
+
+
+class InvalidActionError(ValueError):
+    """An action is NaN, infinite or of the wrong shape."""
+
+
+class InvalidInstructionError(ValueError):
+    """An instruction is empty, too long or uses characters outside the Text space's charset."""
+
+
+class WarsawEnv(gym.Env):
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 30}
+
+    def __init__(
+        self,
+        render_mode: Optional[str] = None,
+        features: Union[str, FeatureFunction, Callable] = "pose",
+        behavior: Optional[str] = None,
+        max_steps: int = DEFAULT_MAX_STEPS,
+        traffic: TrafficSpec = None,
+        instruction_sampler: Optional[Callable[[Behavior, np.random.Generator], str]] = None,
+        max_instruction_length: int = 256,
+        roadmap: Union[None, str, os.PathLike, RoadMap] = None,
+        frame_width: int = 960,
+    ) -> None:
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
+        if int(max_steps) < 1:
+            raise ValueError(f"max_steps must be >= 1, got {max_steps}")
+        self.render_mode = render_mode
+        self.roadmap = roadmap if isinstance(roadmap, RoadMap) else load_map(roadmap)
+        self.features = make_features(features)
+        self.default_behavior = None if behavior is None else get_behavior(behavior).id
+        self.max_steps = int(max_steps)
+        self._traffic_spec = parse_traffic(traffic)
+        if not isinstance(self._traffic_spec, int):
+            for spec in self._traffic_spec:
+                get_behavior(spec.behavior)  # fail at construction, not at the first reset
+        self.instruction_sampler = instruction_sampler
+        self.frame_width = int(frame_width)
+
+        self._low, self._high = self.features.bounds(self.roadmap)
+        chars = set(BASE_CHARSET).union(*(set(b.description) for b in BEHAVIORS.values()))
+        self.charset = "".join(sorted(chars))
+        self.observation_space = spaces.Dict(
+            {
+                "state": spaces.Box(self._low, self._high, dtype=np.float32),
+                "instruction": spaces.Text(max_length=int(max_instruction_length), charset=self.charset),
+            }
+        )
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+        self._charset_set = frozenset(self.charset)
+        self._max_len = int(max_instruction_length)
+        xmin, ymin, xmax, ymax = (float(b) for b in self.roadmap.bounds)
+        self._map_box = (xmin, ymin, xmax, ymax)
+
+        self._paths: dict[str, ReferencePath] = {}  # per behaviour id, built once
+        self._view = None
+        self._window = None
+        # Episode state (set by reset).
+        self.behavior: Optional[Behavior] = None
+        self.instruction: str = ""
+        self._s = np.zeros((1, 4), np.float32)
+        self._a = np.zeros((1, 2), np.float32)  # reused action buffer
+        self._t = 0
+        self._progress = 0.0
+        self._traffic = Traffic.empty()
+
+    # -- helpers -------------------------------------------------------------------------
+
+    def path_for(self, behavior_id: str) -> ReferencePath:
+        """The reference path of a behaviour on this env's map (cached)."""
+        p = self._paths.get(behavior_id)
+        if p is None:
+            p = self._paths[behavior_id] = ReferencePath.for_behavior(get_behavior(behavior_id), self.roadmap)
+        return p
+
+    @property
+    def car_state(self) -> np.ndarray:
+        """The raw state ⟨x, y, θ, v⟩ (4,) float32, whatever the features."""
+        return self._s[0].copy()
+
+    @property
+    def path(self) -> Optional[ReferencePath]:
+        """The current episode's reference path."""
+        return None if self.behavior is None else self.path_for(self.behavior.id)
+
+    def _check_instruction(self, text: Any) -> str:
+        if not isinstance(text, str):
+            raise InvalidInstructionError(f"instruction must be a str, got {type(text).__name__}")
+        if not 1 <= len(text) <= self._max_len:
+            raise InvalidInstructionError(
+                f"instruction must have 1..{self._max_len} characters (max_instruction_length), got {len(text)}"
+            )
+        bad = sorted(set(text) - self._charset_set)
+        if bad:
+            raise InvalidInstructionError(f"instruction uses characters outside the charset: {bad!r}")
+        return text
+
+    def _obs(self) -> dict[str, Any]:
+        f = self.features(self._s, self.roadmap)
+        if f.shape != (1, self._low.shape[0]):
+            raise ValueError(
+                f"feature function {self.features.name!r} returned shape {f.shape}, expected (1, {self._low.shape[0]})"
+            )
+        state = np.minimum(np.maximum(f[0], self._low), self._high)
+        return {"state": state, "instruction": self.instruction}
+
+    # -- Gymnasium API -------------------------------------------------------------------
+
+    def reset(self, *, seed: Optional[int] = None, options: Optional[dict[str, Any]] = None):
+        super().reset(seed=seed)
+        options = dict(options or {})
+        unknown = sorted(set(options) - set(_OPTION_KEYS))
+        if unknown:
+            raise ValueError(f"reset: unknown option(s) {unknown}; valid options: {list(_OPTION_KEYS)}")
+        rng = self.np_random
+        bid = options.get("behavior") or self.default_behavior
+        if bid is None:
+            ids = list(BEHAVIORS)
+            bid = ids[int(rng.integers(len(ids)))]
+        self.behavior = get_behavior(bid)
+        path = self.path_for(self.behavior.id)
+
+        self._s = np.asarray(sample_starts(self.behavior, 1, rng), dtype=np.float32).reshape(1, 4).copy()
+        text = options.get("instruction")
+        if text is None:
+            text = (
+                self.instruction_sampler(self.behavior, rng)
+                if self.instruction_sampler is not None
+                else self.behavior.description
+            )
+        self.instruction = self._check_instruction(text)
+
+        n_or_specs = self._traffic_spec
+        if isinstance(n_or_specs, int):
+            specs = (
+                random_specs(n_or_specs, rng, list(BEHAVIORS), self.path_for, self._s[0, :2].astype(np.float64))
+                if n_or_specs
+                else ()
+            )
+        else:
+            specs = n_or_specs
+        self._traffic = Traffic.build(specs, self.path_for, self.max_steps + 1) if specs else Traffic.empty()
+
+        self._t = 0
+        self._progress = float(path.progress(self._s[:, :2])[0])
+        info = {
+            "behavior": self.behavior.id,
+            "route_progress": self._progress,
+            "on_road": bool(self.roadmap.on_road(self._s[:, :2].astype(np.float64))[0]),
+            "success": False,
+            "collision": False,
+            "outcome": None,
+        }
+        if self._view is not None:
+            self._view.set_route(path.points)
+        if self.render_mode == "human":
+            self.render()
+        return self._obs(), info
+
+    def step(self, action):
+        if self.behavior is None:
+            raise RuntimeError("WarsawEnv.step called before reset")
+        a = self._a
+        try:
+            a[0] = action  # casts to float32, checks the size
+        except (ValueError, TypeError) as e:
+            raise InvalidActionError(f"action must be 2 numbers ⟨acceleration, steering⟩, got {action!r}") from e
+        if not (math.isfinite(a[0, 0]) and math.isfinite(a[0, 1])):
+            raise InvalidActionError(f"action must be finite, got {a[0].tolist()}")
+        s = self._s = dynamics_step(self._s, a)
+        self._t += 1
+        x, y = float(s[0, 0]), float(s[0, 1])
+        xmin, ymin, xmax, ymax = self._map_box
+        xy = s[:, :2].astype(np.float64)
+        in_map = xmin <= x <= xmax and ymin <= y <= ymax
+        on_road = in_map and bool(self.roadmap.on_road(xy)[0])
+        path = self.path_for(self.behavior.id)
+        progress = float(path.progress(xy)[0])
+        success = on_road and progress >= 1.0
+        collision = self._traffic.collides(xy[0], self._t)
+
+        reward = PROGRESS_REWARD * (progress - self._progress)
+        if not on_road:
+            reward -= FAILURE_PENALTY
+        if collision:
+            reward -= FAILURE_PENALTY
+        self._progress = progress
+        terminated = success or not on_road or collision
+        truncated = not terminated and self._t >= self.max_steps
+        if success:
+            outcome = "success"
+        elif collision:
+            outcome = "collision"
+        elif not on_road:
+            outcome = "off_road"
+        elif truncated:
+            outcome = "timeout"
+        else:
+            outcome = None
+        info = {
+            "behavior": self.behavior.id,
+            "route_progress": progress,
+            "on_road": on_road,
+            "success": success,
+            "collision": collision,
+            "outcome": outcome,
+        }
+        if self.render_mode == "human":
+            self.render()
+        return self._obs(), reward, terminated, truncated, info
+
+    def render(self):
+        if self.render_mode is None:
+            gym.logger.warn('WarsawEnv.render: no render_mode set; use render_mode="rgb_array" or "human"')
+            return None
+        if self._view is None:
+            from lcil.sim.view import MapView
+
+            self._view = MapView(self.roadmap, self.frame_width)
+            if self.behavior is not None:
+                self._view.set_route(self.path_for(self.behavior.id).points)
+        frame = self._view.render(ego=self._s[0], npcs=self._traffic.at(self._t))
+        if self.render_mode == "rgb_array":
+            return frame
+        if self._window is None:
+            from lcil.sim.view import HumanWindow
+
+            self._window = HumanWindow("lcil/Warsaw-v0", self.metadata["render_fps"])
+        self._window.show(frame)
+        return None
+
+    def close(self) -> None:
+        if self._window is not None:
+            self._window.close()
+            self._window = None
+        super().close()
