@@ -1,0 +1,266 @@
+"""# The thesis's experiments (Table 7.1) and their presets
+
+Three experiments, each tested with seen-word sentences (T) and with new-word sentences
+(N, "Linguistic Generalisation"), give the six columns of Table 8.1:
+
+| experiment | trains on | tests on | epochs (thesis) | algorithms |
+|---|---|---|---|---|
+| `multi-confusion` | 6 multi behaviours | the same 6 | 100 | BC, CIL, EL-CIL, L-CIL |
+| `composite-confusion` | 2 composite behaviours | the same 2 | 100 | all six |
+| `composite-ambiguous` | 2 composite behaviours | the ambiguous one, in its area | 200 | all six |
+
+BC has 5 seeds, every other algorithm 10. Composite-confusion and composite-ambiguous
+train on the same data, so one composite training run of 200 epochs serves both when the
+trainer evaluates both test sets: Comp is read at epoch 100, Amb at epoch 200. With a
+constant learning rate and no early stopping this equals two separate runs.
+
+## Presets
+
+`thesis` is Table 6.1 and Table 7.1 as written. `quick` (the default of `lcil reproduce`)
+is sized to finish on a 2-core CPU in about ten minutes; `smoke` runs in seconds for
+tests. Every difference from `thesis` is listed by `Preset.deviations()` and printed in
+the report.
+
+## Run folders
+
+Each training run lives in `OUT/runs/<experiment>__<algo>__<hash>`, the hash being the
+first 10 hex digits of the SHA-256 of its full training configuration (device and output
+folder excluded: they change where it runs, not what it computes). Runs of different
+presets or settings therefore never share a folder, and a folder's `config.json` says
+exactly what it holds. A folder with the trainer's `done` marker is skipped; any other is
+handed back to the trainer, which resumes from its last checkpoint.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+ALGORITHMS: tuple[str, ...] = ("bc", "cil", "elcil", "lcil", "elcil-f", "lcil-f")
+"""Algorithm ids, as `lcil train --algo` spells them, in Table 8.1's row order."""
+
+ALGO_LABELS: Mapping[str, str] = {
+    "bc": "BC",
+    "cil": "CIL",
+    "elcil": "EL-CIL",
+    "lcil": "L-CIL",
+    "elcil-f": "EL-CIL f",
+    "lcil-f": "L-CIL f",
+}
+"""Names as the thesis prints them."""
+
+LANGUAGE_ALGORITHMS: frozenset[str] = frozenset({"elcil", "lcil", "elcil-f", "lcil-f"})
+"""The algorithms whose input is a sentence (only they have new-word columns)."""
+
+
+class UnknownPresetError(KeyError):
+    """A preset name that is not one of `PRESETS`."""
+
+
+class UnknownExperimentError(KeyError):
+    """An experiment id that is not one of `EXPERIMENTS`."""
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """One experiment of Table 7.1 (a pair of columns of Table 8.1)."""
+
+    id: str
+    """As `lcil train --experiment` spells it."""
+    label: str
+    """Column label in Table 8.1 ("Multi", "Comp", "Amb")."""
+    train_collection: str
+    """Behaviour collection trained on ("multi" or "composite")."""
+    thesis_epochs: int
+    """Epochs at which the thesis reads the result (§8.1.4)."""
+    algorithms: tuple[str, ...]
+    """Algorithms the thesis ran on it."""
+
+
+EXPERIMENTS: Mapping[str, Experiment] = {
+    e.id: e
+    for e in (
+        Experiment("multi-confusion", "Multi", "multi", 100, ("bc", "cil", "elcil", "lcil")),
+        Experiment("composite-confusion", "Comp", "composite", 100, ALGORITHMS),
+        Experiment("composite-ambiguous", "Amb", "composite", 200, ALGORITHMS),
+    )
+}
+
+
+@dataclass(frozen=True)
+class Column:
+    """One column of Table 8.1: an experiment with one kind of test sentence."""
+
+    experiment: str
+    """Experiment id."""
+    split: str
+    """"test" (seen words, T) or "new_word" (Linguistic Generalisation, N)."""
+
+    @property
+    def label(self) -> str:
+        """"Multi", "Multi LG", ..."""
+        base = EXPERIMENTS[self.experiment].label
+        return base if self.split == "test" else f"{base} LG"
+
+    def algorithms(self) -> tuple[str, ...]:
+        """Rows the thesis fills in this column (new-word columns: language methods only)."""
+        algos = EXPERIMENTS[self.experiment].algorithms
+        if self.split == "new_word":
+            return tuple(a for a in algos if a in LANGUAGE_ALGORITHMS)
+        return algos
+
+
+COLUMNS: tuple[Column, ...] = tuple(
+    Column(e, s) for e in EXPERIMENTS for s in ("test", "new_word")
+)
+"""The six columns of Table 8.1, in its order."""
+
+
+@dataclass(frozen=True)
+class Preset:
+    """How big the grid is and how each run is trained."""
+
+    name: str
+    """Preset name."""
+    train_preset: str
+    """The trainer's own preset (`lcil.train`) every run starts from."""
+    seeds: int
+    """Seeds per algorithm (thesis: 10)."""
+    seeds_bc: int
+    """Seeds for BC (thesis: 5)."""
+    epochs: Mapping[str, int]
+    """Epochs per experiment id (thesis: 100, 200 for composite-ambiguous)."""
+    overrides: Mapping[str, Any] = field(default_factory=dict)
+    """Fields of the trainer's config changed from its `train_preset` (lr, data size...)."""
+    share_composite: bool = True
+    """Train composite once for both composite experiments (needs the trainer to
+    evaluate both test sets in one run)."""
+    rollout_starts: int = 4
+    """Test starts per behaviour drawn in the rollout figures (Figs. 15–17)."""
+    description: str = ""
+    """One line for the report."""
+
+    def with_seeds(self, n: int | None) -> Preset:
+        """The same preset with `n` seeds for every algorithm (BC keeps its half, ≥ 1)."""
+        if n is None:
+            return self
+        if n < 1:
+            raise ValueError(f"--seeds must be ≥ 1, got {n}")
+        ratio = self.seeds_bc / self.seeds
+        return dataclasses.replace(self, seeds=n, seeds_bc=max(1, round(n * ratio)))
+
+    def seeds_for(self, algo: str) -> int:
+        """Number of seeds `algo` trains with."""
+        return self.seeds_bc if algo == "bc" else self.seeds
+
+
+THESIS_EPOCHS: Mapping[str, int] = {e.id: e.thesis_epochs for e in EXPERIMENTS.values()}
+
+PRESETS: Mapping[str, Preset] = {
+    "thesis": Preset(
+        name="thesis",
+        train_preset="thesis",
+        seeds=10,
+        seeds_bc=5,
+        epochs=THESIS_EPOCHS,
+        rollout_starts=6,
+        description="Table 6.1 and Table 7.1 as written.",
+    ),
+    "quick": Preset(
+        name="quick",
+        train_preset="quick",
+        seeds=5,
+        seeds_bc=3,
+        epochs={"multi-confusion": 20, "composite-confusion": 20, "composite-ambiguous": 40},
+        description="Sized for about ten minutes on a 2-core CPU.",
+    ),
+    "smoke": Preset(
+        name="smoke",
+        train_preset="smoke",
+        seeds=2,
+        seeds_bc=2,
+        epochs={"multi-confusion": 2, "composite-confusion": 2, "composite-ambiguous": 4},
+        rollout_starts=2,
+        description="Seconds; for tests only, its numbers mean nothing.",
+    ),
+}
+
+
+def get_preset(name: str) -> Preset:
+    """The preset called `name`; an unknown name lists the valid ones."""
+    try:
+        return PRESETS[name]
+    except KeyError:
+        raise UnknownPresetError(f"unknown preset {name!r}; valid presets: {', '.join(PRESETS)}") from None
+
+
+@dataclass(frozen=True)
+class ReadPoint:
+    """Where a column's numbers are read from a training run."""
+
+    experiment: str
+    """Experiment whose columns this run serves."""
+    epoch: int
+    """1-based epoch whose test MSE fills Table 8.1 (curves are drawn up to it)."""
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One training run of the grid: one algorithm, all its seeds, one dataset."""
+
+    train_experiment: str
+    """Experiment id handed to the trainer."""
+    algo: str
+    """Algorithm id."""
+    seeds: int
+    """Number of seeds trained together."""
+    epochs: int
+    """Epochs trained."""
+    serves: tuple[ReadPoint, ...]
+    """Experiments whose columns read from this run, and at which epoch."""
+
+
+def grid(preset: Preset) -> list[RunSpec]:
+    """The training runs of Table 7.1 under `preset`, composite runs shared if it says so."""
+    runs: list[RunSpec] = []
+    shared = preset.share_composite
+    for exp in EXPERIMENTS.values():
+        for algo in exp.algorithms:
+            epochs = preset.epochs[exp.id]
+            if shared and exp.id == "composite-confusion":
+                continue  # served by the composite-ambiguous run below
+            serves = (ReadPoint(exp.id, epochs),)
+            if shared and exp.id == "composite-ambiguous":
+                serves = (ReadPoint("composite-confusion", preset.epochs["composite-confusion"]),) + serves
+                epochs = max(epochs, preset.epochs["composite-confusion"])
+            runs.append(RunSpec(exp.id, algo, preset.seeds_for(algo), epochs, serves))
+    return runs
+
+
+# --- configuration hashing ---------------------------------------------------------
+
+_UNHASHED_FIELDS = frozenset({"device", "out_dir", "progress"})
+"""Config fields that change where or how visibly a run executes, not what it computes."""
+
+
+def config_dict(config: Any) -> dict[str, Any]:
+    """A JSON-ready dict of a (dataclass) training config."""
+    d = dataclasses.asdict(config) if dataclasses.is_dataclass(config) else dict(config)
+    return json.loads(json.dumps(d, sort_keys=True, default=str))
+
+
+def config_hash(config: Any) -> str:
+    """First 10 hex digits of the SHA-256 of the config, execution-only fields excluded."""
+    d = {k: v for k, v in config_dict(config).items() if k not in _UNHASHED_FIELDS}
+    blob = json.dumps(d, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(blob.encode()).hexdigest()[:10]
+
+
+def run_dir_name(spec: RunSpec, config: Any) -> str:
+    """`<experiment>__<algo>__<hash>`."""
+    return f"{spec.train_experiment}__{spec.algo}__{config_hash(config)}"

@@ -1,0 +1,77 @@
+"""The grid of Table 7.1, presets and run-folder hashing."""
+
+import dataclasses
+
+import pytest
+
+from lcil.experiments import (
+    ALGORITHMS,
+    COLUMNS,
+    EXPERIMENTS,
+    UnknownPresetError,
+    config_hash,
+    get_preset,
+    grid,
+)
+
+
+def test_six_columns_of_table_81():
+    assert [c.label for c in COLUMNS] == ["Multi", "Multi LG", "Comp", "Comp LG", "Amb", "Amb LG"]
+    lg = {c.label: c.algorithms() for c in COLUMNS}
+    assert lg["Multi"] == ("bc", "cil", "elcil", "lcil")
+    assert lg["Multi LG"] == ("elcil", "lcil")
+    assert lg["Amb"] == ALGORITHMS
+    assert set(lg["Amb LG"]) == {"elcil", "lcil", "elcil-f", "lcil-f"}
+
+
+def test_thesis_grid_unshared_is_table_71():
+    p = dataclasses.replace(get_preset("thesis"), share_composite=False)
+    runs = grid(p)
+    by = {(r.train_experiment, r.algo): r for r in runs}
+    assert len(runs) == 4 + 6 + 6
+    assert all(r.seeds == (5 if r.algo == "bc" else 10) for r in runs)
+    assert by[("multi-confusion", "lcil")].epochs == 100
+    assert by[("composite-confusion", "cil")].epochs == 100
+    assert by[("composite-ambiguous", "cil")].epochs == 200
+    assert ("multi-confusion", "elcil-f") not in by  # frozen variants only on composite
+    assert sum(r.seeds for r in runs) == 35 + 55 + 55
+
+
+def test_shared_composite_runs_serve_both_experiments():
+    runs = grid(get_preset("thesis"))
+    comp = [r for r in runs if r.train_experiment != "multi-confusion"]
+    assert len(comp) == 6 and all(r.train_experiment == "composite-ambiguous" for r in comp)
+    for r in comp:
+        assert r.epochs == 200
+        assert [(s.experiment, s.epoch) for s in r.serves] == [
+            ("composite-confusion", 100),
+            ("composite-ambiguous", 200),
+        ]
+
+
+def test_presets_and_seed_override():
+    assert get_preset("quick").seeds < get_preset("thesis").seeds
+    p = get_preset("thesis").with_seeds(4)
+    assert p.seeds == 4 and p.seeds_bc == 2
+    assert get_preset("smoke").with_seeds(1).seeds_bc == 1
+    with pytest.raises(UnknownPresetError, match="quick"):
+        get_preset("fast")
+    with pytest.raises(ValueError):
+        get_preset("quick").with_seeds(0)
+    assert set(get_preset("quick").epochs) == set(EXPERIMENTS)
+
+
+@dataclasses.dataclass
+class _Cfg:
+    algo: str = "lcil"
+    lr: float = 3e-5
+    device: str = "cpu"
+
+
+def test_config_hash_changes_with_settings_not_device():
+    base = config_hash(_Cfg())
+    assert base == config_hash(_Cfg())
+    assert base == config_hash(_Cfg(device="cuda"))
+    assert base != config_hash(_Cfg(lr=1e-3))
+    assert base != config_hash(_Cfg(algo="elcil"))
+    assert len(base) == 10
