@@ -1,0 +1,445 @@
+"""(state, sentence, action) datasets D, T and N of each experiment (thesis §6.1, §7.2.3).
+
+For every behaviour the experiment trains on, `trajectories` expert demonstrations are
+split `train_fraction` / rest into training and test trajectories; each training
+trajectory is paired with one distinct *train* sentence of its behaviour, each test
+trajectory with one distinct *test* sentence (set T) and, again, with one distinct
+*new-word* sentence (set N: the same states, only the words change). Every step of a
+trajectory (or every `step_stride`-th) becomes one sample carrying its trajectory's
+sentence.
+
+| experiment | trains on (D) | `test` (T) / `new_word` (N) | also evaluated |
+|---|---|---|---|
+| `multi-confusion` | the multi behaviours | their test trajectories | |
+| `composite-confusion` | the composite behaviours | their test trajectories | |
+| `composite-ambiguous` | the composite behaviours | the ambiguous behaviour, all its trajectories, cut to the ambiguous area | `confusion_test`, `confusion_new_word`: composite-confusion's T and N, so one run serves both composite experiments |
+
+The ambiguous behaviour has no training data, so all of its `trajectories`
+trajectories are test data (§7.2.3: T_ambiguous ∪ D_ambiguous), kept only where the map
+marks the ambiguous area. Its T pairs them with its *train then test* sentence pools
+(80 + 20 = 100 distinct sentences, none ever trained on, since the behaviour is not).
+The grammar gives it only 20 new-word sentences, so its N pairs the same trajectories
+with the new-word sentences in turn (each sentence serves 5 trajectories): T and N then
+hold exactly the same states, so their difference measures the words alone.
+
+Behaviour indices: the training behaviours first (in the world's file order), then the
+test-only ones; CIL maps any index past the training behaviours to its unused slot.
+
+## Input normalisation
+
+`state_normalization(bounds)` is a fixed affine map, saved with the model:
+x and y from the map's bounds onto [−1, 1], θ / π, and (v − 10) / 10 for v ∈ [0, 20]
+pixels per step. Actions are already in [−1, 1] and are not rescaled.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+import zlib
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from lcil.models.base import SentenceTable
+
+#: Experiment → (collection trained on, collection of test-only behaviours or None).
+EXPERIMENTS: dict[str, tuple[str, str | None]] = {
+    "multi-confusion": ("multi", None),
+    "composite-confusion": ("composite", None),
+    "composite-ambiguous": ("composite", "ambiguous"),
+}
+#: Language collection (word vectors, vocabulary) of each training collection.
+LANGUAGE_COLLECTION = {"multi": "multi", "composite": "composite"}
+WORD_VECTOR_CORPORA = ("all", "train")
+MAX_SPEED = 20.0  # px / step, the simulator's speed limit
+DATASET_FORMAT = 1
+
+
+class UnknownExperimentError(KeyError):
+    """An experiment id that is not one of `EXPERIMENTS`."""
+
+    def __str__(self) -> str:
+        return str(self.args[0])
+
+
+class DataConfigError(ValueError):
+    """Dataset sizes that cannot be built (too many trajectories for the sentence pools...)."""
+
+
+class DatasetFileError(ValueError):
+    """A cached dataset file that cannot be read."""
+
+
+def check_experiment(experiment: str) -> str:
+    if experiment not in EXPERIMENTS:
+        raise UnknownExperimentError(f"unknown experiment {experiment!r}; valid: {', '.join(EXPERIMENTS)}")
+    return experiment
+
+
+@dataclass(frozen=True)
+class DataConfig:
+    """How one experiment's dataset is built (sizes are small in the quick and smoke presets)."""
+
+    experiment: str = "multi-confusion"
+    """"multi-confusion", "composite-confusion" or "composite-ambiguous"."""
+    trajectories: int = 100
+    """Demonstrations per behaviour (thesis: 100)."""
+    train_fraction: float = 0.8
+    """Share of a training behaviour's trajectories in D (thesis: 80 of 100)."""
+    step_stride: int = 1
+    """Keep every k-th step of each trajectory (1: every step, as the thesis)."""
+    seed: int = 0
+    """Seed of the demonstrations' starts and of the sentence splits."""
+    word_vector_corpus: str = "all"
+    """word2vec corpus: "all" generated sentences of the collection, or "train" only."""
+    word_vector_seed: int = 0
+    """word2vec seed."""
+
+    def __post_init__(self) -> None:
+        check_experiment(self.experiment)
+        if self.trajectories < 2:
+            raise DataConfigError(f"trajectories must be >= 2, got {self.trajectories}")
+        if not 0 < self.train_fraction < 1:
+            raise DataConfigError(f"train_fraction must be in (0, 1), got {self.train_fraction}")
+        n_train = self.n_train
+        if n_train < 1 or n_train >= self.trajectories:
+            raise DataConfigError(
+                f"trajectories={self.trajectories} with train_fraction={self.train_fraction} leaves "
+                f"{n_train} train and {self.trajectories - n_train} test trajectories; both must be >= 1"
+            )
+        if self.step_stride < 1:
+            raise DataConfigError(f"step_stride must be >= 1, got {self.step_stride}")
+        if self.word_vector_corpus not in WORD_VECTOR_CORPORA:
+            raise DataConfigError(
+                f"unknown word_vector_corpus {self.word_vector_corpus!r}; valid: {', '.join(WORD_VECTOR_CORPORA)}"
+            )
+
+    @property
+    def n_train(self) -> int:
+        return int(round(self.trajectories * self.train_fraction))
+
+    @property
+    def collection(self) -> str:
+        """Language collection of the experiment ("multi" or "composite")."""
+        return LANGUAGE_COLLECTION[EXPERIMENTS[self.experiment][0]]
+
+
+@dataclass
+class SampleSet:
+    """The (state, sentence, action) triples of one split; one row per sample."""
+
+    states: torch.Tensor
+    """(N, 4) float32 ⟨x, y, θ, v⟩ (px, px, rad, px/step)."""
+    actions: torch.Tensor
+    """(N, 2) float32 expert ⟨acceleration, steering⟩ in [-1, 1]."""
+    sentence: torch.Tensor
+    """(N,) int64 row of `Dataset.sentences` paired with the sample's trajectory."""
+    behavior: torch.Tensor
+    """(N,) int64 index into `Dataset.behaviors`."""
+
+    def __len__(self) -> int:
+        return self.states.shape[0]
+
+    def to(self, device: torch.device | str) -> "SampleSet":
+        return SampleSet(*(t.to(device) for t in (self.states, self.actions, self.sentence, self.behavior)))
+
+    def sentence_ids(self) -> torch.Tensor:
+        """The distinct sentences of this split, ascending."""
+        return torch.unique(self.sentence)
+
+
+@dataclass
+class Dataset:
+    """D, T, N (and, for composite-ambiguous, the composite T and N) of one experiment."""
+
+    experiment: str
+    collection: str
+    """Language collection ("multi" or "composite")."""
+    behaviors: list[str]
+    """Behaviour ids: the training ones first, then the test-only ones."""
+    n_train_behaviors: int
+    sentences: list[str]
+    """Every distinct sentence of any split."""
+    tokens: list[list[str]]
+    """`sentences`, tokenized."""
+    sentence_behavior: list[int]
+    """Behaviour index of each sentence."""
+    splits: dict[str, SampleSet]
+    """"train" (D), "test" (T), "new_word" (N), and for composite-ambiguous "confusion_test",
+    "confusion_new_word"."""
+    state_shift: tuple[float, ...]
+    state_scale: tuple[float, ...]
+    config: dict[str, Any] = field(default_factory=dict)
+    """The `DataConfig` it was built from."""
+
+    @property
+    def train_behaviors(self) -> list[str]:
+        return self.behaviors[: self.n_train_behaviors]
+
+    @property
+    def eval_splits(self) -> list[str]:
+        return [k for k in self.splits if k != "train"]
+
+    def save(self, path: str | Path) -> None:
+        """Write atomically (temp file in the same folder, then rename)."""
+        blob = {
+            "format": DATASET_FORMAT,
+            **{k: getattr(self, k) for k in ("experiment", "collection", "behaviors", "n_train_behaviors",
+                                               "sentences", "tokens", "sentence_behavior", "config")},
+            "state_shift": list(self.state_shift),
+            "state_scale": list(self.state_scale),
+            "splits": {k: asdict(v) for k, v in self.splits.items()},
+        }
+        atomic_torch_save(blob, path)
+
+    @classmethod
+    def load(cls, path: str | Path) -> "Dataset":
+        try:
+            blob = torch.load(path, weights_only=True, map_location="cpu")
+            if blob.get("format") != DATASET_FORMAT:
+                raise DatasetFileError(f"{path}: dataset format {blob.get('format')!r}, expected {DATASET_FORMAT}")
+            splits = {k: SampleSet(**v) for k, v in blob.pop("splits").items()}
+            blob.pop("format")
+            blob["state_shift"] = tuple(blob["state_shift"])
+            blob["state_scale"] = tuple(blob["state_scale"])
+            return cls(splits=splits, **blob)
+        except DatasetFileError:
+            raise
+        except Exception as e:  # truncated, garbage, wrong keys
+            raise DatasetFileError(f"{path}: not a readable lcil dataset ({type(e).__name__}: {e})") from e
+
+
+def atomic_torch_save(obj: Any, path: str | Path) -> None:
+    """`torch.save` to a temp file beside `path`, then `os.replace` (never a half-written file)."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            torch.save(obj, f)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def state_normalization(bounds: tuple[float, float, float, float]) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """(shift, scale) with `(state − shift) / scale` in about [−1, 1] per component.
+
+    `bounds` = (xmin, ymin, xmax, ymax) of the map in pixels.
+    """
+    xmin, ymin, xmax, ymax = (float(b) for b in bounds)
+    shift = ((xmin + xmax) / 2, (ymin + ymax) / 2, 0.0, MAX_SPEED / 2)
+    scale = ((xmax - xmin) / 2, (ymax - ymin) / 2, math.pi, MAX_SPEED / 2)
+    return shift, scale
+
+
+def _behavior_seed(seed: int, behavior: str) -> int:
+    """A demonstration seed per (seed, behaviour), so behaviours do not share their starts."""
+    return int(np.random.SeedSequence([seed, zlib.crc32(behavior.encode())]).generate_state(1)[0])
+
+
+class _Builder:
+    """Accumulates samples per split and the distinct-sentence list."""
+
+    def __init__(self, stride: int) -> None:
+        self.stride = stride
+        self.sentence_index: dict[str, int] = {}
+        self.sentences: list[str] = []
+        self.sentence_behavior: list[int] = []
+        self.parts: dict[str, list[tuple[np.ndarray, np.ndarray, int, int]]] = {}
+
+    def sentence_id(self, sentence: str, behavior: int) -> int:
+        if sentence not in self.sentence_index:
+            self.sentence_index[sentence] = len(self.sentences)
+            self.sentences.append(sentence)
+            self.sentence_behavior.append(behavior)
+        return self.sentence_index[sentence]
+
+    def add(self, split: str, states: np.ndarray, actions: np.ndarray, sentence: str, behavior: int,
+            keep: np.ndarray | None = None) -> None:
+        states, actions = states[:: self.stride], actions[:: self.stride]
+        if keep is not None:
+            keep = keep[:: self.stride]
+            states, actions = states[keep], actions[keep]
+        self.parts.setdefault(split, []).append((states, actions, self.sentence_id(sentence, behavior), behavior))
+
+    def splits(self) -> dict[str, SampleSet]:
+        out = {}
+        for name, parts in self.parts.items():
+            n = [len(p[0]) for p in parts]
+            out[name] = SampleSet(
+                states=torch.from_numpy(np.concatenate([p[0] for p in parts]).astype(np.float32)),
+                actions=torch.from_numpy(np.concatenate([p[1] for p in parts]).astype(np.float32)),
+                sentence=torch.from_numpy(np.repeat([p[2] for p in parts], n).astype(np.int64)),
+                behavior=torch.from_numpy(np.repeat([p[3] for p in parts], n).astype(np.int64)),
+            )
+        return out
+
+
+def _pool(lang, behavior: str, split: str, n: int, seed: int) -> list[str]:
+    pool = list(lang.sentences(behavior, split, seed=seed))
+    if len(pool) < n:
+        raise DataConfigError(f"{behavior}: {n} trajectories need {n} distinct {split} sentences, the grammar gave {len(pool)}")
+    return pool[:n]
+
+
+def build_dataset(config: DataConfig) -> Dataset:
+    """Demonstrations + sentence splits → D, T, N (see the module docstring)."""
+    from lcil import lang
+    from lcil.behaviors import collection_behaviors
+    from lcil.expert import demonstrate
+    from lcil.sim.mapfile import load_map
+
+    train_coll, test_coll = EXPERIMENTS[config.experiment]
+    train_ids = [b.id for b in collection_behaviors(train_coll)]
+    test_ids = [b.id for b in collection_behaviors(test_coll)] if test_coll else []
+    behaviors = train_ids + test_ids
+    roadmap = load_map()
+    n_tr, n_te = config.n_train, config.trajectories - config.n_train
+    build = _Builder(config.step_stride)
+    # Composite-ambiguous: the composite T/N are evaluated too, under confusion_* names.
+    prefix = "confusion_" if test_ids else ""
+    for i, b in enumerate(train_ids):
+        trajs = demonstrate(b, config.trajectories, seed=_behavior_seed(config.seed, b))
+        pools = {s: _pool(lang, b, s, n, config.seed) for s, n in (("train", n_tr), ("test", n_te), ("new_word", n_te))}
+        for j, tr in enumerate(trajs[:n_tr]):
+            build.add("train", tr.states, tr.actions, pools["train"][j], i)
+        for j, tr in enumerate(trajs[n_tr:]):
+            build.add(prefix + "test", tr.states, tr.actions, pools["test"][j], i)
+            build.add(prefix + "new_word", tr.states, tr.actions, pools["new_word"][j], i)
+    for i, b in enumerate(test_ids, start=len(train_ids)):
+        n = config.trajectories
+        trajs = demonstrate(b, n, seed=_behavior_seed(config.seed, b))
+        seen = list(lang.sentences(b, "train", seed=config.seed)) + list(lang.sentences(b, "test", seed=config.seed))
+        if len(seen) < n:
+            raise DataConfigError(f"{b}: {n} trajectories need {n} distinct train + test sentences, the grammar gave {len(seen)}")
+        new = list(lang.sentences(b, "new_word", seed=config.seed))
+        for j, tr in enumerate(trajs):
+            keep = np.asarray(roadmap.in_ambiguous_area(tr.states[:, :2]), dtype=bool)
+            build.add("test", tr.states, tr.actions, seen[j], i, keep)
+            build.add("new_word", tr.states, tr.actions, new[j % len(new)], i, keep)
+    splits = build.splits()
+    order = ["train", "test", "new_word", "confusion_test", "confusion_new_word"]
+    splits = {k: splits[k] for k in order if k in splits}
+    for name, s in splits.items():
+        if len(s) == 0:
+            raise DataConfigError(f"{config.experiment}: split {name!r} is empty (ambiguous area not visited?)")
+    shift, scale = state_normalization(roadmap.bounds)
+    return Dataset(
+        experiment=config.experiment,
+        collection=config.collection,
+        behaviors=behaviors,
+        n_train_behaviors=len(train_ids),
+        sentences=build.sentences,
+        tokens=[lang.tokenize(s) for s in build.sentences],
+        sentence_behavior=build.sentence_behavior,
+        splits=splits,
+        state_shift=shift,
+        state_scale=scale,
+        config=asdict(config),
+    )
+
+
+def train_word_vectors(config: DataConfig):
+    """word2vec of the experiment's language collection (`lcil.lang.WordVectors`)."""
+    from lcil.lang import WordVectors
+
+    return WordVectors.train(config.collection, corpus=config.word_vector_corpus, seed=config.word_vector_seed)
+
+
+def sentence_table(tokens: list[list[str]], words: list[str], vectors: np.ndarray, encode=None) -> SentenceTable:
+    """Pad the sentences' word vectors once: `(n, L_max, dim)`, lengths, token ids.
+
+    `words`/`vectors`: the vocabulary and its `(V, dim)` vectors. `encode(tokens) -> (L, dim)`
+    turns one sentence into vectors (default: look the words up, KeyError for a missing
+    one); pass `WordVectors.encode` to get its out-of-vocabulary handling. A token with no
+    vocabulary index (an `<unk>` vector) gets the index of `<unk>` if the vocabulary has it,
+    else 0 (only the "ce" sentence loss reads token ids).
+    """
+    index = {w: i for i, w in enumerate(words)}
+    vectors = np.asarray(vectors, dtype=np.float32)
+    if encode is None:
+        encode = lambda toks: vectors[[index[w] for w in toks]]  # noqa: E731
+    n = len(tokens)
+    lengths = [len(t) for t in tokens]
+    if n and min(lengths) == 0:
+        raise ValueError(f"sentence {lengths.index(0)} has no words")
+    L = max(lengths, default=1)
+    dim = vectors.shape[1]
+    padded = np.zeros((n, L, dim), np.float32)
+    ids = np.zeros((n, L), np.int64)
+    fallback = index.get("<unk>", 0)
+    for i, toks in enumerate(tokens):
+        padded[i, : len(toks)] = np.asarray(encode(toks), dtype=np.float32)
+        ids[i, : len(toks)] = [index.get(w, fallback) for w in toks]
+    return SentenceTable(
+        vectors=torch.from_numpy(padded),
+        lengths=torch.tensor(lengths, dtype=torch.int64),
+        tokens=torch.from_numpy(ids),
+        embedding=torch.from_numpy(vectors.copy()),
+        words=list(words),
+    )
+
+
+def synthetic_dataset(
+    experiment: str = "multi-confusion",
+    n_behaviors: int = 3,
+    samples_per_trajectory: int = 20,
+    trajectories: int = 10,
+    train_fraction: float = 0.8,
+    sentence_length: tuple[int, int] = (4, 9),
+    vocab: int = 12,
+    word_dim: int = 8,
+    seed: int = 0,
+) -> tuple[Dataset, list[str], np.ndarray]:
+    """A small random dataset of the real layout (tests, benchmarks): (dataset, words, vectors).
+
+    Each behaviour's actions are a fixed smooth function of the state, different per
+    behaviour, so conditioning matters; each trajectory gets its own random sentence over a
+    per-behaviour word pool, so sentences identify behaviours.
+    """
+    rng = np.random.default_rng(seed)
+    words = [f"w{i}" for i in range(vocab)]
+    vectors = rng.normal(size=(vocab, word_dim)).astype(np.float32)
+    W = rng.normal(size=(n_behaviors, 4, 2))
+    bounds = (0.0, 0.0, 1000.0, 1000.0)
+    shift, scale = state_normalization(bounds)
+    build = _Builder(1)
+    n_tr = int(round(trajectories * train_fraction))
+    for b in range(n_behaviors):
+        pool = [w for i, w in enumerate(words) if i % n_behaviors == b] or words
+        for j in range(trajectories):
+            s = rng.uniform(0, 1, size=(samples_per_trajectory, 4)) * [1000, 1000, 2 * np.pi, 20] - [0, 0, np.pi, 0]
+            z = (s - shift) / scale
+            a = np.tanh(z @ W[b]).astype(np.float32)
+            k = int(rng.integers(sentence_length[0], sentence_length[1] + 1))
+            # Random words of the behaviour's pool, then j written in base len(pool) with
+            # pool words, so that (almost always) each trajectory has its own sentence.
+            tail = [pool[int(d, 36) % len(pool)] for d in np.base_repr(j, len(pool))]
+            sent = " ".join(list(rng.choice(pool, size=k)) + tail)
+            if j < n_tr:
+                build.add("train", s.astype(np.float32), a, sent, b)
+            else:
+                build.add("test", s.astype(np.float32), a, sent, b)
+                build.add("new_word", s.astype(np.float32), a, sent + " " + pool[0], b)
+    sentences = build.sentences
+    ds = Dataset(
+        experiment=experiment,
+        collection="synthetic",
+        behaviors=[f"synthetic/b{b}" for b in range(n_behaviors)],
+        n_train_behaviors=n_behaviors,
+        sentences=sentences,
+        tokens=[s.split() for s in sentences],
+        sentence_behavior=build.sentence_behavior,
+        splits=build.splits(),
+        state_shift=shift,
+        state_scale=scale,
+        config={"synthetic": True, "seed": seed},
+    )
+    return ds, words, vectors

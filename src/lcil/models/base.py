@@ -1,0 +1,175 @@
+"""What every seed-batched learner shares: its spec, the sentence table, the interface.
+
+A learner holds `S` independent networks (one per seed) stacked along dimension 0 (see
+`lcil.models.layers`). It maps normalised states and a conditioning input to actions:
+
+| conditioning | input ids `(S, B)` index | used by |
+|---|---|---|
+| `"none"` | ignored | BC |
+| `"behavior"` | one-hot slots (behaviour index; the last slot is for unseen behaviours) | CIL |
+| `"sentence"` | rows of a `SentenceTable` | EL-CIL, L-CIL |
+
+## State normalisation
+
+States ⟨x, y, θ, v⟩ (pixels, pixels, radians, pixels/step) enter every network through a
+fixed affine map `(state − shift) / scale`, stored as buffers of the model (so it is saved
+with it and needs no fitting): x and y map the map's bounds onto [−1, 1], θ / π ∈ [−1, 1),
+and v ↦ (v − 10) / 10 maps the speed range [0, 20] onto [−1, 1] (see
+`lcil.data.state_normalization`).
+
+## Actions
+
+The action head is linear: expert actions sit exactly on ±1 (full throttle, full lock)
+often, which a tanh head could only approach with unbounded pre-activations. Training
+regresses the raw output; a policy clips it to [−1, 1] (`lcil.Policy`), as the simulator
+does anyway.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+import torch
+from torch import nn
+
+SENTENCE_LOSSES = ("mse", "ce")
+
+
+@dataclass(frozen=True)
+class ModelSpec:
+    """Everything needed to rebuild a learner (saved in its checkpoint)."""
+
+    algo: str
+    """Model family: "bc", "cil", "elcil" or "lcil" (the frozen variants share their family's model)."""
+    n_seeds: int
+    """Number of seeds `S` batched in the model."""
+    state_dim: int = 4
+    """State size: ⟨x, y, θ, v⟩."""
+    action_dim: int = 2
+    """Action size: ⟨acceleration, steering⟩, both in [-1, 1]."""
+    hidden: int = 128
+    """Feed-forward layer width (Table 6.1)."""
+    gru_hidden: int = 32
+    """GRU hidden size = sentence embedding size r (Table 6.1)."""
+    word_dim: int = 8
+    """word2vec vector size (Table 6.1)."""
+    n_behaviors: int = 0
+    """CIL: number of training behaviours; the one-hot code has one more, unused, slot."""
+    vocab_size: int = 0
+    """L-CIL with the "ce" sentence loss: size of the output vocabulary."""
+    sentence_loss: str = "mse"
+    """L-CIL: "mse" on word vectors (eq. 6.4) or "ce" on tokens."""
+    state_shift: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0)
+    """Subtracted from each state component before the network (see module docstring)."""
+    state_scale: tuple[float, ...] = (1.0, 1.0, 1.0, 1.0)
+    """Divides each shifted state component."""
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "ModelSpec":
+        d = dict(d)
+        d["state_shift"] = tuple(d["state_shift"])
+        d["state_scale"] = tuple(d["state_scale"])
+        return cls(**d)
+
+
+@dataclass
+class SentenceTable:
+    """Sentences pre-encoded once per dataset: right-padded word vectors and token ids."""
+
+    vectors: torch.Tensor
+    """(n_sentences, L_max, word_dim) float32 word vectors, zero past each length."""
+    lengths: torch.Tensor
+    """(n_sentences,) int64 number of tokens."""
+    tokens: torch.Tensor
+    """(n_sentences, L_max) int64 vocabulary index of each token (0 past each length)."""
+    embedding: torch.Tensor
+    """(vocab, word_dim) the word vectors of the vocabulary (decoder feedback, nearest word)."""
+    words: list[str] = field(default_factory=list)
+    """The vocabulary, in the order of `embedding`'s rows."""
+
+    def to(self, device: torch.device | str) -> "SentenceTable":
+        return SentenceTable(
+            self.vectors.to(device), self.lengths.to(device), self.tokens.to(device), self.embedding.to(device), self.words
+        )
+
+    @property
+    def max_len(self) -> int:
+        return self.vectors.shape[1]
+
+
+def unique_per_seed(ids: torch.Tensor, n: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """The distinct ids of each seed's row, vectorised (no loop over seeds).
+
+    `ids (S, B)` in [0, n). Returns `uniq (S, U)` (each row's distinct ids ascending, then
+    padded with ids the row does not use), `inverse (S, B)` with
+    `uniq.gather(1, inverse) == ids`, and `counts (S, U)` float (0 for padding). U is the
+    largest number of distinct ids in any row.
+    """
+    S = ids.shape[0]
+    counts = torch.zeros(S, n, device=ids.device).scatter_add_(1, ids, torch.ones_like(ids, dtype=torch.float32))
+    present = counts > 0
+    U = int(present.sum(1).max())
+    # Stable sort on "absent" puts each row's present ids first, in ascending order.
+    uniq = torch.argsort((~present).to(torch.int8), dim=1, stable=True)[:, :U]
+    position = torch.cumsum(present, 1) - 1
+    return uniq, position.gather(1, ids), counts.gather(1, uniq)
+
+
+class SeedPolicyNet(nn.Module):
+    """Base of the four learners: normalisation buffers, seed init, the shared interface."""
+
+    conditioning: str = "none"
+    has_decoder: bool = False
+
+    def __init__(self, spec: ModelSpec) -> None:
+        super().__init__()
+        self.spec = spec
+        self.register_buffer("state_shift", torch.tensor(spec.state_shift, dtype=torch.float32))
+        self.register_buffer("state_scale", torch.tensor(spec.state_scale, dtype=torch.float32))
+
+    @property
+    def n_seeds(self) -> int:
+        return self.spec.n_seeds
+
+    def initialize(self, seeds: list[int], scheme: str) -> "SeedPolicyNet":
+        """Initialise slice `s` from `torch.Generator().manual_seed(seeds[s])`, layer by layer."""
+        if len(seeds) != self.n_seeds:
+            raise ValueError(f"need {self.n_seeds} seeds, got {len(seeds)}")
+        for s, seed in enumerate(seeds):
+            gen = torch.Generator().manual_seed(int(seed))
+            for m in self.modules():
+                if m is not self and hasattr(m, "init_seed"):
+                    m.init_seed(s, gen, scheme)
+        return self
+
+    def normalize(self, states: torch.Tensor) -> torch.Tensor:
+        return (states - self.state_shift) / self.state_scale
+
+    def encoder_parameters(self) -> list[nn.Parameter]:
+        """Parameters frozen by the "f" variants (the sentence encoder); none by default."""
+        return []
+
+    # --- the interface the trainer and the policy use -------------------------------------
+    def code(self, ids: torch.Tensor | None, table: SentenceTable | None) -> tuple[torch.Tensor | None, dict]:
+        """Conditioning code `(S, B, C)` for ids `(S, B)` (None for BC), plus what the loss reuses."""
+        return None, {}
+
+    def act(self, states: torch.Tensor, code: torch.Tensor | None) -> torch.Tensor:
+        """Raw (unclipped) actions `(S, B, action_dim)` for raw states `(S, B, state_dim)`."""
+        raise NotImplementedError
+
+    def batch_loss(
+        self,
+        states: torch.Tensor,
+        actions: torch.Tensor,
+        ids: torch.Tensor | None,
+        table: SentenceTable | None,
+        teacher: torch.Tensor | None = None,
+    ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+        """Per-seed loss `(S,)` of one batch (each seed's mean over its samples) and its parts."""
+        code, _ = self.code(ids, table)
+        action_mse = (self.act(states, code) - actions).square().mean((1, 2))
+        return action_mse, {"action_loss": action_mse}

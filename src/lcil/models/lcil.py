@@ -1,0 +1,103 @@
+"""L-CIL: EL-CIL plus a GRU decoder that reconstructs the sentence from r (thesis §6.1–6.2).
+
+The decoder follows Cho et al. (Figure 4): the context r sets the decoder's initial state,
+`h₀ = tanh(r W + b)`, and is also fed at every step next to the previous word,
+
+```
+h_t   = GRU([w_{t−1} ⊕ r], h_{t−1})        w_{−1} = 0 (start of sentence)
+out_t = Linear(h_t)                         8 numbers ("mse") or vocabulary logits ("ce")
+```
+
+It emits exactly as many outputs as the sentence has words (§8.1.5 decodes the first
+n outputs for an n-word input), so it needs no end token. The previous word `w_{t−1}` is,
+per step and per seed, the true word (teacher forcing, probability 0.5 in training) or the
+decoder's own previous output (detached): its raw 8-vector for "mse", the word vector of
+its arg-max token for "ce".
+
+Sentence loss (a setting, `ModelSpec.sentence_loss`):
+
+- `"mse"`: mean squared error between outputs and the sentence's word vectors (eq. 6.4);
+  a decoded word is the vocabulary word nearest (Euclidean) to an output (§8.1.5).
+- `"ce"`: cross-entropy of the logits against the tokens over the collection vocabulary.
+
+Either is averaged over a sentence's words; the batch's sentence loss is the mean over its
+samples (eq. 6.4 sums over samples), computed once per distinct sentence weighted by how
+many samples carry it. Total loss per seed = action MSE + sentence loss.
+"""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+
+from lcil.models.base import SENTENCE_LOSSES, ModelSpec, SentenceTable
+from lcil.models.elcil import ELCIL
+from lcil.models.gru import SeedGRU
+from lcil.models.layers import SeedLinear
+
+
+class LCIL(ELCIL):
+    has_decoder = True
+
+    def __init__(self, spec: ModelSpec) -> None:
+        super().__init__(spec)
+        if spec.sentence_loss not in SENTENCE_LOSSES:
+            raise ValueError(f"unknown sentence_loss {spec.sentence_loss!r}; valid: {', '.join(SENTENCE_LOSSES)}")
+        if spec.sentence_loss == "ce" and spec.vocab_size < 1:
+            raise ValueError('sentence_loss "ce" needs vocab_size >= 1')
+        H = spec.gru_hidden
+        self.bridge = SeedLinear(spec.n_seeds, H, H)
+        self.decoder = SeedGRU(spec.n_seeds, spec.word_dim + H, H)
+        out = spec.word_dim if spec.sentence_loss == "mse" else spec.vocab_size
+        self.readout = SeedLinear(spec.n_seeds, H, out)
+
+    def decode(
+        self, r: torch.Tensor, sentence_ids: torch.Tensor, table: SentenceTable, teacher: torch.Tensor | None = None
+    ) -> torch.Tensor:
+        """Decoder outputs `(S, U, L, out)` for embeddings `r (S, U, H)` of table rows `sentence_ids (S, U)`.
+
+        `teacher (S, ≥L)` bool: at step t ≥ 1, True feeds the true word t−1, False the
+        decoder's own output (None: never, i.e. free-running decoding).
+        """
+        wd = self.spec.word_dim
+        L = int(table.lengths[sentence_ids].max())
+        target = table.vectors[sentence_ids][:, :, :L]
+        h = torch.tanh(self.bridge(r))
+        w_word, w_ctx = self.decoder.w_ih[:, :wd], self.decoder.w_ih[:, wd:]
+        gi_ctx = torch.baddbmm(self.decoder.b_ih, r, w_ctx)  # r's share of the input, fixed over steps
+        prev = r.new_zeros(*r.shape[:2], wd)
+        outs = []
+        for t in range(L):
+            if t > 0:
+                own = outs[-1].detach() if self.spec.sentence_loss == "mse" else table.embedding[outs[-1].argmax(-1)]
+                prev = own if teacher is None else torch.where(teacher[:, t].view(-1, 1, 1), target[:, :, t - 1], own)
+            h = self.decoder.cell(torch.baddbmm(gi_ctx, prev, w_word), h)
+            outs.append(self.readout(h))
+        return torch.stack(outs, 2)
+
+    def sentence_losses(self, outputs: torch.Tensor, sentence_ids: torch.Tensor, table: SentenceTable) -> torch.Tensor:
+        """Per-sentence loss `(S, U)`: mean over each sentence's words."""
+        L = outputs.shape[2]
+        lengths = table.lengths[sentence_ids]
+        mask = (torch.arange(L, device=outputs.device) < lengths.unsqueeze(-1)).float()
+        if self.spec.sentence_loss == "mse":
+            per_word = (outputs - table.vectors[sentence_ids][:, :, :L]).square().mean(-1)
+        else:
+            tokens = table.tokens[sentence_ids][:, :, :L]
+            per_word = F.cross_entropy(outputs.flatten(0, 2), tokens.flatten(), reduction="none").view(tokens.shape)
+        return (per_word * mask).sum(-1) / lengths
+
+    def decoded_words(self, outputs: torch.Tensor, table: SentenceTable) -> torch.Tensor:
+        """Vocabulary index of each decoded word `(S, U, L)`: nearest vector or arg-max token."""
+        if self.spec.sentence_loss == "ce":
+            return outputs.argmax(-1)
+        dist = torch.cdist(outputs.flatten(0, 2), table.embedding)
+        return dist.argmin(-1).view(outputs.shape[:3])
+
+    def batch_loss(self, states, actions, ids, table, teacher=None):
+        code, extra = self.code(ids, table)
+        action_mse = (self.act(states, code) - actions).square().mean((1, 2))
+        uniq, counts = extra["uniq"], extra["counts"]
+        per_sentence = self.sentence_losses(self.decode(extra["r"], uniq, table, teacher), uniq, table)
+        sentence = (per_sentence * counts).sum(1) / ids.shape[1]
+        return action_mse + sentence, {"action_loss": action_mse, "sentence_loss": sentence}
