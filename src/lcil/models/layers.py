@@ -64,23 +64,23 @@ class SeedLinear(nn.Module):
     dimensions are flattened and restored.
     """
 
-    def __init__(self, n_seeds: int, in_features: int, out_features: int) -> None:
+    def __init__(self, n_seeds: int, in_features: int, out_features: int, bias: bool = True) -> None:
         super().__init__()
         self.in_features, self.out_features = in_features, out_features
         self.weight = nn.Parameter(torch.empty(n_seeds, in_features, out_features))
-        self.bias = nn.Parameter(torch.empty(n_seeds, 1, out_features))
+        self.bias = nn.Parameter(torch.empty(n_seeds, 1, out_features)) if bias else None
 
     def init_seed(self, s: int, gen: torch.Generator, scheme: str) -> None:
         bound = 1.0 / math.sqrt(self.in_features)
         fill_weight(self.weight[s], bound, gen, scheme)
-        fill_bias(self.bias[s], bound, gen, scheme)
+        if self.bias is not None:
+            fill_bias(self.bias[s], bound, gen, scheme)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        if x.dim() == 3:
-            return torch.baddbmm(self.bias, x, self.weight)
         shape = x.shape
-        y = torch.baddbmm(self.bias, x.reshape(shape[0], -1, shape[-1]), self.weight)
-        return y.view(*shape[:-1], self.out_features)
+        flat = x if x.dim() == 3 else x.reshape(shape[0], -1, shape[-1])
+        y = torch.bmm(flat, self.weight) if self.bias is None else torch.baddbmm(self.bias, flat, self.weight)
+        return y if x.dim() == 3 else y.view(*shape[:-1], self.out_features)
 
 
 class SeedBatchNorm(nn.Module):
@@ -149,14 +149,19 @@ class SeedEmbeddingLinear(nn.Module):
 
 
 class SeedMLP(nn.Module):
-    """`in → [hidden → batch norm → ReLU] × depth → out`, seed-batched; linear output head."""
+    """`in → [hidden → batch norm → ReLU] × depth → out`, seed-batched; linear output head.
+
+    A linear layer followed by batch norm has no bias: batch norm subtracts it again, so
+    its gradient is pure rounding noise, which Adam (dividing by √v) would turn into a
+    random walk of the bias and of batch norm's running mean.
+    """
 
     def __init__(self, n_seeds: int, in_features: int, hidden: int, depth: int, out_features: int, batch_norm: bool) -> None:
         super().__init__()
         layers: list[nn.Module] = []
         width = in_features
         for _ in range(depth):
-            layers.append(SeedLinear(n_seeds, width, hidden))
+            layers.append(SeedLinear(n_seeds, width, hidden, bias=not batch_norm))
             if batch_norm:
                 layers.append(SeedBatchNorm(n_seeds, hidden))
             layers.append(nn.ReLU())

@@ -1,0 +1,156 @@
+"""The trainer: batched seeds = sequential seeds, resume = uninterrupted, freezing, config checks."""
+
+import json
+
+import pytest
+import torch
+
+from lcil.data import sentence_table, synthetic_dataset
+from lcil.models import build_model
+from lcil.train import (
+    ConfigError,
+    RunConfigMismatchError,
+    TrainConfig,
+    _Freezer,
+    load_checkpoint,
+    make_config,
+    model_spec,
+    read_metrics,
+    train,
+)
+
+
+@pytest.fixture(scope="module")
+def data():
+    return synthetic_dataset(n_behaviors=3, trajectories=5, samples_per_trajectory=16)
+
+
+def _cfg(algo, **kw):
+    base = dict(algo=algo, seeds=3, epochs=2, lr=1e-3, batch_size=32, trajectories=5, train_fraction=0.8,
+                device="cpu", freeze_after_epochs=1, freeze_patience=1)
+    base.update(kw)
+    return TrainConfig(**base)
+
+
+def _strip(rows):
+    return [{k: v for k, v in r.items() if k != "seconds"} for r in rows]
+
+
+@pytest.mark.parametrize("algo", ["cil", "lcil"])
+def test_batched_seeds_equal_sequential_seeds(tmp_path, data, algo):
+    together = train(_cfg(algo), tmp_path / "all", data=data, progress=False)
+    rows_all = _strip(read_metrics(together))
+    params_all = load_checkpoint(together / "checkpoint.pt")["model"]
+    for s in range(3):
+        alone = train(_cfg(algo, seeds=1, first_seed=s), tmp_path / f"s{s}", data=data, progress=False)
+        rows = _strip(read_metrics(alone))
+        mine = [r for r in rows_all if r["seed"] == s]
+        assert [r["epoch"] for r in rows] == [r["epoch"] for r in mine] == [1, 2]
+        for a, b in zip(rows, mine):
+            assert a.keys() == b.keys()
+            for k in a:
+                assert a[k] == pytest.approx(b[k], abs=1e-5), k
+        for k, v in load_checkpoint(alone / "checkpoint.pt")["model"].items():
+            if k.startswith("state_"):
+                continue
+            assert torch.allclose(v[0], params_all[k][s], atol=1e-5), k
+
+
+def test_resume_equals_uninterrupted(tmp_path, data):
+    cfg = _cfg("lcil-f", epochs=3, seeds=2)
+    straight = read_metrics(train(cfg, tmp_path / "straight", data=data, progress=False))
+
+    # Extend: 2 epochs, then the same folder asked for 3.
+    train(_cfg("lcil-f", epochs=2, seeds=2), tmp_path / "extended", data=data, progress=False)
+    extended = read_metrics(train(cfg, tmp_path / "extended", progress=False))
+
+    # Kill: the process dies after epoch 2's checkpoint, with stale metrics of an unfinished epoch.
+    class Killed(Exception):
+        pass
+
+    def die(epoch):
+        if epoch == 2:
+            raise Killed
+
+    with pytest.raises(Killed):
+        train(cfg, tmp_path / "killed", data=data, progress=False, on_epoch_end=[die])
+    with open(tmp_path / "killed" / "metrics.jsonl", "a") as f:
+        f.write(json.dumps({**straight[-1], "epoch": 3, "train_loss": 123.0}) + "\n")
+    killed = read_metrics(train(cfg, tmp_path / "killed", progress=False))
+
+    assert _strip(straight) == _strip(extended) == _strip(killed)  # bit-identical, not approximate
+    assert len(straight) == 6 and (tmp_path / "killed" / "done").exists()
+    a = load_checkpoint(tmp_path / "straight" / "checkpoint.pt")["model"]
+    b = load_checkpoint(tmp_path / "killed" / "checkpoint.pt")["model"]
+    assert all(torch.equal(a[k], b[k]) for k in a)
+
+
+def test_a_folder_of_another_config_is_refused(tmp_path, data):
+    train(_cfg("cil", epochs=1), tmp_path, data=data, progress=False)
+    with pytest.raises(RunConfigMismatchError, match="lr"):
+        train(_cfg("cil", epochs=1, lr=1e-2), tmp_path, data=data, progress=False)
+
+
+def test_freezing_keeps_encoder_weights_while_the_rest_trains(data):
+    ds, words, vectors = data
+    table = sentence_table(ds.tokens, words, vectors)
+    cfg = _cfg("lcil-f", seeds=2)
+    model = build_model(model_spec(cfg, ds, table)).initialize([0, 1], "default")
+    opt = torch.optim.Adam(model.parameters(), lr=1e-2)
+    fr = _Freezer(cfg, model, torch.device("cpu"))
+    split = ds.splits["train"]
+    idx = torch.arange(32).expand(2, 32)
+
+    def steps(n):
+        for _ in range(n):
+            loss, _ = model.batch_loss(split.states[idx], split.actions[idx], split.sentence[idx], table,
+                                       torch.zeros(2, table.max_len, dtype=torch.bool))
+            opt.zero_grad()
+            loss.sum().backward()
+            fr.step(opt)
+
+    steps(3)  # build up Adam momentum on the encoder first
+    enc0 = [p.detach().clone() for p in model.encoder.parameters()]
+    rest0 = [p.detach().clone() for p in model.mlp.parameters()] + [p.detach().clone() for p in model.decoder.parameters()]
+    # Seed 0's sentence loss "rises" once (patience 1): only seed 0 freezes.
+    fr.last = torch.tensor([0.0, 10.0], dtype=torch.float64)
+    fr.end_of_epoch(1, {"test_sentence_loss": [1.0, 1.0]})
+    assert fr.frozen.tolist() == [True, False] and fr.frozen_epoch.tolist() == [1, -1]
+    steps(5)
+    for p, p0 in zip(model.encoder.parameters(), enc0):
+        assert torch.equal(p[0], p0[0])  # frozen seed: not one bit moved
+        assert not torch.equal(p[1], p0[1])  # other seed still trains its encoder
+    rest = list(model.mlp.parameters()) + list(model.decoder.parameters())
+    assert all(not torch.equal(p[0], p0[0]) for p, p0 in zip(rest, rest0))
+
+
+def test_elcil_f_freezes_after_its_epochs(tmp_path, data):
+    run = train(_cfg("elcil-f", epochs=3, seeds=2), tmp_path, data=data, progress=False)
+    rows = read_metrics(run)
+    assert [r["frozen"] for r in rows] == [True] * 6 and {r["frozen_epoch"] for r in rows} == {1}
+
+
+def test_metrics_have_every_column(tmp_path, data):
+    rows = read_metrics(train(_cfg("lcil", epochs=1, seeds=2), tmp_path, data=data, progress=False))
+    assert len(rows) == 2
+    for key in ("train_loss", "train_action_loss", "train_sentence_loss", "test_mse", "new_word_mse",
+                "test_sentence_loss", "test_bleu", "new_word_bleu", "train_bleu", "seconds"):
+        assert key in rows[0]
+    assert 0 <= rows[0]["test_bleu"] <= 1
+
+
+def test_presets_and_bad_settings():
+    thesis = make_config("thesis", algo="bc", experiment="composite-ambiguous")
+    assert (thesis.epochs, thesis.lr, thesis.batch_size, thesis.betas) == (200, 3e-5, 128, (0.9, 0.999))
+    assert make_config("thesis", experiment="multi-confusion").epochs == 100
+    assert make_config("smoke", epochs=5).epochs == 5
+    with pytest.raises(ConfigError, match="valid: bc, cil"):
+        make_config("smoke", algo="gail")
+    with pytest.raises(ConfigError, match="valid: multi-confusion"):
+        make_config("smoke", experiment="nope")
+    with pytest.raises(ConfigError, match="valid: thesis, smoke, quick"):
+        make_config("huge")
+    with pytest.raises(ConfigError, match="device"):
+        make_config("smoke", device="tpu")
+    with pytest.raises(ConfigError, match="trajectories"):
+        make_config("smoke", trajectories=1)
