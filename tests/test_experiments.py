@@ -58,7 +58,7 @@ def test_presets_and_seed_override():
         get_preset("fast")
     with pytest.raises(ValueError):
         get_preset("quick").with_seeds(0)
-    assert set(get_preset("quick").epochs) == set(EXPERIMENTS)
+    assert all(get_preset("quick").epochs_for(e) >= 1 for e in EXPERIMENTS)
 
 
 @dataclasses.dataclass

@@ -115,7 +115,7 @@ def test_bleu_finding():
     ep = np.linspace(0, 1, 20)
     rng = np.random.default_rng(0)
     noise = lambda: rng.normal(0, 0.01, (5, 20))  # noqa: E731
-    amb = "ambiguous/second_left"
+    amb = "ambiguous"
     bleu = {
         "lcil": {"composite/u_shape": 0.2 + 0.5 * ep + noise(), "composite/second_right": 0.2 + 0.5 * ep + noise(),
                  amb: 0.1 + 0.05 * ep + noise()},

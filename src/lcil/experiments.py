@@ -41,6 +41,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 ALGORITHMS: tuple[str, ...] = ("bc", "cil", "elcil", "lcil", "elcil-f", "lcil-f")
 """Algorithm ids, as `lcil train --algo` spells them, in Table 8.1's row order."""
 
@@ -133,8 +135,9 @@ class Preset:
     """Seeds per algorithm (thesis: 10)."""
     seeds_bc: int
     """Seeds for BC (thesis: 5)."""
-    epochs: Mapping[str, int]
-    """Epochs per experiment id (thesis: 100, 200 for composite-ambiguous)."""
+    epochs: Mapping[str, int] | None = None
+    """Epochs per experiment id (thesis: 100, 200 for composite-ambiguous); None takes the
+    trainer preset's (`lcil.train.PRESETS`)."""
     overrides: Mapping[str, Any] = field(default_factory=dict)
     """Fields of the trainer's config changed from its `train_preset` (lr, data size...)."""
     share_composite: bool = True
@@ -158,6 +161,15 @@ class Preset:
         """Number of seeds `algo` trains with."""
         return self.seeds_bc if algo == "bc" else self.seeds
 
+    def epochs_for(self, experiment: str) -> int:
+        """Epochs of `experiment` under this preset."""
+        if self.epochs is not None:
+            return int(self.epochs[experiment])
+        from lcil.train import PRESETS as TRAIN_PRESETS
+
+        e = TRAIN_PRESETS[self.train_preset].get("epochs", THESIS_EPOCHS)
+        return int(e[experiment] if isinstance(e, Mapping) else e)
+
 
 THESIS_EPOCHS: Mapping[str, int] = {e.id: e.thesis_epochs for e in EXPERIMENTS.values()}
 
@@ -176,7 +188,6 @@ PRESETS: Mapping[str, Preset] = {
         train_preset="quick",
         seeds=5,
         seeds_bc=3,
-        epochs={"multi-confusion": 20, "composite-confusion": 20, "composite-ambiguous": 40},
         description="Sized for about ten minutes on a 2-core CPU.",
     ),
     "smoke": Preset(
@@ -184,7 +195,7 @@ PRESETS: Mapping[str, Preset] = {
         train_preset="smoke",
         seeds=2,
         seeds_bc=2,
-        epochs={"multi-confusion": 2, "composite-confusion": 2, "composite-ambiguous": 4},
+        epochs={"multi-confusion": 2, "composite-confusion": 2, "composite-ambiguous": 3},
         rollout_starts=2,
         description="Seconds; for tests only, its numbers mean nothing.",
     ),
@@ -231,13 +242,14 @@ def grid(preset: Preset) -> list[RunSpec]:
     shared = preset.share_composite
     for exp in EXPERIMENTS.values():
         for algo in exp.algorithms:
-            epochs = preset.epochs[exp.id]
+            epochs = preset.epochs_for(exp.id)
             if shared and exp.id == "composite-confusion":
                 continue  # served by the composite-ambiguous run below
             serves = (ReadPoint(exp.id, epochs),)
             if shared and exp.id == "composite-ambiguous":
-                serves = (ReadPoint("composite-confusion", preset.epochs["composite-confusion"]),) + serves
-                epochs = max(epochs, preset.epochs["composite-confusion"])
+                comp = preset.epochs_for("composite-confusion")
+                serves = (ReadPoint("composite-confusion", comp),) + serves
+                epochs = max(epochs, comp)
             runs.append(RunSpec(exp.id, algo, preset.seeds_for(algo), epochs, serves))
     return runs
 
@@ -264,3 +276,192 @@ def config_hash(config: Any) -> str:
 def run_dir_name(spec: RunSpec, config: Any) -> str:
     """`<experiment>__<algo>__<hash>`."""
     return f"{spec.train_experiment}__{spec.algo}__{config_hash(config)}"
+
+
+# --- running the grid --------------------------------------------------------------
+
+DONE_MARKER = "done"
+"""File the trainer writes when a run has finished all its epochs (`lcil.train`)."""
+
+
+def train_config(spec: RunSpec, preset: Preset, device: str = "auto") -> Any:
+    """The trainer's `TrainConfig` of one run of the grid."""
+    from lcil.train import make_config
+
+    return make_config(
+        preset.train_preset,
+        algo=spec.algo,
+        experiment=spec.train_experiment,
+        seeds=spec.seeds,
+        epochs=spec.epochs,
+        device=device,
+        **dict(preset.overrides),
+    )
+
+
+@dataclass
+class RunRecord:
+    """One run of the grid after `run_grid`."""
+
+    spec: RunSpec
+    """What it is."""
+    config: Any
+    """Its full training config."""
+    dir: Path
+    """Its run folder."""
+    status: str
+    """"trained", "resumed" or "skipped (done)"."""
+
+
+TrainFn = Callable[[Any, Path], Any]
+
+
+def run_grid(
+    preset: Preset,
+    out_dir: str | Path,
+    device: str = "auto",
+    train_fn: TrainFn | None = None,
+    progress: bool | None = None,
+    log: Callable[[str], None] | None = print,
+) -> list[RunRecord]:
+    """Train every run of `grid(preset)` under `out_dir/runs/`, skipping finished ones.
+
+    `train_fn(config, run_dir)` defaults to `lcil.train.train`; a folder holding the
+    `done` marker is not handed to it at all.
+    """
+    if train_fn is None:
+        from lcil.train import train as _train
+
+        def train_fn(config, run_dir):  # noqa: E306
+            return _train(config, run_dir, progress=progress)
+
+    root = Path(out_dir) / "runs"
+    records = []
+    specs = grid(preset)
+    for i, spec in enumerate(specs, 1):
+        config = train_config(spec, preset, device)
+        run_dir = root / run_dir_name(spec, config)
+        if (run_dir / DONE_MARKER).exists():
+            status = "skipped (done)"
+        else:
+            status = "resumed" if (run_dir / "metrics.jsonl").exists() else "trained"
+            if log:
+                log(f"[{i}/{len(specs)}] {status[:-2]}ing {run_dir.name} ({spec.seeds} seeds, {spec.epochs} epochs)")
+            train_fn(config, run_dir)
+        records.append(RunRecord(spec, config, run_dir, status))
+    return records
+
+
+def deviations(preset: Preset) -> list[str]:
+    """How `preset` differs from the thesis, field by field, read off the actual configs."""
+    thesis = PRESETS["thesis"]
+    out: list[str] = []
+    if (preset.seeds, preset.seeds_bc) != (thesis.seeds, thesis.seeds_bc):
+        out.append(f"seeds: {preset.seeds} per algorithm, {preset.seeds_bc} for BC "
+                   f"(thesis: {thesis.seeds}, {thesis.seeds_bc} for BC)")
+    for e in EXPERIMENTS:
+        if preset.epochs_for(e) != thesis.epochs_for(e):
+            out.append(f"epochs of {e}: {preset.epochs_for(e)} (thesis: {thesis.epochs_for(e)})")
+    seen: dict[str, tuple[Any, Any, set[str]]] = {}
+    for spec in grid(preset):
+        ours = config_dict(train_config(spec, preset))
+        base = config_dict(train_config(dataclasses.replace(spec, seeds=thesis.seeds_for(spec.algo)), thesis))
+        for k in sorted(set(ours) | set(base)):
+            if k in ("epochs", "seeds", "device") or ours.get(k) == base.get(k):
+                continue
+            key = f"{k}={ours.get(k)!r}/{base.get(k)!r}"
+            seen.setdefault(key, (ours.get(k), base.get(k), set()))[2].add(spec.algo)
+    only = {"freeze_after_epochs": "elcil-f", "freeze_patience": "lcil-f", "teacher_forcing": "lcil, lcil-f",
+            "sentence_loss": "lcil, lcil-f"}
+    for key, (v, b, algos) in seen.items():
+        field_name = key.split("=", 1)[0]
+        who = f" ({only[field_name]} only)" if field_name in only else ""
+        if not who and len(algos) < len({s.algo for s in grid(preset)}):
+            who = f" ({', '.join(sorted(algos))})"
+        out.append(f"{field_name}: {v!r} (thesis: {b!r}){who}")
+    return out
+
+
+# --- reading the runs --------------------------------------------------------------
+
+
+def metric_curves(run_dir: Path, metric: str, epochs: int | None = None) -> np.ndarray:
+    """(seeds, epochs) array of one metric of a run's `metrics.jsonl` (seeds ascending).
+
+    A missing metric raises `KeyError` naming the run and the metrics it has.
+    """
+    from lcil.train import read_metrics
+
+    rows = read_metrics(run_dir)
+    if rows and metric not in rows[0]:
+        raise KeyError(f"{run_dir.name}: no metric {metric!r}; it logs {sorted(rows[0])}")
+    seeds = sorted({r["seed"] for r in rows})
+    last = max((r["epoch"] for r in rows), default=0)
+    n = last if epochs is None else min(epochs, last)
+    out = np.full((len(seeds), n), np.nan)
+    col = {s: i for i, s in enumerate(seeds)}
+    for r in rows:
+        if r["epoch"] <= n and r.get(metric) is not None:
+            out[col[r["seed"]], r["epoch"] - 1] = r[metric]
+    return out
+
+
+def column_metric(spec: RunSpec, column: Column) -> str:
+    """The metrics.jsonl key holding `column`'s test MSE in a run of `spec`."""
+    if spec.train_experiment == "composite-ambiguous" and column.experiment == "composite-confusion":
+        return f"confusion_{column.split}_mse"
+    return f"{column.split}_mse"
+
+
+def read_epoch(spec: RunSpec, experiment: str) -> int | None:
+    """Epoch at which `spec`'s run is read for `experiment` (None: it does not serve it)."""
+    for point in spec.serves:
+        if point.experiment == experiment:
+            return point.epoch
+    return None
+
+
+@dataclass
+class OfflineResults:
+    """The numbers of Table 8.1 and Figures 7–12, read from the run folders."""
+
+    curves: dict[str, dict[str, np.ndarray]]
+    """Column label → algo → (seeds, epochs) test MSE, up to the column's read epoch."""
+    finals: dict[str, dict[str, np.ndarray]]
+    """Column label → algo → (seeds,) test MSE at the read epoch (Table 8.1's numbers)."""
+    bleu: dict[str, dict[str, np.ndarray]]
+    """L-CIL / L-CIL f of composite-ambiguous → sentence set → (seeds, epochs) BLEU."""
+
+
+BLEU_SETS: Mapping[str, str] = {
+    "train": "composite train sentences",
+    "confusion_test": "composite test sentences",
+    "test": "ambiguous",
+}
+"""metrics.jsonl BLEU prefix → legend of Fig. 12 (the ambiguous set keyed "ambiguous")."""
+
+
+def read_offline(records: Sequence[RunRecord]) -> OfflineResults:
+    """Curves, final values and BLEU of every column from finished runs."""
+    curves: dict[str, dict[str, np.ndarray]] = {}
+    finals: dict[str, dict[str, np.ndarray]] = {}
+    for column in COLUMNS:
+        for rec in records:
+            epoch = read_epoch(rec.spec, column.experiment)
+            if epoch is None:
+                continue
+            c = metric_curves(rec.dir, column_metric(rec.spec, column), epoch)
+            curves.setdefault(column.label, {})[rec.spec.algo] = c
+            if rec.spec.algo in column.algorithms():
+                finals.setdefault(column.label, {})[rec.spec.algo] = c[:, -1]
+    bleu: dict[str, dict[str, np.ndarray]] = {}
+    for rec in records:
+        if rec.spec.algo in ("lcil", "lcil-f") and rec.spec.train_experiment == "composite-ambiguous":
+            sets = {}
+            for prefix, label in BLEU_SETS.items():
+                try:
+                    sets["ambiguous" if prefix == "test" else label] = metric_curves(rec.dir, f"{prefix}_bleu")
+                except KeyError:
+                    pass
+            bleu[rec.spec.algo] = sets
+    return OfflineResults(curves, finals, bleu)

@@ -574,7 +574,8 @@ def finding_ambiguous_embeddings(distances: Mapping[str, Mapping[str, np.ndarray
     return f
 
 
-def finding_bleu(bleu: Mapping[str, Mapping[str, np.ndarray]], ambiguous: str = "ambiguous/second_left") -> Finding:
+def finding_bleu(bleu: Mapping[str, Mapping[str, np.ndarray]], ambiguous: str = "ambiguous",
+                 train_key: str = "composite train sentences") -> Finding:
     """Fig. 12's BLEU trends: train-sentence BLEU rises, ambiguous BLEU barely; L-CIL f higher."""
     f = Finding(
         "BLEU trends (Fig. 12)",
@@ -593,9 +594,12 @@ def finding_bleu(bleu: Mapping[str, Mapping[str, np.ndarray]], ambiguous: str = 
 
     def groups(algo):
         d = bleu.get(algo, {})
-        train = [np.asarray(v, dtype=np.float64) for k, v in d.items() if k != ambiguous]
+        if train_key in d:
+            train_mean = np.asarray(d[train_key], dtype=np.float64)  # (seeds, epochs)
+        else:
+            train = [np.asarray(v, dtype=np.float64) for k, v in d.items() if k != ambiguous]
+            train_mean = np.mean(train, axis=0) if train else None
         amb = d.get(ambiguous)
-        train_mean = np.mean(train, axis=0) if train else None  # (seeds, epochs)
         return train_mean, None if amb is None else np.asarray(amb, dtype=np.float64)
 
     tr, amb = groups("lcil")
