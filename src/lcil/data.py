@@ -18,9 +18,9 @@ The ambiguous behaviour has no training data, so all of its `trajectories`
 trajectories are test data (§7.2.3: T_ambiguous ∪ D_ambiguous), kept only where the map
 marks the ambiguous area. Its T pairs them with its *train then test* sentence pools
 (80 + 20 = 100 distinct sentences, none ever trained on, since the behaviour is not).
-The grammar gives it only 20 new-word sentences, so its N pairs the same trajectories
-with the new-word sentences in turn (each sentence serves 5 trajectories): T and N then
-hold exactly the same states, so their difference measures the words alone.
+Its N pairs the same trajectories with as many distinct new-word sentences (the language
+module draws 100 instead of its default 20; the first 20 are the default ones): T and N
+then hold exactly the same states, so their difference measures the words alone.
 
 Behaviour indices: the training behaviours first (in the world's file order), then the
 test-only ones; CIL maps any index past the training behaviours to its unused slot.
@@ -34,6 +34,8 @@ pixels per step. Actions are already in [−1, 1] and are not rescaled.
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
 import os
 import tempfile
@@ -45,6 +47,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from lcil.lang.tokenizer import PAD_TOKEN, SOS_TOKEN, UNK_TOKEN
 from lcil.models.base import SentenceTable
 
 #: Experiment → (collection trained on, collection of test-only behaviours or None).
@@ -58,6 +61,8 @@ LANGUAGE_COLLECTION = {"multi": "multi", "composite": "composite"}
 WORD_VECTOR_CORPORA = ("all", "train")
 MAX_SPEED = 20.0  # px / step, the simulator's speed limit
 DATASET_FORMAT = 1
+#: Vocabulary rows a decoder output is never read as (zero or mean vectors, not words).
+NEVER_DECODED = frozenset({PAD_TOKEN, SOS_TOKEN, UNK_TOKEN})
 
 
 class UnknownExperimentError(KeyError):
@@ -283,9 +288,9 @@ class _Builder:
 
 
 def _pool(lang, behavior: str, split: str, n: int, seed: int) -> list[str]:
-    pool = list(lang.sentences(behavior, split, seed=seed))
-    if len(pool) < n:
-        raise DataConfigError(f"{behavior}: {n} trajectories need {n} distinct {split} sentences, the grammar gave {len(pool)}")
+    pool = list(lang.sentences(behavior, split, seed=seed, n=n))
+    if len(pool) < n or len(set(pool)) < n:
+        raise DataConfigError(f"{behavior}: {n} trajectories need {n} distinct {split} sentences, the grammar gave {len(set(pool))}")
     return pool[:n]
 
 
@@ -316,14 +321,14 @@ def build_dataset(config: DataConfig) -> Dataset:
     for i, b in enumerate(test_ids, start=len(train_ids)):
         n = config.trajectories
         trajs = demonstrate(b, n, seed=_behavior_seed(config.seed, b))
-        seen = list(lang.sentences(b, "train", seed=config.seed)) + list(lang.sentences(b, "test", seed=config.seed))
-        if len(seen) < n:
-            raise DataConfigError(f"{b}: {n} trajectories need {n} distinct train + test sentences, the grammar gave {len(seen)}")
-        new = list(lang.sentences(b, "new_word", seed=config.seed))
+        seen = _pool(lang, b, "train", n_tr, config.seed) + _pool(lang, b, "test", n_te, config.seed)
+        if len(set(seen)) < n:
+            raise DataConfigError(f"{b}: its train and test sentence pools overlap; use at most 100 trajectories")
+        new = _pool(lang, b, "new_word", n, config.seed)
         for j, tr in enumerate(trajs):
             keep = np.asarray(roadmap.in_ambiguous_area(tr.states[:, :2]), dtype=bool)
             build.add("test", tr.states, tr.actions, seen[j], i, keep)
-            build.add("new_word", tr.states, tr.actions, new[j % len(new)], i, keep)
+            build.add("new_word", tr.states, tr.actions, new[j], i, keep)
     splits = build.splits()
     order = ["train", "test", "new_word", "confusion_test", "confusion_new_word"]
     splits = {k: splits[k] for k in order if k in splits}
@@ -346,11 +351,30 @@ def build_dataset(config: DataConfig) -> Dataset:
     )
 
 
-def train_word_vectors(config: DataConfig):
-    """word2vec of the experiment's language collection (`lcil.lang.WordVectors`)."""
-    from lcil.lang import WordVectors
+def load_or_build_dataset(config: DataConfig, cache_dir: str | Path | None = None) -> Dataset:
+    """`build_dataset`, cached in `cache_dir` (if given) under a hash of the config.
 
-    return WordVectors.train(config.collection, corpus=config.word_vector_corpus, seed=config.word_vector_seed)
+    The key covers the `DataConfig` only: clear the cache after editing the map, the
+    behaviours, the expert or the grammar.
+    """
+    if cache_dir is None:
+        return build_dataset(config)
+    blob = json.dumps([DATASET_FORMAT, asdict(config)], sort_keys=True).encode()
+    path = Path(cache_dir) / f"dataset-{config.experiment}-{hashlib.sha256(blob).hexdigest()[:12]}.pt"
+    if path.exists():
+        return Dataset.load(path)
+    dataset = build_dataset(config)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    dataset.save(path)
+    return dataset
+
+
+def train_word_vectors(config: DataConfig, cache_dir: str | Path | None = None):
+    """word2vec of the experiment's language collection (`lcil.lang.WordVectors`), cached on disk if asked."""
+    from lcil.lang.word2vec import WordVectors
+
+    return WordVectors.train(config.collection, corpus=config.word_vector_corpus, seed=config.word_vector_seed,
+                             cache_dir=cache_dir)
 
 
 def sentence_table(tokens: list[list[str]], words: list[str], vectors: np.ndarray, encode=None) -> SentenceTable:
@@ -384,6 +408,7 @@ def sentence_table(tokens: list[list[str]], words: list[str], vectors: np.ndarra
         tokens=torch.from_numpy(ids),
         embedding=torch.from_numpy(vectors.copy()),
         words=list(words),
+        decodable=torch.tensor([w not in NEVER_DECODED for w in words]),
     )
 
 

@@ -36,7 +36,7 @@ slices restored after each optimiser step, so Adam's momentum cannot move them.
 |---|---|
 | `config.json` | the full `TrainConfig`; a folder is only resumed with the same config (`epochs` and `device` may differ) |
 | `dataset.pt` | the generated dataset, so resuming never regenerates it |
-| `vocab.pt`, `word_vectors*` | the word vectors the sentences were encoded with |
+| `vocab.pt`, `word_vectors.npz` | the vocabulary and word vectors the sentences were encoded with |
 | `metrics.jsonl` | one JSON line per epoch per seed (see `METRICS`) |
 | `checkpoint.pt` | model, optimiser, RNG and freeze state after the last finished epoch, written atomically |
 | `done` | written when the configured epochs are finished |
@@ -61,10 +61,20 @@ from typing import Any
 import numpy as np
 import torch
 
-from lcil.data import DataConfig, Dataset, SampleSet, atomic_torch_save, build_dataset, check_experiment, sentence_table
+from lcil.data import (
+    DataConfig,
+    Dataset,
+    SampleSet,
+    atomic_torch_save,
+    check_experiment,
+    load_or_build_dataset,
+    sentence_table,
+    train_word_vectors,
+)
 from lcil.models import ALGOS, INIT_SCHEMES, SENTENCE_LOSSES, ModelSpec, SeedPolicyNet, SentenceTable, build_model, family
 
 CHECKPOINT_FORMAT = 1
+WORD_VECTORS_FILE = "word_vectors.npz"
 DEVICES = ("cpu", "cuda", "auto")
 #: Config fields that may differ when a run folder is resumed (they do not change the numbers).
 RESUMABLE_FIELDS = frozenset({"epochs", "device"})
@@ -385,15 +395,19 @@ def _write_metrics(path: Path, rows: list[dict]) -> None:
     _atomic_write_text(path, "".join(json.dumps(r) + "\n" for r in rows))
 
 
-def _prepare_data(config: TrainConfig, run_dir: Path, data) -> tuple[Dataset, list[str], np.ndarray, Callable | None]:
-    """The dataset and word vectors, from the run folder if cached there, else built and cached."""
+def _prepare_data(config: TrainConfig, run_dir: Path, data, cache_dir) -> tuple[Dataset, list[str], np.ndarray, Callable | None]:
+    """The dataset and word vectors, from the run folder if cached there, else built and cached.
+
+    Dataset sentences are encoded with `unk="vector"`: with the "train" word-vector corpus
+    the held-out words of the new-word sentences have no vector of their own.
+    """
     ds_path, vocab_path = run_dir / "dataset.pt", run_dir / "vocab.pt"
     if ds_path.exists() and vocab_path.exists():
         dataset = Dataset.load(ds_path)
         vocab = torch.load(vocab_path, weights_only=True)
         words, vectors = list(vocab["words"]), vocab["vectors"].numpy()
         encode = None
-        wv = _load_word_vectors(run_dir)
+        wv = load_word_vectors(run_dir)
         if wv is not None:
             encode = lambda toks: wv.encode(toks, unk="vector")  # noqa: E731
         return dataset, words, vectors, encode
@@ -401,11 +415,9 @@ def _prepare_data(config: TrainConfig, run_dir: Path, data) -> tuple[Dataset, li
         dataset, words, vectors = data
         encode = None
     else:
-        from lcil.data import train_word_vectors
-
-        dataset = build_dataset(config.data_config())
-        wv = train_word_vectors(config.data_config())
-        wv.save(run_dir / "word_vectors")
+        dataset = load_or_build_dataset(config.data_config(), cache_dir)
+        wv = train_word_vectors(config.data_config(), cache_dir)
+        wv.save(run_dir / WORD_VECTORS_FILE)
         words, vectors = list(wv.words), np.asarray(wv.vectors, dtype=np.float32)
         encode = lambda toks: wv.encode(toks, unk="vector")  # noqa: E731
     dataset.save(ds_path)
@@ -413,12 +425,14 @@ def _prepare_data(config: TrainConfig, run_dir: Path, data) -> tuple[Dataset, li
     return dataset, list(words), np.asarray(vectors, dtype=np.float32), encode
 
 
-def _load_word_vectors(run_dir: Path):
-    if not any(p.name.startswith("word_vectors") for p in run_dir.iterdir()):
+def load_word_vectors(run_dir: str | Path):
+    """The run's `lcil.lang.WordVectors` (None for runs on caller-made data)."""
+    path = Path(run_dir) / WORD_VECTORS_FILE
+    if not path.exists():
         return None
-    from lcil.lang import WordVectors
+    from lcil.lang.word2vec import WordVectors
 
-    return WordVectors.load(run_dir / "word_vectors")
+    return WordVectors.load(path)
 
 
 def load_checkpoint(path: str | Path) -> dict:
@@ -517,13 +531,16 @@ def train(
     on_epoch_end: Sequence[Callable[[int], None]] = (),
     progress: bool | None = None,
     data: tuple[Dataset, list[str], np.ndarray] | None = None,
+    cache_dir: str | Path | None = None,
 ) -> Path:
     """Train (or resume) the run of `config` in `out_dir`; returns the run folder.
 
     `eval_hooks` add metric columns at each epoch's end (e.g. closed-loop success);
     `on_epoch_end(epoch)` is called after the epoch's checkpoint is written. `progress`:
     show a tqdm bar (None: only on a terminal). `data`: a ready (dataset, words, vectors)
-    to use instead of generating demonstrations (tests, benchmarks).
+    to use instead of generating demonstrations (tests, benchmarks). `cache_dir`: keep
+    generated datasets and word vectors there too, for other runs of the same data
+    (default: the `LCIL_CACHE_DIR` environment variable, else no shared cache).
     """
     run_dir = Path(out_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
@@ -531,7 +548,8 @@ def train(
     device = resolve_device(config.device)
     ckpt_path, metrics_path = run_dir / "checkpoint.pt", run_dir / "metrics.jsonl"
 
-    dataset, words, vectors, encode = _prepare_data(config, run_dir, data)
+    cache_dir = cache_dir if cache_dir is not None else os.environ.get("LCIL_CACHE_DIR") or None
+    dataset, words, vectors, encode = _prepare_data(config, run_dir, data, cache_dir)
     needs_table = family(config.algo) in ("elcil", "lcil")
     table = sentence_table(dataset.tokens, words, vectors, encode).to(device) if needs_table else None
     seeds = config.seed_list

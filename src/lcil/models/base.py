@@ -89,10 +89,14 @@ class SentenceTable:
     """(vocab, word_dim) the word vectors of the vocabulary (decoder feedback, nearest word)."""
     words: list[str] = field(default_factory=list)
     """The vocabulary, in the order of `embedding`'s rows."""
+    decodable: torch.Tensor | None = None
+    """(vocab,) bool: rows a decoded word may be (None: all); padding, start and unknown
+    tokens are never decoded."""
 
     def to(self, device: torch.device | str) -> "SentenceTable":
         return SentenceTable(
-            self.vectors.to(device), self.lengths.to(device), self.tokens.to(device), self.embedding.to(device), self.words
+            self.vectors.to(device), self.lengths.to(device), self.tokens.to(device), self.embedding.to(device),
+            self.words, None if self.decodable is None else self.decodable.to(device),
         )
 
     @property

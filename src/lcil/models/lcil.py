@@ -69,7 +69,7 @@ class LCIL(ELCIL):
         outs = []
         for t in range(L):
             if t > 0:
-                own = outs[-1].detach() if self.spec.sentence_loss == "mse" else table.embedding[outs[-1].argmax(-1)]
+                own = outs[-1].detach() if self.spec.sentence_loss == "mse" else table.embedding[self._argmax(outs[-1], table)]
                 prev = own if teacher is None else torch.where(teacher[:, t].view(-1, 1, 1), target[:, :, t - 1], own)
             h = self.decoder.cell(torch.baddbmm(gi_ctx, prev, w_word), h)
             outs.append(self.readout(h))
@@ -87,11 +87,21 @@ class LCIL(ELCIL):
             per_word = F.cross_entropy(outputs.flatten(0, 2), tokens.flatten(), reduction="none").view(tokens.shape)
         return (per_word * mask).sum(-1) / lengths
 
+    @staticmethod
+    def _argmax(logits: torch.Tensor, table: SentenceTable) -> torch.Tensor:
+        if table.decodable is not None:
+            logits = logits.masked_fill(~table.decodable, float("-inf"))
+        return logits.argmax(-1)
+
     def decoded_words(self, outputs: torch.Tensor, table: SentenceTable) -> torch.Tensor:
-        """Vocabulary index of each decoded word `(S, U, L)`: nearest vector or arg-max token."""
+        """Vocabulary index of each decoded word `(S, U, L)`: nearest vector or arg-max token.
+
+        Only `table.decodable` rows are candidates (never padding, start or unknown)."""
         if self.spec.sentence_loss == "ce":
-            return outputs.argmax(-1)
-        dist = torch.cdist(outputs.flatten(0, 2), table.embedding)
+            return self._argmax(outputs.detach(), table)
+        dist = torch.cdist(outputs.detach().flatten(0, 2), table.embedding)
+        if table.decodable is not None:
+            dist = dist.masked_fill(~table.decodable, float("inf"))
         return dist.argmin(-1).view(outputs.shape[:3])
 
     def batch_loss(self, states, actions, ids, table, teacher=None):

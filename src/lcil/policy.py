@@ -1,0 +1,203 @@
+"""`lcil.Policy`: a trained learner as a function from states and instructions to actions.
+
+```python
+policy = lcil.Policy.load("runs/demo", seed=0)
+actions = policy.act(states, ["turn right at krucza street and drive straight"] * len(states))
+```
+
+- `act(states (B, 4), sentences)` → `(B, 2)` float32 actions clipped to [−1, 1]. EL-CIL and
+  L-CIL read one sentence per state; CIL reads one behaviour id per state (a behaviour it
+  was not trained on gets its unused one-hot slot); BC ignores the second argument.
+- `Policy.load(run_dir, seed=None)` (or `Policy.load_all(run_dir)`) keeps every seed of
+  the run: `act` then returns `(S, B, 2)`, one row per seed, in one batched call.
+- `embed(sentences)` → the sentence embeddings r (t-SNE, Figures 13–14); `decode(sentences)`
+  → L-CIL's reconstructions, decoded to words.
+
+Loading uses weights-only deserialisation (`torch.load(..., weights_only=True)`: no pickled
+code runs); a corrupt, truncated or incompatible checkpoint raises `CheckpointError`. A
+sentence with a word the run's word vectors do not know raises the language module's
+`OutOfVocabularyError`, which names the word.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from lcil.data import sentence_table
+from lcil.models import ModelSpec, SeedPolicyNet, SentenceTable, build_model
+from lcil.train import CheckpointError, load_checkpoint, load_word_vectors, resolve_device, restore_model
+
+__all__ = ["CheckpointError", "Policy", "SeedNotInRunError"]
+
+#: State-dict entries that are not stacked over seeds.
+_SHARED = ("state_shift", "state_scale")
+
+
+class SeedNotInRunError(KeyError):
+    """A seed that the run did not train."""
+
+    def __str__(self) -> str:
+        return str(self.args[0])
+
+
+def _slice_seed(model: SeedPolicyNet, s: int) -> SeedPolicyNet:
+    spec = ModelSpec.from_dict({**model.spec.to_dict(), "n_seeds": 1})
+    one = build_model(spec)
+    state = {k: (v if k in _SHARED else v[s : s + 1]) for k, v in model.state_dict().items()}
+    one.load_state_dict(state)
+    return one
+
+
+class Policy:
+    """A trained run's learner, one seed or all of them (see the module docstring)."""
+
+    def __init__(self, model: SeedPolicyNet, seeds: list[int], config: dict, behaviors: list[str],
+                 n_train_behaviors: int, words: list[str], vectors: np.ndarray, word_vectors=None,
+                 all_seeds: bool = False, device: torch.device | str = "cpu") -> None:
+        self.device = torch.device(device)
+        self.model = model.to(self.device).eval()
+        self.seeds = list(seeds)
+        self.config = dict(config)
+        self.algo = self.config.get("algo", model.spec.algo)
+        self.behaviors = list(behaviors)
+        self.n_train_behaviors = n_train_behaviors
+        self.words = list(words)
+        self.vectors = np.asarray(vectors, dtype=np.float32)
+        self.word_vectors = word_vectors
+        self.all_seeds = all_seeds
+
+    # --- loading ------------------------------------------------------------------------
+    @classmethod
+    def load(cls, run_dir: str | Path, seed: int | None = 0, device: str = "cpu") -> "Policy":
+        """The policy of one seed of a run (`seed=None`: all seeds, batched)."""
+        run_dir = Path(run_dir)
+        path = run_dir / "checkpoint.pt"
+        ckpt = load_checkpoint(path)
+        model = restore_model(ckpt, path)
+        seeds = list(ckpt["seeds"])
+        if seed is not None:
+            if seed not in seeds:
+                raise SeedNotInRunError(f"seed {seed} is not in run {run_dir}; its seeds: {seeds}")
+            model, seeds = _slice_seed(model, seeds.index(seed)), [seed]
+        vocab_path = run_dir / "vocab.pt"
+        words, vectors = [], np.zeros((0, model.spec.word_dim), np.float32)
+        if vocab_path.exists():
+            try:
+                vocab = torch.load(vocab_path, map_location="cpu", weights_only=True)
+                words, vectors = list(vocab["words"]), vocab["vectors"].numpy()
+            except Exception as e:
+                raise CheckpointError(f"{vocab_path}: unreadable vocabulary ({type(e).__name__}: {e})") from e
+        elif model.conditioning == "sentence":
+            raise CheckpointError(f"{run_dir}: a language model's run folder lacks vocab.pt")
+        return cls(model, seeds, ckpt["config"], ckpt["behaviors"], ckpt.get("n_train_behaviors", len(ckpt["behaviors"])),
+                   words, vectors, load_word_vectors(run_dir), all_seeds=seed is None, device=resolve_device(device))
+
+    @classmethod
+    def load_all(cls, run_dir: str | Path, device: str = "cpu") -> "Policy":
+        """All seeds of a run: `act` returns `(S, B, 2)`."""
+        return cls.load(run_dir, seed=None, device=device)
+
+    # --- inputs -------------------------------------------------------------------------
+    def _states(self, states) -> torch.Tensor:
+        x = torch.as_tensor(np.asarray(states, dtype=np.float32), device=self.device)
+        if x.dim() != 2 or x.shape[1] != self.model.spec.state_dim:
+            raise ValueError(f"states must have shape (B, {self.model.spec.state_dim}), got {tuple(x.shape)}")
+        return x.expand(self.model.n_seeds, -1, -1)
+
+    def _encode_words(self, tokens: list[str]) -> np.ndarray:
+        if self.word_vectors is not None:
+            return self.word_vectors.encode(tokens, unk="error")
+        index = {w: i for i, w in enumerate(self.words)}
+        missing = [w for w in tokens if w not in index]
+        if missing:
+            from lcil.lang.word2vec import OutOfVocabularyError
+
+            raise OutOfVocabularyError(missing[0], None, " of this run's vocabulary")
+        return self.vectors[[index[w] for w in tokens]]
+
+    def _sentences(self, sentences: Sequence[str]) -> tuple[SentenceTable, torch.Tensor]:
+        """A table of the distinct sentences and each input's row in it."""
+        from lcil.lang.tokenizer import tokenize
+
+        if isinstance(sentences, str):
+            raise TypeError("pass a list of sentences, one per state, not a single string")
+        distinct: dict[str, int] = {}
+        rows = [distinct.setdefault(s, len(distinct)) for s in sentences]
+        tokens = [tokenize(s) for s in distinct]
+        for s, t in zip(distinct, tokens):
+            if not t:
+                raise ValueError(f"sentence {s!r} has no words")
+        table = sentence_table(tokens, self.words, self.vectors, self._encode_words).to(self.device)
+        return table, torch.tensor(rows, dtype=torch.long, device=self.device)
+
+    def _behavior_slots(self, behaviors: Sequence[str]) -> torch.Tensor:
+        index = {b: i for i, b in enumerate(self.behaviors[: self.n_train_behaviors])}
+        slots = []
+        for b in behaviors:
+            if b not in index and b not in self.behaviors:
+                try:
+                    from lcil.behaviors import get_behavior
+                except ImportError:  # pragma: no cover - the world module is part of the package
+                    get_behavior = None
+                if get_behavior is not None:
+                    get_behavior(b)  # an id that is no behaviour at all gets its clear error
+            slots.append(index.get(b, self.n_train_behaviors))  # unseen → the unused slot
+        return torch.tensor(slots, dtype=torch.long, device=self.device)
+
+    def _out(self, x: torch.Tensor) -> np.ndarray:
+        x = x.detach().cpu().numpy()
+        return x if self.all_seeds else x[0]
+
+    # --- the policy -----------------------------------------------------------------------
+    @torch.no_grad()
+    def act(self, states, sentences: Sequence[str] | None = None) -> np.ndarray:
+        """Actions `(B, 2)` (all-seed policy: `(S, B, 2)`) float32 in [−1, 1]."""
+        x = self._states(states)
+        S, B = x.shape[:2]
+        cond = self.model.conditioning
+        if cond != "none":
+            if sentences is None or len(sentences) != B:
+                what = "behaviour ids" if cond == "behavior" else "sentences"
+                got = "none" if sentences is None else len(sentences)
+                raise ValueError(f"{self.algo} needs one of its {what} per state: {B} states, {got} {what}")
+        if cond == "sentence":
+            table, rows = self._sentences(sentences)
+            r = self.model.encode(torch.arange(len(table.lengths), device=self.device).expand(S, -1), table)
+            code = r[:, rows]
+        elif cond == "behavior":
+            code, _ = self.model.code(self._behavior_slots(sentences).expand(S, -1), None)
+        else:
+            code = None
+        return self._out(self.model.act(x, code).clamp(-1.0, 1.0)).astype(np.float32)
+
+    @torch.no_grad()
+    def embed(self, sentences: Sequence[str]) -> np.ndarray:
+        """Sentence embeddings r `(B, gru_hidden)` (all seeds: `(S, B, gru_hidden)`)."""
+        if self.model.conditioning != "sentence":
+            raise TypeError(f"{self.algo} has no sentence encoder")
+        table, rows = self._sentences(sentences)
+        r = self.model.encode(torch.arange(len(table.lengths), device=self.device).expand(self.model.n_seeds, -1), table)
+        return self._out(r[:, rows])
+
+    @torch.no_grad()
+    def decode(self, sentences: Sequence[str]) -> list:
+        """L-CIL: each sentence auto-encoded and decoded to words (free-running decoder).
+
+        Returns one list of words per sentence (all seeds: one such list per seed)."""
+        if not self.model.has_decoder:
+            raise TypeError(f"{self.algo} has no sentence decoder")
+        table, rows = self._sentences(sentences)
+        ids = torch.arange(len(table.lengths), device=self.device).expand(self.model.n_seeds, -1)
+        words = self.model.decoded_words(self.model.decode(self.model.encode(ids, table), ids, table, None), table)
+        lengths = table.lengths.tolist()
+        out = [[[self.words[w] for w in words[s, j, : lengths[j]].tolist()] for j in rows.tolist()]
+               for s in range(self.model.n_seeds)]
+        return out if self.all_seeds else out[0]
+
+    def __repr__(self) -> str:
+        return f"Policy(algo={self.algo!r}, experiment={self.config.get('experiment')!r}, seeds={self.seeds})"
