@@ -20,5 +20,17 @@ def main() -> None:
     """Language-conditional imitation learning on a Monicar-style car in central Warsaw."""
 
 
+@app.command("lang-stats")
+def lang_stats(
+    json: bool = typer.Option(False, "--json", help="Print the statistics as JSON."),
+    seed: int = typer.Option(0, help="Sentence-split seed of the BLEU statistic."),
+    grammar: str = typer.Option(None, help="Grammar file (default: the shipped warsaw.bnf)."),
+) -> None:
+    """Print the instruction language's statistics beside the thesis's (§7.2.2, §9.2)."""
+    from lcil.lang.stats import lang_stats_report
+
+    typer.echo(lang_stats_report(as_json=json, seed=seed, grammar=grammar))
+
+
 if __name__ == "__main__":  # pragma: no cover
     app()
