@@ -172,6 +172,7 @@ class WarsawEnv(gym.Env):
         self._a = np.zeros((1, 2), np.float32)  # reused action buffer
         self._t = 0
         self._progress = 0.0
+        self._arc = np.zeros(1)  # px along the reference path
         self._traffic = Traffic.empty()
 
     # -- helpers -------------------------------------------------------------------------
@@ -252,7 +253,8 @@ class WarsawEnv(gym.Env):
         self._traffic = Traffic.build(specs, self.path_for, self.max_steps + 1) if specs else Traffic.empty()
 
         self._t = 0
-        self._progress = float(path.progress(self._s[:, :2])[0])
+        self._arc = path.project(self._s[:, :2].astype(np.float64))[0]  # (1,) px along the path
+        self._progress = min(max(float(self._arc[0]) / path.length, 0.0), 1.0)
         info = {
             "behavior": self.behavior.id,
             "route_progress": self._progress,
@@ -272,7 +274,9 @@ class WarsawEnv(gym.Env):
             raise RuntimeError("WarsawEnv.step called before reset")
         a = self._a
         try:
-            a[0] = action  # casts to float32, checks the size
+            if np.shape(action) not in ((2,), (1, 2)):  # a scalar would broadcast silently
+                raise ValueError
+            a[0] = action  # casts to float32
         except (ValueError, TypeError) as e:
             raise InvalidActionError(f"action must be 2 numbers ⟨acceleration, steering⟩, got {action!r}") from e
         if not (math.isfinite(a[0, 0]) and math.isfinite(a[0, 1])):
@@ -285,7 +289,10 @@ class WarsawEnv(gym.Env):
         in_map = xmin <= x <= xmax and ymin <= y <= ymax
         on_road = in_map and bool(self.roadmap.on_road(xy)[0])
         path = self.path_for(self.behavior.id)
-        progress = float(path.progress(xy)[0])
+        # Windowed projection around the last arc length: cheaper than a global one, and it
+        # cannot jump to a distant part of a route that passes near itself.
+        self._arc[0] = path.project(xy, near_s=self._arc)[0][0]
+        progress = min(max(float(self._arc[0]) / path.length, 0.0), 1.0)
         success = on_road and progress >= 1.0
         collision = self._traffic.collides(xy[0], self._t)
 

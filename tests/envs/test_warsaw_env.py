@@ -1,0 +1,214 @@
+"""lcil/Warsaw-v0: Gymnasium conformance, determinism, expert success, rendering, NPCs, errors."""
+
+from __future__ import annotations
+
+import gymnasium
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import lcil
+from lcil.behaviors import BEHAVIORS, UnknownBehaviorError
+from lcil.envs.warsaw import InvalidActionError, InvalidInstructionError, WarsawEnv
+from lcil.expert import Expert
+from lcil.sim.features import FeatureError, custom
+from lcil.sim.traffic import NPCSpec
+
+
+def _speed_heading(states, roadmap):
+    return np.stack([states[:, 3], np.cos(states[:, 2]), np.sin(states[:, 2])], axis=1)
+
+
+@pytest.mark.parametrize(
+    "features",
+    ["pose", "beams", _speed_heading, custom(_speed_heading, low=[0, -1, -1], high=[20, 1, 1])],
+    ids=["pose", "beams", "callable", "callable-declared"],
+)
+def test_check_env(features):
+    env = gymnasium.make("lcil/Warsaw-v0", features=features).unwrapped
+    assert isinstance(env, WarsawEnv)
+    check_env(env, skip_render_check=True)
+    obs, _ = env.reset(seed=0)
+    assert env.observation_space.contains(obs)
+
+
+def test_check_env_with_rendering_and_traffic():
+    env = gymnasium.make("lcil/Warsaw-v0", render_mode="rgb_array", traffic=3, frame_width=240).unwrapped
+    check_env(env)
+
+
+def _run(env, seed, actions, options=None):
+    obs, info = env.reset(seed=seed, options=options)
+    out = [obs["state"].copy()]
+    for a in actions:
+        obs, r, term, trunc, info = env.step(a)
+        out.append(obs["state"].copy())
+        if term or trunc:
+            break
+    return np.array(out), obs["instruction"], info
+
+
+def test_same_seed_same_episode():
+    rng = np.random.default_rng(1)
+    actions = np.clip(rng.normal([0.5, 0.0], [0.3, 0.2], (150, 2)), -1, 1).astype(np.float32)
+    env = gymnasium.make("lcil/Warsaw-v0", features="beams")
+    a, ia, _ = _run(env, 7, actions)
+    b, ib, _ = _run(gymnasium.make("lcil/Warsaw-v0", features="beams"), 7, actions)
+    c, _, _ = _run(env, 7, actions)  # the same env, reset again
+    assert len(a) > 10
+    np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(a, c)
+    assert ia == ib
+    d, _, _ = _run(env, 8, actions)
+    assert d.shape != a.shape or not np.array_equal(a, d)
+
+
+@pytest.mark.parametrize("bid", ["multi/left_at_krucza", "composite/u_shape"])
+def test_expert_reaches_success(bid):
+    env = gymnasium.make("lcil/Warsaw-v0", features="beams", max_steps=3000)
+    expert = Expert(BEHAVIORS[bid], env.unwrapped.roadmap)
+    obs, info = env.reset(seed=3, options={"behavior": bid})
+    assert info["behavior"] == bid and obs["instruction"] == BEHAVIORS[bid].description
+    assert info["route_progress"] < 0.2 and not info["success"]
+    progress, total = [info["route_progress"]], 0.0
+    for _ in range(3000):
+        a = expert.act(env.unwrapped.car_state[None])[0]
+        obs, r, term, trunc, info = env.step(a)
+        total += r
+        progress.append(info["route_progress"])
+        assert info["on_road"]
+        if term or trunc:
+            break
+    assert term and not trunc
+    assert info["success"] and info["outcome"] == "success" and not info["collision"]
+    assert info["route_progress"] == pytest.approx(1.0)
+    assert np.all((np.array(progress) >= 0) & (np.array(progress) <= 1))
+    assert total == pytest.approx(100 * (1.0 - progress[0]), abs=1e-3)
+
+
+def test_instruction_default_option_and_sampler():
+    env = WarsawEnv(behavior="multi/uturn_at_krucza")
+    obs, _ = env.reset(seed=0)
+    assert obs["instruction"] == BEHAVIORS["multi/uturn_at_krucza"].description
+    obs, _ = env.reset(seed=0, options={"instruction": "turn around, please"})
+    assert obs["instruction"] == "turn around, please"
+    seen = []
+
+    def sampler(behavior, rng):
+        seen.append(behavior.id)
+        return f"sentence {int(rng.integers(1000))}"
+
+    env = WarsawEnv(instruction_sampler=sampler)
+    o1, i1 = env.reset(seed=5)
+    o2, _ = env.reset(seed=5)
+    assert seen == [i1["behavior"]] * 2 and o1["instruction"] == o2["instruction"]
+    assert o1["instruction"].startswith("sentence ")
+
+
+def test_random_behaviour_per_episode_is_seeded():
+    env = WarsawEnv()
+    got = [env.reset(seed=s)[1]["behavior"] for s in range(30)]
+    assert set(got) <= set(BEHAVIORS) and len(set(got)) > 3
+    assert got == [env.reset(seed=s)[1]["behavior"] for s in range(30)]
+
+
+def test_leaving_the_road_terminates():
+    env = WarsawEnv(behavior="multi/straight_to_roundabout")
+    env.reset(seed=0)
+    for _ in range(500):
+        _, r, term, trunc, info = env.step(np.array([1.0, 1.0], np.float32))  # full lock, full throttle
+        if term or trunc:
+            break
+    assert term and not info["on_road"] and info["outcome"] == "off_road" and not info["success"]
+    assert r < 0
+
+
+def test_truncation_at_step_limit():
+    env = WarsawEnv(behavior="multi/straight_to_roundabout", max_steps=5)
+    env.reset(seed=0)
+    for i in range(5):
+        _, _, term, trunc, info = env.step(np.zeros(2, np.float32))  # standing still
+    assert trunc and not term and info["outcome"] == "timeout"
+
+
+def test_rgb_array_frame_changes_when_the_car_moves():
+    env = gymnasium.make("lcil/Warsaw-v0", render_mode="rgb_array", behavior="multi/left_at_krucza")
+    env.reset(seed=0)
+    f0 = env.render()
+    assert f0.dtype == np.uint8 and f0.ndim == 3 and f0.shape[2] == 3 and f0.shape[1] == 960
+    for _ in range(20):
+        env.step(np.array([1.0, 0.0], np.float32))
+    f1 = env.render()
+    assert f1.shape == f0.shape and not np.array_equal(f0, f1)
+    for _ in range(3):
+        env.step(np.array([0.0, 0.0], np.float32))  # v stays > 0: still moving
+    assert not np.array_equal(f1, env.render())
+
+
+def test_human_mode_dummy_driver(monkeypatch):
+    monkeypatch.setenv("SDL_VIDEODRIVER", "dummy")
+    pytest.importorskip("pygame")
+    env = gymnasium.make("lcil/Warsaw-v0", render_mode="human", frame_width=320)
+    env.unwrapped.metadata = {**env.unwrapped.metadata, "render_fps": 1000}
+    env.reset(seed=0)
+    for _ in range(3):
+        env.step(env.action_space.sample())
+    import pygame
+
+    assert pygame.display.get_surface().get_size()[0] == 320
+    env.close()
+
+
+def test_npc_collision_ends_the_episode():
+    bid = "multi/straight_to_roundabout"
+    # A slow NPC well ahead on the ego's own lane: the expert does not brake for cars.
+    env = WarsawEnv(behavior=bid, traffic=[NPCSpec(bid, speed=0.5, start=400.0)], render_mode="rgb_array")
+    expert = Expert(BEHAVIORS[bid], env.roadmap)
+    env.reset(seed=0)
+    assert np.any(np.all(env.render() == np.array([50, 110, 220], np.uint8), axis=-1))  # the NPC is drawn
+    for _ in range(1000):
+        _, r, term, trunc, info = env.step(expert.act(env.car_state[None])[0])
+        if term or trunc:
+            break
+    assert term and info["collision"] and info["outcome"] == "collision" and not info["success"]
+    assert info["on_road"]
+    # Without the NPC the same episode succeeds.
+    env2 = WarsawEnv(behavior=bid)
+    env2.reset(seed=0)
+    for _ in range(1000):
+        _, _, term, trunc, info2 = env2.step(expert.act(env2.car_state[None])[0])
+        if term or trunc:
+            break
+    assert info2["success"]
+
+
+def test_bad_inputs():
+    with pytest.raises(UnknownBehaviorError, match="multi/left_at_krucza"):
+        WarsawEnv().reset(seed=0, options={"behavior": "multi/left_at_marszalkowska"})
+    with pytest.raises(UnknownBehaviorError, match="composite/u_shape"):
+        WarsawEnv(behavior="nope")
+    with pytest.raises(FeatureError, match="unknown features"):
+        WarsawEnv(features="lidar")
+    with pytest.raises(ValueError, match="unknown option"):
+        WarsawEnv().reset(seed=0, options={"behaviour": "multi/left_at_krucza"})
+    with pytest.raises(ValueError, match="render_mode"):
+        WarsawEnv(render_mode="ascii")
+    env = WarsawEnv()
+    with pytest.raises(InvalidInstructionError, match="outside the charset"):
+        env.reset(seed=0, options={"instruction": "skręć w lewo"})
+    with pytest.raises(InvalidInstructionError, match="1..256"):
+        env.reset(seed=0, options={"instruction": ""})
+    with pytest.raises(RuntimeError, match="before reset"):
+        env.step(np.zeros(2))
+    env.reset(seed=0)
+    with pytest.raises(InvalidActionError, match="finite"):
+        env.step(np.array([np.nan, 0.0]))
+    with pytest.raises(ValueError, match="finite"):
+        env.step([0.0, np.inf])
+    with pytest.raises(InvalidActionError, match="2 numbers"):
+        env.step(np.zeros(3))
+    assert issubclass(InvalidActionError, ValueError) and issubclass(UnknownBehaviorError, KeyError)
+
+
+def test_registered_on_import():
+    assert "lcil/Warsaw-v0" in gymnasium.registry and lcil.__version__
