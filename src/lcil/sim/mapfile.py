@@ -1,0 +1,270 @@
+"""Map files: TOML in, a validated `RoadMap` out.
+
+The package ships `lcil/scenarios/warsaw.toml` (the thesis's map of central Warsaw); its
+comments document the format. Copy it, edit it and pass the path to `load_map`.
+
+Every problem is reported as a `MapFileError` whose message names the file and the field,
+e.g. `warsaw.toml: streets[2].segments[0].to: unknown node 'krucza'; known nodes: [...]`.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import os
+import tomllib
+from importlib import resources
+from pathlib import Path
+from typing import Any, Optional, Union
+
+from lcil.sim.dynamics import MIN_TURN_RADIUS
+from lcil.sim.road import (
+    AmbiguousArea,
+    Junction,
+    MapGeometryError,
+    RoadMap,
+    Roundabout,
+    Segment,
+    Street,
+    Turns,
+)
+
+PathLike = Union[str, os.PathLike]
+
+
+class MapFileError(ValueError):
+    """A map (or behaviours) file is malformed; the message names the file and the field."""
+
+
+def shipped_path(name: str) -> Path:
+    """Path of a data file shipped in `lcil/scenarios/`."""
+    return Path(str(resources.files("lcil") / "scenarios" / name))
+
+
+DEFAULT_MAP = "warsaw.toml"
+
+
+class Fields:
+    """Typed access to a parsed TOML table that reports `file: field: problem`."""
+
+    def __init__(self, source: str) -> None:
+        self.source = source
+
+    def error(self, where: str, msg: str) -> MapFileError:
+        return MapFileError(f"{self.source}: {where}: {msg}")
+
+    def table(self, data: Any, where: str) -> dict:
+        if not isinstance(data, dict):
+            raise self.error(where, f"expected a table, got {type(data).__name__}")
+        return data
+
+    def known(self, table: dict, where: str, allowed: set[str]) -> None:
+        extra = sorted(set(table) - allowed)
+        if extra:
+            raise self.error(f"{where}.{extra[0]}" if where else extra[0], f"unknown field; valid fields: {sorted(allowed)}")
+
+    def get(self, table: dict, key: str, where: str, kind: str, default: Any = ...) -> Any:
+        path = f"{where}.{key}" if where else key
+        if key not in table:
+            if default is not ...:
+                return default
+            raise self.error(path, f"missing required field ({kind})")
+        v = table[key]
+        if kind == "str":
+            if not isinstance(v, str):
+                raise self.error(path, f"expected a string, got {v!r}")
+            return v
+        if kind == "number":
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise self.error(path, f"expected a number, got {v!r}")
+            return float(v)
+        if kind == "point":
+            return self.point(v, path)
+        if kind == "list":
+            if not isinstance(v, list):
+                raise self.error(path, f"expected a list, got {v!r}")
+            return v
+        if kind == "table":
+            return self.table(v, path)
+        raise AssertionError(kind)
+
+    def point(self, v: Any, path: str) -> tuple[float, float]:
+        if (
+            not isinstance(v, list)
+            or len(v) != 2
+            or not all(isinstance(c, (int, float)) and not isinstance(c, bool) and math.isfinite(c) for c in v)
+        ):
+            raise self.error(path, f"expected [x, y] (two numbers, px), got {v!r}")
+        return float(v[0]), float(v[1])
+
+    def positive(self, table: dict, key: str, where: str, minimum: float = 0.0, default: Any = ...) -> float:
+        v = self.get(table, key, where, "number", default)
+        if not v > minimum:
+            raise self.error(f"{where}.{key}", f"must be > {minimum:g}, got {v:g}")
+        return v
+
+
+def read_toml(path: PathLike) -> tuple[dict, str]:
+    """Parse a TOML file; a syntax error becomes a MapFileError naming the file."""
+    p = Path(path)
+    source = str(p)
+    try:
+        with open(p, "rb") as f:
+            return tomllib.load(f), source
+    except tomllib.TOMLDecodeError as e:
+        raise MapFileError(f"{source}: invalid TOML: {e}") from None
+
+
+def parse_map(data: dict, source: str = "<map>") -> RoadMap:
+    """Validate a parsed map file (a dict as `tomllib` returns it) and build the `RoadMap`."""
+    f = Fields(source)
+    f.table(data, "(top level)")
+    f.known(data, "", {"map", "turns", "junctions", "roundabout", "ambiguous_area", "streets"})
+
+    m = f.get(data, "map", "", "table")
+    f.known(m, "map", {"name", "bounds", "lane_width", "corner_radius"})
+    name = f.get(m, "name", "map", "str", "")
+    b = f.get(m, "bounds", "map", "list")
+    if len(b) != 4 or not all(isinstance(c, (int, float)) and not isinstance(c, bool) for c in b):
+        raise f.error("map.bounds", f"expected [xmin, ymin, xmax, ymax] (four numbers, px), got {b!r}")
+    bounds = tuple(float(c) for c in b)
+    if not (bounds[0] < bounds[2] and bounds[1] < bounds[3]):
+        raise f.error("map.bounds", f"needs xmin < xmax and ymin < ymax, got {list(bounds)}")
+    lane_width = f.positive(m, "lane_width", "map")
+    corner_radius = f.get(m, "corner_radius", "map", "number", 0.0)
+    if corner_radius < 0:
+        raise f.error("map.corner_radius", f"must be >= 0, got {corner_radius:g}")
+
+    t = f.get(data, "turns", "", "table")
+    fields = ("right_radius", "left_radius", "uturn_radius", "uturn_entry_radius", "roundabout_entry_radius")
+    f.known(t, "turns", set(fields))
+    radii = {}
+    for k in fields:
+        v = f.get(t, k, "turns", "number")
+        if v < MIN_TURN_RADIUS:
+            raise f.error(f"turns.{k}", f"{v:g} px is tighter than the car's minimum turning radius {MIN_TURN_RADIUS:.1f} px")
+        radii[k] = v
+    turns = Turns(**radii)
+
+    def inside(p: tuple[float, float], where: str) -> None:
+        if not (bounds[0] <= p[0] <= bounds[2] and bounds[1] <= p[1] <= bounds[3]):
+            raise f.error(where, f"point {list(p)} lies outside map.bounds {list(bounds)}")
+
+    used: dict[str, str] = {}
+
+    def claim(i: str, where: str) -> None:
+        if not i:
+            raise f.error(where, "id must not be empty")
+        if ":" in i or "@" in i:
+            raise f.error(where, f"id {i!r} must not contain ':' or '@'")
+        if i in used:
+            raise f.error(where, f"duplicate id {i!r} (already used by {used[i]})")
+        used[i] = where
+
+    junctions = []
+    for i, jt in enumerate(f.get(data, "junctions", "", "list", [])):
+        w = f"junctions[{i}]"
+        jt = f.table(jt, w)
+        f.known(jt, w, {"id", "at", "name"})
+        jid = f.get(jt, "id", w, "str")
+        claim(jid, f"{w}.id")
+        at = f.get(jt, "at", w, "point")
+        inside(at, f"{w}.at")
+        junctions.append(Junction(jid, at, name=f.get(jt, "name", w, "str", "")))
+
+    roundabout = None
+    if "roundabout" in data:
+        rt = f.get(data, "roundabout", "", "table")
+        f.known(rt, "roundabout", {"id", "name", "centre", "island_radius", "outer_radius", "lane_radius"})
+        rid = f.get(rt, "id", "roundabout", "str")
+        claim(rid, "roundabout.id")
+        centre = f.get(rt, "centre", "roundabout", "point")
+        inside(centre, "roundabout.centre")
+        ri = f.positive(rt, "island_radius", "roundabout")
+        ro = f.positive(rt, "outer_radius", "roundabout")
+        rl = f.positive(rt, "lane_radius", "roundabout")
+        if not ri < rl < ro:
+            raise f.error("roundabout.lane_radius", f"needs island_radius < lane_radius < outer_radius, got {ri:g}, {rl:g}, {ro:g}")
+        if rl < MIN_TURN_RADIUS:
+            raise f.error("roundabout.lane_radius", f"{rl:g} px is tighter than the car's minimum turning radius {MIN_TURN_RADIUS:.1f} px")
+        roundabout = Roundabout(rid, centre, ri, ro, rl, f.get(rt, "name", "roundabout", "str", "the roundabout"))
+
+    nodes = {j.id: j.at for j in junctions}
+    if roundabout is not None:
+        nodes[roundabout.id] = roundabout.centre
+
+    streets, segments = [], []
+    street_list = f.get(data, "streets", "", "list")
+    if not street_list:
+        raise f.error("streets", "a map needs at least one street")
+    for i, st in enumerate(street_list):
+        w = f"streets[{i}]"
+        st = f.table(st, w)
+        f.known(st, w, {"id", "name", "segments"})
+        sid = f.get(st, "id", w, "str")
+        claim(sid, f"{w}.id")
+        sname = f.get(st, "name", w, "str")
+        seg_ids = []
+        seg_list = f.get(st, "segments", w, "list")
+        if not seg_list:
+            raise f.error(f"{w}.segments", "a street needs at least one segment")
+        for k, sg in enumerate(seg_list):
+            ws = f"{w}.segments[{k}]"
+            sg = f.table(sg, ws)
+            f.known(sg, ws, {"id", "from", "to"})
+            gid = f.get(sg, "id", ws, "str")
+            claim(gid, f"{ws}.id")
+            ends = []
+            for key in ("from", "to"):
+                if key not in sg:
+                    raise f.error(f"{ws}.{key}", "missing required field (a node id or [x, y])")
+                v = sg[key]
+                if isinstance(v, str):
+                    if v not in nodes:
+                        raise f.error(f"{ws}.{key}", f"unknown node {v!r}; known nodes: {sorted(nodes)}")
+                    ends.append((v, nodes[v]))
+                else:
+                    p = f.point(v, f"{ws}.{key}")
+                    inside(p, f"{ws}.{key}")
+                    ends.append((f"{gid}@{key}", p))
+            (n0, p0), (n1, p1) = ends
+            if math.hypot(p1[0] - p0[0], p1[1] - p0[1]) < 1e-6:
+                raise f.error(ws, f"segment {gid!r} has zero length")
+            segments.append(Segment(gid, sid, sname, n0, n1, p0, p1))
+            seg_ids.append(gid)
+        streets.append(Street(sid, sname, tuple(seg_ids)))
+
+    ambiguous = None
+    if "ambiguous_area" in data:
+        at = f.get(data, "ambiguous_area", "", "table")
+        f.known(at, "ambiguous_area", {"junction", "rect"})
+        jid = f.get(at, "junction", "ambiguous_area", "str")
+        if jid not in {j.id for j in junctions}:
+            raise f.error("ambiguous_area.junction", f"unknown junction {jid!r}; known junctions: {sorted(j.id for j in junctions)}")
+        r = f.get(at, "rect", "ambiguous_area", "list")
+        if len(r) != 4 or not all(isinstance(c, (int, float)) and not isinstance(c, bool) for c in r) or not (r[0] < r[2] and r[1] < r[3]):
+            raise f.error("ambiguous_area.rect", f"expected [xmin, ymin, xmax, ymax] with xmin < xmax, ymin < ymax; got {r!r}")
+        ambiguous = AmbiguousArea(jid, tuple(float(c) for c in r))
+
+    try:
+        return RoadMap(
+            name=name, bounds=bounds, lane_width=lane_width, corner_radius=corner_radius, turns=turns,
+            junctions=junctions, roundabout=roundabout, streets=streets, segments=segments,
+            ambiguous_area=ambiguous, source=source,
+        )
+    except MapGeometryError as e:
+        raise MapFileError(str(e)) from None
+
+
+@functools.lru_cache(maxsize=1)
+def _default_map() -> RoadMap:
+    data, source = read_toml(shipped_path(DEFAULT_MAP))
+    return parse_map(data, source)
+
+
+def load_map(path: Optional[PathLike] = None) -> RoadMap:
+    """Load a map file; None = the shipped Warsaw map (loaded once per process, shared)."""
+    if path is None:
+        return _default_map()
+    data, source = read_toml(path)
+    return parse_map(data, source)
