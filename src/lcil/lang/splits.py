@@ -72,7 +72,8 @@ class LanguageConfig:
 DEFAULT_CONFIG = LanguageConfig()
 
 HELD_OUT_CATEGORIES = ("object", "adjective")
-"""Categories a held-out word may come from (thesis: object words or adjectives)."""
+"""Categories a held-out word may come from (thesis: object words or adjectives), where
+the grammar declares them."""
 
 
 def _config(config: LanguageConfig | None) -> LanguageConfig:
@@ -97,13 +98,17 @@ def held_out_words(collection: str, config: LanguageConfig | None = None) -> lis
                 f"held-out words for {collection} ({', '.join(default)})"
             )
         words = default[:chosen]
+    elif isinstance(chosen, str):
+        raise HeldOutWordError(f"held_out[{collection!r}] must be a list of words or an int, "
+                               f"got the string {chosen!r}")
     else:
         words = [str(w).lower() for w in chosen]
     vocab = set(g.vocabulary(g.collection_behaviors(collection)))
     for w in words:
         if w not in vocab:
             raise HeldOutWordError(f"held-out word {w!r} is not in the {collection} vocabulary")
-        if g.category_of[w] not in HELD_OUT_CATEGORIES:
+        restricted = any(c in g.categories for c in HELD_OUT_CATEGORIES)
+        if restricted and g.category_of[w] not in HELD_OUT_CATEGORIES:
             raise HeldOutWordError(
                 f"held-out word {w!r} is a {g.category_of[w]} word; held-out words must be "
                 f"{' or '.join(HELD_OUT_CATEGORIES)} words"
