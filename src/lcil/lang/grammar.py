@@ -169,9 +169,15 @@ class Grammar:
         """Ids of the behaviours whose sentences belong to a language collection."""
         ids = [b.id for b in self.behaviors.values() if b.collection == collection]
         if not ids:
+            hint = ""
+            owners = {b.collection for b in self.behaviors.values()
+                      if b.id.split("/")[0] == collection}
+            if owners:
+                hint = (f" (behaviours named {collection}/... count with the "
+                        f"{' / '.join(sorted(owners))} language collection)")
             raise UnknownCollectionError(
                 f"unknown language collection {collection!r}; "
-                f"collections of {self.path}: {', '.join(self.collections)}"
+                f"collections of {Path(self.path).name}: {', '.join(self.collections)}{hint}"
             )
         return ids
 
