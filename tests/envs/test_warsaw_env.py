@@ -9,7 +9,7 @@ from gymnasium.utils.env_checker import check_env
 
 import lcil
 from lcil.behaviors import BEHAVIORS, UnknownBehaviorError
-from lcil.envs.warsaw import InvalidActionError, InvalidInstructionError, WarsawEnv
+from lcil.envs.warsaw import InvalidActionError, InvalidInstructionError, WarsawEnv, _WindowProjector
 from lcil.expert import Expert
 from lcil.sim.features import FeatureError, custom
 from lcil.sim.traffic import NPCSpec
@@ -24,6 +24,7 @@ def _speed_heading(states, roadmap):
     ["pose", "beams", _speed_heading, custom(_speed_heading, low=[0, -1, -1], high=[20, 1, 1])],
     ids=["pose", "beams", "callable", "callable-declared"],
 )
+@pytest.mark.filterwarnings("ignore:.*Box observation space m.* value is -?infinity")  # inferred bounds
 def test_check_env(features):
     env = gymnasium.make("lcil/Warsaw-v0", features=features).unwrapped
     assert isinstance(env, WarsawEnv)
@@ -84,6 +85,41 @@ def test_expert_reaches_success(bid):
     assert info["route_progress"] == pytest.approx(1.0)
     assert np.all((np.array(progress) >= 0) & (np.array(progress) <= 1))
     assert total == pytest.approx(100 * (1.0 - progress[0]), abs=1e-3)
+
+
+def test_env_episode_equals_batched_rollout():
+    """The env and lcil.sim.rollout simulate the same car: same states, same ending step."""
+    from lcil.sim.rollout import rollout
+
+    bid = "multi/roundabout_first_exit"
+    env = WarsawEnv(behavior=bid)
+    expert = Expert(BEHAVIORS[bid], env.roadmap)
+    obs, _ = env.reset(seed=11)
+    states = [env.car_state]
+    np.testing.assert_array_equal(states[0], obs["state"])
+    while True:
+        obs, _, term, trunc, info = env.step(expert.act(env.car_state[None])[0])
+        if term or trunc:
+            break
+        states.append(env.car_state)
+    ro = rollout(expert.act, states[0][None], BEHAVIORS[bid], roadmap=env.roadmap)
+    assert ro.outcome[0] == info["outcome"] == "success"
+    np.testing.assert_array_equal(ro.states[0], np.array(states))
+    np.testing.assert_array_equal(ro.final_states[0], env.car_state)
+    assert ro.progress[0] == info["route_progress"]
+
+
+def test_window_projector_matches_reference_path():
+    rng = np.random.default_rng(0)
+    env = WarsawEnv()
+    for bid in BEHAVIORS:
+        path = env.path_for(bid)
+        proj = _WindowProjector(path)
+        s0 = rng.uniform(-5, path.length + 5, 300)
+        xy = path.pose_at(np.clip(s0 + rng.uniform(-30, 30, 300), 0, None), rng.uniform(-70, 70, 300))[:, :2]
+        want = path.project(xy, near_s=s0)[0]
+        got = np.array([proj.arc_length(float(x), float(y), float(s)) for (x, y), s in zip(xy, s0)])
+        np.testing.assert_array_equal(got, want)
 
 
 def test_instruction_default_option_and_sampler():

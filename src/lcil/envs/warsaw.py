@@ -63,7 +63,9 @@ or "timeout").
   callable `f(states (N, 4), roadmap) -> (N, K)`.
 * `behavior`: the behaviour id used when `reset` gets none; None (default) draws one of
   `lcil.BEHAVIORS` uniformly per episode.
-* `max_steps`: step limit (default 2000, ≈ 2× the longest expert demonstration).
+* `max_steps`: step limit; None (default) uses `lcil.sim.rollout.default_max_steps` of the
+  episode's route (the route at 2 px/step plus 100 steps, ≈ 2× what the expert needs),
+  the same limit batched rollouts use.
 * `traffic`: NPC cars (`lcil.sim.traffic`): None (default, none), an int n (n random
   NPCs per episode) or a list of `NPCSpec`/dicts `{"behavior", "speed", "start"}`.
 * `instruction_sampler`: `f(behavior, rng) -> str` giving an episode's instruction when
@@ -94,11 +96,10 @@ from lcil.sim.dynamics import step as dynamics_step
 from lcil.sim.features import FeatureFunction, make_features
 from lcil.sim.mapfile import load_map
 from lcil.sim.road import RoadMap
-from lcil.sim.route import ReferencePath
+from lcil.sim.rollout import default_max_steps
+from lcil.sim.route import SPACING, WINDOW_AHEAD, WINDOW_BACK, ReferencePath
 from lcil.sim.traffic import Traffic, TrafficSpec, parse_traffic, random_specs
 
-#: Default step limit: the longest behaviours take ≈ 1200 expert steps.
-DEFAULT_MAX_STEPS = 2000
 #: Reward scale: a completed route earns ≈ PROGRESS_REWARD.
 PROGRESS_REWARD = 100.0
 #: Penalty (reward units) on the step the car leaves the road/map or hits an NPC.
@@ -116,6 +117,43 @@ class InvalidInstructionError(ValueError):
     """An instruction is empty, too long or uses characters outside the Text space's charset."""
 
 
+class _WindowProjector:
+    """`ReferencePath.project(xy, near_s)` for one car, in plain floats.
+
+    Same window, same formulas in the same order, so the same arc length bit for bit (a
+    test checks it), at a fraction of the cost of numpy's per-call overhead for N = 1.
+    """
+
+    def __init__(self, path: ReferencePath) -> None:
+        pts = np.asarray(path.points, dtype=np.float64)
+        seg = np.diff(pts, axis=0)
+        len2 = np.maximum((seg**2).sum(axis=1), 1e-12)
+        self._pieces = list(zip(pts[:-1, 0].tolist(), pts[:-1, 1].tolist(), seg[:, 0].tolist(), seg[:, 1].tolist(), len2.tolist()))
+        self._s = np.asarray(path.s, dtype=np.float64).tolist()
+        self._last_i = len(self._s) - 2  # as ReferencePath._index
+        self._last_piece = len(self._pieces) - 1
+
+    def arc_length(self, x: float, y: float, near_s: float) -> float:
+        i0 = min(int(near_s * (1.0 / SPACING)), self._last_i)
+        lo = max(i0 - WINDOW_BACK, 0)
+        hi = min(i0 + WINDOW_AHEAD, self._last_piece) + 1
+        best, bj, bt = math.inf, lo, 0.0
+        pieces = self._pieces
+        for j in range(lo, hi):
+            px, py, dx, dy, l2 = pieces[j]
+            rx, ry = x - px, y - py
+            t = (rx * dx + ry * dy) / l2
+            t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
+            ex, ey = rx - t * dx, ry - t * dy
+            d = ex * ex + ey * ey
+            if d < best:  # strict: the first minimum, as argmin
+                best, bj, bt = d, j, t
+        s = self._s
+        if bt >= 1.0:
+            return s[bj + 1]
+        return s[bj] + bt * (s[bj + 1] - s[bj])
+
+
 class WarsawEnv(gym.Env):
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 30}
 
@@ -124,7 +162,7 @@ class WarsawEnv(gym.Env):
         render_mode: Optional[str] = None,
         features: Union[str, FeatureFunction, Callable] = "pose",
         behavior: Optional[str] = None,
-        max_steps: int = DEFAULT_MAX_STEPS,
+        max_steps: Optional[int] = None,
         traffic: TrafficSpec = None,
         instruction_sampler: Optional[Callable[[Behavior, np.random.Generator], str]] = None,
         max_instruction_length: int = 256,
@@ -133,13 +171,13 @@ class WarsawEnv(gym.Env):
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
-        if int(max_steps) < 1:
-            raise ValueError(f"max_steps must be >= 1, got {max_steps}")
+        if max_steps is not None and int(max_steps) < 1:
+            raise ValueError(f"max_steps must be >= 1 or None, got {max_steps}")
         self.render_mode = render_mode
         self.roadmap = roadmap if isinstance(roadmap, RoadMap) else load_map(roadmap)
         self.features = make_features(features)
         self.default_behavior = None if behavior is None else get_behavior(behavior).id
-        self.max_steps = int(max_steps)
+        self.max_steps = None if max_steps is None else int(max_steps)
         self._traffic_spec = parse_traffic(traffic)
         if not isinstance(self._traffic_spec, int):
             for spec in self._traffic_spec:
@@ -159,20 +197,26 @@ class WarsawEnv(gym.Env):
         self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
         self._charset_set = frozenset(self.charset)
         self._max_len = int(max_instruction_length)
-        xmin, ymin, xmax, ymax = (float(b) for b in self.roadmap.bounds)
-        self._map_box = (xmin, ymin, xmax, ymax)
 
         self._paths: dict[str, ReferencePath] = {}  # per behaviour id, built once
+        self._projectors: dict[str, _WindowProjector] = {}
+        self._projector: Optional[_WindowProjector] = None
+        self._length = 1.0  # px, this episode's route length
         self._view = None
         self._window = None
         # Episode state (set by reset).
         self.behavior: Optional[Behavior] = None
         self.instruction: str = ""
-        self._s = np.zeros((1, 4), np.float32)
-        self._a = np.zeros((1, 2), np.float32)  # reused action buffer
+        # The car is simulated in float64 and seen in float32, as in lcil.sim.rollout, so an
+        # episode here and a batched rollout from the same start agree bit for bit.
+        self._s = np.zeros((1, 4))
+        self._s32 = np.zeros((1, 4), np.float32)
+        self._a32 = np.zeros((1, 2), np.float32)  # reused action buffers
+        self._a64 = np.zeros((1, 2))
         self._t = 0
+        self._limit = 1  # this episode's step limit
         self._progress = 0.0
-        self._arc = np.zeros(1)  # px along the reference path
+        self._arc = 0.0  # px along the reference path
         self._traffic = Traffic.empty()
 
     # -- helpers -------------------------------------------------------------------------
@@ -187,7 +231,7 @@ class WarsawEnv(gym.Env):
     @property
     def car_state(self) -> np.ndarray:
         """The raw state ⟨x, y, θ, v⟩ (4,) float32, whatever the features."""
-        return self._s[0].copy()
+        return self._s32[0].copy()
 
     @property
     def path(self) -> Optional[ReferencePath]:
@@ -207,7 +251,7 @@ class WarsawEnv(gym.Env):
         return text
 
     def _obs(self) -> dict[str, Any]:
-        f = self.features(self._s, self.roadmap)
+        f = self.features(self._s32, self.roadmap)
         if f.shape != (1, self._low.shape[0]):
             raise ValueError(
                 f"feature function {self.features.name!r} returned shape {f.shape}, expected (1, {self._low.shape[0]})"
@@ -219,6 +263,7 @@ class WarsawEnv(gym.Env):
 
     def reset(self, *, seed: Optional[int] = None, options: Optional[dict[str, Any]] = None):
         super().reset(seed=seed)
+        self.behavior = None  # until this reset succeeds, step() refuses to run
         options = dict(options or {})
         unknown = sorted(set(options) - set(_OPTION_KEYS))
         if unknown:
@@ -228,37 +273,43 @@ class WarsawEnv(gym.Env):
         if bid is None:
             ids = list(BEHAVIORS)
             bid = ids[int(rng.integers(len(ids)))]
-        self.behavior = get_behavior(bid)
-        path = self.path_for(self.behavior.id)
+        behavior = get_behavior(bid)
+        path = self.path_for(behavior.id)
 
-        self._s = np.asarray(sample_starts(self.behavior, 1, rng), dtype=np.float32).reshape(1, 4).copy()
+        self._s32 = np.asarray(sample_starts(behavior, 1, rng), dtype=np.float32).reshape(1, 4).copy()
+        self._s = self._s32.astype(np.float64)
+        self._limit = default_max_steps(path) if self.max_steps is None else self.max_steps
         text = options.get("instruction")
         if text is None:
             text = (
-                self.instruction_sampler(self.behavior, rng)
-                if self.instruction_sampler is not None
-                else self.behavior.description
+                self.instruction_sampler(behavior, rng) if self.instruction_sampler is not None else behavior.description
             )
         self.instruction = self._check_instruction(text)
 
         n_or_specs = self._traffic_spec
         if isinstance(n_or_specs, int):
             specs = (
-                random_specs(n_or_specs, rng, list(BEHAVIORS), self.path_for, self._s[0, :2].astype(np.float64))
+                random_specs(n_or_specs, rng, list(BEHAVIORS), self.path_for, self._s[0, :2])
                 if n_or_specs
                 else ()
             )
         else:
             specs = n_or_specs
-        self._traffic = Traffic.build(specs, self.path_for, self.max_steps + 1) if specs else Traffic.empty()
+        self._traffic = Traffic.build(specs, self.path_for, self._limit + 1) if specs else Traffic.empty()
 
         self._t = 0
-        self._arc = path.project(self._s[:, :2].astype(np.float64))[0]  # (1,) px along the path
-        self._progress = min(max(float(self._arc[0]) / path.length, 0.0), 1.0)
+        self._arc = float(path.project(self._s[:, :2])[0][0])  # px along the path (global search)
+        self._length = float(path.length)
+        self._progress = min(max(self._arc / self._length, 0.0), 1.0)
+        proj = self._projectors.get(behavior.id)
+        if proj is None:
+            proj = self._projectors[behavior.id] = _WindowProjector(path)
+        self._projector = proj
+        self.behavior = behavior
         info = {
-            "behavior": self.behavior.id,
+            "behavior": behavior.id,
             "route_progress": self._progress,
-            "on_road": bool(self.roadmap.on_road(self._s[:, :2].astype(np.float64))[0]),
+            "on_road": bool(self.roadmap.on_road(self._s[:, :2])[0]),
             "success": False,
             "collision": False,
             "outcome": None,
@@ -272,43 +323,44 @@ class WarsawEnv(gym.Env):
     def step(self, action):
         if self.behavior is None:
             raise RuntimeError("WarsawEnv.step called before reset")
-        a = self._a
+        a = self._a32
         try:
             if np.shape(action) not in ((2,), (1, 2)):  # a scalar would broadcast silently
                 raise ValueError
-            a[0] = action  # casts to float32
+            a[0] = action  # rounds to float32, as a policy's output in a rollout
         except (ValueError, TypeError) as e:
             raise InvalidActionError(f"action must be 2 numbers ⟨acceleration, steering⟩, got {action!r}") from e
         if not (math.isfinite(a[0, 0]) and math.isfinite(a[0, 1])):
             raise InvalidActionError(f"action must be finite, got {a[0].tolist()}")
-        s = self._s = dynamics_step(self._s, a)
+        self._a64[:] = a
+        s = self._s = dynamics_step(self._s, self._a64)
+        self._s32[:] = s
         self._t += 1
-        x, y = float(s[0, 0]), float(s[0, 1])
-        xmin, ymin, xmax, ymax = self._map_box
-        xy = s[:, :2].astype(np.float64)
-        in_map = xmin <= x <= xmax and ymin <= y <= ymax
-        on_road = in_map and bool(self.roadmap.on_road(xy)[0])
-        path = self.path_for(self.behavior.id)
-        # Windowed projection around the last arc length: cheaper than a global one, and it
-        # cannot jump to a distant part of a route that passes near itself.
-        self._arc[0] = path.project(xy, near_s=self._arc)[0][0]
-        progress = min(max(float(self._arc[0]) / path.length, 0.0), 1.0)
-        success = on_road and progress >= 1.0
+        xy = s[:, :2]
+        # on_road is False off the map too.
+        on_road = bool(self.roadmap.on_road(xy)[0])
+        # Windowed projection around the last arc length (as in lcil.sim.rollout): cheaper
+        # than a global one, and it cannot jump to a part of the route that passes nearby.
+        arc = self._arc = self._projector.arc_length(float(s[0, 0]), float(s[0, 1]), self._arc)
+        progress = min(max(arc / self._length, 0.0), 1.0)
         collision = self._traffic.collides(xy[0], self._t)
+        # Same order as lcil.sim.rollout: completing the route wins over being off the road.
+        success = not collision and arc >= self._length - 1e-9
+        off_road = not success and not on_road
 
         reward = PROGRESS_REWARD * (progress - self._progress)
-        if not on_road:
+        if off_road:
             reward -= FAILURE_PENALTY
         if collision:
             reward -= FAILURE_PENALTY
         self._progress = progress
-        terminated = success or not on_road or collision
-        truncated = not terminated and self._t >= self.max_steps
-        if success:
-            outcome = "success"
-        elif collision:
+        terminated = success or off_road or collision
+        truncated = not terminated and self._t >= self._limit
+        if collision:
             outcome = "collision"
-        elif not on_road:
+        elif success:
+            outcome = "success"
+        elif off_road:
             outcome = "off_road"
         elif truncated:
             outcome = "timeout"
@@ -318,7 +370,7 @@ class WarsawEnv(gym.Env):
             "behavior": self.behavior.id,
             "route_progress": progress,
             "on_road": on_road,
-            "success": success,
+            "success": bool(success),
             "collision": collision,
             "outcome": outcome,
         }
