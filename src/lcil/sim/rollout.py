@@ -78,8 +78,14 @@ def rollout(
     behavior,
     max_steps: Optional[int] = None,
     roadmap: Optional[RoadMap] = None,
+    pass_ids: bool = False,
 ) -> Rollout:
-    """Drive N cars from `starts` (N, 4) along `behavior`'s route with `act`; see the module docstring."""
+    """Drive N cars from `starts` (N, 4) along `behavior`'s route with `act`; see the module docstring.
+
+    With `pass_ids=True`, `act(states, ids)` also receives the (B,) int64 indices into
+    `starts` of the running cars, for policies that differ per car (one instruction or one
+    seed per car; `lcil.evaluate.closed_loop`).
+    """
     path = ReferencePath.for_behavior(behavior, roadmap)
     roadmap = path.roadmap
     starts = np.asarray(starts, dtype=np.float64)
@@ -106,7 +112,7 @@ def rollout(
         if len(ids) == 0:
             break
         obs = state.astype(np.float32)
-        a = np.asarray(act(obs))
+        a = np.asarray(act(obs, ids) if pass_ids else act(obs))
         if a.shape != (len(ids), 2):
             raise PolicyOutputError(f"policy returned actions of shape {a.shape} for {len(ids)} cars; expected ({len(ids)}, 2)")
         a = a.astype(np.float32, copy=False)
