@@ -33,7 +33,8 @@ def test_check_env(features):
     assert env.observation_space.contains(obs)
 
 
-def test_check_env_with_rendering_and_traffic():
+def test_check_env_with_rendering_and_traffic(monkeypatch):
+    monkeypatch.setenv("SDL_VIDEODRIVER", "dummy")  # check_env also opens a render_mode="human" copy
     env = gymnasium.make("lcil/Warsaw-v0", render_mode="rgb_array", traffic=3, frame_width=240).unwrapped
     check_env(env)
 
@@ -141,6 +142,18 @@ def test_instruction_default_option_and_sampler():
     assert o1["instruction"].startswith("sentence ")
 
 
+def test_every_grammar_sentence_fits_the_text_space():
+    from lcil import lang
+
+    env = WarsawEnv()
+    space = env.observation_space["instruction"]
+    for bid in BEHAVIORS:
+        for split in ("train", "test", "new_word"):
+            for text in lang.sentences(bid, split, seed=0):
+                assert space.contains(text), (bid, text)
+    assert space.contains("Skręć w Marszałkowską")
+
+
 def test_random_behaviour_per_episode_is_seeded():
     env = WarsawEnv()
     got = [env.reset(seed=s)[1]["behavior"] for s in range(30)]
@@ -231,7 +244,7 @@ def test_bad_inputs():
         WarsawEnv(render_mode="ascii")
     env = WarsawEnv()
     with pytest.raises(InvalidInstructionError, match="outside the charset"):
-        env.reset(seed=0, options={"instruction": "skręć w lewo"})
+        env.reset(seed=0, options={"instruction": "turn left ✓"})
     with pytest.raises(InvalidInstructionError, match="1..256"):
         env.reset(seed=0, options={"instruction": ""})
     with pytest.raises(RuntimeError, match="before reset"):

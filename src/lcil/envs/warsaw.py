@@ -104,8 +104,9 @@ from lcil.sim.traffic import Traffic, TrafficSpec, parse_traffic, random_specs
 PROGRESS_REWARD = 100.0
 #: Penalty (reward units) on the step the car leaves the road/map or hits an NPC.
 FAILURE_PENALTY = 10.0
-#: Characters an instruction may use, beyond those of the behaviours' descriptions.
-BASE_CHARSET = string.ascii_letters + string.digits + " ,.;:'\"!?-()/&"
+#: Characters an instruction may use, beyond those of the behaviours' descriptions: the
+#: grammar's sentences, free text, and Polish street names (the tokenizer folds diacritics).
+BASE_CHARSET = string.ascii_letters + string.digits + " ,.;:'\"!?-()/&" + "ąćęłńóśźżĄĆĘŁŃÓŚŹŻ"
 _OPTION_KEYS = ("behavior", "instruction")
 
 

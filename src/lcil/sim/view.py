@@ -170,9 +170,15 @@ class HumanWindow:
             raise ImportError('render_mode="human" needs pygame: pip install "lcil[render]"') from e
         h, w = frame.shape[:2]
         if self._screen is None or self._screen.get_size() != (w, h):
-            pygame.display.init()
-            pygame.display.set_caption(self.title)
-            self._screen = pygame.display.set_mode((w, h))
+            try:
+                pygame.display.init()
+                pygame.display.set_caption(self.title)
+                self._screen = pygame.display.set_mode((w, h))
+            except pygame.error as e:
+                raise RuntimeError(
+                    f'render_mode="human" could not open a window ({e}); on a machine without a display '
+                    'set SDL_VIDEODRIVER=dummy, or use render_mode="rgb_array"'
+                ) from e
             self._clock = pygame.time.Clock()
         pygame.event.pump()
         pygame.surfarray.blit_array(self._screen, np.ascontiguousarray(frame.transpose(1, 0, 2)))
