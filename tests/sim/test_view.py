@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from lcil.sim.mapfile import load_map
-from lcil.sim.view import EGO, GRASS, NPC, ROAD, ROUTE, HumanWindow, MapView, background
+from lcil.sim.view import DIVIDER, EGO, GRASS, NPC, ROAD, ROUTE, HumanWindow, MapView, background
 
 
 @pytest.fixture(scope="module")
@@ -29,8 +29,14 @@ def test_background_matches_on_road(view):
     cols = rng.integers(0, view.width, 200)
     xy = view.origin + (np.stack([cols, rows], 1) + 0.5) / view.scale
     on = np.asarray(rm.on_road(xy))
-    np.testing.assert_array_equal(np.all(bg[rows, cols] == ROAD, axis=-1), on)
+    road_px = np.all(bg[rows, cols] == ROAD, axis=-1) | np.all(bg[rows, cols] == DIVIDER, axis=-1)
+    np.testing.assert_array_equal(road_px, on)
     np.testing.assert_array_equal(np.all(bg[rows, cols] == GRASS, axis=-1), ~on)
+    # Dashed centrelines are painted on the road only.
+    div = np.all(bg == DIVIDER, axis=-1)
+    assert div.any()
+    r, c = np.nonzero(div)
+    assert np.all(rm.on_road(view.origin + (np.stack([c, r], 1) + 0.5) / view.scale))
 
 
 def test_frame_shows_the_car_where_it_is(view):

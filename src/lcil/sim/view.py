@@ -3,6 +3,7 @@
 `MapView` turns map coordinates (px, x right, y down the screen) into frame pixels at a
 fixed scale and draws, on a cached background of the road network:
 
+* dashed street centrelines (between the two lanes of each segment),
 * the current behaviour's reference path (a thin yellow line),
 * NPC cars (blue) and the ego car (red), as `CAR_LENGTH` × `CAR_WIDTH` rectangles
   oriented by θ, with a lighter front quarter so the heading reads at a glance.
@@ -38,6 +39,9 @@ EGO = np.array([220, 40, 40], np.uint8)
 EGO_FRONT = np.array([255, 175, 175], np.uint8)
 NPC = np.array([50, 110, 220], np.uint8)
 NPC_FRONT = np.array([170, 200, 255], np.uint8)
+DIVIDER = np.array([205, 205, 205], np.uint8)
+#: Dash and gap of the painted street centrelines (map px).
+DASH = 24.0
 
 # Background rasters by (id(roadmap), width): (weakref to the map, raster).
 _BACKGROUNDS: dict[tuple[int, int], tuple[Any, np.ndarray]] = {}
@@ -55,6 +59,20 @@ def _road_raster(roadmap: "RoadMap", width: int, height: int, scale: float) -> n
         xy = np.stack(np.broadcast_arrays(xs[None, :], ys[:, None]), axis=-1).reshape(-1, 2)
         road = np.asarray(roadmap.on_road(xy)).reshape(len(rows), width)
         out[r0 : r0 + len(rows)] = np.where(road[..., None], ROAD, GRASS)
+    # Dashed centrelines between the two lanes of every street segment.
+    for seg in getattr(roadmap, "segments", {}).values():
+        line = getattr(seg, "centreline", None)
+        if line is None:
+            continue
+        a, b = np.asarray(line, dtype=np.float64)
+        length = float(np.hypot(*(b - a)))
+        d = np.arange(0.0, length, 0.5 / scale)  # every half frame pixel
+        d = d[(d % (2 * DASH)) < DASH]
+        pts = a + (b - a) * (d / max(length, 1e-9))[:, None]
+        c = np.floor((pts[:, 0] - xmin) * scale).astype(np.intp)
+        r = np.floor((pts[:, 1] - ymin) * scale).astype(np.intp)
+        keep = (c >= 0) & (c < width) & (r >= 0) & (r < height)
+        out[r[keep], c[keep]] = DIVIDER
     return out
 
 
