@@ -93,7 +93,7 @@ from gymnasium import spaces
 from lcil.behaviors import BEHAVIORS, Behavior, get_behavior
 from lcil.expert import sample_starts
 from lcil.sim.dynamics import step as dynamics_step
-from lcil.sim.features import FeatureFunction, make_features
+from lcil.sim.features import FeatureError, FeatureFunction, make_features
 from lcil.sim.mapfile import load_map
 from lcil.sim.road import RoadMap
 from lcil.sim.rollout import default_max_steps
@@ -254,7 +254,7 @@ class WarsawEnv(gym.Env):
     def _obs(self) -> dict[str, Any]:
         f = self.features(self._s32, self.roadmap)
         if f.shape != (1, self._low.shape[0]):
-            raise ValueError(
+            raise FeatureError(
                 f"feature function {self.features.name!r} returned shape {f.shape}, expected (1, {self._low.shape[0]})"
             )
         state = np.minimum(np.maximum(f[0], self._low), self._high)
