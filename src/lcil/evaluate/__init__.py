@@ -3,3 +3,15 @@
 Kept import-light (no torch here): import the submodule you need, e.g.
 `from lcil.evaluate.bleu import sentence_bleu, corpus_bleu`.
 """
+
+
+def __getattr__(name: str):
+    # `lcil.evaluate.closed_loop(policy, behavior, n_episodes, seed)` without importing the
+    # submodule first (it loads the map and behaviours, so it stays lazy). The name is the
+    # submodule, which is callable (it calls its function `closed_loop`), so the package
+    # attribute means the same thing whichever way it was first imported.
+    if name == "closed_loop":
+        import importlib
+
+        return importlib.import_module("lcil.evaluate.closed_loop")
+    raise AttributeError(f"module 'lcil.evaluate' has no attribute {name!r}")

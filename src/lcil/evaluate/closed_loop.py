@@ -1,0 +1,253 @@
+"""# Closed-loop evaluation: let a policy drive, then ask the route verifier
+
+```python
+policy = lcil.Policy.load_all("runs/demo")            # every seed at once
+res = lcil.evaluate.closed_loop(policy, "multi/left_at_krucza", n_episodes=50, seed=0)
+res.success_rate, res.following_rate, res.failures    # 0.86, 0.94, {"off_road": 7, ...}
+```
+
+`closed_loop(policy, behavior, n_episodes, seed, sentences=None)` draws `n_episodes`
+starts from the thesis's start distribution (`lcil.expert.sample_starts`, a random
+stream of its own, so these starts are not the demonstrations' starts), gives each
+episode an instruction, drives every episode — and, for an all-seeds policy
+(`Policy.load_all`), every seed — in **one** batched `lcil.sim.rollout.rollout`, and
+judges each car with `lcil.evaluate.verifier`. Every seed drives the same starts with the
+same instructions, so seeds and algorithms are compared on identical episodes.
+
+## Instructions
+
+`sentences=None` picks them from the policy's kind of conditioning:
+
+| policy | what it is given |
+|---|---|
+| EL-CIL, L-CIL (and f) | the behaviour's sentences of `split` ("test" or "new_word", drawn with the run's `data_seed`, so exactly the sentences of its offline T and N sets), cycled over the episodes |
+| CIL | the behaviour id (an unseen behaviour gets CIL's unused one-hot slot) |
+| BC, the expert, any other policy | nothing it reads (the expert ignores the sentences) |
+
+Pass `sentences` (one per episode, or one for all) to give other instructions — for a CIL
+policy they are behaviour ids. The language-sensitivity check of the report gives each
+start another behaviour's instruction this way (`lcil.evaluate.closed_loop_report`).
+
+## Policies
+
+Anything with `act(states (B, 4), sentences) -> (B, 2)` (a `lcil.Policy` of one seed, the
+`lcil.expert.Expert`, a hand-written policy), an all-seeds `lcil.Policy`
+(`act -> (S, B, 2)`), or a plain function `act(states) -> (B, 2)`.
+"""
+
+from __future__ import annotations
+
+import sys
+import types
+import zlib
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from lcil.behaviors import Behavior, get_behavior
+from lcil.evaluate.intervals import Interval, seed_interval, wilson
+from lcil.evaluate.verifier import FAILURE_KINDS, EpisodeOutcome, Verifier, VerifierConfig
+from lcil.sim.road import RoadMap
+from lcil.sim.rollout import rollout
+
+SENTENCE_KINDS = ("test", "new_word")
+"""Sentence splits closed-loop tables report (seen-word test sentences, new-word ones)."""
+
+_EVAL_STREAM = 0xC105ED
+"""Third word of the start stream's seed: keeps evaluation starts off the demonstrations'."""
+
+
+class ClosedLoopInputError(ValueError):
+    """Bad arguments to `closed_loop` (episode count, sentence count, starts' shape, split)."""
+
+
+@dataclass
+class ClosedLoopResult:
+    """What `closed_loop` measured: per seed and episode outcomes, and their summaries."""
+
+    behavior: str
+    """behaviour id"""
+    seeds: list[int]
+    """training seeds of the policy, in row order ([0] for a single policy or the expert)"""
+    outcomes: list[list[EpisodeOutcome]]
+    """[seed row][episode] verdicts of the verifier"""
+    starts: np.ndarray
+    """(n, 4) float32 start states (the same for every seed)"""
+    instructions: list[str] | None
+    """(n,) what each episode was told (sentences or behaviour ids); None when nothing"""
+    split: str | None = None
+    """"test" / "new_word" when the sentences came from that split, else None"""
+    trajectories: list[list[np.ndarray]] | None = None
+    """[seed row][episode] (T, 4) states driven, when asked for (`keep_trajectories`)"""
+    time_limit: int = 0
+    """steps allowed"""
+
+    # -- per episode ----------------------------------------------------------------------
+    @property
+    def n_episodes(self) -> int:
+        return len(self.starts)
+
+    @property
+    def success(self) -> np.ndarray:
+        """(S, n) bool"""
+        return np.array([[o.success for o in row] for row in self.outcomes], dtype=bool).reshape(len(self.seeds), -1)
+
+    @property
+    def following(self) -> np.ndarray:
+        """(S, n) bool: the instructed branch taken at every decision point"""
+        return np.array([[o.followed for o in row] for row in self.outcomes], dtype=bool).reshape(len(self.seeds), -1)
+
+    # -- summaries ------------------------------------------------------------------------
+    @property
+    def success_rate(self) -> float:
+        """Share of all episodes (every seed) that succeeded."""
+        return float(self.success.mean()) if self.success.size else float("nan")
+
+    @property
+    def following_rate(self) -> float:
+        """Share of all episodes (every seed) that followed the instruction."""
+        return float(self.following.mean()) if self.following.size else float("nan")
+
+    @property
+    def failures(self) -> dict[str, int]:
+        """Count of failed episodes by kind (every kind listed, zeros included)."""
+        counts = {k: 0 for k in FAILURE_KINDS}
+        for row in self.outcomes:
+            for o in row:
+                if o.failure is not None:
+                    counts[o.failure] += 1
+        return counts
+
+    def per_seed(self, what: str = "success") -> np.ndarray:
+        """(S,) rate of each seed; `what` is "success" or "following"."""
+        return {"success": self.success, "following": self.following}[what].mean(axis=1)
+
+    def interval_episodes(self, what: str = "success") -> Interval:
+        """Wilson 95% interval over all episodes of all seeds pooled."""
+        m = {"success": self.success, "following": self.following}[what]
+        return wilson(int(m.sum()), int(m.size))
+
+    def interval_seeds(self, what: str = "success") -> Interval:
+        """Student-t 95% interval of the per-seed rates (NaN ends with one seed)."""
+        return seed_interval(self.per_seed(what))
+
+
+# -- the policy as a rollout function ----------------------------------------------------
+
+
+def _conditioning(policy) -> str:
+    """"none" | "behavior" | "sentence" | "passthrough" (hand-written policies, the expert)."""
+    model = getattr(policy, "model", None)
+    cond = getattr(model, "conditioning", None)
+    return cond if cond in ("none", "behavior", "sentence") else "passthrough"
+
+
+def _seeds(policy) -> tuple[list[int], bool]:
+    seeds = list(getattr(policy, "seeds", None) or [0])
+    return seeds, bool(getattr(policy, "all_seeds", False))
+
+
+def default_instructions(policy, behavior: Behavior, n: int, split: str = "test") -> tuple[list[str] | None, str | None]:
+    """The instructions `closed_loop` gives when none are passed, and their split."""
+    cond = _conditioning(policy)
+    if cond == "behavior":
+        return [behavior.id] * n, None
+    if cond != "sentence":
+        return None, None
+    if split not in SENTENCE_KINDS:
+        raise ClosedLoopInputError(f"split must be one of {SENTENCE_KINDS}, got {split!r}")
+    from lcil.lang import sentences as split_sentences
+
+    data_seed = int(getattr(policy, "config", {}).get("data_seed", 0))
+    pool = list(split_sentences(behavior.id, split, seed=data_seed))
+    return [pool[i % len(pool)] for i in range(n)], split
+
+
+def _act_fn(policy, instructions: list[str] | None, n: int, n_rows: int, all_seeds: bool):
+    """act(states, ids) for `rollout(pass_ids=True)`: car id = row * n + episode."""
+    act = policy.act if hasattr(policy, "act") else policy
+    takes_sentences = hasattr(policy, "act")
+    instr = np.asarray(instructions, dtype=object) if instructions is not None else None
+    cond = _conditioning(policy)
+
+    def fn(states: np.ndarray, ids: np.ndarray) -> np.ndarray:
+        episode = ids % n
+        arg = None if instr is None or cond == "none" else list(instr[episode])
+        out = np.asarray(act(states, arg) if takes_sentences else act(states))
+        if all_seeds:  # (S, B, 2): each car reads its own seed's row
+            return out[ids // n, np.arange(len(ids))]
+        return out
+
+    return fn
+
+
+def closed_loop(
+    policy,
+    behavior: Behavior | str,
+    n_episodes: int,
+    seed: int,
+    sentences: Sequence[str] | str | None = None,
+    *,
+    split: str = "test",
+    starts: np.ndarray | None = None,
+    max_steps: int | None = None,
+    roadmap: RoadMap | None = None,
+    config: VerifierConfig = VerifierConfig(),
+    keep_trajectories: bool = False,
+) -> ClosedLoopResult:
+    """Drive `n_episodes` episodes of `behavior` with `policy` (every seed) and verify them.
+
+    `seed` picks the starts (or pass `starts`, (n, 4)); `sentences` the instructions (see
+    the module docstring); `split` which sentences the default draws. `max_steps`
+    defaults to the verifier's time limit. `keep_trajectories` keeps each car's states
+    for figures.
+    """
+    b = get_behavior(behavior)
+    if starts is None:
+        if int(n_episodes) < 1:
+            raise ClosedLoopInputError(f"n_episodes must be >= 1, got {n_episodes}")
+        from lcil.expert import sample_starts
+
+        rng = np.random.default_rng([int(seed), zlib.crc32(b.id.encode()), _EVAL_STREAM])
+        starts = sample_starts(b, int(n_episodes), rng, roadmap)
+    starts = np.asarray(starts, dtype=np.float32)
+    if starts.ndim != 2 or starts.shape[1] != 4 or len(starts) < 1:
+        raise ClosedLoopInputError(f"starts must have shape (n >= 1, 4), got {starts.shape}")
+    n = len(starts)
+    used_split: str | None = None
+    if sentences is None:
+        instructions, used_split = default_instructions(policy, b, n, split)
+    elif isinstance(sentences, str):
+        instructions = [sentences] * n
+    else:
+        instructions = list(sentences)
+        if len(instructions) != n:
+            raise ClosedLoopInputError(f"{len(instructions)} sentences for {n} episodes: pass one per episode or one for all")
+    seeds, all_seeds = _seeds(policy)
+    rows = len(seeds) if all_seeds else 1
+    if not all_seeds:
+        seeds = seeds[:1]
+    verifier = Verifier(b, roadmap, config)
+    limit = verifier.time_limit if max_steps is None else int(max_steps)
+    res = rollout(_act_fn(policy, instructions, n, rows, all_seeds), np.tile(starts, (rows, 1)), b,
+                  max_steps=limit, roadmap=verifier.roadmap, pass_ids=True)
+    verdicts = verifier.verify(res)
+    outcomes = [verdicts[r * n : (r + 1) * n] for r in range(rows)]
+    trajectories = [res.states[r * n : (r + 1) * n] for r in range(rows)] if keep_trajectories else None
+    return ClosedLoopResult(b.id, seeds, outcomes, starts, instructions, used_split, trajectories, limit)
+
+
+class _CallableModule(types.ModuleType):
+    """`lcil.evaluate.closed_loop(...)` works even where the name is bound to this module.
+
+    Importing the submodule `lcil.evaluate.closed_loop` binds that name on the package to
+    the module, shadowing the function the issue's API names; calling the module calls
+    the function.
+    """
+
+    def __call__(self, *args, **kwargs) -> ClosedLoopResult:
+        return closed_loop(*args, **kwargs)
+
+
+sys.modules[__name__].__class__ = _CallableModule
