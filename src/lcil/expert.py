@@ -32,13 +32,14 @@ behaviours do not share their starts and the same seed gives bit-identical traje
 
 from __future__ import annotations
 
+import contextlib
 import os
 import tempfile
 import time
 import zlib
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Optional, Sequence, Union
+from typing import Callable, Optional, Sequence, Union
 
 import numpy as np
 
@@ -187,6 +188,25 @@ def demonstrate(behavior: Union[Behavior, str], n: int, seed: int = 0,
 # -- files ---------------------------------------------------------------------------------
 
 
+@contextlib.contextmanager
+def atomic_write(path: Union[str, os.PathLike]):
+    """Yield a temp path beside `path`; on success it replaces `path` (never half-written)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp" + path.suffix, dir=path.parent)
+    os.close(fd)
+    try:
+        yield tmp
+        mask = os.umask(0)
+        os.umask(mask)
+        os.chmod(tmp, 0o666 & ~mask)  # mkstemp makes 0600; give what open() would
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
 def save_demonstrations(path: Union[str, os.PathLike], trajectories: Sequence[Trajectory], **meta) -> Path:
     """Write trajectories to one compressed .npz, atomically (temp file + os.replace).
 
@@ -206,15 +226,9 @@ def save_demonstrations(path: Union[str, os.PathLike], trajectories: Sequence[Tr
     }
     for k, v in meta.items():
         arrays[f"meta_{k}"] = np.asarray(v)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
+    with atomic_write(path) as tmp:
+        with open(tmp, "wb") as f:
             np.savez_compressed(f, **arrays)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
     return path
 
 
@@ -235,11 +249,12 @@ def demonstration_file(out_dir: Union[str, os.PathLike], behavior_id: str) -> Pa
 
 
 def write_world(out_dir: Union[str, os.PathLike], n: int = 100, seed: int = 0, plot: bool = True,
-                per_behavior_plot: int = 5) -> dict:
+                per_behavior_plot: int = 5, log: Optional[Callable[[str], None]] = None) -> dict:
     """The thesis's demonstration set (every behaviour × n) as .npz files, plus `map.png`.
 
     Returns a summary: per behaviour id, the file, the number of trajectories and their
     mean / min / max length (steps); `seconds` the generation time; `map` the figure.
+    `log` (e.g. print) gets one line per behaviour and one per written figure.
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -258,10 +273,18 @@ def write_world(out_dir: Union[str, os.PathLike], n: int = 100, seed: int = 0, p
             "max_length": int(lengths.max()) if len(trajs) else 0,
         }
         shown[bid] = trajs[:per_behavior_plot]
+        if log is not None:
+            r = summary["behaviors"][bid]
+            log(f"{bid:32s} {r['n']:4d} trajectories, length mean {r['mean_length']:6.1f} "
+                f"[{r['min_length']}, {r['max_length']}] steps -> {f}")
+    if log is not None:
+        log(f"generated {sum(len(t) for t in generated.values())} trajectories in {summary['seconds']:.2f} s")
     if plot:
         from lcil.sim.plot import plot_routes
 
         summary["map"] = str(plot_routes(shown, out / "map.png"))
+        if log is not None:
+            log(f"map: {summary['map']}")
     return summary
 
 

@@ -18,10 +18,10 @@ Every arc is at least as wide as the map file's radii, which the loader keeps ab
 car's minimum turning radius (≈ 86.6 px). A route that ends at a dead end or at the map
 edge stops `END_MARGIN` px before it, so a car completes it while still on the road.
 
-`project` / `progress` find the nearest point of the path: globally (a k-d tree over the
-samples, then the two neighbouring pieces) or, given `near_s` (the previous arc length of
-each car), in a window around it, which is cheaper and cannot jump to a distant part of a
-path that comes close to itself.
+`project` / `progress` find the nearest point of the path: globally (exactly, against
+every line and arc of the path at once) or, given `near_s` (each car's previous arc
+length), on the sampled polyline in a window around it, which cannot jump to a distant
+part of a path that comes close to itself.
 """
 
 from __future__ import annotations
@@ -31,7 +31,6 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Optional, Union
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from lcil.sim.dynamics import wrap_angle
 from lcil.sim.road import Lane, RoadMap
@@ -226,7 +225,26 @@ class ReferencePath:
         self._seg = seg
         self._seg_len2 = np.maximum((seg**2).sum(axis=1), 1e-12)
         self._seg_heading = np.arctan2(seg[:, 0], seg[:, 1])
-        self._tree = cKDTree(pts)
+        self._px, self._py = pts[:-1, 0].copy(), pts[:-1, 1].copy()
+        self._dx, self._dy = seg[:, 0].copy(), seg[:, 1].copy()
+        self._cos_h, self._sin_h = np.cos(self._seg_heading), np.sin(self._seg_heading)
+        self._s_next = s[1:].copy()
+        self._s_this = s[:-1].copy()
+        # Exact pieces, for the global projection.
+        lines = [(i, p) for i, p in enumerate(pieces) if isinstance(p, _Line)]
+        arcs = [(i, p) for i, p in enumerate(pieces) if isinstance(p, _Arc)]
+        self._l_p0 = np.array([p.p0 for _, p in lines]).reshape(-1, 2)
+        self._l_d = np.array([(p.p1 - p.p0) / p.length for _, p in lines]).reshape(-1, 2)
+        self._l_len = np.array([p.length for _, p in lines])
+        self._l_s0 = np.array([starts[i] for i, _ in lines])
+        self._l_h = np.arctan2(self._l_d[:, 0], self._l_d[:, 1])
+        self._a_c = np.array([p.centre for _, p in arcs]).reshape(-1, 2)
+        self._a_r = np.array([p.radius for _, p in arcs])
+        self._a_th0 = np.array([p.theta0 for _, p in arcs])
+        self._a_sw = np.array([abs(p.sweep) for _, p in arcs])
+        self._a_sign = np.array([1.0 if p.sweep > 0 else -1.0 for _, p in arcs])
+        self._a_s0 = np.array([starts[i] for i, _ in arcs])
+        self._last_line = len(lines) - 1 if lines and lines[-1][0] == len(pieces) - 1 else -1
         self.node_spans: dict[str, tuple[float, float]] = {}
         for nid in nodes:
             node = roadmap.nodes[nid]
@@ -299,41 +317,81 @@ class ReferencePath:
     def _index(self, s: np.ndarray) -> np.ndarray:
         return np.minimum((np.asarray(s) * (1.0 / SPACING)).astype(np.intp), len(self.s) - 2)
 
-    def _project_on(self, xy: np.ndarray, seg: np.ndarray):
-        """Nearest point on candidate pieces seg (N, K) of the polyline."""
-        p0 = self.points[seg]  # (N, K, 2)
-        d = self._seg[seg]
-        rx, ry = xy[:, 0:1] - p0[..., 0], xy[:, 1:2] - p0[..., 1]
-        t = np.clip((rx * d[..., 0] + ry * d[..., 1]) / self._seg_len2[seg], 0.0, 1.0)
-        ex, ey = rx - t * d[..., 0], ry - t * d[..., 1]
+    def _project_window(self, xy: np.ndarray, near_s: np.ndarray):
+        """Nearest point on the polyline pieces around each car's previous arc length."""
+        m = len(self.s) - 1  # number of polyline pieces
+        i0 = self._index(near_s)
+        seg = np.clip(i0[:, None] + np.arange(-WINDOW_BACK, WINDOW_AHEAD + 1), 0, m - 1)
+        dx, dy = self._dx[seg], self._dy[seg]
+        rx, ry = xy[:, 0:1] - self._px[seg], xy[:, 1:2] - self._py[seg]
+        t = np.clip((rx * dx + ry * dy) / self._seg_len2[seg], 0.0, 1.0)
+        ex, ey = rx - t * dx, ry - t * dy
         k = np.argmin(ex * ex + ey * ey, axis=1)
         rows = np.arange(len(xy))
         j = seg[rows, k]
         tt = t[rows, k]
-        s = self.s[j] + tt * (self.s[j + 1] - self.s[j])
-        s = np.where(tt >= 1.0, self.s[j + 1], s)
-        h = self._seg_heading[j]
+        s = self._s_this[j] + tt * (self._s_next[j] - self._s_this[j])
+        s = np.where(tt >= 1.0, self._s_next[j], s)
         # Lateral offset: positive to the left of the path (dynamics convention).
-        lat = (rx[rows, k] * np.cos(h) - ry[rows, k] * np.sin(h))
-        return s, lat, h
+        lat = rx[rows, k] * self._cos_h[j] - ry[rows, k] * self._sin_h[j]
+        return s, lat, self._seg_heading[j]
+
+    def _project_exact(self, xy: np.ndarray):
+        """Nearest point on the exact lines and arcs of the path (all of them)."""
+        qx, qy = xy[:, 0:1], xy[:, 1:2]
+        # Lines.
+        rx, ry = qx - self._l_p0[:, 0], qy - self._l_p0[:, 1]
+        t = np.clip(rx * self._l_d[:, 0] + ry * self._l_d[:, 1], 0.0, self._l_len)
+        lx, ly = self._l_p0[:, 0] + t * self._l_d[:, 0], self._l_p0[:, 1] + t * self._l_d[:, 1]
+        d_l = (qx - lx) ** 2 + (qy - ly) ** 2
+        # Arcs: the angle of the point around the centre, clamped to the arc's sweep.
+        sg, r = self._a_sign, self._a_r
+        wx, wy = qx - self._a_c[:, 0], qy - self._a_c[:, 1]
+        th = np.arctan2(sg * wy, -sg * wx)  # heading whose arc point lies towards q
+        delta = (sg * (th - self._a_th0)) % (2 * math.pi)
+        over = delta - self._a_sw
+        delta = np.where(over <= 0, delta, np.where(over < 2 * math.pi - delta, self._a_sw, 0.0))
+        th = self._a_th0 + sg * delta
+        ax = self._a_c[:, 0] - sg * r * np.cos(th)  # p = c - sign·r·left(θ), as _Arc
+        ay = self._a_c[:, 1] + sg * r * np.sin(th)
+        d_a = (qx - ax) ** 2 + (qy - ay) ** 2
+        nl = d_l.shape[1]
+        k = np.argmin(np.concatenate([d_l, d_a], axis=1), axis=1)
+        rows = np.arange(len(xy))
+        is_line = k < nl
+        kl, ka = np.minimum(k, nl - 1) if nl else k, np.maximum(k - nl, 0)
+        if nl:
+            s_line = self._l_s0[kl] + t[rows, kl]
+            if self._last_line >= 0:  # exactly the length at the far end
+                s_line = np.where((kl == self._last_line) & (t[rows, kl] >= self._l_len[kl]), self.length, s_line)
+        else:
+            s_line = np.zeros(len(xy))
+        if len(r):
+            s_arc = self._a_s0[ka] + delta[rows, ka] * r[ka]
+            h_arc, px_a, py_a = th[rows, ka], ax[rows, ka], ay[rows, ka]
+        else:
+            s_arc = h_arc = px_a = py_a = np.zeros(len(xy))
+        s = np.where(is_line, s_line, s_arc)
+        h = np.where(is_line, self._l_h[kl] if nl else 0.0, h_arc)
+        px = np.where(is_line, lx[rows, kl] if nl else 0.0, px_a)
+        py = np.where(is_line, ly[rows, kl] if nl else 0.0, py_a)
+        h = np.asarray(wrap_angle(h))
+        lat = (xy[:, 0] - px) * np.cos(h) - (xy[:, 1] - py) * np.sin(h)
+        return np.minimum(s, self.length), lat, h
 
     def project(self, xy: np.ndarray, near_s: Optional[np.ndarray] = None):
         """Nearest path point per point (N, 2): (s (N,) px, lateral (N,) px, heading (N,) rad).
 
-        `lateral` > 0 means the point is to the left of the path. With `near_s` (N,) (each
-        car's previous arc length) the search looks only `WINDOW_BACK` samples behind and
-        `WINDOW_AHEAD` ahead of it; without, it is global.
+        `lateral` > 0 means the point is to the left of the path. Without `near_s` the
+        search is global and exact (every line and arc of the path). With `near_s` (N,)
+        (each car's previous arc length) it looks only at the sampled polyline from
+        `WINDOW_BACK` samples behind to `WINDOW_AHEAD` ahead (≤ 0.01 px from the exact
+        answer at `SPACING` = 2 px), which cannot jump to another part of the path.
         """
         xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
-        m = len(self.s) - 1  # number of polyline pieces
         if near_s is None:
-            _, i = self._tree.query(xy)
-            i = np.asarray(i, dtype=np.intp).reshape(-1)
-            seg = np.stack([np.maximum(i - 1, 0), np.minimum(i, m - 1)], axis=1)
-        else:
-            i0 = self._index(np.asarray(near_s, dtype=np.float64).reshape(-1))
-            seg = np.clip(i0[:, None] + np.arange(-WINDOW_BACK, WINDOW_AHEAD + 1), 0, m - 1)
-        return self._project_on(xy, seg)
+            return self._project_exact(xy)
+        return self._project_window(xy, np.asarray(near_s, dtype=np.float64).reshape(-1))
 
     def progress(self, xy: np.ndarray, near_s: Optional[np.ndarray] = None) -> np.ndarray:
         """(N,) fraction of the path completed, in [0, 1]; exactly 1.0 once past its end."""
