@@ -32,5 +32,17 @@ def lang_stats(
     typer.echo(lang_stats_report(as_json=json, seed=seed, grammar=grammar))
 
 
+@app.command()
+def world(
+    out: str = typer.Option(..., help="Output folder: <collection>/<name>.npz per behaviour, and map.png."),
+    n: int = typer.Option(100, min=1, help="Demonstrations per behaviour (the thesis: 100)."),
+    seed: int = typer.Option(0, help="Seed of the starts; the same seed gives the same files."),
+) -> None:
+    """Generate the thesis's demonstration set (9 behaviours × n) and draw the map with the expert's routes."""
+    from lcil.expert import write_world
+
+    write_world(out, n=n, seed=seed, log=typer.echo)
+
+
 if __name__ == "__main__":  # pragma: no cover
     app()
