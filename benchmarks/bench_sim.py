@@ -7,8 +7,9 @@ Run: `.venv/bin/python benchmarks/bench_sim.py [--quick]` (highway-env comes wit
 What it measures (best of `--repeats` timings each, since the CPU may be shared):
 
 * (a) batched dynamics: `lcil.sim.dynamics.step` on N cars (car-steps/s), and the full
-  batched rollout step (dynamics + `RoadMap.on_road` + `ReferencePath.progress`) on N cars
-  replaying the states of an expert rollout, so positions are realistic;
+  batched rollout step (dynamics + `RoadMap.on_road` + windowed route progress, as in
+  `lcil.sim.rollout`) on N cars replaying the states of an expert rollout, so positions
+  are realistic;
 * (b) single env: `gymnasium.make("lcil/Warsaw-v0")` steps/s, replaying expert actions
   recorded beforehand (resets included, expert excluded), and HighwayEnv `roundabout-v0`
   steps/s with random actions, quoted as a ratio;
@@ -86,12 +87,18 @@ def bench_rollout_step(n_cars: int, repeats: int) -> dict:
     S = np.stack([s[:T] for s in ro.states], axis=1)  # (T, N, 4)
     A = np.stack([a[:T] for a in ro.actions], axis=1)  # (T, N, 2)
 
+    S = S.astype(np.float64)  # rollout simulates in float64
+    s_prev0 = path.project(S[0, :, :2])[0]
+
     def run():
+        s_prev = s_prev0
         for t in range(T):
-            s = step(S[t], A[t])
-            xy = s[:, :2].astype(np.float64)
+            s = step(S[t], A[t].astype(np.float64))
+            xy = s[:, :2]
             roadmap.on_road(xy)
-            path.progress(xy)
+            # Windowed progress around each car's last arc length, as lcil.sim.rollout does.
+            s_prev = path.project(xy, near_s=s_prev)[0]
+            np.clip(s_prev / path.length, 0.0, 1.0)
 
     dt = best_time(run, repeats)
     return {"n_cars": n_cars, "n_steps": T, "seconds": dt, "car_steps_per_s": n_cars * T / dt}
