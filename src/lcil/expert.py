@@ -313,18 +313,24 @@ def approach_states(trajectories: Sequence[Trajectory], lane: str, distance: flo
     return np.asarray(rows, dtype=np.float32)
 
 
+#: Resolution of ⟨x, y, θ, v⟩ in `approach_overlap` (px, px, rad, px/step): ranges
+#: narrower than this (cars converged onto the lane centre) count as this wide.
+STATE_RESOLUTION = (1.0, 1.0, 0.01, 0.05)
+
+
 def approach_overlap(trajectories_by_behavior: dict[str, Sequence[Trajectory]], lane: str = "alley_east:W",
                      distance: float = 150.0, folds: int = 5, seed: int = 0,
-                     roadmap: Optional[RoadMap] = None) -> dict:
+                     roadmap: Optional[RoadMap] = None,
+                     resolution: Sequence[float] = STATE_RESOLUTION) -> dict:
     """How alike the behaviours' states are where they cross a line before a junction.
 
     For each behaviour, the states ⟨x, y, θ, v⟩ at the first step past the line
     (`approach_states`). Returns `ranges` {behaviour: (4, 2) min/max}, `range_overlap`
-    (4,) per dimension, |intersection| / |union| of the behaviours' ranges (1 = the same
-    range), and the `folds`-fold cross-validated accuracy of two classifiers that try to
-    tell the behaviour from the state (`accuracy_logistic`, `accuracy_knn`, 15
-    neighbours), next to `chance` = 1 / number of behaviours. Overlapping distributions
-    give accuracies near chance.
+    (4,) per dimension, |intersection| / |union| of the behaviours' ranges, each widened
+    by `resolution` / 2 on both sides (1 = the same range), and the `folds`-fold
+    cross-validated accuracy of two classifiers that try to tell the behaviour from the
+    state (`accuracy_logistic`, `accuracy_knn`, 15 neighbours), next to `chance` = 1 /
+    number of behaviours. Overlapping distributions give accuracies near chance.
     """
     from sklearn.linear_model import LogisticRegression
     from sklearn.model_selection import StratifiedKFold, cross_val_score
@@ -337,12 +343,12 @@ def approach_overlap(trajectories_by_behavior: dict[str, Sequence[Trajectory]], 
     X = np.concatenate(xs)
     y = np.concatenate([np.full(len(x), i) for i, x in enumerate(xs)])
     ranges = {b: np.stack([x.min(0), x.max(0)], axis=1) for b, x in zip(names, xs)}
-    lo = np.max([r[:, 0] for r in ranges.values()], axis=0)
-    hi = np.min([r[:, 1] for r in ranges.values()], axis=0)
-    ulo = np.min([r[:, 0] for r in ranges.values()], axis=0)
-    uhi = np.max([r[:, 1] for r in ranges.values()], axis=0)
-    width = uhi - ulo
-    overlap = np.where(width > 0, np.maximum(hi - lo, 0.0) / np.where(width > 0, width, 1.0), 1.0)
+    pad = np.asarray(resolution, dtype=np.float64) / 2
+    lo = np.max([r[:, 0] for r in ranges.values()], axis=0) - pad
+    hi = np.min([r[:, 1] for r in ranges.values()], axis=0) + pad
+    ulo = np.min([r[:, 0] for r in ranges.values()], axis=0) - pad
+    uhi = np.max([r[:, 1] for r in ranges.values()], axis=0) + pad
+    overlap = np.maximum(hi - lo, 0.0) / (uhi - ulo)
     cv = StratifiedKFold(n_splits=folds, shuffle=True, random_state=seed)
     logit = make_pipeline(StandardScaler(), LogisticRegression(max_iter=1000))
     knn = make_pipeline(StandardScaler(), KNeighborsClassifier(n_neighbors=15))

@@ -385,8 +385,9 @@ class ReferencePath:
         `lateral` > 0 means the point is to the left of the path. Without `near_s` the
         search is global and exact (every line and arc of the path). With `near_s` (N,)
         (each car's previous arc length) it looks only at the sampled polyline from
-        `WINDOW_BACK` samples behind to `WINDOW_AHEAD` ahead (≤ 0.01 px from the exact
-        answer at `SPACING` = 2 px), which cannot jump to another part of the path.
+        `WINDOW_BACK` samples behind to `WINDOW_AHEAD` ahead, which cannot jump to another
+        part of the path; on a curve its s is off by up to |lateral| × SPACING / (2 × radius)
+        (0.2 px at 25 px beside a 120 px arc).
         """
         xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
         if near_s is None:

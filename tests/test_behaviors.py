@@ -1,0 +1,126 @@
+"""The nine behaviours as data (lcil.behaviors)."""
+
+import copy
+import tomllib
+
+import pytest
+
+import lcil
+from lcil.behaviors import (
+    BEHAVIORS,
+    Behavior,
+    UnknownBehaviorError,
+    _parse,
+    collection_behaviors,
+    get_behavior,
+    load_behaviors,
+)
+from lcil.sim.mapfile import MapFileError, load_map, shipped_path
+
+IDS = [
+    "multi/straight_to_roundabout",
+    "multi/right_at_krucza",
+    "multi/left_at_krucza",
+    "multi/uturn_at_krucza",
+    "multi/roundabout_first_exit",
+    "multi/roundabout_second_exit",
+    "composite/u_shape",
+    "composite/second_right",
+    "ambiguous/second_left",
+]
+
+
+def test_exactly_the_nine_ids_in_order():
+    assert list(BEHAVIORS) == IDS
+    assert lcil.BEHAVIORS is BEHAVIORS
+    assert all(isinstance(b, Behavior) and b.id == i for i, b in BEHAVIORS.items())
+    assert [b.id for b in collection_behaviors("multi")] == IDS[:6]
+    assert [b.id for b in collection_behaviors("composite")] == IDS[6:8]
+    assert [b.id for b in collection_behaviors("ambiguous")] == IDS[8:]
+    assert all(b.description for b in BEHAVIORS.values())
+
+
+def test_behaviors_are_read_only():
+    with pytest.raises(TypeError):
+        BEHAVIORS["multi/new"] = BEHAVIORS[IDS[0]]
+    with pytest.raises(AttributeError):
+        BEHAVIORS[IDS[0]].route = ()
+
+
+def test_unknown_id_lists_the_valid_ones():
+    with pytest.raises(UnknownBehaviorError) as e:
+        get_behavior("multi/turn_around")
+    assert isinstance(e.value, KeyError)
+    msg = str(e.value)
+    assert "multi/turn_around" in msg
+    for i in IDS:
+        assert i in msg
+    assert get_behavior(BEHAVIORS[IDS[1]]) is BEHAVIORS[IDS[1]]
+    with pytest.raises(ValueError, match="valid collections"):
+        collection_behaviors("mixed")
+
+
+def test_krucza_multis_share_their_approach_and_differ_at_the_junction():
+    four = IDS[:4]
+    assert len({BEHAVIORS[b].route[0] for b in four}) == 1
+    branches = [BEHAVIORS[b].decisions[0] for b in four]
+    assert {d.at for d in branches} == {"alley_krucza"}
+    assert [d.branch for d in branches] == ["straight", "right", "left", "uturn"]
+    exits = [BEHAVIORS[b].decisions[0] for b in IDS[4:6]]
+    assert [(d.at, d.branch, d.lane_out) for d in exits] == [
+        ("roundabout", "exit1", "marszalkowska_centre:N"), ("roundabout", "exit2", "alley_west:W")]
+
+
+def test_ambiguous_is_made_of_the_composites():
+    amb, right, ushape = (BEHAVIORS[i] for i in ("ambiguous/second_left", "composite/second_right", "composite/u_shape"))
+    assert amb.route[:2] == right.route[:2]  # the prefix of second_right
+    assert amb.route[-2:] == ushape.route[-2:]  # the suffix of u_shape
+    roadmap = load_map()
+    where = roadmap.ambiguous_area.junction
+    turns = {b.id: {d.at: d.branch for d in b.decisions}[where] for b in (amb, right, ushape)}
+    assert turns == {"ambiguous/second_left": "left", "composite/second_right": "right", "composite/u_shape": "left"}
+
+
+@pytest.fixture
+def data():
+    with open(shipped_path("behaviors.toml"), "rb") as f:
+        return tomllib.load(f)
+
+
+def bad(data, edit, field, problem):
+    d = copy.deepcopy(data)
+    edit(d)
+    with pytest.raises(MapFileError) as e:
+        _parse(d, "bad_behaviors.toml", load_map())
+    msg = str(e.value)
+    assert msg.startswith("bad_behaviors.toml: "), msg
+    assert field in msg and problem in msg, msg
+
+
+def test_malformed_behaviours_file(data):
+    bad(data, lambda d: d["behavior"][2]["route"].__setitem__(1, "krucza_mid:S"), "behavior[2].route[1]",
+        "unknown segment 'krucza_mid'")
+    bad(data, lambda d: d["behavior"][2]["route"].__setitem__(1, "krucza_south:E"), "behavior[2].route[1]",
+        "has no lane 'krucza_south:E'")
+    bad(data, lambda d: d["behavior"][0]["route"].__setitem__(1, "swietokrzyska_east:W"), "behavior[0].route[1]",
+        "does not start where")
+    bad(data, lambda d: d["behavior"][1]["decisions"][0].__setitem__("branch", "left"), "behavior[1].decisions[0].branch",
+        "goes 'right'")
+    bad(data, lambda d: d["behavior"][1]["decisions"][0].__setitem__("at", "roundabout"), "behavior[1].decisions[0].at",
+        "does not pass through")
+    bad(data, lambda d: d["behavior"][3].pop("description"), "behavior[3].description", "missing")
+    bad(data, lambda d: d["behavior"][3].__setitem__("collection", "other"), "behavior[3].collection", "unknown collection")
+    bad(data, lambda d: d["behavior"][4].__setitem__("route", "alley_centre:W"), "behavior[4].route", "expected a list")
+    bad(data, lambda d: d["behavior"][5].__setitem__("id", IDS[0]), "behavior[5].id", "duplicate")
+
+
+def test_load_behaviors_from_a_file(tmp_path):
+    text = shipped_path("behaviors.toml").read_text()
+    p = tmp_path / "mine.toml"
+    p.write_text(text + '\n[[behavior]]\nid = "multi/left_then_right"\ncollection = "multi"\n'
+                 'description = "turn left at krucza"\nroute = ["alley_east:W", "krucza_south:S", "krucza_far_south:S"]\n')
+    got = load_behaviors(p)
+    assert list(got)[-1] == "multi/left_then_right" and len(got) == 10
+    p.write_text(text.replace('route = ["alley_east:W", "krucza_centre:N"]', 'route = ["alley_east:W", "krucza_centre"]'))
+    with pytest.raises(MapFileError, match=r"mine\.toml: behavior\[1\]\.route\[1\]"):
+        load_behaviors(p)
