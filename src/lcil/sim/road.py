@@ -271,6 +271,7 @@ class RoadMap:
         self._check_junctions()
         self._build_shapes()
         self._raster: Optional[np.ndarray] = None
+        self._rays: Optional[tuple] = None
         self._path_cache: dict = {}
 
     # -- construction ------------------------------------------------------------------
@@ -552,12 +553,30 @@ class RoadMap:
             inside[inside] = self.on_road(xy[inside])
         return inside
 
+    def _ray_tables(self) -> tuple:
+        """Shapes rearranged so that a batch of rays meets all of them in a few matrix products."""
+        if getattr(self, "_rays", None) is None:
+            u = self._ru
+            n = np.stack([-u[:, 1], u[:, 0]], axis=1)
+            c = self._rc
+            # Columns: along-axis then lateral-axis coordinate of every rectangle.
+            axes = np.concatenate([u, n]).T  # (2, 2R)
+            offs = -np.concatenate([(c * u).sum(1), (c * n).sum(1)])  # (2R,)
+            # Rectangles grow by 1e-6 px so that a ray along an edge (a car exactly on a box
+            # edge or the map edge) stays inside, as on_road counts the boundary as road.
+            half = np.concatenate([self._rhl, self._rhw]) + 1e-6
+            disks = np.concatenate([self._pc, self._nc]).reshape(-1, 2)
+            r2 = np.concatenate([self._pr, self._nr]) ** 2
+            self._rays = (axes, offs, half, disks.T.copy(), (disks**2).sum(1) - r2, len(self._pr))
+        return self._rays
+
     def ray_distance(self, xy: np.ndarray, angles: np.ndarray, *, max_range: float = 500.0) -> np.ndarray:
         """(N, K) distance (px) from each point to the road edge along each absolute angle.
 
         `angles` is (N, K) or (K,) radians in the dynamics convention (direction
         (sin a, cos a)). A point off the road measures 0; no edge within `max_range` gives
-        `max_range`. Exact: each ray is intersected with every shape analytically.
+        `max_range`. Exact: each ray is intersected with every shape analytically (the
+        road is the union of intervals that chains from the car, cut at the first hole).
         """
         xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
         ang = np.asarray(angles, dtype=np.float64)
@@ -568,54 +587,45 @@ class RoadMap:
         k = ang.shape[1]
         out = np.zeros((n, k))
         on = self.on_road(xy)
-        if not on.any() or k == 0:
+        if k == 0 or not on.any():
             return out
+        axes, offs, half, dc, dc2, npos = self._ray_tables()
         o = np.repeat(xy[on], k, axis=0)  # (P, 2) ray origins
         a = ang[on].ravel()
         d = np.stack([np.sin(a), np.cos(a)], axis=1)
-        ox, oy, dx, dy = o[:, 0:1], o[:, 1:2], d[:, 0:1], d[:, 1:2]
-        # Rectangles: slab intervals in each rectangle's frame.
-        ux, uy = self._ru[:, 0], self._ru[:, 1]
-        rx, ry = ox - self._rc[:, 0], oy - self._rc[:, 1]
-        oa, ol = rx * ux + ry * uy, ry * ux - rx * uy
-        da, dl = dx * ux + dy * uy, dy * ux - dx * uy
-        da = np.where(np.abs(da) < 1e-12, 1e-12, da)
-        dl = np.where(np.abs(dl) < 1e-12, 1e-12, dl)
-        # Shapes grow by 1e-6 px so that a ray along an edge (a car exactly on a box edge or
-        # the map edge) stays inside, as on_road counts the boundary as road.
-        hl, hw = self._rhl + 1e-6, self._rhw + 1e-6
-        t1, t2 = (-hl - oa) / da, (hl - oa) / da
-        t3, t4 = (-hw - ol) / dl, (hw - ol) / dl
-        t_in = np.maximum(np.minimum(t1, t2), np.minimum(t3, t4))
-        t_out = np.minimum(np.maximum(t1, t2), np.maximum(t3, t4))
-        # Positive disks (the roundabout).
-        if len(self._pr):
-            qx, qy = ox - self._pc[:, 0], oy - self._pc[:, 1]
-            bb = qx * dx + qy * dy
-            disc = bb * bb - (qx * qx + qy * qy - self._pr**2)
-            sq = np.sqrt(np.maximum(disc, 0.0))
-            din = np.where(disc > 0, -bb - sq, np.inf)
-            dout = np.where(disc > 0, -bb + sq, -np.inf)
-            t_in = np.concatenate([t_in, din], axis=1)
-            t_out = np.concatenate([t_out, dout], axis=1)
-        ok = t_in <= t_out
-        t_in = np.where(ok, t_in, np.inf)
-        eps = 1e-6
+        # Rectangles: slab intervals on both axes of every rectangle at once.
+        po = o @ axes + offs
+        pd = d @ axes
+        pd[np.abs(pd) < 1e-12] = 1e-12
+        inv = 1.0 / pd
+        t1 = (-half - po) * inv
+        t2 = (half - po) * inv
+        lo, hi = np.minimum(t1, t2), np.maximum(t1, t2)
+        r = lo.shape[1] // 2
+        t_in = np.maximum(lo[:, :r], lo[:, r:])
+        t_out = np.minimum(hi[:, :r], hi[:, r:])
+        # Disks: |o + t d - c|^2 = r^2.
+        b = (o * d).sum(1)[:, None] - d @ dc
+        c2 = (o * o).sum(1)[:, None] - 2.0 * (o @ dc) + dc2
+        disc = b * b - c2
+        sq = np.sqrt(np.maximum(disc, 0.0))
+        ent, ext = -b - sq, -b + sq
+        if npos:
+            hit = disc[:, :npos] > 0
+            t_in = np.concatenate([t_in, np.where(hit, ent[:, :npos], np.inf)], axis=1)
+            t_out = np.concatenate([t_out, np.where(hit, ext[:, :npos], -np.inf)], axis=1)
+        t_in[t_in > t_out] = np.inf
         reach = np.zeros(len(o))
         for _ in range(t_in.shape[1]):  # the union of intervals that chains from t = 0
-            cover = (t_in <= reach[:, None] + eps) & (t_out > reach[:, None])
-            new = np.maximum(reach, np.where(cover, t_out, -np.inf).max(axis=1))
-            if np.array_equal(new, reach):
+            cover = (t_in <= reach[:, None] + 1e-6) & (t_out > reach[:, None])
+            cover &= (reach < max_range)[:, None]
+            if not cover.any():
                 break
-            reach = new
-        # Holes (island, kerb disks): the first entry ahead cuts the ray.
-        if len(self._nr):
-            qx, qy = ox - self._nc[:, 0], oy - self._nc[:, 1]
-            bb = qx * dx + qy * dy
-            disc = bb * bb - (qx * qx + qy * qy - self._nr**2)
-            ent = -bb - np.sqrt(np.maximum(disc, 0.0))
-            ent = np.where((disc > 1e-9) & (ent >= 0), ent, np.inf)
-            reach = np.minimum(reach, ent.min(axis=1))
+            reach = np.maximum(reach, np.where(cover, t_out, -np.inf).max(axis=1))
+        if disc.shape[1] > npos:  # holes (island, kerb disks): the first entry ahead cuts the ray
+            e = ent[:, npos:]
+            e = np.where((disc[:, npos:] > 1e-9) & (e >= 0), e, np.inf)
+            reach = np.minimum(reach, e.min(axis=1))
         out[on] = np.minimum(reach, max_range).reshape(-1, k)
         return out
 
