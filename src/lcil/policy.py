@@ -176,6 +176,33 @@ class Policy:
         return self._out(self.model.act(x, code).clamp(-1.0, 1.0)).astype(np.float32)
 
     @torch.no_grad()
+    def instructed(self, sentences: Sequence[str] | None):
+        """`act_rows(states (B, 4), rows (B,))`: `act` with each state's instruction
+        `sentences[rows[i]]`, encoded once here rather than at every call.
+
+        For closed loops, where each car keeps its instruction for a whole episode
+        (`lcil.evaluate.closed_loop`); the actions equal `act(states, [sentences[r] for r in rows])`.
+        """
+        cond, S = self.model.conditioning, self.model.n_seeds
+        code = None
+        if cond != "none" and sentences is None:
+            raise ValueError(f"{self.algo} needs its instructions (sentences or behaviour ids)")
+        if cond == "sentence":
+            table, rows_all = self._sentences(sentences)
+            r = self.model.encode(torch.arange(len(table.lengths), device=self.device).expand(S, -1), table)
+            code = r[:, rows_all]
+        elif cond == "behavior":
+            code, _ = self.model.code(self._behavior_slots(sentences).expand(S, -1), None)
+
+        @torch.no_grad()
+        def act_rows(states, rows) -> np.ndarray:
+            x = self._states(states)
+            c = None if code is None else code[:, torch.as_tensor(np.asarray(rows), dtype=torch.long, device=self.device)]
+            return self._out(self.model.act(x, c).clamp(-1.0, 1.0)).astype(np.float32)
+
+        return act_rows
+
+    @torch.no_grad()
     def embed(self, sentences: Sequence[str]) -> np.ndarray:
         """Sentence embeddings r `(B, gru_hidden)` (all seeds: `(S, B, gru_hidden)`)."""
         if self.model.conditioning != "sentence":

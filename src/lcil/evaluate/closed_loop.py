@@ -164,17 +164,19 @@ def default_instructions(policy, behavior: Behavior, n: int, split: str = "test"
     return [pool[i % len(pool)] for i in range(n)], split
 
 
-def _act_fn(policy, instructions: list[str] | None, n: int, n_rows: int, all_seeds: bool):
-    """act(states, ids) for `rollout(pass_ids=True)`: car id = row * n + episode."""
-    act = policy.act if hasattr(policy, "act") else policy
-    takes_sentences = hasattr(policy, "act")
-    instr = np.asarray(instructions, dtype=object) if instructions is not None else None
+def _act_fn(policy, instructions: list[str] | None, n: int, all_seeds: bool):
+    """act(states, ids) for `rollout(pass_ids=True)`: car id = seed row * n + episode."""
     cond = _conditioning(policy)
+    if hasattr(policy, "instructed"):  # lcil.Policy: each episode's instruction encoded once
+        act_rows = policy.instructed(instructions if cond != "none" else None)
+    elif hasattr(policy, "act"):
+        instr = np.asarray(instructions, dtype=object) if instructions is not None else None
+        act_rows = lambda s, rows: policy.act(s, None if instr is None else list(instr[rows]))  # noqa: E731
+    else:  # a plain function of the states
+        act_rows = lambda s, rows: policy(s)  # noqa: E731
 
     def fn(states: np.ndarray, ids: np.ndarray) -> np.ndarray:
-        episode = ids % n
-        arg = None if instr is None or cond == "none" else list(instr[episode])
-        out = np.asarray(act(states, arg) if takes_sentences else act(states))
+        out = np.asarray(act_rows(states, ids % n))
         if all_seeds:  # (S, B, 2): each car reads its own seed's row
             return out[ids // n, np.arange(len(ids))]
         return out
@@ -230,7 +232,7 @@ def closed_loop(
         seeds = seeds[:1]
     verifier = Verifier(b, roadmap, config)
     limit = verifier.time_limit if max_steps is None else int(max_steps)
-    res = rollout(_act_fn(policy, instructions, n, rows, all_seeds), np.tile(starts, (rows, 1)), b,
+    res = rollout(_act_fn(policy, instructions, n, all_seeds), np.tile(starts, (rows, 1)), b,
                   max_steps=limit, roadmap=verifier.roadmap, pass_ids=True)
     verdicts = verifier.verify(res)
     outcomes = [verdicts[r * n : (r + 1) * n] for r in range(rows)]
