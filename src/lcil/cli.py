@@ -20,6 +20,20 @@ def main() -> None:
     """Language-conditional imitation learning on a Monicar-style car in central Warsaw."""
 
 
+@app.command()
+def reproduce(
+    preset: str = typer.Option("quick", help="quick (default, ~10 min on 2 CPU cores), thesis, or smoke."),
+    out: str = typer.Option(None, help="Output folder (default runs/<preset>); re-running resumes."),
+    device: str = typer.Option("auto", help="cpu, cuda or auto."),
+    seeds: int = typer.Option(None, help="Override the preset's seeds per algorithm (BC gets half)."),
+) -> None:
+    """Train the thesis's experiment grid, then write Table 8.1, Figures 6–17 and report.md."""
+    from lcil.experiments import reproduce as _reproduce
+
+    path = _reproduce(preset=preset, out=out, device=device, seeds=seeds)
+    typer.echo(f"report: {path}")
+
+
 @app.command("lang-stats")
 def lang_stats(
     json: bool = typer.Option(False, "--json", help="Print the statistics as JSON."),

@@ -36,6 +36,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import os
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -465,3 +466,337 @@ def read_offline(records: Sequence[RunRecord]) -> OfflineResults:
                     pass
             bleu[rec.spec.algo] = sets
     return OfflineResults(curves, finals, bleu)
+
+
+# --- sentence embeddings (Figs. 13–14) ---------------------------------------------
+
+EMBEDDING_ALGOS: tuple[str, ...] = ("elcil", "lcil", "elcil-f", "lcil-f")
+"""The algorithms with a sentence encoder, in Figures 13–14's order."""
+
+
+@dataclass
+class EmbeddingResults:
+    """Test-sentence embeddings of the composite-ambiguous runs."""
+
+    points: dict[str, np.ndarray]
+    """algo → (N, 2) t-SNE of seed 0's embeddings."""
+    labels: dict[str, list[str]]
+    """algo → behaviour id of each sentence."""
+    distances: dict[str, dict[str, np.ndarray]]
+    """algo → training behaviour id → (seeds,) mean distance of the ambiguous sentences to
+    that behaviour's centroid (32-d embedding space)."""
+
+
+def _test_sentences(dataset, splits: Sequence[str]) -> tuple[list[str], list[str]]:
+    """Distinct sentences of `splits` and the behaviour of each."""
+    sents, labels = [], []
+    for name in splits:
+        if name not in dataset.splits:
+            continue
+        for i in dataset.splits[name].sentence_ids().tolist():
+            sents.append(dataset.sentences[i])
+            labels.append(dataset.behaviors[dataset.sentence_behavior[i]])
+    return sents, labels
+
+
+def read_embeddings(records: Sequence[RunRecord], ambiguous: str = "ambiguous/second_left") -> EmbeddingResults:
+    """Embed the composite test sentences and the ambiguous test sentences with every seed of
+    each language-conditioned composite-ambiguous run; t-SNE seed 0's."""
+    from lcil.data import Dataset
+    from lcil.evaluate.tsne import centroid_distances, tsne_2d
+    from lcil.policy import Policy
+
+    res = EmbeddingResults({}, {}, {})
+    for rec in records:
+        if rec.spec.algo not in EMBEDDING_ALGOS or rec.spec.train_experiment != "composite-ambiguous":
+            continue
+        dataset = Dataset.load(rec.dir / "dataset.pt")
+        sents, labels = _test_sentences(dataset, ("confusion_test", "test"))
+        emb = np.asarray(Policy.load_all(rec.dir).embed(sents))  # (S, N, 32)
+        res.points[rec.spec.algo] = tsne_2d(emb[0], seed=0)
+        res.labels[rec.spec.algo] = labels
+        per_seed = [centroid_distances(e, labels, ambiguous) for e in emb]
+        res.distances[rec.spec.algo] = {b: np.array([d[b] for d in per_seed]) for b in per_seed[0]}
+    return res
+
+
+# --- rollouts (Figs. 15–17) ------------------------------------------------------------
+
+
+def test_starts(dataset, split: str = "test") -> list[tuple[np.ndarray, str, str]]:
+    """(start state (4,), sentence, behaviour id) of every trajectory of a split.
+
+    A split stores its trajectories one after another, each with its own sentence, so a
+    trajectory starts wherever the sentence (or the behaviour) changes. For the ambiguous
+    behaviour, whose split is cut to the ambiguous area, this is where the car enters it.
+    """
+    s = dataset.splits[split]
+    sent = s.sentence.numpy()
+    beh = s.behavior.numpy()
+    first = np.flatnonzero(np.r_[True, (sent[1:] != sent[:-1]) | (beh[1:] != beh[:-1])])
+    states = s.states.numpy()
+    return [(states[i].copy(), dataset.sentences[sent[i]], dataset.behaviors[beh[i]]) for i in first]
+
+
+@dataclass
+class RolloutSet:
+    """Rollouts of one policy on one behaviour from a few test starts, one instruction."""
+
+    algo: str
+    """Algorithm id."""
+    behavior: str
+    """Behaviour id driven."""
+    sentence: str
+    """Instruction given (CIL: the behaviour id)."""
+    paths: list[np.ndarray]
+    """Per car, (T, 4) states."""
+    outcomes: list[str]
+    """Per car outcome."""
+    expert: list[np.ndarray]
+    """The expert's paths from the same starts."""
+
+
+def _rollout_policy(run_dir: Path, algo: str, behavior: str, starts: np.ndarray, sentence: str,
+                    max_steps: int | None) -> tuple[list[np.ndarray], list[str]]:
+    from lcil.policy import Policy
+    from lcil.sim.rollout import rollout
+
+    policy = Policy.load(run_dir, seed=0)
+    cue = behavior if algo == "cil" else sentence
+    act_rows = policy.instructed([cue])  # the instruction is encoded once, not at every step
+
+    def act(states):
+        return act_rows(states, np.zeros(len(states), dtype=np.int64))
+
+    r = rollout(act, starts, behavior, max_steps=max_steps)
+    return list(r.states), list(r.outcome)
+
+
+def rollouts(rec: RunRecord, behaviors: Sequence[str], n_starts: int,
+             max_steps: int | None = None) -> list[RolloutSet]:
+    """Seed 0 of a run driving each of `behaviors` from its first `n_starts` test starts
+    (T, or the composite T of a composite-ambiguous run), cued by the first start's test
+    sentence."""
+    from lcil.data import Dataset
+    from lcil.expert import Expert
+    from lcil.sim.rollout import rollout
+
+    dataset = Dataset.load(rec.dir / "dataset.pt")
+    starts = [s for split in ("test", "confusion_test") if split in dataset.splits
+              for s in test_starts(dataset, split)]
+    out = []
+    for b in behaviors:
+        mine = [s for s in starts if s[2] == b][:n_starts]
+        if not mine:
+            continue
+        xs = np.stack([s[0] for s in mine])
+        paths, outcomes = _rollout_policy(rec.dir, rec.spec.algo, b, xs, mine[0][1], max_steps)
+        ex = rollout(Expert(b).act, xs, b, max_steps=max_steps)
+        cue = b if rec.spec.algo == "cil" else mine[0][1]
+        out.append(RolloutSet(rec.spec.algo, b, cue, paths, outcomes, list(ex.states)))
+    return out
+
+
+# --- the whole thing -----------------------------------------------------------------
+
+AMBIGUOUS = "ambiguous/second_left"
+AMBIGUOUS_ROLLOUT_STEPS = 200
+"""Steps of the partial ambiguous rollouts (Fig. 17): enough to cross the area (≈ 450 px)."""
+ZOOM_MARGIN = 250.0
+"""Pixels shown around the ambiguous area in Fig. 17."""
+
+
+def default_threads() -> int:
+    """torch threads for `reproduce`: `OMP_NUM_THREADS` if set, else 1.
+
+    The models are small (batch 128 × seeds, width 128): on a 2-core CPU that anything
+    else also uses, torch's default of one thread per core spends its time waiting at
+    OpenMP barriers. Measured here with other jobs running: a quick-preset L-CIL epoch
+    took 1.7–2.2 s with 1 thread and 13–63 s with 2; a single-state policy step of CIL
+    (batch norm) 0.2 ms against 34 ms.
+    """
+    env = os.environ.get("OMP_NUM_THREADS")
+    try:
+        return max(1, int(env)) if env else 1
+    except ValueError:
+        return 1
+
+
+class torch_threads:
+    """Context manager setting torch's intra-op thread count, restoring it on exit."""
+
+    def __init__(self, n: int | None) -> None:
+        self.n = default_threads() if n is None else int(n)
+
+    def __enter__(self) -> "torch_threads":
+        import torch
+
+        self.old = torch.get_num_threads()
+        torch.set_num_threads(self.n)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        import torch
+
+        torch.set_num_threads(self.old)
+
+
+def _machine(device: str) -> str:
+    import platform
+
+    import torch
+
+    from lcil.train import resolve_device
+
+    dev = resolve_device(device)
+    name = torch.cuda.get_device_name(dev) if dev.type == "cuda" else f"CPU ({os.cpu_count()} cores)"
+    return f"{platform.node() or 'this machine'}, {name}, torch {torch.__version__}"
+
+
+def _notes(preset: Preset) -> list[str]:
+    notes = [
+        "Table 8.1's numbers are the test action MSE (clipped policy output against the expert) at the "
+        "column's last epoch; Multi and Comp are read at the composite-confusion epoch count, Amb at "
+        "composite-ambiguous's.",
+        "Amb and Amb LG are measured only where the map marks the ambiguous area (the Swietokrzyska × "
+        "Marszalkowska intersection), on all of the ambiguous behaviour's trajectories (§7.2.3).",
+        "BC and CIL do not read sentences; the thesis leaves their new-word cells empty and so do we, but the "
+        "LG learning-curve panels draw CIL as the thesis does (its curve equals its seen-word one).",
+        "BLEU sets (Fig. 12): the composite behaviours' training sentences, their test sentences, and the "
+        "ambiguous behaviour's test sentences, all decoded free-running (no teacher forcing).",
+        "Rollouts (Figs. 15–17) use seed 0 of each run, start from the first test trajectories' starts "
+        "(the ambiguous ones from where they enter the ambiguous area) and give every car of a panel the "
+        "first of those trajectories' test sentences; CIL is given the behaviour id.",
+    ]
+    if preset.share_composite:
+        notes.insert(1, "Composite-confusion and composite-ambiguous share their training runs (same data): "
+                        "the trainer evaluates the composite T and N (`confusion_test_mse`, "
+                        "`confusion_new_word_mse`) and the ambiguous T and N in the same run, so Comp is read "
+                        "at its epoch of the longer run. With a constant learning rate this equals separate runs.")
+    return notes
+
+
+def reproduce(
+    preset: str = "quick",
+    out: str | Path | None = None,
+    device: str = "auto",
+    seeds: int | None = None,
+    train_fn: TrainFn | None = None,
+    log: Callable[[str], None] | None = print,
+    command: str | None = None,
+    threads: int | None = None,
+) -> Path:
+    """Train the grid of `preset` (resuming), then write `out/report.md` with Table 8.1,
+    the findings of chapter 8 and Figures 6–17 beside it. Returns the report's path.
+
+    `threads`: torch intra-op threads while it runs (None: `default_threads()`)."""
+    import time
+
+    t0 = time.perf_counter()
+    with torch_threads(threads):
+        return _reproduce(preset, out, device, seeds, train_fn, log, command, t0)
+
+
+def _reproduce(preset, out, device, seeds, train_fn, log, command, t0) -> Path:
+    import time
+
+    from lcil import report as rp
+
+    p = get_preset(preset).with_seeds(seeds)
+    out = Path(out) if out is not None else Path("runs") / p.name
+    out.mkdir(parents=True, exist_ok=True)
+    say = log or (lambda s: None)
+    records = run_grid(p, out, device=device, train_fn=train_fn, log=log)
+
+    say("reading metrics ...")
+    offline = read_offline(records)
+    figures: list[tuple[str, str]] = []
+
+    say("figure 6: map with expert routes ...")
+    figures.append(_map_figure(out))
+    figures += rp.learning_curve_figures(out, offline.curves)
+    figures += rp.bleu_figure(out, offline.bleu)
+
+    say("sentence embeddings and t-SNE ...")
+    emb = read_embeddings(records, AMBIGUOUS)
+    figures += rp.tsne_figures(out, emb.points, emb.labels)
+
+    say("rollouts ...")
+    figures += _rollout_figures(out, p, records)
+
+    marked = {}
+    from lcil.evaluate.stats import mark_column
+
+    for col, by_algo in offline.finals.items():
+        marked[col] = mark_column(by_algo)
+    findings = [
+        rp.finding_bc_worst(offline.finals),
+        rp.finding_conditional_close(offline.finals),
+        rp.finding_cil_fails_ambiguous(offline.finals),
+        rp.finding_freezing_helps(offline.finals),
+        rp.finding_ambiguous_embeddings(emb.distances),
+        rp.finding_bleu(offline.bleu),
+    ]
+    train_seconds = 0.0
+    for rec in records:
+        from lcil.train import read_metrics
+
+        per_epoch = {r["epoch"]: r.get("seconds", 0.0) for r in read_metrics(rec.dir)}
+        train_seconds += sum(per_epoch.values())
+    cmd = command or (f"lcil reproduce --preset {p.name} --out {out}" + (f" --device {device}" if device != "auto" else "")
+                      + (f" --seeds {seeds}" if seeds is not None else ""))
+    data = rp.ReportData(
+        preset=p.name,
+        command=cmd,
+        columns=[c.label for c in COLUMNS],
+        algos=list(ALGORITHMS),
+        marked=marked,
+        findings=findings,
+        figures=figures,
+        deviations=deviations(p),
+        wall_seconds=time.perf_counter() - t0,
+        train_seconds=train_seconds,
+        runs=[(r.dir.name, r.status) for r in records],
+        notes=_notes(p),
+        machine=_machine(device),
+    )
+    path = rp.write_report(out, data)
+    say(f"wrote {path} ({data.wall_seconds:.0f} s)")
+    return path
+
+
+def _map_figure(out: Path, per_behavior: int = 5, seed: int = 0) -> tuple[str, str]:
+    from lcil.behaviors import BEHAVIORS
+    from lcil.expert import demonstrate
+    from lcil.sim.plot import plot_routes
+
+    trajs = {b: demonstrate(b, per_behavior, seed=seed) for b in BEHAVIORS}
+    name = "fig06_map.png"
+    plot_routes(trajs, out / name, title=f"Expert demonstrations ({per_behavior} per behaviour, seed {seed})")
+    return name, "Fig. 6: the map with expert routes of the nine behaviours"
+
+
+def _rollout_figures(out: Path, preset: Preset, records: Sequence[RunRecord]) -> list[tuple[str, str]]:
+    from lcil import report as rp
+    from lcil.behaviors import collection_behaviors
+    from lcil.sim.mapfile import load_map
+
+    by = {(r.spec.train_experiment, r.spec.algo): r for r in records}
+    k = preset.rollout_starts
+    multi = composite = ()
+    if ("multi-confusion", "lcil") in by:
+        multi = rollouts(by[("multi-confusion", "lcil")], [b.id for b in collection_behaviors("multi")], k)
+    comp_exp = "composite-ambiguous" if preset.share_composite else "composite-confusion"
+    if (comp_exp, "lcil") in by:
+        composite = rollouts(by[(comp_exp, "lcil")], [b.id for b in collection_behaviors("composite")], k)
+    ambiguous = []
+    for algo in ALGORITHMS:
+        rec = by.get(("composite-ambiguous", algo))
+        if rec is not None:
+            ambiguous += rollouts(rec, [AMBIGUOUS], k, max_steps=AMBIGUOUS_ROLLOUT_STEPS)
+    area = load_map().ambiguous_area
+    zoom = None
+    if area is not None:
+        x0, y0, x1, y1 = area.rect
+        zoom = (x0 - ZOOM_MARGIN, x1 + ZOOM_MARGIN, y0 - ZOOM_MARGIN, y1 + ZOOM_MARGIN)
+    return rp.rollout_figures(out, multi, composite, ambiguous, zoom)

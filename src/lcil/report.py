@@ -52,7 +52,7 @@ BEHAVIOR_COLORS: Mapping[str, str] = {
     "multi/roundabout_second_exit": "#8c564b",
     "composite/u_shape": "#e377c2",
     "composite/second_right": "#17becf",
-    "ambiguous/second_left": "#7fdc4a",  # the thesis draws the ambiguous behaviour light green
+    "ambiguous/second_left": "#3cb521",  # the thesis draws the ambiguous behaviour (light) green
 }
 """One colour per behaviour id, in every figure."""
 
@@ -235,8 +235,10 @@ def figure_rollouts(
     draw_map: Callable[[plt.Axes], None] | None = None,
     suptitle: str = "",
     ncols: int = 3,
+    auto_zoom: float = 0.0,
 ) -> Path:
-    """Rollouts drawn on the map; `zoom` = (xmin, xmax, ymin, ymax) in pixels."""
+    """Rollouts drawn on the map; `zoom` = (xmin, xmax, ymin, ymax) in pixels, or, with
+    `auto_zoom` > 0, the tracks' bounding box plus that many pixels."""
     if draw_map is None:
         from lcil.sim.plot import draw_map as _dm
 
@@ -246,8 +248,9 @@ def figure_rollouts(
     n = len(panels)
     ncols = max(1, min(ncols, n))
     nrows = -(-n // ncols)
-    wrap = 62 if zoom is not None or ncols > 1 else 110
-    fig, axes = plt.subplots(nrows, ncols, figsize=(6.2 * ncols, 6.4 * nrows), squeeze=False)
+    size = 9.0 if ncols == 1 else 6.2  # inches per panel
+    wrap = int(size * 11)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(size * ncols, (size + 0.3) * nrows), squeeze=False)
     for ax in axes.ravel()[n:]:
         ax.set_visible(False)
     for ax, panel in zip(axes.ravel(), panels):
@@ -264,8 +267,16 @@ def figure_rollouts(
             if tr.outcome in _END_MARKERS:
                 ax.plot(xy[-1, 0], xy[-1, 1], marker=_END_MARKERS[tr.outcome], color=tr.color,
                         mec="k", ms=7, zorder=5)
-        if zoom is not None:
-            x0, x1, y0, y1 = zoom
+        box = zoom
+        if box is None and auto_zoom:
+            pts = [np.asarray(t.xy)[:, :2] for t in panel.tracks if len(t.xy)]
+            pts += [np.asarray(r)[:, :2] for r in panel.reference if len(r)]
+            if pts:
+                allp = np.concatenate(pts)
+                (x0, y0), (x1, y1) = allp.min(0) - auto_zoom, allp.max(0) + auto_zoom
+                box = (x0, x1, y0, y1)
+        if box is not None:
+            x0, x1, y0, y1 = box
             ax.set_xlim(x0, x1)
             # keep whatever vertical orientation draw_map chose (screen y grows downwards)
             if ax.yaxis_inverted():
@@ -279,7 +290,7 @@ def figure_rollouts(
             from matplotlib.lines import Line2D
 
             handles = [Line2D([], [], color=c or "k", lw=3) for c, _ in panel.captions]
-            texts = [textwrap.fill(f"“{t}”", wrap) for _, t in panel.captions]
+            texts = [textwrap.fill(t, wrap) for _, t in panel.captions]
             ax.legend(handles, texts, loc="upper left", bbox_to_anchor=(0.0, -0.01), fontsize=8.5,
                       frameon=False, handlelength=1.5, borderaxespad=0.0)
     legend = "▲ start   ● route completed   ✕ left the road   ■ time-out"
@@ -718,10 +729,9 @@ def render_report(data: ReportData) -> str:
         "## Findings of chapter 8",
         "",
     ]
-    counts = {}
-    for f in data.findings:
-        counts[f.status] = counts.get(f.status, 0) + 1
-    out.append("Summary: " + ", ".join(f"{v} {k}" for k, v in counts.items()) + ".")
+    counts = {k: sum(f.status == k for f in data.findings) for k in (REPRODUCED, PARTLY, NOT_REPRODUCED, NOT_MEASURED)}
+    out.append(f"Summary, {len(data.findings)} findings: "
+               + ", ".join(f"{v} {k}" for k, v in counts.items() if v) + ".")
     out.append("")
     for i, f in enumerate(data.findings, 1):
         out += [
@@ -751,3 +761,114 @@ def render_report(data: ReportData) -> str:
 def write_report(out_dir: Path, data: ReportData) -> Path:
     """Write `out_dir/report.md` atomically; returns its path."""
     return write_text_atomic(Path(out_dir) / "report.md", render_report(data))
+
+
+# --- the thesis's figures from the experiments' results ------------------------------
+
+CURVE_FIGURES: Sequence[tuple[str, str, Sequence[tuple[str, Sequence[str] | None, str]]]] = (
+    ("fig07_multi.png", "Fig. 7: Multi-confusion, test MSE per epoch (95% t-bands)",
+     (("Multi", None, "(a) Multi-confusion, seen words"),
+      ("Multi LG", ("cil", "elcil", "lcil"), "(b) with Linguistic Generalisation (new words)"))),
+    ("fig08_composite.png", "Fig. 8: Composite-confusion, test MSE per epoch",
+     (("Comp", None, "(a) Composite-confusion, seen words"),
+      ("Comp LG", ("cil", "elcil", "lcil", "elcil-f", "lcil-f"), "(b) with Linguistic Generalisation"))),
+    ("fig09_ambiguous.png", "Fig. 9: Composite-ambiguous (ambiguous area), test MSE per epoch",
+     (("Amb", ("bc", "cil", "elcil", "lcil", "elcil-f", "lcil-f"), "(a) Composite-ambiguous, all methods"),
+      ("Amb", ("bc", "elcil", "lcil"), "(b) L-CIL, EL-CIL and BC"))),
+    ("fig10_ambiguous_frozen.png", "Fig. 10: Composite-ambiguous, frozen encoders against BC",
+     (("Amb", ("bc", "elcil-f", "lcil-f"), "Composite-ambiguous: L-CIL f, EL-CIL f, BC"),)),
+    ("fig11_ambiguous_lg.png", "Fig. 11: Composite-ambiguous with Linguistic Generalisation",
+     (("Amb LG", ("elcil", "lcil"), "(a) Composite-ambiguous, new words"),
+      ("Amb LG", ("elcil-f", "lcil-f"), "(b) frozen L-CIL and EL-CIL, new words"))),
+)
+"""(file, caption, panels): each panel is (column label, algorithms or None for all, title)."""
+
+BLEU_COLORS = {"composite train sentences": "#e377c2", "composite test sentences": "#17becf",
+               "ambiguous": "#3cb521"}
+
+
+def learning_curve_figures(out_dir: Path, curves: Mapping[str, Mapping[str, np.ndarray]]) -> list[tuple[str, str]]:
+    """Figures 7–11 from `curves[column][algo]` (seeds, epochs); returns (file, caption)."""
+    made = []
+    for name, caption, spec in CURVE_FIGURES:
+        panels = []
+        for col, algos, title in spec:
+            have = curves.get(col, {})
+            chosen = {a: have[a] for a in (algos or have) if a in have}
+            panels.append(CurvePanel(title, chosen, ylabel="test action MSE"))
+        figure_curves(Path(out_dir) / name, panels)
+        made.append((name, caption))
+    return made
+
+
+def bleu_figure(out_dir: Path, bleu: Mapping[str, Mapping[str, np.ndarray]]) -> list[tuple[str, str]]:
+    """Figure 12: BLEU per epoch for L-CIL and L-CIL f, one line per sentence set."""
+    panels = []
+    for algo, tag in (("lcil", "(a)"), ("lcil-f", "(b)")):
+        panels.append(CurvePanel(f"{tag} BLEU for {ALGO_LABELS[algo]}", bleu.get(algo, {}), ylabel="BLEU (eq. 8.1)",
+                                 colors=BLEU_COLORS, labels={}, log=False, errorbars=True))
+    name = "fig12_bleu.png"
+    figure_curves(Path(out_dir) / name, panels)
+    return [(name, "Fig. 12: BLEU of decoded against input sentences, composite-ambiguous runs (95% t-bars)")]
+
+
+def tsne_figures(out_dir: Path, points: Mapping[str, np.ndarray], labels: Mapping[str, Sequence[str]]) -> list[tuple[str, str]]:
+    """Figures 13 (EL-CIL, L-CIL) and 14 (EL-CIL f, L-CIL f)."""
+    made = []
+    for name, algos, caption in (
+        ("fig13_tsne.png", ("elcil", "lcil"), "Fig. 13: t-SNE of test-sentence embeddings, EL-CIL and L-CIL (seed 0)"),
+        ("fig14_tsne_frozen.png", ("elcil-f", "lcil-f"),
+         "Fig. 14: t-SNE of test-sentence embeddings, EL-CIL f and L-CIL f (seed 0)"),
+    ):
+        panels = [ScatterPanel(ALGO_LABELS[a], points[a], labels[a]) for a in algos if a in points]
+        if not panels:
+            continue
+        figure_tsne(Path(out_dir) / name, panels)
+        made.append((name, caption))
+    return made
+
+
+def _tracks(rs, color: str | None = None) -> list[Track]:
+    c = color or BEHAVIOR_COLORS.get(rs.behavior, "#333333")
+    return [Track(p[:, :2], c, o) for p, o in zip(rs.paths, rs.outcomes)]
+
+
+def _caption(rs) -> str:
+    if rs.algo == "cil":
+        return f"behaviour id {rs.sentence} (CIL: an unused one-hot slot)"
+    if rs.algo == "bc":
+        return f"“{rs.sentence}” (BC ignores it)"
+    return f"“{rs.sentence}”"
+
+
+def rollout_figures(out_dir: Path, multi: Sequence, composite: Sequence, ambiguous: Sequence,
+                    zoom: tuple[float, float, float, float] | None,
+                    draw_map: Callable[[plt.Axes], None] | None = None) -> list[tuple[str, str]]:
+    """Figures 15–17 from `lcil.experiments.RolloutSet`s: multi (L-CIL, one panel), composite
+    (L-CIL, a panel per behaviour) and ambiguous (one panel per algorithm, zoomed)."""
+    made = []
+    if multi:
+        panel = RolloutPanel(
+            f"{ALGO_LABELS[multi[0].algo]}, multi behaviours (seed 0, test starts)",
+            [t for rs in multi for t in _tracks(rs)],
+            [(BEHAVIOR_COLORS.get(rs.behavior, "k"), f"{short_behavior(rs.behavior)}: “{rs.sentence}”") for rs in multi],
+            [p[:, :2] for rs in multi for p in rs.expert],
+        )
+        figure_rollouts(Path(out_dir) / "fig15_rollouts_multi.png", [panel], draw_map=draw_map, ncols=1,
+                        auto_zoom=200.0)
+        made.append(("fig15_rollouts_multi.png", "Fig. 15: rollouts of L-CIL on the multi behaviours "
+                     "(dashed: the expert from the same starts)"))
+    if composite:
+        panels = [RolloutPanel(f"{ALGO_LABELS[rs.algo]}: {short_behavior(rs.behavior)}", _tracks(rs),
+                               [(BEHAVIOR_COLORS.get(rs.behavior, "k"), f"“{rs.sentence}”")], [p[:, :2] for p in rs.expert])
+                  for rs in composite]
+        figure_rollouts(Path(out_dir) / "fig16_rollouts_composite.png", panels, draw_map=draw_map, ncols=2)
+        made.append(("fig16_rollouts_composite.png", "Fig. 16: rollouts of L-CIL on the composite behaviours"))
+    if ambiguous:
+        panels = [RolloutPanel(ALGO_LABELS[rs.algo], _tracks(rs), [(BEHAVIOR_COLORS.get(rs.behavior, "k"), _caption(rs))],
+                               [p[:, :2] for p in rs.expert]) for rs in ambiguous]
+        figure_rollouts(Path(out_dir) / "fig17_rollouts_ambiguous.png", panels, zoom=zoom, draw_map=draw_map, ncols=3)
+        made.append(("fig17_rollouts_ambiguous.png", "Fig. 17: partial rollouts of the ambiguous behaviour from where "
+                     "the test trajectories enter the ambiguous area, every method (seed 0; the correct move is a left "
+                     "turn)"))
+    return made
