@@ -53,3 +53,52 @@ def test_different_settings_never_share_a_folder(tmp_path):
     calls.clear()
     run_grid(smoke, tmp_path, device="cpu", train_fn=_fake_train(calls), log=None)
     assert calls == []
+
+
+# --- the smoke preset, end to end (≈ 40 s on 2 cores) ---------------------------------
+
+import matplotlib.image as mpimg  # noqa: E402
+import pytest  # noqa: E402
+
+from lcil.experiments import COLUMNS, reproduce  # noqa: E402
+
+FIGURES = [
+    "fig06_map.png", "fig07_multi.png", "fig08_composite.png", "fig09_ambiguous.png",
+    "fig10_ambiguous_frozen.png", "fig11_ambiguous_lg.png", "fig12_bleu.png", "fig13_tsne.png",
+    "fig14_tsne_frozen.png", "fig15_rollouts_multi.png", "fig16_rollouts_composite.png",
+    "fig17_rollouts_ambiguous.png",
+]
+
+
+@pytest.fixture(scope="session")
+def smoke_report(tmp_path_factory):
+    out = tmp_path_factory.mktemp("reproduce_smoke")
+    return reproduce("smoke", out, log=None)
+
+
+def test_smoke_report_has_table_figures_and_findings(smoke_report):
+    text = smoke_report.read_text()
+    header = next(line for line in text.splitlines() if line.startswith("| ours |"))
+    assert [c.strip() for c in header.strip("|").split("|")][1:] == [c.label for c in COLUMNS]
+    assert "| thesis |" in text and "1.064*" in text
+    for name in FIGURES:
+        assert f"]({name})" in text, name
+        img = mpimg.imread(smoke_report.parent / name)
+        assert img.shape[0] > 300 and img.shape[1] > 300, name
+    for finding in ("BC worst on Multi-confusion", "Conditional methods close", "CIL fails",
+                    "Freezing the encoder", "nearer the u-shape", "BLEU trends"):
+        assert finding in text
+    assert "## This preset against the thesis" in text and "lr: 0.001 (thesis: 3e-05)" in text
+    assert "Wall time of this invocation" in text
+
+
+def test_smoke_runs_record_config_and_are_not_retrained(smoke_report):
+    out = smoke_report.parent
+    preset = get_preset("smoke")
+    calls = []
+    records = run_grid(preset, out, train_fn=_fake_train(calls), log=None)
+    assert calls == []
+    for rec in records:
+        cfg = json.loads((rec.dir / "config.json").read_text())
+        assert cfg["algo"] == rec.spec.algo and cfg["experiment"] == rec.spec.train_experiment
+        assert cfg["seeds"] == rec.spec.seeds and cfg["epochs"] == rec.spec.epochs

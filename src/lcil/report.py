@@ -129,6 +129,11 @@ def _draw_curves(ax: plt.Axes, panel: CurvePanel) -> None:
         log = bool(max(highs) / lo > 20.0)
     if log:
         ax.set_yscale("log")
+    elif lows and min(lows) >= 0:
+        ax.set_ylim(bottom=0)  # an MSE or a BLEU is never negative, whatever a t-band says
+    from matplotlib.ticker import MaxNLocator
+
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_title(panel.title, fontsize=11)
     ax.set_xlabel("epoch")
     ax.set_ylabel(panel.ylabel)
@@ -186,6 +191,8 @@ def figure_tsne(path: Path, panels: Sequence[ScatterPanel], suptitle: str = "") 
                 label=f"{short_behavior(bid)} ({int(m.sum())})",
                 alpha=0.85,
             )
+        for text in ax.texts:  # street names of streets outside a zoomed view
+            text.set_clip_on(True)
         ax.set_title(panel.title, fontsize=11)
         ax.set_xticks([])
         ax.set_yticks([])
@@ -277,12 +284,17 @@ def figure_rollouts(
                 box = (x0, x1, y0, y1)
         if box is not None:
             x0, x1, y0, y1 = box
+            if auto_zoom and zoom is None:  # never past the map drawn by draw_map
+                (mx0, mx1), (my0, my1) = sorted(ax.get_xlim()), sorted(ax.get_ylim())
+                x0, x1, y0, y1 = max(x0, mx0), min(x1, mx1), max(y0, my0), min(y1, my1)
             ax.set_xlim(x0, x1)
             # keep whatever vertical orientation draw_map chose (screen y grows downwards)
             if ax.yaxis_inverted():
                 ax.set_ylim(y1, y0)
             else:
                 ax.set_ylim(y0, y1)
+        for text in ax.texts:  # street names of streets outside a zoomed view
+            text.set_clip_on(True)
         ax.set_title(panel.title, fontsize=11)
         ax.set_xticks([])
         ax.set_yticks([])
@@ -293,10 +305,8 @@ def figure_rollouts(
             texts = [textwrap.fill(t, wrap) for _, t in panel.captions]
             ax.legend(handles, texts, loc="upper left", bbox_to_anchor=(0.0, -0.01), fontsize=8.5,
                       frameon=False, handlelength=1.5, borderaxespad=0.0)
-    legend = "▲ start   ● route completed   ✕ left the road   ■ time-out"
-    fig.text(0.5, 1.0, legend, ha="center", va="bottom", fontsize=9)
-    if suptitle:
-        fig.suptitle(suptitle, fontsize=12, y=1.04)
+    legend = "▲ start   ● route completed   ✕ left the road   ■ time-out   (dashed: the expert from the same start)"
+    fig.suptitle(f"{suptitle}\n{legend}" if suptitle else legend, fontsize=10)
     fig.tight_layout()
     return save_figure(fig, path)
 
