@@ -80,19 +80,44 @@ class ExpertConfig:
     """px: a heading error decays over about this distance"""
 
 
+class SpeedProfile:
+    """Target speed (px/step) along a path; see the module docstring.
+
+    The junction zones are applied exactly (at their arc lengths, not at the nearest
+    sample), so behaviours that share an approach share its speed to float precision;
+    the curve limits come from the path's samples (with a backward pass at
+    `planned_deceleration`).
+    """
+
+    def __init__(self, path: ReferencePath, config: ExpertConfig) -> None:
+        self.config = config
+        self.path = path
+        v = np.full(len(path.s), config.cruise_speed)
+        k = np.abs(path.curvature)
+        curve = k > 1e-9
+        v[curve] = np.minimum(v[curve], np.sqrt(config.max_lateral_acc / k[curve]))
+        # v(s)^2 <= v(s')^2 + 2 a (s' - s) for every s' >= s: a reverse running minimum.
+        a2 = 2.0 * config.planned_deceleration
+        w = np.minimum.accumulate((v**2 + a2 * path.s)[::-1])[::-1]
+        self._curve_v = np.sqrt(np.maximum(w - a2 * path.s, 0.0))
+        spans = np.array(list(path.node_spans.values()), dtype=np.float64).reshape(-1, 2)
+        self._z0, self._z1 = spans[:, 0], spans[:, 1]
+
+    def __call__(self, s: np.ndarray) -> np.ndarray:
+        c = self.config
+        s = np.asarray(s, dtype=np.float64)
+        v2 = np.minimum(np.interp(s, self.path.s, self._curve_v) ** 2, c.cruise_speed**2)
+        if len(self._z0):
+            ahead = np.maximum(self._z0 - s[:, None], 0.0)  # px to each zone's start
+            zone = c.junction_speed**2 + 2.0 * c.planned_deceleration * ahead
+            zone = np.where(s[:, None] <= self._z1, zone, np.inf)  # zones behind the car do not count
+            v2 = np.minimum(v2, zone.min(axis=1))
+        return np.sqrt(v2)
+
+
 def speed_profile(path: ReferencePath, config: ExpertConfig = ExpertConfig()) -> np.ndarray:
     """(M,) target speed (px/step) at the path's samples; see the module docstring."""
-    v = np.full(len(path.s), config.cruise_speed)
-    k = np.abs(path.curvature)
-    curve = k > 1e-9
-    v[curve] = np.minimum(v[curve], np.sqrt(config.max_lateral_acc / k[curve]))
-    for s0, s1 in path.node_spans.values():
-        v[(path.s >= s0) & (path.s <= s1)] = np.minimum(v[(path.s >= s0) & (path.s <= s1)], config.junction_speed)
-    # Backward pass, v(s)^2 <= v(s')^2 + 2 a (s' - s) for every s' >= s: a reverse running minimum.
-    a2 = 2.0 * config.planned_deceleration
-    w = v**2 + a2 * path.s
-    w = np.minimum.accumulate(w[::-1])[::-1]
-    return np.sqrt(np.maximum(w - a2 * path.s, 0.0))
+    return SpeedProfile(path, config)(path.s)
 
 
 class Expert:
@@ -103,7 +128,7 @@ class Expert:
         self.behavior = get_behavior(behavior)
         self.path = ReferencePath.for_behavior(self.behavior, roadmap)
         self.config = config
-        self._v_ref = speed_profile(self.path, config)
+        self.speed = SpeedProfile(self.path, config)
 
     def act(self, states: np.ndarray, sentences: Optional[Sequence[str]] = None) -> np.ndarray:
         """(B, 2) float32 actions in [-1, 1] for states (B, 4); `sentences` is ignored."""
@@ -114,7 +139,7 @@ class Expert:
         s, lat, psi = path.project(xy)
         # Speed: the profile one step ahead, within the car's acceleration limits.
         ahead = np.minimum(s + np.maximum(v, 1.0), path.length)
-        v_ref = np.interp(ahead, path.s, self._v_ref)
+        v_ref = self.speed(ahead)
         acc = np.clip(v_ref - v, -c.max_braking, c.max_acceleration)
         v_new = np.clip(v + acc, 0.0, MAX_SPEED)
         # Steering: curvature where the car will be, plus the heading loop.
@@ -331,6 +356,10 @@ def approach_overlap(trajectories_by_behavior: dict[str, Sequence[Trajectory]], 
     cross-validated accuracy of two classifiers that try to tell the behaviour from the
     state (`accuracy_logistic`, `accuracy_knn`, 15 neighbours), next to `chance` = 1 /
     number of behaviours. Overlapping distributions give accuracies near chance.
+
+    The classifiers see the state in units of `resolution` (not standardised): a feature
+    that is constant up to float32 rounding, such as θ on a straight lane, would otherwise
+    be blown up to unit variance and its last-bit noise "learned".
     """
     from sklearn.linear_model import LogisticRegression
     from sklearn.model_selection import StratifiedKFold, cross_val_score
@@ -340,7 +369,7 @@ def approach_overlap(trajectories_by_behavior: dict[str, Sequence[Trajectory]], 
 
     names = list(trajectories_by_behavior)
     xs = [approach_states(trajectories_by_behavior[b], lane, distance, roadmap).astype(np.float64) for b in names]
-    X = np.concatenate(xs)
+    X = np.concatenate(xs) / np.asarray(resolution, dtype=np.float64)
     y = np.concatenate([np.full(len(x), i) for i, x in enumerate(xs)])
     ranges = {b: np.stack([x.min(0), x.max(0)], axis=1) for b, x in zip(names, xs)}
     pad = np.asarray(resolution, dtype=np.float64) / 2
@@ -350,8 +379,9 @@ def approach_overlap(trajectories_by_behavior: dict[str, Sequence[Trajectory]], 
     uhi = np.max([r[:, 1] for r in ranges.values()], axis=0) + pad
     overlap = np.maximum(hi - lo, 0.0) / (uhi - ulo)
     cv = StratifiedKFold(n_splits=folds, shuffle=True, random_state=seed)
-    logit = make_pipeline(StandardScaler(), LogisticRegression(max_iter=1000))
-    knn = make_pipeline(StandardScaler(), KNeighborsClassifier(n_neighbors=15))
+    # Centred (not scaled) so that the logistic regression's intercept is well conditioned.
+    logit = make_pipeline(StandardScaler(with_std=False), LogisticRegression(max_iter=1000))
+    knn = KNeighborsClassifier(n_neighbors=15)
     return {
         "behaviors": names,
         "lane": lane,

@@ -45,6 +45,8 @@ SPACING = 2.0
 END_MARGIN = 40.0
 #: Window of `project(near_s=...)`: samples behind / ahead of the previous position.
 WINDOW_BACK, WINDOW_AHEAD = 8, 16
+#: `node_spans` reach this far beyond a junction's box / the roundabout's outer kerb (px).
+NODE_MARGIN = 100.0
 
 
 class RouteError(ValueError):
@@ -193,8 +195,8 @@ class ReferencePath:
 
     Attributes: `points` (M, 2) px, `headings` (M,) rad (dynamics convention), `s` (M,)
     arc length px, `curvature` (M,) 1/px (> 0 turning left), `length` px, `lanes` (the
-    route), `node_spans` {node id: (s_first, s_last) of the path within 100 px of the node's
-    area} for the nodes the route passes through.
+    route), `node_spans` {node id: (s_first, s_last) of the path within `NODE_MARGIN` px of
+    the node's area (a circle)} for the nodes the route passes through.
     """
 
     def __init__(self, pieces: list, lanes: tuple[str, ...], roadmap: RoadMap, nodes: tuple[str, ...]) -> None:
@@ -245,14 +247,41 @@ class ReferencePath:
         self._a_sign = np.array([1.0 if p.sweep > 0 else -1.0 for _, p in arcs])
         self._a_s0 = np.array([starts[i] for i, _ in arcs])
         self._last_line = len(lines) - 1 if lines and lines[-1][0] == len(pieces) - 1 else -1
+        self._piece_s0 = starts[:-1].copy()
+        self._piece_kappa = np.array([p.sample(np.zeros(1))[2][0] for p in pieces])
         self.node_spans: dict[str, tuple[float, float]] = {}
         for nid in nodes:
             node = roadmap.nodes[nid]
-            reach = (roadmap.lane_width if node.kind == "junction" else roadmap.roundabout.outer_radius) + 100.0
-            near = np.hypot(*(pts - np.asarray(node.at)).T) <= reach
-            if near.any():
-                idx = np.flatnonzero(near)
-                self.node_spans[nid] = (float(s[idx[0]]), float(s[idx[-1]]))
+            reach = (roadmap.lane_width if node.kind == "junction" else roadmap.roundabout.outer_radius) + NODE_MARGIN
+            span = self._disc_span(np.asarray(node.at, dtype=np.float64), reach)
+            if span is not None:
+                self.node_spans[nid] = span
+
+    def _disc_span(self, centre: np.ndarray, radius: float) -> Optional[tuple[float, float]]:
+        """(first, last) arc length where the path is within `radius` of `centre`.
+
+        The crossings are solved on the polyline piece that crosses the circle, so the
+        span does not depend on where the 2 px samples happen to fall (two routes sharing
+        an approach get the same span start to within floating-point error).
+        """
+        d = np.hypot(*(self.points - centre).T)
+        inside = np.flatnonzero(d <= radius)
+        if len(inside) == 0:
+            return None
+
+        def cross(i: int, j: int) -> float:  # the circle crossing between samples i and j
+            p, q = self.points[i], self.points[j]
+            u = q - p
+            a, b, c = u @ u, 2 * (p - centre) @ u, (p - centre) @ (p - centre) - radius * radius
+            disc = max(b * b - 4 * a * c, 0.0)
+            roots = [(-b - np.sqrt(disc)) / (2 * a), (-b + np.sqrt(disc)) / (2 * a)]
+            t = min((r for r in roots if -1e-9 <= r <= 1 + 1e-9), key=lambda r: abs(r - 0.5), default=0.0)
+            return float(self.s[i] + np.clip(t, 0.0, 1.0) * (self.s[j] - self.s[i]))
+
+        i0, i1 = inside[0], inside[-1]
+        s0 = cross(i0 - 1, i0) if i0 > 0 else 0.0
+        s1 = cross(i1, i1 + 1) if i1 < len(self.s) - 1 else self.length
+        return s0, s1
 
     # -- construction ------------------------------------------------------------------
 
@@ -415,8 +444,9 @@ class ReferencePath:
         return out
 
     def curvature_at(self, s: np.ndarray) -> np.ndarray:
-        """(N,) path curvature (1/px, > 0 turning left) at arc lengths s."""
-        return self.curvature[self._index(np.clip(s, 0.0, self.length))]
+        """(N,) exact path curvature (1/px, > 0 turning left) at arc lengths s."""
+        i = np.searchsorted(self._piece_s0, np.asarray(s, dtype=np.float64), side="right") - 1
+        return self._piece_kappa[np.clip(i, 0, len(self._piece_kappa) - 1)]
 
     def __repr__(self) -> str:
         return f"ReferencePath({len(self.lanes)} lanes, {self.length:.0f} px, {len(self.s)} samples)"
