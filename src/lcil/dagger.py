@@ -1,0 +1,270 @@
+"""# DAgger: the learner drives, the expert labels what it saw, the learner retrains
+
+Behavioural cloning only ever sees the expert's own states; once a learner drifts, it is
+in states nobody showed it how to leave (thesis §8.2: "error in cloning built up
+rapidly"). DAgger (Ross, Gordon & Bagnell 2011) closes the loop:
+
+```
+round 0:  train on the demonstrations D                        (the ordinary run)
+round k:  every seed of round k-1 drives `episodes` episodes of each training behaviour,
+          instructed with that behaviour's training sentences;
+          the expert labels every state visited (it is a function of the state);
+          D ← D ∪ {(state, sentence, expert action)};  retrain on D
+```
+
+```python
+from lcil.train import make_config
+from lcil.dagger import dagger
+last = dagger(make_config("quick", algo="lcil", experiment="multi-confusion", seeds=3), "runs/lcil", rounds=2)
+```
+
+or `lcil train --algo lcil --experiment multi-confusion --preset quick --dagger 2 --out runs/lcil`.
+
+## Run folders
+
+`out_dir` itself is round 0, exactly the run `lcil train` would make without `--dagger`
+(so the side-by-side comparison reads the two from one place); round k lives in
+`out_dir/dagger_<k>/`, a complete run folder (`lcil.Policy.load` it) whose `dataset.pt`
+holds the aggregated training set. `out_dir/dagger.json` lists the rounds, the samples
+each added and the settings. Every step is resumable: a round with its trainer's `done`
+marker is skipped, one with its aggregated `dataset.pt` resumes training, any other is
+collected again (deterministically: the same starts, sentences and policy).
+
+## Choices
+
+- **Who drives**: the learner alone (DAgger's β = 0 after round 0); the expert only labels.
+- **Seeds share one aggregate**: all seeds of a run train as one batched model on one
+  dataset, so the states that every seed visited are pooled. This matches the base runs,
+  where all seeds already share one set of demonstrations: the across-seed interval
+  measures training randomness given the data, as before.
+- **Which states are labelled**: those within `max_label_offset` (100 px, one lane width)
+  of the behaviour's reference path and heading less than 90° away from it. Farther off
+  (after a wrong branch, say), the expert's label would steer back toward a route the car
+  has left, a demonstration no expert would give.
+- **Sentences**: the behaviour's training sentences already in D (never a test or
+  new-word sentence), cycled over the episodes; CIL is given the behaviour id, BC nothing.
+- **Retraining**: warm start by default: round k continues from round k-1's checkpoint
+  (weights, Adam state, random streams) for `epochs` more epochs on the aggregate;
+  `warm_start=False` retrains from the initialisation for the run's full epochs.
+- Every `step_stride`-th visited state is kept, as for the demonstrations.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import shutil
+import tempfile
+import zlib
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+ROUND_PREFIX = "dagger_"
+SUMMARY_FILE = "dagger.json"
+_COPIED = ("vocab.pt", "word_vectors.npz")
+_DAGGER_STREAM = 0xDA66E5
+"""Third word of the learner's start stream: keeps DAgger starts off demonstrations and evaluation."""
+
+
+class DaggerConfigError(ValueError):
+    """A DAgger setting with an invalid value (the message names it)."""
+
+
+@dataclass(frozen=True)
+class DaggerConfig:
+    """Settings of `dagger` (see the module docstring)."""
+
+    rounds: int = 1
+    """K: rounds of drive → label → aggregate → retrain after the ordinary training."""
+    episodes: int | None = None
+    """Starts per training behaviour per round, each driven by every seed; None:
+    ceil(training trajectories / seeds), so a round adds about as many trajectories as the
+    demonstrations hold."""
+    epochs: int | None = None
+    """Epochs of each round's training; None: half the run's epochs (warm start) or all of
+    them (cold start)."""
+    warm_start: bool = True
+    """Continue from the previous round's checkpoint (True) or retrain from scratch."""
+    max_label_offset: float = 100.0
+    """px: states farther than this from the reference path are not labelled."""
+    seed: int = 0
+    """Seed of the learner's starts (distinct from demonstrations' and evaluation's streams)."""
+
+    def __post_init__(self) -> None:
+        if self.rounds < 0:
+            raise DaggerConfigError(f"rounds must be >= 0, got {self.rounds}")
+        if self.episodes is not None and self.episodes < 1:
+            raise DaggerConfigError(f"episodes must be >= 1, got {self.episodes}")
+        if self.epochs is not None and self.epochs < 1:
+            raise DaggerConfigError(f"epochs must be >= 1, got {self.epochs}")
+        if not self.max_label_offset > 0:
+            raise DaggerConfigError(f"max_label_offset must be > 0 px, got {self.max_label_offset}")
+
+
+def round_dir(out_dir: str | Path, k: int) -> Path:
+    """Run folder of round k (round 0 is `out_dir` itself)."""
+    return Path(out_dir) if k == 0 else Path(out_dir) / f"{ROUND_PREFIX}{k}"
+
+
+def dagger_runs(out_dir: str | Path) -> list[Path]:
+    """Round folders that exist, in order: `out_dir`, `out_dir/dagger_1`, ..."""
+    out = [Path(out_dir)]
+    k = 1
+    while (round_dir(out_dir, k) / "checkpoint.pt").exists():
+        out.append(round_dir(out_dir, k))
+        k += 1
+    return out
+
+
+# -- one round's data ---------------------------------------------------------------------
+
+
+def _train_rows(dataset, behavior_index: int) -> np.ndarray:
+    """Sentence rows of a behaviour's training trajectories, in order of first use."""
+    tr = dataset.splits["train"]
+    m = tr.behavior.numpy() == behavior_index
+    rows = tr.sentence.numpy()[m]
+    _, first = np.unique(rows, return_index=True)
+    return rows[np.sort(first)]
+
+
+def collect(policy, dataset, n_episodes: int, seed: int, round_index: int, stride: int = 1,
+            max_label_offset: float = 100.0):
+    """The learner's episodes on every training behaviour, labelled by the expert.
+
+    Returns (a `lcil.data.SampleSet` of the new samples, {behaviour: samples}).
+    """
+    import torch
+
+    from lcil.data import SampleSet
+    from lcil.evaluate.closed_loop import _conditioning, closed_loop
+    from lcil.expert import Expert, sample_starts
+    from lcil.sim.dynamics import wrap_angle
+
+    cond = _conditioning(policy)
+    parts, counts = [], {}
+    for i, bid in enumerate(dataset.train_behaviors):
+        rows = _train_rows(dataset, i)
+        if len(rows) == 0:
+            continue
+        ep_rows = rows[np.arange(n_episodes) % len(rows)]
+        told = [bid] * n_episodes if cond == "behavior" else [dataset.sentences[r] for r in ep_rows]
+        rng = np.random.default_rng([int(seed), int(round_index), zlib.crc32(bid.encode()), _DAGGER_STREAM])
+        starts = sample_starts(bid, n_episodes, rng)
+        res = closed_loop(policy, bid, n_episodes, seed, sentences=told, starts=starts, keep_trajectories=True)
+        expert = Expert(bid)
+        st_parts, row_parts = [], []
+        for per_seed in res.trajectories:
+            for j, traj in enumerate(per_seed):
+                st_parts.append(traj[::stride])
+                row_parts.append(np.full(len(st_parts[-1]), ep_rows[j], dtype=np.int64))
+        states = np.concatenate(st_parts).astype(np.float32)
+        srows = np.concatenate(row_parts)
+        _, lat, psi = expert.path.project(states[:, :2].astype(np.float64))
+        keep = (np.abs(lat) <= max_label_offset) & (np.abs(wrap_angle(states[:, 2] - psi)) < math.pi / 2)
+        states, srows = states[keep], srows[keep]
+        actions = expert.act(states).astype(np.float32)
+        counts[bid] = int(len(states))
+        parts.append((states, actions, srows, np.full(len(states), i, dtype=np.int64)))
+    cat = [np.concatenate([p[k] for p in parts]) if parts else np.zeros((0,)) for k in range(4)]
+    new = SampleSet(
+        states=torch.from_numpy(cat[0].reshape(-1, 4).astype(np.float32)),
+        actions=torch.from_numpy(cat[1].reshape(-1, 2).astype(np.float32)),
+        sentence=torch.from_numpy(cat[2].astype(np.int64)),
+        behavior=torch.from_numpy(cat[3].astype(np.int64)),
+    )
+    return new, counts
+
+
+def aggregate(dataset, new):
+    """The dataset with `new` samples appended to its training split (other splits unchanged)."""
+    import torch
+
+    from lcil.data import SampleSet
+
+    tr = dataset.splits["train"]
+    merged = SampleSet(*(torch.cat([a, b]) for a, b in zip(
+        (tr.states, tr.actions, tr.sentence, tr.behavior), (new.states, new.actions, new.sentence, new.behavior))))
+    config = dict(dataset.config)
+    config["dagger_samples"] = list(config.get("dagger_samples", [])) + [len(new)]
+    return dataclasses.replace(dataset, splits={**dataset.splits, "train": merged}, config=config)
+
+
+# -- the loop -----------------------------------------------------------------------------
+
+
+def _write_json_atomic(path: Path, obj) -> None:
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    with os.fdopen(fd, "w") as f:
+        json.dump(obj, f, indent=2)
+        f.write("\n")
+    os.replace(tmp, path)
+
+
+def _copy_atomic(src: Path, dst: Path) -> None:
+    fd, tmp = tempfile.mkstemp(dir=dst.parent, prefix=f".{dst.name}.", suffix=".tmp")
+    os.close(fd)
+    shutil.copyfile(src, tmp)
+    os.replace(tmp, dst)
+
+
+def dagger(
+    config,
+    out_dir: str | Path,
+    rounds: int | None = None,
+    dagger_config: DaggerConfig | None = None,
+    *,
+    progress: bool | None = None,
+    cache_dir: str | Path | None = None,
+    log: Callable[[str], None] | None = None,
+) -> Path:
+    """Train `config` in `out_dir` (round 0), then `rounds` DAgger rounds; returns the last
+    round's run folder. `rounds` overrides `dagger_config.rounds`."""
+    from lcil.data import Dataset
+    from lcil.policy import Policy
+    from lcil.train import train
+
+    dc = dagger_config or DaggerConfig()
+    if rounds is not None:
+        dc = dataclasses.replace(dc, rounds=int(rounds))
+    say = log or (lambda s: None)
+    out = Path(out_dir)
+    train(config, out, progress=progress, cache_dir=cache_dir)
+    n_train = int(round(config.trajectories * config.train_fraction))
+    episodes = dc.episodes or max(1, math.ceil(n_train / config.seeds))
+    per_round = dc.epochs or (max(1, config.epochs // 2) if dc.warm_start else config.epochs)
+    summary = {"dagger": asdict(dc), "episodes": episodes, "epochs_per_round": per_round,
+               "rounds": [{"round": 0, "dir": ".", "epochs": config.epochs}]}
+    earlier = json.loads((out / SUMMARY_FILE).read_text()) if (out / SUMMARY_FILE).exists() else {}
+    prev, prev_epochs = out, config.epochs
+    for k in range(1, dc.rounds + 1):
+        rd = round_dir(out, k)
+        epochs = prev_epochs + per_round if dc.warm_start else per_round
+        cfg_k = dataclasses.replace(config, epochs=epochs)
+        added = None
+        if not (rd / "dataset.pt").exists():
+            say(f"DAgger round {k}/{dc.rounds}: {episodes} episodes per behaviour per seed, expert labels")
+            rd.mkdir(parents=True, exist_ok=True)
+            for name in _COPIED:  # the same vocabulary and word vectors as round 0
+                if (out / name).exists():
+                    _copy_atomic(out / name, rd / name)
+            if dc.warm_start:
+                for name in ("checkpoint.pt", "metrics.jsonl"):
+                    _copy_atomic(prev / name, rd / name)
+            policy = Policy.load_all(prev, device=config.device)
+            base = Dataset.load(prev / "dataset.pt")
+            new, counts = collect(policy, base, episodes, dc.seed, k, config.step_stride, dc.max_label_offset)
+            added = {"total": len(new), **counts}
+            aggregate(base, new).save(rd / "dataset.pt")  # written last: marks the data complete
+        train(cfg_k, rd, progress=progress, cache_dir=cache_dir)
+        if added is None:  # collected by an earlier invocation
+            added = next((r.get("added") for r in earlier.get("rounds", []) if r.get("round") == k), None)
+        summary["rounds"].append({"round": k, "dir": rd.name, "epochs": epochs, "added": added})
+        _write_json_atomic(out / SUMMARY_FILE, summary)
+        prev, prev_epochs = rd, epochs
+    return prev
