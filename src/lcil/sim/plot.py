@@ -59,12 +59,12 @@ def draw_map(ax: plt.Axes, roadmap: Optional[RoadMap] = None, street_names: bool
         e0 = hw if m.nodes[s.from_node].kind == "junction" else 0.0
         e1 = hw if m.nodes[s.to_node].kind == "junction" else 0.0
         p0, p1 = a + e0 * u, b - e1 * u
-        ax.add_patch(Polygon(_rect_corners((p0 + p1) / 2, u, np.hypot(*(p1 - p0)) / 2, hw), color=ROAD, lw=0, zorder=1))
+        ax.add_patch(Polygon(_rect_corners((p0 + p1) / 2, u, np.hypot(*(p1 - p0)) / 2, hw), fc=ROAD, ec=ROAD, lw=0.6, zorder=1))
     rho = m.corner_radius
     for j in m.junctions.values():
         c = np.asarray(j.at)
         dirs = [m._arm_direction(j.id, sid) for sid in j.arms]
-        ax.add_patch(Polygon(_rect_corners(c, dirs[0], hw, hw), color=ROAD, lw=0, zorder=1))
+        ax.add_patch(Polygon(_rect_corners(c, dirs[0], hw, hw), fc=ROAD, ec=ROAD, lw=0.6, zorder=1))
         if rho <= 0:
             continue
         for i, u1 in enumerate(dirs):
@@ -75,10 +75,10 @@ def draw_map(ax: plt.Axes, roadmap: Optional[RoadMap] = None, street_names: bool
                 cc = corner + rho * (u1 + u2)
                 phi = np.linspace(0, np.pi / 2, 16)
                 arc = cc - rho * (np.cos(phi)[:, None] * u2 + np.sin(phi)[:, None] * u1)
-                ax.add_patch(Polygon(np.vstack([corner, arc]), color=ROAD, lw=0, zorder=1))
+                ax.add_patch(Polygon(np.vstack([corner, arc]), fc=ROAD, ec=ROAD, lw=0.6, zorder=1))
     if m.roundabout is not None:
         r = m.roundabout
-        ax.add_patch(Circle(r.centre, r.outer_radius, color=ROAD, lw=0, zorder=1))
+        ax.add_patch(Circle(r.centre, r.outer_radius, fc=ROAD, ec=ROAD, lw=0.6, zorder=1))
         ax.add_patch(Circle(r.centre, r.island_radius, color=ISLAND, lw=0, zorder=2))
         ax.add_patch(Circle(r.centre, r.lane_radius, fill=False,
                             ec=DIVIDER, lw=0.6, ls=(0, (1, 4)), zorder=2))
