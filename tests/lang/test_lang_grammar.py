@@ -169,18 +169,125 @@ def test_vocabulary_near_the_thesis(grammar):
     cats = lang.vocabulary_by_category()
     main = lang.collection_vocabulary()
     assert len(main) == sum(len(v) for v in cats.values()) == len(set(main))
-    assert 60 <= len(main) <= 100  # thesis: 89
-    assert len(cats["proper"]) == 5
-    assert set(cats["proper"]) == {"krucza", "swietokrzyska", "marszalkowska", "alley",
-                                   "independence"}
     multi, comp = lang.collection_vocabulary("multi"), lang.collection_vocabulary("composite")
     assert set(multi) | set(comp) == set(main)  # every declared word is used
-    assert 35 <= len(multi) <= 75 and 40 <= len(comp) <= 80  # thesis: 43 and 71
+    # thesis §7.2.2: main 89, composite + ambiguous 71
+    assert 84 <= len(main) <= 95
+    assert 66 <= len(comp) <= 77
+    # thesis: multi 43, but Table 7.2's multi sentences alone use more words than that;
+    # the multi sub-vocabulary holds them and not many more
+    table_multi = {w for b, s in TABLE_7_2 if b.startswith("multi/") for w in lang.tokenize(s)}
+    assert len(table_multi) > 43
+    assert table_multi <= set(multi) and len(multi) <= len(table_multi) + 20
+    # the thesis's six categories, near its sizes (object 20, adjective 22, proper 5,
+    # navigation 12, place 18, preposition 12); see the grammar file's header for why
+    # object is lower and navigation higher
+    assert set(cats) >= {"object", "adjective", "proper", "navigation", "place", "preposition"}
+    assert set(cats["proper"]) == {"krucza", "swietokrzyska", "marszalkowska", "alley",
+                                   "independence"}
+    assert 19 <= len(cats["adjective"]) <= 25
+    assert 15 <= len(cats["place"]) <= 21
+    assert 10 <= len(cats["preposition"]) <= 14
+    assert 10 <= len(cats["object"]) <= 22
+    assert 12 <= len(cats["navigation"]) <= 20
+    # words outside the six stay few, and the six hold nearly the thesis's 89
+    others = set(cats) - {"object", "adjective", "proper", "navigation", "place", "preposition"}
+    assert sum(len(cats[c]) for c in others) <= 6
+    assert 80 <= len(main) - sum(len(cats[c]) for c in others) <= 95
     # the issue's synonyms are all there
     for w in ["roundabout", "rotary", "rotonda", "traffic", "circle", "island", "intersection",
               "crossing", "junction", "interchange", "crossroads", "straight", "forwards",
               "ahead", "u-turn", "u-ey", "one", "eighty", "pull"]:
         assert w in main
+    # streets and where roads meet are places; roundabouts are things you go round
+    assert {"street", "intersection", "crossing", "junction", "corner"} <= set(cats["place"])
+    assert {"roundabout", "rotary", "island", "u-turn"} <= set(cats["object"])
+
+
+def test_held_out_words_are_object_words_or_adjectives_with_a_seen_synonym(grammar):
+    # a held-out word can be learnt from its context only if some seen word (or leaving
+    # the word out) says the same there: swap it in a new-word sentence and the
+    # behaviour's grammar still generates the result
+    for coll in ("multi", "composite"):
+        held = lang.held_out_words(coll)
+        assert len(held) == 5
+        assert {grammar.category_of[w] for w in held} <= {"object", "adjective"}
+        for w in held:
+            swaps = [[v] for v in grammar.categories[grammar.category_of[w]]
+                     if v not in held] + [[]]
+            found = False
+            for b in grammar.collection_behaviors(coll):
+                for key in grammar.language(b).keys[:: 997]:
+                    words = grammar.key_words(key)
+                    if w not in words or len(set(words) & set(held)) > 1:
+                        continue
+                    i = words.index(w)
+                    found = any(grammar.generates(b, words[:i] + v + words[i + 1:])
+                                for v in swaps)
+                    break
+                if found:
+                    break
+            assert found, (coll, w)
+
+
+def test_sentences_are_at_most_31_words(grammar):
+    # thesis §7.2.2: "The length of the sentences varied between 11 and 31" (its own
+    # Table 7.2 has shorter ones, so only the maximum is kept)
+    for b in BEHAVIORS:
+        assert int(grammar.language(b).lengths.max()) <= 31, b
+
+
+def test_composite_count_stays_in_check():
+    # enough sentences (thesis: over 600 000) but not an explosion: enumeration is exact
+    assert 600_000 < lang.count_sentences("composite") < 2_000_000
+    assert 32_000 < lang.count_sentences("multi") < 100_000
+
+
+# Phrasings beyond Table 7.2, each true of its route on the map and of no other
+INSTRUCTOR_PHRASINGS = [
+    ("composite/u_shape",
+     "Head north on Krucza street, turn left onto Swietokrzyska street, then turn left onto "
+     "Marszalkowska street, and drive south to the roundabout"),
+    ("composite/u_shape",
+     "Turn left at the third intersection, then make a left turn again at the next corner, "
+     "and continue down the avenue to the big traffic circle"),
+    ("composite/u_shape",
+     "Take the second left, then the first left, and go all the way to the roundabout"),
+    ("composite/second_right",
+     "Drive west on Swietokrzyska street, go straight past Krucza street, and turn right "
+     "onto Marszalkowska street, then head north"),
+    ("composite/second_right", "Take the second right onto Marszalkowska street"),
+    ("composite/second_right",
+     "Turn right at the end of the second block onto Marszalkowska street and drive north"),
+    ("ambiguous/second_left",
+     "Go straight, then take a left onto Marszalkowska street, and head down the road to the "
+     "rotary"),
+    ("ambiguous/second_left", "Turn left at the second corner, and drive south to the rotary"),
+    ("ambiguous/second_left", "Take the second turning on the left, and go south to the big rotary"),
+]
+# ... and the same phrasings made false for every route (wrong compass point, count or side)
+FALSE_PHRASINGS = [
+    "Head south on Krucza street, turn left onto Swietokrzyska street, then turn left onto "
+    "Marszalkowska street, and drive south to the roundabout",
+    "Turn left at the second intersection, then make a left turn again at the next corner, "
+    "and continue down the avenue to the big traffic circle",
+    "Take the first left, then the first left, and go all the way to the roundabout",
+    "Take the second left onto Marszalkowska street",
+    "Turn left at the second corner, and drive north to the rotary",
+    "Turn left at the second corner, and drive south to the following roundabout",
+]
+
+
+@pytest.mark.parametrize("behavior,sentence", INSTRUCTOR_PHRASINGS)
+def test_instructor_phrasings_are_generated_by_their_behaviour_only(grammar, behavior, sentence):
+    tokens = lang.tokenize(sentence)
+    assert [b for b in BEHAVIORS if grammar.generates(b, tokens)] == [behavior]
+
+
+@pytest.mark.parametrize("sentence", FALSE_PHRASINGS)
+def test_false_phrasings_are_generated_by_no_behaviour(grammar, sentence):
+    tokens = lang.tokenize(sentence)
+    assert not [b for b in BEHAVIORS if grammar.generates(b, tokens)]
 
 
 def test_synonym_phrases_are_generated(grammar):

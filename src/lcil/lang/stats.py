@@ -7,7 +7,11 @@ tables `lcil lang-stats` shows.
   number of derivations, equal when the grammar is unambiguous), and how many contain no
   held-out word (the pool of train and test sentences) or at least one (new-word pool).
 - **Length** in words (tokens), over all distinct sentences: min, mean, max, histogram.
-- **Vocabulary**: main vocabulary and per-collection sub-vocabularies, per category.
+- **Vocabulary**: main vocabulary and per-collection sub-vocabularies, per category
+  (the grammar file's `%category` lines; its header says which word goes where). The
+  thesis gives sizes for six categories only; a grammar's other categories (ours:
+  `function`) are shown with no thesis figure, and `in_thesis_categories` counts the
+  main-vocabulary words of the six alone.
 - **BLEU** of the ambiguous behaviour's sentences against each composite behaviour's
   (§9.2: 0.28 against the u-shape behaviour, 0.04 against the other). The thesis does not
   say how it paired them, so two readings are given, both `corpus_bleu` (4-grams, brevity
@@ -105,10 +109,16 @@ def language_statistics(seed: int = 0, config: LanguageConfig | None = None) -> 
             for c, ws in g.categories.items()}
     for c, n in THESIS["categories"].items():
         cats.setdefault(c, {"ours": 0, "thesis": n})
+    for c in cats.values():
+        c.update({coll: 0 for coll in collections})
+    for coll, v in collections.items():
+        for c, n in v["categories"].items():
+            cats[c][coll] = n
     return {
         "grammar": g.path,
         "collections": collections,
         "vocabulary": {"main": len(g.words), "thesis_main": THESIS["vocabulary"]["main"],
+                       "in_thesis_categories": sum(cats[c]["ours"] for c in THESIS["categories"]),
                        "categories": cats},
         "length": dict(_length_stats(np.concatenate(all_lengths)), thesis=THESIS["length"]),
         "bleu_ambiguous_vs": ambiguity_bleu(seed, cfg),
@@ -140,12 +150,20 @@ def format_statistics(stats: dict) -> str:
                  f"{L['thesis']}")
     v = stats["vocabulary"]
     lines.append(f"{'main vocabulary':22s} {v['main']:12d}   {v['thesis_main']}")
+    six = sum(THESIS["categories"].values())
+    lines.append(f"{'  in the six':22s} {v['in_thesis_categories']:12d}   {six} "
+                 "(words in the thesis's six categories)")
     for coll, c in stats["collections"].items():
         lines.append(f"{coll + ' vocabulary':22s} {c['vocabulary']:12d}   "
                      f"{c['thesis_vocabulary']}")
+    lines.append("")
+    colls = list(stats["collections"])
+    lines.append(f"{'words per category':22s} {'main':>6s} " + " ".join(f"{c:>9s}" for c in colls)
+                 + "   thesis (main)")
     for cat, n in v["categories"].items():
         thesis = "-" if n["thesis"] is None else n["thesis"]
-        lines.append(f"{'  ' + cat:22s} {n['ours']:12d}   {thesis}")
+        lines.append(f"{'  ' + cat:22s} {n['ours']:6d} "
+                     + " ".join(f"{n.get(c, 0):9d}" for c in colls) + f"   {thesis}")
     lines.append("")
     for coll, c in stats["collections"].items():
         lines.append(f"held-out words ({coll}): {', '.join(c['held_out'])}")
