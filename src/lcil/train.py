@@ -523,6 +523,50 @@ class _Freezer:
             self._index = None
 
 
+def train_epoch(
+    model: SeedPolicyNet,
+    optimizer: torch.optim.Optimizer,
+    freezer: "_Freezer",
+    train_set: SampleSet,
+    train_ids: torch.Tensor | None,
+    table: SentenceTable | None,
+    perm: torch.Tensor,
+    batch_size: int,
+    teacher_gens: Sequence[torch.Generator],
+    teacher_forcing: float,
+    on_batch: Callable[[], None] | None = None,
+) -> dict[str, torch.Tensor]:
+    """One pass over `perm (S, N)` (each seed's sample order) in batches: the hot loop.
+
+    Returns the sums over batches of each per-seed loss part, `(S,)` tensors (no host sync
+    inside the loop).
+    """
+    model.train()
+    S, N = perm.shape
+    n_batches = max(1, N // batch_size)
+    L_max = table.max_len if table is not None else 1
+    device = perm.device
+    sums: dict[str, torch.Tensor] = {}
+    for i in range(n_batches):
+        idx = perm[:, i * batch_size : (i + 1) * batch_size]
+        teacher = None
+        if model.has_decoder:
+            # One coin per decoder step per seed, from that seed's own generator; always
+            # L_max of them, so a seed's draws do not depend on which seeds train beside it.
+            draws = torch.stack([torch.rand(L_max, generator=g) for g in teacher_gens])
+            teacher = (draws < teacher_forcing).to(device)
+        ids = train_ids[idx] if train_ids is not None else None
+        loss, parts = model.batch_loss(train_set.states[idx], train_set.actions[idx], ids, table, teacher)
+        optimizer.zero_grad(set_to_none=True)
+        loss.sum().backward()  # sum over seeds: each seed's gradient is its own
+        freezer.step(optimizer)
+        for k, v in {"train_loss": loss, **{f"train_{k}": p for k, p in parts.items()}}.items():
+            sums[k] = sums.get(k, 0) + v.detach()
+        if on_batch is not None:
+            on_batch()
+    return sums
+
+
 def train(
     config: TrainConfig,
     out_dir: str | Path,
@@ -588,7 +632,6 @@ def train(
     N, S = len(train_set), config.seeds
     B = min(config.batch_size, N)
     n_batches = max(1, N // B)
-    L_max = table.max_len if table is not None else 1
 
     from tqdm.auto import tqdm
 
@@ -599,21 +642,8 @@ def train(
         t0 = time.perf_counter()
         model.train()
         perm = torch.stack([torch.randperm(N, generator=g) for g in batch_gens]).to(device)
-        sums: dict[str, torch.Tensor] = {}
-        for i in range(n_batches):
-            idx = perm[:, i * B : (i + 1) * B]
-            teacher = None
-            if model.has_decoder:
-                draws = torch.stack([torch.rand(L_max, generator=g) for g in teacher_gens])
-                teacher = (draws < config.teacher_forcing).to(device)
-            ids = train_ids[idx] if train_ids is not None else None
-            loss, parts = model.batch_loss(train_set.states[idx], train_set.actions[idx], ids, table, teacher)
-            optimizer.zero_grad(set_to_none=True)
-            loss.sum().backward()
-            freezer.step(optimizer)
-            for k, v in {"train_loss": loss, **{f"train_{k}": p for k, p in parts.items()}}.items():
-                sums[k] = sums.get(k, 0) + v.detach()
-            bar.update(1)
+        sums = train_epoch(model, optimizer, freezer, train_set, train_ids, table, perm, B, teacher_gens,
+                           config.teacher_forcing, on_batch=lambda: bar.update(1))
         metrics = {k: (v / n_batches).tolist() for k, v in sums.items()}
         metrics.update(evaluate(model, dataset, eval_sets, table))
         freezer.end_of_epoch(epoch, metrics)

@@ -80,3 +80,46 @@ def test_each_seed_initialises_from_its_own_generator():
             assert a.w_hh.abs().max() <= 32**-0.5
         else:
             assert abs(a.w_ih.mean().item() - 0.1) < 0.005 and torch.all(a.b_ih == 0)
+
+
+def test_feedback_decoder_gradients_match_plain_autograd():
+    """FeedbackGRU's hand-written backward against the same loop run step by step by autograd."""
+    from lcil.models.gru import FeedbackGRU
+
+    torch.manual_seed(3)
+    S, N, L, D, H, O = 2, 5, 6, 8, 32, 8
+    gru = SeedGRU(S, D + H, H).double()
+    for s in range(S):
+        gru.init_seed(s, torch.Generator().manual_seed(s), "default")
+    w_out = torch.randn(S, H, O, dtype=torch.float64, requires_grad=True)
+    b_out = torch.randn(S, 1, O, dtype=torch.float64, requires_grad=True)
+    r = torch.randn(S, N, H, dtype=torch.float64, requires_grad=True)
+    target = torch.randn(S, N, L, D, dtype=torch.float64)
+    teacher = torch.rand(S, L) < 0.5
+
+    def feedback(t, out):
+        if t == 0:
+            return torch.zeros(S, N, D, dtype=torch.float64)
+        return torch.where(teacher[:, t].view(-1, 1, 1), target[:, :, t - 1], out.detach())
+
+    def run(fused):
+        h0 = torch.tanh(r)
+        gi_ctx = torch.baddbmm(gru.b_ih, r, gru.w_ih[:, D:])
+        if fused:
+            out = FeedbackGRU.apply(gi_ctx, h0, gru.w_ih[:, :D], gru.w_hh, gru.b_hh, w_out, b_out, feedback, L)
+        else:
+            h, o, outs = h0, None, []
+            for t in range(L):
+                h = gru.cell(torch.baddbmm(gi_ctx, feedback(t, o), gru.w_ih[:, :D]), h)
+                o = torch.baddbmm(b_out, h, w_out)
+                outs.append(o)
+            out = torch.stack(outs, 1)
+        loss = (out - target.transpose(1, 2)).square().sum() + out.sin().sum()
+        params = [r, w_out, b_out, *gru.parameters()]
+        return out.detach(), torch.autograd.grad(loss, params)
+
+    out_a, grads_a = run(True)
+    out_b, grads_b = run(False)
+    assert torch.allclose(out_a, out_b, atol=1e-10)
+    for ga, gb in zip(grads_a, grads_b):
+        assert torch.allclose(ga, gb, atol=1e-10)

@@ -32,7 +32,7 @@ import torch.nn.functional as F
 
 from lcil.models.base import SENTENCE_LOSSES, ModelSpec, SentenceTable
 from lcil.models.elcil import ELCIL
-from lcil.models.gru import SeedGRU
+from lcil.models.gru import FeedbackGRU, SeedGRU
 from lcil.models.layers import SeedLinear
 
 
@@ -62,18 +62,23 @@ class LCIL(ELCIL):
         wd = self.spec.word_dim
         L = int(table.lengths[sentence_ids].max())
         target = table.vectors[sentence_ids][:, :, :L]
-        h = torch.tanh(self.bridge(r))
+        h0 = torch.tanh(self.bridge(r))
         w_word, w_ctx = self.decoder.w_ih[:, :wd], self.decoder.w_ih[:, wd:]
         gi_ctx = torch.baddbmm(self.decoder.b_ih, r, w_ctx)  # r's share of the input, fixed over steps
-        prev = r.new_zeros(*r.shape[:2], wd)
-        outs = []
-        for t in range(L):
-            if t > 0:
-                own = outs[-1].detach() if self.spec.sentence_loss == "mse" else table.embedding[self._argmax(outs[-1], table)]
-                prev = own if teacher is None else torch.where(teacher[:, t].view(-1, 1, 1), target[:, :, t - 1], own)
-            h = self.decoder.cell(torch.baddbmm(gi_ctx, prev, w_word), h)
-            outs.append(self.readout(h))
-        return torch.stack(outs, 2)
+        start = r.new_zeros(*r.shape[:2], wd)  # <sos> is the zero vector
+        mse = self.spec.sentence_loss == "mse"
+
+        def feedback(t: int, out: torch.Tensor | None) -> torch.Tensor:
+            if t == 0:
+                return start
+            own = out if mse else table.embedding[self._argmax(out, table)]
+            if teacher is None:
+                return own
+            return torch.where(teacher[:, t].view(-1, 1, 1), target[:, :, t - 1], own)
+
+        out = FeedbackGRU.apply(gi_ctx, h0, w_word, self.decoder.w_hh, self.decoder.b_hh,
+                                self.readout.weight, self.readout.bias, feedback, L)
+        return out.transpose(1, 2)
 
     def sentence_losses(self, outputs: torch.Tensor, sentence_ids: torch.Tensor, table: SentenceTable) -> torch.Tensor:
         """Per-sentence loss `(S, U)`: mean over each sentence's words."""

@@ -1,0 +1,294 @@
+"""Training throughput: the seed-batched trainer against a one-seed-at-a-time PyTorch loop.
+
+Run: `.venv/bin/python benchmarks/bench_train.py [--quick]` (writes
+`benchmarks/results/bench_train.json`).
+
+1. **L-CIL at thesis settings** (batch 128, 10 seeds, word vectors of size 8, GRU 32,
+   feed-forward 128, teacher forcing 0.5), once with multi-collection sentence lengths and
+   once with composite ones: samples × seeds per second of
+   - *batched*: `lcil.train.train_epoch`, the trainer's own hot loop (all 10 seeds in one
+     model; each distinct sentence of a batch encoded once per seed), and
+   - *baseline*: a straightforward loop, seed after seed, over an `nn.GRU` encoder (packed
+     sequences), an `nn.GRU` decoder stepped word by word, `nn.Linear` / `nn.BatchNorm1d`
+     action layers and one Adam per seed; it encodes each sample's sentence.
+   Both run in this process, on the same data, one after the other; the ratio is the
+   figure to quote.
+2. **FLOP/s of the hot loop**: the matrix-product FLOPs of each batched step (encoder over
+   the distinct sentences, decoder, action module; forward × 3 for forward + backward)
+   divided by its time, as a fraction of a 2048² fp32 matmul's FLOP/s in this process.
+3. **The thesis grid's wall time**: per-batch time of every model family (batched, 10 seeds,
+   BC 5) and per-epoch evaluation time, at each experiment's sizes (multi ≈ 6 behaviours ×
+   80 trajectories × ~350 steps; composite ≈ 2 × 80 × ~850), summed over the 165 runs
+   (3 experiments × (BC × 5 + 5 algorithms × 10 seeds); 100 epochs, 200 for
+   composite-ambiguous) — and over the grid `lcil.experiments` trains (multi without the
+   frozen variants, one composite run of 200 epochs serving both composite experiments).
+
+Data are synthetic tensors of the real shapes (sentence lengths drawn from the grammar's
+train sentences when `lcil.lang` is importable). Threads: whatever torch uses by default
+(`torch.get_num_threads()`, printed).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from lcil.data import SampleSet, sentence_table
+from lcil.models import ModelSpec, build_model, unique_per_seed
+from lcil.train import TrainConfig, _Freezer, evaluate, train_epoch
+
+B, S, S_BC = 128, 10, 5
+WORD, H, FF = 8, 32, 128
+RESULTS = Path(__file__).parent / "results" / "bench_train.json"
+
+#: Per experiment: training behaviours, train trajectories per behaviour, mean steps per
+#: trajectory, epochs (thesis), sentences per behaviour in D, test samples per eval split.
+EXPERIMENTS = {
+    "multi-confusion": dict(collection="multi", behaviors=6, steps=350, epochs=100, eval_splits={"test": 6 * 20 * 350, "new_word": 6 * 20 * 350}),
+    "composite-confusion": dict(collection="composite", behaviors=2, steps=850, epochs=100, eval_splits={"test": 2 * 20 * 850, "new_word": 2 * 20 * 850}),
+    "composite-ambiguous": dict(collection="composite", behaviors=2, steps=850, epochs=200,
+                                eval_splits={"test": 100 * 60, "new_word": 100 * 60, "confusion_test": 2 * 20 * 850, "confusion_new_word": 2 * 20 * 850}),
+}
+FALLBACK_LENGTHS = {"multi": (6, 19), "composite": (20, 30)}
+
+
+def sentence_lengths(collection: str, n: int, rng: np.random.Generator) -> np.ndarray:
+    try:
+        from lcil.lang.splits import sentences
+        from lcil.lang.tokenizer import tokenize
+        from lcil.behaviors import collection_behaviors
+
+        pool = [len(tokenize(s)) for b in collection_behaviors(collection) for s in sentences(b.id, "train")]
+    except Exception:  # the world or the language module is not importable: the grammar's ranges
+        lo, hi = FALLBACK_LENGTHS[collection]
+        pool = list(range(lo, hi + 1))
+    return rng.choice(pool, size=n)
+
+
+def make_table(collection: str, n_sentences: int, seed: int = 0):
+    rng = np.random.default_rng(seed)
+    vocab = 70
+    words = [f"w{i}" for i in range(vocab)]
+    vectors = rng.normal(size=(vocab, WORD)).astype(np.float32)
+    tokens = [list(rng.choice(words, size=int(L))) for L in sentence_lengths(collection, n_sentences, rng)]
+    return sentence_table(tokens, words, vectors)
+
+
+def make_samples(n: int, n_sentences: int, n_behaviors: int, seed: int = 0) -> SampleSet:
+    g = torch.Generator().manual_seed(seed)
+    return SampleSet(
+        states=torch.rand(n, 4, generator=g) * torch.tensor([1000.0, 1000.0, 6.28, 20.0]) - torch.tensor([0, 0, 3.14, 0]),
+        actions=torch.rand(n, 2, generator=g) * 2 - 1,
+        sentence=torch.randint(0, n_sentences, (n,), generator=g),
+        behavior=torch.randint(0, n_behaviors, (n,), generator=g),
+    )
+
+
+# --- the batched trainer -------------------------------------------------------------------
+
+
+def batched_setup(family: str, n_seeds: int, table, n_behaviors: int):
+    spec = ModelSpec(algo=family, n_seeds=n_seeds, n_behaviors=n_behaviors, vocab_size=len(table.words),
+                     state_shift=(500.0, 500.0, 0.0, 10.0), state_scale=(500.0, 500.0, np.pi, 10.0))
+    model = build_model(spec).initialize(list(range(n_seeds)), "default")
+    opt = torch.optim.Adam(model.parameters(), lr=3e-5, betas=(0.9, 0.999))
+    freezer = _Freezer(TrainConfig(algo=family, seeds=n_seeds), model, torch.device("cpu"))
+    return model, opt, freezer
+
+
+def time_batched(family: str, n_seeds: int, table, samples: SampleSet, n_batches: int, n_behaviors: int) -> float:
+    """Seconds per batch (all seeds) of the trainer's hot loop."""
+    model, opt, freezer = batched_setup(family, n_seeds, table, n_behaviors)
+    gens = [torch.Generator().manual_seed(s) for s in range(n_seeds)]
+    perm = torch.stack([torch.randperm(len(samples), generator=g) for g in gens])
+    ids = {"behavior": samples.behavior, "sentence": samples.sentence}.get(model.conditioning)
+    tg = [torch.Generator().manual_seed(100 + s) for s in range(n_seeds)]
+    train_epoch(model, opt, freezer, samples, ids, table, perm[:, : 2 * B], B, tg, 0.5)  # warm-up
+    t0 = time.perf_counter()
+    train_epoch(model, opt, freezer, samples, ids, table, perm[:, : n_batches * B], B, tg, 0.5)
+    return (time.perf_counter() - t0) / n_batches
+
+
+def lcil_step_flops(table, samples: SampleSet, n_seeds: int, n_batches: int) -> float:
+    """Mean matmul FLOPs of one batched L-CIL training step (forward × 3)."""
+    g = torch.Generator().manual_seed(7)
+    total = 0.0
+    for _ in range(n_batches):
+        idx = torch.stack([torch.randperm(len(samples), generator=g)[:B] for _ in range(n_seeds)])
+        uniq, _, _ = unique_per_seed(samples.sentence[idx], table.vectors.shape[0])
+        U, L = uniq.shape[1], int(table.lengths[uniq].max())
+        enc = 2 * U * L * (WORD * 3 * H + H * 3 * H)
+        dec = 2 * U * (H * H + H * 3 * H) + L * 2 * U * (WORD * 3 * H + H * 3 * H + H * WORD)
+        act = 2 * B * ((4 + H) * FF + FF * FF + FF * 2)
+        total += n_seeds * (enc + dec + act)
+    return 3 * total / n_batches
+
+
+def matmul_flops(n: int = 2048, reps: int = 10) -> float:
+    a, b = torch.randn(n, n), torch.randn(n, n)
+    a @ b
+    t0 = time.perf_counter()
+    for _ in range(reps):
+        a @ b
+    return 2 * n**3 * reps / (time.perf_counter() - t0)
+
+
+# --- the straightforward baseline ----------------------------------------------------------
+
+
+class BaselineLCIL(nn.Module):
+    """One seed's L-CIL with PyTorch's own modules, as one would first write it."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.encoder = nn.GRU(WORD, H, batch_first=True)
+        self.mlp = nn.Sequential(nn.Linear(4 + H, FF), nn.BatchNorm1d(FF), nn.ReLU(), nn.Linear(FF, FF),
+                                 nn.BatchNorm1d(FF), nn.ReLU(), nn.Linear(FF, 2))
+        self.bridge = nn.Linear(H, H)
+        self.decoder = nn.GRU(WORD + H, H, batch_first=True)
+        self.readout = nn.Linear(H, WORD)
+        self.register_buffer("shift", torch.tensor([500.0, 500.0, 0.0, 10.0]))
+        self.register_buffer("scale", torch.tensor([500.0, 500.0, np.pi, 10.0]))
+
+    def loss(self, states, actions, words, lengths, teacher: list[bool]) -> torch.Tensor:
+        packed = nn.utils.rnn.pack_padded_sequence(words, lengths, batch_first=True, enforce_sorted=False)
+        _, h = self.encoder(packed)
+        r = h[0]
+        action_loss = F.mse_loss(self.mlp(torch.cat([(states - self.shift) / self.scale, r], 1)), actions)
+        L = int(lengths.max())
+        hd = torch.tanh(self.bridge(r)).unsqueeze(0)
+        prev = torch.zeros(len(r), WORD)
+        outs = []
+        for t in range(L):
+            if t > 0:
+                prev = words[:, t - 1] if teacher[t] else outs[-1].detach()
+            o, hd = self.decoder(torch.cat([prev, r], 1).unsqueeze(1), hd)
+            outs.append(self.readout(o[:, 0]))
+        out = torch.stack(outs, 1)
+        mask = (torch.arange(L) < lengths.unsqueeze(1)).float()
+        per_word = (out - words[:, :L]).square().mean(-1)
+        return action_loss + ((per_word * mask).sum(1) / lengths).mean()
+
+
+def time_baseline(table, samples: SampleSet, n_seeds: int, n_batches: int) -> float:
+    """Seconds per batch of all seeds, trained one seed after the other."""
+    total = 0.0
+    for seed in range(n_seeds):
+        torch.manual_seed(seed)
+        model = BaselineLCIL()
+        opt = torch.optim.Adam(model.parameters(), lr=3e-5, betas=(0.9, 0.999))
+        rng = np.random.default_rng(seed)
+        perm = torch.from_numpy(rng.permutation(len(samples)))
+        for i in range(n_batches + 1):
+            if i == 1:
+                t0 = time.perf_counter()  # the first batch warms up
+            idx = perm[i * B : (i + 1) * B]
+            sid = samples.sentence[idx]
+            teacher = list(rng.random(table.max_len) < 0.5)
+            loss = model.loss(samples.states[idx], samples.actions[idx], table.vectors[sid], table.lengths[sid], teacher)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+        total += time.perf_counter() - t0
+    return total / n_batches
+
+
+# --- the grid ------------------------------------------------------------------------------
+
+
+def time_eval(family: str, n_seeds: int, table, exp: dict) -> float:
+    model, _, _ = batched_setup(family, n_seeds, table, exp["behaviors"])
+    splits = {name: make_samples(n, table.vectors.shape[0], exp["behaviors"], seed=i)
+              for i, (name, n) in enumerate(exp["eval_splits"].items())}
+    if model.has_decoder:
+        splits["train"] = make_samples(1000, table.vectors.shape[0], exp["behaviors"], seed=99)
+    n_sent = table.vectors.shape[0]
+
+    class _DS:  # what `evaluate` reads of a dataset: the tokens, for BLEU
+        tokens = [[table.words[w] for w in table.tokens[i, : table.lengths[i]].tolist()] for i in range(n_sent)]
+
+    t0 = time.perf_counter()
+    try:
+        evaluate(model, _DS, splits, table)
+    except ImportError:  # no BLEU module yet: time without BLEU
+        model.has_decoder = False
+        evaluate(model, _DS, splits, table)
+    return time.perf_counter() - t0
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--quick", action="store_true", help="fewer batches (noisier)")
+    args = ap.parse_args()
+    nb_ours, nb_base, nb_grid = (8, 2, 4) if args.quick else (20, 4, 10)
+    torch.manual_seed(0)
+    threads = torch.get_num_threads()
+    print(f"torch {torch.__version__}, {threads} threads, {platform.processor() or platform.machine()}")
+    result: dict = {"torch": torch.__version__, "threads": threads, "batch": B, "seeds": S, "lcil": {}, "grid": {}}
+
+    peak = matmul_flops()
+    print(f"2048² fp32 matmul: {peak / 1e9:.1f} GFLOP/s")
+    result["matmul_gflops"] = peak / 1e9
+
+    tables = {}
+    for coll, n_sent in (("multi", 6 * 80), ("composite", 2 * 80)):
+        table = make_table(coll, n_sent)
+        tables[coll] = table
+        samples = make_samples(B * 40, n_sent, 6 if coll == "multi" else 2)
+        ours = time_batched("lcil", S, table, samples, nb_ours, 6)
+        base = time_baseline(table, samples, S, nb_base)
+        flops = lcil_step_flops(table, samples, S, 20)
+        r = {
+            "mean_sentence_length": float(table.lengths.float().mean()),
+            "batched_samples_seeds_per_s": B * S / ours,
+            "baseline_samples_seeds_per_s": B * S / base,
+            "speedup": base / ours,
+            "batched_step_s": ours,
+            "baseline_step_s": base,
+            "hot_loop_gflops": flops / ours / 1e9,
+            "fraction_of_matmul": flops / ours / peak,
+        }
+        result["lcil"][coll] = r
+        print(f"L-CIL, {coll} sentences (mean {r['mean_sentence_length']:.1f} words), batch {B}, {S} seeds: "
+              f"batched {r['batched_samples_seeds_per_s']:,.0f} vs baseline {r['baseline_samples_seeds_per_s']:,.0f} "
+              f"samples×seeds/s = {r['speedup']:.1f}×; hot loop {r['hot_loop_gflops']:.2f} GFLOP/s "
+              f"= {100 * r['fraction_of_matmul']:.1f}% of matmul")
+
+    # Grid: per-batch and per-epoch-eval time of each family at each experiment's sizes.
+    per_run = {}
+    for exp_id, exp in EXPERIMENTS.items():
+        table = tables[exp["collection"]]
+        samples = make_samples(B * (nb_grid + 2), table.vectors.shape[0], exp["behaviors"])
+        n_batches = exp["behaviors"] * 80 * exp["steps"] // B
+        for family in ("bc", "cil", "elcil", "lcil"):
+            n_seeds = S_BC if family == "bc" else S
+            step = time_batched(family, n_seeds, table, samples, nb_grid, exp["behaviors"])
+            ev = time_eval(family, n_seeds, table, exp)
+            epoch = n_batches * step + ev
+            per_run[(exp_id, family)] = epoch
+            result["grid"][f"{exp_id}/{family}"] = {"step_s": step, "eval_s": ev, "epoch_s": epoch, "batches_per_epoch": n_batches}
+            print(f"  {exp_id:20s} {family:6s} ×{n_seeds:2d}: {step * 1e3:6.1f} ms/batch, eval {ev:5.2f} s, epoch {epoch:6.1f} s")
+    fam = {"bc": "bc", "cil": "cil", "elcil": "elcil", "lcil": "lcil", "elcil-f": "elcil", "lcil-f": "lcil"}
+    full = sum(EXPERIMENTS[e]["epochs"] * per_run[(e, fam[a])] for e in EXPERIMENTS for a in fam)
+    shared = sum(100 * per_run[("multi-confusion", fam[a])] for a in ("bc", "cil", "elcil", "lcil")) + sum(
+        200 * per_run[("composite-ambiguous", fam[a])] for a in fam
+    )
+    result["grid_hours_165_runs"] = full / 3600
+    result["grid_hours_experiments_py"] = shared / 3600
+    print(f"thesis grid, 165 runs (18 batched trainings): {full / 3600:.1f} h on this machine")
+    print(f"grid as lcil.experiments trains it (multi: 4 algorithms; composite shared, 200 epochs): {shared / 3600:.1f} h")
+    RESULTS.parent.mkdir(parents=True, exist_ok=True)
+    RESULTS.write_text(json.dumps(result, indent=2) + "\n")
+    print(f"wrote {RESULTS}")
+
+
+if __name__ == "__main__":
+    main()
