@@ -12,8 +12,8 @@ are unions (duplicates removed), sequences are Cartesian concatenations. At the 
 rows are reduced to their *word keys* (lower-case words, commas gone: what the tokenizer
 sees) and deduplicated again, so two derivations — or two punctuations — of the same
 word sequence count once. Counting is `len()` of that set and sampling is uniform over
-it (see `splits.py`). The whole composite collection (about 650 000 sentences) takes
-about a second and 150 MB at its peak (70 MB kept); the result is cached per process.
+it (see `splits.py`). The whole composite collection (about 740 000 sentences) takes
+about a second and 145 MB at its peak (85 MB kept); the result is cached per process.
 
 ## Rows
 

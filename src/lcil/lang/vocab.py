@@ -2,8 +2,9 @@
 
 The main vocabulary is every word of the grammar file, each declared in one category
 (`%category`, thesis §7.2.2: object words, adjectives, proper-name parts, navigational
-words, place words, prepositions). A collection's *sub-vocabulary* is the words its
-behaviours' grammars can produce.
+words, place words, prepositions; the shipped grammar adds `function` for the pronoun
+'you' and the conjunctions, and its header says which word goes where and why). A
+collection's *sub-vocabulary* is the words its behaviours' grammars can produce.
 """
 
 from __future__ import annotations

@@ -9,7 +9,7 @@ Table 6.1) on a collection's sentences and keeps the result as a plain float32 m
   held-out words included. The language model is unsupervised and held-out words need a
   vector; no *policy* ever trains on a held-out word (design.md, "Language"). When the
   collection has more than `Word2VecConfig.max_sentences` sentences (composite: about
-  650 000) a uniform random sample of that many distinct sentences stands in for it
+  740 000) a uniform random sample of that many distinct sentences stands in for it
   (seeded), topped up with one sentence for any word the sample missed, so every word of
   the collection gets a vector. The multi collection (about 38 000) is used whole.
 - `corpus="train"`: only the `train` split of the collection's trained behaviours (the
