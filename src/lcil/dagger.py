@@ -94,6 +94,8 @@ class DaggerConfig:
     """px: states farther than this from the reference path are not labelled."""
     seed: int = 0
     """Seed of the learner's starts (distinct from demonstrations' and evaluation's streams)."""
+    max_steps: int | None = None
+    """Step limit of the learner's episodes; None: the verifier's time limit."""
 
     def __post_init__(self) -> None:
         if self.rounds < 0:
@@ -102,6 +104,8 @@ class DaggerConfig:
             raise DaggerConfigError(f"episodes must be >= 1, got {self.episodes}")
         if self.epochs is not None and self.epochs < 1:
             raise DaggerConfigError(f"epochs must be >= 1, got {self.epochs}")
+        if self.max_steps is not None and self.max_steps < 1:
+            raise DaggerConfigError(f"max_steps must be >= 1, got {self.max_steps}")
         if not self.max_label_offset > 0:
             raise DaggerConfigError(f"max_label_offset must be > 0 px, got {self.max_label_offset}")
 
@@ -134,7 +138,7 @@ def _train_rows(dataset, behavior_index: int) -> np.ndarray:
 
 
 def collect(policy, dataset, n_episodes: int, seed: int, round_index: int, stride: int = 1,
-            max_label_offset: float = 100.0):
+            max_label_offset: float = 100.0, max_steps: int | None = None):
     """The learner's episodes on every training behaviour, labelled by the expert.
 
     Returns (a `lcil.data.SampleSet` of the new samples, {behaviour: samples}).
@@ -156,7 +160,8 @@ def collect(policy, dataset, n_episodes: int, seed: int, round_index: int, strid
         told = [bid] * n_episodes if cond == "behavior" else [dataset.sentences[r] for r in ep_rows]
         rng = np.random.default_rng([int(seed), int(round_index), zlib.crc32(bid.encode()), _DAGGER_STREAM])
         starts = sample_starts(bid, n_episodes, rng)
-        res = closed_loop(policy, bid, n_episodes, seed, sentences=told, starts=starts, keep_trajectories=True)
+        res = closed_loop(policy, bid, n_episodes, seed, sentences=told, starts=starts, keep_trajectories=True,
+                          max_steps=max_steps)
         expert = Expert(bid)
         st_parts, row_parts = [], []
         for per_seed in res.trajectories:
@@ -241,6 +246,14 @@ def dagger(
     summary = {"dagger": asdict(dc), "episodes": episodes, "epochs_per_round": per_round,
                "rounds": [{"round": 0, "dir": ".", "epochs": config.epochs}]}
     earlier = json.loads((out / SUMMARY_FILE).read_text()) if (out / SUMMARY_FILE).exists() else {}
+    if earlier:  # rounds of other settings are never mixed (more or fewer rounds may be asked)
+        old = {k: v for k, v in earlier.get("dagger", {}).items() if k != "rounds"}
+        new = {k: v for k, v in asdict(dc).items() if k != "rounds"}
+        if old != new:
+            diff = "; ".join(f"{k}: folder has {old.get(k)!r}, asked {new.get(k)!r}" for k in sorted(new)
+                             if old.get(k) != new.get(k))
+            raise DaggerConfigError(f"{out / SUMMARY_FILE} holds DAgger rounds of other settings ({diff}); "
+                                    "use another --out folder")
     prev, prev_epochs = out, config.epochs
     for k in range(1, dc.rounds + 1):
         rd = round_dir(out, k)
@@ -258,7 +271,8 @@ def dagger(
                     _copy_atomic(prev / name, rd / name)
             policy = Policy.load_all(prev, device=config.device)
             base = Dataset.load(prev / "dataset.pt")
-            new, counts = collect(policy, base, episodes, dc.seed, k, config.step_stride, dc.max_label_offset)
+            new, counts = collect(policy, base, episodes, dc.seed, k, config.step_stride, dc.max_label_offset,
+                                  dc.max_steps)
             added = {"total": len(new), **counts}
             aggregate(base, new).save(rd / "dataset.pt")  # written last: marks the data complete
         train(cfg_k, rd, progress=progress, cache_dir=cache_dir)

@@ -37,6 +37,7 @@ Anything with `act(states (B, 4), sentences) -> (B, 2)` (a `lcil.Policy` of one 
 
 from __future__ import annotations
 
+import contextlib
 import sys
 import types
 import zlib
@@ -184,6 +185,26 @@ def _act_fn(policy, instructions: list[str] | None, n: int, all_seeds: bool):
     return fn
 
 
+@contextlib.contextmanager
+def _one_torch_thread():
+    """One torch thread while policies act on small per-step batches (restored after).
+
+    A step is a few hundred states through a 128-wide network: torch's default of one
+    thread per core spends it at OpenMP barriers, badly so on a CPU that other jobs share
+    (`lcil.experiments.default_threads` measured 0.2 ms against 34 ms per CIL step).
+    """
+    torch = sys.modules.get("torch")
+    if torch is None:
+        yield
+        return
+    old = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(old)
+
+
 def closed_loop(
     policy,
     behavior: Behavior | str,
@@ -232,8 +253,9 @@ def closed_loop(
         seeds = seeds[:1]
     verifier = Verifier(b, roadmap, config)
     limit = verifier.time_limit if max_steps is None else int(max_steps)
-    res = rollout(_act_fn(policy, instructions, n, all_seeds), np.tile(starts, (rows, 1)), b,
-                  max_steps=limit, roadmap=verifier.roadmap, pass_ids=True)
+    with _one_torch_thread():
+        res = rollout(_act_fn(policy, instructions, n, all_seeds), np.tile(starts, (rows, 1)), b,
+                      max_steps=limit, roadmap=verifier.roadmap, pass_ids=True)
     verdicts = verifier.verify(res)
     outcomes = [verdicts[r * n : (r + 1) * n] for r in range(rows)]
     trajectories = [res.states[r * n : (r + 1) * n] for r in range(rows)] if keep_trajectories else None
