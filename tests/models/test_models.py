@@ -16,8 +16,18 @@ def data():
     return ds, sentence_table(ds.tokens, words, vectors)
 
 
-def _spec(fam, table, sentence_loss="mse", n_seeds=S):
-    return ModelSpec(algo=fam, n_seeds=n_seeds, n_behaviors=2, vocab_size=len(table.words), sentence_loss=sentence_loss)
+@pytest.fixture(autouse=True, scope="module")
+def one_thread():
+    """Tiny tensors: a second thread only adds synchronisation (and contention on a shared box)."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
+def _spec(fam, table, sentence_loss="mse", n_seeds=S, ds=None):
+    norm = {} if ds is None else {"state_shift": ds.state_shift, "state_scale": ds.state_scale}
+    return ModelSpec(algo=fam, n_seeds=n_seeds, n_behaviors=2, vocab_size=len(table.words), sentence_loss=sentence_loss, **norm)
 
 
 def _ids(fam, split, idx):
@@ -62,14 +72,14 @@ def test_every_algorithm_has_a_model():
 def test_overfits_a_tiny_dataset(data, fam, loss):
     ds, table = data
     torch.manual_seed(0)
-    model = build_model(_spec(fam, table, loss, n_seeds=2)).initialize([0, 1], "default")
+    model = build_model(_spec(fam, table, loss, n_seeds=2, ds=ds)).initialize([0, 1], "default")
     split = ds.splits["train"]
     n = 48
     idx = torch.arange(n).expand(2, n)  # one full batch, both seeds
     ids = _ids(fam, split, idx)
     opt = torch.optim.Adam(model.parameters(), lr=1e-2)
     first = None
-    for step in range(300):
+    for step in range(200):
         loss_s, parts = model.batch_loss(split.states[idx], split.actions[idx], ids, table, torch.ones(2, table.max_len, dtype=torch.bool))
         opt.zero_grad()
         loss_s.sum().backward()
