@@ -185,6 +185,17 @@ def _act_fn(policy, instructions: list[str] | None, n: int, all_seeds: bool):
     return fn
 
 
+def episode_starts(behavior: Behavior | str, n_episodes: int, seed: int, roadmap: RoadMap | None = None) -> np.ndarray:
+    """(n, 4) float32: the starts `closed_loop` draws for `seed` (thesis distribution, own stream)."""
+    from lcil.expert import sample_starts
+
+    b = get_behavior(behavior)
+    if int(n_episodes) < 1:
+        raise ClosedLoopInputError(f"n_episodes must be >= 1, got {n_episodes}")
+    rng = np.random.default_rng([int(seed), zlib.crc32(b.id.encode()), _EVAL_STREAM])
+    return sample_starts(b, int(n_episodes), rng, roadmap)
+
+
 @contextlib.contextmanager
 def _one_torch_thread():
     """One torch thread while policies act on small per-step batches (restored after).
@@ -228,12 +239,7 @@ def closed_loop(
     """
     b = get_behavior(behavior)
     if starts is None:
-        if int(n_episodes) < 1:
-            raise ClosedLoopInputError(f"n_episodes must be >= 1, got {n_episodes}")
-        from lcil.expert import sample_starts
-
-        rng = np.random.default_rng([int(seed), zlib.crc32(b.id.encode()), _EVAL_STREAM])
-        starts = sample_starts(b, int(n_episodes), rng, roadmap)
+        starts = episode_starts(b, n_episodes, seed, roadmap)
     starts = np.asarray(starts, dtype=np.float32)
     if starts.ndim != 2 or starts.shape[1] != 4 or len(starts) < 1:
         raise ClosedLoopInputError(f"starts must have shape (n >= 1, 4), got {starts.shape}")
