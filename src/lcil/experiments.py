@@ -146,6 +146,12 @@ class Preset:
     evaluate both test sets in one run)."""
     rollout_starts: int = 4
     """Test starts per behaviour drawn in the rollout figures (Figs. 15–17)."""
+    closed_loop_episodes: int = 20
+    """Closed-loop episodes per behaviour and seed (`lcil.evaluate.closed_loop_report`)."""
+    closed_loop_max_steps: int | None = None
+    """Step limit of those episodes; None: the verifier's time limit (smoke: a few steps)."""
+    dagger_rounds: int = 0
+    """DAgger rounds added to every run of the grid (`lcil.dagger`; 0: none; `--dagger`)."""
     description: str = ""
     """One line for the report."""
 
@@ -182,6 +188,7 @@ PRESETS: Mapping[str, Preset] = {
         seeds_bc=5,
         epochs=THESIS_EPOCHS,
         rollout_starts=6,
+        closed_loop_episodes=50,
         description="Table 6.1 and Table 7.1 as written.",
     ),
     "quick": Preset(
@@ -198,6 +205,8 @@ PRESETS: Mapping[str, Preset] = {
         seeds_bc=2,
         epochs={"multi-confusion": 2, "composite-confusion": 2, "composite-ambiguous": 3},
         rollout_starts=2,
+        closed_loop_episodes=2,
+        closed_loop_max_steps=60,
         description="Seconds; for tests only, its numbers mean nothing.",
     ),
 }
@@ -724,6 +733,12 @@ def _reproduce(preset, out, device, seeds, train_fn, log, command, t0) -> Path:
     say("rollouts ...")
     figures += _rollout_figures(out, p, records)
 
+    say("closed-loop evaluation ...")
+    from lcil.evaluate.closed_loop_report import reproduce_section
+
+    closed_md, closed_figs = reproduce_section(out, p, records, log=log)
+    figures += closed_figs
+
     marked = {}
     from lcil.evaluate.stats import mark_column
 
@@ -758,6 +773,7 @@ def _reproduce(preset, out, device, seeds, train_fn, log, command, t0) -> Path:
         train_seconds=train_seconds,
         runs=[(r.dir.name, r.status) for r in records],
         notes=_notes(p),
+        extra_sections=[("Closed-loop evaluation", closed_md)],
         machine=_machine(device),
     )
     path = rp.write_report(out, data)

@@ -183,7 +183,7 @@ def _offline(ref: RunRef) -> dict[str, np.ndarray]:
 
 
 def evaluate_run(ref: RunRef, n_episodes: int, seed: int = 0, behaviors: Sequence[str] | None = None,
-                 keep_trajectories: bool = True) -> RunEval:
+                 keep_trajectories: bool = True, max_steps: int | None = None) -> RunEval:
     """Closed-loop episodes of a run: per behaviour, its test (and new-word) episodes and the
     language-sensitivity swaps, in one batched `closed_loop` call per behaviour."""
     from lcil.expert import Expert
@@ -221,7 +221,7 @@ def evaluate_run(ref: RunRef, n_episodes: int, seed: int = 0, behaviors: Sequenc
         st = np.concatenate(parts_s)
         pol = Expert(b) if policy is None else policy
         res = closed_loop(pol, b, len(st), seed, sentences=None if cond in ("none", "passthrough") else parts_i,
-                          starts=st, keep_trajectories=keep_trajectories)
+                          starts=st, keep_trajectories=keep_trajectories, max_steps=max_steps)
         out[b] = BehaviorEpisodes(b, res, np.array(kind), np.array(src, dtype=object), np.array(src_i))
     seeds = list(policy.seeds) if policy is not None else [0]
     return RunEval(ref, cond, seeds, kinds, out, groups, _offline(ref))
@@ -639,13 +639,14 @@ def figure_offline_online(path: Path, points: dict[str, list[tuple[str, float, f
 # -- the section ------------------------------------------------------------------------
 
 
-def evaluate_runs(refs: Sequence[RunRef], n_episodes: int, seed: int = 0, log=None) -> list[RunEval]:
+def evaluate_runs(refs: Sequence[RunRef], n_episodes: int, seed: int = 0, log=None,
+                  max_steps: int | None = None) -> list[RunEval]:
     """`evaluate_run` for every run (the expert's row included if listed)."""
     out = []
     for r in refs:
         if log:
             log(f"closed loop: {r.label} ({r.experiment}), {n_episodes} episodes per behaviour and seed")
-        out.append(evaluate_run(r, n_episodes, seed))
+        out.append(evaluate_run(r, n_episodes, seed, max_steps=max_steps))
     return out
 
 
@@ -719,3 +720,53 @@ def closed_loop_section(out_dir: Path, evals: Sequence[RunEval], n_episodes: int
                             title=f"Closed-loop episodes ({label}, seed 0, test sentences), coloured by outcome")
         figures.append((name, f"Closed-loop trajectories ({label}), coloured by outcome"))
     return "\n".join(md), figures
+
+
+# -- `lcil reproduce` -----------------------------------------------------------------------
+
+
+def _summary_json(evals: Sequence[RunEval]) -> dict:
+    """Machine-readable per-seed rates: run → behaviour → kind → {success, following} lists."""
+    out: dict = {}
+    for ev in evals:
+        key = f"{ev.ref.experiment}/{ev.ref.label}"
+        d = out.setdefault(key, {"algo": ev.ref.algo, "experiment": ev.ref.experiment, "seeds": ev.seeds,
+                                 "dagger_round": ev.ref.dagger_round, "behaviors": {}})
+        for b, e in ev.episodes.items():
+            for k in ("test", "new_word", "swap"):
+                if not (e.kind == k).any():
+                    continue
+                d["behaviors"].setdefault(b, {})[k] = {
+                    "episodes_per_seed": int((e.kind == k).sum()),
+                    "success": e.select(k, "success").mean(axis=1).tolist(),
+                    "following": e.select(k, "following").mean(axis=1).tolist(),
+                }
+        d["sensitivity"] = [{"group": list(s.group), "node": s.node, "chance": s.chance,
+                             **{f: s.rate(f).per_seed.tolist() for f in SENSITIVITY_FIELDS}} for s in sensitivity(ev)]
+    return out
+
+
+def reproduce_section(out_dir: Path, preset, records, dagger_rounds: int | None = None, seed: int = 0,
+                      log=None) -> tuple[str, list[tuple[str, str]]]:
+    """What `lcil reproduce` adds: optional DAgger rounds on every run of the grid, the
+    closed-loop evaluation of every run (and of the expert), `closed_loop.json`, and the
+    report section with its figures. `records` are `lcil.experiments.RunRecord`s."""
+    import json
+
+    from lcil.report import write_text_atomic
+
+    say = log or (lambda s: None)
+    k = preset.dagger_rounds if dagger_rounds is None else int(dagger_rounds)
+    refs = [RunRef("expert", e, None) for e in dict.fromkeys(r.spec.train_experiment for r in records)]
+    refs += [RunRef(r.spec.algo, r.spec.train_experiment, r.dir) for r in records]
+    if k > 0:
+        from lcil.dagger import dagger
+
+        for r in records:
+            say(f"DAgger: {k} round(s) of {r.dir.name}")
+            last = dagger(r.config, r.dir, rounds=k, log=say)
+            refs.append(RunRef(r.spec.algo, r.spec.train_experiment, last, dagger_round=k))
+    n = preset.closed_loop_episodes
+    evals = evaluate_runs(refs, n, seed, log=say, max_steps=getattr(preset, "closed_loop_max_steps", None))
+    write_text_atomic(Path(out_dir) / "closed_loop.json", json.dumps(_summary_json(evals), indent=1) + "\n")
+    return closed_loop_section(out_dir, evals, n, seed)
