@@ -131,3 +131,61 @@ def test_bc_ignores_sentences(tmp_path_factory, data):
     p = Policy.load(run, seed=2)
     s = data[0].splits["test"].states.numpy()[:5]
     assert np.array_equal(p.act(s), p.act(s, ["anything"] * 5))
+
+
+@pytest.fixture(scope="module")
+def smoke_run(tmp_path_factory):
+    """`lcil train ... --preset smoke` on the real world and language, as a user runs it."""
+    from typer.testing import CliRunner
+
+    from lcil.cli import app
+
+    out = tmp_path_factory.mktemp("smoke")
+    args = ["train", "--algo", "lcil", "--experiment", "multi-confusion", "--preset", "smoke", "--seeds", "2",
+            "--out", str(out), "--device", "cpu"]
+    result = CliRunner().invoke(app, args)
+    assert result.exit_code == 0, result.output
+    return out
+
+
+def test_cli_smoke_run_acts_and_resumes(smoke_run):
+    from lcil.data import Dataset
+    from lcil.lang import sentences
+    from typer.testing import CliRunner
+
+    from lcil.cli import app
+
+    assert (smoke_run / "done").exists()
+    rows = read_metrics(smoke_run)
+    assert [(r["epoch"], r["seed"]) for r in rows] == [(1, 0), (1, 1), (2, 0), (2, 1)]
+    ds = Dataset.load(smoke_run / "dataset.pt")
+    test = ds.splits["test"]
+    policy = Policy.load(smoke_run)
+    a = policy.act(test.states[:7].numpy(), [ds.sentences[i] for i in test.sentence[:7].tolist()])
+    assert a.shape == (7, 2) and a.dtype == np.float32 and np.all(np.abs(a) <= 1)
+    # Any sentence of the grammar works, not only the dataset's.
+    fresh = sentences("multi/uturn_at_krucza", "test", seed=5)[:3]
+    assert policy.act(np.zeros((3, 4)) + [1500, 1600, 0, 5], fresh).shape == (3, 2)
+    with pytest.raises(OutOfVocabularyError, match="skateboard"):
+        policy.act(np.zeros((1, 4)), ["turn left at the skateboard"])
+    # Same folder again: finished, nothing retrained; another setting: refused, exit 1.
+    again = CliRunner().invoke(app, ["train", "--algo", "lcil", "--experiment", "multi-confusion", "--preset",
+                                     "smoke", "--seeds", "2", "--out", str(smoke_run), "--device", "cpu"])
+    assert again.exit_code == 0 and read_metrics(smoke_run) == rows
+    other = CliRunner().invoke(app, ["train", "--algo", "lcil", "--experiment", "multi-confusion", "--preset",
+                                     "smoke", "--seeds", "2", "--lr", "0.5", "--out", str(smoke_run)])
+    assert other.exit_code == 1 and "different config" in other.output
+
+
+def test_cli_rejects_bad_values(tmp_path):
+    from typer.testing import CliRunner
+
+    from lcil.cli import app
+
+    for flag, value, valid in (("--algo", "gail", "lcil-f"), ("--experiment", "multi", "composite-ambiguous"),
+                               ("--preset", "huge", "quick"), ("--device", "tpu", "cuda")):
+        args = {"--algo": "bc", "--experiment": "multi-confusion", "--preset": "smoke", "--device": "cpu"}
+        args[flag] = value
+        result = CliRunner().invoke(app, ["train", "--out", str(tmp_path / "x")] + [x for kv in args.items() for x in kv])
+        assert result.exit_code == 2, result.output
+        assert value in result.output and valid in result.output

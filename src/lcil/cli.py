@@ -34,6 +34,34 @@ def reproduce(
     typer.echo(f"report: {path}")
 
 
+@app.command("train")
+def train_command(
+    algo: str = typer.Option(..., help="bc, cil, elcil, lcil, elcil-f or lcil-f."),
+    experiment: str = typer.Option(..., help="multi-confusion, composite-confusion or composite-ambiguous."),
+    out: str = typer.Option(..., help="Run folder (config, metrics, checkpoint); re-running it resumes."),
+    preset: str = typer.Option("thesis", help="thesis (Table 6.1), quick (minutes on a CPU) or smoke (seconds)."),
+    seeds: int = typer.Option(None, help="Seeds trained together as one batched model (default 10)."),
+    epochs: int = typer.Option(None, help="Override the preset's epochs."),
+    lr: float = typer.Option(None, help="Override the preset's learning rate."),
+    trajectories: int = typer.Option(None, help="Override the demonstrations per behaviour."),
+    device: str = typer.Option(None, help="cpu, cuda or auto (default auto)."),
+    threads: int = typer.Option(None, help="torch CPU threads (default: torch's choice; 1 is often faster on a busy machine)."),
+    dagger: int = typer.Option(0, help="DAgger rounds after the ordinary training (0: none)."),
+) -> None:
+    """Train one algorithm on one experiment, all its seeds at once (see README, "Training")."""
+    from lcil.train import ConfigError, RunConfigMismatchError, train_cli
+
+    try:
+        path = train_cli(algo=algo, experiment=experiment, seeds=seeds, out=out, preset=preset, epochs=epochs,
+                         lr=lr, trajectories=trajectories, device=device, threads=threads, dagger=dagger)
+    except ConfigError as e:
+        raise typer.BadParameter(str(e)) from None
+    except RunConfigMismatchError as e:
+        typer.echo(f"error: {e}", err=True)
+        raise typer.Exit(1) from None
+    typer.echo(f"run: {path}")
+
+
 @app.command("lang-stats")
 def lang_stats(
     json: bool = typer.Option(False, "--json", help="Print the statistics as JSON."),

@@ -39,7 +39,6 @@ import json
 import math
 import os
 import tempfile
-import zlib
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -244,11 +243,6 @@ def state_normalization(bounds: tuple[float, float, float, float]) -> tuple[tupl
     return shift, scale
 
 
-def _behavior_seed(seed: int, behavior: str) -> int:
-    """A demonstration seed per (seed, behaviour), so behaviours do not share their starts."""
-    return int(np.random.SeedSequence([seed, zlib.crc32(behavior.encode())]).generate_state(1)[0])
-
-
 class _Builder:
     """Accumulates samples per split and the distinct-sentence list."""
 
@@ -310,25 +304,28 @@ def build_dataset(config: DataConfig) -> Dataset:
     build = _Builder(config.step_stride)
     # Composite-ambiguous: the composite T/N are evaluated too, under confusion_* names.
     prefix = "confusion_" if test_ids else ""
-    for i, b in enumerate(train_ids):
-        trajs = demonstrate(b, config.trajectories, seed=_behavior_seed(config.seed, b))
-        pools = {s: _pool(lang, b, s, n, config.seed) for s, n in (("train", n_tr), ("test", n_te), ("new_word", n_te))}
-        for j, tr in enumerate(trajs[:n_tr]):
-            build.add("train", tr.states, tr.actions, pools["train"][j], i)
-        for j, tr in enumerate(trajs[n_tr:]):
-            build.add(prefix + "test", tr.states, tr.actions, pools["test"][j], i)
-            build.add(prefix + "new_word", tr.states, tr.actions, pools["new_word"][j], i)
-    for i, b in enumerate(test_ids, start=len(train_ids)):
+    # Sentences first: a size the grammar cannot serve fails before any demonstration runs.
+    pools = {b: {s: _pool(lang, b, s, n, config.seed) for s, n in (("train", n_tr), ("test", n_te), ("new_word", n_te))}
+             for b in train_ids}
+    for b in test_ids:
         n = config.trajectories
-        trajs = demonstrate(b, n, seed=_behavior_seed(config.seed, b))
         seen = _pool(lang, b, "train", n_tr, config.seed) + _pool(lang, b, "test", n_te, config.seed)
         if len(set(seen)) < n:
             raise DataConfigError(f"{b}: its train and test sentence pools overlap; use at most 100 trajectories")
-        new = _pool(lang, b, "new_word", n, config.seed)
+        pools[b] = {"test": seen, "new_word": _pool(lang, b, "new_word", n, config.seed)}
+    for i, b in enumerate(train_ids):
+        trajs = demonstrate(b, config.trajectories, seed=config.seed)
+        for j, tr in enumerate(trajs[:n_tr]):
+            build.add("train", tr.states, tr.actions, pools[b]["train"][j], i)
+        for j, tr in enumerate(trajs[n_tr:]):
+            build.add(prefix + "test", tr.states, tr.actions, pools[b]["test"][j], i)
+            build.add(prefix + "new_word", tr.states, tr.actions, pools[b]["new_word"][j], i)
+    for i, b in enumerate(test_ids, start=len(train_ids)):
+        trajs = demonstrate(b, config.trajectories, seed=config.seed)
         for j, tr in enumerate(trajs):
             keep = np.asarray(roadmap.in_ambiguous_area(tr.states[:, :2]), dtype=bool)
-            build.add("test", tr.states, tr.actions, seen[j], i, keep)
-            build.add("new_word", tr.states, tr.actions, new[j], i, keep)
+            build.add("test", tr.states, tr.actions, pools[b]["test"][j], i, keep)
+            build.add("new_word", tr.states, tr.actions, pools[b]["new_word"][j], i, keep)
     splits = build.splits()
     order = ["train", "test", "new_word", "confusion_test", "confusion_new_word"]
     splits = {k: splits[k] for k in order if k in splits}

@@ -421,7 +421,7 @@ def _prepare_data(config: TrainConfig, run_dir: Path, data, cache_dir) -> tuple[
         words, vectors = list(wv.words), np.asarray(wv.vectors, dtype=np.float32)
         encode = lambda toks: wv.encode(toks, unk="vector")  # noqa: E731
     dataset.save(ds_path)
-    atomic_torch_save({"words": list(words), "vectors": torch.as_tensor(np.asarray(vectors, dtype=np.float32))}, vocab_path)
+    atomic_torch_save({"words": list(words), "vectors": torch.tensor(np.array(vectors, dtype=np.float32))}, vocab_path)
     return dataset, list(words), np.asarray(vectors, dtype=np.float32), encode
 
 
@@ -695,8 +695,17 @@ def read_metrics(run_dir: str | Path) -> list[dict]:
 
 def train_cli(algo: str, experiment: str, seeds: int | None, out: str | Path, preset: str = "thesis",
               epochs: int | None = None, lr: float | None = None, trajectories: int | None = None,
-              device: str | None = None) -> Path:
-    """What `lcil train` does: a config from the preset and overrides, then `train`."""
+              device: str | None = None, threads: int | None = None, dagger: int = 0) -> Path:
+    """What `lcil train` does: a config from the preset and overrides, then `train`
+    (or `lcil.dagger.dagger` with `dagger` > 0 rounds). Returns the (last) run folder."""
     config = make_config(preset, algo=algo, experiment=experiment, seeds=seeds, epochs=epochs, lr=lr,
                          trajectories=trajectories, device=device)
+    if threads is not None:
+        if threads < 1:
+            raise ConfigError(f"threads must be >= 1, got {threads}")
+        torch.set_num_threads(threads)
+    if dagger:
+        from lcil.dagger import dagger as run_dagger
+
+        return run_dagger(config, out, rounds=dagger)
     return train(config, out)

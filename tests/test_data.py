@@ -1,0 +1,134 @@
+"""Datasets D, T, N built from the real world and language modules (small sizes)."""
+
+import numpy as np
+import pytest
+import torch
+
+from lcil.data import (
+    DataConfig,
+    DataConfigError,
+    Dataset,
+    DatasetFileError,
+    build_dataset,
+    load_or_build_dataset,
+    sentence_table,
+    state_normalization,
+)
+
+
+@pytest.fixture(scope="module")
+def multi():
+    return build_dataset(DataConfig("multi-confusion", trajectories=5, train_fraction=0.6, step_stride=3))
+
+
+@pytest.fixture(scope="module")
+def ambiguous():
+    return build_dataset(DataConfig("composite-ambiguous", trajectories=5, train_fraction=0.6, step_stride=3))
+
+
+def _trajectory_sentences(split):
+    """Distinct sentence ids in order of appearance (one per trajectory)."""
+    s = split.sentence.numpy()
+    starts = np.r_[0, np.flatnonzero(np.diff(s)) + 1]
+    return s[starts]
+
+
+def test_multi_splits_pair_each_trajectory_with_its_own_sentence(multi):
+    from lcil.behaviors import collection_behaviors
+    from lcil.lang import held_out_words, tokenize
+
+    assert multi.behaviors == [b.id for b in collection_behaviors("multi")] and multi.n_train_behaviors == 6
+    assert list(multi.splits) == ["train", "test", "new_word"]
+    held = set(held_out_words("multi"))
+    for name, per_behavior in (("train", 3), ("test", 2), ("new_word", 2)):
+        split = multi.splits[name]
+        ids = _trajectory_sentences(split)
+        assert len(ids) == len(set(ids)) == 6 * per_behavior  # one distinct sentence per trajectory
+        for i in ids:
+            words = set(tokenize(multi.sentences[i]))
+            assert bool(words & held) == (name == "new_word")
+            assert multi.sentence_behavior[i] == int(split.behavior[split.sentence == i][0])
+    # T and N: the same states and actions, other sentences.
+    t, n = multi.splits["test"], multi.splits["new_word"]
+    assert torch.equal(t.states, n.states) and torch.equal(t.actions, n.actions)
+    assert not set(t.sentence.tolist()) & set(n.sentence.tolist())
+    assert not set(t.sentence.tolist()) & set(multi.splits["train"].sentence.tolist())
+    assert multi.splits["train"].actions.abs().max() <= 1
+
+
+def test_step_stride_and_trajectory_split_follow_the_demonstrations(multi):
+    from lcil.expert import demonstrate
+
+    b = multi.behaviors[1]
+    trajs = demonstrate(b, 5, seed=0)
+    expected = np.concatenate([t.states[::3] for t in trajs[:3]])
+    train = multi.splits["train"]
+    got = train.states[train.behavior == 1].numpy()
+    np.testing.assert_array_equal(got, expected)
+
+
+def test_ambiguous_test_sets_are_cut_to_the_ambiguous_area(ambiguous):
+    from lcil.sim.mapfile import load_map
+
+    assert ambiguous.behaviors[-1] == "ambiguous/second_left" and ambiguous.n_train_behaviors == 2
+    assert list(ambiguous.splits) == ["train", "test", "new_word", "confusion_test", "confusion_new_word"]
+    roadmap = load_map()
+    for name in ("test", "new_word"):
+        split = ambiguous.splits[name]
+        assert len(split) > 0 and torch.all(split.behavior == 2)
+        assert np.all(roadmap.in_ambiguous_area(split.states[:, :2].numpy()))
+        # All five trajectories (none trained on), each with its own sentence.
+        assert len(set(split.sentence.tolist())) == 5
+    assert torch.all(ambiguous.splits["confusion_test"].behavior < 2)
+    assert torch.all(ambiguous.splits["train"].behavior < 2)
+
+
+def test_normalisation_maps_the_map_onto_unit_box(multi):
+    from lcil.sim.mapfile import load_map
+
+    xmin, ymin, xmax, ymax = load_map().bounds
+    shift, scale = state_normalization((xmin, ymin, xmax, ymax))
+    corners = (np.array([[xmin, ymin, -np.pi, 0.0], [xmax, ymax, np.pi, 20.0]]) - shift) / scale
+    np.testing.assert_allclose(corners, [[-1, -1, -1, -1], [1, 1, 1, 1]])
+    z = (multi.splits["train"].states.numpy() - shift) / scale
+    assert np.all(np.abs(z) <= 1 + 1e-6)
+
+
+def test_deterministic_save_load_and_cache(multi, tmp_path):
+    cfg = DataConfig("multi-confusion", trajectories=5, train_fraction=0.6, step_stride=3)
+    again = load_or_build_dataset(cfg, tmp_path)
+    cached = load_or_build_dataset(cfg, tmp_path)  # read back from the cache file
+    assert len(list(tmp_path.glob("dataset-*.pt"))) == 1
+    for ds in (again, cached):
+        assert ds.sentences == multi.sentences
+        for k in multi.splits:
+            assert torch.equal(ds.splits[k].states, multi.splits[k].states)
+            assert torch.equal(ds.splits[k].sentence, multi.splits[k].sentence)
+    bad = tmp_path / "bad.pt"
+    bad.write_bytes(b"not a dataset")
+    with pytest.raises(DatasetFileError, match="bad.pt"):
+        Dataset.load(bad)
+
+
+def test_sentence_table_pads_and_encodes_with_the_word_vectors(multi):
+    from lcil.lang import WordVectors
+
+    wv = WordVectors.train("multi")
+    table = sentence_table(multi.tokens, list(wv.words), wv.vectors, lambda t: wv.encode(t))
+    i = 3
+    L = len(multi.tokens[i])
+    assert int(table.lengths[i]) == L
+    np.testing.assert_array_equal(table.vectors[i, :L].numpy(), wv.encode(multi.tokens[i]))
+    assert torch.all(table.vectors[i, L:] == 0)
+    assert [wv.words[j] for j in table.tokens[i, :L].tolist()] == multi.tokens[i]
+    assert not table.decodable[list(wv.words).index("<sos>")]
+
+
+def test_bad_sizes_are_refused():
+    with pytest.raises(DataConfigError, match="train"):
+        DataConfig("multi-confusion", trajectories=2, train_fraction=0.9)
+    with pytest.raises(KeyError, match="valid: multi-confusion"):
+        DataConfig("multi")
+    # More trajectories than the grammar has distinct sentences: refused before any driving.
+    with pytest.raises(ValueError, match="sentences"):
+        build_dataset(DataConfig("multi-confusion", trajectories=100000))
