@@ -107,6 +107,8 @@ def test_embedding_finding():
     d = {"lcil": {near: _seeds(1.0, sd=0.1), far: _seeds(2.0, sd=0.1, seed=1)},
          "elcil": {near: _seeds(2.0, sd=0.1), far: _seeds(1.0, sd=0.1, seed=1)}}
     assert finding_ambiguous_embeddings(d).status == REPRODUCED
+    d["elcil"] = {near: _seeds(0.5, sd=0.05), far: _seeds(2.0, sd=0.1, seed=1)}  # EL-CIL even nearer
+    assert finding_ambiguous_embeddings(d).status == PARTLY
     d["lcil"] = {near: _seeds(2.0, sd=0.1), far: _seeds(1.0, sd=0.1, seed=1)}
     assert finding_ambiguous_embeddings(d).status == NOT_REPRODUCED
 

@@ -26,11 +26,12 @@ def reproduce(
     out: str = typer.Option(None, help="Output folder (default runs/<preset>); re-running resumes."),
     device: str = typer.Option("auto", help="cpu, cuda or auto."),
     seeds: int = typer.Option(None, help="Override the preset's seeds per algorithm (BC gets half)."),
+    jobs: int = typer.Option(None, help="Training runs at once (default: one per CPU core; 1 on a GPU)."),
 ) -> None:
     """Train the thesis's experiment grid, then write Table 8.1, Figures 6–17 and report.md."""
     from lcil.experiments import reproduce as _reproduce
 
-    path = _reproduce(preset=preset, out=out, device=device, seeds=seeds)
+    path = _reproduce(preset=preset, out=out, device=device, seeds=seeds, jobs=jobs)
     typer.echo(f"report: {path}")
 
 

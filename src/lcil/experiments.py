@@ -326,39 +326,110 @@ class RunRecord:
 TrainFn = Callable[[Any, Path], Any]
 
 
+def _print(message: str) -> None:
+    print(message, flush=True)  # progress lines must show up at once, also through a pipe
+
+
+_COST = {"bc": 0.05, "cil": 0.3, "elcil": 0.5, "lcil": 1.0}
+"""Rough relative cost of an epoch per model family (measured on the quick preset), used
+only to start the longest runs first when several run in parallel."""
+
+
+def _cost(spec: RunSpec) -> float:
+    family = spec.algo.removesuffix("-f")
+    return _COST.get(family, 1.0) * spec.epochs * spec.seeds
+
+
+def default_jobs(device: str = "auto", threads: int | None = None) -> int:
+    """Training processes run at once: one per `threads` CPU cores on CPU, one on a GPU."""
+    from lcil.train import resolve_device
+
+    if resolve_device(device).type == "cuda":
+        return 1
+    t = default_threads() if threads is None else max(1, int(threads))
+    return max(1, (os.cpu_count() or 1) // t)
+
+
+def _train_in_worker(config: Any, run_dir: Path, threads: int) -> Path:
+    """One run in a worker process (top level, so it pickles)."""
+    import torch
+
+    from lcil.train import train
+
+    torch.set_num_threads(threads)
+    train(config, run_dir, progress=False)
+    return run_dir
+
+
 def run_grid(
     preset: Preset,
     out_dir: str | Path,
     device: str = "auto",
     train_fn: TrainFn | None = None,
     progress: bool | None = None,
-    log: Callable[[str], None] | None = print,
+    log: Callable[[str], None] | None = _print,
+    jobs: int = 1,
+    threads: int | None = None,
 ) -> list[RunRecord]:
     """Train every run of `grid(preset)` under `out_dir/runs/`, skipping finished ones.
 
     `train_fn(config, run_dir)` defaults to `lcil.train.train`; a folder holding the
-    `done` marker is not handed to it at all.
+    `done` marker is not handed to it at all. `jobs` > 1 trains that many runs at once in
+    worker processes of `threads` torch threads each, longest first (only with the
+    default `train_fn`). Records come back in grid order.
     """
-    if train_fn is None:
-        from lcil.train import train as _train
-
-        def train_fn(config, run_dir):  # noqa: E306
-            return _train(config, run_dir, progress=progress)
-
     root = Path(out_dir) / "runs"
-    records = []
+    records: list[RunRecord] = []
+    todo: list[RunRecord] = []
     specs = grid(preset)
-    for i, spec in enumerate(specs, 1):
+    for spec in specs:
         config = train_config(spec, preset, device)
         run_dir = root / run_dir_name(spec, config)
         if (run_dir / DONE_MARKER).exists():
             status = "skipped (done)"
         else:
             status = "resumed" if (run_dir / "metrics.jsonl").exists() else "trained"
-            if log:
-                log(f"[{i}/{len(specs)}] {status[:-2]}ing {run_dir.name} ({spec.seeds} seeds, {spec.epochs} epochs)")
-            train_fn(config, run_dir)
-        records.append(RunRecord(spec, config, run_dir, status))
+        rec = RunRecord(spec, config, run_dir, status)
+        records.append(rec)
+        if status != "skipped (done)":
+            todo.append(rec)
+    say = log or (lambda s: None)
+    n = len(todo)
+
+    def started(i: int, rec: RunRecord) -> None:
+        verb = "resuming" if rec.status == "resumed" else "training"
+        say(f"[{i}/{n}] {verb} {rec.dir.name} ({rec.spec.seeds} seeds, {rec.spec.epochs} epochs)")
+
+    if train_fn is not None or jobs <= 1 or n <= 1:
+        if train_fn is None:
+            from lcil.train import train as _train
+
+            def train_fn(config, run_dir):  # noqa: E306
+                return _train(config, run_dir, progress=progress)
+
+        for i, rec in enumerate(todo, 1):
+            started(i, rec)
+            train_fn(rec.config, rec.dir)
+        return records
+
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    t = default_threads() if threads is None else max(1, int(threads))
+    order = sorted(todo, key=lambda r: -_cost(r.spec))
+    with ProcessPoolExecutor(max_workers=min(jobs, n), mp_context=mp.get_context("spawn")) as pool:
+        futures = {}
+        for i, rec in enumerate(order, 1):
+            started(i, rec)
+            futures[pool.submit(_train_in_worker, rec.config, rec.dir, t)] = rec
+        finished = 0
+        for f in as_completed(futures):
+            if f.exception() is not None:
+                for g in futures:
+                    g.cancel()  # runs not yet started; the running ones end their epoch loop
+                raise f.exception()
+            finished += 1
+            say(f"finished {futures[f].dir.name} ({finished}/{n})")
     return records
 
 
@@ -526,7 +597,35 @@ def read_embeddings(records: Sequence[RunRecord], ambiguous: str = "ambiguous/se
         res.labels[rec.spec.algo] = labels
         per_seed = [centroid_distances(e, labels, ambiguous) for e in emb]
         res.distances[rec.spec.algo] = {b: np.array([d[b] for d in per_seed]) for b in per_seed[0]}
+        if BAG_OF_WORDS not in res.distances:
+            bow = _mean_word_vectors(dataset, sents, rec.dir)
+            if bow is not None:
+                d = centroid_distances(bow, labels, ambiguous)
+                res.distances[BAG_OF_WORDS] = {b: np.array([v]) for b, v in d.items()}
+    if BAG_OF_WORDS in res.distances:  # the reference goes last
+        res.distances[BAG_OF_WORDS] = res.distances.pop(BAG_OF_WORDS)
     return res
+
+
+BAG_OF_WORDS = "w2v mean"
+"""Reference 'encoder' of the embedding finding: a sentence as the mean of its word vectors."""
+
+
+def _mean_word_vectors(dataset, sentences: Sequence[str], run_dir: Path) -> np.ndarray | None:
+    import torch
+
+    path = run_dir / "vocab.pt"
+    if not path.exists():
+        return None
+    vocab = torch.load(path, map_location="cpu", weights_only=True)
+    index = {w: i for i, w in enumerate(vocab["words"])}
+    vectors = vocab["vectors"].numpy()
+    tokens = {s: t for s, t in zip(dataset.sentences, dataset.tokens)}
+    rows = []
+    for s in sentences:
+        ids = [index[w] for w in tokens[s] if w in index]
+        rows.append(vectors[ids].mean(axis=0) if ids else np.zeros(vectors.shape[1]))
+    return np.asarray(rows)
 
 
 # --- rollouts (Figs. 15–17) ------------------------------------------------------------
@@ -691,22 +790,25 @@ def reproduce(
     device: str = "auto",
     seeds: int | None = None,
     train_fn: TrainFn | None = None,
-    log: Callable[[str], None] | None = print,
+    log: Callable[[str], None] | None = _print,
     command: str | None = None,
     threads: int | None = None,
+    jobs: int | None = None,
 ) -> Path:
     """Train the grid of `preset` (resuming), then write `out/report.md` with Table 8.1,
     the findings of chapter 8 and Figures 6–17 beside it. Returns the report's path.
 
-    `threads`: torch intra-op threads while it runs (None: `default_threads()`)."""
+    `threads`: torch intra-op threads per process (None: `default_threads()`); `jobs`:
+    training runs at once (None: `default_jobs()`)."""
     import time
 
     t0 = time.perf_counter()
-    with torch_threads(threads):
-        return _reproduce(preset, out, device, seeds, train_fn, log, command, t0)
+    with torch_threads(threads) as th:
+        jobs = default_jobs(device, th.n) if jobs is None else jobs
+        return _reproduce(preset, out, device, seeds, train_fn, log, command, t0, th.n, jobs)
 
 
-def _reproduce(preset, out, device, seeds, train_fn, log, command, t0) -> Path:
+def _reproduce(preset, out, device, seeds, train_fn, log, command, t0, threads, jobs) -> Path:
     import time
 
     from lcil import report as rp
@@ -715,7 +817,7 @@ def _reproduce(preset, out, device, seeds, train_fn, log, command, t0) -> Path:
     out = Path(out) if out is not None else Path("runs") / p.name
     out.mkdir(parents=True, exist_ok=True)
     say = log or (lambda s: None)
-    records = run_grid(p, out, device=device, train_fn=train_fn, log=log)
+    records = run_grid(p, out, device=device, train_fn=train_fn, log=log, jobs=jobs, threads=threads)
 
     say("reading metrics ...")
     offline = read_offline(records)
@@ -774,7 +876,7 @@ def _reproduce(preset, out, device, seeds, train_fn, log, command, t0) -> Path:
         runs=[(r.dir.name, r.status) for r in records],
         notes=_notes(p),
         extra_sections=[("Closed-loop evaluation", closed_md)],
-        machine=_machine(device),
+        machine=f"{_machine(device)}; {jobs} training process(es) × {threads} torch thread(s)",
     )
     path = rp.write_report(out, data)
     say(f"wrote {path} ({data.wall_seconds:.0f} s)")

@@ -120,7 +120,9 @@ def _draw_curves(ax: plt.Axes, panel: CurvePanel) -> None:
         else:
             ax.plot(x, iv.mean, color=color, label=label, lw=1.8)
             if iv.n >= 2:
-                ax.fill_between(x, iv.low, iv.high, color=color, alpha=0.2, lw=0)
+                # on a log axis a band reaching below zero is drawn down to the axis' bottom
+                low = np.maximum(iv.low, 1e-12) if panel.log is not False else iv.low
+                ax.fill_between(x, low, iv.high, color=color, alpha=0.2, lw=0)
         lows.append(np.nanmin(iv.mean))
         highs.append(np.nanmax(iv.mean))
     log = panel.log
@@ -129,6 +131,7 @@ def _draw_curves(ax: plt.Axes, panel: CurvePanel) -> None:
         log = bool(max(highs) / lo > 20.0)
     if log:
         ax.set_yscale("log")
+        ax.set_ylim(bottom=max(min(lows), 1e-12) / 3)
     elif lows and min(lows) >= 0:
         ax.set_ylim(bottom=0)  # an MSE or a BLEU is never negative, whatever a t-band says
     from matplotlib.ticker import MaxNLocator
@@ -561,7 +564,10 @@ def finding_freezing_helps(finals: Mapping[str, Mapping[str, np.ndarray]]) -> Fi
 def finding_ambiguous_embeddings(distances: Mapping[str, Mapping[str, np.ndarray]],
                                  near: str = "composite/u_shape",
                                  far: str = "composite/second_right") -> Finding:
-    """L-CIL's ambiguous-sentence embeddings lie nearer the u-shape centroid (paired t)."""
+    """L-CIL's ambiguous-sentence embeddings lie nearer the u-shape centroid (paired t), and
+    relatively nearer than EL-CIL's (Welch on the per-seed ratios)."""
+    from lcil.evaluate.stats import welch_pvalue
+
     f = Finding(
         "L-CIL places ambiguous sentences nearer the u-shape behaviour",
         "In the t-SNE of Fig. 13, L-CIL's embeddings of the ambiguous sentences resemble those "
@@ -569,29 +575,40 @@ def finding_ambiguous_embeddings(distances: Mapping[str, Mapping[str, np.ndarray
         "independent of both.",
         NOT_MEASURED,
         "",
-        "Per seed, the mean distance (32-d embedding space) of the ambiguous test sentences to "
-        f"the centroid of `{short_behavior(near)}`'s test sentences and to `{short_behavior(far)}`'s; "
-        "reproduced when L-CIL's is smaller for the u-shape with a paired t-test p < 0.05 "
-        "(smaller but not significant: partly).",
+        "Per seed, the mean distance (embedding space) of the ambiguous test sentences to the "
+        f"centroid of `{short_behavior(near)}`'s test sentences (d_u) and to `{short_behavior(far)}`'s "
+        "(d_r). (a) L-CIL: d_u < d_r, paired t-test p < 0.05; (b) the contrast with EL-CIL: "
+        "L-CIL's ratio d_u/d_r is below EL-CIL's, Welch p < 0.05. Both: reproduced; (a) only: "
+        "partly. `w2v mean` (each sentence as the mean of its word2vec vectors, no training) "
+        "shows how much of it the words alone give.",
     )
-    rows = []
+    rows = {}
     for algo, d in distances.items():
         if near not in d or far not in d:
             continue
-        dn, df = np.asarray(d[near]), np.asarray(d[far])
-        p = _paired_p(dn, df)
-        rows.append((algo, _mean(dn), _mean(df), p, float(np.mean(dn < df))))
+        dn, df = np.asarray(d[near], dtype=np.float64), np.asarray(d[far], dtype=np.float64)
+        rows[algo] = (dn, df, _paired_p(dn, df))
     if not rows:
         f.evidence = "No sentence embeddings were measured."
         return f
-    text = [f"{ALGO_LABELS[a]}: to u-shape {dn:.3f}, to second-right {df:.3f} "
-            f"(ratio {dn / df:.2f}; nearer u-shape in {frac:.0%} of seeds; paired {_p(p)})"
-            for a, dn, df, p, frac in rows]
+
+    def name(a):
+        return ALGO_LABELS.get(a, a)
+
+    text = [f"{name(a)}: d_u {_mean(dn):.3f}, d_r {_mean(df):.3f} (ratio {_mean(dn / df):.2f}"
+            + (f"; nearer u-shape in {np.mean(dn < df):.0%} of {dn.size} seeds; paired {_p(p)})" if dn.size > 1 else ")")
+            for a, (dn, df, p) in rows.items()]
+    if "lcil" in rows:
+        dn, df, p = rows["lcil"]
+        a_ok = _mean(dn) < _mean(df) and p < 0.05
+        b_ok = False
+        if "elcil" in rows:
+            en, ef, _ = rows["elcil"]
+            pb = welch_pvalue(dn / df, en / ef)
+            b_ok = _mean(dn / df) < _mean(en / ef) and pb < 0.05
+            text.append(f"contrast: L-CIL ratio {_mean(dn / df):.2f} against EL-CIL {_mean(en / ef):.2f} (Welch {_p(pb)})")
+        f.status = REPRODUCED if a_ok and b_ok else PARTLY if a_ok else NOT_REPRODUCED
     f.evidence = "; ".join(text) + "."
-    lcil = [r for r in rows if r[0] == "lcil"]
-    if lcil:
-        _, dn, df, p, _ = lcil[0]
-        f.status = REPRODUCED if dn < df and p < 0.05 else PARTLY if dn < df else NOT_REPRODUCED
     return f
 
 
