@@ -27,11 +27,12 @@ def reproduce(
     device: str = typer.Option("auto", help="cpu, cuda or auto."),
     seeds: int = typer.Option(None, help="Override the preset's seeds per algorithm (BC gets half)."),
     jobs: int = typer.Option(None, help="Training runs at once (default: one per CPU core; 1 on a GPU)."),
+    dagger: int = typer.Option(None, help="DAgger rounds on every run, reported beside the plain runs (default: the preset's, 0)."),
 ) -> None:
     """Train the thesis's experiment grid, then write Table 8.1, Figures 6–17 and report.md."""
     from lcil.experiments import reproduce as _reproduce
 
-    path = _reproduce(preset=preset, out=out, device=device, seeds=seeds, jobs=jobs)
+    path = _reproduce(preset=preset, out=out, device=device, seeds=seeds, jobs=jobs, dagger=dagger)
     typer.echo(f"report: {path}")
 
 

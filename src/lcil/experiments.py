@@ -794,26 +794,30 @@ def reproduce(
     command: str | None = None,
     threads: int | None = None,
     jobs: int | None = None,
+    dagger: int | None = None,
 ) -> Path:
     """Train the grid of `preset` (resuming), then write `out/report.md` with Table 8.1,
     the findings of chapter 8 and Figures 6–17 beside it. Returns the report's path.
 
     `threads`: torch intra-op threads per process (None: `default_threads()`); `jobs`:
-    training runs at once (None: `default_jobs()`)."""
+    training runs at once (None: `default_jobs()`); `dagger`: DAgger rounds on every run
+    (None: the preset's `dagger_rounds`)."""
     import time
 
     t0 = time.perf_counter()
     with torch_threads(threads) as th:
         jobs = default_jobs(device, th.n) if jobs is None else jobs
-        return _reproduce(preset, out, device, seeds, train_fn, log, command, t0, th.n, jobs)
+        return _reproduce(preset, out, device, seeds, train_fn, log, command, t0, th.n, jobs, dagger)
 
 
-def _reproduce(preset, out, device, seeds, train_fn, log, command, t0, threads, jobs) -> Path:
+def _reproduce(preset, out, device, seeds, train_fn, log, command, t0, threads, jobs, dagger=None) -> Path:
     import time
 
     from lcil import report as rp
 
     p = get_preset(preset).with_seeds(seeds)
+    if dagger is not None:
+        p = dataclasses.replace(p, dagger_rounds=int(dagger))
     out = Path(out) if out is not None else Path("runs") / p.name
     out.mkdir(parents=True, exist_ok=True)
     say = log or (lambda s: None)
@@ -861,7 +865,8 @@ def _reproduce(preset, out, device, seeds, train_fn, log, command, t0, threads, 
         per_epoch = {r["epoch"]: r.get("seconds", 0.0) for r in read_metrics(rec.dir)}
         train_seconds += sum(per_epoch.values())
     cmd = command or (f"lcil reproduce --preset {p.name} --out {out}" + (f" --device {device}" if device != "auto" else "")
-                      + (f" --seeds {seeds}" if seeds is not None else ""))
+                      + (f" --seeds {seeds}" if seeds is not None else "")
+                      + (f" --dagger {dagger}" if dagger is not None else ""))
     data = rp.ReportData(
         preset=p.name,
         command=cmd,

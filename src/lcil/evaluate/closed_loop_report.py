@@ -669,7 +669,9 @@ def closed_loop_section(out_dir: Path, evals: Sequence[RunEval], n_episodes: int
         "every decision point of the route.",
         "",
         "Cells read `mean ± h (lo–hi)` in %: the mean over seeds ± the half-width of the 95% Student-t "
-        "interval across seeds, then the 95% Wilson interval over all episodes of all seeds pooled.",
+        "interval across seeds, then the 95% Wilson interval over all episodes of all seeds pooled. (Where "
+        "seeds count different numbers of episodes, as for *right branch* below, the mean of the seeds' "
+        "shares can differ from the pooled share the Wilson interval is about.)",
         "",
         "### Success / instruction-following, over each column's behaviours",
         "",
@@ -760,11 +762,13 @@ def reproduce_section(out_dir: Path, preset, records, dagger_rounds: int | None 
     refs = [RunRef("expert", e, None) for e in dict.fromkeys(r.spec.train_experiment for r in records)]
     refs += [RunRef(r.spec.algo, r.spec.train_experiment, r.dir) for r in records]
     if k > 0:
-        from lcil.dagger import dagger
+        from lcil.dagger import DaggerConfig, dagger
 
+        # The learner's episodes get the same step limit as the evaluation's (smoke: short).
+        dc = DaggerConfig(rounds=k, max_steps=getattr(preset, "closed_loop_max_steps", None))
         for r in records:
             say(f"DAgger: {k} round(s) of {r.dir.name}")
-            last = dagger(r.config, r.dir, rounds=k, log=say)
+            last = dagger(r.config, r.dir, dagger_config=dc, log=say)
             refs.append(RunRef(r.spec.algo, r.spec.train_experiment, last, dagger_round=k))
     n = preset.closed_loop_episodes
     evals = evaluate_runs(refs, n, seed, log=say, max_steps=getattr(preset, "closed_loop_max_steps", None))

@@ -76,6 +76,10 @@ from lcil.sim.route import ReferencePath
 FAILURE_KINDS: tuple[str, ...] = ("off_road", "wrong_branch", "stalled", "timeout")
 """The failure kinds, in the order tables print them."""
 
+OTHER_BRANCH = "other"
+"""Executed branch when the car left a node on a lane that no manoeuvre from its lane
+reaches (it swung into an arm and turned around there, say)."""
+
 NONE_BRANCH = "none"
 """How tables print an executed branch of `None` (never left the node / never reached it)."""
 
@@ -226,8 +230,8 @@ class Verifier:
     def _branch(self, lane_in: str, lane_out: str) -> str:
         try:
             return self.roadmap.manoeuvre(lane_in, lane_out)
-        except (ValueError, KeyError):
-            return f"to {lane_out}"
+        except (ValueError, KeyError):  # e.g. left the node onto an arm, facing back into it
+            return OTHER_BRANCH
 
     def _judge(self, lanes, transitions, speed: np.ndarray, outcome: str, progress: float, steps: int):
         b, c = self.behavior, self.config
