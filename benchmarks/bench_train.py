@@ -24,8 +24,10 @@ Run: `.venv/bin/python benchmarks/bench_train.py [--quick]` (writes
    frozen variants, one composite run of 200 epochs serving both composite experiments).
 
 Data are synthetic tensors of the real shapes (sentence lengths drawn from the grammar's
-train sentences when `lcil.lang` is importable). Threads: whatever torch uses by default
-(`torch.get_num_threads()`, printed).
+train sentences when `lcil.lang` is importable). Threads: the L-CIL comparison runs at torch's default
+(`torch.get_num_threads()`, printed) and at 1 thread; on a 2-core machine shared with
+other work, one thread is often faster for tensors this small. Each side's time is its
+best of 3 alternating repeats.
 """
 
 from __future__ import annotations
@@ -227,8 +229,9 @@ def time_eval(family: str, n_seeds: int, table, exp: dict) -> float:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="fewer batches (noisier)")
+    ap.add_argument("--grid-threads", type=int, default=1, help="torch threads for the grid estimate (default 1)")
     args = ap.parse_args()
-    nb_ours, nb_base, nb_grid = (8, 2, 4) if args.quick else (20, 4, 10)
+    nb_ours, nb_base, nb_grid, repeats = (8, 2, 4, 1) if args.quick else (20, 4, 10, 3)
     torch.manual_seed(0)
     threads = torch.get_num_threads()
     print(f"torch {torch.__version__}, {threads} threads, {platform.processor() or platform.machine()}")
@@ -243,26 +246,36 @@ def main() -> None:
         table = make_table(coll, n_sent)
         tables[coll] = table
         samples = make_samples(B * 40, n_sent, 6 if coll == "multi" else 2)
-        ours = time_batched("lcil", S, table, samples, nb_ours, 6)
-        base = time_baseline(table, samples, S, nb_base)
         flops = lcil_step_flops(table, samples, S, 20)
-        r = {
-            "mean_sentence_length": float(table.lengths.float().mean()),
-            "batched_samples_seeds_per_s": B * S / ours,
-            "baseline_samples_seeds_per_s": B * S / base,
-            "speedup": base / ours,
-            "batched_step_s": ours,
-            "baseline_step_s": base,
-            "hot_loop_gflops": flops / ours / 1e9,
-            "fraction_of_matmul": flops / ours / peak,
-        }
-        result["lcil"][coll] = r
-        print(f"L-CIL, {coll} sentences (mean {r['mean_sentence_length']:.1f} words), batch {B}, {S} seeds: "
-              f"batched {r['batched_samples_seeds_per_s']:,.0f} vs baseline {r['baseline_samples_seeds_per_s']:,.0f} "
-              f"samples×seeds/s = {r['speedup']:.1f}×; hot loop {r['hot_loop_gflops']:.2f} GFLOP/s "
-              f"= {100 * r['fraction_of_matmul']:.1f}% of matmul")
+        result["lcil"][coll] = {"mean_sentence_length": float(table.lengths.float().mean()), "threads": {}}
+        for th in sorted({1, threads}):
+            torch.set_num_threads(th)
+            # Alternate the two, keep each one's best of `repeats`: the box is shared, and
+            # a burst of someone else's work should not decide the ratio.
+            ours, base = [], []
+            for _ in range(repeats):
+                ours.append(time_batched("lcil", S, table, samples, nb_ours, 6))
+                base.append(time_baseline(table, samples, S, nb_base))
+            o, b = min(ours), min(base)
+            r = {
+                "batched_samples_seeds_per_s": B * S / o,
+                "baseline_samples_seeds_per_s": B * S / b,
+                "speedup": b / o,
+                "batched_step_s": o,
+                "baseline_step_s": b,
+                "hot_loop_gflops": flops / o / 1e9,
+                "fraction_of_matmul": flops / o / peak,
+            }
+            result["lcil"][coll]["threads"][th] = r
+            print(f"L-CIL, {coll} sentences (mean {table.lengths.float().mean():.1f} words), batch {B}, {S} seeds, "
+                  f"{th} thread(s): batched {r['batched_samples_seeds_per_s']:,.0f} vs baseline "
+                  f"{r['baseline_samples_seeds_per_s']:,.0f} samples×seeds/s = {r['speedup']:.1f}×; hot loop "
+                  f"{r['hot_loop_gflops']:.2f} GFLOP/s = {100 * r['fraction_of_matmul']:.1f}% of the matmul's", flush=True)
+        torch.set_num_threads(threads)
 
     # Grid: per-batch and per-epoch-eval time of each family at each experiment's sizes.
+    torch.set_num_threads(args.grid_threads)
+    result["grid_threads"] = args.grid_threads
     per_run = {}
     for exp_id, exp in EXPERIMENTS.items():
         table = tables[exp["collection"]]

@@ -576,6 +576,7 @@ def train(
     progress: bool | None = None,
     data: tuple[Dataset, list[str], np.ndarray] | None = None,
     cache_dir: str | Path | None = None,
+    threads: int | None = None,
 ) -> Path:
     """Train (or resume) the run of `config` in `out_dir`; returns the run folder.
 
@@ -585,7 +586,22 @@ def train(
     to use instead of generating demonstrations (tests, benchmarks). `cache_dir`: keep
     generated datasets and word vectors there too, for other runs of the same data
     (default: the `LCIL_CACHE_DIR` environment variable, else no shared cache).
+    `threads`: torch CPU threads while training (restored after; None: leave torch's
+    setting). Several runs side by side on a small CPU should use 1 each.
     """
+    if threads is None:
+        return _train(config, out_dir, eval_hooks, on_epoch_end, progress, data, cache_dir)
+    if threads < 1:
+        raise ConfigError(f"threads must be >= 1, got {threads}")
+    before = torch.get_num_threads()
+    torch.set_num_threads(threads)
+    try:
+        return _train(config, out_dir, eval_hooks, on_epoch_end, progress, data, cache_dir)
+    finally:
+        torch.set_num_threads(before)
+
+
+def _train(config, out_dir, eval_hooks, on_epoch_end, progress, data, cache_dir) -> Path:
     run_dir = Path(out_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     _check_run_config(run_dir, config)
@@ -703,7 +719,7 @@ def train_cli(algo: str, experiment: str, seeds: int | None, out: str | Path, pr
     if threads is not None:
         if threads < 1:
             raise ConfigError(f"threads must be >= 1, got {threads}")
-        torch.set_num_threads(threads)
+        torch.set_num_threads(threads)  # the whole command's process, DAgger's rollouts included
     if dagger:
         from lcil.dagger import dagger as run_dagger
 

@@ -151,10 +151,13 @@ def _backward_through_time(dH: torch.Tensor | None, dh: torch.Tensor, saved: lis
         if live is not None:  # a padding step copied h: its gradient passes straight through
             d_new = dh * live[:, t]
             carry, dh = dh - d_new, d_new
-        # h' = n + z (h − n)
-        dpre_n = dh * (1 - z) * (1 - n * n)
-        dpre_z = dh * (h_prev - n) * z * (1 - z)
-        dpre_r = dpre_n * ghn * r * (1 - r)
+        # h' = n + z (h − n):  ∂/∂pre_n = (1 − z)(1 − n²), ∂/∂pre_z = (h − n) z (1 − z),
+        # ∂pre_n/∂pre_r = ghn r (1 − r), ∂pre_n/∂ghn = r; products shared to save ops.
+        omz = 1 - z
+        a = dh * omz
+        dpre_n = torch.addcmul(a, a * n, n, value=-1)
+        dpre_z = dh * (h_prev - n) * (z * omz)
+        dpre_r = dpre_n * ghn * torch.addcmul(r, r, r, value=-1)
         g = torch.cat([dpre_r, dpre_z, dpre_n * r], -1)
         g_h[t], g_n[t] = g, dpre_n
         dh = torch.baddbmm(dh * z, g, w_hh_t)
