@@ -24,6 +24,9 @@ same instructions, so seeds and algorithms are compared on identical episodes.
 | CIL | the behaviour id (an unseen behaviour gets CIL's unused one-hot slot) |
 | BC, the expert, any other policy | nothing it reads (the expert ignores the sentences) |
 
+A hand-written policy can declare `conditioning = "behavior"` (or `"sentence"`) to be
+given behaviour ids (or sentences) like CIL (or EL-CIL).
+
 Pass `sentences` (one per episode, or one for all) to give other instructions — for a CIL
 policy they are behaviour ids. The language-sensitivity check of the report gives each
 start another behaviour's instruction this way (`lcil.evaluate.closed_loop_report`).
@@ -140,7 +143,7 @@ class ClosedLoopResult:
 def _conditioning(policy) -> str:
     """"none" | "behavior" | "sentence" | "passthrough" (hand-written policies, the expert)."""
     model = getattr(policy, "model", None)
-    cond = getattr(model, "conditioning", None)
+    cond = getattr(model, "conditioning", None) or getattr(policy, "conditioning", None)
     return cond if cond in ("none", "behavior", "sentence") else "passthrough"
 
 

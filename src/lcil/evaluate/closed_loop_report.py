@@ -163,9 +163,8 @@ def experiment_behavior_ids(experiment: str) -> list[str]:
 
 
 def _behaviors_of(ref: RunRef, policy) -> list[str]:
-    if policy is not None:
-        return list(policy.behaviors)
-    return experiment_behavior_ids(ref.experiment)
+    known = getattr(policy, "behaviors", None)
+    return list(known) if known else experiment_behavior_ids(ref.experiment)
 
 
 def _offline(ref: RunRef) -> dict[str, np.ndarray]:
@@ -183,14 +182,18 @@ def _offline(ref: RunRef) -> dict[str, np.ndarray]:
 
 
 def evaluate_run(ref: RunRef, n_episodes: int, seed: int = 0, behaviors: Sequence[str] | None = None,
-                 keep_trajectories: bool = True, max_steps: int | None = None) -> RunEval:
+                 keep_trajectories: bool = True, max_steps: int | None = None, policy=None) -> RunEval:
     """Closed-loop episodes of a run: per behaviour, its test (and new-word) episodes and the
-    language-sensitivity swaps, in one batched `closed_loop` call per behaviour."""
+    language-sensitivity swaps, in one batched `closed_loop` call per behaviour.
+
+    `policy` drives instead of the run folder's (a hand-written one, say); the expert row
+    (`ref.algo == "expert"`) drives each behaviour's own expert."""
     from lcil.expert import Expert
 
-    policy = _load(ref)
+    if policy is None:
+        policy = _load(ref)
     cond = "passthrough" if policy is None else _conditioning(policy)
-    data_seed = int(policy.config.get("data_seed", 0)) if policy is not None else 0
+    data_seed = int(getattr(policy, "config", {}).get("data_seed", 0)) if policy is not None else 0
     kinds = ["test", "new_word"] if cond == "sentence" else ["test"]
     bids = list(behaviors) if behaviors is not None else _behaviors_of(ref, policy)
     starts = {b: episode_starts(b, n_episodes, seed) for b in bids}
@@ -223,7 +226,7 @@ def evaluate_run(ref: RunRef, n_episodes: int, seed: int = 0, behaviors: Sequenc
         res = closed_loop(pol, b, len(st), seed, sentences=None if cond in ("none", "passthrough") else parts_i,
                           starts=st, keep_trajectories=keep_trajectories, max_steps=max_steps)
         out[b] = BehaviorEpisodes(b, res, np.array(kind), np.array(src, dtype=object), np.array(src_i))
-    seeds = list(policy.seeds) if policy is not None else [0]
+    seeds = next(iter(out.values())).result.seeds if out else [0]
     return RunEval(ref, cond, seeds, kinds, out, groups, _offline(ref))
 
 

@@ -1,0 +1,87 @@
+"""The closed-loop report's numbers, checked with hand-written policies of known behaviour."""
+
+import numpy as np
+import pytest
+
+from lcil.evaluate.closed_loop_report import (
+    RunRef,
+    confusion,
+    evaluate_run,
+    group_node,
+    rate,
+    sensitivity,
+    start_groups,
+    summary_table,
+)
+from lcil.expert import Expert
+
+MULTI = ["multi/straight_to_roundabout", "multi/right_at_krucza", "multi/left_at_krucza",
+         "multi/uturn_at_krucza", "multi/roundabout_first_exit", "multi/roundabout_second_exit"]
+N = 6
+
+
+class Obedient:
+    """Drives the expert of whatever behaviour it is told: follows every instruction."""
+
+    conditioning = "behavior"
+
+    def __init__(self):
+        self.experts = {b: Expert(b) for b in MULTI}
+
+    def act(self, states, told):
+        out = np.zeros((len(states), 2), np.float32)
+        told = np.asarray(told, dtype=object)
+        for b, e in self.experts.items():
+            if (told == b).any():
+                out[told == b] = e.act(states[told == b])
+        return out
+
+
+class Deaf:
+    """Ignores its instruction: always turns right at Krucza (and takes exit 1 at the roundabout)."""
+
+    def __init__(self):
+        self.right, self.exit1 = Expert("multi/right_at_krucza"), Expert("multi/roundabout_first_exit")
+
+    def act(self, states, told=None):
+        # The two start lanes are far apart: pick the expert by where the car is.
+        near_roundabout = states[:, 0] < 1550
+        out = self.right.act(states)
+        if near_roundabout.any():
+            out[near_roundabout] = self.exit1.act(states[near_roundabout])
+        return out
+
+
+def test_groups_and_their_decision_points():
+    assert start_groups(MULTI) == [MULTI[:4], MULTI[4:]]
+    assert group_node(MULTI[:4]) == "alley_krucza" and group_node(MULTI[4:]) == "roundabout"
+    assert group_node(["composite/second_right", "ambiguous/second_left"]) == "swietokrzyska_marszalkowska"
+
+
+@pytest.fixture(scope="module")
+def evals():
+    ref = RunRef("cil", "multi-confusion", None)
+    return {"obedient": evaluate_run(ref, N, seed=0, behaviors=MULTI, policy=Obedient()),
+            "deaf": evaluate_run(ref, N, seed=0, behaviors=MULTI, policy=Deaf())}
+
+
+def test_an_obedient_policy_follows_every_swapped_instruction(evals):
+    ev = evals["obedient"]
+    assert rate(ev, MULTI, "test").mean == 1.0
+    for s in sensitivity(ev):
+        assert s.rate("following").mean == 1.0 and s.rate("accuracy").mean == 1.0
+        assert s.rate("follows_swapped").mean == 1.0 and s.rate("changed").mean == 1.0
+        assert s.rate("follows_swapped").n == N * len(s.group)  # every test start driven again
+
+
+def test_a_policy_deaf_to_language_scores_at_chance(evals):
+    ev = evals["deaf"]
+    for s in sensitivity(ev):
+        assert s.rate("changed").k == 0  # the same start, another instruction: the same branch
+        # It completes exactly one member's route from every start: 1/k of the swaps.
+        assert s.rate("follows_swapped").k / s.rate("follows_swapped").n == pytest.approx(s.chance)
+        assert s.rate("following").k / s.rate("following").n == pytest.approx(s.chance)
+    node, labels, counts = confusion(ev, MULTI[:4])
+    assert node == "alley_krucza"
+    assert all(set(c) == {"right"} for c in counts.values())  # every row executed "right"
+    assert "| BC" not in summary_table([ev]) and "CIL" in summary_table([ev])
