@@ -396,9 +396,10 @@ def run_grid(
     say = log or (lambda s: None)
     n = len(todo)
 
-    def started(i: int, rec: RunRecord) -> None:
+    def started(i: int, rec: RunRecord, queued: bool = False) -> None:
         verb = "resuming" if rec.status == "resumed" else "training"
-        say(f"[{i}/{n}] {verb} {rec.dir.name} ({rec.spec.seeds} seeds, {rec.spec.epochs} epochs)")
+        say(f"[{i}/{n}] {'queued for ' + verb if queued else verb} {rec.dir.name} "
+            f"({rec.spec.seeds} seeds, {rec.spec.epochs} epochs)")
 
     if train_fn is not None or jobs <= 1 or n <= 1:
         if train_fn is None:
@@ -420,7 +421,7 @@ def run_grid(
     with ProcessPoolExecutor(max_workers=min(jobs, n), mp_context=mp.get_context("spawn")) as pool:
         futures = {}
         for i, rec in enumerate(order, 1):
-            started(i, rec)
+            started(i, rec, queued=True)
             futures[pool.submit(_train_in_worker, rec.config, rec.dir, t)] = rec
         finished = 0
         for f in as_completed(futures):
