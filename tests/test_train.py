@@ -140,7 +140,15 @@ def test_elcil_f_freezes_after_its_epochs(tmp_path, data):
 
 
 def test_metrics_have_every_column(tmp_path, data):
-    rows = read_metrics(train(_cfg("lcil", epochs=1, seeds=2), tmp_path, data=data, progress=False))
+    seen = []
+
+    def hook(ctx):  # e.g. a closed-loop evaluation: one value per seed
+        seen.append((ctx.epoch, ctx.model.training, ctx.seeds))
+        return {"closed_loop_success": [0.25 * (s + 1) for s in range(len(ctx.seeds))]}
+
+    rows = read_metrics(train(_cfg("lcil", epochs=1, seeds=2), tmp_path, data=data, progress=False, eval_hooks=[hook]))
+    assert seen == [(1, False, [0, 1])]
+    assert [r["closed_loop_success"] for r in rows] == [0.25, 0.5]
     assert len(rows) == 2
     for key in ("train_loss", "train_action_loss", "train_sentence_loss", "test_mse", "new_word_mse",
                 "test_sentence_loss", "test_bleu", "new_word_bleu", "train_bleu", "seconds"):

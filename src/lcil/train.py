@@ -200,7 +200,7 @@ PRESETS: dict[str, dict[str, Any]] = {
     "smoke": {"epochs": 2, "trajectories": 4, "train_fraction": 0.75, "step_stride": 10, "lr": 1e-3,
               "freeze_after_epochs": 1, "freeze_patience": 1},
     # Minutes on a 2-core CPU with every algorithm still learning (used by `lcil reproduce`).
-    "quick": {"epochs": {"multi-confusion": 30, "composite-confusion": 30, "composite-ambiguous": 60},
+    "quick": {"epochs": {"multi-confusion": 30, "composite-confusion": 30, "composite-ambiguous": 40},
               "trajectories": 20, "step_stride": 4, "lr": 1e-3, "freeze_after_epochs": 6},
 }
 
