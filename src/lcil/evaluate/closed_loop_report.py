@@ -107,6 +107,8 @@ class RunEval:
     """behaviours sharing a start lane (two or more), used for the sensitivity check"""
     offline: dict[str, np.ndarray] = field(default_factory=dict)
     """metric → (S,) value at the run's last logged epoch"""
+    epochs: int = 0
+    """the run's last logged epoch (0: not a trained run)"""
 
     @property
     def behaviors(self) -> list[str]:
@@ -178,7 +180,9 @@ def _offline(ref: RunRef) -> dict[str, np.ndarray]:
     last = max(r["epoch"] for r in rows)
     rows = sorted((r for r in rows if r["epoch"] == last), key=lambda r: r["seed"])
     keys = [k for k in rows[0] if k.endswith("_mse")]
-    return {k: np.array([r.get(k, np.nan) for r in rows], dtype=float) for k in keys}
+    out = {k: np.array([r.get(k, np.nan) for r in rows], dtype=float) for k in keys}
+    out["epoch"] = np.full(len(rows), float(last))
+    return out
 
 
 def evaluate_run(ref: RunRef, n_episodes: int, seed: int = 0, behaviors: Sequence[str] | None = None,
@@ -227,7 +231,9 @@ def evaluate_run(ref: RunRef, n_episodes: int, seed: int = 0, behaviors: Sequenc
                           starts=st, keep_trajectories=keep_trajectories, max_steps=max_steps)
         out[b] = BehaviorEpisodes(b, res, np.array(kind), np.array(src, dtype=object), np.array(src_i))
     seeds = next(iter(out.values())).result.seeds if out else [0]
-    return RunEval(ref, cond, seeds, kinds, out, groups, _offline(ref))
+    offline = _offline(ref)
+    epochs = int(offline.pop("epoch", np.zeros(1))[0]) if offline else 0
+    return RunEval(ref, cond, seeds, kinds, out, groups, offline, epochs)
 
 
 # -- numbers ----------------------------------------------------------------------------
@@ -549,12 +555,12 @@ def dagger_table(evals: Sequence[RunEval]) -> str:
         for label, bids in experiment_behaviors(ev):
             r0, r1 = rate(b0, bids, "test"), rate(ev, bids, "test")
             f0, f1 = rate(b0, bids, "test", "following"), rate(ev, bids, "test", "following")
-            rows.append(f"| {b0.ref.label} | {label} | {ev.ref.dagger_round} | {r0.cell()} | {r1.cell()} | "
-                        f"{f0.cell()} | {f1.cell()} |")
+            rows.append(f"| {b0.ref.label} | {label} | {ev.ref.dagger_round} | {b0.epochs} → {ev.epochs} | "
+                        f"{r0.cell()} | {r1.cell()} | {f0.cell()} | {f1.cell()} |")
     if not rows:
         return ""
-    head = ["| algorithm | column | rounds | success without | success with DAgger | following without | "
-            "following with DAgger |", "|---|---|---|---|---|---|---|"]
+    head = ["| algorithm | column | rounds | epochs | success without | success with DAgger | following without | "
+            "following with DAgger |", "|---|---|---|---|---|---|---|---|"]
     return "\n".join(head + rows)
 
 
@@ -573,8 +579,7 @@ def figure_trajectories(path: Path, evals: Sequence[RunEval], label: str, per_be
     from lcil.report import save_figure
     from lcil.sim.plot import draw_map
 
-    sel = [(ev, bids) for ev in _sorted(evals) if ev.ref.dagger_round == 0
-           for lab, bids in experiment_behaviors(ev) if lab == label]
+    sel = [(ev, bids) for ev in _sorted(evals) for lab, bids in experiment_behaviors(ev) if lab == label]
     n = len(sel)
     ncols = min(3, max(1, n))
     nrows = -(-n // ncols)
@@ -718,7 +723,10 @@ def closed_loop_section(out_dir: Path, evals: Sequence[RunEval], n_episodes: int
                offline_online_table(points), ""]
     dt = dagger_table(evals)
     if dt:
-        md += ["### DAgger", "", "Test sentences; the same starts with and without DAgger.", "", dt, ""]
+        md += ["### DAgger", "",
+               "Test sentences; the same starts with and without DAgger. Each round also trains more epochs "
+               "(warm start), so part of a gain may come from training longer: a plain run trained for as many "
+               "epochs separates the two (`lcil train --epochs`).", "", dt, ""]
     for label in labels:
         name = f"{figure_prefix}_{label.lower().replace(' ', '_')}.png"
         figure_trajectories(out_dir / name, evals, label,
