@@ -568,15 +568,16 @@ class EmbeddingResults:
     that behaviour's centroid (32-d embedding space)."""
 
 
-def _test_sentences(dataset, splits: Sequence[str]) -> tuple[list[str], list[str]]:
-    """Distinct sentences of `splits` and the behaviour of each."""
+def _test_sentences(dataset, seed: int) -> tuple[list[str], list[str]]:
+    """Every test sentence (the grammar's 20 per behaviour, however few trajectories the
+    preset pairs them with) of the dataset's behaviours, and the behaviour of each."""
+    from lcil import lang
+
     sents, labels = [], []
-    for name in splits:
-        if name not in dataset.splits:
-            continue
-        for i in dataset.splits[name].sentence_ids().tolist():
-            sents.append(dataset.sentences[i])
-            labels.append(dataset.behaviors[dataset.sentence_behavior[i]])
+    for b in dataset.behaviors:
+        for sentence in lang.sentences(b, "test", seed=seed):
+            sents.append(sentence)
+            labels.append(b)
     return sents, labels
 
 
@@ -592,14 +593,14 @@ def read_embeddings(records: Sequence[RunRecord], ambiguous: str = "ambiguous/se
         if rec.spec.algo not in EMBEDDING_ALGOS or rec.spec.train_experiment != "composite-ambiguous":
             continue
         dataset = Dataset.load(rec.dir / "dataset.pt")
-        sents, labels = _test_sentences(dataset, ("confusion_test", "test"))
+        sents, labels = _test_sentences(dataset, int(config_dict(rec.config).get("data_seed", 0)))
         emb = np.asarray(Policy.load_all(rec.dir).embed(sents))  # (S, N, 32)
         res.points[rec.spec.algo] = tsne_2d(emb[0], seed=0)
         res.labels[rec.spec.algo] = labels
         per_seed = [centroid_distances(e, labels, ambiguous) for e in emb]
         res.distances[rec.spec.algo] = {b: np.array([d[b] for d in per_seed]) for b in per_seed[0]}
         if BAG_OF_WORDS not in res.distances:
-            bow = _mean_word_vectors(dataset, sents, rec.dir)
+            bow = _mean_word_vectors(sents, rec.dir)
             if bow is not None:
                 d = centroid_distances(bow, labels, ambiguous)
                 res.distances[BAG_OF_WORDS] = {b: np.array([v]) for b, v in d.items()}
@@ -612,7 +613,7 @@ BAG_OF_WORDS = "w2v mean"
 """Reference 'encoder' of the embedding finding: a sentence as the mean of its word vectors."""
 
 
-def _mean_word_vectors(dataset, sentences: Sequence[str], run_dir: Path) -> np.ndarray | None:
+def _mean_word_vectors(sentences: Sequence[str], run_dir: Path) -> np.ndarray | None:
     import torch
 
     path = run_dir / "vocab.pt"
@@ -621,10 +622,11 @@ def _mean_word_vectors(dataset, sentences: Sequence[str], run_dir: Path) -> np.n
     vocab = torch.load(path, map_location="cpu", weights_only=True)
     index = {w: i for i, w in enumerate(vocab["words"])}
     vectors = vocab["vectors"].numpy()
-    tokens = {s: t for s, t in zip(dataset.sentences, dataset.tokens)}
+    from lcil.lang import tokenize
+
     rows = []
     for s in sentences:
-        ids = [index[w] for w in tokens[s] if w in index]
+        ids = [index[w] for w in tokenize(s) if w in index]
         rows.append(vectors[ids].mean(axis=0) if ids else np.zeros(vectors.shape[1]))
     return np.asarray(rows)
 

@@ -1,0 +1,90 @@
+"""Estimate the wall time of `lcil reproduce --preset thesis` from a few epochs per run.
+
+Every run of the thesis grid (Table 7.1 at Table 6.1's settings: 100 trajectories per
+behaviour, every step, batch 128, 10 seeds, 5 for BC, composite runs shared and 200 epochs
+long) is trained for `--epochs` epochs (default 1) in a scratch folder, with the torch
+thread count `lcil reproduce` uses. The estimate of one run is
+
+    data + its full epoch count × the mean measured epoch time
+
+where `data` is the measured time before the first epoch (demonstrations, word vectors,
+model set-up), and the grid's is the sum over runs (one training process) and the
+makespan of longest-first scheduling on `--jobs` processes. Evaluation each epoch is part
+of the epoch time, as in a real run; the report's figures and the closed-loop section are
+not included. On a shared machine the numbers are pessimistic.
+
+    .venv/bin/python benchmarks/estimate_thesis_grid.py [--epochs 1] [--jobs 2]
+
+Writes benchmarks/results/estimate_thesis_grid.json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import heapq
+import json
+import os
+import platform
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import torch
+
+from lcil.experiments import default_threads, get_preset, grid, train_config
+from lcil.train import read_metrics, train
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--epochs", type=int, default=1, help="epochs measured per run")
+    ap.add_argument("--jobs", type=int, default=2, help="parallel training processes for the makespan")
+    ap.add_argument("--threads", type=int, default=None, help="torch threads (default: as lcil reproduce)")
+    args = ap.parse_args()
+    threads = default_threads() if args.threads is None else args.threads
+    torch.set_num_threads(threads)
+    preset = get_preset("thesis")
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="lcil-thesis-estimate-") as tmp:
+        for spec in grid(preset):
+            full = train_config(spec, preset, device="cpu")
+            cfg = type(full).from_dict({**full.to_dict(), "epochs": args.epochs})
+            run_dir = Path(tmp) / f"{spec.train_experiment}__{spec.algo}"
+            t0 = time.perf_counter()
+            train(cfg, run_dir, progress=False)
+            total = time.perf_counter() - t0
+            per_epoch = {r["epoch"]: r["seconds"] for r in read_metrics(run_dir)}
+            epoch_s = sum(per_epoch.values()) / len(per_epoch)
+            data_s = total - sum(per_epoch.values())
+            est = data_s + spec.epochs * epoch_s
+            ds = torch.load(run_dir / "dataset.pt", weights_only=True)
+            n_train = int(ds["splits"]["train"]["states"].shape[0])
+            rows.append({"experiment": spec.train_experiment, "algo": spec.algo, "seeds": spec.seeds,
+                         "epochs": spec.epochs, "train_samples": n_train, "data_s": data_s,
+                         "epoch_s": epoch_s, "estimate_s": est})
+            print(f"{spec.train_experiment:20s} {spec.algo:8s} seeds {spec.seeds:2d}  samples {n_train:6d}  "
+                  f"data {data_s:6.1f} s  epoch {epoch_s:7.1f} s  × {spec.epochs} → {est / 3600:6.2f} h", flush=True)
+    serial = sum(r["estimate_s"] for r in rows)
+    loads = [0.0] * max(1, args.jobs)
+    for r in sorted(rows, key=lambda r: -r["estimate_s"]):
+        heapq.heapreplace(loads, loads[0] + r["estimate_s"])
+    makespan = max(loads)
+    print(f"grid, one process: {serial / 3600:.1f} h; {args.jobs} processes (longest first): {makespan / 3600:.1f} h")
+    result = {
+        "measured_epochs_per_run": args.epochs, "threads": threads, "jobs": args.jobs,
+        "serial_s": serial, "makespan_s": makespan, "runs": rows,
+        "machine": {"python": sys.version.split()[0], "platform": platform.platform(), "cpus": os.cpu_count(),
+                    "torch": torch.__version__, "load_avg_1min": os.getloadavg()[0]},
+    }
+    out = Path(__file__).parent / "results" / "estimate_thesis_grid.json"
+    out.parent.mkdir(exist_ok=True)
+    fd, tmpf = tempfile.mkstemp(dir=out.parent, suffix=".tmp")
+    with os.fdopen(fd, "w") as fh:
+        json.dump(result, fh, indent=2)
+    os.replace(tmpf, out)
+    print(f"wrote {out}")
+
+
+if __name__ == "__main__":
+    main()
