@@ -494,21 +494,22 @@ def _pooled(sens: Sequence[Sensitivity], name: str) -> Rate:
 
 def sensitivity_table(evals: Sequence[RunEval]) -> str:
     """Per algorithm and start group: following, branch accuracy and the swap check, with chance."""
-    out = ["| algorithm | behaviours sharing a start | chance | following | right branch, of those that took one | "
-           "new instruction followed (swap) | branch changed (swap) |", "|---|---|---|---|---|---|---|"]
+    out = ["| algorithm | run | behaviours sharing a start | chance | following | right branch, of those that took "
+           "one | new instruction followed (swap) | branch changed (swap) |", "|---|---|---|---|---|---|---|---|"]
     for ev in _sorted(evals):
         if ev.ref.algo == "expert":
             continue
         sens = sensitivity(ev)
+        run = "/".join(lab for lab, _ in experiment_behaviors(ev))
         for s in sens:
             names = ", ".join(f"`{_short(b)}`" for b in s.group)
             cells = [s.rate(f).cell() for f in SENSITIVITY_FIELDS]
-            out.append(f"| {ev.ref.label} | {names} | {_pct(s.chance)} | " + " | ".join(cells) + " |")
+            out.append(f"| {ev.ref.label} | {run} | {names} | {_pct(s.chance)} | " + " | ".join(cells) + " |")
         if len(sens) > 1:
             n = sum(s.rate("following").n for s in sens)
             chance = sum(s.rate("following").n * s.chance for s in sens) / n if n else float("nan")
             cells = [_pooled(sens, f).cell() for f in SENSITIVITY_FIELDS]
-            out.append(f"| {ev.ref.label} | all groups | {_pct(chance)} | " + " | ".join(cells) + " |")
+            out.append(f"| {ev.ref.label} | {run} | all groups | {_pct(chance)} | " + " | ".join(cells) + " |")
     return "\n".join(out)
 
 
@@ -540,7 +541,9 @@ def offline_online_table(points: dict[str, list[tuple[str, float, float]]]) -> s
         rho, p = spearman(mse, suc)
         i = int(np.argmin(mse))
         j = int(np.argmax(suc))
-        out.append(f"| {col} | {len(pts)} | {rho:+.2f} | {p:.3f} | {_pct(suc[i])} ({pts[i][0]}, MSE {mse[i]:.4f}) | "
+        rho_s = "– (a constant)" if not np.isfinite(rho) else f"{rho:+.2f}"
+        p_s = "–" if not np.isfinite(p) else f"{p:.3f}"
+        out.append(f"| {col} | {len(pts)} | {rho_s} | {p_s} | {_pct(suc[i])} ({pts[i][0]}, MSE {mse[i]:.4f}) | "
                    f"{_pct(suc[j])} ({pts[j][0]}, MSE {mse[j]:.4f}) |")
     return "\n".join(out)
 
@@ -609,7 +612,7 @@ def figure_trajectories(path: Path, evals: Sequence[RunEval], label: str, per_be
                frameon=False, bbox_to_anchor=(0.5, -0.01))
     if title:
         fig.suptitle(title, fontsize=11)
-    fig.tight_layout(rect=(0, 0.03, 1, 1))
+    fig.tight_layout(rect=(0, 0.03, 1, 0.97 if title else 1))
     return save_figure(fig, path)
 
 
@@ -633,10 +636,11 @@ def figure_offline_online(path: Path, points: dict[str, list[tuple[str, float, f
             if xs:
                 ax.scatter(xs, ys, s=22, color=cmap(k % 10), label=name, alpha=0.85)
         rho, _ = spearman([p[1] for p in pts], [p[2] for p in pts])
+        rho_s = "undefined" if not np.isfinite(rho) else f"{rho:+.2f}"
         ax.set_xscale("log")
         ax.set_xlabel("offline test MSE (last epoch)")
         ax.set_ylabel("closed-loop success (%)")
-        ax.set_title(f"{col}: Spearman ρ = {rho:+.2f}", fontsize=10)
+        ax.set_title(f"{col}: Spearman ρ = {rho_s}", fontsize=10)
         ax.set_ylim(-5, 105)
         ax.grid(alpha=0.3)
     axes[0][-1].legend(fontsize=7, loc="best")
