@@ -897,5 +897,5 @@ def rollout_figures(out_dir: Path, multi: Sequence, composite: Sequence, ambiguo
         figure_rollouts(Path(out_dir) / "fig17_rollouts_ambiguous.png", panels, zoom=zoom, draw_map=draw_map, ncols=3)
         made.append(("fig17_rollouts_ambiguous.png", "Fig. 17: partial rollouts of the ambiguous behaviour from where "
                      "the test trajectories enter the ambiguous area, every method (seed 0; the correct move is a left "
-                     "turn)"))
+                     "turn; each rollout is cut after a fixed number of steps, which ■ marks)"))
     return made
