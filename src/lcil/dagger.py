@@ -146,11 +146,11 @@ def collect(policy, dataset, n_episodes: int, seed: int, round_index: int, strid
     import torch
 
     from lcil.data import SampleSet
-    from lcil.evaluate.closed_loop import _conditioning, closed_loop
+    from lcil.evaluate.closed_loop import closed_loop, policy_conditioning
     from lcil.expert import Expert, sample_starts
     from lcil.sim.dynamics import wrap_angle
 
-    cond = _conditioning(policy)
+    cond = policy_conditioning(policy)
     parts, counts = [], {}
     for i, bid in enumerate(dataset.train_behaviors):
         rows = _train_rows(dataset, i)

@@ -45,7 +45,7 @@ import sys
 import types
 import zlib
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -140,7 +140,7 @@ class ClosedLoopResult:
 # -- the policy as a rollout function ----------------------------------------------------
 
 
-def _conditioning(policy) -> str:
+def policy_conditioning(policy) -> str:
     """"none" | "behavior" | "sentence" | "passthrough" (hand-written policies, the expert)."""
     model = getattr(policy, "model", None)
     cond = getattr(model, "conditioning", None) or getattr(policy, "conditioning", None)
@@ -154,7 +154,7 @@ def _seeds(policy) -> tuple[list[int], bool]:
 
 def default_instructions(policy, behavior: Behavior, n: int, split: str = "test") -> tuple[list[str] | None, str | None]:
     """The instructions `closed_loop` gives when none are passed, and their split."""
-    cond = _conditioning(policy)
+    cond = policy_conditioning(policy)
     if cond == "behavior":
         return [behavior.id] * n, None
     if cond != "sentence":
@@ -170,7 +170,7 @@ def default_instructions(policy, behavior: Behavior, n: int, split: str = "test"
 
 def _act_fn(policy, instructions: list[str] | None, n: int, all_seeds: bool):
     """act(states, ids) for `rollout(pass_ids=True)`: car id = seed row * n + episode."""
-    cond = _conditioning(policy)
+    cond = policy_conditioning(policy)
     if hasattr(policy, "instructed"):  # lcil.Policy: each episode's instruction encoded once
         act_rows = policy.instructed(instructions if cond != "none" else None)
     elif hasattr(policy, "act"):

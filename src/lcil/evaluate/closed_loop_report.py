@@ -28,7 +28,6 @@ Every seed of a run drives the same starts (`closed_loop`'s start stream, seed
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -36,7 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from lcil.behaviors import get_behavior
-from lcil.evaluate.closed_loop import ClosedLoopResult, _conditioning, closed_loop, episode_starts
+from lcil.evaluate.closed_loop import ClosedLoopResult, closed_loop, episode_starts, policy_conditioning
 from lcil.evaluate.intervals import seed_interval, spearman, wilson
 from lcil.evaluate.verifier import FAILURE_KINDS, NONE_BRANCH
 
@@ -196,7 +195,7 @@ def evaluate_run(ref: RunRef, n_episodes: int, seed: int = 0, behaviors: Sequenc
 
     if policy is None:
         policy = _load(ref)
-    cond = "passthrough" if policy is None else _conditioning(policy)
+    cond = "passthrough" if policy is None else policy_conditioning(policy)
     data_seed = int(getattr(policy, "config", {}).get("data_seed", 0)) if policy is not None else 0
     kinds = ["test", "new_word"] if cond == "sentence" else ["test"]
     bids = list(behaviors) if behaviors is not None else _behaviors_of(ref, policy)
@@ -665,8 +664,6 @@ def evaluate_runs(refs: Sequence[RunRef], n_episodes: int, seed: int = 0, log=No
 def closed_loop_section(out_dir: Path, evals: Sequence[RunEval], n_episodes: int, seed: int = 0,
                         figure_prefix: str = "fig_closed_loop") -> tuple[str, list[tuple[str, str]]]:
     """(Markdown body of the "Closed-loop evaluation" section, [(figure file, caption)])."""
-    from lcil.sim.rollout import default_max_steps  # noqa: F401 - named in the text
-
     out_dir = Path(out_dir)
     labels = list(dict.fromkeys(lab for ev in evals for lab, _ in experiment_behaviors(ev)
                                 if ev.ref.algo != "expert"))
