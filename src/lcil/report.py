@@ -310,7 +310,7 @@ def figure_rollouts(
                       frameon=False, handlelength=1.5, borderaxespad=0.0)
     legend = "▲ start   ● route completed   ✕ left the road   ■ time-out   (dashed: the expert from the same start)"
     fig.suptitle(f"{suptitle}\n{legend}" if suptitle else legend, fontsize=10)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0, 1, 1 - 0.35 / (6.6 * nrows)))  # room for the marker legend
     return save_figure(fig, path)
 
 
