@@ -122,6 +122,16 @@ def unique_per_seed(ids: torch.Tensor, n: int) -> tuple[torch.Tensor, torch.Tens
     return uniq, position.gather(1, ids), counts.gather(1, uniq)
 
 
+def longest_first(
+    uniq: torch.Tensor, inverse: torch.Tensor, counts: torch.Tensor, lengths: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """`unique_per_seed`'s result with each seed's rows reordered by sentence length, longest
+    first (ties by id), `inverse` and `counts` following. `lengths (n,)` of every table row."""
+    order = torch.argsort(lengths[uniq], dim=1, descending=True, stable=True)
+    rank = torch.empty_like(order).scatter_(1, order, torch.arange(order.shape[1], device=order.device).expand_as(order))
+    return uniq.gather(1, order), rank.gather(1, inverse), counts.gather(1, order)
+
+
 class SeedPolicyNet(nn.Module):
     """Base of the four learners: normalisation buffers, seed init, the shared interface."""
 

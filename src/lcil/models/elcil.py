@@ -7,14 +7,15 @@ state (4) ───────────────────────�
 
 r is the GRU state after the sentence's last word. It depends on the sentence only, so
 each distinct sentence of a batch is encoded once per seed and its code gathered for
-every sample that carries it (`lcil.models.base.unique_per_seed`).
+every sample that carries it (`lcil.models.base.unique_per_seed`), longest first so that
+the GRUs' steps only compute the sentences still running (`lcil.models.gru.active_prefix`).
 """
 
 from __future__ import annotations
 
 import torch
 
-from lcil.models.base import ModelSpec, SentenceTable, SeedPolicyNet, unique_per_seed
+from lcil.models.base import ModelSpec, SentenceTable, SeedPolicyNet, longest_first, unique_per_seed
 from lcil.models.gru import SeedGRU
 from lcil.models.layers import SeedMLP
 
@@ -38,7 +39,7 @@ class ELCIL(SeedPolicyNet):
         return r
 
     def code(self, ids: torch.Tensor | None, table: SentenceTable | None) -> tuple[torch.Tensor, dict]:
-        uniq, inverse, counts = unique_per_seed(ids, table.vectors.shape[0])
+        uniq, inverse, counts = longest_first(*unique_per_seed(ids, table.vectors.shape[0]), table.lengths)
         r = self.encode(uniq, table)
         code = torch.gather(r, 1, inverse.unsqueeze(-1).expand(*inverse.shape, r.shape[-1]))
         return code, {"uniq": uniq, "counts": counts, "r": r}

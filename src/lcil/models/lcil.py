@@ -32,7 +32,7 @@ import torch.nn.functional as F
 
 from lcil.models.base import SENTENCE_LOSSES, ModelSpec, SentenceTable
 from lcil.models.elcil import ELCIL
-from lcil.models.gru import FeedbackGRU, SeedGRU
+from lcil.models.gru import FeedbackRecurrence, SeedGRU, active_prefix, fold_hidden_bias
 from lcil.models.layers import SeedLinear
 
 
@@ -59,12 +59,15 @@ class LCIL(ELCIL):
         `teacher (S, ≥L)` bool: at step t ≥ 1, True feeds the true word t−1, False the
         decoder's own output (None: never, i.e. free-running decoding).
         """
-        wd = self.spec.word_dim
-        L = int(table.lengths[sentence_ids].max())
-        target = table.vectors[sentence_ids][:, :, :L]
+        wd, H = self.spec.word_dim, self.spec.gru_hidden
+        lengths = table.lengths[sentence_ids]
+        L = int(lengths.max())
+        target = table.vectors[sentence_ids][:, :, :L].transpose(1, 2)  # (S, L, U, wd): time-major
         h0 = torch.tanh(self.bridge(r))
-        w_word, w_ctx = self.decoder.w_ih[:, :wd], self.decoder.w_ih[:, wd:]
-        gi_ctx = torch.baddbmm(self.decoder.b_ih, r, w_ctx)  # r's share of the input, fixed over steps
+        dec = self.decoder
+        w_word, w_ctx = dec.w_ih[:, :wd], dec.w_ih[:, wd:]
+        # r's share of the input, fixed over steps (b_hr, b_hz folded in as in SeedGRU).
+        gi_ctx = torch.baddbmm(fold_hidden_bias(dec.b_ih, dec.b_hh), r, w_ctx)
         start = r.new_zeros(*r.shape[:2], wd)  # <sos> is the zero vector
         mse = self.spec.sentence_loss == "mse"
 
@@ -74,10 +77,10 @@ class LCIL(ELCIL):
             own = out if mse else table.embedding[self._argmax(out, table)]
             if teacher is None:
                 return own
-            return torch.where(teacher[:, t].view(-1, 1, 1), target[:, :, t - 1], own)
+            return torch.where(teacher[:, t].view(-1, 1, 1), target[:, t - 1, : own.shape[1]], own)
 
-        out = FeedbackGRU.apply(gi_ctx, h0, w_word, self.decoder.w_hh, self.decoder.b_hh,
-                                self.readout.weight, self.readout.bias, feedback, L)
+        out = FeedbackRecurrence.apply(gi_ctx, h0, w_word, dec.w_hh, dec.b_hh[..., 2 * H :], self.readout.weight,
+                                       self.readout.bias, feedback, L, active_prefix(lengths, L, r.shape[1]))
         return out.transpose(1, 2)
 
     def sentence_losses(self, outputs: torch.Tensor, sentence_ids: torch.Tensor, table: SentenceTable) -> torch.Tensor:
