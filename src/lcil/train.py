@@ -71,7 +71,7 @@ from lcil.data import (
     sentence_table,
     train_word_vectors,
 )
-from lcil.models import ALGOS, INIT_SCHEMES, SENTENCE_LOSSES, ModelSpec, SeedPolicyNet, SentenceTable, build_model, family
+from lcil.models import ALGOS, HEADINGS, INIT_SCHEMES, SENTENCE_LOSSES, ModelSpec, SeedPolicyNet, SentenceTable, build_model, family
 
 CHECKPOINT_FORMAT = 1
 WORD_VECTORS_FILE = "word_vectors.npz"
@@ -118,6 +118,9 @@ class TrainConfig:
     """L-CIL: "mse" on word vectors (eq. 6.4, nearest-word decoding) or "ce" on tokens."""
     init: str = "default"
     """"default" (PyTorch's) or "thesis" (N(0.1, 0.01) weights, zero biases, taken literally)."""
+    heading: str = "sincos"
+    """How θ enters the networks: "sincos" (sin θ, cos θ: continuous where a car heading north
+    crosses θ = ±π) or "angle" (θ / π, the thesis's raw state, which jumps there)."""
     hidden: int = 128
     """Feed-forward width (Table 6.1)."""
     gru_hidden: int = 32
@@ -146,7 +149,7 @@ class TrainConfig:
             check_experiment(self.experiment)
         except KeyError as e:
             raise ConfigError(f"experiment: {e}") from None
-        for name, valid in (("sentence_loss", SENTENCE_LOSSES), ("init", INIT_SCHEMES), ("device", DEVICES)):
+        for name, valid in (("sentence_loss", SENTENCE_LOSSES), ("init", INIT_SCHEMES), ("heading", HEADINGS), ("device", DEVICES)):
             if getattr(self, name) not in valid:
                 raise ConfigError(f"{name}: unknown value {getattr(self, name)!r}; valid: {', '.join(valid)}")
         for name in ("seeds", "epochs", "batch_size", "hidden", "gru_hidden", "freeze_patience"):
@@ -283,6 +286,7 @@ def model_spec(config: TrainConfig, dataset: Dataset, table: SentenceTable | Non
         n_behaviors=dataset.n_train_behaviors,
         vocab_size=len(table.words) if table is not None else 0,
         sentence_loss=config.sentence_loss,
+        heading=config.heading,
         state_shift=tuple(dataset.state_shift),
         state_scale=tuple(dataset.state_scale),
     )

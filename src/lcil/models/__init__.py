@@ -7,7 +7,7 @@ the trainer freezes). `build_model(spec)` builds from a saved `ModelSpec`.
 
 from __future__ import annotations
 
-from lcil.models.base import SENTENCE_LOSSES, ModelSpec, SeedPolicyNet, SentenceTable, unique_per_seed
+from lcil.models.base import HEADINGS, SENTENCE_LOSSES, ModelSpec, SeedPolicyNet, SentenceTable, unique_per_seed
 from lcil.models.bc import BC
 from lcil.models.cil import CIL
 from lcil.models.elcil import ELCIL
@@ -45,6 +45,6 @@ def build_model(spec: ModelSpec) -> SeedPolicyNet:
 
 
 __all__ = [
-    "ALGOS", "BC", "CIL", "ELCIL", "INIT_SCHEMES", "LCIL", "MODELS", "SENTENCE_LOSSES", "ModelSpec", "SeedGRU",
+    "ALGOS", "BC", "CIL", "ELCIL", "HEADINGS", "INIT_SCHEMES", "LCIL", "MODELS", "SENTENCE_LOSSES", "ModelSpec", "SeedGRU",
     "SeedPolicyNet", "SentenceTable", "UnknownAlgorithmError", "build_model", "family", "model_class", "unique_per_seed",
 ]

@@ -15,7 +15,10 @@ States ⟨x, y, θ, v⟩ (pixels, pixels, radians, pixels/step) enter every netw
 fixed affine map `(state − shift) / scale`, stored as buffers of the model (so it is saved
 with it and needs no fitting): x and y map the map's bounds onto [−1, 1], θ / π ∈ [−1, 1),
 and v ↦ (v − 10) / 10 maps the speed range [0, 20] onto [−1, 1] (see
-`lcil.data.state_normalization`).
+`lcil.data.state_normalization`). With `heading="sincos"` (the default) θ / π is replaced by
+(sin θ, cos θ), so the network input has 5 features: θ / π jumps from 1 to −1 where a car
+heading north (up the screen) crosses θ = ±π, which several routes do, and a network fed
+that jump cannot be smooth along them.
 
 ## Actions
 
@@ -33,6 +36,8 @@ import torch
 from torch import nn
 
 SENTENCE_LOSSES = ("mse", "ce")
+#: How the heading θ is fed to the networks (see "State normalisation").
+HEADINGS = ("sincos", "angle")
 
 
 @dataclass(frozen=True)
@@ -59,6 +64,8 @@ class ModelSpec:
     """L-CIL with the "ce" sentence loss: size of the output vocabulary."""
     sentence_loss: str = "mse"
     """L-CIL: "mse" on word vectors (eq. 6.4) or "ce" on tokens."""
+    heading: str = "sincos"
+    """How θ enters the network: "sincos" (sin θ, cos θ) or "angle" (θ / π)."""
     state_shift: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0)
     """Subtracted from each state component before the network (see module docstring)."""
     state_scale: tuple[float, ...] = (1.0, 1.0, 1.0, 1.0)
@@ -72,7 +79,13 @@ class ModelSpec:
         d = dict(d)
         d["state_shift"] = tuple(d["state_shift"])
         d["state_scale"] = tuple(d["state_scale"])
+        d.setdefault("heading", "angle")  # checkpoints written before the setting existed
         return cls(**d)
+
+    @property
+    def input_dim(self) -> int:
+        """Width of the normalised state the networks read (see `SeedPolicyNet.normalize`)."""
+        return self.state_dim + (1 if self.heading == "sincos" else 0)
 
 
 @dataclass
@@ -160,7 +173,11 @@ class SeedPolicyNet(nn.Module):
         return self
 
     def normalize(self, states: torch.Tensor) -> torch.Tensor:
-        return (states - self.state_shift) / self.state_scale
+        z = (states - self.state_shift) / self.state_scale
+        if self.spec.heading == "sincos":
+            theta = states[..., 2:3]
+            z = torch.cat([z[..., :2], torch.sin(theta), torch.cos(theta), z[..., 3:]], dim=-1)
+        return z
 
     def encoder_parameters(self) -> list[nn.Parameter]:
         """Parameters frozen by the "f" variants (the sentence encoder); none by default."""

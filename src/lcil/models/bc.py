@@ -16,7 +16,7 @@ class BC(SeedPolicyNet):
 
     def __init__(self, spec: ModelSpec) -> None:
         super().__init__(spec)
-        self.mlp = SeedMLP(spec.n_seeds, spec.state_dim, spec.hidden, 1, spec.action_dim, batch_norm=False)
+        self.mlp = SeedMLP(spec.n_seeds, spec.input_dim, spec.hidden, 1, spec.action_dim, batch_norm=False)
 
     def act(self, states: torch.Tensor, code: torch.Tensor | None = None) -> torch.Tensor:
         return self.mlp(self.normalize(states))

@@ -27,7 +27,7 @@ class CIL(SeedPolicyNet):
             raise ValueError("CIL needs n_behaviors >= 1")
         self.n_slots = spec.n_behaviors + 1
         self.label = SeedEmbeddingLinear(spec.n_seeds, self.n_slots, spec.hidden)
-        self.mlp = SeedMLP(spec.n_seeds, spec.state_dim + spec.hidden, spec.hidden, 2, spec.action_dim, batch_norm=True)
+        self.mlp = SeedMLP(spec.n_seeds, spec.input_dim + spec.hidden, spec.hidden, 2, spec.action_dim, batch_norm=True)
 
     def code(self, ids: torch.Tensor | None, table: SentenceTable | None = None) -> tuple[torch.Tensor, dict]:
         return torch.tanh(self.label(ids.clamp(max=self.n_slots - 1))), {}

@@ -26,7 +26,7 @@ class ELCIL(SeedPolicyNet):
     def __init__(self, spec: ModelSpec) -> None:
         super().__init__(spec)
         self.encoder = SeedGRU(spec.n_seeds, spec.word_dim, spec.gru_hidden)
-        self.mlp = SeedMLP(spec.n_seeds, spec.state_dim + spec.gru_hidden, spec.hidden, 2, spec.action_dim, batch_norm=True)
+        self.mlp = SeedMLP(spec.n_seeds, spec.input_dim + spec.gru_hidden, spec.hidden, 2, spec.action_dim, batch_norm=True)
 
     def encoder_parameters(self) -> list[torch.nn.Parameter]:
         return list(self.encoder.parameters())
