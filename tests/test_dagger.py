@@ -15,8 +15,9 @@ def dagger_run(tmp_path_factory):
 
     root = tmp_path_factory.mktemp("dagger")
     cfg = make_config("smoke", algo="bc", experiment="multi-confusion", seeds=2, device="cpu")
-    # Short learner episodes keep the test fast (a smoke policy would crawl to the time limit).
-    last = dagger(cfg, root / "bc", rounds=2, dagger_config=DaggerConfig(max_steps=150), progress=False,
+    # Episodes long enough for a smoke-trained learner to drift off the demonstrated states, short
+    # enough to keep the test fast.
+    last = dagger(cfg, root / "bc", rounds=2, dagger_config=DaggerConfig(max_steps=400), progress=False,
                   cache_dir=root / "cache")
     return cfg, root / "bc", last
 
@@ -95,7 +96,7 @@ def test_finished_rounds_are_skipped_and_collection_is_deterministic(dagger_run)
 
     cfg, out, last = dagger_run
     before = (last / "checkpoint.pt").stat().st_mtime_ns
-    assert dagger(cfg, out, rounds=2, dagger_config=DaggerConfig(max_steps=150), progress=False) == last
+    assert dagger(cfg, out, rounds=2, dagger_config=DaggerConfig(max_steps=400), progress=False) == last
     assert (last / "checkpoint.pt").stat().st_mtime_ns == before
     with pytest.raises(DaggerConfigError, match="max_label_offset"):
         dagger(cfg, out, rounds=2, dagger_config=DaggerConfig(max_steps=150, max_label_offset=50.0))

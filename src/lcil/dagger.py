@@ -54,15 +54,14 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import os
-import shutil
-import tempfile
 import zlib
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
+
+from lcil.files import atomic_copy, atomic_write_json
 
 ROUND_PREFIX = "dagger_"
 SUMMARY_FILE = "dagger.json"
@@ -203,21 +202,6 @@ def aggregate(dataset, new):
 # -- the loop -----------------------------------------------------------------------------
 
 
-def _write_json_atomic(path: Path, obj) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    with os.fdopen(fd, "w") as f:
-        json.dump(obj, f, indent=2)
-        f.write("\n")
-    os.replace(tmp, path)
-
-
-def _copy_atomic(src: Path, dst: Path) -> None:
-    fd, tmp = tempfile.mkstemp(dir=dst.parent, prefix=f".{dst.name}.", suffix=".tmp")
-    os.close(fd)
-    shutil.copyfile(src, tmp)
-    os.replace(tmp, dst)
-
-
 def dagger(
     config,
     out_dir: str | Path,
@@ -265,10 +249,10 @@ def dagger(
             rd.mkdir(parents=True, exist_ok=True)
             for name in _COPIED:  # the same vocabulary and word vectors as round 0
                 if (out / name).exists():
-                    _copy_atomic(out / name, rd / name)
+                    atomic_copy(out / name, rd / name)
             if dc.warm_start:
                 for name in ("checkpoint.pt", "metrics.jsonl"):
-                    _copy_atomic(prev / name, rd / name)
+                    atomic_copy(prev / name, rd / name)
             policy = Policy.load_all(prev, device=config.device)
             base = Dataset.load(prev / "dataset.pt")
             new, counts = collect(policy, base, episodes, dc.seed, k, config.step_stride, dc.max_label_offset,
@@ -279,6 +263,6 @@ def dagger(
         if added is None:  # collected by an earlier invocation
             added = next((r.get("added") for r in earlier.get("rounds", []) if r.get("round") == k), None)
         summary["rounds"].append({"round": k, "dir": rd.name, "epochs": epochs, "added": added})
-        _write_json_atomic(out / SUMMARY_FILE, summary)
+        atomic_write_json(out / SUMMARY_FILE, summary)
         prev, prev_epochs = rd, epochs
     return prev

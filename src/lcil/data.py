@@ -37,8 +37,6 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import os
-import tempfile
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -46,6 +44,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from lcil.files import atomic_torch_save
 from lcil.lang.tokenizer import PAD_TOKEN, SOS_TOKEN, UNK_TOKEN
 from lcil.models.base import SentenceTable
 
@@ -216,20 +215,6 @@ class Dataset:
             raise
         except Exception as e:  # truncated, garbage, wrong keys
             raise DatasetFileError(f"{path}: not a readable lcil dataset ({type(e).__name__}: {e})") from e
-
-
-def atomic_torch_save(obj: Any, path: str | Path) -> None:
-    """`torch.save` to a temp file beside `path`, then `os.replace` (never a half-written file)."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            torch.save(obj, f)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
 
 
 def state_normalization(bounds: tuple[float, float, float, float]) -> tuple[tuple[float, ...], tuple[float, ...]]:

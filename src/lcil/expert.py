@@ -32,9 +32,7 @@ behaviours do not share their starts and the same seed gives bit-identical traje
 
 from __future__ import annotations
 
-import contextlib
 import os
-import tempfile
 import time
 import zlib
 from dataclasses import dataclass
@@ -47,6 +45,7 @@ from lcil.behaviors import BEHAVIORS, Behavior, get_behavior
 from lcil.sim.dynamics import MAX_ACC, MAX_ANGLE, MAX_SPEED, WHEELBASE, wrap_angle
 from lcil.sim.road import RoadMap
 from lcil.sim.rollout import rollout
+from lcil.files import atomic_path
 from lcil.sim.route import ReferencePath
 
 #: The thesis's start distribution (px).
@@ -213,25 +212,6 @@ def demonstrate(behavior: Union[Behavior, str], n: int, seed: int = 0,
 # -- files ---------------------------------------------------------------------------------
 
 
-@contextlib.contextmanager
-def atomic_write(path: Union[str, os.PathLike]):
-    """Yield a temp path beside `path`; on success it replaces `path` (never half-written)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp" + path.suffix, dir=path.parent)
-    os.close(fd)
-    try:
-        yield tmp
-        mask = os.umask(0)
-        os.umask(mask)
-        os.chmod(tmp, 0o666 & ~mask)  # mkstemp makes 0600; give what open() would
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
 def save_demonstrations(path: Union[str, os.PathLike], trajectories: Sequence[Trajectory], **meta) -> Path:
     """Write trajectories to one compressed .npz, atomically (temp file + os.replace).
 
@@ -251,7 +231,7 @@ def save_demonstrations(path: Union[str, os.PathLike], trajectories: Sequence[Tr
     }
     for k, v in meta.items():
         arrays[f"meta_{k}"] = np.asarray(v)
-    with atomic_write(path) as tmp:
+    with atomic_path(path) as tmp:
         with open(tmp, "wb") as f:
             np.savez_compressed(f, **arrays)
     return path

@@ -21,7 +21,6 @@ sentence with a word the run's word vectors do not know raises the language modu
 
 from __future__ import annotations
 
-import json
 from collections.abc import Sequence
 from pathlib import Path
 

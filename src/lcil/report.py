@@ -17,8 +17,6 @@ algorithm and per behaviour so the same method looks the same in every figure.
 
 from __future__ import annotations
 
-import os
-import tempfile
 import textwrap
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -31,6 +29,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from lcil.evaluate.stats import Cell, t_interval  # noqa: E402
+from lcil.files import atomic_path, atomic_write_text  # noqa: E402
 from lcil.experiments import ALGO_LABELS  # noqa: E402
 
 ALGO_COLORS: Mapping[str, str] = {
@@ -67,16 +66,11 @@ def short_behavior(bid: str) -> str:
 def save_figure(fig: plt.Figure, path: Path) -> Path:
     """Write `fig` as PNG atomically (temp file in the same folder, then rename)."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(suffix=".png", dir=path.parent)
-    os.close(fd)
     try:
-        fig.savefig(tmp, dpi=DPI, bbox_inches="tight")
-        os.replace(tmp, path)
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, dpi=DPI, bbox_inches="tight", format="png")
     finally:
         plt.close(fig)
-        if os.path.exists(tmp):
-            os.unlink(tmp)
     return path
 
 
@@ -711,17 +705,8 @@ class ReportData:
 
 def write_text_atomic(path: Path, text: str) -> Path:
     """Write `text` to `path` via a temp file in the same folder and a rename."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-    return path
+    atomic_write_text(path, text)
+    return Path(path)
 
 
 def _duration(s: float) -> str:

@@ -51,21 +51,20 @@ import dataclasses
 import json
 import os
 import sys
-import tempfile
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
 
+from lcil.files import atomic_torch_save, atomic_write_text
 from lcil.data import (
     DataConfig,
     Dataset,
     SampleSet,
-    atomic_torch_save,
     check_experiment,
     load_or_build_dataset,
     sentence_table,
@@ -367,13 +366,6 @@ def evaluate(model: SeedPolicyNet, dataset: Dataset, splits: Mapping[str, Sample
 # --- the run folder -----------------------------------------------------------------------
 
 
-def _atomic_write_text(path: Path, text: str) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    with os.fdopen(fd, "w") as f:
-        f.write(text)
-    os.replace(tmp, path)
-
-
 def _check_run_config(run_dir: Path, config: TrainConfig) -> None:
     path = run_dir / "config.json"
     new = config.to_dict()
@@ -385,7 +377,7 @@ def _check_run_config(run_dir: Path, config: TrainConfig) -> None:
             raise RunConfigMismatchError(
                 f"{run_dir} holds a run with a different config ({details}); use another --out folder"
             )
-    _atomic_write_text(path, json.dumps(new, indent=2) + "\n")
+    atomic_write_text(path, json.dumps(new, indent=2) + "\n")
 
 
 def _read_metrics(path: Path, upto_epoch: int) -> list[dict]:
@@ -396,7 +388,7 @@ def _read_metrics(path: Path, upto_epoch: int) -> list[dict]:
 
 
 def _write_metrics(path: Path, rows: list[dict]) -> None:
-    _atomic_write_text(path, "".join(json.dumps(r) + "\n" for r in rows))
+    atomic_write_text(path, "".join(json.dumps(r) + "\n" for r in rows))
 
 
 def _prepare_data(config: TrainConfig, run_dir: Path, data, cache_dir) -> tuple[Dataset, list[str], np.ndarray, Callable | None]:
@@ -642,7 +634,7 @@ def _train(config, out_dir, eval_hooks, on_epoch_end, progress, data, cache_dir)
         start = int(ckpt["epoch"])
     rows = _read_metrics(metrics_path, start)
     if start >= config.epochs:
-        _atomic_write_text(run_dir / "done", json.dumps({"epochs": start}) + "\n")
+        atomic_write_text(run_dir / "done", json.dumps({"epochs": start}) + "\n")
         return run_dir
     (run_dir / "done").unlink(missing_ok=True)
 
@@ -703,7 +695,7 @@ def _train(config, out_dir, eval_hooks, on_epoch_end, progress, data, cache_dir)
         for cb in on_epoch_end:
             cb(epoch)
     bar.close()
-    _atomic_write_text(run_dir / "done", json.dumps({"epochs": config.epochs}) + "\n")
+    atomic_write_text(run_dir / "done", json.dumps({"epochs": config.epochs}) + "\n")
     return run_dir
 
 

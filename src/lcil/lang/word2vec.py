@@ -41,8 +41,6 @@ from __future__ import annotations
 import difflib
 import functools
 import json
-import os
-import tempfile
 import zlib
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
@@ -50,6 +48,7 @@ from pathlib import Path
 
 import numpy as np
 
+from lcil.files import atomic_path
 from lcil.lang.grammar import PAD, load_grammar
 from lcil.lang.splits import LanguageConfig, held_out_words, split_indices
 from lcil.lang.tokenizer import EOS_TOKEN, PAD_TOKEN, SOS_TOKEN, SPECIAL_TOKENS, UNK_TOKEN, tokenize
@@ -175,14 +174,9 @@ class WordVectors:
         path.parent.mkdir(parents=True, exist_ok=True)
         header = dict(self.meta, format=_FORMAT, words=list(self.words))
         meta = np.frombuffer(json.dumps(header).encode("utf-8"), dtype=np.uint8)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-        try:
-            with os.fdopen(fd, "wb") as f:
+        with atomic_path(path) as tmp:
+            with open(tmp, "wb") as f:  # a file object: np.savez would append ".npz" to a name
                 np.savez(f, vectors=self.vectors, meta_json=meta)
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
 
     # -- look-up --------------------------------------------------------------------
     @property

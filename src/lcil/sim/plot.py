@@ -131,11 +131,11 @@ def _arrows(ax, xy: np.ndarray, color: str, every: float = 450.0, zorder: int = 
 
 
 def _save(fig: plt.Figure, path: Union[str, os.PathLike], dpi: int) -> Path:
-    from lcil.expert import atomic_write
+    from lcil.files import atomic_path
 
     path = Path(path)
     try:
-        with atomic_write(path) as tmp:
+        with atomic_path(path) as tmp:
             fig.savefig(tmp, dpi=dpi, bbox_inches="tight", format=path.suffix.lstrip(".") or "png")
     finally:
         plt.close(fig)
