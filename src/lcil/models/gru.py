@@ -13,33 +13,39 @@ h' = (1 − z) ⊙ n + z ⊙ h
 
 with every weight carrying a leading seed dimension `S`: `w_ih (S, in, 3H)`,
 `w_hh (S, H, 3H)`, biases `(S, 1, 3H)` (transposed with respect to `nn.GRU`'s
-`(3H, in)`; `load_torch_gru` converts). The input projection of a whole sequence is
-one batched matrix product (with `b_hr`, `b_hz` folded into its bias); only the
-recurrent product runs step by step.
+`(3H, in)`; `load_torch_gru` converts).
 
 Variable lengths: sequences are right-padded. Every row runs to the longest sequence in
-view and the final state of a row is read at its own length, so padding never changes
-it; its steps past the length compute values nobody reads, and no gradient enters them.
-Rows are best ordered by length, longest first: a step then only computes the prefix of
-rows still inside some seed's sentence (`active_prefix`), so short sentences cost what
-they are long, not what the longest one is.
+view and its final state is read at its own length, so padding never changes it; its
+steps past the length compute values nobody reads, and no gradient enters them. Rows are
+best ordered by length, longest first: a step then computes only the prefix of rows that
+some seed still needs (`active_prefix`), so a short sentence costs its own length, not
+the longest one's.
 
 ## Speed
 
-Recording a dozen tiny autograd nodes per time step made autograd's bookkeeping, not
-arithmetic, the cost of a step. The recurrence is therefore one `torch.autograd.Function`
-with a hand-written backward. The forward loop runs without a graph, writes each step's
-state into one time-major buffer `(S, L+1, N, H)` and keeps its gates; the backward loop
-writes each step's gate gradients into one buffer `(S, L, N, 4H)` laid out as
-`[∂ghn, ∂pre_r, ∂pre_z, ∂pre_n]`, so that its first `3H` columns (in the order of
-`w_hh`'s columns permuted to n, r, z) are what the recurrent product back-propagates and
-its last `3H` are the gradient of the input projection, both without a copy; the weight
-gradients, summed over all steps, are then **one** batched product each. No per-step
-tensor is ever stacked or concatenated (copies of these buffers cost as much as the
-arithmetic here), no bias is broadcast into a product, and a step's small tensors stay
-in cache. `cell` is the plain autograd step, kept as the reference the tests compare
-against. `FeedbackRecurrence` is the same for a decoder whose next input is computed from
-its own output (teacher forcing), with its read-out layer folded in.
+On a small CPU this recurrence is bound by memory traffic and by the number of tensor
+operations per step, not by arithmetic (a step's products are `(N × 32) · (32 × 96)`
+per seed). Hence:
+
+- One `torch.autograd.Function` per recurrence, with a hand-written backward: the forward
+  loop runs without a graph (no autograd nodes per step), writes each state into one
+  time-major buffer `(S, L+1, N, H)` and keeps each step's gates.
+- Each step's input projection is its own small product (`x_t W_ih`) rather than one
+  product over the whole sequence: its result is used while still in cache, where a
+  whole-sequence projection would be written to memory and read back.
+- The backward loop forms a step's four gate gradients in one `(S, n, 4H)` tensor laid
+  out `[∂ghn, ∂pre_r, ∂pre_z, ∂pre_n]`: its first `3H` columns are what the recurrent
+  product back-propagates (against `w_hh`'s columns taken in the order n, r, z), its last
+  `3H` the gradient of the input projection, both without a copy. Weight and bias
+  gradients are accumulated step by step (`baddbmm_` into a running sum) while that
+  tensor is in cache; nothing is stacked, concatenated or kept for a bulk product.
+- Biases enter products pre-expanded once per call (a broadcast bias makes every
+  `baddbmm` copy it element by element).
+
+`cell` is the plain autograd step, kept as the reference the tests compare against.
+`FeedbackRecurrence` is the same for a decoder whose next input is computed from its own
+output (teacher forcing), with its read-out layer folded in.
 """
 
 from __future__ import annotations
@@ -56,22 +62,16 @@ from lcil.models.layers import fill_bias, fill_weight
 def active_prefix(lengths: torch.Tensor | None, L: int, N: int) -> list[int]:
     """Rows each of `L` steps must compute: 1 + the last row index still inside a sequence.
 
-    `lengths (S, N)` (None: all `L`). Rows sorted by length, longest first, make this the
-    number of rows any seed still needs at step t; any order is correct.
+    `lengths (S, N)` or `(N,)` (None: all `L`). Rows sorted by length, longest first, make
+    this the number of rows some seed still needs at step t; any order is correct.
     """
     if lengths is None:
         return [N] * L
     longest = lengths.amax(0) if lengths.dim() == 2 else lengths
-    # Longest length at or after each row: the prefix of step t is every row before the
-    # last one whose suffix still reaches past t.
+    # Longest length at or after each row: step t needs every row up to the last one whose
+    # suffix still reaches past t.
     suffix = torch.flip(torch.cummax(torch.flip(longest, [0]), 0).values, [0])
     return (suffix.unsqueeze(0) > torch.arange(L, device=lengths.device).unsqueeze(1)).sum(1).tolist()
-
-
-def fold_hidden_bias(b_ih: torch.Tensor, b_hh: torch.Tensor) -> torch.Tensor:
-    """`b_ih + [b_hr, b_hz, 0]`: the r and z gates add both biases, so the input projection can."""
-    H = b_hh.shape[-1] // 3
-    return b_ih + torch.cat([b_hh[..., : 2 * H], torch.zeros_like(b_hh[..., 2 * H :])], -1)
 
 
 class SeedGRU(nn.Module):
@@ -104,13 +104,6 @@ class SeedGRU(nn.Module):
         self.b_ih[s, 0] = gru.bias_ih_l0
         self.b_hh[s, 0] = gru.bias_hh_l0
 
-    def project_inputs(self, x: torch.Tensor) -> torch.Tensor:
-        """`x W_ih + b_ih + [b_hr, b_hz, 0]` for a whole `(S, N, L, in)` sequence in one product → `(S, L, N, 3H)` (time-major)."""
-        S, N, L, D = x.shape
-        xt = x.transpose(1, 2).reshape(S, L * N, D)
-        bias = fold_hidden_bias(self.b_ih, self.b_hh).expand(S, L * N, -1)
-        return torch.baddbmm(bias, xt, self.w_ih).view(S, L, N, -1)
-
     def cell(self, gi: torch.Tensor, h: torch.Tensor) -> torch.Tensor:
         """One step from projected inputs `gi (S, N, 3H)` (`x W_ih + b_ih`) and state `h (S, N, H)` (plain autograd)."""
         H = self.hidden_size
@@ -137,13 +130,12 @@ class SeedGRU(nn.Module):
         Rows ordered longest first compute fewest steps (see `active_prefix`).
         """
         S, N, L, _ = x.shape
-        H = self.hidden_size
         if lengths is not None:
             lengths = lengths.expand(S, N) if lengths.dim() == 1 else lengths
-        gi = self.project_inputs(x)
-        h = x.new_zeros(S, N, H) if h0 is None else h0
+        h = x.new_zeros(S, N, self.hidden_size) if h0 is None else h0
         prefix = active_prefix(lengths, L, N)
-        outs, h_last = GRURecurrence.apply(gi, h, self.w_hh, self.b_hh[..., 2 * H :], lengths, prefix)
+        outs, h_last = GRURecurrence.apply(x.transpose(1, 2).contiguous(), h, self.w_ih, self.w_hh, self.b_ih,
+                                           self.b_hh, lengths, prefix)
         if not return_outputs:
             return None, h_last
         if lengths is not None:  # past its length a row's output repeats its last state
@@ -155,47 +147,97 @@ class SeedGRU(nn.Module):
 # --- the recurrence, forward and backward --------------------------------------------------
 
 
-def _gates(gi: torch.Tensor, h: torch.Tensor, w_hh: torch.Tensor, b_hn: torch.Tensor, h_out: torch.Tensor):
+def _expand(b: torch.Tensor, N: int) -> torch.Tensor:
+    """A `(S, 1, F)` bias as a contiguous `(S, N, F)` tensor, the input `baddbmm` copies fastest."""
+    return b.expand(b.shape[0], N, b.shape[-1]).contiguous()
+
+
+def _rz_folded(b_hh: torch.Tensor) -> torch.Tensor:
+    """`[b_hr, b_hz, 0]`: the r and z gates add both biases, so the input's share can carry them."""
+    H = b_hh.shape[-1] // 3
+    return torch.cat([b_hh[..., : 2 * H], torch.zeros_like(b_hh[..., 2 * H :])], -1)
+
+
+def _with_ones(x: torch.Tensor) -> torch.Tensor:
+    """`[x | 1]` along the last dimension: a product with `[W; b]` then adds the bias for free."""
+    return torch.cat([x, x.new_ones(*x.shape[:-1], 1)], -1)
+
+
+def _gates(gx: torch.Tensor, h: torch.Tensor, w_hh: torch.Tensor, b_hn: torch.Tensor, h_out: torch.Tensor):
     """One GRU step without autograd, the new state written into `h_out`.
 
-    `gi (S, n, 3H)` projected inputs with `b_hr`, `b_hz` folded in. Returns what the
-    backward needs: `(rz, n, ghn)`, `ghn = h W_hn + b_hn`.
+    `gx (S, n, 3H)` the input's share `x W_ih + b_ih + [b_hr, b_hz, 0]`. Returns what the
+    backward needs: `(rz, n, ghn)`, `ghn = h W_hn + b_hn` (each its own compact tensor, so
+    that the step's wider temporaries are freed and reused while in cache).
     """
     H = h.shape[-1]
     gh = torch.bmm(h, w_hh)
-    rz = torch.add(gi[..., : 2 * H], gh[..., : 2 * H]).sigmoid_()
-    ghn = gh[..., 2 * H :].add_(b_hn)
-    n = torch.addcmul(gi[..., 2 * H :], rz[..., :H], ghn).tanh_()
+    rz = torch.add(gx[..., : 2 * H], gh[..., : 2 * H]).sigmoid_()
+    ghn = torch.add(gh[..., 2 * H :], b_hn)
+    n = torch.addcmul(gx[..., 2 * H :], rz[..., :H], ghn).tanh_()
     torch.lerp(n, h, rz[..., H:], out=h_out)  # n + z (h − n)
     return rz, n, ghn
 
 
-def _backward_through_time(dHs: torch.Tensor, Hs: torch.Tensor, saved: list, w_hh: torch.Tensor,
-                           prefix: list[int]) -> torch.Tensor:
-    """Back-propagate a GRU recurrence through time.
+class _Grads:
+    """Running sums of one recurrence's parameter gradients, added to at every backward step.
 
-    `dHs (S, L+1, N, H)`: gradient reaching each state (index 0: h0, t+1: after step t);
-    overwritten in place, at the end `dHs[:, 0]` is the gradient of h0. `Hs` the states
-    (same layout), `saved[t] = (rz, n, ghn)` over step t's `prefix[t]` rows. Returns
-    `G (S, L, N, 4H) = [∂ghn, ∂pre_r, ∂pre_z, ∂pre_n]` (zero on rows a step skipped):
-    `G[..., :3H]` is the gradient of `h W_hh[n, r, z]`, `G[..., H:]` that of the
-    projected inputs.
+    `w_hh (S, H, 3H)` with columns in the order n, r, z; `w_x (S, D+1, 3H)` of the inputs
+    with a ones column (its last row: the bias of the input's share); `rows (S, N, C)` the
+    per-row sum of the first `C` gate-gradient columns (`H`: ∂b_hn only; `4H`: also each
+    row's input-share gradient).
     """
-    S, L1, N, H = dHs.shape
+
+    def __init__(self, S: int, N: int, D: int, H: int, row_cols: int, like: torch.Tensor) -> None:
+        self.w_hh = like.new_zeros(S, H, 3 * H)
+        self.w_x = like.new_zeros(S, D + 1, 3 * H)
+        self.rows = like.new_zeros(S, N, row_cols)
+        self.H = H
+
+    def add(self, g: torch.Tensor, h_prev: torch.Tensor, x: torch.Tensor) -> None:
+        H, n, C = self.H, g.shape[1], self.rows.shape[-1]
+        self.w_hh.baddbmm_(h_prev.transpose(1, 2), g[..., : 3 * H])
+        self.w_x.baddbmm_(x.transpose(1, 2), g[..., H:])
+        self.rows[:, :n].add_(g[..., :C])
+
+    def d_w_hh(self) -> torch.Tensor:
+        H = self.H
+        return torch.cat([self.w_hh[..., H:], self.w_hh[..., :H]], -1)
+
+    def d_b_hh(self) -> torch.Tensor:
+        """`[Σ ∂pre_r, Σ ∂pre_z, Σ ∂ghn]`, the first two read off the ones column."""
+        H = self.H
+        return torch.cat([self.w_x[:, -1:, : 2 * H], self.rows[..., :H].sum(1, keepdim=True)], -1)
+
+
+def _backward_through_time(Hs: torch.Tensor, X: torch.Tensor, saved: list, w_hh: torch.Tensor, prefix: list[int],
+                           grads: _Grads, inject: Callable[[int, int], torch.Tensor | None],
+                           w_x: torch.Tensor | None = None, dX: torch.Tensor | None = None) -> torch.Tensor:
+    """Back-propagate a GRU recurrence through time, accumulating into `grads`.
+
+    `Hs (S, L+1, N, H)` the states (index 0: h0, t+1: after step t), `X (S, L, N, D+1)`
+    each step's inputs with a ones column, `saved[t] = (rz, n, ghn)` over step t's
+    `prefix[t]` rows. `inject(t, m)`: the gradient reaching the state after step t from
+    outside the recurrence, `(S, m, H)` for its first `m = prefix[t]` rows, a fresh tensor
+    (or None: none). With `dX (S, L, N, D)`, the inputs' gradient is written there (needs
+    `w_x (S, D, 3H)`). Returns the gradient of h0 `(S, N, H)`.
+    """
+    S, L1, N, H = Hs.shape
     L = L1 - 1
-    G = dHs.new_empty(S, L, N, 4 * H)
-    # Rows of w_hhᵀ in the order of G's columns: n, r, z.
-    w_t = torch.cat([w_hh[..., 2 * H :], w_hh[..., : 2 * H]], -1).transpose(1, 2)
+    # Rows of w_hhᵀ in the order of the gate gradients' first 3H columns: n, r, z.
+    w_t = torch.cat([w_hh[..., 2 * H :], w_hh[..., : 2 * H]], -1).transpose(1, 2).contiguous()
+    w_x_t = None if dX is None else w_x.transpose(1, 2).contiguous()
+    dh = inject(L - 1, prefix[L - 1])
     for t in range(L - 1, -1, -1):
         n_t = prefix[t]
-        if n_t < N:
-            G[:, t, n_t:].zero_()
-        if n_t == 0:
+        m = prefix[t - 1] if t > 0 else N  # rows of the state before step t that are needed
+        d = inject(t - 1, m) if t > 0 else None
+        if n_t == 0 or dh is None:  # nothing reached this step: its input state gets only `d`
+            dh = d
             continue
         rz, n, ghn = saved[t]
         r, z = rz[..., :H], rz[..., H:]
-        dh = dHs[:, t + 1, :n_t]
-        g = G[:, t, :n_t]
+        g = dh.new_empty(S, n_t, 4 * H)
         # h' = n + z (h − n):  ∂/∂pre_n = (1 − z)(1 − n²), ∂/∂pre_z = (h − n) z (1 − z)
         # = (h' − n)(1 − z), ∂pre_n/∂pre_r = ghn r (1 − r), ∂pre_n/∂ghn = r.
         a = torch.addcmul(dh, dh, z, value=-1)
@@ -203,66 +245,82 @@ def _backward_through_time(dHs: torch.Tensor, Hs: torch.Tensor, saved: list, w_h
         torch.mul(a, Hs[:, t + 1, :n_t] - n, out=g[..., 2 * H : 3 * H])
         torch.mul(dpre_n * ghn, torch.addcmul(r, r, r, value=-1), out=g[..., H : 2 * H])
         torch.mul(dpre_n, r, out=g[..., :H])
-        prev = dHs[:, t, :n_t]
-        prev.addcmul_(dh, z).baddbmm_(g[..., : 3 * H], w_t)
-    return G
-
-
-def _weight_grads(Hs: torch.Tensor, G: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """`(d w_hh, d b_hn)` from states `(S, L+1, N, H)` and gate gradients `(S, L, N, 4H)`."""
-    S, L, N, H4 = G.shape
-    H = H4 // 4
-    flat = G.view(S, L * N, H4)
-    d_nrz = torch.bmm(Hs[:, :L].reshape(S, L * N, H).transpose(1, 2), flat[..., : 3 * H])
-    return torch.cat([d_nrz[..., H:], d_nrz[..., :H]], -1), flat[..., :H].sum(1, keepdim=True)
+        grads.add(g, Hs[:, t, :n_t], X[:, t, :n_t])
+        if dX is not None:
+            torch.bmm(g[..., H:], w_x_t, out=dX[:, t, :n_t])
+        # The state before step t: through the recurrence (its first n_t rows) plus `d`.
+        base = dh * z if d is None else torch.addcmul(d[:, :n_t], dh, z)
+        carry = torch.baddbmm(base, g[..., : 3 * H], w_t)
+        if m == n_t:
+            dh = carry
+        else:
+            dh = dh.new_zeros(S, m, H) if d is None else d
+            dh[:, :n_t] = carry
+    return dh if dh is not None else Hs.new_zeros(S, N, H)
 
 
 class GRURecurrence(torch.autograd.Function):
-    """`h_t = GRU(gi_t, h_{t−1})` over right-padded rows; hand-written backward.
+    """`h_t = GRU(x_t, h_{t−1})` over right-padded rows; hand-written backward.
 
-    Inputs: `gi (S, L, N, 3H)` projected inputs (`b_hr`, `b_hz` folded in), `h0 (S, N, H)`,
-    `w_hh (S, H, 3H)`, `b_hn (S, 1, H)`, `lengths (S, N)` or None (all `L`), `prefix`
-    (`active_prefix`). Outputs: the states after each step `(S, L, N, H)` (a row's
-    entries past its length are not its state) and the state after each row's last
-    step `(S, N, H)`.
+    Inputs: `x (S, L, N, D)` time-major, `h0 (S, N, H)`, `w_ih`, `w_hh`, `b_ih`, `b_hh`,
+    `lengths (S, N)` or None (all `L`), `prefix` (`active_prefix`). Outputs: the states
+    after each step `(S, L, N, H)` (a row's entries past its length are not its state)
+    and the state after each row's last step `(S, N, H)`.
     """
 
     @staticmethod
-    def forward(ctx, gi, h0, w_hh, b_hn, lengths, prefix):
-        S, L, N, _ = gi.shape
+    def forward(ctx, x, h0, w_ih, w_hh, b_ih, b_hh, lengths, prefix):
+        S, L, N, _ = x.shape
         H = h0.shape[-1]
-        Hs = gi.new_empty(S, L + 1, N, H)
+        X = _with_ones(x)
+        w_x = torch.cat([w_ih, b_ih + _rz_folded(b_hh)], 1)  # [W_ih; b_ih + (b_hr, b_hz, 0)]
+        b_hn = b_hh[..., 2 * H :]
+        Hs = x.new_empty(S, L + 1, N, H)
         Hs[:, 0] = h0
         saved = []
         for t in range(L):
             n_t = prefix[t]
-            if n_t < N:  # rows no seed needs: keep them finite for the weight gradient
-                Hs[:, t + 1, n_t:].zero_()
-            saved.append(_gates(gi[:, t, :n_t], Hs[:, t, :n_t], w_hh, b_hn, Hs[:, t + 1, :n_t]) if n_t else None)
+            if n_t == 0:
+                saved.append(None)
+                continue
+            gx = torch.bmm(X[:, t, :n_t], w_x)
+            saved.append(_gates(gx, Hs[:, t, :n_t], w_hh, b_hn, Hs[:, t + 1, :n_t]))
         if lengths is None:
             h_last = Hs[:, L].clone()
         else:
             h_last = Hs.gather(1, lengths.view(S, 1, N, 1).expand(S, 1, N, H)).squeeze(1)
         ctx.saved, ctx.prefix = saved, prefix
-        ctx.save_for_backward(Hs, w_hh, lengths)
+        ctx.save_for_backward(X, Hs, w_ih, w_hh, lengths)
         return Hs[:, 1:], h_last
 
     @staticmethod
     def backward(ctx, d_outs, d_last):
-        Hs, w_hh, lengths = ctx.saved_tensors
+        X, Hs, w_ih, w_hh, lengths = ctx.saved_tensors
         S, L1, N, H = Hs.shape
-        dHs = Hs.new_zeros(S, L1, N, H)
-        if d_outs is not None:
-            dHs[:, 1:] = d_outs
-        if d_last is not None:
-            if lengths is None:
-                dHs[:, -1] += d_last
-            else:
-                dHs.scatter_add_(1, lengths.view(S, 1, N, 1).expand(S, 1, N, H), d_last.unsqueeze(1))
-        G = _backward_through_time(dHs, Hs, ctx.saved, w_hh, ctx.prefix)
+        L, D = L1 - 1, w_ih.shape[1]
+        ends = None
+        if d_last is not None and lengths is not None:
+            # ends[:, t] = 1 where a row's last real step is t: d_last enters its state there.
+            ends = (lengths.unsqueeze(1) == torch.arange(1, L + 1, device=lengths.device).view(1, L, 1)).unsqueeze(-1)
+            has_end = ends.flatten(2).any(-1).any(0).tolist()
+            ends = ends.to(Hs.dtype)
+
+        def inject(t: int, m: int) -> torch.Tensor | None:
+            d = None
+            if d_last is not None:
+                if lengths is None:
+                    d = d_last[:, :m].clone() if t == L - 1 else None
+                elif has_end[t]:
+                    d = d_last[:, :m] * ends[:, t, :m]
+            if d_outs is not None:
+                d = d_outs[:, t, :m].clone() if d is None else d.add_(d_outs[:, t, :m])
+            return d
+
+        grads = _Grads(S, N, D, H, H, Hs)
+        dX = X.new_zeros(S, L, N, D) if ctx.needs_input_grad[0] else None
+        dh0 = _backward_through_time(Hs, X, ctx.saved, w_hh, ctx.prefix, grads, inject, w_ih, dX)
         ctx.saved = None
-        d_w_hh, d_b_hn = _weight_grads(Hs, G)
-        return G[..., H:], dHs[:, 0], d_w_hh, d_b_hn, None, None
+        return dX, dh0, grads.w_x[:, :D], grads.d_w_hh(), grads.w_x[:, D:], grads.d_b_hh(), None, None
 
 
 class FeedbackRecurrence(torch.autograd.Function):
@@ -272,37 +330,40 @@ class FeedbackRecurrence(torch.autograd.Function):
     `x_t = feedback(t, out_{t−1})` (`out_{−1}` = None) is treated as a constant: the true
     previous word (teacher forcing) or the decoder's own detached output. `out_{t−1}` has
     the `prefix[t]` rows step t computes; `feedback` returns `(S, ≥prefix[t], D)`.
-    Gradients flow to `gi_fixed (S, N, 3H)` (the context's share of the input, plus b_ih
-    and `b_hr`, `b_hz`), `h0`, `w_x`, `w_hh`, `b_hn (S, 1, H)`, `w_out (S, H, O)` and
-    `b_out (S, 1, O)`. Returns `(S, L, N, O)`, zero on rows a step skipped.
+    Gradients flow to `gi_fixed (S, N, 3H)` (the context's share of the input, plus
+    `b_ih`), `h0`, `w_x`, `w_hh`, `b_hh`, `w_out (S, H, O)` and `b_out (S, 1, O)`.
+    Returns `(S, L, N, O)`, zero on rows a step skipped.
     """
 
     @staticmethod
-    def forward(ctx, gi_fixed, h0, w_x, w_hh, b_hn, w_out, b_out, feedback, L, prefix):
+    def forward(ctx, gi_fixed, h0, w_x, w_hh, b_hh, w_out, b_out, feedback, L, prefix):
         S, N, H = h0.shape
         D, O = w_x.shape[1], w_out.shape[-1]
         Hs = h0.new_empty(S, L + 1, N, H)
         Hs[:, 0] = h0
-        X = h0.new_zeros(S, L, N, D)
+        X = h0.new_empty(S, L, N, D + 1)
+        X[..., D] = 1
         outs = h0.new_zeros(S, L, N, O)
+        gf, bo, b_hn = gi_fixed + _rz_folded(b_hh), _expand(b_out, N), b_hh[..., 2 * H :]
         saved, out = [], None
         for t in range(L):
             n_t = prefix[t]
-            if n_t < N:
+            if n_t < N:  # rows no step computes: finite for the read-out's weight gradient
                 Hs[:, t + 1, n_t:].zero_()
             if n_t == 0:
                 saved.append(None)
                 continue
-            h = Hs[:, t, :n_t]
             if t > 0:  # out_{t−1} on the rows step t − 1 computed, fed back on this step's
                 m = prefix[t - 1]
-                out = torch.bmm(Hs[:, t, :m], w_out, out=outs[:, t - 1, :m]).add_(b_out)[:, :n_t]
-            x = X[:, t, :n_t]
+                out = torch.baddbmm(bo[:, :m], Hs[:, t, :m], w_out)
+                outs[:, t - 1, :m] = out
+                out = out[:, :n_t]
+            x = X[:, t, :n_t, :D]
             x.copy_(feedback(t, out)[:, :n_t])
-            gi = torch.bmm(x, w_x).add_(gi_fixed[:, :n_t])
-            saved.append(_gates(gi, h, w_hh, b_hn, Hs[:, t + 1, :n_t]))
-        n_t = prefix[L - 1]
-        torch.bmm(Hs[:, L, :n_t], w_out, out=outs[:, L - 1, :n_t]).add_(b_out)
+            gx = torch.bmm(x, w_x).add_(gf[:, :n_t])
+            saved.append(_gates(gx, Hs[:, t, :n_t], w_hh, b_hn, Hs[:, t + 1, :n_t]))
+        m = prefix[L - 1]
+        outs[:, L - 1, :m] = torch.baddbmm(bo[:, :m], Hs[:, L, :m], w_out)
         ctx.saved, ctx.prefix = saved, prefix
         ctx.save_for_backward(w_x, w_hh, w_out, X, Hs)
         return outs
@@ -311,33 +372,28 @@ class FeedbackRecurrence(torch.autograd.Function):
     def backward(ctx, d_out):
         w_x, w_hh, w_out, X, Hs = ctx.saved_tensors
         S, L, N, O = d_out.shape
-        H = Hs.shape[-1]
-        flat = d_out.reshape(S, L * N, O)
-        hs = Hs[:, 1:].reshape(S, L * N, H)
-        d_w_out = torch.bmm(hs.transpose(1, 2), flat)
-        d_b_out = flat.sum(1, keepdim=True)
-        dHs = Hs.new_empty(S, L + 1, N, H)
-        dHs[:, 0].zero_()
-        torch.bmm(flat, w_out.transpose(1, 2), out=dHs[:, 1:].view(S, L * N, H))
-        G = _backward_through_time(dHs, Hs, ctx.saved, w_hh, ctx.prefix)
+        H, D = Hs.shape[-1], w_x.shape[1]
+        d_out = d_out.contiguous()
+        w_out_t = w_out.transpose(1, 2).contiguous()
+        d_w_out = w_out.new_zeros(w_out.shape)
+
+        def inject(t: int, m: int) -> torch.Tensor:
+            # The read-out of the state after step t: its weight gradient, and its gradient
+            # back into that state.
+            d_w_out.baddbmm_(Hs[:, t + 1, :m].transpose(1, 2), d_out[:, t, :m])
+            return torch.bmm(d_out[:, t, :m], w_out_t)
+
+        grads = _Grads(S, N, D, H, 4 * H, Hs)
+        dh0 = _backward_through_time(Hs, X, ctx.saved, w_hh, ctx.prefix, grads, inject)
         ctx.saved = None
-        d_w_hh, d_b_hn = _weight_grads(Hs, G)
-        dgi = G.view(S, L * N, 4 * H)[..., H:]
-        d_w_x = torch.bmm(X.view(S, L * N, -1).transpose(1, 2), dgi)
-        d_gi_fixed = G[..., H:].sum(1)
-        return d_gi_fixed, dHs[:, 0], d_w_x, d_w_hh, d_b_hn, d_w_out, d_b_out, None, None, None
+        d_b_out = d_out.view(S, L * N, O).sum(1, keepdim=True)
+        return (grads.rows[..., H:], dh0, grads.w_x[:, :D], grads.d_w_hh(), grads.d_b_hh(), d_w_out, d_b_out,
+                None, None, None)
 
 
 class FeedbackGRU:
-    """`FeedbackRecurrence` with `nn.GRU`'s biases: `apply(gi_fixed, h0, w_x, w_hh, b_hh, w_out, b_out, feedback, L)`.
-
-    `gi_fixed (S, N, 3H)` is the context's share of the input plus `b_ih`; returns
-    `(S, L, N, O)` over all rows and steps.
-    """
+    """`FeedbackRecurrence` over every row and step: `apply(gi_fixed, h0, w_x, w_hh, b_hh, w_out, b_out, feedback, L)`."""
 
     @staticmethod
-    def apply(gi_fixed, h0, w_x, w_hh, b_hh, w_out, b_out, feedback: Callable, L: int, prefix: list[int] | None = None):
-        H = h0.shape[-1]
-        gi = gi_fixed + torch.cat([b_hh[..., : 2 * H], torch.zeros_like(b_hh[..., 2 * H :])], -1)
-        prefix = [h0.shape[1]] * L if prefix is None else prefix
-        return FeedbackRecurrence.apply(gi, h0, w_x, w_hh, b_hh[..., 2 * H :], w_out, b_out, feedback, L, prefix)
+    def apply(gi_fixed, h0, w_x, w_hh, b_hh, w_out, b_out, feedback: Callable, L: int) -> torch.Tensor:
+        return FeedbackRecurrence.apply(gi_fixed, h0, w_x, w_hh, b_hh, w_out, b_out, feedback, L, [h0.shape[1]] * L)

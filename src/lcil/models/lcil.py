@@ -32,7 +32,7 @@ import torch.nn.functional as F
 
 from lcil.models.base import SENTENCE_LOSSES, ModelSpec, SentenceTable
 from lcil.models.elcil import ELCIL
-from lcil.models.gru import FeedbackRecurrence, SeedGRU, active_prefix, fold_hidden_bias
+from lcil.models.gru import FeedbackRecurrence, SeedGRU, active_prefix
 from lcil.models.layers import SeedLinear
 
 
@@ -59,15 +59,14 @@ class LCIL(ELCIL):
         `teacher (S, ≥L)` bool: at step t ≥ 1, True feeds the true word t−1, False the
         decoder's own output (None: never, i.e. free-running decoding).
         """
-        wd, H = self.spec.word_dim, self.spec.gru_hidden
+        wd = self.spec.word_dim
         lengths = table.lengths[sentence_ids]
         L = int(lengths.max())
         target = table.vectors[sentence_ids][:, :, :L].transpose(1, 2)  # (S, L, U, wd): time-major
         h0 = torch.tanh(self.bridge(r))
         dec = self.decoder
         w_word, w_ctx = dec.w_ih[:, :wd], dec.w_ih[:, wd:]
-        # r's share of the input, fixed over steps (b_hr, b_hz folded in as in SeedGRU).
-        gi_ctx = torch.baddbmm(fold_hidden_bias(dec.b_ih, dec.b_hh), r, w_ctx)
+        gi_ctx = torch.bmm(r, w_ctx) + dec.b_ih  # r's share of the input, fixed over steps
         start = r.new_zeros(*r.shape[:2], wd)  # <sos> is the zero vector
         mse = self.spec.sentence_loss == "mse"
 
@@ -79,7 +78,7 @@ class LCIL(ELCIL):
                 return own
             return torch.where(teacher[:, t].view(-1, 1, 1), target[:, t - 1, : own.shape[1]], own)
 
-        out = FeedbackRecurrence.apply(gi_ctx, h0, w_word, dec.w_hh, dec.b_hh[..., 2 * H :], self.readout.weight,
+        out = FeedbackRecurrence.apply(gi_ctx, h0, w_word, dec.w_hh, dec.b_hh, self.readout.weight,
                                        self.readout.bias, feedback, L, active_prefix(lengths, L, r.shape[1]))
         return out.transpose(1, 2)
 
