@@ -45,7 +45,7 @@ from torch import nn
 
 from lcil.data import SampleSet, sentence_table
 from lcil.models import ModelSpec, build_model, unique_per_seed
-from lcil.train import TrainConfig, _Freezer, evaluate, train_epoch
+from lcil.train import TrainConfig, _Freezer, evaluate, make_optimizer, train_epoch
 
 B, S, S_BC = 128, 10, 5
 WORD, H, FF = 8, 32, 128
@@ -101,8 +101,9 @@ def batched_setup(family: str, n_seeds: int, table, n_behaviors: int):
     spec = ModelSpec(algo=family, n_seeds=n_seeds, n_behaviors=n_behaviors, vocab_size=len(table.words),
                      state_shift=(500.0, 500.0, 0.0, 10.0), state_scale=(500.0, 500.0, np.pi, 10.0))
     model = build_model(spec).initialize(list(range(n_seeds)), "default")
-    opt = torch.optim.Adam(model.parameters(), lr=3e-5, betas=(0.9, 0.999))
-    freezer = _Freezer(TrainConfig(algo=family, seeds=n_seeds), model, torch.device("cpu"))
+    config = TrainConfig(algo=family, seeds=n_seeds)  # Table 6.1: lr 3e-5, betas (0.9, 0.999)
+    opt = make_optimizer(model, config)
+    freezer = _Freezer(config, model, torch.device("cpu"))
     return model, opt, freezer
 
 

@@ -519,6 +519,17 @@ class _Freezer:
             self._index = None
 
 
+def make_optimizer(model: SeedPolicyNet, config: TrainConfig) -> torch.optim.Adam:
+    """Adam with the config's lr and betas over every parameter of the (seed-batched) model.
+
+    PyTorch's fused kernel where the device has one: a single pass per tensor instead of a
+    dozen small operations. Adam is elementwise either way, so seeds stay independent.
+    """
+    params = list(model.parameters())
+    fused = True if params and params[0].device.type in ("cpu", "cuda") else None
+    return torch.optim.Adam(params, lr=config.lr, betas=config.betas, fused=fused)
+
+
 def train_epoch(
     model: SeedPolicyNet,
     optimizer: torch.optim.Optimizer,
@@ -611,7 +622,7 @@ def _train(config, out_dir, eval_hooks, on_epoch_end, progress, data, cache_dir)
     seeds = config.seed_list
     spec = model_spec(config, dataset, table)
     model = build_model(spec).initialize(seeds, config.init).to(device)
-    optimizer = torch.optim.Adam(model.parameters(), lr=config.lr, betas=config.betas)
+    optimizer = make_optimizer(model, config)
     batch_gens = [torch.Generator().manual_seed(_derived_seed(s, 1)) for s in seeds]
     teacher_gens = [torch.Generator().manual_seed(_derived_seed(s, 2)) for s in seeds]
     freezer = _Freezer(config, model, device)

@@ -167,47 +167,57 @@ def _gates(gx: torch.Tensor, h: torch.Tensor, w_hh: torch.Tensor, b_hn: torch.Te
     """One GRU step without autograd, the new state written into `h_out`.
 
     `gx (S, n, 3H)` the input's share `x W_ih + b_ih + [b_hr, b_hz, 0]`. Returns what the
-    backward needs: `(rz, n, ghn)`, `ghn = h W_hn + b_hn` (each its own compact tensor, so
-    that the step's wider temporaries are freed and reused while in cache).
+    backward needs, each a compact tensor (so the step's wider temporaries are freed and
+    reused while in cache): `(rz, n, q)`, `q = ghn r (1 − r)` with `ghn = h W_hn + b_hn`,
+    formed here where its factors are still in cache rather than from memory in the backward.
     """
     H = h.shape[-1]
     gh = torch.bmm(h, w_hh)
     rz = torch.add(gx[..., : 2 * H], gh[..., : 2 * H]).sigmoid_()
+    r = rz[..., :H]
     ghn = torch.add(gh[..., 2 * H :], b_hn)
-    n = torch.addcmul(gx[..., 2 * H :], rz[..., :H], ghn).tanh_()
+    n = torch.addcmul(gx[..., 2 * H :], r, ghn).tanh_()
     torch.lerp(n, h, rz[..., H:], out=h_out)  # n + z (h − n)
-    return rz, n, ghn
+    return rz, n, ghn.mul_(torch.addcmul(r, r, r, value=-1))
 
 
 class _Grads:
     """Running sums of one recurrence's parameter gradients, added to at every backward step.
 
-    `w_hh (S, H, 3H)` with columns in the order n, r, z; `w_x (S, D+1, 3H)` of the inputs
-    with a ones column (its last row: the bias of the input's share); `rows (S, N, C)` the
-    per-row sum of the first `C` gate-gradient columns (`H`: ∂b_hn only; `4H`: also each
-    row's input-share gradient).
+    `w_hh (S, H, 3H)` with columns in the order n, r, z; `w_x (S, D+1, 4H)` of the inputs
+    with a ones column against all four gate-gradient columns (its last row: their sums,
+    the biases' gradients; its other rows' last 3H columns: the input weights'); with
+    `per_row`, `rows (S, N, 3H)` each row's input-share gradient.
     """
 
-    def __init__(self, S: int, N: int, D: int, H: int, row_cols: int, like: torch.Tensor) -> None:
+    def __init__(self, S: int, N: int, D: int, H: int, per_row: bool, like: torch.Tensor) -> None:
         self.w_hh = like.new_zeros(S, H, 3 * H)
-        self.w_x = like.new_zeros(S, D + 1, 3 * H)
-        self.rows = like.new_zeros(S, N, row_cols)
+        self.w_x = like.new_zeros(S, D + 1, 4 * H)
+        self.rows = like.new_zeros(S, N, 3 * H) if per_row else None
         self.H = H
 
     def add(self, g: torch.Tensor, h_prev: torch.Tensor, x: torch.Tensor) -> None:
-        H, n, C = self.H, g.shape[1], self.rows.shape[-1]
+        H, n = self.H, g.shape[1]
         self.w_hh.baddbmm_(h_prev.transpose(1, 2), g[..., : 3 * H])
-        self.w_x.baddbmm_(x.transpose(1, 2), g[..., H:])
-        self.rows[:, :n].add_(g[..., :C])
+        self.w_x.baddbmm_(x.transpose(1, 2), g)
+        if self.rows is not None:
+            self.rows[:, :n].add_(g[..., H:])
 
     def d_w_hh(self) -> torch.Tensor:
         H = self.H
         return torch.cat([self.w_hh[..., H:], self.w_hh[..., :H]], -1)
 
+    def d_w_x(self) -> torch.Tensor:
+        return self.w_x[:, :-1, self.H :]
+
+    def d_b_x(self) -> torch.Tensor:
+        """Gradient of the input share's bias `(S, 1, 3H)`."""
+        return self.w_x[:, -1:, self.H :]
+
     def d_b_hh(self) -> torch.Tensor:
-        """`[Σ ∂pre_r, Σ ∂pre_z, Σ ∂ghn]`, the first two read off the ones column."""
+        """`[Σ ∂pre_r, Σ ∂pre_z, Σ ∂ghn]`."""
         H = self.H
-        return torch.cat([self.w_x[:, -1:, : 2 * H], self.rows[..., :H].sum(1, keepdim=True)], -1)
+        return torch.cat([self.w_x[:, -1:, H : 3 * H], self.w_x[:, -1:, :H]], -1)
 
 
 def _backward_through_time(Hs: torch.Tensor, X: torch.Tensor, saved: list, w_hh: torch.Tensor, prefix: list[int],
@@ -216,7 +226,7 @@ def _backward_through_time(Hs: torch.Tensor, X: torch.Tensor, saved: list, w_hh:
     """Back-propagate a GRU recurrence through time, accumulating into `grads`.
 
     `Hs (S, L+1, N, H)` the states (index 0: h0, t+1: after step t), `X (S, L, N, D+1)`
-    each step's inputs with a ones column, `saved[t] = (rz, n, ghn)` over step t's
+    each step's inputs with a ones column, `saved[t] = (rz, n, q)` over step t's
     `prefix[t]` rows. `inject(t, m)`: the gradient reaching the state after step t from
     outside the recurrence, `(S, m, H)` for its first `m = prefix[t]` rows, a fresh tensor
     (or None: none). With `dX (S, L, N, D)`, the inputs' gradient is written there (needs
@@ -227,6 +237,7 @@ def _backward_through_time(Hs: torch.Tensor, X: torch.Tensor, saved: list, w_hh:
     # Rows of w_hhᵀ in the order of the gate gradients' first 3H columns: n, r, z.
     w_t = torch.cat([w_hh[..., 2 * H :], w_hh[..., : 2 * H]], -1).transpose(1, 2).contiguous()
     w_x_t = None if dX is None else w_x.transpose(1, 2).contiguous()
+    scratch = Hs.new_empty(S, N, 4 * H)  # one step's gate gradients, reused (stays in cache)
     dh = inject(L - 1, prefix[L - 1])
     for t in range(L - 1, -1, -1):
         n_t = prefix[t]
@@ -235,15 +246,15 @@ def _backward_through_time(Hs: torch.Tensor, X: torch.Tensor, saved: list, w_hh:
         if n_t == 0 or dh is None:  # nothing reached this step: its input state gets only `d`
             dh = d
             continue
-        rz, n, ghn = saved[t]
+        rz, n, q = saved[t]
         r, z = rz[..., :H], rz[..., H:]
-        g = dh.new_empty(S, n_t, 4 * H)
+        g = scratch[:, :n_t]
         # h' = n + z (h − n):  ∂/∂pre_n = (1 − z)(1 − n²), ∂/∂pre_z = (h − n) z (1 − z)
-        # = (h' − n)(1 − z), ∂pre_n/∂pre_r = ghn r (1 − r), ∂pre_n/∂ghn = r.
+        # = (h' − n)(1 − z), ∂pre_n/∂pre_r = ghn r (1 − r) = q, ∂pre_n/∂ghn = r.
         a = torch.addcmul(dh, dh, z, value=-1)
         dpre_n = torch.addcmul(a, a * n, n, value=-1, out=g[..., 3 * H :])
         torch.mul(a, Hs[:, t + 1, :n_t] - n, out=g[..., 2 * H : 3 * H])
-        torch.mul(dpre_n * ghn, torch.addcmul(r, r, r, value=-1), out=g[..., H : 2 * H])
+        torch.mul(dpre_n, q, out=g[..., H : 2 * H])
         torch.mul(dpre_n, r, out=g[..., :H])
         grads.add(g, Hs[:, t, :n_t], X[:, t, :n_t])
         if dX is not None:
@@ -316,11 +327,11 @@ class GRURecurrence(torch.autograd.Function):
                 d = d_outs[:, t, :m].clone() if d is None else d.add_(d_outs[:, t, :m])
             return d
 
-        grads = _Grads(S, N, D, H, H, Hs)
+        grads = _Grads(S, N, D, H, False, Hs)
         dX = X.new_zeros(S, L, N, D) if ctx.needs_input_grad[0] else None
         dh0 = _backward_through_time(Hs, X, ctx.saved, w_hh, ctx.prefix, grads, inject, w_ih, dX)
         ctx.saved = None
-        return dX, dh0, grads.w_x[:, :D], grads.d_w_hh(), grads.w_x[:, D:], grads.d_b_hh(), None, None
+        return dX, dh0, grads.d_w_x(), grads.d_w_hh(), grads.d_b_x(), grads.d_b_hh(), None, None
 
 
 class FeedbackRecurrence(torch.autograd.Function):
@@ -383,11 +394,11 @@ class FeedbackRecurrence(torch.autograd.Function):
             d_w_out.baddbmm_(Hs[:, t + 1, :m].transpose(1, 2), d_out[:, t, :m])
             return torch.bmm(d_out[:, t, :m], w_out_t)
 
-        grads = _Grads(S, N, D, H, 4 * H, Hs)
+        grads = _Grads(S, N, D, H, True, Hs)
         dh0 = _backward_through_time(Hs, X, ctx.saved, w_hh, ctx.prefix, grads, inject)
         ctx.saved = None
         d_b_out = d_out.view(S, L * N, O).sum(1, keepdim=True)
-        return (grads.rows[..., H:], dh0, grads.w_x[:, :D], grads.d_w_hh(), grads.d_b_hh(), d_w_out, d_b_out,
+        return (grads.rows, dh0, grads.d_w_x(), grads.d_w_hh(), grads.d_b_hh(), d_w_out, d_b_out,
                 None, None, None)
 
 
