@@ -196,7 +196,11 @@ PRESETS: Mapping[str, Preset] = {
         train_preset="quick",
         seeds=5,
         seeds_bc=3,
-        description="Sized for about ten minutes on a 2-core CPU.",
+        epochs={"multi-confusion": 50, "composite-confusion": 30, "composite-ambiguous": 40},
+        # Plain behavioural cloning leaves the road on most closed-loop episodes at this size;
+        # two DAgger rounds show what the conditioning does once the learner stays on it.
+        dagger_rounds=2,
+        description="Sized for about ten minutes on a 2-core CPU, with 2 DAgger rounds.",
     ),
     "smoke": Preset(
         name="smoke",
