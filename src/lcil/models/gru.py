@@ -40,8 +40,10 @@ per seed). Hence:
   `3H` the gradient of the input projection, both without a copy. Weight and bias
   gradients are accumulated step by step (`baddbmm_` into a running sum) while that
   tensor is in cache; nothing is stacked, concatenated or kept for a bulk product.
-- Biases enter products pre-expanded once per call (a broadcast bias makes every
-  `baddbmm` copy it element by element).
+- Biases ride along in products: the input carries a ones column, so `[x | 1] [W; b]`
+  adds them (a broadcast bias makes `baddbmm` copy it element by element).
+- A decoder state's recurrent product and its read-out share one product, forward
+  (`h [W_hh | W_out]`) and backward.
 
 `cell` is the plain autograd step, kept as the reference the tests compare against.
 `FeedbackRecurrence` is the same for a decoder whose next input is computed from its own
@@ -52,6 +54,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import torch
 from torch import nn
@@ -147,11 +150,6 @@ class SeedGRU(nn.Module):
 # --- the recurrence, forward and backward --------------------------------------------------
 
 
-def _expand(b: torch.Tensor, N: int) -> torch.Tensor:
-    """A `(S, 1, F)` bias as a contiguous `(S, N, F)` tensor, the input `baddbmm` copies fastest."""
-    return b.expand(b.shape[0], N, b.shape[-1]).contiguous()
-
-
 def _rz_folded(b_hh: torch.Tensor) -> torch.Tensor:
     """`[b_hr, b_hz, 0]`: the r and z gates add both biases, so the input's share can carry them."""
     H = b_hh.shape[-1] // 3
@@ -163,16 +161,16 @@ def _with_ones(x: torch.Tensor) -> torch.Tensor:
     return torch.cat([x, x.new_ones(*x.shape[:-1], 1)], -1)
 
 
-def _gates(gx: torch.Tensor, h: torch.Tensor, w_hh: torch.Tensor, b_hn: torch.Tensor, h_out: torch.Tensor):
+def _gates(gx: torch.Tensor, gh: torch.Tensor, h: torch.Tensor, b_hn: torch.Tensor, h_out: torch.Tensor):
     """One GRU step without autograd, the new state written into `h_out`.
 
-    `gx (S, n, 3H)` the input's share `x W_ih + b_ih + [b_hr, b_hz, 0]`. Returns what the
-    backward needs, each a compact tensor (so the step's wider temporaries are freed and
-    reused while in cache): `(rz, n, q)`, `q = ghn r (1 − r)` with `ghn = h W_hn + b_hn`,
-    formed here where its factors are still in cache rather than from memory in the backward.
+    `gx (S, n, 3H)` the input's share `x W_ih + b_ih + [b_hr, b_hz, 0]`, `gh (S, n, 3H)`
+    the state's `h W_hh`. Returns what the backward needs, each a compact tensor (so the
+    step's wider temporaries are freed and reused while in cache): `(rz, n, q)`,
+    `q = ghn r (1 − r)` with `ghn = h W_hn + b_hn`, formed here where its factors are still
+    in cache rather than from memory in the backward.
     """
     H = h.shape[-1]
-    gh = torch.bmm(h, w_hh)
     rz = torch.add(gx[..., : 2 * H], gh[..., : 2 * H]).sigmoid_()
     r = rz[..., :H]
     ghn = torch.add(gh[..., 2 * H :], b_hn)
@@ -184,28 +182,31 @@ def _gates(gx: torch.Tensor, h: torch.Tensor, w_hh: torch.Tensor, b_hn: torch.Te
 class _Grads:
     """Running sums of one recurrence's parameter gradients, added to at every backward step.
 
-    `w_hh (S, H, 3H)` with columns in the order n, r, z; `w_x (S, D+1, 4H)` of the inputs
-    with a ones column against all four gate-gradient columns (its last row: their sums,
-    the biases' gradients; its other rows' last 3H columns: the input weights'); with
-    `per_row`, `rows (S, N, 3H)` each row's input-share gradient.
+    `w_hh (S, H, O + 3H)`: a read-out's weight `(S, H, O)` (none for O = 0), then `w_hh`'s
+    with columns in the order n, r, z (both are products with the same state); `w_x
+    (S, D+1, 4H)` of the inputs with a ones column against all four gate-gradient columns
+    (its last row: their sums, the biases' gradients; its other rows' last 3H columns: the
+    input weights'); with `per_row`, `rows (S, N, 3H)` each row's input-share gradient.
     """
 
-    def __init__(self, S: int, N: int, D: int, H: int, per_row: bool, like: torch.Tensor) -> None:
-        self.w_hh = like.new_zeros(S, H, 3 * H)
+    def __init__(self, S: int, N: int, D: int, H: int, O: int, per_row: bool, like: torch.Tensor) -> None:
+        self.w_hh = like.new_zeros(S, H, O + 3 * H)
         self.w_x = like.new_zeros(S, D + 1, 4 * H)
         self.rows = like.new_zeros(S, N, 3 * H) if per_row else None
-        self.H = H
+        self.H, self.O = H, O
 
-    def add(self, g: torch.Tensor, h_prev: torch.Tensor, x: torch.Tensor) -> None:
-        H, n = self.H, g.shape[1]
-        self.w_hh.baddbmm_(h_prev.transpose(1, 2), g[..., : 3 * H])
+    def add(self, g: torch.Tensor, x: torch.Tensor) -> None:
+        """The input's share of gate gradients `g (S, n, 4H)` for inputs `x (S, n, D+1)`."""
         self.w_x.baddbmm_(x.transpose(1, 2), g)
         if self.rows is not None:
-            self.rows[:, :n].add_(g[..., H:])
+            self.rows[:, : g.shape[1]].add_(g[..., self.H :])
+
+    def d_w_out(self) -> torch.Tensor:
+        return self.w_hh[..., : self.O]
 
     def d_w_hh(self) -> torch.Tensor:
-        H = self.H
-        return torch.cat([self.w_hh[..., H:], self.w_hh[..., :H]], -1)
+        H, O = self.H, self.O
+        return torch.cat([self.w_hh[..., O + H :], self.w_hh[..., O : O + H]], -1)
 
     def d_w_x(self) -> torch.Tensor:
         return self.w_x[:, :-1, self.H :]
@@ -221,52 +222,84 @@ class _Grads:
 
 
 def _backward_through_time(Hs: torch.Tensor, X: torch.Tensor, saved: list, w_hh: torch.Tensor, prefix: list[int],
-                           grads: _Grads, inject: Callable[[int, int], torch.Tensor | None],
+                           grads: _Grads, inject: Callable[[int, int], torch.Tensor | None] | None = None,
+                           d_out: torch.Tensor | None = None, w_out: torch.Tensor | None = None,
                            w_x: torch.Tensor | None = None, dX: torch.Tensor | None = None) -> torch.Tensor:
     """Back-propagate a GRU recurrence through time, accumulating into `grads`.
 
     `Hs (S, L+1, N, H)` the states (index 0: h0, t+1: after step t), `X (S, L, N, D+1)`
     each step's inputs with a ones column, `saved[t] = (rz, n, q)` over step t's
-    `prefix[t]` rows. `inject(t, m)`: the gradient reaching the state after step t from
-    outside the recurrence, `(S, m, H)` for its first `m = prefix[t]` rows, a fresh tensor
-    (or None: none). With `dX (S, L, N, D)`, the inputs' gradient is written there (needs
-    `w_x (S, D, 3H)`). Returns the gradient of h0 `(S, N, H)`.
+    `prefix[t]` rows. Gradient reaching the states from outside the recurrence, either
+    `inject(t, m)`: that of the state after step t, `(S, m, H)` for its first
+    `m = prefix[t]` rows, a fresh tensor (or None: none); or a read-out `out_t = h_t W_out
+    + b` of every state with gradient `d_out (S, L, N, O)`: its products ride along with
+    the recurrent ones (`grads` built with that O). With `dX (S, L, N, D)`, the inputs'
+    gradient is written there (needs `w_x (S, D, 3H)`). Returns the gradient of h0.
     """
     S, L1, N, H = Hs.shape
     L = L1 - 1
-    # Rows of w_hhᵀ in the order of the gate gradients' first 3H columns: n, r, z.
-    w_t = torch.cat([w_hh[..., 2 * H :], w_hh[..., : 2 * H]], -1).transpose(1, 2).contiguous()
+    O = 0 if d_out is None else d_out.shape[-1]
+    # Rows of w_hhᵀ in the order of the gate gradients' first 3H columns: n, r, z, behind
+    # w_outᵀ's: one product back-propagates the recurrence and the read-out of a state.
+    w_t = torch.cat([w_hh[..., 2 * H :], w_hh[..., : 2 * H]], -1).transpose(1, 2)
+    w_cat = w_t.contiguous() if O == 0 else torch.cat([w_out.transpose(1, 2), w_t], 1)
+    w_t = w_cat[:, O:]
     w_x_t = None if dX is None else w_x.transpose(1, 2).contiguous()
-    scratch = Hs.new_empty(S, N, 4 * H)  # one step's gate gradients, reused (stays in cache)
-    dh = inject(L - 1, prefix[L - 1])
+    hs, xs, saved = Hs.unbind(1), X.unbind(1), saved
+    d_outs = None if d_out is None else d_out.unbind(1)
+    # One step's [∂out_{t−1} | gate gradients], reused (stays in cache).
+    scratch = Hs.new_empty(S, N, O + 4 * H)
+    d_w_out_extra = None
+    if O:
+        m = prefix[L - 1]
+        dh = torch.bmm(d_outs[L - 1][:, :m], w_cat[:, :O])
+        d_w_out_extra = torch.bmm(hs[L][:, :m].transpose(1, 2), d_outs[L - 1][:, :m])
+    else:
+        dh = inject(L - 1, prefix[L - 1])
     for t in range(L - 1, -1, -1):
         n_t = prefix[t]
         m = prefix[t - 1] if t > 0 else N  # rows of the state before step t that are needed
-        d = inject(t - 1, m) if t > 0 else None
+        d = inject(t - 1, m) if inject is not None and t > 0 else None
         if n_t == 0 or dh is None:  # nothing reached this step: its input state gets only `d`
             dh = d
             continue
         rz, n, q = saved[t]
         r, z = rz[..., :H], rz[..., H:]
-        g = scratch[:, :n_t]
+        lhs = scratch[:, :n_t]
+        g = lhs[..., O:]
         # h' = n + z (h − n):  ∂/∂pre_n = (1 − z)(1 − n²), ∂/∂pre_z = (h − n) z (1 − z)
         # = (h' − n)(1 − z), ∂pre_n/∂pre_r = ghn r (1 − r) = q, ∂pre_n/∂ghn = r.
         a = torch.addcmul(dh, dh, z, value=-1)
         dpre_n = torch.addcmul(a, a * n, n, value=-1, out=g[..., 3 * H :])
-        torch.mul(a, Hs[:, t + 1, :n_t] - n, out=g[..., 2 * H : 3 * H])
+        torch.mul(a, hs[t + 1][:, :n_t] - n, out=g[..., 2 * H : 3 * H])
         torch.mul(dpre_n, q, out=g[..., H : 2 * H])
         torch.mul(dpre_n, r, out=g[..., :H])
-        grads.add(g, Hs[:, t, :n_t], X[:, t, :n_t])
+        grads.add(g, xs[t][:, :n_t])
         if dX is not None:
             torch.bmm(g[..., H:], w_x_t, out=dX[:, t, :n_t])
+        h_prev = hs[t][:, :n_t].transpose(1, 2)
+        if O and t > 0:  # the state before step t is read out as out_{t−1}
+            lhs[..., :O] = d_outs[t - 1][:, :n_t]
+            lhs, w, acc = lhs[..., : O + 3 * H], w_cat, grads.w_hh
+        else:
+            lhs, w, acc = g[..., : 3 * H], w_t, grads.w_hh[..., O:]
+        acc.baddbmm_(h_prev, lhs)
         # The state before step t: through the recurrence (its first n_t rows) plus `d`.
         base = dh * z if d is None else torch.addcmul(d[:, :n_t], dh, z)
-        carry = torch.baddbmm(base, g[..., : 3 * H], w_t)
+        carry = torch.baddbmm(base, lhs, w)
         if m == n_t:
             dh = carry
+        elif O:  # rows step t skipped get only their read-out's gradient
+            dh = dh.new_empty(S, m, H)
+            dh[:, :n_t] = carry
+            dh_rest, hs_rest = d_outs[t - 1][:, n_t:m], hs[t][:, n_t:m]
+            torch.bmm(dh_rest, w_cat[:, :O], out=dh[:, n_t:])
+            d_w_out_extra.baddbmm_(hs_rest.transpose(1, 2), dh_rest)
         else:
             dh = dh.new_zeros(S, m, H) if d is None else d
             dh[:, :n_t] = carry
+    if O:
+        grads.w_hh[..., :O] += d_w_out_extra
     return dh if dh is not None else Hs.new_zeros(S, N, H)
 
 
@@ -294,8 +327,8 @@ class GRURecurrence(torch.autograd.Function):
             if n_t == 0:
                 saved.append(None)
                 continue
-            gx = torch.bmm(X[:, t, :n_t], w_x)
-            saved.append(_gates(gx, Hs[:, t, :n_t], w_hh, b_hn, Hs[:, t + 1, :n_t]))
+            h = Hs[:, t, :n_t]
+            saved.append(_gates(torch.bmm(X[:, t, :n_t], w_x), torch.bmm(h, w_hh), h, b_hn, Hs[:, t + 1, :n_t]))
         if lengths is None:
             h_last = Hs[:, L].clone()
         else:
@@ -327,11 +360,41 @@ class GRURecurrence(torch.autograd.Function):
                 d = d_outs[:, t, :m].clone() if d is None else d.add_(d_outs[:, t, :m])
             return d
 
-        grads = _Grads(S, N, D, H, False, Hs)
+        grads = _Grads(S, N, D, H, 0, False, Hs)
         dX = X.new_zeros(S, L, N, D) if ctx.needs_input_grad[0] else None
-        dh0 = _backward_through_time(Hs, X, ctx.saved, w_hh, ctx.prefix, grads, inject, w_ih, dX)
+        dh0 = _backward_through_time(Hs, X, ctx.saved, w_hh, ctx.prefix, grads, inject, w_x=w_ih, dX=dX)
         ctx.saved = None
         return dX, dh0, grads.d_w_x(), grads.d_w_hh(), grads.d_b_x(), grads.d_b_hh(), None, None
+
+
+@dataclass
+class TeacherForcing:
+    """A decoder feedback given as data, the fast path of `FeedbackRecurrence`.
+
+    `x_0 = 0`; for t ≥ 1, `x_t` is the true previous word `target[:, t − 1]` where
+    `teach[:, t]` is 1, else the decoder's own raw output `out_{t−1}`. Written straight into
+    the recurrence's input buffer by one `lerp` per step, exact for 0/1 weights.
+    """
+
+    target: torch.Tensor
+    """(S, L, N, D) the words, time-major."""
+    teach: torch.Tensor | None
+    """(S, ≥L) float 0/1 per seed and step (None: never, i.e. free-running)."""
+
+    def __call__(self, t: int, out: torch.Tensor | None) -> torch.Tensor:
+        """`x_t` as a plain feedback function would return it."""
+        x = self.target.new_empty(self.target.shape[0], self.target.shape[2] if out is None else out.shape[1],
+                                  self.target.shape[3])
+        self.write(t, out, x)
+        return x
+
+    def write(self, t: int, out: torch.Tensor | None, x: torch.Tensor) -> None:
+        if t == 0:
+            x.zero_()
+        elif self.teach is None:
+            x.copy_(out)
+        else:
+            torch.lerp(out, self.target[:, t - 1, : x.shape[1]], self.teach[:, t].view(-1, 1, 1), out=x)
 
 
 class FeedbackRecurrence(torch.autograd.Function):
@@ -340,7 +403,8 @@ class FeedbackRecurrence(torch.autograd.Function):
     `h_t = GRU(x_t W_x + gi_fixed, h_{t−1})`, `out_t = h_t W_out + b_out`, where
     `x_t = feedback(t, out_{t−1})` (`out_{−1}` = None) is treated as a constant: the true
     previous word (teacher forcing) or the decoder's own detached output. `out_{t−1}` has
-    the `prefix[t]` rows step t computes; `feedback` returns `(S, ≥prefix[t], D)`.
+    the `prefix[t]` rows step t computes; `feedback` returns `(S, ≥prefix[t], D)`, or is a
+    `TeacherForcing`.
     Gradients flow to `gi_fixed (S, N, 3H)` (the context's share of the input, plus
     `b_ih`), `h0`, `w_x`, `w_hh`, `b_hh`, `w_out (S, H, O)` and `b_out (S, 1, O)`.
     Returns `(S, L, N, O)`, zero on rows a step skipped.
@@ -355,26 +419,32 @@ class FeedbackRecurrence(torch.autograd.Function):
         X = h0.new_empty(S, L, N, D + 1)
         X[..., D] = 1
         outs = h0.new_zeros(S, L, N, O)
-        gf, bo, b_hn = gi_fixed + _rz_folded(b_hh), _expand(b_out, N), b_hh[..., 2 * H :]
-        saved, out = [], None
+        gf, b_hn = gi_fixed + _rz_folded(b_hh), b_hh[..., 2 * H :]
+        w_ho = torch.cat([w_hh, w_out], -1)  # a state's recurrent product and read-out in one
+        hs, xs, os = Hs.unbind(1), X.unbind(1), outs.unbind(1)
+        saved, out, fast = [], None, isinstance(feedback, TeacherForcing)
         for t in range(L):
             n_t = prefix[t]
-            if n_t < N:  # rows no step computes: finite for the read-out's weight gradient
-                Hs[:, t + 1, n_t:].zero_()
             if n_t == 0:
                 saved.append(None)
                 continue
-            if t > 0:  # out_{t−1} on the rows step t − 1 computed, fed back on this step's
+            h = hs[t][:, :n_t]
+            if t == 0:
+                gh = torch.bmm(h, w_hh)
+            else:  # out_{t−1} on the rows step t − 1 computed, fed back on this step's
                 m = prefix[t - 1]
-                out = torch.baddbmm(bo[:, :m], Hs[:, t, :m], w_out)
-                outs[:, t - 1, :m] = out
-                out = out[:, :n_t]
-            x = X[:, t, :n_t, :D]
-            x.copy_(feedback(t, out)[:, :n_t])
+                p = torch.bmm(hs[t][:, :m], w_ho)
+                out = torch.add(p[..., 3 * H :], b_out, out=os[t - 1][:, :m])[:, :n_t]
+                gh = p[:, :n_t, : 3 * H]
+            x = xs[t][:, :n_t, :D]
+            if fast:
+                feedback.write(t, out, x)
+            else:
+                x.copy_(feedback(t, out)[:, :n_t])
             gx = torch.bmm(x, w_x).add_(gf[:, :n_t])
-            saved.append(_gates(gx, Hs[:, t, :n_t], w_hh, b_hn, Hs[:, t + 1, :n_t]))
+            saved.append(_gates(gx, gh, h, b_hn, hs[t + 1][:, :n_t]))
         m = prefix[L - 1]
-        outs[:, L - 1, :m] = torch.baddbmm(bo[:, :m], Hs[:, L, :m], w_out)
+        torch.baddbmm(b_out, hs[L][:, :m], w_out, out=os[L - 1][:, :m])
         ctx.saved, ctx.prefix = saved, prefix
         ctx.save_for_backward(w_x, w_hh, w_out, X, Hs)
         return outs
@@ -385,20 +455,11 @@ class FeedbackRecurrence(torch.autograd.Function):
         S, L, N, O = d_out.shape
         H, D = Hs.shape[-1], w_x.shape[1]
         d_out = d_out.contiguous()
-        w_out_t = w_out.transpose(1, 2).contiguous()
-        d_w_out = w_out.new_zeros(w_out.shape)
-
-        def inject(t: int, m: int) -> torch.Tensor:
-            # The read-out of the state after step t: its weight gradient, and its gradient
-            # back into that state.
-            d_w_out.baddbmm_(Hs[:, t + 1, :m].transpose(1, 2), d_out[:, t, :m])
-            return torch.bmm(d_out[:, t, :m], w_out_t)
-
-        grads = _Grads(S, N, D, H, True, Hs)
-        dh0 = _backward_through_time(Hs, X, ctx.saved, w_hh, ctx.prefix, grads, inject)
+        grads = _Grads(S, N, D, H, O, True, Hs)
+        dh0 = _backward_through_time(Hs, X, ctx.saved, w_hh, ctx.prefix, grads, d_out=d_out, w_out=w_out)
         ctx.saved = None
         d_b_out = d_out.view(S, L * N, O).sum(1, keepdim=True)
-        return (grads.rows, dh0, grads.d_w_x(), grads.d_w_hh(), grads.d_b_hh(), d_w_out, d_b_out,
+        return (grads.rows, dh0, grads.d_w_x(), grads.d_w_hh(), grads.d_b_hh(), grads.d_w_out(), d_b_out,
                 None, None, None)
 
 

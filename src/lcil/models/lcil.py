@@ -32,7 +32,7 @@ import torch.nn.functional as F
 
 from lcil.models.base import SENTENCE_LOSSES, ModelSpec, SentenceTable
 from lcil.models.elcil import ELCIL
-from lcil.models.gru import FeedbackRecurrence, SeedGRU, active_prefix
+from lcil.models.gru import FeedbackRecurrence, SeedGRU, TeacherForcing, active_prefix
 from lcil.models.layers import SeedLinear
 
 
@@ -67,16 +67,18 @@ class LCIL(ELCIL):
         dec = self.decoder
         w_word, w_ctx = dec.w_ih[:, :wd], dec.w_ih[:, wd:]
         gi_ctx = torch.bmm(r, w_ctx) + dec.b_ih  # r's share of the input, fixed over steps
-        start = r.new_zeros(*r.shape[:2], wd)  # <sos> is the zero vector
-        mse = self.spec.sentence_loss == "mse"
+        if self.spec.sentence_loss == "mse":  # the own output is fed back as it is
+            feedback = TeacherForcing(target, None if teacher is None else teacher.to(r.dtype))
+        else:
+            start = r.new_zeros(*r.shape[:2], wd)  # <sos> is the zero vector
 
-        def feedback(t: int, out: torch.Tensor | None) -> torch.Tensor:
-            if t == 0:
-                return start
-            own = out if mse else table.embedding[self._argmax(out, table)]
-            if teacher is None:
-                return own
-            return torch.where(teacher[:, t].view(-1, 1, 1), target[:, t - 1, : own.shape[1]], own)
+            def feedback(t: int, out: torch.Tensor | None) -> torch.Tensor:
+                if t == 0:
+                    return start
+                own = table.embedding[self._argmax(out, table)]
+                if teacher is None:
+                    return own
+                return torch.where(teacher[:, t].view(-1, 1, 1), target[:, t - 1, : own.shape[1]], own)
 
         out = FeedbackRecurrence.apply(gi_ctx, h0, w_word, dec.w_hh, dec.b_hh, self.readout.weight,
                                        self.readout.bias, feedback, L, active_prefix(lengths, L, r.shape[1]))
