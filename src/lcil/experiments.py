@@ -151,7 +151,9 @@ class Preset:
     closed_loop_max_steps: int | None = None
     """Step limit of those episodes; None: the verifier's time limit (smoke: a few steps)."""
     dagger_rounds: int = 0
-    """DAgger rounds added to every run of the grid (`lcil.dagger`; 0: none; `--dagger`)."""
+    """DAgger rounds added to the runs of the grid (`lcil.dagger`; 0: none; `--dagger`)."""
+    dagger_experiments: tuple[str, ...] | None = None
+    """Training experiments whose runs get the DAgger rounds (None: all of them)."""
     description: str = ""
     """One line for the report."""
 
@@ -200,7 +202,10 @@ PRESETS: Mapping[str, Preset] = {
         # Plain behavioural cloning leaves the road on most closed-loop episodes at this size;
         # two DAgger rounds show what the conditioning does once the learner stays on it.
         dagger_rounds=2,
-        description="Sized for about ten minutes on a 2-core CPU, with 2 DAgger rounds.",
+        # Multi only: that is where instruction-following is measured at three decision
+        # points; DAgger on the long composite runs would double the preset's time.
+        dagger_experiments=("multi-confusion",),
+        description="Sized for about ten minutes on a 2-core CPU, with 2 DAgger rounds on Multi.",
     ),
     "smoke": Preset(
         name="smoke",

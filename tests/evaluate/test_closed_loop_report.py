@@ -85,3 +85,24 @@ def test_a_policy_deaf_to_language_scores_at_chance(evals):
     assert node == "alley_krucza"
     assert all(set(c) == {"right"} for c in counts.values())  # every row executed "right"
     assert "| BC" not in summary_table([ev]) and "CIL" in summary_table([ev])
+
+
+def test_dagger_runs_only_on_the_presets_experiments(tmp_path, monkeypatch):
+    # The quick preset gives DAgger rounds to Multi only; composite runs are evaluated as they are.
+    import types
+
+    import lcil.dagger
+    import lcil.evaluate.closed_loop_report as clr
+
+    calls, evaluated = [], []
+    monkeypatch.setattr(lcil.dagger, "dagger", lambda config, run_dir, **kw: calls.append(run_dir) or run_dir / "dagger_1")
+    monkeypatch.setattr(clr, "evaluate_runs", lambda refs, *a, **kw: evaluated.extend(refs) or [])
+    monkeypatch.setattr(clr, "closed_loop_section", lambda *a, **kw: ("", []))
+    records = [types.SimpleNamespace(spec=types.SimpleNamespace(algo="cil", train_experiment=e), config=None, dir=tmp_path / e)
+               for e in ("multi-confusion", "composite-ambiguous")]
+    preset = types.SimpleNamespace(dagger_rounds=1, dagger_experiments=("multi-confusion",), closed_loop_episodes=1,
+                                   closed_loop_max_steps=None)
+    clr.reproduce_section(tmp_path, preset, records)
+    assert calls == [tmp_path / "multi-confusion"]
+    assert [(r.experiment, r.dagger_round) for r in evaluated if r.algo == "cil"] == [
+        ("multi-confusion", 0), ("composite-ambiguous", 0), ("multi-confusion", 1)]

@@ -778,7 +778,10 @@ def reproduce_section(out_dir: Path, preset, records, dagger_rounds: int | None 
 
         # The learner's episodes get the same step limit as the evaluation's (smoke: short).
         dc = DaggerConfig(rounds=k, max_steps=getattr(preset, "closed_loop_max_steps", None))
+        only = getattr(preset, "dagger_experiments", None)
         for r in records:
+            if only is not None and r.spec.train_experiment not in only:
+                continue
             say(f"DAgger: {k} round(s) of {r.dir.name}")
             last = dagger(r.config, r.dir, dagger_config=dc, log=say)
             refs.append(RunRef(r.spec.algo, r.spec.train_experiment, last, dagger_round=k))
