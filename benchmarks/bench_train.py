@@ -120,19 +120,89 @@ def time_batched(family: str, n_seeds: int, table, samples: SampleSet, n_batches
     return (time.perf_counter() - t0) / n_batches
 
 
-def lcil_step_flops(table, samples: SampleSet, n_seeds: int, n_batches: int) -> float:
-    """Mean matmul FLOPs of one batched L-CIL training step (forward × 3)."""
+def lcil_step_flops(table, samples: SampleSet, n_seeds: int, n_batches: int) -> tuple[float, float]:
+    """Mean matmul FLOPs of one batched L-CIL training step (forward × 3): `(padded, useful)`.
+
+    `padded` counts every distinct sentence of a seed's batch over the longest one's
+    steps (the figure this benchmark has always reported); `useful` only its own words' steps
+    (what the per-sample equations need: padding steps are waste however they are run).
+    """
     g = torch.Generator().manual_seed(7)
-    total = 0.0
+    padded = useful = 0.0
+    enc_step, dec_step = WORD * 3 * H + H * 3 * H, WORD * 3 * H + H * 3 * H + H * WORD
     for _ in range(n_batches):
         idx = torch.stack([torch.randperm(len(samples), generator=g)[:B] for _ in range(n_seeds)])
-        uniq, _, _ = unique_per_seed(samples.sentence[idx], table.vectors.shape[0])
-        U, L = uniq.shape[1], int(table.lengths[uniq].max())
-        enc = 2 * U * L * (WORD * 3 * H + H * 3 * H)
-        dec = 2 * U * (H * H + H * 3 * H) + L * 2 * U * (WORD * 3 * H + H * 3 * H + H * WORD)
+        uniq, _, counts = unique_per_seed(samples.sentence[idx], table.vectors.shape[0])
+        lengths = table.lengths[uniq] * (counts > 0)
+        U, L, words = uniq.shape[1], int(lengths.max()), float(lengths.sum()) / n_seeds
+        start = 2 * U * (H * H + H * 3 * H)  # bridge and the context's share of the decoder input
         act = 2 * B * ((4 + H) * FF + FF * FF + FF * 2)
-        total += n_seeds * (enc + dec + act)
-    return 3 * total / n_batches
+        padded += n_seeds * (2 * U * L * (enc_step + dec_step) + start + act)
+        useful += n_seeds * (2 * words * (enc_step + dec_step) + start + act)
+    return 3 * padded / n_batches, 3 * useful / n_batches
+
+
+def phase_profile(table, samples: SampleSet, n_batches: int) -> dict[str, float]:
+    """Median wall time (ms) of each part of a batched L-CIL step, timed around the GRU
+    recurrences' autograd Functions (forward and backward) and the optimiser step."""
+    import statistics
+
+    from lcil.models import gru as gru_module
+
+    model, opt, _ = batched_setup("lcil", S, table, 6)
+    times: dict[str, list[float]] = {}
+    patched = []
+
+    def timed(cls, name, part):
+        fn = getattr(cls, name)
+
+        def wrapper(*a, **k):
+            t0 = time.perf_counter()
+            out = fn(*a, **k)
+            times.setdefault(part, []).append(time.perf_counter() - t0)
+            return out
+
+        patched.append((cls, name, fn))
+        setattr(cls, name, staticmethod(wrapper))
+
+    timed(gru_module.GRURecurrence, "forward", "encoder GRU forward")
+    timed(gru_module.FeedbackRecurrence, "forward", "decoder GRU forward")
+    timed(gru_module.FeedbackRecurrence, "backward", "decoder GRU backward")
+    timed(gru_module.GRURecurrence, "backward", "encoder GRU backward")
+    g = torch.Generator().manual_seed(11)
+    totals: dict[str, list[float]] = {"forward": [], "backward": [], "Adam": [], "step": []}
+    try:
+        for i in range(n_batches + 3):
+            idx = torch.stack([torch.randperm(len(samples), generator=g)[:B] for _ in range(S)])
+            teacher = torch.rand(S, table.max_len, generator=g) < 0.5
+            t0 = time.perf_counter()
+            loss, _ = model.batch_loss(samples.states[idx], samples.actions[idx], samples.sentence[idx], table, teacher)
+            t1 = time.perf_counter()
+            opt.zero_grad(set_to_none=True)
+            loss.sum().backward()
+            t2 = time.perf_counter()
+            opt.step()
+            t3 = time.perf_counter()
+            if i < 3:  # warm-up
+                for v in times.values():
+                    v.clear()
+                continue
+            for k, v in (("forward", t1 - t0), ("backward", t2 - t1), ("Adam", t3 - t2), ("step", t3 - t0)):
+                totals[k].append(v)
+    finally:
+        for cls, name, fn in patched:
+            setattr(cls, name, staticmethod(fn))
+    med = {k: 1e3 * statistics.median(v) for k, v in {**times, **totals}.items()}
+    return {
+        "encoder GRU forward": med["encoder GRU forward"],
+        "decoder GRU forward": med["decoder GRU forward"],
+        "rest of forward (MLP, losses, gathers)": med["forward"] - med["encoder GRU forward"] - med["decoder GRU forward"],
+        "decoder GRU backward": med["decoder GRU backward"],
+        "encoder GRU backward": med["encoder GRU backward"],
+        "rest of backward": med["backward"] - med["decoder GRU backward"] - med["encoder GRU backward"],
+        "Adam": med["Adam"],
+        "step": med["step"],
+    }
 
 
 def matmul_flops(n: int = 2048, reps: int = 10) -> float:
@@ -247,7 +317,7 @@ def main() -> None:
         table = make_table(coll, n_sent)
         tables[coll] = table
         samples = make_samples(B * 40, n_sent, 6 if coll == "multi" else 2)
-        flops = lcil_step_flops(table, samples, S, 20)
+        flops, useful = lcil_step_flops(table, samples, S, 20)
         result["lcil"][coll] = {"mean_sentence_length": float(table.lengths.float().mean()), "threads": {}}
         for th in sorted({1, threads}):
             torch.set_num_threads(th)
@@ -266,12 +336,20 @@ def main() -> None:
                 "baseline_step_s": b,
                 "hot_loop_gflops": flops / o / 1e9,
                 "fraction_of_matmul": flops / o / peak,
+                "useful_gflops": useful / o / 1e9,
+                "useful_fraction_of_matmul": useful / o / peak,
             }
             result["lcil"][coll]["threads"][th] = r
             print(f"L-CIL, {coll} sentences (mean {table.lengths.float().mean():.1f} words), batch {B}, {S} seeds, "
                   f"{th} thread(s): batched {r['batched_samples_seeds_per_s']:,.0f} vs baseline "
                   f"{r['baseline_samples_seeds_per_s']:,.0f} samples×seeds/s = {r['speedup']:.1f}×; hot loop "
-                  f"{r['hot_loop_gflops']:.2f} GFLOP/s = {100 * r['fraction_of_matmul']:.1f}% of the matmul's", flush=True)
+                  f"{r['hot_loop_gflops']:.2f} GFLOP/s = {100 * r['fraction_of_matmul']:.1f}% of the matmul's "
+                  f"({100 * r['useful_fraction_of_matmul']:.1f}% counting only real words' steps)", flush=True)
+        torch.set_num_threads(1)
+        prof = phase_profile(table, samples, 10 if args.quick else 30)
+        result["lcil"][coll]["phases_ms_1_thread"] = prof
+        print("  where a batched step's time goes (1 thread, ms, median of batches): "
+              + ", ".join(f"{k} {v:.1f}" for k, v in prof.items()), flush=True)
         torch.set_num_threads(threads)
 
     # Grid: per-batch and per-epoch-eval time of each family at each experiment's sizes.

@@ -347,7 +347,7 @@ class GRURecurrence(torch.autograd.Function):
             # ends[:, t] = 1 where a row's last real step is t: d_last enters its state there.
             ends = (lengths.unsqueeze(1) == torch.arange(1, L + 1, device=lengths.device).view(1, L, 1)).unsqueeze(-1)
             has_end = ends.flatten(2).any(-1).any(0).tolist()
-            ends = ends.to(Hs.dtype)
+            ends = ends.to(Hs.dtype).unbind(1)
 
         def inject(t: int, m: int) -> torch.Tensor | None:
             d = None
@@ -355,7 +355,7 @@ class GRURecurrence(torch.autograd.Function):
                 if lengths is None:
                     d = d_last[:, :m].clone() if t == L - 1 else None
                 elif has_end[t]:
-                    d = d_last[:, :m] * ends[:, t, :m]
+                    d = d_last[:, :m] * ends[t][:, :m]
             if d_outs is not None:
                 d = d_outs[:, t, :m].clone() if d is None else d.add_(d_outs[:, t, :m])
             return d
@@ -388,13 +388,18 @@ class TeacherForcing:
         self.write(t, out, x)
         return x
 
+    def __post_init__(self) -> None:
+        # Per-step views, taken once.
+        self._words = self.target.unbind(1)
+        self._weights = None if self.teach is None else self.teach.view(*self.teach.shape, 1, 1).unbind(1)
+
     def write(self, t: int, out: torch.Tensor | None, x: torch.Tensor) -> None:
         if t == 0:
             x.zero_()
-        elif self.teach is None:
+        elif self._weights is None:
             x.copy_(out)
         else:
-            torch.lerp(out, self.target[:, t - 1, : x.shape[1]], self.teach[:, t].view(-1, 1, 1), out=x)
+            torch.lerp(out, self._words[t - 1][:, : x.shape[1]], self._weights[t], out=x)
 
 
 class FeedbackRecurrence(torch.autograd.Function):

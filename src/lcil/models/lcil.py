@@ -88,13 +88,15 @@ class LCIL(ELCIL):
         """Per-sentence loss `(S, U)`: mean over each sentence's words."""
         L = outputs.shape[2]
         lengths = table.lengths[sentence_ids]
-        mask = (torch.arange(L, device=outputs.device) < lengths.unsqueeze(-1)).float()
+        # In the decoder's own time-major layout (S, L, U, ·), of which `outputs` is a view.
+        out = outputs.transpose(1, 2)
+        mask = (torch.arange(L, device=outputs.device).view(1, L, 1) < lengths.unsqueeze(1)).to(outputs.dtype)
         if self.spec.sentence_loss == "mse":
-            per_word = (outputs - table.vectors[sentence_ids][:, :, :L]).square().mean(-1)
+            per_word = (out - table.vectors[sentence_ids][:, :, :L].transpose(1, 2)).square().mean(-1)
         else:
-            tokens = table.tokens[sentence_ids][:, :, :L]
-            per_word = F.cross_entropy(outputs.flatten(0, 2), tokens.flatten(), reduction="none").view(tokens.shape)
-        return (per_word * mask).sum(-1) / lengths
+            tokens = table.tokens[sentence_ids][:, :, :L].transpose(1, 2)
+            per_word = F.cross_entropy(out.reshape(-1, out.shape[-1]), tokens.reshape(-1), reduction="none").view(tokens.shape)
+        return (per_word * mask).sum(1) / lengths
 
     @staticmethod
     def _argmax(logits: torch.Tensor, table: SentenceTable) -> torch.Tensor:
