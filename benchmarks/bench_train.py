@@ -1,21 +1,27 @@
 """Training throughput: the seed-batched trainer against a one-seed-at-a-time PyTorch loop.
 
 Run: `.venv/bin/python benchmarks/bench_train.py [--quick]` (writes
-`benchmarks/results/bench_train.json`).
+`benchmarks/results/bench_train.json`; `--quick`, fewer batches, writes `bench_train_quick.json`).
 
 1. **L-CIL at thesis settings** (batch 128, 10 seeds, word vectors of size 8, GRU 32,
    feed-forward 128, teacher forcing 0.5), once with multi-collection sentence lengths and
    once with composite ones: samples × seeds per second of
    - *batched*: `lcil.train.train_epoch`, the trainer's own hot loop (all 10 seeds in one
-     model; each distinct sentence of a batch encoded once per seed), and
+     model; each distinct sentence of a batch encoded and decoded once per seed, longest
+     first, each GRU step only over the sentences still running; the trainer's fused Adam), and
    - *baseline*: a straightforward loop, seed after seed, over an `nn.GRU` encoder (packed
      sequences), an `nn.GRU` decoder stepped word by word, `nn.Linear` / `nn.BatchNorm1d`
-     action layers and one Adam per seed; it encodes each sample's sentence.
+     action layers and one (default) Adam per seed; it encodes each sample's sentence.
    Both run in this process, on the same data, one after the other; the ratio is the
    figure to quote.
 2. **FLOP/s of the hot loop**: the matrix-product FLOPs of each batched step (encoder over
    the distinct sentences, decoder, action module; forward × 3 for forward + backward)
-   divided by its time, as a fraction of a 2048² fp32 matmul's FLOP/s in this process.
+   divided by its time, as a fraction of a 2048² fp32 matmul's FLOP/s in this process:
+   counting every distinct sentence over the longest one's steps (`fraction_of_matmul`, the
+   figure reported from the start) and counting only real words' steps
+   (`useful_fraction_of_matmul`). Then the median time of each part of a step at 1 thread
+   (`phases_ms_1_thread`: the encoder's and decoder's recurrences forward and backward, the
+   rest, Adam): where the time goes.
 3. **The thesis grid's wall time**: per-batch time of every model family (batched, 10 seeds,
    BC 5) and per-epoch evaluation time, at each experiment's sizes (multi ≈ 6 behaviours ×
    80 trajectories × ~350 steps; composite ≈ 2 × 80 × ~850), summed over the 165 runs
@@ -377,9 +383,12 @@ def main() -> None:
     result["grid_hours_experiments_py"] = shared / 3600
     print(f"thesis grid, 165 runs (18 batched trainings): {full / 3600:.1f} h on this machine")
     print(f"grid as lcil.experiments trains it (multi: 4 algorithms; composite shared, 200 epochs): {shared / 3600:.1f} h")
-    RESULTS.parent.mkdir(parents=True, exist_ok=True)
-    RESULTS.write_text(json.dumps(result, indent=2) + "\n")
-    print(f"wrote {RESULTS}")
+    out = RESULTS.with_name(RESULTS.stem + "_quick.json") if args.quick else RESULTS
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(result, indent=2) + "\n")
+    tmp.replace(out)  # atomic: a killed run never leaves half a file
+    print(f"wrote {out}")
 
 
 if __name__ == "__main__":

@@ -31,18 +31,22 @@ class ELCIL(SeedPolicyNet):
     def encoder_parameters(self) -> list[torch.nn.Parameter]:
         return list(self.encoder.parameters())
 
-    def encode(self, sentence_ids: torch.Tensor, table: SentenceTable) -> torch.Tensor:
-        """Sentence embeddings r `(S, U, gru_hidden)` of table rows `sentence_ids (S, U)`."""
+    def encode(self, sentence_ids: torch.Tensor, table: SentenceTable, vectors: torch.Tensor | None = None) -> torch.Tensor:
+        """Sentence embeddings r `(S, U, gru_hidden)` of table rows `sentence_ids (S, U)`.
+
+        `vectors`: `table.vectors[sentence_ids]` if the caller has gathered it already."""
         lengths = table.lengths[sentence_ids]
         L = int(lengths.max())  # no step past the longest sentence in view
-        _, r = self.encoder(table.vectors[sentence_ids][:, :, :L], lengths)
+        vectors = table.vectors[sentence_ids] if vectors is None else vectors
+        _, r = self.encoder(vectors[:, :, :L], lengths)
         return r
 
     def code(self, ids: torch.Tensor | None, table: SentenceTable | None) -> tuple[torch.Tensor, dict]:
         uniq, inverse, counts = longest_first(*unique_per_seed(ids, table.vectors.shape[0]), table.lengths)
-        r = self.encode(uniq, table)
+        vectors = table.vectors[uniq]  # gathered once for the encoder (and L-CIL's decoder and loss)
+        r = self.encode(uniq, table, vectors)
         code = torch.gather(r, 1, inverse.unsqueeze(-1).expand(*inverse.shape, r.shape[-1]))
-        return code, {"uniq": uniq, "counts": counts, "r": r}
+        return code, {"uniq": uniq, "counts": counts, "r": r, "vectors": vectors}
 
     def act(self, states: torch.Tensor, code: torch.Tensor | None) -> torch.Tensor:
         return self.mlp(torch.cat([self.normalize(states), code], -1))

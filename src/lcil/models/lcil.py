@@ -52,17 +52,20 @@ class LCIL(ELCIL):
         self.readout = SeedLinear(spec.n_seeds, H, out)
 
     def decode(
-        self, r: torch.Tensor, sentence_ids: torch.Tensor, table: SentenceTable, teacher: torch.Tensor | None = None
+        self, r: torch.Tensor, sentence_ids: torch.Tensor, table: SentenceTable, teacher: torch.Tensor | None = None,
+        vectors: torch.Tensor | None = None,
     ) -> torch.Tensor:
         """Decoder outputs `(S, U, L, out)` for embeddings `r (S, U, H)` of table rows `sentence_ids (S, U)`.
 
         `teacher (S, ≥L)` bool: at step t ≥ 1, True feeds the true word t−1, False the
-        decoder's own output (None: never, i.e. free-running decoding).
+        decoder's own output (None: never, i.e. free-running decoding). `vectors`:
+        `table.vectors[sentence_ids]` if the caller has gathered it already.
         """
         wd = self.spec.word_dim
         lengths = table.lengths[sentence_ids]
         L = int(lengths.max())
-        target = table.vectors[sentence_ids][:, :, :L].transpose(1, 2)  # (S, L, U, wd): time-major
+        vectors = table.vectors[sentence_ids] if vectors is None else vectors
+        target = vectors[:, :, :L].transpose(1, 2)  # (S, L, U, wd): time-major
         h0 = torch.tanh(self.bridge(r))
         dec = self.decoder
         w_word, w_ctx = dec.w_ih[:, :wd], dec.w_ih[:, wd:]
@@ -84,15 +87,17 @@ class LCIL(ELCIL):
                                        self.readout.bias, feedback, L, active_prefix(lengths, L, r.shape[1]))
         return out.transpose(1, 2)
 
-    def sentence_losses(self, outputs: torch.Tensor, sentence_ids: torch.Tensor, table: SentenceTable) -> torch.Tensor:
-        """Per-sentence loss `(S, U)`: mean over each sentence's words."""
+    def sentence_losses(self, outputs: torch.Tensor, sentence_ids: torch.Tensor, table: SentenceTable,
+                        vectors: torch.Tensor | None = None) -> torch.Tensor:
+        """Per-sentence loss `(S, U)`: mean over each sentence's words (`vectors` as in `decode`)."""
         L = outputs.shape[2]
         lengths = table.lengths[sentence_ids]
         # In the decoder's own time-major layout (S, L, U, ·), of which `outputs` is a view.
         out = outputs.transpose(1, 2)
         mask = (torch.arange(L, device=outputs.device).view(1, L, 1) < lengths.unsqueeze(1)).to(outputs.dtype)
         if self.spec.sentence_loss == "mse":
-            per_word = (out - table.vectors[sentence_ids][:, :, :L].transpose(1, 2)).square().mean(-1)
+            vectors = table.vectors[sentence_ids] if vectors is None else vectors
+            per_word = (out - vectors[:, :, :L].transpose(1, 2)).square().mean(-1)
         else:
             tokens = table.tokens[sentence_ids][:, :, :L].transpose(1, 2)
             per_word = F.cross_entropy(out.reshape(-1, out.shape[-1]), tokens.reshape(-1), reduction="none").view(tokens.shape)
@@ -118,7 +123,8 @@ class LCIL(ELCIL):
     def batch_loss(self, states, actions, ids, table, teacher=None):
         code, extra = self.code(ids, table)
         action_mse = (self.act(states, code) - actions).square().mean((1, 2))
-        uniq, counts = extra["uniq"], extra["counts"]
-        per_sentence = self.sentence_losses(self.decode(extra["r"], uniq, table, teacher), uniq, table)
+        uniq, counts, vectors = extra["uniq"], extra["counts"], extra["vectors"]
+        outputs = self.decode(extra["r"], uniq, table, teacher, vectors)
+        per_sentence = self.sentence_losses(outputs, uniq, table, vectors)
         sentence = (per_sentence * counts).sum(1) / ids.shape[1]
         return action_mse + sentence, {"action_loss": action_mse, "sentence_loss": sentence}
