@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import time
 from pathlib import Path
@@ -54,6 +55,7 @@ from lcil.models import ModelSpec, build_model, unique_per_seed
 from lcil.train import TrainConfig, _Freezer, evaluate, make_optimizer, train_epoch
 
 B, S, S_BC = 128, 10, 5
+TARGET = 5.0  # batched vs one seed at a time, samples × seeds per second (issue 4)
 WORD, H, FF = 8, 32, 128
 RESULTS = Path(__file__).parent / "results" / "bench_train.json"
 
@@ -312,7 +314,9 @@ def main() -> None:
     torch.manual_seed(0)
     threads = torch.get_num_threads()
     print(f"torch {torch.__version__}, {threads} threads, {platform.processor() or platform.machine()}")
-    result: dict = {"torch": torch.__version__, "threads": threads, "batch": B, "seeds": S, "lcil": {}, "grid": {}}
+    result: dict = {"torch": torch.__version__, "python": platform.python_version(), "platform": platform.platform(),
+                    "cpus": os.cpu_count(), "threads": threads, "batch": B, "seeds": S, "target_speedup": TARGET,
+                    "lcil": {}, "grid": {}}
 
     peak = matmul_flops()
     print(f"2048² fp32 matmul: {peak / 1e9:.1f} GFLOP/s")
@@ -338,6 +342,7 @@ def main() -> None:
                 "batched_samples_seeds_per_s": B * S / o,
                 "baseline_samples_seeds_per_s": B * S / b,
                 "speedup": b / o,
+                "met": b / o >= TARGET,
                 "batched_step_s": o,
                 "baseline_step_s": b,
                 "hot_loop_gflops": flops / o / 1e9,
