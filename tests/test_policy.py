@@ -13,13 +13,7 @@ from lcil.policy import CheckpointError, Policy, SeedNotInRunError
 from lcil.train import TrainConfig, read_metrics, train
 
 
-@pytest.fixture(autouse=True, scope="module")
-def one_thread():
-    """Tiny tensors: a second thread only adds synchronisation (and contention on a shared box)."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 @pytest.fixture(scope="module")

@@ -16,13 +16,7 @@ def data():
     return ds, sentence_table(ds.tokens, words, vectors)
 
 
-@pytest.fixture(autouse=True, scope="module")
-def one_thread():
-    """Tiny tensors: a second thread only adds synchronisation (and contention on a shared box)."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def _spec(fam, table, sentence_loss="mse", n_seeds=S, ds=None):
