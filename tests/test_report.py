@@ -2,7 +2,6 @@
 
 import matplotlib.image as mpimg
 import numpy as np
-import pytest
 
 from lcil.evaluate.stats import mark_column
 from lcil.report import (
