@@ -245,7 +245,7 @@ def _backward_through_time(Hs: torch.Tensor, X: torch.Tensor, saved: list, w_hh:
     w_cat = w_t.contiguous() if O == 0 else torch.cat([w_out.transpose(1, 2), w_t], 1)
     w_t = w_cat[:, O:]
     w_x_t = None if dX is None else w_x.transpose(1, 2).contiguous()
-    hs, xs, saved = Hs.unbind(1), X.unbind(1), saved
+    hs, xs = Hs.unbind(1), X.unbind(1)
     d_outs = None if d_out is None else d_out.unbind(1)
     # One step's [∂out_{t−1} | gate gradients], reused (stays in cache).
     scratch = Hs.new_empty(S, N, O + 4 * H)
