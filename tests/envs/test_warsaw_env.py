@@ -9,7 +9,7 @@ from gymnasium.utils.env_checker import check_env
 
 import lcil
 from lcil.behaviors import BEHAVIORS, UnknownBehaviorError
-from lcil.envs.warsaw import InvalidActionError, InvalidInstructionError, WarsawEnv, _WindowProjector
+from lcil.envs.warsaw import InvalidActionError, InvalidInstructionError, WarsawEnv
 from lcil.expert import Expert
 from lcil.sim.features import FeatureError, custom
 from lcil.sim.traffic import NPCSpec
@@ -110,16 +110,15 @@ def test_env_episode_equals_batched_rollout():
     assert ro.progress[0] == info["route_progress"]
 
 
-def test_window_projector_matches_reference_path():
+def test_single_car_arc_length_matches_windowed_projection():
     rng = np.random.default_rng(0)
     env = WarsawEnv()
     for bid in BEHAVIORS:
         path = env.path_for(bid)
-        proj = _WindowProjector(path)
         s0 = rng.uniform(-5, path.length + 5, 300)
         xy = path.pose_at(np.clip(s0 + rng.uniform(-30, 30, 300), 0, None), rng.uniform(-70, 70, 300))[:, :2]
         want = path.project(xy, near_s=s0)[0]
-        got = np.array([proj.arc_length(float(x), float(y), float(s)) for (x, y), s in zip(xy, s0)])
+        got = np.array([path.arc_length_near(float(x), float(y), float(s)) for (x, y), s in zip(xy, s0)])
         np.testing.assert_array_equal(got, want)
 
 

@@ -97,7 +97,7 @@ from lcil.sim.features import FeatureError, FeatureFunction, make_features
 from lcil.sim.mapfile import load_map
 from lcil.sim.road import RoadMap
 from lcil.sim.rollout import default_max_steps
-from lcil.sim.route import SPACING, WINDOW_AHEAD, WINDOW_BACK, ReferencePath
+from lcil.sim.route import ReferencePath
 from lcil.sim.traffic import Traffic, TrafficSpec, parse_traffic, random_specs
 
 #: Reward scale: a completed route earns ≈ PROGRESS_REWARD.
@@ -116,43 +116,6 @@ class InvalidActionError(ValueError):
 
 class InvalidInstructionError(ValueError):
     """An instruction is empty, too long or uses characters outside the Text space's charset."""
-
-
-class _WindowProjector:
-    """`ReferencePath.project(xy, near_s)` for one car, in plain floats.
-
-    Same window, same formulas in the same order, so the same arc length bit for bit (a
-    test checks it), at a fraction of the cost of numpy's per-call overhead for N = 1.
-    """
-
-    def __init__(self, path: ReferencePath) -> None:
-        pts = np.asarray(path.points, dtype=np.float64)
-        seg = np.diff(pts, axis=0)
-        len2 = np.maximum((seg**2).sum(axis=1), 1e-12)
-        self._pieces = list(zip(pts[:-1, 0].tolist(), pts[:-1, 1].tolist(), seg[:, 0].tolist(), seg[:, 1].tolist(), len2.tolist()))
-        self._s = np.asarray(path.s, dtype=np.float64).tolist()
-        self._last_i = len(self._s) - 2  # as ReferencePath._index
-        self._last_piece = len(self._pieces) - 1
-
-    def arc_length(self, x: float, y: float, near_s: float) -> float:
-        i0 = min(int(near_s * (1.0 / SPACING)), self._last_i)
-        lo = max(i0 - WINDOW_BACK, 0)
-        hi = min(i0 + WINDOW_AHEAD, self._last_piece) + 1
-        best, bj, bt = math.inf, lo, 0.0
-        pieces = self._pieces
-        for j in range(lo, hi):
-            px, py, dx, dy, l2 = pieces[j]
-            rx, ry = x - px, y - py
-            t = (rx * dx + ry * dy) / l2
-            t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
-            ex, ey = rx - t * dx, ry - t * dy
-            d = ex * ex + ey * ey
-            if d < best:  # strict: the first minimum, as argmin
-                best, bj, bt = d, j, t
-        s = self._s
-        if bt >= 1.0:
-            return s[bj + 1]
-        return s[bj] + bt * (s[bj + 1] - s[bj])
 
 
 class WarsawEnv(gym.Env):
@@ -200,8 +163,7 @@ class WarsawEnv(gym.Env):
         self._max_len = int(max_instruction_length)
 
         self._paths: dict[str, ReferencePath] = {}  # per behaviour id, built once
-        self._projectors: dict[str, _WindowProjector] = {}
-        self._projector: Optional[_WindowProjector] = None
+        self._path: Optional[ReferencePath] = None  # this episode's route
         self._length = 1.0  # px, this episode's route length
         self._view = None
         self._window = None
@@ -302,10 +264,7 @@ class WarsawEnv(gym.Env):
         self._arc = float(path.project(self._s[:, :2])[0][0])  # px along the path (global search)
         self._length = float(path.length)
         self._progress = min(max(self._arc / self._length, 0.0), 1.0)
-        proj = self._projectors.get(behavior.id)
-        if proj is None:
-            proj = self._projectors[behavior.id] = _WindowProjector(path)
-        self._projector = proj
+        self._path = path
         self.behavior = behavior
         info = {
             "behavior": behavior.id,
@@ -342,7 +301,7 @@ class WarsawEnv(gym.Env):
         on_road = bool(self.roadmap.on_road(xy)[0])
         # Windowed projection around the last arc length (as in lcil.sim.rollout): cheaper
         # than a global one, and it cannot jump to a part of the route that passes nearby.
-        arc = self._arc = self._projector.arc_length(float(s[0, 0]), float(s[0, 1]), self._arc)
+        arc = self._arc = self._path.arc_length_near(float(s[0, 0]), float(s[0, 1]), self._arc)
         progress = min(max(arc / self._length, 0.0), 1.0)
         collision = self._traffic.collides(xy[0], self._t)
         # Same order as lcil.sim.rollout: completing the route wins over being off the road.

@@ -423,6 +423,39 @@ class ReferencePath:
             return self._project_exact(xy)
         return self._project_window(xy, np.asarray(near_s, dtype=np.float64).reshape(-1))
 
+    def arc_length_near(self, x: float, y: float, near_s: float) -> float:
+        """`project([[x, y]], near_s=[near_s])[0][0]` for one car, in plain floats.
+
+        Same window and the same formulas in the same order, so the same arc length bit for
+        bit (a test checks it), without numpy's per-call overhead, which dominates for one
+        car: the single Gymnasium env calls this once per step.
+        """
+        pieces = self.__dict__.get("_scalar_pieces")
+        if pieces is None:  # built on first use: only the env needs it
+            pts = np.asarray(self.points, dtype=np.float64)
+            seg = np.diff(pts, axis=0)
+            len2 = np.maximum((seg**2).sum(axis=1), 1e-12)
+            pieces = self._scalar_pieces = list(zip(pts[:-1, 0].tolist(), pts[:-1, 1].tolist(),
+                                                    seg[:, 0].tolist(), seg[:, 1].tolist(), len2.tolist()))
+            self._scalar_s = np.asarray(self.s, dtype=np.float64).tolist()
+        s = self._scalar_s
+        i0 = min(int(near_s * (1.0 / SPACING)), len(s) - 2)  # as _index
+        lo = max(i0 - WINDOW_BACK, 0)
+        hi = min(i0 + WINDOW_AHEAD, len(pieces) - 1) + 1
+        best, bj, bt = math.inf, lo, 0.0
+        for j in range(lo, hi):
+            px, py, dx, dy, l2 = pieces[j]
+            rx, ry = x - px, y - py
+            t = (rx * dx + ry * dy) / l2
+            t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
+            ex, ey = rx - t * dx, ry - t * dy
+            d = ex * ex + ey * ey
+            if d < best:  # strict: the first minimum, as argmin
+                best, bj, bt = d, j, t
+        if bt >= 1.0:
+            return s[bj + 1]
+        return s[bj] + bt * (s[bj + 1] - s[bj])
+
     def progress(self, xy: np.ndarray, near_s: Optional[np.ndarray] = None) -> np.ndarray:
         """(N,) fraction of the path completed, in [0, 1]; exactly 1.0 once past its end."""
         s, _, _ = self.project(xy, near_s)
