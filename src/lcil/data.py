@@ -29,7 +29,8 @@ test-only ones; CIL maps any index past the training behaviours to its unused sl
 
 `state_normalization(bounds)` is a fixed affine map, saved with the model:
 x and y from the map's bounds onto [−1, 1], θ / π, and (v − 10) / 10 for v ∈ [0, 20]
-pixels per step. Actions are already in [−1, 1] and are not rescaled.
+pixels per step (the networks then replace θ / π by sin θ, cos θ unless `heading="angle"`;
+see `lcil.models.base`). Actions are already in [−1, 1] and are not rescaled.
 """
 
 from __future__ import annotations
