@@ -148,6 +148,19 @@ class Policy:
             slots.append(index.get(b, self.n_train_behaviors))  # unseen → the unused slot
         return torch.tensor(slots, dtype=torch.long, device=self.device)
 
+    def _codes(self, sentences: Sequence[str]) -> torch.Tensor | None:
+        """Conditioning codes `(S, len(sentences), C)` of the instructions (None for BC):
+        sentence embeddings r (each distinct sentence encoded once) or CIL's one-hot codes."""
+        cond = self.model.conditioning
+        if cond == "sentence":
+            table, rows = self._sentences(sentences)
+            r = self.model.encode(torch.arange(len(table.lengths), device=self.device).expand(self.model.n_seeds, -1), table)
+            return r[:, rows]
+        if cond == "behavior":
+            code, _ = self.model.code(self._behavior_slots(sentences).expand(self.model.n_seeds, -1), None)
+            return code
+        return None
+
     def _out(self, x: torch.Tensor) -> np.ndarray:
         x = x.detach().cpu().numpy()
         return x if self.all_seeds else x[0]
@@ -157,21 +170,14 @@ class Policy:
     def act(self, states, sentences: Sequence[str] | None = None) -> np.ndarray:
         """Actions `(B, 2)` (all-seed policy: `(S, B, 2)`) float32 in [−1, 1]."""
         x = self._states(states)
-        S, B = x.shape[:2]
+        B = x.shape[1]
         cond = self.model.conditioning
         if cond != "none":
             if sentences is None or len(sentences) != B:
                 what = "behaviour ids" if cond == "behavior" else "sentences"
                 got = "none" if sentences is None else len(sentences)
                 raise ValueError(f"{self.algo} needs one of its {what} per state: {B} states, {got} {what}")
-        if cond == "sentence":
-            table, rows = self._sentences(sentences)
-            r = self.model.encode(torch.arange(len(table.lengths), device=self.device).expand(S, -1), table)
-            code = r[:, rows]
-        elif cond == "behavior":
-            code, _ = self.model.code(self._behavior_slots(sentences).expand(S, -1), None)
-        else:
-            code = None
+        code = self._codes(sentences) if cond != "none" else None
         return self._out(self.model.act(x, code).clamp(-1.0, 1.0)).astype(np.float32)
 
     @torch.no_grad()
@@ -182,16 +188,10 @@ class Policy:
         For closed loops, where each car keeps its instruction for a whole episode
         (`lcil.evaluate.closed_loop`); the actions equal `act(states, [sentences[r] for r in rows])`.
         """
-        cond, S = self.model.conditioning, self.model.n_seeds
-        code = None
+        cond = self.model.conditioning
         if cond != "none" and sentences is None:
             raise ValueError(f"{self.algo} needs its instructions (sentences or behaviour ids)")
-        if cond == "sentence":
-            table, rows_all = self._sentences(sentences)
-            r = self.model.encode(torch.arange(len(table.lengths), device=self.device).expand(S, -1), table)
-            code = r[:, rows_all]
-        elif cond == "behavior":
-            code, _ = self.model.code(self._behavior_slots(sentences).expand(S, -1), None)
+        code = self._codes(sentences) if cond != "none" else None
 
         @torch.no_grad()
         def act_rows(states, rows) -> np.ndarray:
@@ -206,9 +206,7 @@ class Policy:
         """Sentence embeddings r `(B, gru_hidden)` (all seeds: `(S, B, gru_hidden)`)."""
         if self.model.conditioning != "sentence":
             raise TypeError(f"{self.algo} has no sentence encoder")
-        table, rows = self._sentences(sentences)
-        r = self.model.encode(torch.arange(len(table.lengths), device=self.device).expand(self.model.n_seeds, -1), table)
-        return self._out(r[:, rows])
+        return self._out(self._codes(sentences))
 
     @torch.no_grad()
     def decode(self, sentences: Sequence[str]) -> list:
