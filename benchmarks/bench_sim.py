@@ -14,7 +14,7 @@ What it measures (best of `--repeats` timings each, since the CPU may be shared)
   recorded beforehand (resets included, expert excluded), and HighwayEnv `roundabout-v0`
   steps/s with random actions, quoted as a ratio;
 * (c) the thesis's whole demonstration set: 9 behaviours × 100 trajectories with
-  `lcil.expert.demonstrate`.
+  `lcil.world.expert.demonstrate`.
 """
 
 from __future__ import annotations
@@ -71,8 +71,8 @@ def bench_dynamics(n_cars: int, n_steps: int, repeats: int) -> dict:
 
 def bench_rollout_step(n_cars: int, repeats: int) -> dict:
     """dynamics + on_road + progress per step, on the states of an expert rollout of n cars."""
-    from lcil.behaviors import get_behavior
-    from lcil.expert import Expert, sample_starts
+    from lcil.world.behaviors import get_behavior
+    from lcil.world.expert import Expert, sample_starts
     from lcil.sim.dynamics import step
     from lcil.sim.mapfile import load_map
     from lcil.sim.rollout import rollout
@@ -108,8 +108,8 @@ def bench_warsaw_env(min_steps: int, repeats: int) -> dict:
     import gymnasium
 
     import lcil  # noqa: F401  (registers lcil/Warsaw-v0)
-    from lcil.behaviors import BEHAVIORS
-    from lcil.expert import Expert
+    from lcil.world.behaviors import BEHAVIORS
+    from lcil.world.expert import Expert
 
     env = gymnasium.make("lcil/Warsaw-v0")
     experts = {bid: Expert(b, env.unwrapped.roadmap) for bid, b in BEHAVIORS.items()}
@@ -170,8 +170,8 @@ def bench_highway(n_steps: int, repeats: int) -> dict:
 
 
 def bench_demonstrations(n: int, repeats: int) -> dict:
-    from lcil.behaviors import BEHAVIORS
-    from lcil.expert import demonstrate
+    from lcil.world.behaviors import BEHAVIORS
+    from lcil.world.expert import demonstrate
 
     demonstrate(next(iter(BEHAVIORS)), 2, 0)  # warm caches (map, reference paths)
     counts = {}

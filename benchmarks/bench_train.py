@@ -50,7 +50,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from lcil.data import SampleSet, sentence_table
+from lcil.train.data import SampleSet, sentence_table
 from lcil.models import ModelSpec, build_model, unique_per_seed
 from lcil.train import TrainConfig, _Freezer, evaluate, make_optimizer, train_epoch
 
@@ -74,7 +74,7 @@ def sentence_lengths(collection: str, n: int, rng: np.random.Generator) -> np.nd
     try:
         from lcil.lang.splits import sentences
         from lcil.lang.tokenizer import tokenize
-        from lcil.behaviors import collection_behaviors
+        from lcil.world.behaviors import collection_behaviors
 
         pool = [len(tokenize(s)) for b in collection_behaviors(collection) for s in sentences(b.id, "train")]
     except Exception:  # the world or the language module is not importable: the grammar's ranges

@@ -1,4 +1,4 @@
-"""The nine behaviours as data (lcil.behaviors)."""
+"""The nine behaviours as data (lcil.world.behaviors)."""
 
 import copy
 import tomllib
@@ -6,7 +6,7 @@ import tomllib
 import pytest
 
 import lcil
-from lcil.behaviors import (
+from lcil.world.behaviors import (
     BEHAVIORS,
     Behavior,
     UnknownBehaviorError,

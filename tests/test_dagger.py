@@ -23,13 +23,13 @@ def dagger_run(tmp_path_factory):
 
 
 def _train(path):
-    from lcil.data import Dataset
+    from lcil.train.data import Dataset
 
     return Dataset.load(path / "dataset.pt")
 
 
 def test_rounds_aggregate_expert_labelled_states(dagger_run):
-    from lcil.expert import Expert
+    from lcil.world.expert import Expert
 
     cfg, out, last = dagger_run
     assert last == round_dir(out, 2) and dagger_runs(out) == [out, round_dir(out, 1), last]
@@ -62,7 +62,7 @@ def test_rounds_aggregate_expert_labelled_states(dagger_run):
 def test_the_learner_visits_states_the_expert_never_shows(dagger_run):
     # The point of DAgger: a smoke-trained learner drifts; its states reach farther from
     # the path than any demonstration does.
-    from lcil.expert import Expert
+    from lcil.world.expert import Expert
 
     _, out, _ = dagger_run
     d0, d1 = _train(out), _train(round_dir(out, 1))

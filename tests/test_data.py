@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import torch
 
-from lcil.data import (
+from lcil.train.data import (
     DataConfig,
     DataConfigError,
     Dataset,
@@ -34,7 +34,7 @@ def _trajectory_sentences(split):
 
 
 def test_multi_splits_pair_each_trajectory_with_its_own_sentence(multi):
-    from lcil.behaviors import collection_behaviors
+    from lcil.world.behaviors import collection_behaviors
     from lcil.lang import held_out_words, tokenize
 
     assert multi.behaviors == [b.id for b in collection_behaviors("multi")] and multi.n_train_behaviors == 6
@@ -57,7 +57,7 @@ def test_multi_splits_pair_each_trajectory_with_its_own_sentence(multi):
 
 
 def test_step_stride_and_trajectory_split_follow_the_demonstrations(multi):
-    from lcil.expert import demonstrate
+    from lcil.world.expert import demonstrate
 
     b = multi.behaviors[1]
     trajs = demonstrate(b, 5, seed=0)

@@ -1,12 +1,12 @@
-"""The expert, its demonstrations and `lcil world` (lcil.expert)."""
+"""The expert, its demonstrations and `lcil world` (lcil.world.expert)."""
 
 import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from lcil.behaviors import BEHAVIORS, UnknownBehaviorError
+from lcil.world.behaviors import BEHAVIORS, UnknownBehaviorError
 from lcil.cli import app
-from lcil.expert import (
+from lcil.world.expert import (
     Expert,
     ExpertConfig,
     ExpertFailure,

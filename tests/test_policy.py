@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import torch
 
-from lcil.data import synthetic_dataset
+from lcil.train.data import synthetic_dataset
 from lcil.lang.word2vec import OutOfVocabularyError
 from lcil.policy import CheckpointError, Policy, SeedNotInRunError
 from lcil.train import TrainConfig, read_metrics, train
@@ -143,7 +143,7 @@ def smoke_run(tmp_path_factory):
 
 
 def test_cli_smoke_run_acts_and_resumes(smoke_run):
-    from lcil.data import Dataset
+    from lcil.train.data import Dataset
     from lcil.lang import sentences
     from typer.testing import CliRunner
 

@@ -3,7 +3,7 @@
 import matplotlib.image as mpimg
 import numpy as np
 
-from lcil.evaluate.stats import mark_column
+from lcil.metrics.stats import mark_column
 from lcil.report import (
     NOT_REPRODUCED,
     PARTLY,

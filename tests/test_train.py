@@ -5,7 +5,7 @@ import json
 import pytest
 import torch
 
-from lcil.data import sentence_table, synthetic_dataset
+from lcil.train.data import sentence_table, synthetic_dataset
 from lcil.models import build_model
 from lcil.train import (
     ConfigError,

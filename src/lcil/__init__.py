@@ -22,7 +22,7 @@ _register_envs()
 
 def __getattr__(name: str):
     if name == "BEHAVIORS":
-        from lcil.behaviors import BEHAVIORS
+        from lcil.world.behaviors import BEHAVIORS
 
         return BEHAVIORS
     if name == "Policy":

@@ -140,13 +140,13 @@ def collect(policy, dataset, n_episodes: int, seed: int, round_index: int, strid
             max_label_offset: float = 100.0, max_steps: int | None = None):
     """The learner's episodes on every training behaviour, labelled by the expert.
 
-    Returns (a `lcil.data.SampleSet` of the new samples, {behaviour: samples}).
+    Returns (a `lcil.train.data.SampleSet` of the new samples, {behaviour: samples}).
     """
     import torch
 
-    from lcil.data import SampleSet
+    from lcil.train.data import SampleSet
     from lcil.evaluate.closed_loop import closed_loop, policy_conditioning
-    from lcil.expert import Expert, sample_starts
+    from lcil.world.expert import Expert, sample_starts
     from lcil.sim.dynamics import wrap_angle
 
     cond = policy_conditioning(policy)
@@ -189,7 +189,7 @@ def aggregate(dataset, new):
     """The dataset with `new` samples appended to its training split (other splits unchanged)."""
     import torch
 
-    from lcil.data import SampleSet
+    from lcil.train.data import SampleSet
 
     tr = dataset.splits["train"]
     merged = SampleSet(*(torch.cat([a, b]) for a, b in zip(
@@ -214,7 +214,7 @@ def dagger(
 ) -> Path:
     """Train `config` in `out_dir` (round 0), then `rounds` DAgger rounds; returns the last
     round's run folder. `rounds` overrides `dagger_config.rounds`."""
-    from lcil.data import Dataset
+    from lcil.train.data import Dataset
     from lcil.policy import Policy
     from lcil.train import train
 

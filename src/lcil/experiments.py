@@ -593,8 +593,8 @@ def _test_sentences(dataset, seed: int) -> tuple[list[str], list[str]]:
 def read_embeddings(records: Sequence[RunRecord], ambiguous: str = "ambiguous/second_left") -> EmbeddingResults:
     """Embed the composite test sentences and the ambiguous test sentences with every seed of
     each language-conditioned composite-ambiguous run; t-SNE seed 0's."""
-    from lcil.data import Dataset
-    from lcil.evaluate.tsne import centroid_distances, tsne_2d
+    from lcil.train.data import Dataset
+    from lcil.metrics.tsne import centroid_distances, tsne_2d
     from lcil.policy import Policy
 
     res = EmbeddingResults({}, {}, {})
@@ -697,8 +697,8 @@ def rollouts(rec: RunRecord, behaviors: Sequence[str], n_starts: int,
     """Seed 0 of a run driving each of `behaviors` from its first `n_starts` test starts
     (T, or the composite T of a composite-ambiguous run), cued by the first start's test
     sentence."""
-    from lcil.data import Dataset
-    from lcil.expert import Expert
+    from lcil.train.data import Dataset
+    from lcil.world.expert import Expert
     from lcil.sim.rollout import rollout
 
     dataset = Dataset.load(rec.dir / "dataset.pt")
@@ -858,7 +858,7 @@ def _reproduce(preset, out, device, seeds, train_fn, log, command, t0, threads, 
     figures += closed_figs
 
     marked = {}
-    from lcil.evaluate.stats import mark_column
+    from lcil.metrics.stats import mark_column
 
     for col, by_algo in offline.finals.items():
         marked[col] = mark_column(by_algo)
@@ -901,9 +901,9 @@ def _reproduce(preset, out, device, seeds, train_fn, log, command, t0, threads, 
 
 
 def _map_figure(out: Path, per_behavior: int = 5, seed: int = 0) -> tuple[str, str]:
-    from lcil.behaviors import BEHAVIORS
-    from lcil.expert import demonstrate
-    from lcil.sim.plot import plot_routes
+    from lcil.world.behaviors import BEHAVIORS
+    from lcil.world.expert import demonstrate
+    from lcil.viz.map import plot_routes
 
     trajs = {b: demonstrate(b, per_behavior, seed=seed) for b in BEHAVIORS}
     name = "fig06_map.png"
@@ -913,7 +913,7 @@ def _map_figure(out: Path, per_behavior: int = 5, seed: int = 0) -> tuple[str, s
 
 def _rollout_figures(out: Path, preset: Preset, records: Sequence[RunRecord]) -> list[tuple[str, str]]:
     from lcil import report as rp
-    from lcil.behaviors import collection_behaviors
+    from lcil.world.behaviors import collection_behaviors
     from lcil.sim.mapfile import load_map
 
     by = {(r.spec.train_experiment, r.spec.algo): r for r in records}

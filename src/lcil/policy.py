@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from lcil.data import sentence_table
+from lcil.train.data import sentence_table
 from lcil.models import ModelSpec, SeedPolicyNet, SentenceTable, build_model
 from lcil.train import CheckpointError, load_checkpoint, load_word_vectors, resolve_device, restore_model
 
@@ -140,7 +140,7 @@ class Policy:
         for b in behaviors:
             if b not in index and b not in self.behaviors:
                 try:
-                    from lcil.behaviors import get_behavior
+                    from lcil.world.behaviors import get_behavior
                 except ImportError:  # pragma: no cover - the world module is part of the package
                     get_behavior = None
                 if get_behavior is not None:

@@ -28,7 +28,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from lcil.evaluate.stats import Cell, t_interval  # noqa: E402
+from lcil.metrics.stats import Cell, t_interval  # noqa: E402
 from lcil.files import atomic_path, atomic_write_text  # noqa: E402
 from lcil.experiments import ALGO_LABELS  # noqa: E402
 
@@ -244,7 +244,7 @@ def figure_rollouts(
     """Rollouts drawn on the map; `zoom` = (xmin, xmax, ymin, ymax) in pixels, or, with
     `auto_zoom` > 0, the tracks' bounding box plus that many pixels."""
     if draw_map is None:
-        from lcil.sim.plot import draw_map as _dm
+        from lcil.viz.map import draw_map as _dm
 
         def draw_map(ax):  # noqa: E306 - the shipped map, street names only when not zoomed
             _dm(ax, street_names=zoom is None)
@@ -361,7 +361,7 @@ def _fmt(x: float) -> str:
 def table_markdown(marked: Mapping[str, Mapping[str, Cell]], columns: Sequence[str],
                    algos: Sequence[str]) -> str:
     """Our Table 8.1: mean ± 95% half-width; lowest mean bold; * where Welch p < 0.05
-    against it. `marked[column][algo]` comes from `lcil.evaluate.stats.mark_column`."""
+    against it. `marked[column][algo]` comes from `lcil.metrics.stats.mark_column`."""
     rows = ["| ours | " + " | ".join(columns) + " |", "|---" * (len(columns) + 1) + "|"]
     for a in algos:
         cells = []
@@ -429,7 +429,7 @@ def _paired_p(a, b) -> float:
 
 def finding_bc_worst(finals: Mapping[str, Mapping[str, np.ndarray]]) -> Finding:
     """BC has the highest Multi MSE and differs from every conditional method (Welch)."""
-    from lcil.evaluate.stats import welch_pvalue
+    from lcil.metrics.stats import welch_pvalue
 
     f = Finding(
         "BC worst on Multi-confusion",
@@ -493,7 +493,7 @@ def finding_conditional_close(finals: Mapping[str, Mapping[str, np.ndarray]],
 
 def finding_cil_fails_ambiguous(finals: Mapping[str, Mapping[str, np.ndarray]]) -> Finding:
     """CIL has the highest Amb MSE, significantly above the best (Welch)."""
-    from lcil.evaluate.stats import welch_pvalue
+    from lcil.metrics.stats import welch_pvalue
 
     f = Finding(
         "CIL fails on the ambiguous behaviour",
@@ -521,7 +521,7 @@ def finding_cil_fails_ambiguous(finals: Mapping[str, Mapping[str, np.ndarray]]) 
 
 def finding_freezing_helps(finals: Mapping[str, Mapping[str, np.ndarray]]) -> Finding:
     """Frozen variants have lower MSE than their unfrozen versions on Comp LG, Amb, Amb LG."""
-    from lcil.evaluate.stats import welch_pvalue
+    from lcil.metrics.stats import welch_pvalue
 
     f = Finding(
         "Freezing the encoder helps",
@@ -560,7 +560,7 @@ def finding_ambiguous_embeddings(distances: Mapping[str, Mapping[str, np.ndarray
                                  far: str = "composite/second_right") -> Finding:
     """L-CIL's ambiguous-sentence embeddings lie nearer the u-shape centroid (paired t), and
     relatively nearer than EL-CIL's (Welch on the per-seed ratios)."""
-    from lcil.evaluate.stats import welch_pvalue
+    from lcil.metrics.stats import welch_pvalue
 
     f = Finding(
         "L-CIL places ambiguous sentences nearer the u-shape behaviour",
@@ -622,7 +622,7 @@ def finding_bleu(bleu: Mapping[str, Mapping[str, np.ndarray]], ambiguous: str = 
         "mean BLEU over epochs exceeds L-CIL's (Welch, p < 0.05). All three: reproduced; "
         "one or two: partly.",
     )
-    from lcil.evaluate.stats import welch_pvalue
+    from lcil.metrics.stats import welch_pvalue
 
     def groups(algo):
         d = bleu.get(algo, {})
@@ -682,7 +682,7 @@ class ReportData:
     algos: Sequence[str]
     """Table 8.1's rows (algorithm ids)."""
     marked: Mapping[str, Mapping[str, Cell]]
-    """column → algo → marked cell (`lcil.evaluate.stats.mark_column`)."""
+    """column → algo → marked cell (`lcil.metrics.stats.mark_column`)."""
     findings: Sequence[Finding]
     """Chapter 8's claims, checked."""
     figures: Sequence[tuple[str, str]]

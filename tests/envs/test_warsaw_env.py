@@ -8,9 +8,9 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import lcil
-from lcil.behaviors import BEHAVIORS, UnknownBehaviorError
+from lcil.world.behaviors import BEHAVIORS, UnknownBehaviorError
 from lcil.envs.warsaw import InvalidActionError, InvalidInstructionError, WarsawEnv
-from lcil.expert import Expert
+from lcil.world.expert import Expert
 from lcil.sim.features import FeatureError, custom
 from lcil.sim.traffic import NPCSpec
 

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from lcil.evaluate.closed_loop import ClosedLoopInputError, closed_loop
-from lcil.expert import Expert
+from lcil.world.expert import Expert
 
 
 class ByInstruction:

@@ -13,7 +13,7 @@ from lcil.evaluate.closed_loop_report import (
     start_groups,
     summary_table,
 )
-from lcil.expert import Expert
+from lcil.world.expert import Expert
 
 MULTI = ["multi/straight_to_roundabout", "multi/right_at_krucza", "multi/left_at_krucza",
          "multi/uturn_at_krucza", "multi/roundabout_first_exit", "multi/roundabout_second_exit"]

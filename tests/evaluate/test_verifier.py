@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from lcil.behaviors import BEHAVIORS, get_behavior
+from lcil.world.behaviors import BEHAVIORS, get_behavior
 from lcil.evaluate.closed_loop import closed_loop
 from lcil.evaluate.verifier import FAILURE_KINDS, VerifierConfig, executed_branches, verify
-from lcil.expert import Expert, sample_starts
+from lcil.world.expert import Expert, sample_starts
 from lcil.sim.rollout import rollout
 
 N = 24  # episodes per behaviour: enough to cover the start distribution's corners

@@ -105,7 +105,7 @@ def test_every_behaviour_has_a_grammar_and_collections_match(grammar):
 
 
 def test_grammar_ids_match_the_behaviour_file_when_present(grammar):
-    behaviors = pytest.importorskip("lcil.behaviors")
+    behaviors = pytest.importorskip("lcil.world.behaviors")
     assert set(grammar.behaviors) == set(behaviors.BEHAVIORS)
 
 

@@ -6,7 +6,7 @@ import pytest
 import torch
 import torch.nn.functional as F
 
-from lcil.data import sentence_table, synthetic_dataset
+from lcil.train.data import sentence_table, synthetic_dataset
 from lcil.models import LCIL, ModelSpec
 
 S, B = 3, 24

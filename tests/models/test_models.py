@@ -3,7 +3,7 @@
 import pytest
 import torch
 
-from lcil.data import sentence_table, synthetic_dataset
+from lcil.train.data import sentence_table, synthetic_dataset
 from lcil.models import ALGOS, CIL, ModelSpec, build_model, family, unique_per_seed
 from lcil.models.layers import SeedBatchNorm, SeedLinear
 

@@ -24,7 +24,7 @@ def roadmap():
 
 def _lane_state(roadmap, heading_offset: float = 0.0) -> np.ndarray:
     """A car on the middle of a straight lane (the Alley westbound, east of Krucza)."""
-    from lcil.behaviors import get_behavior
+    from lcil.world.behaviors import get_behavior
     from lcil.sim.route import ReferencePath
 
     path = ReferencePath.for_behavior(get_behavior("multi/straight_to_roundabout"), roadmap)

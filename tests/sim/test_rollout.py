@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from lcil.expert import Expert, sample_starts
+from lcil.world.expert import Expert, sample_starts
 from lcil.sim.dynamics import step
 from lcil.sim.rollout import PolicyOutputError, default_max_steps, rollout
 from lcil.sim.route import ReferencePath

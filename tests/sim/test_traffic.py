@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lcil.behaviors import BEHAVIORS, get_behavior
+from lcil.world.behaviors import BEHAVIORS, get_behavior
 from lcil.sim.mapfile import load_map
 from lcil.sim.route import ReferencePath
 from lcil.sim.traffic import (

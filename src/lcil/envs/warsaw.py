@@ -9,7 +9,7 @@ One car, Monicar's kinematic bicycle (`lcil.sim.dynamics.step`, one step per fra
 on the shipped map of central Warsaw (`lcil.sim.mapfile.load_map`). Each episode picks a
 behaviour (e.g. `multi/left_at_krucza`), places the car at a start of the thesis's start
 distribution and gives it an instruction. The thesis learns to drive by imitation
-(`lcil.expert`), so the reward is informational.
+(`lcil.world.expert`), so the reward is informational.
 
 ## Action Space
 
@@ -32,7 +32,7 @@ action raises `InvalidActionError` (a `ValueError`).
 * `instruction`: the episode's instruction (str), fixed during the episode.
 
 The raw state ⟨x, y, θ, v⟩ is always available as `env.unwrapped.car_state`, whatever the
-features, so the expert (`lcil.expert.Expert.act`) can drive or label any episode.
+features, so the expert (`lcil.world.expert.Expert.act`) can drive or label any episode.
 
 ## Rewards
 
@@ -41,7 +41,7 @@ on the step the car leaves the road or the map, and minus 10 on a collision with
 
 ## Starting State
 
-`lcil.expert.sample_starts` with the env's `np_random`: lateral offset uniform in
+`lcil.world.expert.sample_starts` with the env's `np_random`: lateral offset uniform in
 {-20, …, 20} px from the lane centre, longitudinal offset uniform in {0, …, 150} px from
 the route's entry edge, heading along the lane, speed 0.
 
@@ -76,7 +76,7 @@ or "timeout").
 * `frame_width`: rendered frame width (px, default 960).
 
 `reset(seed=None, options={"behavior": id, "instruction": str})`: an unknown behaviour id
-raises `lcil.behaviors.UnknownBehaviorError` listing the valid ids.
+raises `lcil.world.behaviors.UnknownBehaviorError` listing the valid ids.
 """
 
 from __future__ import annotations
@@ -90,8 +90,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from lcil.behaviors import BEHAVIORS, Behavior, get_behavior
-from lcil.expert import sample_starts
+from lcil.world.behaviors import BEHAVIORS, Behavior, get_behavior
+from lcil.world.expert import sample_starts
 from lcil.sim.dynamics import step as dynamics_step
 from lcil.sim.features import FeatureError, FeatureFunction, make_features
 from lcil.sim.mapfile import load_map

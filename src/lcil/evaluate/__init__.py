@@ -1,7 +1,7 @@
-"""Evaluation: offline metrics, closed-loop rollouts, BLEU, t-SNE and statistics.
+"""Evaluation: closed-loop episodes of trained policies, judged by the verifier.
 
 Kept import-light (no torch here): import the submodule you need, e.g.
-`from lcil.evaluate.bleu import sentence_bleu, corpus_bleu`.
+`from lcil.evaluate.verifier import verify`.
 """
 
 

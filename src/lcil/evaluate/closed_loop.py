@@ -7,7 +7,7 @@ res.success_rate, res.following_rate, res.failures    # 0.86, 0.94, {"off_road":
 ```
 
 `closed_loop(policy, behavior, n_episodes, seed, sentences=None)` draws `n_episodes`
-starts from the thesis's start distribution (`lcil.expert.sample_starts`, a random
+starts from the thesis's start distribution (`lcil.world.expert.sample_starts`, a random
 stream of its own, so these starts are not the demonstrations' starts), gives each
 episode an instruction, drives every episode — and, for an all-seeds policy
 (`Policy.load_all`), every seed — in **one** batched `lcil.sim.rollout.rollout`, and
@@ -34,7 +34,7 @@ start another behaviour's instruction this way (`lcil.evaluate.closed_loop_repor
 ## Policies
 
 Anything with `act(states (B, 4), sentences) -> (B, 2)` (a `lcil.Policy` of one seed, the
-`lcil.expert.Expert`, a hand-written policy), an all-seeds `lcil.Policy`
+`lcil.world.expert.Expert`, a hand-written policy), an all-seeds `lcil.Policy`
 (`act -> (S, B, 2)`), or a plain function `act(states) -> (B, 2)`.
 """
 
@@ -49,8 +49,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lcil.behaviors import Behavior, get_behavior
-from lcil.evaluate.intervals import Interval, seed_interval, wilson
+from lcil.world.behaviors import Behavior, get_behavior
+from lcil.metrics.intervals import Interval, seed_interval, wilson
 from lcil.evaluate.verifier import FAILURE_KINDS, EpisodeOutcome, Verifier, VerifierConfig
 from lcil.sim.road import RoadMap
 from lcil.sim.rollout import rollout
@@ -190,7 +190,7 @@ def _act_fn(policy, instructions: list[str] | None, n: int, all_seeds: bool):
 
 def episode_starts(behavior: Behavior | str, n_episodes: int, seed: int, roadmap: RoadMap | None = None) -> np.ndarray:
     """(n, 4) float32: the starts `closed_loop` draws for `seed` (thesis distribution, own stream)."""
-    from lcil.expert import sample_starts
+    from lcil.world.expert import sample_starts
 
     b = get_behavior(behavior)
     if int(n_episodes) < 1:

@@ -34,9 +34,9 @@ from pathlib import Path
 
 import numpy as np
 
-from lcil.behaviors import get_behavior
+from lcil.world.behaviors import get_behavior
 from lcil.evaluate.closed_loop import ClosedLoopResult, closed_loop, episode_starts, policy_conditioning
-from lcil.evaluate.intervals import seed_interval, spearman, wilson
+from lcil.metrics.intervals import seed_interval, spearman, wilson
 from lcil.evaluate.verifier import FAILURE_KINDS, NONE_BRANCH
 
 OUTCOME_COLORS = {
@@ -156,8 +156,8 @@ def _load(ref: RunRef):
 
 def experiment_behavior_ids(experiment: str) -> list[str]:
     """Behaviours a run of `experiment` is evaluated on: its training and test-only ones."""
-    from lcil.behaviors import collection_behaviors
-    from lcil.data import EXPERIMENTS
+    from lcil.world.behaviors import collection_behaviors
+    from lcil.train.data import EXPERIMENTS
 
     train, test = EXPERIMENTS[experiment]
     return [b.id for c in (train, test) if c for b in collection_behaviors(c)]
@@ -191,7 +191,7 @@ def evaluate_run(ref: RunRef, n_episodes: int, seed: int = 0, behaviors: Sequenc
 
     `policy` drives instead of the run folder's (a hand-written one, say); the expert row
     (`ref.algo == "expert"`) drives each behaviour's own expert."""
-    from lcil.expert import Expert
+    from lcil.world.expert import Expert
 
     if policy is None:
         policy = _load(ref)
@@ -579,7 +579,7 @@ def figure_trajectories(path: Path, evals: Sequence[RunEval], label: str, per_be
     from matplotlib.lines import Line2D
 
     from lcil.report import save_figure
-    from lcil.sim.plot import draw_map
+    from lcil.viz.map import draw_map
 
     sel = [(ev, bids) for ev in _sorted(evals) for lab, bids in experiment_behaviors(ev) if lab == label]
     n = len(sel)

@@ -68,7 +68,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lcil.behaviors import Behavior, get_behavior
+from lcil.world.behaviors import Behavior, get_behavior
 from lcil.sim.road import RoadMap
 from lcil.sim.rollout import Rollout, default_max_steps
 from lcil.sim.route import ReferencePath

@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from lcil.evaluate.bleu import corpus_bleu
+from lcil.metrics.bleu import corpus_bleu
 from lcil.lang.grammar import load_grammar
 from lcil.lang.splits import LanguageConfig, _pools, held_out_words, sentences
 from lcil.lang.tokenizer import tokenize

@@ -15,7 +15,7 @@ States ⟨x, y, θ, v⟩ (pixels, pixels, radians, pixels/step) enter every netw
 fixed affine map `(state − shift) / scale`, stored as buffers of the model (so it is saved
 with it and needs no fitting): x and y map the map's bounds onto [−1, 1], θ / π ∈ [−1, 1),
 and v ↦ (v − 10) / 10 maps the speed range [0, 20] onto [−1, 1] (see
-`lcil.data.state_normalization`). With `heading="sincos"` (the default) θ / π is replaced by
+`lcil.train.data.state_normalization`). With `heading="sincos"` (the default) θ / π is replaced by
 (sin θ, cos θ), so the network input has 5 features: θ / π jumps from 1 to −1 where a car
 heading north (up the screen) crosses θ = ±π, which several routes do, and a network fed
 that jump cannot be smooth along them.

@@ -36,7 +36,7 @@ from lcil.sim.dynamics import wrap_angle
 from lcil.sim.road import Lane, RoadMap
 
 if TYPE_CHECKING:  # pragma: no cover
-    from lcil.behaviors import Behavior
+    from lcil.world.behaviors import Behavior
 
 #: Distance between the path's samples (px).
 SPACING = 2.0
@@ -336,7 +336,7 @@ class ReferencePath:
     def for_behavior(cls, behavior: Union["Behavior", str], roadmap: Optional[RoadMap] = None) -> "ReferencePath":
         """The reference path of a behaviour (a `Behavior` or its id)."""
         if isinstance(behavior, str):
-            from lcil.behaviors import get_behavior
+            from lcil.world.behaviors import get_behavior
 
             behavior = get_behavior(behavior)
         return cls.for_route(behavior.route, roadmap)

@@ -24,23 +24,20 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.patches import Circle, Polygon, Rectangle  # noqa: E402
 
+from lcil.sim.mapfile import load_map  # noqa: E402
 from lcil.sim.road import RoadMap  # noqa: E402
+from lcil.viz.figures import save_figure  # noqa: E402
+from lcil.viz.style import COLLECTION_COLORS  # noqa: E402
 
 ROAD = "#8f9398"
 BLOCK = "#dfe8d3"
 ISLAND = "#b9d3a0"
 DIVIDER = "#f4f4f4"
-#: Colour per behaviour collection (the thesis separates collections by colour).
-COLLECTION_COLORS = {"multi": "#1f5fbf", "composite": "#d1495b", "ambiguous": "#6a3d9a"}
 GLOW = "#ffd21f"
 
 
 def _default_map(roadmap: Optional[RoadMap]) -> RoadMap:
-    if roadmap is not None:
-        return roadmap
-    from lcil.sim.mapfile import load_map
-
-    return load_map()
+    return roadmap if roadmap is not None else load_map()
 
 
 def _rect_corners(c, u, hl, hw) -> np.ndarray:
@@ -130,18 +127,6 @@ def _arrows(ax, xy: np.ndarray, color: str, every: float = 450.0, zorder: int = 
                     arrowprops=dict(arrowstyle="-|>,head_length=0.6,head_width=0.35", color=color, lw=1.2))
 
 
-def _save(fig: plt.Figure, path: Union[str, os.PathLike], dpi: int) -> Path:
-    from lcil.files import atomic_path
-
-    path = Path(path)
-    try:
-        with atomic_path(path) as tmp:
-            fig.savefig(tmp, dpi=dpi, bbox_inches="tight", format=path.suffix.lstrip(".") or "png")
-    finally:
-        plt.close(fig)
-    return path
-
-
 def plot_routes(
     trajectories_by_behavior: Mapping[str, Sequence],
     path: Union[str, os.PathLike],
@@ -150,8 +135,6 @@ def plot_routes(
     dpi: int = 150,
 ) -> Path:
     """Draw trajectories (objects with `.states`, or (T, ≥2) arrays) per behaviour id on the map; write a PNG."""
-    from lcil.behaviors import BEHAVIORS
-
     m = _default_map(roadmap)
     xmin, ymin, xmax, ymax = m.bounds
     fig, ax = plt.subplots(figsize=(10, 10 * (ymax - ymin) / (xmax - xmin) + 0.6))
@@ -164,8 +147,7 @@ def plot_routes(
     handles = {}
     placed: list[np.ndarray] = []
     for bid, trajs in trajectories_by_behavior.items():
-        b = BEHAVIORS.get(bid)
-        coll = b.collection if b is not None else bid.split("/")[0]
+        coll = bid.split("/")[0]  # behaviour ids are "<collection>/<name>"
         color = COLLECTION_COLORS.get(coll, "#333333")
         for k, t in enumerate(trajs):
             xy = _xy(t)
@@ -194,4 +176,4 @@ def plot_routes(
     ax.set_xlabel("x (px)")
     ax.set_ylabel("y (px, down the screen)")
     ax.tick_params(labelsize=7)
-    return _save(fig, path, dpi)
+    return save_figure(fig, path, dpi)

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy import stats as st
 
-from lcil.evaluate.stats import NotEnoughSamplesError, mark_column, t_interval, welch_pvalue
+from lcil.metrics.stats import NotEnoughSamplesError, mark_column, t_interval, welch_pvalue
 
 
 @pytest.mark.parametrize("n", [2, 5, 10])

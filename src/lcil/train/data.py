@@ -277,8 +277,8 @@ def _pool(lang, behavior: str, split: str, n: int, seed: int) -> list[str]:
 def build_dataset(config: DataConfig) -> Dataset:
     """Demonstrations + sentence splits → D, T, N (see the module docstring)."""
     from lcil import lang
-    from lcil.behaviors import collection_behaviors
-    from lcil.expert import demonstrate
+    from lcil.world.behaviors import collection_behaviors
+    from lcil.world.expert import demonstrate
     from lcil.sim.mapfile import load_map
 
     train_coll, test_coll = EXPERIMENTS[config.experiment]

@@ -61,7 +61,7 @@ import numpy as np
 import torch
 
 from lcil.files import atomic_torch_save, atomic_write_text
-from lcil.data import (
+from lcil.train.data import (
     DataConfig,
     Dataset,
     SampleSet,
@@ -340,7 +340,7 @@ def decode_sentences(model, sentence_ids: torch.Tensor, table: SentenceTable) ->
 
 
 def _bleu_per_seed(decoded: list[list[list[str]]], references: list[list[str]]) -> list[float]:
-    from lcil.evaluate.bleu import sentence_bleu
+    from lcil.metrics.bleu import sentence_bleu
 
     return [float(np.mean([sentence_bleu(ref, hyp) for ref, hyp in zip(references, per_seed)])) for per_seed in decoded]
 

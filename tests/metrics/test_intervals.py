@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from lcil.evaluate.intervals import seed_interval, spearman, wilson
+from lcil.metrics.intervals import seed_interval, spearman, wilson
 
 
 @pytest.mark.parametrize("k,n", [(0, 10), (3, 10), (10, 10), (1, 1), (37, 50), (0, 1)])

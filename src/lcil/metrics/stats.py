@@ -15,7 +15,7 @@ two-sided t-test (unequal variances, since BC has 5 seeds and the others 10) at 
 
 ## API
 
-- `t_interval(samples, axis=0)` → `Interval(mean, low, high, n)` (a named tuple), vectorised (e.g. over
+- `t_interval(samples, axis=0)` → `MeanInterval(mean, low, high, n)` (a named tuple), vectorised (e.g. over
   epochs: samples of shape (seeds, epochs)).
 - `welch_pvalue(a, b)` → two-sided p-value.
 - `mark_column({algo: samples})` → `{algo: Cell}` with `best` and `significant` flags.
@@ -42,7 +42,7 @@ class NotEnoughSamplesError(ValueError):
     """A statistic was asked of an empty sample."""
 
 
-class Interval(NamedTuple):
+class MeanInterval(NamedTuple):
     """A mean with its two-sided t-interval across seeds; unpacks as (mean, low, high, n)."""
 
     mean: np.ndarray
@@ -60,7 +60,7 @@ class Interval(NamedTuple):
         return (self.high - self.low) / 2.0
 
 
-def t_interval(samples: ArrayLike, axis: int = 0, confidence: float = CONFIDENCE) -> Interval:
+def t_interval(samples: ArrayLike, axis: int = 0, confidence: float = CONFIDENCE) -> MeanInterval:
     """Mean and t-interval of `samples` along `axis` (the seed axis), §8.1's formula."""
     x = np.asarray(samples, dtype=np.float64)
     if x.ndim == 0:
@@ -71,10 +71,10 @@ def t_interval(samples: ArrayLike, axis: int = 0, confidence: float = CONFIDENCE
     mean = x.mean(axis=axis)
     if n == 1:
         nan = np.full_like(mean, np.nan)
-        return Interval(mean, nan, nan.copy(), 1)
+        return MeanInterval(mean, nan, nan.copy(), 1)
     sem = np.sqrt(x.var(axis=axis, ddof=1) / n)
     t = _st.t.ppf(0.5 + confidence / 2.0, df=n - 1)
-    return Interval(mean, mean - t * sem, mean + t * sem, n)
+    return MeanInterval(mean, mean - t * sem, mean + t * sem, n)
 
 
 def welch_pvalue(a: ArrayLike, b: ArrayLike) -> float:

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from lcil.evaluate.tsne import EmbeddingShapeError, centroid_distances, tsne_2d
+from lcil.metrics.tsne import EmbeddingShapeError, centroid_distances, tsne_2d
 
 
 def _clusters(seed=0):

@@ -8,7 +8,7 @@ Two kinds of uncertainty sit in a closed-loop success rate, and the report shows
   driving produces often), where the textbook Wald interval collapses to a point.
 - **across seeds** — for one algorithm, each training seed gives one rate; the spread
   of those rates is summarised by the mean and the same Student-t interval that the
-  report uses for offline MSE (`lcil.evaluate.stats`), so both tables read alike.
+  report uses for offline MSE (`lcil.metrics.stats`), so both tables read alike.
 
 Spearman's rank correlation (offline MSE against closed-loop success) is SciPy's.
 """
@@ -19,6 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy import stats as _sps
+
+from lcil.metrics.stats import t_interval
 
 
 @dataclass(frozen=True)
@@ -63,15 +65,13 @@ def wilson(successes: int, n: int, confidence: float = 0.95) -> Interval:
 
 
 def seed_interval(values, confidence: float = 0.95) -> Interval:
-    """Mean and Student-t interval of one value per seed (`lcil.evaluate.stats`).
+    """Mean and Student-t interval of one value per seed (`lcil.metrics.stats`).
 
     With fewer than two seeds the width is unknown: the ends are NaN.
     """
-    from lcil.evaluate import stats
-
-    # stats raises NotEnoughSamplesError (a ValueError) on no seeds at all.
+    # t_interval raises NotEnoughSamplesError (a ValueError) on no seeds at all.
     v = np.asarray(values, dtype=float).ravel()
-    iv = stats.t_interval(v, confidence=confidence)
+    iv = t_interval(v, confidence=confidence)
     return Interval(float(iv.mean), float(iv.low), float(iv.high), iv.n)
 
 

@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from lcil.evaluate.bleu import corpus_bleu, sentence_bleu
+from lcil.metrics.bleu import corpus_bleu, sentence_bleu
 
 REF = "go straight past the junction with krucza street".split()
 

@@ -1,0 +1,127 @@
+"""The presets: one table, read by `lcil train --preset`, `lcil reproduce --preset` and the report.
+
+A preset is plain data: how many seeds, how many epochs per experiment, which training
+settings differ from `TrainConfig`'s defaults (Table 6.1), and how much closed-loop
+evaluation and DAgger the report gets. The trainer turns it into a `TrainConfig`
+(`lcil.train.make_config`), the experiments into a grid of runs (`lcil.experiments`).
+
+| preset | what |
+|---|---|
+| `thesis` | Table 6.1 and Table 7.1 as written |
+| `quick` | about ten minutes of `lcil reproduce` on a 2-core CPU (the default there) |
+| `smoke` | seconds, for tests: its numbers mean nothing |
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+from lcil.registry import THESIS_EPOCHS
+
+
+class UnknownPresetError(KeyError):
+    """A preset name that is not one of `PRESETS`."""
+
+    def __str__(self) -> str:  # KeyError would print the repr of the message
+        return str(self.args[0])
+
+
+@dataclass(frozen=True)
+class Preset:
+    """How big the grid is and how each run is trained."""
+
+    name: str
+    """Preset name."""
+    seeds: int
+    """Seeds per algorithm (thesis: 10)."""
+    seeds_bc: int
+    """Seeds for BC (thesis: 5)."""
+    epochs: Mapping[str, int]
+    """Epochs per experiment id (thesis: 100, 200 for composite-ambiguous)."""
+    train: Mapping[str, Any] = field(default_factory=dict)
+    """`TrainConfig` fields changed from their (thesis) defaults (lr, data size...)."""
+    share_composite: bool = True
+    """Train composite once for both composite experiments (needs the trainer to
+    evaluate both test sets in one run)."""
+    rollout_starts: int = 4
+    """Test starts per behaviour drawn in the rollout figures (Figs. 15–17)."""
+    closed_loop_episodes: int = 20
+    """Closed-loop episodes per behaviour and seed in the report."""
+    closed_loop_max_steps: int | None = None
+    """Step limit of those episodes; None: the verifier's time limit (smoke: a few steps)."""
+    dagger_rounds: int = 0
+    """DAgger rounds added to the runs of the grid (`lcil.dagger`; 0: none; `--dagger`)."""
+    dagger_experiments: tuple[str, ...] | None = None
+    """Training experiments whose runs get the DAgger rounds (None: all of them)."""
+    description: str = ""
+    """One line for the report."""
+
+    def with_seeds(self, n: int | None) -> Preset:
+        """The same preset with `n` seeds for every algorithm (BC keeps its half, ≥ 1)."""
+        if n is None:
+            return self
+        if n < 1:
+            raise ValueError(f"--seeds must be ≥ 1, got {n}")
+        ratio = self.seeds_bc / self.seeds
+        return dataclasses.replace(self, seeds=n, seeds_bc=max(1, round(n * ratio)))
+
+    def seeds_for(self, algo: str) -> int:
+        """Number of seeds `algo` trains with."""
+        return self.seeds_bc if algo == "bc" else self.seeds
+
+    def epochs_for(self, experiment: str) -> int:
+        """Epochs of `experiment` under this preset."""
+        return int(self.epochs[experiment])
+
+
+PRESETS: Mapping[str, Preset] = {
+    p.name: p
+    for p in (
+        Preset(
+            name="thesis",
+            seeds=10,
+            seeds_bc=5,
+            epochs=THESIS_EPOCHS,
+            rollout_starts=6,
+            closed_loop_episodes=50,
+            description="Table 6.1 and Table 7.1 as written.",
+        ),
+        Preset(
+            name="quick",
+            seeds=5,
+            seeds_bc=3,
+            epochs={"multi-confusion": 50, "composite-confusion": 30, "composite-ambiguous": 40},
+            train={"trajectories": 20, "step_stride": 4, "lr": 1e-3, "freeze_after_epochs": 6},
+            # Plain behavioural cloning leaves the road on most closed-loop episodes at this
+            # size; two DAgger rounds show what the conditioning does once the learner stays on it.
+            dagger_rounds=2,
+            # Multi only: that is where instruction-following is measured at three decision
+            # points; DAgger on the long composite runs would double the preset's time.
+            dagger_experiments=("multi-confusion",),
+            description="Sized for about ten minutes on a 2-core CPU, with 2 DAgger rounds on Multi.",
+        ),
+        Preset(
+            name="smoke",
+            seeds=2,
+            seeds_bc=2,
+            epochs={"multi-confusion": 2, "composite-confusion": 2, "composite-ambiguous": 3},
+            train={"trajectories": 4, "train_fraction": 0.75, "step_stride": 10, "lr": 1e-3,
+                   "freeze_after_epochs": 1, "freeze_patience": 1},
+            rollout_starts=2,
+            closed_loop_episodes=2,
+            closed_loop_max_steps=60,
+            description="Seconds; for tests only, its numbers mean nothing.",
+        ),
+    )
+}
+
+
+def get_preset(name: str) -> Preset:
+    """The preset called `name`; an unknown name lists the valid ones."""
+    try:
+        return PRESETS[name]
+    except KeyError:
+        raise UnknownPresetError(f"unknown preset {name!r}; valid presets: {', '.join(PRESETS)}") from None

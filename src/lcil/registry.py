@@ -1,0 +1,167 @@
+"""The thesis's algorithms and experiments: one record each, read by every table and the CLI.
+
+Everything else (the trainer's validation, the model families, the freezer, the grid,
+Table 8.1's rows and columns, figure colours, the order of report rows) reads these
+records; adding an algorithm is one `Algorithm(...)` line here plus its model class.
+
+| id | label | model family | conditioning | encoder frozen |
+|---|---|---|---|---|
+| `bc` | BC | bc | none | – |
+| `cil` | CIL | cil | behaviour id | – |
+| `elcil` | EL-CIL | elcil | sentence | – |
+| `lcil` | L-CIL | lcil | sentence | – |
+| `elcil-f` | EL-CIL f | elcil | sentence | after `freeze_after_epochs` epochs |
+| `lcil-f` | L-CIL f | lcil | sentence | after `freeze_patience` rises of the test sentence loss |
+
+Three experiments (Table 7.1), each tested with seen-word sentences (T) and with new-word
+sentences (N, "Linguistic Generalisation"), give the six columns of Table 8.1.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+CONDITIONINGS = ("none", "behavior", "sentence")
+FREEZE_RULES = (None, "epochs", "rises")
+
+
+class UnknownAlgorithmError(KeyError):
+    """An algorithm id that is not one of `ALGORITHMS`."""
+
+    def __str__(self) -> str:  # KeyError would print the repr of the message
+        return str(self.args[0])
+
+
+class UnknownExperimentError(KeyError):
+    """An experiment id that is not one of `EXPERIMENTS`."""
+
+    def __str__(self) -> str:
+        return str(self.args[0])
+
+
+@dataclass(frozen=True)
+class Algorithm:
+    """One learner of the thesis, as the trainer, the report and the CLI know it."""
+
+    id: str
+    """As `lcil train --algo` spells it."""
+    label: str
+    """As the thesis prints it."""
+    family: str
+    """Model family (`lcil.models.MODELS`): "bc", "cil", "elcil" or "lcil"."""
+    conditioning: str
+    """What the policy reads besides the state: "none", "behavior" (its id) or "sentence"."""
+    freeze: str | None
+    """Encoder freezing rule: None, "epochs" (after `freeze_after_epochs`) or "rises"
+    (after `freeze_patience` consecutive rises of the monitored sentence loss)."""
+    cost: float
+    """Rough relative cost of one epoch per seed (measured on the quick preset); only used
+    to start the longest runs first when several train at once."""
+    color: str
+    """Its colour in every figure."""
+
+    @property
+    def uses_language(self) -> bool:
+        """Its input is a sentence (only these have new-word columns and embeddings)."""
+        return self.conditioning == "sentence"
+
+    @property
+    def decodes(self) -> bool:
+        """It reconstructs the sentence (L-CIL's decoder: sentence loss and BLEU)."""
+        return self.family == "lcil"
+
+
+ALGORITHMS: Mapping[str, Algorithm] = {
+    a.id: a
+    for a in (
+        Algorithm("bc", "BC", "bc", "none", None, 0.05, "#222222"),
+        Algorithm("cil", "CIL", "cil", "behavior", None, 0.3, "#1f77b4"),
+        Algorithm("elcil", "EL-CIL", "elcil", "sentence", None, 0.5, "#ff7f0e"),
+        Algorithm("lcil", "L-CIL", "lcil", "sentence", None, 1.0, "#2ca02c"),
+        Algorithm("elcil-f", "EL-CIL f", "elcil", "sentence", "epochs", 0.5, "#d62728"),
+        Algorithm("lcil-f", "L-CIL f", "lcil", "sentence", "rises", 1.0, "#9467bd"),
+    )
+}
+"""Every algorithm, in Table 8.1's row order."""
+
+ALGORITHM_IDS: tuple[str, ...] = tuple(ALGORITHMS)
+
+
+def get_algorithm(algo: str) -> Algorithm:
+    """The record of `algo`; an unknown id lists the valid ones."""
+    try:
+        return ALGORITHMS[algo]
+    except KeyError:
+        raise UnknownAlgorithmError(f"unknown algorithm {algo!r}; valid: {', '.join(ALGORITHMS)}") from None
+
+
+def labels() -> dict[str, str]:
+    """{algorithm id: label}, for tables and legends."""
+    return {a.id: a.label for a in ALGORITHMS.values()}
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """One experiment of Table 7.1 (a pair of columns of Table 8.1)."""
+
+    id: str
+    """As `lcil train --experiment` spells it."""
+    label: str
+    """Column label in Table 8.1 ("Multi", "Comp", "Amb")."""
+    train_collection: str
+    """Behaviour collection trained on ("multi" or "composite")."""
+    test_collection: str | None
+    """Collection of test-only behaviours (composite-ambiguous: "ambiguous"), or None."""
+    thesis_epochs: int
+    """Epochs at which the thesis reads the result (§8.1.4)."""
+    algorithms: tuple[str, ...]
+    """Algorithms the thesis ran on it."""
+
+
+EXPERIMENTS: Mapping[str, Experiment] = {
+    e.id: e
+    for e in (
+        Experiment("multi-confusion", "Multi", "multi", None, 100, ("bc", "cil", "elcil", "lcil")),
+        Experiment("composite-confusion", "Comp", "composite", None, 100, ALGORITHM_IDS),
+        Experiment("composite-ambiguous", "Amb", "composite", "ambiguous", 200, ALGORITHM_IDS),
+    )
+}
+"""The three experiments, in Table 8.1's column order."""
+
+THESIS_EPOCHS: Mapping[str, int] = {e.id: e.thesis_epochs for e in EXPERIMENTS.values()}
+
+
+def get_experiment(experiment: str) -> Experiment:
+    """The record of `experiment`; an unknown id lists the valid ones."""
+    try:
+        return EXPERIMENTS[experiment]
+    except KeyError:
+        raise UnknownExperimentError(f"unknown experiment {experiment!r}; valid: {', '.join(EXPERIMENTS)}") from None
+
+
+@dataclass(frozen=True)
+class Column:
+    """One column of Table 8.1: an experiment with one kind of test sentence."""
+
+    experiment: str
+    """Experiment id."""
+    split: str
+    """"test" (seen words, T) or "new_word" (Linguistic Generalisation, N)."""
+
+    @property
+    def label(self) -> str:
+        """"Multi", "Multi LG", ..."""
+        base = EXPERIMENTS[self.experiment].label
+        return base if self.split == "test" else f"{base} LG"
+
+    def algorithms(self) -> tuple[str, ...]:
+        """Rows the thesis fills in this column (new-word columns: language methods only)."""
+        algos = EXPERIMENTS[self.experiment].algorithms
+        if self.split == "new_word":
+            return tuple(a for a in algos if ALGORITHMS[a].uses_language)
+        return algos
+
+
+COLUMNS: tuple[Column, ...] = tuple(Column(e, s) for e in EXPERIMENTS for s in ("test", "new_word"))
+"""The six columns of Table 8.1, in its order."""

@@ -1,0 +1,172 @@
+"""The driving behaviours of the thesis (§7.2.1), read from `scenarios/behaviors.toml`.
+
+`BEHAVIORS` maps each id to its `Behavior`, in file order:
+
+| id | collection | route |
+|---|---|---|
+| `multi/straight_to_roundabout` | multi | west on the Alley, straight through Krucza, to the roundabout |
+| `multi/right_at_krucza` | multi | west on the Alley, right onto Krucza, to Swietokrzyska |
+| `multi/left_at_krucza` | multi | west on the Alley, left onto Krucza, to the next intersection |
+| `multi/uturn_at_krucza` | multi | west on the Alley, U-turn at Krucza, back east |
+| `multi/roundabout_first_exit` | multi | into the roundabout, first exit (north on Marszalkowska) |
+| `multi/roundabout_second_exit` | multi | into the roundabout, second exit (on along the Alley) |
+| `composite/u_shape` | composite | north on Krucza, left onto Swietokrzyska, left onto Marszalkowska |
+| `composite/second_right` | composite | west on Swietokrzyska past Krucza, right at Marszalkowska |
+| `ambiguous/second_left` | ambiguous | west on Swietokrzyska past Krucza, left at Marszalkowska |
+
+A route is an ordered tuple of directed lane ids of the map (see `lcil.sim.road`); the
+loader checks that consecutive lanes meet and that every listed decision matches the turn
+the route makes there. A user adds a behaviour by editing a copy of the file and calling
+`load_behaviors(path)`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from types import MappingProxyType
+from typing import Mapping, Optional
+
+from lcil.sim.mapfile import Fields, MapFileError, PathLike, load_map, read_toml, shipped_path
+from lcil.sim.road import RoadMap
+
+#: The behaviour collections, in the thesis's order.
+COLLECTIONS = ("multi", "composite", "ambiguous")
+DEFAULT_BEHAVIORS = "behaviors.toml"
+
+
+class UnknownBehaviorError(KeyError):
+    """A behaviour id that is not in BEHAVIORS; the message lists the valid ids."""
+
+    def __str__(self) -> str:  # KeyError would print the repr of the message
+        return str(self.args[0]) if self.args else ""
+
+
+@dataclass(frozen=True)
+class Decision:
+    """A point where the route must choose: a junction or the roundabout, and the branch."""
+
+    at: str
+    """node id (a junction's id or the roundabout's)"""
+    branch: str
+    """'straight', 'left', 'right', 'uturn' at a junction; 'exit1', 'exit2', ... at the roundabout"""
+    lane_in: str
+    """the lane the route arrives on"""
+    lane_out: str
+    """the lane the route leaves on (the branch, as a lane)"""
+
+
+@dataclass(frozen=True)
+class Behavior:
+    """A named driving behaviour: a route on the map and where it decides."""
+
+    id: str
+    """'<collection>/<name>'"""
+    collection: str
+    """'multi', 'composite' or 'ambiguous'"""
+    description: str
+    """the thesis's wording; the default instruction"""
+    route: tuple[str, ...]
+    """directed lane ids, in driving order"""
+    decisions: tuple[Decision, ...] = ()
+
+
+def _parse(data: dict, source: str, roadmap: RoadMap) -> dict[str, Behavior]:
+    f = Fields(source)
+    f.table(data, "(top level)")
+    f.known(data, "", {"behavior"})
+    items = f.get(data, "behavior", "", "list")
+    out: dict[str, Behavior] = {}
+    for i, bt in enumerate(items):
+        w = f"behavior[{i}]"
+        bt = f.table(bt, w)
+        f.known(bt, w, {"id", "collection", "description", "route", "decisions"})
+        bid = f.get(bt, "id", w, "str")
+        if bid in out:
+            raise f.error(f"{w}.id", f"duplicate behaviour id {bid!r}")
+        coll = f.get(bt, "collection", w, "str")
+        if coll not in COLLECTIONS:
+            raise f.error(f"{w}.collection", f"unknown collection {coll!r}; valid collections: {list(COLLECTIONS)}")
+        desc = f.get(bt, "description", w, "str")
+        route = f.get(bt, "route", w, "list")
+        if not route:
+            raise f.error(f"{w}.route", "a route needs at least one lane")
+        for k, lid in enumerate(route):
+            if not isinstance(lid, str):
+                raise f.error(f"{w}.route[{k}]", f"expected a lane id string, got {lid!r}")
+            if lid not in roadmap.lanes:
+                seg = lid.split(":")[0]
+                if seg in roadmap.segments:
+                    valid = sorted(l for l in roadmap.lanes if l.startswith(seg + ":"))
+                    raise f.error(f"{w}.route[{k}]", f"segment {seg!r} has no lane {lid!r}; its lanes: {valid}")
+                raise f.error(f"{w}.route[{k}]", f"unknown segment {seg!r} (lane ids are '<segment>:<heading>'); known segments: {sorted(roadmap.segments)}")
+        passed: dict[str, tuple[str, str, str]] = {}
+        for k in range(1, len(route)):
+            try:
+                kind = roadmap.manoeuvre(route[k - 1], route[k])
+            except ValueError as e:
+                raise f.error(f"{w}.route[{k}]", str(e)) from None
+            passed[roadmap.lanes[route[k - 1]].to_node] = (kind, route[k - 1], route[k])
+        decisions = []
+        for k, dt in enumerate(f.get(bt, "decisions", w, "list", [])):
+            wd = f"{w}.decisions[{k}]"
+            dt = f.table(dt, wd)
+            f.known(dt, wd, {"at", "branch"})
+            at = f.get(dt, "at", wd, "str")
+            branch = f.get(dt, "branch", wd, "str")
+            if at not in passed:
+                raise f.error(f"{wd}.at", f"the route does not pass through {at!r}; it passes {list(passed)}")
+            kind, lin, lout = passed[at]
+            if branch != kind:
+                raise f.error(f"{wd}.branch", f"the route goes {kind!r} at {at!r}, not {branch!r}")
+            decisions.append(Decision(at, branch, lin, lout))
+        b = Behavior(bid, coll, desc, tuple(route), tuple(decisions))
+        try:  # the geometry must work too (turns fit into their segments)
+            from lcil.sim.route import ReferencePath, RouteError
+
+            ReferencePath.for_route(b.route, roadmap)
+        except RouteError as e:
+            raise f.error(f"{w}.route", str(e)) from None
+        out[bid] = b
+    if not out:
+        raise f.error("behavior", "no behaviours defined")
+    return out
+
+
+def load_behaviors(path: Optional[PathLike] = None, roadmap: Optional[RoadMap] = None) -> dict[str, Behavior]:
+    """Read and validate a behaviours file against a map (defaults: the shipped ones)."""
+    data, source = read_toml(shipped_path(DEFAULT_BEHAVIORS) if path is None else path)
+    return _parse(data, source, roadmap if roadmap is not None else load_map())
+
+
+#: Every shipped behaviour by id, in file order (read-only).
+BEHAVIORS: Mapping[str, Behavior] = MappingProxyType(load_behaviors())
+
+
+def get_behavior(behavior_id) -> Behavior:
+    """The behaviour with this id (a `Behavior` passes through); UnknownBehaviorError otherwise."""
+    if isinstance(behavior_id, Behavior):
+        return behavior_id
+    try:
+        return BEHAVIORS[behavior_id]
+    except (KeyError, TypeError):
+        raise UnknownBehaviorError(f"unknown behaviour {behavior_id!r}; valid ids: {list(BEHAVIORS)}") from None
+
+
+def collection_behaviors(name: str) -> list[Behavior]:
+    """The behaviours of one collection, in file order; ValueError for an unknown name."""
+    if name not in COLLECTIONS:
+        raise ValueError(f"unknown collection {name!r}; valid collections: {list(COLLECTIONS)}")
+    return [b for b in BEHAVIORS.values() if b.collection == name]
+
+
+__all__ = [
+    "BEHAVIORS",
+    "COLLECTIONS",
+    "Behavior",
+    "Decision",
+    "MapFileError",
+    "UnknownBehaviorError",
+    "collection_behaviors",
+    "get_behavior",
+    "load_behaviors",
+]
