@@ -32,7 +32,9 @@ from pathlib import Path
 
 import torch
 
-from lcil.experiments import default_threads, get_preset, grid, train_config
+from lcil.device import default_threads
+from lcil.experiments import grid, train_config
+from lcil.presets import get_preset
 from lcil.train import read_metrics, train
 
 

@@ -4,15 +4,9 @@ import dataclasses
 
 import pytest
 
-from lcil.experiments import (
-    ALGORITHMS,
-    COLUMNS,
-    EXPERIMENTS,
-    UnknownPresetError,
-    config_hash,
-    get_preset,
-    grid,
-)
+from lcil.experiments import config_hash, grid
+from lcil.presets import UnknownPresetError, get_preset
+from lcil.registry import ALGORITHM_IDS, COLUMNS, EXPERIMENTS
 
 
 def test_six_columns_of_table_81():
@@ -20,7 +14,7 @@ def test_six_columns_of_table_81():
     lg = {c.label: c.algorithms() for c in COLUMNS}
     assert lg["Multi"] == ("bc", "cil", "elcil", "lcil")
     assert lg["Multi LG"] == ("elcil", "lcil")
-    assert lg["Amb"] == ALGORITHMS
+    assert lg["Amb"] == ALGORITHM_IDS
     assert set(lg["Amb LG"]) == {"elcil", "lcil", "elcil-f", "lcil-f"}
 
 

@@ -4,28 +4,28 @@ import matplotlib.image as mpimg
 import numpy as np
 
 from lcil.metrics.stats import mark_column
-from lcil.report import (
-    NOT_REPRODUCED,
-    PARTLY,
-    REPRODUCED,
+from lcil.report.figures import (
     CurvePanel,
-    ReportData,
     RolloutPanel,
     ScatterPanel,
     Track,
     figure_curves,
     figure_rollouts,
     figure_tsne,
+)
+from lcil.report.findings import (
+    NOT_REPRODUCED,
+    PARTLY,
+    REPRODUCED,
     finding_ambiguous_embeddings,
     finding_bc_worst,
     finding_bleu,
     finding_cil_fails_ambiguous,
     finding_conditional_close,
     finding_freezing_helps,
-    render_report,
-    table_markdown,
-    thesis_table_markdown,
 )
+from lcil.report.markdown import ReportData, render_report
+from lcil.report.table import table_markdown, thesis_table_markdown
 
 COLS = ["Multi", "Multi LG", "Comp", "Comp LG", "Amb", "Amb LG"]
 ALGOS = ["bc", "cil", "elcil", "lcil", "elcil-f", "lcil-f"]

@@ -3,7 +3,8 @@
 import dataclasses
 import json
 
-from lcil.experiments import get_preset, grid, run_grid
+from lcil.experiments import grid, run_grid
+from lcil.presets import get_preset
 
 
 def _fake_train(calls):
@@ -43,7 +44,7 @@ def test_different_settings_never_share_a_folder(tmp_path):
     calls = []
     run_grid(smoke, tmp_path, train_fn=_fake_train(calls), log=None)
     calls.clear()
-    other = dataclasses.replace(smoke, overrides={"lr": 5e-4})
+    other = dataclasses.replace(smoke, train={**smoke.train, "lr": 5e-4})
     run_grid(other, tmp_path, train_fn=_fake_train(calls), log=None)
     assert len(calls) == len(grid(other))  # nothing reused
     calls.clear()
@@ -60,7 +61,8 @@ def test_different_settings_never_share_a_folder(tmp_path):
 import matplotlib.image as mpimg  # noqa: E402
 import pytest  # noqa: E402
 
-from lcil.experiments import COLUMNS, reproduce  # noqa: E402
+from lcil.experiments import reproduce  # noqa: E402
+from lcil.registry import COLUMNS  # noqa: E402
 
 FIGURES = [
     "fig06_map.png", "fig07_multi.png", "fig08_composite.png", "fig09_ambiguous.png",

@@ -30,6 +30,7 @@ def reproduce(
     dagger: int = typer.Option(None, help="DAgger rounds on every run, reported beside the plain runs (default: the preset's, 0)."),
 ) -> None:
     """Train the thesis's experiment grid, then write Table 8.1, Figures 6–17 and report.md."""
+    # lazily: the pipeline loads torch and matplotlib, which `lcil --help` and the other commands do not need
     from lcil.experiments import reproduce as _reproduce
 
     path = _reproduce(preset=preset, out=out, device=device, seeds=seeds, jobs=jobs, dagger=dagger)

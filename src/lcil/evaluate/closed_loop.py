@@ -29,7 +29,7 @@ given behaviour ids (or sentences) like CIL (or EL-CIL).
 
 Pass `sentences` (one per episode, or one for all) to give other instructions — for a CIL
 policy they are behaviour ids. The language-sensitivity check of the report gives each
-start another behaviour's instruction this way (`lcil.evaluate.closed_loop_report`).
+start another behaviour's instruction this way (`lcil.evaluate.suite`).
 
 ## Policies
 
@@ -40,7 +40,6 @@ Anything with `act(states (B, 4), sentences) -> (B, 2)` (a `lcil.Policy` of one 
 
 from __future__ import annotations
 
-import contextlib
 import sys
 import types
 import zlib
@@ -49,11 +48,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lcil.world.behaviors import Behavior, get_behavior
-from lcil.metrics.intervals import Interval, seed_interval, wilson
+from lcil.device import torch_threads
 from lcil.evaluate.verifier import FAILURE_KINDS, EpisodeOutcome, Verifier, VerifierConfig
+from lcil.lang import sentences as split_sentences
+from lcil.metrics.intervals import Interval, seed_interval, wilson
 from lcil.sim.road import RoadMap
 from lcil.sim.rollout import rollout
+from lcil.world.behaviors import Behavior, get_behavior
+from lcil.world.expert import sample_starts
 
 SENTENCE_KINDS = ("test", "new_word")
 """Sentence splits closed-loop tables report (seen-word test sentences, new-word ones)."""
@@ -161,8 +163,6 @@ def default_instructions(policy, behavior: Behavior, n: int, split: str = "test"
         return None, None
     if split not in SENTENCE_KINDS:
         raise ClosedLoopInputError(f"split must be one of {SENTENCE_KINDS}, got {split!r}")
-    from lcil.lang import sentences as split_sentences
-
     data_seed = int(getattr(policy, "config", {}).get("data_seed", 0))
     pool = list(split_sentences(behavior.id, split, seed=data_seed))
     return [pool[i % len(pool)] for i in range(n)], split
@@ -190,33 +190,11 @@ def _act_fn(policy, instructions: list[str] | None, n: int, all_seeds: bool):
 
 def episode_starts(behavior: Behavior | str, n_episodes: int, seed: int, roadmap: RoadMap | None = None) -> np.ndarray:
     """(n, 4) float32: the starts `closed_loop` draws for `seed` (thesis distribution, own stream)."""
-    from lcil.world.expert import sample_starts
-
     b = get_behavior(behavior)
     if int(n_episodes) < 1:
         raise ClosedLoopInputError(f"n_episodes must be >= 1, got {n_episodes}")
     rng = np.random.default_rng([int(seed), zlib.crc32(b.id.encode()), _EVAL_STREAM])
     return sample_starts(b, int(n_episodes), rng, roadmap)
-
-
-@contextlib.contextmanager
-def _one_torch_thread():
-    """One torch thread while policies act on small per-step batches (restored after).
-
-    A step is a few hundred states through a 128-wide network: torch's default of one
-    thread per core spends it at OpenMP barriers, badly so on a CPU that other jobs share
-    (`lcil.experiments.default_threads` measured 0.2 ms against 34 ms per CIL step).
-    """
-    torch = sys.modules.get("torch")
-    if torch is None:
-        yield
-        return
-    old = torch.get_num_threads()
-    torch.set_num_threads(1)
-    try:
-        yield
-    finally:
-        torch.set_num_threads(old)
 
 
 def closed_loop(
@@ -262,7 +240,11 @@ def closed_loop(
         seeds = seeds[:1]
     verifier = Verifier(b, roadmap, config)
     limit = verifier.time_limit if max_steps is None else int(max_steps)
-    with _one_torch_thread():
+    # One torch thread while policies act on small per-step batches (restored after): a step is
+    # a few hundred states through a 128-wide network, and torch's default of one thread per
+    # core spends it at OpenMP barriers (`lcil.device.default_threads`: 0.2 ms against 34 ms
+    # per CIL step). A process without torch is left alone.
+    with torch_threads(1, only_if_loaded=True):
         res = rollout(_act_fn(policy, instructions, n, all_seeds), np.tile(starts, (rows, 1)), b,
                       max_steps=limit, roadmap=verifier.roadmap, pass_ids=True)
     verdicts = verifier.verify(res)

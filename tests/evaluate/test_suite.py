@@ -1,18 +1,11 @@
-"""The closed-loop report's numbers, checked with hand-written policies of known behaviour."""
+"""The closed-loop suite's numbers, checked with hand-written policies of known behaviour."""
 
 import numpy as np
 import pytest
 
-from lcil.evaluate.closed_loop_report import (
-    RunRef,
-    confusion,
-    evaluate_run,
-    group_node,
-    rate,
-    sensitivity,
-    start_groups,
-    summary_table,
-)
+from lcil.evaluate.rates import confusion, rate, sensitivity
+from lcil.evaluate.suite import RunRef, evaluate_run, group_node, start_groups
+from lcil.report.closed_loop import summary_table
 from lcil.world.expert import Expert
 
 MULTI = ["multi/straight_to_roundabout", "multi/right_at_krucza", "multi/left_at_krucza",
@@ -91,18 +84,17 @@ def test_dagger_runs_only_on_the_presets_experiments(tmp_path, monkeypatch):
     # The quick preset gives DAgger rounds to Multi only; composite runs are evaluated as they are.
     import types
 
-    import lcil.dagger
-    import lcil.evaluate.closed_loop_report as clr
+    import lcil.experiments.closed_loop as ecl
 
     calls, evaluated = [], []
-    monkeypatch.setattr(lcil.dagger, "dagger", lambda config, run_dir, **kw: calls.append(run_dir) or run_dir / "dagger_1")
-    monkeypatch.setattr(clr, "evaluate_runs", lambda refs, *a, **kw: evaluated.extend(refs) or [])
-    monkeypatch.setattr(clr, "closed_loop_section", lambda *a, **kw: ("", []))
+    monkeypatch.setattr(ecl, "dagger", lambda config, run_dir, **kw: calls.append(run_dir) or run_dir / "dagger_1")
+    monkeypatch.setattr(ecl, "evaluate_runs", lambda refs, *a, **kw: evaluated.extend(refs) or [])
+    monkeypatch.setattr(ecl, "closed_loop_section", lambda *a, **kw: ("", []))
     records = [types.SimpleNamespace(spec=types.SimpleNamespace(algo="cil", train_experiment=e), config=None, dir=tmp_path / e)
                for e in ("multi-confusion", "composite-ambiguous")]
     preset = types.SimpleNamespace(dagger_rounds=1, dagger_experiments=("multi-confusion",), closed_loop_episodes=1,
                                    closed_loop_max_steps=None)
-    clr.reproduce_section(tmp_path, preset, records)
+    ecl.reproduce_section(tmp_path, preset, records)
     assert calls == [tmp_path / "multi-confusion"]
     assert [(r.experiment, r.dagger_round) for r in evaluated if r.algo == "cil"] == [
         ("multi-confusion", 0), ("composite-ambiguous", 0), ("multi-confusion", 1)]

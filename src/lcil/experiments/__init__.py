@@ -1,0 +1,31 @@
+"""# The thesis's experiments (Table 7.1): the grid of runs, training it, reading it, the report
+
+| module | what |
+|---|---|
+| `grid` | the runs of a preset (`RunSpec`, `ReadPoint`), their `TrainConfig`s and folder names (config hash) |
+| `runner` | `run_grid`: trains the grid under `OUT/runs/`, resuming, optionally in worker processes |
+| `deviations` | how a preset differs from the thesis, read off its configs |
+| `results` | Table 8.1's numbers, curves, BLEU and sentence embeddings read from the runs |
+| `rollouts` | seed-0 rollouts of the runs for Figs. 15–17 |
+| `closed_loop` | the closed-loop section: DAgger rounds, evaluation, `closed_loop.json` |
+| `reproduce` | `lcil reproduce`: all of the above, then `report.md` |
+
+The experiments, algorithms and Table 8.1's columns are `lcil.registry`'s; the presets
+`lcil.presets`'. The names below are re-exported for the CLI, the tests and the benchmarks.
+"""
+
+from lcil.device import default_jobs, default_threads
+from lcil.experiments.deviations import deviations
+from lcil.experiments.grid import ReadPoint, RunSpec, config_dict, config_hash, grid, run_dir_name, train_config
+from lcil.experiments.reproduce import reproduce
+from lcil.experiments.results import EmbeddingResults, OfflineResults, metric_curves, read_embeddings, read_offline
+from lcil.experiments.rollouts import RolloutSet, rollouts, test_starts
+from lcil.experiments.runner import RunRecord, run_grid
+from lcil.presets import PRESETS, Preset, UnknownPresetError, get_preset
+
+__all__ = [
+    "default_jobs", "default_threads", "deviations", "ReadPoint", "RunSpec", "config_dict", "config_hash", "grid",
+    "run_dir_name", "train_config", "reproduce", "EmbeddingResults", "OfflineResults", "metric_curves",
+    "read_embeddings", "read_offline", "RolloutSet", "rollouts", "test_starts", "RunRecord", "run_grid",
+    "PRESETS", "Preset", "UnknownPresetError", "get_preset",
+]

@@ -1,0 +1,109 @@
+"""# The grid of training runs of Table 7.1, and the name of each run's folder
+
+Three experiments (`lcil.registry.EXPERIMENTS`), each run by the algorithms the thesis ran
+on it, with the seeds and epochs of a preset (`lcil.presets`). Composite-confusion and
+composite-ambiguous train on the same data, so with `Preset.share_composite` one
+composite training run serves both: Comp is read at its own epoch count, Amb at the
+end. With a constant learning rate and no early stopping this equals two separate runs.
+
+Each training run lives in `OUT/runs/<experiment>__<algo>__<hash>`, the hash being the
+first 10 hex digits of the SHA-256 of its full training configuration (device and output
+folder excluded: they change where it runs, not what it computes). Runs of different
+presets or settings therefore never share a folder, and a folder's `config.json` says
+exactly what it holds.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+from dataclasses import dataclass
+from typing import Any
+
+from lcil.presets import Preset
+from lcil.registry import EXPERIMENTS
+from lcil.train import TrainConfig, make_config
+
+
+@dataclass(frozen=True)
+class ReadPoint:
+    """Where a column's numbers are read from a training run."""
+
+    experiment: str
+    """Experiment whose columns this run serves."""
+    epoch: int
+    """1-based epoch whose test MSE fills Table 8.1 (curves are drawn up to it)."""
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One training run of the grid: one algorithm, all its seeds, one dataset."""
+
+    train_experiment: str
+    """Experiment id handed to the trainer."""
+    algo: str
+    """Algorithm id."""
+    seeds: int
+    """Number of seeds trained together."""
+    epochs: int
+    """Epochs trained."""
+    serves: tuple[ReadPoint, ...]
+    """Experiments whose columns read from this run, and at which epoch."""
+
+
+def grid(preset: Preset) -> list[RunSpec]:
+    """The training runs of Table 7.1 under `preset`, composite runs shared if it says so."""
+    runs: list[RunSpec] = []
+    shared = preset.share_composite
+    for exp in EXPERIMENTS.values():
+        for algo in exp.algorithms:
+            epochs = preset.epochs_for(exp.id)
+            if shared and exp.id == "composite-confusion":
+                continue  # served by the composite-ambiguous run below
+            serves = (ReadPoint(exp.id, epochs),)
+            if shared and exp.id == "composite-ambiguous":
+                comp = preset.epochs_for("composite-confusion")
+                serves = (ReadPoint("composite-confusion", comp),) + serves
+                epochs = max(epochs, comp)
+            runs.append(RunSpec(exp.id, algo, preset.seeds_for(algo), epochs, serves))
+    return runs
+
+
+def train_config(spec: RunSpec, preset: Preset, device: str = "auto") -> TrainConfig:
+    """The trainer's `TrainConfig` of one run of the grid."""
+    # The preset's own `train` settings are passed as well, so a preset changed with
+    # `dataclasses.replace(preset, train=...)` trains (and hashes) what it says.
+    return make_config(
+        preset.name,
+        algo=spec.algo,
+        experiment=spec.train_experiment,
+        seeds=spec.seeds,
+        epochs=spec.epochs,
+        device=device,
+        **dict(preset.train),
+    )
+
+
+# --- configuration hashing ---------------------------------------------------------
+
+_UNHASHED_FIELDS = frozenset({"device", "out_dir", "progress"})
+"""Config fields that change where or how visibly a run executes, not what it computes."""
+
+
+def config_dict(config: Any) -> dict[str, Any]:
+    """A JSON-ready dict of a (dataclass) training config."""
+    d = dataclasses.asdict(config) if dataclasses.is_dataclass(config) else dict(config)
+    return json.loads(json.dumps(d, sort_keys=True, default=str))
+
+
+def config_hash(config: Any) -> str:
+    """First 10 hex digits of the SHA-256 of the config, execution-only fields excluded."""
+    d = {k: v for k, v in config_dict(config).items() if k not in _UNHASHED_FIELDS}
+    blob = json.dumps(d, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(blob.encode()).hexdigest()[:10]
+
+
+def run_dir_name(spec: RunSpec, config: Any) -> str:
+    """`<experiment>__<algo>__<hash>`."""
+    return f"{spec.train_experiment}__{spec.algo}__{config_hash(config)}"

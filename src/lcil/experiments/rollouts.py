@@ -1,0 +1,83 @@
+"""# Rollouts of trained runs for Figs. 15–17: seed 0 driving from test starts, beside the expert"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from lcil.experiments.runner import RunRecord
+from lcil.policy import Policy
+from lcil.sim.rollout import rollout
+from lcil.train.data import Dataset
+from lcil.train.rundir import RunDir
+from lcil.world.expert import Expert
+
+
+def test_starts(dataset, split: str = "test") -> list[tuple[np.ndarray, str, str]]:
+    """(start state (4,), sentence, behaviour id) of every trajectory of a split.
+
+    A split stores its trajectories one after another, each with its own sentence, so a
+    trajectory starts wherever the sentence (or the behaviour) changes. For the ambiguous
+    behaviour, whose split is cut to the ambiguous area, this is where the car enters it.
+    """
+    s = dataset.splits[split]
+    sent = s.sentence.numpy()
+    beh = s.behavior.numpy()
+    first = np.flatnonzero(np.r_[True, (sent[1:] != sent[:-1]) | (beh[1:] != beh[:-1])])
+    states = s.states.numpy()
+    return [(states[i].copy(), dataset.sentences[sent[i]], dataset.behaviors[beh[i]]) for i in first]
+
+
+@dataclass
+class RolloutSet:
+    """Rollouts of one policy on one behaviour from a few test starts, one instruction."""
+
+    algo: str
+    """Algorithm id."""
+    behavior: str
+    """Behaviour id driven."""
+    sentence: str
+    """Instruction given (CIL: the behaviour id)."""
+    paths: list[np.ndarray]
+    """Per car, (T, 4) states."""
+    outcomes: list[str]
+    """Per car outcome."""
+    expert: list[np.ndarray]
+    """The expert's paths from the same starts."""
+
+
+def _rollout_policy(run_dir: Path, algo: str, behavior: str, starts: np.ndarray, sentence: str,
+                    max_steps: int | None) -> tuple[list[np.ndarray], list[str]]:
+    policy = Policy.load(run_dir, seed=0)
+    cue = behavior if algo == "cil" else sentence
+    act_rows = policy.instructed([cue])  # the instruction is encoded once, not at every step
+
+    def act(states):
+        return act_rows(states, np.zeros(len(states), dtype=np.int64))
+
+    r = rollout(act, starts, behavior, max_steps=max_steps)
+    return list(r.states), list(r.outcome)
+
+
+def rollouts(rec: RunRecord, behaviors: Sequence[str], n_starts: int,
+             max_steps: int | None = None) -> list[RolloutSet]:
+    """Seed 0 of a run driving each of `behaviors` from its first `n_starts` test starts
+    (T, or the composite T of a composite-ambiguous run), cued by the first start's test
+    sentence."""
+    dataset = Dataset.load(RunDir(rec.dir).dataset)
+    starts = [s for split in ("test", "confusion_test") if split in dataset.splits
+              for s in test_starts(dataset, split)]
+    out = []
+    for b in behaviors:
+        mine = [s for s in starts if s[2] == b][:n_starts]
+        if not mine:
+            continue
+        xs = np.stack([s[0] for s in mine])
+        paths, outcomes = _rollout_policy(rec.dir, rec.spec.algo, b, xs, mine[0][1], max_steps)
+        ex = rollout(Expert(b).act, xs, b, max_steps=max_steps)
+        cue = b if rec.spec.algo == "cil" else mine[0][1]
+        out.append(RolloutSet(rec.spec.algo, b, cue, paths, outcomes, list(ex.states)))
+    return out

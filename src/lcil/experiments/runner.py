@@ -1,0 +1,125 @@
+"""# Training the grid: every run of `grid(preset)` under `OUT/runs/`, resuming
+
+A folder whose run is done (`RunDir.is_done`) is skipped; any other is handed to the
+trainer, which resumes from its last checkpoint. Several runs can train at once in
+worker processes (`jobs`), longest first (`lcil.registry.Algorithm.cost`).
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from lcil.device import default_threads, torch_threads
+from lcil.experiments.grid import RunSpec, grid, run_dir_name, train_config
+from lcil.presets import Preset
+from lcil.registry import ALGORITHMS
+from lcil.train import train
+from lcil.train.rundir import RunDir
+
+
+@dataclass
+class RunRecord:
+    """One run of the grid after `run_grid`."""
+
+    spec: RunSpec
+    """What it is."""
+    config: Any
+    """Its full training config."""
+    dir: Path
+    """Its run folder."""
+    status: str
+    """"trained", "resumed" or "skipped (done)"."""
+
+
+TrainFn = Callable[[Any, Path], Any]
+
+
+def print_line(message: str) -> None:
+    """The default progress log of `run_grid` and `reproduce`."""
+    print(message, flush=True)  # progress lines must show up at once, also through a pipe
+
+
+def _cost(spec: RunSpec) -> float:
+    algo = ALGORITHMS.get(spec.algo)
+    return (algo.cost if algo is not None else 1.0) * spec.epochs * spec.seeds
+
+
+def _train_in_worker(config: Any, run_dir: Path, threads: int) -> Path:
+    """One run in a worker process (top level, so it pickles)."""
+    with torch_threads(threads):
+        train(config, run_dir, progress=False)
+    return run_dir
+
+
+def run_grid(
+    preset: Preset,
+    out_dir: str | Path,
+    device: str = "auto",
+    train_fn: TrainFn | None = None,
+    progress: bool | None = None,
+    log: Callable[[str], None] | None = print_line,
+    jobs: int = 1,
+    threads: int | None = None,
+) -> list[RunRecord]:
+    """Train every run of `grid(preset)` under `out_dir/runs/`, skipping finished ones.
+
+    `train_fn(config, run_dir)` defaults to `lcil.train.train`; a folder whose run is done
+    is not handed to it at all. `jobs` > 1 trains that many runs at once in worker
+    processes of `threads` torch threads each, longest first (only with the default
+    `train_fn`). Records come back in grid order.
+    """
+    root = Path(out_dir) / "runs"
+    records: list[RunRecord] = []
+    todo: list[RunRecord] = []
+    specs = grid(preset)
+    for spec in specs:
+        config = train_config(spec, preset, device)
+        run_dir = RunDir(root / run_dir_name(spec, config))
+        if run_dir.is_done:
+            status = "skipped (done)"
+        else:
+            status = "resumed" if run_dir.has_started else "trained"
+        rec = RunRecord(spec, config, run_dir.path, status)
+        records.append(rec)
+        if status != "skipped (done)":
+            todo.append(rec)
+    say = log or (lambda s: None)
+    n = len(todo)
+
+    def started(i: int, rec: RunRecord, queued: bool = False) -> None:
+        verb = "resuming" if rec.status == "resumed" else "training"
+        say(f"[{i}/{n}] {'queued for ' + verb if queued else verb} {rec.dir.name} "
+            f"({rec.spec.seeds} seeds, {rec.spec.epochs} epochs)")
+
+    if train_fn is not None or jobs <= 1 or n <= 1:
+        if train_fn is None:
+
+            def train_fn(config, run_dir):  # noqa: E306
+                return train(config, run_dir, progress=progress)
+
+        for i, rec in enumerate(todo, 1):
+            started(i, rec)
+            train_fn(rec.config, rec.dir)
+        return records
+
+    t = default_threads() if threads is None else max(1, int(threads))
+    order = sorted(todo, key=lambda r: -_cost(r.spec))
+    with ProcessPoolExecutor(max_workers=min(jobs, n), mp_context=mp.get_context("spawn")) as pool:
+        futures = {}
+        for i, rec in enumerate(order, 1):
+            started(i, rec, queued=True)
+            futures[pool.submit(_train_in_worker, rec.config, rec.dir, t)] = rec
+        finished = 0
+        for f in as_completed(futures):
+            if f.exception() is not None:
+                for g in futures:
+                    g.cancel()  # runs not yet started; the running ones end their epoch loop
+                raise f.exception()
+            finished += 1
+            say(f"finished {futures[f].dir.name} ({finished}/{n})")
+    return records

@@ -1,0 +1,120 @@
+"""# report.md: the Markdown of `lcil reproduce`
+
+`ReportData` holds everything the report shows, already computed (Table 8.1's cells, the
+findings, the figures' files, the preset's deviations, the runs, extra sections such as
+the closed-loop evaluation); `render_report` lays it out and `write_report` writes
+`report.md` atomically (`lcil.files`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from lcil.files import atomic_write_text
+from lcil.metrics.stats import Cell
+from lcil.report.findings import NOT_MEASURED, NOT_REPRODUCED, PARTLY, REPRODUCED, Finding
+from lcil.report.table import table_markdown, thesis_table_markdown
+
+
+@dataclass
+class ReportData:
+    """Everything `report.md` shows, already computed."""
+
+    preset: str
+    """Preset name."""
+    command: str
+    """The command line that produced the report."""
+    columns: Sequence[str]
+    """Table 8.1's column labels."""
+    algos: Sequence[str]
+    """Table 8.1's rows (algorithm ids)."""
+    marked: Mapping[str, Mapping[str, Cell]]
+    """column → algo → marked cell (`lcil.metrics.stats.mark_column`)."""
+    findings: Sequence[Finding]
+    """Chapter 8's claims, checked."""
+    figures: Sequence[tuple[str, str]]
+    """(file name beside report.md, caption)."""
+    deviations: Sequence[str]
+    """Every way the preset differs from the thesis."""
+    wall_seconds: float
+    """Wall time of this invocation of `lcil reproduce`."""
+    train_seconds: float
+    """Training time summed over every run's logged epochs (includes earlier invocations)."""
+    runs: Sequence[tuple[str, str]]
+    """(run folder, "trained" | "resumed" | "skipped (done)")."""
+    notes: Sequence[str] = ()
+    """Further remarks (how columns were read, what was shared, ...)."""
+    extra_sections: Sequence[tuple[str, str]] = ()
+    """(heading, Markdown body) appended after the findings (e.g. closed-loop tables)."""
+    machine: str = ""
+    """Where it ran."""
+
+
+def _duration(s: float) -> str:
+    m, sec = divmod(int(round(s)), 60)
+    h, m = divmod(m, 60)
+    return f"{h} h {m:02d} min {sec:02d} s" if h else f"{m} min {sec:02d} s"
+
+
+def render_report(data: ReportData) -> str:
+    """The Markdown text of report.md."""
+    out = [
+        "# Reproducing *Language-Conditional Imitation Learning*, chapter 8",
+        "",
+        f"Preset **{data.preset}**, produced by `{data.command}`"
+        + (f" on {data.machine}" if data.machine else "") + ".",
+        f"Wall time of this invocation: **{_duration(data.wall_seconds)}** "
+        f"({data.wall_seconds:.0f} s); training time logged by all runs: "
+        f"{_duration(data.train_seconds)} ({data.train_seconds:.0f} s).",
+        "",
+        "## Table 8.1: mean action MSE at the end of training",
+        "",
+        "Mean over seeds ± half-width of the 95% t-interval (§8.1: mean ± t₀.₉₇₅,ₙ₋₁·√(Var/n), "
+        "sample variance, n seeds). **Bold**: the lowest mean of the column. *: the method "
+        "differs from the column's best with Welch's two-sided t-test, p < 0.05.",
+        "",
+        table_markdown(data.marked, data.columns, data.algos),
+        "",
+        "The thesis's Table 8.1 (its asterisks; bold recomputed as the lowest mean):",
+        "",
+        thesis_table_markdown(data.columns, data.algos),
+        "",
+        "## Findings of chapter 8",
+        "",
+    ]
+    counts = {k: sum(f.status == k for f in data.findings) for k in (REPRODUCED, PARTLY, NOT_REPRODUCED, NOT_MEASURED)}
+    out.append(f"Summary, {len(data.findings)} findings: "
+               + ", ".join(f"{v} {k}" for k, v in counts.items() if v) + ".")
+    out.append("")
+    for i, f in enumerate(data.findings, 1):
+        out += [
+            f"### {i}. {f.title}: **{f.status}**",
+            "",
+            f"- Thesis: {f.thesis}",
+            f"- Test: {f.test}",
+            f"- Ours: {f.evidence}",
+            "",
+        ]
+    for heading, body in data.extra_sections:
+        out += [f"## {heading}", "", body.rstrip(), ""]
+    out += ["## Figures", ""]
+    for name, caption in data.figures:
+        out += [f"**{caption}**", "", f"![{caption}]({name})", ""]
+    out += ["## This preset against the thesis", ""]
+    out += [f"- {d}" for d in data.deviations] or ["- none: this is the thesis's setting."]
+    out.append("")
+    if data.notes:
+        out += ["## Notes", ""] + [f"- {n}" for n in data.notes] + [""]
+    out += ["## Runs", "", "| run folder | this invocation |", "|---|---|"]
+    out += [f"| `{name}` | {status} |" for name, status in data.runs]
+    out.append("")
+    return "\n".join(out)
+
+
+def write_report(out_dir: Path, data: ReportData) -> Path:
+    """Write `out_dir/report.md` atomically; returns its path."""
+    path = Path(out_dir) / "report.md"
+    atomic_write_text(path, render_report(data))
+    return path

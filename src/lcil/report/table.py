@@ -1,0 +1,84 @@
+"""# Table 8.1: ours (mean ± 95% half-width, best bold, * for Welch p < 0.05) and the thesis's
+
+`table_markdown` renders the cells `lcil.metrics.stats.mark_column` computed;
+`thesis_table_markdown` prints the thesis's own Table 8.1 beside it. Row labels come from
+`lcil.registry`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+
+from lcil.metrics.stats import Cell
+from lcil.registry import ALGORITHMS
+
+THESIS_TABLE_81: Mapping[str, Mapping[str, str]] = {
+    # Thesis Table 8.1 as printed (mean action MSE at the end of training; * = differs
+    # significantly from the column's lowest mean). Columns as in `lcil.registry.COLUMNS`.
+    "bc": {"Multi": "0.062*", "Comp": "0.014*", "Amb": "0.028"},
+    "cil": {"Multi": "0.021", "Comp": "0.008", "Amb": "1.064*"},
+    "elcil": {"Multi": "0.017", "Multi LG": "0.022", "Comp": "0.016*", "Comp LG": "0.075*",
+              "Amb": "0.101*", "Amb LG": "0.116*"},
+    "lcil": {"Multi": "0.029*", "Multi LG": "0.032*", "Comp": "0.015*", "Comp LG": "0.098*",
+             "Amb": "0.057*", "Amb LG": "0.069*"},
+    "elcil-f": {"Comp": "0.014*", "Comp LG": "0.056", "Amb": "0.034", "Amb LG": "0.034"},
+    "lcil-f": {"Comp": "0.015*", "Comp LG": "0.033", "Amb": "0.033", "Amb LG": "0.038"},
+}
+
+
+def _thesis_value(algo: str, col: str) -> float | None:
+    s = THESIS_TABLE_81.get(algo, {}).get(col)
+    return None if s is None else float(s.rstrip("*"))
+
+
+def thesis_table_markdown(columns: Sequence[str], algos: Sequence[str]) -> str:
+    """The thesis's Table 8.1 with its lowest mean per column in bold."""
+    best = {}
+    for c in columns:
+        vals = {a: _thesis_value(a, c) for a in algos if _thesis_value(a, c) is not None}
+        best[c] = min(vals, key=vals.get) if vals else None
+    rows = ["| thesis | " + " | ".join(columns) + " |", "|---" * (len(columns) + 1) + "|"]
+    for a in algos:
+        cells = []
+        for c in columns:
+            s = THESIS_TABLE_81.get(a, {}).get(c)
+            if s is None:
+                cells.append("–")
+            else:
+                cells.append(f"**{s}**" if best[c] == a else s)
+        rows.append(f"| {ALGORITHMS[a].label} | " + " | ".join(cells) + " |")
+    return "\n".join(rows)
+
+
+def fmt_value(x: float) -> str:
+    """A mean or half-width as the tables print it: 3 decimals, 2 significant digits below 0.01."""
+    if not np.isfinite(x):
+        return "nan"
+    if x == 0.0:
+        return "0"
+    if abs(x) >= 0.01:
+        return f"{x:.3f}"
+    return f"{x:.2g}"
+
+
+def table_markdown(marked: Mapping[str, Mapping[str, Cell]], columns: Sequence[str],
+                   algos: Sequence[str]) -> str:
+    """Our Table 8.1: mean ± 95% half-width; lowest mean bold; * where Welch p < 0.05
+    against it. `marked[column][algo]` comes from `lcil.metrics.stats.mark_column`."""
+    rows = ["| ours | " + " | ".join(columns) + " |", "|---" * (len(columns) + 1) + "|"]
+    for a in algos:
+        cells = []
+        for c in columns:
+            cell = marked.get(c, {}).get(a)
+            if cell is None:
+                cells.append("–")
+                continue
+            m = fmt_value(cell.mean)
+            m = f"**{m}**" if cell.best else m
+            star = "*" if cell.significant else ""
+            hw = "" if not np.isfinite(cell.half_width) else f" ± {fmt_value(cell.half_width)}"
+            cells.append(f"{m}{star}{hw}")
+        rows.append(f"| {ALGORITHMS[a].label} | " + " | ".join(cells) + " |")
+    return "\n".join(rows)
