@@ -1,6 +1,14 @@
 """Evaluation: closed-loop episodes of trained policies, judged by the verifier.
 
-Kept import-light (no torch here): import the submodule you need, e.g.
+| module | what |
+|---|---|
+| `verifier` | judges a whole trajectory: route completed, on the road, in time, branches taken |
+| `closed_loop` | `closed_loop(policy, behavior, n, seed)`: batched episodes, verified |
+| `suite` | every behaviour of a run, with new-word and instruction-swap episodes (`evaluate_run`) |
+| `rates` | the numbers of a suite: rates with intervals, outcome and manoeuvre counts, sensitivity |
+
+It computes, renders nothing (`lcil.report.closed_loop`) and trains nothing. Kept
+import-light (no torch here): import the submodule you need, e.g.
 `from lcil.evaluate.verifier import verify`.
 """
 
