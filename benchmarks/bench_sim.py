@@ -76,13 +76,12 @@ def bench_rollout_step(n_cars: int, repeats: int) -> dict:
     from lcil.sim.dynamics import step
     from lcil.sim.mapfile import load_map
     from lcil.sim.rollout import rollout
-    from lcil.sim.route import ReferencePath
 
     roadmap = load_map()
     b = get_behavior("multi/left_at_krucza")
-    path = ReferencePath.for_behavior(b, roadmap)
+    path = b.path(roadmap)
     starts = sample_starts(b, n_cars, np.random.default_rng(0))
-    ro = rollout(Expert(b, roadmap).act, starts, b, roadmap=roadmap)
+    ro = rollout(Expert(b, roadmap).act, starts, path)
     T = min(len(s) for s in ro.states)  # steps every car ran; all cars active throughout
     S = np.stack([s[:T] for s in ro.states], axis=1)  # (T, N, 4)
     A = np.stack([a[:T] for a in ro.actions], axis=1)  # (T, N, 2)

@@ -3,6 +3,7 @@
 import copy
 import tomllib
 
+import numpy as np
 import pytest
 
 import lcil
@@ -16,6 +17,7 @@ from lcil.world.behaviors import (
     load_behaviors,
 )
 from lcil.sim.mapfile import MapFileError, load_map, shipped_path
+from lcil.sim.route import ReferencePath
 
 IDS = [
     "multi/straight_to_roundabout",
@@ -124,3 +126,17 @@ def test_load_behaviors_from_a_file(tmp_path):
     p.write_text(text.replace('route = ["alley_east:W", "krucza_centre:N"]', 'route = ["alley_east:W", "krucza_centre"]'))
     with pytest.raises(MapFileError, match=r"mine\.toml: behavior\[1\]\.route\[1\]"):
         load_behaviors(p)
+
+
+def test_path_is_the_routes_reference_path_cached():
+    b = BEHAVIORS["multi/left_at_krucza"]
+    p = b.path()
+    assert isinstance(p, ReferencePath) and p.lanes == b.route
+    assert b.path() is p and b.path(load_map()) is p  # built once per behaviour and map
+    assert p is ReferencePath.for_route(b.route)
+    other = load_map(shipped_path("warsaw.toml"))  # the same file, another map object
+    q = b.path(other)
+    assert q is not p and q.roadmap is other and b.path(other) is q
+    np.testing.assert_array_equal(q.points, p.points)
+    mine = Behavior("multi/mine", "multi", "mine", b.route)  # a user's behaviour needs no registration
+    assert mine.path() is p

@@ -1,24 +1,18 @@
-"""The expert, its demonstrations and `lcil world` (lcil.world.expert)."""
+"""The expert, its demonstrations and `lcil world` (lcil.world.expert, .starts, .demonstrations, .overlap)."""
 
 import numpy as np
 import pytest
 from typer.testing import CliRunner
 
+import lcil.expert
+
 from lcil.world.behaviors import BEHAVIORS, UnknownBehaviorError
 from lcil.cli import app
-from lcil.world.expert import (
-    Expert,
-    ExpertConfig,
-    ExpertFailure,
-    Trajectory,
-    approach_overlap,
-    demonstrate,
-    load_demonstrations,
-    sample_starts,
-    save_demonstrations,
-)
+from lcil.world.demonstrations import load_demonstrations, save_demonstrations
+from lcil.world.expert import Expert, ExpertConfig, ExpertFailure, Trajectory, demonstrate
+from lcil.world.overlap import approach_overlap
+from lcil.world.starts import behavior_rng, sample_starts
 from lcil.sim.mapfile import load_map
-from lcil.sim.route import ReferencePath
 
 IDS = list(BEHAVIORS)
 SEEDS = (0, 1, 2)
@@ -40,7 +34,7 @@ def test_every_start_succeeds(demos, bid, seed):
     assert len(trajs) == 100
     assert all(t.success and t.behavior == bid for t in trajs)
     roadmap = load_map()
-    path = ReferencePath.for_behavior(bid)
+    path = BEHAVIORS[bid].path()
     states = np.concatenate([t.states for t in trajs])
     assert roadmap.on_road(states[:, :2]).all()
     for t in trajs:  # the last recorded state is one step short of the route's end
@@ -81,8 +75,8 @@ def test_same_seed_same_trajectories_bit_for_bit(demos):
 
 def test_starts_follow_the_thesis_distribution():
     bid = "composite/second_right"
-    starts = sample_starts(bid, 4000, np.random.default_rng(3))
-    path = ReferencePath.for_behavior(bid)
+    starts = sample_starts(BEHAVIORS[bid], 4000, np.random.default_rng(3))
+    path = BEHAVIORS[bid].path()
     s, lat, h = path.project(starts[:, :2].astype(np.float64))
     assert starts.dtype == np.float32 and np.all(starts[:, 3] == 0.0)
     np.testing.assert_allclose(lat, np.round(lat), atol=1e-3)  # integer pixels
@@ -90,6 +84,19 @@ def test_starts_follow_the_thesis_distribution():
     assert set(np.round(lat).astype(int)) == set(range(-20, 21))
     assert set(np.round(s).astype(int)) == set(range(0, 151))
     np.testing.assert_allclose(starts[:, 2], h, atol=1e-6)  # along the lane
+
+
+def test_starts_take_a_behavior_and_the_old_names_still_work():
+    b = BEHAVIORS["multi/uturn_at_krucza"]
+    with pytest.raises(TypeError, match="get_behavior"):
+        sample_starts(b.id, 3, np.random.default_rng(0))
+    with pytest.raises(TypeError, match="get_behavior"):
+        behavior_rng(b.id, 0)
+    assert lcil.expert.sample_starts is sample_starts and lcil.expert.behavior_rng is behavior_rng
+    assert lcil.expert.demonstrate is demonstrate
+    # demonstrate's starts are sample_starts on behavior_rng's stream
+    first = np.stack([t.states[0] for t in demonstrate(b, 5, 4)])
+    np.testing.assert_array_equal(first, sample_starts(b, 5, behavior_rng(b, 4)))
 
 
 def test_expert_is_a_pure_vectorised_function_of_the_state():

@@ -83,7 +83,7 @@ def world(
     seed: int = typer.Option(0, help="Seed of the starts; the same seed gives the same files."),
 ) -> None:
     """Generate the thesis's demonstration set (9 behaviours × n) and draw the map with the expert's routes."""
-    from lcil.world.expert import write_world
+    from lcil.world.demonstrations import write_world  # lazily, like every command: `lcil --help` stays fast
 
     write_world(out, n=n, seed=seed, log=typer.echo)
 

@@ -146,6 +146,7 @@ def collect(policy, dataset, n_episodes: int, seed: int, round_index: int, strid
 
     from lcil.train.data import SampleSet
     from lcil.evaluate.closed_loop import closed_loop, policy_conditioning
+    from lcil.world.behaviors import get_behavior
     from lcil.world.expert import Expert, sample_starts
     from lcil.sim.dynamics import wrap_angle
 
@@ -158,7 +159,7 @@ def collect(policy, dataset, n_episodes: int, seed: int, round_index: int, strid
         ep_rows = rows[np.arange(n_episodes) % len(rows)]
         told = [bid] * n_episodes if cond == "behavior" else [dataset.sentences[r] for r in ep_rows]
         rng = np.random.default_rng([int(seed), int(round_index), zlib.crc32(bid.encode()), _DAGGER_STREAM])
-        starts = sample_starts(bid, n_episodes, rng)
+        starts = sample_starts(get_behavior(bid), n_episodes, rng)
         res = closed_loop(policy, bid, n_episodes, seed, sentences=told, starts=starts, keep_trajectories=True,
                           max_steps=max_steps)
         expert = Expert(bid)

@@ -680,6 +680,7 @@ def _rollout_policy(run_dir: Path, algo: str, behavior: str, starts: np.ndarray,
                     max_steps: int | None) -> tuple[list[np.ndarray], list[str]]:
     from lcil.policy import Policy
     from lcil.sim.rollout import rollout
+    from lcil.world.behaviors import get_behavior
 
     policy = Policy.load(run_dir, seed=0)
     cue = behavior if algo == "cil" else sentence
@@ -688,7 +689,7 @@ def _rollout_policy(run_dir: Path, algo: str, behavior: str, starts: np.ndarray,
     def act(states):
         return act_rows(states, np.zeros(len(states), dtype=np.int64))
 
-    r = rollout(act, starts, behavior, max_steps=max_steps)
+    r = rollout(act, starts, get_behavior(behavior).path(), max_steps=max_steps)
     return list(r.states), list(r.outcome)
 
 
@@ -711,7 +712,8 @@ def rollouts(rec: RunRecord, behaviors: Sequence[str], n_starts: int,
             continue
         xs = np.stack([s[0] for s in mine])
         paths, outcomes = _rollout_policy(rec.dir, rec.spec.algo, b, xs, mine[0][1], max_steps)
-        ex = rollout(Expert(b).act, xs, b, max_steps=max_steps)
+        expert = Expert(b)
+        ex = rollout(expert.act, xs, expert.path, max_steps=max_steps)
         cue = b if rec.spec.algo == "cil" else mine[0][1]
         out.append(RolloutSet(rec.spec.algo, b, cue, paths, outcomes, list(ex.states)))
     return out

@@ -1,4 +1,5 @@
-"""lcil/Warsaw-v0: Gymnasium conformance, determinism, expert success, rendering, NPCs, errors."""
+"""lcil/Warsaw-v0 (and every registered lcil env): Gymnasium conformance, determinism,
+expert success, the same outcomes as the batched rollout, rendering, NPCs, errors."""
 
 from __future__ import annotations
 
@@ -8,11 +9,15 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import lcil
-from lcil.world.behaviors import BEHAVIORS, UnknownBehaviorError
 from lcil.envs.warsaw import InvalidActionError, InvalidInstructionError, WarsawEnv
-from lcil.world.expert import Expert
 from lcil.sim.features import FeatureError, custom
+from lcil.sim.rollout import rollout
 from lcil.sim.traffic import NPCSpec
+from lcil.world.behaviors import BEHAVIORS, Behavior, UnknownBehaviorError
+from lcil.world.expert import Expert
+
+#: Every environment `import lcil` registers.
+LCIL_ENVS = sorted(env_id for env_id in gymnasium.registry if env_id.startswith("lcil/"))
 
 
 def _speed_heading(states, roadmap):
@@ -31,6 +36,22 @@ def test_check_env(features):
     check_env(env, skip_render_check=True)
     obs, _ = env.reset(seed=0)
     assert env.observation_space.contains(obs)
+
+
+def test_the_registry_holds_the_warsaw_env():
+    assert "lcil/Warsaw-v0" in LCIL_ENVS
+
+
+@pytest.mark.parametrize("env_id", LCIL_ENVS)
+def test_every_registered_env_conforms_and_is_deterministic(env_id):
+    check_env(gymnasium.make(env_id).unwrapped, skip_render_check=True)
+    rng = np.random.default_rng(2)
+    actions = np.clip(rng.normal([0.6, 0.0], [0.3, 0.3], (120, 2)), -1, 1).astype(np.float32)
+    first, text, info = _run(gymnasium.make(env_id), 5, actions)
+    again, text2, info2 = _run(gymnasium.make(env_id), 5, actions)
+    assert len(first) > 1
+    np.testing.assert_array_equal(first, again)
+    assert text == text2 and info == info2
 
 
 def test_check_env_with_rendering_and_traffic(monkeypatch):
@@ -90,8 +111,6 @@ def test_expert_reaches_success(bid):
 
 def test_env_episode_equals_batched_rollout():
     """The env and lcil.sim.rollout simulate the same car: same states, same ending step."""
-    from lcil.sim.rollout import rollout
-
     bid = "multi/roundabout_first_exit"
     env = WarsawEnv(behavior=bid)
     expert = Expert(BEHAVIORS[bid], env.roadmap)
@@ -103,11 +122,80 @@ def test_env_episode_equals_batched_rollout():
         if term or trunc:
             break
         states.append(env.car_state)
-    ro = rollout(expert.act, states[0][None], BEHAVIORS[bid], roadmap=env.roadmap)
+    ro = rollout(expert.act, states[0][None], BEHAVIORS[bid].path(env.roadmap))
     assert ro.outcome[0] == info["outcome"] == "success"
     np.testing.assert_array_equal(ro.states[0], np.array(states))
     np.testing.assert_array_equal(ro.final_states[0], env.car_state)
     assert ro.progress[0] == info["route_progress"]
+
+
+@pytest.mark.parametrize("bid", ["multi/right_at_krucza", "composite/second_right"])
+def test_env_and_batched_rollout_give_the_same_outcomes(bid):
+    """One outcome rule (lcil.sim.outcome): the same starts and actions end the same way in both.
+
+    Episodes of the env with four kinds of driving (the expert: success; the expert, then
+    full lock: off the road; standing still: timeout; noise), replayed action for action
+    in one batched rollout from the same starts.
+    """
+    env = WarsawEnv(behavior=bid)
+    expert = Expert(BEHAVIORS[bid], env.roadmap)
+    rng = np.random.default_rng(5)
+    starts, actions, outcomes, progress, finals = [], [], [], [], []
+    for episode in range(8):
+        kind = episode % 4
+        env.reset(seed=100 + episode)
+        starts.append(env.car_state)
+        taken = []
+        while True:
+            if kind == 0 or (kind == 1 and len(taken) < 40):
+                a = expert.act(env.car_state[None])[0]
+            elif kind == 1:
+                a = np.array([1.0, 1.0], np.float32)
+            elif kind == 2:
+                a = np.zeros(2, np.float32)
+            else:
+                a = np.clip(rng.normal([0.4, 0.0], [0.5, 0.6]), -1, 1).astype(np.float32)
+            taken.append(a)
+            _, _, term, trunc, info = env.step(a)
+            if term or trunc:
+                break
+        actions.append(np.array(taken, np.float32))
+        outcomes.append(info["outcome"])
+        progress.append(info["route_progress"])
+        finals.append(env.car_state)
+    assert {"success", "off_road", "timeout"} <= set(outcomes)
+
+    t = [0]
+
+    def replay(states, ids):
+        a = np.stack([actions[i][t[0]] for i in ids])
+        t[0] += 1
+        return a
+
+    ro = rollout(replay, np.stack(starts), BEHAVIORS[bid].path(env.roadmap), pass_ids=True)
+    assert ro.outcome == outcomes
+    assert ro.lengths.tolist() == [len(a) for a in actions]
+    assert ro.progress.tolist() == progress
+    np.testing.assert_array_equal(ro.final_states, np.stack(finals))
+    for i in range(len(actions)):
+        np.testing.assert_array_equal(ro.actions[i], actions[i])
+
+
+def test_reset_takes_an_id_or_a_behavior():
+    b = BEHAVIORS["composite/u_shape"]
+    env = WarsawEnv()
+    obs_id, info_id = env.reset(seed=4, options={"behavior": b.id})
+    assert env.behavior is b
+    obs_b, info_b = env.reset(seed=4, options={"behavior": b})
+    np.testing.assert_array_equal(obs_id["state"], obs_b["state"])
+    assert info_id == info_b and env.behavior is b and env.path is b.path(env.roadmap)
+    # An unregistered Behavior drives its own route, not the registered one of its id.
+    mine = Behavior(b.id, b.collection, "my own route", BEHAVIORS["multi/left_at_krucza"].route)
+    obs, info = WarsawEnv(behavior=mine).reset(seed=4)
+    assert obs["instruction"] == "my own route" and info["behavior"] == b.id
+    env2 = WarsawEnv(behavior=mine)
+    env2.reset(seed=4)
+    assert env2.path is BEHAVIORS["multi/left_at_krucza"].path(env2.roadmap)
 
 
 def test_single_car_arc_length_matches_windowed_projection():

@@ -75,7 +75,7 @@ SAME_START = [  # (driven, judged against): behaviours whose routes start on the
 def test_another_behaviours_expert_is_read_as_its_own_branch(driven, judged):
     a, b = get_behavior(driven), get_behavior(judged)
     starts = sample_starts(b, N, np.random.default_rng(1))
-    res = rollout(Expert(a).act, starts, b)  # judged against b's route; stops at b's limit
+    res = rollout(Expert(a).act, starts, b.path())  # judged against b's route; stops at b's limit
     out = verify(res, b)
     branch_a = {d.at: d.branch for d in a.decisions}
     for o in out:

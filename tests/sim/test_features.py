@@ -15,6 +15,7 @@ from lcil.sim.features import (
     make_features,
 )
 from lcil.sim.mapfile import load_map
+from lcil.world.behaviors import BEHAVIORS
 
 
 @pytest.fixture(scope="module")
@@ -24,10 +25,7 @@ def roadmap():
 
 def _lane_state(roadmap, heading_offset: float = 0.0) -> np.ndarray:
     """A car on the middle of a straight lane (the Alley westbound, east of Krucza)."""
-    from lcil.world.behaviors import get_behavior
-    from lcil.sim.route import ReferencePath
-
-    path = ReferencePath.for_behavior(get_behavior("multi/straight_to_roundabout"), roadmap)
+    path = BEHAVIORS["multi/straight_to_roundabout"].path(roadmap)
     x, y, th = path.pose_at(np.array([200.0]))[0]
     return np.array([[x, y, th + heading_offset, 7.0]], np.float32)
 

@@ -3,12 +3,14 @@
 import numpy as np
 import pytest
 
-from lcil.world.expert import Expert, sample_starts
 from lcil.sim.dynamics import step
 from lcil.sim.rollout import PolicyOutputError, default_max_steps, rollout
-from lcil.sim.route import ReferencePath
+from lcil.world.behaviors import BEHAVIORS
+from lcil.world.expert import Expert
+from lcil.world.starts import sample_starts
 
-B = "multi/left_at_krucza"
+B = BEHAVIORS["multi/left_at_krucza"]
+P = B.path()
 
 
 @pytest.fixture(scope="module")
@@ -24,7 +26,7 @@ def test_expert_rollout_records_what_the_policy_saw(starts):
         seen.append(s.copy())
         return expert.act(s)
 
-    r = rollout(act, starts, B)
+    r = rollout(act, starts, P)
     assert r.success.all() and r.outcome == ["success"] * 6
     assert np.all(r.progress == 1.0)
     for i in range(6):
@@ -52,7 +54,7 @@ def test_only_running_cars_are_passed_to_the_policy(starts):
             a[0] = (1.0, 1.0)
         return a
 
-    r = rollout(act, starts, B)
+    r = rollout(act, starts, P)
     assert r.outcome == ["off_road"] + ["success"] * 5
     assert r.progress[0] < 0.2 and np.all(r.progress[1:] == 1.0)
     assert sizes[0] == 6 and sizes.count(6) == len(r.states[0])
@@ -62,7 +64,7 @@ def test_only_running_cars_are_passed_to_the_policy(starts):
 
 def test_timeout():
     starts = sample_starts(B, 3, np.random.default_rng(1))
-    r = rollout(lambda s: np.zeros((len(s), 2)), starts, B, max_steps=25)
+    r = rollout(lambda s: np.zeros((len(s), 2)), starts, P, max_steps=25)
     assert r.outcome == ["timeout"] * 3 and not r.success.any()
     assert r.lengths.tolist() == [25, 25, 25]
     assert np.all(r.progress < 0.2)
@@ -70,19 +72,26 @@ def test_timeout():
 
 
 def test_default_max_steps_leaves_room_for_the_expert():
-    p = ReferencePath.for_behavior("composite/u_shape")
+    p = BEHAVIORS["composite/u_shape"].path()
     assert default_max_steps(p) > 1.5 * p.length / 5.0
 
 
 def test_bad_policy_outputs(starts):
     with pytest.raises(PolicyOutputError, match="shape"):
-        rollout(lambda s: np.zeros((len(s), 3)), starts, B)
+        rollout(lambda s: np.zeros((len(s), 3)), starts, P)
     with pytest.raises(PolicyOutputError, match="NaN"):
-        rollout(lambda s: np.full((len(s), 2), np.nan), starts, B)
+        rollout(lambda s: np.full((len(s), 2), np.nan), starts, P)
     with pytest.raises(ValueError, match="starts must have shape"):
-        rollout(lambda s: np.zeros((len(s), 2)), starts[:, :3], B)
+        rollout(lambda s: np.zeros((len(s), 2)), starts[:, :3], P)
 
 
 def test_no_cars():
-    r = rollout(lambda s: np.zeros((len(s), 2)), np.zeros((0, 4)), B)
+    r = rollout(lambda s: np.zeros((len(s), 2)), np.zeros((0, 4)), P)
     assert len(r) == 0 and r.success.shape == (0,)
+
+
+def test_rollout_drives_along_a_path_not_a_behaviour(starts):
+    """The simulator knows routes, not behaviours: ids and Behavior objects are resolved above it."""
+    for not_a_path in (B, B.id):
+        with pytest.raises(TypeError, match="ReferencePath"):
+            rollout(lambda s: np.zeros((len(s), 2)), starts, not_a_path)

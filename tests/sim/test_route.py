@@ -1,4 +1,4 @@
-"""Reference paths of the behaviours (lcil.sim.route)."""
+"""Reference paths of the behaviours' routes (lcil.sim.route, via Behavior.path)."""
 
 import numpy as np
 import pytest
@@ -18,7 +18,7 @@ def roadmap():
 
 @pytest.mark.parametrize("bid", IDS)
 def test_path_is_smooth_and_wide_enough(bid):
-    p = ReferencePath.for_behavior(bid)
+    p = BEHAVIORS[bid].path()
     assert p.points.shape == (len(p.s), 2) and p.headings.shape == p.s.shape
     gaps = np.hypot(*np.diff(p.points, axis=0).T)
     assert gaps.max() <= SPACING + 1e-9
@@ -31,7 +31,7 @@ def test_path_is_smooth_and_wide_enough(bid):
 
 @pytest.mark.parametrize("bid", IDS)
 def test_path_stays_well_inside_the_road(bid, roadmap):
-    p = ReferencePath.for_behavior(bid)
+    p = BEHAVIORS[bid].path()
     assert roadmap.on_road(p.points).all()
     inner = (p.s > 60.0) & (p.s < p.length - 60.0)  # away from the entry / exit edges
     angles = np.arange(32) * 2 * np.pi / 32
@@ -42,7 +42,7 @@ def test_path_stays_well_inside_the_road(bid, roadmap):
 @pytest.mark.parametrize("bid", IDS)
 def test_path_starts_at_entry_and_ends_at_exit(bid, roadmap):
     b = BEHAVIORS[bid]
-    p = ReferencePath.for_behavior(b)
+    p = b.path()
     first, last = roadmap.lane(b.route[0]), roadmap.lane(b.route[-1])
     np.testing.assert_allclose(p.points[0], first.start)
     assert p.headings[0] == pytest.approx(first.theta)
@@ -52,7 +52,7 @@ def test_path_starts_at_entry_and_ends_at_exit(bid, roadmap):
 
 
 def test_uturn_bulb_swings_into_the_junction_arms(roadmap):
-    p = ReferencePath.for_behavior("multi/uturn_at_krucza")
+    p = BEHAVIORS["multi/uturn_at_krucza"].path()
     c = np.array(roadmap.junctions["alley_krucza"].at)
     near = np.hypot(*(p.points - c).T) < 200
     box = roadmap.lane_width
@@ -65,7 +65,7 @@ def test_uturn_bulb_swings_into_the_junction_arms(roadmap):
 
 
 def test_roundabout_is_driven_counter_clockwise(roadmap):
-    p = ReferencePath.for_behavior("multi/roundabout_second_exit")
+    p = BEHAVIORS["multi/roundabout_second_exit"].path()
     c = np.array(roadmap.roundabout.centre)
     ring = np.isclose(p.curvature, 1.0 / roadmap.roundabout.lane_radius)
     assert np.allclose(np.hypot(*(p.points[ring] - c).T), roadmap.roundabout.lane_radius)
@@ -75,7 +75,7 @@ def test_roundabout_is_driven_counter_clockwise(roadmap):
 
 
 def test_project_on_and_off_the_path():
-    p = ReferencePath.for_behavior("composite/u_shape")
+    p = BEHAVIORS["composite/u_shape"].path()
     rng = np.random.default_rng(0)
     s = rng.uniform(1.0, p.length - 1.0, 500)
     lat = rng.uniform(-30.0, 30.0, 500)
@@ -92,13 +92,13 @@ def test_project_on_and_off_the_path():
 
 
 def test_lateral_offset_is_positive_to_the_left():
-    p = ReferencePath.for_behavior("multi/straight_to_roundabout")  # westbound: left is south (+y)
+    p = BEHAVIORS["multi/straight_to_roundabout"].path()  # westbound: left is south (+y)
     _, lat, h = p.project(np.array([[2000.0, 1960.0]]))
     assert lat[0] == pytest.approx(10.0) and h[0] == pytest.approx(-np.pi / 2)
 
 
 def test_progress_is_clamped_and_monotone():
-    p = ReferencePath.for_behavior("multi/left_at_krucza")
+    p = BEHAVIORS["multi/left_at_krucza"].path()
     prog = p.progress(p.points)
     assert prog[0] == 0.0 and prog[-1] == 1.0
     assert np.all(np.diff(prog) > 0)
@@ -110,15 +110,15 @@ def test_progress_is_clamped_and_monotone():
 
 
 def test_pose_at_heading_follows_the_path():
-    p = ReferencePath.for_behavior("multi/right_at_krucza")
+    p = BEHAVIORS["multi/right_at_krucza"].path()
     pose = p.pose_at(p.s)
     np.testing.assert_allclose(pose[:, :2], p.points, atol=1e-9)
     np.testing.assert_allclose(wrap_angle(pose[:, 2] - p.headings), 0.0, atol=1e-9)
 
 
 def test_paths_are_cached_per_map(roadmap):
-    assert ReferencePath.for_behavior("multi/right_at_krucza") is ReferencePath.for_behavior(
-        BEHAVIORS["multi/right_at_krucza"], roadmap)
+    b = BEHAVIORS["multi/right_at_krucza"]
+    assert b.path() is b.path(roadmap) is ReferencePath.for_route(b.route, roadmap)
 
 
 def test_bad_routes(roadmap):

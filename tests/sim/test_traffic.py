@@ -26,7 +26,7 @@ def path_for():
 
     def get(bid: str) -> ReferencePath:
         if bid not in cache:
-            cache[bid] = ReferencePath.for_behavior(get_behavior(bid), roadmap)
+            cache[bid] = get_behavior(bid).path(roadmap)
         return cache[bid]
 
     return get

@@ -1,4 +1,5 @@
-"""Gymnasium environments. `import lcil` registers them; the classes load on first use.
+"""Gymnasium environments. `import lcil` registers them (by entry-point string, so that
+importing lcil does not import them); importing this package loads them.
 
 | id | class |
 |---|---|
@@ -7,13 +8,6 @@
 
 from __future__ import annotations
 
-
-def __getattr__(name: str):
-    if name == "WarsawEnv":
-        from lcil.envs.warsaw import WarsawEnv
-
-        return WarsawEnv
-    raise AttributeError(f"module 'lcil.envs' has no attribute {name!r}")
-
+from lcil.envs.warsaw import WarsawEnv
 
 __all__ = ["WarsawEnv"]

@@ -41,11 +41,13 @@ on the step the car leaves the road or the map, and minus 10 on a collision with
 
 ## Starting State
 
-`lcil.world.expert.sample_starts` with the env's `np_random`: lateral offset uniform in
+`lcil.world.starts.sample_starts` with the env's `np_random`: lateral offset uniform in
 {-20, …, 20} px from the lane centre, longitudinal offset uniform in {0, …, 150} px from
 the route's entry edge, heading along the lane, speed 0.
 
 ## Episode End
+
+Decided by `lcil.sim.outcome.judge`, the rule the batched `lcil.sim.rollout` uses too:
 
 * Terminated: the route is completed (`info["success"]`), the car leaves the road or the
   map, or it collides with an NPC car (`info["collision"]`).
@@ -75,8 +77,9 @@ or "timeout").
 * `roadmap`: None (the shipped Warsaw map), a map file path or a `RoadMap`.
 * `frame_width`: rendered frame width (px, default 960).
 
-`reset(seed=None, options={"behavior": id, "instruction": str})`: an unknown behaviour id
-raises `lcil.world.behaviors.UnknownBehaviorError` listing the valid ids.
+`reset(seed=None, options={"behavior": id or Behavior, "instruction": str})`: the behaviour
+is resolved once, here (an unknown id raises `lcil.world.behaviors.UnknownBehaviorError`
+listing the valid ids); the episode then holds the `Behavior` object.
 """
 
 from __future__ import annotations
@@ -90,15 +93,17 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from lcil.world.behaviors import BEHAVIORS, Behavior, get_behavior
-from lcil.world.expert import sample_starts
 from lcil.sim.dynamics import step as dynamics_step
 from lcil.sim.features import FeatureError, FeatureFunction, make_features
 from lcil.sim.mapfile import load_map
+from lcil.sim.outcome import OUTCOMES, RUNNING, SUCCESS, TIMEOUT, judge
 from lcil.sim.road import RoadMap
 from lcil.sim.rollout import default_max_steps
 from lcil.sim.route import ReferencePath
 from lcil.sim.traffic import Traffic, TrafficSpec, parse_traffic, random_specs
+from lcil.sim.view import HumanWindow, MapView
+from lcil.world.behaviors import BEHAVIORS, Behavior, get_behavior
+from lcil.world.starts import sample_starts
 
 #: Reward scale: a completed route earns ≈ PROGRESS_REWARD.
 PROGRESS_REWARD = 100.0
@@ -125,7 +130,7 @@ class WarsawEnv(gym.Env):
         self,
         render_mode: Optional[str] = None,
         features: Union[str, FeatureFunction, Callable] = "pose",
-        behavior: Optional[str] = None,
+        behavior: Union[None, str, Behavior] = None,
         max_steps: Optional[int] = None,
         traffic: TrafficSpec = None,
         instruction_sampler: Optional[Callable[[Behavior, np.random.Generator], str]] = None,
@@ -140,7 +145,7 @@ class WarsawEnv(gym.Env):
         self.render_mode = render_mode
         self.roadmap = roadmap if isinstance(roadmap, RoadMap) else load_map(roadmap)
         self.features = make_features(features)
-        self.default_behavior = None if behavior is None else get_behavior(behavior).id
+        self.default_behavior = None if behavior is None else get_behavior(behavior)
         self.max_steps = None if max_steps is None else int(max_steps)
         self._traffic_spec = parse_traffic(traffic)
         if not isinstance(self._traffic_spec, int):
@@ -162,7 +167,7 @@ class WarsawEnv(gym.Env):
         self._charset_set = frozenset(self.charset)
         self._max_len = int(max_instruction_length)
 
-        self._paths: dict[str, ReferencePath] = {}  # per behaviour id, built once
+        self._paths: dict[str, ReferencePath] = {}  # per behaviour id, built once (NPCs look paths up by id)
         self._path: Optional[ReferencePath] = None  # this episode's route
         self._length = 1.0  # px, this episode's route length
         self._view = None
@@ -188,7 +193,7 @@ class WarsawEnv(gym.Env):
         """The reference path of a behaviour on this env's map (cached)."""
         p = self._paths.get(behavior_id)
         if p is None:
-            p = self._paths[behavior_id] = ReferencePath.for_behavior(get_behavior(behavior_id), self.roadmap)
+            p = self._paths[behavior_id] = get_behavior(behavior_id).path(self.roadmap)
         return p
 
     @property
@@ -199,7 +204,7 @@ class WarsawEnv(gym.Env):
     @property
     def path(self) -> Optional[ReferencePath]:
         """The current episode's reference path."""
-        return None if self.behavior is None else self.path_for(self.behavior.id)
+        return None if self.behavior is None else self._path
 
     def _check_instruction(self, text: Any) -> str:
         if not isinstance(text, str):
@@ -232,12 +237,12 @@ class WarsawEnv(gym.Env):
         if unknown:
             raise ValueError(f"reset: unknown option(s) {unknown}; valid options: {list(_OPTION_KEYS)}")
         rng = self.np_random
-        bid = options.get("behavior") or self.default_behavior
-        if bid is None:
+        chosen = options.get("behavior") or self.default_behavior
+        if chosen is None:
             ids = list(BEHAVIORS)
-            bid = ids[int(rng.integers(len(ids)))]
-        behavior = get_behavior(bid)
-        path = self.path_for(behavior.id)
+            chosen = ids[int(rng.integers(len(ids)))]
+        behavior = get_behavior(chosen)  # the boundary: an id is resolved here, once
+        path = behavior.path(self.roadmap)
 
         self._s32 = np.asarray(sample_starts(behavior, 1, rng), dtype=np.float32).reshape(1, 4).copy()
         self._s = self._s32.astype(np.float64)
@@ -298,15 +303,15 @@ class WarsawEnv(gym.Env):
         self._t += 1
         xy = s[:, :2]
         # on_road is False off the map too.
-        on_road = bool(self.roadmap.on_road(xy)[0])
+        on_road = self.roadmap.on_road(xy)
         # Windowed projection around the last arc length (as in lcil.sim.rollout): cheaper
         # than a global one, and it cannot jump to a part of the route that passes nearby.
         arc = self._arc = self._path.arc_length_near(float(s[0, 0]), float(s[0, 1]), self._arc)
         progress = min(max(arc / self._length, 0.0), 1.0)
         collision = self._traffic.collides(xy[0], self._t)
-        # Same order as lcil.sim.rollout: completing the route wins over being off the road.
-        success = not collision and arc >= self._length - 1e-9
-        off_road = not success and not on_road
+        verdict = judge(arc, self._length, on_road, self._t, self._limit, collision)
+        code = int(verdict.code[0])
+        off_road = bool(verdict.off_road[0])
 
         reward = PROGRESS_REWARD * (progress - self._progress)
         if off_road:
@@ -314,25 +319,15 @@ class WarsawEnv(gym.Env):
         if collision:
             reward -= FAILURE_PENALTY
         self._progress = progress
-        terminated = success or off_road or collision
-        truncated = not terminated and self._t >= self._limit
-        if collision:
-            outcome = "collision"
-        elif success:
-            outcome = "success"
-        elif off_road:
-            outcome = "off_road"
-        elif truncated:
-            outcome = "timeout"
-        else:
-            outcome = None
+        truncated = code == TIMEOUT
+        terminated = code != RUNNING and not truncated
         info = {
             "behavior": self.behavior.id,
             "route_progress": progress,
-            "on_road": on_road,
-            "success": bool(success),
+            "on_road": bool(on_road[0]),
+            "success": code == SUCCESS,
             "collision": collision,
-            "outcome": outcome,
+            "outcome": None if code == RUNNING else OUTCOMES[code],
         }
         if self.render_mode == "human":
             self.render()
@@ -343,17 +338,13 @@ class WarsawEnv(gym.Env):
             gym.logger.warn('WarsawEnv.render: no render_mode set; use render_mode="rgb_array" or "human"')
             return None
         if self._view is None:
-            from lcil.sim.view import MapView
-
             self._view = MapView(self.roadmap, self.frame_width)
             if self.behavior is not None:
-                self._view.set_route(self.path_for(self.behavior.id).points)
+                self._view.set_route(self._path.points)
         frame = self._view.render(ego=self._s[0], npcs=self._traffic.at(self._t))
         if self.render_mode == "rgb_array":
             return frame
         if self._window is None:
-            from lcil.sim.view import HumanWindow
-
             self._window = HumanWindow("lcil/Warsaw-v0", self.metadata["render_fps"])
         self._window.show(frame)
         return None

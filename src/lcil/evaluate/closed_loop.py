@@ -263,8 +263,8 @@ def closed_loop(
     verifier = Verifier(b, roadmap, config)
     limit = verifier.time_limit if max_steps is None else int(max_steps)
     with _one_torch_thread():
-        res = rollout(_act_fn(policy, instructions, n, all_seeds), np.tile(starts, (rows, 1)), b,
-                      max_steps=limit, roadmap=verifier.roadmap, pass_ids=True)
+        res = rollout(_act_fn(policy, instructions, n, all_seeds), np.tile(starts, (rows, 1)), verifier.path,
+                      max_steps=limit, pass_ids=True)
     verdicts = verifier.verify(res)
     outcomes = [verdicts[r * n : (r + 1) * n] for r in range(rows)]
     trajectories = [res.states[r * n : (r + 1) * n] for r in range(rows)] if keep_trajectories else None

@@ -71,7 +71,6 @@ import numpy as np
 from lcil.world.behaviors import Behavior, get_behavior
 from lcil.sim.road import RoadMap
 from lcil.sim.rollout import Rollout, default_max_steps
-from lcil.sim.route import ReferencePath
 
 FAILURE_KINDS: tuple[str, ...] = ("off_road", "wrong_branch", "stalled", "timeout")
 """The failure kinds, in the order tables print them."""
@@ -178,7 +177,7 @@ class Verifier:
     def __init__(self, behavior: Behavior | str, roadmap: RoadMap | None = None,
                  config: VerifierConfig = VerifierConfig()) -> None:
         self.behavior = get_behavior(behavior)
-        self.path = ReferencePath.for_behavior(self.behavior, roadmap)
+        self.path = self.behavior.path(roadmap)
         self.roadmap = self.path.roadmap
         self.config = config
         self.time_limit = default_max_steps(self.path)

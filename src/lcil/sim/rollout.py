@@ -1,12 +1,13 @@
 """Batched closed-loop rollouts: N cars, one policy call per step, until each car is done.
 
-`rollout(act, starts, behavior)` drives every car with `lcil.sim.dynamics.step`. At each
-step, `act` receives the states of the cars still running, as a (B, 4) float32 array, and
-returns their (B, 2) actions. After the step, a car
+`rollout(act, starts, path)` drives every car along a `ReferencePath` (a behaviour's:
+`Behavior.path()`) with `lcil.sim.dynamics.step`. At each step, `act` receives the states
+of the cars still running, as a (B, 4) float32 array, and returns their (B, 2) actions.
+After the step, `lcil.sim.outcome.judge` (the rule the env shares) decides for each car:
 
-* succeeds when it has completed its route (progress 1: it passed the path's end),
-* fails `"off_road"` when it is off the road (or off the map),
-* times out at `max_steps` (default: `default_max_steps(path)`).
+* it succeeds when it has completed its route (progress 1: it passed the path's end),
+* it fails `"off_road"` when it is off the road (or off the map),
+* it times out at `max_steps` (default: `default_max_steps(path)`).
 
 The returned `Rollout` holds, per car, the states it was in *before* each action (T_i, 4)
 and the actions (T_i, 2), both float32: exactly what `act` saw and returned, so a rollout
@@ -26,12 +27,10 @@ from typing import Callable, Optional
 import numpy as np
 
 from lcil.sim.dynamics import step as dynamics_step
-from lcil.sim.road import RoadMap
+from lcil.sim.outcome import OUTCOMES, TIMEOUT, judge
 from lcil.sim.route import ReferencePath
 
 Policy = Callable[[np.ndarray], np.ndarray]
-#: Outcomes of a car in a rollout.
-OUTCOMES = ("success", "off_road", "timeout")
 
 
 class PolicyOutputError(ValueError):
@@ -75,18 +74,18 @@ def default_max_steps(path: ReferencePath) -> int:
 def rollout(
     act: Policy,
     starts: np.ndarray,
-    behavior,
+    path: ReferencePath,
     max_steps: Optional[int] = None,
-    roadmap: Optional[RoadMap] = None,
     pass_ids: bool = False,
 ) -> Rollout:
-    """Drive N cars from `starts` (N, 4) along `behavior`'s route with `act`; see the module docstring.
+    """Drive N cars from `starts` (N, 4) along `path` (on its map) with `act`; see the module docstring.
 
     With `pass_ids=True`, `act(states, ids)` also receives the (B,) int64 indices into
     `starts` of the running cars, for policies that differ per car (one instruction or one
     seed per car; `lcil.evaluate.closed_loop`).
     """
-    path = ReferencePath.for_behavior(behavior, roadmap)
+    if not isinstance(path, ReferencePath):
+        raise TypeError(f"rollout drives along a ReferencePath (e.g. Behavior.path()), got {type(path).__name__}")
     roadmap = path.roadmap
     starts = np.asarray(starts, dtype=np.float64)
     if starts.ndim != 2 or starts.shape[1] != 4:
@@ -97,7 +96,6 @@ def rollout(
     limit = default_max_steps(path) if max_steps is None else int(max_steps)
     if limit < 1:
         raise ValueError(f"max_steps must be >= 1, got {max_steps}")
-    end_s = path.length - 1e-9
 
     state = starts.copy()
     ids = np.arange(n)
@@ -105,7 +103,7 @@ def rollout(
     rec_s: list[np.ndarray] = []
     rec_a: list[np.ndarray] = []
     rec_id: list[np.ndarray] = []
-    outcome = np.full(n, 2, dtype=np.int8)  # index into OUTCOMES; timeout unless ended
+    outcome = np.full(n, TIMEOUT, dtype=np.int8)  # index into OUTCOMES; timeout unless ended
     progress = np.zeros(n)
     final = starts.astype(np.float32)
     for t in range(limit):
@@ -123,14 +121,11 @@ def rollout(
         rec_id.append(ids)
         state = dynamics_step(state, a.astype(np.float64))
         s_now, _, _ = path.project(state[:, :2], near_s=s_prev)
-        done_ok = s_now >= end_s
-        off = ~done_ok & ~roadmap.on_road(state[:, :2])
-        ended = done_ok | off
-        if t == limit - 1:
-            ended[:] = True
+        verdict = judge(s_now, path.length, roadmap.on_road(state[:, :2]), t + 1, limit)
+        ended = verdict.ended
         if ended.any():
             e_ids = ids[ended]
-            outcome[e_ids] = np.where(done_ok[ended], 0, np.where(off[ended], 1, 2))
+            outcome[e_ids] = verdict.code[ended]
             progress[e_ids] = np.clip(s_now[ended] / path.length, 0.0, 1.0)
             final[e_ids] = state[ended].astype(np.float32)
             keep = ~ended

@@ -1,7 +1,7 @@
-"""Reference paths: the line a behaviour's route asks the car to drive.
+"""Reference paths: the line a route asks the car to drive.
 
-`ReferencePath.for_behavior(b)` turns a route (an ordered list of directed lanes) into a
-smooth path of straight lines and circular arcs, sampled every `SPACING` px:
+`ReferencePath.for_route(lanes, roadmap)` turns a route (an ordered list of directed lane
+ids) into a smooth path of straight lines and circular arcs, sampled every `SPACING` px:
 
 * along a lane, its centre line;
 * straight through a junction, the lane's line across the box;
@@ -28,15 +28,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Optional, Union
+from typing import Optional, Union
 
 import numpy as np
 
 from lcil.sim.dynamics import wrap_angle
+from lcil.sim.mapfile import load_map
 from lcil.sim.road import Lane, RoadMap
-
-if TYPE_CHECKING:  # pragma: no cover
-    from lcil.world.behaviors import Behavior
 
 #: Distance between the path's samples (px).
 SPACING = 2.0
@@ -191,7 +189,7 @@ def connector(roadmap: RoadMap, a: Lane, b: Lane) -> list:
 
 
 class ReferencePath:
-    """A behaviour's path, sampled every `SPACING` px (see the module docstring).
+    """A route's path, sampled every `SPACING` px (see the module docstring).
 
     Attributes: `points` (M, 2) px, `headings` (M,) rad (dynamics convention), `s` (M,)
     arc length px, `curvature` (M,) 1/px (> 0 turning left), `length` px, `lanes` (the
@@ -287,10 +285,11 @@ class ReferencePath:
 
     @classmethod
     def for_route(cls, lanes: tuple[str, ...], roadmap: Optional[RoadMap] = None) -> "ReferencePath":
-        """Path along a route given as directed lane ids (cached per map)."""
-        if roadmap is None:
-            from lcil.sim.mapfile import load_map
+        """Path along a route given as directed lane ids, on `roadmap` (None: the shipped map).
 
+        Cached per map: the same route on the same map is the same object.
+        """
+        if roadmap is None:
             roadmap = load_map()
         lanes = tuple(lanes)
         cache = roadmap.path_cache()
@@ -331,15 +330,6 @@ class ReferencePath:
         path = cls(pieces, lanes, roadmap, tuple(nodes))
         cache[lanes] = path
         return path
-
-    @classmethod
-    def for_behavior(cls, behavior: Union["Behavior", str], roadmap: Optional[RoadMap] = None) -> "ReferencePath":
-        """The reference path of a behaviour (a `Behavior` or its id)."""
-        if isinstance(behavior, str):
-            from lcil.world.behaviors import get_behavior
-
-            behavior = get_behavior(behavior)
-        return cls.for_route(behavior.route, roadmap)
 
     # -- queries -----------------------------------------------------------------------
 

@@ -182,7 +182,7 @@ class HumanWindow:
         self._clock = None
 
     def show(self, frame: np.ndarray) -> None:
-        try:
+        try:  # pygame is loaded lazily: an optional extra, needed only for a window
             import pygame
         except ImportError as e:  # pragma: no cover - pygame is in the render/dev extras
             raise ImportError('render_mode="human" needs pygame: pip install "lcil[render]"') from e
@@ -205,7 +205,7 @@ class HumanWindow:
 
     def close(self) -> None:
         if self._screen is not None:
-            import pygame
+            import pygame  # lazily, as in show (a window exists, so pygame is there)
 
             pygame.display.quit()
             self._screen = None

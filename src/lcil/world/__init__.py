@@ -1,3 +1,8 @@
-"""The world the car learns in: the nine behaviours (routes on the map, as data) and the
-expert that demonstrates them. Built on `lcil.sim`; read by the environment and the data.
+"""The world the car learns in, built on `lcil.sim` and read by the environment and the data:
+
+* `behaviors`: the nine behaviours (routes on the map, as data); `Behavior.path()`;
+* `starts`: the thesis's start distribution (`sample_starts`);
+* `expert`: the hand-made controller and `demonstrate`;
+* `demonstrations`: demonstration files and the `lcil world` job (`write_world`);
+* `overlap`: the approach-overlap check (do behaviours look alike before they part?).
 """

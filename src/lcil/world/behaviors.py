@@ -18,6 +18,11 @@ A route is an ordered tuple of directed lane ids of the map (see `lcil.sim.road`
 loader checks that consecutive lanes meet and that every listed decision matches the turn
 the route makes there. A user adds a behaviour by editing a copy of the file and calling
 `load_behaviors(path)`.
+
+`Behavior.path(roadmap)` is the behaviour's `lcil.sim.route.ReferencePath`, the line the
+simulator, the expert and the verifier follow; the simulator itself knows routes, never
+behaviours. Ids are resolved once, where they enter (`get_behavior`); everything below
+takes `Behavior` objects.
 """
 
 from __future__ import annotations
@@ -28,6 +33,7 @@ from typing import Mapping, Optional
 
 from lcil.sim.mapfile import Fields, MapFileError, PathLike, load_map, read_toml, shipped_path
 from lcil.sim.road import RoadMap
+from lcil.sim.route import ReferencePath, RouteError
 
 #: The behaviour collections, in the thesis's order.
 COLLECTIONS = ("multi", "composite", "ambiguous")
@@ -68,6 +74,14 @@ class Behavior:
     route: tuple[str, ...]
     """directed lane ids, in driving order"""
     decisions: tuple[Decision, ...] = ()
+
+    def path(self, roadmap: Optional[RoadMap] = None) -> ReferencePath:
+        """The reference path of the route on `roadmap` (None: the shipped map).
+
+        Cached: the path is built once per behaviour and map (in the map's path cache,
+        keyed by the route), and every call returns that same object.
+        """
+        return ReferencePath.for_route(self.route, roadmap)
 
 
 def _parse(data: dict, source: str, roadmap: RoadMap) -> dict[str, Behavior]:
@@ -121,9 +135,7 @@ def _parse(data: dict, source: str, roadmap: RoadMap) -> dict[str, Behavior]:
             decisions.append(Decision(at, branch, lin, lout))
         b = Behavior(bid, coll, desc, tuple(route), tuple(decisions))
         try:  # the geometry must work too (turns fit into their segments)
-            from lcil.sim.route import ReferencePath, RouteError
-
-            ReferencePath.for_route(b.route, roadmap)
+            b.path(roadmap)
         except RouteError as e:
             raise f.error(f"{w}.route", str(e)) from None
         out[bid] = b

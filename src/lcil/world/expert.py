@@ -22,35 +22,32 @@ learner visits (DAgger). Per car:
 ## Demonstrations
 
 `demonstrate(behavior, n, seed)` samples n starts from the thesis's start distribution
-(`sample_starts`: lateral offset uniform in {-20..20} px from the lane centre,
-longitudinal offset uniform in {0..150} px from the route's entry edge, heading along the
-path, speed 0), drives them all in one batched `rollout` and returns one `Trajectory`
-per start. Any failure raises `ExpertFailure`: a failed demonstration is a bug, never
-silently kept. The random stream is `numpy.random.default_rng([seed, crc32(id)])`, so
-behaviours do not share their starts and the same seed gives bit-identical trajectories.
+(`lcil.world.starts.sample_starts`: lateral offset uniform in {-20..20} px from the lane
+centre, longitudinal offset uniform in {0..150} px from the route's entry edge, heading
+along the path, speed 0), drives them all in one batched `rollout` and returns one
+`Trajectory` per start. Any failure raises `ExpertFailure`: a failed demonstration is a
+bug, never silently kept. The random stream is `numpy.random.default_rng([seed,
+crc32(id)])` (`behavior_rng`), so behaviours do not share their starts and the same seed
+gives bit-identical trajectories.
+
+Demonstration files and the `lcil world` job are in `lcil.world.demonstrations`; the
+approach-overlap check in `lcil.world.overlap`. `sample_starts`, `behavior_rng` and the
+`START_*` constants are re-exported here under their old names.
 """
 
 from __future__ import annotations
 
-import os
-import time
-import zlib
 from dataclasses import dataclass
-from pathlib import Path
-from typing import Callable, Optional, Sequence, Union
+from typing import Optional, Sequence, Union
 
 import numpy as np
 
-from lcil.world.behaviors import BEHAVIORS, Behavior, get_behavior
 from lcil.sim.dynamics import MAX_ACC, MAX_ANGLE, MAX_SPEED, WHEELBASE, wrap_angle
 from lcil.sim.road import RoadMap
 from lcil.sim.rollout import rollout
-from lcil.files import atomic_path
 from lcil.sim.route import ReferencePath
-
-#: The thesis's start distribution (px).
-START_LATERAL = 20
-START_LONGITUDINAL = 150
+from lcil.world.behaviors import Behavior, get_behavior
+from lcil.world.starts import START_LATERAL, START_LONGITUDINAL, behavior_rng, sample_starts
 
 
 class ExpertFailure(RuntimeError):
@@ -120,12 +117,15 @@ def speed_profile(path: ReferencePath, config: ExpertConfig = ExpertConfig()) ->
 
 
 class Expert:
-    """The route-following controller of a behaviour (see the module docstring)."""
+    """The route-following controller of a behaviour (see the module docstring).
+
+    A public entry point: `behavior` is a `Behavior` or its id (resolved here, once).
+    """
 
     def __init__(self, behavior: Union[Behavior, str], roadmap: Optional[RoadMap] = None,
                  config: ExpertConfig = ExpertConfig()) -> None:
         self.behavior = get_behavior(behavior)
-        self.path = ReferencePath.for_behavior(self.behavior, roadmap)
+        self.path = self.behavior.path(roadmap)
         self.config = config
         self.speed = SpeedProfile(self.path, config)
 
@@ -156,18 +156,6 @@ class Expert:
     __call__ = act
 
 
-def sample_starts(behavior: Union[Behavior, str], n: int, rng: np.random.Generator,
-                  roadmap: Optional[RoadMap] = None) -> np.ndarray:
-    """(n, 4) float32 starts from the thesis's distribution (see the module docstring)."""
-    path = ReferencePath.for_behavior(get_behavior(behavior), roadmap)
-    lateral = rng.integers(-START_LATERAL, START_LATERAL + 1, size=n)
-    along = rng.integers(0, START_LONGITUDINAL + 1, size=n)
-    pose = path.pose_at(along.astype(np.float64), lateral.astype(np.float64))
-    out = np.zeros((n, 4), dtype=np.float32)
-    out[:, :3] = pose
-    return out
-
-
 @dataclass
 class Trajectory:
     """One demonstration: the states before each action and the actions."""
@@ -185,21 +173,15 @@ class Trajectory:
         return len(self.states)
 
 
-def behavior_rng(behavior: Union[Behavior, str], seed: int) -> np.random.Generator:
-    """The random stream of `demonstrate(behavior, n, seed)`."""
-    bid = get_behavior(behavior).id
-    return np.random.default_rng([int(seed), zlib.crc32(bid.encode())])
-
-
 def demonstrate(behavior: Union[Behavior, str], n: int, seed: int = 0,
                 roadmap: Optional[RoadMap] = None, config: ExpertConfig = ExpertConfig()) -> list[Trajectory]:
-    """n expert demonstrations of a behaviour; raises ExpertFailure if any start fails."""
-    b = get_behavior(behavior)
+    """n expert demonstrations of a behaviour (a `Behavior` or its id); raises ExpertFailure if any start fails."""
+    b = get_behavior(behavior)  # the boundary: the id is resolved here, once
     if int(n) < 0:
         raise ValueError(f"n must be >= 0, got {n}")
     expert = Expert(b, roadmap, config)
     starts = sample_starts(b, int(n), behavior_rng(b, seed), roadmap)
-    result = rollout(expert.act, starts, b, roadmap=roadmap)
+    result = rollout(expert.act, starts, expert.path)
     if not result.success.all():
         bad = np.flatnonzero(~result.success)
         detail = "; ".join(
@@ -209,167 +191,16 @@ def demonstrate(behavior: Union[Behavior, str], n: int, seed: int = 0,
     return [Trajectory(st, ac, b.id, True) for st, ac in zip(result.states, result.actions)]
 
 
-# -- files ---------------------------------------------------------------------------------
-
-
-def save_demonstrations(path: Union[str, os.PathLike], trajectories: Sequence[Trajectory], **meta) -> Path:
-    """Write trajectories to one compressed .npz, atomically (temp file + os.replace).
-
-    Arrays: `states` (ΣT, 4) and `actions` (ΣT, 2) float32 concatenated, `offsets`
-    (n + 1,) int64 (trajectory i is rows offsets[i]:offsets[i+1]), `behavior` (n,) str,
-    `success` (n,) bool, plus any scalar `meta` (e.g. seed).
-    """
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    lengths = [len(t) for t in trajectories]
-    arrays = {
-        "states": np.concatenate([t.states for t in trajectories]) if trajectories else np.zeros((0, 4), np.float32),
-        "actions": np.concatenate([t.actions for t in trajectories]) if trajectories else np.zeros((0, 2), np.float32),
-        "offsets": np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64),
-        "behavior": np.array([t.behavior for t in trajectories], dtype=str),
-        "success": np.array([t.success for t in trajectories], dtype=bool),
-    }
-    for k, v in meta.items():
-        arrays[f"meta_{k}"] = np.asarray(v)
-    with atomic_path(path) as tmp:
-        with open(tmp, "wb") as f:
-            np.savez_compressed(f, **arrays)
-    return path
-
-
-def load_demonstrations(path: Union[str, os.PathLike]) -> list[Trajectory]:
-    """Read a file written by `save_demonstrations`."""
-    with np.load(path) as z:
-        states, actions, off = z["states"], z["actions"], z["offsets"]
-        beh, ok = z["behavior"], z["success"]
-        return [
-            Trajectory(states[off[i]:off[i + 1]].copy(), actions[off[i]:off[i + 1]].copy(), str(beh[i]), bool(ok[i]))
-            for i in range(len(beh))
-        ]
-
-
-def demonstration_file(out_dir: Union[str, os.PathLike], behavior_id: str) -> Path:
-    """Where `write_world` puts a behaviour's file: `<out>/<collection>/<name>.npz`."""
-    return Path(out_dir) / f"{behavior_id}.npz"
-
-
-def write_world(out_dir: Union[str, os.PathLike], n: int = 100, seed: int = 0, plot: bool = True,
-                per_behavior_plot: int = 5, log: Optional[Callable[[str], None]] = None) -> dict:
-    """The thesis's demonstration set (every behaviour × n) as .npz files, plus `map.png`.
-
-    Returns a summary: per behaviour id, the file, the number of trajectories and their
-    mean / min / max length (steps); `seconds` the generation time; `map` the figure.
-    `log` (e.g. print) gets one line per behaviour and one per written figure.
-    """
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    summary: dict = {"behaviors": {}}
-    shown: dict[str, list[Trajectory]] = {}
-    t0 = time.perf_counter()
-    generated = {b: demonstrate(b, n, seed) for b in BEHAVIORS}
-    summary["seconds"] = time.perf_counter() - t0
-    for bid, trajs in generated.items():
-        f = save_demonstrations(demonstration_file(out, bid), trajs, seed=seed)
-        lengths = np.array([len(t) for t in trajs])
-        summary["behaviors"][bid] = {
-            "file": str(f), "n": len(trajs),
-            "mean_length": float(lengths.mean()) if len(trajs) else 0.0,
-            "min_length": int(lengths.min()) if len(trajs) else 0,
-            "max_length": int(lengths.max()) if len(trajs) else 0,
-        }
-        shown[bid] = trajs[:per_behavior_plot]
-        if log is not None:
-            r = summary["behaviors"][bid]
-            log(f"{bid:32s} {r['n']:4d} trajectories, length mean {r['mean_length']:6.1f} "
-                f"[{r['min_length']}, {r['max_length']}] steps -> {f}")
-    if log is not None:
-        log(f"generated {sum(len(t) for t in generated.values())} trajectories in {summary['seconds']:.2f} s")
-    if plot:
-        from lcil.viz.map import plot_routes
-
-        summary["map"] = str(plot_routes(shown, out / "map.png"))
-        if log is not None:
-            log(f"map: {summary['map']}")
-    return summary
-
-
-# -- the approach-overlap check ------------------------------------------------------------
-
-
-def approach_states(trajectories: Sequence[Trajectory], lane: str, distance: float,
-                    roadmap: Optional[RoadMap] = None) -> np.ndarray:
-    """(n, 4) state of each trajectory at the first step past a line across `lane`.
-
-    The line is `distance` px before the lane's end (e.g. the junction box's edge).
-    ValueError if a trajectory never crosses it.
-    """
-    if roadmap is None:
-        from lcil.sim.mapfile import load_map
-
-        roadmap = load_map()
-    ln = roadmap.lane(lane)
-    mark = ln.end - distance * ln.direction
-    rows = []
-    for i, t in enumerate(trajectories):
-        past = (t.states[:, :2].astype(np.float64) - mark) @ ln.direction >= 0
-        if not past.any():
-            raise ValueError(f"trajectory {i} ({t.behavior}) never crosses the line {distance:g} px before the end of {lane!r}")
-        rows.append(t.states[int(np.argmax(past))])
-    return np.asarray(rows, dtype=np.float32)
-
-
-#: Resolution of ⟨x, y, θ, v⟩ in `approach_overlap` (px, px, rad, px/step): ranges
-#: narrower than this (cars converged onto the lane centre) count as this wide.
-STATE_RESOLUTION = (1.0, 1.0, 0.01, 0.05)
-
-
-def approach_overlap(trajectories_by_behavior: dict[str, Sequence[Trajectory]], lane: str = "alley_east:W",
-                     distance: float = 150.0, folds: int = 5, seed: int = 0,
-                     roadmap: Optional[RoadMap] = None,
-                     resolution: Sequence[float] = STATE_RESOLUTION) -> dict:
-    """How alike the behaviours' states are where they cross a line before a junction.
-
-    For each behaviour, the states ⟨x, y, θ, v⟩ at the first step past the line
-    (`approach_states`). Returns `ranges` {behaviour: (4, 2) min/max}, `range_overlap`
-    (4,) per dimension, |intersection| / |union| of the behaviours' ranges, each widened
-    by `resolution` / 2 on both sides (1 = the same range), and the `folds`-fold
-    cross-validated accuracy of two classifiers that try to tell the behaviour from the
-    state (`accuracy_logistic`, `accuracy_knn`, 15 neighbours), next to `chance` = 1 /
-    number of behaviours. Overlapping distributions give accuracies near chance.
-
-    The classifiers see the state in units of `resolution` (not standardised): a feature
-    that is constant up to float32 rounding, such as θ on a straight lane, would otherwise
-    be blown up to unit variance and its last-bit noise "learned".
-    """
-    from sklearn.linear_model import LogisticRegression
-    from sklearn.model_selection import StratifiedKFold, cross_val_score
-    from sklearn.neighbors import KNeighborsClassifier
-    from sklearn.pipeline import make_pipeline
-    from sklearn.preprocessing import StandardScaler
-
-    names = list(trajectories_by_behavior)
-    xs = [approach_states(trajectories_by_behavior[b], lane, distance, roadmap).astype(np.float64) for b in names]
-    X = np.concatenate(xs) / np.asarray(resolution, dtype=np.float64)
-    y = np.concatenate([np.full(len(x), i) for i, x in enumerate(xs)])
-    ranges = {b: np.stack([x.min(0), x.max(0)], axis=1) for b, x in zip(names, xs)}
-    pad = np.asarray(resolution, dtype=np.float64) / 2
-    lo = np.max([r[:, 0] for r in ranges.values()], axis=0) - pad
-    hi = np.min([r[:, 1] for r in ranges.values()], axis=0) + pad
-    ulo = np.min([r[:, 0] for r in ranges.values()], axis=0) - pad
-    uhi = np.max([r[:, 1] for r in ranges.values()], axis=0) + pad
-    overlap = np.maximum(hi - lo, 0.0) / (uhi - ulo)
-    cv = StratifiedKFold(n_splits=folds, shuffle=True, random_state=seed)
-    # Centred (not scaled) so that the logistic regression's intercept is well conditioned.
-    logit = make_pipeline(StandardScaler(with_std=False), LogisticRegression(max_iter=1000))
-    knn = KNeighborsClassifier(n_neighbors=15)
-    return {
-        "behaviors": names,
-        "lane": lane,
-        "distance": float(distance),
-        "n": [len(x) for x in xs],
-        "ranges": ranges,
-        "range_overlap": overlap,
-        "accuracy_logistic": float(cross_val_score(logit, X, y, cv=cv).mean()),
-        "accuracy_knn": float(cross_val_score(knn, X, y, cv=cv).mean()),
-        "chance": 1.0 / len(names),
-    }
+__all__ = [
+    "START_LATERAL",
+    "START_LONGITUDINAL",
+    "Expert",
+    "ExpertConfig",
+    "ExpertFailure",
+    "SpeedProfile",
+    "Trajectory",
+    "behavior_rng",
+    "demonstrate",
+    "sample_starts",
+    "speed_profile",
+]
