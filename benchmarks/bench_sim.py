@@ -72,7 +72,8 @@ def bench_dynamics(n_cars: int, n_steps: int, repeats: int) -> dict:
 def bench_rollout_step(n_cars: int, repeats: int) -> dict:
     """dynamics + on_road + progress per step, on the states of an expert rollout of n cars."""
     from lcil.world.behaviors import get_behavior
-    from lcil.world.expert import Expert, sample_starts
+    from lcil.world.expert import Expert
+    from lcil.world.starts import sample_starts
     from lcil.sim.dynamics import step
     from lcil.sim.mapfile import load_map
     from lcil.sim.rollout import rollout

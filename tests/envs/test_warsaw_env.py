@@ -9,6 +9,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import lcil
+from lcil import lang
 from lcil.envs.warsaw import InvalidActionError, InvalidInstructionError, WarsawEnv
 from lcil.sim.features import FeatureError, custom
 from lcil.sim.rollout import rollout
@@ -230,8 +231,6 @@ def test_instruction_default_option_and_sampler():
 
 
 def test_every_grammar_sentence_fits_the_text_space():
-    from lcil import lang
-
     env = WarsawEnv()
     space = env.observation_space["instruction"]
     for bid in BEHAVIORS:

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from lcil.sim.mapfile import MapFileError, load_map, parse_map, shipped_path
+from lcil.sim.route import ReferencePath
 
 SHIPPED = shipped_path("warsaw.toml")
 
@@ -113,7 +114,5 @@ def test_a_user_can_add_a_street(data, tmp_path):
     m = parse_map(d, "extended.toml")
     assert m.locate(np.array([[900.0, 2800.0]])) == ["hoza_west"]
     assert m.manoeuvre("marszalkowska_south:S", "hoza_west:E") == "left"
-    from lcil.sim.route import ReferencePath
-
     path = ReferencePath.for_route(("alley_centre:W", "marszalkowska_south:S", "hoza_west:E"), m)
     assert m.on_road(path.points).all()

@@ -63,8 +63,8 @@ or "timeout").
   (a pygame window; headless machines may set `SDL_VIDEODRIVER=dummy`).
 * `features`: `"pose"` (default), `"beams"`, a `lcil.sim.features.FeatureFunction` or a
   callable `f(states (N, 4), roadmap) -> (N, K)`.
-* `behavior`: the behaviour id used when `reset` gets none; None (default) draws one of
-  `lcil.BEHAVIORS` uniformly per episode.
+* `behavior`: the behaviour (an id or a `Behavior`) used when `reset` gets none; None
+  (default) draws one of `lcil.BEHAVIORS` uniformly per episode.
 * `max_steps`: step limit; None (default) uses `lcil.sim.rollout.default_max_steps` of the
   episode's route (the route at 2 px/step plus 100 steps, ≈ 2× what the expert needs),
   the same limit batched rollouts use.
@@ -309,6 +309,7 @@ class WarsawEnv(gym.Env):
         arc = self._arc = self._path.arc_length_near(float(s[0, 0]), float(s[0, 1]), self._arc)
         progress = min(max(arc / self._length, 0.0), 1.0)
         collision = self._traffic.collides(xy[0], self._t)
+        # The one outcome rule, shared with lcil.sim.rollout: same car, same ending.
         verdict = judge(arc, self._length, on_road, self._t, self._limit, collision)
         code = int(verdict.code[0])
         off_road = bool(verdict.off_road[0])
