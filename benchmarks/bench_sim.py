@@ -72,17 +72,17 @@ def bench_dynamics(n_cars: int, n_steps: int, repeats: int) -> dict:
 def bench_rollout_step(n_cars: int, repeats: int) -> dict:
     """dynamics + on_road + progress per step, on the states of an expert rollout of n cars."""
     from lcil.world.behaviors import get_behavior
-    from lcil.world.expert import Expert, sample_starts
+    from lcil.world.expert import Expert
+    from lcil.world.starts import sample_starts
     from lcil.sim.dynamics import step
     from lcil.sim.mapfile import load_map
     from lcil.sim.rollout import rollout
-    from lcil.sim.route import ReferencePath
 
     roadmap = load_map()
     b = get_behavior("multi/left_at_krucza")
-    path = ReferencePath.for_behavior(b, roadmap)
+    path = b.path(roadmap)
     starts = sample_starts(b, n_cars, np.random.default_rng(0))
-    ro = rollout(Expert(b, roadmap).act, starts, b, roadmap=roadmap)
+    ro = rollout(Expert(b, roadmap).act, starts, path)
     T = min(len(s) for s in ro.states)  # steps every car ran; all cars active throughout
     S = np.stack([s[:T] for s in ro.states], axis=1)  # (T, N, 4)
     A = np.stack([a[:T] for a in ro.actions], axis=1)  # (T, N, 2)

@@ -7,7 +7,7 @@ res.success_rate, res.following_rate, res.failures    # 0.86, 0.94, {"off_road":
 ```
 
 `closed_loop(policy, behavior, n_episodes, seed, sentences=None)` draws `n_episodes`
-starts from the thesis's start distribution (`lcil.world.expert.sample_starts`, a random
+starts from the thesis's start distribution (`lcil.world.starts.sample_starts`, a random
 stream of its own, so these starts are not the demonstrations' starts), gives each
 episode an instruction, drives every episode — and, for an all-seeds policy
 (`Policy.load_all`), every seed — in **one** batched `lcil.sim.rollout.rollout`, and
@@ -55,7 +55,7 @@ from lcil.metrics.intervals import Interval, seed_interval, wilson
 from lcil.sim.road import RoadMap
 from lcil.sim.rollout import rollout
 from lcil.world.behaviors import Behavior, get_behavior
-from lcil.world.expert import sample_starts
+from lcil.world.starts import sample_starts
 
 SENTENCE_KINDS = ("test", "new_word")
 """Sentence splits closed-loop tables report (seen-word test sentences, new-word ones)."""
@@ -245,8 +245,8 @@ def closed_loop(
     # core spends it at OpenMP barriers (`lcil.device.default_threads`: 0.2 ms against 34 ms
     # per CIL step). A process without torch is left alone.
     with torch_threads(1, only_if_loaded=True):
-        res = rollout(_act_fn(policy, instructions, n, all_seeds), np.tile(starts, (rows, 1)), b,
-                      max_steps=limit, roadmap=verifier.roadmap, pass_ids=True)
+        res = rollout(_act_fn(policy, instructions, n, all_seeds), np.tile(starts, (rows, 1)), verifier.path,
+                      max_steps=limit, pass_ids=True)
     verdicts = verifier.verify(res)
     outcomes = [verdicts[r * n : (r + 1) * n] for r in range(rows)]
     trajectories = [res.states[r * n : (r + 1) * n] for r in range(rows)] if keep_trajectories else None

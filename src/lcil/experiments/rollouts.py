@@ -13,6 +13,7 @@ from lcil.policy import Policy
 from lcil.sim.rollout import rollout
 from lcil.train.data import Dataset
 from lcil.train.rundir import RunDir
+from lcil.world.behaviors import Behavior, get_behavior
 from lcil.world.expert import Expert
 
 
@@ -49,16 +50,16 @@ class RolloutSet:
     """The expert's paths from the same starts."""
 
 
-def _rollout_policy(run_dir: Path, algo: str, behavior: str, starts: np.ndarray, sentence: str,
+def _rollout_policy(run_dir: Path, algo: str, behavior: Behavior, starts: np.ndarray, sentence: str,
                     max_steps: int | None) -> tuple[list[np.ndarray], list[str]]:
     policy = Policy.load(run_dir, seed=0)
-    cue = behavior if algo == "cil" else sentence
+    cue = behavior.id if algo == "cil" else sentence
     act_rows = policy.instructed([cue])  # the instruction is encoded once, not at every step
 
     def act(states):
         return act_rows(states, np.zeros(len(states), dtype=np.int64))
 
-    r = rollout(act, starts, behavior, max_steps=max_steps)
+    r = rollout(act, starts, behavior.path(), max_steps=max_steps)
     return list(r.states), list(r.outcome)
 
 
@@ -76,8 +77,9 @@ def rollouts(rec: RunRecord, behaviors: Sequence[str], n_starts: int,
         if not mine:
             continue
         xs = np.stack([s[0] for s in mine])
-        paths, outcomes = _rollout_policy(rec.dir, rec.spec.algo, b, xs, mine[0][1], max_steps)
-        ex = rollout(Expert(b).act, xs, b, max_steps=max_steps)
+        behavior = get_behavior(b)
+        paths, outcomes = _rollout_policy(rec.dir, rec.spec.algo, behavior, xs, mine[0][1], max_steps)
+        ex = rollout(Expert(behavior).act, xs, behavior.path(), max_steps=max_steps)
         cue = b if rec.spec.algo == "cil" else mine[0][1]
         out.append(RolloutSet(rec.spec.algo, b, cue, paths, outcomes, list(ex.states)))
     return out
