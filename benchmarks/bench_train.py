@@ -52,7 +52,7 @@ from torch import nn
 
 from lcil.train.data import SampleSet, sentence_table
 from lcil.models import ModelSpec, build_model, unique_per_seed
-from lcil.train import TrainConfig, _Freezer, evaluate, make_optimizer, train_epoch
+from lcil.train import Freezer, TrainConfig, evaluate, make_optimizer, train_epoch
 
 B, S, S_BC = 128, 10, 5
 TARGET = 5.0  # batched vs one seed at a time, samples × seeds per second (issue 4)
@@ -111,7 +111,7 @@ def batched_setup(family: str, n_seeds: int, table, n_behaviors: int):
     model = build_model(spec).initialize(list(range(n_seeds)), "default")
     config = TrainConfig(algo=family, seeds=n_seeds)  # Table 6.1: lr 3e-5, betas (0.9, 0.999)
     opt = make_optimizer(model, config)
-    freezer = _Freezer(config, model, torch.device("cpu"))
+    freezer = Freezer(config, model, torch.device("cpu"))
     return model, opt, freezer
 
 

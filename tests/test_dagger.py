@@ -6,7 +6,13 @@ import numpy as np
 import pytest
 import torch
 
-from lcil.dagger import DaggerConfig, DaggerConfigError, collect, dagger, dagger_runs, round_dir
+from lcil.dagger import DaggerConfig, DaggerConfigError, collect, dagger, dagger_runs
+from lcil.train import RunDir
+
+
+def round_dir(out, k):
+    """Round k's folder (round 0 is the run itself), as `RunDir` names it."""
+    return out if k == 0 else RunDir(out).dagger_round(k).path
 
 
 @pytest.fixture(scope="module")
@@ -33,6 +39,7 @@ def test_rounds_aggregate_expert_labelled_states(dagger_run):
 
     cfg, out, last = dagger_run
     assert last == round_dir(out, 2) and dagger_runs(out) == [out, round_dir(out, 1), last]
+    assert last == out / "dagger_2" and (out / "dagger.json").exists()  # the file names of old run folders
     d0, d1, d2 = (_train(p) for p in dagger_runs(out))
     for a, b in ((d0, d1), (d1, d2)):
         ta, tb = a.splits["train"], b.splits["train"]

@@ -9,9 +9,9 @@ from lcil.train.data import sentence_table, synthetic_dataset
 from lcil.models import build_model
 from lcil.train import (
     ConfigError,
+    Freezer,
     RunConfigMismatchError,
     TrainConfig,
-    _Freezer,
     load_checkpoint,
     make_config,
     model_spec,
@@ -100,7 +100,7 @@ def test_freezing_keeps_encoder_weights_while_the_rest_trains(data):
     cfg = _cfg("lcil-f", seeds=2)
     model = build_model(model_spec(cfg, ds, table)).initialize([0, 1], "default")
     opt = torch.optim.Adam(model.parameters(), lr=1e-2)
-    fr = _Freezer(cfg, model, torch.device("cpu"))
+    fr = Freezer(cfg, model, torch.device("cpu"))
     split = ds.splits["train"]
     idx = torch.arange(32).expand(2, 32)
 
@@ -155,13 +155,25 @@ def test_presets_and_bad_settings():
     assert (thesis.epochs, thesis.lr, thesis.batch_size, thesis.betas) == (200, 3e-5, 128, (0.9, 0.999))
     assert make_config("thesis", experiment="multi-confusion").epochs == 100
     assert make_config("smoke", epochs=5).epochs == 5
+    # The one preset table (lcil.presets): its train overrides and its epochs per experiment.
+    quick = make_config("quick", algo="lcil", experiment="multi-confusion")
+    assert (quick.epochs, quick.trajectories, quick.step_stride, quick.lr, quick.freeze_after_epochs) == (50, 20, 4, 1e-3, 6)
+    assert make_config("quick", experiment="composite-ambiguous").epochs == 40
+    assert make_config("smoke", experiment="composite-ambiguous").epochs == 3
+    assert make_config("smoke", experiment="multi-confusion").epochs == 2
     with pytest.raises(ConfigError, match="valid: bc, cil"):
         make_config("smoke", algo="gail")
     with pytest.raises(ConfigError, match="valid: multi-confusion"):
         make_config("smoke", experiment="nope")
-    with pytest.raises(ConfigError, match="valid: thesis, smoke, quick"):
+    with pytest.raises(ConfigError, match="valid presets: thesis, quick, smoke") as bad:
         make_config("huge")
-    with pytest.raises(ConfigError, match="device"):
+    assert bad.value.field == "preset"
+    with pytest.raises(ConfigError, match="device") as bad:
         make_config("smoke", device="tpu")
-    with pytest.raises(ConfigError, match="trajectories"):
+    assert bad.value.field == "device"
+    with pytest.raises(ConfigError, match="trajectories") as bad:
         make_config("smoke", trajectories=1)
+    assert bad.value.field == "trajectories"
+    with pytest.raises(ConfigError, match="train_fraction") as bad:
+        make_config("smoke", trajectories=4, train_fraction=0.1)
+    assert bad.value.field == "trajectories"  # the data-size message names trajectories first

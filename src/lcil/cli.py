@@ -6,7 +6,15 @@ itself lives in the modules (this file holds no logic of its own).
 
 from __future__ import annotations
 
+import contextlib
+
 import typer
+
+from lcil.cli_options import config_options, option_name
+from lcil.dagger import DaggerConfig, DaggerConfigError
+from lcil.dagger import dagger as run_dagger
+from lcil.device import DeviceError, check_threads, torch_threads
+from lcil.train import ConfigError, RunConfigMismatchError, TrainConfig, make_config, train
 
 app = typer.Typer(
     add_completion=False,
@@ -37,31 +45,43 @@ def reproduce(
 
 
 @app.command("train")
+@config_options(TrainConfig, required=("algo", "experiment"))
 def train_command(
-    algo: str = typer.Option(..., help="bc, cil, elcil, lcil, elcil-f or lcil-f."),
-    experiment: str = typer.Option(..., help="multi-confusion, composite-confusion or composite-ambiguous."),
+    settings: dict,
     out: str = typer.Option(..., help="Run folder (config, metrics, checkpoint); re-running it resumes."),
-    preset: str = typer.Option("thesis", help="thesis (Table 6.1), quick (minutes on a CPU) or smoke (seconds)."),
-    seeds: int = typer.Option(None, help="Seeds trained together as one batched model (default 10)."),
-    epochs: int = typer.Option(None, help="Override the preset's epochs."),
-    lr: float = typer.Option(None, help="Override the preset's learning rate."),
-    trajectories: int = typer.Option(None, help="Override the demonstrations per behaviour."),
-    device: str = typer.Option(None, help="cpu, cuda or auto (default auto)."),
+    preset: str = typer.Option("thesis", help="thesis (Table 6.1), quick (minutes on a CPU) or smoke (seconds); "
+                               "every option left out takes the preset's value."),
     threads: int = typer.Option(None, help="torch CPU threads (default: torch's choice; 1 is often faster on a busy machine)."),
     dagger: int = typer.Option(0, help="DAgger rounds after the ordinary training (0: none)."),
 ) -> None:
     """Train one algorithm on one experiment, all its seeds at once (see README, "Training")."""
-    from lcil.train import ConfigError, RunConfigMismatchError, train_cli
-
     try:
-        path = train_cli(algo=algo, experiment=experiment, seeds=seeds, out=out, preset=preset, epochs=epochs,
-                         lr=lr, trajectories=trajectories, device=device, threads=threads, dagger=dagger)
+        config = make_config(preset, **settings)
     except ConfigError as e:
-        raise typer.BadParameter(str(e)) from None
-    except RunConfigMismatchError as e:
-        typer.echo(f"error: {e}", err=True)
-        raise typer.Exit(1) from None
+        raise _bad_value(e) from None
+    try:
+        check_threads(threads)
+    except DeviceError as e:
+        raise typer.BadParameter(str(e), param_hint="--threads") from None
+    try:
+        DaggerConfig(rounds=dagger)
+    except DaggerConfigError as e:
+        raise typer.BadParameter(str(e), param_hint="--dagger") from None
+    # The whole command's process, DAgger's rollouts included.
+    with torch_threads(threads) if threads is not None else contextlib.nullcontext():
+        try:
+            path = run_dagger(config, out, rounds=dagger) if dagger else train(config, out)
+        except ConfigError as e:  # e.g. --device cuda without a GPU
+            raise _bad_value(e) from None
+        except RunConfigMismatchError as e:
+            typer.echo(f"error: {e}", err=True)
+            raise typer.Exit(1) from None
     typer.echo(f"run: {path}")
+
+
+def _bad_value(e: ConfigError) -> typer.BadParameter:
+    """A usage error (exit 2) naming the option of the setting at fault."""
+    return typer.BadParameter(str(e), param_hint=option_name(e.field) if e.field else None)
 
 
 @app.command("lang-stats")

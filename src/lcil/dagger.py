@@ -13,8 +13,8 @@ round k:  every seed of round k-1 drives `episodes` episodes of each training be
 ```
 
 ```python
-from lcil.train import make_config
 from lcil.dagger import dagger
+from lcil.train import make_config
 last = dagger(make_config("quick", algo="lcil", experiment="multi-confusion", seeds=3), "runs/lcil", rounds=2)
 ```
 
@@ -24,11 +24,12 @@ or `lcil train --algo lcil --experiment multi-confusion --preset quick --dagger 
 
 `out_dir` itself is round 0, exactly the run `lcil train` would make without `--dagger`
 (so the side-by-side comparison reads the two from one place); round k lives in
-`out_dir/dagger_<k>/`, a complete run folder (`lcil.Policy.load` it) whose `dataset.pt`
-holds the aggregated training set. `out_dir/dagger.json` lists the rounds, the samples
-each added and the settings. Every step is resumable: a round with its trainer's `done`
-marker is skipped, one with its aggregated `dataset.pt` resumes training, any other is
-collected again (deterministically: the same starts, sentences and policy).
+`RunDir(out_dir).dagger_round(k)`, a complete run folder (`lcil.Policy.load` it) whose
+dataset holds the aggregated training set; `RunDir(out_dir).dagger_summary` lists the
+rounds, the samples each added and the settings (file names: `lcil.train.rundir`). Every
+step is resumable: a round whose trainer marked it done is skipped, one with its
+aggregated dataset resumes training, any other is collected again (deterministically:
+the same starts, sentences and policy).
 
 ## Choices
 
@@ -60,12 +61,16 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
+import torch
 
-from lcil.files import atomic_copy, atomic_write_json
+from lcil.evaluate.closed_loop import closed_loop, policy_conditioning
+from lcil.files import atomic_write_json
+from lcil.policy import Policy
+from lcil.sim.dynamics import wrap_angle
+from lcil.train import RunDir, TrainConfig, train
+from lcil.train.data import SampleSet
+from lcil.world.expert import Expert, sample_starts
 
-ROUND_PREFIX = "dagger_"
-SUMMARY_FILE = "dagger.json"
-_COPIED = ("vocab.pt", "word_vectors.npz")
 _DAGGER_STREAM = 0xDA66E5
 """Third word of the learner's start stream: keeps DAgger starts off demonstrations and evaluation."""
 
@@ -109,18 +114,14 @@ class DaggerConfig:
             raise DaggerConfigError(f"max_label_offset must be > 0 px, got {self.max_label_offset}")
 
 
-def round_dir(out_dir: str | Path, k: int) -> Path:
-    """Run folder of round k (round 0 is `out_dir` itself)."""
-    return Path(out_dir) if k == 0 else Path(out_dir) / f"{ROUND_PREFIX}{k}"
-
-
 def dagger_runs(out_dir: str | Path) -> list[Path]:
-    """Round folders that exist, in order: `out_dir`, `out_dir/dagger_1`, ..."""
+    """Round folders trained so far, in order: `out_dir` (round 0), then each round
+    (`RunDir.dagger_round`) up to the first without a checkpoint."""
     out = [Path(out_dir)]
-    k = 1
-    while (round_dir(out_dir, k) / "checkpoint.pt").exists():
-        out.append(round_dir(out_dir, k))
-        k += 1
+    for rd in RunDir(out_dir).dagger_rounds():
+        if not rd.has_checkpoint:
+            break
+        out.append(rd.path)
     return out
 
 
@@ -142,13 +143,6 @@ def collect(policy, dataset, n_episodes: int, seed: int, round_index: int, strid
 
     Returns (a `lcil.train.data.SampleSet` of the new samples, {behaviour: samples}).
     """
-    import torch
-
-    from lcil.train.data import SampleSet
-    from lcil.evaluate.closed_loop import closed_loop, policy_conditioning
-    from lcil.world.expert import Expert, sample_starts
-    from lcil.sim.dynamics import wrap_angle
-
     cond = policy_conditioning(policy)
     parts, counts = [], {}
     for i, bid in enumerate(dataset.train_behaviors):
@@ -187,10 +181,6 @@ def collect(policy, dataset, n_episodes: int, seed: int, round_index: int, strid
 
 def aggregate(dataset, new):
     """The dataset with `new` samples appended to its training split (other splits unchanged)."""
-    import torch
-
-    from lcil.train.data import SampleSet
-
     tr = dataset.splits["train"]
     merged = SampleSet(*(torch.cat([a, b]) for a, b in zip(
         (tr.states, tr.actions, tr.sentence, tr.behavior), (new.states, new.actions, new.sentence, new.behavior))))
@@ -203,7 +193,7 @@ def aggregate(dataset, new):
 
 
 def dagger(
-    config,
+    config: TrainConfig,
     out_dir: str | Path,
     rounds: int | None = None,
     dagger_config: DaggerConfig | None = None,
@@ -214,55 +204,50 @@ def dagger(
 ) -> Path:
     """Train `config` in `out_dir` (round 0), then `rounds` DAgger rounds; returns the last
     round's run folder. `rounds` overrides `dagger_config.rounds`."""
-    from lcil.train.data import Dataset
-    from lcil.policy import Policy
-    from lcil.train import train
-
     dc = dagger_config or DaggerConfig()
     if rounds is not None:
         dc = dataclasses.replace(dc, rounds=int(rounds))
     say = log or (lambda s: None)
     out = Path(out_dir)
+    base_dir = RunDir(out)
+    summary_path = base_dir.dagger_summary
     train(config, out, progress=progress, cache_dir=cache_dir)
     n_train = int(round(config.trajectories * config.train_fraction))
     episodes = dc.episodes or max(1, math.ceil(n_train / config.seeds))
     per_round = dc.epochs or (max(1, config.epochs // 2) if dc.warm_start else config.epochs)
     summary = {"dagger": asdict(dc), "episodes": episodes, "epochs_per_round": per_round,
                "rounds": [{"round": 0, "dir": ".", "epochs": config.epochs}]}
-    earlier = json.loads((out / SUMMARY_FILE).read_text()) if (out / SUMMARY_FILE).exists() else {}
+    earlier = json.loads(summary_path.read_text()) if summary_path.exists() else {}
     if earlier:  # rounds of other settings are never mixed (more or fewer rounds may be asked)
         old = {k: v for k, v in earlier.get("dagger", {}).items() if k != "rounds"}
         new = {k: v for k, v in asdict(dc).items() if k != "rounds"}
         if old != new:
             diff = "; ".join(f"{k}: folder has {old.get(k)!r}, asked {new.get(k)!r}" for k in sorted(new)
                              if old.get(k) != new.get(k))
-            raise DaggerConfigError(f"{out / SUMMARY_FILE} holds DAgger rounds of other settings ({diff}); "
+            raise DaggerConfigError(f"{summary_path} holds DAgger rounds of other settings ({diff}); "
                                     "use another --out folder")
-    prev, prev_epochs = out, config.epochs
+    prev, prev_epochs = base_dir, config.epochs
     for k in range(1, dc.rounds + 1):
-        rd = round_dir(out, k)
+        rd = base_dir.dagger_round(k)
         epochs = prev_epochs + per_round if dc.warm_start else per_round
         cfg_k = dataclasses.replace(config, epochs=epochs)
         added = None
-        if not (rd / "dataset.pt").exists():
+        if not rd.dataset.exists():
             say(f"DAgger round {k}/{dc.rounds}: {episodes} episodes per behaviour per seed, expert labels")
-            rd.mkdir(parents=True, exist_ok=True)
-            for name in _COPIED:  # the same vocabulary and word vectors as round 0
-                if (out / name).exists():
-                    atomic_copy(out / name, rd / name)
+            rd.path.mkdir(parents=True, exist_ok=True)
+            base_dir.copy_to(rd, RunDir.LANGUAGE_FILES)  # the same vocabulary and word vectors as round 0
             if dc.warm_start:
-                for name in ("checkpoint.pt", "metrics.jsonl"):
-                    atomic_copy(prev / name, rd / name)
-            policy = Policy.load_all(prev, device=config.device)
-            base = Dataset.load(prev / "dataset.pt")
+                prev.copy_to(rd, RunDir.RESUME_FILES)
+            policy = Policy.load_all(prev.path, device=config.device)
+            base = prev.load_dataset()
             new, counts = collect(policy, base, episodes, dc.seed, k, config.step_stride, dc.max_label_offset,
                                   dc.max_steps)
             added = {"total": len(new), **counts}
-            aggregate(base, new).save(rd / "dataset.pt")  # written last: marks the data complete
-        train(cfg_k, rd, progress=progress, cache_dir=cache_dir)
+            rd.save_dataset(aggregate(base, new))  # written last: marks the data complete
+        train(cfg_k, rd.path, progress=progress, cache_dir=cache_dir)
         if added is None:  # collected by an earlier invocation
             added = next((r.get("added") for r in earlier.get("rounds", []) if r.get("round") == k), None)
         summary["rounds"].append({"round": k, "dir": rd.name, "epochs": epochs, "added": added})
-        atomic_write_json(out / SUMMARY_FILE, summary)
+        atomic_write_json(summary_path, summary)
         prev, prev_epochs = rd, epochs
-    return prev
+    return prev.path

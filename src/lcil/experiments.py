@@ -138,7 +138,7 @@ class Preset:
     """Seeds for BC (thesis: 5)."""
     epochs: Mapping[str, int] | None = None
     """Epochs per experiment id (thesis: 100, 200 for composite-ambiguous); None takes the
-    trainer preset's (`lcil.train.PRESETS`)."""
+    trainer preset's (`lcil.presets.PRESETS`)."""
     overrides: Mapping[str, Any] = field(default_factory=dict)
     """Fields of the trainer's config changed from its `train_preset` (lr, data size...)."""
     share_composite: bool = True
@@ -174,10 +174,9 @@ class Preset:
         """Epochs of `experiment` under this preset."""
         if self.epochs is not None:
             return int(self.epochs[experiment])
-        from lcil.train import PRESETS as TRAIN_PRESETS
+        from lcil.presets import get_preset as get_train_preset
 
-        e = TRAIN_PRESETS[self.train_preset].get("epochs", THESIS_EPOCHS)
-        return int(e[experiment] if isinstance(e, Mapping) else e)
+        return get_train_preset(self.train_preset).epochs_for(experiment)
 
 
 THESIS_EPOCHS: Mapping[str, int] = {e.id: e.thesis_epochs for e in EXPERIMENTS.values()}
@@ -351,7 +350,7 @@ def _cost(spec: RunSpec) -> float:
 
 def default_jobs(device: str = "auto", threads: int | None = None) -> int:
     """Training processes run at once: one per `threads` CPU cores on CPU, one on a GPU."""
-    from lcil.train import resolve_device
+    from lcil.device import resolve_device
 
     if resolve_device(device).type == "cuda":
         return 1
@@ -766,7 +765,7 @@ def _machine(device: str) -> str:
 
     import torch
 
-    from lcil.train import resolve_device
+    from lcil.device import resolve_device
 
     dev = resolve_device(device)
     name = torch.cuda.get_device_name(dev) if dev.type == "cuda" else f"CPU ({os.cpu_count()} cores)"

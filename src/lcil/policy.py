@@ -27,9 +27,13 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from lcil.train.data import sentence_table
+from lcil.device import resolve_device
+from lcil.lang.tokenizer import tokenize
+from lcil.lang.word2vec import OutOfVocabularyError
 from lcil.models import ModelSpec, SeedPolicyNet, SentenceTable, build_model
-from lcil.train import CheckpointError, load_checkpoint, load_word_vectors, resolve_device, restore_model
+from lcil.train.data import sentence_table
+from lcil.train.rundir import CheckpointError, RunDir, restore_model
+from lcil.world.behaviors import get_behavior
 
 __all__ = ["CheckpointError", "Policy", "SeedNotInRunError"]
 
@@ -75,26 +79,22 @@ class Policy:
     def load(cls, run_dir: str | Path, seed: int | None = 0, device: str = "cpu") -> "Policy":
         """The policy of one seed of a run (`seed=None`: all seeds, batched)."""
         run_dir = Path(run_dir)
-        path = run_dir / "checkpoint.pt"
-        ckpt = load_checkpoint(path)
-        model = restore_model(ckpt, path)
+        rd = RunDir(run_dir)
+        ckpt = rd.load_checkpoint()
+        model = restore_model(ckpt, rd.checkpoint)
         seeds = list(ckpt["seeds"])
         if seed is not None:
             if seed not in seeds:
                 raise SeedNotInRunError(f"seed {seed} is not in run {run_dir}; its seeds: {seeds}")
             model, seeds = _slice_seed(model, seeds.index(seed)), [seed]
-        vocab_path = run_dir / "vocab.pt"
         words, vectors = [], np.zeros((0, model.spec.word_dim), np.float32)
-        if vocab_path.exists():
-            try:
-                vocab = torch.load(vocab_path, map_location="cpu", weights_only=True)
-                words, vectors = list(vocab["words"]), vocab["vectors"].numpy()
-            except Exception as e:
-                raise CheckpointError(f"{vocab_path}: unreadable vocabulary ({type(e).__name__}: {e})") from e
+        vocab = rd.load_vocab()
+        if vocab is not None:
+            words, vectors = vocab
         elif model.conditioning == "sentence":
-            raise CheckpointError(f"{run_dir}: a language model's run folder lacks vocab.pt")
+            raise CheckpointError(f"{run_dir}: a language model's run folder lacks {rd.VOCAB}")
         return cls(model, seeds, ckpt["config"], ckpt["behaviors"], ckpt.get("n_train_behaviors", len(ckpt["behaviors"])),
-                   words, vectors, load_word_vectors(run_dir), all_seeds=seed is None, device=resolve_device(device))
+                   words, vectors, rd.load_word_vectors(), all_seeds=seed is None, device=resolve_device(device))
 
     @classmethod
     def load_all(cls, run_dir: str | Path, device: str = "cpu") -> "Policy":
@@ -114,15 +114,11 @@ class Policy:
         index = {w: i for i, w in enumerate(self.words)}
         missing = [w for w in tokens if w not in index]
         if missing:
-            from lcil.lang.word2vec import OutOfVocabularyError
-
             raise OutOfVocabularyError(missing[0], None, " of this run's vocabulary")
         return self.vectors[[index[w] for w in tokens]]
 
     def _sentences(self, sentences: Sequence[str]) -> tuple[SentenceTable, torch.Tensor]:
         """A table of the distinct sentences and each input's row in it."""
-        from lcil.lang.tokenizer import tokenize
-
         if isinstance(sentences, str):
             raise TypeError("pass a list of sentences, one per state, not a single string")
         distinct: dict[str, int] = {}
@@ -139,12 +135,7 @@ class Policy:
         slots = []
         for b in behaviors:
             if b not in index and b not in self.behaviors:
-                try:
-                    from lcil.world.behaviors import get_behavior
-                except ImportError:  # pragma: no cover - the world module is part of the package
-                    get_behavior = None
-                if get_behavior is not None:
-                    get_behavior(b)  # an id that is no behaviour at all gets its clear error
+                get_behavior(b)  # an id that is no behaviour at all gets its clear error
             slots.append(index.get(b, self.n_train_behaviors))  # unseen → the unused slot
         return torch.tensor(slots, dtype=torch.long, device=self.device)
 

@@ -4,7 +4,8 @@ import pytest
 import torch
 
 from lcil.train.data import sentence_table, synthetic_dataset
-from lcil.models import ALGOS, CIL, ModelSpec, build_model, family, unique_per_seed
+from lcil.models import CIL, MODELS, ModelSpec, build_model, family, model_class, unique_per_seed
+from lcil.registry import ALGORITHMS
 from lcil.models.layers import SeedBatchNorm, SeedLinear
 
 S, B = 3, 16
@@ -57,7 +58,9 @@ def test_shapes_and_per_seed_independence(data, fam, loss):
 
 
 def test_every_algorithm_has_a_model():
-    assert set(ALGOS) == {"bc", "cil", "elcil", "lcil", "elcil-f", "lcil-f"}
+    assert set(ALGORITHMS) == {"bc", "cil", "elcil", "lcil", "elcil-f", "lcil-f"}
+    for algo in ALGORITHMS:
+        assert model_class(algo) is MODELS[family(algo)] and family(algo) == ALGORITHMS[algo].family
     with pytest.raises(KeyError, match="valid: bc"):
         family("dagger")
 

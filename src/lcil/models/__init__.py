@@ -1,8 +1,9 @@
 """The learners of the thesis, every seed of an algorithm batched in one model.
 
-`ALGOS` lists the algorithm names the trainer and CLI accept; `model_class(algo)` returns
-the model family behind one (`"elcil-f"` and `"lcil-f"` are EL-CIL and L-CIL whose encoder
-the trainer freezes). `build_model(spec)` builds from a saved `ModelSpec`.
+`MODELS` maps a model family to its class; which family an algorithm id uses is the
+registry's (`lcil.registry.ALGORITHMS`: `"elcil-f"` and `"lcil-f"` are EL-CIL and L-CIL
+whose encoder the trainer freezes). `model_class(algo)` returns the class behind an
+algorithm id; `build_model(spec)` builds from a saved `ModelSpec`.
 """
 
 from __future__ import annotations
@@ -14,26 +15,16 @@ from lcil.models.elcil import ELCIL
 from lcil.models.gru import SeedGRU
 from lcil.models.layers import INIT_SCHEMES
 from lcil.models.lcil import LCIL
+from lcil.registry import UnknownAlgorithmError, get_algorithm
 
 #: Model family of every model name.
 MODELS: dict[str, type[SeedPolicyNet]] = {"bc": BC, "cil": CIL, "elcil": ELCIL, "lcil": LCIL}
-#: Algorithm name → model family name.
-ALGOS: dict[str, str] = {"bc": "bc", "cil": "cil", "elcil": "elcil", "lcil": "lcil", "elcil-f": "elcil", "lcil-f": "lcil"}
-
-
-class UnknownAlgorithmError(KeyError):
-    """An algorithm name that is not in `ALGOS`."""
-
-    def __str__(self) -> str:
-        return str(self.args[0])
 
 
 def family(algo: str) -> str:
-    """Model family ("bc", "cil", "elcil", "lcil") of an algorithm name."""
-    try:
-        return ALGOS[algo]
-    except KeyError:
-        raise UnknownAlgorithmError(f"unknown algorithm {algo!r}; valid: {', '.join(ALGOS)}") from None
+    """Model family ("bc", "cil", "elcil", "lcil") of an algorithm id (the registry's record);
+    `UnknownAlgorithmError` lists the valid ids."""
+    return get_algorithm(algo).family
 
 
 def model_class(algo: str) -> type[SeedPolicyNet]:
@@ -45,6 +36,6 @@ def build_model(spec: ModelSpec) -> SeedPolicyNet:
 
 
 __all__ = [
-    "ALGOS", "BC", "CIL", "ELCIL", "HEADINGS", "INIT_SCHEMES", "LCIL", "MODELS", "SENTENCE_LOSSES", "ModelSpec", "SeedGRU",
+    "BC", "CIL", "ELCIL", "HEADINGS", "INIT_SCHEMES", "LCIL", "MODELS", "SENTENCE_LOSSES", "ModelSpec", "SeedGRU",
     "SeedPolicyNet", "SentenceTable", "UnknownAlgorithmError", "build_model", "family", "model_class", "unique_per_seed",
 ]

@@ -48,12 +48,13 @@ import torch
 from lcil.files import atomic_torch_save
 from lcil.lang.tokenizer import PAD_TOKEN, SOS_TOKEN, UNK_TOKEN
 from lcil.models.base import SentenceTable
+from lcil.registry import EXPERIMENTS as REGISTERED_EXPERIMENTS
+from lcil.registry import UnknownExperimentError, get_experiment
 
-#: Experiment → (collection trained on, collection of test-only behaviours or None).
+#: Experiment → (collection trained on, collection of test-only behaviours or None), read
+#: from the registry's experiment records.
 EXPERIMENTS: dict[str, tuple[str, str | None]] = {
-    "multi-confusion": ("multi", None),
-    "composite-confusion": ("composite", None),
-    "composite-ambiguous": ("composite", "ambiguous"),
+    e.id: (e.train_collection, e.test_collection) for e in REGISTERED_EXPERIMENTS.values()
 }
 #: Language collection (word vectors, vocabulary) of each training collection.
 LANGUAGE_COLLECTION = {"multi": "multi", "composite": "composite"}
@@ -62,13 +63,6 @@ MAX_SPEED = 20.0  # px / step, the simulator's speed limit
 DATASET_FORMAT = 1
 #: Vocabulary rows a decoder output is never read as (zero or mean vectors, not words).
 NEVER_DECODED = frozenset({PAD_TOKEN, SOS_TOKEN, UNK_TOKEN})
-
-
-class UnknownExperimentError(KeyError):
-    """An experiment id that is not one of `EXPERIMENTS`."""
-
-    def __str__(self) -> str:
-        return str(self.args[0])
 
 
 class DataConfigError(ValueError):
@@ -80,9 +74,8 @@ class DatasetFileError(ValueError):
 
 
 def check_experiment(experiment: str) -> str:
-    if experiment not in EXPERIMENTS:
-        raise UnknownExperimentError(f"unknown experiment {experiment!r}; valid: {', '.join(EXPERIMENTS)}")
-    return experiment
+    """`experiment` if the registry knows it; `UnknownExperimentError` (listing the valid ids) if not."""
+    return get_experiment(experiment).id
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,174 @@
+"""`TrainConfig`: every setting of one training run, validated; `make_config`: one from a preset.
+
+A preset (`lcil.presets.PRESETS`, the one table) gives the overrides of `TrainConfig`'s
+defaults (Table 6.1) in `preset.train` and the epochs per experiment in `preset.epochs`.
+Every field has its docstring (the string literal under it): `lcil train` makes one
+option of each scalar field from it, so a new setting is one field with one docstring.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass
+from typing import Any
+
+from lcil.device import DEVICES
+from lcil.models import HEADINGS, INIT_SCHEMES, SENTENCE_LOSSES
+from lcil.presets import UnknownPresetError, get_preset
+from lcil.registry import UnknownAlgorithmError, UnknownExperimentError, get_algorithm
+from lcil.train.data import DataConfig, check_experiment
+
+
+class ConfigError(ValueError):
+    """A training setting with an invalid value (the message names the field and the valid values).
+
+    `field`: the `TrainConfig` field (or "preset") at fault, when known; the CLI names its option.
+    """
+
+    def __init__(self, message: str, field: str | None = None) -> None:
+        super().__init__(message)
+        self.field = field
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """One training run: one algorithm, one experiment, `seeds` seeds trained together."""
+
+    algo: str = "lcil"
+    """"bc", "cil", "elcil", "lcil", "elcil-f" or "lcil-f"."""
+    experiment: str = "multi-confusion"
+    """"multi-confusion", "composite-confusion" or "composite-ambiguous"."""
+    seeds: int = 10
+    """Number of seeds trained together (thesis: 10, 5 for BC)."""
+    first_seed: int = 0
+    """The seeds are first_seed, first_seed + 1, ...; seed k is the same network in any run."""
+    epochs: int = 100
+    """Passes over the training set (thesis: 100, 200 for composite-ambiguous)."""
+    lr: float = 3e-5
+    """Adam learning rate (Table 6.1)."""
+    batch_size: int = 128
+    """Samples per batch per seed (Table 6.1)."""
+    betas: tuple[float, float] = (0.9, 0.999)
+    """Adam's β1, β2 (Table 6.1)."""
+    teacher_forcing: float = 0.5
+    """L-CIL: probability that a decoder step is fed the true previous word (Table 6.1)."""
+    sentence_loss: str = "mse"
+    """L-CIL: "mse" on word vectors (eq. 6.4, nearest-word decoding) or "ce" on tokens."""
+    init: str = "default"
+    """"default" (PyTorch's) or "thesis" (N(0.1, 0.01) weights, zero biases, taken literally)."""
+    heading: str = "sincos"
+    """How θ enters the networks: "sincos" (sin θ, cos θ: continuous where a car heading north
+    crosses θ = ±π) or "angle" (θ / π, the thesis's raw state, which jumps there)."""
+    hidden: int = 128
+    """Feed-forward width (Table 6.1)."""
+    gru_hidden: int = 32
+    """GRU hidden size = sentence embedding size (Table 6.1)."""
+    freeze_after_epochs: int = 20
+    """elcil-f: epochs after which the encoder is frozen (thesis: 20)."""
+    freeze_patience: int = 3
+    """lcil-f: consecutive rises of the monitored sentence loss that freeze the encoder (thesis: 3)."""
+    trajectories: int = 100
+    """Demonstrations per behaviour (thesis: 100)."""
+    train_fraction: float = 0.8
+    """Share of a training behaviour's trajectories used for training (thesis: 0.8)."""
+    step_stride: int = 1
+    """Keep every k-th step of each trajectory (thesis: 1)."""
+    data_seed: int = 0
+    """Seed of the demonstrations and the sentence splits (the same for every training seed)."""
+    word_vector_corpus: str = "all"
+    """word2vec corpus: "all" sentences of the collection or "train" only."""
+    device: str = "auto"
+    """"cpu", "cuda" or "auto" (cuda when available)."""
+
+    def __post_init__(self) -> None:
+        try:
+            get_algorithm(self.algo)
+        except UnknownAlgorithmError as e:
+            raise ConfigError(f"algo: {e}", "algo") from None
+        try:
+            check_experiment(self.experiment)
+        except UnknownExperimentError as e:
+            raise ConfigError(f"experiment: {e}", "experiment") from None
+        for name, valid in (("sentence_loss", SENTENCE_LOSSES), ("init", INIT_SCHEMES), ("heading", HEADINGS), ("device", DEVICES)):
+            if getattr(self, name) not in valid:
+                raise ConfigError(f"{name}: unknown value {getattr(self, name)!r}; valid: {', '.join(valid)}", name)
+        for name in ("seeds", "epochs", "batch_size", "hidden", "gru_hidden", "freeze_patience"):
+            if getattr(self, name) < 1:
+                raise ConfigError(f"{name} must be >= 1, got {getattr(self, name)}", name)
+        if self.batch_size < 2:
+            raise ConfigError(f"batch_size must be >= 2 (batch norm), got {self.batch_size}", "batch_size")
+        if not self.lr > 0:
+            raise ConfigError(f"lr must be > 0, got {self.lr}", "lr")
+        if not 0 <= self.teacher_forcing <= 1:
+            raise ConfigError(f"teacher_forcing must be in [0, 1], got {self.teacher_forcing}", "teacher_forcing")
+        object.__setattr__(self, "betas", tuple(float(b) for b in self.betas))
+        self.data_config()  # validates the data sizes
+
+    def data_config(self) -> DataConfig:
+        try:
+            return DataConfig(
+                experiment=self.experiment,
+                trajectories=self.trajectories,
+                train_fraction=self.train_fraction,
+                step_stride=self.step_stride,
+                seed=self.data_seed,
+                word_vector_corpus=self.word_vector_corpus,
+            )
+        except ValueError as e:
+            raise ConfigError(str(e), _field_named(str(e))) from None
+
+    @property
+    def seed_list(self) -> list[int]:
+        return list(range(self.first_seed, self.first_seed + self.seeds))
+
+    def to_dict(self) -> dict[str, Any]:
+        return json.loads(json.dumps(asdict(self)))
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> "TrainConfig":
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(d) - known)
+        if unknown:
+            raise ConfigError(f"unknown config field(s) {unknown}; valid: {', '.join(sorted(known))}")
+        return cls(**d)
+
+
+#: `DataConfig`'s field names → the `TrainConfig` fields that set them.
+_DATA_FIELDS = {"seed": "data_seed"}
+
+
+def _field_named(message: str) -> str | None:
+    """The `TrainConfig` field a `DataConfig` error message is about (its messages name it first)."""
+    known = {f.name for f in dataclasses.fields(TrainConfig)}
+    for word in message.replace("=", " ").replace(":", " ").split():
+        word = _DATA_FIELDS.get(word, word)
+        if word in known:
+            return word
+    return None
+
+
+def make_config(preset: str = "thesis", **overrides: Any) -> TrainConfig:
+    """A `TrainConfig` from a preset (`lcil.presets`) plus overrides (None values are ignored).
+
+    The preset gives its `train` overrides and its epochs for the config's experiment.
+    """
+    try:
+        p = get_preset(preset)
+    except UnknownPresetError as e:
+        raise ConfigError(f"preset: {e}", "preset") from None
+    overrides = {k: v for k, v in overrides.items() if v is not None}
+    known = {f.name for f in dataclasses.fields(TrainConfig)}
+    unknown = sorted(set(overrides) - known)
+    if unknown:
+        raise ConfigError(f"unknown setting(s) {unknown}; valid: {', '.join(sorted(known))}")
+    values = dict(p.train)
+    experiment = overrides.get("experiment", TrainConfig.experiment)
+    if experiment in p.epochs:  # an unknown experiment is TrainConfig's to reject, by name
+        values["epochs"] = p.epochs_for(experiment)
+    values.update(overrides)
+    return TrainConfig(**values)
+
+
+__all__ = ["ConfigError", "TrainConfig", "make_config"]

@@ -1,0 +1,97 @@
+"""Offline metrics: what the trainer measures on each split after every epoch (`METRICS`).
+
+Action MSE of the clipped policy output on every split but `train`; for L-CIL also the
+sentence loss and BLEU (eq. 8.1) of free-running decoding (no teacher forcing, so
+deterministic), on every split including `train`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import numpy as np
+import torch
+
+from lcil.metrics.bleu import sentence_bleu
+from lcil.models import SeedPolicyNet, SentenceTable
+from lcil.train.data import Dataset, SampleSet
+
+#: The columns of a run's metrics file, one row per epoch per seed.
+METRICS = {
+    "epoch": "1-based epoch just finished",
+    "seed": "the seed",
+    "train_loss": "mean training loss over the epoch's batches (action MSE + sentence loss for L-CIL)",
+    "train_action_loss": "mean training action MSE",
+    "train_sentence_loss": "L-CIL: mean training sentence loss (teacher-forced as in training)",
+    "<split>_mse": "action MSE of the clipped policy output on a split: test (T), new_word (N), "
+    "confusion_test / confusion_new_word (composite-ambiguous only: the composite T and N)",
+    "<split>_sentence_loss": "L-CIL: mean sentence loss of the split's distinct sentences, free-running decoding "
+    "(also for split 'train')",
+    "<split>_bleu": "L-CIL: mean BLEU (eq. 8.1) of the decoded vs input sentences (also for split 'train')",
+    "frozen": "f variants: encoder frozen at the end of this epoch",
+    "frozen_epoch": "f variants: epoch after which the encoder was frozen (null: not yet)",
+    "seconds": "wall-clock seconds of this epoch (training and evaluation)",
+}
+
+
+
+@torch.no_grad()
+def evaluate_split(model: SeedPolicyNet, split: SampleSet, table: SentenceTable | None, chunk: int = 16384) -> torch.Tensor:
+    """Action MSE `(S,)` of the clipped outputs on every sample of a split (model in eval mode)."""
+    S = model.n_seeds
+    n = len(split)
+    total = torch.zeros(S, device=split.states.device)
+    if model.conditioning == "sentence":
+        sent_ids = split.sentence_ids()
+        r = model.encode(sent_ids.expand(S, -1), table)
+        local = torch.full((table.vectors.shape[0],), -1, dtype=torch.long, device=sent_ids.device)
+        local[sent_ids] = torch.arange(len(sent_ids), device=sent_ids.device)
+    for a in range(0, n, chunk):
+        b = min(n, a + chunk)
+        states = split.states[a:b].expand(S, -1, -1)
+        if model.conditioning == "sentence":
+            code = r[:, local[split.sentence[a:b]]]
+        elif model.conditioning == "behavior":
+            code, _ = model.code(split.behavior[a:b].expand(S, -1), None)
+        else:
+            code = None
+        pred = model.act(states, code).clamp(-1.0, 1.0)
+        total += (pred - split.actions[a:b]).square().sum((1, 2))
+    return total / (n * split.actions.shape[1])
+
+
+@torch.no_grad()
+def decode_sentences(model, sentence_ids: torch.Tensor, table: SentenceTable) -> tuple[torch.Tensor, list[list[list[str]]]]:
+    """L-CIL, free-running: per-sentence loss `(S, n)` and the decoded words per seed per sentence."""
+    S = model.n_seeds
+    ids = sentence_ids.expand(S, -1)
+    r = model.encode(ids, table)
+    outputs = model.decode(r, ids, table, None)
+    losses = model.sentence_losses(outputs, ids, table)
+    words = model.decoded_words(outputs, table).cpu().numpy()
+    lengths = table.lengths[sentence_ids].cpu().numpy()
+    vocab = table.words
+    decoded = [[[vocab[w] for w in words[s, j, : lengths[j]]] for j in range(len(lengths))] for s in range(S)]
+    return losses, decoded
+
+
+def _bleu_per_seed(decoded: list[list[list[str]]], references: list[list[str]]) -> list[float]:
+    return [float(np.mean([sentence_bleu(ref, hyp) for ref, hyp in zip(references, per_seed)])) for per_seed in decoded]
+
+
+def evaluate(model: SeedPolicyNet, dataset: Dataset, splits: Mapping[str, SampleSet], table: SentenceTable | None) -> dict[str, list[float]]:
+    """Every per-split metric of `METRICS` for all seeds: {name: [value per seed]}."""
+    was_training = model.training
+    model.eval()
+    out: dict[str, list[float]] = {}
+    for name, split in splits.items():
+        if name != "train":
+            out[f"{name}_mse"] = evaluate_split(model, split, table).tolist()
+    if model.has_decoder:
+        for name, split in splits.items():
+            ids = split.sentence_ids()
+            losses, decoded = decode_sentences(model, ids, table)
+            out[f"{name}_sentence_loss"] = losses.mean(1).tolist()
+            out[f"{name}_bleu"] = _bleu_per_seed(decoded, [dataset.tokens[i] for i in ids.tolist()])
+    model.train(was_training)
+    return out

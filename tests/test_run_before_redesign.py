@@ -1,0 +1,50 @@
+"""A run folder written by the code before the redesign (tests/assets/run_before_redesign:
+`lcil train --algo lcil --experiment multi-confusion --preset smoke --seeds 1 --epochs 1` at
+7ad3369) still loads as a policy and resumes, with the numbers an uninterrupted run gets."""
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+
+from lcil import Policy
+from lcil.train import RunDir, make_config, read_metrics, train
+from lcil.train.data import Dataset
+
+ASSET = Path(__file__).parent / "assets" / "run_before_redesign"
+
+
+def _strip(rows):
+    return [{k: v for k, v in r.items() if k != "seconds"} for r in rows]
+
+
+def test_the_asset_is_small_and_complete():
+    names = {p.name for p in ASSET.iterdir()}
+    assert names == {"config.json", "dataset.pt", "vocab.pt", "word_vectors.npz", "metrics.jsonl", "checkpoint.pt", "done"}
+    assert sum(p.stat().st_size for p in ASSET.iterdir()) < 1_000_000
+
+
+def test_an_old_run_folder_loads_as_a_policy(tmp_path):
+    run = shutil.copytree(ASSET, tmp_path / "old")
+    policy = Policy.load(run)
+    ds = Dataset.load(run / "dataset.pt")
+    test = ds.splits["test"]
+    a = policy.act(test.states[:5].numpy(), [ds.sentences[i] for i in test.sentence[:5].tolist()])
+    assert a.shape == (5, 2) and a.dtype == np.float32 and np.all(np.abs(a) <= 1)
+    assert policy.seeds == [0] and policy.algo == "lcil"
+
+
+def test_an_old_run_folder_resumes_as_if_never_interrupted(tmp_path):
+    run = shutil.copytree(ASSET, tmp_path / "old")
+    before = read_metrics(run)
+    assert [(r["epoch"], r["seed"]) for r in before] == [(1, 0)]
+    config = make_config("smoke", algo="lcil", experiment="multi-confusion", seeds=1, epochs=2)
+    train(config, run, progress=False)  # no RunConfigMismatchError: the same config, more epochs
+    after = read_metrics(run)
+    assert after[:1] == before  # epoch 1 untouched, seconds included
+    assert [(r["epoch"], r["seed"]) for r in after] == [(1, 0), (2, 0)]
+    assert json.loads(RunDir(run).done.read_text()) == {"epochs": 2}
+    # The new code, from scratch, gives the old code's epoch 1 and the resumed epoch 2 exactly.
+    fresh = train(config, tmp_path / "fresh", progress=False)
+    assert _strip(read_metrics(fresh)) == _strip(after)
