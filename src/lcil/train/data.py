@@ -45,11 +45,16 @@ from typing import Any
 import numpy as np
 import torch
 
+from lcil import lang
 from lcil.files import atomic_torch_save
 from lcil.lang.tokenizer import PAD_TOKEN, SOS_TOKEN, UNK_TOKEN
+from lcil.lang.word2vec import WordVectors
 from lcil.models.base import SentenceTable
 from lcil.registry import EXPERIMENTS as REGISTERED_EXPERIMENTS
 from lcil.registry import UnknownExperimentError, get_experiment
+from lcil.sim.mapfile import load_map
+from lcil.world.behaviors import collection_behaviors
+from lcil.world.expert import demonstrate
 
 #: Experiment → (collection trained on, collection of test-only behaviours or None), read
 #: from the registry's experiment records.
@@ -269,11 +274,6 @@ def _pool(lang, behavior: str, split: str, n: int, seed: int) -> list[str]:
 
 def build_dataset(config: DataConfig) -> Dataset:
     """Demonstrations + sentence splits → D, T, N (see the module docstring)."""
-    from lcil import lang
-    from lcil.world.behaviors import collection_behaviors
-    from lcil.world.expert import demonstrate
-    from lcil.sim.mapfile import load_map
-
     train_coll, test_coll = EXPERIMENTS[config.experiment]
     train_ids = [b.id for b in collection_behaviors(train_coll)]
     test_ids = [b.id for b in collection_behaviors(test_coll)] if test_coll else []
@@ -347,8 +347,6 @@ def load_or_build_dataset(config: DataConfig, cache_dir: str | Path | None = Non
 
 def train_word_vectors(config: DataConfig, cache_dir: str | Path | None = None):
     """word2vec of the experiment's language collection (`lcil.lang.WordVectors`), cached on disk if asked."""
-    from lcil.lang.word2vec import WordVectors
-
     return WordVectors.train(config.collection, corpus=config.word_vector_corpus, seed=config.word_vector_seed,
                              cache_dir=cache_dir)
 
