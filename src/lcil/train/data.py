@@ -51,7 +51,7 @@ from lcil.lang.tokenizer import PAD_TOKEN, SOS_TOKEN, UNK_TOKEN
 from lcil.lang.word2vec import WordVectors
 from lcil.models.base import SentenceTable
 from lcil.registry import EXPERIMENTS as REGISTERED_EXPERIMENTS
-from lcil.registry import UnknownExperimentError, get_experiment
+from lcil.registry import UnknownExperimentError, get_experiment  # noqa: F401 (UnknownExperimentError: its old address)
 from lcil.sim.mapfile import load_map
 from lcil.world.behaviors import collection_behaviors
 from lcil.world.expert import demonstrate
