@@ -72,17 +72,8 @@ def grid(preset: Preset) -> list[RunSpec]:
 
 def train_config(spec: RunSpec, preset: Preset, device: str = "auto") -> TrainConfig:
     """The trainer's `TrainConfig` of one run of the grid."""
-    # The preset's own `train` settings are passed as well, so a preset changed with
-    # `dataclasses.replace(preset, train=...)` trains (and hashes) what it says.
-    return make_config(
-        preset.name,
-        algo=spec.algo,
-        experiment=spec.train_experiment,
-        seeds=spec.seeds,
-        epochs=spec.epochs,
-        device=device,
-        **dict(preset.train),
-    )
+    return make_config(preset, algo=spec.algo, experiment=spec.train_experiment, seeds=spec.seeds,
+                       epochs=spec.epochs, device=device)
 
 
 # --- configuration hashing ---------------------------------------------------------

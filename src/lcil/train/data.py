@@ -45,15 +45,21 @@ from typing import Any
 import numpy as np
 import torch
 
+from lcil import lang
 from lcil.files import atomic_torch_save
 from lcil.lang.tokenizer import PAD_TOKEN, SOS_TOKEN, UNK_TOKEN
+from lcil.lang.word2vec import WordVectors
 from lcil.models.base import SentenceTable
+from lcil.registry import EXPERIMENTS as REGISTERED_EXPERIMENTS
+from lcil.registry import UnknownExperimentError, get_experiment  # noqa: F401 (UnknownExperimentError: its old address)
+from lcil.sim.mapfile import load_map
+from lcil.world.behaviors import collection_behaviors
+from lcil.world.expert import demonstrate
 
-#: Experiment → (collection trained on, collection of test-only behaviours or None).
+#: Experiment → (collection trained on, collection of test-only behaviours or None), read
+#: from the registry's experiment records.
 EXPERIMENTS: dict[str, tuple[str, str | None]] = {
-    "multi-confusion": ("multi", None),
-    "composite-confusion": ("composite", None),
-    "composite-ambiguous": ("composite", "ambiguous"),
+    e.id: (e.train_collection, e.test_collection) for e in REGISTERED_EXPERIMENTS.values()
 }
 #: Language collection (word vectors, vocabulary) of each training collection.
 LANGUAGE_COLLECTION = {"multi": "multi", "composite": "composite"}
@@ -62,13 +68,6 @@ MAX_SPEED = 20.0  # px / step, the simulator's speed limit
 DATASET_FORMAT = 1
 #: Vocabulary rows a decoder output is never read as (zero or mean vectors, not words).
 NEVER_DECODED = frozenset({PAD_TOKEN, SOS_TOKEN, UNK_TOKEN})
-
-
-class UnknownExperimentError(KeyError):
-    """An experiment id that is not one of `EXPERIMENTS`."""
-
-    def __str__(self) -> str:
-        return str(self.args[0])
 
 
 class DataConfigError(ValueError):
@@ -80,9 +79,8 @@ class DatasetFileError(ValueError):
 
 
 def check_experiment(experiment: str) -> str:
-    if experiment not in EXPERIMENTS:
-        raise UnknownExperimentError(f"unknown experiment {experiment!r}; valid: {', '.join(EXPERIMENTS)}")
-    return experiment
+    """`experiment` if the registry knows it; `UnknownExperimentError` (listing the valid ids) if not."""
+    return get_experiment(experiment).id
 
 
 @dataclass(frozen=True)
@@ -276,11 +274,6 @@ def _pool(lang, behavior: str, split: str, n: int, seed: int) -> list[str]:
 
 def build_dataset(config: DataConfig) -> Dataset:
     """Demonstrations + sentence splits → D, T, N (see the module docstring)."""
-    from lcil import lang
-    from lcil.world.behaviors import collection_behaviors
-    from lcil.world.expert import demonstrate
-    from lcil.sim.mapfile import load_map
-
     train_coll, test_coll = EXPERIMENTS[config.experiment]
     train_ids = [b.id for b in collection_behaviors(train_coll)]
     test_ids = [b.id for b in collection_behaviors(test_coll)] if test_coll else []
@@ -354,8 +347,6 @@ def load_or_build_dataset(config: DataConfig, cache_dir: str | Path | None = Non
 
 def train_word_vectors(config: DataConfig, cache_dir: str | Path | None = None):
     """word2vec of the experiment's language collection (`lcil.lang.WordVectors`), cached on disk if asked."""
-    from lcil.lang.word2vec import WordVectors
-
     return WordVectors.train(config.collection, corpus=config.word_vector_corpus, seed=config.word_vector_seed,
                              cache_dir=cache_dir)
 
