@@ -51,11 +51,13 @@ LAZY_MARK = "lazily"
 
 
 def _marked(lines: list[str], i: int) -> bool:
+    """The import on line `i` says "lazily" on its own line, or a comment line does so right
+    above the block of imports it starts (a trailing comment speaks for its line only)."""
     if LAZY_MARK in lines[i]:
         return True
     j = i - 1
-    while j >= 0 and lines[j].strip().startswith("#"):
-        if LAZY_MARK in lines[j]:
+    while j >= 0 and lines[j].strip().startswith(("#", "import ", "from ")):
+        if lines[j].strip().startswith("#") and LAZY_MARK in lines[j]:
             return True
         j -= 1
     return False
@@ -64,8 +66,8 @@ def _marked(lines: list[str], i: int) -> bool:
 def function_imports(source: str) -> list[tuple[int, str, bool]]:
     """(line, module, marked) of every import inside a function of `source`.
 
-    `marked`: the import's line, or the comment lines right above it, say why it is
-    loaded lazily.
+    `marked`: the import's line, or the comment and import lines right above it (one
+    comment may speak for a block of imports), say why it is loaded lazily.
     """
     lines = source.splitlines()
     found: list[tuple[int, str, bool]] = []
@@ -93,11 +95,13 @@ def test_function_import_scanner_sees_marked_and_unmarked_imports():
         "    def g():\n"
         "        # lazily: an optional extra\n"
         "        import pygame\n"
+        "        import pygame.display\n"
         "class C:\n"
         "    def m(self):\n"
         "        from . import x\n"
     )
-    assert function_imports(src) == [(3, "torch", True), (4, "lcil.sim", False), (7, "pygame", True), (10, ".", False)]
+    assert function_imports(src) == [(3, "torch", True), (4, "lcil.sim", False), (7, "pygame", True), (8, "pygame.display", True),
+                                   (11, ".", False)]
 
 
 def test_every_import_inside_a_function_says_why_it_is_lazy():

@@ -8,9 +8,9 @@ import pytest
 import typer
 from typer.testing import CliRunner
 
-import lcil.cli
+import lcil.cli.commands
 from lcil.cli import app
-from lcil.cli_options import field_docs, option_name, scalar_fields
+from lcil.cli.options import field_docs, option_name, scalar_fields
 from lcil.train import TrainConfig
 
 OLD_OPTIONS = ("--algo", "--experiment", "--out", "--preset", "--seeds", "--epochs", "--lr", "--trajectories",
@@ -53,7 +53,7 @@ def test_left_out_options_take_the_presets_values(tmp_path, monkeypatch):
         got["config"], got["out"] = config, out
         return out
 
-    monkeypatch.setattr(lcil.cli, "train", fake_train)
+    monkeypatch.setattr(lcil.cli.commands, "train", fake_train)
     result = CliRunner().invoke(app, ["train", "--algo", "lcil", "--experiment", "composite-ambiguous", "--preset",
                                       "smoke", "--batch-size", "64", "--sentence-loss", "ce", "--out", str(tmp_path)])
     assert result.exit_code == 0, result.output

@@ -7,12 +7,12 @@ cheap (no torch import until a model is needed).
 
 from __future__ import annotations
 
+import gymnasium
+
 __version__ = "0.1.0"
 
 
 def _register_envs() -> None:
-    import gymnasium
-
     if "lcil/Warsaw-v0" not in gymnasium.registry:
         gymnasium.register(id="lcil/Warsaw-v0", entry_point="lcil.envs.warsaw:WarsawEnv")
 
@@ -22,11 +22,11 @@ _register_envs()
 
 def __getattr__(name: str):
     if name == "BEHAVIORS":
-        from lcil.world.behaviors import BEHAVIORS
+        from lcil.world.behaviors import BEHAVIORS  # lazily: it parses the map and the behaviours
 
         return BEHAVIORS
     if name == "Policy":
-        from lcil.policy import Policy
+        from lcil.policy import Policy  # lazily: it loads torch
 
         return Policy
     raise AttributeError(f"module 'lcil' has no attribute {name!r}")

@@ -7,6 +7,7 @@ simulator, the world and the language can use these helpers without paying for t
 from __future__ import annotations
 
 import os
+import platform
 import sys
 
 DEVICES = ("cpu", "cuda", "auto")
@@ -88,8 +89,6 @@ def default_jobs(device: str = "auto", threads: int | None = None) -> int:
 
 def describe_machine(device: str) -> str:
     """"host, CPU (n cores) | GPU name, torch version", for reports."""
-    import platform
-
     import torch  # lazily: see the module docstring
 
     dev = resolve_device(device)

@@ -60,7 +60,7 @@ def atomic_copy(src: PathLike, dst: PathLike) -> None:
 
 def atomic_torch_save(obj: Any, path: PathLike) -> None:
     """`torch.save` to `path` atomically."""
-    import torch
+    import torch  # lazily: the torch-free layers (simulator, world, language) use this module too
 
     with atomic_path(path) as tmp:
         torch.save(obj, tmp)

@@ -12,6 +12,8 @@ import-light (no torch here): import the submodule you need, e.g.
 `from lcil.evaluate.verifier import verify`.
 """
 
+import importlib
+
 
 def __getattr__(name: str):
     # `lcil.evaluate.closed_loop(policy, behavior, n_episodes, seed)` without importing the
@@ -19,7 +21,5 @@ def __getattr__(name: str):
     # submodule, which is callable (it calls its function `closed_loop`), so the package
     # attribute means the same thing whichever way it was first imported.
     if name == "closed_loop":
-        import importlib
-
         return importlib.import_module("lcil.evaluate.closed_loop")
     raise AttributeError(f"module 'lcil.evaluate' has no attribute {name!r}")

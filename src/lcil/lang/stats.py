@@ -25,6 +25,8 @@ tables `lcil lang-stats` shows.
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 
 from lcil.metrics.bleu import corpus_bleu
@@ -179,7 +181,5 @@ def format_statistics(stats: dict) -> str:
 
 def lang_stats_report(as_json: bool = False, seed: int = 0, grammar: str | None = None) -> str:
     """What `lcil lang-stats` prints: the tables, or the dict as JSON."""
-    import json
-
     stats = language_statistics(seed, LanguageConfig(grammar=grammar))
     return json.dumps(stats, indent=2) if as_json else format_statistics(stats)

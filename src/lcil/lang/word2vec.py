@@ -318,6 +318,7 @@ def corpus_sentences(collection: str, corpus: str = "all", seed: int = 0,
 
 def _train(collection: str, corpus: str, seed: int, cfg: Word2VecConfig,
            lang: LanguageConfig) -> WordVectors:
+    # gensim loaded lazily: a second or more of import, needed only when vectors are trained
     import gensim
     from gensim.models import Word2Vec
 

@@ -44,7 +44,7 @@ def tsne_2d(embeddings: ArrayLike, seed: int = 0, perplexity: float = DEFAULT_PE
     The exact method (not Barnes–Hut) is used: test sets have at most a few hundred
     sentences, where it is fast enough and has no approximation to vary.
     """
-    from sklearn.manifold import TSNE
+    from sklearn.manifold import TSNE  # lazily: scikit-learn is slow to import, needed for figures only
 
     x = _as_points(embeddings)
     n = x.shape[0]

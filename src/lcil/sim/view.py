@@ -183,7 +183,7 @@ class HumanWindow:
 
     def show(self, frame: np.ndarray) -> None:
         try:  # pygame is loaded lazily: an optional extra, needed only for a window
-            import pygame
+            import pygame  # lazily: an optional extra
         except ImportError as e:  # pragma: no cover - pygame is in the render/dev extras
             raise ImportError('render_mode="human" needs pygame: pip install "lcil[render]"') from e
         h, w = frame.shape[:2]

@@ -10,7 +10,7 @@ import contextlib
 
 import typer
 
-from lcil.cli_options import config_options, option_name
+from lcil.cli.options import config_options, option_name
 from lcil.dagger import DaggerConfig, DaggerConfigError
 from lcil.dagger import dagger as run_dagger
 from lcil.device import DeviceError, check_threads, torch_threads
@@ -39,7 +39,7 @@ def reproduce(
 ) -> None:
     """Train the thesis's experiment grid, then write Table 8.1, Figures 6–17 and report.md."""
     # lazily: the pipeline loads torch and matplotlib, which `lcil --help` and the other commands do not need
-    from lcil.experiments import reproduce as _reproduce
+    from lcil.experiments import reproduce as _reproduce  # lazily, like every command: `lcil --help` stays fast
 
     path = _reproduce(preset=preset, out=out, device=device, seeds=seeds, jobs=jobs, dagger=dagger)
     typer.echo(f"report: {path}")
@@ -92,7 +92,7 @@ def lang_stats(
     grammar: str = typer.Option(None, help="Grammar file (default: the shipped warsaw.bnf)."),
 ) -> None:
     """Print the instruction language's statistics beside the thesis's (§7.2.2, §9.2)."""
-    from lcil.lang.stats import lang_stats_report
+    from lcil.lang.stats import lang_stats_report  # lazily, like every command: `lcil --help` stays fast
 
     typer.echo(lang_stats_report(as_json=json, seed=seed, grammar=grammar))
 
@@ -107,7 +107,3 @@ def world(
     from lcil.world.demonstrations import write_world  # lazily, like every command: `lcil --help` stays fast
 
     write_world(out, n=n, seed=seed, log=typer.echo)
-
-
-if __name__ == "__main__":  # pragma: no cover
-    app()
