@@ -18,16 +18,8 @@ from pathlib import Path
 from typing import Any, Optional, Union
 
 from lcil.sim.dynamics import MIN_TURN_RADIUS
-from lcil.sim.road import (
-    AmbiguousArea,
-    Junction,
-    MapGeometryError,
-    RoadMap,
-    Roundabout,
-    Segment,
-    Street,
-    Turns,
-)
+from lcil.sim.elements import AmbiguousArea, Junction, MapGeometryError, Roundabout, Segment, Street, Turns
+from lcil.sim.road import RoadMap
 
 PathLike = Union[str, os.PathLike]
 

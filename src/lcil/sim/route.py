@@ -34,7 +34,8 @@ import numpy as np
 
 from lcil.sim.dynamics import wrap_angle
 from lcil.sim.mapfile import load_map
-from lcil.sim.road import Lane, RoadMap
+from lcil.sim.elements import Lane
+from lcil.sim.road import RoadMap
 
 #: Distance between the path's samples (px).
 SPACING = 2.0
