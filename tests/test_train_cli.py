@@ -3,6 +3,8 @@ an option left out is the preset's value, a bad value is a usage error naming th
 
 import dataclasses
 import re
+import subprocess
+import sys
 
 import pytest
 import typer
@@ -11,7 +13,7 @@ from typer.testing import CliRunner
 import lcil.cli.commands
 from lcil.cli import app
 from lcil.cli.options import field_docs, option_name, scalar_fields
-from lcil.train import TrainConfig
+from lcil.train import RunDir, TrainConfig
 
 OLD_OPTIONS = ("--algo", "--experiment", "--out", "--preset", "--seeds", "--epochs", "--lr", "--trajectories",
                "--device", "--threads", "--dagger")
@@ -40,7 +42,7 @@ def test_the_options_are_the_config_fields():
     for name in fields:
         assert params[option_name(name)].help == field_docs(TrainConfig)[name]
     assert {"--batch-size", "--sentence-loss", "--teacher-forcing", "--word-vector-corpus"} <= set(params)
-    assert params["--preset"].default == "thesis" and params["--dagger"].default == 0
+    assert params["--preset"].default == "quick" and params["--dagger"].default == 0
     assert params["--algo"].required and params["--experiment"].required and params["--out"].required
     help_text = _plain(CliRunner().invoke(app, ["train", "--help"]).output)
     assert "--batch-size" in help_text and "Samples per batch per seed (Table 6.1)." in help_text
@@ -49,8 +51,8 @@ def test_the_options_are_the_config_fields():
 def test_left_out_options_take_the_presets_values(tmp_path, monkeypatch):
     got = {}
 
-    def fake_train(config, out):
-        got["config"], got["out"] = config, out
+    def fake_train(config, out, log=None):
+        got["config"], got["out"], got["log"] = config, out, log
         return out
 
     monkeypatch.setattr(lcil.cli.commands, "train", fake_train)
@@ -61,6 +63,8 @@ def test_left_out_options_take_the_presets_values(tmp_path, monkeypatch):
     assert (c.batch_size, c.sentence_loss) == (64, "ce")  # given
     assert (c.epochs, c.trajectories, c.step_stride, c.lr) == (3, 4, 10, 1e-3)  # the smoke preset's
     assert (c.seeds, c.hidden, c.device) == (10, 128, "auto")  # TrainConfig's defaults
+    assert got["log"] is not None  # one line per epoch where no bar is shown
+    assert "no epochs trained" in result.output  # the fake trained nothing, and the command says so
 
 
 @pytest.mark.parametrize("option,value,says", [
@@ -86,3 +90,20 @@ def test_a_bad_value_is_a_usage_error_naming_its_option(tmp_path, option, value,
     text = _plain(result.output)
     assert f"Invalid value for {option}" in text and says in text and value in text
     assert not (tmp_path / "x").exists()  # refused before anything is written
+
+
+def test_train_through_a_pipe_prints_one_line_per_epoch_and_the_final_error(tmp_path):
+    """Unattended (a log file, nohup, a cluster job): no bar, but a line per epoch."""
+    out = tmp_path / "run"
+    res = subprocess.run([sys.executable, "-m", "lcil.cli", "train", "--algo", "cil", "--experiment", "multi-confusion",
+                          "--preset", "smoke", "--seeds", "2", "--epochs", "3", "--out", str(out)],
+                         capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0, res.stderr
+    lines = res.stdout.splitlines()
+    epochs = [line for line in lines if line.startswith("epoch ")]
+    assert [line.split()[1] for line in epochs] == ["1/3", "2/3", "3/3"]
+    assert all("train_loss" in line and "test_mse" in line and "s left" in line for line in epochs)
+    rows = RunDir(out).read_metrics()
+    final = sum(r["test_mse"] for r in rows if r["epoch"] == 3) / 2
+    assert lines[-1] == f"test_mse at epoch 3 (mean of 2 seeds): {final:.4f}"
+    assert f"test_mse {final:.4f}" in epochs[-1]

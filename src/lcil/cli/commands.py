@@ -6,15 +6,13 @@ itself lives in the modules (this file holds no logic of its own).
 
 from __future__ import annotations
 
-import contextlib
-
 import typer
 
 from lcil.cli.options import config_options, option_name
 from lcil.dagger import DaggerConfig, DaggerConfigError
 from lcil.dagger import dagger as run_dagger
 from lcil.device import DeviceError, check_threads, torch_threads
-from lcil.train import ConfigError, RunConfigMismatchError, TrainConfig, make_config, train
+from lcil.train import ConfigError, RunConfigMismatchError, RunDir, TrainConfig, make_config, train
 
 app = typer.Typer(
     add_completion=False,
@@ -38,8 +36,8 @@ def reproduce(
     dagger: int = typer.Option(None, help="DAgger rounds on every run, reported beside the plain runs (default: the preset's, 0)."),
 ) -> None:
     """Train the thesis's experiment grid, then write Table 8.1, Figures 6–17 and report.md."""
-    # lazily: the pipeline loads torch and matplotlib, which `lcil --help` and the other commands do not need
-    from lcil.experiments import reproduce as _reproduce  # lazily, like every command: `lcil --help` stays fast
+    # lazily: only this command needs the report's pipeline (matplotlib, scikit-learn, gensim)
+    from lcil.experiments import reproduce as _reproduce
 
     path = _reproduce(preset=preset, out=out, device=device, seeds=seeds, jobs=jobs, dagger=dagger)
     typer.echo(f"report: {path}")
@@ -50,9 +48,10 @@ def reproduce(
 def train_command(
     settings: dict,
     out: str = typer.Option(..., help="Run folder (config, metrics, checkpoint); re-running it resumes."),
-    preset: str = typer.Option("thesis", help="thesis (Table 6.1), quick (minutes on a CPU) or smoke (seconds); "
-                               "every option left out takes the preset's value."),
-    threads: int = typer.Option(None, help="torch CPU threads (default: torch's choice; 1 is often faster on a busy machine)."),
+    preset: str = typer.Option("quick", help="quick (default: minutes on a CPU), thesis (Table 6.1: hours) or smoke "
+                               "(seconds); every option left out takes the preset's value."),
+    threads: int = typer.Option(None, help="torch CPU threads (default: $OMP_NUM_THREADS, else 1, as `lcil reproduce`: "
+                                "these small models lose time to a second thread's synchronisation)."),
     dagger: int = typer.Option(0, help="DAgger rounds after the ordinary training (0: none)."),
 ) -> None:
     """Train one algorithm on one experiment, all its seeds at once (see README, "Training")."""
@@ -69,15 +68,26 @@ def train_command(
     except DaggerConfigError as e:
         raise typer.BadParameter(str(e), param_hint="--dagger") from None
     # The whole command's process, DAgger's rollouts included.
-    with torch_threads(threads) if threads is not None else contextlib.nullcontext():
+    with torch_threads(threads):
         try:
-            path = run_dagger(config, out, rounds=dagger) if dagger else train(config, out)
+            path = run_dagger(config, out, rounds=dagger) if dagger else train(config, out, log=typer.echo)
         except ConfigError as e:  # e.g. --device cuda without a GPU
             raise _bad_value(e) from None
         except RunConfigMismatchError as e:
             typer.echo(f"error: {e}", err=True)
             raise typer.Exit(1) from None
     typer.echo(f"run: {path}")
+    typer.echo(final_test_error(RunDir(path)))
+
+
+def final_test_error(run: RunDir) -> str:
+    """`test_mse at epoch 50 (mean of 5 seeds): 0.0123`, from the run's last epoch."""
+    rows = run.read_metrics()
+    if not rows:
+        return f"no epochs trained: {run.metrics} is missing or empty"
+    last = max(r["epoch"] for r in rows)
+    values = [r["test_mse"] for r in rows if r["epoch"] == last]
+    return f"test_mse at epoch {last} (mean of {len(values)} seeds): {sum(values) / len(values):.4f}"
 
 
 def _bad_value(e: ConfigError) -> typer.BadParameter:
@@ -92,7 +102,7 @@ def lang_stats(
     grammar: str = typer.Option(None, help="Grammar file (default: the shipped warsaw.bnf)."),
 ) -> None:
     """Print the instruction language's statistics beside the thesis's (§7.2.2, §9.2)."""
-    from lcil.lang.stats import lang_stats_report  # lazily, like every command: `lcil --help` stays fast
+    from lcil.lang.stats import lang_stats_report  # lazily: only this command needs the statistics
 
     typer.echo(lang_stats_report(as_json=json, seed=seed, grammar=grammar))
 
@@ -104,6 +114,6 @@ def world(
     seed: int = typer.Option(0, help="Seed of the starts; the same seed gives the same files."),
 ) -> None:
     """Generate the thesis's demonstration set (9 behaviours × n) and draw the map with the expert's routes."""
-    from lcil.world.demonstrations import write_world  # lazily, like every command: `lcil --help` stays fast
+    from lcil.world.demonstrations import write_world  # lazily: only this command draws the map (matplotlib)
 
     write_world(out, n=n, seed=seed, log=typer.echo)

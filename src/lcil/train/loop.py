@@ -177,6 +177,7 @@ def train(
     data: tuple[Dataset, list[str], np.ndarray] | None = None,
     cache_dir: str | Path | None = None,
     threads: int | None = None,
+    log: Callable[[str], None] | None = None,
 ) -> Path:
     """Train (or resume) the run of `config` in `out_dir`; returns the run folder.
 
@@ -187,19 +188,33 @@ def train(
     generated datasets and word vectors there too, for other runs of the same data
     (default: the `LCIL_CACHE_DIR` environment variable, else no shared cache).
     `threads`: torch CPU threads while training (restored after; None: leave torch's
-    setting). Several runs side by side on a small CPU should use 1 each.
+    setting). Several runs side by side on a small CPU should use 1 each. `log`: where
+    no bar is shown (a log file, a pipe, a cluster job), one line per epoch goes to it
+    (`epoch_line`: its metrics, the rate and the time left).
     """
     if threads is None:
-        return _train(config, out_dir, eval_hooks, on_epoch_end, progress, data, cache_dir)
+        return _train(config, out_dir, eval_hooks, on_epoch_end, progress, data, cache_dir, log)
     try:
         check_threads(threads)
     except DeviceError as e:
         raise ConfigError(str(e), "threads") from None
     with torch_threads(threads):
-        return _train(config, out_dir, eval_hooks, on_epoch_end, progress, data, cache_dir)
+        return _train(config, out_dir, eval_hooks, on_epoch_end, progress, data, cache_dir, log)
 
 
-def _train(config, out_dir, eval_hooks, on_epoch_end, progress, data, cache_dir) -> Path:
+def epoch_line(epoch: int, epochs: int, metrics: Mapping[str, Sequence[float]], seconds: float,
+               mean_seconds: float) -> str:
+    """`epoch 3/50  train_loss 0.0123  test_mse 0.0456  1.2 s/epoch, 56 s left` (seed means)."""
+    parts = [f"epoch {epoch}/{epochs}"]
+    for name in ("train_loss", "test_mse", "new_word_mse", "test_bleu"):
+        if name in metrics:
+            parts.append(f"{name} {float(np.mean(metrics[name])):.4f}")
+    left = mean_seconds * (epochs - epoch)
+    parts.append(f"{seconds:.1f} s/epoch, {left:.0f} s left")
+    return "  ".join(parts)
+
+
+def _train(config, out_dir, eval_hooks, on_epoch_end, progress, data, cache_dir, log=None) -> Path:
     run_dir = Path(out_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     rd = RunDir(run_dir)
@@ -254,6 +269,7 @@ def _train(config, out_dir, eval_hooks, on_epoch_end, progress, data, cache_dir)
     show = sys.stderr.isatty() if progress is None else progress
     bar = tqdm(total=(config.epochs - start) * n_batches, disable=not show,
                desc=f"{config.algo} {config.experiment} ×{S}", unit="batch")
+    elapsed = 0.0  # seconds of this invocation's epochs, for the time left
     for epoch in range(start + 1, config.epochs + 1):
         t0 = time.perf_counter()
         model.train()
@@ -294,6 +310,9 @@ def _train(config, out_dir, eval_hooks, on_epoch_end, progress, data, cache_dir)
         if show:
             test = np.mean(metrics.get("test_mse", [float("nan")]))
             bar.set_postfix(epoch=epoch, loss=f"{np.mean(metrics['train_loss']):.4f}", test_mse=f"{test:.4f}")
+        elif log is not None:
+            elapsed += seconds
+            log(epoch_line(epoch, config.epochs, metrics, seconds, elapsed / (epoch - start)))
         for cb in on_epoch_end:
             cb(epoch)
     bar.close()
