@@ -10,6 +10,7 @@ import pytest
 import typer
 from typer.testing import CliRunner
 
+import lcil
 import lcil.cli.commands
 from lcil.cli import app
 from lcil.cli.options import field_docs, option_name, scalar_fields
@@ -107,3 +108,9 @@ def test_train_through_a_pipe_prints_one_line_per_epoch_and_the_final_error(tmp_
     final = sum(r["test_mse"] for r in rows if r["epoch"] == 3) / 2
     assert lines[-1] == f"test_mse at epoch 3 (mean of 2 seeds): {final:.4f}"
     assert f"test_mse {final:.4f}" in epochs[-1]
+
+
+def test_version_and_python_dash_m():
+    assert CliRunner().invoke(app, ["--version"]).output.strip() == f"lcil {lcil.__version__}"
+    res = subprocess.run([sys.executable, "-m", "lcil", "--version"], capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0 and res.stdout.strip() == f"lcil {lcil.__version__}", res.stderr

@@ -1,5 +1,5 @@
 """`python -m lcil.cli ...` is the `lcil` command."""
 
-from lcil.cli.commands import app
+from lcil.cli import app
 
-app()
+app(prog_name="lcil")

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import typer
 
+import lcil
 from lcil.cli.options import config_options, option_name
 from lcil.dagger import DaggerConfig, DaggerConfigError
 from lcil.dagger import dagger as run_dagger
@@ -21,8 +22,17 @@ app = typer.Typer(
 )
 
 
+def _print_version(value: bool) -> None:
+    if value:
+        typer.echo(f"lcil {lcil.__version__}")
+        raise typer.Exit()
+
+
 @app.callback()
-def main() -> None:
+def main(
+    version: bool = typer.Option(False, "--version", callback=_print_version, is_eager=True,
+                                 help="Print the version and exit."),
+) -> None:
     """Language-conditional imitation learning on a Monicar-style car in central Warsaw."""
 
 
