@@ -3,6 +3,11 @@
 import dataclasses
 import json
 
+import pytest
+from typer.testing import CliRunner
+
+from lcil.cli import app
+
 from lcil.experiments import grid, run_grid
 from lcil.presets import get_preset
 
@@ -104,3 +109,14 @@ def test_smoke_runs_record_config_and_are_not_retrained(smoke_report):
         cfg = json.loads((rec.dir / "config.json").read_text())
         assert cfg["algo"] == rec.spec.algo and cfg["experiment"] == rec.spec.train_experiment
         assert cfg["seeds"] == rec.spec.seeds and cfg["epochs"] == rec.spec.epochs
+
+
+@pytest.mark.parametrize("args,says", [
+    (["--executor", "slurm"], "unknown executor 'slurm'; valid: pool, ray"),
+    (["--address", "10.0.0.1:6379"], "--address needs --executor ray"),
+])
+def test_reproduce_refuses_a_bad_executor_as_a_usage_error(args, says, tmp_path):
+    result = CliRunner().invoke(app, ["reproduce", "--preset", "smoke", "--out", str(tmp_path), *args])
+    assert result.exit_code == 2
+    assert says in " ".join(result.output.split())
+    assert not (tmp_path / "runs").exists()

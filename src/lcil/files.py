@@ -47,6 +47,12 @@ def atomic_write_text(path: PathLike, text: str) -> None:
         Path(tmp).write_text(text, encoding="utf-8")
 
 
+def atomic_write_bytes(path: PathLike, data: bytes) -> None:
+    """Write `data` to `path` atomically."""
+    with atomic_path(path) as tmp:
+        Path(tmp).write_bytes(data)
+
+
 def atomic_write_json(path: PathLike, obj: Any) -> None:
     """Write `obj` as indented JSON to `path` atomically."""
     atomic_write_text(path, json.dumps(obj, indent=2) + "\n")

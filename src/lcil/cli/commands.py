@@ -44,12 +44,27 @@ def reproduce(
     seeds: int = typer.Option(None, help="Override the preset's seeds per algorithm (BC gets half)."),
     jobs: int = typer.Option(None, help="Training runs at once (default: one per CPU core; 1 on a GPU)."),
     dagger: int = typer.Option(None, help="DAgger rounds on every run, reported beside the plain runs (default: the preset's, 0)."),
+    executor: str = typer.Option("pool", help="Where the runs train: pool (this machine's processes) or ray (a Ray "
+                                 "cluster; the `ray` extra)."),
+    address: str = typer.Option(None, help="--executor ray: the cluster's address (default: start a local one)."),
 ) -> None:
     """Train the thesis's experiment grid, then write Table 8.1, Figures 6–17 and report.md."""
+    if executor not in ("pool", "ray"):
+        raise typer.BadParameter(f"unknown executor {executor!r}; valid: pool, ray", param_hint="--executor")
+    if address is not None and executor != "ray":
+        raise typer.BadParameter("--address needs --executor ray", param_hint="--address")
     # lazily: only this command needs the report's pipeline (matplotlib, scikit-learn, gensim)
     from lcil.experiments import reproduce as _reproduce
 
-    path = _reproduce(preset=preset, out=out, device=device, seeds=seeds, jobs=jobs, dagger=dagger)
+    runner = None
+    if executor == "ray":
+        from lcil.experiments.ray_grid import RayExecutor, RayMissingError  # lazily: only this option needs it
+
+        try:
+            runner = RayExecutor(address)
+        except RayMissingError as e:
+            raise typer.BadParameter(str(e), param_hint="--executor") from None
+    path = _reproduce(preset=preset, out=out, device=device, seeds=seeds, jobs=jobs, dagger=dagger, executor=runner)
     typer.echo(f"report: {path}")
 
 

@@ -12,6 +12,7 @@ import dataclasses
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any
 
 from lcil.device import default_jobs, describe_machine, torch_threads
 from lcil.experiments.closed_loop import reproduce_section
@@ -72,27 +73,31 @@ def reproduce(
     threads: int | None = None,
     jobs: int | None = None,
     dagger: int | None = None,
+    executor: Any = None,
 ) -> Path:
     """Train the grid of `preset` (resuming), then write `out/report.md` with Table 8.1,
     the findings of chapter 8 and Figures 6–17 beside it. Returns the report's path.
 
     `threads`: torch intra-op threads per process (None: `lcil.device.default_threads()`);
     `jobs`: training runs at once (None: `lcil.device.default_jobs()`); `dagger`: DAgger
-    rounds on every run (None: the preset's `dagger_rounds`)."""
+    rounds on every run (None: the preset's `dagger_rounds`); `executor`: where the runs
+    train (None: this machine's process pool; `lcil.experiments.ray_grid.RayExecutor`)."""
     t0 = time.perf_counter()
     with torch_threads(threads) as th:
         jobs = default_jobs(device, th.n) if jobs is None else jobs
-        return _reproduce(preset, out, device, seeds, train_fn, log, command, t0, th.n, jobs, dagger)
+        return _reproduce(preset, out, device, seeds, train_fn, log, command, t0, th.n, jobs, dagger, executor)
 
 
-def _reproduce(preset, out, device, seeds, train_fn, log, command, t0, threads, jobs, dagger=None) -> Path:
+def _reproduce(preset, out, device, seeds, train_fn, log, command, t0, threads, jobs, dagger=None,
+               executor=None) -> Path:
     p = get_preset(preset).with_seeds(seeds)
     if dagger is not None:
         p = dataclasses.replace(p, dagger_rounds=int(dagger))
     out = Path(out) if out is not None else Path("runs") / p.name
     out.mkdir(parents=True, exist_ok=True)
     say = log or (lambda s: None)
-    records = run_grid(p, out, device=device, train_fn=train_fn, log=log, jobs=jobs, threads=threads)
+    records = run_grid(p, out, device=device, train_fn=train_fn, log=log, jobs=jobs, threads=threads,
+                       executor=executor)
 
     say("reading metrics ...")
     offline = read_offline(records)

@@ -65,13 +65,15 @@ def run_grid(
     log: Callable[[str], None] | None = print_line,
     jobs: int = 1,
     threads: int | None = None,
+    executor: Any = None,
 ) -> list[RunRecord]:
     """Train every run of `grid(preset)` under `out_dir/runs/`, skipping finished ones.
 
     `train_fn(config, run_dir)` defaults to `lcil.train.train`; a folder whose run is done
     is not handed to it at all. `jobs` > 1 trains that many runs at once in worker
     processes of `threads` torch threads each, longest first (only with the default
-    `train_fn`). Records come back in grid order.
+    `train_fn`). `executor` (e.g. `lcil.experiments.ray_grid.RayExecutor`) trains them
+    elsewhere instead, also longest first. Records come back in grid order.
     """
     root = Path(out_dir) / "runs"
     records: list[RunRecord] = []
@@ -96,6 +98,14 @@ def run_grid(
         say(f"[{i}/{n}] {'queued for ' + verb if queued else verb} {rec.dir.name} "
             f"({rec.spec.seeds} seeds, {rec.spec.epochs} epochs)")
 
+    t = default_threads() if threads is None else max(1, int(threads))
+    order = sorted(todo, key=lambda r: -_cost(r.spec))
+    if executor is not None:
+        for i, rec in enumerate(order, 1):
+            started(i, rec, queued=True)
+        executor.train_all([(rec.config, rec.dir) for rec in order], t, say)
+        return records
+
     if train_fn is not None or jobs <= 1 or n <= 1:
         if train_fn is None:
 
@@ -107,8 +117,6 @@ def run_grid(
             train_fn(rec.config, rec.dir)
         return records
 
-    t = default_threads() if threads is None else max(1, int(threads))
-    order = sorted(todo, key=lambda r: -_cost(r.spec))
     with ProcessPoolExecutor(max_workers=min(jobs, n), mp_context=mp.get_context("spawn")) as pool:
         futures = {}
         for i, rec in enumerate(order, 1):

@@ -1,0 +1,96 @@
+"""The grid on a real two-node Ray cluster on this machine, one node killed mid-run.
+
+The driver keeps the run folders; a task lost with its node is retried elsewhere and
+resumes from the driver's last checkpoint, so every run's numbers equal the local ones.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import threading
+import time
+
+import pytest
+
+ray = pytest.importorskip("ray")
+from ray.cluster_utils import Cluster  # noqa: E402
+
+from lcil.experiments import run_grid  # noqa: E402
+from lcil.experiments.ray_grid import RayExecutor, _read_folder, _write_folder  # noqa: E402
+from lcil.presets import get_preset  # noqa: E402
+from lcil.train.rundir import RunDir  # noqa: E402
+
+
+def _metrics(run_dir) -> list[dict]:
+    return [{k: v for k, v in json.loads(line).items() if k != "seconds"}
+            for line in RunDir(run_dir).metrics.read_text().splitlines()]
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    """A head that runs no tasks (the driver and its folder keeper live there) and two
+    one-CPU worker nodes (one of which a test kills)."""
+    c = Cluster(initialize_head=True, head_node_args={"num_cpus": 0})
+    workers = [c.add_node(num_cpus=1) for _ in range(2)]
+    c.wait_for_nodes()
+    ray.init(address=c.address, log_to_driver=False)
+    yield c, workers
+    ray.shutdown()
+    c.shutdown()
+
+
+def test_folder_transfer_writes_done_last_and_refuses_paths(tmp_path):
+    files = {"done": b"{}", "metrics.jsonl": b"1\n", "checkpoint.pt": b"x"}
+    order = []
+    _write_folder(tmp_path / "a", files)
+    assert _read_folder(tmp_path / "a") == files
+    import lcil.experiments.ray_grid as rg
+
+    real = rg.atomic_write_bytes
+    try:
+        rg.atomic_write_bytes = lambda path, data: order.append(path.name) or real(path, data)
+        _write_folder(tmp_path / "b", files)
+    finally:
+        rg.atomic_write_bytes = real
+    assert order[-1] == "done"
+    with pytest.raises(ValueError, match="not a plain name"):
+        _write_folder(tmp_path / "c", {"../escape": b""})
+
+
+def test_grid_on_two_nodes_survives_a_killed_node_with_the_pool_numbers(cluster, tmp_path, one_torch_thread):
+    c, workers = cluster
+    smoke = get_preset("smoke")
+    preset = dataclasses.replace(smoke, epochs={e: 6 for e in smoke.epochs})
+
+    local = run_grid(preset, tmp_path / "pool", device="cpu", log=None)
+
+    executor = RayExecutor()
+    killed = {}
+
+    def kill_a_node_mid_run():
+        deadline = time.monotonic() + 300
+        while time.monotonic() < deadline and not killed:
+            for run in sorted((tmp_path / "ray" / "runs").glob("*")):
+                rd = RunDir(run)
+                if rd.metrics.exists() and not rd.is_done:
+                    node_id = executor.node_of(run)
+                    victim = next((w for w in workers if w.node_id == node_id), None)
+                    if victim is not None and not rd.is_done:
+                        killed.update(run=run.name, epochs=len(_metrics(run)))
+                        c.remove_node(victim, allow_graceful=False)  # the other node takes the retried tasks
+                        workers.remove(victim)
+                        return
+            time.sleep(0.05)
+
+    killer = threading.Thread(target=kill_a_node_mid_run)
+    killer.start()
+    remote = run_grid(preset, tmp_path / "ray", device="cpu", log=None, executor=executor)
+    killer.join()
+
+    assert killed, "no run was caught mid-training"
+    assert 0 < killed["epochs"] < 6 * 2  # the victim's run had started and not finished (2 seeds a row)
+    assert [r.dir.name for r in remote] == [r.dir.name for r in local]
+    for a, b in zip(local, remote):
+        assert RunDir(b.dir).is_done, b.dir.name
+        assert _metrics(b.dir) == _metrics(a.dir), b.dir.name  # every epoch once, the same numbers
