@@ -2,6 +2,7 @@
 
 import dataclasses
 import json
+import shutil
 
 import pytest
 from typer.testing import CliRunner
@@ -9,6 +10,10 @@ from typer.testing import CliRunner
 from lcil.cli import app
 
 from lcil.experiments import grid, run_grid
+from lcil.experiments.closed_loop import reproduce_section
+from lcil.experiments.parallel import parallel_map
+from lcil.metrics.intervals import wilson
+from lcil.train.rundir import RunDir
 from lcil.presets import get_preset
 
 
@@ -120,3 +125,27 @@ def test_reproduce_refuses_a_bad_executor_as_a_usage_error(args, says, tmp_path)
     assert result.exit_code == 2
     assert says in " ".join(result.output.split())
     assert not (tmp_path / "runs").exists()
+
+
+def test_closed_loop_section_is_the_same_on_one_or_two_processes(smoke_report, tmp_path):
+    """DAgger rounds and evaluations of different runs in parallel change nothing."""
+    preset = get_preset("smoke")
+    records = run_grid(preset, smoke_report.parent, train_fn=_fake_train([]), log=None)  # finished: none retrained
+    results = []
+    for jobs in (1, 2):
+        base = tmp_path / f"jobs{jobs}"
+        copies = [dataclasses.replace(r, dir=base / "runs" / r.dir.name) for r in records]
+        for r, c in zip(records, copies):
+            shutil.copytree(r.dir, c.dir)
+        reproduce_section(base, preset, copies, dagger_rounds=1, jobs=jobs, threads=1)
+        results.append(json.loads((base / "closed_loop.json").read_text()))
+        assert all(RunDir(c.dir).dagger_round(1).is_done for c in copies)
+    assert results[0] == results[1]
+    assert any(v["dagger_round"] == 1 for v in results[0].values())
+
+
+def test_parallel_map_keeps_order_and_raises_a_jobs_error():
+    calls = [((k, 10), {}) for k in (0, 3, 10, 7)]
+    assert parallel_map(wilson, calls, jobs=2, cost=[0, 3, 10, 7]) == [wilson(*a) for a, _ in calls]
+    with pytest.raises(ValueError, match="successes <= n"):
+        parallel_map(wilson, [((1, 10), {}), ((11, 10), {})], jobs=2)

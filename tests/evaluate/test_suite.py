@@ -88,9 +88,11 @@ def test_dagger_runs_only_on_the_presets_experiments(tmp_path, monkeypatch):
 
     calls, evaluated = [], []
     monkeypatch.setattr(ecl, "dagger", lambda config, run_dir, **kw: calls.append(run_dir) or run_dir / "dagger_1")
-    monkeypatch.setattr(ecl, "evaluate_runs", lambda refs, *a, **kw: evaluated.extend(refs) or [])
+    monkeypatch.setattr(ecl, "evaluate_run", lambda ref, *a, **kw: evaluated.append(ref))
+    monkeypatch.setattr(ecl, "summary_json", lambda evals: {})
     monkeypatch.setattr(ecl, "closed_loop_section", lambda *a, **kw: ("", []))
-    records = [types.SimpleNamespace(spec=types.SimpleNamespace(algo="cil", train_experiment=e), config=None, dir=tmp_path / e)
+    records = [types.SimpleNamespace(spec=types.SimpleNamespace(algo="cil", train_experiment=e, seeds=1), config=None,
+                                     dir=tmp_path / e)
                for e in ("multi-confusion", "composite-ambiguous")]
     preset = types.SimpleNamespace(dagger_rounds=1, dagger_experiments=("multi-confusion",), closed_loop_episodes=1,
                                    closed_loop_max_steps=None)

@@ -3,7 +3,8 @@
 Here the preset is used up: its DAgger rounds become a `lcil.dagger.DaggerConfig` (and
 are trained, on the runs of `Preset.dagger_experiments`), its evaluation size becomes
 plain numbers (episodes per behaviour and seed, a step limit) for
-`lcil.evaluate.suite.evaluate_runs`, and `lcil.report.closed_loop` renders the result.
+`lcil.evaluate.suite.evaluate_run`, and `lcil.report.closed_loop` renders the result.
+Different runs' DAgger rounds and evaluations run in parallel (`lcil.experiments.parallel`).
 """
 
 from __future__ import annotations
@@ -13,18 +14,26 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from lcil.dagger import DaggerConfig, dagger
-from lcil.evaluate.suite import EXPERT, RunRef, evaluate_runs
+from lcil.evaluate.suite import EXPERT, RunRef, evaluate_run
+from lcil.experiments.parallel import parallel_map
 from lcil.experiments.runner import RunRecord
 from lcil.files import atomic_write_text
 from lcil.presets import Preset
+from lcil.registry import ALGORITHMS
 from lcil.report.closed_loop import closed_loop_section, summary_json
 
 
+def _cost(algo: str, seeds: int) -> float:
+    """Relative cost of a run's DAgger rounds or episodes (the expert's row: cheapest)."""
+    return (ALGORITHMS[algo].cost if algo in ALGORITHMS else 0.01) * seeds
+
+
 def closed_loop_refs(preset: Preset, records: Sequence[RunRecord], dagger_rounds: int | None = None,
-                     log: Callable[[str], None] | None = None) -> list[RunRef]:
+                     log: Callable[[str], None] | None = None, jobs: int = 1, threads: int = 1) -> list[RunRef]:
     """The runs the closed-loop section evaluates: the expert of every training experiment,
     every run of the grid and, with DAgger rounds (None: the preset's), the last round of
-    each run of the preset's DAgger experiments (trained here, resuming)."""
+    each run of the preset's DAgger experiments (trained here, resuming; `jobs` runs' rounds
+    at once)."""
     say = log or (lambda s: None)
     k = preset.dagger_rounds if dagger_rounds is None else int(dagger_rounds)
     refs = [RunRef(EXPERT, e, None) for e in dict.fromkeys(r.spec.train_experiment for r in records)]
@@ -33,23 +42,30 @@ def closed_loop_refs(preset: Preset, records: Sequence[RunRecord], dagger_rounds
         # The learner's episodes get the same step limit as the evaluation's (smoke: short).
         dc = DaggerConfig(rounds=k, max_steps=preset.closed_loop_max_steps)
         only = preset.dagger_experiments
-        for r in records:
-            if only is not None and r.spec.train_experiment not in only:
-                continue
+        chosen = [r for r in records if only is None or r.spec.train_experiment in only]
+        for r in chosen:
             say(f"DAgger: {k} round(s) of {r.dir.name}")
-            last = dagger(r.config, r.dir, dagger_config=dc, log=say)
-            refs.append(RunRef(r.spec.algo, r.spec.train_experiment, last, dagger_round=k))
+        # In worker processes the rounds print their own lines (a log callable does not pickle).
+        round_log = say if jobs <= 1 else (print if log is not None else None)
+        lasts = parallel_map(dagger, [((r.config, r.dir), {"dagger_config": dc, "log": round_log}) for r in chosen],
+                             jobs, threads, cost=[_cost(r.spec.algo, r.spec.seeds) for r in chosen])
+        refs += [RunRef(r.spec.algo, r.spec.train_experiment, last, dagger_round=k) for r, last in zip(chosen, lasts)]
     return refs
 
 
 def reproduce_section(out_dir: Path, preset: Preset, records: Sequence[RunRecord], dagger_rounds: int | None = None,
-                      seed: int = 0, log: Callable[[str], None] | None = None) -> tuple[str, list[tuple[str, str]]]:
+                      seed: int = 0, log: Callable[[str], None] | None = None, jobs: int = 1,
+                      threads: int = 1) -> tuple[str, list[tuple[str, str]]]:
     """What `lcil reproduce` adds: optional DAgger rounds on the runs of the grid, the
     closed-loop evaluation of every run (and of the expert), `closed_loop.json`, and the
-    report section with its figures."""
+    report section with its figures. `jobs` runs are worked on at once."""
     say = log or (lambda s: None)
-    refs = closed_loop_refs(preset, records, dagger_rounds, log=say)
+    refs = closed_loop_refs(preset, records, dagger_rounds, log=log, jobs=jobs, threads=threads)
     n = preset.closed_loop_episodes
-    evals = evaluate_runs(refs, n, seed, log=say, max_steps=preset.closed_loop_max_steps)
+    seeds = {(r.spec.algo, r.spec.train_experiment): r.spec.seeds for r in records}
+    for ref in refs:
+        say(f"closed loop: {ref.label} ({ref.experiment}), {n} episodes per behaviour and seed")
+    evals = parallel_map(evaluate_run, [((ref, n, seed), {"max_steps": preset.closed_loop_max_steps}) for ref in refs],
+                         jobs, threads, cost=[_cost(ref.algo, seeds.get((ref.algo, ref.experiment), 1)) for ref in refs])
     atomic_write_text(Path(out_dir) / "closed_loop.json", json.dumps(summary_json(evals), indent=1) + "\n")
     return closed_loop_section(out_dir, evals, n, seed)

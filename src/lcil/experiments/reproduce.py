@@ -116,7 +116,7 @@ def _reproduce(preset, out, device, seeds, train_fn, log, command, t0, threads, 
     figures += _rollout_figures(out, p, records)
 
     say("closed-loop evaluation ...")
-    closed_md, closed_figs = reproduce_section(out, p, records, log=log)
+    closed_md, closed_figs = reproduce_section(out, p, records, log=log, jobs=jobs, threads=threads)
     figures += closed_figs
 
     marked = {}
