@@ -19,8 +19,8 @@ from lcil.world.behaviors import collection_behaviors
 
 
 def _experiment_of(algo: str) -> str:
-    """The first experiment of Table 7.1 the thesis ran `algo` on."""
-    return next(e.id for e in EXPERIMENTS.values() if algo in e.algorithms)
+    """The first experiment of Table 7.1 the thesis ran `algo` on (Multi for the others)."""
+    return next((e.id for e in EXPERIMENTS.values() if algo in e.algorithms), "multi-confusion")
 
 
 @pytest.fixture(scope="module")
@@ -32,6 +32,8 @@ def data_cache(tmp_path_factory):
 @pytest.mark.parametrize("algo", list(ALGORITHMS))
 def test_algorithm_trains_loads_and_drives(algo, tmp_path, data_cache, one_torch_thread):
     record = get_algorithm(algo)
+    if record.family == "stcil":
+        pytest.importorskip("sentence_transformers", reason="ST-CIL needs the optional extra `encoder`")
     experiment = _experiment_of(algo)
     config = make_config("smoke", algo=algo, experiment=experiment, seeds=2, epochs=2)
     run_dir = train(config, tmp_path / algo, cache_dir=data_cache, progress=False)

@@ -16,7 +16,10 @@ actions = policy.act(states, ["turn right at krucza street and drive straight"] 
 Loading uses weights-only deserialisation (`torch.load(..., weights_only=True)`: no pickled
 code runs); a corrupt, truncated or incompatible checkpoint raises `CheckpointError`. A
 sentence with a word the run's word vectors do not know raises the language module's
-`OutOfVocabularyError`, which names the word.
+`OutOfVocabularyError`, which names the word — the default unknown-word policy,
+"refuse"; `Policy.load(..., unknown="drop" | "spelling" | "vector" | "encoder")` picks
+another (`lcil.lang.unknown`), and `rewrite(sentences)` says what it makes of each
+sentence. ST-CIL reads any word (its pretrained encoder sees the sentence as typed).
 """
 
 from __future__ import annotations
@@ -28,10 +31,13 @@ import numpy as np
 import torch
 
 from lcil.device import resolve_device
+from lcil.lang import sentences as split_sentences
 from lcil.lang.tokenizer import tokenize
+from lcil.lang.unknown import Rewrite, check_policy, rewrite
 from lcil.lang.word2vec import OutOfVocabularyError
 from lcil.models import ModelSpec, SeedPolicyNet, SentenceTable, build_model
 from lcil.train.data import sentence_table
+from lcil.train.embeddings import with_sentence_embeddings
 from lcil.train.rundir import CheckpointError, RunDir, restore_model
 from lcil.world.behaviors import get_behavior
 
@@ -61,7 +67,7 @@ class Policy:
 
     def __init__(self, model: SeedPolicyNet, seeds: list[int], config: dict, behaviors: list[str],
                  n_train_behaviors: int, words: list[str], vectors: np.ndarray, word_vectors=None,
-                 all_seeds: bool = False, device: torch.device | str = "cpu") -> None:
+                 all_seeds: bool = False, device: torch.device | str = "cpu", unknown: str = "refuse") -> None:
         self.device = torch.device(device)
         self.model = model.to(self.device).eval()
         self.seeds = list(seeds)
@@ -73,11 +79,16 @@ class Policy:
         self.vectors = np.asarray(vectors, dtype=np.float32)
         self.word_vectors = word_vectors
         self.all_seeds = all_seeds
+        self.unknown = check_policy(unknown)
+        """the unknown-word policy (`lcil.lang.unknown.UNKNOWN_POLICIES`); settable"""
+        self._candidates: list[str] | None = None
 
     # --- loading ------------------------------------------------------------------------
     @classmethod
-    def load(cls, run_dir: str | Path, seed: int | None = 0, device: str = "cpu") -> "Policy":
-        """The policy of one seed of a run (`seed=None`: all seeds, batched)."""
+    def load(cls, run_dir: str | Path, seed: int | None = 0, device: str = "cpu", unknown: str = "refuse") -> "Policy":
+        """The policy of one seed of a run (`seed=None`: all seeds, batched); `unknown`: the
+        unknown-word policy."""
+        check_policy(unknown)
         run_dir = Path(run_dir)
         rd = RunDir(run_dir)
         ckpt = rd.load_checkpoint()
@@ -94,12 +105,13 @@ class Policy:
         elif model.conditioning == "sentence":
             raise CheckpointError(f"{run_dir}: a language model's run folder lacks {rd.VOCAB}")
         return cls(model, seeds, ckpt["config"], ckpt["behaviors"], ckpt.get("n_train_behaviors", len(ckpt["behaviors"])),
-                   words, vectors, rd.load_word_vectors(), all_seeds=seed is None, device=resolve_device(device))
+                   words, vectors, rd.load_word_vectors(), all_seeds=seed is None, device=resolve_device(device),
+                   unknown=unknown)
 
     @classmethod
-    def load_all(cls, run_dir: str | Path, device: str = "cpu") -> "Policy":
+    def load_all(cls, run_dir: str | Path, device: str = "cpu", unknown: str = "refuse") -> "Policy":
         """All seeds of a run: `act` returns `(S, B, 2)`."""
-        return cls.load(run_dir, seed=None, device=device)
+        return cls.load(run_dir, seed=None, device=device, unknown=unknown)
 
     # --- inputs -------------------------------------------------------------------------
     def _states(self, states) -> torch.Tensor:
@@ -117,17 +129,36 @@ class Policy:
             raise OutOfVocabularyError(missing[0], None, " of this run's vocabulary")
         return self.vectors[[index[w] for w in tokens]]
 
+    def candidate_sentences(self) -> list[str]:
+        """The "encoder" unknown-word policy's choices: the training behaviours' train sentences."""
+        if self._candidates is None:
+            seed = int(self.config.get("data_seed", 0))
+            self._candidates = [s for b in self.behaviors[: self.n_train_behaviors]
+                                for s in split_sentences(b, "train", seed=seed)]
+        return self._candidates
+
+    def rewrite(self, sentences: Sequence[str]) -> list[Rewrite]:
+        """What the learner reads of each sentence under the unknown-word policy (ST-CIL:
+        every sentence as typed, nothing changed)."""
+        if isinstance(sentences, str):
+            raise TypeError("pass a list of sentences, one per state, not a single string")
+        if self.model.reads_text:
+            return [rewrite(s, set(tokenize(s)), "refuse") for s in sentences]
+        return [rewrite(s, self.words, self.unknown, candidates=self.candidate_sentences) for s in sentences]
+
     def _sentences(self, sentences: Sequence[str]) -> tuple[SentenceTable, torch.Tensor]:
         """A table of the distinct sentences and each input's row in it."""
         if isinstance(sentences, str):
             raise TypeError("pass a list of sentences, one per state, not a single string")
         distinct: dict[str, int] = {}
         rows = [distinct.setdefault(s, len(distinct)) for s in sentences]
-        tokens = [tokenize(s) for s in distinct]
-        for s, t in zip(distinct, tokens):
-            if not t:
-                raise ValueError(f"sentence {s!r} has no words")
-        table = sentence_table(tokens, self.words, self.vectors, self._encode_words).to(self.device)
+        tokens = [list(r.tokens) for r in self.rewrite(list(distinct))]
+        encode = self._encode_words
+        if self.model.reads_text:  # its code ignores the word vectors: no word is unknown to it
+            encode = lambda toks: np.zeros((len(toks), self.vectors.shape[1]), np.float32)  # noqa: E731
+        table = sentence_table(tokens, self.words, self.vectors, encode).to(self.device)
+        if self.model.reads_text:
+            table = with_sentence_embeddings(table, list(distinct))
         return table, torch.tensor(rows, dtype=torch.long, device=self.device)
 
     def _behavior_slots(self, behaviors: Sequence[str]) -> torch.Tensor:

@@ -12,6 +12,11 @@ records; adding an algorithm is one `Algorithm(...)` line here plus its model cl
 | `lcil` | L-CIL | lcil | sentence | – |
 | `elcil-f` | EL-CIL f | elcil | sentence | after `freeze_after_epochs` epochs |
 | `lcil-f` | L-CIL f | lcil | sentence | after `freeze_patience` rises of the test sentence loss |
+| `st-cil` | ST-CIL | stcil | sentence (frozen pretrained encoder) | – (the encoder never trains) |
+
+ST-CIL is not a learner of the thesis (`Algorithm.thesis` False): it is trainable
+(`lcil train --algo st-cil`, optional extra `encoder`) but not in `ALGORITHM_IDS`, the
+rows of Table 8.1, nor in the experiments' grid.
 
 Three experiments (Table 7.1), each tested with seen-word sentences (T) and with new-word
 sentences (N, "Linguistic Generalisation"), give the six columns of Table 8.1.
@@ -49,7 +54,7 @@ class Algorithm:
     label: str
     """As the thesis prints it."""
     family: str
-    """Model family (`lcil.models.MODELS`): "bc", "cil", "elcil" or "lcil"."""
+    """Model family (`lcil.models.MODELS`): "bc", "cil", "elcil", "lcil" or "stcil"."""
     conditioning: str
     """What the policy reads besides the state: "none", "behavior" (its id) or "sentence"."""
     freeze: str | None
@@ -60,6 +65,8 @@ class Algorithm:
     to start the longest runs first when several train at once."""
     color: str
     """Its colour in every figure."""
+    thesis: bool = True
+    """One of the thesis's learners (the rows of Table 8.1 and the grid)."""
 
     @property
     def uses_language(self) -> bool:
@@ -81,11 +88,13 @@ ALGORITHMS: Mapping[str, Algorithm] = {
         Algorithm("lcil", "L-CIL", "lcil", "sentence", None, 1.0, "#2ca02c"),
         Algorithm("elcil-f", "EL-CIL f", "elcil", "sentence", "epochs", 0.5, "#d62728"),
         Algorithm("lcil-f", "L-CIL f", "lcil", "sentence", "rises", 1.0, "#9467bd"),
+        Algorithm("st-cil", "ST-CIL", "stcil", "sentence", None, 0.4, "#8c564b", thesis=False),
     )
 }
-"""Every algorithm, in Table 8.1's row order."""
+"""Every algorithm, the thesis's first in Table 8.1's row order."""
 
-ALGORITHM_IDS: tuple[str, ...] = tuple(ALGORITHMS)
+ALGORITHM_IDS: tuple[str, ...] = tuple(a.id for a in ALGORITHMS.values() if a.thesis)
+"""The thesis's learners: the rows of Table 8.1, in its order."""
 
 
 def get_algorithm(algo: str) -> Algorithm:

@@ -15,10 +15,11 @@ from lcil.models.elcil import ELCIL
 from lcil.models.gru import SeedGRU
 from lcil.models.layers import INIT_SCHEMES
 from lcil.models.lcil import LCIL
+from lcil.models.stcil import STCIL
 from lcil.registry import UnknownAlgorithmError, get_algorithm
 
 #: Model family of every model name.
-MODELS: dict[str, type[SeedPolicyNet]] = {"bc": BC, "cil": CIL, "elcil": ELCIL, "lcil": LCIL}
+MODELS: dict[str, type[SeedPolicyNet]] = {"bc": BC, "cil": CIL, "elcil": ELCIL, "lcil": LCIL, "stcil": STCIL}
 
 
 def family(algo: str) -> str:
@@ -32,10 +33,12 @@ def model_class(algo: str) -> type[SeedPolicyNet]:
 
 
 def build_model(spec: ModelSpec) -> SeedPolicyNet:
-    return model_class(spec.algo)(spec)
+    # A spec names its model family (an algorithm id in checkpoints of old).
+    cls = MODELS[spec.algo] if spec.algo in MODELS else model_class(spec.algo)
+    return cls(spec)
 
 
 __all__ = [
-    "BC", "CIL", "ELCIL", "HEADINGS", "INIT_SCHEMES", "LCIL", "MODELS", "SENTENCE_LOSSES", "ModelSpec", "SeedGRU",
+    "BC", "CIL", "ELCIL", "HEADINGS", "INIT_SCHEMES", "LCIL", "MODELS", "STCIL", "SENTENCE_LOSSES", "ModelSpec", "SeedGRU",
     "SeedPolicyNet", "SentenceTable", "UnknownAlgorithmError", "build_model", "family", "model_class", "unique_per_seed",
 ]

@@ -64,6 +64,8 @@ class ModelSpec:
     """L-CIL with the "ce" sentence loss: size of the output vocabulary."""
     sentence_loss: str = "mse"
     """L-CIL: "mse" on word vectors (eq. 6.4) or "ce" on tokens."""
+    sentence_dim: int = 384
+    """ST-CIL: size of the pretrained encoder's sentence embedding (all-MiniLM-L6-v2: 384)."""
     heading: str = "sincos"
     """How θ enters the network: "sincos" (sin θ, cos θ) or "angle" (θ / π)."""
     state_shift: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0)
@@ -105,11 +107,15 @@ class SentenceTable:
     decodable: torch.Tensor | None = None
     """(vocab,) bool: rows a decoded word may be (None: all); padding, start and unknown
     tokens are never decoded."""
+    sentence_embeddings: torch.Tensor | None = None
+    """(n_sentences, sentence_dim) float32 pretrained-encoder embedding of each sentence
+    (ST-CIL only; None otherwise)."""
 
     def to(self, device: torch.device | str) -> "SentenceTable":
         return SentenceTable(
             self.vectors.to(device), self.lengths.to(device), self.tokens.to(device), self.embedding.to(device),
             self.words, None if self.decodable is None else self.decodable.to(device),
+            None if self.sentence_embeddings is None else self.sentence_embeddings.to(device),
         )
 
     @property
@@ -150,6 +156,9 @@ class SeedPolicyNet(nn.Module):
 
     conditioning: str = "none"
     has_decoder: bool = False
+    reads_text: bool = False
+    """Its sentence code comes from the pretrained encoder's embeddings
+    (`SentenceTable.sentence_embeddings`), not from the word vectors (ST-CIL)."""
 
     def __init__(self, spec: ModelSpec) -> None:
         super().__init__()

@@ -31,10 +31,11 @@ import torch
 from tqdm.auto import tqdm
 
 from lcil.device import DeviceError, check_threads, resolve_device, torch_threads
-from lcil.models import ModelSpec, SeedPolicyNet, SentenceTable, build_model
+from lcil.models import ModelSpec, SeedPolicyNet, SentenceTable, build_model, model_class
 from lcil.registry import get_algorithm
 from lcil.train.config import ConfigError, TrainConfig
 from lcil.train.data import Dataset, SampleSet, load_or_build_dataset, sentence_table, train_word_vectors
+from lcil.train.embeddings import with_sentence_embeddings
 from lcil.train.freezer import Freezer
 from lcil.train.offline import evaluate
 from lcil.train.rundir import CheckpointError, RunDir
@@ -228,6 +229,8 @@ def _train(config, out_dir, eval_hooks, on_epoch_end, progress, data, cache_dir,
     dataset, words, vectors, encode = _prepare_data(config, rd, data, cache_dir)
     needs_table = get_algorithm(config.algo).uses_language
     table = sentence_table(dataset.tokens, words, vectors, encode).to(device) if needs_table else None
+    if table is not None and model_class(config.algo).reads_text:  # ST-CIL: embedded once, cached in the run
+        table = with_sentence_embeddings(table, dataset.sentences, rd)
     seeds = config.seed_list
     spec = model_spec(config, dataset, table)
     model = build_model(spec).initialize(seeds, config.init).to(device)

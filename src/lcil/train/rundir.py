@@ -52,6 +52,7 @@ class RunDir:
     DATASET = "dataset.pt"
     VOCAB = "vocab.pt"
     WORD_VECTORS = "word_vectors.npz"
+    SENTENCE_EMBEDDINGS = "sentence_embeddings.pt"
     METRICS = "metrics.jsonl"
     CHECKPOINT = "checkpoint.pt"
     DONE = "done"
@@ -220,6 +221,27 @@ class RunDir:
 
     def save_word_vectors(self, wv: WordVectors) -> None:
         wv.save(self.word_vectors)
+
+    @property
+    def sentence_embeddings(self) -> Path:
+        """ST-CIL: the pretrained encoder's embedding of every sentence it has seen."""
+        return self.path / self.SENTENCE_EMBEDDINGS
+
+    def load_sentence_embeddings(self) -> dict[str, np.ndarray]:
+        """{sentence: (dim,) float32} cached here ({} when the folder has none)."""
+        if not self.sentence_embeddings.exists():
+            return {}
+        try:
+            blob = torch.load(self.sentence_embeddings, map_location="cpu", weights_only=True)
+            return dict(zip(blob["sentences"], blob["embeddings"].numpy()))
+        except Exception as e:
+            raise CheckpointError(f"{self.sentence_embeddings}: unreadable sentence embeddings "
+                                  f"({type(e).__name__}: {e})") from e
+
+    def save_sentence_embeddings(self, table: Mapping[str, np.ndarray]) -> None:
+        sentences = list(table)
+        emb = np.stack([table[s] for s in sentences]).astype(np.float32) if sentences else np.zeros((0, 0), np.float32)
+        atomic_torch_save({"sentences": sentences, "embeddings": torch.from_numpy(emb)}, self.sentence_embeddings)
 
     def copy_to(self, other: RunDir, names: Iterable[str]) -> None:
         """Copy the files `names` (e.g. `LANGUAGE_FILES`) that exist here into `other`, atomically."""
