@@ -127,3 +127,76 @@ def world(
     from lcil.world.demonstrations import write_world  # lazily: only this command draws the map (matplotlib)
 
     write_world(out, n=n, seed=seed, log=typer.echo)
+
+
+# --- driving from a sentence -----------------------------------------------------------------
+
+
+def _load_policy(run: str, seed: int, unknown: str):
+    """The run's policy of one seed, or a usage error naming what is wrong."""
+    # lazily: only the driving commands load a trained policy (torch, the map)
+    from lcil.lang.unknown import UnknownPolicyError, check_policy
+    from lcil.policy import Policy, SeedNotInRunError
+    from lcil.train.rundir import CheckpointError
+
+    try:
+        check_policy(unknown)
+    except UnknownPolicyError as e:
+        raise typer.BadParameter(str(e), param_hint="--unknown") from None
+    if not RunDir(run).checkpoint.exists():
+        raise typer.BadParameter(f"{run} is not a trained run folder (no {RunDir.CHECKPOINT})", param_hint="--run")
+    try:
+        return Policy.load(run, seed=seed, unknown=unknown)
+    except SeedNotInRunError as e:
+        raise typer.BadParameter(str(e), param_hint="--seed") from None
+    except CheckpointError as e:
+        raise typer.BadParameter(str(e), param_hint="--run") from None
+
+
+@app.command()
+def drive(
+    sentence: str = typer.Argument(..., help="The instruction, in your own words."),
+    run: str = typer.Option(..., help="A trained run folder (lcil train --out)."),
+    seed: int = typer.Option(0, help="Which of the run's seeds drives; also draws the start."),
+    start: str = typer.Option(None, help="Start on this lane (its entry, e.g. alley_east:W) or at 'x,y,θ' "
+                              "(px, px, radians); default: drawn from the behaviour's start distribution."),
+    out: str = typer.Option("drive.gif", help="The animation (GIF); a PNG still of the path is written beside it."),
+    unknown: str = typer.Option("refuse", help="Unknown words: refuse (name the word), drop, spelling (nearest "
+                                "spelling), vector (nearest word by the pretrained encoder), encoder (nearest "
+                                "known sentence by it). See README, \"Unknown words\"."),
+    behavior: str = typer.Option(None, help="Judge against this behaviour id instead of the one the sentence is read as."),
+) -> None:
+    """Drive a trained policy from a sentence; write a GIF and a still, print the verifier's verdict."""
+    # lazily: driving loads the simulator, the policy and Pillow
+    from pathlib import Path
+
+    from lcil.drive.animate import write_gif, write_still
+    from lcil.drive.episode import drive as drive_sentence
+    from lcil.drive.intent import StartError
+    from lcil.lang.encoder import EncoderUnavailableError
+    from lcil.lang.unknown import NoKnownWordError
+    from lcil.lang.word2vec import OutOfVocabularyError
+    from lcil.world.behaviors import UnknownBehaviorError
+
+    policy = _load_policy(run, seed, unknown)
+    try:
+        result = drive_sentence(policy, sentence, seed=seed, start=start, behavior=behavior)
+    except OutOfVocabularyError as e:
+        hint = f"; did you mean {e.suggestion!r}?" if e.suggestion else ""
+        raise typer.BadParameter(f"word {e.word!r} is not in this run's vocabulary{hint} Pass --unknown drop, spelling, "
+                                 "vector or encoder to drive it anyway.", param_hint="SENTENCE") from None
+    except NoKnownWordError as e:
+        raise typer.BadParameter(str(e), param_hint="SENTENCE") from None
+    except StartError as e:
+        raise typer.BadParameter(str(e), param_hint="--start") from None
+    except UnknownBehaviorError as e:
+        raise typer.BadParameter(str(e), param_hint="--behavior") from None
+    except EncoderUnavailableError as e:
+        raise typer.BadParameter(str(e), param_hint="--unknown") from None
+    except ValueError as e:  # e.g. an instruction with no words
+        raise typer.BadParameter(str(e), param_hint="SENTENCE") from None
+    gif = write_gif(result, out)
+    still = write_still(result, Path(out).with_suffix(".png"))
+    typer.echo(result.describe())
+    typer.echo(f"animation: {gif} ({result.steps} frames)")
+    typer.echo(f"still: {still}")
