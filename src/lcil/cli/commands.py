@@ -200,3 +200,29 @@ def drive(
     typer.echo(result.describe())
     typer.echo(f"animation: {gif} ({result.steps} frames)")
     typer.echo(f"still: {still}")
+
+
+@app.command()
+def serve(
+    run: str = typer.Option(..., help="A trained run folder (lcil train --out)."),
+    seed: int = typer.Option(0, help="Which of the run's seeds drives; also draws the starts."),
+    unknown: str = typer.Option("refuse", help="Unknown words: refuse, drop, spelling, vector or encoder (as lcil drive)."),
+    host: str = typer.Option("127.0.0.1", help="Address to listen on (default: this machine only)."),
+    port: int = typer.Option(8765, min=0, max=65535, help="Port (0: any free one)."),
+) -> None:
+    """A local web page: type an instruction, press Enter, watch the car drive it on the map."""
+    # lazily: the server loads the policy, the map picture and Pillow
+    from lcil.drive.server import DriveApp, make_server
+
+    policy = _load_policy(run, seed, unknown)
+    try:
+        server = make_server(DriveApp(policy, run, seed), host, port)
+    except OSError as e:
+        raise typer.BadParameter(f"cannot listen on {host}:{port} ({e.strerror or e})", param_hint="--port") from None
+    typer.echo(f"serving {run} on http://{server.server_address[0]}:{server.server_address[1]}/ (Ctrl-C stops)")
+    try:
+        server.serve_forever()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        server.server_close()
