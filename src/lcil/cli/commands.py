@@ -6,6 +6,8 @@ itself lives in the modules (this file holds no logic of its own).
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import typer
 
 import lcil
@@ -168,8 +170,6 @@ def drive(
 ) -> None:
     """Drive a trained policy from a sentence; write a GIF and a still, print the verifier's verdict."""
     # lazily: driving loads the simulator, the policy and Pillow
-    from pathlib import Path
-
     from lcil.drive.animate import write_gif, write_still
     from lcil.drive.episode import drive as drive_sentence
     from lcil.drive.intent import StartError
