@@ -58,8 +58,9 @@ class RunDir:
     DONE = "done"
     DAGGER_SUMMARY = "dagger.json"
     DAGGER_ROUND_PREFIX = "dagger_"
-    #: The vocabulary and word vectors: what a run trained on the same sentences shares.
-    LANGUAGE_FILES = (VOCAB, WORD_VECTORS)
+    #: The vocabulary, word vectors and (ST-CIL) sentence embeddings: what a run trained on
+    #: the same sentences shares.
+    LANGUAGE_FILES = (VOCAB, WORD_VECTORS, SENTENCE_EMBEDDINGS)
     #: The training state after the last epoch: what a warm-started run continues from.
     RESUME_FILES = (CHECKPOINT, METRICS)
 
