@@ -96,4 +96,4 @@ def test_starts_and_matches():
 def test_intent_without_the_grammar_reads_the_nearest_behaviour(smoke_run):
     policy = Policy.load(smoke_run)
     it = infer_behavior(policy, "take the first exit at the roundabout please")
-    assert it.behavior == "multi/roundabout_first_exit" and it.method in ("encoder", "words")
+    assert it.behavior == "multi/roundabout_first_exit" and it.method in ("encoder+words", "words")
