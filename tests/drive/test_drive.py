@@ -73,6 +73,10 @@ def test_cli_drive_bad_input_is_a_usage_error(smoke_run, tmp_path):
     res = runner.invoke(app, ["drive", "turn left", "--run", str(smoke_run), "--start", "nowhere"])
     assert res.exit_code == 2 and "--start" in _said(res)
     assert not (tmp_path / "a.gif").exists()
+    res = runner.invoke(app, ["serve", "--run", str(tmp_path)])
+    assert res.exit_code == 2 and "not a trained run folder" in _said(res)
+    res = runner.invoke(app, ["serve", "--run", str(smoke_run), "--seed", "7"])
+    assert res.exit_code == 2 and "seed 7 is not in run" in _said(res)
 
 
 def test_refuse_names_the_word(smoke_run):

@@ -125,7 +125,7 @@ def rewrite(sentence: str, known: Collection[str], policy: str = "refuse", *,
     if not unknown:
         return Rewrite(sentence, tuple(tokens), (), policy)
     if policy == "refuse":
-        raise OutOfVocabularyError(unknown[0], nearest_spelling(unknown[0], vocab), " of this run's vocabulary")
+        raise OutOfVocabularyError(unknown[0], nearest_spelling(unknown[0], vocab), " of this learner")
     if policy == "encoder":
         pool = candidates() if callable(candidates) else candidates
         if not pool:
