@@ -27,6 +27,7 @@ def test_the_asset_is_small_and_complete():
 
 def test_an_old_run_folder_loads_as_a_policy(tmp_path):
     run = shutil.copytree(ASSET, tmp_path / "old")
+    assert RunDir(run).verify() is False  # no manifest: legacy, unverified, not an error
     policy = Policy.load(run)
     ds = Dataset.load(run / "dataset.pt")
     test = ds.splits["test"]
@@ -44,7 +45,10 @@ def test_an_old_run_folder_resumes_as_if_never_interrupted(tmp_path):
     after = read_metrics(run)
     assert after[:1] == before  # epoch 1 untouched, seconds included
     assert [(r["epoch"], r["seed"]) for r in after] == [(1, 0), (2, 0)]
-    assert json.loads(RunDir(run).done.read_text()) == {"epochs": 2}
+    # `done` now also records the epochs per seed; the old folder is read unverified (no manifest)
+    # until the resumed run writes its first manifest.
+    assert json.loads(RunDir(run).done.read_text()) == {"epochs": 2, "seeds": {"0": 2}}
+    assert RunDir(run).verify() is True
     # The new code, from scratch, gives the old code's epoch 1 and the resumed epoch 2 exactly.
     fresh = train(config, tmp_path / "fresh", progress=False)
     assert _strip(read_metrics(fresh)) == _strip(after)

@@ -1,16 +1,19 @@
 """The trainer: batched seeds = sequential seeds, resume = uninterrupted, freezing, config checks."""
 
 import json
+from pathlib import Path
 
 import pytest
 import torch
 
+import lcil.train.rundir as rundir_module
 from lcil.train.data import sentence_table, synthetic_dataset
 from lcil.models import build_model
 from lcil.train import (
     ConfigError,
     Freezer,
     RunConfigMismatchError,
+    RunDir,
     TrainConfig,
     load_checkpoint,
     make_config,
@@ -59,7 +62,7 @@ def test_batched_seeds_equal_sequential_seeds(tmp_path, data, algo):
             assert torch.allclose(v[0], params_all[k][s], atol=1e-5), k
 
 
-def test_resume_equals_uninterrupted(tmp_path, data):
+def test_resume_equals_uninterrupted(tmp_path, data, monkeypatch):
     cfg = _cfg("lcil-f", epochs=3, seeds=2)
     straight = read_metrics(train(cfg, tmp_path / "straight", data=data, progress=False))
 
@@ -67,18 +70,27 @@ def test_resume_equals_uninterrupted(tmp_path, data):
     train(_cfg("lcil-f", epochs=2, seeds=2), tmp_path / "extended", data=data, progress=False)
     extended = read_metrics(train(cfg, tmp_path / "extended", progress=False))
 
-    # Kill: the process dies after epoch 2's checkpoint, with stale metrics of an unfinished epoch.
+    # Kill: the process dies in epoch 3's write, after the metrics reached their place and before
+    # the checkpoint did (so the metrics hold an epoch the checkpoint does not).
     class Killed(Exception):
         pass
 
-    def die(epoch):
-        if epoch == 2:
-            raise Killed
+    real_commit = rundir_module.commit
+    checkpoints = []
 
+    def commit_or_die(tmp, path):
+        if Path(path).name == "checkpoint.pt":
+            checkpoints.append(path)
+            if len(checkpoints) == 3:
+                raise Killed
+        real_commit(tmp, path)
+
+    monkeypatch.setattr(rundir_module, "commit", commit_or_die)
     with pytest.raises(Killed):
-        train(cfg, tmp_path / "killed", data=data, progress=False, on_epoch_end=[die])
-    with open(tmp_path / "killed" / "metrics.jsonl", "a") as f:
-        f.write(json.dumps({**straight[-1], "epoch": 3, "train_loss": 123.0}) + "\n")
+        train(cfg, tmp_path / "killed", data=data, progress=False)
+    monkeypatch.setattr(rundir_module, "commit", real_commit)
+    assert max(r["epoch"] for r in RunDir(tmp_path / "killed").read_metrics()) == 3
+    assert load_checkpoint(tmp_path / "killed" / "checkpoint.pt")["epoch"] == 2
     killed = read_metrics(train(cfg, tmp_path / "killed", progress=False))
 
     assert _strip(straight) == _strip(extended) == _strip(killed)  # bit-identical, not approximate

@@ -20,14 +20,25 @@ others keep their old addresses.
 
 from lcil.train.config import ConfigError, TrainConfig, make_config
 from lcil.train.freezer import Freezer
-from lcil.train.loop import EpochContext, EvalHook, condition_ids, make_optimizer, model_spec, train, train_epoch
+from lcil.train.loop import (
+    EpochContext,
+    EvalHook,
+    TrainingDivergedError,
+    condition_ids,
+    make_optimizer,
+    model_spec,
+    train,
+    train_epoch,
+)
 from lcil.train.offline import METRICS, decode_sentences, evaluate, evaluate_split
 from lcil.train.rundir import (
     CHECKPOINT_FORMAT,
     RESUMABLE_FIELDS,
     CheckpointError,
+    NotARunDirError,
     RunConfigMismatchError,
     RunDir,
+    RunDirIntegrityError,
     load_checkpoint,
     load_word_vectors,
     read_metrics,
@@ -36,7 +47,7 @@ from lcil.train.rundir import (
 
 __all__ = [
     "CHECKPOINT_FORMAT", "METRICS", "RESUMABLE_FIELDS", "CheckpointError", "ConfigError", "EpochContext", "EvalHook",
-    "Freezer", "RunConfigMismatchError", "RunDir", "TrainConfig", "condition_ids", "decode_sentences", "evaluate",
+    "Freezer", "NotARunDirError", "RunConfigMismatchError", "RunDir", "RunDirIntegrityError", "TrainingDivergedError", "TrainConfig", "condition_ids", "decode_sentences", "evaluate",
     "evaluate_split", "load_checkpoint", "load_word_vectors", "make_config", "make_optimizer", "model_spec",
     "read_metrics", "restore_model", "train", "train_epoch",
 ]

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass
 from typing import Any
@@ -99,8 +100,10 @@ class TrainConfig:
                 raise ConfigError(f"{name} must be >= 1, got {getattr(self, name)}", name)
         if self.batch_size < 2:
             raise ConfigError(f"batch_size must be >= 2 (batch norm), got {self.batch_size}", "batch_size")
-        if not self.lr > 0:
-            raise ConfigError(f"lr must be > 0, got {self.lr}", "lr")
+        if not (math.isfinite(self.lr) and self.lr > 0):
+            raise ConfigError(f"lr must be > 0 and finite, got {self.lr}", "lr")
+        if not (len(self.betas) == 2 and all(math.isfinite(b) and 0 <= b < 1 for b in self.betas)):
+            raise ConfigError(f"betas must be two numbers in [0, 1), got {self.betas}", "betas")
         if not 0 <= self.teacher_forcing <= 1:
             raise ConfigError(f"teacher_forcing must be in [0, 1], got {self.teacher_forcing}", "teacher_forcing")
         object.__setattr__(self, "betas", tuple(float(b) for b in self.betas))

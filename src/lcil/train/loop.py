@@ -15,6 +15,14 @@ order changes every epoch, so no sample is always left out).
 
 Killing a run and calling `train` again on the same folder resumes from the last
 checkpoint (`lcil.train.rundir`) and ends with bit-identical numbers (except `seconds`).
+
+## Trust
+
+`train` holds the folder's lock while it trains (a second process on it refuses at once),
+verifies the folder's files against their manifest before it reads any, resumes only a
+checkpoint of its own config whose metrics hold every earlier epoch × seed, and stops with
+`TrainingDivergedError` (naming the epoch and the seeds) at the first epoch whose loss is
+not finite: that epoch is not written, and neither is `done`.
 '''
 
 from __future__ import annotations
@@ -38,6 +46,26 @@ from lcil.train.data import Dataset, SampleSet, load_or_build_dataset, sentence_
 from lcil.train.freezer import Freezer
 from lcil.train.offline import evaluate
 from lcil.train.rundir import CheckpointError, RunDir
+
+
+class TrainingDivergedError(RuntimeError):
+    """The loss became non-finite (NaN or inf): the run stopped before writing that epoch."""
+
+    def __init__(self, message: str, epoch: int, seeds: Sequence[int]) -> None:
+        super().__init__(message)
+        self.epoch = epoch
+        self.seeds = list(seeds)
+
+
+def check_finite(epoch: int, seeds: Sequence[int], metrics: Mapping[str, Sequence[float]], run_dir: Path) -> None:
+    """`TrainingDivergedError` if a training loss of the epoch is not finite for some seed."""
+    bad = sorted({seeds[s] for k, v in metrics.items() if k.startswith("train_")
+                  for s, x in enumerate(v) if not np.isfinite(x)})
+    if bad:
+        raise TrainingDivergedError(
+            f"{run_dir}: training diverged at epoch {epoch}: the loss of seed(s) {bad} is not finite; the run "
+            f"stopped with epochs 1–{epoch - 1} kept (lower the learning rate, then use another --out folder)",
+            epoch, bad)
 
 
 @dataclass
@@ -191,6 +219,10 @@ def train(
     setting). Several runs side by side on a small CPU should use 1 each. `log`: where
     no bar is shown (a log file, a pipe, a cluster job), one line per epoch goes to it
     (`epoch_line`: its metrics, the rate and the time left).
+
+    `TrainingDivergedError` if the loss becomes non-finite; `lcil.files.FolderLockedError`
+    if another process trains in `out_dir`; `lcil.train.rundir.NotARunDirError` if `out_dir`
+    holds files of something else; `RunDirIntegrityError` if its files fail their manifest.
     """
     if threads is None:
         return _train(config, out_dir, eval_hooks, on_epoch_end, progress, data, cache_dir, log)
@@ -216,14 +248,21 @@ def epoch_line(epoch: int, epochs: int, metrics: Mapping[str, Sequence[float]], 
 
 def _train(config, out_dir, eval_hooks, on_epoch_end, progress, data, cache_dir, log=None) -> Path:
     run_dir = Path(out_dir)
-    run_dir.mkdir(parents=True, exist_ok=True)
     rd = RunDir(run_dir)
-    rd.check_config(config)
+    rd.check_usable()  # before anything is written: a foreign folder is never touched
     try:
         device = resolve_device(config.device)
     except DeviceError as e:
         raise ConfigError(str(e), "device") from None
+    with rd.lock():
+        rd.remove_stale_temps()
+        rd.verify()
+        rd.check_config(config)
+        return _train_locked(config, rd, device, eval_hooks, on_epoch_end, progress, data, cache_dir, log)
 
+
+def _train_locked(config, rd, device, eval_hooks, on_epoch_end, progress, data, cache_dir, log) -> Path:
+    run_dir = rd.path
     cache_dir = cache_dir if cache_dir is not None else os.environ.get("LCIL_CACHE_DIR") or None
     dataset, words, vectors, encode = _prepare_data(config, rd, data, cache_dir)
     needs_table = get_algorithm(config.algo).uses_language
@@ -240,22 +279,24 @@ def _train(config, out_dir, eval_hooks, on_epoch_end, progress, data, cache_dir,
     if rd.has_checkpoint:
         ckpt_path = rd.checkpoint
         ckpt = rd.load_checkpoint()
+        rd.check_checkpoint_config(ckpt, config)
         if ckpt["seeds"] != seeds:
             raise CheckpointError(f"{ckpt_path}: checkpoint seeds {ckpt['seeds']} differ from the config's {seeds}")
         try:
             model.load_state_dict(ckpt["model"])
             optimizer.load_state_dict(ckpt["optimizer"])
+            for g, st in zip(batch_gens, ckpt["rng"]["batches"], strict=True):
+                g.set_state(st)
+            for g, st in zip(teacher_gens, ckpt["rng"]["teacher"], strict=True):
+                g.set_state(st)
+            freezer.load(ckpt["freeze"])
+            start = int(ckpt["epoch"])
         except Exception as e:
-            raise CheckpointError(f"{ckpt_path}: checkpoint does not fit this run ({e})") from e
-        for g, st in zip(batch_gens, ckpt["rng"]["batches"]):
-            g.set_state(st)
-        for g, st in zip(teacher_gens, ckpt["rng"]["teacher"]):
-            g.set_state(st)
-        freezer.load(ckpt["freeze"])
-        start = int(ckpt["epoch"])
+            raise CheckpointError(f"{ckpt_path}: checkpoint does not fit this run ({type(e).__name__}: {e})") from e
     rows = rd.read_metrics(upto_epoch=start)
+    rd.check_metrics(rows, start, seeds)  # every earlier epoch × seed, before more are added
     if start >= config.epochs:
-        rd.mark_done(start)
+        rd.mark_done(start, seeds)
         return run_dir
     rd.clear_done()
 
@@ -270,51 +311,55 @@ def _train(config, out_dir, eval_hooks, on_epoch_end, progress, data, cache_dir,
     bar = tqdm(total=(config.epochs - start) * n_batches, disable=not show,
                desc=f"{config.algo} {config.experiment} ×{S}", unit="batch")
     elapsed = 0.0  # seconds of this invocation's epochs, for the time left
-    for epoch in range(start + 1, config.epochs + 1):
-        t0 = time.perf_counter()
-        model.train()
-        perm = torch.stack([torch.randperm(N, generator=g) for g in batch_gens]).to(device)
-        sums = train_epoch(model, optimizer, freezer, train_set, train_ids, table, perm, B, teacher_gens,
-                           config.teacher_forcing, on_batch=lambda: bar.update(1))
-        metrics = {k: (v / n_batches).tolist() for k, v in sums.items()}
-        metrics.update(evaluate(model, dataset, eval_sets, table))
-        freezer.end_of_epoch(epoch, metrics)
-        ctx = EpochContext(epoch, config, model, dataset, table, seeds, device, run_dir)
-        model.eval()
-        for hook in eval_hooks:
-            metrics.update(hook(ctx) or {})
-        seconds = time.perf_counter() - t0
-        for s, seed in enumerate(seeds):
-            row = {"epoch": epoch, "seed": seed, **{k: float(v[s]) for k, v in metrics.items()}}
-            if freezer.mode is not None:
-                row["frozen"] = bool(freezer.frozen[s])
-                fe = int(freezer.frozen_epoch[s])
-                row["frozen_epoch"] = fe if fe >= 0 else None
-            row["seconds"] = seconds
-            rows.append(row)
-        rd.write_metrics(rows)
-        rd.save_checkpoint(
-            {
-                "epoch": epoch,
-                "config": config.to_dict(),
-                "spec": spec.to_dict(),
-                "seeds": seeds,
-                "behaviors": list(dataset.behaviors),
-                "n_train_behaviors": dataset.n_train_behaviors,
-                "model": {k: v.detach().cpu() for k, v in model.state_dict().items()},
-                "optimizer": optimizer.state_dict(),
-                "rng": {"batches": [g.get_state() for g in batch_gens], "teacher": [g.get_state() for g in teacher_gens]},
-                "freeze": freezer.state(),
-            },
-        )
-        if show:
-            test = np.mean(metrics.get("test_mse", [float("nan")]))
-            bar.set_postfix(epoch=epoch, loss=f"{np.mean(metrics['train_loss']):.4f}", test_mse=f"{test:.4f}")
-        elif log is not None:
-            elapsed += seconds
-            log(epoch_line(epoch, config.epochs, metrics, seconds, elapsed / (epoch - start)))
-        for cb in on_epoch_end:
-            cb(epoch)
-    bar.close()
-    rd.mark_done(config.epochs)
+    try:
+        for epoch in range(start + 1, config.epochs + 1):
+            t0 = time.perf_counter()
+            model.train()
+            perm = torch.stack([torch.randperm(N, generator=g) for g in batch_gens]).to(device)
+            sums = train_epoch(model, optimizer, freezer, train_set, train_ids, table, perm, B, teacher_gens,
+                               config.teacher_forcing, on_batch=lambda: bar.update(1))
+            metrics = {k: (v / n_batches).tolist() for k, v in sums.items()}
+            check_finite(epoch, seeds, metrics, run_dir)
+            metrics.update(evaluate(model, dataset, eval_sets, table))
+            freezer.end_of_epoch(epoch, metrics)
+            ctx = EpochContext(epoch, config, model, dataset, table, seeds, device, run_dir)
+            model.eval()
+            for hook in eval_hooks:
+                metrics.update(hook(ctx) or {})
+            seconds = time.perf_counter() - t0
+            for s, seed in enumerate(seeds):
+                row = {"epoch": epoch, "seed": seed, **{k: float(v[s]) for k, v in metrics.items()}}
+                if freezer.mode is not None:
+                    row["frozen"] = bool(freezer.frozen[s])
+                    fe = int(freezer.frozen_epoch[s])
+                    row["frozen_epoch"] = fe if fe >= 0 else None
+                row["seconds"] = seconds
+                rows.append(row)
+            rd.save_checkpoint(
+                {
+                    "epoch": epoch,
+                    "config": config.to_dict(),
+                    "spec": spec.to_dict(),
+                    "seeds": seeds,
+                    "behaviors": list(dataset.behaviors),
+                    "n_train_behaviors": dataset.n_train_behaviors,
+                    "model": {k: v.detach().cpu() for k, v in model.state_dict().items()},
+                    "optimizer": optimizer.state_dict(),
+                    "rng": {"batches": [g.get_state() for g in batch_gens],
+                            "teacher": [g.get_state() for g in teacher_gens]},
+                    "freeze": freezer.state(),
+                },
+                metrics=rows,  # the metrics and the checkpoint: one step of the manifest
+            )
+            if show:
+                test = np.mean(metrics.get("test_mse", [float("nan")]))
+                bar.set_postfix(epoch=epoch, loss=f"{np.mean(metrics['train_loss']):.4f}", test_mse=f"{test:.4f}")
+            elif log is not None:
+                elapsed += seconds
+                log(epoch_line(epoch, config.epochs, metrics, seconds, elapsed / (epoch - start)))
+            for cb in on_epoch_end:
+                cb(epoch)
+    finally:
+        bar.close()
+    rd.mark_done(config.epochs, seeds)
     return run_dir

@@ -7,26 +7,56 @@
 | `vocab.pt`, `word_vectors.npz` | the vocabulary and word vectors the sentences were encoded with |
 | `metrics.jsonl` | one JSON line per epoch per seed (`lcil.train.METRICS`) |
 | `checkpoint.pt` | model, optimiser, RNG and freeze state after the last finished epoch, written atomically |
-| `done` | written when the configured epochs are finished |
+| `done` | written when the configured epochs are finished: the epochs and the seeds |
+| `manifest.json` | the SHA-256 of each file above, rewritten atomically with each of them |
+| `lock` | the writer's lock file (`lcil.files.FolderLock`): pid, host and command of the last holder |
 | `dagger_<k>/`, `dagger.json` | DAgger rounds trained from this run (`lcil.dagger`) and their summary |
 
 Every other module asks a `RunDir` for a path, or to read or write one of them, instead of
 spelling a file name. Checkpoints are read with weights-only deserialisation (no pickled
 code runs); an unusable one raises `CheckpointError`.
+
+## Trust
+
+- One writer: `lock()` (the trainer holds it while it trains); a second process refuses at
+  once with `lcil.files.FolderLockedError`, naming the holder.
+- Integrity: every write of a run file goes through `_commit`, which stages the new files,
+  records their hashes in the manifest as *pending*, moves them into place, then records
+  them as current. So after a kill at any moment each file matches either its current or
+  its pending hash, and anything else (flipped bytes, a truncated or edited file) fails
+  `verify` with `RunDirIntegrityError`, naming the file. A folder without a manifest
+  (written before it existed) is "legacy": read unverified, as before.
+- Completeness: `done` records the epochs and seeds finished, and the metrics are checked
+  to hold every (epoch, seed) before they are used (`check_metrics`).
+- The checkpoint carries `config_hash` (`config_fingerprint`): a checkpoint of another
+  config is never resumed.
 """
 
 from __future__ import annotations
 
+import contextlib
+import hashlib
 import json
+import math
 import os
-from collections.abc import Iterable, Mapping
+import re
+import shutil
+from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
 
-from lcil.files import atomic_copy, atomic_torch_save, atomic_write_text
+from lcil.files import (
+    LOCK_NAME,
+    FolderLock,
+    atomic_write_text,
+    commit,
+    is_temp_name,
+    remove_stale_temps,
+    temp_path,
+)
 from lcil.lang.word2vec import WordVectors
 from lcil.models import ModelSpec, SeedPolicyNet, build_model
 from lcil.train.config import TrainConfig
@@ -45,6 +75,40 @@ class CheckpointError(ValueError):
     """A checkpoint that is corrupt, truncated or from an incompatible version."""
 
 
+class RunDirIntegrityError(CheckpointError):
+    """A run folder's file that does not match its manifest, or metrics that are incomplete or
+    unreadable: the folder's results are not to be trusted. The message names the file."""
+
+
+class NotARunDirError(ValueError):
+    """A folder that is neither new, nor empty, nor an lcil run folder (it is never written into)."""
+
+
+MANIFEST_FORMAT = 1
+_SEED_KEY = re.compile(r"^[0-9]+$")
+
+
+def config_fingerprint(config: TrainConfig | Mapping[str, Any]) -> str:
+    """SHA-256 (hex) of a config without `RESUMABLE_FIELDS`: equal exactly when a run folder of
+    one may be resumed with the other."""
+    d = config.to_dict() if isinstance(config, TrainConfig) else dict(config)
+    d = {k: v for k, v in d.items() if k not in RESUMABLE_FIELDS}
+    return hashlib.sha256(json.dumps(d, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
+
+
+def file_sha256(path: str | os.PathLike) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _finite(v: Any) -> Any:
+    """A metric value as strict JSON takes it: non-finite floats become null."""
+    return None if isinstance(v, float) and not math.isfinite(v) else v
+
+
 class RunDir:
     """The files of one training run's folder."""
 
@@ -56,7 +120,11 @@ class RunDir:
     CHECKPOINT = "checkpoint.pt"
     DONE = "done"
     DAGGER_SUMMARY = "dagger.json"
+    MANIFEST = "manifest.json"
+    LOCK = LOCK_NAME
     DAGGER_ROUND_PREFIX = "dagger_"
+    #: The files the manifest covers.
+    TRACKED = (CONFIG, DATASET, VOCAB, WORD_VECTORS, METRICS, CHECKPOINT, DONE)
     #: The vocabulary and word vectors: what a run trained on the same sentences shares.
     LANGUAGE_FILES = (VOCAB, WORD_VECTORS)
     #: The training state after the last epoch: what a warm-started run continues from.
@@ -128,6 +196,116 @@ class RunDir:
             out.append(r)
         return out
 
+    @property
+    def manifest(self) -> Path:
+        return self.path / self.MANIFEST
+
+    # --- one writer, known files --------------------------------------------------------
+
+    def lock(self) -> FolderLock:
+        """The folder's exclusive writer lock (a context manager, re-entrant in one process)."""
+        return FolderLock(self.path, "run folder")
+
+    def check_usable(self) -> None:
+        """`NotARunDirError` unless the folder is new, empty, or holds only run-folder files
+        (a foreign folder's files are never overwritten)."""
+        if not self.path.exists():
+            return
+        if not self.path.is_dir():
+            raise NotARunDirError(f"{self.path} is a file, not a run folder; give --out a new or empty folder")
+        known = set(self.TRACKED) | {self.MANIFEST, self.LOCK, self.DAGGER_SUMMARY}
+        foreign = sorted(p.name for p in self.path.iterdir()
+                         if p.name not in known and not is_temp_name(p.name)
+                         and not (p.is_dir() and re.fullmatch(rf"{self.DAGGER_ROUND_PREFIX}[0-9]+", p.name)))
+        if foreign:
+            shown = ", ".join(foreign[:5]) + (", ..." if len(foreign) > 5 else "")
+            raise NotARunDirError(f"{self.path} is not an lcil run folder (it holds {shown}); give --out a new or "
+                                  "empty folder, or one an lcil run wrote")
+
+    def remove_stale_temps(self) -> list[str]:
+        """Delete temp files left by an interrupted write (hold `lock()`)."""
+        return remove_stale_temps(self.path)
+
+    def reset(self) -> None:
+        """Delete the run's files and DAgger rounds (hold `lock()`): the folder starts afresh."""
+        for name in (*self.TRACKED, self.MANIFEST, self.DAGGER_SUMMARY):
+            (self.path / name).unlink(missing_ok=True)
+        for r in self.path.glob(f"{self.DAGGER_ROUND_PREFIX}*"):
+            if r.is_dir():
+                shutil.rmtree(r)
+        self.remove_stale_temps()
+
+    # --- the manifest ---------------------------------------------------------------------
+
+    def read_manifest(self) -> dict | None:
+        """The manifest ({"files": {name: sha256}, "pending": {...}}), None for a legacy folder."""
+        if not self.manifest.exists():
+            return None
+        try:
+            m = json.loads(self.manifest.read_text(encoding="utf-8"))
+            if not (isinstance(m, dict) and m.get("format") == MANIFEST_FORMAT and isinstance(m.get("files"), dict)
+                    and isinstance(m.get("pending", {}), dict)):
+                raise ValueError("not a manifest of format 1")
+        except (OSError, ValueError) as e:
+            raise RunDirIntegrityError(f"{self.manifest}: unreadable manifest ({e}); {self._advice()}") from None
+        return m
+
+    def _advice(self) -> str:
+        return (f"the folder's files cannot be trusted: delete {self.path} and train again "
+                "(`lcil reproduce` retrains such a run itself)")
+
+    def verify(self, names: Iterable[str] | None = None) -> bool:
+        """Check the files `names` (default: all tracked) against the manifest.
+
+        True if verified, False for a legacy folder (no manifest: unverified);
+        `RunDirIntegrityError`, naming the file, if one was changed, truncated or lost."""
+        m = self.read_manifest()
+        if m is None:
+            return False
+        files, pending = m["files"], m.get("pending", {})
+        for name in self.TRACKED if names is None else names:
+            accepted = {h for h in (files.get(name), pending.get(name)) if h}
+            path = self.path / name
+            if not accepted:
+                continue  # not written yet (or not by this run)
+            if not path.exists():
+                if name in pending and name not in files:
+                    continue  # killed before a first version was moved into place
+                raise RunDirIntegrityError(f"{path}: missing, though the manifest lists it; {self._advice()}")
+            if file_sha256(path) not in accepted:
+                raise RunDirIntegrityError(f"{path}: its content does not match the manifest (changed or corrupted "
+                                           f"after it was written); {self._advice()}")
+        return True
+
+    def _commit(self, writers: Mapping[str, Callable[[str], None]]) -> None:
+        """Write the files `writers` ({name: writer(temp_path)}) as one step the manifest records
+        (see the module docstring): after a kill at any moment, `verify` passes."""
+        m = self.read_manifest()
+        if m is None:  # first manifest here: what is already in the folder (a legacy run's files) is taken as is
+            files = {n: file_sha256(self.path / n) for n in self.TRACKED if (self.path / n).exists()}
+        else:
+            files = dict(m["files"])
+            for n, h in m.get("pending", {}).items():  # a step a kill interrupted: keep what reached its place
+                if (self.path / n).exists() and file_sha256(self.path / n) == h:
+                    files[n] = h
+        with contextlib.ExitStack() as stack:
+            staged = {}
+            for name, write in writers.items():
+                tmp = stack.enter_context(temp_path(self.path / name))
+                write(tmp)
+                staged[name] = (tmp, file_sha256(tmp))
+            self._write_manifest(files, {n: h for n, (_, h) in staged.items()})
+            for name, (tmp, h) in staged.items():
+                commit(tmp, self.path / name)
+                files[name] = h
+            self._write_manifest(files, {})
+
+    def _write_manifest(self, files: Mapping[str, str], pending: Mapping[str, str]) -> None:
+        body = {"format": MANIFEST_FORMAT, "files": dict(sorted(files.items()))}
+        if pending:
+            body["pending"] = dict(sorted(pending.items()))
+        atomic_write_text(self.manifest, json.dumps(body, indent=2) + "\n")
+
     # --- state -------------------------------------------------------------------------
 
     @property
@@ -140,35 +318,118 @@ class RunDir:
         """At least one epoch's metrics were written."""
         return self.metrics.exists()
 
-    def mark_done(self, epochs: int) -> None:
-        atomic_write_text(self.done, json.dumps({"epochs": epochs}) + "\n")
+    def mark_done(self, epochs: int, seeds: Iterable[int] | None = None) -> None:
+        """Write `done`: the epochs finished by each seed."""
+        body: dict[str, Any] = {"epochs": int(epochs)}
+        if seeds is not None:
+            body["seeds"] = {str(s): int(epochs) for s in seeds}
+        text = json.dumps(body) + "\n"
+        self._commit({self.DONE: lambda tmp: Path(tmp).write_text(text, encoding="utf-8")})
+
+    def read_done(self) -> dict[int, int] | None:
+        """{seed: epochs finished} from `done` (None if not done). A legacy `done` (epochs only)
+        takes its seeds from `config.json`."""
+        if not self.done.exists():
+            return None
+        try:
+            body = json.loads(self.done.read_text(encoding="utf-8"))
+            epochs = int(body["epochs"])
+            if "seeds" in body:
+                seeds = body["seeds"]
+                if not (isinstance(seeds, dict) and all(_SEED_KEY.match(k) for k in seeds)):
+                    raise ValueError("seeds is not {seed: epochs}")
+                return {int(k): int(v) for k, v in seeds.items()}
+            cfg = json.loads(self.config.read_text(encoding="utf-8"))
+            first, n = int(cfg.get("first_seed", 0)), int(cfg["seeds"])
+        except (OSError, ValueError, KeyError, TypeError) as e:
+            raise RunDirIntegrityError(f"{self.done}: unreadable ({type(e).__name__}: {e}); {self._advice()}") from None
+        return {s: epochs for s in range(first, first + n)}
 
     def clear_done(self) -> None:
+        m = self.read_manifest()
+        if m is not None and self.DONE in m["files"]:  # the manifest forgets `done` first
+            self._write_manifest({k: v for k, v in m["files"].items() if k != self.DONE}, {})
         self.done.unlink(missing_ok=True)
 
     def read_metrics(self, upto_epoch: int | None = None) -> list[dict]:
-        """The rows of `metrics.jsonl` (none if absent), up to `upto_epoch` if given."""
+        """The rows of `metrics.jsonl` (none if absent), up to `upto_epoch` if given;
+        `RunDirIntegrityError` naming the line if one is not a metrics row."""
         if not self.metrics.exists():
             return []
-        rows = [json.loads(line) for line in self.metrics.read_text().splitlines() if line.strip()]
+        rows = []
+        try:
+            text = self.metrics.read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as e:
+            raise RunDirIntegrityError(f"{self.metrics}: unreadable ({e}); {self._advice()}") from None
+        for i, line in enumerate(text.splitlines(), 1):
+            if not line.strip():
+                continue
+            try:
+                row = json.loads(line)
+                if not (isinstance(row, dict) and isinstance(row["epoch"], int) and isinstance(row["seed"], int)):
+                    raise ValueError("not a row with an int epoch and seed")
+            except (ValueError, KeyError) as e:
+                raise RunDirIntegrityError(f"{self.metrics}, line {i}: not a metrics row ({e}); "
+                                           f"{self._advice()}") from None
+            rows.append(row)
         return rows if upto_epoch is None else [r for r in rows if r["epoch"] <= upto_epoch]
 
+    def check_metrics(self, rows: list[dict], epochs: int, seeds: Iterable[int]) -> None:
+        """`RunDirIntegrityError` unless `rows` hold exactly one row per (epoch, seed), epochs 1..`epochs`."""
+        want = {(e, s) for e in range(1, epochs + 1) for s in seeds}
+        have = [(r["epoch"], r["seed"]) for r in rows]
+        missing = sorted(want - set(have))
+        extra = sorted(set(have) - want) or sorted({k for k in have if have.count(k) > 1})
+        if missing or extra:
+            what = (f"lacks {len(missing)} (epoch, seed) row(s), e.g. {missing[:3]}" if missing
+                    else f"has unexpected or repeated rows, e.g. {extra[:3]}")
+            raise RunDirIntegrityError(f"{self.metrics}: incomplete for epochs 1–{epochs} × seeds {sorted(seeds)}: "
+                                       f"{what}; {self._advice()}")
+
+    def read_checked_metrics(self) -> list[dict]:
+        """The metrics, verified against the manifest and, for a finished run, complete."""
+        self.verify([self.METRICS, self.DONE, self.CONFIG])
+        rows = self.read_metrics()
+        done = self.read_done()
+        if done is not None:
+            epochs = set(done.values())
+            if len(epochs) != 1:
+                raise RunDirIntegrityError(f"{self.done}: seeds finished different epochs {done}; {self._advice()}")
+            self.check_metrics(rows, epochs.pop(), done)
+        return rows
+
     def write_metrics(self, rows: list[dict]) -> None:
-        atomic_write_text(self.metrics, "".join(json.dumps(r) + "\n" for r in rows))
+        self._commit({self.METRICS: self._metrics_writer(rows)})
+
+    @staticmethod
+    def _metrics_writer(rows: list[dict]) -> Callable[[str], None]:
+        text = "".join(json.dumps({k: _finite(v) for k, v in r.items()}, allow_nan=False) + "\n" for r in rows)
+        return lambda tmp: Path(tmp).write_text(text, encoding="utf-8")
 
     def check_config(self, config: TrainConfig) -> None:
         """Write `config.json`; `RunConfigMismatchError` if the folder holds a run of another
-        config (only `RESUMABLE_FIELDS` may differ)."""
+        config (only `RESUMABLE_FIELDS` may differ). A folder whose start failed before its
+        first epoch (no checkpoint, no metrics) is reset instead: it blocks nothing."""
         new = config.to_dict()
         if self.config.exists():
-            old = json.loads(self.config.read_text())
+            try:
+                old = json.loads(self.config.read_text(encoding="utf-8"))
+                if not isinstance(old, dict):
+                    raise ValueError("not a JSON object")
+            except (OSError, ValueError) as e:
+                raise RunDirIntegrityError(f"{self.config}: unreadable ({e}); {self._advice()}") from None
             diff = sorted(k for k in set(old) | set(new) if k not in RESUMABLE_FIELDS and old.get(k) != new.get(k))
-            if diff:
+            if diff and not (self.has_checkpoint or self.has_started):
+                self.reset()
+            elif diff:
                 details = "; ".join(f"{k}: folder has {old.get(k)!r}, asked {new.get(k)!r}" for k in diff)
                 raise RunConfigMismatchError(
                     f"{self.path} holds a run with a different config ({details}); use another --out folder"
                 )
-        atomic_write_text(self.config, json.dumps(new, indent=2) + "\n")
+            elif old == new:
+                return
+        text = json.dumps(new, indent=2) + "\n"
+        self._commit({self.CONFIG: lambda tmp: Path(tmp).write_text(text, encoding="utf-8")})
 
     # --- the checkpoint ----------------------------------------------------------------
 
@@ -177,12 +438,32 @@ class RunDir:
         return self.checkpoint.exists()
 
     def load_checkpoint(self) -> dict:
-        """The checkpoint (`load_checkpoint`)."""
+        """The checkpoint (`load_checkpoint`), verified against the manifest."""
+        self.verify([self.CHECKPOINT])
         return load_checkpoint(self.checkpoint)
 
-    def save_checkpoint(self, state: Mapping[str, Any]) -> None:
-        """Write the checkpoint atomically, stamped with `CHECKPOINT_FORMAT`."""
-        atomic_torch_save({"format": CHECKPOINT_FORMAT, **state}, self.checkpoint)
+    def save_checkpoint(self, state: Mapping[str, Any], metrics: list[dict] | None = None) -> None:
+        """Write the checkpoint (stamped with `CHECKPOINT_FORMAT` and, from its "config",
+        `config_hash`) and, if given, the metrics rows, as one step of the manifest."""
+        blob = {"format": CHECKPOINT_FORMAT, **state}
+        if "config" in state:
+            blob["config_hash"] = config_fingerprint(state["config"])
+        writers = {self.CHECKPOINT: lambda tmp: torch.save(blob, tmp)}
+        if metrics is not None:
+            writers = {self.METRICS: self._metrics_writer(metrics), **writers}
+        self._commit(writers)
+
+    def check_checkpoint_config(self, ckpt: Mapping[str, Any], config: TrainConfig) -> None:
+        """`RunConfigMismatchError` if the checkpoint is of another config than `config`
+        (its `config_hash`; a legacy checkpoint's own "config")."""
+        found = ckpt.get("config_hash") or config_fingerprint(ckpt["config"])
+        if found != config_fingerprint(config):
+            old, new = dict(ckpt.get("config") or {}), config.to_dict()
+            diff = sorted(k for k in set(old) | set(new) if k not in RESUMABLE_FIELDS and old.get(k) != new.get(k))
+            details = "; ".join(f"{k}: checkpoint has {old.get(k)!r}, asked {new.get(k)!r}" for k in diff) or \
+                "its config_hash differs"
+            raise RunConfigMismatchError(f"{self.checkpoint} is a checkpoint of another config ({details}); it is "
+                                         "never resumed: use another --out folder")
 
     def restore_model(self) -> SeedPolicyNet:
         """The seed-batched model of the checkpoint (CPU)."""
@@ -196,47 +477,67 @@ class RunDir:
         return self.dataset.exists() and self.vocab.exists()
 
     def load_dataset(self) -> Dataset:
+        self.verify([self.DATASET])
         return Dataset.load(self.dataset)
 
     def save_dataset(self, dataset: Dataset) -> None:
-        dataset.save(self.dataset)
+        self._commit({self.DATASET: dataset.save})
 
     def load_vocab(self) -> tuple[list[str], np.ndarray] | None:
         """(words, vectors) the sentences were encoded with; None if the folder has none."""
         if not self.vocab.exists():
             return None
+        self.verify([self.VOCAB])
         try:
             vocab = torch.load(self.vocab, map_location="cpu", weights_only=True)
-            return list(vocab["words"]), vocab["vectors"].numpy()
+            words, vectors = list(vocab["words"]), vocab["vectors"].numpy()
         except Exception as e:
             raise CheckpointError(f"{self.vocab}: unreadable vocabulary ({type(e).__name__}: {e})") from e
+        if vectors.ndim != 2 or len(vectors) != len(words) or not all(isinstance(w, str) for w in words):
+            raise CheckpointError(f"{self.vocab}: {len(words)} words but vectors of shape {tuple(vectors.shape)}")
+        return words, vectors
 
     def save_vocab(self, words: Iterable[str], vectors: np.ndarray) -> None:
-        atomic_torch_save({"words": list(words), "vectors": torch.tensor(np.array(vectors, dtype=np.float32))}, self.vocab)
+        blob = {"words": list(words), "vectors": torch.tensor(np.array(vectors, dtype=np.float32))}
+        self._commit({self.VOCAB: lambda tmp: torch.save(blob, tmp)})
 
     def load_word_vectors(self) -> WordVectors | None:
-        """The run's `lcil.lang.WordVectors` (None for runs on caller-made data)."""
-        return WordVectors.load(self.word_vectors) if self.word_vectors.exists() else None
+        """The run's `lcil.lang.WordVectors` (None for runs on caller-made data), checked
+        against the vocabulary the sentences were encoded with."""
+        if not self.word_vectors.exists():
+            return None
+        self.verify([self.WORD_VECTORS])
+        wv = WordVectors.load(self.word_vectors)
+        vocab = self.load_vocab()
+        if vocab is not None and (list(wv.words) != vocab[0] or not np.array_equal(np.asarray(wv.vectors, np.float32),
+                                                                                   vocab[1])):
+            raise RunDirIntegrityError(f"{self.word_vectors}: its words or vectors differ from {self.vocab}'s; "
+                                       f"{self._advice()}")
+        return wv
 
     def save_word_vectors(self, wv: WordVectors) -> None:
-        wv.save(self.word_vectors)
+        self._commit({self.WORD_VECTORS: wv.save})
 
     def copy_to(self, other: RunDir, names: Iterable[str]) -> None:
-        """Copy the files `names` (e.g. `LANGUAGE_FILES`) that exist here into `other`, atomically."""
-        for name in names:
-            if (self.path / name).exists():
-                atomic_copy(self.path / name, other.path / name)
+        """Copy the files `names` (e.g. `LANGUAGE_FILES`) that exist here into `other`, verified
+        here and recorded in `other`'s manifest."""
+        names = [n for n in names if (self.path / n).exists()]
+        self.verify(names)
+        other.path.mkdir(parents=True, exist_ok=True)
+        other._commit({n: (lambda tmp, n=n: shutil.copyfile(self.path / n, tmp)) for n in names})
 
 
 # --- the same, from a path (the package's public functions) ------------------------------
 
 
 def read_metrics(run_dir: str | os.PathLike) -> list[dict]:
-    """The rows of a run's metrics file (one per epoch per seed, `lcil.train.METRICS`)."""
+    """The rows of a run's metrics file (one per epoch per seed, `lcil.train.METRICS`),
+    verified (`RunDir.read_checked_metrics`: the manifest, and every epoch × seed of a
+    finished run)."""
     rd = RunDir(run_dir)
     if not rd.metrics.exists():
         raise FileNotFoundError(rd.metrics)
-    return rd.read_metrics()
+    return rd.read_checked_metrics()
 
 
 def load_word_vectors(run_dir: str | os.PathLike) -> WordVectors | None:
