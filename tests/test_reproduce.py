@@ -12,8 +12,10 @@ def _fake_train(calls):
         calls.append(run_dir.name)
         run_dir.mkdir(parents=True, exist_ok=True)
         (run_dir / "config.json").write_text(json.dumps(config.to_dict()))
-        (run_dir / "metrics.jsonl").write_text("")
-        (run_dir / "done").write_text("{}")
+        # What a finished run holds: a row per epoch × seed, and `done` (no manifest: a legacy folder).
+        rows = [{"epoch": e, "seed": s} for e in range(1, config.epochs + 1) for s in config.seed_list]
+        (run_dir / "metrics.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+        (run_dir / "done").write_text(json.dumps({"epochs": config.epochs}))
         return run_dir
 
     return train

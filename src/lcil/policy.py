@@ -5,7 +5,8 @@ policy = lcil.Policy.load("runs/demo", seed=0)
 actions = policy.act(states, ["turn right at krucza street and drive straight"] * len(states))
 ```
 
-- `act(states (B, 4), sentences)` → `(B, 2)` float32 actions clipped to [−1, 1]. EL-CIL and
+- `act(states (B, 4), sentences)` → `(B, 2)` float32 actions clipped to [−1, 1] (B may be 0;
+  a non-finite state raises `ValueError`). EL-CIL and
   L-CIL read one sentence per state; CIL reads one behaviour id per state (a behaviour it
   was not trained on gets its unused one-hot slot); BC ignores the second argument.
 - `Policy.load(run_dir, seed=None)` (or `Policy.load_all(run_dir)`) keeps every seed of
@@ -14,7 +15,8 @@ actions = policy.act(states, ["turn right at krucza street and drive straight"] 
   → L-CIL's reconstructions, decoded to words.
 
 Loading uses weights-only deserialisation (`torch.load(..., weights_only=True)`: no pickled
-code runs); a corrupt, truncated or incompatible checkpoint raises `CheckpointError`. A
+code runs); a corrupt, truncated or incompatible checkpoint raises `CheckpointError`, and a
+file that does not match the run folder's manifest its subclass `RunDirIntegrityError`. A
 sentence with a word the run's word vectors do not know raises the language module's
 `OutOfVocabularyError`, which names the word.
 """
@@ -80,7 +82,9 @@ class Policy:
         """The policy of one seed of a run (`seed=None`: all seeds, batched)."""
         run_dir = Path(run_dir)
         rd = RunDir(run_dir)
-        ckpt = rd.load_checkpoint()
+        if not rd.path.is_dir():
+            raise CheckpointError(f"{run_dir}: no such run folder")
+        ckpt = rd.load_checkpoint()  # verified against the folder's manifest (a legacy folder has none)
         model = restore_model(ckpt, rd.checkpoint)
         seeds = list(ckpt["seeds"])
         if seed is not None:
@@ -106,6 +110,9 @@ class Policy:
         x = torch.as_tensor(np.asarray(states, dtype=np.float32), device=self.device)
         if x.dim() != 2 or x.shape[1] != self.model.spec.state_dim:
             raise ValueError(f"states must have shape (B, {self.model.spec.state_dim}), got {tuple(x.shape)}")
+        bad = (~torch.isfinite(x)).any(dim=1).nonzero().flatten().tolist()
+        if bad:  # a NaN would come out as a NaN action, outside the promised [-1, 1]
+            raise ValueError(f"states must be finite; row(s) {bad[:5]} hold NaN or inf")
         return x.expand(self.model.n_seeds, -1, -1)
 
     def _encode_words(self, tokens: list[str]) -> np.ndarray:
@@ -163,6 +170,8 @@ class Policy:
         x = self._states(states)
         B = x.shape[1]
         cond = self.model.conditioning
+        if B == 0 and (sentences is None or len(sentences) == 0):  # nothing to act on (the encoders need a sentence)
+            return self._out(torch.zeros(self.model.n_seeds, 0, 2)).astype(np.float32)
         if cond != "none":
             if sentences is None or len(sentences) != B:
                 what = "behaviour ids" if cond == "behavior" else "sentences"
@@ -187,6 +196,8 @@ class Policy:
         @torch.no_grad()
         def act_rows(states, rows) -> np.ndarray:
             x = self._states(states)
+            if x.shape[1] == 0:
+                return self._out(torch.zeros(self.model.n_seeds, 0, 2)).astype(np.float32)
             c = None if code is None else code[:, torch.as_tensor(np.asarray(rows), dtype=torch.long, device=self.device)]
             return self._out(self.model.act(x, c).clamp(-1.0, 1.0)).astype(np.float32)
 

@@ -6,14 +6,34 @@ itself lives in the modules (this file holds no logic of its own).
 
 from __future__ import annotations
 
+import contextlib
+from collections.abc import Iterator
+
 import typer
 
 import lcil
 from lcil.cli.options import config_options, option_name
 from lcil.dagger import DaggerConfig, DaggerConfigError
 from lcil.dagger import dagger as run_dagger
-from lcil.device import DeviceError, check_threads, torch_threads
-from lcil.train import ConfigError, RunConfigMismatchError, RunDir, TrainConfig, make_config, train
+from lcil.device import DeviceError, check_threads, resolve_device, torch_threads
+from lcil.files import DiskFullError, FolderLockedError
+from lcil.lang.grammar import GrammarError
+from lcil.presets import UnknownPresetError, get_preset
+from lcil.train import (
+    CheckpointError,
+    ConfigError,
+    NotARunDirError,
+    RunConfigMismatchError,
+    RunDir,
+    TrainConfig,
+    TrainingDivergedError,
+    make_config,
+    train,
+)
+
+#: Errors of a run that the user can act on: one line naming the problem, exit 1, no traceback.
+RUN_ERRORS = (RunConfigMismatchError, CheckpointError, NotARunDirError, FolderLockedError, TrainingDivergedError,
+              DiskFullError, DaggerConfigError)
 
 app = typer.Typer(
     add_completion=False,
@@ -41,16 +61,55 @@ def reproduce(
     preset: str = typer.Option("quick", help="quick (default, ~10 min on 2 CPU cores), thesis, or smoke."),
     out: str = typer.Option(None, help="Output folder (default runs/<preset>); re-running resumes."),
     device: str = typer.Option("auto", help="cpu, cuda or auto."),
-    seeds: int = typer.Option(None, help="Override the preset's seeds per algorithm (BC gets half)."),
-    jobs: int = typer.Option(None, help="Training runs at once (default: one per CPU core; 1 on a GPU)."),
-    dagger: int = typer.Option(None, help="DAgger rounds on every run, reported beside the plain runs (default: the preset's, 0)."),
+    seeds: int = typer.Option(None, min=1, help="Override the preset's seeds per algorithm (BC gets half)."),
+    jobs: int = typer.Option(None, min=1, help="Training runs at once (default: one per CPU core; 1 on a GPU)."),
+    dagger: int = typer.Option(None, min=0, help="DAgger rounds on every run, reported beside the plain runs (default: the preset's, 0)."),
 ) -> None:
     """Train the thesis's experiment grid, then write Table 8.1, Figures 6–17 and report.md."""
     # lazily: only this command needs the report's pipeline (matplotlib, scikit-learn, gensim)
     from lcil.experiments import reproduce as _reproduce
+    from lcil.experiments.runner import check_out_dir
 
-    path = _reproduce(preset=preset, out=out, device=device, seeds=seeds, jobs=jobs, dagger=dagger)
+    try:
+        get_preset(preset)
+    except UnknownPresetError as e:
+        raise typer.BadParameter(str(e), param_hint="--preset") from None
+    _check_device(device)
+    _check_out(out)
+    if out is not None:
+        try:
+            check_out_dir(out)
+        except NotARunDirError as e:
+            raise typer.BadParameter(str(e), param_hint="--out") from None
+    with run_errors():
+        path = _reproduce(preset=preset, out=out, device=device, seeds=seeds, jobs=jobs, dagger=dagger)
     typer.echo(f"report: {path}")
+
+
+def _check_device(device: str) -> None:
+    try:
+        resolve_device(device)
+    except DeviceError as e:
+        raise typer.BadParameter(str(e), param_hint="--device") from None
+
+
+def _check_out(out: str | None) -> None:
+    if out is not None and not out.strip():
+        raise typer.BadParameter("an empty folder name; give the folder to write (e.g. runs/demo)",
+                                 param_hint="--out")
+
+
+@contextlib.contextmanager
+def run_errors() -> Iterator[None]:
+    """`RUN_ERRORS` as `error: <message>` on stderr and exit 1 (an interrupt as exit 130)."""
+    try:
+        yield
+    except RUN_ERRORS as e:
+        typer.echo(f"error: {e}", err=True)
+        raise typer.Exit(1) from None
+    except KeyboardInterrupt:
+        typer.echo("interrupted: run the same command again to resume", err=True)
+        raise typer.Exit(130) from None
 
 
 @app.command("train")
@@ -77,15 +136,17 @@ def train_command(
         DaggerConfig(rounds=dagger)
     except DaggerConfigError as e:
         raise typer.BadParameter(str(e), param_hint="--dagger") from None
+    _check_out(out)
+    try:
+        RunDir(out).check_usable()
+    except NotARunDirError as e:
+        raise typer.BadParameter(str(e), param_hint="--out") from None
     # The whole command's process, DAgger's rollouts included.
-    with torch_threads(threads):
+    with torch_threads(threads), run_errors():
         try:
             path = run_dagger(config, out, rounds=dagger) if dagger else train(config, out, log=typer.echo)
         except ConfigError as e:  # e.g. --device cuda without a GPU
             raise _bad_value(e) from None
-        except RunConfigMismatchError as e:
-            typer.echo(f"error: {e}", err=True)
-            raise typer.Exit(1) from None
     typer.echo(f"run: {path}")
     typer.echo(final_test_error(RunDir(path)))
 
@@ -108,20 +169,24 @@ def _bad_value(e: ConfigError) -> typer.BadParameter:
 @app.command("lang-stats")
 def lang_stats(
     json: bool = typer.Option(False, "--json", help="Print the statistics as JSON."),
-    seed: int = typer.Option(0, help="Sentence-split seed of the BLEU statistic."),
+    seed: int = typer.Option(0, min=0, help="Sentence-split seed of the BLEU statistic."),
     grammar: str = typer.Option(None, help="Grammar file (default: the shipped warsaw.bnf)."),
 ) -> None:
     """Print the instruction language's statistics beside the thesis's (§7.2.2, §9.2)."""
     from lcil.lang.stats import lang_stats_report  # lazily: only this command needs the statistics
 
-    typer.echo(lang_stats_report(as_json=json, seed=seed, grammar=grammar))
+    try:
+        text = lang_stats_report(as_json=json, seed=seed, grammar=grammar)
+    except GrammarError as e:
+        raise typer.BadParameter(str(e), param_hint="--grammar") from None
+    typer.echo(text)
 
 
 @app.command()
 def world(
     out: str = typer.Option(..., help="Output folder: <collection>/<name>.npz per behaviour, and map.png."),
     n: int = typer.Option(100, min=1, help="Demonstrations per behaviour (the thesis: 100)."),
-    seed: int = typer.Option(0, help="Seed of the starts; the same seed gives the same files."),
+    seed: int = typer.Option(0, min=0, help="Seed of the starts; the same seed gives the same files."),
 ) -> None:
     """Generate the thesis's demonstration set (9 behaviours × n) and draw the map with the expert's routes."""
     from lcil.world.demonstrations import write_world  # lazily: only this command draws the map (matplotlib)

@@ -1,13 +1,30 @@
 """# Training the grid: every run of `grid(preset)` under `OUT/runs/`, resuming
 
 A folder whose run is done (`RunDir.is_done`) is skipped; any other is handed to the
-trainer, which resumes from its last checkpoint. Several runs can train at once in
-worker processes (`jobs`), longest first (`lcil.registry.Algorithm.cost`).
+trainer, which resumes from its last checkpoint. A folder whose files fail their check
+(`RunDir.verify`: the manifest; a finished run's metrics complete) is emptied and trained
+again, with a line saying so, instead of failing every later call. Several runs can train
+at once in worker processes (`jobs`), longest first (`lcil.registry.Algorithm.cost`).
+
+## No orphans
+
+A worker exits by itself within `WATCHDOG_SECONDS` of its parent's death, however the
+parent died (Ctrl-C, SIGTERM, SIGKILL): on Linux the kernel sends it SIGKILL
+(`prctl(PR_SET_PDEATHSIG)`), and everywhere a watchdog thread sees `os.getppid()` change.
+When the parent itself stops on an error or an interrupt it terminates its workers before
+re-raising. A killed worker's run resumes at the next call (its folder's lock dies with it).
 """
 
 from __future__ import annotations
 
+import ctypes
+import ctypes.util
 import multiprocessing as mp
+import os
+import signal
+import sys
+import threading
+import time
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
@@ -19,7 +36,11 @@ from lcil.experiments.grid import RunSpec, grid, run_dir_name, train_config
 from lcil.presets import Preset
 from lcil.registry import ALGORITHMS
 from lcil.train import train
-from lcil.train.rundir import RunDir
+from lcil.train.rundir import NotARunDirError, RunDir, RunDirIntegrityError
+
+WATCHDOG_SECONDS = 0.5
+"""How often a worker checks that its parent is alive."""
+_PR_SET_PDEATHSIG = 1
 
 
 @dataclass
@@ -49,6 +70,69 @@ def _cost(spec: RunSpec) -> float:
     return (algo.cost if algo is not None else 1.0) * spec.epochs * spec.seeds
 
 
+def _exit_with_parent(parent: int) -> None:
+    """Worker initialiser: die with the parent process `parent` (see the module docstring)."""
+    if sys.platform.startswith("linux"):
+        try:
+            libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
+            libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+        except (OSError, AttributeError):
+            pass  # the watchdog below still works
+    if os.getppid() != parent:  # the parent died before the signal was armed
+        os._exit(1)
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(WATCHDOG_SECONDS)
+        os._exit(1)  # no cleanup: the run's files are written atomically and its lock dies with us
+
+    threading.Thread(target=watch, name="lcil-parent-watchdog", daemon=True).start()
+
+
+def _stop_workers(pool: ProcessPoolExecutor) -> None:
+    """Cancel queued runs and terminate the running workers (the parent stops on an error or
+    an interrupt and must not leave them training)."""
+    procs = list(getattr(pool, "_processes", {}).values())  # the executor has no public handle on them
+    pool.shutdown(wait=False, cancel_futures=True)
+    for p in procs:
+        if p.is_alive():
+            p.terminate()
+    for p in procs:
+        p.join(timeout=5)
+        if p.is_alive():
+            p.kill()
+
+
+def check_out_dir(out_dir: str | Path) -> None:
+    """`lcil.train.rundir.NotARunDirError` unless `out_dir` is new, empty, or a folder
+    `reproduce` wrote (it has `runs/` or `report.md`): a foreign folder is never written into."""
+    out = Path(out_dir)
+    if not out.exists():
+        return
+    if not out.is_dir():
+        raise NotARunDirError(f"{out} is a file; give --out a new or empty folder")
+    names = {p.name for p in out.iterdir()}
+    if names and not names & {"runs", "report.md"}:
+        shown = ", ".join(sorted(names)[:5])
+        raise NotARunDirError(f"{out} is not a folder lcil reproduce wrote (it holds {shown}); give --out a new "
+                              "or empty folder")
+
+
+def check_run(run_dir: RunDir, log: Callable[[str], None] | None = None) -> None:
+    """Empty `run_dir` (under its lock) if its files fail their check, saying why, so that it is
+    trained afresh; a sound (or legacy) folder is left as is."""
+    if not run_dir.path.exists():
+        return
+    try:
+        run_dir.verify()
+        if run_dir.is_done:
+            run_dir.read_checked_metrics()
+    except RunDirIntegrityError as e:
+        (log or (lambda s: None))(f"{run_dir.name}: failed its integrity check, training it again ({e})")
+        with run_dir.lock():
+            run_dir.reset()
+
+
 def _train_in_worker(config: Any, run_dir: Path, threads: int) -> Path:
     """One run in a worker process (top level, so it pickles)."""
     with torch_threads(threads):
@@ -73,6 +157,7 @@ def run_grid(
     processes of `threads` torch threads each, longest first (only with the default
     `train_fn`). Records come back in grid order.
     """
+    check_out_dir(out_dir)
     root = Path(out_dir) / "runs"
     records: list[RunRecord] = []
     todo: list[RunRecord] = []
@@ -80,6 +165,7 @@ def run_grid(
     for spec in specs:
         config = train_config(spec, preset, device)
         run_dir = RunDir(root / run_dir_name(spec, config))
+        check_run(run_dir, log)
         if run_dir.is_done:
             status = "skipped (done)"
         else:
@@ -109,7 +195,9 @@ def run_grid(
 
     t = default_threads() if threads is None else max(1, int(threads))
     order = sorted(todo, key=lambda r: -_cost(r.spec))
-    with ProcessPoolExecutor(max_workers=min(jobs, n), mp_context=mp.get_context("spawn")) as pool:
+    pool = ProcessPoolExecutor(max_workers=min(jobs, n), mp_context=mp.get_context("spawn"),
+                               initializer=_exit_with_parent, initargs=(os.getpid(),))
+    try:
         futures = {}
         for i, rec in enumerate(order, 1):
             started(i, rec, queued=True)
@@ -117,9 +205,11 @@ def run_grid(
         finished = 0
         for f in as_completed(futures):
             if f.exception() is not None:
-                for g in futures:
-                    g.cancel()  # runs not yet started; the running ones end their epoch loop
                 raise f.exception()
             finished += 1
             say(f"finished {futures[f].dir.name} ({finished}/{n})")
+    except BaseException:
+        _stop_workers(pool)
+        raise
+    pool.shutdown(wait=True)
     return records

@@ -399,6 +399,8 @@ def _parse_alternatives(text: str, lineno: int, err) -> list[list[Symbol]]:
 
 
 def _check(g: Grammar, err, held_lines: dict[str, int]) -> None:
+    if not g.behaviors:
+        raise GrammarError(f"{Path(g.path).name}: the grammar declares no %behavior (nothing to describe)")
     # nonterminals defined, no recursion
     for rule in g.rules.values():
         for alt in rule.alternatives:
@@ -428,6 +430,18 @@ def _check(g: Grammar, err, held_lines: dict[str, int]) -> None:
 
     for b in g.behaviors.values():
         visit(b.start, [])
+
+    shortest: dict[str, int] = {}  # fewest words a rule derives (the rules are not recursive: checked above)
+
+    def min_words(name: str) -> int:
+        if name not in shortest:
+            shortest[name] = min(sum(min_words(s.name) if isinstance(s, NonTerminal) else int(s.surface != ",")
+                                     for s in alt) for alt in g.rules[name].alternatives)
+        return shortest[name]
+
+    for b in g.behaviors.values():
+        if min_words(b.start) == 0:
+            raise err(b.line, f"behaviour {b.id}: its start symbol <{b.start}> can derive a sentence of no words")
     unused = [r for r in g.rules.values() if r.name not in state]
     if unused:
         raise err(unused[0].line, f"rule <{unused[0].name}> is not reachable from any "

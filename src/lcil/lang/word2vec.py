@@ -41,6 +41,7 @@ from __future__ import annotations
 import difflib
 import functools
 import json
+import zipfile
 import zlib
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
@@ -160,13 +161,18 @@ class WordVectors:
             with np.load(path, allow_pickle=False) as z:
                 meta = json.loads(bytes(z["meta_json"]).decode("utf-8"))
                 vectors = z["vectors"]
-        except (OSError, KeyError, ValueError) as e:
-            raise WordVectorsFileError(f"{path}: not a word-vector file ({e})") from None
+            if not isinstance(meta, dict):
+                raise ValueError("its header is not a JSON object")
+        except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile) as e:
+            raise WordVectorsFileError(f"{path}: not a word-vector file ({type(e).__name__}: {e})") from None
         if meta.get("format") != _FORMAT:
             raise WordVectorsFileError(f"{path}: format {meta.get('format')!r}, expected "
                                        f"{_FORMAT!r}")
-        words = tuple(meta.pop("words"))
-        return cls(words=words, vectors=vectors, meta=meta)
+        words = meta.pop("words", None)
+        if (not isinstance(words, list) or not all(isinstance(w, str) for w in words) or vectors.ndim != 2
+                or len(words) != len(vectors)):
+            raise WordVectorsFileError(f"{path}: its words and its vectors of shape {vectors.shape} do not match")
+        return cls(words=tuple(words), vectors=vectors, meta=meta)
 
     def save(self, path: str | Path) -> None:
         """Write `.npz` (vectors + a JSON header with the words), atomically."""

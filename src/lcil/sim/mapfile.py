@@ -5,6 +5,12 @@ comments document the format. Copy it, edit it and pass the path to `load_map`.
 
 Every problem is reported as a `MapFileError` whose message names the file and the field,
 e.g. `warsaw.toml: streets[2].segments[0].to: unknown node 'krucza'; known nodes: [...]`.
+
+Values are range-checked, not only typed: `bounds` finite and at most `MAX_MAP_SIDE` px a
+side (the simulator rasterises the map), `lane_width` wider than the car (`CAR_WIDTH`),
+`corner_radius` and the turn radii small enough for the shortest segment (`check_block_sizes`),
+and streets that cross without a junction, or two segments on the same two nodes, rejected
+(`check_crossings`).
 """
 
 from __future__ import annotations
@@ -20,6 +26,10 @@ from typing import Any, Optional, Union
 from lcil.sim.dynamics import MIN_TURN_RADIUS
 from lcil.sim.elements import AmbiguousArea, Junction, MapGeometryError, Roundabout, Segment, Street, Turns
 from lcil.sim.road import RoadMap
+from lcil.sim.traffic import CAR_WIDTH
+
+MAX_MAP_SIDE = 20_000.0
+"""Largest map side (px) accepted: the shipped map is 3200 px; rasters of the map grow with its area."""
 
 PathLike = Union[str, os.PathLike]
 
@@ -120,9 +130,16 @@ def parse_map(data: dict, source: str = "<map>") -> RoadMap:
     if len(b) != 4 or not all(isinstance(c, (int, float)) and not isinstance(c, bool) for c in b):
         raise f.error("map.bounds", f"expected [xmin, ymin, xmax, ymax] (four numbers, px), got {b!r}")
     bounds = tuple(float(c) for c in b)
+    if not all(math.isfinite(c) for c in bounds):
+        raise f.error("map.bounds", f"must be finite numbers, got {b!r}")
     if not (bounds[0] < bounds[2] and bounds[1] < bounds[3]):
         raise f.error("map.bounds", f"needs xmin < xmax and ymin < ymax, got {list(bounds)}")
+    if max(bounds[2] - bounds[0], bounds[3] - bounds[1]) > MAX_MAP_SIDE:
+        raise f.error("map.bounds", f"a map of {bounds[2] - bounds[0]:g} × {bounds[3] - bounds[1]:g} px is larger than "
+                                    f"the {MAX_MAP_SIDE:g} px a side this simulator takes")
     lane_width = f.positive(m, "lane_width", "map")
+    if lane_width <= CAR_WIDTH:
+        raise f.error("map.lane_width", f"{lane_width:g} px is not wider than the car ({CAR_WIDTH:g} px)")
     corner_radius = f.get(m, "corner_radius", "map", "number", 0.0)
     if corner_radius < 0:
         raise f.error("map.corner_radius", f"must be >= 0, got {corner_radius:g}")
@@ -186,6 +203,7 @@ def parse_map(data: dict, source: str = "<map>") -> RoadMap:
         nodes[roundabout.id] = roundabout.centre
 
     streets, segments = [], []
+    seg_where: dict[str, str] = {}
     street_list = f.get(data, "streets", "", "list")
     if not street_list:
         raise f.error("streets", "a map needs at least one street")
@@ -223,6 +241,7 @@ def parse_map(data: dict, source: str = "<map>") -> RoadMap:
             if math.hypot(p1[0] - p0[0], p1[1] - p0[1]) < 1e-6:
                 raise f.error(ws, f"segment {gid!r} has zero length")
             segments.append(Segment(gid, sid, sname, n0, n1, p0, p1))
+            seg_where[gid] = ws
             seg_ids.append(gid)
         streets.append(Street(sid, sname, tuple(seg_ids)))
 
@@ -239,13 +258,80 @@ def parse_map(data: dict, source: str = "<map>") -> RoadMap:
         ambiguous = AmbiguousArea(jid, tuple(float(c) for c in r))
 
     try:
-        return RoadMap(
+        road = RoadMap(
             name=name, bounds=bounds, lane_width=lane_width, corner_radius=corner_radius, turns=turns,
             junctions=junctions, roundabout=roundabout, streets=streets, segments=segments,
             ambiguous_area=ambiguous, source=source,
         )
     except MapGeometryError as e:
         raise MapFileError(str(e)) from None
+    # after the geometry's own checks (a junction's arms, ...), whose messages say more
+    check_block_sizes(f, segments, lane_width, corner_radius, radii)
+    check_crossings(f, segments, seg_where)
+    return road
+
+
+def check_block_sizes(f: Fields, segments: list[Segment], lane_width: float, corner_radius: float,
+                      radii: dict[str, float]) -> None:
+    """The rounded kerbs and the turns must fit the shortest segment (a block): its half-length
+    holds a junction's half-width (`lane_width`) plus the kerb's `corner_radius`, and each turn
+    radius at most that half-length."""
+    shortest = min(segments, key=lambda s: s.length)
+    half = shortest.length / 2
+    if corner_radius > half - lane_width:
+        raise f.error("map.corner_radius", f"{corner_radius:g} px does not fit the shortest segment "
+                                           f"{shortest.id!r} ({shortest.length:g} px): at most half its length minus "
+                                           f"lane_width, {max(0.0, half - lane_width):g} px")
+    for k, v in radii.items():
+        if v > half:
+            raise f.error(f"turns.{k}", f"{v:g} px is more than half the shortest segment {shortest.id!r} "
+                                        f"({shortest.length:g} px)")
+
+
+def _cross(o, a, b) -> float:
+    return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+
+def _on(p, a, b) -> bool:
+    """p lies on segment a–b (given collinear)."""
+    return min(a[0], b[0]) - 1e-9 <= p[0] <= max(a[0], b[0]) + 1e-9 and min(a[1], b[1]) - 1e-9 <= p[1] <= max(a[1], b[1]) + 1e-9
+
+
+def _meet(a, b, c, d) -> bool:
+    """Segments a–b and c–d share at least one point."""
+    d1, d2, d3, d4 = _cross(c, d, a), _cross(c, d, b), _cross(a, b, c), _cross(a, b, d)
+    if ((d1 > 0) != (d2 > 0)) and ((d3 > 0) != (d4 > 0)) and 0 not in (d1, d2, d3, d4):
+        return True
+    return ((d1 == 0 and _on(a, c, d)) or (d2 == 0 and _on(b, c, d)) or (d3 == 0 and _on(c, a, b))
+            or (d4 == 0 and _on(d, a, b)))
+
+
+def check_crossings(f: Fields, segments: list[Segment], where: dict[str, str]) -> None:
+    """Two segments on the same two nodes (duplicate geometry), or two that meet anywhere but at a
+    node they share (streets crossing without a junction), are a `MapFileError` naming both."""
+    pairs: dict[frozenset, str] = {}
+    for s in segments:
+        key = frozenset((s.from_node, s.to_node))
+        if key in pairs:
+            raise f.error(where[s.id], f"duplicate geometry: it joins the same nodes as segment {pairs[key]!r}")
+        pairs[key] = s.id
+    for i, s in enumerate(segments):
+        for t in segments[i + 1:]:
+            shared = {s.from_node, s.to_node} & {t.from_node, t.to_node}
+            if shared:
+                # segments on one node meet there; they overlap only if collinear and pointing the same way
+                n = next(iter(shared))
+                ps = s.b if s.from_node == n else s.a
+                pt = t.b if t.from_node == n else t.a
+                at = s.a if s.from_node == n else s.b
+                u = (ps[0] - at[0], ps[1] - at[1])
+                v = (pt[0] - at[0], pt[1] - at[1])
+                if abs(u[0] * v[1] - u[1] * v[0]) < 1e-9 * math.hypot(*u) * math.hypot(*v) and u[0] * v[0] + u[1] * v[1] > 0:
+                    raise f.error(where[t.id], f"overlaps segment {s.id!r} (duplicate geometry)")
+                continue
+            if _meet(s.a, s.b, t.a, t.b):
+                raise f.error(where[t.id], f"crosses segment {s.id!r} where no junction is: streets meet only "
+                                                   "at a junction or the roundabout (add one to [[junctions]])")
 
 
 @functools.lru_cache(maxsize=1)

@@ -57,10 +57,10 @@ from lcil.files import (
     remove_stale_temps,
     temp_path,
 )
-from lcil.lang.word2vec import WordVectors
+from lcil.lang.word2vec import WordVectors, WordVectorsFileError
 from lcil.models import ModelSpec, SeedPolicyNet, build_model
 from lcil.train.config import TrainConfig
-from lcil.train.data import Dataset
+from lcil.train.data import Dataset, DatasetFileError
 
 CHECKPOINT_FORMAT = 1
 #: Config fields that may differ when a run folder is resumed (they do not change the numbers).
@@ -478,7 +478,10 @@ class RunDir:
 
     def load_dataset(self) -> Dataset:
         self.verify([self.DATASET])
-        return Dataset.load(self.dataset)
+        try:
+            return Dataset.load(self.dataset)
+        except DatasetFileError as e:
+            raise CheckpointError(str(e)) from None
 
     def save_dataset(self, dataset: Dataset) -> None:
         self._commit({self.DATASET: dataset.save})
@@ -507,7 +510,10 @@ class RunDir:
         if not self.word_vectors.exists():
             return None
         self.verify([self.WORD_VECTORS])
-        wv = WordVectors.load(self.word_vectors)
+        try:
+            wv = WordVectors.load(self.word_vectors)
+        except WordVectorsFileError as e:
+            raise CheckpointError(str(e)) from None
         vocab = self.load_vocab()
         if vocab is not None and (list(wv.words) != vocab[0] or not np.array_equal(np.asarray(wv.vectors, np.float32),
                                                                                    vocab[1])):
