@@ -271,10 +271,11 @@ class RunDir:
             if not path.exists():
                 if name in pending and name not in files:
                     continue  # killed before a first version was moved into place
-                raise RunDirIntegrityError(f"{path}: missing, though the manifest lists it; {self._advice()}")
+                raise RunDirIntegrityError(f"{path}: missing, though {self.MANIFEST} lists it; {self._advice()}")
             if file_sha256(path) not in accepted:
-                raise RunDirIntegrityError(f"{path}: its content does not match the manifest (changed or corrupted "
-                                           f"after it was written); {self._advice()}")
+                raise RunDirIntegrityError(f"{path}: its content does not match its SHA-256 in {self.MANIFEST} (the "
+                                           f"file, or {self.MANIFEST}, was changed or corrupted after it was "
+                                           f"written); {self._advice()}")
         return True
 
     def _commit(self, writers: Mapping[str, Callable[[str], None]]) -> None:
@@ -387,7 +388,9 @@ class RunDir:
                                        f"{what}; {self._advice()}")
 
     def read_checked_metrics(self) -> list[dict]:
-        """The metrics, verified against the manifest and, for a finished run, complete."""
+        """The metrics, verified against the manifest and complete: every epoch × seed that
+        `done` records (a finished run) or the checkpoint has passed (an unfinished one; rows
+        of a later epoch, whose checkpoint a kill prevented, are left out)."""
         self.verify([self.METRICS, self.DONE, self.CONFIG])
         rows = self.read_metrics()
         done = self.read_done()
@@ -396,6 +399,10 @@ class RunDir:
             if len(epochs) != 1:
                 raise RunDirIntegrityError(f"{self.done}: seeds finished different epochs {done}; {self._advice()}")
             self.check_metrics(rows, epochs.pop(), done)
+        elif self.has_checkpoint:
+            ckpt = self.load_checkpoint()
+            rows = [r for r in rows if r["epoch"] <= int(ckpt["epoch"])]
+            self.check_metrics(rows, int(ckpt["epoch"]), ckpt["seeds"])
         return rows
 
     def write_metrics(self, rows: list[dict]) -> None:

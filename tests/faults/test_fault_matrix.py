@@ -1,0 +1,104 @@
+"""Fault injection (issue 13, item 7): every run-folder file × every fault × a finished and a
+half-finished run × loading it and resuming it. Every cell ends in a named error (an lcil error
+type whose message names the damaged file) or in a correct, complete result (the undamaged
+run's actions, metrics and weights), never in a silent wrong one.
+
+Cells: 8 files × 4 faults × 2 states × 2 actions, less the half-finished run's `done` (it has
+none) = 120. The same for a legacy folder (no manifest, as written before it existed), with
+the faults that break a file's structure (a legacy file's content cannot be verified, so
+`flip` is left out): 7 files × 3 faults × 2 × 2, less `done` = 78. 198 cells in all.
+"""
+
+import numpy as np
+import pytest
+import torch
+
+from faults import FAULTS, inject, smoke_config
+from lcil import Policy
+from lcil.train import CheckpointError, RunConfigMismatchError, RunDir, load_checkpoint, read_metrics, train
+from lcil.train.data import Dataset
+
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
+
+FILES = (*RunDir.TRACKED, RunDir.MANIFEST)
+STATES = ("finished", "half-finished")
+ACTIONS = ("load", "resume")
+CELLS = [(name, fault, state, action) for name in FILES for fault in FAULTS for state in STATES for action in ACTIONS
+         if not (state == "half-finished" and name == RunDir.DONE)]
+LEGACY_CELLS = [(name, fault, state, action) for name in RunDir.TRACKED for fault in FAULTS if fault != "flip"
+                for state in STATES for action in ACTIONS if not (state == "half-finished" and name == RunDir.DONE)]
+NAMED_ERRORS = (CheckpointError, RunConfigMismatchError)
+
+
+def _strip(rows):
+    return [{k: v for k, v in r.items() if k != "seconds"} for r in rows]
+
+
+def _inputs(run):
+    ds = Dataset.load(run / RunDir.DATASET)
+    test = ds.splits["test"]
+    return test.states[:16].numpy(), [ds.sentences[i] for i in test.sentence[:16].tolist()]
+
+
+def _probe(run, inputs):
+    """What the report reads of a run: all seeds' actions on fixed test states (the
+    undamaged run's), its metrics, and its dataset's test states."""
+    states, sentences = inputs
+    actions = Policy.load_all(run).act(states, sentences)
+    return actions, read_metrics(run), RunDir(run).load_dataset().splits["test"].states.numpy()
+
+
+def _weights(run):
+    return load_checkpoint(run / RunDir.CHECKPOINT)["model"]
+
+
+@pytest.fixture(scope="module")
+def expected(pristine):
+    """The correct results: each state's load probe, and the finished run's metrics and weights."""
+    inputs = _inputs(pristine["finished"])
+    probes = {state: _probe(run, inputs) for state, run in pristine.items()}
+    return {"inputs": inputs, "probe": probes, "final_metrics": _strip(read_metrics(pristine["finished"])),
+            "final_weights": _weights(pristine["finished"])}
+
+
+def test_the_matrix_has_every_cell():
+    assert len(CELLS) == 120 and len(LEGACY_CELLS) == 78
+    assert len(FILES) == 8 and set(FILES) >= {"checkpoint.pt", "dataset.pt", "word_vectors.npz", "metrics.jsonl"}
+
+
+@pytest.mark.parametrize("name,fault,state,action", CELLS, ids=["-".join(c) for c in CELLS])
+def test_a_damaged_file_gives_a_named_error_or_the_correct_result(copy_run, expected, name, fault, state, action):
+    _cell(copy_run(state), expected, name, fault, state, action)
+
+
+@pytest.mark.parametrize("name,fault,state,action", LEGACY_CELLS, ids=["-".join(c) for c in LEGACY_CELLS])
+def test_a_damaged_legacy_file_gives_a_named_error_or_the_correct_result(copy_run, expected, name, fault, state,
+                                                                         action):
+    run = copy_run(state)
+    (run / RunDir.MANIFEST).unlink()
+    _cell(run, expected, name, fault, state, action)
+
+
+def _cell(run, expected, name, fault, state, action):
+    inject(run / name, fault)
+    was_done = (run / RunDir.DONE).exists()
+    try:
+        if action == "load":
+            got = _probe(run, expected["inputs"])
+        else:
+            train(smoke_config(), run, progress=False)
+    except NAMED_ERRORS as e:
+        assert name in str(e), f"the error does not name the damaged file {name}: {e}"
+        assert (run / RunDir.DONE).exists() == was_done  # a refused resume finishes nothing
+        return
+    # No error: then the result must be the correct, complete one.
+    if action == "load":
+        want = expected["probe"][state]
+        np.testing.assert_array_equal(got[0], want[0])
+        assert got[1] == want[1]
+        np.testing.assert_array_equal(got[2], want[2])
+    else:
+        assert _strip(read_metrics(run)) == expected["final_metrics"]
+        got = _weights(run)
+        assert all(torch.equal(got[k], v) for k, v in expected["final_weights"].items())
+        assert RunDir(run).is_done and RunDir(run).verify()
