@@ -62,10 +62,15 @@ def check_finite(epoch: int, seeds: Sequence[int], metrics: Mapping[str, Sequenc
     bad = sorted({seeds[s] for k, v in metrics.items() if k.startswith("train_")
                   for s, x in enumerate(v) if not np.isfinite(x)})
     if bad:
+        kept = f"epochs 1–{epoch - 1} are kept" if epoch > 1 else "no epoch is kept"
         raise TrainingDivergedError(
-            f"{run_dir}: training diverged at epoch {epoch}: the loss of seed(s) {bad} is not finite; the run "
-            f"stopped with epochs 1–{epoch - 1} kept (lower the learning rate, then use another --out folder)",
-            epoch, bad)
+            f"{run_dir}: training diverged at epoch {epoch}: the loss of seed(s) {seeds_text(bad)} is not finite; "
+            f"the run stopped ({kept}, it is not marked done). Lower the learning rate (--lr)"
+            + (" and train into another --out folder" if epoch > 1 else ""), epoch, bad)
+
+
+def seeds_text(seeds: Sequence[int]) -> str:
+    return ", ".join(str(s) for s in seeds)
 
 
 @dataclass

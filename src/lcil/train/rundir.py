@@ -267,7 +267,10 @@ class RunDir:
             accepted = {h for h in (files.get(name), pending.get(name)) if h}
             path = self.path / name
             if not accepted:
-                continue  # not written yet (or not by this run)
+                if path.exists():
+                    raise RunDirIntegrityError(f"{path}: not in {self.MANIFEST}, so not written by this run (copied "
+                                               f"in?); {self._advice()}")
+                continue  # not written yet
             if not path.exists():
                 if name in pending and name not in files:
                     continue  # killed before a first version was moved into place
@@ -348,9 +351,14 @@ class RunDir:
 
     def clear_done(self) -> None:
         m = self.read_manifest()
-        if m is not None and self.DONE in m["files"]:  # the manifest forgets `done` first
-            self._write_manifest({k: v for k, v in m["files"].items() if k != self.DONE}, {})
-        self.done.unlink(missing_ok=True)
+        if m is not None and self.DONE in m["files"]:
+            # `done` pending while it is deleted: a kill in between leaves a folder that verifies
+            files = {k: v for k, v in m["files"].items() if k != self.DONE}
+            self._write_manifest(files, {self.DONE: m["files"][self.DONE]})
+            self.done.unlink(missing_ok=True)
+            self._write_manifest(files, {})
+        else:
+            self.done.unlink(missing_ok=True)
 
     def read_metrics(self, upto_epoch: int | None = None) -> list[dict]:
         """The rows of `metrics.jsonl` (none if absent), up to `upto_epoch` if given;

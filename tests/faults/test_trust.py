@@ -1,0 +1,315 @@
+"""The run folder is trusted only for what it proves (issue 13): one writer, a config-stamped
+checkpoint, divergence as an error, strict-JSON metrics, a usable folder after a failed start,
+stale temp files removed, a full disk named, parse errors wrapped."""
+
+import errno
+import json
+import math
+import os
+import shutil
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+import lcil.files as files_module
+from faults import smoke_config
+from lcil import Policy
+from lcil.cli.commands import app
+from lcil.files import DiskFullError, FolderLock, FolderLockedError, atomic_write_text
+from lcil.lang.grammar import GrammarError, parse_grammar
+from lcil.lang.word2vec import WordVectors, WordVectorsFileError
+from lcil.train import (
+    NotARunDirError,
+    RunConfigMismatchError,
+    RunDir,
+    RunDirIntegrityError,
+    TrainConfig,
+    TrainingDivergedError,
+    read_metrics,
+    train,
+)
+from lcil.train.data import synthetic_dataset
+from lcil.train.loop import check_finite
+
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
+ASSET = Path(__file__).parent.parent / "assets" / "run_before_redesign"
+SRC = str(Path(__file__).resolve().parents[2] / "src")
+
+
+@pytest.fixture(scope="module")
+def data():
+    return synthetic_dataset(n_behaviors=3, trajectories=5, samples_per_trajectory=16)
+
+
+def _cfg(**kw):
+    base = dict(algo="bc", seeds=2, epochs=2, lr=1e-3, batch_size=32, trajectories=5, train_fraction=0.8, device="cpu")
+    base.update(kw)
+    return TrainConfig(**base)
+
+
+def _plain(text: str) -> str:
+    return " ".join(text.replace("│", " ").replace("╭", " ").replace("╰", " ").split())
+
+
+# --- one writer (defect 2) ---------------------------------------------------------------
+
+
+def _hold_lock(folder: Path) -> subprocess.Popen:
+    """Another process that holds the folder's lock until its stdin closes."""
+    code = textwrap.dedent(f"""
+        import sys
+        from lcil.train import RunDir
+        with RunDir({str(folder)!r}).lock():
+            print("held", flush=True)
+            sys.stdin.read()
+    """)
+    p = subprocess.Popen([sys.executable, "-c", code], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
+                         env={**os.environ, "PYTHONPATH": SRC})
+    assert p.stdout.readline().strip() == "held"
+    return p
+
+
+def test_a_second_writer_is_refused_at_once_naming_the_holder(tmp_path, data):
+    run = tmp_path / "run"
+    holder = _hold_lock(run)
+    try:
+        with pytest.raises(FolderLockedError) as e:
+            train(_cfg(lr=2e-3), run, data=data, progress=False)
+        assert f"pid {holder.pid}" in str(e.value) and "host" in str(e.value) and "command" in str(e.value)
+        assert not (run / "config.json").exists()  # the refused writer wrote nothing
+        result = CliRunner().invoke(app, ["train", "--algo", "bc", "--experiment", "multi-confusion", "--preset",
+                                          "smoke", "--out", str(run)])
+        assert result.exit_code == 1 and f"pid {holder.pid}" in _plain(result.output)
+    finally:
+        holder.stdin.close()
+        holder.wait(timeout=30)
+    train(_cfg(lr=2e-3), run, data=data, progress=False)  # the lock died with its holder
+    assert RunDir(run).is_done
+
+
+def test_a_training_run_holds_its_folders_lock(tmp_path, data):
+    run = tmp_path / "run"
+    probe = f"from lcil.train import RunDir\nwith RunDir({str(run)!r}).lock(): pass"
+    seen = []
+
+    def try_to_lock(epoch):
+        r = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
+                           env={**os.environ, "PYTHONPATH": SRC})
+        seen.append((r.returncode, "FolderLockedError" in r.stderr and f"pid {os.getpid()}" in r.stderr))
+
+    train(_cfg(epochs=1), run, data=data, progress=False, on_epoch_end=[try_to_lock])
+    assert seen == [(1, True)]
+
+
+def test_the_lock_is_reentrant_in_one_process(tmp_path):
+    with FolderLock(tmp_path), FolderLock(tmp_path):
+        pass
+    with FolderLock(tmp_path):  # released: taken again
+        pass
+
+
+def test_a_checkpoint_of_another_config_is_never_resumed(tmp_path, data):
+    a = train(_cfg(epochs=1, lr=1e-3), tmp_path / "a", data=data, progress=False)
+    with pytest.raises(TrainingDivergedError):  # b: started (config, data), no epoch kept
+        train(_cfg(epochs=2, lr=1e30), tmp_path / "b", data=data, progress=False)
+    b = tmp_path / "b"
+    shutil.copy(a / "checkpoint.pt", b / "checkpoint.pt")
+    with pytest.raises(RunDirIntegrityError, match="checkpoint.pt: not in manifest.json"):  # the manifest sees the copy
+        train(_cfg(epochs=2, lr=1e30), b, data=data, progress=False)
+    (b / "manifest.json").unlink()  # a legacy folder: the checkpoint's own config hash still refuses it
+    with pytest.raises(RunConfigMismatchError, match="lr: checkpoint has 0.001, asked 1e"):
+        train(_cfg(epochs=2, lr=1e30), b, data=data, progress=False)
+    assert not (b / "done").exists()
+
+
+# --- divergence (defect 5) -----------------------------------------------------------------
+
+
+def test_divergence_stops_training_with_the_epoch_and_seeds(tmp_path, data):
+    with pytest.raises(TrainingDivergedError) as e:
+        train(_cfg(lr=1e30), tmp_path, data=data, progress=False)
+    assert e.value.epoch == 1 and e.value.seeds == [0, 1] and "epoch 1" in str(e.value)
+    assert not (tmp_path / "done").exists() and not (tmp_path / "metrics.jsonl").exists()
+
+
+def test_a_later_epochs_divergence_names_that_epoch_and_seed(tmp_path):
+    check_finite(2, [0, 1], {"train_loss": [0.1, 0.2]}, tmp_path)
+    with pytest.raises(TrainingDivergedError) as e:
+        check_finite(3, [4, 5], {"train_loss": [0.1, math.inf], "train_action": [0.1, 0.2]}, tmp_path)
+    assert (e.value.epoch, e.value.seeds) == (3, [5]) and "epochs 1–2 are kept" in str(e.value)
+
+
+def test_the_cli_refuses_a_diverging_run_without_a_traceback(tmp_path):
+    result = CliRunner().invoke(app, ["train", "--algo", "bc", "--experiment", "multi-confusion", "--preset", "smoke",
+                                      "--seeds", "1", "--epochs", "1", "--lr", "1e30", "--out", str(tmp_path / "r")])
+    assert result.exit_code == 1 and "training diverged at epoch 1" in _plain(result.output)
+    assert not (tmp_path / "r" / "done").exists()
+
+
+def test_metrics_are_strict_json_even_with_non_finite_values(tmp_path):
+    rd = RunDir(tmp_path)
+    rd.write_metrics([{"epoch": 1, "seed": 0, "test_mse": math.nan, "test_bleu": math.inf, "train_loss": 0.5}])
+
+    def refuse(token):
+        raise ValueError(token)
+
+    row = json.loads(rd.metrics.read_text(), parse_constant=refuse)
+    assert row == {"epoch": 1, "seed": 0, "test_mse": None, "test_bleu": None, "train_loss": 0.5}
+
+
+# --- done and the metrics (defect 4) ----------------------------------------------------------
+
+
+def test_done_records_epochs_per_seed_and_metrics_are_checked_complete(tmp_path, data):
+    run = train(_cfg(), tmp_path / "run", data=data, progress=False)
+    assert json.loads((run / "done").read_text()) == {"epochs": 2, "seeds": {"0": 2, "1": 2}}
+    legacy = shutil.copytree(run, tmp_path / "legacy")
+    (legacy / "manifest.json").unlink()
+    lines = (legacy / "metrics.jsonl").read_text().splitlines()
+    (legacy / "metrics.jsonl").write_text("\n".join(lines[:2]) + "\n")  # epoch 1 only: "as if it were the last"
+    with pytest.raises(RunDirIntegrityError, match=r"metrics.jsonl: incomplete for epochs 1–2 × seeds \[0, 1\]"):
+        read_metrics(legacy)
+    (legacy / "metrics.jsonl").write_text("")
+    with pytest.raises(RunDirIntegrityError, match="incomplete"):
+        read_metrics(legacy)
+
+
+def test_a_resume_with_lost_metrics_lines_is_refused(tmp_path, data):
+    run = train(_cfg(epochs=2), tmp_path / "run", data=data, progress=False)
+    (run / "manifest.json").unlink()  # legacy: only the completeness check stands
+    (run / "done").unlink()
+    lines = (run / "metrics.jsonl").read_text().splitlines()
+    (run / "metrics.jsonl").write_text("\n".join(lines[2:]) + "\n")  # epoch 1's rows lost
+    with pytest.raises(RunDirIntegrityError, match=r"lacks 2 \(epoch, seed\) row"):
+        train(_cfg(epochs=3), run, data=data, progress=False)
+    assert not (run / "done").exists()
+
+
+# --- the folder: a failed start, foreign files, temp files, a full disk (defect 8) ------------
+
+
+def test_a_failed_start_does_not_block_the_corrected_command(tmp_path, data):
+    with pytest.raises(TrainingDivergedError):
+        train(_cfg(lr=1e30), tmp_path, data=data, progress=False)
+    assert (tmp_path / "config.json").exists()
+    train(_cfg(lr=1e-3), tmp_path, data=data, progress=False)  # another lr: accepted, nothing was trained
+    assert RunDir(tmp_path).is_done and json.loads((tmp_path / "config.json").read_text())["lr"] == 1e-3
+
+
+def test_a_failed_device_check_writes_nothing(tmp_path, data, monkeypatch):
+    result = CliRunner().invoke(app, ["train", "--algo", "bc", "--experiment", "multi-confusion", "--preset", "smoke",
+                                      "--device", "tpu", "--out", str(tmp_path / "r")])
+    assert result.exit_code == 2 and not (tmp_path / "r").exists()
+
+
+def test_a_foreign_folder_is_never_written_into(tmp_path, data):
+    (tmp_path / "thesis.tex").write_text("mine")
+    with pytest.raises(NotARunDirError, match="thesis.tex"):
+        train(_cfg(), tmp_path, data=data, progress=False)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["thesis.tex"]
+    result = CliRunner().invoke(app, ["train", "--algo", "bc", "--experiment", "multi-confusion", "--out",
+                                      str(tmp_path)])
+    assert result.exit_code == 2 and "not an lcil run folder" in _plain(result.output)
+
+
+def test_stale_temp_files_are_removed_on_the_next_start(tmp_path, data):
+    run = train(_cfg(epochs=1), tmp_path, data=data, progress=False)
+    stale = run / ".checkpoint.pt.x1y2z3.tmp.pt"
+    stale.write_bytes(b"half a checkpoint")
+    train(_cfg(epochs=2), run, data=data, progress=False)
+    assert not stale.exists() and not [p for p in run.iterdir() if p.name.startswith(".")]
+
+
+def test_a_full_disk_is_said_as_such(tmp_path, monkeypatch):
+    target = tmp_path / "metrics.json"
+    atomic_write_text(target, "old")
+
+    def full(*a, **k):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(files_module.Path, "write_text", full)
+    with pytest.raises(DiskFullError, match="no space left on the disk"):
+        atomic_write_text(target, "new")
+    monkeypatch.undo()
+    assert target.read_text() == "old" and [p.name for p in tmp_path.iterdir()] == ["metrics.json"]
+
+
+def test_parse_errors_of_the_packages_files_are_its_own_errors(tmp_path):
+    bad = tmp_path / "wv.npz"
+    bad.write_bytes(b"PK\x03\x04 not really a zip")
+    with pytest.raises(WordVectorsFileError):
+        WordVectors.load(bad)
+    run = shutil.copytree(ASSET, tmp_path / "old")
+    (run / "done").write_text("{not json")
+    with pytest.raises(RunDirIntegrityError, match="done"):
+        read_metrics(run)
+    (run / "done").write_text('{"epochs": 1}')
+    (run / "metrics.jsonl").write_text('{"seed": 0}\n')  # a KeyError inside
+    with pytest.raises(RunDirIntegrityError, match="line 1"):
+        read_metrics(run)
+
+
+# --- usage errors (defect 8) --------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("args,option", [
+    (["reproduce", "--seeds", "0"], "--seeds"),
+    (["reproduce", "--preset", "xyz"], "--preset"),
+    (["reproduce", "--device", "tpu"], "--device"),
+    (["reproduce", "--jobs", "-2"], "--jobs"),
+    (["reproduce", "--dagger", "-1"], "--dagger"),
+    (["reproduce", "--out", ""], "--out"),
+    (["train", "--algo", "bc", "--experiment", "multi-confusion", "--dagger", "-1", "--out", "x"], "--dagger"),
+    (["train", "--algo", "bc", "--experiment", "multi-confusion", "--out", ""], "--out"),
+    (["world", "--seed", "-1", "--out", "x"], "--seed"),
+    (["lang-stats", "--seed", "-1"], "--seed"),
+])
+def test_every_bad_option_is_a_usage_error(tmp_path, monkeypatch, args, option):
+    monkeypatch.chdir(tmp_path)
+    result = CliRunner().invoke(app, args)
+    assert result.exit_code == 2, result.output
+    assert result.exception is None or isinstance(result.exception, SystemExit)  # no traceback
+    assert option in _plain(result.output)
+    assert list(tmp_path.iterdir()) == []  # a refused command leaves nothing behind
+
+
+def test_reproduce_refuses_a_foreign_out_folder(tmp_path):
+    (tmp_path / "notes.txt").write_text("mine")
+    result = CliRunner().invoke(app, ["reproduce", "--preset", "smoke", "--out", str(tmp_path)])
+    assert result.exit_code == 2 and "notes.txt" in _plain(result.output)
+
+
+# --- the language and the policy (defect 8) ------------------------------------------------------
+
+
+def test_an_empty_grammar_and_an_empty_sentence_are_refused(tmp_path):
+    with pytest.raises(GrammarError, match="no %behavior"):
+        parse_grammar("", "empty.bnf")
+    with pytest.raises(GrammarError, match="eps.bnf:1: behaviour b: .* can derive a sentence of no words"):
+        parse_grammar("%behavior b multi <s>\n<s> ::= ε\n", "eps.bnf")  # ε only
+    with pytest.raises(GrammarError, match="no words"):
+        parse_grammar("%category verbs go\n%behavior b multi <s>\n<s> ::= ε | 'go'\n", "eps.bnf")
+    (tmp_path / "empty.bnf").write_text("")
+    result = CliRunner().invoke(app, ["lang-stats", "--grammar", str(tmp_path / "empty.bnf")])
+    assert result.exit_code == 2 and "no %behavior" in _plain(result.output)
+
+
+def test_policy_acts_on_an_empty_batch_and_refuses_non_finite_states():
+    policy = Policy.load(ASSET)  # L-CIL
+    assert policy.act(np.zeros((0, 4), np.float32), []).shape == (0, 2)
+    assert Policy.load_all(ASSET).act(np.zeros((0, 4), np.float32), []).shape == (1, 0, 2)
+    states = np.zeros((2, 4), np.float32)
+    states[1, 2] = np.nan
+    with pytest.raises(ValueError, match=r"row\(s\) \[1\]"):
+        policy.act(states, ["turn right at krucza street and drive straight"] * 2)
+
+
+def test_the_smoke_run_folder_files_are_all_covered_by_the_manifest(tmp_path, pristine):
+    m = json.loads((pristine["finished"] / "manifest.json").read_text())
+    assert set(m["files"]) == set(RunDir.TRACKED) and "pending" not in m
+    assert smoke_config().epochs == 2
