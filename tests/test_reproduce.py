@@ -63,7 +63,6 @@ def test_different_settings_never_share_a_folder(tmp_path):
 import matplotlib.image as mpimg  # noqa: E402
 import pytest  # noqa: E402
 
-from lcil.experiments import reproduce  # noqa: E402
 from lcil.registry import COLUMNS  # noqa: E402
 
 FIGURES = [
@@ -74,10 +73,7 @@ FIGURES = [
 ]
 
 
-@pytest.fixture(scope="session")
-def smoke_report(tmp_path_factory):
-    out = tmp_path_factory.mktemp("reproduce_smoke")
-    return reproduce("smoke", out, log=None)
+# `smoke_report`, the smoke preset's report.md: tests/conftest.py (the kill tests compare with it)
 
 
 def test_smoke_report_has_table_figures_and_findings(smoke_report):

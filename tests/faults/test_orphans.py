@@ -1,7 +1,10 @@
 """Interrupting `lcil reproduce` (defect 1): Ctrl-C, SIGTERM or SIGKILL of the parent leaves no
-lcil process alive within a few seconds, and the folders it trained in are free again."""
+lcil process alive within a few seconds, the folders it trained in are free again, and a
+kill at a random moment followed by the same command gives the uninterrupted report."""
 
 import os
+import random
+import re
 import signal
 import subprocess
 import sys
@@ -41,18 +44,20 @@ def wait_until(condition, timeout: float, step: float = 0.2) -> bool:
     return condition()
 
 
-def start_reproduce(out: Path) -> subprocess.Popen:
-    """`lcil reproduce --preset smoke --jobs 2` in a session of its own (so its processes are countable)."""
-    return subprocess.Popen([sys.executable, "-m", "lcil", "reproduce", "--preset", "smoke", "--jobs", "2",
-                             "--device", "cpu", "--out", str(out)], start_new_session=True,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                            env={**os.environ, "PYTHONPATH": SRC, "OMP_NUM_THREADS": "1"})
+def reproduce_command(out: Path, *options: str) -> list[str]:
+    return [sys.executable, "-m", "lcil", "reproduce", "--preset", "smoke", "--out", str(out), *options]
+
+
+def start_reproduce(out: Path, *options: str) -> subprocess.Popen:
+    """`lcil reproduce --preset smoke` in a session of its own (so its processes are countable)."""
+    return subprocess.Popen(reproduce_command(out, *options), start_new_session=True,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env={**os.environ, "PYTHONPATH": SRC})
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="counts processes through /proc")
 @pytest.mark.parametrize("how", ["SIGKILL", "SIGTERM", "Ctrl-C"])
 def test_interrupting_reproduce_leaves_no_process(tmp_path, how):
-    parent = start_reproduce(tmp_path)
+    parent = start_reproduce(tmp_path, "--jobs", "2")
     try:
         # the two training workers (and the resource tracker) are up and training
         assert wait_until(lambda: len(session_processes(parent.pid)) >= 3 and any(
@@ -73,3 +78,33 @@ def test_interrupting_reproduce_leaves_no_process(tmp_path, how):
     for run in (tmp_path / "runs").iterdir():
         with FolderLock(run):  # the next run can take every folder at once
             pass
+
+
+def comparable(report: Path) -> str:
+    """report.md without what differs between invocations: the wall-time line, the output
+    folder in the command, and each run's status (trained / resumed / skipped)."""
+    text = report.read_text().replace(str(report.parent), "OUT")
+    text = "\n".join(line for line in text.splitlines() if not line.startswith("Wall time of this invocation"))
+    return re.sub(r"^(\| `[^`]+` \|) [^|]+ \|$", r"\1 - |", text, flags=re.M)
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="counts processes through /proc")
+def test_a_kill_at_a_random_moment_then_the_same_command_gives_the_uninterrupted_report(tmp_path, smoke_report):
+    seed = time.time_ns() % 10_000
+    at = random.Random(seed).uniform(3.0, 30.0)
+    parent = start_reproduce(tmp_path)
+    try:
+        try:
+            parent.wait(timeout=at)
+        except subprocess.TimeoutExpired:
+            os.kill(parent.pid, signal.SIGKILL)
+            parent.wait(timeout=30)
+        assert wait_until(lambda: session_processes(parent.pid) == [], 10), \
+            f"killed at {at:.1f} s (seed {seed}): still alive {session_processes(parent.pid)}"
+    finally:
+        for pid in session_processes(parent.pid):
+            os.kill(pid, signal.SIGKILL)
+    again = subprocess.run(reproduce_command(tmp_path), capture_output=True, text=True,
+                           env={**os.environ, "PYTHONPATH": SRC}, timeout=600)
+    assert again.returncode == 0, f"killed at {at:.1f} s (seed {seed}): {again.stderr[-2000:]}"
+    assert comparable(tmp_path / "report.md") == comparable(smoke_report), f"killed at {at:.1f} s (seed {seed})"
