@@ -61,7 +61,6 @@ def test_different_settings_never_share_a_folder(tmp_path):
 # --- the smoke preset, end to end (≈ 40 s on 2 cores) ---------------------------------
 
 import matplotlib.image as mpimg  # noqa: E402
-import pytest  # noqa: E402
 
 from lcil.registry import COLUMNS  # noqa: E402
 

@@ -1,6 +1,5 @@
 """The trainer: batched seeds = sequential seeds, resume = uninterrupted, freezing, config checks."""
 
-import json
 from pathlib import Path
 
 import pytest

@@ -49,16 +49,31 @@ def temp_path(path: PathLike) -> Iterator[str]:
     os.close(fd)
     try:
         yield tmp
-    except OSError as e:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        if e.errno in (errno.ENOSPC, errno.EDQUOT) and not isinstance(e, DiskFullError):
-            raise _disk_full(e, path) from e
+    except DiskFullError:
+        _remove(tmp)
+        raise
+    except Exception as e:
+        _remove(tmp)
+        # torch and numpy report a full disk as their own errors (e.g. torch's RuntimeError
+        # "PytorchStreamWriter failed writing file"): the free space tells
+        if (isinstance(e, OSError) and e.errno in (errno.ENOSPC, errno.EDQUOT)) or _nearly_full(path.parent):
+            raise _disk_full(e if isinstance(e, OSError) else OSError(errno.ENOSPC, str(e)), path) from e
         raise
     except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+        _remove(tmp)
         raise
+
+
+def _remove(tmp: str) -> None:
+    if os.path.exists(tmp):
+        os.unlink(tmp)
+
+
+def _nearly_full(folder: Path) -> bool:
+    try:
+        return shutil.disk_usage(folder).free < (1 << 20)
+    except OSError:
+        return False
 
 
 def commit(tmp: PathLike, path: PathLike) -> None:

@@ -20,6 +20,7 @@ import lcil.files as files_module
 from faults import smoke_config
 from lcil import Policy
 from lcil.cli.commands import app
+from lcil.experiments import run_grid
 from lcil.files import DiskFullError, FolderLock, FolderLockedError, atomic_write_text
 from lcil.lang.grammar import GrammarError, parse_grammar
 from lcil.lang.word2vec import WordVectors, WordVectorsFileError
@@ -33,6 +34,7 @@ from lcil.train import (
     read_metrics,
     train,
 )
+from lcil.presets import get_preset
 from lcil.train.data import synthetic_dataset
 from lcil.train.loop import check_finite
 
@@ -313,3 +315,42 @@ def test_the_smoke_run_folder_files_are_all_covered_by_the_manifest(tmp_path, pr
     m = json.loads((pristine["finished"] / "manifest.json").read_text())
     assert set(m["files"]) == set(RunDir.TRACKED) and "pending" not in m
     assert smoke_config().epochs == 2
+
+
+def test_a_full_disk_seen_by_torch_is_said_as_such(tmp_path, monkeypatch):
+    target = tmp_path / "checkpoint.pt"
+
+    def torch_full(*a, **k):
+        raise RuntimeError("[enforce fail at inline_container.cc] PytorchStreamWriter failed writing file data/0")
+
+    class Usage:
+        free = 0
+
+    monkeypatch.setattr(files_module.shutil, "disk_usage", lambda path: Usage)
+    with pytest.raises(DiskFullError, match="no space left"):
+        with files_module.atomic_path(target) as tmp:
+            torch_full(tmp)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_reproduce_retrains_a_run_whose_files_fail_their_check(tmp_path):
+    calls = []
+
+    def fake_train(config, run_dir):
+        calls.append(run_dir.name)
+        rd = RunDir(run_dir)
+        run_dir.mkdir(parents=True, exist_ok=True)
+        rd.check_config(config)
+        rd.write_metrics([{"epoch": e, "seed": s} for e in range(1, config.epochs + 1) for s in config.seed_list])
+        rd.mark_done(config.epochs, config.seed_list)
+
+    preset = get_preset("smoke")
+    records = run_grid(preset, tmp_path, train_fn=fake_train, log=None)
+    broken = records[3].dir
+    (broken / "metrics.jsonl").write_text((broken / "metrics.jsonl").read_text()[:40])
+    calls.clear()
+    said = []
+    again = run_grid(preset, tmp_path, train_fn=fake_train, log=said.append)
+    assert calls == [broken.name] and again[3].status == "trained"
+    assert any("failed its integrity check" in s and "metrics.jsonl" in s for s in said)
+    assert RunDir(broken).verify() and read_metrics(broken)

@@ -8,7 +8,7 @@ import tomllib
 import pytest
 
 from lcil.sim.mapfile import MAX_MAP_SIDE, MapFileError, parse_map, shipped_path
-from lcil.sim.traffic import CAR_WIDTH
+from lcil.sim.dynamics import CAR_WIDTH
 
 
 @pytest.fixture(scope="module")

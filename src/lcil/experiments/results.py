@@ -13,7 +13,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import torch
 
 from lcil.experiments.grid import RunSpec, config_dict
 from lcil.experiments.runner import RunRecord
@@ -22,7 +21,6 @@ from lcil.metrics.tsne import centroid_distances, tsne_2d
 from lcil.policy import Policy
 from lcil.registry import ALGORITHMS, COLUMNS, Column, get_algorithm
 from lcil.train import read_metrics
-from lcil.train.data import Dataset
 from lcil.train.rundir import RunDir
 
 
@@ -145,7 +143,7 @@ def read_embeddings(records: Sequence[RunRecord], ambiguous: str = "ambiguous/se
         algo = ALGORITHMS.get(rec.spec.algo)
         if algo is None or not algo.uses_language or rec.spec.train_experiment != "composite-ambiguous":
             continue
-        dataset = Dataset.load(RunDir(rec.dir).dataset)
+        dataset = RunDir(rec.dir).load_dataset()  # verified against the run's manifest
         sents, labels = _test_sentences(dataset, int(config_dict(rec.config).get("data_seed", 0)))
         emb = np.asarray(Policy.load_all(rec.dir).embed(sents))  # (S, N, 32)
         res.points[rec.spec.algo] = tsne_2d(emb[0], seed=0)
@@ -163,12 +161,11 @@ def read_embeddings(records: Sequence[RunRecord], ambiguous: str = "ambiguous/se
 
 
 def _mean_word_vectors(sentences: Sequence[str], run_dir: Path) -> np.ndarray | None:
-    path = RunDir(run_dir).vocab
-    if not path.exists():
+    vocab = RunDir(run_dir).load_vocab()  # verified against the run's manifest
+    if vocab is None:
         return None
-    vocab = torch.load(path, map_location="cpu", weights_only=True)
-    index = {w: i for i, w in enumerate(vocab["words"])}
-    vectors = vocab["vectors"].numpy()
+    index = {w: i for i, w in enumerate(vocab[0])}
+    vectors = vocab[1]
     rows = []
     for s in sentences:
         ids = [index[w] for w in tokenize(s) if w in index]

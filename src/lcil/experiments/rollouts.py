@@ -11,7 +11,6 @@ import numpy as np
 from lcil.experiments.runner import RunRecord
 from lcil.policy import Policy
 from lcil.sim.rollout import rollout
-from lcil.train.data import Dataset
 from lcil.train.rundir import RunDir
 from lcil.world.behaviors import Behavior, get_behavior
 from lcil.world.expert import Expert
@@ -68,7 +67,7 @@ def rollouts(rec: RunRecord, behaviors: Sequence[str], n_starts: int,
     """Seed 0 of a run driving each of `behaviors` from its first `n_starts` test starts
     (T, or the composite T of a composite-ambiguous run), cued by the first start's test
     sentence."""
-    dataset = Dataset.load(RunDir(rec.dir).dataset)
+    dataset = RunDir(rec.dir).load_dataset()  # verified against the run's manifest
     starts = [s for split in ("test", "confusion_test") if split in dataset.splits
               for s in test_starts(dataset, split)]
     out = []

@@ -19,6 +19,8 @@ WHEELBASE = 50.0  # px
 MAX_SPEED = 20.0  # px / step
 #: Smallest turning radius the car can drive, at full lock: ≈ 86.6 px.
 MIN_TURN_RADIUS = WHEELBASE / np.tan(MAX_ANGLE)
+CAR_LENGTH = 40.0  # px, bumper to bumper (drawn cars, collisions: lcil.sim.traffic)
+CAR_WIDTH = 20.0  # px (a map's lanes must be wider: lcil.sim.mapfile)
 
 
 def wrap_angle(theta: np.ndarray) -> np.ndarray:

@@ -23,10 +23,9 @@ from importlib import resources
 from pathlib import Path
 from typing import Any, Optional, Union
 
-from lcil.sim.dynamics import MIN_TURN_RADIUS
+from lcil.sim.dynamics import CAR_WIDTH, MIN_TURN_RADIUS
 from lcil.sim.elements import AmbiguousArea, Junction, MapGeometryError, Roundabout, Segment, Street, Turns
 from lcil.sim.road import RoadMap
-from lcil.sim.traffic import CAR_WIDTH
 
 MAX_MAP_SIDE = 20_000.0
 """Largest map side (px) accepted: the shipped map is 3200 px; rasters of the map grow with its area."""

@@ -21,11 +21,14 @@ from typing import TYPE_CHECKING, Any, Callable, Iterable, Mapping, Sequence, Un
 
 import numpy as np
 
+from lcil.sim import dynamics
+
 if TYPE_CHECKING:  # pragma: no cover
     from lcil.sim.route import ReferencePath
 
-CAR_LENGTH = 40.0  # px, bumper to bumper
-CAR_WIDTH = 20.0  # px
+CAR_LENGTH = dynamics.CAR_LENGTH  # px, bumper to bumper (the car's size lives in lcil.sim.dynamics)
+CAR_WIDTH = dynamics.CAR_WIDTH  # px
+
 #: Centre-to-centre distance (px) below which two cars have collided.
 COLLISION_DISTANCE = CAR_LENGTH
 #: Default NPC speed (px/step); the expert cruises faster, so the ego catches up with NPCs.

@@ -24,7 +24,7 @@ from typing import TYPE_CHECKING, Any, Optional
 
 import numpy as np
 
-from lcil.sim.traffic import CAR_LENGTH, CAR_WIDTH
+from lcil.sim.dynamics import CAR_LENGTH, CAR_WIDTH
 
 if TYPE_CHECKING:  # pragma: no cover
     from lcil.sim.road import RoadMap
