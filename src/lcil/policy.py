@@ -82,8 +82,6 @@ class Policy:
         """The policy of one seed of a run (`seed=None`: all seeds, batched)."""
         run_dir = Path(run_dir)
         rd = RunDir(run_dir)
-        if not rd.path.is_dir():
-            raise CheckpointError(f"{run_dir}: no such run folder")
         ckpt = rd.load_checkpoint()  # verified against the folder's manifest (a legacy folder has none)
         model = restore_model(ckpt, rd.checkpoint)
         seeds = list(ckpt["seeds"])
