@@ -259,11 +259,21 @@ class RunDir:
 
         True if verified, False for a legacy folder (no manifest: unverified);
         `RunDirIntegrityError`, naming the file, if one was changed, truncated or lost."""
+        names = list(self.TRACKED if names is None else names)
+        for attempt in (1, 2):
+            try:
+                return self._verify(names)
+            except RunDirIntegrityError:
+                if attempt == 2:
+                    raise
+                # a writer may have committed between our reading the manifest and the file: look again
+
+    def _verify(self, names: list[str]) -> bool:
         m = self.read_manifest()
         if m is None:
             return False
         files, pending = m["files"], m.get("pending", {})
-        for name in self.TRACKED if names is None else names:
+        for name in names:
             accepted = {h for h in (files.get(name), pending.get(name)) if h}
             path = self.path / name
             if not accepted:
