@@ -6,6 +6,7 @@ import errno
 import json
 import math
 import os
+import pickle
 import shutil
 import subprocess
 import sys
@@ -354,3 +355,20 @@ def test_reproduce_retrains_a_run_whose_files_fail_their_check(tmp_path):
     assert calls == [broken.name] and again[3].status == "trained"
     assert any("failed its integrity check" in s and "metrics.jsonl" in s for s in said)
     assert RunDir(broken).verify() and read_metrics(broken)
+
+
+def test_an_edited_word_vector_file_is_checked_against_the_vocabulary_even_in_a_legacy_folder(tmp_path):
+    run = shutil.copytree(ASSET, tmp_path / "old")  # no manifest
+    with np.load(run / "word_vectors.npz", allow_pickle=False) as z:
+        arrays = {k: z[k].copy() for k in z.files}
+    arrays["vectors"][3] *= -1.0
+    with open(run / "word_vectors.npz", "wb") as f:
+        np.savez(f, **arrays)
+    with pytest.raises(RunDirIntegrityError, match="word_vectors.npz: its words or vectors differ from .*vocab.pt"):
+        Policy.load(run)
+
+
+def test_run_errors_survive_the_trip_from_a_worker_process():
+    e = pickle.loads(pickle.dumps(TrainingDivergedError("diverged at epoch 3", 3, [1])))
+    assert (str(e), e.epoch, e.seeds) == ("diverged at epoch 3", 3, [1])
+    assert str(pickle.loads(pickle.dumps(FolderLockedError("in use by pid 1")))) == "in use by pid 1"

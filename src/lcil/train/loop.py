@@ -56,6 +56,9 @@ class TrainingDivergedError(RuntimeError):
         self.epoch = epoch
         self.seeds = list(seeds)
 
+    def __reduce__(self):  # it crosses from a `reproduce` worker to its parent
+        return type(self), (self.args[0], self.epoch, self.seeds)
+
 
 def check_finite(epoch: int, seeds: Sequence[int], metrics: Mapping[str, Sequence[float]], run_dir: Path) -> None:
     """`TrainingDivergedError` if a training loss of the epoch is not finite for some seed."""
