@@ -1,21 +1,88 @@
-"""# Independent jobs of `lcil reproduce` on every core: costliest first, results in order
+"""# Worker processes for `lcil reproduce`: training runs, DAgger rounds, evaluations
 
-DAgger rounds and closed-loop evaluations of different runs share nothing, so they run in
-a pool of `jobs` spawn processes of `threads` torch threads each, like the training runs
-(`lcil.experiments.runner`). Each job is seeded by its own arguments, so the results do not
-depend on the pool's size or order (a test checks that against `jobs=1`).
+`worker_pool(n)` is the one pool every parallel stage uses (`lcil.experiments.runner` for
+the training runs, `parallel_map` for DAgger rounds and closed-loop evaluations of
+different runs, which share nothing). Each job is seeded by its own arguments, so the
+results do not depend on the pool's size or order (a test checks that against `jobs=1`).
+
+## No orphans
+
+A worker exits by itself within `WATCHDOG_SECONDS` of its parent's death, however the
+parent died (Ctrl-C, SIGTERM, SIGKILL): on Linux the kernel sends it SIGKILL
+(`prctl(PR_SET_PDEATHSIG)`), and everywhere a watchdog thread sees `os.getppid()` change.
+When the parent itself stops on an error or an interrupt it terminates its workers before
+re-raising.
 """
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
+import ctypes.util
 import multiprocessing as mp
-from collections.abc import Callable, Sequence
+import os
+import signal
+import sys
+import threading
+import time
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from typing import Any, TypeVar
 
 from lcil.device import torch_threads
 
 T = TypeVar("T")
+
+WATCHDOG_SECONDS = 0.5
+"""How often a worker checks that its parent is alive."""
+_PR_SET_PDEATHSIG = 1
+
+
+def _exit_with_parent(parent: int) -> None:
+    """Worker initialiser: die with the parent process `parent` (see the module docstring)."""
+    if sys.platform.startswith("linux"):
+        try:
+            libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
+            libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+        except (OSError, AttributeError):
+            pass  # the watchdog below still works
+    if os.getppid() != parent:  # the parent died before the signal was armed
+        os._exit(1)
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(WATCHDOG_SECONDS)
+        os._exit(1)  # no cleanup: the run's files are written atomically and its lock dies with us
+
+    threading.Thread(target=watch, name="lcil-parent-watchdog", daemon=True).start()
+
+
+def _stop_workers(pool: ProcessPoolExecutor) -> None:
+    """Cancel queued runs and terminate the running workers (the parent stops on an error or
+    an interrupt and must not leave them training)."""
+    procs = list(getattr(pool, "_processes", {}).values())  # the executor has no public handle on them
+    pool.shutdown(wait=False, cancel_futures=True)
+    for p in procs:
+        if p.is_alive():
+            p.terminate()
+    for p in procs:
+        p.join(timeout=5)
+        if p.is_alive():
+            p.kill()
+
+
+@contextlib.contextmanager
+def worker_pool(n: int) -> Iterator[ProcessPoolExecutor]:
+    """A pool of `n` spawn workers that die with this process; on an error or an interrupt
+    the running workers are terminated before it is re-raised."""
+    pool = ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("spawn"),
+                               initializer=_exit_with_parent, initargs=(os.getpid(),))
+    try:
+        yield pool
+    except BaseException:
+        _stop_workers(pool)
+        raise
+    pool.shutdown(wait=True)
 
 
 def _call(fn: Callable[..., T], args: tuple, kwargs: dict, threads: int) -> T:
@@ -31,19 +98,14 @@ def parallel_map(fn: Callable[..., T], calls: Sequence[tuple[tuple, dict]], jobs
     With `jobs` > 1 and more than one call, they run in a pool of `jobs` spawn processes,
     the costliest (`cost`, one per call) submitted first; otherwise here, one by one. `fn`
     and its arguments must pickle (top-level functions, plain data). A job's error is
-    raised here, once the jobs already running have ended.
+    raised here (the other workers are stopped).
     """
     if jobs <= 1 or len(calls) <= 1:
         return [fn(*args, **kwargs) for args, kwargs in calls]
     order = sorted(range(len(calls)), key=lambda i: -(cost[i] if cost is not None else 0.0))
     results: list[Any] = [None] * len(calls)
-    with ProcessPoolExecutor(max_workers=min(jobs, len(calls)), mp_context=mp.get_context("spawn")) as pool:
+    with worker_pool(min(jobs, len(calls))) as pool:
         futures = {i: pool.submit(_call, fn, *calls[i], threads) for i in order}
-        try:
-            for i, f in futures.items():
-                results[i] = f.result()
-        except BaseException:
-            for f in futures.values():
-                f.cancel()  # jobs not started yet; the running ones finish
-            raise
+        for i, f in futures.items():
+            results[i] = f.result()
     return results

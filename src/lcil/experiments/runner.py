@@ -1,26 +1,32 @@
 """# Training the grid: every run of `grid(preset)` under `OUT/runs/`, resuming
 
 A folder whose run is done (`RunDir.is_done`) is skipped; any other is handed to the
-trainer, which resumes from its last checkpoint. Several runs can train at once in
-worker processes (`jobs`), longest first (`lcil.registry.Algorithm.cost`).
+trainer, which resumes from its last checkpoint. A folder whose files fail their check
+(`RunDir.verify`: the manifest; a finished run's metrics complete) is emptied and trained
+again, with a line saying so, instead of failing every later call. Several runs can train
+at once in worker processes (`jobs`), longest first (`lcil.registry.Algorithm.cost`).
+
+The workers come from `lcil.experiments.parallel.worker_pool`: they die with their parent,
+however it dies, and a killed worker's run resumes at the next call (its folder's lock dies
+with it).
 """
 
 from __future__ import annotations
 
-import multiprocessing as mp
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import as_completed
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from lcil.device import default_threads, torch_threads
 from lcil.experiments.grid import RunSpec, grid, run_dir_name, train_config
+from lcil.experiments.parallel import worker_pool
 from lcil.presets import Preset
+from lcil.progress import Progress
 from lcil.registry import ALGORITHMS
 from lcil.train import train
-from lcil.train.rundir import RunDir
-
+from lcil.train.rundir import NotARunDirError, RunDir, RunDirIntegrityError
 
 @dataclass
 class RunRecord:
@@ -49,6 +55,36 @@ def _cost(spec: RunSpec) -> float:
     return (algo.cost if algo is not None else 1.0) * spec.epochs * spec.seeds
 
 
+def check_out_dir(out_dir: str | Path) -> None:
+    """`lcil.train.rundir.NotARunDirError` unless `out_dir` is new, empty, or a folder
+    `reproduce` wrote (it has `runs/` or `report.md`): a foreign folder is never written into."""
+    out = Path(out_dir)
+    if not out.exists():
+        return
+    if not out.is_dir():
+        raise NotARunDirError(f"{out} is a file; give --out a new or empty folder")
+    names = {p.name for p in out.iterdir()}
+    if names and not names & {"runs", "report.md"}:
+        shown = ", ".join(sorted(names)[:5])
+        raise NotARunDirError(f"{out} is not a folder lcil reproduce wrote (it holds {shown}); give --out a new "
+                              "or empty folder")
+
+
+def check_run(run_dir: RunDir, log: Callable[[str], None] | None = None) -> None:
+    """Empty `run_dir` (under its lock) if its files fail their check, saying why, so that it is
+    trained afresh; a sound (or legacy) folder is left as is."""
+    if not run_dir.path.exists():
+        return
+    try:
+        run_dir.verify()
+        if run_dir.is_done:
+            run_dir.read_checked_metrics()
+    except RunDirIntegrityError as e:
+        (log or (lambda s: None))(f"{run_dir.name}: failed its integrity check, training it again ({e})")
+        with run_dir.lock():
+            run_dir.reset()
+
+
 def _train_in_worker(config: Any, run_dir: Path, threads: int) -> Path:
     """One run in a worker process (top level, so it pickles)."""
     with torch_threads(threads):
@@ -75,6 +111,7 @@ def run_grid(
     `train_fn`). `executor` (e.g. `lcil.experiments.ray_grid.RayExecutor`) trains them
     elsewhere instead, also longest first. Records come back in grid order.
     """
+    check_out_dir(out_dir)
     root = Path(out_dir) / "runs"
     records: list[RunRecord] = []
     todo: list[RunRecord] = []
@@ -82,6 +119,7 @@ def run_grid(
     for spec in specs:
         config = train_config(spec, preset, device)
         run_dir = RunDir(root / run_dir_name(spec, config))
+        check_run(run_dir, log)
         if run_dir.is_done:
             status = "skipped (done)"
         else:
@@ -117,17 +155,14 @@ def run_grid(
             train_fn(rec.config, rec.dir)
         return records
 
-    with ProcessPoolExecutor(max_workers=min(jobs, n), mp_context=mp.get_context("spawn")) as pool:
+    with worker_pool(min(jobs, n)) as pool:
         futures = {}
         for i, rec in enumerate(order, 1):
             started(i, rec, queued=True)
             futures[pool.submit(_train_in_worker, rec.config, rec.dir, t)] = rec
-        finished = 0
-        for f in as_completed(futures):
-            if f.exception() is not None:
-                for g in futures:
-                    g.cancel()  # runs not yet started; the running ones end their epoch loop
-                raise f.exception()
-            finished += 1
-            say(f"finished {futures[f].dir.name} ({finished}/{n})")
+        with Progress(n, "training runs", log=log, total_weight=sum(_cost(r.spec) for r in order)) as progress:
+            for f in as_completed(futures):
+                f.result()  # a run's error stops the grid here (worker_pool stops the others)
+                rec = futures[f]
+                progress.step(f"finished {rec.dir.name}", weight=_cost(rec.spec))
     return records
