@@ -20,12 +20,15 @@ from lcil.train.data import Dataset
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
-FILES = (*RunDir.TRACKED, RunDir.MANIFEST)
+#: The files of the smoke L-CIL run (ST-CIL's sentence embeddings are tracked too, but this
+#: run has none).
+RUN_FILES = tuple(n for n in RunDir.TRACKED if n != RunDir.SENTENCE_EMBEDDINGS)
+FILES = (*RUN_FILES, RunDir.MANIFEST)
 STATES = ("finished", "half-finished")
 ACTIONS = ("load", "resume")
 CELLS = [(name, fault, state, action) for name in FILES for fault in FAULTS for state in STATES for action in ACTIONS
          if not (state == "half-finished" and name == RunDir.DONE)]
-LEGACY_CELLS = [(name, fault, state, action) for name in RunDir.TRACKED for fault in FAULTS if fault != "flip"
+LEGACY_CELLS = [(name, fault, state, action) for name in RUN_FILES for fault in FAULTS if fault != "flip"
                 for state in STATES for action in ACTIONS if not (state == "half-finished" and name == RunDir.DONE)]
 NAMED_ERRORS = (CheckpointError, RunConfigMismatchError)
 

@@ -314,7 +314,7 @@ def test_policy_acts_on_an_empty_batch_and_refuses_non_finite_states():
 
 def test_the_smoke_run_folder_files_are_all_covered_by_the_manifest(tmp_path, pristine):
     m = json.loads((pristine["finished"] / "manifest.json").read_text())
-    assert set(m["files"]) == set(RunDir.TRACKED) and "pending" not in m
+    assert set(m["files"]) == set(RunDir.TRACKED) - {RunDir.SENTENCE_EMBEDDINGS} and "pending" not in m  # not ST-CIL
     assert smoke_config().epochs == 2
 
 

@@ -570,7 +570,8 @@ class RunDir:
     def save_sentence_embeddings(self, table: Mapping[str, np.ndarray]) -> None:
         sentences = list(table)
         emb = np.stack([table[s] for s in sentences]).astype(np.float32) if sentences else np.zeros((0, 0), np.float32)
-        atomic_torch_save({"sentences": sentences, "embeddings": torch.from_numpy(emb)}, self.sentence_embeddings)
+        blob = {"sentences": sentences, "embeddings": torch.from_numpy(emb)}
+        self._commit({self.SENTENCE_EMBEDDINGS: lambda tmp: torch.save(blob, tmp)})
 
     def copy_to(self, other: RunDir, names: Iterable[str]) -> None:
         """Copy the files `names` (e.g. `LANGUAGE_FILES`) that exist here into `other`, verified
