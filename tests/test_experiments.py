@@ -34,13 +34,19 @@ def test_thesis_grid_unshared_is_table_71():
 def test_shared_composite_runs_serve_both_experiments():
     runs = grid(get_preset("thesis"))
     comp = [r for r in runs if r.train_experiment != "multi-confusion"]
-    assert len(comp) == 6 and all(r.train_experiment == "composite-ambiguous" for r in comp)
-    for r in comp:
+    shared = [r for r in comp if r.algo != "lcil-f"]
+    assert len(shared) == 5 and all(r.train_experiment == "composite-ambiguous" for r in shared)
+    for r in shared:
         assert r.epochs == 200
         assert [(s.experiment, s.epoch) for s in r.serves] == [
             ("composite-confusion", 100),
             ("composite-ambiguous", 200),
         ]
+    # L-CIL f freezes on its experiment's test sentences: one run per composite experiment.
+    own = sorted((r.train_experiment, r.epochs, [(s.experiment, s.epoch) for s in r.serves])
+                 for r in comp if r.algo == "lcil-f")
+    assert own == [("composite-ambiguous", 200, [("composite-ambiguous", 200)]),
+                   ("composite-confusion", 100, [("composite-confusion", 100)])]
 
 
 def test_presets_and_seed_override():

@@ -90,7 +90,7 @@ def test_smoke_report_has_table_figures_and_findings(smoke_report):
     for finding in ("BC worst on Multi-confusion", "Conditional methods close", "CIL fails",
                     "Freezing the encoder", "nearer the u-shape", "BLEU trends"):
         assert finding in text
-    assert "## This preset against the thesis" in text and "lr: 0.001 (thesis: 3e-05)" in text
+    assert "## Differences from the thesis" in text and "lr: 0.001 (thesis: 3e-05;" in text
     assert "Wall time of this invocation" in text
 
 

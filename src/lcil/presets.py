@@ -1,13 +1,14 @@
 """The presets: one table, read by `lcil train --preset`, `lcil reproduce --preset` and the report.
 
 A preset is plain data: how many seeds, how many epochs per experiment, which training
-settings differ from `TrainConfig`'s defaults (Table 6.1), and how much closed-loop
+settings differ from `TrainConfig`'s defaults (this package's choices), and how much closed-loop
 evaluation and DAgger the report gets. The trainer turns it into a `TrainConfig`
 (`lcil.train.make_config`), the experiments into a grid of runs (`lcil.experiments`).
 
 | preset | what |
 |---|---|
-| `thesis` | Table 6.1 and Table 7.1 as written |
+| `thesis` | the thesis as written: every setting of its record (`lcil.thesis`, `scenarios/thesis_settings.toml`) |
+| `tuned` | the thesis's sizes (seeds, epochs, data) with this package's choices where it departs (`TrainConfig`'s defaults) |
 | `quick` | about ten minutes of `lcil reproduce` on a 2-core CPU (the default there) |
 | `smoke` | seconds, for tests: its numbers mean nothing |
 """
@@ -20,6 +21,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from lcil.registry import THESIS_EPOCHS
+from lcil.thesis import thesis_settings
 
 
 class UnknownPresetError(KeyError):
@@ -42,7 +44,7 @@ class Preset:
     epochs: Mapping[str, int]
     """Epochs per experiment id (thesis: 100, 200 for composite-ambiguous)."""
     train: Mapping[str, Any] = field(default_factory=dict)
-    """`TrainConfig` fields changed from their (thesis) defaults (lr, data size...)."""
+    """`TrainConfig` fields changed from their defaults (lr, data size...)."""
     share_composite: bool = True
     """Train composite once for both composite experiments (needs the trainer to
     evaluate both test sets in one run)."""
@@ -77,6 +79,12 @@ class Preset:
         return int(self.epochs[experiment])
 
 
+def _thesis_train() -> dict[str, Any]:
+    """The record's value of every training setting that is one value for all runs."""
+    return {s.name: (tuple(s.value) if isinstance(s.value, list) else s.value)
+            for s in thesis_settings() if s.field and s.by is None}
+
+
 PRESETS: Mapping[str, Preset] = {
     p.name: p
     for p in (
@@ -85,9 +93,19 @@ PRESETS: Mapping[str, Preset] = {
             seeds=10,
             seeds_bc=5,
             epochs=THESIS_EPOCHS,
+            train=_thesis_train(),
             rollout_starts=6,
             closed_loop_episodes=50,
-            description="Table 6.1 and Table 7.1 as written.",
+            description="The thesis as written (Table 6.1, §6–§7; readings in scenarios/thesis_settings.toml).",
+        ),
+        Preset(
+            name="tuned",
+            seeds=10,
+            seeds_bc=5,
+            epochs=THESIS_EPOCHS,
+            rollout_starts=6,
+            closed_loop_episodes=50,
+            description="The thesis's sizes with this package's choices where it departs from the thesis.",
         ),
         Preset(
             name="quick",

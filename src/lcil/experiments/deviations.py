@@ -1,56 +1,98 @@
-"""# How a preset differs from the thesis, read off the training configs it produces
+"""# How a preset's runs differ from the thesis, row by row of the thesis's record
 
-Printed in the report's "This preset against the thesis" section: seeds, epochs per
-experiment, and every `TrainConfig` field whose value differs from the thesis preset's,
-with the algorithms it concerns.
+Printed in the report's "Differences from the thesis" section. Each run of the grid
+(`lcil.experiments.grid`) is trained with an actual `TrainConfig`; every read point of it
+(the experiment whose columns it fills, at the epoch they are read) is compared with the
+shipped record of the thesis's settings (`lcil.thesis`, `scenarios/thesis_settings.toml`).
+A row is listed once per distinct (our value, thesis value), with the runs it concerns.
 """
 
 from __future__ import annotations
 
-import dataclasses
 from typing import Any
 
 from lcil.experiments.grid import config_dict, grid, train_config
-from lcil.presets import PRESETS, Preset
+from lcil.presets import Preset
 from lcil.registry import ALGORITHMS, EXPERIMENTS
+from lcil.thesis import Difference, differences, fixed_differences
 
 
-def _ids(keep) -> str:
-    return ", ".join(a.id for a in ALGORITHMS.values() if keep(a))
+#: Settings only some algorithms read (`lcil.registry`): a run of another one does not depart in them.
+_READ_BY = {
+    "freeze_after_epochs": lambda a: a.freeze == "epochs",
+    "freeze_patience": lambda a: a.freeze == "rises",
+    "teacher_forcing": lambda a: a.decodes,
+    "sentence_loss": lambda a: a.decodes,
+    "gru_hidden": lambda a: a.uses_language,
+    "word_vector_corpus": lambda a: a.uses_language,
+}
 
 
-def _field_users() -> dict[str, str]:
-    """TrainConfig fields only some algorithms read → those algorithms (`lcil.registry`)."""
-    decoders = _ids(lambda a: a.decodes)
-    return {"freeze_after_epochs": _ids(lambda a: a.freeze == "epochs"),
-            "freeze_patience": _ids(lambda a: a.freeze == "rises"),
-            "teacher_forcing": decoders, "sentence_loss": decoders}
+def reads(algo: str, setting: str) -> bool:
+    """Whether a run of `algo` reads `setting` at all."""
+    rule = _READ_BY.get(setting)
+    return rule is None or bool(rule(ALGORITHMS[algo]))
+
+
+def _runs(runs: set[tuple[str, str]], all_runs: set[tuple[str, str]]) -> str:
+    """`all runs`, or the algorithms (with their experiments where not all of theirs)."""
+    if runs == all_runs:
+        return "all runs"
+    parts = []
+    for algo in ALGORITHMS:
+        mine = sorted((e for a, e in runs if a == algo), key=list(EXPERIMENTS).index)
+        if not mine:
+            continue
+        every = {e for a, e in all_runs if a == algo}
+        parts.append(algo if set(mine) == every else f"{algo} ({', '.join(EXPERIMENTS[e].label for e in mine)})")
+    return ", ".join(parts)
+
+
+def _fmt(v: Any) -> str:
+    return repr(tuple(v)) if isinstance(v, list) else repr(v)
+
+
+def run_differences(config: dict[str, Any], read_experiment: str | None = None, read_epoch: int | None = None,
+                    fixed: bool = True) -> list[Difference]:
+    """The record's rows where one run (a config dict), read as `read_experiment` at `read_epoch`, departs."""
+    d = dict(config)
+    if read_experiment is not None:
+        d["experiment"] = read_experiment
+    if read_epoch is not None:
+        d["epochs"] = read_epoch
+    return differences(d, fixed=fixed)
+
+
+def describe(diff: Difference, runs: str) -> str:
+    """One line of the report: `lr: 0.001 (thesis: 3e-05; Table 6.1; §6.2) [all runs]`, plus readings."""
+    s = diff.setting
+    if not s.field:
+        line = f"{s.name}: {diff.ours} (thesis: {s.thesis}; {s.where}) [fixed in the code]"
+    else:
+        line = f"{s.name}: {_fmt(diff.ours)} (thesis: {_fmt(diff.theirs)}; {s.where}) [{runs}]"
+    if diff.known_alternative:
+        line += f"; ours is the record's alternative reading: {diff.known_alternative}"
+    if s.reading:
+        line += f"; the thesis's reading: {s.reading}"
+    return line
 
 
 def deviations(preset: Preset) -> list[str]:
-    """How `preset` differs from the thesis, field by field, read off the actual configs."""
-    thesis = PRESETS["thesis"]
-    out: list[str] = []
-    if (preset.seeds, preset.seeds_bc) != (thesis.seeds, thesis.seeds_bc):
-        out.append(f"seeds: {preset.seeds} per algorithm, {preset.seeds_bc} for BC "
-                   f"(thesis: {thesis.seeds}, {thesis.seeds_bc} for BC)")
-    for e in EXPERIMENTS:
-        if preset.epochs_for(e) != thesis.epochs_for(e):
-            out.append(f"epochs of {e}: {preset.epochs_for(e)} (thesis: {thesis.epochs_for(e)})")
-    seen: dict[str, tuple[Any, Any, set[str]]] = {}
-    for spec in grid(preset):
-        ours = config_dict(train_config(spec, preset))
-        base = config_dict(train_config(dataclasses.replace(spec, seeds=thesis.seeds_for(spec.algo)), thesis))
-        for k in sorted(set(ours) | set(base)):
-            if k in ("epochs", "seeds", "device") or ours.get(k) == base.get(k):
-                continue
-            key = f"{k}={ours.get(k)!r}/{base.get(k)!r}"
-            seen.setdefault(key, (ours.get(k), base.get(k), set()))[2].add(spec.algo)
-    only = _field_users()
-    for key, (v, b, algos) in seen.items():
-        field_name = key.split("=", 1)[0]
-        who = f" ({only[field_name]} only)" if field_name in only else ""
-        if not who and len(algos) < len({s.algo for s in grid(preset)}):
-            who = f" ({', '.join(sorted(algos))})"
-        out.append(f"{field_name}: {v!r} (thesis: {b!r}){who}")
-    return out
+    """Every row of the thesis's record that any run of `preset` departs from, read off the actual configs."""
+    specs = grid(preset)
+    seen: dict[tuple[str, str, str], tuple[Difference, set[tuple[str, str]]]] = {}
+    all_runs: set[tuple[str, str]] = set()
+    for spec in specs:
+        cfg = config_dict(train_config(spec, preset))
+        for rp in spec.serves:
+            run = (spec.algo, rp.experiment)
+            all_runs.add(run)
+            for diff in run_differences(cfg, rp.experiment, rp.epoch, fixed=False):
+                if not reads(spec.algo, diff.setting.name):
+                    continue
+                key = (diff.setting.name, _fmt(diff.ours), _fmt(diff.theirs))
+                seen.setdefault(key, (diff, set()))[1].add(run)
+    out = []
+    for diff, runs in seen.values():
+        out.append(describe(diff, _runs(runs, all_runs)))
+    return out + [describe(d, "") for d in fixed_differences()]

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from lcil.presets import Preset
-from lcil.registry import EXPERIMENTS
+from lcil.registry import EXPERIMENTS, get_algorithm
 from lcil.train import TrainConfig, make_config
 
 
@@ -52,12 +52,18 @@ class RunSpec:
     """Experiments whose columns read from this run, and at which epoch."""
 
 
+def shares_composite(algo: str) -> bool:
+    """Whether one composite run can serve both composite experiments for `algo`: not when its
+    training reads the experiment's test set (freezing on the test sentences' loss)."""
+    return get_algorithm(algo).freeze != "rises"
+
+
 def grid(preset: Preset) -> list[RunSpec]:
     """The training runs of Table 7.1 under `preset`, composite runs shared if it says so."""
     runs: list[RunSpec] = []
-    shared = preset.share_composite
     for exp in EXPERIMENTS.values():
         for algo in exp.algorithms:
+            shared = preset.share_composite and shares_composite(algo)
             epochs = preset.epochs_for(exp.id)
             if shared and exp.id == "composite-confusion":
                 continue  # served by the composite-ambiguous run below

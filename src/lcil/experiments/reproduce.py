@@ -54,10 +54,14 @@ def _notes(preset: Preset) -> list[str]:
         "first of those trajectories' test sentences; CIL is given the behaviour id.",
     ]
     if preset.share_composite:
-        notes.insert(1, "Composite-confusion and composite-ambiguous share their training runs (same data): "
-                        "the trainer evaluates the composite T and N (`confusion_test_mse`, "
+        notes.insert(1, "Composite-confusion and composite-ambiguous share their training runs (same training data "
+                        "D, seeds, initialisation and batch order; the run trains for the longer of the two "
+                        "epoch counts): the trainer evaluates the composite T and N (`confusion_test_mse`, "
                         "`confusion_new_word_mse`) and the ambiguous T and N in the same run, so Comp is read "
-                        "at its epoch of the longer run. With a constant learning rate this equals separate runs.")
+                        "at its epoch of the longer run. With a constant learning rate and no early stopping this "
+                        "equals separate runs. Not shared: L-CIL f, whose freezing rule reads its experiment's "
+                        "test sentences (the ambiguous ones in Amb, the composite ones in Comp); it trains once per "
+                        "composite experiment, each run the one `lcil train --experiment ...` makes.")
     return notes
 
 

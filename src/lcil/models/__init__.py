@@ -8,7 +8,7 @@ algorithm id; `build_model(spec)` builds from a saved `ModelSpec`.
 
 from __future__ import annotations
 
-from lcil.models.base import HEADINGS, SENTENCE_LOSSES, ModelSpec, SeedPolicyNet, SentenceTable, unique_per_seed
+from lcil.models.base import HEADINGS, SENTENCE_LOSSES, STATE_INPUTS, ModelSpec, SeedPolicyNet, SentenceTable, unique_per_seed
 from lcil.models.bc import BC
 from lcil.models.cil import CIL
 from lcil.models.elcil import ELCIL
@@ -36,6 +36,6 @@ def build_model(spec: ModelSpec) -> SeedPolicyNet:
 
 
 __all__ = [
-    "BC", "CIL", "ELCIL", "HEADINGS", "INIT_SCHEMES", "LCIL", "MODELS", "SENTENCE_LOSSES", "ModelSpec", "SeedGRU",
+    "BC", "CIL", "ELCIL", "HEADINGS", "INIT_SCHEMES", "LCIL", "MODELS", "SENTENCE_LOSSES", "STATE_INPUTS", "ModelSpec", "SeedGRU",
     "SeedPolicyNet", "SentenceTable", "UnknownAlgorithmError", "build_model", "family", "model_class", "unique_per_seed",
 ]

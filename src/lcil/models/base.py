@@ -38,6 +38,9 @@ from torch import nn
 SENTENCE_LOSSES = ("mse", "ce")
 #: How the heading θ is fed to the networks (see "State normalisation").
 HEADINGS = ("sincos", "angle")
+#: Whether states are rescaled before the networks: "normalized" (the affine map above) or
+#: "raw" (pixels, radians, pixels per step, as §7.1 names the state; shift 0, scale 1).
+STATE_INPUTS = ("normalized", "raw")
 
 
 @dataclass(frozen=True)

@@ -9,12 +9,14 @@ its own slice, so its gradients are those of a network trained alone.
 
 Each seed is initialised from its own `torch.Generator` (see `init_seed`), slice by
 slice, so seed `s` gets the same weights whether it trains alone or with others.
-Two schemes (`INIT_SCHEMES`):
+Three schemes (`INIT_SCHEMES`):
 
 - `"default"`: PyTorch's defaults — `nn.Linear`: weight and bias uniform in
   ±1/√fan_in; `nn.GRU`: all uniform in ±1/√hidden; batch norm γ = 1, β = 0.
-- `"thesis"`: Table 6.1 taken literally — every weight N(mean 0.1, std 0.01), every
-  bias 0 (batch norm still γ = 1, β = 0).
+- `"thesis"`: Table 6.1's N(0.1, 0.01) read with 0.01 as the standard deviation — every
+  weight N(mean 0.1, std 0.01), every bias 0 (batch norm still γ = 1, β = 0).
+- `"thesis-variance"`: the same notation read as N(μ, σ²), 0.01 the variance — every
+  weight N(mean 0.1, std 0.1), every bias 0 (the reading `lcil.thesis` records).
 """
 
 from __future__ import annotations
@@ -25,7 +27,9 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-INIT_SCHEMES = ("default", "thesis")
+INIT_SCHEMES = ("default", "thesis", "thesis-variance")
+#: Standard deviation of the weights under each Table 6.1 reading (mean 0.1, biases 0).
+THESIS_WEIGHT_STD = {"thesis": 0.01, "thesis-variance": 0.1}
 
 
 class InitError(ValueError):
@@ -40,17 +44,17 @@ def check_scheme(scheme: str) -> str:
 
 @torch.no_grad()
 def fill_weight(t: torch.Tensor, bound: float, gen: torch.Generator, scheme: str) -> None:
-    """Fill one seed's weight slice: uniform ±`bound` ("default") or N(0.1, 0.01) ("thesis")."""
-    if check_scheme(scheme) == "thesis":
-        t.normal_(0.1, 0.01, generator=gen)
+    """Fill one seed's weight slice: uniform ±`bound` ("default") or N(0.1, std) (a Table 6.1 reading)."""
+    if check_scheme(scheme) in THESIS_WEIGHT_STD:
+        t.normal_(0.1, THESIS_WEIGHT_STD[scheme], generator=gen)
     else:
         t.uniform_(-bound, bound, generator=gen)
 
 
 @torch.no_grad()
 def fill_bias(t: torch.Tensor, bound: float, gen: torch.Generator, scheme: str) -> None:
-    """Fill one seed's bias slice: uniform ±`bound` ("default") or 0 ("thesis")."""
-    if check_scheme(scheme) == "thesis":
+    """Fill one seed's bias slice: uniform ±`bound` ("default") or 0 (a Table 6.1 reading)."""
+    if check_scheme(scheme) in THESIS_WEIGHT_STD:
         t.zero_()
     else:
         t.uniform_(-bound, bound, generator=gen)

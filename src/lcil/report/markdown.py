@@ -102,8 +102,10 @@ def render_report(data: ReportData) -> str:
     out += ["## Figures", ""]
     for name, caption in data.figures:
         out += [f"**{caption}**", "", f"![{caption}]({name})", ""]
-    out += ["## This preset against the thesis", ""]
-    out += [f"- {d}" for d in data.deviations] or ["- none: this is the thesis's setting."]
+    out += ["## Differences from the thesis", "",
+            "Each run's actual training config against the thesis's record of its settings "
+            "(`scenarios/thesis_settings.toml`: value, where the thesis states it, the reading taken).", ""]
+    out += [f"- {d}" for d in data.deviations] or ["- none: every run has the thesis's settings."]
     out.append("")
     if data.notes:
         out += ["## Notes", ""] + [f"- {n}" for n in data.notes] + [""]

@@ -15,10 +15,14 @@ from dataclasses import asdict, dataclass
 from typing import Any
 
 from lcil.device import DEVICES
-from lcil.models import HEADINGS, INIT_SCHEMES, SENTENCE_LOSSES
+from lcil.models import HEADINGS, INIT_SCHEMES, SENTENCE_LOSSES, STATE_INPUTS
 from lcil.presets import Preset, UnknownPresetError, get_preset
 from lcil.registry import UnknownAlgorithmError, UnknownExperimentError, get_algorithm
 from lcil.train.data import DataConfig, check_experiment
+
+
+#: What the seeds of a run share (see `TrainConfig.seed_data`).
+SEED_DATA = ("shared", "independent")
 
 
 class ConfigError(ValueError):
@@ -57,10 +61,14 @@ class TrainConfig:
     sentence_loss: str = "mse"
     """L-CIL: "mse" on word vectors (eq. 6.4, nearest-word decoding) or "ce" on tokens."""
     init: str = "default"
-    """"default" (PyTorch's) or "thesis" (N(0.1, 0.01) weights, zero biases, taken literally)."""
+    """"default" (PyTorch's), "thesis" (N(0.1, std 0.01) weights, zero biases) or "thesis-variance"
+    (N(0.1, std 0.1): Table 6.1's N(0.1, 0.01) with 0.01 the variance)."""
     heading: str = "sincos"
     """How θ enters the networks: "sincos" (sin θ, cos θ: continuous where a car heading north
     crosses θ = ±π) or "angle" (θ / π, the thesis's raw state, which jumps there)."""
+    state_input: str = "normalized"
+    """"normalized" (x, y by the map's bounds onto [−1, 1], θ / π, (v − 10) / 10) or "raw" (the
+    simulator's pixels, radians and pixels per step, §7.1)."""
     hidden: int = 128
     """Feed-forward width (Table 6.1)."""
     gru_hidden: int = 32
@@ -76,7 +84,11 @@ class TrainConfig:
     step_stride: int = 1
     """Keep every k-th step of each trajectory (thesis: 1)."""
     data_seed: int = 0
-    """Seed of the demonstrations and the sentence splits (the same for every training seed)."""
+    """Seed of the demonstrations and the sentence splits (with seed_data "shared")."""
+    seed_data: str = "shared"
+    """"shared": every seed trains on one dataset (data_seed) and one set of word vectors, so the
+    seeds differ in initialisation and batch order only; "independent": each seed draws its own
+    demonstrations, sentence splits and pairing, and word vectors (§8.1's independent runs)."""
     word_vector_corpus: str = "all"
     """word2vec corpus: "all" sentences of the collection or "train" only."""
     device: str = "auto"
@@ -91,7 +103,8 @@ class TrainConfig:
             check_experiment(self.experiment)
         except UnknownExperimentError as e:
             raise ConfigError(f"experiment: {e}", "experiment") from None
-        for name, valid in (("sentence_loss", SENTENCE_LOSSES), ("init", INIT_SCHEMES), ("heading", HEADINGS), ("device", DEVICES)):
+        for name, valid in (("sentence_loss", SENTENCE_LOSSES), ("init", INIT_SCHEMES), ("heading", HEADINGS),
+                            ("state_input", STATE_INPUTS), ("seed_data", SEED_DATA), ("device", DEVICES)):
             if getattr(self, name) not in valid:
                 raise ConfigError(f"{name}: unknown value {getattr(self, name)!r}; valid: {', '.join(valid)}", name)
         for name in ("seeds", "epochs", "batch_size", "hidden", "gru_hidden", "freeze_patience"):

@@ -74,8 +74,9 @@ def model_spec(config: TrainConfig, dataset: Dataset, table: SentenceTable | Non
         vocab_size=len(table.words) if table is not None else 0,
         sentence_loss=config.sentence_loss,
         heading=config.heading,
-        state_shift=tuple(dataset.state_shift),
-        state_scale=tuple(dataset.state_scale),
+        # "raw": the state enters as the simulator gives it (§7.1), an identity map.
+        state_shift=tuple(dataset.state_shift) if config.state_input == "normalized" else (0.0,) * 4,
+        state_scale=tuple(dataset.state_scale) if config.state_input == "normalized" else (1.0,) * 4,
     )
 
 
