@@ -21,10 +21,6 @@ from lcil.registry import UnknownAlgorithmError, UnknownExperimentError, get_alg
 from lcil.train.data import DataConfig, check_experiment
 
 
-#: What the seeds of a run share (see `TrainConfig.seed_data`).
-SEED_DATA = ("shared", "independent")
-
-
 class ConfigError(ValueError):
     """A training setting with an invalid value (the message names the field and the valid values).
 
@@ -84,11 +80,7 @@ class TrainConfig:
     step_stride: int = 1
     """Keep every k-th step of each trajectory (thesis: 1)."""
     data_seed: int = 0
-    """Seed of the demonstrations and the sentence splits (with seed_data "shared")."""
-    seed_data: str = "shared"
-    """"shared": every seed trains on one dataset (data_seed) and one set of word vectors, so the
-    seeds differ in initialisation and batch order only; "independent": each seed draws its own
-    demonstrations, sentence splits and pairing, and word vectors (§8.1's independent runs)."""
+    """Seed of the demonstrations and the sentence splits (the same for every training seed)."""
     word_vector_corpus: str = "all"
     """word2vec corpus: "all" sentences of the collection or "train" only."""
     device: str = "auto"
@@ -104,7 +96,7 @@ class TrainConfig:
         except UnknownExperimentError as e:
             raise ConfigError(f"experiment: {e}", "experiment") from None
         for name, valid in (("sentence_loss", SENTENCE_LOSSES), ("init", INIT_SCHEMES), ("heading", HEADINGS),
-                            ("state_input", STATE_INPUTS), ("seed_data", SEED_DATA), ("device", DEVICES)):
+                            ("state_input", STATE_INPUTS), ("device", DEVICES)):
             if getattr(self, name) not in valid:
                 raise ConfigError(f"{name}: unknown value {getattr(self, name)!r}; valid: {', '.join(valid)}", name)
         for name in ("seeds", "epochs", "batch_size", "hidden", "gru_hidden", "freeze_patience"):
@@ -128,6 +120,9 @@ class TrainConfig:
                 step_stride=self.step_stride,
                 seed=self.data_seed,
                 word_vector_corpus=self.word_vector_corpus,
+                # The "train" corpus is the train split of the sentence splits, which data_seed
+                # draws: word2vec must see the dataset's own train sentences, no test ones.
+                word_vector_seed=self.data_seed if self.word_vector_corpus == "train" else 0,
             )
         except ValueError as e:
             raise ConfigError(str(e), _field_named(str(e))) from None

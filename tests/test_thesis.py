@@ -1,0 +1,110 @@
+"""The thesis's record (`lcil.thesis`), the `thesis` preset built from it, and the report's differences."""
+
+import dataclasses
+import json
+
+import pytest
+import torch
+
+from lcil.experiments import deviations
+from lcil.experiments.deviations import reads
+from lcil.experiments.grid import config_dict, grid, train_config
+from lcil.lang.word2vec import Word2VecConfig
+from lcil.models import ModelSpec, build_model
+from lcil.presets import get_preset
+from lcil.registry import EXPERIMENTS
+from lcil.thesis import NOT_THESIS_SETTINGS, differences, fixed_differences, get_setting, thesis_settings
+from lcil.train import TrainConfig, make_config, model_spec, train
+from lcil.train.data import synthetic_dataset
+
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
+
+
+def test_every_training_setting_is_on_the_record_or_declared_not_the_thesiss():
+    fields = {f.name for f in dataclasses.fields(TrainConfig)}
+    recorded = {s.name for s in thesis_settings() if s.field}
+    assert recorded <= fields
+    assert fields - recorded == NOT_THESIS_SETTINGS
+
+
+def test_rows_that_need_a_reading_record_it_and_their_alternatives_are_valid_configs():
+    for name in ("init", "sentence_loss", "state_input", "word_vector_corpus"):
+        s = get_setting(name)
+        assert s.reading and s.alternatives, name
+        for alt in s.alternatives:
+            TrainConfig(**{name: alt.value})  # each alternative is a value the trainer accepts
+
+
+def test_fixed_rows_say_what_the_code_does():
+    assert get_setting("word_dim").package == str(Word2VecConfig().vector_size)
+    assert [d.setting.name for d in fixed_differences()] == ["seed_data", "language"]
+
+
+@pytest.mark.parametrize("exp", list(EXPERIMENTS))
+def test_the_thesis_preset_is_the_record(exp):
+    for algo in EXPERIMENTS[exp].algorithms:
+        seeds = get_preset("thesis").seeds_for(algo)
+        cfg = make_config("thesis", algo=algo, experiment=exp, seeds=seeds)
+        assert differences(cfg.to_dict(), fixed=False) == [], (algo, exp)
+
+
+@pytest.mark.parametrize("name, value", [("lr", 1e-3), ("init", "default"), ("sentence_loss", "mse"),
+                                         ("state_input", "normalized"), ("trajectories", 50)])
+def test_one_changed_setting_gives_exactly_that_row(name, value):
+    cfg = make_config("thesis", algo="lcil", **{name: value})
+    diffs = differences(cfg.to_dict(), fixed=False)
+    assert [(d.setting.name, d.ours) for d in diffs] == [(name, value)]
+
+
+def test_the_report_lists_exactly_the_changed_row():
+    thesis = get_preset("thesis")
+    assert [d for d in deviations(thesis) if "[fixed in the code]" not in d] == []
+    changed = dataclasses.replace(thesis, train={**thesis.train, "lr": 1e-3})
+    rows = [d for d in deviations(changed) if "[fixed in the code]" not in d]
+    assert len(rows) == 1 and rows[0].startswith("lr: 0.001 (thesis: 3e-05;") and "[all runs]" in rows[0]
+    # a setting only the decoders read concerns only them
+    changed = dataclasses.replace(thesis, train={**thesis.train, "sentence_loss": "mse"})
+    rows = [d for d in deviations(changed) if "[fixed in the code]" not in d]
+    assert len(rows) == 1 and rows[0].startswith("sentence_loss: ") and "[lcil, lcil-f]" in rows[0]
+    assert "alternative reading" in rows[0]
+    assert not reads("bc", "sentence_loss") and reads("lcil", "sentence_loss")
+
+
+def test_tuned_is_the_trainers_defaults_at_the_thesis_sizes():
+    tuned, thesis = get_preset("tuned"), get_preset("thesis")
+    assert tuned.train == {} and (tuned.seeds, tuned.seeds_bc, tuned.epochs) == (thesis.seeds, thesis.seeds_bc, thesis.epochs)
+    names = {line.split(":", 1)[0] for line in deviations(tuned) if "[fixed in the code]" not in line}
+    assert names == {"init", "sentence_loss", "state_input", "heading", "word_vector_corpus"}
+
+
+@pytest.mark.parametrize("scheme, std", [("thesis", 0.01), ("thesis-variance", 0.1)])
+def test_the_two_readings_of_n_0_1_0_01(scheme, std):
+    model = build_model(ModelSpec(algo="cil", n_seeds=1, n_behaviors=3)).initialize([0], scheme)
+    w = torch.cat([p.detach().flatten() for n, p in model.named_parameters() if n.endswith("weight") and p.dim() == 3])
+    assert abs(float(w.mean()) - 0.1) < 0.01 and abs(float(w.std()) - std) < 0.2 * std
+    biases = [p for n, p in model.named_parameters() if n.endswith("bias") and "bn" not in n and "norm" not in n]
+    assert biases and all(float(b.detach().abs().max()) == 0 for b in biases)
+
+
+def test_raw_state_input_is_the_identity_map():
+    ds, words, vectors = synthetic_dataset()
+    raw = model_spec(TrainConfig(state_input="raw", heading="angle"), ds, None)
+    assert raw.state_shift == (0.0,) * 4 and raw.state_scale == (1.0,) * 4 and raw.input_dim == 4
+    norm = model_spec(TrainConfig(), ds, None)
+    assert norm.state_scale == tuple(ds.state_scale)
+
+
+def test_lcil_f_on_composite_confusion_is_the_same_run_in_train_and_in_reproduce(tmp_path):
+    smoke = get_preset("smoke")
+    spec = next(s for s in grid(smoke) if s.algo == "lcil-f" and s.train_experiment == "composite-confusion")
+    assert [p.experiment for p in spec.serves] == ["composite-confusion"]
+    ours = train_config(spec, smoke, device="cpu")
+    # what `lcil train --preset smoke --algo lcil-f --experiment composite-confusion` builds
+    cli = make_config("smoke", algo="lcil-f", experiment="composite-confusion", seeds=spec.seeds, device="cpu")
+    assert config_dict(ours) == config_dict(cli)
+    rows = []
+    for name, cfg in (("grid", ours), ("cli", cli)):
+        d = train(cfg, tmp_path / name, cache_dir=tmp_path / "cache")
+        rows.append([{k: v for k, v in json.loads(line).items() if k != "seconds"}
+                     for line in (d / "metrics.jsonl").read_text().splitlines()])
+    assert rows[0] == rows[1] and "frozen" in rows[0][0] and "test_sentence_loss" in rows[0][0]
