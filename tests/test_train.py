@@ -165,7 +165,7 @@ def test_presets_and_bad_settings():
         make_config("smoke", algo="gail")
     with pytest.raises(ConfigError, match="valid: multi-confusion"):
         make_config("smoke", experiment="nope")
-    with pytest.raises(ConfigError, match="valid presets: thesis, quick, smoke") as bad:
+    with pytest.raises(ConfigError, match="valid presets: thesis, tuned, quick, smoke") as bad:
         make_config("huge")
     assert bad.value.field == "preset"
     with pytest.raises(ConfigError, match="device") as bad:
