@@ -3,14 +3,17 @@
 import dataclasses
 import json
 
+import numpy as np
 import pytest
 import torch
 
 from lcil.experiments import deviations
 from lcil.experiments.deviations import reads
 from lcil.experiments.grid import config_dict, grid, train_config
-from lcil.lang.word2vec import Word2VecConfig
+from lcil.lang import sentences
+from lcil.lang.word2vec import OutOfVocabularyError, Word2VecConfig
 from lcil.models import ModelSpec, build_model
+from lcil.policy import Policy
 from lcil.presets import get_preset
 from lcil.registry import EXPERIMENTS
 from lcil.thesis import NOT_THESIS_SETTINGS, differences, fixed_differences, get_setting, thesis_settings
@@ -108,3 +111,15 @@ def test_lcil_f_on_composite_confusion_is_the_same_run_in_train_and_in_reproduce
         rows.append([{k: v for k, v in json.loads(line).items() if k != "seconds"}
                      for line in (d / "metrics.jsonl").read_text().splitlines()])
     assert rows[0] == rows[1] and "frozen" in rows[0][0] and "test_sentence_loss" in rows[0][0]
+
+
+def test_a_train_corpus_policy_reads_held_out_words_as_the_trainer_did(tmp_path):
+    cfg = make_config("smoke", algo="elcil", experiment="multi-confusion", seeds=2, word_vector_corpus="train",
+                      device="cpu")
+    run = train(cfg, tmp_path / "run", cache_dir=tmp_path / "cache")
+    policy = Policy.load_all(run)
+    held = set(policy.word_vectors.meta["held_out"]) - set(policy.word_vectors.words)
+    new_word = [s for s in sentences(policy.behaviors[0], "new_word", seed=0, n=20) if held & set(s.lower().split())]
+    assert new_word and policy.act(np.full((1, 4), 300, np.float32), new_word[:1]).shape == (2, 1, 2)
+    with pytest.raises(OutOfVocabularyError, match="straigth"):
+        policy.act(np.full((1, 4), 300, np.float32), ["go straigth"])

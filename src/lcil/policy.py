@@ -28,7 +28,7 @@ import numpy as np
 import torch
 
 from lcil.device import resolve_device
-from lcil.lang.tokenizer import tokenize
+from lcil.lang.tokenizer import UNK_TOKEN, tokenize
 from lcil.lang.word2vec import OutOfVocabularyError
 from lcil.models import ModelSpec, SeedPolicyNet, SentenceTable, build_model
 from lcil.train.data import sentence_table
@@ -110,7 +110,11 @@ class Policy:
 
     def _encode_words(self, tokens: list[str]) -> np.ndarray:
         if self.word_vectors is not None:
-            return self.word_vectors.encode(tokens, unk="error")
+            wv = self.word_vectors
+            # Vectors trained on the train sentences only have no row for a held-out word: the
+            # trainer encoded it as <unk>, so the policy does too; any other unknown word is an error.
+            held = set(wv.meta.get("held_out", ())) - set(wv.words)
+            return wv.encode([UNK_TOKEN if t in held else t for t in tokens], unk="error")
         index = {w: i for i, w in enumerate(self.words)}
         missing = [w for w in tokens if w not in index]
         if missing:

@@ -38,7 +38,7 @@ def main(
 
 @app.command()
 def reproduce(
-    preset: str = typer.Option("quick", help="quick (default, ~10 min on 2 CPU cores), thesis, or smoke."),
+    preset: str = typer.Option("quick", help="quick (default, ~10 min on 2 CPU cores), thesis (as written), tuned (thesis sizes, our choices), or smoke."),
     out: str = typer.Option(None, help="Output folder (default runs/<preset>); re-running resumes."),
     device: str = typer.Option("auto", help="cpu, cuda or auto."),
     seeds: int = typer.Option(None, help="Override the preset's seeds per algorithm (BC gets half)."),
@@ -58,8 +58,8 @@ def reproduce(
 def train_command(
     settings: dict,
     out: str = typer.Option(..., help="Run folder (config, metrics, checkpoint); re-running it resumes."),
-    preset: str = typer.Option("quick", help="quick (default: minutes on a CPU), thesis (Table 6.1: hours) or smoke "
-                               "(seconds); every option left out takes the preset's value."),
+    preset: str = typer.Option("quick", help="quick (default: minutes on a CPU), thesis (as written: hours), tuned "
+                               "(thesis sizes, our choices) or smoke (seconds); every option left out takes the preset's value."),
     threads: int = typer.Option(None, help="torch CPU threads (default: $OMP_NUM_THREADS, else 1, as `lcil reproduce`: "
                                 "these small models lose time to a second thread's synchronisation)."),
     dagger: int = typer.Option(0, help="DAgger rounds after the ordinary training (0: none)."),

@@ -4,7 +4,7 @@
 |---|---|
 | `grid` | the runs of a preset (`RunSpec`, `ReadPoint`), their `TrainConfig`s and folder names (config hash) |
 | `runner` | `run_grid`: trains the grid under `OUT/runs/`, resuming, optionally in worker processes |
-| `deviations` | how a preset differs from the thesis, read off its configs |
+| `deviations` | how a preset's runs differ from the thesis's record (`lcil.thesis`), read off their configs |
 | `results` | Table 8.1's numbers, curves, BLEU and sentence embeddings read from the runs |
 | `rollouts` | seed-0 rollouts of the runs for Figs. 15–17 |
 | `closed_loop` | the closed-loop section: DAgger rounds, evaluation, `closed_loop.json` |

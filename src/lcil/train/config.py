@@ -1,7 +1,9 @@
 """`TrainConfig`: every setting of one training run, validated; `make_config`: one from a preset.
 
 A preset (`lcil.presets.PRESETS`, the one table) gives the overrides of `TrainConfig`'s
-defaults (Table 6.1) in `preset.train` and the epochs per experiment in `preset.epochs`.
+defaults in `preset.train`. The defaults are Table 6.1's sizes and rates with this package's
+choices where it departs from the thesis (the `tuned` preset); the `thesis` preset sets every
+setting of the thesis's record (`lcil.thesis`). `preset.epochs` gives the epochs per experiment.
 Every field has its docstring (the string literal under it): `lcil train` makes one
 option of each scalar field from it, so a new setting is one field with one docstring.
 """
