@@ -162,6 +162,9 @@ class RunDir:
         new = config.to_dict()
         if self.config.exists():
             old = json.loads(self.config.read_text())
+            # A setting added since the folder was written has a default that reproduces what
+            # the run computed then (e.g. `state_input`): the folder ran with that default.
+            old = {**{k: v for k, v in TrainConfig().to_dict().items() if k not in old}, **old}
             diff = sorted(k for k in set(old) | set(new) if k not in RESUMABLE_FIELDS and old.get(k) != new.get(k))
             if diff:
                 details = "; ".join(f"{k}: folder has {old.get(k)!r}, asked {new.get(k)!r}" for k in diff)
