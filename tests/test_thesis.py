@@ -11,7 +11,8 @@ from lcil.experiments import deviations
 from lcil.experiments.deviations import reads
 from lcil.experiments.grid import config_dict, grid, train_config
 from lcil.lang import sentences
-from lcil.lang.word2vec import OutOfVocabularyError, Word2VecConfig
+from lcil.lang.splits import held_out_words
+from lcil.lang.word2vec import OutOfVocabularyError, Word2VecConfig, corpus_sentences
 from lcil.models import ModelSpec, build_model
 from lcil.policy import Policy
 from lcil.presets import get_preset
@@ -123,3 +124,11 @@ def test_a_train_corpus_policy_reads_held_out_words_as_the_trainer_did(tmp_path)
     assert new_word and policy.act(np.full((1, 4), 300, np.float32), new_word[:1]).shape == (2, 1, 2)
     with pytest.raises(OutOfVocabularyError, match="straigth"):
         policy.act(np.full((1, 4), 300, np.float32), ["go straigth"])
+
+
+def test_the_seen_corpus_has_no_held_out_word_and_all_the_others():
+    held = set(held_out_words("multi"))
+    seen = corpus_sentences("multi", "seen", 0)
+    every = corpus_sentences("multi", "all", 0)
+    assert held and not any(held & set(s) for s in seen)
+    assert {w for s in seen for w in s} == {w for s in every for w in s} - held

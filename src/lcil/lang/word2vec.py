@@ -14,7 +14,10 @@ Table 6.1) on a collection's sentences and keeps the result as a plain float32 m
   the collection gets a vector. The multi collection (about 38 000) is used whole.
 - `corpus="train"`: only the `train` split of the collection's trained behaviours (the
   ambiguous behaviour is never trained on, so it is left out). Held-out words then have
-  no vector: they are out of vocabulary.
+  no vector: they are out of vocabulary. (Multi: 480 sentences, too few for word2vec's
+  vectors to move far from their initialisation.)
+- `corpus="seen"`: as "all", without every sentence that contains a held-out word: a
+  full-sized corpus in which the held-out words never occur (they are out of vocabulary).
 
 ## Determinism
 
@@ -53,7 +56,7 @@ from lcil.lang.grammar import PAD, load_grammar
 from lcil.lang.splits import LanguageConfig, held_out_words, split_indices
 from lcil.lang.tokenizer import EOS_TOKEN, PAD_TOKEN, SOS_TOKEN, SPECIAL_TOKENS, UNK_TOKEN, tokenize
 
-CORPORA = ("all", "train")
+CORPORA = ("all", "train", "seen")
 _FORMAT = "lcil-word-vectors-1"
 
 
@@ -289,6 +292,9 @@ def corpus_sentences(collection: str, corpus: str = "all", seed: int = 0,
         rows = [rows[i] for i in rng.permutation(len(rows))]
         return [words[r[r != PAD]].tolist() for r in rows]
     keys = [g.language(b).keys for b in behaviors]
+    if corpus == "seen":  # drop every sentence with a held-out word in it
+        held = [g.word_ids[w] for w in held_out_words(collection, lang)]
+        keys = [k[~np.isin(k, held).any(axis=1)] for k in keys]
     sizes = np.array([len(k) for k in keys])
     total = int(sizes.sum())
     chosen = rng.permutation(total)[: min(max_sentences, total)]
@@ -302,8 +308,9 @@ def corpus_sentences(collection: str, corpus: str = "all", seed: int = 0,
         seen.update(toks)
         out.append(toks)
     # top up: one sentence for each word the sample missed (first in enumeration order)
+    excluded = set(held_out_words(collection, lang)) if corpus == "seen" else set()
     for w in g.vocabulary(behaviors):
-        if w in seen:
+        if w in seen or w in excluded:
             continue
         wid = g.word_ids[w]
         for k in keys:

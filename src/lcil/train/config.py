@@ -84,7 +84,8 @@ class TrainConfig:
     data_seed: int = 0
     """Seed of the demonstrations and the sentence splits (the same for every training seed)."""
     word_vector_corpus: str = "all"
-    """word2vec corpus: "all" sentences of the collection or "train" only."""
+    """word2vec corpus: "all" sentences of the collection, "seen" (all but those with a held-out
+    word) or "train" (the train split only)."""
     device: str = "auto"
     """"cpu", "cuda" or "auto" (cuda when available)."""
 

@@ -63,7 +63,7 @@ EXPERIMENTS: dict[str, tuple[str, str | None]] = {
 }
 #: Language collection (word vectors, vocabulary) of each training collection.
 LANGUAGE_COLLECTION = {"multi": "multi", "composite": "composite"}
-WORD_VECTOR_CORPORA = ("all", "train")
+WORD_VECTOR_CORPORA = ("all", "train", "seen")
 MAX_SPEED = 20.0  # px / step, the simulator's speed limit
 DATASET_FORMAT = 1
 #: Vocabulary rows a decoder output is never read as (zero or mean vectors, not words).
