@@ -98,7 +98,8 @@ class DataConfig:
     seed: int = 0
     """Seed of the demonstrations' starts and of the sentence splits."""
     word_vector_corpus: str = "all"
-    """word2vec corpus: "all" generated sentences of the collection, or "train" only."""
+    """word2vec corpus: "all" generated sentences of the collection, "seen" (all but those with a
+    held-out word) or "train" (the train split only)."""
     word_vector_seed: int = 0
     """word2vec seed."""
 
