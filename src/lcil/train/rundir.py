@@ -445,6 +445,9 @@ class RunDir:
                     raise ValueError("not a JSON object")
             except (OSError, ValueError) as e:
                 raise RunDirIntegrityError(f"{self.config}: unreadable ({e}); {self._advice()}") from None
+            # A setting added since the folder was written has a default that reproduces what
+            # the run computed then (e.g. `state_input`): the folder ran with that default.
+            old = {**{k: v for k, v in TrainConfig().to_dict().items() if k not in old}, **old}
             diff = sorted(k for k in set(old) | set(new) if k not in RESUMABLE_FIELDS and old.get(k) != new.get(k))
             if diff and not (self.has_checkpoint or self.has_started):
                 self.reset()
