@@ -125,13 +125,16 @@ class Policy:
             raise ValueError(f"states must be finite; row(s) {bad[:5]} hold NaN or inf")
         return x.expand(self.model.n_seeds, -1, -1)
 
+    def _held_out_unknowns(self) -> set[str]:
+        """Held-out words the word vectors have no row for (vectors trained without them): the
+        trainer encoded them as <unk>, so the policy reads them so too."""
+        wv = self.word_vectors
+        return set() if wv is None else set(wv.meta.get("held_out", ())) - set(wv.words)
+
     def _encode_words(self, tokens: list[str]) -> np.ndarray:
         if self.word_vectors is not None:
-            wv = self.word_vectors
-            # Vectors trained on the train sentences only have no row for a held-out word: the
-            # trainer encoded it as <unk>, so the policy does too; any other unknown word is an error.
-            held = set(wv.meta.get("held_out", ())) - set(wv.words)
-            return wv.encode([UNK_TOKEN if t in held else t for t in tokens], unk="error")
+            held = self._held_out_unknowns()  # any other unknown word is an error
+            return self.word_vectors.encode([UNK_TOKEN if t in held else t for t in tokens], unk="error")
         index = {w: i for i, w in enumerate(self.words)}
         missing = [w for w in tokens if w not in index]
         if missing:
@@ -153,7 +156,8 @@ class Policy:
             raise TypeError("pass a list of sentences, one per state, not a single string")
         if self.model.reads_text:
             return [rewrite(s, set(tokenize(s)), "refuse") for s in sentences]
-        return [rewrite(s, self.words, self.unknown, candidates=self.candidate_sentences) for s in sentences]
+        known = set(self.words) | self._held_out_unknowns()  # words the learner was trained to read
+        return [rewrite(s, known, self.unknown, candidates=self.candidate_sentences) for s in sentences]
 
     def _sentences(self, sentences: Sequence[str]) -> tuple[SentenceTable, torch.Tensor]:
         """A table of the distinct sentences and each input's row in it."""

@@ -88,10 +88,16 @@ MANIFEST_FORMAT = 1
 _SEED_KEY = re.compile(r"^[0-9]+$")
 
 
+def with_new_defaults(saved: Mapping[str, Any]) -> dict[str, Any]:
+    """A config saved by an earlier lcil, with every setting added since at its default: that
+    default reproduces what the run computed then (e.g. `state_input`)."""
+    return {**{k: v for k, v in TrainConfig().to_dict().items() if k not in saved}, **saved}
+
+
 def config_fingerprint(config: TrainConfig | Mapping[str, Any]) -> str:
     """SHA-256 (hex) of a config without `RESUMABLE_FIELDS`: equal exactly when a run folder of
     one may be resumed with the other."""
-    d = config.to_dict() if isinstance(config, TrainConfig) else dict(config)
+    d = config.to_dict() if isinstance(config, TrainConfig) else with_new_defaults(config)
     d = {k: v for k, v in d.items() if k not in RESUMABLE_FIELDS}
     return hashlib.sha256(json.dumps(d, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
 
@@ -445,9 +451,7 @@ class RunDir:
                     raise ValueError("not a JSON object")
             except (OSError, ValueError) as e:
                 raise RunDirIntegrityError(f"{self.config}: unreadable ({e}); {self._advice()}") from None
-            # A setting added since the folder was written has a default that reproduces what
-            # the run computed then (e.g. `state_input`): the folder ran with that default.
-            old = {**{k: v for k, v in TrainConfig().to_dict().items() if k not in old}, **old}
+            old = with_new_defaults(old)
             diff = sorted(k for k in set(old) | set(new) if k not in RESUMABLE_FIELDS and old.get(k) != new.get(k))
             if diff and not (self.has_checkpoint or self.has_started):
                 self.reset()
@@ -488,7 +492,7 @@ class RunDir:
         (its `config_hash`; a legacy checkpoint's own "config")."""
         found = ckpt.get("config_hash") or config_fingerprint(ckpt["config"])
         if found != config_fingerprint(config):
-            old, new = dict(ckpt.get("config") or {}), config.to_dict()
+            old, new = with_new_defaults(ckpt.get("config") or {}), config.to_dict()
             diff = sorted(k for k in set(old) | set(new) if k not in RESUMABLE_FIELDS and old.get(k) != new.get(k))
             details = "; ".join(f"{k}: checkpoint has {old.get(k)!r}, asked {new.get(k)!r}" for k in diff) or \
                 "its config_hash differs"
