@@ -146,3 +146,25 @@ def test_parallel_map_keeps_order_and_raises_a_jobs_error():
     assert parallel_map(wilson, calls, jobs=2, cost=[0, 3, 10, 7]) == [wilson(*a) for a, _ in calls]
     with pytest.raises(ValueError, match="successes <= n"):
         parallel_map(wilson, [((1, 10), {}), ((11, 10), {})], jobs=2)
+
+
+def test_a_second_reproduce_on_one_output_folder_is_refused(tmp_path):
+    """One `lcil reproduce` per output folder: another process holding it makes this one stop
+    at once, naming the holder, with nothing trained."""
+    import subprocess
+    import sys
+
+    from lcil.experiments import reproduce
+    from lcil.files import FolderLockedError
+
+    holder = subprocess.Popen([sys.executable, "-c", "import sys, time; from lcil.files import FolderLock\n"
+                               f"with FolderLock({str(tmp_path)!r}):\n    print('held', flush=True); time.sleep(60)"],
+                              stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        with pytest.raises(FolderLockedError, match=f"pid {holder.pid}"):
+            reproduce("smoke", tmp_path, log=None)
+        assert not (tmp_path / "runs").exists()
+    finally:
+        holder.kill()
+        holder.wait()

@@ -19,7 +19,8 @@ from lcil.experiments.closed_loop import reproduce_section
 from lcil.experiments.deviations import deviations
 from lcil.experiments.results import read_embeddings, read_offline
 from lcil.experiments.rollouts import rollouts
-from lcil.experiments.runner import RunRecord, TrainFn, print_line, run_grid
+from lcil.experiments.runner import RunRecord, TrainFn, check_out_dir, print_line, run_grid
+from lcil.files import FolderLock
 from lcil.metrics.stats import mark_column
 from lcil.presets import Preset, get_preset
 from lcil.registry import ALGORITHM_IDS, COLUMNS
@@ -98,68 +99,71 @@ def _reproduce(preset, out, device, seeds, train_fn, log, command, t0, threads, 
     if dagger is not None:
         p = dataclasses.replace(p, dagger_rounds=int(dagger))
     out = Path(out) if out is not None else Path("runs") / p.name
+    check_out_dir(out)  # before the lock file: a foreign folder gets nothing written into it
     out.mkdir(parents=True, exist_ok=True)
-    say = log or (lambda s: None)
-    records = run_grid(p, out, device=device, train_fn=train_fn, log=log, jobs=jobs, threads=threads,
-                       executor=executor)
+    # One `lcil reproduce` per output folder at a time (each run folder has its own lock too).
+    with FolderLock(out, "lcil reproduce output folder"):
+        say = log or (lambda s: None)
+        records = run_grid(p, out, device=device, train_fn=train_fn, log=log, jobs=jobs, threads=threads,
+                           executor=executor)
 
-    say("reading metrics ...")
-    offline = read_offline(records)
-    figures: list[tuple[str, str]] = []
+        say("reading metrics ...")
+        offline = read_offline(records)
+        figures: list[tuple[str, str]] = []
 
-    say("figure 6: map with expert routes ...")
-    figures.append(_map_figure(out))
-    figures += learning_curve_figures(out, offline.curves)
-    figures += bleu_figure(out, offline.bleu)
+        say("figure 6: map with expert routes ...")
+        figures.append(_map_figure(out))
+        figures += learning_curve_figures(out, offline.curves)
+        figures += bleu_figure(out, offline.bleu)
 
-    say("sentence embeddings and t-SNE ...")
-    emb = read_embeddings(records, AMBIGUOUS)
-    figures += tsne_figures(out, emb.points, emb.labels)
+        say("sentence embeddings and t-SNE ...")
+        emb = read_embeddings(records, AMBIGUOUS)
+        figures += tsne_figures(out, emb.points, emb.labels)
 
-    say("rollouts ...")
-    figures += _rollout_figures(out, p, records)
+        say("rollouts ...")
+        figures += _rollout_figures(out, p, records)
 
-    say("closed-loop evaluation ...")
-    closed_md, closed_figs = reproduce_section(out, p, records, log=log, jobs=jobs, threads=threads)
-    figures += closed_figs
+        say("closed-loop evaluation ...")
+        closed_md, closed_figs = reproduce_section(out, p, records, log=log, jobs=jobs, threads=threads)
+        figures += closed_figs
 
-    marked = {}
-    for col, by_algo in offline.finals.items():
-        marked[col] = mark_column(by_algo)
-    findings = [
-        fd.finding_bc_worst(offline.finals),
-        fd.finding_conditional_close(offline.finals),
-        fd.finding_cil_fails_ambiguous(offline.finals),
-        fd.finding_freezing_helps(offline.finals),
-        fd.finding_ambiguous_embeddings(emb.distances),
-        fd.finding_bleu(offline.bleu),
-    ]
-    train_seconds = 0.0
-    for rec in records:
-        per_epoch = {r["epoch"]: r.get("seconds", 0.0) for r in read_metrics(rec.dir)}
-        train_seconds += sum(per_epoch.values())
-    cmd = command or (f"lcil reproduce --preset {p.name} --out {out}" + (f" --device {device}" if device != "auto" else "")
-                      + (f" --seeds {seeds}" if seeds is not None else "")
-                      + (f" --dagger {dagger}" if dagger is not None else ""))
-    data = ReportData(
-        preset=p.name,
-        command=cmd,
-        columns=[c.label for c in COLUMNS],
-        algos=list(ALGORITHM_IDS),
-        marked=marked,
-        findings=findings,
-        figures=figures,
-        deviations=deviations(p),
-        wall_seconds=time.perf_counter() - t0,
-        train_seconds=train_seconds,
-        runs=[(r.dir.name, r.status) for r in records],
-        notes=_notes(p),
-        extra_sections=[("Closed-loop evaluation", closed_md)],
-        machine=f"{describe_machine(device)}; {jobs} training process(es) × {threads} torch thread(s)",
-    )
-    path = write_report(out, data)
-    say(f"wrote {path} ({data.wall_seconds:.0f} s)")
-    return path
+        marked = {}
+        for col, by_algo in offline.finals.items():
+            marked[col] = mark_column(by_algo)
+        findings = [
+            fd.finding_bc_worst(offline.finals),
+            fd.finding_conditional_close(offline.finals),
+            fd.finding_cil_fails_ambiguous(offline.finals),
+            fd.finding_freezing_helps(offline.finals),
+            fd.finding_ambiguous_embeddings(emb.distances),
+            fd.finding_bleu(offline.bleu),
+        ]
+        train_seconds = 0.0
+        for rec in records:
+            per_epoch = {r["epoch"]: r.get("seconds", 0.0) for r in read_metrics(rec.dir)}
+            train_seconds += sum(per_epoch.values())
+        cmd = command or (f"lcil reproduce --preset {p.name} --out {out}" + (f" --device {device}" if device != "auto" else "")
+                          + (f" --seeds {seeds}" if seeds is not None else "")
+                          + (f" --dagger {dagger}" if dagger is not None else ""))
+        data = ReportData(
+            preset=p.name,
+            command=cmd,
+            columns=[c.label for c in COLUMNS],
+            algos=list(ALGORITHM_IDS),
+            marked=marked,
+            findings=findings,
+            figures=figures,
+            deviations=deviations(p),
+            wall_seconds=time.perf_counter() - t0,
+            train_seconds=train_seconds,
+            runs=[(r.dir.name, r.status) for r in records],
+            notes=_notes(p),
+            extra_sections=[("Closed-loop evaluation", closed_md)],
+            machine=f"{describe_machine(device)}; {jobs} training process(es) × {threads} torch thread(s)",
+        )
+        path = write_report(out, data)
+        say(f"wrote {path} ({data.wall_seconds:.0f} s)")
+        return path
 
 
 def _map_figure(out: Path, per_behavior: int = 5, seed: int = 0) -> tuple[str, str]:

@@ -22,6 +22,7 @@ from typing import Any
 from lcil.device import default_threads, torch_threads
 from lcil.experiments.grid import RunSpec, grid, run_dir_name, train_config
 from lcil.experiments.parallel import worker_pool
+from lcil.files import LOCK_NAME
 from lcil.presets import Preset
 from lcil.progress import Progress
 from lcil.registry import ALGORITHMS
@@ -63,7 +64,7 @@ def check_out_dir(out_dir: str | Path) -> None:
         return
     if not out.is_dir():
         raise NotARunDirError(f"{out} is a file; give --out a new or empty folder")
-    names = {p.name for p in out.iterdir()}
+    names = {p.name for p in out.iterdir()} - {LOCK_NAME}  # a lock alone: a start that failed at once
     if names and not names & {"runs", "report.md"}:
         shown = ", ".join(sorted(names)[:5])
         raise NotARunDirError(f"{out} is not a folder lcil reproduce wrote (it holds {shown}); give --out a new "
