@@ -10,7 +10,13 @@ from gymnasium.utils.env_checker import check_env
 
 import lcil
 from lcil import lang
-from lcil.envs.warsaw import InvalidActionError, InvalidInstructionError, WarsawEnv
+from lcil.envs.warsaw import (
+    EpisodeEndedError,
+    InvalidActionError,
+    InvalidInstructionError,
+    WarsawEnv,
+    describe,
+)
 from lcil.sim.features import FeatureError, custom
 from lcil.sim.rollout import rollout
 from lcil.sim.traffic import NPCSpec
@@ -92,7 +98,7 @@ def test_expert_reaches_success(bid):
     env = gymnasium.make("lcil/Warsaw-v0", features="beams", max_steps=3000)
     expert = Expert(BEHAVIORS[bid], env.unwrapped.roadmap)
     obs, info = env.reset(seed=3, options={"behavior": bid})
-    assert info["behavior"] == bid and obs["instruction"] == BEHAVIORS[bid].description
+    assert info["behavior"] == bid and lang.generates(bid, obs["instruction"])
     assert info["route_progress"] < 0.2 and not info["success"]
     progress, total = [info["route_progress"]], 0.0
     for _ in range(3000):
@@ -212,9 +218,14 @@ def test_single_car_arc_length_matches_windowed_projection():
 
 
 def test_instruction_default_option_and_sampler():
-    env = WarsawEnv(behavior="multi/uturn_at_krucza")
-    obs, _ = env.reset(seed=0)
-    assert obs["instruction"] == BEHAVIORS["multi/uturn_at_krucza"].description
+    bid = "multi/uturn_at_krucza"
+    env = WarsawEnv(behavior=bid)
+    texts = [env.reset(seed=s)[0]["instruction"] for s in range(6)]
+    # The default: a sentence of the behaviour's grammar, fixed by reset's seed.
+    assert all(lang.generates(bid, t) for t in texts) and len(set(texts)) > 1
+    assert texts == [WarsawEnv(behavior=bid).reset(seed=s)[0]["instruction"] for s in range(6)]
+    obs, _ = WarsawEnv(behavior=bid, instruction_sampler=describe).reset(seed=0)
+    assert obs["instruction"] == BEHAVIORS[bid].description
     obs, _ = env.reset(seed=0, options={"instruction": "turn around, please"})
     assert obs["instruction"] == "turn around, please"
     seen = []

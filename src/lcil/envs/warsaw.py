@@ -15,12 +15,13 @@ distribution and gives it an instruction. The thesis learns to drive by imitatio
 
 `Box(-1, 1, (2,), float32)`: ⟨acceleration, steering⟩. Acceleration × 1 px/step² changes
 the speed (clipped to [0, 20] px/step); steering × π/6 is the steering angle (positive
-turns left, i.e. increases θ). Values outside [-1, 1] are clipped. A NaN or infinite
-action raises `InvalidActionError` (a `ValueError`).
+turns left, i.e. increases θ). Finite values outside [-1, 1] (1e39 included) are clipped
+before the rounding to float32. A NaN, infinite or non-real action (complex, a string,
+an object) raises `InvalidActionError` (a `ValueError`).
 
 ## Observation Space
 
-`Dict(state=Box(K), instruction=Text(max_length))`:
+`Dict(state=Box(K), instruction=InstructionSpace(max_length))` (a `Text` space):
 
 * `state`: the car's features (`lcil.sim.features`). With `features="pose"` (default)
   K = 4: ⟨x, y⟩ in px within the map bounds (x right, y down the screen), θ in [-π, π]
@@ -29,7 +30,10 @@ action raises `InvalidActionError` (a `ValueError`).
   then v. A callable gives whatever it returns, with its declared or inferred bounds.
   Positions in the observation are clipped to the space's bounds; the car leaving the map
   ends the episode.
-* `instruction`: the episode's instruction (str), fixed during the episode.
+* `instruction`: the episode's instruction (str), fixed during the episode. Gymnasium's
+  async vector env loses Text observations in its shared memory; this space refuses it
+  with a clear error, and `lcil.envs.make_vec(n, vectorization_mode="async")` builds one
+  without shared memory that keeps the instructions.
 
 The raw state ⟨x, y, θ, v⟩ is always available as `env.unwrapped.car_state`, whatever the
 features, so the expert (`lcil.world.expert.Expert.act`) can drive or label any episode.
@@ -41,9 +45,10 @@ on the step the car leaves the road or the map, and minus 10 on a collision with
 
 ## Starting State
 
-`lcil.world.starts.sample_starts` with the env's `np_random`: lateral offset uniform in
-{-20, …, 20} px from the lane centre, longitudinal offset uniform in {0, …, 150} px from
-the route's entry edge, heading along the lane, speed 0.
+`lcil.world.starts.sample_starts` with the env's `np_random`, on the env's own map
+(`roadmap`): lateral offset uniform in {-20, …, 20} px from the lane centre, longitudinal
+offset uniform in {0, …, 150} px from the route's entry edge, heading along the lane,
+speed 0.
 
 ## Episode End
 
@@ -53,26 +58,40 @@ Decided by `lcil.sim.outcome.judge`, the rule the batched `lcil.sim.rollout` use
   map, or it collides with an NPC car (`info["collision"]`).
 * Truncated: after `max_steps` steps.
 
-`info` holds `behavior` (id), `route_progress` in [0, 1], `on_road`, `success`,
-`collision` and `outcome` (None while running, else "success", "off_road", "collision"
-or "timeout").
+`info` holds the same keys with the same types at reset and at every step (so that
+recorders such as Minari's `DataCollector(record_infos=True)` can store them): `behavior`
+(str, the id), `route_progress` (float in [0, 1]), `on_road`, `success`, `collision`
+(bool) and `outcome` (str: "running" until the episode ends, then "success",
+"off_road", "collision" or "timeout").
+
+Calling `step` after the episode has ended (terminated or truncated) raises
+`EpisodeEndedError` (a `RuntimeError`): Gymnasium leaves that call undefined, and a
+silently continued episode would record states past its outcome. Call `reset`.
 
 ## Arguments
 
 * `render_mode`: None, `"rgb_array"` (a numpy frame, no display needed) or `"human"`
-  (a pygame window; headless machines may set `SDL_VIDEODRIVER=dummy`).
+  (a pygame window; headless machines may set `SDL_VIDEODRIVER=dummy`). `"human"` is
+  listed in `metadata["render_modes"]` only where pygame is installed (`pip install
+  pygame-ce`), so Gymnasium's `check_env` passes on a base install.
 * `features`: `"pose"` (default), `"beams"`, a `lcil.sim.features.FeatureFunction` or a
   callable `f(states (N, 4), roadmap) -> (N, K)`.
 * `behavior`: the behaviour (an id or a `Behavior`) used when `reset` gets none; None
-  (default) draws one of `lcil.BEHAVIORS` uniformly per episode.
+  (default) draws one of `behaviors` uniformly per episode.
+* `behaviors`: the behaviours this env knows, by id: None (default, `lcil.BEHAVIORS`), a
+  mapping such as `lcil.world.behaviors.load_behaviors(path, roadmap)`, or a sequence of
+  `Behavior`s. Ids given to `behavior`, to `reset` and to `traffic` are looked up here;
+  a `Behavior` object is accepted as it is.
 * `max_steps`: step limit; None (default) uses `lcil.sim.rollout.default_max_steps` of the
   episode's route (the route at 2 px/step plus 100 steps, ≈ 2× what the expert needs),
   the same limit batched rollouts use.
 * `traffic`: NPC cars (`lcil.sim.traffic`): None (default, none), an int n (n random
   NPCs per episode) or a list of `NPCSpec`/dicts `{"behavior", "speed", "start"}`.
 * `instruction_sampler`: `f(behavior, rng) -> str` giving an episode's instruction when
-  `reset` gets none; None (default) uses the behaviour's description. The grammar
-  (`lcil.lang`) plugs in here.
+  `reset` gets none; None (default) is `grammar_instruction`: a sentence of the
+  behaviour's grammar language (`lcil.lang`), drawn with the env's `np_random`, so
+  `reset(seed=s)` fixes it (a behaviour other than the shipped ones gets its description).
+  `describe` gives the behaviour's fixed description instead.
 * `max_instruction_length`: the Text space's max length (characters, default 256).
 * `roadmap`: None (the shipped Warsaw map), a map file path or a `RoadMap`.
 * `frame_width`: rendered frame width (px, default 960).
@@ -84,15 +103,21 @@ listing the valid ids); the episode then holds the `Behavior` object.
 
 from __future__ import annotations
 
+import importlib.util
 import math
 import os
 import string
+from collections.abc import Mapping, Sequence
+from types import MappingProxyType
 from typing import Any, Callable, Optional, Union
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+from gymnasium.error import CustomSpaceError
+from gymnasium.vector.utils import create_shared_memory
 
+from lcil.lang.grammar import load_grammar
 from lcil.sim.dynamics import step as dynamics_step
 from lcil.sim.features import FeatureError, FeatureFunction, make_features
 from lcil.sim.mapfile import load_map
@@ -102,7 +127,7 @@ from lcil.sim.rollout import default_max_steps
 from lcil.sim.route import ReferencePath
 from lcil.sim.traffic import Traffic, TrafficSpec, parse_traffic, random_specs
 from lcil.sim.view import HumanWindow, MapView
-from lcil.world.behaviors import BEHAVIORS, Behavior, get_behavior
+from lcil.world.behaviors import BEHAVIORS, Behavior, UnknownBehaviorError
 from lcil.world.starts import sample_starts
 
 #: Reward scale: a completed route earns ≈ PROGRESS_REWARD.
@@ -113,18 +138,64 @@ FAILURE_PENALTY = 10.0
 #: grammar's sentences, free text, and Polish street names (the tokenizer folds diacritics).
 BASE_CHARSET = string.ascii_letters + string.digits + " ,.;:'\"!?-()/&" + "ąćęłńóśźżĄĆĘŁŃÓŚŹŻ"
 _OPTION_KEYS = ("behavior", "instruction")
+#: `info["outcome"]` while the episode runs.
+RUNNING_OUTCOME = "running"
+
+
+def _pygame_installed() -> bool:
+    try:
+        return importlib.util.find_spec("pygame") is not None
+    except (ImportError, ValueError):  # a broken or blocked pygame counts as none
+        return False
+
+
+def describe(behavior: Behavior, rng: np.random.Generator) -> str:
+    """An instruction sampler: the behaviour's fixed description (the thesis's wording)."""
+    return behavior.description
+
+
+def grammar_instruction(behavior: Behavior, rng: np.random.Generator) -> str:
+    """The default instruction sampler: one sentence of the behaviour's grammar language,
+    uniformly, with `rng`. The grammar describes the shipped behaviours; any other one (a
+    new id, or a shipped id with another route or wording) gets its description."""
+    grammar = load_grammar()
+    if behavior.id not in grammar.behaviors or BEHAVIORS.get(behavior.id) != behavior:
+        return behavior.description
+    language = grammar.language(behavior.id)
+    return grammar.render(language.display[int(rng.integers(len(language)))])
 
 
 class InvalidActionError(ValueError):
-    """An action is NaN, infinite or of the wrong shape."""
+    """An action is NaN, infinite, not real-valued or of the wrong shape."""
+
+
+class EpisodeEndedError(RuntimeError):
+    """`step` was called after the episode terminated or was truncated; call `reset`."""
 
 
 class InvalidInstructionError(ValueError):
     """An instruction is empty, too long or uses characters outside the Text space's charset."""
 
 
+class InstructionSpace(spaces.Text):
+    """The instruction's Text space. Gymnasium's async vector env, with its default
+    `shared_memory=True`, reads a Text observation out of shared memory once, at
+    construction, and then returns that stale copy (blank padding) at every reset and
+    step; for this space it refuses instead (a `ValueError` naming `shared_memory=False`).
+    `lcil.envs.make_vec` sets `shared_memory=False` for async vectors."""
+
+
+@create_shared_memory.register(InstructionSpace)
+def _refuse_shared_memory(space: InstructionSpace, n: int = 1, ctx: Any = None):
+    raise CustomSpaceError(
+        "lcil's instruction (a Text space) does not survive Gymnasium's shared memory: the async vector env "
+        "would return blank instructions. Use AsyncVectorEnv(..., shared_memory=False), "
+        "gymnasium.make_vec(..., vector_kwargs={'shared_memory': False}) or lcil.envs.make_vec"
+    )
+
+
 class WarsawEnv(gym.Env):
-    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 30}
+    metadata = {"render_modes": (["human"] if _pygame_installed() else []) + ["rgb_array"], "render_fps": 30}
 
     def __init__(
         self,
@@ -137,7 +208,10 @@ class WarsawEnv(gym.Env):
         max_instruction_length: int = 256,
         roadmap: Union[None, str, os.PathLike, RoadMap] = None,
         frame_width: int = 960,
+        behaviors: Union[None, Mapping[str, Behavior], Sequence[Behavior]] = None,
     ) -> None:
+        if render_mode == "human" and "human" not in self.metadata["render_modes"]:
+            raise ImportError('render_mode="human" needs pygame: pip install pygame-ce (or use render_mode="rgb_array")')
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
         if max_steps is not None and int(max_steps) < 1:
@@ -145,22 +219,23 @@ class WarsawEnv(gym.Env):
         self.render_mode = render_mode
         self.roadmap = roadmap if isinstance(roadmap, RoadMap) else load_map(roadmap)
         self.features = make_features(features)
-        self.default_behavior = None if behavior is None else get_behavior(behavior)
+        self.behaviors = self._behavior_table(behaviors)
+        self.default_behavior = None if behavior is None else self.get_behavior(behavior)
         self.max_steps = None if max_steps is None else int(max_steps)
         self._traffic_spec = parse_traffic(traffic)
         if not isinstance(self._traffic_spec, int):
             for spec in self._traffic_spec:
-                get_behavior(spec.behavior)  # fail at construction, not at the first reset
+                self.get_behavior(spec.behavior)  # fail at construction, not at the first reset
         self.instruction_sampler = instruction_sampler
         self.frame_width = int(frame_width)
 
         self._low, self._high = self.features.bounds(self.roadmap)
-        chars = set(BASE_CHARSET).union(*(set(b.description) for b in BEHAVIORS.values()))
+        chars = set(BASE_CHARSET).union(*(set(b.description) for b in (*BEHAVIORS.values(), *self.behaviors.values())))
         self.charset = "".join(sorted(chars))
         self.observation_space = spaces.Dict(
             {
                 "state": spaces.Box(self._low, self._high, dtype=np.float32),
-                "instruction": spaces.Text(max_length=int(max_instruction_length), charset=self.charset),
+                "instruction": InstructionSpace(max_length=int(max_instruction_length), charset=self.charset),
             }
         )
         self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
@@ -186,14 +261,36 @@ class WarsawEnv(gym.Env):
         self._progress = 0.0
         self._arc = 0.0  # px along the reference path
         self._traffic = Traffic.empty()
+        self._ended = False  # the episode has terminated or been truncated
 
     # -- helpers -------------------------------------------------------------------------
+
+    @staticmethod
+    def _behavior_table(behaviors) -> Mapping[str, Behavior]:
+        if behaviors is None:
+            return BEHAVIORS
+        items = list(behaviors.values()) if isinstance(behaviors, Mapping) else list(behaviors)
+        bad = [b for b in items if not isinstance(b, Behavior)]
+        if bad or not items:
+            raise TypeError(
+                "behaviors must be a non-empty mapping or sequence of Behavior objects "
+                f"(e.g. lcil.world.behaviors.load_behaviors(path)), got {bad[:1] or behaviors!r}"
+            )
+        return MappingProxyType({b.id: b for b in items})
+
+    def get_behavior(self, behavior: Union[str, Behavior]) -> Behavior:
+        """A behaviour of this env by id (a `Behavior` passes through); UnknownBehaviorError otherwise."""
+        if isinstance(behavior, Behavior):
+            return behavior
+        if isinstance(behavior, str) and behavior in self.behaviors:
+            return self.behaviors[behavior]
+        raise UnknownBehaviorError(f"unknown behaviour {behavior!r}; valid ids: {list(self.behaviors)}")
 
     def path_for(self, behavior_id: str) -> ReferencePath:
         """The reference path of a behaviour on this env's map (cached)."""
         p = self._paths.get(behavior_id)
         if p is None:
-            p = self._paths[behavior_id] = get_behavior(behavior_id).path(self.roadmap)
+            p = self._paths[behavior_id] = self.get_behavior(behavior_id).path(self.roadmap)
         return p
 
     @property
@@ -239,25 +336,24 @@ class WarsawEnv(gym.Env):
         rng = self.np_random
         chosen = options.get("behavior") or self.default_behavior
         if chosen is None:
-            ids = list(BEHAVIORS)
+            ids = list(self.behaviors)
             chosen = ids[int(rng.integers(len(ids)))]
-        behavior = get_behavior(chosen)  # the boundary: an id is resolved here, once
+        behavior = self.get_behavior(chosen)  # the boundary: an id is resolved here, once
         path = behavior.path(self.roadmap)
 
-        self._s32 = np.asarray(sample_starts(behavior, 1, rng), dtype=np.float32).reshape(1, 4).copy()
+        # Drawn on this env's map: a custom `roadmap` moves the starts with its routes.
+        self._s32 = np.asarray(sample_starts(behavior, 1, rng, self.roadmap), dtype=np.float32).reshape(1, 4).copy()
         self._s = self._s32.astype(np.float64)
         self._limit = default_max_steps(path) if self.max_steps is None else self.max_steps
         text = options.get("instruction")
         if text is None:
-            text = (
-                self.instruction_sampler(behavior, rng) if self.instruction_sampler is not None else behavior.description
-            )
+            text = (self.instruction_sampler or grammar_instruction)(behavior, rng)
         self.instruction = self._check_instruction(text)
 
         n_or_specs = self._traffic_spec
         if isinstance(n_or_specs, int):
             specs = (
-                random_specs(n_or_specs, rng, list(BEHAVIORS), self.path_for, self._s[0, :2])
+                random_specs(n_or_specs, rng, list(self.behaviors), self.path_for, self._s[0, :2])
                 if n_or_specs
                 else ()
             )
@@ -271,13 +367,14 @@ class WarsawEnv(gym.Env):
         self._progress = min(max(self._arc / self._length, 0.0), 1.0)
         self._path = path
         self.behavior = behavior
+        self._ended = False
         info = {
             "behavior": behavior.id,
-            "route_progress": self._progress,
+            "route_progress": float(self._progress),
             "on_road": bool(self.roadmap.on_road(self._s[:, :2])[0]),
             "success": False,
             "collision": False,
-            "outcome": None,
+            "outcome": RUNNING_OUTCOME,
         }
         if self._view is not None:
             self._view.set_route(path.points)
@@ -288,15 +385,25 @@ class WarsawEnv(gym.Env):
     def step(self, action):
         if self.behavior is None:
             raise RuntimeError("WarsawEnv.step called before reset")
-        a = self._a32
+        if self._ended:
+            raise EpisodeEndedError("WarsawEnv.step called after the episode ended (terminated or truncated); call reset()")
         try:
-            if np.shape(action) not in ((2,), (1, 2)):  # a scalar would broadcast silently
-                raise ValueError
-            a[0] = action  # rounds to float32, as a policy's output in a rollout
-        except (ValueError, TypeError) as e:
+            raw = np.asarray(action)
+        except (ValueError, TypeError) as e:  # ragged input
             raise InvalidActionError(f"action must be 2 numbers ⟨acceleration, steering⟩, got {action!r}") from e
-        if not (math.isfinite(a[0, 0]) and math.isfinite(a[0, 1])):
-            raise InvalidActionError(f"action must be finite, got {a[0].tolist()}")
+        if raw.dtype.kind not in "iuf":  # complex, str, bool, object: never a silent conversion
+            raise InvalidActionError(
+                f"action must be 2 real numbers ⟨acceleration, steering⟩, got {action!r} (dtype {raw.dtype})"
+            )
+        if raw.shape not in ((2,), (1, 2)):  # a scalar would broadcast silently
+            raise InvalidActionError(f"action must be 2 numbers ⟨acceleration, steering⟩, got shape {raw.shape}")
+        wide = raw.astype(np.float64).reshape(2)
+        if not (math.isfinite(wide[0]) and math.isfinite(wide[1])):
+            raise InvalidActionError(f"action must be finite, got {wide.tolist()}")
+        a = self._a32
+        # Clipped before the rounding to float32: a finite 1e39 would otherwise round to inf.
+        # Inside [-1, 1] this is the plain float32 rounding a policy's output gets in a rollout.
+        a[0] = np.clip(wide, -1.0, 1.0)
         self._a64[:] = a
         s = self._s = dynamics_step(self._s, self._a64)
         self._s32[:] = s
@@ -322,17 +429,18 @@ class WarsawEnv(gym.Env):
         self._progress = progress
         truncated = code == TIMEOUT
         terminated = code != RUNNING and not truncated
+        self._ended = terminated or truncated
         info = {
             "behavior": self.behavior.id,
-            "route_progress": progress,
+            "route_progress": float(progress),
             "on_road": bool(on_road[0]),
             "success": code == SUCCESS,
-            "collision": collision,
-            "outcome": None if code == RUNNING else OUTCOMES[code],
+            "collision": bool(collision),
+            "outcome": RUNNING_OUTCOME if code == RUNNING else OUTCOMES[code],
         }
         if self.render_mode == "human":
             self.render()
-        return self._obs(), reward, terminated, truncated, info
+        return self._obs(), float(reward), terminated, truncated, info
 
     def render(self):
         if self.render_mode is None:
