@@ -151,3 +151,15 @@ def test_check_env_passes_without_pygame():
     env = {**os.environ, "PYTHONPATH": str(SRC)}
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300)
     assert r.returncode == 0 and r.stdout.strip() == "clean", r.stderr[-3000:]
+
+
+def test_reset_can_place_the_car_at_a_given_start():
+    env = WarsawEnv(behavior="multi/left_at_krucza")
+    env.reset(seed=0)
+    start = env.car_state + np.array([0.0, 3.0, 0.0, 1.0], np.float32)
+    obs, info = env.reset(seed=9, options={"start": start})
+    np.testing.assert_array_equal(env.car_state, start)
+    np.testing.assert_array_equal(obs["state"], start)
+    for bad in ([1.0, 2.0, 3.0], [np.nan, 0, 0, 0], ["a", "b", "c", "d"]):
+        with pytest.raises(ValueError, match="'start' must be 4 finite numbers"):
+            env.reset(seed=0, options={"start": bad})

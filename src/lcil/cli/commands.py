@@ -127,3 +127,34 @@ def world(
     from lcil.world.demonstrations import write_world  # lazily: only this command draws the map (matplotlib)
 
     write_world(out, n=n, seed=seed, log=typer.echo)
+
+
+@app.command("export")
+def export_command(
+    format: str = typer.Option("minari", "--format", help="Output format: minari (a Minari dataset)."),
+    out: str = typer.Option("lcil/warsaw-expert-v0", "--out",
+                            help="The Minari dataset id to write, e.g. lcil/warsaw-expert-v0 (under MINARI_DATASETS_PATH)."),
+    behavior: list[str] = typer.Option(None, "--behavior", help="A behaviour id to export (repeat it); default: all nine."),
+    n: int = typer.Option(10, min=1, help="Demonstrations per behaviour."),
+    seed: int = typer.Option(0, min=0, help="Seed of the starts (as lcil world) and of the instructions."),
+    features: str = typer.Option("pose", help="The env's observation features: pose or beams."),
+    overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing dataset of that id."),
+) -> None:
+    """Write the expert's demonstrations, with their instructions, as a dataset for other tools (Minari)."""
+    # lazily: only this command loads the export (and Minari, an optional extra)
+    from lcil.interop.minari_dataset import ExportError, export_minari
+    from lcil.world.behaviors import UnknownBehaviorError
+
+    if format != "minari":
+        raise typer.BadParameter(f"unknown format {format!r}; formats: minari", param_hint="--format")
+    if features not in ("pose", "beams"):
+        raise typer.BadParameter(f"unknown features {features!r}; features: pose, beams", param_hint="--features")
+    try:
+        dataset = export_minari(out, behaviors=behavior or None, n=n, seed=seed, features=features,
+                                overwrite=overwrite, log=typer.echo)
+    except UnknownBehaviorError as e:
+        raise typer.BadParameter(str(e), param_hint="--behavior") from None
+    except ExportError as e:
+        raise typer.BadParameter(str(e), param_hint="--out") from None
+    typer.echo(f"minari dataset {out}: {dataset.total_episodes} episodes, {dataset.total_steps} steps "
+               f"(minari.load_dataset({out!r}))")

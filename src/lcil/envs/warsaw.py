@@ -96,9 +96,11 @@ silently continued episode would record states past its outcome. Call `reset`.
 * `roadmap`: None (the shipped Warsaw map), a map file path or a `RoadMap`.
 * `frame_width`: rendered frame width (px, default 960).
 
-`reset(seed=None, options={"behavior": id or Behavior, "instruction": str})`: the behaviour
-is resolved once, here (an unknown id raises `lcil.world.behaviors.UnknownBehaviorError`
-listing the valid ids); the episode then holds the `Behavior` object.
+`reset(seed=None, options={"behavior": id or Behavior, "instruction": str, "start": ⟨x, y, θ, v⟩})`:
+the behaviour is resolved once, here (an unknown id raises
+`lcil.world.behaviors.UnknownBehaviorError` listing the valid ids); the episode then holds
+the `Behavior` object. `start` places the car there instead of drawing a start (e.g. a
+demonstration's first state, to replay it: `lcil.interop.minari` does).
 """
 
 from __future__ import annotations
@@ -137,7 +139,7 @@ FAILURE_PENALTY = 10.0
 #: Characters an instruction may use, beyond those of the behaviours' descriptions: the
 #: grammar's sentences, free text, and Polish street names (the tokenizer folds diacritics).
 BASE_CHARSET = string.ascii_letters + string.digits + " ,.;:'\"!?-()/&" + "ąćęłńóśźżĄĆĘŁŃÓŚŹŻ"
-_OPTION_KEYS = ("behavior", "instruction")
+_OPTION_KEYS = ("behavior", "instruction", "start")
 #: `info["outcome"]` while the episode runs.
 RUNNING_OUTCOME = "running"
 
@@ -341,8 +343,14 @@ class WarsawEnv(gym.Env):
         behavior = self.get_behavior(chosen)  # the boundary: an id is resolved here, once
         path = behavior.path(self.roadmap)
 
-        # Drawn on this env's map: a custom `roadmap` moves the starts with its routes.
-        self._s32 = np.asarray(sample_starts(behavior, 1, rng, self.roadmap), dtype=np.float32).reshape(1, 4).copy()
+        start = options.get("start")
+        if start is not None:
+            start = np.asarray(start)
+            if start.dtype.kind not in "iuf" or start.size != 4 or not np.all(np.isfinite(start)):
+                raise ValueError(f"reset: option 'start' must be 4 finite numbers ⟨x, y, θ, v⟩, got {options['start']!r}")
+            self._s32 = start.astype(np.float32).reshape(1, 4).copy()
+        else:  # drawn on this env's map: a custom `roadmap` moves the starts with its routes
+            self._s32 = np.asarray(sample_starts(behavior, 1, rng, self.roadmap), dtype=np.float32).reshape(1, 4).copy()
         self._s = self._s32.astype(np.float64)
         self._limit = default_max_steps(path) if self.max_steps is None else self.max_steps
         text = options.get("instruction")

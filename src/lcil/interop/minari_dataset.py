@@ -1,0 +1,132 @@
+"""The expert's demonstrations as a Minari dataset (`lcil export --format minari`).
+
+`export_minari(dataset_id, behaviors=None, n=10, seed=0)` takes `n` demonstrations of
+each chosen behaviour (default: all nine) from `lcil.world.expert.demonstrate(b, n, seed)`
+— the same starts and actions as `lcil world --n n --seed seed` — and replays each
+through `lcil/Warsaw-v0` under Minari's `DataCollector(record_infos=True)`, from the
+demonstration's first state (`reset(options={"start": ...})`). So each episode holds
+T + 1 observations (`state` and the `instruction`, a sentence of the behaviour's
+grammar drawn by the episode's seed), the T expert actions, the env's rewards,
+terminations (the last step: success) and `info` at every step; the dataset's
+`recover_environment()` is `lcil/Warsaw-v0` with the same features.
+
+The states the env reports are checked against the demonstration's, step for step: the
+env and the batched rollout that made the demonstrations simulate the same car.
+
+Minari writes under `MINARI_DATASETS_PATH` (default `~/.minari/datasets`). Minari is an
+optional extra (`pip install "minari[hdf5]"`), loaded lazily.
+"""
+
+from __future__ import annotations
+
+import warnings
+from typing import Callable, Optional, Sequence
+
+import gymnasium as gym
+import numpy as np
+
+from lcil.envs.warsaw import WarsawEnv
+from lcil.world.behaviors import BEHAVIORS, get_behavior
+from lcil.world.expert import demonstrate
+
+#: The dataset id `lcil export --format minari` writes when `--out` is not given.
+DEFAULT_DATASET_ID = "lcil/warsaw-expert-v0"
+ENV_ID = "lcil/Warsaw-v0"
+
+
+class ExportError(ValueError):
+    """The export cannot be written (the dataset exists, Minari is missing, a bad argument)."""
+
+
+def _minari():
+    try:
+        import minari  # lazily: an optional extra (pip install "minari[hdf5]")
+    except ImportError as e:
+        raise ExportError('the Minari export needs minari: pip install "minari[hdf5]"') from e
+    return minari
+
+
+def episode_seed(seed: int, k: int) -> int:
+    """The reset seed of the k-th exported episode (it draws the episode's instruction)."""
+    return int(seed) * 1_000_000 + int(k)
+
+
+def export_minari(dataset_id: str = DEFAULT_DATASET_ID, behaviors: Optional[Sequence[str]] = None, n: int = 10,
+                  seed: int = 0, features: str = "pose", overwrite: bool = False,
+                  log: Optional[Callable[[str], None]] = None):
+    """Write the expert's demonstrations as the Minari dataset `dataset_id`; return it.
+
+    `behaviors`: ids (default: all nine); `n` demonstrations of each; `features` the env's
+    ("pose" or "beams"). An existing dataset of that id raises `ExportError` unless
+    `overwrite`.
+    """
+    minari = _minari()
+    ids = list(BEHAVIORS) if behaviors is None else [get_behavior(b).id for b in behaviors]
+    if not ids:
+        raise ExportError("no behaviours to export")
+    if int(n) < 1:
+        raise ExportError(f"n must be >= 1, got {n}")
+    if not isinstance(features, str):
+        raise ExportError("features must be a name ('pose' or 'beams'): the dataset records the env's arguments")
+    if dataset_id in minari.list_local_datasets():
+        if not overwrite:
+            raise ExportError(f"Minari dataset {dataset_id!r} exists; delete it (minari delete {dataset_id}) "
+                              "or overwrite it (--overwrite)")
+        minari.delete_dataset(dataset_id)
+    env = gym.make(ENV_ID, features=features)
+    base: WarsawEnv = env.unwrapped
+    buffers = []
+    for bid in ids:
+        for traj in demonstrate(bid, int(n), int(seed)):
+            buffers.append(_replay(minari, env, base, bid, traj, episode_seed(seed, len(buffers)), len(buffers)))
+        if log is not None:
+            log(f"{bid:32s} {n:4d} episodes")
+    with warnings.catch_warnings():  # Minari's advice to give a code link and an e-mail: lcil has neither
+        warnings.filterwarnings("ignore", message=r"`(code_permalink|author_email)` is set to None")
+        dataset = minari.create_dataset_from_buffers(
+            dataset_id=dataset_id,
+            buffer=buffers,
+            env=env,
+            eval_env=env,
+            algorithm_name="lcil expert (lcil.world.expert.demonstrate)",
+            author="lcil",
+            description=(f"{n} expert demonstrations of each of {len(ids)} behaviours of lcil/Warsaw-v0 (seed {seed}, "
+                         f"features {features!r}), each with a grammar sentence as its instruction."),
+        )
+    env.close()
+    return dataset
+
+
+def _replay(minari, env: gym.Env, base: WarsawEnv, bid: str, traj, episode_seed: int, episode_id: int):
+    """One demonstration through the env, as Minari's EpisodeBuffer (T + 1 observations)."""
+    options = {"behavior": bid, "start": traj.states[0]}
+    obs, info = env.reset(seed=episode_seed, options=options)
+    states, texts, infos = [obs["state"]], [obs["instruction"]], [info]
+    rewards, terminations, truncations = [], [], []
+    terminated = truncated = False
+    for t, action in enumerate(traj.actions):
+        if not np.array_equal(base.car_state, traj.states[t]):  # a simulator bug, never the user's
+            raise RuntimeError(f"{bid}: the env left the demonstration at step {t}")
+        obs, reward, terminated, truncated, info = env.step(action)
+        states.append(obs["state"])
+        texts.append(obs["instruction"])
+        infos.append(info)
+        rewards.append(reward)
+        terminations.append(terminated)
+        truncations.append(truncated)
+    if not (terminated and info["success"]):
+        raise RuntimeError(f"{bid}: the replayed demonstration did not end in success ({info['outcome']})")
+    return minari.data_collector.EpisodeBuffer(
+        id=episode_id,
+        seed=episode_seed,
+        options={"behavior": bid, "start": np.asarray(traj.states[0], np.float32)},
+        observations={"state": np.stack(states).astype(np.float32), "instruction": texts},
+        actions=np.asarray(traj.actions, np.float32),
+        rewards=np.asarray(rewards, np.float64),
+        terminations=np.asarray(terminations, bool),
+        truncations=np.asarray(truncations, bool),
+        infos={k: [i[k] for i in infos] for k in infos[0]},
+    )
+
+
+__all__ = ["DEFAULT_DATASET_ID", "ExportError", "episode_seed", "export_minari"]
