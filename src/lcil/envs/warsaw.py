@@ -132,6 +132,11 @@ from lcil.sim.view import HumanWindow, MapView
 from lcil.world.behaviors import BEHAVIORS, Behavior, UnknownBehaviorError
 from lcil.world.starts import sample_starts
 
+try:  # gymnasium < 1.0: make_vec builds gymnasium.experimental's vector envs
+    import gymnasium.experimental.vector.utils as _experimental_vector_utils
+except ImportError:  # gymnasium >= 1.0
+    _experimental_vector_utils = None
+
 #: Reward scale: a completed route earns ≈ PROGRESS_REWARD.
 PROGRESS_REWARD = 100.0
 #: Penalty (reward units) on the step the car leaves the road/map or hits an NPC.
@@ -187,13 +192,19 @@ class InstructionSpace(spaces.Text):
     `lcil.envs.make_vec` sets `shared_memory=False` for async vectors."""
 
 
-@create_shared_memory.register(InstructionSpace)
 def _refuse_shared_memory(space: InstructionSpace, n: int = 1, ctx: Any = None):
     raise CustomSpaceError(
         "lcil's instruction (a Text space) does not survive Gymnasium's shared memory: the async vector env "
         "would return blank instructions. Use AsyncVectorEnv(..., shared_memory=False), "
         "gymnasium.make_vec(..., vector_kwargs={'shared_memory': False}) or lcil.envs.make_vec"
     )
+
+
+# Gymnasium's shared-memory allocators dispatch on the space's type; 0.29's make_vec uses
+# a second copy of them, in gymnasium.experimental (gone in 1.0).
+for _allocator in (create_shared_memory, getattr(_experimental_vector_utils, "create_shared_memory", None)):
+    if _allocator is not None:
+        _allocator.register(InstructionSpace, _refuse_shared_memory)
 
 
 class WarsawEnv(gym.Env):
