@@ -63,8 +63,11 @@ def train_command(
     threads: int = typer.Option(None, help="torch CPU threads (default: $OMP_NUM_THREADS, else 1, as `lcil reproduce`: "
                                 "these small models lose time to a second thread's synchronisation)."),
     dagger: int = typer.Option(0, help="DAgger rounds after the ordinary training (0: none)."),
+    log: str = typer.Option(None, "--log", help="Also mirror every epoch's metrics and the config to: tensorboard "
+                            "(<out>/tensorboard/; metrics.jsonl stays the record)."),
 ) -> None:
     """Train one algorithm on one experiment, all its seeds at once (see README, "Training")."""
+    tracker = _tracker(log, out)
     try:
         config = make_config(preset, **settings)
     except ConfigError as e:
@@ -80,14 +83,31 @@ def train_command(
     # The whole command's process, DAgger's rollouts included.
     with torch_threads(threads):
         try:
-            path = run_dagger(config, out, rounds=dagger) if dagger else train(config, out, log=typer.echo)
+            mirror = {"on_epoch_end": [tracker.sync]} if tracker is not None else {}
+            path = run_dagger(config, out, rounds=dagger) if dagger else train(config, out, log=typer.echo, **mirror)
         except ConfigError as e:  # e.g. --device cuda without a GPU
             raise _bad_value(e) from None
         except RunConfigMismatchError as e:
             typer.echo(f"error: {e}", err=True)
             raise typer.Exit(1) from None
+    if tracker is not None:
+        tracker.sync()  # a run that was already done, or DAgger's, mirrored whole
+        tracker.close()
+        typer.echo(f"tensorboard: tensorboard --logdir {tracker.log_dir}")
     typer.echo(f"run: {path}")
     typer.echo(final_test_error(RunDir(path)))
+
+
+def _tracker(name: str | None, out: str):
+    """`--log`'s tracker (None without one); a usage error for an unknown or missing one."""
+    if name is None:
+        return None
+    from lcil.interop.tracking import TrackingError, make_tracker  # lazily: only --log loads a tracker
+
+    try:
+        return make_tracker(name, out)
+    except TrackingError as e:
+        raise typer.BadParameter(str(e), param_hint="--log") from None
 
 
 def final_test_error(run: RunDir) -> str:

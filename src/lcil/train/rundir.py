@@ -9,6 +9,7 @@
 | `checkpoint.pt` | model, optimiser, RNG and freeze state after the last finished epoch, written atomically |
 | `done` | written when the configured epochs are finished |
 | `dagger_<k>/`, `dagger.json` | DAgger rounds trained from this run (`lcil.dagger`) and their summary |
+| `tensorboard/` | optional: TensorBoard event files mirroring `metrics.jsonl` and the config (`lcil train --log tensorboard`); `metrics.jsonl` stays the source of truth |
 
 Every other module asks a `RunDir` for a path, or to read or write one of them, instead of
 spelling a file name. Checkpoints are read with weights-only deserialisation (no pickled
@@ -114,6 +115,11 @@ class RunDir:
     @property
     def dagger_summary(self) -> Path:
         return self.path / self.DAGGER_SUMMARY
+
+    @property
+    def tensorboard(self) -> Path:
+        """TensorBoard event files mirroring metrics.jsonl and config.json (`lcil train --log tensorboard`)."""
+        return self.path / "tensorboard"
 
     def dagger_round(self, k: int) -> RunDir:
         """The folder of DAgger round `k` (≥ 1) trained from this run."""

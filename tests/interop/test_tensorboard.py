@@ -1,0 +1,60 @@
+"""`lcil train --log tensorboard`: every per-epoch metric of metrics.jsonl and the config,
+read back from the written event files."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+from typer.testing import CliRunner
+
+from lcil.cli import app
+from lcil.train.rundir import RunDir
+
+pytest.importorskip("tensorboard")
+from tensorboard.backend.event_processing.event_accumulator import EventAccumulator  # noqa: E402
+
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
+
+
+def _events(run: RunDir) -> EventAccumulator:
+    acc = EventAccumulator(str(run.tensorboard), size_guidance={"scalars": 0, "tensors": 0})
+    acc.Reload()
+    return acc
+
+
+def _train(out, *extra):
+    args = ["train", "--algo", "bc", "--experiment", "multi-confusion", "--preset", "smoke", "--seeds", "2",
+            "--out", str(out), "--device", "cpu", "--log", "tensorboard", *extra]
+    result = CliRunner().invoke(app, args)
+    assert result.exit_code == 0, result.output
+    return RunDir(out)
+
+
+def test_every_metric_and_the_config_are_mirrored_and_a_resumed_run_gets_one_log(tmp_path):
+    out = tmp_path / "run"
+    _train(out, "--epochs", "1")
+    run = _train(out, "--epochs", "2")  # resumes: epoch 2 only, the log rebuilt from metrics.jsonl
+    rows = run.read_metrics()
+    assert sorted({r["epoch"] for r in rows}) == [1, 2]
+    acc = _events(run)
+    assert [e.step for e in acc.Scalars("train_loss/seed_0")] == [1, 2]
+    tags = set(acc.Tags()["scalars"])
+    for row in rows:
+        for name, value in row.items():
+            if name in ("epoch", "seed"):
+                continue
+            tag = f"{name}/seed_{row['seed']}"
+            assert tag in tags, tag
+            [event] = [e for e in acc.Scalars(tag) if e.step == row["epoch"]]
+            assert event.value == pytest.approx(value, rel=1e-6)
+    assert {int(t.rsplit("_", 1)[1]) for t in tags} == {0, 1}
+    text = acc.Tensors("config/text_summary")[0].tensor_proto.string_val[0].decode()
+    config = json.loads(run.config.read_text())
+    assert f'"algo": "{config["algo"]}"' in text and f'"epochs": {config["epochs"]}' in text
+
+
+def test_an_unknown_tracker_is_a_usage_error(tmp_path):
+    result = CliRunner().invoke(app, ["train", "--algo", "bc", "--experiment", "multi-confusion", "--preset", "smoke",
+                                      "--out", str(tmp_path / "r"), "--log", "wandb"])
+    assert result.exit_code == 2 and "unknown tracker 'wandb'" in result.output and not (tmp_path / "r").exists()
