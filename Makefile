@@ -1,14 +1,19 @@
 # Two commands do everything on a fresh machine:
 #   make reproduce   set up .venv, then run the main job (lcil reproduce, quick preset)
-#   make test        set up .venv, then run the test suite
+#   make test        set up .venv, then run the test suite; then the env tests again on the
+#                    lowest supported gymnasium (GYM_LOW), in .venv-gym-low
 VENV   ?= .venv
 PY     := $(VENV)/bin/python
 # torch 2.13.0 (CPU) lies on this kind of machine's disk; any torch the user already
 # has in the venv is kept.
 TORCH  ?= torch==2.13.0
 OUT    ?= runs/quick
+# The lowest gymnasium lcil supports (pyproject.toml: gymnasium>=0.29.1); .venv has the newest.
+GYM_LOW ?= gymnasium==0.29.1
+VENV_LOW ?= .venv-gym-low
+PY_LOW := $(VENV_LOW)/bin/python
 
-.PHONY: setup reproduce test bench clean
+.PHONY: setup reproduce test test-gym-low bench clean
 
 setup: $(VENV)/.installed
 
@@ -23,10 +28,22 @@ reproduce: setup
 
 test: setup
 	$(PY) -m pytest -q -n 2
+	$(MAKE) test-gym-low
+
+# tests/envs (the env, its wrappers, SB3) on the lowest supported gymnasium.
+test-gym-low: $(VENV_LOW)/.installed
+	$(PY_LOW) -m pytest -q -n 2 -p no:cacheprovider tests/envs
+
+$(VENV_LOW)/.installed: pyproject.toml
+	test -x $(PY_LOW) || python3 -m venv $(VENV_LOW)
+	$(PY_LOW) -c "import torch" 2>/dev/null || $(PY_LOW) -m pip install -q "$(TORCH)"
+	$(PY_LOW) -m pip install -q -e ".[dev]" "$(GYM_LOW)"
+	$(PY_LOW) -c "import gymnasium; assert gymnasium.__version__ == '$(GYM_LOW)'.split('==')[1], gymnasium.__version__"
+	touch $@
 
 bench: setup
 	$(PY) -m pip install -q -e ".[bench]"
 	for f in benchmarks/bench_*.py; do $(PY) $$f || exit 1; done
 
 clean:
-	rm -rf $(VENV) runs
+	rm -rf $(VENV) $(VENV_LOW) runs
