@@ -77,6 +77,7 @@ def test_cli_export_and_its_usage_errors():
     assert r.exit_code == 0, r.output
     assert "1 episodes" in r.output and minari.load_dataset("lcil/cli-v0").total_episodes == 1
     for args, hint in [(["--format", "parquet"], "--format"), (["--behavior", "nope"], "--behavior"),
-                       (["--features", "lidar"], "--features"), (["--out", "lcil/cli-v0"], "--out")]:
+                       (["--features", "lidar"], "--features"), (["--out", "lcil/cli-v0"], "--out"),
+                       (["--out", "bad id"], "--out"), (["--out", ""], "--out")]:
         r = runner.invoke(app, ["export", "--n", "1", *args])
         assert r.exit_code == 2 and hint in r.output, (args, r.output)

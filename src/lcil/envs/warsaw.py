@@ -6,7 +6,7 @@ Warsaw, following a natural-language instruction.
 ## Description
 
 One car, Monicar's kinematic bicycle (`lcil.sim.dynamics.step`, one step per frame, no dt),
-on the shipped map of central Warsaw (`lcil.sim.mapfile.load_map`). Each episode picks a
+on a map of central Warsaw (the shipped one by default, `lcil.sim.mapfile.load_map`). Each episode picks a
 behaviour (e.g. `multi/left_at_krucza`), places the car at a start of the thesis's start
 distribution and gives it an instruction. The thesis learns to drive by imitation
 (`lcil.world.expert`), so the reward is informational.

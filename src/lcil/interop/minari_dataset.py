@@ -61,6 +61,10 @@ def export_minari(dataset_id: str = DEFAULT_DATASET_ID, behaviors: Optional[Sequ
     `overwrite`.
     """
     minari = _minari()
+    try:
+        minari.dataset.minari_dataset.parse_dataset_id(dataset_id)
+    except (ValueError, TypeError) as e:
+        raise ExportError(f"not a Minari dataset id: {dataset_id!r} ({e})") from None
     ids = list(BEHAVIORS) if behaviors is None else [get_behavior(b).id for b in behaviors]
     if not ids:
         raise ExportError("no behaviours to export")
