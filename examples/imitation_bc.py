@@ -8,8 +8,8 @@ own venv beside lcil (README, "Other tools: imitation"):
     .venv-imitation/bin/pip install -e . "gymnasium==0.29.1" imitation
     .venv-imitation/bin/python examples/imitation_bc.py
 
-Each demonstration is replayed through `lcil/Warsaw-v0` from its first state to get
-imitation's T + 1 observations; the observation is the state and the behaviour one-hot
+Each demonstration is replayed through `lcil/Warsaw-v0` from its first state
+(`lcil.interop.replay`) to get imitation's T + 1 observations; the observation is the state and the behaviour one-hot
 (`lcil.envs.wrappers.BehaviorOneHotObservation`, flattened): a CIL-like command, since
 imitation's policies read no text.
 """
@@ -20,11 +20,13 @@ import time
 
 import gymnasium as gym
 import numpy as np
+import torch
 from imitation.algorithms import bc
 from imitation.data.types import Trajectory
 
 import lcil  # noqa: F401  (registers lcil/Warsaw-v0)
 from lcil.envs.wrappers import BehaviorOneHotObservation
+from lcil.interop.replay import replay
 from lcil.world.behaviors import BEHAVIORS
 from lcil.world.expert import demonstrate
 
@@ -40,13 +42,8 @@ def to_trajectories(env: gym.Env, n: int, seed: int) -> list[Trajectory]:
     out = []
     for bid in BEHAVIORS:
         for demo in demonstrate(bid, n, seed):
-            obs, _ = env.reset(seed=seed, options={"behavior": bid, "start": demo.states[0]})
-            observations = [obs]
-            for a in demo.actions:
-                obs, _, terminated, truncated, _ = env.step(a)
-                observations.append(obs)
-            assert terminated, bid
-            out.append(Trajectory(obs=np.array(observations), acts=demo.actions, infos=None, terminal=True))
+            ep = replay(env, bid, demo, seed)  # the env's T + 1 observations of the demonstration
+            out.append(Trajectory(obs=np.array(ep.observations), acts=ep.actions, infos=None, terminal=True))
     return out
 
 
@@ -64,6 +61,7 @@ def success_rate(policy, env: gym.Env, episodes: int) -> float:
 
 
 if __name__ == "__main__":
+    torch.manual_seed(SEED)  # the policy's initial weights
     env = make_env()
     t0 = time.perf_counter()
     trajectories = to_trajectories(env, N, SEED)

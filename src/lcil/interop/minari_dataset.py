@@ -4,14 +4,11 @@
 each chosen behaviour (default: all nine) from `lcil.world.expert.demonstrate(b, n, seed)`
 — the same starts and actions as `lcil world --n n --seed seed` — and replays each
 through `lcil/Warsaw-v0` under Minari's `DataCollector(record_infos=True)`, from the
-demonstration's first state (`reset(options={"start": ...})`). So each episode holds
+demonstration's first state (`lcil.interop.replay`). So each episode holds
 T + 1 observations (`state` and the `instruction`, a sentence of the behaviour's
 grammar drawn by the episode's seed), the T expert actions, the env's rewards,
 terminations (the last step: success) and `info` at every step; the dataset's
 `recover_environment()` is `lcil/Warsaw-v0` with the same features.
-
-The states the env reports are checked against the demonstration's, step for step: the
-env and the batched rollout that made the demonstrations simulate the same car.
 
 Minari writes under `MINARI_DATASETS_PATH` (default `~/.minari/datasets`). Minari is an
 optional extra (`pip install "minari[hdf5]"`), loaded lazily.
@@ -25,7 +22,7 @@ from typing import Callable, Optional, Sequence
 import gymnasium as gym
 import numpy as np
 
-from lcil.envs.warsaw import WarsawEnv
+from lcil.interop.replay import replay
 from lcil.world.behaviors import BEHAVIORS, get_behavior
 from lcil.world.expert import demonstrate
 
@@ -78,11 +75,11 @@ def export_minari(dataset_id: str = DEFAULT_DATASET_ID, behaviors: Optional[Sequ
                               "or overwrite it (--overwrite)")
         minari.delete_dataset(dataset_id)
     env = gym.make(ENV_ID, features=features)
-    base: WarsawEnv = env.unwrapped
     buffers = []
     for bid in ids:
         for traj in demonstrate(bid, int(n), int(seed)):
-            buffers.append(_replay(minari, env, base, bid, traj, episode_seed(seed, len(buffers)), len(buffers)))
+            k = len(buffers)
+            buffers.append(_episode_buffer(minari, env, bid, traj, episode_seed(seed, k), k))
         if log is not None:
             log(f"{bid:32s} {n:4d} episodes")
     with warnings.catch_warnings():  # Minari's advice to give a code link and an e-mail: lcil has neither
@@ -101,35 +98,20 @@ def export_minari(dataset_id: str = DEFAULT_DATASET_ID, behaviors: Optional[Sequ
     return dataset
 
 
-def _replay(minari, env: gym.Env, base: WarsawEnv, bid: str, traj, episode_seed: int, episode_id: int):
-    """One demonstration through the env, as Minari's EpisodeBuffer (T + 1 observations)."""
-    options = {"behavior": bid, "start": traj.states[0]}
-    obs, info = env.reset(seed=episode_seed, options=options)
-    states, texts, infos = [obs["state"]], [obs["instruction"]], [info]
-    rewards, terminations, truncations = [], [], []
-    terminated = truncated = False
-    for t, action in enumerate(traj.actions):
-        if not np.array_equal(base.car_state, traj.states[t]):  # a simulator bug, never the user's
-            raise RuntimeError(f"{bid}: the env left the demonstration at step {t}")
-        obs, reward, terminated, truncated, info = env.step(action)
-        states.append(obs["state"])
-        texts.append(obs["instruction"])
-        infos.append(info)
-        rewards.append(reward)
-        terminations.append(terminated)
-        truncations.append(truncated)
-    if not (terminated and info["success"]):
-        raise RuntimeError(f"{bid}: the replayed demonstration did not end in success ({info['outcome']})")
+def _episode_buffer(minari, env: gym.Env, bid: str, traj, seed: int, episode_id: int):
+    """One demonstration replayed through the env, as Minari's EpisodeBuffer."""
+    ep = replay(env, bid, traj, seed)
     return minari.data_collector.EpisodeBuffer(
         id=episode_id,
-        seed=episode_seed,
-        options={"behavior": bid, "start": np.asarray(traj.states[0], np.float32)},
-        observations={"state": np.stack(states).astype(np.float32), "instruction": texts},
-        actions=np.asarray(traj.actions, np.float32),
-        rewards=np.asarray(rewards, np.float64),
-        terminations=np.asarray(terminations, bool),
-        truncations=np.asarray(truncations, bool),
-        infos={k: [i[k] for i in infos] for k in infos[0]},
+        seed=ep.seed,
+        options=ep.options,
+        observations={"state": np.stack([o["state"] for o in ep.observations]).astype(np.float32),
+                      "instruction": [o["instruction"] for o in ep.observations]},
+        actions=ep.actions,
+        rewards=ep.rewards,
+        terminations=ep.terminations,
+        truncations=ep.truncations,
+        infos={k: [i[k] for i in ep.infos] for k in ep.infos[0]},
     )
 
 
