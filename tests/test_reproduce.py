@@ -22,8 +22,10 @@ def _fake_train(calls):
         calls.append(run_dir.name)
         run_dir.mkdir(parents=True, exist_ok=True)
         (run_dir / "config.json").write_text(json.dumps(config.to_dict()))
-        (run_dir / "metrics.jsonl").write_text("")
-        (run_dir / "done").write_text("{}")
+        # What a finished run holds: a row per epoch × seed, and `done` (no manifest: a legacy folder).
+        rows = [{"epoch": e, "seed": s} for e in range(1, config.epochs + 1) for s in config.seed_list]
+        (run_dir / "metrics.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+        (run_dir / "done").write_text(json.dumps({"epochs": config.epochs}))
         return run_dir
 
     return train
@@ -69,9 +71,7 @@ def test_different_settings_never_share_a_folder(tmp_path):
 # --- the smoke preset, end to end (≈ 40 s on 2 cores) ---------------------------------
 
 import matplotlib.image as mpimg  # noqa: E402
-import pytest  # noqa: E402
 
-from lcil.experiments import reproduce  # noqa: E402
 from lcil.registry import COLUMNS  # noqa: E402
 
 FIGURES = [
@@ -82,10 +82,7 @@ FIGURES = [
 ]
 
 
-@pytest.fixture(scope="session")
-def smoke_report(tmp_path_factory):
-    out = tmp_path_factory.mktemp("reproduce_smoke")
-    return reproduce("smoke", out, log=None)
+# `smoke_report`, the smoke preset's report.md: tests/conftest.py (the kill tests compare with it)
 
 
 def test_smoke_report_has_table_figures_and_findings(smoke_report):
@@ -100,7 +97,7 @@ def test_smoke_report_has_table_figures_and_findings(smoke_report):
     for finding in ("BC worst on Multi-confusion", "Conditional methods close", "CIL fails",
                     "Freezing the encoder", "nearer the u-shape", "BLEU trends"):
         assert finding in text
-    assert "## This preset against the thesis" in text and "lr: 0.001 (thesis: 3e-05)" in text
+    assert "## Differences from the thesis" in text and "lr: 0.001 (thesis: 3e-05;" in text
     assert "Wall time of this invocation" in text
 
 

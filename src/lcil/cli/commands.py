@@ -6,14 +6,35 @@ itself lives in the modules (this file holds no logic of its own).
 
 from __future__ import annotations
 
+import contextlib
+from collections.abc import Iterator
+from pathlib import Path
+
 import typer
 
 import lcil
 from lcil.cli.options import config_options, option_name
 from lcil.dagger import DaggerConfig, DaggerConfigError
 from lcil.dagger import dagger as run_dagger
-from lcil.device import DeviceError, check_threads, torch_threads
-from lcil.train import ConfigError, RunConfigMismatchError, RunDir, TrainConfig, make_config, train
+from lcil.device import DeviceError, check_threads, resolve_device, torch_threads
+from lcil.files import DiskFullError, FolderLockedError
+from lcil.lang.grammar import GrammarError
+from lcil.presets import UnknownPresetError, get_preset
+from lcil.train import (
+    CheckpointError,
+    ConfigError,
+    NotARunDirError,
+    RunConfigMismatchError,
+    RunDir,
+    TrainConfig,
+    TrainingDivergedError,
+    make_config,
+    train,
+)
+
+#: Errors of a run that the user can act on: one line naming the problem, exit 1, no traceback.
+RUN_ERRORS = (RunConfigMismatchError, CheckpointError, NotARunDirError, FolderLockedError, TrainingDivergedError,
+              DiskFullError, DaggerConfigError)
 
 app = typer.Typer(
     add_completion=False,
@@ -38,12 +59,12 @@ def main(
 
 @app.command()
 def reproduce(
-    preset: str = typer.Option("quick", help="quick (default, ~10 min on 2 CPU cores), thesis, or smoke."),
+    preset: str = typer.Option("quick", help="quick (default, ~10 min on 2 CPU cores), thesis (as written), tuned (thesis sizes, our choices), or smoke."),
     out: str = typer.Option(None, help="Output folder (default runs/<preset>); re-running resumes."),
     device: str = typer.Option("auto", help="cpu, cuda or auto."),
-    seeds: int = typer.Option(None, help="Override the preset's seeds per algorithm (BC gets half)."),
-    jobs: int = typer.Option(None, help="Training runs at once (default: one per CPU core; 1 on a GPU)."),
-    dagger: int = typer.Option(None, help="DAgger rounds on every run, reported beside the plain runs (default: the preset's, 0)."),
+    seeds: int = typer.Option(None, min=1, help="Override the preset's seeds per algorithm (BC gets half)."),
+    jobs: int = typer.Option(None, min=1, help="Training runs at once (default: one per CPU core; 1 on a GPU)."),
+    dagger: int = typer.Option(None, min=0, help="DAgger rounds on every run, reported beside the plain runs (default: the preset's, 0)."),
     executor: str = typer.Option("pool", help="Where the runs train: pool (this machine's processes) or ray (a Ray "
                                  "cluster; the `ray` extra)."),
     address: str = typer.Option(None, help="--executor ray: the cluster's address (default: start a local one)."),
@@ -55,7 +76,19 @@ def reproduce(
         raise typer.BadParameter("--address needs --executor ray", param_hint="--address")
     # lazily: only this command needs the report's pipeline (matplotlib, scikit-learn, gensim)
     from lcil.experiments import reproduce as _reproduce
+    from lcil.experiments.runner import check_out_dir
 
+    try:
+        get_preset(preset)
+    except UnknownPresetError as e:
+        raise typer.BadParameter(str(e), param_hint="--preset") from None
+    _check_device(device)
+    _check_out(out)
+    if out is not None:
+        try:
+            check_out_dir(out)
+        except NotARunDirError as e:
+            raise typer.BadParameter(str(e), param_hint="--out") from None
     runner = None
     if executor == "ray":
         from lcil.experiments.ray_grid import RayExecutor, RayMissingError  # lazily: only this option needs it
@@ -64,8 +97,35 @@ def reproduce(
             runner = RayExecutor(address)
         except RayMissingError as e:
             raise typer.BadParameter(str(e), param_hint="--executor") from None
-    path = _reproduce(preset=preset, out=out, device=device, seeds=seeds, jobs=jobs, dagger=dagger, executor=runner)
+    with run_errors():
+        path = _reproduce(preset=preset, out=out, device=device, seeds=seeds, jobs=jobs, dagger=dagger, executor=runner)
     typer.echo(f"report: {path}")
+
+
+def _check_device(device: str) -> None:
+    try:
+        resolve_device(device)
+    except DeviceError as e:
+        raise typer.BadParameter(str(e), param_hint="--device") from None
+
+
+def _check_out(out: str | None) -> None:
+    if out is not None and not out.strip():
+        raise typer.BadParameter("an empty folder name; give the folder to write (e.g. runs/demo)",
+                                 param_hint="--out")
+
+
+@contextlib.contextmanager
+def run_errors() -> Iterator[None]:
+    """`RUN_ERRORS` as `error: <message>` on stderr and exit 1 (an interrupt as exit 130)."""
+    try:
+        yield
+    except RUN_ERRORS as e:
+        typer.echo(f"error: {e}", err=True)
+        raise typer.Exit(1) from None
+    except KeyboardInterrupt:
+        typer.echo("interrupted: run the same command again to resume", err=True)
+        raise typer.Exit(130) from None
 
 
 @app.command("train")
@@ -73,8 +133,8 @@ def reproduce(
 def train_command(
     settings: dict,
     out: str = typer.Option(..., help="Run folder (config, metrics, checkpoint); re-running it resumes."),
-    preset: str = typer.Option("quick", help="quick (default: minutes on a CPU), thesis (Table 6.1: hours) or smoke "
-                               "(seconds); every option left out takes the preset's value."),
+    preset: str = typer.Option("quick", help="quick (default: minutes on a CPU), thesis (as written: hours), tuned "
+                               "(thesis sizes, our choices) or smoke (seconds); every option left out takes the preset's value."),
     threads: int = typer.Option(None, help="torch CPU threads (default: $OMP_NUM_THREADS, else 1, as `lcil reproduce`: "
                                 "these small models lose time to a second thread's synchronisation)."),
     dagger: int = typer.Option(0, help="DAgger rounds after the ordinary training (0: none)."),
@@ -95,16 +155,18 @@ def train_command(
         DaggerConfig(rounds=dagger)
     except DaggerConfigError as e:
         raise typer.BadParameter(str(e), param_hint="--dagger") from None
+    _check_out(out)
+    try:
+        RunDir(out).check_usable()
+    except NotARunDirError as e:
+        raise typer.BadParameter(str(e), param_hint="--out") from None
     # The whole command's process, DAgger's rollouts included.
-    with torch_threads(threads):
+    with torch_threads(threads), run_errors():
         try:
             mirror = {"on_epoch_end": [tracker.sync]} if tracker is not None else {}
             path = run_dagger(config, out, rounds=dagger) if dagger else train(config, out, log=typer.echo, **mirror)
         except ConfigError as e:  # e.g. --device cuda without a GPU
             raise _bad_value(e) from None
-        except RunConfigMismatchError as e:
-            typer.echo(f"error: {e}", err=True)
-            raise typer.Exit(1) from None
     if tracker is not None:
         tracker.sync()  # a run that was already done, or DAgger's, mirrored whole
         tracker.close()
@@ -143,20 +205,24 @@ def _bad_value(e: ConfigError) -> typer.BadParameter:
 @app.command("lang-stats")
 def lang_stats(
     json: bool = typer.Option(False, "--json", help="Print the statistics as JSON."),
-    seed: int = typer.Option(0, help="Sentence-split seed of the BLEU statistic."),
+    seed: int = typer.Option(0, min=0, help="Sentence-split seed of the BLEU statistic."),
     grammar: str = typer.Option(None, help="Grammar file (default: the shipped warsaw.bnf)."),
 ) -> None:
     """Print the instruction language's statistics beside the thesis's (§7.2.2, §9.2)."""
     from lcil.lang.stats import lang_stats_report  # lazily: only this command needs the statistics
 
-    typer.echo(lang_stats_report(as_json=json, seed=seed, grammar=grammar))
+    try:
+        text = lang_stats_report(as_json=json, seed=seed, grammar=grammar)
+    except GrammarError as e:
+        raise typer.BadParameter(str(e), param_hint="--grammar") from None
+    typer.echo(text)
 
 
 @app.command()
 def world(
     out: str = typer.Option(..., help="Output folder: <collection>/<name>.npz per behaviour, and map.png."),
     n: int = typer.Option(100, min=1, help="Demonstrations per behaviour (the thesis: 100)."),
-    seed: int = typer.Option(0, help="Seed of the starts; the same seed gives the same files."),
+    seed: int = typer.Option(0, min=0, help="Seed of the starts; the same seed gives the same files."),
 ) -> None:
     """Generate the thesis's demonstration set (9 behaviours × n) and draw the map with the expert's routes."""
     from lcil.world.demonstrations import write_world  # lazily: only this command draws the map (matplotlib)
@@ -193,3 +259,100 @@ def export_command(
         raise typer.BadParameter(str(e), param_hint="--out") from None
     typer.echo(f"minari dataset {out}: {dataset.total_episodes} episodes, {dataset.total_steps} steps "
                f"(minari.load_dataset({out!r}))")
+
+
+# --- driving from a sentence -----------------------------------------------------------------
+
+
+def _load_policy(run: str, seed: int, unknown: str):
+    """The run's policy of one seed, or a usage error naming what is wrong."""
+    # lazily: only the driving commands load a trained policy (torch, the map)
+    from lcil.lang.unknown import UnknownPolicyError, check_policy
+    from lcil.policy import Policy, SeedNotInRunError
+    from lcil.train.rundir import CheckpointError
+
+    try:
+        check_policy(unknown)
+    except UnknownPolicyError as e:
+        raise typer.BadParameter(str(e), param_hint="--unknown") from None
+    if not RunDir(run).checkpoint.exists():
+        raise typer.BadParameter(f"{run} is not a trained run folder (no {RunDir.CHECKPOINT})", param_hint="--run")
+    try:
+        return Policy.load(run, seed=seed, unknown=unknown)
+    except SeedNotInRunError as e:
+        raise typer.BadParameter(str(e), param_hint="--seed") from None
+    except CheckpointError as e:
+        raise typer.BadParameter(str(e), param_hint="--run") from None
+
+
+@app.command()
+def drive(
+    sentence: str = typer.Argument(..., help="The instruction, in your own words."),
+    run: str = typer.Option(..., help="A trained run folder (lcil train --out)."),
+    seed: int = typer.Option(0, help="Which of the run's seeds drives; also draws the start."),
+    start: str = typer.Option(None, help="Start on this lane (its entry, e.g. alley_east:W) or at 'x,y,θ' "
+                              "(px, px, radians); default: drawn from the behaviour's start distribution."),
+    out: str = typer.Option("drive.gif", help="The animation (GIF); a PNG still of the path is written beside it."),
+    unknown: str = typer.Option("refuse", help="Unknown words: refuse (name the word), drop, spelling (nearest "
+                                "spelling), vector (nearest word by the pretrained encoder), encoder (nearest "
+                                "known sentence by it). See README, \"Unknown words\"."),
+    behavior: str = typer.Option(None, help="Judge against this behaviour id instead of the one the sentence is read as."),
+) -> None:
+    """Drive a trained policy from a sentence; write a GIF and a still, print the verifier's verdict."""
+    # lazily: driving loads the simulator, the policy and Pillow
+    from lcil.drive.animate import write_gif, write_still
+    from lcil.drive.episode import drive as drive_sentence
+    from lcil.drive.intent import StartError
+    from lcil.lang.encoder import EncoderUnavailableError
+    from lcil.lang.unknown import NoKnownWordError
+    from lcil.lang.word2vec import OutOfVocabularyError
+    from lcil.world.behaviors import UnknownBehaviorError
+
+    policy = _load_policy(run, seed, unknown)
+    try:
+        result = drive_sentence(policy, sentence, seed=seed, start=start, behavior=behavior)
+    except OutOfVocabularyError as e:
+        hint = f"; did you mean {e.suggestion!r}?" if e.suggestion else ""
+        raise typer.BadParameter(f"word {e.word!r} is not in this run's vocabulary{hint} Pass --unknown drop, spelling, "
+                                 "vector or encoder to drive it anyway.", param_hint="SENTENCE") from None
+    except NoKnownWordError as e:
+        raise typer.BadParameter(str(e), param_hint="SENTENCE") from None
+    except StartError as e:
+        raise typer.BadParameter(str(e), param_hint="--start") from None
+    except UnknownBehaviorError as e:
+        raise typer.BadParameter(str(e), param_hint="--behavior") from None
+    except EncoderUnavailableError as e:
+        raise typer.BadParameter(str(e), param_hint="--unknown") from None
+    except ValueError as e:  # e.g. an instruction with no words
+        raise typer.BadParameter(str(e), param_hint="SENTENCE") from None
+    gif = write_gif(result, out)
+    still = write_still(result, Path(out).with_suffix(".png"))
+    typer.echo(result.describe())
+    typer.echo(f"animation: {gif} ({result.steps} frames)")
+    typer.echo(f"still: {still}")
+
+
+@app.command()
+def serve(
+    run: str = typer.Option(..., help="A trained run folder (lcil train --out)."),
+    seed: int = typer.Option(0, help="Which of the run's seeds drives; also draws the starts."),
+    unknown: str = typer.Option("refuse", help="Unknown words: refuse, drop, spelling, vector or encoder (as lcil drive)."),
+    host: str = typer.Option("127.0.0.1", help="Address to listen on (default: this machine only)."),
+    port: int = typer.Option(8765, min=0, max=65535, help="Port (0: any free one)."),
+) -> None:
+    """A local web page: type an instruction, press Enter, watch the car drive it on the map."""
+    # lazily: the server loads the policy, the map picture and Pillow
+    from lcil.drive.server import DriveApp, make_server
+
+    policy = _load_policy(run, seed, unknown)
+    try:
+        server = make_server(DriveApp(policy, run, seed), host, port)
+    except OSError as e:
+        raise typer.BadParameter(f"cannot listen on {host}:{port} ({e.strerror or e})", param_hint="--port") from None
+    typer.echo(f"serving {run} on http://{server.server_address[0]}:{server.server_address[1]}/ (Ctrl-C stops)")
+    try:
+        server.serve_forever()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        server.server_close()

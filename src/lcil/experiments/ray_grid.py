@@ -27,16 +27,18 @@ from pathlib import Path
 from typing import Any
 
 from lcil.device import torch_threads
-from lcil.files import atomic_write_bytes
+from lcil.files import LOCK_NAME, atomic_write_bytes, is_temp_name
 from lcil.train import TrainConfig, train
 from lcil.train.rundir import RunDir
 
 
 def _read_folder(path: Path) -> dict[str, bytes]:
-    """Every regular file directly in `path` (a run folder is flat), by name."""
+    """Every file of a run directly in `path` (a run folder is flat), by name: not its
+    lock, which belongs to one machine, nor the temp files of a write under way."""
     if not path.is_dir():
         return {}
-    return {p.name: p.read_bytes() for p in sorted(path.iterdir()) if p.is_file() and not p.name.startswith(".")}
+    return {p.name: p.read_bytes() for p in sorted(path.iterdir())
+            if p.is_file() and p.name != LOCK_NAME and not is_temp_name(p.name)}
 
 
 def _digest(data: bytes) -> str:
@@ -54,17 +56,25 @@ def _write_folder(path: Path, files: dict[str, bytes]) -> None:
 
 
 class _FolderKeeper:
-    """The driver-side owner of the run folders (a Ray actor on the driver's node)."""
+    """The driver-side owner of the run folders (a Ray actor on the driver's node): it holds
+    each run folder's writer lock from a task's first fetch until the run is done."""
 
     def __init__(self) -> None:
         self.last_node: dict[str, str] = {}
+        self.locks: dict[str, object] = {}
 
     def fetch(self, run_dir: str) -> dict[str, bytes]:
+        if run_dir not in self.locks:  # a retried task fetches again: the lock is held already
+            lock = RunDir(run_dir).lock()
+            lock.__enter__()
+            self.locks[run_dir] = lock
         return _read_folder(Path(run_dir))
 
     def store(self, run_dir: str, files: dict[str, bytes], node_id: str) -> int:
         _write_folder(Path(run_dir), files)
         self.last_node[run_dir] = node_id
+        if RunDir.DONE in files and run_dir in self.locks:
+            self.locks.pop(run_dir).__exit__(None, None, None)
         return len(files)
 
     def node_of(self, run_dir: str) -> str | None:

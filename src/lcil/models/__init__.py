@@ -8,17 +8,18 @@ algorithm id; `build_model(spec)` builds from a saved `ModelSpec`.
 
 from __future__ import annotations
 
-from lcil.models.base import HEADINGS, SENTENCE_LOSSES, ModelSpec, SeedPolicyNet, SentenceTable, unique_per_seed
+from lcil.models.base import HEADINGS, SENTENCE_LOSSES, STATE_INPUTS, ModelSpec, SeedPolicyNet, SentenceTable, unique_per_seed
 from lcil.models.bc import BC
 from lcil.models.cil import CIL
 from lcil.models.elcil import ELCIL
 from lcil.models.gru import SeedGRU
 from lcil.models.layers import INIT_SCHEMES
 from lcil.models.lcil import LCIL
+from lcil.models.stcil import STCIL
 from lcil.registry import UnknownAlgorithmError, get_algorithm
 
 #: Model family of every model name.
-MODELS: dict[str, type[SeedPolicyNet]] = {"bc": BC, "cil": CIL, "elcil": ELCIL, "lcil": LCIL}
+MODELS: dict[str, type[SeedPolicyNet]] = {"bc": BC, "cil": CIL, "elcil": ELCIL, "lcil": LCIL, "stcil": STCIL}
 
 
 def family(algo: str) -> str:
@@ -32,10 +33,13 @@ def model_class(algo: str) -> type[SeedPolicyNet]:
 
 
 def build_model(spec: ModelSpec) -> SeedPolicyNet:
-    return model_class(spec.algo)(spec)
+    # A spec names its model family (an algorithm id in checkpoints of old).
+    cls = MODELS[spec.algo] if spec.algo in MODELS else model_class(spec.algo)
+    return cls(spec)
 
 
 __all__ = [
-    "BC", "CIL", "ELCIL", "HEADINGS", "INIT_SCHEMES", "LCIL", "MODELS", "SENTENCE_LOSSES", "ModelSpec", "SeedGRU",
+    "BC", "CIL", "ELCIL", "HEADINGS", "INIT_SCHEMES", "LCIL", "MODELS", "STCIL", "SENTENCE_LOSSES", "STATE_INPUTS",
+    "ModelSpec", "SeedGRU",
     "SeedPolicyNet", "SentenceTable", "UnknownAlgorithmError", "build_model", "family", "model_class", "unique_per_seed",
 ]

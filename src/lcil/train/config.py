@@ -1,7 +1,9 @@
 """`TrainConfig`: every setting of one training run, validated; `make_config`: one from a preset.
 
 A preset (`lcil.presets.PRESETS`, the one table) gives the overrides of `TrainConfig`'s
-defaults (Table 6.1) in `preset.train` and the epochs per experiment in `preset.epochs`.
+defaults in `preset.train`. The defaults are Table 6.1's sizes and rates with this package's
+choices where it departs from the thesis (the `tuned` preset); the `thesis` preset sets every
+setting of the thesis's record (`lcil.thesis`). `preset.epochs` gives the epochs per experiment.
 Every field has its docstring (the string literal under it): `lcil train` makes one
 option of each scalar field from it, so a new setting is one field with one docstring.
 """
@@ -10,12 +12,13 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass
 from typing import Any
 
 from lcil.device import DEVICES
-from lcil.models import HEADINGS, INIT_SCHEMES, SENTENCE_LOSSES
+from lcil.models import HEADINGS, INIT_SCHEMES, SENTENCE_LOSSES, STATE_INPUTS
 from lcil.presets import Preset, UnknownPresetError, get_preset
 from lcil.registry import UnknownAlgorithmError, UnknownExperimentError, get_algorithm
 from lcil.train.data import DataConfig, check_experiment
@@ -57,10 +60,14 @@ class TrainConfig:
     sentence_loss: str = "mse"
     """L-CIL: "mse" on word vectors (eq. 6.4, nearest-word decoding) or "ce" on tokens."""
     init: str = "default"
-    """"default" (PyTorch's) or "thesis" (N(0.1, 0.01) weights, zero biases, taken literally)."""
+    """"default" (PyTorch's), "thesis" (N(0.1, std 0.01) weights, zero biases) or "thesis-variance"
+    (N(0.1, std 0.1): Table 6.1's N(0.1, 0.01) with 0.01 the variance)."""
     heading: str = "sincos"
     """How θ enters the networks: "sincos" (sin θ, cos θ: continuous where a car heading north
     crosses θ = ±π) or "angle" (θ / π, the thesis's raw state, which jumps there)."""
+    state_input: str = "normalized"
+    """"normalized" (x, y by the map's bounds onto [−1, 1], θ / π, (v − 10) / 10) or "raw" (the
+    simulator's pixels, radians and pixels per step, §7.1)."""
     hidden: int = 128
     """Feed-forward width (Table 6.1)."""
     gru_hidden: int = 32
@@ -78,7 +85,8 @@ class TrainConfig:
     data_seed: int = 0
     """Seed of the demonstrations and the sentence splits (the same for every training seed)."""
     word_vector_corpus: str = "all"
-    """word2vec corpus: "all" sentences of the collection or "train" only."""
+    """word2vec corpus: "all" sentences of the collection, "seen" (all but those with a held-out
+    word) or "train" (the train split only)."""
     device: str = "auto"
     """"cpu", "cuda" or "auto" (cuda when available)."""
 
@@ -91,7 +99,8 @@ class TrainConfig:
             check_experiment(self.experiment)
         except UnknownExperimentError as e:
             raise ConfigError(f"experiment: {e}", "experiment") from None
-        for name, valid in (("sentence_loss", SENTENCE_LOSSES), ("init", INIT_SCHEMES), ("heading", HEADINGS), ("device", DEVICES)):
+        for name, valid in (("sentence_loss", SENTENCE_LOSSES), ("init", INIT_SCHEMES), ("heading", HEADINGS),
+                            ("state_input", STATE_INPUTS), ("device", DEVICES)):
             if getattr(self, name) not in valid:
                 raise ConfigError(f"{name}: unknown value {getattr(self, name)!r}; valid: {', '.join(valid)}", name)
         for name in ("seeds", "epochs", "batch_size", "hidden", "gru_hidden", "freeze_patience"):
@@ -99,8 +108,10 @@ class TrainConfig:
                 raise ConfigError(f"{name} must be >= 1, got {getattr(self, name)}", name)
         if self.batch_size < 2:
             raise ConfigError(f"batch_size must be >= 2 (batch norm), got {self.batch_size}", "batch_size")
-        if not self.lr > 0:
-            raise ConfigError(f"lr must be > 0, got {self.lr}", "lr")
+        if not (math.isfinite(self.lr) and self.lr > 0):
+            raise ConfigError(f"lr must be > 0 and finite, got {self.lr}", "lr")
+        if not (len(self.betas) == 2 and all(math.isfinite(b) and 0 <= b < 1 for b in self.betas)):
+            raise ConfigError(f"betas must be two numbers in [0, 1), got {self.betas}", "betas")
         if not 0 <= self.teacher_forcing <= 1:
             raise ConfigError(f"teacher_forcing must be in [0, 1], got {self.teacher_forcing}", "teacher_forcing")
         object.__setattr__(self, "betas", tuple(float(b) for b in self.betas))
@@ -115,6 +126,9 @@ class TrainConfig:
                 step_stride=self.step_stride,
                 seed=self.data_seed,
                 word_vector_corpus=self.word_vector_corpus,
+                # The "train" corpus is the train split of the sentence splits, which data_seed
+                # draws: word2vec must see the dataset's own train sentences, no test ones.
+                word_vector_seed=self.data_seed if self.word_vector_corpus == "train" else 0,
             )
         except ValueError as e:
             raise ConfigError(str(e), _field_named(str(e))) from None

@@ -63,7 +63,7 @@ EXPERIMENTS: dict[str, tuple[str, str | None]] = {
 }
 #: Language collection (word vectors, vocabulary) of each training collection.
 LANGUAGE_COLLECTION = {"multi": "multi", "composite": "composite"}
-WORD_VECTOR_CORPORA = ("all", "train")
+WORD_VECTOR_CORPORA = ("all", "train", "seen")
 MAX_SPEED = 20.0  # px / step, the simulator's speed limit
 DATASET_FORMAT = 1
 #: Vocabulary rows a decoder output is never read as (zero or mean vectors, not words).
@@ -98,7 +98,8 @@ class DataConfig:
     seed: int = 0
     """Seed of the demonstrations' starts and of the sentence splits."""
     word_vector_corpus: str = "all"
-    """word2vec corpus: "all" generated sentences of the collection, or "train" only."""
+    """word2vec corpus: "all" generated sentences of the collection, "seen" (all but those with a
+    held-out word) or "train" (the train split only)."""
     word_vector_seed: int = 0
     """word2vec seed."""
 
