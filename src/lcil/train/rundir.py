@@ -128,6 +128,7 @@ class RunDir:
     CHECKPOINT = "checkpoint.pt"
     DONE = "done"
     DAGGER_SUMMARY = "dagger.json"
+    TENSORBOARD = "tensorboard"  # a folder derived from metrics.jsonl (lcil.interop.tracking): not in the manifest
     MANIFEST = "manifest.json"
     LOCK = LOCK_NAME
     DAGGER_ROUND_PREFIX = "dagger_"
@@ -195,7 +196,7 @@ class RunDir:
     @property
     def tensorboard(self) -> Path:
         """TensorBoard event files mirroring metrics.jsonl and config.json (`lcil train --log tensorboard`)."""
-        return self.path / "tensorboard"
+        return self.path / self.TENSORBOARD
 
     def dagger_round(self, k: int) -> RunDir:
         """The folder of DAgger round `k` (≥ 1) trained from this run."""
@@ -227,7 +228,7 @@ class RunDir:
             return
         if not self.path.is_dir():
             raise NotARunDirError(f"{self.path} is a file, not a run folder; give --out a new or empty folder")
-        known = set(self.TRACKED) | {self.MANIFEST, self.LOCK, self.DAGGER_SUMMARY}
+        known = set(self.TRACKED) | {self.MANIFEST, self.LOCK, self.DAGGER_SUMMARY, self.TENSORBOARD}
         foreign = sorted(p.name for p in self.path.iterdir()
                          if p.name not in known and not is_temp_name(p.name)
                          and not (p.is_dir() and re.fullmatch(rf"{self.DAGGER_ROUND_PREFIX}[0-9]+", p.name)))
@@ -247,6 +248,7 @@ class RunDir:
         for r in self.path.glob(f"{self.DAGGER_ROUND_PREFIX}*"):
             if r.is_dir():
                 shutil.rmtree(r)
+        shutil.rmtree(self.tensorboard, ignore_errors=True)
         self.remove_stale_temps()
 
     # --- the manifest ---------------------------------------------------------------------
