@@ -138,8 +138,11 @@ def train_command(
     threads: int = typer.Option(None, help="torch CPU threads (default: $OMP_NUM_THREADS, else 1, as `lcil reproduce`: "
                                 "these small models lose time to a second thread's synchronisation)."),
     dagger: int = typer.Option(0, help="DAgger rounds after the ordinary training (0: none)."),
+    log: str = typer.Option(None, "--log", help="Also mirror every epoch's metrics and the config to: tensorboard "
+                            "(<out>/tensorboard/; metrics.jsonl stays the record)."),
 ) -> None:
     """Train one algorithm on one experiment, all its seeds at once (see README, "Training")."""
+    tracker = _tracker(log, out)
     try:
         config = make_config(preset, **settings)
     except ConfigError as e:
@@ -160,11 +163,28 @@ def train_command(
     # The whole command's process, DAgger's rollouts included.
     with torch_threads(threads), run_errors():
         try:
-            path = run_dagger(config, out, rounds=dagger) if dagger else train(config, out, log=typer.echo)
+            mirror = {"on_epoch_end": [tracker.sync]} if tracker is not None else {}
+            path = run_dagger(config, out, rounds=dagger) if dagger else train(config, out, log=typer.echo, **mirror)
         except ConfigError as e:  # e.g. --device cuda without a GPU
             raise _bad_value(e) from None
+    if tracker is not None:
+        tracker.sync()  # a run that was already done, or DAgger's, mirrored whole
+        tracker.close()
+        typer.echo(f"tensorboard: tensorboard --logdir {tracker.log_dir}")
     typer.echo(f"run: {path}")
     typer.echo(final_test_error(RunDir(path)))
+
+
+def _tracker(name: str | None, out: str):
+    """`--log`'s tracker (None without one); a usage error for an unknown or missing one."""
+    if name is None:
+        return None
+    from lcil.interop.tracking import TrackingError, make_tracker  # lazily: only --log loads a tracker
+
+    try:
+        return make_tracker(name, out)
+    except TrackingError as e:
+        raise typer.BadParameter(str(e), param_hint="--log") from None
 
 
 def final_test_error(run: RunDir) -> str:
@@ -208,6 +228,37 @@ def world(
     from lcil.world.demonstrations import write_world  # lazily: only this command draws the map (matplotlib)
 
     write_world(out, n=n, seed=seed, log=typer.echo)
+
+
+@app.command("export")
+def export_command(
+    format: str = typer.Option("minari", "--format", help="Output format: minari (a Minari dataset)."),
+    out: str = typer.Option("lcil/warsaw-expert-v0", "--out",
+                            help="The Minari dataset id to write, e.g. lcil/warsaw-expert-v0 (under MINARI_DATASETS_PATH)."),
+    behavior: list[str] = typer.Option(None, "--behavior", help="A behaviour id to export (repeat it); default: all nine."),
+    n: int = typer.Option(10, min=1, help="Demonstrations per behaviour."),
+    seed: int = typer.Option(0, min=0, help="Seed of the starts (as lcil world) and of the instructions."),
+    features: str = typer.Option("pose", help="The env's observation features: pose or beams."),
+    overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing dataset of that id."),
+) -> None:
+    """Write the expert's demonstrations, with their instructions, as a dataset for other tools (Minari)."""
+    # lazily: only this command loads the export (and Minari, an optional extra)
+    from lcil.interop.minari_dataset import ExportError, export_minari
+    from lcil.world.behaviors import UnknownBehaviorError
+
+    if format != "minari":
+        raise typer.BadParameter(f"unknown format {format!r}; formats: minari", param_hint="--format")
+    if features not in ("pose", "beams"):
+        raise typer.BadParameter(f"unknown features {features!r}; features: pose, beams", param_hint="--features")
+    try:
+        dataset = export_minari(out, behaviors=behavior or None, n=n, seed=seed, features=features,
+                                overwrite=overwrite, log=typer.echo)
+    except UnknownBehaviorError as e:
+        raise typer.BadParameter(str(e), param_hint="--behavior") from None
+    except ExportError as e:
+        raise typer.BadParameter(str(e), param_hint="--out") from None
+    typer.echo(f"minari dataset {out}: {dataset.total_episodes} episodes, {dataset.total_steps} steps "
+               f"(minari.load_dataset({out!r}))")
 
 
 # --- driving from a sentence -----------------------------------------------------------------
