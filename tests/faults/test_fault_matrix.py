@@ -1,12 +1,16 @@
 """Fault injection (issue 13, item 7): every run-folder file × every fault × a finished and a
-half-finished run × loading it and resuming it. Every cell ends in a named error (an lcil error
-type whose message names the damaged file) or in a correct, complete result (the undamaged
-run's actions, metrics and weights), never in a silent wrong one.
+half-finished run × loading it, resuming it and reproducing it. Every cell ends in a named
+error (an lcil error type whose message names the damaged file) or in a correct, complete
+result (the undamaged run's actions, metrics and weights), never in a silent wrong one.
 
-Cells: 8 files × 4 faults × 2 states × 2 actions, less the half-finished run's `done` (it has
-none) = 120. The same for a legacy folder (no manifest, as written before it existed), with
+"reproduce" is what `lcil reproduce` does with a run of its grid (`runner.check_run`, then
+the trainer): a run whose files fail their check is emptied and trained again, so its cells
+must all end in the correct, complete result.
+
+Cells: 8 files × 4 faults × 2 states × 3 actions, less the half-finished run's `done` (it has
+none) = 180. The same for a legacy folder (no manifest, as written before it existed), with
 the faults that break a file's structure (a legacy file's content cannot be verified, so
-`flip` is left out): 7 files × 3 faults × 2 × 2, less `done` = 78. 198 cells in all.
+`flip` is left out): 7 files × 3 faults × 2 × 3, less `done` = 117. 297 cells in all.
 """
 
 import numpy as np
@@ -15,6 +19,7 @@ import torch
 
 from faults import FAULTS, inject, smoke_config
 from lcil import Policy
+from lcil.experiments.runner import check_run
 from lcil.train import CheckpointError, RunConfigMismatchError, RunDir, load_checkpoint, read_metrics, train
 from lcil.train.data import Dataset
 
@@ -25,7 +30,7 @@ pytestmark = pytest.mark.usefixtures("one_torch_thread")
 RUN_FILES = tuple(n for n in RunDir.TRACKED if n != RunDir.SENTENCE_EMBEDDINGS)
 FILES = (*RUN_FILES, RunDir.MANIFEST)
 STATES = ("finished", "half-finished")
-ACTIONS = ("load", "resume")
+ACTIONS = ("load", "resume", "reproduce")
 CELLS = [(name, fault, state, action) for name in FILES for fault in FAULTS for state in STATES for action in ACTIONS
          if not (state == "half-finished" and name == RunDir.DONE)]
 LEGACY_CELLS = [(name, fault, state, action) for name in RUN_FILES for fault in FAULTS if fault != "flip"
@@ -65,7 +70,7 @@ def expected(pristine):
 
 
 def test_the_matrix_has_every_cell():
-    assert len(CELLS) == 120 and len(LEGACY_CELLS) == 78
+    assert len(CELLS) == 180 and len(LEGACY_CELLS) == 117
     assert len(FILES) == 8 and set(FILES) >= {"checkpoint.pt", "dataset.pt", "word_vectors.npz", "metrics.jsonl"}
 
 
@@ -88,9 +93,14 @@ def _cell(run, expected, name, fault, state, action):
     try:
         if action == "load":
             got = _probe(run, expected["inputs"])
+        elif action == "resume":
+            train(smoke_config(), run, progress=False)
         else:
+            check_run(RunDir(run))
             train(smoke_config(), run, progress=False)
     except NAMED_ERRORS as e:
+        assert action != "reproduce" or RunDir(run).read_manifest() is None, \
+            f"reproduce must retrain a run whose files fail their check, not stop: {e}"
         assert name in str(e), f"the error does not name the damaged file {name}: {e}"
         assert (run / RunDir.DONE).exists() == was_done  # a refused resume finishes nothing
         return
