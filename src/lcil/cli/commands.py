@@ -17,8 +17,22 @@ from lcil.cli.options import config_options, option_name
 from lcil.dagger import DaggerConfig, DaggerConfigError
 from lcil.dagger import dagger as run_dagger
 from lcil.device import DeviceError, check_threads, resolve_device, torch_threads
+from lcil.drive.animate import write_gif, write_still
+from lcil.drive.episode import drive as drive_sentence
+from lcil.drive.intent import StartError
+from lcil.drive.server import DriveApp, make_server
+from lcil.experiments import reproduce as _reproduce
+from lcil.experiments.ray_grid import RayExecutor, RayMissingError
+from lcil.experiments.runner import check_out_dir
 from lcil.files import DiskFullError, FolderLockedError
+from lcil.interop.minari_dataset import ExportError, export_minari
+from lcil.interop.tracking import TrackingError, make_tracker
+from lcil.lang.encoder import EncoderUnavailableError
 from lcil.lang.grammar import GrammarError
+from lcil.lang.stats import lang_stats_report
+from lcil.lang.unknown import NoKnownWordError, UnknownPolicyError, check_policy
+from lcil.lang.word2vec import OutOfVocabularyError
+from lcil.policy import Policy, SeedNotInRunError
 from lcil.presets import UnknownPresetError, get_preset
 from lcil.train import (
     CheckpointError,
@@ -31,6 +45,8 @@ from lcil.train import (
     make_config,
     train,
 )
+from lcil.world.behaviors import UnknownBehaviorError
+from lcil.world.demonstrations import write_world
 
 #: Errors of a run that the user can act on: one line naming the problem, exit 1, no traceback.
 RUN_ERRORS = (RunConfigMismatchError, CheckpointError, NotARunDirError, FolderLockedError, TrainingDivergedError,
@@ -74,9 +90,6 @@ def reproduce(
         raise typer.BadParameter(f"unknown executor {executor!r}; valid: pool, ray", param_hint="--executor")
     if address is not None and executor != "ray":
         raise typer.BadParameter("--address needs --executor ray", param_hint="--address")
-    # lazily: only this command needs the report's pipeline (matplotlib, scikit-learn, gensim)
-    from lcil.experiments import reproduce as _reproduce
-    from lcil.experiments.runner import check_out_dir
 
     try:
         get_preset(preset)
@@ -91,7 +104,6 @@ def reproduce(
             raise typer.BadParameter(str(e), param_hint="--out") from None
     runner = None
     if executor == "ray":
-        from lcil.experiments.ray_grid import RayExecutor, RayMissingError  # lazily: only this option needs it
 
         try:
             runner = RayExecutor(address)
@@ -179,7 +191,6 @@ def _tracker(name: str | None, out: str):
     """`--log`'s tracker (None without one); a usage error for an unknown or missing one."""
     if name is None:
         return None
-    from lcil.interop.tracking import TrackingError, make_tracker  # lazily: only --log loads a tracker
 
     try:
         return make_tracker(name, out)
@@ -209,7 +220,6 @@ def lang_stats(
     grammar: str = typer.Option(None, help="Grammar file (default: the shipped warsaw.bnf)."),
 ) -> None:
     """Print the instruction language's statistics beside the thesis's (§7.2.2, §9.2)."""
-    from lcil.lang.stats import lang_stats_report  # lazily: only this command needs the statistics
 
     try:
         text = lang_stats_report(as_json=json, seed=seed, grammar=grammar)
@@ -225,7 +235,6 @@ def world(
     seed: int = typer.Option(0, min=0, help="Seed of the starts; the same seed gives the same files."),
 ) -> None:
     """Generate the thesis's demonstration set (9 behaviours × n) and draw the map with the expert's routes."""
-    from lcil.world.demonstrations import write_world  # lazily: only this command draws the map (matplotlib)
 
     write_world(out, n=n, seed=seed, log=typer.echo)
 
@@ -242,9 +251,6 @@ def export_command(
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing dataset of that id."),
 ) -> None:
     """Write the expert's demonstrations, with their instructions, as a dataset for other tools (Minari)."""
-    # lazily: only this command loads the export (and Minari, an optional extra)
-    from lcil.interop.minari_dataset import ExportError, export_minari
-    from lcil.world.behaviors import UnknownBehaviorError
 
     if format != "minari":
         raise typer.BadParameter(f"unknown format {format!r}; formats: minari", param_hint="--format")
@@ -266,10 +272,6 @@ def export_command(
 
 def _load_policy(run: str, seed: int, unknown: str):
     """The run's policy of one seed, or a usage error naming what is wrong."""
-    # lazily: only the driving commands load a trained policy (torch, the map)
-    from lcil.lang.unknown import UnknownPolicyError, check_policy
-    from lcil.policy import Policy, SeedNotInRunError
-    from lcil.train.rundir import CheckpointError
 
     try:
         check_policy(unknown)
@@ -299,14 +301,6 @@ def drive(
     behavior: str = typer.Option(None, help="Judge against this behaviour id instead of the one the sentence is read as."),
 ) -> None:
     """Drive a trained policy from a sentence; write a GIF and a still, print the verifier's verdict."""
-    # lazily: driving loads the simulator, the policy and Pillow
-    from lcil.drive.animate import write_gif, write_still
-    from lcil.drive.episode import drive as drive_sentence
-    from lcil.drive.intent import StartError
-    from lcil.lang.encoder import EncoderUnavailableError
-    from lcil.lang.unknown import NoKnownWordError
-    from lcil.lang.word2vec import OutOfVocabularyError
-    from lcil.world.behaviors import UnknownBehaviorError
 
     policy = _load_policy(run, seed, unknown)
     try:
@@ -341,8 +335,6 @@ def serve(
     port: int = typer.Option(8765, min=0, max=65535, help="Port (0: any free one)."),
 ) -> None:
     """A local web page: type an instruction, press Enter, watch the car drive it on the map."""
-    # lazily: the server loads the policy, the map picture and Pillow
-    from lcil.drive.server import DriveApp, make_server
 
     policy = _load_policy(run, seed, unknown)
     try:

@@ -26,6 +26,7 @@ from lcil.evaluate.closed_loop import episode_starts
 from lcil.lang import generates, tokenize
 from lcil.lang import sentences as split_sentences
 from lcil.lang.encoder import available as encoder_available
+from lcil.lang.encoder import default_encoder
 from lcil.world.behaviors import BEHAVIORS, Behavior, get_behavior
 
 INTENT_METHODS = ("grammar", "encoder+words", "words", "given")
@@ -76,8 +77,6 @@ def infer_behavior(policy, sentence: str, behaviors: list[str] | None = None, to
         b = max(cands, key=overlap.get)
         return Intent(b, "words", overlap[b])
     if encoder is None:
-        # lazily: the pretrained encoder is an optional extra
-        from lcil.lang.encoder import default_encoder
 
         encoder = default_encoder()
     q = encoder.encode([sentence])[0]

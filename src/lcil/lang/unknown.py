@@ -33,6 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from lcil.lang.encoder import default_encoder
 from lcil.lang.tokenizer import SPECIAL_TOKENS, tokenize
 from lcil.lang.word2vec import OutOfVocabularyError
 
@@ -99,8 +100,6 @@ def nearest_spelling(word: str, known: Sequence[str], cutoff: float = SPELLING_C
 
 
 def _encoder():
-    # lazily: the pretrained encoder is an optional extra; the other policies never load it
-    from lcil.lang.encoder import default_encoder
 
     return default_encoder()
 

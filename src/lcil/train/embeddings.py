@@ -14,13 +14,12 @@ from collections.abc import Sequence
 import numpy as np
 import torch
 
+from lcil.lang.encoder import default_encoder
 from lcil.models.base import SentenceTable
 from lcil.train.rundir import RunDir
 
 
 def _encoder():
-    # lazily: the pretrained encoder is the optional extra `encoder` (sentence-transformers)
-    from lcil.lang.encoder import default_encoder
 
     return default_encoder()
 

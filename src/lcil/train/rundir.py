@@ -36,9 +36,7 @@ code runs); an unusable one raises `CheckpointError`.
 from __future__ import annotations
 
 import contextlib
-import hashlib
 import json
-import math
 import os
 import re
 import shutil
@@ -59,61 +57,28 @@ from lcil.files import (
     temp_path,
 )
 from lcil.lang.word2vec import WordVectors, WordVectorsFileError
-from lcil.models import ModelSpec, SeedPolicyNet, build_model
+from lcil.models import SeedPolicyNet
 from lcil.train.config import TrainConfig
 from lcil.train.data import Dataset, DatasetFileError
 
-CHECKPOINT_FORMAT = 1
-#: Config fields that may differ when a run folder is resumed (they do not change the numbers).
-RESUMABLE_FIELDS = frozenset({"epochs", "device"})
+# The checks a run folder's files go through, kept in their own module (re-exported here).
+from lcil.train.integrity import (
+    CHECKPOINT_FORMAT,
+    MANIFEST_FORMAT,
+    RESUMABLE_FIELDS,
+    CheckpointError,
+    NotARunDirError,
+    RunConfigMismatchError,
+    RunDirIntegrityError,
+    _finite,
+    config_fingerprint,
+    file_sha256,
+    load_checkpoint,
+    restore_model,
+    with_new_defaults,
+)
 
-
-class RunConfigMismatchError(ValueError):
-    """A run folder holds a run of a different config; it is never resumed with this one."""
-
-
-class CheckpointError(ValueError):
-    """A checkpoint that is corrupt, truncated or from an incompatible version."""
-
-
-class RunDirIntegrityError(CheckpointError):
-    """A run folder's file that does not match its manifest, or metrics that are incomplete or
-    unreadable: the folder's results are not to be trusted. The message names the file."""
-
-
-class NotARunDirError(ValueError):
-    """A folder that is neither new, nor empty, nor an lcil run folder (it is never written into)."""
-
-
-MANIFEST_FORMAT = 1
 _SEED_KEY = re.compile(r"^[0-9]+$")
-
-
-def with_new_defaults(saved: Mapping[str, Any]) -> dict[str, Any]:
-    """A config saved by an earlier lcil, with every setting added since at its default: that
-    default reproduces what the run computed then (e.g. `state_input`)."""
-    return {**{k: v for k, v in TrainConfig().to_dict().items() if k not in saved}, **saved}
-
-
-def config_fingerprint(config: TrainConfig | Mapping[str, Any]) -> str:
-    """SHA-256 (hex) of a config without `RESUMABLE_FIELDS`: equal exactly when a run folder of
-    one may be resumed with the other."""
-    d = config.to_dict() if isinstance(config, TrainConfig) else with_new_defaults(config)
-    d = {k: v for k, v in d.items() if k not in RESUMABLE_FIELDS}
-    return hashlib.sha256(json.dumps(d, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
-
-
-def file_sha256(path: str | os.PathLike) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
-
-
-def _finite(v: Any) -> Any:
-    """A metric value as strict JSON takes it: non-finite floats become null."""
-    return None if isinstance(v, float) and not math.isfinite(v) else v
 
 
 class RunDir:
@@ -613,31 +578,3 @@ def read_metrics(run_dir: str | os.PathLike) -> list[dict]:
 def load_word_vectors(run_dir: str | os.PathLike) -> WordVectors | None:
     """The run's `lcil.lang.WordVectors` (None for runs on caller-made data)."""
     return RunDir(run_dir).load_word_vectors()
-
-
-def load_checkpoint(path: str | os.PathLike) -> dict:
-    """Read a checkpoint with weights-only deserialisation; `CheckpointError` if unusable."""
-    path = Path(path)
-    if not path.exists():
-        raise CheckpointError(f"{path}: no checkpoint (has the run finished an epoch?)")
-    try:
-        ckpt = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as e:
-        raise CheckpointError(f"{path}: corrupt or truncated checkpoint ({type(e).__name__}: {e})") from e
-    if not isinstance(ckpt, dict) or ckpt.get("format") != CHECKPOINT_FORMAT:
-        found = ckpt.get("format") if isinstance(ckpt, dict) else type(ckpt).__name__
-        raise CheckpointError(f"{path}: not an lcil checkpoint of format {CHECKPOINT_FORMAT} (found {found!r})")
-    missing = [k for k in ("epoch", "config", "spec", "seeds", "model", "behaviors") if k not in ckpt]
-    if missing:
-        raise CheckpointError(f"{path}: checkpoint lacks {missing}")
-    return ckpt
-
-
-def restore_model(ckpt: dict, path: str | os.PathLike = "checkpoint") -> SeedPolicyNet:
-    """Rebuild the seed-batched model of a checkpoint (CPU); `CheckpointError` if incompatible."""
-    try:
-        model = build_model(ModelSpec.from_dict(ckpt["spec"]))
-        model.load_state_dict(ckpt["model"])
-    except Exception as e:
-        raise CheckpointError(f"{path}: checkpoint does not fit the model ({type(e).__name__}: {e})") from e
-    return model
