@@ -7,55 +7,24 @@ results do not depend on the pool's size or order (a test checks that against `j
 
 ## No orphans
 
-A worker exits by itself within `WATCHDOG_SECONDS` of its parent's death, however the
-parent died (Ctrl-C, SIGTERM, SIGKILL): on Linux the kernel sends it SIGKILL
-(`prctl(PR_SET_PDEATHSIG)`), and everywhere a watchdog thread sees `os.getppid()` change.
-When the parent itself stops on an error or an interrupt it terminates its workers before
-re-raising.
+A worker exits by itself soon after its parent's death, however the parent died (Ctrl-C,
+SIGTERM, SIGKILL): `lcil.processes.exit_with_parent` is its initialiser. When the parent
+itself stops on an error or an interrupt it terminates its workers before re-raising.
 """
 
 from __future__ import annotations
 
 import contextlib
-import ctypes
-import ctypes.util
 import multiprocessing as mp
 import os
-import signal
-import sys
-import threading
-import time
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from typing import Any, TypeVar
 
 from lcil.device import torch_threads
+from lcil.processes import exit_with_parent
 
 T = TypeVar("T")
-
-WATCHDOG_SECONDS = 0.5
-"""How often a worker checks that its parent is alive."""
-_PR_SET_PDEATHSIG = 1
-
-
-def _exit_with_parent(parent: int) -> None:
-    """Worker initialiser: die with the parent process `parent` (see the module docstring)."""
-    if sys.platform.startswith("linux"):
-        try:
-            libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
-            libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
-        except (OSError, AttributeError):
-            pass  # the watchdog below still works
-    if os.getppid() != parent:  # the parent died before the signal was armed
-        os._exit(1)
-
-    def watch() -> None:
-        while os.getppid() == parent:
-            time.sleep(WATCHDOG_SECONDS)
-        os._exit(1)  # no cleanup: the run's files are written atomically and its lock dies with us
-
-    threading.Thread(target=watch, name="lcil-parent-watchdog", daemon=True).start()
-
 
 def _stop_workers(pool: ProcessPoolExecutor) -> None:
     """Cancel queued runs and terminate the running workers (the parent stops on an error or
@@ -76,7 +45,7 @@ def worker_pool(n: int) -> Iterator[ProcessPoolExecutor]:
     """A pool of `n` spawn workers that die with this process; on an error or an interrupt
     the running workers are terminated before it is re-raised."""
     pool = ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("spawn"),
-                               initializer=_exit_with_parent, initargs=(os.getpid(),))
+                               initializer=exit_with_parent, initargs=(os.getpid(),))
     try:
         yield pool
     except BaseException:
