@@ -67,7 +67,7 @@ from lcil.evaluate.closed_loop import closed_loop, policy_conditioning
 from lcil.files import atomic_write_json
 from lcil.policy import Policy
 from lcil.sim.dynamics import wrap_angle
-from lcil.train import RunDir, TrainConfig, train
+from lcil.train import RunDir, RunDirIntegrityError, TrainConfig, train
 from lcil.train.data import SampleSet
 from lcil.world.behaviors import get_behavior
 from lcil.world.expert import Expert
@@ -219,7 +219,13 @@ def dagger(
     per_round = dc.epochs or (max(1, config.epochs // 2) if dc.warm_start else config.epochs)
     summary = {"dagger": asdict(dc), "episodes": episodes, "epochs_per_round": per_round,
                "rounds": [{"round": 0, "dir": ".", "epochs": config.epochs}]}
-    earlier = json.loads(summary_path.read_text()) if summary_path.exists() else {}
+    try:
+        earlier = json.loads(summary_path.read_text()) if summary_path.exists() else {}
+        if not isinstance(earlier, dict):
+            raise ValueError("not a JSON object")
+    except (OSError, ValueError) as e:  # JSONDecodeError is a ValueError
+        raise RunDirIntegrityError(f"{summary_path}: unreadable DAgger summary ({e}); delete the folder's "
+                                   "dagger_* rounds and dagger.json to train them again") from None
     if earlier:  # rounds of other settings are never mixed (more or fewer rounds may be asked)
         old = {k: v for k, v in earlier.get("dagger", {}).items() if k != "rounds"}
         new = {k: v for k, v in asdict(dc).items() if k != "rounds"}

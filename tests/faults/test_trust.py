@@ -372,3 +372,23 @@ def test_run_errors_survive_the_trip_from_a_worker_process():
     e = pickle.loads(pickle.dumps(TrainingDivergedError("diverged at epoch 3", 3, [1])))
     assert (str(e), e.epoch, e.seeds) == ("diverged at epoch 3", 3, [1])
     assert str(pickle.loads(pickle.dumps(FolderLockedError("in use by pid 1")))) == "in use by pid 1"
+
+
+def test_an_unreadable_dagger_summary_or_demonstrations_file_is_a_named_error(tmp_path):
+    """The package's own error types wrap the parsing errors of its files (DAgger's summary,
+    a demonstrations file), naming the file."""
+    from lcil.dagger import dagger
+    from lcil.train import RunDirIntegrityError, make_config
+    from lcil.world.demonstrations import DemonstrationFileError, load_demonstrations
+
+    run = tmp_path / "run"
+    shutil.copytree(ASSET, run)
+    (run / "dagger.json").write_text("{not json")
+    config = make_config("smoke", algo="lcil", experiment="multi-confusion", seeds=1, epochs=1)
+    with pytest.raises(RunDirIntegrityError, match="dagger.json: unreadable DAgger summary"):
+        dagger(config, run, rounds=1)
+    assert not (run / "dagger_1").exists()
+    bad = tmp_path / "left.npz"
+    bad.write_bytes(b"not a zip at all")
+    with pytest.raises(DemonstrationFileError, match="left.npz: not a readable demonstrations file"):
+        load_demonstrations(bad)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import os
 import time
+import zipfile
 from pathlib import Path
 from typing import Callable, Optional, Sequence, Union
 
@@ -47,15 +48,23 @@ def save_demonstrations(path: Union[str, os.PathLike], trajectories: Sequence[Tr
     return path
 
 
+class DemonstrationFileError(ValueError):
+    """A demonstrations file that cannot be read (the message names the file)."""
+
+
 def load_demonstrations(path: Union[str, os.PathLike]) -> list[Trajectory]:
-    """Read a file written by `save_demonstrations`."""
-    with np.load(path) as z:
-        states, actions, off = z["states"], z["actions"], z["offsets"]
-        beh, ok = z["behavior"], z["success"]
-        return [
-            Trajectory(states[off[i]:off[i + 1]].copy(), actions[off[i]:off[i + 1]].copy(), str(beh[i]), bool(ok[i]))
-            for i in range(len(beh))
-        ]
+    """Read a file written by `save_demonstrations`; `DemonstrationFileError` if it is not one."""
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            states, actions, off = z["states"], z["actions"], z["offsets"]
+            beh, ok = z["behavior"], z["success"]
+            return [
+                Trajectory(states[off[i]:off[i + 1]].copy(), actions[off[i]:off[i + 1]].copy(), str(beh[i]),
+                           bool(ok[i]))
+                for i in range(len(beh))
+            ]
+    except (OSError, ValueError, KeyError, IndexError, zipfile.BadZipFile, EOFError) as e:
+        raise DemonstrationFileError(f"{path}: not a readable demonstrations file ({type(e).__name__}: {e})") from None
 
 
 def demonstration_file(out_dir: Union[str, os.PathLike], behavior_id: str) -> Path:
