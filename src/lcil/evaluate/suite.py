@@ -15,7 +15,7 @@ in `lcil.evaluate.rates`; the tables and figures in `lcil.report.closed_loop`.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -208,14 +208,3 @@ def evaluate_run(ref: RunRef, n_episodes: int, seed: int = 0, behaviors: Sequenc
     offline = _offline(ref)
     epochs = int(offline.pop("epoch", np.zeros(1))[0]) if offline else 0
     return RunEval(ref, cond, seeds, kinds, out, groups, offline, epochs)
-
-
-def evaluate_runs(refs: Sequence[RunRef], n_episodes: int, seed: int = 0, log: Callable[[str], None] | None = None,
-                  max_steps: int | None = None) -> list[RunEval]:
-    """`evaluate_run` for every run (the expert's row included if listed)."""
-    out = []
-    for r in refs:
-        if log:
-            log(f"closed loop: {r.label} ({r.experiment}), {n_episodes} episodes per behaviour and seed")
-        out.append(evaluate_run(r, n_episodes, seed, max_steps=max_steps))
-    return out

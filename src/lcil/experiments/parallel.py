@@ -54,7 +54,7 @@ def worker_pool(n: int) -> Iterator[ProcessPoolExecutor]:
     pool.shutdown(wait=True)
 
 
-def _call(fn: Callable[..., T], args: tuple, kwargs: dict, threads: int) -> T:
+def run_in_worker(fn: Callable[..., T], args: tuple, kwargs: dict, threads: int) -> T:
     """One job in a worker process (top level, so it pickles)."""
     with torch_threads(threads):
         return fn(*args, **kwargs)
@@ -74,7 +74,7 @@ def parallel_map(fn: Callable[..., T], calls: Sequence[tuple[tuple, dict]], jobs
     order = sorted(range(len(calls)), key=lambda i: -(cost[i] if cost is not None else 0.0))
     results: list[Any] = [None] * len(calls)
     with worker_pool(min(jobs, len(calls))) as pool:
-        futures = {i: pool.submit(_call, fn, *calls[i], threads) for i in order}
+        futures = {i: pool.submit(run_in_worker, fn, *calls[i], threads) for i in order}
         for i, f in futures.items():
             results[i] = f.result()
     return results

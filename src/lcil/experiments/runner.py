@@ -19,9 +19,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from lcil.device import default_threads, torch_threads
+from lcil.device import default_threads
 from lcil.experiments.grid import RunSpec, grid, run_dir_name, train_config
-from lcil.experiments.parallel import worker_pool
+from lcil.experiments.parallel import run_in_worker, worker_pool
 from lcil.files import LOCK_NAME
 from lcil.presets import Preset
 from lcil.progress import Progress
@@ -84,13 +84,6 @@ def check_run(run_dir: RunDir, log: Callable[[str], None] | None = None) -> None
         (log or (lambda s: None))(f"{run_dir.name}: failed its integrity check, training it again ({e})")
         with run_dir.lock():
             run_dir.reset()
-
-
-def _train_in_worker(config: Any, run_dir: Path, threads: int) -> Path:
-    """One run in a worker process (top level, so it pickles)."""
-    with torch_threads(threads):
-        train(config, run_dir, progress=False)
-    return run_dir
 
 
 def run_grid(
@@ -160,7 +153,7 @@ def run_grid(
         futures = {}
         for i, rec in enumerate(order, 1):
             started(i, rec, queued=True)
-            futures[pool.submit(_train_in_worker, rec.config, rec.dir, t)] = rec
+            futures[pool.submit(run_in_worker, train, (rec.config, rec.dir), {"progress": False}, t)] = rec
         with Progress(n, "training runs", log=log, total_weight=sum(_cost(r.spec) for r in order)) as progress:
             for f in as_completed(futures):
                 f.result()  # a run's error stops the grid here (worker_pool stops the others)

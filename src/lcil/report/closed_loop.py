@@ -1,7 +1,7 @@
 """# The report's "Closed-loop evaluation" section: tables, figures and closed_loop.json
 
 `closed_loop_section(out_dir, evals, n_episodes, seed)` turns evaluated runs
-(`lcil.evaluate.suite.evaluate_runs`) into the section's Markdown and its figures:
+(`lcil.evaluate.suite.evaluate_run`) into the section's Markdown and its figures:
 
 1. **success and instruction-following** per algorithm × behaviour × sentence kind
    (test / new-word), each as `mean ± t-half-width (Wilson low–high)` (`lcil.evaluate.rates.Rate`);
