@@ -77,7 +77,9 @@ def test_sb3_check_env_passes(kind, lcil_run, word_vectors):
 
 
 @pytest.mark.parametrize("kind", ["words", "embedding", "one-hot"])
-def test_a_short_ppo_run_completes(kind, lcil_run, word_vectors):
+def test_a_short_ppo_run_completes(kind, lcil_run, word_vectors, tmp_path, monkeypatch):
+    # SB3's logger otherwise leaves an empty SB3-<date> folder in the system's temp dir per run.
+    monkeypatch.setenv("SB3_LOGDIR", str(tmp_path))
     env = _wrapped(kind, lcil_run, word_vectors)
     model = PPO("MultiInputPolicy", env, n_steps=64, batch_size=32, n_epochs=1, seed=0, device="cpu")
     model.learn(total_timesteps=128)
