@@ -19,8 +19,8 @@ from typing import Any
 
 #: The record's file, shipped with the package.
 SETTINGS_FILE = "thesis_settings.toml"
-#: TrainConfig fields that are not settings of the thesis: what runs, where, and under which seed.
-NOT_THESIS_SETTINGS = frozenset({"algo", "experiment", "first_seed", "data_seed", "device"})
+#: TrainConfig fields that are not settings of the thesis: what runs, where, under which seed, on which demonstrations.
+NOT_THESIS_SETTINGS = frozenset({"algo", "experiment", "first_seed", "data_seed", "device", "demos", "demos_sha256"})
 
 
 class ThesisRecordError(ValueError):

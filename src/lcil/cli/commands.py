@@ -45,6 +45,8 @@ from lcil.train import (
     make_config,
     train,
 )
+from lcil.train.data import EXPERIMENTS, experiment_behaviors
+from lcil.train.demos import Demos, DemosError, load_demos
 from lcil.world.behaviors import UnknownBehaviorError
 from lcil.world.demonstrations import write_world
 
@@ -151,14 +153,18 @@ def train_command(
                                 "these small models lose time to a second thread's synchronisation)."),
     dagger: int = typer.Option(0, help="DAgger rounds after the ordinary training (0: none)."),
     log: str = typer.Option(None, "--log", help="Also mirror every epoch's metrics and the config to: tensorboard "
-                            "(<out>/tensorboard/; metrics.jsonl stays the record)."),
+                            "(<out>/tensorboard/), mlflow (a local store, <out>/mlruns/, or mlflow=FOLDER), or both "
+                            "(tensorboard,mlflow); metrics.jsonl stays the record."),
 ) -> None:
     """Train one algorithm on one experiment, all its seeds at once (see README, "Training")."""
     tracker = _tracker(log, out)
+    demos = _demos(settings)
     try:
         config = make_config(preset, **settings)
     except ConfigError as e:
         raise _bad_value(e) from None
+    if demos is not None:
+        _check_demos(demos, config)
     try:
         check_threads(threads)
     except DeviceError as e:
@@ -172,6 +178,11 @@ def train_command(
         RunDir(out).check_usable()
     except NotARunDirError as e:
         raise typer.BadParameter(str(e), param_hint="--out") from None
+    if tracker is not None:
+        try:
+            tracker.check()
+        except TrackingError as e:
+            raise typer.BadParameter(str(e), param_hint="--log") from None
     # The whole command's process, DAgger's rollouts included.
     with torch_threads(threads), run_errors():
         try:
@@ -179,12 +190,48 @@ def train_command(
             path = run_dagger(config, out, rounds=dagger) if dagger else train(config, out, log=typer.echo, **mirror)
         except ConfigError as e:  # e.g. --device cuda without a GPU
             raise _bad_value(e) from None
+        except DemosError as e:  # e.g. changed since the run in --out started
+            raise typer.BadParameter(str(e), param_hint="--demos") from None
+        except TrackingError as e:  # a store that failed while the run trained
+            raise typer.BadParameter(str(e), param_hint="--log") from None
     if tracker is not None:
-        tracker.sync()  # a run that was already done, or DAgger's, mirrored whole
-        tracker.close()
-        typer.echo(f"tensorboard: tensorboard --logdir {tracker.log_dir}")
+        try:
+            tracker.sync()  # a run that was already done, or DAgger's, mirrored whole
+            tracker.close()
+        except TrackingError as e:  # e.g. a store MLflow refuses
+            raise typer.BadParameter(str(e), param_hint="--log") from None
+        for line in tracker.where():
+            typer.echo(line)
     typer.echo(f"run: {path}")
     typer.echo(final_test_error(RunDir(path)))
+
+
+def _demos(settings: dict) -> Demos | None:
+    """`--demos`' demonstrations (None without it), read once here so that bad ones are a usage
+    error before anything is written; `--trajectories` left out takes all of them (the fewest
+    any behaviour of the experiment has)."""
+    if not settings.get("demos"):
+        return None
+    try:
+        demos = load_demos(settings["demos"])
+        if "trajectories" not in settings and settings["experiment"] in EXPERIMENTS:  # else make_config names it
+            behaviors = sum(experiment_behaviors(settings["experiment"]), [])
+            demos.check_covers(behaviors, 2)  # one to train on, one to test on
+            settings["trajectories"] = min(demos.count(b) for b in behaviors)
+    except DemosError as e:
+        raise typer.BadParameter(str(e), param_hint="--demos") from None
+    return demos
+
+
+def _check_demos(demos: Demos, config: TrainConfig) -> None:
+    train_ids, test_ids = experiment_behaviors(config.experiment)
+    try:
+        demos.check_covers(train_ids + test_ids, config.trajectories)
+    except DemosError as e:
+        raise typer.BadParameter(str(e), param_hint="--demos") from None
+    behaviors = train_ids + test_ids
+    typer.echo(f"demos: {demos.source} ({demos.kind}): {config.trajectories} episodes of each of the {len(behaviors)} "
+               f"behaviours of {config.experiment}, sha256 {demos.sha256[:12]}")
 
 
 def _tracker(name: str | None, out: str):

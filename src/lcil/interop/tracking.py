@@ -1,4 +1,4 @@
-"""Experiment tracking where researchers look: a run's metrics mirrored to TensorBoard.
+"""Experiment tracking where researchers look: a run's metrics mirrored to TensorBoard and MLflow.
 
 `TensorBoardMirror(run_dir).sync()` writes every row of the run's `metrics.jsonl` (one
 per epoch and seed: losses, test errors, BLEU, and any closed-loop probe columns) as
@@ -8,25 +8,56 @@ source of truth: the mirror starts afresh from it each time it is opened (a resu
 gets one consistent event log), and `sync()` adds the rows written since. `lcil train
 --log tensorboard` calls it after every epoch. TensorBoard is an optional extra
 (`pip install tensorboard`), loaded lazily.
+
+`MlflowMirror(run_dir, uri=None)` does the same into a local MLflow store: one MLflow run
+(named after the folder, tagged `lcil.run_dir` with its absolute path) in the experiment
+"lcil", each metric `<metric>/seed_<s>` at step = epoch, every config field a parameter and
+`config.json` an artifact. The store is `<run>/mlruns/` (a file store) unless `uri` names
+another local one: a folder or `file:` URI, or an `sqlite:` database; nothing goes over the
+network. Opened again (a resumed run), it deletes that folder's earlier MLflow run and logs
+a new one from `metrics.jsonl`. MLflow is an optional extra (`pip install "lcil[mlflow]"`,
+which is `mlflow-skinny`), loaded lazily. MLflow 3 refuses file stores unless
+`MLFLOW_ALLOW_FILE_STORE` is true; the mirror sets it (unless set) for its own process.
+
+`make_tracker("tensorboard,mlflow=DIR", run_dir)` gives the trackers `lcil train --log` asks for.
 """
 
 from __future__ import annotations
 
 import json
 import math
+import os
 import shutil
+import time
 from pathlib import Path
 from typing import Optional
+from urllib.parse import urlparse
 
 from lcil.train.rundir import RunDir
 
 #: The trackers `lcil train --log` accepts.
-TRACKERS = ("tensorboard",)
+TRACKERS = ("tensorboard", "mlflow")
 _NOT_METRICS = ("epoch", "seed")
+#: The MLflow experiment the runs are logged in, and the tag naming each one's run folder.
+MLFLOW_EXPERIMENT = "lcil"
+RUN_DIR_TAG = "lcil.run_dir"
 
 
 class TrackingError(ValueError):
     """A tracker that is unknown or whose package is missing."""
+
+
+def new_rows(run: RunDir, written: set[tuple[int, int]]):
+    """((epoch, seed), {metric: value}) of each metrics row not in `written` (which it adds):
+    the finite numbers of the row, booleans and nulls left out."""
+    for row in run.read_metrics():
+        key = (int(row["epoch"]), int(row.get("seed", 0)))
+        if key in written:
+            continue
+        written.add(key)
+        yield key, {name: float(value) for name, value in row.items()
+                    if name not in _NOT_METRICS and isinstance(value, (int, float)) and not isinstance(value, bool)
+                    and math.isfinite(value)}
 
 
 def _summary_writer():
@@ -68,19 +99,16 @@ class TensorBoardMirror:
             writer.add_text("config", "```\n" + json.dumps(config, indent=2, sort_keys=True) + "\n```", 0)
             self._config_written = True
         new = 0
-        for row in self.run.read_metrics():
-            key = (int(row["epoch"]), int(row.get("seed", 0)))
-            if key in self._written:
-                continue
-            for name, value in row.items():
-                if name in _NOT_METRICS or isinstance(value, bool) or not isinstance(value, (int, float)):
-                    continue
-                if math.isfinite(value):
-                    writer.add_scalar(f"{name}/seed_{key[1]}", float(value), key[0])
-            self._written.add(key)
+        for (epoch, seed), values in new_rows(self.run, self._written):
+            for name, value in values.items():
+                writer.add_scalar(f"{name}/seed_{seed}", value, epoch)
             new += 1
         writer.flush()
         return new
+
+    def where(self) -> str:
+        """How to look at it."""
+        return f"tensorboard: tensorboard --logdir {self.log_dir}"
 
     def close(self) -> None:
         if self._writer is not None:
@@ -93,13 +121,150 @@ class TensorBoardMirror:
         self.close()
 
 
-def make_tracker(name: Optional[str], run_dir) -> Optional[TensorBoardMirror]:
-    """The tracker `--log name` asks for (None: none); `TrackingError` for an unknown name."""
-    if name is None:
+def _mlflow():
+    """MLflow's client class and its entities module."""
+    try:
+        import mlflow.entities  # lazily: the optional mlflow extra
+        from mlflow.tracking import MlflowClient  # lazily: the same
+    except ImportError as e:
+        raise TrackingError('--log mlflow needs MLflow: pip install "lcil[mlflow]" (mlflow-skinny)') from e
+    return MlflowClient, mlflow.entities
+
+
+def local_store_uri(target: str | os.PathLike) -> str:
+    """The MLflow tracking URI of a local store (a folder, `file:` or `sqlite:` URI); `TrackingError`
+    for any other (a server, Databricks...): nothing is logged over the network."""
+    target = os.fspath(target)
+    scheme = urlparse(target).scheme
+    if scheme in ("file", "sqlite"):
+        return target
+    if scheme and len(scheme) > 1:  # one letter: a Windows drive
+        raise TrackingError(f"mlflow={target}: not a local store; give a folder, a file: URI or an sqlite: database "
+                            "(lcil logs nothing over the network)")
+    return Path(target).expanduser().resolve().as_uri()
+
+
+class MlflowMirror:
+    """Mirrors a run folder's metrics and config into one run of a local MLflow store."""
+
+    def __init__(self, run_dir, uri: Optional[str] = None) -> None:
+        client_class, self._entities = _mlflow()  # fails here, before any training, if MLflow is missing
+        self.run = RunDir(run_dir)
+        self.uri = local_store_uri(uri if uri else self.run.mlflow)
+        if self.uri.startswith("file:"):
+            # MLflow 3 refuses file stores ("maintenance mode") without this opt-in; a user's own setting wins.
+            os.environ.setdefault("MLFLOW_ALLOW_FILE_STORE", "true")
+        self._client_class = client_class
+        self._client = None
+        self.run_id: Optional[str] = None
+        self._written: set[tuple[int, int]] = set()
+        self._config_written = False
+
+    def check(self) -> None:
+        """`TrackingError` unless the store can be opened (before any training)."""
+        if self._client is None:
+            try:
+                client = self._client_class(tracking_uri=self.uri)
+                experiment = client.get_experiment_by_name(MLFLOW_EXPERIMENT)
+                self._experiment_id = (experiment.experiment_id if experiment
+                                       else client.create_experiment(MLFLOW_EXPERIMENT))
+            except Exception as e:  # MLflow's own errors: a store it refuses or cannot write
+                raise TrackingError(f"--log mlflow: the MLflow store {self.uri} is not usable "
+                                    f"({type(e).__name__}: {e})") from None
+            self._client = client
+
+    def _open(self):
+        if self.run_id is None:
+            self.check()
+            client, folder = self._client, str(self.run.path.resolve())
+            quote = "'" if "'" not in folder else '"'
+            for old in client.search_runs([self._experiment_id], f"tags.`{RUN_DIR_TAG}` = {quote}{folder}{quote}"):
+                client.delete_run(old.info.run_id)  # rebuilt from metrics.jsonl
+            self.run_id = client.create_run(self._experiment_id, run_name=Path(folder).name,
+                                            tags={RUN_DIR_TAG: folder}).info.run_id
+        return self._client
+
+    def sync(self, epoch: Optional[int] = None) -> int:
+        """Log the metric rows not yet mirrored (and the config, once); returns how many.
+
+        `epoch` is ignored: the signature of `lcil.train.train`'s `on_epoch_end` hooks."""
+        Metric, Param = self._entities.Metric, self._entities.Param
+        client = self._open()
+        if not self._config_written and self.run.config.exists():
+            config = json.loads(self.run.config.read_text())
+            params = [Param(k, json.dumps(v) if not isinstance(v, str) else v) for k, v in sorted(config.items())]
+            for i in range(0, len(params), 100):  # MLflow's batch limit
+                client.log_batch(self.run_id, params=params[i:i + 100])
+            client.log_dict(self.run_id, config, "config.json")
+            self._config_written = True
+        now = int(time.time() * 1000)
+        rows = list(new_rows(self.run, self._written))
+        metrics = [Metric(f"{name}/seed_{seed}", value, now, epoch) for (epoch, seed), values in rows
+                   for name, value in values.items()]
+        for i in range(0, len(metrics), 1000):  # MLflow's batch limit
+            client.log_batch(self.run_id, metrics=metrics[i:i + 1000])
+        return len(rows)
+
+    def where(self) -> str:
+        """How to look at it."""
+        env = "MLFLOW_ALLOW_FILE_STORE=true " if self.uri.startswith("file:") else ""
+        return f"mlflow: run {self.run_id}; {env}mlflow ui --backend-store-uri {self.uri}"
+
+    def close(self) -> None:
+        if self.run_id is not None:
+            self._client.set_terminated(self.run_id)
+
+    def __enter__(self) -> "MlflowMirror":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+class Trackers:
+    """The trackers of one `--log`: each synced and closed in turn."""
+
+    def __init__(self, trackers) -> None:
+        self.trackers = list(trackers)
+
+    def check(self) -> None:
+        """`TrackingError` unless every store can be written (before any training)."""
+        for t in self.trackers:
+            getattr(t, "check", lambda: None)()
+
+    def sync(self, epoch: Optional[int] = None) -> None:
+        for t in self.trackers:
+            t.sync(epoch)
+
+    def close(self) -> None:
+        for t in self.trackers:
+            t.close()
+
+    def where(self) -> list[str]:
+        return [t.where() for t in self.trackers]
+
+
+def make_tracker(spec: Optional[str], run_dir) -> Optional[Trackers]:
+    """The trackers `--log spec` asks for (None: none): names joined by commas, `mlflow=STORE`
+    for a store other than the run folder's; `TrackingError` for an unknown or missing one."""
+    if spec is None:
         return None
-    if name not in TRACKERS:
-        raise TrackingError(f"unknown tracker {name!r}; trackers: {', '.join(TRACKERS)}")
-    return TensorBoardMirror(run_dir)
+    trackers, seen = [], set()
+    for item in (part.strip() for part in spec.split(",")):
+        name, _, target = item.partition("=")
+        if name not in TRACKERS:
+            raise TrackingError(f"unknown tracker {name!r}; trackers: {', '.join(TRACKERS)} (joined by commas)")
+        if name in seen:
+            raise TrackingError(f"tracker {name!r} given twice")
+        seen.add(name)
+        if name == "tensorboard":
+            if target:
+                raise TrackingError("tensorboard takes no store: it writes <out>/tensorboard/")
+            trackers.append(TensorBoardMirror(run_dir))
+        else:
+            trackers.append(MlflowMirror(run_dir, target or None))
+    return Trackers(trackers)
 
 
-__all__ = ["TRACKERS", "TensorBoardMirror", "TrackingError", "make_tracker"]
+__all__ = ["MLFLOW_EXPERIMENT", "RUN_DIR_TAG", "TRACKERS", "MlflowMirror", "TensorBoardMirror", "Trackers",
+           "TrackingError", "local_store_uri", "make_tracker", "new_rows"]

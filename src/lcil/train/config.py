@@ -13,6 +13,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import re
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass
 from typing import Any
@@ -89,6 +90,12 @@ class TrainConfig:
     word) or "train" (the train split only)."""
     device: str = "auto"
     """"cpu", "cuda" or "auto" (cuda when available)."""
+    demos: str = ""
+    """Train on these demonstrations instead of generating them: a Minari dataset id or folder (lcil export
+    --format minari; each episode's instruction is its sentence) or a folder of lcil world; "" generates them."""
+    demos_sha256: str | None = None
+    """SHA-256 of the demonstrations' content (`lcil.train.demos`), recorded when the run starts: a run is
+    never resumed on changed demonstrations."""
 
     def __post_init__(self) -> None:
         try:
@@ -115,6 +122,9 @@ class TrainConfig:
         if not 0 <= self.teacher_forcing <= 1:
             raise ConfigError(f"teacher_forcing must be in [0, 1], got {self.teacher_forcing}", "teacher_forcing")
         object.__setattr__(self, "betas", tuple(float(b) for b in self.betas))
+        if self.demos_sha256 is not None and not (self.demos and re.fullmatch(r"[0-9a-f]{64}", self.demos_sha256)):
+            raise ConfigError(f"demos_sha256 must be the 64 hex digits of the demos' hash, with demos given; got "
+                              f"{self.demos_sha256!r} for demos {self.demos!r}", "demos_sha256")
         self.data_config()  # validates the data sizes
 
     def data_config(self) -> DataConfig:

@@ -27,6 +27,7 @@ not finite: that epoch is not written, and neither is `done`.
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import sys
 import time
@@ -42,7 +43,15 @@ from lcil.device import DeviceError, check_threads, resolve_device, torch_thread
 from lcil.models import ModelSpec, SeedPolicyNet, SentenceTable, build_model, model_class
 from lcil.registry import get_algorithm
 from lcil.train.config import ConfigError, TrainConfig
-from lcil.train.data import Dataset, SampleSet, load_or_build_dataset, sentence_table, train_word_vectors
+from lcil.train.data import (
+    Dataset,
+    SampleSet,
+    experiment_behaviors,
+    load_or_build_dataset,
+    sentence_table,
+    train_word_vectors,
+)
+from lcil.train.demos import Demos, load_checked_demos
 from lcil.train.embeddings import with_sentence_embeddings
 from lcil.train.freezer import Freezer
 from lcil.train.offline import evaluate
@@ -122,7 +131,8 @@ def condition_ids(model: SeedPolicyNet, split: SampleSet) -> torch.Tensor | None
     return {"behavior": split.behavior, "sentence": split.sentence}.get(model.conditioning)
 
 
-def _prepare_data(config: TrainConfig, rd: RunDir, data, cache_dir) -> tuple[Dataset, list[str], np.ndarray, Callable | None]:
+def _prepare_data(config: TrainConfig, rd: RunDir, data, cache_dir,
+                  demos: Demos | None = None) -> tuple[Dataset, list[str], np.ndarray, Callable | None]:
     """The dataset and word vectors, from the run folder if cached there, else built and cached.
 
     Dataset sentences are encoded with `unk="vector"`: with the "train" word-vector corpus
@@ -140,7 +150,7 @@ def _prepare_data(config: TrainConfig, rd: RunDir, data, cache_dir) -> tuple[Dat
         dataset, words, vectors = data
         encode = None
     else:
-        dataset = load_or_build_dataset(config.data_config(), cache_dir)
+        dataset = load_or_build_dataset(config.data_config(), cache_dir, demos)
         wv = train_word_vectors(config.data_config(), cache_dir)
         rd.save_word_vectors(wv)
         words, vectors = list(wv.words), np.asarray(wv.vectors, dtype=np.float32)
@@ -264,17 +274,30 @@ def _train(config, out_dir, eval_hooks, on_epoch_end, progress, data, cache_dir,
         device = resolve_device(config.device)
     except DeviceError as e:
         raise ConfigError(str(e), "device") from None
+    config, demos = _with_demos(config, data)
     with rd.lock():
         rd.remove_stale_temps()
         rd.verify()
-        rd.check_config(config)
-        return _train_locked(config, rd, device, eval_hooks, on_epoch_end, progress, data, cache_dir, log)
+        rd.check_config(config)  # with the demonstrations' hash: changed ones are never resumed
+        return _train_locked(config, rd, device, eval_hooks, on_epoch_end, progress, data, cache_dir, log, demos)
 
 
-def _train_locked(config, rd, device, eval_hooks, on_epoch_end, progress, data, cache_dir, log) -> Path:
+def _with_demos(config: TrainConfig, data) -> tuple[TrainConfig, Demos | None]:
+    """The config with its demonstrations' content hash recorded, and those demonstrations
+    (None: the expert's are generated); `DemosError` if they cannot serve the run."""
+    if not config.demos:
+        return config, None
+    if data is not None:
+        raise ConfigError("give demos or caller-made data, not both", "demos")
+    train_ids, test_ids = experiment_behaviors(config.experiment)
+    demos = load_checked_demos(config.demos, config.demos_sha256, train_ids + test_ids, config.trajectories)
+    return dataclasses.replace(config, demos_sha256=demos.sha256), demos
+
+
+def _train_locked(config, rd, device, eval_hooks, on_epoch_end, progress, data, cache_dir, log, demos) -> Path:
     run_dir = rd.path
     cache_dir = cache_dir if cache_dir is not None else os.environ.get("LCIL_CACHE_DIR") or None
-    dataset, words, vectors, encode = _prepare_data(config, rd, data, cache_dir)
+    dataset, words, vectors, encode = _prepare_data(config, rd, data, cache_dir, demos)
     needs_table = get_algorithm(config.algo).uses_language
     table = sentence_table(dataset.tokens, words, vectors, encode).to(device) if needs_table else None
     if table is not None and model_class(config.algo).reads_text:  # ST-CIL: embedded once, cached in the run

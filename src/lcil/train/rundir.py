@@ -12,6 +12,7 @@
 | `lock` | the writer's lock file (`lcil.files.FolderLock`): pid, host and command of the last holder |
 | `dagger_<k>/`, `dagger.json` | DAgger rounds trained from this run (`lcil.dagger`) and their summary |
 | `tensorboard/` | optional: TensorBoard event files mirroring `metrics.jsonl` and the config (`lcil train --log tensorboard`); `metrics.jsonl` stays the source of truth |
+| `mlruns/` | optional: the same in a local MLflow store (`lcil train --log mlflow`) |
 
 Every other module asks a `RunDir` for a path, or to read or write one of them, instead of
 spelling a file name. Checkpoints are read with weights-only deserialisation (no pickled
@@ -94,6 +95,7 @@ class RunDir:
     DONE = "done"
     DAGGER_SUMMARY = "dagger.json"
     TENSORBOARD = "tensorboard"  # a folder derived from metrics.jsonl (lcil.interop.tracking): not in the manifest
+    MLFLOW = "mlruns"  # the same, for MLflow
     MANIFEST = "manifest.json"
     LOCK = LOCK_NAME
     DAGGER_ROUND_PREFIX = "dagger_"
@@ -163,6 +165,11 @@ class RunDir:
         """TensorBoard event files mirroring metrics.jsonl and config.json (`lcil train --log tensorboard`)."""
         return self.path / self.TENSORBOARD
 
+    @property
+    def mlflow(self) -> Path:
+        """The local MLflow store mirroring metrics.jsonl and config.json (`lcil train --log mlflow`)."""
+        return self.path / self.MLFLOW
+
     def dagger_round(self, k: int) -> RunDir:
         """The folder of DAgger round `k` (≥ 1) trained from this run."""
         if k < 1:
@@ -193,7 +200,7 @@ class RunDir:
             return
         if not self.path.is_dir():
             raise NotARunDirError(f"{self.path} is a file, not a run folder; give --out a new or empty folder")
-        known = set(self.TRACKED) | {self.MANIFEST, self.LOCK, self.DAGGER_SUMMARY, self.TENSORBOARD}
+        known = set(self.TRACKED) | {self.MANIFEST, self.LOCK, self.DAGGER_SUMMARY, self.TENSORBOARD, self.MLFLOW}
         foreign = sorted(p.name for p in self.path.iterdir()
                          if p.name not in known and not is_temp_name(p.name)
                          and not (p.is_dir() and re.fullmatch(rf"{self.DAGGER_ROUND_PREFIX}[0-9]+", p.name)))
@@ -214,6 +221,7 @@ class RunDir:
             if r.is_dir():
                 shutil.rmtree(r)
         shutil.rmtree(self.tensorboard, ignore_errors=True)
+        shutil.rmtree(self.mlflow, ignore_errors=True)
         self.remove_stale_temps()
 
     # --- the manifest ---------------------------------------------------------------------
