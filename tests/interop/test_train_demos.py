@@ -28,6 +28,7 @@ from lcil.interop.minari_dataset import episode_seed, export_minari  # noqa: E40
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 MULTI, _ = experiment_behaviors("multi-confusion")
+COMPOSITE, AMBIGUOUS = experiment_behaviors("composite-ambiguous")
 #: The smoke preset's data sizes, so a dataset of 4 episodes per behaviour is all a run takes.
 SMOKE = DataConfig(trajectories=4, train_fraction=0.75, step_stride=10, seed=0)
 DATASET = "lcil/demos-test-v0"
@@ -40,6 +41,7 @@ def minari_home(tmp_path_factory):
     with pytest.MonkeyPatch.context() as mp:
         mp.setenv("MINARI_DATASETS_PATH", str(home))
         export_minari(DATASET, behaviors=MULTI, n=4, seed=0)
+        export_minari("lcil/demos-composite-v0", behaviors=COMPOSITE + AMBIGUOUS, n=4, seed=0)
         yield home
 
 
@@ -81,6 +83,18 @@ def test_a_minari_export_gives_the_tensors_of_the_same_demonstrations_and_its_in
     obs, _ = env.reset(seed=episode_seed(0, 0), options={"behavior": MULTI[0], "start": start})
     assert read.sentences[0] == obs["instruction"]
     assert read.config["demos"] == DATASET and read.config["demos_sha256"] == demos.sha256
+
+
+def test_the_ambiguous_experiment_reads_its_test_only_behaviour_from_the_dataset(minari_home):
+    config = DataConfig(**{**SMOKE.__dict__, "experiment": "composite-ambiguous"})
+    demos = load_demos("lcil/demos-composite-v0")
+    generated, read = build_dataset(config), build_dataset(config, demos)
+    assert list(read.splits) == list(generated.splits) and "confusion_test" in read.splits
+    for name in generated.splits:
+        for field in ("states", "actions", "behavior"):
+            assert torch.equal(getattr(read.splits[name], field), getattr(generated.splits[name], field)), (name, field)
+    recorded = {d.instruction for d in demos.by_behavior[AMBIGUOUS[0]]}
+    assert {read.sentences[i] for i in read.splits["test"].sentence.tolist()} == recorded
 
 
 def test_lcil_world_files_train_exactly_the_generated_run(tmp_path, minari_home):

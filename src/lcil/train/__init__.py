@@ -9,6 +9,7 @@ run = train(make_config("smoke", algo="lcil", experiment="multi-confusion", seed
 |---|---|
 | `config` | `TrainConfig` (every setting, one docstring each), `make_config` (from `lcil.presets`) |
 | `data` | the datasets D, T and N of each experiment |
+| `demos` | demonstrations brought in (`lcil train --demos`): a Minari dataset or `lcil world`'s files |
 | `rundir` | `RunDir`: the run folder's files (config check, metrics, checkpoint, vocabulary, done) |
 | `offline` | the per-epoch metrics on each split (`METRICS`) |
 | `freezer` | per-seed encoder freezing of the "f" variants |

@@ -22,6 +22,11 @@ Its N pairs the same trajectories with as many distinct new-word sentences (the 
 module draws 100 instead of its default 20; the first 20 are the default ones): T and N
 then hold exactly the same states, so their difference measures the words alone.
 
+Demonstrations brought in (`lcil train --demos`, `lcil.train.demos`) replace the expert's:
+the first `trajectories` episodes of each behaviour, in the source's order, split the same
+way; an episode recorded with an instruction (a Minari export) keeps it as its sentence in
+D and T, while N pairs T's states with the grammar's new-word sentences as usual.
+
 Behaviour indices: the training behaviours first (in the world's file order), then the
 test-only ones; CIL maps any index past the training behaviours to its unused slot.
 

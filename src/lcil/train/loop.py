@@ -240,6 +240,10 @@ def train(
     no bar is shown (a log file, a pipe, a cluster job), one line per epoch goes to it
     (`epoch_line`: its metrics, the rate and the time left).
 
+    `config.demos`: train on those demonstrations (`lcil.train.demos`) instead of the
+    expert's; the run's config records their content hash (`demos_sha256`), and a config that
+    already records one refuses changed demonstrations (`DemosError`).
+
     `TrainingDivergedError` if the loss becomes non-finite; `lcil.files.FolderLockedError`
     if another process trains in `out_dir`; `lcil.train.rundir.NotARunDirError` if `out_dir`
     holds files of something else; `RunDirIntegrityError` if its files fail their manifest.
