@@ -5,6 +5,7 @@ the dataset and its content hash, and bad input is a usage error naming the prob
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import re
 
@@ -95,6 +96,14 @@ def test_the_ambiguous_experiment_reads_its_test_only_behaviour_from_the_dataset
             assert torch.equal(getattr(read.splits[name], field), getattr(generated.splits[name], field)), (name, field)
     recorded = {d.instruction for d in demos.by_behavior[AMBIGUOUS[0]]}
     assert {read.sentences[i] for i in read.splits["test"].sentence.tolist()} == recorded
+
+
+def test_one_instruction_for_two_behaviours_is_refused(minari_home):
+    demos = load_demos(DATASET)
+    same = {b: [dataclasses.replace(d, instruction="Drive on") if b in MULTI[:2] else d for d in episodes]
+            for b, episodes in demos.by_behavior.items()}
+    with pytest.raises(DemosError, match=f"'Drive on' is recorded for episodes of {MULTI[0]} and of {MULTI[1]}"):
+        build_dataset(SMOKE, dataclasses.replace(demos, by_behavior=same))
 
 
 def test_lcil_world_files_train_exactly_the_generated_run(tmp_path, minari_home):

@@ -264,12 +264,13 @@ class _Builder:
     def check_one_behavior_per_sentence(self, behaviors: list[str], source: str) -> None:
         """`DemosError` if one sentence was recorded for episodes of two behaviours (a
         sentence names one behaviour: CIL and the accuracies read it so)."""
-        seen: dict[str, int] = {}
-        for sentence, b in sorted(self.pairs, key=lambda p: (p[0], p[1])):
-            if sentence in seen and seen[sentence] != b:
-                raise DemosError(f"{source}: the instruction {sentence!r} is recorded for episodes of "
-                                      f"{behaviors[seen[sentence]]} and of {behaviors[b]}")
-            seen[sentence] = b
+        owners: dict[str, set[int]] = {}
+        for sentence, b in self.pairs:
+            owners.setdefault(sentence, set()).add(b)
+        for sentence, found in sorted(owners.items()):
+            if len(found) > 1:
+                names = " and of ".join(behaviors[b] for b in sorted(found))
+                raise DemosError(f"{source}: the instruction {sentence!r} is recorded for episodes of {names}")
 
     def splits(self) -> dict[str, SampleSet]:
         out = {}
