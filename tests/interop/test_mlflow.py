@@ -65,8 +65,9 @@ def test_every_metric_and_the_config_read_back_and_a_resumed_run_is_one_mlflow_r
     config = json.loads(run.config.read_text())
     # Every field a parameter: strings as they are, the rest as JSON (null, numbers, lists).
     assert logged.data.params == {k: v if isinstance(v, str) else json.dumps(v) for k, v in config.items()}
-    path = client.download_artifacts(logged.info.run_id, "config.json", str(tmp_path))
-    assert json.loads(open(path).read()) == config
+    from mlflow.artifacts import load_dict
+
+    assert load_dict(f"{logged.info.artifact_uri}/config.json") == config
 
 
 def test_a_store_of_ones_own_beside_tensorboard_and_network_stores_refused(tmp_path, client_at):

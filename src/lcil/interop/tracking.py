@@ -188,6 +188,14 @@ class MlflowMirror:
         """Log the metric rows not yet mirrored (and the config, once); returns how many.
 
         `epoch` is ignored: the signature of `lcil.train.train`'s `on_epoch_end` hooks."""
+        try:
+            return self._log()
+        except TrackingError:
+            raise
+        except Exception as e:  # MLflow's own errors (a full disk, a store changed under it)
+            raise TrackingError(f"--log mlflow: logging to {self.uri} failed ({type(e).__name__}: {e})") from None
+
+    def _log(self) -> int:
         Metric, Param = self._entities.Metric, self._entities.Param
         client = self._open()
         if not self._config_written and self.run.config.exists():
