@@ -13,10 +13,13 @@ records; adding an algorithm is one `Algorithm(...)` line here plus its model cl
 | `elcil-f` | EL-CIL f | elcil | sentence | after `freeze_after_epochs` epochs |
 | `lcil-f` | L-CIL f | lcil | sentence | after `freeze_patience` rises of the test sentence loss |
 | `st-cil` | ST-CIL | stcil | sentence (frozen pretrained encoder) | – (the encoder never trains) |
+| `film-cil` | FiLM-CIL | film | sentence, by FiLM of the action network's hidden features | – |
+| `lcil-wm` | L-CIL-wm | lcilwm | sentence (L-CIL plus a world-model auxiliary loss, §9.3.2) | – |
 
 ST-CIL is not a learner of the thesis (`Algorithm.thesis` False): it is trainable
 (`lcil train --algo st-cil`, optional extra `encoder`) but not in `ALGORITHM_IDS`, the
-rows of Table 8.1, nor in the experiments' grid.
+rows of Table 8.1, nor in the experiments' grid. FiLM-CIL (BabyAI's conditioning) and
+L-CIL-wm (the world model the thesis only proposes) are beyond the thesis too, in the same way.
 
 Three experiments (Table 7.1), each tested with seen-word sentences (T) and with new-word
 sentences (N, "Linguistic Generalisation"), give the six columns of Table 8.1.
@@ -54,7 +57,7 @@ class Algorithm:
     label: str
     """As the thesis prints it."""
     family: str
-    """Model family (`lcil.models.MODELS`): "bc", "cil", "elcil", "lcil" or "stcil"."""
+    """Model family (`lcil.models.MODELS`): "bc", "cil", "elcil", "lcil", "stcil", "film" or "lcilwm"."""
     conditioning: str
     """What the policy reads besides the state: "none", "behavior" (its id) or "sentence"."""
     freeze: str | None
@@ -76,7 +79,12 @@ class Algorithm:
     @property
     def decodes(self) -> bool:
         """It reconstructs the sentence (L-CIL's decoder: sentence loss and BLEU)."""
-        return self.family == "lcil"
+        return self.family in ("lcil", "lcilwm")
+
+    @property
+    def models_world(self) -> bool:
+        """It also predicts the next state (L-CIL-wm's world-model loss)."""
+        return self.family == "lcilwm"
 
 
 ALGORITHMS: Mapping[str, Algorithm] = {
@@ -89,6 +97,8 @@ ALGORITHMS: Mapping[str, Algorithm] = {
         Algorithm("elcil-f", "EL-CIL f", "elcil", "sentence", "epochs", 0.5, "#d62728"),
         Algorithm("lcil-f", "L-CIL f", "lcil", "sentence", "rises", 1.0, "#9467bd"),
         Algorithm("st-cil", "ST-CIL", "stcil", "sentence", None, 0.4, "#8c564b", thesis=False),
+        Algorithm("film-cil", "FiLM-CIL", "film", "sentence", None, 0.6, "#e377c2", thesis=False),
+        Algorithm("lcil-wm", "L-CIL-wm", "lcilwm", "sentence", None, 1.2, "#17becf", thesis=False),
     )
 }
 """Every algorithm, the thesis's first in Table 8.1's row order."""

@@ -58,7 +58,7 @@ def test_shapes_and_per_seed_independence(data, fam, loss):
 
 
 def test_every_algorithm_has_a_model():
-    assert set(ALGORITHMS) == {"bc", "cil", "elcil", "lcil", "elcil-f", "lcil-f", "st-cil"}
+    assert set(ALGORITHMS) == {"bc", "cil", "elcil", "lcil", "elcil-f", "lcil-f", "st-cil", "film-cil", "lcil-wm"}
     for algo in ALGORITHMS:
         assert model_class(algo) is MODELS[family(algo)] and family(algo) == ALGORITHMS[algo].family
     with pytest.raises(KeyError, match="valid: bc"):

@@ -23,6 +23,8 @@ _READ_BY = {
     "freeze_patience": lambda a: a.freeze == "rises",
     "teacher_forcing": lambda a: a.decodes,
     "sentence_loss": lambda a: a.decodes,
+    "sentence_weight": lambda a: a.decodes,
+    "world_model_weight": lambda a: a.models_world,
     "gru_hidden": lambda a: a.uses_language,
     "word_vector_corpus": lambda a: a.uses_language,
 }

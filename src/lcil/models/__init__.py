@@ -12,14 +12,17 @@ from lcil.models.base import HEADINGS, SENTENCE_LOSSES, STATE_INPUTS, ModelSpec,
 from lcil.models.bc import BC
 from lcil.models.cil import CIL
 from lcil.models.elcil import ELCIL
+from lcil.models.film import FiLMCIL
 from lcil.models.gru import SeedGRU
 from lcil.models.layers import INIT_SCHEMES
 from lcil.models.lcil import LCIL
+from lcil.models.lcilwm import LCILWM
 from lcil.models.stcil import STCIL
 from lcil.registry import UnknownAlgorithmError, get_algorithm
 
 #: Model family of every model name.
-MODELS: dict[str, type[SeedPolicyNet]] = {"bc": BC, "cil": CIL, "elcil": ELCIL, "lcil": LCIL, "stcil": STCIL}
+MODELS: dict[str, type[SeedPolicyNet]] = {"bc": BC, "cil": CIL, "elcil": ELCIL, "lcil": LCIL, "stcil": STCIL,
+                                       "film": FiLMCIL, "lcilwm": LCILWM}
 
 
 def family(algo: str) -> str:
@@ -39,7 +42,7 @@ def build_model(spec: ModelSpec) -> SeedPolicyNet:
 
 
 __all__ = [
-    "BC", "CIL", "ELCIL", "HEADINGS", "INIT_SCHEMES", "LCIL", "MODELS", "STCIL", "SENTENCE_LOSSES", "STATE_INPUTS",
+    "BC", "CIL", "ELCIL", "FiLMCIL", "HEADINGS", "INIT_SCHEMES", "LCIL", "LCILWM", "MODELS", "STCIL", "SENTENCE_LOSSES", "STATE_INPUTS",
     "ModelSpec", "SeedGRU",
     "SeedPolicyNet", "SentenceTable", "UnknownAlgorithmError", "build_model", "family", "model_class", "unique_per_seed",
 ]

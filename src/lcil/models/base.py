@@ -69,6 +69,10 @@ class ModelSpec:
     """L-CIL: "mse" on word vectors (eq. 6.4) or "ce" on tokens."""
     sentence_dim: int = 384
     """ST-CIL: size of the pretrained encoder's sentence embedding (all-MiniLM-L6-v2: 384)."""
+    sentence_weight: float = 1.0
+    """L-CIL family: weight of the sentence loss in the total loss (the thesis: 1)."""
+    world_model_weight: float = 1.0
+    """L-CIL-wm: weight of the world-model (next-state) loss in the total loss."""
     heading: str = "sincos"
     """How θ enters the network: "sincos" (sin θ, cos θ) or "angle" (θ / π)."""
     state_shift: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0)
@@ -162,6 +166,9 @@ class SeedPolicyNet(nn.Module):
     reads_text: bool = False
     """Its sentence code comes from the pretrained encoder's embeddings
     (`SentenceTable.sentence_embeddings`), not from the word vectors (ST-CIL)."""
+    predicts_next_state: bool = False
+    """Its loss also predicts each sample's next state (L-CIL-wm): `batch_loss` takes the
+    batch's `next_states` and the trainer fits `fit_next_state_scale` once."""
 
     def __init__(self, spec: ModelSpec) -> None:
         super().__init__()

@@ -175,3 +175,33 @@ class SeedMLP(nn.Module):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.head(self.hidden(x))
+
+
+class SeedFiLM(nn.Module):
+    """`S` independent FiLM layers (Perez et al. 2018; BabyAI): `h ↦ h ⊙ (1 + γ(c)) + β(c)`.
+
+    γ and β are one linear map of the conditioning vector `c (S, B, cond)`, per feature of
+    `h (S, B, features)`. The scale is written `1 + γ` so that a zero map is the identity:
+    with `identity_()` the layer passes `h` through unchanged, whatever `c` is.
+    """
+
+    def __init__(self, n_seeds: int, cond_features: int, features: int) -> None:
+        super().__init__()
+        self.features = features
+        self.generator = SeedLinear(n_seeds, cond_features, 2 * features)
+
+    @torch.no_grad()
+    def identity_(self) -> "SeedFiLM":
+        """Zero γ and β for every seed: the layer becomes the identity."""
+        self.generator.weight.zero_()
+        self.generator.bias.zero_()
+        return self
+
+    def scale_shift(self, cond: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(1 + γ, β), each `(S, B, features)`."""
+        gamma, beta = self.generator(cond).split(self.features, dim=-1)
+        return 1.0 + gamma, beta
+
+    def forward(self, h: torch.Tensor, cond: torch.Tensor) -> torch.Tensor:
+        scale, shift = self.scale_shift(cond)
+        return h * scale + shift

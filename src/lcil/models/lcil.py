@@ -22,7 +22,8 @@ Sentence loss (a setting, `ModelSpec.sentence_loss`):
 
 Either is averaged over a sentence's words; the batch's sentence loss is the mean over its
 samples (eq. 6.4 sums over samples), computed once per distinct sentence weighted by how
-many samples carry it. Total loss per seed = action MSE + sentence loss.
+many samples carry it. Total loss per seed = action MSE + `sentence_weight` × sentence loss
+(`ModelSpec.sentence_weight`; the thesis's is 1, the plain sum).
 """
 
 from __future__ import annotations
@@ -120,11 +121,18 @@ class LCIL(ELCIL):
             dist = dist.masked_fill(~table.decodable, float("inf"))
         return dist.argmin(-1).view(outputs.shape[:3])
 
-    def batch_loss(self, states, actions, ids, table, teacher=None):
-        code, extra = self.code(ids, table)
-        action_mse = (self.act(states, code) - actions).square().mean((1, 2))
+    def batch_sentence_loss(self, extra: dict, n_samples: int, table: SentenceTable,
+                            teacher: torch.Tensor | None) -> torch.Tensor:
+        """Per-seed sentence loss `(S,)` of a batch of `n_samples`: the mean over its samples,
+        each distinct sentence of `code`'s `extra` decoded once and weighted by its count."""
         uniq, counts, vectors = extra["uniq"], extra["counts"], extra["vectors"]
         outputs = self.decode(extra["r"], uniq, table, teacher, vectors)
         per_sentence = self.sentence_losses(outputs, uniq, table, vectors)
-        sentence = (per_sentence * counts).sum(1) / ids.shape[1]
-        return action_mse + sentence, {"action_loss": action_mse, "sentence_loss": sentence}
+        return (per_sentence * counts).sum(1) / n_samples
+
+    def batch_loss(self, states, actions, ids, table, teacher=None):
+        code, extra = self.code(ids, table)
+        action_mse = (self.act(states, code) - actions).square().mean((1, 2))
+        sentence = self.batch_sentence_loss(extra, ids.shape[1], table, teacher)
+        total = action_mse + self.spec.sentence_weight * sentence
+        return total, {"action_loss": action_mse, "sentence_loss": sentence}

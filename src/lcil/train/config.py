@@ -40,7 +40,7 @@ class TrainConfig:
     """One training run: one algorithm, one experiment, `seeds` seeds trained together."""
 
     algo: str = "lcil"
-    """"bc", "cil", "elcil", "lcil", "elcil-f" or "lcil-f"."""
+    """"bc", "cil", "elcil", "lcil", "elcil-f", "lcil-f" (the thesis's), or "st-cil", "film-cil", "lcil-wm"."""
     experiment: str = "multi-confusion"
     """"multi-confusion", "composite-confusion" or "composite-ambiguous"."""
     seeds: int = 10
@@ -59,6 +59,10 @@ class TrainConfig:
     """L-CIL: probability that a decoder step is fed the true previous word (Table 6.1)."""
     sentence_loss: str = "mse"
     """L-CIL: "mse" on word vectors (eq. 6.4, nearest-word decoding) or "ce" on tokens."""
+    sentence_weight: float = 1.0
+    """L-CIL (and its variants): weight of the sentence loss in the total loss (thesis: 1, the plain sum)."""
+    world_model_weight: float = 1.0
+    """lcil-wm: weight of the world-model loss (the scaled next-state error, §9.3.2) in the total loss."""
     init: str = "default"
     """"default" (PyTorch's), "thesis" (N(0.1, std 0.01) weights, zero biases) or "thesis-variance"
     (N(0.1, std 0.1): Table 6.1's N(0.1, 0.01) with 0.01 the variance)."""
@@ -114,6 +118,9 @@ class TrainConfig:
             raise ConfigError(f"betas must be two numbers in [0, 1), got {self.betas}", "betas")
         if not 0 <= self.teacher_forcing <= 1:
             raise ConfigError(f"teacher_forcing must be in [0, 1], got {self.teacher_forcing}", "teacher_forcing")
+        for name in ("sentence_weight", "world_model_weight"):
+            if not (math.isfinite(getattr(self, name)) and getattr(self, name) >= 0):
+                raise ConfigError(f"{name} must be >= 0 and finite, got {getattr(self, name)}", name)
         object.__setattr__(self, "betas", tuple(float(b) for b in self.betas))
         self.data_config()  # validates the data sizes
 

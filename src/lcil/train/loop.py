@@ -45,6 +45,7 @@ from lcil.train.config import ConfigError, TrainConfig
 from lcil.train.data import Dataset, SampleSet, load_or_build_dataset, sentence_table, train_word_vectors
 from lcil.train.embeddings import with_sentence_embeddings
 from lcil.train.freezer import Freezer
+from lcil.train.next_state import demonstration_next_states
 from lcil.train.offline import evaluate
 from lcil.train.rundir import CheckpointError, RunDir
 
@@ -110,6 +111,8 @@ def model_spec(config: TrainConfig, dataset: Dataset, table: SentenceTable | Non
         n_behaviors=dataset.n_train_behaviors,
         vocab_size=len(table.words) if table is not None else 0,
         sentence_loss=config.sentence_loss,
+        sentence_weight=config.sentence_weight,
+        world_model_weight=config.world_model_weight,
         heading=config.heading,
         # "raw": the state enters as the simulator gives it (§7.1), an identity map.
         state_shift=tuple(dataset.state_shift) if config.state_input == "normalized" else (0.0,) * 4,
@@ -173,8 +176,11 @@ def train_epoch(
     teacher_gens: Sequence[torch.Generator],
     teacher_forcing: float,
     on_batch: Callable[[], None] | None = None,
+    next_states: torch.Tensor | None = None,
 ) -> dict[str, torch.Tensor]:
     """One pass over `perm (S, N)` (each seed's sample order) in batches: the hot loop.
+
+    `next_states (N, 4)`: each training sample's next state, for a model that predicts it.
 
     Returns the sums over batches of each per-seed loss part, `(S,)` tensors (no host sync
     inside the loop).
@@ -194,7 +200,8 @@ def train_epoch(
             draws = torch.stack([torch.rand(L_max, generator=g) for g in teacher_gens])
             teacher = (draws < teacher_forcing).to(device)
         ids = train_ids[idx] if train_ids is not None else None
-        loss, parts = model.batch_loss(train_set.states[idx], train_set.actions[idx], ids, table, teacher)
+        extra = {"next_states": next_states[idx]} if next_states is not None else {}
+        loss, parts = model.batch_loss(train_set.states[idx], train_set.actions[idx], ids, table, teacher, **extra)
         optimizer.zero_grad(set_to_none=True)
         loss.sum().backward()  # sum over seeds: each seed's gradient is its own
         freezer.step(optimizer)
@@ -315,6 +322,10 @@ def _train_locked(config, rd, device, eval_hooks, on_epoch_end, progress, data, 
     train_set = dataset.splits["train"].to(device)
     eval_sets = {k: v.to(device) for k, v in dataset.splits.items()}
     train_ids = condition_ids(model, train_set)
+    next_states = None
+    if model.predicts_next_state:  # L-CIL-wm: the demonstrations' next states, its scale fitted on them
+        next_states = demonstration_next_states(train_set)
+        model.fit_next_state_scale(train_set.states, next_states)
     N, S = len(train_set), config.seeds
     B = min(config.batch_size, N)
     n_batches = max(1, N // B)
@@ -329,7 +340,7 @@ def _train_locked(config, rd, device, eval_hooks, on_epoch_end, progress, data, 
             model.train()
             perm = torch.stack([torch.randperm(N, generator=g) for g in batch_gens]).to(device)
             sums = train_epoch(model, optimizer, freezer, train_set, train_ids, table, perm, B, teacher_gens,
-                               config.teacher_forcing, on_batch=lambda: bar.update(1))
+                               config.teacher_forcing, on_batch=lambda: bar.update(1), next_states=next_states)
             metrics = {k: (v / n_batches).tolist() for k, v in sums.items()}
             check_finite(epoch, seeds, metrics, run_dir)
             metrics.update(evaluate(model, dataset, eval_sets, table))

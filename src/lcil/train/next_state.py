@@ -1,0 +1,23 @@
+"""The next state of each demonstration sample, the target of L-CIL-wm's world model.
+
+A demonstration is the simulator's own rollout of the expert's actions
+(`lcil.world.expert.demonstrate` steps `lcil.sim.dynamics.step`), so the state that
+follows a sample ⟨s, a⟩ in its demonstration is `step(s, a)`: recomputed here rather than
+stored in the dataset, it holds for any `step_stride` and for samples cut to an area, and
+the dataset files keep their format.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from lcil.sim.dynamics import step
+from lcil.train.data import SampleSet
+
+
+def demonstration_next_states(split: SampleSet) -> torch.Tensor:
+    """`(N, 4)` float32, on the split's device: the state after each sample's action."""
+    states = split.states.detach().cpu().numpy().astype(np.float64)
+    actions = split.actions.detach().cpu().numpy().astype(np.float64)
+    return torch.from_numpy(step(states, actions).astype(np.float32)).to(split.states.device)
