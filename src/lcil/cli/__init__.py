@@ -4,8 +4,10 @@
 |---|---|
 | `commands` | the commands (`app`); each parses its options and calls one function of the package |
 | `options` | typer options generated from a dataclass's fields and their docstrings |
+| `sweep` | `lcil sweep` (registered on `app` when imported) |
 """
 
+from lcil.cli import sweep as _sweep  # noqa: F401  (registers `lcil sweep` on the app)
 from lcil.cli.commands import app
 
 __all__ = ["app"]

@@ -1,0 +1,399 @@
+"""`lcil sweep`: the hyper-parameter search the thesis skipped (§9.3), with Optuna.
+
+One study searches the settings of one algorithm on one experiment: learning rate, widths,
+teacher forcing, sentence-loss weight, the freezing rule's setting (and the world-model
+weight of `lcil-wm`), each only where the algorithm reads it (`SEARCH_SPACE`, filtered by
+`lcil.experiments.deviations.reads`). Every trial is an ordinary training run of
+`lcil.train` in `OUT/runs/<experiment>__<algo>__<config hash>` (kept: its metrics, its
+checkpoint, its policy), so a trial is exactly `lcil train` with the flags `train_flags`
+gives.
+
+The objective (`Objective`) is a metric column of the run, averaged over its seeds at each
+epoch: by default the test action MSE (`test_mse`, minimised), or any other column the
+trainer writes — a closed-loop probe's, when the trainer has one — in its direction. Each
+epoch's value is reported to Optuna, whose median pruner stops the trials that are behind
+the others at the same epoch; a trial's value is its last epoch's.
+
+## Resuming
+
+The study lives in `OUT/study.db` (SQLite) and the sweep holds `OUT`'s lock while it runs.
+Killed, it leaves trials marked running; the next `lcil sweep` on the same folder marks
+them failed and enqueues their settings again, so each retried trial resumes its run
+folder from the last checkpoint (the trainer resumes bit for bit); it then goes on until
+the study has `trials` finished (complete or pruned) trials in all. A trial whose training
+diverges is pruned, the trainer's message kept as its `diverged` attribute. The sampler
+(TPE, seeded) is deterministic for an uninterrupted sweep; a resumed one draws on from a
+fresh sampler state.
+
+## Ray
+
+With `executor` (`lcil sweep --executor ray`, a `lcil.experiments.ray_grid.RayExecutor`)
+the trials train `parallel` at a time as Ray tasks; their epochs reach the study after each
+batch, so there pruning informs the study but stops no task.
+"""
+
+from __future__ import annotations
+
+import math
+import shlex
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from lcil.experiments.deviations import reads
+from lcil.experiments.grid import config_hash
+from lcil.files import FolderLock
+from lcil.presets import UnknownPresetError, get_preset
+from lcil.registry import UnknownAlgorithmError, UnknownExperimentError, get_algorithm, get_experiment
+from lcil.train import ConfigError, TrainConfig, TrainingDivergedError, make_config, train
+from lcil.train.rundir import RunDir
+
+STUDY_FILE = "study.db"
+STUDY_NAME = "lcil-sweep"
+DIRECTIONS = ("minimize", "maximize")
+
+
+class SweepError(ValueError):
+    """A sweep that cannot run as asked; `option` names the `lcil sweep` option at fault."""
+
+    def __init__(self, message: str, option: str | None = None) -> None:
+        super().__init__(message)
+        self.option = option
+
+
+class OptunaMissingError(ImportError):
+    """`lcil sweep` without Optuna installed."""
+
+
+def require_optuna():
+    try:
+        import optuna  # lazily: the optional extra `optuna`
+    except ImportError:
+        raise OptunaMissingError('lcil sweep needs Optuna: pip install "lcil[optuna]"') from None
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    return optuna
+
+
+@dataclass(frozen=True)
+class Dimension:
+    """One searched `TrainConfig` field and its range."""
+
+    name: str
+    """The `TrainConfig` field."""
+    kind: str
+    """"log" (float, log-uniform), "float" (uniform), "int" or "choice"."""
+    low: float = 0.0
+    high: float = 0.0
+    choices: tuple = ()
+
+    def suggest(self, trial, epochs: int) -> Any:
+        if self.kind == "choice":
+            return trial.suggest_categorical(self.name, list(self.choices))
+        if self.kind == "int":
+            # A rule counted in epochs cannot wait past the run (freeze_after_epochs).
+            high = min(int(self.high), max(int(self.low), epochs - 1)) if self.name == "freeze_after_epochs" else int(self.high)
+            return trial.suggest_int(self.name, int(self.low), high)
+        return trial.suggest_float(self.name, self.low, self.high, log=self.kind == "log")
+
+
+#: Every setting a sweep may search, with its range; an algorithm gets those it reads.
+SEARCH_SPACE: tuple[Dimension, ...] = (
+    Dimension("lr", "log", 1e-5, 1e-2),
+    Dimension("hidden", "choice", choices=(64, 128, 256)),
+    Dimension("gru_hidden", "choice", choices=(16, 32, 64)),
+    Dimension("teacher_forcing", "float", 0.0, 1.0),
+    Dimension("sentence_weight", "log", 0.1, 10.0),
+    Dimension("world_model_weight", "log", 0.1, 10.0),
+    Dimension("freeze_after_epochs", "int", 1, 100),
+    Dimension("freeze_patience", "int", 1, 6),
+)
+
+
+def search_space(algo: str) -> list[Dimension]:
+    """The dimensions of `SEARCH_SPACE` that a run of `algo` reads."""
+    return [d for d in SEARCH_SPACE if reads(algo, d.name)]
+
+
+@dataclass(frozen=True)
+class Objective:
+    """What a trial is scored by: a metric column, averaged over seeds at each epoch."""
+
+    metric: str = "test_mse"
+    """A column of the run's metrics (`lcil.train.METRICS`, or one an evaluation hook adds)."""
+    direction: str = "minimize"
+
+    def __post_init__(self) -> None:
+        if self.direction not in DIRECTIONS:
+            raise SweepError(f"unknown direction {self.direction!r}; valid: {', '.join(DIRECTIONS)}", "--direction")
+
+    def epoch_values(self, rows: Sequence[Mapping[str, Any]]) -> dict[int, float]:
+        """{epoch: the seeds' mean of the metric} over a run's metric rows."""
+        by_epoch: dict[int, list[float]] = {}
+        for r in rows:
+            if self.metric not in r:
+                known = ", ".join(sorted(k for k in r if k not in ("epoch", "seed")))
+                raise SweepError(f"objective {self.metric!r} is not a metric of this run; its metrics: {known}",
+                                 "--objective")
+            by_epoch.setdefault(int(r["epoch"]), []).append(float(r[self.metric]))
+        return {e: float(np.mean(v)) for e, v in sorted(by_epoch.items())}
+
+
+def objective_named(metric: str, direction: str = "auto") -> Objective:
+    """The objective of a metric column; "auto": errors and losses (`*_mse`, `*_loss`) are
+    minimised, anything else (success, following, BLEU) maximised."""
+    if direction == "auto":
+        direction = "minimize" if metric.endswith(("_mse", "_loss")) else "maximize"
+    return Objective(metric, direction)
+
+
+@dataclass(frozen=True)
+class SweepConfig:
+    """One sweep: an algorithm × experiment, `trials` finished trials, under `out`."""
+
+    algo: str
+    experiment: str
+    trials: int
+    out: Path
+    preset: str = "quick"
+    """The preset every trial starts from (`lcil train --preset`)."""
+    objective: Objective = Objective()
+    seeds: int | None = None
+    """Seeds per trial (None: the preset's)."""
+    epochs: int | None = None
+    """Epochs per trial (None: the preset's for the experiment)."""
+    device: str | None = None
+    threads: int | None = 1
+    seed: int = 0
+    """Seed of the sampler."""
+    prune: bool = True
+    startup_trials: int = 3
+    """Trials sampled at random and never pruned before TPE and the pruner start."""
+    parallel: int = 1
+    """With an executor: trials trained at once."""
+
+    def __post_init__(self) -> None:
+        try:
+            get_algorithm(self.algo)
+        except UnknownAlgorithmError as e:
+            raise SweepError(str(e), "--algo") from None
+        try:
+            get_experiment(self.experiment)
+        except UnknownExperimentError as e:
+            raise SweepError(str(e), "--experiment") from None
+        try:
+            get_preset(self.preset)
+        except UnknownPresetError as e:
+            raise SweepError(str(e), "--preset") from None
+        for name in ("trials", "parallel"):
+            if getattr(self, name) < 1:
+                raise SweepError(f"{name} must be >= 1, got {getattr(self, name)}", option_of(name))
+        self.base_config()  # the fixed settings are valid ones
+
+    def base_config(self, **params: Any) -> TrainConfig:
+        """The preset's config of the run with `params`: what a trial trains."""
+        fixed = {"seeds": self.seeds, "epochs": self.epochs, "device": self.device}
+        try:
+            return make_config(self.preset, algo=self.algo, experiment=self.experiment, **fixed, **params)
+        except ConfigError as e:
+            raise SweepError(str(e), option_of(e.field) if e.field else None) from None
+
+    def identity(self) -> dict[str, Any]:
+        """What a study folder is a sweep of (a rerun must ask the same)."""
+        return {"algo": self.algo, "experiment": self.experiment, "preset": self.preset,
+                "objective": self.objective.metric, "direction": self.objective.direction,
+                "seeds": self.seeds, "epochs": self.epochs}
+
+
+def option_of(name: str) -> str:
+    """The `lcil train` / `lcil sweep` option of a setting: `batch_size` → `--batch-size`."""
+    return "--" + name.replace("_", "-")
+
+
+def train_flags(config: TrainConfig, preset: str) -> list[str]:
+    """`lcil train` arguments giving exactly `config`: algo, experiment, preset, and every
+    setting where `config` differs from the preset's (floats as they round-trip)."""
+    base = make_config(preset, algo=config.algo, experiment=config.experiment)
+    out = ["--algo", config.algo, "--experiment", config.experiment, "--preset", preset]
+    for f in fields(TrainConfig):
+        if f.name in ("algo", "experiment"):
+            continue
+        v = getattr(config, f.name)
+        if v != getattr(base, f.name):
+            if not isinstance(v, (str, int, float)):
+                raise SweepError(f"{f.name} = {v!r} has no lcil train option")
+            out += [option_of(f.name), repr(v) if isinstance(v, float) else str(v)]
+    return out
+
+
+@dataclass
+class SweepResult:
+    """The study's state at the end of a sweep."""
+
+    finished: int
+    """Complete or pruned trials."""
+    best_number: int | None
+    best_value: float | None
+    best_config: TrainConfig | None
+    best_run: Path | None
+    preset: str
+
+    @property
+    def flags(self) -> list[str]:
+        return [] if self.best_config is None else train_flags(self.best_config, self.preset)
+
+    def command(self) -> str:
+        return shlex.join(["lcil", "train", *self.flags])
+
+
+def _finished(study, optuna) -> int:
+    states = (optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED)
+    return len(study.get_trials(deepcopy=False, states=states))
+
+
+def make_pruner(cfg: SweepConfig, optuna):
+    """The median rule once `startup_trials` trials are finished, from each trial's second epoch."""
+    if not cfg.prune:
+        return optuna.pruners.NopPruner()
+    return optuna.pruners.MedianPruner(n_startup_trials=cfg.startup_trials, n_warmup_steps=2)  # steps are epochs, from 1
+
+
+def _open_study(cfg: SweepConfig, optuna):
+    cfg.out.mkdir(parents=True, exist_ok=True)
+    storage = optuna.storages.RDBStorage(f"sqlite:///{(cfg.out / STUDY_FILE).resolve()}")
+    sampler = optuna.samplers.TPESampler(seed=cfg.seed, n_startup_trials=cfg.startup_trials)
+    study = optuna.create_study(storage=storage, study_name=STUDY_NAME, direction=cfg.objective.direction,
+                                sampler=sampler, pruner=make_pruner(cfg, optuna), load_if_exists=True)
+    held = study.user_attrs.get("sweep")
+    if held is None:
+        study.set_user_attr("sweep", cfg.identity())
+    elif held != cfg.identity():
+        diff = "; ".join(f"{k}: folder has {held.get(k)!r}, asked {v!r}" for k, v in cfg.identity().items()
+                         if held.get(k) != v)
+        raise SweepError(f"{cfg.out} holds another sweep ({diff}); use another --out folder", "--out")
+    return study, storage
+
+
+def _retry_interrupted(study, storage, optuna, say: Callable[[str], None]) -> None:
+    """Trials left running by a killed sweep: failed, and their settings enqueued again."""
+    for t in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,)):
+        storage.set_trial_state_values(t._trial_id, optuna.trial.TrialState.FAIL)
+        study.enqueue_trial(t.params)
+        say(f"trial {t.number} was interrupted: retrying its settings (its run folder resumes)")
+
+
+class _Reporter:
+    """Reports a trial's epochs to Optuna once each, from its run's metrics; prunes if asked."""
+
+    def __init__(self, trial, run_dir: Path, objective: Objective, prune: bool, optuna) -> None:
+        self.trial, self.run_dir, self.objective, self.prune, self.optuna = trial, run_dir, objective, prune, optuna
+        self.reported: dict[int, float] = {}
+
+    def __call__(self, _epoch: int | None = None) -> None:
+        values = self.objective.epoch_values(RunDir(self.run_dir).read_metrics())
+        for epoch, value in values.items():
+            if epoch not in self.reported:
+                self.trial.report(value if math.isfinite(value) else float("inf"), epoch)
+                self.reported[epoch] = value
+                if self.prune and self.trial.should_prune():
+                    raise self.optuna.TrialPruned(f"pruned at epoch {epoch}")
+
+    @property
+    def last(self) -> float | None:
+        return self.reported[max(self.reported)] if self.reported else None
+
+
+def _describe(params: Mapping[str, Any]) -> str:
+    return " ".join(f"{k}={v:.3g}" if isinstance(v, float) else f"{k}={v}" for k, v in params.items())
+
+
+def _ask(study, cfg: SweepConfig, space: Sequence[Dimension]):
+    """A new trial with its settings, config and run folder (recorded on the trial)."""
+    trial = study.ask()
+    epochs = cfg.base_config().epochs
+    params = {d.name: d.suggest(trial, epochs) for d in space}
+    config = cfg.base_config(**params)
+    run_dir = cfg.out / "runs" / f"{cfg.experiment}__{cfg.algo}__{config_hash(config)}"
+    trial.set_user_attr("config", config.to_dict())
+    trial.set_user_attr("run", str(run_dir.relative_to(cfg.out)))
+    return trial, params, config, run_dir
+
+
+def _tell(study, trial, reporter: _Reporter, optuna, say, params, pruned: str | None = None) -> None:
+    state = optuna.trial.TrialState
+    if pruned is not None or reporter.last is None:
+        study.tell(trial, state=state.PRUNED)
+        say(f"trial {trial.number}: {_describe(params)} → {pruned or 'no epoch'}")
+        return
+    study.tell(trial, reporter.last)
+    say(f"trial {trial.number}: {_describe(params)} → {reporter.objective.metric} {reporter.last:.4g}")
+
+
+def _train_one(cfg: SweepConfig, study, space, optuna, say) -> None:
+    trial, params, config, run_dir = _ask(study, cfg, space)
+    reporter = _Reporter(trial, run_dir, cfg.objective, cfg.prune, optuna)
+    try:
+        if RunDir(run_dir).metrics.exists():  # a retried (or repeated) trial: its epochs so far
+            reporter()
+        train(config, run_dir, on_epoch_end=[reporter], threads=cfg.threads, progress=False,
+              cache_dir=cfg.out / "cache")
+        reporter()  # a run that was done already reports here
+    except optuna.TrialPruned as e:
+        _tell(study, trial, reporter, optuna, say, params, pruned=str(e))
+        return
+    except TrainingDivergedError as e:
+        trial.set_user_attr("diverged", str(e))
+        _tell(study, trial, reporter, optuna, say, params, pruned=f"diverged at epoch {e.epoch}")
+        return
+    except Exception:  # a fault of the sweep itself (not an interrupt: that trial is retried)
+        study.tell(trial, state=optuna.trial.TrialState.FAIL)
+        raise
+    _tell(study, trial, reporter, optuna, say, params)
+
+
+def _train_batch(cfg: SweepConfig, study, space, optuna, executor, n: int, say) -> None:
+    batch = [_ask(study, cfg, space) for _ in range(n)]
+    try:
+        executor.train_all([(config, run_dir) for _, _, config, run_dir in batch], cfg.threads or 1, say=say)
+    except TrainingDivergedError:
+        pass  # told below: a run without all its epochs is pruned
+    for trial, params, config, run_dir in batch:
+        reporter = _Reporter(trial, run_dir, cfg.objective, False, optuna)
+        reporter()
+        complete = RunDir(run_dir).is_done
+        _tell(study, trial, reporter, optuna, say, params, None if complete else "did not finish")
+
+
+def run_sweep(cfg: SweepConfig, say: Callable[[str], None] = lambda s: None, executor=None) -> SweepResult:
+    """Run (or resume) the sweep of `cfg` until `cfg.trials` trials are finished.
+
+    `SweepError` for a folder holding another sweep or an objective the runs do not write;
+    `OptunaMissingError` without Optuna; `lcil.files.FolderLockedError` if another process
+    sweeps in `cfg.out`."""
+    optuna = require_optuna()
+    space = search_space(cfg.algo)
+    with FolderLock(cfg.out, "sweep"):
+        study, storage = _open_study(cfg, optuna)
+        _retry_interrupted(study, storage, optuna, say)
+        while (done := _finished(study, optuna)) < cfg.trials:
+            if executor is None:
+                _train_one(cfg, study, space, optuna, say)
+            else:
+                _train_batch(cfg, study, space, optuna, executor, min(cfg.parallel, cfg.trials - done), say)
+        return _result(cfg, study, optuna)
+
+
+def _result(cfg: SweepConfig, study, optuna) -> SweepResult:
+    complete = study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))
+    if not complete:
+        return SweepResult(_finished(study, optuna), None, None, None, None, cfg.preset)
+    best = study.best_trial
+    return SweepResult(_finished(study, optuna), best.number, best.value,
+                       TrainConfig.from_dict(best.user_attrs["config"]), cfg.out / best.user_attrs["run"], cfg.preset)
+
+
+__all__ = ["DIRECTIONS", "SEARCH_SPACE", "Dimension", "Objective", "OptunaMissingError", "SweepConfig", "SweepError",
+           "require_optuna",
+           "SweepResult", "objective_named", "run_sweep", "search_space", "train_flags"]
