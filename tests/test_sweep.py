@@ -20,6 +20,7 @@ optuna = pytest.importorskip("optuna")
 
 from lcil.cli import app  # noqa: E402
 from lcil.experiments import sweep as sweep_module  # noqa: E402
+from lcil.experiments.ray_grid import RayExecutor  # noqa: E402
 from lcil.experiments.sweep import Objective, SweepConfig, SweepError, objective_named, run_sweep, search_space  # noqa: E402
 from lcil.train import RunDir, TrainConfig  # noqa: E402
 
@@ -199,3 +200,22 @@ def test_a_killed_sweep_resumes_to_its_trials(tmp_path):
     # The retried trial resumed the run folder: its earlier epochs are the killed run's rows.
     after = RunDir(out / retry.user_attrs["run"]).metrics.read_text()
     assert after.startswith(before) and len(after) > len(before)
+
+
+@pytest.mark.slow
+def test_the_sweep_runs_on_the_ray_executor(tmp_path):
+    ray = pytest.importorskip("ray")
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+        cfg = SweepConfig(algo="bc", experiment="multi-confusion", trials=3, out=tmp_path / "s", preset="smoke",
+                          epochs=2, seeds=2, parallel=2)
+        lines = []
+        result = run_sweep(cfg, say=lines.append, executor=RayExecutor())
+    finally:
+        ray.shutdown()
+    done, trials = _study_state(cfg.out / "study.db")
+    assert done == 3 and len(trials) == 3  # a batch of 2, then one of the 1 left
+    for t in trials:
+        assert t.state == optuna.trial.TrialState.COMPLETE and sorted(t.intermediate_values) == [1, 2]
+        assert RunDir(cfg.out / t.user_attrs["run"]).is_done
+    assert result.best_config is not None
