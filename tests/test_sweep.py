@@ -219,3 +219,21 @@ def test_the_sweep_runs_on_the_ray_executor(tmp_path):
         assert t.state == optuna.trial.TrialState.COMPLETE and sorted(t.intermediate_values) == [1, 2]
         assert RunDir(cfg.out / t.user_attrs["run"]).is_done
     assert result.best_config is not None
+
+
+def test_the_freezing_rule_itself_can_be_searched(tmp_path):
+    assert sweep_module.freezing_variants("lcil") == ["lcil", "lcil-f"]
+    assert sweep_module.freezing_variants("elcil-f") == ["elcil", "elcil-f"]
+    assert sweep_module.freezing_variants("lcil-wm") == ["lcil-wm"]
+    cfg = SweepConfig(algo="elcil", experiment="multi-confusion", trials=4, out=tmp_path / "s", preset="smoke",
+                      epochs=3, seeds=2, search_freezing=True, prune=False)
+    run_sweep(cfg)
+    _, trials = _study_state(cfg.out / "study.db")
+    assert {t.params["algo"] for t in trials} == {"elcil", "elcil-f"}  # both drawn (sampler seed 0)
+    for t in trials:
+        config = t.user_attrs["config"]
+        assert config["algo"] == t.params["algo"]
+        # The rule's own setting is searched exactly when the variant drawn has that rule.
+        assert ("freeze_after_epochs" in t.params) == (t.params["algo"] == "elcil-f")
+        if t.params["algo"] == "elcil-f":
+            assert 1 <= config["freeze_after_epochs"] <= 2 and "frozen" in RunDir(cfg.out / t.user_attrs["run"]).read_metrics()[0]

@@ -47,6 +47,8 @@ def sweep(
     device: str = typer.Option(None, help="cpu, cuda or auto (default: the preset's)."),
     executor: str = typer.Option("local", help="local (this process; per-epoch pruning) or ray (a Ray cluster, "
                                  "--parallel trials at a time; the `ray` extra)."),
+    freezing: bool = typer.Option(False, "--search-freezing", help="Also search the freezing rule: the algorithm "
+                                  "or its variant under another rule (lcil or lcil-f, elcil or elcil-f)."),
     parallel: int = typer.Option(2, min=1, help="--executor ray: trials trained at once."),
     address: str = typer.Option(None, help="--executor ray: the cluster's address (default: start a local one)."),
 ) -> None:
@@ -65,6 +67,7 @@ def sweep(
     try:
         cfg = SweepConfig(algo=algo, experiment=experiment, trials=trials, out=Path(out), preset=preset, seeds=seeds,
                           epochs=epochs, device=device, threads=threads, seed=seed, prune=prune, parallel=parallel,
+                          search_freezing=freezing,
                           objective=objective_named(objective, direction))
     except SweepError as e:
         raise typer.BadParameter(str(e), param_hint=e.option) from None
@@ -78,7 +81,8 @@ def sweep(
             runner = RayExecutor(address)
         except RayMissingError as e:
             raise typer.BadParameter(str(e), param_hint="--executor") from None
-    typer.echo(f"searching {', '.join(d.name for d in search_space(algo))} of {algo} on {experiment} "
+    searched = {d.name: None for a in cfg.algorithms() for d in search_space(a)}
+    typer.echo(f"searching {', '.join(searched)} of {' / '.join(cfg.algorithms())} on {experiment} "
                f"({cfg.objective.direction} {cfg.objective.metric})")
     with run_errors():
         try:

@@ -3,7 +3,8 @@
 One study searches the settings of one algorithm on one experiment: learning rate, widths,
 teacher forcing, sentence-loss weight, the freezing rule's setting (and the world-model
 weight of `lcil-wm`), each only where the algorithm reads it (`SEARCH_SPACE`, filtered by
-`lcil.experiments.deviations.reads`). Every trial is an ordinary training run of
+`lcil.experiments.deviations.reads`); with `search_freezing` also the freezing rule itself,
+as the choice between the algorithm and its frozen variant (`lcil` ↔ `lcil-f`). Every trial is an ordinary training run of
 `lcil.train` in `OUT/runs/<experiment>__<algo>__<config hash>` (kept: its metrics, its
 checkpoint, its policy), so a trial is exactly `lcil train` with the flags `train_flags`
 gives.
@@ -47,7 +48,7 @@ from lcil.experiments.deviations import reads
 from lcil.experiments.grid import config_hash
 from lcil.files import FolderLock
 from lcil.presets import UnknownPresetError, get_preset
-from lcil.registry import UnknownAlgorithmError, UnknownExperimentError, get_algorithm, get_experiment
+from lcil.registry import ALGORITHMS, UnknownAlgorithmError, UnknownExperimentError, get_algorithm, get_experiment
 from lcil.train import ConfigError, TrainConfig, TrainingDivergedError, make_config, train
 from lcil.train.rundir import RunDir
 
@@ -117,6 +118,13 @@ def search_space(algo: str) -> list[Dimension]:
     return [d for d in SEARCH_SPACE if reads(algo, d.name)]
 
 
+def freezing_variants(algo: str) -> list[str]:
+    """The registry's algorithms that are `algo` under another freezing rule: the same model
+    family and conditioning (lcil ↔ lcil-f, elcil ↔ elcil-f), in the registry's order."""
+    a = get_algorithm(algo)
+    return [b.id for b in ALGORITHMS.values() if b.family == a.family and b.conditioning == a.conditioning]
+
+
 @dataclass(frozen=True)
 class Objective:
     """What a trial is scored by: a metric column, averaged over seeds at each epoch."""
@@ -173,6 +181,9 @@ class SweepConfig:
     """Trials sampled at random and never pruned before TPE and the pruner start."""
     parallel: int = 1
     """With an executor: trials trained at once."""
+    search_freezing: bool = False
+    """Also search the freezing rule itself: `algo` or one of its `freezing_variants` (an
+    `algo` parameter of the trials; the rule's own setting follows the variant drawn)."""
 
     def __post_init__(self) -> None:
         try:
@@ -193,10 +204,11 @@ class SweepConfig:
         self.base_config()  # the fixed settings are valid ones
 
     def base_config(self, **params: Any) -> TrainConfig:
-        """The preset's config of the run with `params`: what a trial trains."""
-        fixed = {"seeds": self.seeds, "epochs": self.epochs, "device": self.device}
+        """The preset's config of the run with `params` (`algo` among them, or the sweep's):
+        what a trial trains."""
+        fixed = {"algo": self.algo, "seeds": self.seeds, "epochs": self.epochs, "device": self.device}
         try:
-            return make_config(self.preset, algo=self.algo, experiment=self.experiment, **fixed, **params)
+            return make_config(self.preset, experiment=self.experiment, **{**fixed, **params})
         except ConfigError as e:
             raise SweepError(str(e), option_of(e.field) if e.field else None) from None
 
@@ -204,7 +216,11 @@ class SweepConfig:
         """What a study folder is a sweep of (a rerun must ask the same)."""
         return {"algo": self.algo, "experiment": self.experiment, "preset": self.preset,
                 "objective": self.objective.metric, "direction": self.objective.direction,
-                "seeds": self.seeds, "epochs": self.epochs}
+                "seeds": self.seeds, "epochs": self.epochs, "search_freezing": self.search_freezing}
+
+    def algorithms(self) -> list[str]:
+        """The algorithms its trials train."""
+        return freezing_variants(self.algo) if self.search_freezing else [self.algo]
 
 
 def option_of(name: str) -> str:
@@ -309,13 +325,17 @@ def _describe(params: Mapping[str, Any]) -> str:
     return " ".join(f"{k}={v:.3g}" if isinstance(v, float) else f"{k}={v}" for k, v in params.items())
 
 
-def _ask(study, cfg: SweepConfig, space: Sequence[Dimension]):
+def _ask(study, cfg: SweepConfig):
     """A new trial with its settings, config and run folder (recorded on the trial)."""
     trial = study.ask()
     epochs = cfg.base_config().epochs
-    params = {d.name: d.suggest(trial, epochs) for d in space}
+    variants = cfg.algorithms()
+    algo = trial.suggest_categorical("algo", variants) if len(variants) > 1 else cfg.algo
+    params = {d.name: d.suggest(trial, epochs) for d in search_space(algo)}
+    if algo != cfg.algo:
+        params = {"algo": algo, **params}
     config = cfg.base_config(**params)
-    run_dir = cfg.out / "runs" / f"{cfg.experiment}__{cfg.algo}__{config_hash(config)}"
+    run_dir = cfg.out / "runs" / f"{cfg.experiment}__{algo}__{config_hash(config)}"
     trial.set_user_attr("config", config.to_dict())
     trial.set_user_attr("run", str(run_dir.relative_to(cfg.out)))
     return trial, params, config, run_dir
@@ -331,8 +351,8 @@ def _tell(study, trial, reporter: _Reporter, optuna, say, params, pruned: str | 
     say(f"trial {trial.number}: {_describe(params)} → {reporter.objective.metric} {reporter.last:.4g}")
 
 
-def _train_one(cfg: SweepConfig, study, space, optuna, say) -> None:
-    trial, params, config, run_dir = _ask(study, cfg, space)
+def _train_one(cfg: SweepConfig, study, optuna, say) -> None:
+    trial, params, config, run_dir = _ask(study, cfg)
     reporter = _Reporter(trial, run_dir, cfg.objective, cfg.prune, optuna)
     try:
         if RunDir(run_dir).metrics.exists():  # a retried (or repeated) trial: its epochs so far
@@ -353,8 +373,8 @@ def _train_one(cfg: SweepConfig, study, space, optuna, say) -> None:
     _tell(study, trial, reporter, optuna, say, params)
 
 
-def _train_batch(cfg: SweepConfig, study, space, optuna, executor, n: int, say) -> None:
-    batch = [_ask(study, cfg, space) for _ in range(n)]
+def _train_batch(cfg: SweepConfig, study, optuna, executor, n: int, say) -> None:
+    batch = [_ask(study, cfg) for _ in range(n)]
     try:
         executor.train_all([(config, run_dir) for _, _, config, run_dir in batch], cfg.threads or 1, say=say)
     except TrainingDivergedError:
@@ -373,15 +393,14 @@ def run_sweep(cfg: SweepConfig, say: Callable[[str], None] = lambda s: None, exe
     `OptunaMissingError` without Optuna; `lcil.files.FolderLockedError` if another process
     sweeps in `cfg.out`."""
     optuna = require_optuna()
-    space = search_space(cfg.algo)
     with FolderLock(cfg.out, "sweep"):
         study, storage = _open_study(cfg, optuna)
         _retry_interrupted(study, storage, optuna, say)
         while (done := _finished(study, optuna)) < cfg.trials:
             if executor is None:
-                _train_one(cfg, study, space, optuna, say)
+                _train_one(cfg, study, optuna, say)
             else:
-                _train_batch(cfg, study, space, optuna, executor, min(cfg.parallel, cfg.trials - done), say)
+                _train_batch(cfg, study, optuna, executor, min(cfg.parallel, cfg.trials - done), say)
         return _result(cfg, study, optuna)
 
 
@@ -396,4 +415,4 @@ def _result(cfg: SweepConfig, study, optuna) -> SweepResult:
 
 __all__ = ["DIRECTIONS", "SEARCH_SPACE", "Dimension", "Objective", "OptunaMissingError", "SweepConfig", "SweepError",
            "require_optuna",
-           "SweepResult", "objective_named", "run_sweep", "search_space", "train_flags"]
+           "SweepResult", "freezing_variants", "objective_named", "run_sweep", "search_space", "train_flags"]
