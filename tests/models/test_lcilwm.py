@@ -8,7 +8,7 @@ import torch
 
 from lcil.models import LCIL, LCILWM, ModelSpec
 from lcil.models.lcilwm import MissingNextStatesError
-from lcil.train import make_config, read_metrics, train
+from lcil.train import ConfigError, TrainConfig, make_config, read_metrics, train
 from lcil.train.data import SampleSet, sentence_table, synthetic_dataset
 from lcil.train.next_state import demonstration_next_states
 from lcil.world.expert import demonstrate
@@ -93,3 +93,11 @@ def test_lcil_wm_trains_and_logs_its_world_model_loss(tmp_path):
     first = [r["train_world_model_loss"] for r in rows if r["epoch"] == 1]
     last = [r["train_world_model_loss"] for r in rows if r["epoch"] == 3]
     assert all(np.isfinite(first + last)) and np.mean(last) < np.mean(first)
+
+
+@pytest.mark.parametrize("name", ["world_model_weight", "sentence_weight"])
+@pytest.mark.parametrize("value", [-0.5, float("nan"), float("inf")])
+def test_a_loss_weight_must_be_finite_and_not_negative(name, value):
+    with pytest.raises(ConfigError, match=f"{name} must be >= 0 and finite") as e:
+        TrainConfig(algo="lcil-wm", **{name: value})
+    assert e.value.field == name
