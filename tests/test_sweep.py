@@ -13,6 +13,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 from typer.testing import CliRunner
 
@@ -57,6 +58,8 @@ def test_the_objective_is_a_metric_column_averaged_over_seeds():
     probe = objective_named("probe_success")
     assert probe.direction == "maximize" and probe.epoch_values(rows) == pytest.approx({1: 0.25, 2: 1.0})
     assert objective_named("new_word_mse").direction == "minimize"
+    nan = [{"epoch": 1, "seed": 0, "test_mse": None}, {"epoch": 1, "seed": 1, "test_mse": 0.2}]
+    assert np.isnan(Objective().epoch_values(nan)[1])  # a seed that diverged spoils its epoch
     with pytest.raises(SweepError, match="'nope' is not a metric of this run; its metrics: probe_success, test_mse"):
         Objective("nope").epoch_values(rows)
 

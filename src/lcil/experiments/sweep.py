@@ -145,7 +145,8 @@ class Objective:
                 known = ", ".join(sorted(k for k in r if k not in ("epoch", "seed")))
                 raise SweepError(f"objective {self.metric!r} is not a metric of this run; its metrics: {known}",
                                  "--objective")
-            by_epoch.setdefault(int(r["epoch"]), []).append(float(r[self.metric]))
+            value = r[self.metric]  # a non-finite metric is written as null
+            by_epoch.setdefault(int(r["epoch"]), []).append(float("nan") if value is None else float(value))
         return {e: float(np.mean(v)) for e, v in sorted(by_epoch.items())}
 
 
@@ -295,7 +296,7 @@ def _open_study(cfg: SweepConfig, optuna):
 def _retry_interrupted(study, storage, optuna, say: Callable[[str], None]) -> None:
     """Trials left running by a killed sweep: failed, and their settings enqueued again."""
     for t in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,)):
-        storage.set_trial_state_values(t._trial_id, optuna.trial.TrialState.FAIL)
+        storage.set_trial_state_values(t._trial_id, optuna.trial.TrialState.FAIL)  # the id storages take
         study.enqueue_trial(t.params)
         say(f"trial {t.number} was interrupted: retrying its settings (its run folder resumes)")
 
@@ -306,12 +307,15 @@ class _Reporter:
     def __init__(self, trial, run_dir: Path, objective: Objective, prune: bool, optuna) -> None:
         self.trial, self.run_dir, self.objective, self.prune, self.optuna = trial, run_dir, objective, prune, optuna
         self.reported: dict[int, float] = {}
+        # A non-finite epoch value counts as the worst one (Optuna would fail a trial told NaN).
+        self.worst = float("inf") if objective.direction == "minimize" else float("-inf")
 
     def __call__(self, _epoch: int | None = None) -> None:
         values = self.objective.epoch_values(RunDir(self.run_dir).read_metrics())
         for epoch, value in values.items():
             if epoch not in self.reported:
-                self.trial.report(value if math.isfinite(value) else float("inf"), epoch)
+                value = value if math.isfinite(value) else self.worst
+                self.trial.report(value, epoch)
                 self.reported[epoch] = value
                 if self.prune and self.trial.should_prune():
                     raise self.optuna.TrialPruned(f"pruned at epoch {epoch}")
