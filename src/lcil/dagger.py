@@ -64,6 +64,7 @@ import numpy as np
 import torch
 
 from lcil.evaluate.closed_loop import closed_loop, policy_conditioning
+from lcil.evaluate.probe import probe_hooks
 from lcil.files import atomic_write_json
 from lcil.policy import Policy
 from lcil.sim.dynamics import wrap_angle
@@ -213,7 +214,7 @@ def dagger(
     out = Path(out_dir)
     base_dir = RunDir(out)
     summary_path = base_dir.dagger_summary
-    train(config, out, progress=progress, cache_dir=cache_dir)
+    train(config, out, progress=progress, cache_dir=cache_dir, eval_hooks=probe_hooks(config))
     n_train = int(round(config.trajectories * config.train_fraction))
     episodes = dc.episodes or max(1, math.ceil(n_train / config.seeds))
     per_round = dc.epochs or (max(1, config.epochs // 2) if dc.warm_start else config.epochs)
@@ -252,7 +253,7 @@ def dagger(
                                   dc.max_steps)
             added = {"total": len(new), **counts}
             rd.save_dataset(aggregate(base, new))  # written last: marks the data complete
-        train(cfg_k, rd.path, progress=progress, cache_dir=cache_dir)
+        train(cfg_k, rd.path, progress=progress, cache_dir=cache_dir, eval_hooks=probe_hooks(cfg_k))
         if added is None:  # collected by an earlier invocation
             added = next((r.get("added") for r in earlier.get("rounds", []) if r.get("round") == k), None)
         summary["rounds"].append({"round": k, "dir": rd.name, "epochs": epochs, "added": added})

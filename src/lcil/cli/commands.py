@@ -21,6 +21,7 @@ from lcil.drive.animate import write_gif, write_still
 from lcil.drive.episode import drive as drive_sentence
 from lcil.drive.intent import StartError
 from lcil.drive.server import DriveApp, make_server
+from lcil.evaluate.probe import probe_hooks
 from lcil.experiments import reproduce as _reproduce
 from lcil.experiments.ray_grid import RayExecutor, RayMissingError
 from lcil.experiments.runner import check_out_dir
@@ -175,8 +176,10 @@ def train_command(
     # The whole command's process, DAgger's rollouts included.
     with torch_threads(threads), run_errors():
         try:
-            mirror = {"on_epoch_end": [tracker.sync]} if tracker is not None else {}
-            path = run_dagger(config, out, rounds=dagger) if dagger else train(config, out, log=typer.echo, **mirror)
+            extra = {"on_epoch_end": [tracker.sync]} if tracker is not None else {}
+            if config.probe_every:  # the closed-loop probe drives the policy: a hook from the layer above train
+                extra["eval_hooks"] = probe_hooks(config)
+            path = run_dagger(config, out, rounds=dagger) if dagger else train(config, out, log=typer.echo, **extra)
         except ConfigError as e:  # e.g. --device cuda without a GPU
             raise _bad_value(e) from None
     if tracker is not None:

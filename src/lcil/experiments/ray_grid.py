@@ -27,6 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from lcil.device import torch_threads
+from lcil.evaluate.probe import probe_hooks
 from lcil.files import LOCK_NAME, atomic_write_bytes, is_temp_name
 from lcil.train import TrainConfig, train
 from lcil.train.rundir import RunDir
@@ -101,7 +102,8 @@ def _train_task(config: dict, run_dir: str, threads: int, keeper) -> str:
                 sent.update({n: _digest(d) for n, d in changed.items()})
 
         with torch_threads(threads):
-            train(TrainConfig.from_dict(config), scratch, on_epoch_end=[send_changes], progress=False)
+            cfg = TrainConfig.from_dict(config)
+            train(cfg, scratch, on_epoch_end=[send_changes], progress=False, eval_hooks=probe_hooks(cfg))
         send_changes()  # the `done` marker and anything written after the last epoch
     return node_id
 

@@ -26,6 +26,7 @@ from lcil.presets import Preset, get_preset
 from lcil.registry import ALGORITHM_IDS, COLUMNS
 from lcil.report import findings as fd
 from lcil.report.markdown import ReportData, write_report
+from lcil.report.figures import figure_probe
 from lcil.report.thesis_figures import bleu_figure, learning_curve_figures, rollout_figures, tsne_figures
 from lcil.sim.mapfile import load_map
 from lcil.train import read_metrics
@@ -115,6 +116,7 @@ def _reproduce(preset, out, device, seeds, train_fn, log, command, t0, threads, 
         figures.append(_map_figure(out))
         figures += learning_curve_figures(out, offline.curves)
         figures += bleu_figure(out, offline.bleu)
+        figures += _probe_figures(out, records)
 
         say("sentence embeddings and t-SNE ...")
         emb = read_embeddings(records, AMBIGUOUS)
@@ -164,6 +166,22 @@ def _reproduce(preset, out, device, seeds, train_fn, log, command, t0, threads, 
         path = write_report(out, data)
         say(f"wrote {path} ({data.wall_seconds:.0f} s)")
         return path
+
+
+def _probe_figures(out: Path, records) -> list[tuple[str, str]]:
+    """Per training experiment whose runs logged the closed-loop probe: MSE beside it."""
+    made = []
+    by_exp: dict[str, dict[str, list[dict]]] = {}
+    for rec in records:
+        rows = read_metrics(rec.dir)
+        if any("probe_success" in r for r in rows):
+            by_exp.setdefault(rec.spec.train_experiment, {})[rec.spec.algo] = rows
+    for exp, runs in by_exp.items():
+        name = f"probe_{exp}.png"
+        figure_probe(out / name, runs, suptitle=f"{exp}: test MSE and the in-training closed-loop probe")
+        made.append((name, f"{exp}: test MSE per epoch beside the closed-loop probe's success and following "
+                           "(per seed, 95% t-bands; test sentences)"))
+    return made
 
 
 def _map_figure(out: Path, per_behavior: int = 5, seed: int = 0) -> tuple[str, str]:

@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from lcil.device import default_threads
+from lcil.evaluate.probe import probe_hooks
 from lcil.experiments.grid import RunSpec, grid, run_dir_name, train_config
 from lcil.experiments.parallel import run_in_worker, worker_pool
 from lcil.files import LOCK_NAME
@@ -142,7 +143,7 @@ def run_grid(
         if train_fn is None:
 
             def train_fn(config, run_dir):  # noqa: E306
-                return train(config, run_dir, progress=progress)
+                return train(config, run_dir, progress=progress, eval_hooks=probe_hooks(config))
 
         for i, rec in enumerate(todo, 1):
             started(i, rec)
@@ -153,7 +154,8 @@ def run_grid(
         futures = {}
         for i, rec in enumerate(order, 1):
             started(i, rec, queued=True)
-            futures[pool.submit(run_in_worker, train, (rec.config, rec.dir), {"progress": False}, t)] = rec
+            futures[pool.submit(run_in_worker, train, (rec.config, rec.dir),
+                                   {"progress": False, "eval_hooks": probe_hooks(rec.config)}, t)] = rec
         with Progress(n, "training runs", log=log, total_weight=sum(_cost(r.spec) for r in order)) as progress:
             for f in as_completed(futures):
                 f.result()  # a run's error stops the grid here (worker_pool stops the others)

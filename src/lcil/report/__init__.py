@@ -30,6 +30,7 @@ from lcil.report.figures import (
     ScatterPanel,
     Track,
     figure_curves,
+    figure_probe,
     figure_rollouts,
     figure_tsne,
 )
@@ -51,7 +52,7 @@ from lcil.report.table import THESIS_TABLE_81, table_markdown, thesis_table_mark
 from lcil.report.thesis_figures import bleu_figure, learning_curve_figures, rollout_figures, tsne_figures
 
 __all__ = [
-    "CurvePanel", "RolloutPanel", "ScatterPanel", "Track", "figure_curves", "figure_rollouts", "figure_tsne",
+    "CurvePanel", "RolloutPanel", "ScatterPanel", "Track", "figure_curves", "figure_probe", "figure_rollouts", "figure_tsne",
     "NOT_MEASURED", "NOT_REPRODUCED", "PARTLY", "REPRODUCED", "Finding", "finding_ambiguous_embeddings",
     "finding_bc_worst", "finding_bleu", "finding_cil_fails_ambiguous", "finding_conditional_close",
     "finding_freezing_helps", "ReportData", "render_report", "write_report", "THESIS_TABLE_81", "table_markdown",

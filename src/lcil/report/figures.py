@@ -56,6 +56,8 @@ class CurvePanel:
     """Log y axis; None picks it when the curves span more than 20×."""
     errorbars: bool = False
     """Draw vertical bars at each epoch instead of a shaded band (the thesis's Fig. 12)."""
+    epochs: Sequence[int] | None = None
+    """The epoch of each column of the curves (None: 1, 2, ...); e.g. the probed epochs."""
 
 
 def _draw_curves(ax: plt.Axes, panel: CurvePanel) -> None:
@@ -66,7 +68,7 @@ def _draw_curves(ax: plt.Axes, panel: CurvePanel) -> None:
         if v.ndim == 1:
             v = v[None]
         iv = t_interval(v, axis=0)
-        x = np.arange(1, v.shape[1] + 1)
+        x = np.arange(1, v.shape[1] + 1) if panel.epochs is None else np.asarray(panel.epochs)
         color = panel.colors.get(key)
         label = f"{panel.labels.get(key, key)} (n={v.shape[0]})"
         if panel.errorbars:
@@ -106,6 +108,42 @@ def figure_curves(path: Path, panels: Sequence[CurvePanel], suptitle: str = "") 
     fig, axes = plt.subplots(1, n, figsize=(5.6 * n, 4.2), squeeze=False)
     for ax, panel in zip(axes[0], panels):
         _draw_curves(ax, panel)
+    if suptitle:
+        fig.suptitle(suptitle, fontsize=12)
+    fig.tight_layout()
+    return save_figure(fig, path)
+
+
+def probe_curves(rows: Sequence[Mapping], metric: str) -> tuple[list[int], np.ndarray]:
+    """(epochs that logged `metric`, (seeds, those epochs) values) from a run's metrics rows."""
+    epochs = sorted({r["epoch"] for r in rows if r.get(metric) is not None})
+    seeds = sorted({r["seed"] for r in rows})
+    out = np.full((len(seeds), len(epochs)), np.nan)
+    col, row = {e: i for i, e in enumerate(epochs)}, {s: i for i, s in enumerate(seeds)}
+    for r in rows:
+        if r.get(metric) is not None:
+            out[row[r["seed"]], col[r["epoch"]]] = r[metric]
+    return epochs, out
+
+
+def figure_probe(path: Path, runs: Mapping[str, Sequence[Mapping]], suptitle: str = "") -> Path:
+    """Test MSE per epoch beside the in-training closed-loop probe's success and following
+    (`lcil.evaluate.probe`), one curve per run (`runs`: key → its metrics rows; keys that are
+    algorithm ids get their colours). Runs without probe columns draw only the MSE."""
+    panels = [CurvePanel("test MSE", {k: probe_curves(v, "test_mse")[1] for k, v in runs.items()}, ylabel="test action MSE")]
+    for metric, title in (("probe_success", "closed-loop success (probe)"), ("probe_following", "following (probe)")):
+        for key, rows in runs.items():
+            epochs, values = probe_curves(rows, metric)
+            if epochs:
+                panels.append(CurvePanel(f"{title}: {algorithm_labels().get(key, key)}", {key: values},
+                                         ylabel=metric.replace("_", " "), log=False, epochs=epochs))
+    n = len(panels)
+    cols = min(n, 3)
+    fig, axes = plt.subplots((n + cols - 1) // cols, cols, figsize=(5.6 * cols, 4.2 * ((n + cols - 1) // cols)), squeeze=False)
+    for ax, panel in zip(axes.flat, panels):
+        _draw_curves(ax, panel)
+    for ax in list(axes.flat)[n:]:
+        ax.axis("off")
     if suptitle:
         fig.suptitle(suptitle, fontsize=12)
     fig.tight_layout()

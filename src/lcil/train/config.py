@@ -89,6 +89,11 @@ class TrainConfig:
     word) or "train" (the train split only)."""
     device: str = "auto"
     """"cpu", "cuda" or "auto" (cuda when available)."""
+    probe_every: int = 0
+    """Closed-loop probe every k epochs (and at the last): success and following of every seed on
+    `probe_episodes` episodes per behaviour, logged as probe_success, probe_following (0: off)."""
+    probe_episodes: int = 4
+    """Probe episodes per behaviour and seed (test sentences; the starts of `closed_loop`'s seed 0)."""
 
     def __post_init__(self) -> None:
         try:
@@ -103,9 +108,11 @@ class TrainConfig:
                             ("state_input", STATE_INPUTS), ("device", DEVICES)):
             if getattr(self, name) not in valid:
                 raise ConfigError(f"{name}: unknown value {getattr(self, name)!r}; valid: {', '.join(valid)}", name)
-        for name in ("seeds", "epochs", "batch_size", "hidden", "gru_hidden", "freeze_patience"):
+        for name in ("seeds", "epochs", "batch_size", "hidden", "gru_hidden", "freeze_patience", "probe_episodes"):
             if getattr(self, name) < 1:
                 raise ConfigError(f"{name} must be >= 1, got {getattr(self, name)}", name)
+        if self.probe_every < 0:
+            raise ConfigError(f"probe_every must be >= 0 (0: no probe), got {self.probe_every}", "probe_every")
         if self.batch_size < 2:
             raise ConfigError(f"batch_size must be >= 2 (batch norm), got {self.batch_size}", "batch_size")
         if not (math.isfinite(self.lr) and self.lr > 0):

@@ -22,7 +22,7 @@ from lcil.train.config import TrainConfig
 
 CHECKPOINT_FORMAT = 1
 #: Config fields that may differ when a run folder is resumed (they do not change the numbers).
-RESUMABLE_FIELDS = frozenset({"epochs", "device"})
+RESUMABLE_FIELDS = frozenset({"epochs", "device", "probe_every", "probe_episodes"})
 
 
 class RunConfigMismatchError(ValueError):

@@ -94,6 +94,20 @@ class EpochContext:
 #: A per-epoch evaluation hook: returns extra metric columns {name: one value per seed}.
 EvalHook = Callable[[EpochContext], Mapping[str, Sequence[float]] | None]
 
+#: The columns the closed-loop probe (`config.probe_every`) logs, per seed, on the epochs it runs.
+PROBE_METRICS = ("probe_success", "probe_following")
+
+
+def check_probe(config: TrainConfig, eval_hooks: Sequence[EvalHook]) -> None:
+    """`ConfigError` if the config asks for the closed-loop probe and no hook runs it.
+
+    The probe drives policies (layers above this one), so it comes in as an evaluation
+    hook (`lcil.evaluate.probe.probe_hooks`: `lcil train`, `lcil reproduce` and DAgger pass
+    it); a caller of `train` who forgets it is told so rather than getting no probe."""
+    if config.probe_every and not any(getattr(h, "closed_loop_probe", False) for h in eval_hooks):
+        raise ConfigError("probe_every needs the closed-loop probe hook: pass "
+                          "eval_hooks=lcil.evaluate.probe.probe_hooks(config) to train", "probe_every")
+
 
 def _derived_seed(seed: int, purpose: int) -> int:
     return int(np.random.SeedSequence([seed, purpose]).generate_state(1)[0])
@@ -234,6 +248,7 @@ def train(
     if another process trains in `out_dir`; `lcil.train.rundir.NotARunDirError` if `out_dir`
     holds files of something else; `RunDirIntegrityError` if its files fail their manifest.
     """
+    check_probe(config, eval_hooks)
     if threads is None:
         return _train(config, out_dir, eval_hooks, on_epoch_end, progress, data, cache_dir, log)
     try:
@@ -251,6 +266,9 @@ def epoch_line(epoch: int, epochs: int, metrics: Mapping[str, Sequence[float]], 
     for name in ("train_loss", "test_mse", "new_word_mse", "test_bleu"):
         if name in metrics:
             parts.append(f"{name} {float(np.mean(metrics[name])):.4f}")
+    for name in PROBE_METRICS:  # closed-loop rates, on the epochs the probe ran
+        if name in metrics:
+            parts.append(f"{name} {float(np.mean(metrics[name])):.0%}")
     left = mean_seconds * (epochs - epoch)
     parts.append(f"{seconds:.1f} s/epoch, {left:.0f} s left")
     return "  ".join(parts)
@@ -365,7 +383,8 @@ def _train_locked(config, rd, device, eval_hooks, on_epoch_end, progress, data, 
             )
             if show:
                 test = np.mean(metrics.get("test_mse", [float("nan")]))
-                bar.set_postfix(epoch=epoch, loss=f"{np.mean(metrics['train_loss']):.4f}", test_mse=f"{test:.4f}")
+                probe = {k: f"{np.mean(metrics[k]):.0%}" for k in PROBE_METRICS[:1] if k in metrics}
+                bar.set_postfix(epoch=epoch, loss=f"{np.mean(metrics['train_loss']):.4f}", test_mse=f"{test:.4f}", **probe)
             elif log is not None:
                 elapsed += seconds
                 log(epoch_line(epoch, config.epochs, metrics, seconds, elapsed / (epoch - start)))
