@@ -84,6 +84,10 @@ class TrainConfig:
     """Keep every k-th step of each trajectory (thesis: 1)."""
     data_seed: int = 0
     """Seed of the demonstrations and the sentence splits (the same for every training seed)."""
+    dart_noise: float = 0.0
+    """DART (Laskey et al. 2017): the expert drives the training demonstrations with Gaussian noise of
+    this standard deviation on both actions (in [-1, 1] units) and is recorded with its clean actions
+    at the states it visits; test demonstrations stay clean (0: no noise, the thesis)."""
     word_vector_corpus: str = "all"
     """word2vec corpus: "all" sentences of the collection, "seen" (all but those with a held-out
     word) or "train" (the train split only)."""
@@ -133,6 +137,7 @@ class TrainConfig:
                 step_stride=self.step_stride,
                 seed=self.data_seed,
                 word_vector_corpus=self.word_vector_corpus,
+                dart_noise=self.dart_noise,
                 # The "train" corpus is the train split of the sentence splits, which data_seed
                 # draws: word2vec must see the dataset's own train sentences, no test ones.
                 word_vector_seed=self.data_seed if self.word_vector_corpus == "train" else 0,

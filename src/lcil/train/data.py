@@ -54,6 +54,7 @@ from lcil.registry import EXPERIMENTS as REGISTERED_EXPERIMENTS
 from lcil.registry import UnknownExperimentError, get_experiment  # noqa: F401 (UnknownExperimentError: its old address)
 from lcil.sim.mapfile import load_map
 from lcil.world.behaviors import collection_behaviors
+from lcil.world.dart import DartNoiseError, check_noise, demonstrate_dart
 from lcil.world.expert import demonstrate
 
 #: Experiment → (collection trained on, collection of test-only behaviours or None), read
@@ -102,6 +103,9 @@ class DataConfig:
     held-out word) or "train" (the train split only)."""
     word_vector_seed: int = 0
     """word2vec seed."""
+    dart_noise: float = 0.0
+    """DART (`lcil.world.dart`): the training trajectories are driven with this action noise and
+    labelled with the expert's clean actions; the test trajectories stay clean (0: no noise)."""
 
     def __post_init__(self) -> None:
         check_experiment(self.experiment)
@@ -117,6 +121,10 @@ class DataConfig:
             )
         if self.step_stride < 1:
             raise DataConfigError(f"step_stride must be >= 1, got {self.step_stride}")
+        try:
+            check_noise(self.dart_noise)
+        except DartNoiseError as e:
+            raise DataConfigError(str(e)) from None
         if self.word_vector_corpus not in WORD_VECTOR_CORPORA:
             raise DataConfigError(
                 f"unknown word_vector_corpus {self.word_vector_corpus!r}; valid: {', '.join(WORD_VECTOR_CORPORA)}"
@@ -295,7 +303,11 @@ def build_dataset(config: DataConfig) -> Dataset:
         pools[b] = {"test": seen, "new_word": _pool(lang, b, "new_word", n, config.seed)}
     for i, b in enumerate(train_ids):
         trajs = demonstrate(b, config.trajectories, seed=config.seed)
-        for j, tr in enumerate(trajs[:n_tr]):
+        # DART: the same starts driven with noise, clean labels; the test trajectories stay clean.
+        # (all `trajectories` starts are drawn: the start stream's first n_tr draws are not the same starts)
+        train_trajs = (demonstrate_dart(b, config.trajectories, seed=config.seed, noise=config.dart_noise)
+                       if config.dart_noise else trajs)
+        for j, tr in enumerate(train_trajs[:n_tr]):
             build.add("train", tr.states, tr.actions, pools[b]["train"][j], i)
         for j, tr in enumerate(trajs[n_tr:]):
             build.add(prefix + "test", tr.states, tr.actions, pools[b]["test"][j], i)
@@ -336,7 +348,10 @@ def load_or_build_dataset(config: DataConfig, cache_dir: str | Path | None = Non
     """
     if cache_dir is None:
         return build_dataset(config)
-    blob = json.dumps([DATASET_FORMAT, asdict(config)], sort_keys=True).encode()
+    key = asdict(config)
+    if not key["dart_noise"]:  # a setting added later: at its default the key (and cached files) stay as before
+        del key["dart_noise"]
+    blob = json.dumps([DATASET_FORMAT, key], sort_keys=True).encode()
     path = Path(cache_dir) / f"dataset-{config.experiment}-{hashlib.sha256(blob).hexdigest()[:12]}.pt"
     if path.exists():
         return Dataset.load(path)
