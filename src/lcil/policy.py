@@ -38,6 +38,8 @@ from lcil.lang.tokenizer import UNK_TOKEN, tokenize
 from lcil.lang.unknown import Rewrite, check_policy, rewrite
 from lcil.lang.word2vec import OutOfVocabularyError
 from lcil.models import ModelSpec, SeedPolicyNet, SentenceTable, build_model
+from lcil.sim.features import observation_features
+from lcil.sim.mapfile import load_map
 from lcil.train.data import sentence_table
 from lcil.train.embeddings import with_sentence_embeddings
 from lcil.train.rundir import CheckpointError, RunDir, restore_model
@@ -81,6 +83,9 @@ class Policy:
         self.vectors = np.asarray(vectors, dtype=np.float32)
         self.word_vectors = word_vectors
         self.all_seeds = all_seeds
+        self.observation = str(self.config.get("observation", "state"))
+        """what the networks read (`lcil.train.TrainConfig.observation`)"""
+        self._features = observation_features(self.observation)
         self.unknown = check_policy(unknown)
         """the unknown-word policy (`lcil.lang.unknown.UNKNOWN_POLICIES`); settable"""
         self._candidates: list[str] | None = None
@@ -116,13 +121,20 @@ class Policy:
         return cls.load(run_dir, seed=None, device=device, unknown=unknown)
 
     # --- inputs -------------------------------------------------------------------------
-    def _states(self, states) -> torch.Tensor:
-        x = torch.as_tensor(np.asarray(states, dtype=np.float32), device=self.device)
-        if x.dim() != 2 or x.shape[1] != self.model.spec.state_dim:
-            raise ValueError(f"states must have shape (B, {self.model.spec.state_dim}), got {tuple(x.shape)}")
-        bad = (~torch.isfinite(x)).any(dim=1).nonzero().flatten().tolist()
+    def observe(self, states) -> np.ndarray:
+        """(B, K) float32: what the networks read of raw states (B, 4): the states themselves, or
+        the features of the run's `observation` (`lcil.sim.features.observation_features`, the
+        function its training data went through)."""
+        states = np.asarray(states, dtype=np.float32)
+        if states.ndim != 2 or states.shape[1] != 4:
+            raise ValueError(f"states must have shape (B, 4), got {states.shape}")
+        bad = np.flatnonzero(~np.isfinite(states).all(axis=1)).tolist()
         if bad:  # a NaN would come out as a NaN action, outside the promised [-1, 1]
             raise ValueError(f"states must be finite; row(s) {bad[:5]} hold NaN or inf")
+        return states if self.observation == "state" else self._features(states, load_map())
+
+    def _states(self, states) -> torch.Tensor:
+        x = torch.as_tensor(self.observe(states), device=self.device)
         return x.expand(self.model.n_seeds, -1, -1)
 
     def _held_out_unknowns(self) -> set[str]:

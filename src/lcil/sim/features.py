@@ -11,6 +11,17 @@ batched rollouts of trained policies and datasets.
 |---|---|---|---|
 | `"pose"` (default) | 4 | x, y (px), θ (rad, θ = 0 points down the screen), v (px/step) | map bounds, [-π, π], [0, 20] |
 | `"beams"` | 9 | 8 distances (px) from the car to the road edge along beams 45° apart, the first straight ahead, counter-clockwise (θ + k·π/4), then v | [0, `max_range`] (500 px), [0, 20] |
+| `"ego"` | 16 | the pose, the 8 beams, then what the lane under the car says (no route knowledge): on a lane (1, else 0), lateral offset from its centre (px, + to the right), heading error to its direction (rad), distance to its end, the next junction (px, ≤ 500) | pose's, beams', [0, 1], ±lane width, [-π, π], [0, 500] |
+
+## Ego features: the road, not the route
+
+`"ego"` is the learners' `observation="ego"` input (`lcil.train.TrainConfig`): the raw pose
+plus what a driver sees of the road around the car. It uses no knowledge of the instructed
+route, so it cannot leak the behaviour: the lane is the one of the segment under the car
+whose direction is nearest the car's heading (two-way streets: the car's own side when it
+drives along it). In a junction, on the roundabout or off the road there is no lane: the
+four lane values are 0. `EGO_SCALE` is the unit of each of the 16 values that the networks
+divide by (px by 500 or the lane width, radians by π).
 
 The thesis tried the 8-beam representation (§7.1) and dropped it for poor results; it is
 here so that the experiment can be repeated. A beam from a point off the road measures 0.
@@ -170,8 +181,92 @@ def custom(fn: FeatureFn, low=None, high=None, name: str = "") -> CallableFeatur
     return CallableFeatures(fn=fn, low=low, high=high, name=name)
 
 
+#: Lane values of `EgoFeatures`: on a lane, lateral offset, heading error, distance to the lane's end.
+LANE_VALUES = ("on_lane", "lateral", "heading_error", "to_junction")
+
+
+class EgoFeatures(FeatureFunction):
+    """The pose, the 8 road-edge beams and the lane under the car (see "Ego features")."""
+
+    name = "ego"
+
+    def __init__(self) -> None:
+        self.beams = BeamFeatures()
+        self._lanes: dict[int, tuple] = {}
+
+    def _lane_table(self, roadmap: "RoadMap") -> tuple:
+        """Per element label: is it a segment, and its two lanes' start, direction, end, heading."""
+        key = id(roadmap)
+        if key not in self._lanes:
+            n = len(roadmap.element_ids)
+            seg = np.zeros(n, bool)
+            start, direc, end = (np.zeros((n, 2, 2)) for _ in range(3))
+            for i, eid in enumerate(roadmap.element_ids):
+                lanes = [ln for ln in roadmap.lanes.values() if ln.segment == eid]
+                if eid in roadmap.segments and len(lanes) == 2:
+                    seg[i] = True
+                    for k, ln in enumerate(sorted(lanes, key=lambda ln: not ln.forward)):
+                        start[i, k], direc[i, k], end[i, k] = ln.start, ln.direction, ln.end
+            self._lanes[key] = (roadmap, seg, start, direc, end)  # the map kept alive with its id
+        return self._lanes[key][1:]
+
+    def lane_values(self, states: np.ndarray, roadmap: "RoadMap") -> np.ndarray:
+        """(N, 4) float64 `LANE_VALUES` of each car (zeros where it is on no lane)."""
+        states = np.asarray(states, dtype=np.float64).reshape(-1, 4)
+        seg, start, direc, end = self._lane_table(roadmap)
+        out = np.zeros((len(states), 4))
+        lab = roadmap.labels(states[:, :2])
+        on = lab >= 0
+        on[on] = seg[lab[on]]
+        if not on.any():
+            return out
+        xy, theta, lab = states[on, :2], states[on, 2], lab[on]
+        lane_theta = np.arctan2(direc[lab, :, 0], direc[lab, :, 1])  # dynamics convention: (sin θ, cos θ)
+        err = np.angle(np.exp(1j * (theta[:, None] - lane_theta)))  # wrapped to [-π, π]
+        k = np.argmin(np.abs(err), axis=1)
+        rows = np.arange(len(xy))
+        d, p0, p1 = direc[lab, k], start[lab, k], end[lab, k]
+        right = np.stack([-d[:, 1], d[:, 0]], axis=1)  # the driver's right on the screen (y down)
+        out[on, 0] = 1.0
+        out[on, 1] = np.einsum("ij,ij->i", xy - p0, right)
+        out[on, 2] = err[rows, k]
+        out[on, 3] = np.clip(np.einsum("ij,ij->i", p1 - xy, d), 0.0, BEAM_MAX_RANGE)
+        return out
+
+    def __call__(self, states: np.ndarray, roadmap: "RoadMap") -> np.ndarray:
+        states = np.asarray(states, dtype=np.float32).reshape(-1, 4)
+        beams = self.beams(states, roadmap)[:, :-1]
+        return np.concatenate([states, beams, self.lane_values(states, roadmap)], axis=1).astype(np.float32)
+
+    def bounds(self, roadmap: "RoadMap") -> tuple[np.ndarray, np.ndarray]:
+        pose_low, pose_high = PoseFeatures().bounds(roadmap)
+        k = len(self.beams.angles)
+        w = roadmap.lane_width
+        low = np.concatenate([pose_low, np.zeros(k), [0.0, -2 * w, -np.pi, 0.0]]).astype(np.float32)
+        high = np.concatenate([pose_high, np.full(k, BEAM_MAX_RANGE), [1.0, 2 * w, np.pi, BEAM_MAX_RANGE]]).astype(np.float32)
+        return low, high
+
+
+def ego_scale(roadmap: "RoadMap") -> tuple[float, ...]:
+    """The unit of each ego value past the pose (the networks' divisor): beams and the distance
+    to the junction by 500 px, the lateral offset by the lane width, the heading error by π."""
+    return (BEAM_MAX_RANGE,) * len(BEAM_ANGLES) + (1.0, float(roadmap.lane_width), float(np.pi), BEAM_MAX_RANGE)
+
+
 #: Built-in feature sets by name.
-BUILTIN_FEATURES: dict[str, Callable[[], FeatureFunction]] = {"pose": PoseFeatures, "beams": BeamFeatures}
+BUILTIN_FEATURES: dict[str, Callable[[], FeatureFunction]] = {"pose": PoseFeatures, "beams": BeamFeatures,
+                                                              "ego": EgoFeatures}
+
+#: The learners' `observation` settings → the feature set their networks read.
+OBSERVATIONS: dict[str, str] = {"state": "pose", "ego": "ego"}
+
+
+def observation_features(observation: str) -> FeatureFunction:
+    """The feature function of a learner's `observation` ("state": the pose; "ego")."""
+    try:
+        return make_features(OBSERVATIONS[observation])
+    except KeyError:
+        raise FeatureError(f"unknown observation {observation!r}; valid: {', '.join(OBSERVATIONS)}") from None
 
 
 def make_features(spec: Union[str, FeatureFunction, FeatureFn] = "pose") -> FeatureFunction:

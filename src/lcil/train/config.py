@@ -21,6 +21,7 @@ from lcil.device import DEVICES
 from lcil.models import HEADINGS, INIT_SCHEMES, SENTENCE_LOSSES, STATE_INPUTS
 from lcil.presets import Preset, UnknownPresetError, get_preset
 from lcil.registry import UnknownAlgorithmError, UnknownExperimentError, get_algorithm
+from lcil.sim.features import OBSERVATIONS
 from lcil.train.data import DataConfig, check_experiment
 
 
@@ -68,6 +69,10 @@ class TrainConfig:
     state_input: str = "normalized"
     """"normalized" (x, y by the map's bounds onto [−1, 1], θ / π, (v − 10) / 10) or "raw" (the
     simulator's pixels, radians and pixels per step, §7.1)."""
+    observation: str = "state"
+    """What the networks read of the car: "state" (the pose ⟨x, y, θ, v⟩, the thesis) or "ego" (the pose,
+    the 8 road-edge beams and the lane under the car: lateral offset, heading error, distance to the next
+    junction; no route knowledge, `lcil.sim.features`)."""
     hidden: int = 128
     """Feed-forward width (Table 6.1)."""
     gru_hidden: int = 32
@@ -109,7 +114,7 @@ class TrainConfig:
         except UnknownExperimentError as e:
             raise ConfigError(f"experiment: {e}", "experiment") from None
         for name, valid in (("sentence_loss", SENTENCE_LOSSES), ("init", INIT_SCHEMES), ("heading", HEADINGS),
-                            ("state_input", STATE_INPUTS), ("device", DEVICES)):
+                            ("state_input", STATE_INPUTS), ("observation", tuple(OBSERVATIONS)), ("device", DEVICES)):
             if getattr(self, name) not in valid:
                 raise ConfigError(f"{name}: unknown value {getattr(self, name)!r}; valid: {', '.join(valid)}", name)
         for name in ("seeds", "epochs", "batch_size", "hidden", "gru_hidden", "freeze_patience", "probe_episodes"):

@@ -52,6 +52,7 @@ from lcil.lang.word2vec import WordVectors
 from lcil.models.base import SentenceTable
 from lcil.registry import EXPERIMENTS as REGISTERED_EXPERIMENTS
 from lcil.registry import UnknownExperimentError, get_experiment  # noqa: F401 (UnknownExperimentError: its old address)
+from lcil.sim.features import observation_features
 from lcil.sim.mapfile import load_map
 from lcil.world.behaviors import collection_behaviors
 from lcil.world.dart import DartNoiseError, check_noise, demonstrate_dart
@@ -158,6 +159,14 @@ class SampleSet:
 
     def to(self, device: torch.device | str) -> "SampleSet":
         return SampleSet(*(t.to(device) for t in (self.states, self.actions, self.sentence, self.behavior)))
+
+    def observed(self, observation: str) -> "SampleSet":
+        """The samples with `states` replaced by what a learner of `observation` reads (the one
+        function `lcil.Policy` applies too: `lcil.sim.features.observation_features`)."""
+        if observation == "state":
+            return self
+        feats = observation_features(observation)(self.states.cpu().numpy(), load_map())
+        return SampleSet(torch.from_numpy(feats).to(self.states.device), self.actions, self.sentence, self.behavior)
 
     def sentence_ids(self) -> torch.Tensor:
         """The distinct sentences of this split, ascending."""

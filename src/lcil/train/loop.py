@@ -41,6 +41,8 @@ from tqdm.auto import tqdm
 from lcil.device import DeviceError, check_threads, resolve_device, torch_threads
 from lcil.models import ModelSpec, SeedPolicyNet, SentenceTable, build_model, model_class
 from lcil.registry import get_algorithm
+from lcil.sim.features import ego_scale
+from lcil.sim.mapfile import load_map
 from lcil.train.config import ConfigError, TrainConfig
 from lcil.train.data import Dataset, SampleSet, load_or_build_dataset, sentence_table, train_word_vectors
 from lcil.train.embeddings import with_sentence_embeddings
@@ -114,7 +116,11 @@ def _derived_seed(seed: int, purpose: int) -> int:
 
 
 def model_spec(config: TrainConfig, dataset: Dataset, table: SentenceTable | None) -> ModelSpec:
-    """The `ModelSpec` of a run: its algorithm's model family, sized by the config and data."""
+    """The `ModelSpec` of a run: its algorithm's model family, sized by the config and data.
+
+    `observation="ego"`: the pose's normalisation, then each ego value by its unit (`ego_scale`)."""
+    extra = ego_scale(load_map()) if config.observation == "ego" else ()
+    normalized = config.state_input == "normalized"
     return ModelSpec(
         algo=get_algorithm(config.algo).family,
         n_seeds=config.seeds,
@@ -125,9 +131,10 @@ def model_spec(config: TrainConfig, dataset: Dataset, table: SentenceTable | Non
         vocab_size=len(table.words) if table is not None else 0,
         sentence_loss=config.sentence_loss,
         heading=config.heading,
+        state_dim=4 + len(extra),
         # "raw": the state enters as the simulator gives it (§7.1), an identity map.
-        state_shift=tuple(dataset.state_shift) if config.state_input == "normalized" else (0.0,) * 4,
-        state_scale=tuple(dataset.state_scale) if config.state_input == "normalized" else (1.0,) * 4,
+        state_shift=tuple(dataset.state_shift) + (0.0,) * len(extra) if normalized else (0.0,) * (4 + len(extra)),
+        state_scale=tuple(dataset.state_scale) + extra if normalized else (1.0,) * (4 + len(extra)),
     )
 
 
@@ -330,8 +337,9 @@ def _train_locked(config, rd, device, eval_hooks, on_epoch_end, progress, data, 
         return run_dir
     rd.clear_done()
 
-    train_set = dataset.splits["train"].to(device)
-    eval_sets = {k: v.to(device) for k, v in dataset.splits.items()}
+    # What the networks read: the raw states, or the features of `config.observation` computed from them.
+    train_set = dataset.splits["train"].observed(config.observation).to(device)
+    eval_sets = {k: v.observed(config.observation).to(device) for k, v in dataset.splits.items()}
     train_ids = condition_ids(model, train_set)
     N, S = len(train_set), config.seeds
     B = min(config.batch_size, N)
