@@ -19,8 +19,10 @@ from typing import Any
 
 #: The record's file, shipped with the package.
 SETTINGS_FILE = "thesis_settings.toml"
-#: TrainConfig fields that are not settings of the thesis: what runs, where, and under which seed.
-NOT_THESIS_SETTINGS = frozenset({"algo", "experiment", "first_seed", "data_seed", "device"})
+#: TrainConfig fields that are not settings of the thesis: what runs, where, under which seed, and
+#: what is measured while it trains (the closed-loop probe changes no number of the learner).
+NOT_THESIS_SETTINGS = frozenset({"algo", "experiment", "first_seed", "data_seed", "device", "probe_every",
+                                 "probe_episodes"})
 
 
 class ThesisRecordError(ValueError):
