@@ -22,6 +22,7 @@ from lcil.device import DEVICES
 from lcil.models import HEADINGS, INIT_SCHEMES, SENTENCE_LOSSES, STATE_INPUTS
 from lcil.presets import Preset, UnknownPresetError, get_preset
 from lcil.registry import UnknownAlgorithmError, UnknownExperimentError, get_algorithm
+from lcil.sim.features import OBSERVATIONS
 from lcil.train.data import DataConfig, check_experiment
 
 
@@ -73,6 +74,10 @@ class TrainConfig:
     state_input: str = "normalized"
     """"normalized" (x, y by the map's bounds onto [−1, 1], θ / π, (v − 10) / 10) or "raw" (the
     simulator's pixels, radians and pixels per step, §7.1)."""
+    observation: str = "state"
+    """What the networks read of the car: "state" (the pose ⟨x, y, θ, v⟩, the thesis) or "ego" (the pose,
+    the 8 road-edge beams and the lane under the car: lateral offset, heading error, distance to the next
+    junction; no route knowledge, `lcil.sim.features`)."""
     hidden: int = 128
     """Feed-forward width (Table 6.1)."""
     gru_hidden: int = 32
@@ -89,6 +94,10 @@ class TrainConfig:
     """Keep every k-th step of each trajectory (thesis: 1)."""
     data_seed: int = 0
     """Seed of the demonstrations and the sentence splits (the same for every training seed)."""
+    dart_noise: float = 0.0
+    """DART (Laskey et al. 2017): the expert drives the training demonstrations with Gaussian noise of
+    this standard deviation on both actions (in [-1, 1] units) and is recorded with its clean actions
+    at the states it visits; test demonstrations stay clean (0: no noise, the thesis)."""
     word_vector_corpus: str = "all"
     """word2vec corpus: "all" sentences of the collection, "seen" (all but those with a held-out
     word) or "train" (the train split only)."""
@@ -100,6 +109,11 @@ class TrainConfig:
     demos_sha256: str | None = None
     """SHA-256 of the demonstrations' content (`lcil.train.demos`), recorded when the run starts: a run is
     never resumed on changed demonstrations."""
+    probe_every: int = 0
+    """Closed-loop probe every k epochs (and at the last): success and following of every seed on
+    `probe_episodes` episodes per behaviour, logged as probe_success, probe_following (0: off)."""
+    probe_episodes: int = 4
+    """Probe episodes per behaviour and seed (test sentences; the starts of `closed_loop`'s seed 0)."""
 
     def __post_init__(self) -> None:
         try:
@@ -111,12 +125,14 @@ class TrainConfig:
         except UnknownExperimentError as e:
             raise ConfigError(f"experiment: {e}", "experiment") from None
         for name, valid in (("sentence_loss", SENTENCE_LOSSES), ("init", INIT_SCHEMES), ("heading", HEADINGS),
-                            ("state_input", STATE_INPUTS), ("device", DEVICES)):
+                            ("state_input", STATE_INPUTS), ("observation", tuple(OBSERVATIONS)), ("device", DEVICES)):
             if getattr(self, name) not in valid:
                 raise ConfigError(f"{name}: unknown value {getattr(self, name)!r}; valid: {', '.join(valid)}", name)
-        for name in ("seeds", "epochs", "batch_size", "hidden", "gru_hidden", "freeze_patience"):
+        for name in ("seeds", "epochs", "batch_size", "hidden", "gru_hidden", "freeze_patience", "probe_episodes"):
             if getattr(self, name) < 1:
                 raise ConfigError(f"{name} must be >= 1, got {getattr(self, name)}", name)
+        if self.probe_every < 0:
+            raise ConfigError(f"probe_every must be >= 0 (0: no probe), got {self.probe_every}", "probe_every")
         if self.batch_size < 2:
             raise ConfigError(f"batch_size must be >= 2 (batch norm), got {self.batch_size}", "batch_size")
         if not (math.isfinite(self.lr) and self.lr > 0):
@@ -143,6 +159,7 @@ class TrainConfig:
                 step_stride=self.step_stride,
                 seed=self.data_seed,
                 word_vector_corpus=self.word_vector_corpus,
+                dart_noise=self.dart_noise,
                 # The "train" corpus is the train split of the sentence splits, which data_seed
                 # draws: word2vec must see the dataset's own train sentences, no test ones.
                 word_vector_seed=self.data_seed if self.word_vector_corpus == "train" else 0,

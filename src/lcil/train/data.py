@@ -57,9 +57,11 @@ from lcil.lang.word2vec import WordVectors
 from lcil.models.base import SentenceTable
 from lcil.registry import EXPERIMENTS as REGISTERED_EXPERIMENTS
 from lcil.registry import UnknownExperimentError, get_experiment  # noqa: F401 (UnknownExperimentError: its old address)
+from lcil.sim.features import observation_features
 from lcil.sim.mapfile import load_map
 from lcil.train.demos import Demonstration, Demos, DemosError
 from lcil.world.behaviors import collection_behaviors
+from lcil.world.dart import DartNoiseError, check_noise, demonstrate_dart
 from lcil.world.expert import demonstrate
 
 #: Experiment → (collection trained on, collection of test-only behaviours or None), read
@@ -108,6 +110,9 @@ class DataConfig:
     held-out word) or "train" (the train split only)."""
     word_vector_seed: int = 0
     """word2vec seed."""
+    dart_noise: float = 0.0
+    """DART (`lcil.world.dart`): the training trajectories are driven with this action noise and
+    labelled with the expert's clean actions; the test trajectories stay clean (0: no noise)."""
 
     def __post_init__(self) -> None:
         check_experiment(self.experiment)
@@ -123,6 +128,10 @@ class DataConfig:
             )
         if self.step_stride < 1:
             raise DataConfigError(f"step_stride must be >= 1, got {self.step_stride}")
+        try:
+            check_noise(self.dart_noise)
+        except DartNoiseError as e:
+            raise DataConfigError(str(e)) from None
         if self.word_vector_corpus not in WORD_VECTOR_CORPORA:
             raise DataConfigError(
                 f"unknown word_vector_corpus {self.word_vector_corpus!r}; valid: {', '.join(WORD_VECTOR_CORPORA)}"
@@ -156,6 +165,14 @@ class SampleSet:
 
     def to(self, device: torch.device | str) -> "SampleSet":
         return SampleSet(*(t.to(device) for t in (self.states, self.actions, self.sentence, self.behavior)))
+
+    def observed(self, observation: str) -> "SampleSet":
+        """The samples with `states` replaced by what a learner of `observation` reads (the one
+        function `lcil.Policy` applies too: `lcil.sim.features.observation_features`)."""
+        if observation == "state":
+            return self
+        feats = observation_features(observation)(self.states.cpu().numpy(), load_map())
+        return SampleSet(torch.from_numpy(feats).to(self.states.device), self.actions, self.sentence, self.behavior)
 
     def sentence_ids(self) -> torch.Tensor:
         """The distinct sentences of this split, ascending."""
@@ -334,7 +351,12 @@ def build_dataset(config: DataConfig, demos: Demos | None = None) -> Dataset:
         pools[b] = {"test": seen, "new_word": _pool(lang, b, "new_word", n, config.seed)}
     for i, b in enumerate(train_ids):
         trajs = _demonstrations(config, b, demos)
-        for j, d in enumerate(trajs[:n_tr]):
+        # DART: the same starts driven with noise, clean labels; the test trajectories stay clean.
+        # (all `trajectories` starts are drawn: the start stream's first n_tr draws are not the same starts)
+        train_trajs = ([Demonstration(t, None) for t in demonstrate_dart(
+                           b, config.trajectories, seed=config.seed, noise=config.dart_noise)]
+                       if config.dart_noise and demos is None else trajs)
+        for j, d in enumerate(train_trajs[:n_tr]):
             build.add("train", d.trajectory.states, d.trajectory.actions, d.instruction or pools[b]["train"][j], i)
         for j, d in enumerate(trajs[n_tr:]):
             tr = d.trajectory
@@ -380,7 +402,10 @@ def load_or_build_dataset(config: DataConfig, cache_dir: str | Path | None = Non
     """
     if cache_dir is None:
         return build_dataset(config, demos)
-    key = [DATASET_FORMAT, asdict(config)] + ([demos.sha256] if demos is not None else [])
+    key = asdict(config)
+    if not key["dart_noise"]:  # a setting added later: at its default the key (and cached files) stay as before
+        del key["dart_noise"]
+    key = [DATASET_FORMAT, key] + ([demos.sha256] if demos is not None else [])
     blob = json.dumps(key, sort_keys=True).encode()
     path = Path(cache_dir) / f"dataset-{config.experiment}-{hashlib.sha256(blob).hexdigest()[:12]}.pt"
     if path.exists():

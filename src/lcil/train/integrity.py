@@ -22,10 +22,10 @@ from lcil.train.config import TrainConfig
 
 CHECKPOINT_FORMAT = 1
 #: Config fields that may differ when a run folder is resumed (they do not change the numbers).
-RESUMABLE_FIELDS = frozenset({"epochs", "device"})
+RESUMABLE_FIELDS = frozenset({"epochs", "device", "probe_every", "probe_episodes"})
 #: Config fields left out of the fingerprint at these (default) values: a config of a run from
 #: before they existed keeps its fingerprint, so that run still resumes.
-FINGERPRINT_DEFAULTS = {"demos": "", "demos_sha256": None}
+FINGERPRINT_DEFAULTS = {"demos": "", "demos_sha256": None, "dart_noise": 0.0, "observation": "state"}
 
 
 class RunConfigMismatchError(ValueError):

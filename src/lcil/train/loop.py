@@ -42,6 +42,8 @@ from tqdm.auto import tqdm
 from lcil.device import DeviceError, check_threads, resolve_device, torch_threads
 from lcil.models import ModelSpec, SeedPolicyNet, SentenceTable, build_model, model_class
 from lcil.registry import get_algorithm
+from lcil.sim.features import ego_scale
+from lcil.sim.mapfile import load_map
 from lcil.train.config import ConfigError, TrainConfig
 from lcil.train.data import (
     Dataset,
@@ -104,13 +106,31 @@ class EpochContext:
 #: A per-epoch evaluation hook: returns extra metric columns {name: one value per seed}.
 EvalHook = Callable[[EpochContext], Mapping[str, Sequence[float]] | None]
 
+#: The columns the closed-loop probe (`config.probe_every`) logs, per seed, on the epochs it runs.
+PROBE_METRICS = ("probe_success", "probe_following")
+
+
+def check_probe(config: TrainConfig, eval_hooks: Sequence[EvalHook]) -> None:
+    """`ConfigError` if the config asks for the closed-loop probe and no hook runs it.
+
+    The probe drives policies (layers above this one), so it comes in as an evaluation
+    hook (`lcil.evaluate.probe.probe_hooks`: `lcil train`, `lcil reproduce` and DAgger pass
+    it); a caller of `train` who forgets it is told so rather than getting no probe."""
+    if config.probe_every and not any(getattr(h, "closed_loop_probe", False) for h in eval_hooks):
+        raise ConfigError("probe_every needs the closed-loop probe hook: pass "
+                          "eval_hooks=lcil.evaluate.probe.probe_hooks(config) to train", "probe_every")
+
 
 def _derived_seed(seed: int, purpose: int) -> int:
     return int(np.random.SeedSequence([seed, purpose]).generate_state(1)[0])
 
 
 def model_spec(config: TrainConfig, dataset: Dataset, table: SentenceTable | None) -> ModelSpec:
-    """The `ModelSpec` of a run: its algorithm's model family, sized by the config and data."""
+    """The `ModelSpec` of a run: its algorithm's model family, sized by the config and data.
+
+    `observation="ego"`: the pose's normalisation, then each ego value by its unit (`ego_scale`)."""
+    extra = ego_scale(load_map()) if config.observation == "ego" else ()
+    normalized = config.state_input == "normalized"
     return ModelSpec(
         algo=get_algorithm(config.algo).family,
         n_seeds=config.seeds,
@@ -123,9 +143,10 @@ def model_spec(config: TrainConfig, dataset: Dataset, table: SentenceTable | Non
         sentence_weight=config.sentence_weight,
         world_model_weight=config.world_model_weight,
         heading=config.heading,
+        state_dim=4 + len(extra),
         # "raw": the state enters as the simulator gives it (§7.1), an identity map.
-        state_shift=tuple(dataset.state_shift) if config.state_input == "normalized" else (0.0,) * 4,
-        state_scale=tuple(dataset.state_scale) if config.state_input == "normalized" else (1.0,) * 4,
+        state_shift=tuple(dataset.state_shift) + (0.0,) * len(extra) if normalized else (0.0,) * (4 + len(extra)),
+        state_scale=tuple(dataset.state_scale) + extra if normalized else (1.0,) * (4 + len(extra)),
     )
 
 
@@ -255,6 +276,7 @@ def train(
     if another process trains in `out_dir`; `lcil.train.rundir.NotARunDirError` if `out_dir`
     holds files of something else; `RunDirIntegrityError` if its files fail their manifest.
     """
+    check_probe(config, eval_hooks)
     if threads is None:
         return _train(config, out_dir, eval_hooks, on_epoch_end, progress, data, cache_dir, log)
     try:
@@ -272,6 +294,9 @@ def epoch_line(epoch: int, epochs: int, metrics: Mapping[str, Sequence[float]], 
     for name in ("train_loss", "test_mse", "new_word_mse", "test_bleu"):
         if name in metrics:
             parts.append(f"{name} {float(np.mean(metrics[name])):.4f}")
+    for name in PROBE_METRICS:  # closed-loop rates, on the epochs the probe ran
+        if name in metrics:
+            parts.append(f"{name} {float(np.mean(metrics[name])):.0%}")
     left = mean_seconds * (epochs - epoch)
     parts.append(f"{seconds:.1f} s/epoch, {left:.0f} s left")
     return "  ".join(parts)
@@ -346,8 +371,9 @@ def _train_locked(config, rd, device, eval_hooks, on_epoch_end, progress, data, 
         return run_dir
     rd.clear_done()
 
-    train_set = dataset.splits["train"].to(device)
-    eval_sets = {k: v.to(device) for k, v in dataset.splits.items()}
+    # What the networks read: the raw states, or the features of `config.observation` computed from them.
+    train_set = dataset.splits["train"].observed(config.observation).to(device)
+    eval_sets = {k: v.observed(config.observation).to(device) for k, v in dataset.splits.items()}
     train_ids = condition_ids(model, train_set)
     next_states = None
     if model.predicts_next_state:  # L-CIL-wm: the demonstrations' next states, its scale fitted on them
@@ -403,7 +429,8 @@ def _train_locked(config, rd, device, eval_hooks, on_epoch_end, progress, data, 
             )
             if show:
                 test = np.mean(metrics.get("test_mse", [float("nan")]))
-                bar.set_postfix(epoch=epoch, loss=f"{np.mean(metrics['train_loss']):.4f}", test_mse=f"{test:.4f}")
+                probe = {k: f"{np.mean(metrics[k]):.0%}" for k in PROBE_METRICS[:1] if k in metrics}
+                bar.set_postfix(epoch=epoch, loss=f"{np.mean(metrics['train_loss']):.4f}", test_mse=f"{test:.4f}", **probe)
             elif log is not None:
                 elapsed += seconds
                 log(epoch_line(epoch, config.epochs, metrics, seconds, elapsed / (epoch - start)))
