@@ -30,3 +30,46 @@ def test_quiet_writes_nothing_and_durations_read_well():
     p.step("x")
     assert p.bar is None
     assert [duration(s) for s in (4.4, 65, 7260)] == ["4 s", "1 min 05 s", "2 h 01 min"]
+
+
+# --- the commands: one line per unit through a pipe, nothing with --quiet -------------------
+
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+
+from typer.testing import CliRunner  # noqa: E402
+
+from lcil.cli import app  # noqa: E402
+from lcil.world.behaviors import BEHAVIORS  # noqa: E402
+
+
+def _lcil(*args: str) -> subprocess.CompletedProcess:
+    """`lcil ...` in a child process whose stdout and stderr are pipes (no terminal: no bar)."""
+    return subprocess.run([sys.executable, "-m", "lcil", *args], capture_output=True, text=True, timeout=300)
+
+
+def test_world_through_a_pipe_prints_one_line_per_behaviour(tmp_path):
+    res = _lcil("world", "--out", str(tmp_path / "w"), "--n", "1")
+    assert res.returncode == 0, res.stderr
+    steps = [line for line in res.stdout.splitlines() if re.match(r"\[\d+/\d+\] ", line)]
+    assert [s.split("]")[0] for s in steps] == [f"[{i}/{len(BEHAVIORS)}" for i in range(1, len(BEHAVIORS) + 1)]
+    assert all(b in s for b, s in zip(BEHAVIORS, steps))
+    assert "\r" not in res.stdout + res.stderr  # no bar redrawn
+
+
+def test_world_quiet_prints_only_the_map(tmp_path):
+    res = _lcil("world", "--out", str(tmp_path / "w"), "--n", "1", "--quiet")
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.splitlines() == [f"map: {tmp_path / 'w' / 'map.png'}"] and res.stderr == ""
+    assert len(list((tmp_path / "w").rglob("*.npz"))) == len(BEHAVIORS)
+
+
+def test_train_prints_one_line_per_epoch_and_quiet_only_the_run(tmp_path):
+    args = ["train", "--algo", "bc", "--experiment", "multi-confusion", "--preset", "smoke", "--epochs", "3"]
+    loud = CliRunner().invoke(app, [*args, "--out", str(tmp_path / "a")])
+    assert loud.exit_code == 0, loud.output
+    assert [line.split("  ")[0] for line in loud.output.splitlines() if line.startswith("epoch ")] == \
+        ["epoch 1/3", "epoch 2/3", "epoch 3/3"]
+    quiet = CliRunner().invoke(app, [*args, "--out", str(tmp_path / "b"), "--quiet"])
+    assert quiet.exit_code == 0, quiet.output
+    assert quiet.output.splitlines() == [f"run: {tmp_path / 'b'}"]

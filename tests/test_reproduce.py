@@ -4,6 +4,7 @@ import dataclasses
 import json
 import shutil
 
+import numpy as np
 import pytest
 from typer.testing import CliRunner
 
@@ -12,6 +13,9 @@ from lcil.cli import app
 from lcil.experiments import grid, run_grid
 from lcil.experiments.closed_loop import reproduce_section
 from lcil.experiments.parallel import parallel_map
+from lcil.experiments.reproduce import _embeddings_and_rollouts
+from lcil.experiments.results import embedding_runs
+from lcil.experiments.rollouts import rollout_plan
 from lcil.metrics.intervals import wilson
 from lcil.train.rundir import RunDir
 from lcil.presets import get_preset
@@ -125,7 +129,8 @@ def test_reproduce_refuses_a_bad_executor_as_a_usage_error(args, says, tmp_path)
 
 
 def test_closed_loop_section_is_the_same_on_one_or_two_processes(smoke_report, tmp_path):
-    """DAgger rounds and evaluations of different runs in parallel change nothing."""
+    """DAgger rounds and evaluations of different runs in parallel change nothing; either way
+    the log gets one progress line per run's rounds and one per evaluated run."""
     preset = get_preset("smoke")
     records = run_grid(preset, smoke_report.parent, train_fn=_fake_train([]), log=None)  # finished: none retrained
     results = []
@@ -134,11 +139,72 @@ def test_closed_loop_section_is_the_same_on_one_or_two_processes(smoke_report, t
         copies = [dataclasses.replace(r, dir=base / "runs" / r.dir.name) for r in records]
         for r, c in zip(records, copies):
             shutil.copytree(r.dir, c.dir)
-        reproduce_section(base, preset, copies, dagger_rounds=1, jobs=jobs, threads=1)
-        results.append(json.loads((base / "closed_loop.json").read_text()))
+        lines = []
+        reproduce_section(base, preset, copies, dagger_rounds=1, jobs=jobs, threads=1, log=lines.append)
+        results.append((base / "closed_loop.json").read_bytes())
         assert all(RunDir(c.dir).dagger_round(1).is_done for c in copies)
-    assert results[0] == results[1]
-    assert any(v["dagger_round"] == 1 for v in results[0].values())
+        evaluated = len(json.loads(results[-1]))
+        assert _progress_counts(lines) == [len(copies), evaluated], lines
+        assert sum("DAgger: 1 round(s) of" in line for line in lines) == len(copies)
+    assert results[0] == results[1]  # byte for byte
+    assert any(v["dagger_round"] == 1 for v in json.loads(results[0]).values())
+
+
+def _progress_counts(lines) -> list[int]:
+    """The totals of the progress stages in `lines` (`[i/N] ...`), each checked to count 1..N in order."""
+    import re
+
+    stages: list[tuple[int, int]] = []  # (lines so far, total) per stage
+    for line in lines:
+        m = re.match(r"\[(\d+)/(\d+)\] ", line)
+        assert m, f"not a progress line: {line!r}"
+        i, n = int(m[1]), int(m[2])
+        if i == 1:
+            stages.append((0, n))
+        assert stages and stages[-1] == (i - 1, n), f"out of order: {line!r}"
+        stages[-1] = (i, n)
+    assert all(done == n for done, n in stages), stages
+    return [n for _, n in stages]
+
+
+def _plain(value):
+    """Nested plain data of results (arrays with their dtype), for a byte-for-byte comparison."""
+    if isinstance(value, np.ndarray):
+        return {"dtype": str(value.dtype), "shape": list(value.shape), "values": value.tolist()}
+    if dataclasses.is_dataclass(value):
+        return {k: _plain(v) for k, v in vars(value).items()}
+    if isinstance(value, dict):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    return value
+
+
+def test_tsne_and_rollouts_are_the_same_on_one_or_two_processes(smoke_report):
+    """The t-SNE of the language runs and the rollouts of Figs. 15–17 in worker processes
+    give the data that one process gives, byte for byte; one progress line per job."""
+    preset = get_preset("smoke")
+    records = run_grid(preset, smoke_report.parent, train_fn=_fake_train([]), log=None)
+    data, lines = {}, {}
+    for jobs in (1, 2):
+        lines[jobs] = []
+        emb, rolled = _embeddings_and_rollouts(preset, records, lines[jobs].append, jobs, 1)
+        data[jobs] = json.dumps(_plain({"embeddings": emb, "rollouts": rolled}))
+        assert set(emb.points) == {"elcil", "lcil", "elcil-f", "lcil-f"}
+        assert rolled["multi"] and rolled["composite"] and len(rolled["ambiguous"]) == 6
+    assert data[1] == data[2]
+    n = len(embedding_runs(records)) + len(rollout_plan(preset, records))
+    assert _progress_counts(lines[1]) == _progress_counts(lines[2]) == [n]
+    assert {line.split("] ", 1)[1].split(" (")[0] for line in lines[1]} == \
+        {line.split("] ", 1)[1].split(" (")[0] for line in lines[2]}  # the same jobs, in any order
+
+
+def test_reproduce_quiet_prints_only_the_report_path(smoke_report, tmp_path):
+    out = tmp_path / "again"
+    shutil.copytree(smoke_report.parent, out)
+    result = CliRunner().invoke(app, ["reproduce", "--preset", "smoke", "--out", str(out), "--quiet"])
+    assert result.exit_code == 0, result.output
+    assert result.output.splitlines() == [f"report: {out / 'report.md'}"]
 
 
 def test_parallel_map_keeps_order_and_raises_a_jobs_error():

@@ -56,7 +56,7 @@ import dataclasses
 import json
 import math
 import zlib
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -203,9 +203,12 @@ def dagger(
     progress: bool | None = None,
     cache_dir: str | Path | None = None,
     log: Callable[[str], None] | None = None,
+    on_epoch_end: Sequence[Callable[[int], None]] = (),
 ) -> Path:
     """Train `config` in `out_dir` (round 0), then `rounds` DAgger rounds; returns the last
-    round's run folder. `rounds` overrides `dagger_config.rounds`."""
+    round's run folder. `rounds` overrides `dagger_config.rounds`; `progress`, `log` (a line
+    per round, and the trainer's line per epoch where no bar is shown) and `on_epoch_end` go
+    to every round's `lcil.train.train` (a Ray task sends the changed files after each epoch)."""
     dc = dagger_config or DaggerConfig()
     if rounds is not None:
         dc = dataclasses.replace(dc, rounds=int(rounds))
@@ -213,7 +216,7 @@ def dagger(
     out = Path(out_dir)
     base_dir = RunDir(out)
     summary_path = base_dir.dagger_summary
-    train(config, out, progress=progress, cache_dir=cache_dir)
+    train(config, out, progress=progress, cache_dir=cache_dir, on_epoch_end=on_epoch_end, log=log)
     n_train = int(round(config.trajectories * config.train_fraction))
     episodes = dc.episodes or max(1, math.ceil(n_train / config.seeds))
     per_round = dc.epochs or (max(1, config.epochs // 2) if dc.warm_start else config.epochs)
@@ -252,7 +255,7 @@ def dagger(
                                   dc.max_steps)
             added = {"total": len(new), **counts}
             rd.save_dataset(aggregate(base, new))  # written last: marks the data complete
-        train(cfg_k, rd.path, progress=progress, cache_dir=cache_dir)
+        train(cfg_k, rd.path, progress=progress, cache_dir=cache_dir, on_epoch_end=on_epoch_end, log=log)
         if added is None:  # collected by an earlier invocation
             added = next((r.get("added") for r in earlier.get("rounds", []) if r.get("round") == k), None)
         summary["rounds"].append({"round": k, "dir": rd.name, "epochs": epochs, "added": added})

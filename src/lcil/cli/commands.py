@@ -84,6 +84,7 @@ def reproduce(
     executor: str = typer.Option("pool", help="Where the runs train: pool (this machine's processes) or ray (a Ray "
                                  "cluster; the `ray` extra)."),
     address: str = typer.Option(None, help="--executor ray: the cluster's address (default: start a local one)."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress (bars or lines): only errors and the final path."),
 ) -> None:
     """Train the thesis's experiment grid, then write Table 8.1, Figures 6–17 and report.md."""
     if executor not in ("pool", "ray"):
@@ -110,7 +111,8 @@ def reproduce(
         except RayMissingError as e:
             raise typer.BadParameter(str(e), param_hint="--executor") from None
     with run_errors():
-        path = _reproduce(preset=preset, out=out, device=device, seeds=seeds, jobs=jobs, dagger=dagger, executor=runner)
+        path = _reproduce(preset=preset, out=out, device=device, seeds=seeds, jobs=jobs, dagger=dagger, executor=runner,
+                          **({"log": None} if quiet else {}))
     typer.echo(f"report: {path}")
 
 
@@ -152,6 +154,7 @@ def train_command(
     dagger: int = typer.Option(0, help="DAgger rounds after the ordinary training (0: none)."),
     log: str = typer.Option(None, "--log", help="Also mirror every epoch's metrics and the config to: tensorboard "
                             "(<out>/tensorboard/; metrics.jsonl stays the record)."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress (bars or lines): only errors and the final path."),
 ) -> None:
     """Train one algorithm on one experiment, all its seeds at once (see README, "Training")."""
     tracker = _tracker(log, out)
@@ -176,7 +179,9 @@ def train_command(
     with torch_threads(threads), run_errors():
         try:
             mirror = {"on_epoch_end": [tracker.sync]} if tracker is not None else {}
-            path = run_dagger(config, out, rounds=dagger) if dagger else train(config, out, log=typer.echo, **mirror)
+            shown = {"log": None, "progress": False} if quiet else {"log": typer.echo}
+            path = (run_dagger(config, out, rounds=dagger, **shown) if dagger
+                    else train(config, out, **shown, **mirror))
         except ConfigError as e:  # e.g. --device cuda without a GPU
             raise _bad_value(e) from None
     if tracker is not None:
@@ -184,7 +189,8 @@ def train_command(
         tracker.close()
         typer.echo(f"tensorboard: tensorboard --logdir {tracker.log_dir}")
     typer.echo(f"run: {path}")
-    typer.echo(final_test_error(RunDir(path)))
+    if not quiet:
+        typer.echo(final_test_error(RunDir(path)))
 
 
 def _tracker(name: str | None, out: str):
@@ -233,10 +239,13 @@ def world(
     out: str = typer.Option(..., help="Output folder: <collection>/<name>.npz per behaviour, and map.png."),
     n: int = typer.Option(100, min=1, help="Demonstrations per behaviour (the thesis: 100)."),
     seed: int = typer.Option(0, min=0, help="Seed of the starts; the same seed gives the same files."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress (bars or lines): only errors and the final path."),
 ) -> None:
     """Generate the thesis's demonstration set (9 behaviours × n) and draw the map with the expert's routes."""
 
-    write_world(out, n=n, seed=seed, log=typer.echo)
+    summary = write_world(out, n=n, seed=seed, log=None if quiet else typer.echo)
+    if quiet:
+        typer.echo(f"map: {summary['map']}")
 
 
 @app.command("export")

@@ -1,9 +1,10 @@
-"""# Worker processes for `lcil reproduce`: training runs, DAgger rounds, evaluations
+"""# Worker processes for `lcil reproduce`: training runs, DAgger rounds, evaluations, figures
 
 `worker_pool(n)` is the one pool every parallel stage uses (`lcil.experiments.runner` for
-the training runs, `parallel_map` for DAgger rounds and closed-loop evaluations of
-different runs, which share nothing). Each job is seeded by its own arguments, so the
-results do not depend on the pool's size or order (a test checks that against `jobs=1`).
+the training runs, `parallel_calls` / `parallel_map` for the DAgger rounds, closed-loop
+evaluations, t-SNE and rollouts of different runs, which share nothing). Each job is
+seeded by its own arguments, so the results do not depend on the pool's size or order
+(tests check that against `jobs=1`).
 
 ## No orphans
 
@@ -18,7 +19,7 @@ import contextlib
 import multiprocessing as mp
 import os
 from collections.abc import Callable, Iterator, Sequence
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from typing import Any, TypeVar
 
 from lcil.device import torch_threads
@@ -60,21 +61,38 @@ def run_in_worker(fn: Callable[..., T], args: tuple, kwargs: dict, threads: int)
         return fn(*args, **kwargs)
 
 
-def parallel_map(fn: Callable[..., T], calls: Sequence[tuple[tuple, dict]], jobs: int = 1, threads: int = 1,
-                 cost: Sequence[float] | None = None) -> list[T]:
-    """`fn(*args, **kwargs)` for every `(args, kwargs)` of `calls`, in order.
+Call = tuple[Callable[..., Any], tuple, dict]
+"""`(fn, args, kwargs)`: one job of `parallel_calls`."""
+
+
+def parallel_calls(calls: Sequence[Call], jobs: int = 1, threads: int = 1, cost: Sequence[float] | None = None,
+                   on_done: Callable[[int, Any], None] | None = None) -> list:
+    """`fn(*args, **kwargs)` for every `(fn, args, kwargs)` of `calls`; the results in order.
 
     With `jobs` > 1 and more than one call, they run in a pool of `jobs` spawn processes,
-    the costliest (`cost`, one per call) submitted first; otherwise here, one by one. `fn`
-    and its arguments must pickle (top-level functions, plain data). A job's error is
-    raised here (the other workers are stopped).
+    the costliest (`cost`, one per call) submitted first; otherwise here, one by one. Every
+    `fn` and its arguments must pickle (top-level functions, plain data). `on_done(i, result)`
+    is called here as each call finishes (progress). A job's error is raised here (the
+    other workers are stopped).
     """
-    if jobs <= 1 or len(calls) <= 1:
-        return [fn(*args, **kwargs) for args, kwargs in calls]
-    order = sorted(range(len(calls)), key=lambda i: -(cost[i] if cost is not None else 0.0))
+    done = on_done or (lambda i, r: None)
     results: list[Any] = [None] * len(calls)
+    if jobs <= 1 or len(calls) <= 1:
+        for i, (fn, args, kwargs) in enumerate(calls):
+            results[i] = fn(*args, **kwargs)
+            done(i, results[i])
+        return results
+    order = sorted(range(len(calls)), key=lambda i: -(cost[i] if cost is not None else 0.0))
     with worker_pool(min(jobs, len(calls))) as pool:
-        futures = {i: pool.submit(run_in_worker, fn, *calls[i], threads) for i in order}
-        for i, f in futures.items():
+        futures = {pool.submit(run_in_worker, *calls[i], threads): i for i in order}
+        for f in as_completed(futures):
+            i = futures[f]
             results[i] = f.result()
+            done(i, results[i])
     return results
+
+
+def parallel_map(fn: Callable[..., T], calls: Sequence[tuple[tuple, dict]], jobs: int = 1, threads: int = 1,
+                 cost: Sequence[float] | None = None, on_done: Callable[[int, T], None] | None = None) -> list[T]:
+    """`parallel_calls` of one function: `fn(*args, **kwargs)` for every `(args, kwargs)`."""
+    return parallel_calls([(fn, args, kwargs) for args, kwargs in calls], jobs, threads, cost, on_done)

@@ -1,43 +1,53 @@
-"""# The grid on a Ray cluster: each training run a Ray task, the run folders kept by the driver
+"""# The grid on a Ray cluster: training runs, DAgger rounds and evaluations as Ray tasks
 
-`lcil reproduce --executor ray [--address ADDR]` hands every run that is not done to a Ray
-cluster instead of the local process pool. No shared filesystem is assumed:
+`lcil reproduce --executor ray [--address ADDR]` hands every run that is not done, then
+every run's DAgger rounds and every closed-loop evaluation, to a Ray cluster instead of
+the local process pool (t-SNE and rollouts stay in the pool). No shared filesystem is
+assumed:
 
 - the driver's machine is the only one that holds run folders. A small actor pinned to the
   driver's node (`_FolderKeeper`) reads and writes them there, every file atomically;
 - a task starts by fetching what the driver holds of its run (nothing, or a checkpoint from
-  an earlier attempt), trains in a scratch folder on its own node, and after every epoch
-  sends the files that changed back to the driver (the checkpoint, the metrics...) and waits
-  until they are written;
+  an earlier attempt; for DAgger the finished run with the rounds trained so far), trains
+  in a scratch folder on its own node, and after every epoch sends the files that changed
+  back to the driver (the checkpoint, the metrics...) and waits until they are written;
+- an evaluation fetches the run folder, drives it in a scratch copy, and its result (the
+  episodes) travels back to the driver, which writes `closed_loop.json`;
 - when a worker node dies, Ray retries its tasks elsewhere (`max_retries`); the retried
   task fetches the driver's copy again and resumes from its last checkpoint. The trainer
   resumes bit for bit, so the numbers equal an uninterrupted run's (and the process pool's).
 
 Each task declares its resources: `threads` CPUs, and one GPU when the runs train on
-cuda. Ray is the optional extra `ray`.
+cuda (evaluations drive on the CPU). Tasks are submitted costliest first. Ray is the
+optional extra `ray`.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import os
 import tempfile
 from collections.abc import Callable, Sequence
-from pathlib import Path
+from pathlib import Path, PurePosixPath
 from typing import Any
 
+from lcil.dagger import DaggerConfig, dagger
 from lcil.device import torch_threads
+from lcil.evaluate.suite import RunEval, RunRef, evaluate_run
 from lcil.files import LOCK_NAME, atomic_write_bytes, is_temp_name
 from lcil.train import TrainConfig, train
 from lcil.train.rundir import RunDir
 
 
-def _read_folder(path: Path) -> dict[str, bytes]:
-    """Every file of a run directly in `path` (a run folder is flat), by name: not its
-    lock, which belongs to one machine, nor the temp files of a write under way."""
+def _read_folder(path: Path, tree: bool = False) -> dict[str, bytes]:
+    """Every file of a run directly in `path` (a run folder is flat), by name; `tree`: every
+    file below it too (a run with its DAgger rounds), by relative path. Never a lock, which
+    belongs to one machine, nor the temp files of a write under way."""
     if not path.is_dir():
         return {}
-    return {p.name: p.read_bytes() for p in sorted(path.iterdir())
+    found = sorted(path.rglob("*") if tree else path.iterdir())
+    return {p.relative_to(path).as_posix(): p.read_bytes() for p in found
             if p.is_file() and p.name != LOCK_NAME and not is_temp_name(p.name)}
 
 
@@ -46,64 +56,108 @@ def _digest(data: bytes) -> str:
 
 
 def _write_folder(path: Path, files: dict[str, bytes]) -> None:
-    """Write `files` into `path` atomically one by one, the `done` marker last (a folder
-    interrupted half-way is never taken for finished)."""
-    path.mkdir(parents=True, exist_ok=True)
-    for name in sorted(files, key=lambda n: n == RunDir.DONE):
-        if Path(name).name != name:
-            raise ValueError(f"run-folder file name {name!r} is not a plain name")
-        atomic_write_bytes(path / name, files[name])
+    """Write `files` (relative paths inside `path`) atomically one by one, every `done`
+    marker last (a folder interrupted half-way is never taken for finished)."""
+    for name in files:
+        parts = PurePosixPath(name).parts
+        if not parts or PurePosixPath(name).is_absolute() or any(p in ("..", ".") for p in parts):
+            raise ValueError(f"run-folder file name {name!r} is not a plain name or a path inside the folder")
+    for name in sorted(files, key=lambda n: PurePosixPath(n).name == RunDir.DONE):
+        target = path.joinpath(*PurePosixPath(name).parts)
+        target.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write_bytes(target, files[name])
 
 
 class _FolderKeeper:
     """The driver-side owner of the run folders (a Ray actor on the driver's node): it holds
-    each run folder's writer lock from a task's first fetch until the run is done."""
+    each run folder's writer lock from a task's first fetch until the run is done (training:
+    its `done` marker arrives; DAgger: the driver releases it)."""
 
     def __init__(self) -> None:
         self.last_node: dict[str, str] = {}
         self.locks: dict[str, object] = {}
 
-    def fetch(self, run_dir: str) -> dict[str, bytes]:
-        if run_dir not in self.locks:  # a retried task fetches again: the lock is held already
-            lock = RunDir(run_dir).lock()
-            lock.__enter__()
-            self.locks[run_dir] = lock
-        return _read_folder(Path(run_dir))
+    def fetch(self, run_dir: str, tree: bool = False, lock: bool = True) -> dict[str, bytes]:
+        if lock and run_dir not in self.locks:  # a retried task fetches again: the lock is held already
+            held = RunDir(run_dir).lock()
+            held.__enter__()
+            self.locks[run_dir] = held
+        return _read_folder(Path(run_dir), tree)
 
     def store(self, run_dir: str, files: dict[str, bytes], node_id: str) -> int:
         _write_folder(Path(run_dir), files)
         self.last_node[run_dir] = node_id
-        if RunDir.DONE in files and run_dir in self.locks:
-            self.locks.pop(run_dir).__exit__(None, None, None)
+        if RunDir.DONE in files:
+            self.release(run_dir)
         return len(files)
+
+    def release(self, run_dir: str) -> None:
+        if run_dir in self.locks:
+            self.locks.pop(run_dir).__exit__(None, None, None)
 
     def node_of(self, run_dir: str) -> str | None:
         """The node that last sent files of `run_dir` (tests kill it)."""
         return self.last_node.get(run_dir)
 
 
+class _Mirror:
+    """A task's scratch copy of a driver-held run folder: `sync()` sends the files that
+    changed since the fetch (or the last sync) and waits until the driver wrote them."""
+
+    def __init__(self, ray, keeper, run_dir: str, scratch: Path, tree: bool = False, lock: bool = True) -> None:
+        self.ray, self.keeper, self.run_dir, self.scratch, self.tree = ray, keeper, run_dir, scratch, tree
+        self.node_id = ray.get_runtime_context().get_node_id()
+        held = ray.get(keeper.fetch.remote(run_dir, tree, lock))
+        _write_folder(scratch, held)
+        self.sent = {name: _digest(data) for name, data in held.items()}
+
+    def sync(self, _epoch: int | None = None) -> None:
+        now = _read_folder(self.scratch, self.tree)
+        changed = {n: d for n, d in now.items() if self.sent.get(n) != _digest(d)}
+        if changed:
+            self.ray.get(self.keeper.store.remote(self.run_dir, changed, self.node_id))  # written before going on
+            self.sent.update({n: _digest(d) for n, d in changed.items()})
+
+
 def _train_task(config: dict, run_dir: str, threads: int, keeper) -> str:
     """One training run on whichever node Ray chose; returns the node's id."""
     import ray  # lazily: the optional extra, present on every node of a Ray cluster
 
-    node_id = ray.get_runtime_context().get_node_id()
-    held = ray.get(keeper.fetch.remote(run_dir))
-    sent = {name: _digest(data) for name, data in held.items()}
     with tempfile.TemporaryDirectory(prefix="lcil-ray-") as tmp:
-        scratch = Path(tmp) / Path(run_dir).name
-        _write_folder(scratch, held)
-
-        def send_changes(_epoch: int | None = None) -> None:
-            now = _read_folder(scratch)
-            changed = {n: d for n, d in now.items() if sent.get(n) != _digest(d)}
-            if changed:
-                ray.get(keeper.store.remote(run_dir, changed, node_id))  # written before training goes on
-                sent.update({n: _digest(d) for n, d in changed.items()})
-
+        mirror = _Mirror(ray, keeper, run_dir, Path(tmp) / Path(run_dir).name)
         with torch_threads(threads):
-            train(TrainConfig.from_dict(config), scratch, on_epoch_end=[send_changes], progress=False)
-        send_changes()  # the `done` marker and anything written after the last epoch
-    return node_id
+            train(TrainConfig.from_dict(config), mirror.scratch, on_epoch_end=[mirror.sync], progress=False)
+        mirror.sync()  # the `done` marker and anything written after the last epoch
+    return mirror.node_id
+
+
+def _dagger_task(config: dict, run_dir: str, dagger_config: dict, threads: int, keeper) -> str:
+    """A finished run's DAgger rounds (resuming what the driver holds of them); returns the
+    last round's folder relative to the run's."""
+    import ray  # lazily: the optional extra, present on every node of a Ray cluster
+
+    with tempfile.TemporaryDirectory(prefix="lcil-ray-") as tmp:
+        mirror = _Mirror(ray, keeper, run_dir, Path(tmp) / Path(run_dir).name, tree=True)
+        with torch_threads(threads):
+            last = dagger(TrainConfig.from_dict(config), mirror.scratch, dagger_config=DaggerConfig(**dagger_config),
+                          progress=False, on_epoch_end=[mirror.sync])
+        mirror.sync()  # the last round's `done` and the DAgger summary
+        return Path(last).relative_to(mirror.scratch).as_posix()
+
+
+def _evaluate_task(ref: RunRef, n_episodes: int, seed: int, max_steps: int | None, threads: int, keeper) -> RunEval:
+    """The closed-loop evaluation of one run (a scratch copy of its folder); the result names
+    the driver's folder."""
+    import ray  # lazily: the optional extra, present on every node of a Ray cluster
+
+    with torch_threads(threads):
+        if ref.dir is None:  # the expert's row
+            return evaluate_run(ref, n_episodes, seed, max_steps=max_steps)
+        with tempfile.TemporaryDirectory(prefix="lcil-ray-") as tmp:
+            mirror = _Mirror(ray, keeper, os.fspath(ref.dir), Path(tmp) / ref.dir.name, lock=False)
+            ev = evaluate_run(dataclasses.replace(ref, dir=mirror.scratch), n_episodes, seed, max_steps=max_steps)
+    ev.ref = ref
+    return ev
 
 
 class RayMissingError(ImportError):
@@ -132,12 +186,32 @@ class RayExecutor:
 
         if not ray.is_initialized():
             ray.init(address=self.address, log_to_driver=False, include_dashboard=False)
-        from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy  # lazily: part of ray
+        if self.keeper is None:
+            from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy  # lazily: part of ray
 
-        here = ray.get_runtime_context().get_node_id()
-        keeper_cls = ray.remote(num_cpus=0)(_FolderKeeper)
-        self.keeper = keeper_cls.options(scheduling_strategy=NodeAffinitySchedulingStrategy(here, soft=False)).remote()
+            here = ray.get_runtime_context().get_node_id()
+            keeper_cls = ray.remote(num_cpus=0)(_FolderKeeper)
+            self.keeper = keeper_cls.options(scheduling_strategy=NodeAffinitySchedulingStrategy(here, soft=False)).remote()
         return ray
+
+    def _run(self, ray, task, calls: Sequence[tuple], cost: Sequence[float] | None,
+             on_done: Callable[[int, Any], None]) -> list:
+        """`task.remote(*call, keeper)` for every call, costliest first; results in the calls'
+        order, `on_done(i, result)` as each arrives (a task's own error is raised here)."""
+        order = sorted(range(len(calls)), key=lambda i: -(cost[i] if cost is not None else 0.0))
+        refs = {task.remote(*calls[i], self.keeper): i for i in order}
+        results: list[Any] = [None] * len(calls)
+        pending = list(refs)
+        while pending:
+            ready, pending = ray.wait(pending, num_returns=1)
+            i = refs[ready[0]]
+            results[i] = ray.get(ready[0])
+            on_done(i, results[i])
+        return results
+
+    def _task(self, ray, fn, threads: int, gpus: int = 0):
+        return ray.remote(fn).options(num_cpus=threads, num_gpus=gpus, max_retries=self.max_retries,
+                                      retry_exceptions=False)
 
     def train_all(self, runs: Sequence[tuple[TrainConfig, Path]], threads: int,
                   say: Callable[[str], None] = lambda s: None) -> list[str]:
@@ -145,16 +219,40 @@ class RayExecutor:
         first is the caller's choice); returns the node id each run finished on."""
         ray = self._connect()
         gpus = 1 if any(c.device == "cuda" for c, _ in runs) else 0
-        task = ray.remote(_train_task).options(num_cpus=threads, num_gpus=gpus, max_retries=self.max_retries,
-                                               retry_exceptions=False)
-        refs = {task.remote(c.to_dict(), os.fspath(d), threads, self.keeper): d for c, d in runs}
-        nodes: dict[Any, str] = {}
-        pending = list(refs)
-        while pending:
-            ready, pending = ray.wait(pending, num_returns=1)
-            nodes[ready[0]] = ray.get(ready[0])  # raises the task's own error, if it failed
-            say(f"finished {refs[ready[0]].name} on node {nodes[ready[0]][:8]} ({len(nodes)}/{len(refs)})")
-        return [nodes[r] for r in refs]
+        calls = [(c.to_dict(), os.fspath(d), threads) for c, d in runs]
+        cost = [float(len(runs) - i) for i in range(len(runs))]  # the order given
+
+        done = []
+
+        def finished(i: int, node: str) -> None:
+            done.append(i)
+            say(f"finished {runs[i][1].name} on node {node[:8]} ({len(done)}/{len(runs)})")
+
+        return self._run(ray, self._task(ray, _train_task, threads, gpus), calls, cost, finished)
+
+    def dagger_all(self, runs: Sequence[tuple[TrainConfig, Path]], dagger_config: DaggerConfig, threads: int,
+                   cost: Sequence[float] | None = None,
+                   on_done: Callable[[int, Path], None] = lambda i, last: None) -> list[Path]:
+        """`lcil.dagger.dagger` of every finished (config, run folder) on the cluster,
+        costliest first; returns each run's last round folder (on the driver)."""
+        ray = self._connect()
+        gpus = 1 if any(c.device == "cuda" for c, _ in runs) else 0
+        calls = [(c.to_dict(), os.fspath(d), dataclasses.asdict(dagger_config), threads) for c, d in runs]
+
+        def finished(i: int, last: str) -> None:
+            ray.get(self.keeper.release.remote(os.fspath(runs[i][1])))
+            on_done(i, Path(runs[i][1]) / last)
+
+        lasts = self._run(ray, self._task(ray, _dagger_task, threads, gpus), calls, cost, finished)
+        return [Path(d) / last for (_, d), last in zip(runs, lasts)]
+
+    def evaluate_all(self, refs: Sequence[RunRef], n_episodes: int, seed: int, max_steps: int | None, threads: int,
+                     cost: Sequence[float] | None = None,
+                     on_done: Callable[[int, RunEval], None] = lambda i, ev: None) -> list[RunEval]:
+        """`lcil.evaluate.suite.evaluate_run` of every run on the cluster, costliest first."""
+        ray = self._connect()
+        calls = [(ref, n_episodes, seed, max_steps, threads) for ref in refs]
+        return self._run(ray, self._task(ray, _evaluate_task, threads), calls, cost, on_done)
 
     def node_of(self, run_dir: Path) -> str | None:
         """The node that last sent files of `run_dir`, None before any did."""

@@ -17,12 +17,14 @@ from typing import Any
 from lcil.device import default_jobs, describe_machine, torch_threads
 from lcil.experiments.closed_loop import reproduce_section
 from lcil.experiments.deviations import deviations
-from lcil.experiments.results import read_embeddings, read_offline
-from lcil.experiments.rollouts import rollouts
+from lcil.experiments.parallel import parallel_calls
+from lcil.experiments.results import EmbeddingResults, embed_run, embedding_runs, gather_embeddings, read_offline
+from lcil.experiments.rollouts import AMBIGUOUS, RolloutSet, rollout_job, rollout_plan
 from lcil.experiments.runner import RunRecord, TrainFn, check_out_dir, print_line, run_grid
 from lcil.files import FolderLock
 from lcil.metrics.stats import mark_column
 from lcil.presets import Preset, get_preset
+from lcil.progress import Progress
 from lcil.registry import ALGORITHM_IDS, COLUMNS
 from lcil.report import findings as fd
 from lcil.report.markdown import ReportData, write_report
@@ -30,12 +32,12 @@ from lcil.report.thesis_figures import bleu_figure, learning_curve_figures, roll
 from lcil.sim.mapfile import load_map
 from lcil.train import read_metrics
 from lcil.viz.map import plot_routes
-from lcil.world.behaviors import BEHAVIORS, collection_behaviors
+from lcil.world.behaviors import BEHAVIORS
 from lcil.world.expert import demonstrate
 
-AMBIGUOUS = "ambiguous/second_left"
-AMBIGUOUS_ROLLOUT_STEPS = 200
-"""Steps of the partial ambiguous rollouts (Fig. 17): enough to cross the area (≈ 450 px)."""
+TSNE_COST = 2000.0
+"""A t-SNE job's cost in `RolloutJob.cost`'s units (steps per car): measured, one t-SNE of the
+quick preset takes about as long as rollouts of that many steps."""
 ZOOM_MARGIN = 250.0
 """Pixels shown around the ambiguous area in Fig. 17."""
 
@@ -86,7 +88,9 @@ def reproduce(
     `threads`: torch intra-op threads per process (None: `lcil.device.default_threads()`);
     `jobs`: training runs at once (None: `lcil.device.default_jobs()`); `dagger`: DAgger
     rounds on every run (None: the preset's `dagger_rounds`); `executor`: where the runs
-    train (None: this machine's process pool; `lcil.experiments.ray_grid.RayExecutor`)."""
+    train and their DAgger rounds and evaluations run (None: this machine's process pool;
+    `lcil.experiments.ray_grid.RayExecutor`); t-SNE and rollouts use the pool. `log=None`:
+    quiet (no progress lines, no bars)."""
     t0 = time.perf_counter()
     with torch_threads(threads) as th:
         jobs = default_jobs(device, th.n) if jobs is None else jobs
@@ -105,7 +109,7 @@ def _reproduce(preset, out, device, seeds, train_fn, log, command, t0, threads, 
     with FolderLock(out, "lcil reproduce output folder"):
         say = log or (lambda s: None)
         records = run_grid(p, out, device=device, train_fn=train_fn, log=log, jobs=jobs, threads=threads,
-                           executor=executor)
+                           executor=executor, progress=None if log is not None else False)  # log=None: quiet
 
         say("reading metrics ...")
         offline = read_offline(records)
@@ -116,15 +120,14 @@ def _reproduce(preset, out, device, seeds, train_fn, log, command, t0, threads, 
         figures += learning_curve_figures(out, offline.curves)
         figures += bleu_figure(out, offline.bleu)
 
-        say("sentence embeddings and t-SNE ...")
-        emb = read_embeddings(records, AMBIGUOUS)
+        say("sentence embeddings, t-SNE and rollouts ...")
+        emb, rolled = _embeddings_and_rollouts(p, records, log, jobs, threads)
         figures += tsne_figures(out, emb.points, emb.labels)
-
-        say("rollouts ...")
-        figures += _rollout_figures(out, p, records)
+        figures += _rollout_figures(out, rolled)
 
         say("closed-loop evaluation ...")
-        closed_md, closed_figs = reproduce_section(out, p, records, log=log, jobs=jobs, threads=threads)
+        closed_md, closed_figs = reproduce_section(out, p, records, log=log, jobs=jobs, threads=threads,
+                                                  executor=executor)
         figures += closed_figs
 
         marked = {}
@@ -173,23 +176,29 @@ def _map_figure(out: Path, per_behavior: int = 5, seed: int = 0) -> tuple[str, s
     return name, "Fig. 6: the map with expert routes of the nine behaviours"
 
 
-def _rollout_figures(out: Path, preset: Preset, records: Sequence[RunRecord]) -> list[tuple[str, str]]:
-    by = {(r.spec.train_experiment, r.spec.algo): r for r in records}
-    k = preset.rollout_starts
-    multi = composite = ()
-    if ("multi-confusion", "lcil") in by:
-        multi = rollouts(by[("multi-confusion", "lcil")], [b.id for b in collection_behaviors("multi")], k)
-    comp_exp = "composite-ambiguous" if preset.share_composite else "composite-confusion"
-    if (comp_exp, "lcil") in by:
-        composite = rollouts(by[(comp_exp, "lcil")], [b.id for b in collection_behaviors("composite")], k)
-    ambiguous = []
-    for algo in ALGORITHM_IDS:
-        rec = by.get(("composite-ambiguous", algo))
-        if rec is not None:
-            ambiguous += rollouts(rec, [AMBIGUOUS], k, max_steps=AMBIGUOUS_ROLLOUT_STEPS)
+def _embeddings_and_rollouts(preset: Preset, records: Sequence[RunRecord], log, jobs: int, threads: int
+                             ) -> tuple[EmbeddingResults, dict[str, list[RolloutSet]]]:
+    """The t-SNE of every language run and the rollouts of Figs. 15–17, `jobs` of them at
+    once in worker processes, longest first: {figure: rollout sets, in the plan's order}."""
+    tsne_runs = embedding_runs(records)
+    plan = rollout_plan(preset, records)
+    calls = [(embed_run, (rec, AMBIGUOUS), {}) for rec in tsne_runs]
+    calls += [(rollout_job, (job, preset.rollout_starts), {}) for job in plan]
+    what = [f"t-SNE of {rec.dir.name}" for rec in tsne_runs] + [f"{job.figure} rollouts of {job.rec.dir.name}"
+                                                                for job in plan]
+    cost = [TSNE_COST] * len(tsne_runs) + [job.cost for job in plan]
+    with Progress(len(calls), "t-SNE and rollouts", unit="job", log=log, total_weight=sum(cost)) as progress:
+        done = parallel_calls(calls, jobs, threads, cost, on_done=lambda i, _: progress.step(what[i], cost[i]))
+    rolled: dict[str, list[RolloutSet]] = {"multi": [], "composite": [], "ambiguous": []}
+    for job, sets in zip(plan, done[len(tsne_runs):]):
+        rolled[job.figure] += sets
+    return gather_embeddings(done[:len(tsne_runs)]), rolled
+
+
+def _rollout_figures(out: Path, rolled: dict[str, list[RolloutSet]]) -> list[tuple[str, str]]:
     area = load_map().ambiguous_area
     zoom = None
     if area is not None:
         x0, y0, x1, y1 = area.rect
         zoom = (x0 - ZOOM_MARGIN, x1 + ZOOM_MARGIN, y0 - ZOOM_MARGIN, y1 + ZOOM_MARGIN)
-    return rollout_figures(out, multi, composite, ambiguous, zoom)
+    return rollout_figures(out, rolled["multi"], rolled["composite"], rolled["ambiguous"], zoom)

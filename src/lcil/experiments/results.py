@@ -135,29 +135,61 @@ BAG_OF_WORDS = "w2v mean"
 """Reference 'encoder' of the embedding finding: a sentence as the mean of its word vectors."""
 
 
-def read_embeddings(records: Sequence[RunRecord], ambiguous: str = "ambiguous/second_left") -> EmbeddingResults:
-    """Embed the composite test sentences and the ambiguous test sentences with every seed of
-    each language-conditioned composite-ambiguous run; t-SNE seed 0's."""
-    res = EmbeddingResults({}, {}, {})
+@dataclass
+class RunEmbedding:
+    """One run's part of `EmbeddingResults` (`embed_run`: one job of a worker pool)."""
+
+    algo: str
+    points: np.ndarray
+    """(N, 2) t-SNE of seed 0's embeddings"""
+    labels: list[str]
+    distances: dict[str, np.ndarray]
+    """training behaviour id → (seeds,) mean distance of the ambiguous sentences to its centroid"""
+    bag_of_words: dict[str, float] | None
+    """the same distances for the mean of the sentences' word vectors (None: no vocabulary)"""
+
+
+def embedding_runs(records: Sequence[RunRecord]) -> list[RunRecord]:
+    """The runs whose embeddings are read: the language-conditioned composite-ambiguous ones."""
+    out = []
     for rec in records:
         algo = ALGORITHMS.get(rec.spec.algo)
-        if algo is None or not algo.uses_language or rec.spec.train_experiment != "composite-ambiguous":
-            continue
-        dataset = RunDir(rec.dir).load_dataset()  # verified against the run's manifest
-        sents, labels = _test_sentences(dataset, int(config_dict(rec.config).get("data_seed", 0)))
-        emb = np.asarray(Policy.load_all(rec.dir).embed(sents))  # (S, N, 32)
-        res.points[rec.spec.algo] = tsne_2d(emb[0], seed=0)
-        res.labels[rec.spec.algo] = labels
-        per_seed = [centroid_distances(e, labels, ambiguous) for e in emb]
-        res.distances[rec.spec.algo] = {b: np.array([d[b] for d in per_seed]) for b in per_seed[0]}
-        if BAG_OF_WORDS not in res.distances:
-            bow = _mean_word_vectors(sents, rec.dir)
-            if bow is not None:
-                d = centroid_distances(bow, labels, ambiguous)
-                res.distances[BAG_OF_WORDS] = {b: np.array([v]) for b, v in d.items()}
-    if BAG_OF_WORDS in res.distances:  # the reference goes last
-        res.distances[BAG_OF_WORDS] = res.distances.pop(BAG_OF_WORDS)
+        if algo is not None and algo.uses_language and rec.spec.train_experiment == "composite-ambiguous":
+            out.append(rec)
+    return out
+
+
+def embed_run(rec: RunRecord, ambiguous: str = "ambiguous/second_left") -> RunEmbedding:
+    """Embed the composite and the ambiguous test sentences with every seed of one run; t-SNE seed 0's."""
+    dataset = RunDir(rec.dir).load_dataset()  # verified against the run's manifest
+    sents, labels = _test_sentences(dataset, int(config_dict(rec.config).get("data_seed", 0)))
+    emb = np.asarray(Policy.load_all(rec.dir).embed(sents))  # (S, N, 32)
+    per_seed = [centroid_distances(e, labels, ambiguous) for e in emb]
+    bow = _mean_word_vectors(sents, rec.dir)
+    return RunEmbedding(rec.spec.algo, tsne_2d(emb[0], seed=0), labels,
+                        {b: np.array([d[b] for d in per_seed]) for b in per_seed[0]},
+                        None if bow is None else centroid_distances(bow, labels, ambiguous))
+
+
+def gather_embeddings(parts: Sequence[RunEmbedding]) -> EmbeddingResults:
+    """`EmbeddingResults` of runs' parts (in the records' order); the bag-of-words reference,
+    the first run's that has a vocabulary, goes last."""
+    res = EmbeddingResults({}, {}, {})
+    for part in parts:
+        res.points[part.algo] = part.points
+        res.labels[part.algo] = part.labels
+        res.distances[part.algo] = part.distances
+    bow = next((p.bag_of_words for p in parts if p.bag_of_words is not None), None)
+    if bow is not None:
+        res.distances[BAG_OF_WORDS] = {b: np.array([v]) for b, v in bow.items()}
     return res
+
+
+def read_embeddings(records: Sequence[RunRecord], ambiguous: str = "ambiguous/second_left") -> EmbeddingResults:
+    """Embed the composite test sentences and the ambiguous test sentences with every seed of
+    each language-conditioned composite-ambiguous run; t-SNE seed 0's (here, one run after
+    another; `lcil reproduce` runs `embed_run` in its worker pool)."""
+    return gather_embeddings([embed_run(rec, ambiguous) for rec in embedding_runs(records)])
 
 
 def _mean_word_vectors(sentences: Sequence[str], run_dir: Path) -> np.ndarray | None:

@@ -1,4 +1,9 @@
-"""# Rollouts of trained runs for Figs. 15–17: seed 0 driving from test starts, beside the expert"""
+"""# Rollouts of trained runs for Figs. 15–17: seed 0 driving from test starts, beside the expert
+
+`rollout_plan(preset, records)` lists what the three figures drive (`RolloutJob`s: one run,
+some behaviours); each job is independent of the others, so `lcil reproduce` runs them in
+its worker pool, longest first (`RolloutJob.cost`), and `rollout_job` is the one job.
+"""
 
 from __future__ import annotations
 
@@ -10,10 +15,16 @@ import numpy as np
 
 from lcil.experiments.runner import RunRecord
 from lcil.policy import Policy
-from lcil.sim.rollout import rollout
+from lcil.presets import Preset
+from lcil.registry import ALGORITHM_IDS
+from lcil.sim.rollout import default_max_steps, rollout
 from lcil.train.rundir import RunDir
-from lcil.world.behaviors import Behavior, get_behavior
+from lcil.world.behaviors import Behavior, collection_behaviors, get_behavior
 from lcil.world.expert import Expert
+
+AMBIGUOUS = "ambiguous/second_left"
+AMBIGUOUS_ROLLOUT_STEPS = 200
+"""Steps of the partial ambiguous rollouts (Fig. 17): enough to cross the area (≈ 450 px)."""
 
 
 def test_starts(dataset, split: str = "test") -> list[tuple[np.ndarray, str, str]]:
@@ -82,3 +93,44 @@ def rollouts(rec: RunRecord, behaviors: Sequence[str], n_starts: int,
         cue = b if rec.spec.algo == "cil" else mine[0][1]
         out.append(RolloutSet(rec.spec.algo, b, cue, paths, outcomes, list(ex.states)))
     return out
+
+
+@dataclass(frozen=True)
+class RolloutJob:
+    """The rollouts of one run for one figure: `figure` is "multi" (Fig. 15), "composite"
+    (Fig. 16) or "ambiguous" (Fig. 17)."""
+
+    figure: str
+    rec: RunRecord
+    behaviors: tuple[str, ...]
+    max_steps: int | None = None
+
+    @property
+    def cost(self) -> float:
+        """Steps at most, per car (a car driving each behaviour to its time limit)."""
+        return float(sum(self.max_steps or default_max_steps(get_behavior(b).path()) for b in self.behaviors))
+
+
+def rollout_plan(preset: Preset, records: Sequence[RunRecord]) -> list[RolloutJob]:
+    """What Figs. 15–17 drive: L-CIL on the multi behaviours and on the composite ones (of
+    composite-ambiguous where the preset shares the composite runs), and every algorithm
+    of composite-ambiguous on the ambiguous behaviour, cut after `AMBIGUOUS_ROLLOUT_STEPS`."""
+    by = {(r.spec.train_experiment, r.spec.algo): r for r in records}
+    plan = []
+    if ("multi-confusion", "lcil") in by:
+        plan.append(RolloutJob("multi", by[("multi-confusion", "lcil")],
+                               tuple(b.id for b in collection_behaviors("multi"))))
+    comp_exp = "composite-ambiguous" if preset.share_composite else "composite-confusion"
+    if (comp_exp, "lcil") in by:
+        plan.append(RolloutJob("composite", by[(comp_exp, "lcil")],
+                               tuple(b.id for b in collection_behaviors("composite"))))
+    for algo in ALGORITHM_IDS:
+        rec = by.get(("composite-ambiguous", algo))
+        if rec is not None:
+            plan.append(RolloutJob("ambiguous", rec, (AMBIGUOUS,), AMBIGUOUS_ROLLOUT_STEPS))
+    return plan
+
+
+def rollout_job(job: RolloutJob, n_starts: int) -> list[RolloutSet]:
+    """The rollouts of one job (see `rollouts`)."""
+    return rollouts(job.rec, job.behaviors, n_starts, max_steps=job.max_steps)

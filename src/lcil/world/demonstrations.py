@@ -18,6 +18,7 @@ from typing import Callable, Optional, Sequence, Union
 import numpy as np
 
 from lcil.files import atomic_path
+from lcil.progress import Progress
 from lcil.viz.map import plot_routes
 from lcil.world.behaviors import BEHAVIORS
 from lcil.world.expert import Trajectory, demonstrate
@@ -78,29 +79,32 @@ def write_world(out_dir: Union[str, os.PathLike], n: int = 100, seed: int = 0, p
 
     Returns a summary: per behaviour id, the file, the number of trajectories and their
     mean / min / max length (steps); `seconds` the generation time; `map` the figure.
-    `log` (e.g. print) gets one line per behaviour and one per written figure.
+    `log` (e.g. print) gets one line per behaviour (a progress bar instead on a terminal:
+    `lcil.progress.Progress`) and one per written figure; None: silent.
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     summary: dict = {"behaviors": {}}
     shown: dict[str, list[Trajectory]] = {}
-    t0 = time.perf_counter()
-    generated = {b: demonstrate(b, n, seed) for b in BEHAVIORS}
-    summary["seconds"] = time.perf_counter() - t0
-    for bid, trajs in generated.items():
-        f = save_demonstrations(demonstration_file(out, bid), trajs, seed=seed)
-        lengths = np.array([len(t) for t in trajs])
-        summary["behaviors"][bid] = {
-            "file": str(f), "n": len(trajs),
-            "mean_length": float(lengths.mean()) if len(trajs) else 0.0,
-            "min_length": int(lengths.min()) if len(trajs) else 0,
-            "max_length": int(lengths.max()) if len(trajs) else 0,
-        }
-        shown[bid] = trajs[:per_behavior_plot]
-        if log is not None:
-            r = summary["behaviors"][bid]
-            log(f"{bid:32s} {r['n']:4d} trajectories, length mean {r['mean_length']:6.1f} "
-                f"[{r['min_length']}, {r['max_length']}] steps -> {f}")
+    generated: dict[str, list[Trajectory]] = {}
+    seconds = 0.0
+    with Progress(len(BEHAVIORS), "demonstrations", unit="behaviour", log=log) as progress:
+        for bid in BEHAVIORS:
+            t0 = time.perf_counter()
+            trajs = generated[bid] = demonstrate(bid, n, seed)
+            seconds += time.perf_counter() - t0
+            f = save_demonstrations(demonstration_file(out, bid), trajs, seed=seed)
+            lengths = np.array([len(t) for t in trajs])
+            r = summary["behaviors"][bid] = {
+                "file": str(f), "n": len(trajs),
+                "mean_length": float(lengths.mean()) if len(trajs) else 0.0,
+                "min_length": int(lengths.min()) if len(trajs) else 0,
+                "max_length": int(lengths.max()) if len(trajs) else 0,
+            }
+            shown[bid] = trajs[:per_behavior_plot]
+            progress.step(f"{bid:32s} {r['n']:4d} trajectories, length mean {r['mean_length']:6.1f} "
+                          f"[{r['min_length']}, {r['max_length']}] steps -> {f}")
+    summary["seconds"] = seconds
     if log is not None:
         log(f"generated {sum(len(t) for t in generated.values())} trajectories in {summary['seconds']:.2f} s")
     if plot:
