@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import shutil
 import threading
 import time
 
@@ -17,7 +18,9 @@ ray = pytest.importorskip("ray")
 from ray.cluster_utils import Cluster  # noqa: E402
 
 from lcil.experiments import run_grid  # noqa: E402
+from lcil.experiments.closed_loop import reproduce_section  # noqa: E402
 from lcil.experiments.ray_grid import RayExecutor, _read_folder, _write_folder  # noqa: E402
+from lcil.files import FolderLock, FolderLockedError  # noqa: E402
 from lcil.presets import get_preset  # noqa: E402
 from lcil.train.rundir import RunDir  # noqa: E402
 
@@ -56,6 +59,39 @@ def test_folder_transfer_writes_done_last_and_refuses_paths(tmp_path):
     assert order[-1] == "done"
     with pytest.raises(ValueError, match="not a plain name"):
         _write_folder(tmp_path / "c", {"../escape": b""})
+
+
+@pytest.mark.slow
+def test_dagger_and_closed_loop_as_ray_tasks_give_the_pool_numbers(cluster, tmp_path, one_torch_thread):
+    """A smoke grid's DAgger round and closed-loop evaluations as Ray tasks (each run folder
+    fetched from the driver's keeper, the results sent back) match the process pool's."""
+    smoke = get_preset("smoke")
+    trained = run_grid(smoke, tmp_path / "trained", device="cpu", log=None)
+    results = {}
+    for name, executor in (("pool", None), ("ray", RayExecutor())):
+        base = tmp_path / name
+        copies = [dataclasses.replace(r, dir=base / "runs" / r.dir.name) for r in trained]
+        for r, c in zip(trained, copies):
+            shutil.copytree(r.dir, c.dir)
+        lines = []
+        reproduce_section(base, smoke, copies, dagger_rounds=1, jobs=1, threads=1, executor=executor,
+                          log=lines.append)
+        results[name] = (base / "closed_loop.json").read_bytes(), [RunDir(c.dir).dagger_round(1) for c in copies]
+        assert sum(line.startswith("[") for line in lines) == len(copies) + len(json.loads(results[name][0])), lines
+    assert results["ray"][0] == results["pool"][0]  # the report's closed-loop numbers, byte for byte
+    assert any(v["dagger_round"] == 1 for v in json.loads(results["ray"][0]).values())
+    for a, b in zip(results["pool"][1], results["ray"][1]):
+        assert b.is_done and _metrics(b.path) == _metrics(a.path), b.path  # the round trained on the cluster
+        assert _unlocked(b.path.parent)  # the keeper let the run folder go
+
+
+def _unlocked(folder) -> bool:
+    """Whether this process can take `folder`'s lock (the keeper released it)."""
+    try:
+        with FolderLock(folder):
+            return True
+    except FolderLockedError:
+        return False
 
 
 def test_grid_on_two_nodes_survives_a_killed_node_with_the_pool_numbers(cluster, tmp_path, one_torch_thread):

@@ -13,7 +13,8 @@ from lcil.cli import app
 from lcil.experiments import grid, run_grid
 from lcil.experiments.closed_loop import reproduce_section
 from lcil.experiments.parallel import parallel_map
-from lcil.experiments.reproduce import _embeddings_and_rollouts
+from lcil.experiments.parallel import run_jobs
+from lcil.experiments.reproduce import _figure_data, _figure_jobs
 from lcil.experiments.results import embedding_runs
 from lcil.experiments.rollouts import rollout_plan
 from lcil.metrics.intervals import wilson
@@ -130,7 +131,7 @@ def test_reproduce_refuses_a_bad_executor_as_a_usage_error(args, says, tmp_path)
 
 def test_closed_loop_section_is_the_same_on_one_or_two_processes(smoke_report, tmp_path):
     """DAgger rounds and evaluations of different runs in parallel change nothing; either way
-    the log gets one progress line per run's rounds and one per evaluated run."""
+    the log gets one progress line per job (an evaluation; a run's rounds, then its evaluation)."""
     preset = get_preset("smoke")
     records = run_grid(preset, smoke_report.parent, train_fn=_fake_train([]), log=None)  # finished: none retrained
     results = []
@@ -144,7 +145,7 @@ def test_closed_loop_section_is_the_same_on_one_or_two_processes(smoke_report, t
         results.append((base / "closed_loop.json").read_bytes())
         assert all(RunDir(c.dir).dagger_round(1).is_done for c in copies)
         evaluated = len(json.loads(results[-1]))
-        assert _progress_counts(lines) == [len(copies), evaluated], lines
+        assert _progress_counts(lines) == [evaluated], lines  # a run's rounds and its last round's evaluation: one job
         assert sum("DAgger: 1 round(s) of" in line for line in lines) == len(copies)
     assert results[0] == results[1]  # byte for byte
     assert any(v["dagger_round"] == 1 for v in json.loads(results[0]).values())
@@ -185,18 +186,19 @@ def test_tsne_and_rollouts_are_the_same_on_one_or_two_processes(smoke_report):
     give the data that one process gives, byte for byte; one progress line per job."""
     preset = get_preset("smoke")
     records = run_grid(preset, smoke_report.parent, train_fn=_fake_train([]), log=None)
+    jobs = _figure_jobs(preset, records)
+    assert len(jobs) == len(embedding_runs(records)) + len(rollout_plan(preset, records)) == 4 + 8
     data, lines = {}, {}
-    for jobs in (1, 2):
-        lines[jobs] = []
-        emb, rolled = _embeddings_and_rollouts(preset, records, lines[jobs].append, jobs, 1)
-        data[jobs] = json.dumps(_plain({"embeddings": emb, "rollouts": rolled}))
+    for n in (1, 2):
+        lines[n] = []
+        emb, rolled = _figure_data(records, rollout_plan(preset, records),
+                                   run_jobs(jobs, "t-SNE and rollouts", lines[n].append, n, 1))
+        data[n] = json.dumps(_plain({"embeddings": emb, "rollouts": rolled}))
         assert set(emb.points) == {"elcil", "lcil", "elcil-f", "lcil-f"}
         assert rolled["multi"] and rolled["composite"] and len(rolled["ambiguous"]) == 6
     assert data[1] == data[2]
-    n = len(embedding_runs(records)) + len(rollout_plan(preset, records))
-    assert _progress_counts(lines[1]) == _progress_counts(lines[2]) == [n]
-    assert {line.split("] ", 1)[1].split(" (")[0] for line in lines[1]} == \
-        {line.split("] ", 1)[1].split(" (")[0] for line in lines[2]}  # the same jobs, in any order
+    assert _progress_counts(lines[1]) == _progress_counts(lines[2]) == [len(jobs)]
+    assert sorted(line.split("] ", 1)[1].split(" (")[0] for line in lines[2]) == sorted(j.what for j in jobs)
 
 
 def test_reproduce_quiet_prints_only_the_report_path(smoke_report, tmp_path):

@@ -4,21 +4,23 @@ Here the preset is used up: its DAgger rounds become a `lcil.dagger.DaggerConfig
 are trained, on the runs of `Preset.dagger_experiments`), its evaluation size becomes
 plain numbers (episodes per behaviour and seed, a step limit) for
 `lcil.evaluate.suite.evaluate_run`, and `lcil.report.closed_loop` renders the result.
-Different runs' DAgger rounds and evaluations run in parallel (`lcil.experiments.parallel`),
-costliest first, or as Ray tasks (`lcil.experiments.ray_grid`); one progress line (or a
-bar, on a terminal) per run's rounds and per evaluated run.
+Different runs' DAgger rounds and evaluations run in parallel in one stage of the worker
+pool (`lcil.experiments.parallel`; a run's rounds and then its last round's evaluation are
+one job), costliest first, or as Ray tasks (`lcil.experiments.ray_grid`); one progress line
+(or a bar, on a terminal) per finished job.
 """
 
 from __future__ import annotations
 
 import json
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from lcil.dagger import DaggerConfig, dagger
 from lcil.evaluate.suite import EXPERT, RunEval, RunRef, evaluate_run
-from lcil.experiments.parallel import parallel_map
+from lcil.experiments.parallel import Job, run_jobs
 from lcil.experiments.runner import RunRecord
 from lcil.files import atomic_write_text
 from lcil.presets import Preset
@@ -27,62 +29,112 @@ from lcil.registry import ALGORITHMS
 from lcil.report.closed_loop import closed_loop_section, summary_json
 
 
-def _cost(algo: str, seeds: int) -> float:
-    """Relative cost of a run's DAgger rounds or episodes (the expert's row: cheapest)."""
+DAGGER_ROUND_COST = 4.0
+"""A DAgger round's cost in evaluations of the same run (its episodes, then epochs of
+training on the aggregate): enough to start the rounds first."""
+
+
+def evaluation_cost(algo: str, seeds: int) -> float:
+    """Relative cost of a run's closed-loop evaluation (the expert's row: cheapest)."""
     return (ALGORITHMS[algo].cost if algo in ALGORITHMS else 0.01) * seeds
 
 
-def closed_loop_refs(preset: Preset, records: Sequence[RunRecord], dagger_rounds: int | None = None,
-                     log: Callable[[str], None] | None = None, jobs: int = 1, threads: int = 1,
-                     executor: Any = None) -> list[RunRef]:
-    """The runs the closed-loop section evaluates: the expert of every training experiment,
-    every run of the grid and, with DAgger rounds (None: the preset's), the last round of
-    each run of the preset's DAgger experiments (trained here, resuming; `jobs` runs' rounds
-    at once, or as tasks of `executor`, a `lcil.experiments.ray_grid.RayExecutor`)."""
+def _dagger_runs(preset: Preset, records: Sequence[RunRecord], rounds: int) -> list[RunRecord]:
+    """The runs that get DAgger rounds: those of the preset's DAgger experiments (all: None)."""
+    if rounds <= 0:
+        return []
+    only = preset.dagger_experiments
+    return [r for r in records if only is None or r.spec.train_experiment in only]
+
+
+def dagger_then_evaluate(rec: RunRecord, dagger_config: DaggerConfig, n_episodes: int, seed: int = 0,
+                         max_steps: int | None = None) -> tuple[Path, RunEval]:
+    """A run's DAgger rounds (resuming) and the closed-loop evaluation of its last round: one
+    job of the pool, so the evaluation needs no stage of its own."""
+    last = dagger(rec.config, rec.dir, dagger_config=dagger_config, progress=False)  # bars would garble the pool's
+    ref = RunRef(rec.spec.algo, rec.spec.train_experiment, last, dagger_round=dagger_config.rounds)
+    return last, evaluate_run(ref, n_episodes, seed, max_steps=max_steps)
+
+
+@dataclass
+class ClosedLoopPlan:
+    """The closed-loop section's work for `preset` (see `plan`)."""
+
+    refs: list[RunRef]
+    """the expert of every training experiment, then every run of the grid"""
+    dagger_runs: list[RunRecord]
+    """the runs that get DAgger rounds (their last rounds are evaluated after `refs`)"""
+    dagger_config: DaggerConfig
+    n_episodes: int
+    seed: int
+    max_steps: int | None
+    cost: list[float]
+    """per ref"""
+    dagger_cost: list[float]
+    """per DAgger run: its rounds and its last round's evaluation"""
+
+    def jobs(self) -> list[Job]:
+        """Every evaluation, and every DAgger run's rounds followed by its evaluation, as
+        independent jobs of a worker pool (`lcil.experiments.parallel.run_jobs`)."""
+        n, seed, kw = self.n_episodes, self.seed, {"max_steps": self.max_steps}
+        k = self.dagger_config.rounds
+        return ([Job(evaluate_run, (ref, n, seed), kw, c, f"closed loop: {ref.label} ({ref.experiment})")
+                 for ref, c in zip(self.refs, self.cost)]
+                + [Job(dagger_then_evaluate, (r, self.dagger_config, n, seed), kw, c,
+                       f"DAgger: {k} round(s) of {r.dir.name}, then its closed loop")
+                   for r, c in zip(self.dagger_runs, self.dagger_cost)])
+
+    def evals(self, results: Sequence) -> list[RunEval]:
+        """The `RunEval`s, in the section's order, of the results of `jobs()`."""
+        return list(results[:len(self.refs)]) + [ev for _, ev in results[len(self.refs):]]
+
+
+def plan(preset: Preset, records: Sequence[RunRecord], dagger_rounds: int | None = None, seed: int = 0
+         ) -> ClosedLoopPlan:
+    """What the closed-loop section runs: DAgger rounds (None: the preset's) on the runs of the
+    preset's DAgger experiments, the evaluation of every run, of the expert of every training
+    experiment and of each last round."""
     k = preset.dagger_rounds if dagger_rounds is None else int(dagger_rounds)
     refs = [RunRef(EXPERT, e, None) for e in dict.fromkeys(r.spec.train_experiment for r in records)]
     refs += [RunRef(r.spec.algo, r.spec.train_experiment, r.dir) for r in records]
-    if k > 0:
-        # The learner's episodes get the same step limit as the evaluation's (smoke: short).
-        dc = DaggerConfig(rounds=k, max_steps=preset.closed_loop_max_steps)
-        only = preset.dagger_experiments
-        chosen = [r for r in records if only is None or r.spec.train_experiment in only]
-        cost = [_cost(r.spec.algo, r.spec.seeds) * k for r in chosen]
-        with Progress(len(chosen), f"DAgger, {k} round(s) a run", log=log, total_weight=sum(cost)) as progress:
+    seeds = {(r.spec.algo, r.spec.train_experiment): r.spec.seeds for r in records}
+    chosen = _dagger_runs(preset, records, k)
+    # The learner's episodes get the same step limit as the evaluation's (smoke: short).
+    dc = DaggerConfig(rounds=max(k, 0), max_steps=preset.closed_loop_max_steps)
+    return ClosedLoopPlan(refs, chosen, dc, preset.closed_loop_episodes, seed, preset.closed_loop_max_steps,
+                          [evaluation_cost(ref.algo, seeds.get((ref.algo, ref.experiment), 1)) for ref in refs],
+                          [evaluation_cost(r.spec.algo, r.spec.seeds) * (1 + DAGGER_ROUND_COST * k) for r in chosen])
 
-            def finished(i: int, _last: Path) -> None:
-                progress.step(f"DAgger: {k} round(s) of {chosen[i].dir.name}", weight=cost[i])
 
-            if executor is not None:
-                lasts = executor.dagger_all([(r.config, r.dir) for r in chosen], dc, threads, cost, finished)
-            else:  # the workers' own bars and lines would garble the progress shown here
-                lasts = parallel_map(dagger, [((r.config, r.dir), {"dagger_config": dc, "progress": False})
-                                              for r in chosen], jobs, threads, cost, finished)
-        refs += [RunRef(r.spec.algo, r.spec.train_experiment, last, dagger_round=k) for r, last in zip(chosen, lasts)]
-    return refs
+def write_section(out_dir: Path, evals: Sequence[RunEval], n_episodes: int, seed: int = 0
+                  ) -> tuple[str, list[tuple[str, str]]]:
+    """`closed_loop.json` and the report section with its figures."""
+    atomic_write_text(Path(out_dir) / "closed_loop.json", json.dumps(summary_json(evals), indent=1) + "\n")
+    return closed_loop_section(out_dir, evals, n_episodes, seed)
 
 
 def reproduce_section(out_dir: Path, preset: Preset, records: Sequence[RunRecord], dagger_rounds: int | None = None,
                       seed: int = 0, log: Callable[[str], None] | None = None, jobs: int = 1,
                       threads: int = 1, executor: Any = None) -> tuple[str, list[tuple[str, str]]]:
-    """What `lcil reproduce` adds: optional DAgger rounds on the runs of the grid, the
-    closed-loop evaluation of every run (and of the expert), `closed_loop.json`, and the
-    report section with its figures. `jobs` runs are worked on at once (or every DAgger run
-    and evaluation is a task of `executor`); `log` gets one line per finished unit."""
-    refs = closed_loop_refs(preset, records, dagger_rounds, log=log, jobs=jobs, threads=threads, executor=executor)
-    n = preset.closed_loop_episodes
-    seeds = {(r.spec.algo, r.spec.train_experiment): r.spec.seeds for r in records}
-    cost = [_cost(ref.algo, seeds.get((ref.algo, ref.experiment), 1)) for ref in refs]
-    with Progress(len(refs), f"closed loop, {n} episodes per behaviour and seed", log=log,
-                  total_weight=sum(cost)) as progress:
-
-        def finished(i: int, _ev: RunEval) -> None:
-            progress.step(f"closed loop: {refs[i].label} ({refs[i].experiment})", weight=cost[i])
-
-        if executor is not None:
-            evals = executor.evaluate_all(refs, n, seed, preset.closed_loop_max_steps, threads, cost, finished)
-        else:
-            evals = parallel_map(evaluate_run, [((ref, n, seed), {"max_steps": preset.closed_loop_max_steps})
-                                                for ref in refs], jobs, threads, cost, finished)
-    atomic_write_text(Path(out_dir) / "closed_loop.json", json.dumps(summary_json(evals), indent=1) + "\n")
-    return closed_loop_section(out_dir, evals, n, seed)
+    """The closed-loop section (`plan`, then `write_section`): `jobs` worker processes take
+    every job of the plan at once, costliest first; with `executor` (a
+    `lcil.experiments.ray_grid.RayExecutor`) the DAgger rounds are Ray tasks, then the
+    evaluations. `log` gets one line per finished job (a bar instead on a terminal)."""
+    p = plan(preset, records, dagger_rounds, seed)
+    n, k = p.n_episodes, p.dagger_config.rounds
+    title = f"closed loop, {n} episodes per behaviour and seed"
+    if executor is None:
+        evals = p.evals(run_jobs(p.jobs(), title + (f", DAgger {k} round(s)" if p.dagger_runs else ""), log, jobs,
+                                 threads))
+        return write_section(out_dir, evals, n, seed)
+    chosen, names = p.dagger_runs, [f"DAgger: {k} round(s) of {r.dir.name}" for r in p.dagger_runs]
+    with Progress(len(chosen), f"DAgger, {k} round(s) a run", log=log, total_weight=sum(p.dagger_cost)) as progress:
+        lasts = executor.dagger_all([(r.config, r.dir) for r in chosen], p.dagger_config, threads, p.dagger_cost,
+                                    lambda i, _: progress.step(names[i], p.dagger_cost[i]))
+    refs = p.refs + [RunRef(r.spec.algo, r.spec.train_experiment, last, dagger_round=k) for r, last in zip(chosen, lasts)]
+    cost = p.cost + [evaluation_cost(r.spec.algo, r.spec.seeds) for r in chosen]
+    with Progress(len(refs), title, log=log, total_weight=sum(cost)) as progress:
+        evals = executor.evaluate_all(refs, n, seed, p.max_steps, threads, cost,
+                                      lambda i, _: progress.step(f"closed loop: {refs[i].label} ({refs[i].experiment})",
+                                                                 cost[i]))
+    return write_section(out_dir, evals, n, seed)

@@ -20,10 +20,12 @@ import multiprocessing as mp
 import os
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
 from typing import Any, TypeVar
 
 from lcil.device import torch_threads
 from lcil.processes import exit_with_parent
+from lcil.progress import Progress
 
 T = TypeVar("T")
 
@@ -96,3 +98,25 @@ def parallel_map(fn: Callable[..., T], calls: Sequence[tuple[tuple, dict]], jobs
                  cost: Sequence[float] | None = None, on_done: Callable[[int, T], None] | None = None) -> list[T]:
     """`parallel_calls` of one function: `fn(*args, **kwargs)` for every `(args, kwargs)`."""
     return parallel_calls([(fn, args, kwargs) for args, kwargs in calls], jobs, threads, cost, on_done)
+
+
+@dataclass(frozen=True)
+class Job:
+    """One unit of work of a stage: `fn(*args, **kwargs)`, its relative `cost` (longest
+    first, and the weight of the progress's time left) and `what` its progress line says."""
+
+    fn: Callable[..., Any]
+    args: tuple
+    kwargs: dict
+    cost: float
+    what: str
+
+
+def run_jobs(jobs: Sequence[Job], title: str, log: Callable[[str], None] | None, n_jobs: int = 1,
+             threads: int = 1) -> list:
+    """`parallel_calls` of `jobs` (results in order) with a `lcil.progress.Progress` of them:
+    a bar on a terminal, one line per finished job to `log` otherwise (None: quiet)."""
+    cost = [j.cost for j in jobs]
+    with Progress(len(jobs), title, unit="job", log=log, total_weight=sum(cost)) as progress:
+        return parallel_calls([(j.fn, j.args, j.kwargs) for j in jobs], n_jobs, threads, cost,
+                              lambda i, _: progress.step(jobs[i].what, cost[i]))

@@ -62,6 +62,7 @@ def _write_folder(path: Path, files: dict[str, bytes]) -> None:
         parts = PurePosixPath(name).parts
         if not parts or PurePosixPath(name).is_absolute() or any(p in ("..", ".") for p in parts):
             raise ValueError(f"run-folder file name {name!r} is not a plain name or a path inside the folder")
+    path.mkdir(parents=True, exist_ok=True)
     for name in sorted(files, key=lambda n: PurePosixPath(n).name == RunDir.DONE):
         target = path.joinpath(*PurePosixPath(name).parts)
         target.parent.mkdir(parents=True, exist_ok=True)

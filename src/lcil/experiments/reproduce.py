@@ -15,16 +15,15 @@ from pathlib import Path
 from typing import Any
 
 from lcil.device import default_jobs, describe_machine, torch_threads
-from lcil.experiments.closed_loop import reproduce_section
+from lcil.experiments import closed_loop
 from lcil.experiments.deviations import deviations
-from lcil.experiments.parallel import parallel_calls
+from lcil.experiments.parallel import Job, run_jobs
 from lcil.experiments.results import EmbeddingResults, embed_run, embedding_runs, gather_embeddings, read_offline
-from lcil.experiments.rollouts import AMBIGUOUS, RolloutSet, rollout_job, rollout_plan
+from lcil.experiments.rollouts import AMBIGUOUS, RolloutJob, RolloutSet, rollout_job, rollout_plan
 from lcil.experiments.runner import RunRecord, TrainFn, check_out_dir, print_line, run_grid
 from lcil.files import FolderLock
 from lcil.metrics.stats import mark_column
 from lcil.presets import Preset, get_preset
-from lcil.progress import Progress
 from lcil.registry import ALGORITHM_IDS, COLUMNS
 from lcil.report import findings as fd
 from lcil.report.markdown import ReportData, write_report
@@ -35,9 +34,14 @@ from lcil.viz.map import plot_routes
 from lcil.world.behaviors import BEHAVIORS
 from lcil.world.expert import demonstrate
 
-TSNE_COST = 2000.0
-"""A t-SNE job's cost in `RolloutJob.cost`'s units (steps per car): measured, one t-SNE of the
-quick preset takes about as long as rollouts of that many steps."""
+TSNE_COST = 2.0
+"""A t-SNE job's cost in the closed loop's units (`closed_loop.evaluation_cost`)."""
+ROLLOUT_STEP_COST = 1e-3
+"""A rollout step's (per car, `RolloutJob.cost`) in the closed loop's units."""
+MAP_COST = 1.0
+"""Fig. 6's (demonstrations, the map) in the closed loop's units."""
+CURVES_COST = 1.0
+"""Figs. 7–11's in the closed loop's units."""
 ZOOM_MARGIN = 250.0
 """Pixels shown around the ambiguous area in Fig. 17."""
 
@@ -113,21 +117,33 @@ def _reproduce(preset, out, device, seeds, train_fn, log, command, t0, threads, 
 
         say("reading metrics ...")
         offline = read_offline(records)
-        figures: list[tuple[str, str]] = []
 
-        say("figure 6: map with expert routes ...")
-        figures.append(_map_figure(out))
-        figures += learning_curve_figures(out, offline.curves)
-        figures += bleu_figure(out, offline.bleu)
-
-        say("sentence embeddings, t-SNE and rollouts ...")
-        emb, rolled = _embeddings_and_rollouts(p, records, log, jobs, threads)
+        # The figures, t-SNE, rollouts, DAgger rounds and evaluations of different runs share
+        # nothing: one stage of the worker pool, longest first (with Ray, the closed loop is its own).
+        drawn = [Job(_map_figure, (out,), {}, MAP_COST, "figure 6: map with expert routes"),
+                 Job(learning_curve_figures, (out, offline.curves), {}, CURVES_COST, "figures 7-11: learning curves"),
+                 Job(bleu_figure, (out, offline.bleu), {}, CURVES_COST / 5, "figure 12: BLEU")]
+        figure_jobs = _figure_jobs(p, records)
+        closed = closed_loop.plan(p, records)
+        local = drawn + figure_jobs
+        if executor is None:
+            say("figures, t-SNE, rollouts and closed-loop evaluation ...")
+            done = run_jobs(local + closed.jobs(), "figures, t-SNE, rollouts and closed loop", log, jobs, threads)
+        else:
+            say("figures, t-SNE and rollouts ...")
+            done = run_jobs(local, "figures, t-SNE and rollouts", log, jobs, threads)
+        figures: list[tuple[str, str]] = [done[0], *done[1], *done[2]]
+        done = done[len(drawn):]
+        emb, rolled = _figure_data(records, rollout_plan(p, records), done[:len(figure_jobs)])
         figures += tsne_figures(out, emb.points, emb.labels)
         figures += _rollout_figures(out, rolled)
-
-        say("closed-loop evaluation ...")
-        closed_md, closed_figs = reproduce_section(out, p, records, log=log, jobs=jobs, threads=threads,
-                                                  executor=executor)
+        if executor is None:
+            closed_md, closed_figs = closed_loop.write_section(out, closed.evals(done[len(figure_jobs):]),
+                                                               closed.n_episodes, closed.seed)
+        else:
+            say("closed-loop evaluation ...")
+            closed_md, closed_figs = closed_loop.reproduce_section(out, p, records, log=log, jobs=jobs, threads=threads,
+                                                                   executor=executor)
         figures += closed_figs
 
         marked = {}
@@ -176,23 +192,23 @@ def _map_figure(out: Path, per_behavior: int = 5, seed: int = 0) -> tuple[str, s
     return name, "Fig. 6: the map with expert routes of the nine behaviours"
 
 
-def _embeddings_and_rollouts(preset: Preset, records: Sequence[RunRecord], log, jobs: int, threads: int
-                             ) -> tuple[EmbeddingResults, dict[str, list[RolloutSet]]]:
-    """The t-SNE of every language run and the rollouts of Figs. 15–17, `jobs` of them at
-    once in worker processes, longest first: {figure: rollout sets, in the plan's order}."""
-    tsne_runs = embedding_runs(records)
-    plan = rollout_plan(preset, records)
-    calls = [(embed_run, (rec, AMBIGUOUS), {}) for rec in tsne_runs]
-    calls += [(rollout_job, (job, preset.rollout_starts), {}) for job in plan]
-    what = [f"t-SNE of {rec.dir.name}" for rec in tsne_runs] + [f"{job.figure} rollouts of {job.rec.dir.name}"
-                                                                for job in plan]
-    cost = [TSNE_COST] * len(tsne_runs) + [job.cost for job in plan]
-    with Progress(len(calls), "t-SNE and rollouts", unit="job", log=log, total_weight=sum(cost)) as progress:
-        done = parallel_calls(calls, jobs, threads, cost, on_done=lambda i, _: progress.step(what[i], cost[i]))
+def _figure_jobs(preset: Preset, records: Sequence[RunRecord]) -> list[Job]:
+    """The t-SNE of every language run (`embed_run`) and the rollouts of Figs. 15–17
+    (`rollout_plan`), as jobs of a worker pool, in that order."""
+    return ([Job(embed_run, (rec, AMBIGUOUS), {}, TSNE_COST, f"t-SNE of {rec.dir.name}")
+             for rec in embedding_runs(records)]
+            + [Job(rollout_job, (job, preset.rollout_starts), {}, job.cost * ROLLOUT_STEP_COST,
+                   f"{job.figure} rollouts of {job.rec.dir.name}") for job in rollout_plan(preset, records)])
+
+
+def _figure_data(records: Sequence[RunRecord], plan: Sequence[RolloutJob], results: Sequence
+                 ) -> tuple[EmbeddingResults, dict[str, list[RolloutSet]]]:
+    """The embeddings and {figure: rollout sets, in the plan's order} of `_figure_jobs`' results."""
+    n = len(embedding_runs(records))
     rolled: dict[str, list[RolloutSet]] = {"multi": [], "composite": [], "ambiguous": []}
-    for job, sets in zip(plan, done[len(tsne_runs):]):
+    for job, sets in zip(plan, results[n:]):
         rolled[job.figure] += sets
-    return gather_embeddings(done[:len(tsne_runs)]), rolled
+    return gather_embeddings(results[:n]), rolled
 
 
 def _rollout_figures(out: Path, rolled: dict[str, list[RolloutSet]]) -> list[tuple[str, str]]:
