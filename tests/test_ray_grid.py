@@ -65,7 +65,7 @@ def test_folder_transfer_writes_done_last_and_refuses_paths(tmp_path):
 def test_dagger_and_closed_loop_as_ray_tasks_give_the_pool_numbers(cluster, tmp_path, one_torch_thread):
     """A smoke grid's DAgger round and closed-loop evaluations as Ray tasks (each run folder
     fetched from the driver's keeper, the results sent back) match the process pool's."""
-    smoke = get_preset("smoke")
+    smoke = dataclasses.replace(get_preset("smoke"), dagger_experiments=("multi-confusion",))  # 4 runs' rounds
     trained = run_grid(smoke, tmp_path / "trained", device="cpu", log=None)
     results = {}
     for name, executor in (("pool", None), ("ray", RayExecutor())):
@@ -77,10 +77,17 @@ def test_dagger_and_closed_loop_as_ray_tasks_give_the_pool_numbers(cluster, tmp_
         reproduce_section(base, smoke, copies, dagger_rounds=1, jobs=1, threads=1, executor=executor,
                           log=lines.append)
         results[name] = (base / "closed_loop.json").read_bytes(), [RunDir(c.dir).dagger_round(1) for c in copies]
-        assert sum(line.startswith("[") for line in lines) == len(copies) + len(json.loads(results[name][0])), lines
+        n_dagger = sum(c.spec.train_experiment == "multi-confusion" for c in copies)
+        # a line per job: the pool's DAgger job evaluates its last round too; Ray's are two stages
+        expected = len(json.loads(results[name][0])) + (n_dagger if executor is not None else 0)
+        assert sum(line.startswith("[") for line in lines) == expected, lines
     assert results["ray"][0] == results["pool"][0]  # the report's closed-loop numbers, byte for byte
     assert any(v["dagger_round"] == 1 for v in json.loads(results["ray"][0]).values())
-    for a, b in zip(results["pool"][1], results["ray"][1]):
+    pairs = list(zip(results["pool"][1], results["ray"][1]))
+    multi = [(a, b) for a, b in pairs if a.path.parent.name.startswith("multi-confusion")]
+    assert len(multi) == 4  # BC, CIL, EL-CIL, L-CIL
+    assert not any(b.path.exists() for a, b in pairs if (a, b) not in multi)  # rounds only where asked
+    for a, b in multi:
         assert b.is_done and _metrics(b.path) == _metrics(a.path), b.path  # the round trained on the cluster
         assert _unlocked(b.path.parent)  # the keeper let the run folder go
 

@@ -4,6 +4,12 @@
 numbers, the curves, BLEU, embeddings and rollouts from the runs, adds the closed-loop
 section (with the preset's DAgger rounds), checks chapter 8's findings and writes
 `out/report.md` with Figures 6–17 beside it (`lcil.report`).
+
+Two stages use every core (`--jobs` worker processes, `lcil.experiments.parallel`): the
+training runs, then everything else that is made of different runs — the figures, the
+t-SNE of each language run, the rollouts, each run's DAgger rounds and every closed-loop
+evaluation — longest first. Each job is seeded by its own arguments: one process or many
+give the same report.
 """
 
 from __future__ import annotations
@@ -34,14 +40,17 @@ from lcil.viz.map import plot_routes
 from lcil.world.behaviors import BEHAVIORS
 from lcil.world.expert import demonstrate
 
+# Rough costs of the jobs after training, in the closed loop's units
+# (`closed_loop.evaluation_cost`: one unit ≈ 2 s of an evaluation of the quick preset);
+# they only order the jobs, longest first, and weigh the progress's time left.
 TSNE_COST = 2.0
-"""A t-SNE job's cost in the closed loop's units (`closed_loop.evaluation_cost`)."""
+"""One run's embeddings and exact t-SNE (a few hundred sentences)."""
 ROLLOUT_STEP_COST = 1e-3
-"""A rollout step's (per car, `RolloutJob.cost`) in the closed loop's units."""
-MAP_COST = 1.0
-"""Fig. 6's (demonstrations, the map) in the closed loop's units."""
+"""One step of `RolloutJob.cost` (the policy and the expert, a few cars)."""
+MAP_COST = 2.0
+"""Fig. 6: the demonstrations it draws and the map."""
 CURVES_COST = 1.0
-"""Figs. 7–11's in the closed loop's units."""
+"""Figs. 7–11 (Fig. 12 counts a fifth of it)."""
 ZOOM_MARGIN = 250.0
 """Pixels shown around the ambiguous area in Fig. 17."""
 
@@ -118,33 +127,7 @@ def _reproduce(preset, out, device, seeds, train_fn, log, command, t0, threads, 
         say("reading metrics ...")
         offline = read_offline(records)
 
-        # The figures, t-SNE, rollouts, DAgger rounds and evaluations of different runs share
-        # nothing: one stage of the worker pool, longest first (with Ray, the closed loop is its own).
-        drawn = [Job(_map_figure, (out,), {}, MAP_COST, "figure 6: map with expert routes"),
-                 Job(learning_curve_figures, (out, offline.curves), {}, CURVES_COST, "figures 7-11: learning curves"),
-                 Job(bleu_figure, (out, offline.bleu), {}, CURVES_COST / 5, "figure 12: BLEU")]
-        figure_jobs = _figure_jobs(p, records)
-        closed = closed_loop.plan(p, records)
-        local = drawn + figure_jobs
-        if executor is None:
-            say("figures, t-SNE, rollouts and closed-loop evaluation ...")
-            done = run_jobs(local + closed.jobs(), "figures, t-SNE, rollouts and closed loop", log, jobs, threads)
-        else:
-            say("figures, t-SNE and rollouts ...")
-            done = run_jobs(local, "figures, t-SNE and rollouts", log, jobs, threads)
-        figures: list[tuple[str, str]] = [done[0], *done[1], *done[2]]
-        done = done[len(drawn):]
-        emb, rolled = _figure_data(records, rollout_plan(p, records), done[:len(figure_jobs)])
-        figures += tsne_figures(out, emb.points, emb.labels)
-        figures += _rollout_figures(out, rolled)
-        if executor is None:
-            closed_md, closed_figs = closed_loop.write_section(out, closed.evals(done[len(figure_jobs):]),
-                                                               closed.n_episodes, closed.seed)
-        else:
-            say("closed-loop evaluation ...")
-            closed_md, closed_figs = closed_loop.reproduce_section(out, p, records, log=log, jobs=jobs, threads=threads,
-                                                                   executor=executor)
-        figures += closed_figs
+        emb, figures, closed_md = _figures_and_closed_loop(out, p, records, offline, log, jobs, threads, executor)
 
         marked = {}
         for col, by_algo in offline.finals.items():
@@ -209,6 +192,39 @@ def _figure_data(records: Sequence[RunRecord], plan: Sequence[RolloutJob], resul
     for job, sets in zip(plan, results[n:]):
         rolled[job.figure] += sets
     return gather_embeddings(results[:n]), rolled
+
+
+def _figures_and_closed_loop(out: Path, preset: Preset, records: Sequence[RunRecord], offline, log, jobs: int,
+                             threads: int, executor: Any) -> tuple[EmbeddingResults, list[tuple[str, str]], str]:
+    """Figures 6–17 and the closed-loop section: (embeddings, figures, section).
+
+    The figures, the t-SNE, the rollouts, the DAgger rounds and the evaluations of different
+    runs share nothing: they are one stage of `jobs` worker processes, longest first (with
+    an executor, the closed loop is its own stage there)."""
+    say = log or (lambda s: None)
+    drawn = [Job(_map_figure, (out,), {}, MAP_COST, "figure 6: map with expert routes"),
+             Job(learning_curve_figures, (out, offline.curves), {}, CURVES_COST, "figures 7-11: learning curves"),
+             Job(bleu_figure, (out, offline.bleu), {}, CURVES_COST / 5, "figure 12: BLEU")]
+    local = drawn + _figure_jobs(preset, records)
+    closed = closed_loop.plan(preset, records)
+    if executor is None:
+        say("figures, t-SNE, rollouts and closed-loop evaluation ...")
+        done = run_jobs(local + closed.jobs(), "figures, t-SNE, rollouts and closed loop", log, jobs, threads)
+    else:
+        say("figures, t-SNE and rollouts ...")
+        done = run_jobs(local, "figures, t-SNE and rollouts", log, jobs, threads)
+    figures: list[tuple[str, str]] = [done[0], *done[1], *done[2]]
+    emb, rolled = _figure_data(records, rollout_plan(preset, records), done[len(drawn):len(local)])
+    figures += tsne_figures(out, emb.points, emb.labels)
+    figures += _rollout_figures(out, rolled)
+    if executor is None:
+        closed_md, closed_figs = closed_loop.write_section(out, closed.evals(done[len(local):]), closed.n_episodes,
+                                                           closed.seed)
+    else:
+        say("closed-loop evaluation ...")
+        closed_md, closed_figs = closed_loop.reproduce_section(out, preset, records, log=log, jobs=jobs,
+                                                               threads=threads, executor=executor)
+    return emb, figures + closed_figs, closed_md
 
 
 def _rollout_figures(out: Path, rolled: dict[str, list[RolloutSet]]) -> list[tuple[str, str]]:
