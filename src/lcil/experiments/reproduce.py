@@ -4,6 +4,12 @@
 numbers, the curves, BLEU, embeddings and rollouts from the runs, adds the closed-loop
 section (with the preset's DAgger rounds), checks chapter 8's findings and writes
 `out/report.md` with Figures 6–17 beside it (`lcil.report`).
+
+Two stages use every core (`--jobs` worker processes, `lcil.experiments.parallel`): the
+training runs, then everything else that is made of different runs — the figures, the
+t-SNE of each language run, the rollouts, each run's DAgger rounds and every closed-loop
+evaluation — longest first. Each job is seeded by its own arguments: one process or many
+give the same report.
 """
 
 from __future__ import annotations
@@ -15,10 +21,11 @@ from pathlib import Path
 from typing import Any
 
 from lcil.device import default_jobs, describe_machine, torch_threads
-from lcil.experiments.closed_loop import reproduce_section
+from lcil.experiments import closed_loop
 from lcil.experiments.deviations import deviations
-from lcil.experiments.results import read_embeddings, read_offline
-from lcil.experiments.rollouts import rollouts
+from lcil.experiments.parallel import Job, run_jobs
+from lcil.experiments.results import EmbeddingResults, embed_run, embedding_runs, gather_embeddings, read_offline
+from lcil.experiments.rollouts import AMBIGUOUS, RolloutJob, RolloutSet, rollout_job, rollout_plan
 from lcil.experiments.runner import RunRecord, TrainFn, check_out_dir, print_line, run_grid
 from lcil.files import FolderLock
 from lcil.metrics.stats import mark_column
@@ -31,12 +38,20 @@ from lcil.report.thesis_figures import bleu_figure, learning_curve_figures, roll
 from lcil.sim.mapfile import load_map
 from lcil.train import read_metrics
 from lcil.viz.map import plot_routes
-from lcil.world.behaviors import BEHAVIORS, collection_behaviors
+from lcil.world.behaviors import BEHAVIORS
 from lcil.world.expert import demonstrate
 
-AMBIGUOUS = "ambiguous/second_left"
-AMBIGUOUS_ROLLOUT_STEPS = 200
-"""Steps of the partial ambiguous rollouts (Fig. 17): enough to cross the area (≈ 450 px)."""
+# Rough costs of the jobs after training, in the closed loop's units
+# (`closed_loop.evaluation_cost`: one unit ≈ 2 s of an evaluation of the quick preset);
+# they only order the jobs, longest first, and weigh the progress's time left.
+TSNE_COST = 2.0
+"""One run's embeddings and exact t-SNE (a few hundred sentences)."""
+ROLLOUT_STEP_COST = 1e-3
+"""One step of `RolloutJob.cost` (the policy and the expert, a few cars)."""
+MAP_COST = 2.0
+"""Fig. 6: the demonstrations it draws and the map."""
+CURVES_COST = 1.0
+"""Figs. 7–11 (Fig. 12 counts a fifth of it)."""
 ZOOM_MARGIN = 250.0
 """Pixels shown around the ambiguous area in Fig. 17."""
 
@@ -87,7 +102,9 @@ def reproduce(
     `threads`: torch intra-op threads per process (None: `lcil.device.default_threads()`);
     `jobs`: training runs at once (None: `lcil.device.default_jobs()`); `dagger`: DAgger
     rounds on every run (None: the preset's `dagger_rounds`); `executor`: where the runs
-    train (None: this machine's process pool; `lcil.experiments.ray_grid.RayExecutor`)."""
+    train and their DAgger rounds and evaluations run (None: this machine's process pool;
+    `lcil.experiments.ray_grid.RayExecutor`); t-SNE and rollouts use the pool. `log=None`:
+    quiet (no progress lines, no bars)."""
     t0 = time.perf_counter()
     with torch_threads(threads) as th:
         jobs = default_jobs(device, th.n) if jobs is None else jobs
@@ -106,28 +123,13 @@ def _reproduce(preset, out, device, seeds, train_fn, log, command, t0, threads, 
     with FolderLock(out, "lcil reproduce output folder"):
         say = log or (lambda s: None)
         records = run_grid(p, out, device=device, train_fn=train_fn, log=log, jobs=jobs, threads=threads,
-                           executor=executor)
+                           executor=executor, progress=None if log is not None else False)  # log=None: quiet
 
         say("reading metrics ...")
         offline = read_offline(records)
-        figures: list[tuple[str, str]] = []
 
-        say("figure 6: map with expert routes ...")
-        figures.append(_map_figure(out))
-        figures += learning_curve_figures(out, offline.curves)
-        figures += bleu_figure(out, offline.bleu)
+        emb, figures, closed_md = _figures_and_closed_loop(out, p, records, offline, log, jobs, threads, executor)
         figures += _probe_figures(out, records)
-
-        say("sentence embeddings and t-SNE ...")
-        emb = read_embeddings(records, AMBIGUOUS)
-        figures += tsne_figures(out, emb.points, emb.labels)
-
-        say("rollouts ...")
-        figures += _rollout_figures(out, p, records)
-
-        say("closed-loop evaluation ...")
-        closed_md, closed_figs = reproduce_section(out, p, records, log=log, jobs=jobs, threads=threads)
-        figures += closed_figs
 
         marked = {}
         for col, by_algo in offline.finals.items():
@@ -191,23 +193,62 @@ def _map_figure(out: Path, per_behavior: int = 5, seed: int = 0) -> tuple[str, s
     return name, "Fig. 6: the map with expert routes of the nine behaviours"
 
 
-def _rollout_figures(out: Path, preset: Preset, records: Sequence[RunRecord]) -> list[tuple[str, str]]:
-    by = {(r.spec.train_experiment, r.spec.algo): r for r in records}
-    k = preset.rollout_starts
-    multi = composite = ()
-    if ("multi-confusion", "lcil") in by:
-        multi = rollouts(by[("multi-confusion", "lcil")], [b.id for b in collection_behaviors("multi")], k)
-    comp_exp = "composite-ambiguous" if preset.share_composite else "composite-confusion"
-    if (comp_exp, "lcil") in by:
-        composite = rollouts(by[(comp_exp, "lcil")], [b.id for b in collection_behaviors("composite")], k)
-    ambiguous = []
-    for algo in ALGORITHM_IDS:
-        rec = by.get(("composite-ambiguous", algo))
-        if rec is not None:
-            ambiguous += rollouts(rec, [AMBIGUOUS], k, max_steps=AMBIGUOUS_ROLLOUT_STEPS)
+def _figure_jobs(preset: Preset, records: Sequence[RunRecord]) -> list[Job]:
+    """The t-SNE of every language run (`embed_run`) and the rollouts of Figs. 15–17
+    (`rollout_plan`), as jobs of a worker pool, in that order."""
+    return ([Job(embed_run, (rec, AMBIGUOUS), {}, TSNE_COST, f"t-SNE of {rec.dir.name}")
+             for rec in embedding_runs(records)]
+            + [Job(rollout_job, (job, preset.rollout_starts), {}, job.cost * ROLLOUT_STEP_COST,
+                   f"{job.figure} rollouts of {job.rec.dir.name}") for job in rollout_plan(preset, records)])
+
+
+def _figure_data(records: Sequence[RunRecord], plan: Sequence[RolloutJob], results: Sequence
+                 ) -> tuple[EmbeddingResults, dict[str, list[RolloutSet]]]:
+    """The embeddings and {figure: rollout sets, in the plan's order} of `_figure_jobs`' results."""
+    n = len(embedding_runs(records))
+    rolled: dict[str, list[RolloutSet]] = {"multi": [], "composite": [], "ambiguous": []}
+    for job, sets in zip(plan, results[n:]):
+        rolled[job.figure] += sets
+    return gather_embeddings(results[:n]), rolled
+
+
+def _figures_and_closed_loop(out: Path, preset: Preset, records: Sequence[RunRecord], offline, log, jobs: int,
+                             threads: int, executor: Any) -> tuple[EmbeddingResults, list[tuple[str, str]], str]:
+    """Figures 6–17 and the closed-loop section: (embeddings, figures, section).
+
+    The figures, the t-SNE, the rollouts, the DAgger rounds and the evaluations of different
+    runs share nothing: they are one stage of `jobs` worker processes, longest first (with
+    an executor, the closed loop is its own stage there)."""
+    say = log or (lambda s: None)
+    drawn = [Job(_map_figure, (out,), {}, MAP_COST, "figure 6: map with expert routes"),
+             Job(learning_curve_figures, (out, offline.curves), {}, CURVES_COST, "figures 7-11: learning curves"),
+             Job(bleu_figure, (out, offline.bleu), {}, CURVES_COST / 5, "figure 12: BLEU")]
+    local = drawn + _figure_jobs(preset, records)
+    closed = closed_loop.plan(preset, records)
+    if executor is None:
+        say("figures, t-SNE, rollouts and closed-loop evaluation ...")
+        done = run_jobs(local + closed.jobs(), "figures, t-SNE, rollouts and closed loop", log, jobs, threads)
+    else:
+        say("figures, t-SNE and rollouts ...")
+        done = run_jobs(local, "figures, t-SNE and rollouts", log, jobs, threads)
+    figures: list[tuple[str, str]] = [done[0], *done[1], *done[2]]
+    emb, rolled = _figure_data(records, rollout_plan(preset, records), done[len(drawn):len(local)])
+    figures += tsne_figures(out, emb.points, emb.labels)
+    figures += _rollout_figures(out, rolled)
+    if executor is None:
+        closed_md, closed_figs = closed_loop.write_section(out, closed.evals(done[len(local):]), closed.n_episodes,
+                                                           closed.seed)
+    else:
+        say("closed-loop evaluation ...")
+        closed_md, closed_figs = closed_loop.reproduce_section(out, preset, records, log=log, jobs=jobs,
+                                                               threads=threads, executor=executor)
+    return emb, figures + closed_figs, closed_md
+
+
+def _rollout_figures(out: Path, rolled: dict[str, list[RolloutSet]]) -> list[tuple[str, str]]:
     area = load_map().ambiguous_area
     zoom = None
     if area is not None:
         x0, y0, x1, y1 = area.rect
         zoom = (x0 - ZOOM_MARGIN, x1 + ZOOM_MARGIN, y0 - ZOOM_MARGIN, y1 + ZOOM_MARGIN)
-    return rollout_figures(out, multi, composite, ambiguous, zoom)
+    return rollout_figures(out, rolled["multi"], rolled["composite"], rolled["ambiguous"], zoom)
