@@ -46,8 +46,8 @@ def minari_home(tmp_path_factory):
         yield home
 
 
-def _train(out, *extra):
-    args = ["train", "--algo", "lcil", "--experiment", "multi-confusion", "--preset", "smoke", "--seeds", "2",
+def _train(out, *extra, algo="lcil"):
+    args = ["train", "--algo", algo, "--experiment", "multi-confusion", "--preset", "smoke", "--seeds", "2",
             "--device", "cpu", "--out", str(out), *extra]
     return CliRunner().invoke(app, args)
 
@@ -106,6 +106,7 @@ def test_one_instruction_for_two_behaviours_is_refused(minari_home):
         build_dataset(SMOKE, dataclasses.replace(demos, by_behavior=same))
 
 
+@pytest.mark.slow  # two training runs: ≈ 30 s on 2 busy cores
 def test_lcil_world_files_train_exactly_the_generated_run(tmp_path, minari_home):
     write_world(tmp_path / "world", n=4, seed=0, plot=False)
     from_files = _train(tmp_path / "files", "--demos", str(tmp_path / "world"))
@@ -116,20 +117,21 @@ def test_lcil_world_files_train_exactly_the_generated_run(tmp_path, minari_home)
     assert rows and rows == _metrics(RunDir(tmp_path / "generated"))
 
 
+@pytest.mark.slow  # three training runs and two exports: ≈ 45 s on 2 busy cores
 def test_a_run_records_its_dataset_and_is_never_resumed_on_changed_demonstrations(tmp_path, minari_home):
     out = tmp_path / "run"
-    r = _train(out, "--demos", DATASET, "--epochs", "1")
+    r = _train(out, "--demos", DATASET, "--epochs", "1", algo="bc")
     assert r.exit_code == 0, r.output
     run = RunDir(out)
     config = json.loads(run.config.read_text())
     assert config["demos"] == DATASET and config["demos_sha256"] == load_demos(DATASET).sha256
     assert config["trajectories"] == 4  # left out: all the dataset has
     run.verify()  # config.json, with the hash, is in the manifest
-    assert _train(out, "--demos", DATASET, "--epochs", "2").exit_code == 0  # same content: resumes
+    assert _train(out, "--demos", DATASET, "--epochs", "2", algo="bc").exit_code == 0  # same content: resumes
     assert sorted({r["epoch"] for r in run.read_metrics()}) == [1, 2]
     export_minari(DATASET, behaviors=MULTI, n=4, seed=1, overwrite=True)  # other starts, same id
     try:
-        r = _train(out, "--demos", DATASET, "--epochs", "3")
+        r = _train(out, "--demos", DATASET, "--epochs", "3", algo="bc")
         assert r.exit_code == 1 and "different config (demos_sha256: folder has" in r.output, r.output
         assert sorted({r["epoch"] for r in run.read_metrics()}) == [1, 2]
         # The config of a run (as its folder or a report holds it) names the content it was trained on.
