@@ -22,6 +22,8 @@ def client_at(monkeypatch):
     stores (MLFLOW_ALLOW_FILE_STORE) is undone after the test."""
     tracking = pytest.importorskip("mlflow.tracking")
     monkeypatch.delenv("MLFLOW_ALLOW_FILE_STORE", raising=False)
+    # Anything that fell back on MLflow's global store would write ./mlruns: make that fail loudly.
+    monkeypatch.setenv("MLFLOW_TRACKING_URI", "http://localhost:9")
     return lambda uri: tracking.MlflowClient(tracking_uri=uri)
 
 
