@@ -208,7 +208,8 @@ def test_a_killed_sweep_resumes_to_its_trials(tmp_path):
 @pytest.mark.slow
 def test_the_sweep_runs_on_the_ray_executor(tmp_path):
     ray = pytest.importorskip("ray")
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    # "local": a cluster of its own, never one another test (or `ray start`) left on this machine
+    ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False)
     try:
         cfg = SweepConfig(algo="bc", experiment="multi-confusion", trials=3, out=tmp_path / "s", preset="smoke",
                           epochs=2, seeds=2, parallel=2)

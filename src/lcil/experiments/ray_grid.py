@@ -170,8 +170,9 @@ class RayMissingError(ImportError):
 class RayExecutor:
     """Trains runs as Ray tasks (see the module docstring).
 
-    `address`: a running cluster ("auto", "ray://host:10001", "host:6379"); None starts
-    (or joins, if this process already did `ray.init`) a local one. `max_retries`: how
+    `address`: a running cluster ("auto" for the one `ray start` made here, "ray://host:10001",
+    "host:6379"); None starts a local one of its own (or joins, if this process already did
+    `ray.init`), never a cluster that something else left running on this machine. `max_retries`: how
     often a task lost with its node is retried.
     """
 
@@ -188,7 +189,7 @@ class RayExecutor:
         import ray  # lazily: the optional extra `ray`
 
         if not ray.is_initialized():
-            ray.init(address=self.address, log_to_driver=False, include_dashboard=False)
+            ray.init(address=self.address or "local", log_to_driver=False, include_dashboard=False)
         if self.keeper is None:
             from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy  # lazily: part of ray
 
