@@ -67,11 +67,12 @@ def test_the_objective_is_a_metric_column_averaged_over_seeds():
 @pytest.fixture(scope="module")
 def finished_sweep(tmp_path_factory):
     out = tmp_path_factory.mktemp("sweep") / "s"
-    cfg = SweepConfig(algo="lcil", experiment="multi-confusion", trials=3, out=out, preset="smoke", epochs=2, seeds=2)
+    cfg = SweepConfig(algo="elcil", experiment="multi-confusion", trials=3, out=out, preset="smoke", epochs=2, seeds=2)
     lines = []
     return cfg, run_sweep(cfg, say=lines.append), lines
 
 
+@pytest.mark.slow
 def test_every_trial_reports_each_epoch_and_keeps_its_run(finished_sweep):
     cfg, result, lines = finished_sweep
     study = optuna.load_study(study_name="lcil-sweep", storage=f"sqlite:///{cfg.out / 'study.db'}")
@@ -88,9 +89,10 @@ def test_every_trial_reports_each_epoch_and_keeps_its_run(finished_sweep):
     assert result.best_value == min(t.value for t in trials)
 
 
+@pytest.mark.slow
 def test_the_best_trial_prints_as_flags_lcil_train_takes(finished_sweep, tmp_path):
     cfg, result, _ = finished_sweep
-    res = CliRunner().invoke(app, ["sweep", "--algo", "lcil", *SMOKE, "--trials", "3", "--out", str(cfg.out),
+    res = CliRunner().invoke(app, ["sweep", "--algo", "elcil", *SMOKE, "--trials", "3", "--out", str(cfg.out),
                                    "--epochs", "2", "--seeds", "2"])
     assert res.exit_code == 0, res.output
     (line,) = [ln for ln in res.output.splitlines() if ln.startswith("train it: ")]
@@ -142,11 +144,12 @@ def test_without_optuna_it_is_a_usage_error(tmp_path, monkeypatch):
     assert res.exit_code == 2 and 'lcil sweep needs Optuna: pip install "lcil[optuna]"' in _plain(res.output), res.output
 
 
+@pytest.mark.slow
 def test_a_folder_of_another_sweep_is_refused(finished_sweep):
     cfg, _, _ = finished_sweep
-    res = CliRunner().invoke(app, ["sweep", "--algo", "elcil", *SMOKE, "--trials", "3", "--out", str(cfg.out),
+    res = CliRunner().invoke(app, ["sweep", "--algo", "bc", *SMOKE, "--trials", "3", "--out", str(cfg.out),
                                    "--epochs", "2", "--seeds", "2"])
-    assert res.exit_code == 2 and "holds another sweep (algo: folder has 'lcil', asked 'elcil')" in _plain(res.output), res.output
+    assert res.exit_code == 2 and "holds another sweep (algo: folder has 'elcil', asked 'bc')" in _plain(res.output), res.output
 
 
 def _study_state(db: Path) -> tuple[int, list]:
@@ -224,6 +227,7 @@ def test_the_sweep_runs_on_the_ray_executor(tmp_path):
     assert result.best_config is not None
 
 
+@pytest.mark.slow
 def test_the_freezing_rule_itself_can_be_searched(tmp_path):
     assert sweep_module.freezing_variants("lcil") == ["lcil", "lcil-f"]
     assert sweep_module.freezing_variants("elcil-f") == ["elcil", "elcil-f"]
