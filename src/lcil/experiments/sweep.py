@@ -44,6 +44,7 @@ from typing import Any
 
 import numpy as np
 
+from lcil.evaluate.probe import probe_hooks
 from lcil.experiments.deviations import reads
 from lcil.experiments.grid import config_hash
 from lcil.files import FolderLock
@@ -361,8 +362,9 @@ def _train_one(cfg: SweepConfig, study, optuna, say) -> None:
     try:
         if RunDir(run_dir).metrics.exists():  # a retried (or repeated) trial: its epochs so far
             reporter()
+        # with `probe_every` the closed-loop probe's columns can be the objective (`--objective probe_success`)
         train(config, run_dir, on_epoch_end=[reporter], threads=cfg.threads, progress=False,
-              cache_dir=cfg.out / "cache")
+              cache_dir=cfg.out / "cache", eval_hooks=probe_hooks(config))
         reporter()  # a run that was done already reports here
     except optuna.TrialPruned as e:
         _tell(study, trial, reporter, optuna, say, params, pruned=str(e))
