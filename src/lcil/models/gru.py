@@ -46,6 +46,10 @@ per seed). Hence:
   (`h [W_hh | W_out]`) and backward.
 
 `cell` is the plain autograd step, kept as the reference the tests compare against.
+
+A step's elementwise work (`_gates`, `_gate_gradients`) runs in one fused C loop per
+direction where `lcil.models.cell` can take the tensors (CPU float32/float64), as torch
+operations elsewhere (CUDA, no C compiler): the same equations, equal to float rounding.
 `FeedbackRecurrence` is the same for a decoder whose next input is computed from its own
 output (teacher forcing), with its read-out layer folded in.
 """
@@ -59,6 +63,7 @@ from dataclasses import dataclass
 import torch
 from torch import nn
 
+from lcil.models import cell
 from lcil.models.layers import fill_bias, fill_weight
 
 
@@ -161,22 +166,52 @@ def _with_ones(x: torch.Tensor) -> torch.Tensor:
     return torch.cat([x, x.new_ones(*x.shape[:-1], 1)], -1)
 
 
-def _gates(gx: torch.Tensor, gh: torch.Tensor, h: torch.Tensor, b_hn: torch.Tensor, h_out: torch.Tensor):
+def _gates(gx: torch.Tensor, gh: torch.Tensor, h: torch.Tensor, b_hn: torch.Tensor, h_out: torch.Tensor,
+           gx_add: torch.Tensor | None = None):
     """One GRU step without autograd, the new state written into `h_out`.
 
-    `gx (S, n, 3H)` the input's share `x W_ih + b_ih + [b_hr, b_hz, 0]`, `gh (S, n, 3H)`
-    the state's `h W_hh`. Returns what the backward needs, each a compact tensor (so the
-    step's wider temporaries are freed and reused while in cache): `(rz, n, q)`,
-    `q = ghn r (1 − r)` with `ghn = h W_hn + b_hn`, formed here where its factors are still
-    in cache rather than from memory in the backward.
+    `gx (S, n, 3H)` the input's share `x W_ih + b_ih + [b_hr, b_hz, 0]` (plus `gx_add` if
+    given), `gh (S, n, 3H)` the state's `h W_hh`. Returns what the backward needs: with the
+    fused kernel (`lcil.models.cell`), one `(S, n, 4H)` tensor `[r | z | n | q]`; else
+    compact tensors `(rz, n, q)` (so the step's wider temporaries are freed and reused while
+    in cache). `q = ghn r (1 − r)` with `ghn = h W_hn + b_hn`, formed here where its factors
+    are still in cache rather than from memory in the backward.
     """
     H = h.shape[-1]
+    if cell.usable(gx, gh, h, b_hn, h_out, *(() if gx_add is None else (gx_add,))):
+        saved = h.new_empty(*h.shape[:-1], 4 * H)
+        cell.forward(gx, gx_add, gh, b_hn, h, h_out, saved)
+        return saved
+    if gx_add is not None:
+        gx = gx + gx_add
     rz = torch.add(gx[..., : 2 * H], gh[..., : 2 * H]).sigmoid_()
     r = rz[..., :H]
     ghn = torch.add(gh[..., 2 * H :], b_hn)
     n = torch.addcmul(gx[..., 2 * H :], r, ghn).tanh_()
     torch.lerp(n, h, rz[..., H:], out=h_out)  # n + z (h − n)
     return rz, n, ghn.mul_(torch.addcmul(r, r, r, value=-1))
+
+
+def _gate_gradients(saved, dh: torch.Tensor, d: torch.Tensor | None, h_new: torch.Tensor, g: torch.Tensor):
+    """Step t's gate gradients written into `g (S, n, 4H)` from `dh = ∂/∂h_{t+1}` and what
+    `_gates` saved; returns `dh z (+ d)`, the state before's gradient except through `W_hh`."""
+    H = dh.shape[-1]
+    if not isinstance(saved, tuple):  # the fused kernel's [r | z | n | q]
+        if cell.usable(dh, saved, h_new, g, *(() if d is None else (d,))):
+            base = dh.new_empty(dh.shape)
+            cell.backward(dh, d, saved, h_new, g, base)
+            return base
+        saved = saved[..., : 2 * H], saved[..., 2 * H : 3 * H], saved[..., 3 * H :]
+    rz, n, q = saved
+    r, z = rz[..., :H], rz[..., H:]
+    # h' = n + z (h − n):  ∂/∂pre_n = (1 − z)(1 − n²), ∂/∂pre_z = (h − n) z (1 − z)
+    # = (h' − n)(1 − z), ∂pre_n/∂pre_r = ghn r (1 − r) = q, ∂pre_n/∂ghn = r.
+    a = torch.addcmul(dh, dh, z, value=-1)
+    dpre_n = torch.addcmul(a, a * n, n, value=-1, out=g[..., 3 * H :])
+    torch.mul(a, h_new - n, out=g[..., 2 * H : 3 * H])
+    torch.mul(dpre_n, q, out=g[..., H : 2 * H])
+    torch.mul(dpre_n, r, out=g[..., :H])
+    return dh * z if d is None else torch.addcmul(d, dh, z)
 
 
 class _Grads:
@@ -228,8 +263,8 @@ def _backward_through_time(Hs: torch.Tensor, X: torch.Tensor, saved: list, w_hh:
     """Back-propagate a GRU recurrence through time, accumulating into `grads`.
 
     `Hs (S, L+1, N, H)` the states (index 0: h0, t+1: after step t), `X (S, L, N, D+1)`
-    each step's inputs with a ones column, `saved[t] = (rz, n, q)` over step t's
-    `prefix[t]` rows. Gradient reaching the states from outside the recurrence, either
+    each step's inputs with a ones column, `saved[t]` over step t's
+    `prefix[t]` rows (`_gates`' result). Gradient reaching the states from outside the recurrence, either
     `inject(t, m)`: that of the state after step t, `(S, m, H)` for its first
     `m = prefix[t]` rows, a fresh tensor (or None: none); or a read-out `out_t = h_t W_out
     + b` of every state with gradient `d_out (S, L, N, O)`: its products ride along with
@@ -263,17 +298,9 @@ def _backward_through_time(Hs: torch.Tensor, X: torch.Tensor, saved: list, w_hh:
         if n_t == 0 or dh is None:  # nothing reached this step: its input state gets only `d`
             dh = d
             continue
-        rz, n, q = saved[t]
-        r, z = rz[..., :H], rz[..., H:]
         lhs = scratch[:, :n_t]
         g = lhs[..., O:]
-        # h' = n + z (h − n):  ∂/∂pre_n = (1 − z)(1 − n²), ∂/∂pre_z = (h − n) z (1 − z)
-        # = (h' − n)(1 − z), ∂pre_n/∂pre_r = ghn r (1 − r) = q, ∂pre_n/∂ghn = r.
-        a = torch.addcmul(dh, dh, z, value=-1)
-        dpre_n = torch.addcmul(a, a * n, n, value=-1, out=g[..., 3 * H :])
-        torch.mul(a, hs[t + 1][:, :n_t] - n, out=g[..., 2 * H : 3 * H])
-        torch.mul(dpre_n, q, out=g[..., H : 2 * H])
-        torch.mul(dpre_n, r, out=g[..., :H])
+        base = _gate_gradients(saved[t], dh, None if d is None else d[:, :n_t], hs[t + 1][:, :n_t], g)
         grads.add(g, xs[t][:, :n_t])
         if dX is not None:
             torch.bmm(g[..., H:], w_x_t, out=dX[:, t, :n_t])
@@ -285,7 +312,6 @@ def _backward_through_time(Hs: torch.Tensor, X: torch.Tensor, saved: list, w_hh:
             lhs, w, acc = g[..., : 3 * H], w_t, grads.w_hh[..., O:]
         acc.baddbmm_(h_prev, lhs)
         # The state before step t: through the recurrence (its first n_t rows) plus `d`.
-        base = dh * z if d is None else torch.addcmul(d[:, :n_t], dh, z)
         carry = torch.baddbmm(base, lhs, w)
         if m == n_t:
             dh = carry
@@ -446,8 +472,7 @@ class FeedbackRecurrence(torch.autograd.Function):
                 feedback.write(t, out, x)
             else:
                 x.copy_(feedback(t, out)[:, :n_t])
-            gx = torch.bmm(x, w_x).add_(gf[:, :n_t])
-            saved.append(_gates(gx, gh, h, b_hn, hs[t + 1][:, :n_t]))
+            saved.append(_gates(torch.bmm(x, w_x), gh, h, b_hn, hs[t + 1][:, :n_t], gf[:, :n_t]))
         m = prefix[L - 1]
         torch.baddbmm(b_out, hs[L][:, :m], w_out, out=os[L - 1][:, :m])
         ctx.saved, ctx.prefix = saved, prefix
@@ -463,7 +488,9 @@ class FeedbackRecurrence(torch.autograd.Function):
         grads = _Grads(S, N, D, H, O, True, Hs)
         dh0 = _backward_through_time(Hs, X, ctx.saved, w_hh, ctx.prefix, grads, d_out=d_out, w_out=w_out)
         ctx.saved = None
-        d_b_out = d_out.view(S, L * N, O).sum(1, keepdim=True)
+        # Only the rows each step computed read out b_out (a skipped row's output is a zero).
+        live = torch.arange(N, device=d_out.device) < torch.tensor(ctx.prefix, device=d_out.device).view(L, 1)
+        d_b_out = (d_out * live.view(1, L, N, 1)).view(S, L * N, O).sum(1, keepdim=True)
         return (grads.rows, dh0, grads.d_w_x(), grads.d_w_hh(), grads.d_b_hh(), grads.d_w_out(), d_b_out,
                 None, None, None)
 
