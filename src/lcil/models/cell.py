@@ -2,7 +2,8 @@
 
 A GRU step of 32 units is ~7 small elementwise operations forward and ~8 backward in
 eager PyTorch, each a pass over memory with its own dispatch; `kernels/gru_cell.c` does
-each direction in one pass. It is compiled on first use with the system's C compiler
+each direction in one pass, and `kernels/gru_sequence.c` whole recurrences, products
+included, in one call (`lcil.models.sequence`). It is compiled on first use with the system's C compiler
 (`cc -O3 -march=native`, under a second) into a per-user cache (`$LCIL_KERNEL_DIR`, else
 `$XDG_CACHE_HOME/lcil/kernels`, else `~/.cache/lcil/kernels`), keyed by the source's hash
 and the flags, and loaded with `ctypes`. Where it cannot be used (`usable` is False: no
@@ -31,7 +32,7 @@ import torch
 
 from lcil.files import atomic_path
 
-SOURCE = Path(__file__).with_name("kernels") / "gru_cell.c"
+SOURCES = [Path(__file__).with_name("kernels") / name for name in ("gru_cell.c", "gru_sequence.c")]
 # -ffast-math lets the compiler reorder and vectorise; inf and NaN keep their meaning, so a
 # diverging loss still shows as non-finite.
 FLAGS = ["-O3", "-march=native", "-ffast-math", "-fno-finite-math-only", "-shared", "-fPIC", "-std=c99"]
@@ -49,25 +50,39 @@ def kernel_dir() -> Path:
 
 def _build() -> ctypes.CDLL | bool:
     compiler = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
-    if compiler is None or not SOURCE.is_file():
+    if compiler is None or not all(p.is_file() for p in SOURCES):
         return False
-    digest = hashlib.sha256(SOURCE.read_bytes() + " ".join(FLAGS).encode()).hexdigest()[:16]
-    lib_path = kernel_dir() / f"gru_cell-{digest}.so"
+    digest = hashlib.sha256(b"".join(p.read_bytes() for p in SOURCES) + " ".join(FLAGS).encode()).hexdigest()[:16]
+    lib_path = kernel_dir() / f"gru-{digest}.so"
     try:
         if not lib_path.is_file():
             with atomic_path(lib_path) as tmp:  # two processes building at once: the last wins, both whole
-                subprocess.run([compiler, *FLAGS, str(SOURCE), "-o", tmp, "-lm"], check=True,
+                subprocess.run([compiler, *FLAGS, *map(str, SOURCES), "-o", tmp, "-lm"], check=True,
                                capture_output=True, timeout=120)
         lib = ctypes.CDLL(str(lib_path))
     except (OSError, subprocess.SubprocessError):
         return False
     i64, ptr = ctypes.c_int64, ctypes.c_void_p
-    for suffix in ("f32", "f64"):
-        fwd, bwd = getattr(lib, f"gru_forward_{suffix}"), getattr(lib, f"gru_backward_{suffix}")
-        fwd.argtypes = [i64] * 3 + [ptr, i64, i64] * 3 + [ptr, i64] + [ptr, i64, i64] * 3
-        bwd.argtypes = [i64] * 3 + [ptr, i64, i64] * 6
-        fwd.restype = bwd.restype = ctypes.c_int
+    # Argument kinds per function: "i" an int64, "p" a pointer, "a" an array (pointer, seed
+    # stride, row stride).
+    kinds = {"gru_forward": "iii" + "a" * 3 + "pi" + "a" * 3, "gru_backward": "iii" + "a" * 6,
+             "gru_encoder_forward": "iiiii" + "p" * 8, "gru_encoder_backward": "iiiii" + "p" * 15,
+             "gru_decoder_forward": "iiiiii" + "p" * 8 + "i" + "p" * 5,
+             "gru_decoder_backward": "iiiiii" + "p" * 15}
+    expand = {"i": [i64], "p": [ptr], "a": [ptr, i64, i64]}
+    for name, kind in kinds.items():
+        for suffix in ("f32", "f64"):
+            fn = getattr(lib, f"{name}_{suffix}")
+            fn.argtypes = [t for k in kind for t in expand[k]]
+            fn.restype = ctypes.c_int
     return lib
+
+
+def function(name: str, dtype: torch.dtype):
+    """The compiled function `name` for `dtype` (float32 or float64); only where `enabled`."""
+    if not isinstance(_lib, ctypes.CDLL) and not (enabled() and isinstance(_lib, ctypes.CDLL)):
+        raise RuntimeError("lcil.models.cell: the compiled GRU kernels are not available here")
+    return getattr(_lib, f"{name}_{'f32' if dtype == torch.float32 else 'f64'}")
 
 
 def enabled() -> bool:
@@ -109,8 +124,7 @@ def forward(gxa: torch.Tensor, gxb: torch.Tensor | None, gh: torch.Tensor, b_hn:
     but `b_hn`), the state's `gh = h W_hh (S, n, ≥3H)` (first 3H columns read), `b_hn (S, 1, H)`;
     writes `saved (S, n, 4H)`. Call only where `usable`."""
     S, n, H = h.shape
-    fn = _lib.gru_forward_f32 if h.dtype == torch.float32 else _lib.gru_forward_f64
-    fn(S, n, H, *_args(gxa), *_args(gxb), *_args(gh), b_hn.data_ptr(), b_hn.stride(0), *_args(h), *_args(h_out),
+    function("gru_forward", h.dtype)(S, n, H, *_args(gxa), *_args(gxb), *_args(gh), b_hn.data_ptr(), b_hn.stride(0), *_args(h), *_args(h_out),
        *_args(saved))
 
 
@@ -119,5 +133,4 @@ def backward(dh: torch.Tensor, d: torch.Tensor | None, saved: torch.Tensor, h_ne
     """One step back: gate gradients `G (S, n, 4H)` from `dh = ∂/∂h' (S, n, H)`, and
     `base = dh z (+ d)`, the state-before's gradient except through `W_hh`. Call only where `usable`."""
     S, n, H = dh.shape
-    fn = _lib.gru_backward_f32 if dh.dtype == torch.float32 else _lib.gru_backward_f64
-    fn(S, n, H, *_args(dh), *_args(d), *_args(saved), *_args(h_new), *_args(G), *_args(base))
+    function("gru_backward", dh.dtype)(S, n, H, *_args(dh), *_args(d), *_args(saved), *_args(h_new), *_args(G), *_args(base))

@@ -47,9 +47,11 @@ per seed). Hence:
 
 `cell` is the plain autograd step, kept as the reference the tests compare against.
 
-A step's elementwise work (`_gates`, `_gate_gradients`) runs in one fused C loop per
-direction where `lcil.models.cell` can take the tensors (CPU float32/float64), as torch
-operations elsewhere (CUDA, no C compiler): the same equations, equal to float rounding.
+On CPU (float32/float64, with the C kernels built) `SeedGRU` and L-CIL's teacher-forced
+decoder run the whole recurrence in one compiled call instead (`lcil.models.sequence`);
+these Python loops run elsewhere (CUDA, the "ce" decoder, no C compiler), a step's
+elementwise work (`_gates`, `_gate_gradients`) still fused into one C loop per direction
+where `lcil.models.cell` can take the tensors. All agree to float rounding.
 `FeedbackRecurrence` is the same for a decoder whose next input is computed from its own
 output (teacher forcing), with its read-out layer folded in.
 """
@@ -65,6 +67,7 @@ from torch import nn
 
 from lcil.models import cell
 from lcil.models.layers import fill_bias, fill_weight
+from lcil.models.sequence import EncoderSequence, sequence_usable
 
 
 def active_prefix(lengths: torch.Tensor | None, L: int, N: int) -> list[int]:
@@ -142,8 +145,9 @@ class SeedGRU(nn.Module):
             lengths = lengths.expand(S, N) if lengths.dim() == 1 else lengths
         h = x.new_zeros(S, N, self.hidden_size) if h0 is None else h0
         prefix = active_prefix(lengths, L, N)
-        outs, h_last = GRURecurrence.apply(x.transpose(1, 2).contiguous(), h, self.w_ih, self.w_hh, self.b_ih,
-                                           self.b_hh, lengths, prefix)
+        fn = EncoderSequence if sequence_usable(x, h, self.w_ih) else GRURecurrence
+        outs, h_last = fn.apply(x.transpose(1, 2).contiguous(), h, self.w_ih, self.w_hh, self.b_ih, self.b_hh,
+                                lengths, prefix)
         if not return_outputs:
             return None, h_last
         if lengths is not None:  # past its length a row's output repeats its last state

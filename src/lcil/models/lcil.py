@@ -34,6 +34,7 @@ from lcil.models.base import SENTENCE_LOSSES, ModelSpec, SentenceTable
 from lcil.models.elcil import ELCIL
 from lcil.models.gru import FeedbackRecurrence, SeedGRU, TeacherForcing, active_prefix
 from lcil.models.layers import SeedLinear
+from lcil.models.sequence import DecoderSequence, sequence_usable
 
 
 class LCIL(ELCIL):
@@ -83,8 +84,10 @@ class LCIL(ELCIL):
                     return own
                 return torch.where(teacher[:, t].view(-1, 1, 1), target[:, t - 1, : own.shape[1]], own)
 
-        out = FeedbackRecurrence.apply(gi_ctx, h0, w_word, dec.w_hh, dec.b_hh, self.readout.weight,
-                                       self.readout.bias, feedback, L, active_prefix(lengths, L, r.shape[1]))
+        compiled = isinstance(feedback, TeacherForcing) and sequence_usable(r, dec.w_hh)  # see lcil.models.sequence
+        fn = DecoderSequence if compiled else FeedbackRecurrence
+        out = fn.apply(gi_ctx, h0, w_word, dec.w_hh, dec.b_hh, self.readout.weight, self.readout.bias, feedback, L,
+                       active_prefix(lengths, L, r.shape[1]))
         return out.transpose(1, 2)
 
     def sentence_losses(self, outputs: torch.Tensor, sentence_ids: torch.Tensor, table: SentenceTable,
