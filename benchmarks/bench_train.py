@@ -6,14 +6,17 @@ Run: `.venv/bin/python benchmarks/bench_train.py [--quick]` (writes
 1. **L-CIL at thesis settings** (batch 128, 10 seeds, word vectors of size 8, GRU 32,
    feed-forward 128, teacher forcing 0.5), once with multi-collection sentence lengths and
    once with composite ones: samples × seeds per second of
-   - *batched*: `lcil.train.train_epoch`, the trainer's own hot loop (all 10 seeds in one
-     model; each distinct sentence of a batch encoded and decoded once per seed, longest
-     first, each GRU step only over the sentences still running; the trainer's fused Adam), and
+   - *batched* (`compiled`): `lcil.train.train_epoch`, the trainer's own hot loop (all 10
+     seeds in one model; each distinct sentence of a batch encoded and decoded once per seed,
+     longest first, each GRU step only over the sentences still running; the trainer's fused
+     Adam), its GRU recurrences each one compiled call (`lcil.models.sequence`, the default);
+   - *stepwise*: the same trainer on the stepwise torch recurrences it had before
+     (`lcil.models.gru`, `cell.use_kernel(False)`: what CUDA still runs), and
    - *baseline*: a straightforward loop, seed after seed, over an `nn.GRU` encoder (packed
      sequences), an `nn.GRU` decoder stepped word by word, `nn.Linear` / `nn.BatchNorm1d`
      action layers and one (default) Adam per seed; it encodes each sample's sentence.
-   Both run in this process, on the same data, one after the other; the ratio is the
-   figure to quote.
+   All three run in this process, on the same data, interleaved; the ratios are the
+   figures to quote (the 1-minute load average before and after each is recorded).
 2. **FLOP/s of the hot loop**: the matrix-product FLOPs of each batched step (encoder over
    the distinct sentences, decoder, action module; forward × 3 for forward + backward)
    divided by its time, as a fraction of a 2048² fp32 matmul's FLOP/s in this process:
@@ -50,12 +53,20 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from lcil.models import cell
+from lcil.models.gru import FeedbackRecurrence, GRURecurrence
+from lcil.models.sequence import DecoderSequence, EncoderSequence
 from lcil.train.data import SampleSet, sentence_table
 from lcil.models import ModelSpec, build_model, unique_per_seed
 from lcil.train import Freezer, TrainConfig, evaluate, make_optimizer, train_epoch
 
 B, S, S_BC = 128, 10, 5
-TARGET = 5.0  # batched vs one seed at a time, samples × seeds per second (issue 4)
+TARGET = 10.0  # batched vs one seed at a time, samples × seeds per second (issue 16; issue 4 asked 5)
+TARGET_MATMUL_FRACTION = 0.5  # the hot loop's FLOP/s against a 2048² matmul's (issue 16)
+#: The batched trainer's GRU paths: today's default (whole recurrences compiled, lcil.models.sequence)
+#: and the stepwise torch loops it replaced (lcil.models.gru; what CUDA and machines without a C
+#: compiler still run).
+PATHS = {"compiled": True, "stepwise": False}
 WORD, H, FF = 8, 32, 128
 RESULTS = Path(__file__).parent / "results" / "bench_train.json"
 
@@ -115,8 +126,14 @@ def batched_setup(family: str, n_seeds: int, table, n_behaviors: int):
     return model, opt, freezer
 
 
-def time_batched(family: str, n_seeds: int, table, samples: SampleSet, n_batches: int, n_behaviors: int) -> float:
-    """Seconds per batch (all seeds) of the trainer's hot loop."""
+def time_batched(family: str, n_seeds: int, table, samples: SampleSet, n_batches: int, n_behaviors: int,
+                 path: str = "compiled") -> float:
+    """Seconds per batch (all seeds) of the trainer's hot loop, on GRU path `path` (`PATHS`)."""
+    with cell.use_kernel(PATHS[path]):
+        return _time_batched(family, n_seeds, table, samples, n_batches, n_behaviors)
+
+
+def _time_batched(family: str, n_seeds: int, table, samples: SampleSet, n_batches: int, n_behaviors: int) -> float:
     model, opt, freezer = batched_setup(family, n_seeds, table, n_behaviors)
     gens = [torch.Generator().manual_seed(s) for s in range(n_seeds)]
     perm = torch.stack([torch.randperm(len(samples), generator=g) for g in gens])
@@ -150,13 +167,17 @@ def lcil_step_flops(table, samples: SampleSet, n_seeds: int, n_batches: int) -> 
     return 3 * padded / n_batches, 3 * useful / n_batches
 
 
-def phase_profile(table, samples: SampleSet, n_batches: int) -> dict[str, float]:
+def phase_profile(table, samples: SampleSet, n_batches: int, path: str = "compiled") -> dict[str, float]:
     """Median wall time (ms) of each part of a batched L-CIL step, timed around the GRU
     recurrences' autograd Functions (forward and backward) and the optimiser step."""
+    with cell.use_kernel(PATHS[path]):
+        return _phase_profile(table, samples, n_batches, path)
+
+
+def _phase_profile(table, samples: SampleSet, n_batches: int, path: str) -> dict[str, float]:
     import statistics
 
-    from lcil.models import gru as gru_module
-
+    encoder, decoder = (EncoderSequence, DecoderSequence) if path == "compiled" else (GRURecurrence, FeedbackRecurrence)
     model, opt, _ = batched_setup("lcil", S, table, 6)
     times: dict[str, list[float]] = {}
     patched = []
@@ -173,10 +194,10 @@ def phase_profile(table, samples: SampleSet, n_batches: int) -> dict[str, float]
         patched.append((cls, name, fn))
         setattr(cls, name, staticmethod(wrapper))
 
-    timed(gru_module.GRURecurrence, "forward", "encoder GRU forward")
-    timed(gru_module.FeedbackRecurrence, "forward", "decoder GRU forward")
-    timed(gru_module.FeedbackRecurrence, "backward", "decoder GRU backward")
-    timed(gru_module.GRURecurrence, "backward", "encoder GRU backward")
+    timed(encoder, "forward", "encoder GRU forward")
+    timed(decoder, "forward", "decoder GRU forward")
+    timed(decoder, "backward", "decoder GRU backward")
+    timed(encoder, "backward", "encoder GRU backward")
     g = torch.Generator().manual_seed(11)
     totals: dict[str, list[float]] = {"forward": [], "backward": [], "Adam": [], "step": []}
     try:
@@ -309,6 +330,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="fewer batches (noisier)")
     ap.add_argument("--grid-threads", type=int, default=1, help="torch threads for the grid estimate (default 1)")
+    ap.add_argument("--threads", type=int, nargs="+", default=None,
+                    help="torch thread counts of the L-CIL comparison (default: 1 and torch's default)")
     args = ap.parse_args()
     nb_ours, nb_base, nb_grid, repeats = (8, 2, 4, 1) if args.quick else (20, 4, 10, 3)
     torch.manual_seed(0)
@@ -316,6 +339,8 @@ def main() -> None:
     print(f"torch {torch.__version__}, {threads} threads, {platform.processor() or platform.machine()}")
     result: dict = {"torch": torch.__version__, "python": platform.python_version(), "platform": platform.platform(),
                     "cpus": os.cpu_count(), "threads": threads, "batch": B, "seeds": S, "target_speedup": TARGET,
+                    "target_fraction_of_matmul": TARGET_MATMUL_FRACTION, "load_avg_1min_start": os.getloadavg()[0],
+                    "kernel_compiled": cell.enabled(),
                     "lcil": {}, "grid": {}}
 
     peak = matmul_flops()
@@ -329,65 +354,90 @@ def main() -> None:
         samples = make_samples(B * 40, n_sent, 6 if coll == "multi" else 2)
         flops, useful = lcil_step_flops(table, samples, S, 20)
         result["lcil"][coll] = {"mean_sentence_length": float(table.lengths.float().mean()), "threads": {}}
-        for th in sorted({1, threads}):
+        for th in sorted(set(args.threads or {1, threads})):
             torch.set_num_threads(th)
-            # Alternate the two, keep each one's best of `repeats`: the box is shared, and
+            # Alternate the three, keep each one's best of `repeats`: the box is shared, and
             # a burst of someone else's work should not decide the ratio.
-            ours, base = [], []
+            times: dict[str, list[float]] = {"compiled": [], "stepwise": [], "baseline": []}
+            load_before = os.getloadavg()[0]
             for _ in range(repeats):
-                ours.append(time_batched("lcil", S, table, samples, nb_ours, 6))
-                base.append(time_baseline(table, samples, S, nb_base))
-            o, b = min(ours), min(base)
+                for path in PATHS:
+                    times[path].append(time_batched("lcil", S, table, samples, nb_ours, 6, path))
+                times["baseline"].append(time_baseline(table, samples, S, nb_base))
+            o, old, b = min(times["compiled"]), min(times["stepwise"]), min(times["baseline"])
             r = {
                 "batched_samples_seeds_per_s": B * S / o,
+                "stepwise_samples_seeds_per_s": B * S / old,
                 "baseline_samples_seeds_per_s": B * S / b,
                 "speedup": b / o,
                 "met": b / o >= TARGET,
+                "stepwise_speedup": b / old,
+                "compiled_vs_stepwise": old / o,
                 "batched_step_s": o,
+                "stepwise_step_s": old,
                 "baseline_step_s": b,
                 "hot_loop_gflops": flops / o / 1e9,
                 "fraction_of_matmul": flops / o / peak,
+                "fraction_met": flops / o / peak >= TARGET_MATMUL_FRACTION,
+                "stepwise_fraction_of_matmul": flops / old / peak,
                 "useful_gflops": useful / o / 1e9,
                 "useful_fraction_of_matmul": useful / o / peak,
+                "load_avg_1min": [load_before, os.getloadavg()[0]],
+                "raw_s": times,
             }
             result["lcil"][coll]["threads"][th] = r
             print(f"L-CIL, {coll} sentences (mean {table.lengths.float().mean():.1f} words), batch {B}, {S} seeds, "
-                  f"{th} thread(s): batched {r['batched_samples_seeds_per_s']:,.0f} vs baseline "
-                  f"{r['baseline_samples_seeds_per_s']:,.0f} samples×seeds/s = {r['speedup']:.1f}×; hot loop "
-                  f"{r['hot_loop_gflops']:.2f} GFLOP/s = {100 * r['fraction_of_matmul']:.1f}% of the matmul's "
-                  f"({100 * r['useful_fraction_of_matmul']:.1f}% counting only real words' steps)", flush=True)
+                  f"{th} thread(s): compiled {r['batched_samples_seeds_per_s']:,.0f}, stepwise "
+                  f"{r['stepwise_samples_seeds_per_s']:,.0f}, one-seed baseline {r['baseline_samples_seeds_per_s']:,.0f} "
+                  f"samples×seeds/s = {r['speedup']:.1f}× (stepwise {r['stepwise_speedup']:.1f}×; compiled/stepwise "
+                  f"{r['compiled_vs_stepwise']:.2f}×); hot loop {r['hot_loop_gflops']:.2f} GFLOP/s = "
+                  f"{100 * r['fraction_of_matmul']:.1f}% of the matmul's (stepwise "
+                  f"{100 * r['stepwise_fraction_of_matmul']:.1f}%; {100 * r['useful_fraction_of_matmul']:.1f}% counting "
+                  f"only real words' steps); load {r['load_avg_1min'][0]:.1f}→{r['load_avg_1min'][1]:.1f}", flush=True)
         torch.set_num_threads(1)
-        prof = phase_profile(table, samples, 10 if args.quick else 30)
-        result["lcil"][coll]["phases_ms_1_thread"] = prof
-        print("  where a batched step's time goes (1 thread, ms, median of batches): "
-              + ", ".join(f"{k} {v:.1f}" for k, v in prof.items()), flush=True)
+        for path in PATHS:
+            prof = phase_profile(table, samples, 10 if args.quick else 30, path)
+            result["lcil"][coll]["phases_ms_1_thread" + ("" if path == "compiled" else "_stepwise")] = prof
+            print(f"  where a batched step's time goes ({path}, 1 thread, ms, median of batches): "
+                  + ", ".join(f"{k} {v:.1f}" for k, v in prof.items()), flush=True)
         torch.set_num_threads(threads)
 
     # Grid: per-batch and per-epoch-eval time of each family at each experiment's sizes.
     torch.set_num_threads(args.grid_threads)
     result["grid_threads"] = args.grid_threads
-    per_run = {}
+    per_run: dict[str, dict] = {path: {} for path in PATHS}
     for exp_id, exp in EXPERIMENTS.items():
         table = tables[exp["collection"]]
         samples = make_samples(B * (nb_grid + 2), table.vectors.shape[0], exp["behaviors"])
         n_batches = exp["behaviors"] * 80 * exp["steps"] // B
         for family in ("bc", "cil", "elcil", "lcil"):
             n_seeds = S_BC if family == "bc" else S
-            step = time_batched(family, n_seeds, table, samples, nb_grid, exp["behaviors"])
-            ev = time_eval(family, n_seeds, table, exp)
-            epoch = n_batches * step + ev
-            per_run[(exp_id, family)] = epoch
-            result["grid"][f"{exp_id}/{family}"] = {"step_s": step, "eval_s": ev, "epoch_s": epoch, "batches_per_epoch": n_batches}
-            print(f"  {exp_id:20s} {family:6s} ×{n_seeds:2d}: {step * 1e3:6.1f} ms/batch, eval {ev:5.2f} s, epoch {epoch:6.1f} s")
+            row = {"batches_per_epoch": n_batches}
+            for path in PATHS:  # side by side: the ratio is what carries over to the real grid
+                step = time_batched(family, n_seeds, table, samples, nb_grid, exp["behaviors"], path)
+                with cell.use_kernel(PATHS[path]):
+                    ev = time_eval(family, n_seeds, table, exp)
+                epoch = n_batches * step + ev
+                per_run[path][(exp_id, family)] = epoch
+                sfx = "" if path == "compiled" else "_stepwise"
+                row.update({f"step_s{sfx}": step, f"eval_s{sfx}": ev, f"epoch_s{sfx}": epoch})
+            result["grid"][f"{exp_id}/{family}"] = row
+            print(f"  {exp_id:20s} {family:6s} ×{n_seeds:2d}: {row['step_s'] * 1e3:6.1f} ms/batch (stepwise "
+                  f"{row['step_s_stepwise'] * 1e3:6.1f}), eval {row['eval_s']:5.2f} s ({row['eval_s_stepwise']:5.2f}), "
+                  f"epoch {row['epoch_s']:6.1f} s ({row['epoch_s_stepwise']:6.1f})", flush=True)
     fam = {"bc": "bc", "cil": "cil", "elcil": "elcil", "lcil": "lcil", "elcil-f": "elcil", "lcil-f": "lcil"}
-    full = sum(EXPERIMENTS[e]["epochs"] * per_run[(e, fam[a])] for e in EXPERIMENTS for a in fam)
-    shared = sum(100 * per_run[("multi-confusion", fam[a])] for a in ("bc", "cil", "elcil", "lcil")) + sum(
-        200 * per_run[("composite-ambiguous", fam[a])] for a in fam
-    )
-    result["grid_hours_165_runs"] = full / 3600
-    result["grid_hours_experiments_py"] = shared / 3600
-    print(f"thesis grid, 165 runs (18 batched trainings): {full / 3600:.1f} h on this machine")
-    print(f"grid as lcil.experiments trains it (multi: 4 algorithms; composite shared, 200 epochs): {shared / 3600:.1f} h")
+    for path, runs in per_run.items():
+        full = sum(EXPERIMENTS[e]["epochs"] * runs[(e, fam[a])] for e in EXPERIMENTS for a in fam)
+        shared = sum(100 * runs[("multi-confusion", fam[a])] for a in ("bc", "cil", "elcil", "lcil")) + sum(
+            200 * runs[("composite-ambiguous", fam[a])] for a in fam
+        )
+        sfx = "" if path == "compiled" else "_stepwise"
+        result[f"grid_hours_165_runs{sfx}"] = full / 3600
+        result[f"grid_hours_experiments_py{sfx}"] = shared / 3600
+        print(f"{path}: thesis grid, 165 runs (18 batched trainings): {full / 3600:.1f} h on this machine now; "
+              f"as lcil.experiments trains it (multi: 4 algorithms; composite shared, 200 epochs): {shared / 3600:.1f} h")
+    result["grid_stepwise_over_compiled"] = result["grid_hours_experiments_py_stepwise"] / result["grid_hours_experiments_py"]
+    result["load_avg_1min_end"] = os.getloadavg()[0]
     out = RESULTS.with_name(RESULTS.stem + "_quick.json") if args.quick else RESULTS
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_suffix(".json.tmp")

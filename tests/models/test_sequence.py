@@ -1,0 +1,92 @@
+"""The compiled whole-sequence recurrences (lcil.models.sequence) against the stepwise ones and
+against finite differences: same outputs, same gradients, same numbers twice."""
+
+import pytest
+import torch
+
+from lcil.models import cell
+from lcil.models.gru import FeedbackRecurrence, GRURecurrence, SeedGRU, TeacherForcing
+from lcil.models.sequence import DecoderSequence, EncoderSequence
+
+from test_cell import _check_gradient, _decoder_inputs, _encoder_inputs, _live, needs_kernel
+
+pytestmark = needs_kernel
+
+
+def _encoder_loss(fn, x, h0, params, lengths, prefix, with_outputs=True):
+    outs, last = fn.apply(x, h0, *params, lengths, prefix)
+    loss = last.square().sum()
+    if with_outputs:
+        loss = loss + _live(outs, lengths).sin().sum()
+    return loss, last
+
+
+@pytest.mark.parametrize("with_outputs", [True, False])
+@pytest.mark.parametrize("use_lengths", [True, False])
+def test_encoder_sequence_equals_the_stepwise_recurrence_in_float64(with_outputs, use_lengths):
+    x, h0, params, lengths, prefix = _encoder_inputs(torch.float64, seed=1)
+    if not use_lengths:
+        lengths, prefix = None, [x.shape[2]] * x.shape[1]
+    results = []
+    for fn in (EncoderSequence, GRURecurrence):
+        with cell.use_kernel(fn is EncoderSequence):
+            if lengths is None:
+                outs, last = fn.apply(x, h0, *params, None, prefix)
+                loss = last.square().sum() + (outs.sin().sum() if with_outputs else 0)
+            else:
+                loss, last = _encoder_loss(fn, x, h0, params, lengths, prefix, with_outputs)
+            results.append([last.detach(), *torch.autograd.grad(loss, [x, h0, *params])])
+    for a, b in zip(*results):
+        assert torch.allclose(a, b, atol=1e-10, rtol=1e-10)
+
+
+def test_encoder_sequence_gradients_match_finite_differences_in_float64():
+    x, h0, params, lengths, prefix = _encoder_inputs(torch.float64, seed=2)
+    _check_gradient(lambda *a: _encoder_loss(EncoderSequence, a[0], a[1], a[2:], lengths, prefix)[0], [x, h0, *params])
+
+
+@pytest.mark.parametrize("teaching", ["mixed", "never"])
+def test_decoder_sequence_equals_the_stepwise_recurrence_in_float64(teaching):
+    args, feedback, L, prefix = _decoder_inputs(torch.float64, seed=3)
+    if teaching == "never":  # free-running: every input is the own previous output
+        feedback = TeacherForcing(feedback.target, None)
+    results = []
+    for fn in (DecoderSequence, FeedbackRecurrence):
+        with cell.use_kernel(fn is DecoderSequence):
+            out = fn.apply(*args, feedback, L, prefix)
+            results.append([out.detach(), *torch.autograd.grad((out.sin() * out).sum(), args)])
+    for a, b in zip(*results):
+        assert torch.allclose(a, b, atol=1e-10, rtol=1e-10)
+
+
+def test_decoder_sequence_gradients_match_finite_differences_in_float64():
+    args, feedback, L, prefix = _decoder_inputs(torch.float64, seed=4, always_teach=True)
+    _check_gradient(lambda *a: DecoderSequence.apply(*a, feedback, L, prefix).sin().sum(), args)
+
+
+def test_float32_agrees_with_stepwise_and_repeats_bit_for_bit():
+    def run(compiled):
+        x, h0, params, lengths, prefix = _encoder_inputs(torch.float32, seed=5)
+        dargs, feedback, L, dprefix = _decoder_inputs(torch.float32, seed=6)
+        with cell.use_kernel(compiled):
+            enc, dec = (EncoderSequence, DecoderSequence) if compiled else (GRURecurrence, FeedbackRecurrence)
+            loss, last = _encoder_loss(enc, x, h0, params, lengths, prefix)
+            out = dec.apply(*dargs, feedback, L, dprefix)
+            grads = torch.autograd.grad(loss + out.square().sum(), [x, h0, *params, *dargs])
+        return [last.detach(), out.detach(), *grads]
+
+    a, again, stepwise = run(True), run(True), run(False)
+    for x, y, z in zip(a, again, stepwise):
+        assert torch.equal(x, y)
+        assert torch.allclose(x, z, atol=1e-5, rtol=1e-5)
+
+
+def test_seed_gru_runs_the_compiled_recurrence_on_cpu_and_the_stepwise_one_without_the_kernel():
+    gru = SeedGRU(2, 3, 4)
+    x = torch.randn(2, 5, 6, 3, requires_grad=True)
+    _, h = gru(x, torch.tensor([6, 4, 3, 2, 1]))
+    assert type(h.grad_fn).__name__ == "EncoderSequenceBackward"
+    with cell.use_kernel(False):
+        _, h2 = gru(x, torch.tensor([6, 4, 3, 2, 1]))
+    assert type(h2.grad_fn).__name__ == "GRURecurrenceBackward"
+    assert torch.allclose(h, h2, atol=1e-5)
