@@ -1,20 +1,24 @@
-"""One GRU step's elementwise work, fused into a single C loop per direction (CPU).
+"""The compiled GRU kernels: a step's elementwise work, and whole recurrences (CPU).
 
 A GRU step of 32 units is ~7 small elementwise operations forward and ~8 backward in
-eager PyTorch, each a pass over memory with its own dispatch; `kernels/gru_cell.c` does
-each direction in one pass, and `kernels/gru_sequence.c` whole recurrences, products
-included, in one call (`lcil.models.sequence`). It is compiled on first use with the system's C compiler
-(`cc -O3 -march=native`, under a second) into a per-user cache (`$LCIL_KERNEL_DIR`, else
-`$XDG_CACHE_HOME/lcil/kernels`, else `~/.cache/lcil/kernels`), keyed by the source's hash
-and the flags, and loaded with `ctypes`. Where it cannot be used (`usable` is False: no
-compiler, a CUDA tensor, a dtype other than float32/float64, `LCIL_FUSED_CELL=0`, inside
-`use_kernel(False)`), `lcil.models.gru` runs the same equations as torch ops, so the code
-is device-agnostic; the two agree to float rounding (tested).
+eager PyTorch, each a pass over memory with its own dispatch, around products too small
+for a matrix library to run near its peak. `kernels/gru_cell.c` does a step's elementwise
+work in one pass each way (used by `lcil.models.gru`'s stepwise loops), and
+`kernels/gru_sequence.c` whole recurrences, products included, in one call each way
+(`lcil.models.sequence`, the default on CPU).
 
-Layouts: every tensor argument is `(S, n, k)` with a contiguous last dimension (seed and
-row strides may be anything, e.g. a row range of a time-major buffer). `saved` holds
-`[r | z | n | q]` per row, `q = (h W_hn + b_hn) r (1 − r)`; a gate gradient row is
-`[∂ghn | ∂pre_r | ∂pre_z | ∂pre_n]` (see `lcil.models.fused_gru`).
+Both are compiled on first use with the system's C compiler (`cc -O3 -march=native`, a
+second or two) into a per-user cache (`$LCIL_KERNEL_DIR`, else
+`$XDG_CACHE_HOME/lcil/kernels`, else `~/.cache/lcil/kernels`), keyed by the sources' hash
+and the flags, and loaded with `ctypes`. Where they cannot be used (no compiler, a CUDA
+tensor, a dtype other than float32/float64, `LCIL_FUSED_CELL=0` in the environment, inside
+`use_kernel(False)`), `lcil.models.gru` runs the same equations as torch operations, so
+the code is device-agnostic; the paths agree to float rounding (tested).
+
+Layouts of the step kernels: every tensor argument is `(S, n, k)` with a contiguous last
+dimension (seed and row strides may be anything, e.g. a row range of a time-major buffer).
+`saved` holds `[r | z | n | q]` per row, `q = (h W_hn + b_hn) r (1 − r)`; a gate-gradient
+row is `[∂ghn | ∂pre_r | ∂pre_z | ∂pre_n]` (as `lcil.models.gru`'s backward lays it out).
 """
 
 from __future__ import annotations
@@ -80,7 +84,10 @@ def _build() -> ctypes.CDLL | bool:
 
 def function(name: str, dtype: torch.dtype):
     """The compiled function `name` for `dtype` (float32 or float64); only where `enabled`."""
-    if not isinstance(_lib, ctypes.CDLL) and not (enabled() and isinstance(_lib, ctypes.CDLL)):
+    global _lib
+    if _lib is None:
+        _lib = _build()
+    if _lib is False:
         raise RuntimeError("lcil.models.cell: the compiled GRU kernels are not available here")
     return getattr(_lib, f"{name}_{'f32' if dtype == torch.float32 else 'f64'}")
 
