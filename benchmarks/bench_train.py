@@ -332,15 +332,17 @@ def main() -> None:
     ap.add_argument("--grid-threads", type=int, default=1, help="torch threads for the grid estimate (default 1)")
     ap.add_argument("--threads", type=int, nargs="+", default=None,
                     help="torch thread counts of the L-CIL comparison (default: 1 and torch's default)")
+    ap.add_argument("--repeats", type=int, default=None, help="alternating repeats of each comparison (default 3; quick 1)")
     args = ap.parse_args()
     nb_ours, nb_base, nb_grid, repeats = (8, 2, 4, 1) if args.quick else (20, 4, 10, 3)
+    repeats = args.repeats or repeats
     torch.manual_seed(0)
     threads = torch.get_num_threads()
     print(f"torch {torch.__version__}, {threads} threads, {platform.processor() or platform.machine()}")
     result: dict = {"torch": torch.__version__, "python": platform.python_version(), "platform": platform.platform(),
                     "cpus": os.cpu_count(), "threads": threads, "batch": B, "seeds": S, "target_speedup": TARGET,
                     "target_fraction_of_matmul": TARGET_MATMUL_FRACTION, "load_avg_1min_start": os.getloadavg()[0],
-                    "kernel_compiled": cell.enabled(),
+                    "kernel_compiled": cell.enabled(), "repeats": repeats,
                     "lcil": {}, "grid": {}}
 
     peak = matmul_flops()

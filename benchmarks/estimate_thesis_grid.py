@@ -16,6 +16,14 @@ not included. On a shared machine the numbers are pessimistic.
     .venv/bin/python benchmarks/estimate_thesis_grid.py [--epochs 1] [--jobs 2]
 
 Writes benchmarks/results/estimate_thesis_grid.json.
+
+`--rescale` trains nothing: it takes the last measured estimate and multiplies each run's
+epoch time by the ratio `benchmarks/bench_train.py` measured side by side, in one process,
+between the trainer's current GRU path and the stepwise one that estimate was measured
+with (`grid.*.epoch_s / epoch_s_stepwise`, mean over the experiments of the run's model
+family; BC and CIL have no GRU and keep their time). For a machine too busy to train the
+grid's epochs in reasonable time: the ratio survives the load, absolute times do not.
+Writes benchmarks/results/estimate_thesis_grid_rescaled.json.
 """
 
 from __future__ import annotations
@@ -34,8 +42,41 @@ import torch
 
 from lcil.device import default_threads
 from lcil.experiments import grid, train_config
+from lcil.files import atomic_write_json
 from lcil.presets import get_preset
+from lcil.registry import get_algorithm
 from lcil.train import read_metrics, train
+
+RESULTS = Path(__file__).parent / "results"
+
+
+def makespan(seconds: list[float], jobs: int) -> float:
+    """Longest-first scheduling of runs on `jobs` processes."""
+    loads = [0.0] * max(1, jobs)
+    for t in sorted(seconds, reverse=True):
+        heapq.heapreplace(loads, loads[0] + t)
+    return max(loads)
+
+
+def rescale(estimate: dict, bench: dict) -> dict:
+    """`estimate` (estimate_thesis_grid.json) with GRU families' epochs scaled by bench_train's ratios."""
+    ratios: dict[str, list[float]] = {}
+    for key, row in bench["grid"].items():
+        family = key.split("/")[1]
+        if "epoch_s_stepwise" in row and family in ("elcil", "lcil"):
+            ratios.setdefault(family, []).append(row["epoch_s"] / row["epoch_s_stepwise"])
+    factor = {f: sum(v) / len(v) for f, v in ratios.items()}
+    rows = []
+    for r in estimate["runs"]:
+        f = factor.get(get_algorithm(r["algo"]).family, 1.0)
+        rows.append({**r, "epoch_s": r["epoch_s"] * f, "estimate_s": r["data_s"] + r["epochs"] * r["epoch_s"] * f,
+                     "factor": f})
+    serial = sum(r["estimate_s"] for r in rows)
+    return {"derived_from": ["estimate_thesis_grid.json", "bench_train.json"], "factors": factor,
+            "jobs": estimate["jobs"], "serial_s": serial, "makespan_s": makespan([r["estimate_s"] for r in rows],
+                                                                                   estimate["jobs"]),
+            "measured_serial_s": estimate["serial_s"], "measured_makespan_s": estimate["makespan_s"], "runs": rows,
+            "load_avg_1min": os.getloadavg()[0]}
 
 
 def main() -> None:
@@ -43,7 +84,18 @@ def main() -> None:
     ap.add_argument("--epochs", type=int, default=1, help="epochs measured per run")
     ap.add_argument("--jobs", type=int, default=2, help="parallel training processes for the makespan")
     ap.add_argument("--threads", type=int, default=None, help="torch threads (default: as lcil reproduce)")
+    ap.add_argument("--rescale", action="store_true",
+                    help="train nothing: rescale the last estimate by bench_train.json's side-by-side ratios")
     args = ap.parse_args()
+    if args.rescale:
+        result = rescale(json.loads((RESULTS / "estimate_thesis_grid.json").read_text()),
+                         json.loads((RESULTS / "bench_train.json").read_text()))
+        out = RESULTS / "estimate_thesis_grid_rescaled.json"
+        atomic_write_json(out, result)
+        print(f"factors {result['factors']}; grid, one process: {result['serial_s'] / 3600:.1f} h (measured "
+              f"{result['measured_serial_s'] / 3600:.1f} h); {result['jobs']} processes (longest first): "
+              f"{result['makespan_s'] / 3600:.1f} h (measured {result['measured_makespan_s'] / 3600:.1f} h); wrote {out}")
+        return
     threads = default_threads() if args.threads is None else args.threads
     torch.set_num_threads(threads)
     preset = get_preset("thesis")
@@ -68,14 +120,11 @@ def main() -> None:
             print(f"{spec.train_experiment:20s} {spec.algo:8s} seeds {spec.seeds:2d}  samples {n_train:6d}  "
                   f"data {data_s:6.1f} s  epoch {epoch_s:7.1f} s  × {spec.epochs} → {est / 3600:6.2f} h", flush=True)
     serial = sum(r["estimate_s"] for r in rows)
-    loads = [0.0] * max(1, args.jobs)
-    for r in sorted(rows, key=lambda r: -r["estimate_s"]):
-        heapq.heapreplace(loads, loads[0] + r["estimate_s"])
-    makespan = max(loads)
-    print(f"grid, one process: {serial / 3600:.1f} h; {args.jobs} processes (longest first): {makespan / 3600:.1f} h")
+    span = makespan([r["estimate_s"] for r in rows], args.jobs)
+    print(f"grid, one process: {serial / 3600:.1f} h; {args.jobs} processes (longest first): {span / 3600:.1f} h")
     result = {
         "measured_epochs_per_run": args.epochs, "threads": threads, "jobs": args.jobs,
-        "serial_s": serial, "makespan_s": makespan, "runs": rows,
+        "serial_s": serial, "makespan_s": span, "runs": rows,
         "machine": {"python": sys.version.split()[0], "platform": platform.platform(), "cpus": os.cpu_count(),
                     "torch": torch.__version__, "load_avg_1min": os.getloadavg()[0]},
     }

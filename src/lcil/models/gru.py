@@ -67,7 +67,7 @@ from torch import nn
 
 from lcil.models import cell
 from lcil.models.layers import fill_bias, fill_weight
-from lcil.models.sequence import EncoderSequence, sequence_usable
+from lcil.models.sequence import EncoderSequence, rz_folded, sequence_usable
 
 
 def active_prefix(lengths: torch.Tensor | None, L: int, N: int) -> list[int]:
@@ -157,12 +157,6 @@ class SeedGRU(nn.Module):
 
 
 # --- the recurrence, forward and backward --------------------------------------------------
-
-
-def _rz_folded(b_hh: torch.Tensor) -> torch.Tensor:
-    """`[b_hr, b_hz, 0]`: the r and z gates add both biases, so the input's share can carry them."""
-    H = b_hh.shape[-1] // 3
-    return torch.cat([b_hh[..., : 2 * H], torch.zeros_like(b_hh[..., 2 * H :])], -1)
 
 
 def _with_ones(x: torch.Tensor) -> torch.Tensor:
@@ -347,7 +341,7 @@ class GRURecurrence(torch.autograd.Function):
         S, L, N, _ = x.shape
         H = h0.shape[-1]
         X = _with_ones(x)
-        w_x = torch.cat([w_ih, b_ih + _rz_folded(b_hh)], 1)  # [W_ih; b_ih + (b_hr, b_hz, 0)]
+        w_x = torch.cat([w_ih, b_ih + rz_folded(b_hh)], 1)  # [W_ih; b_ih + (b_hr, b_hz, 0)]
         b_hn = b_hh[..., 2 * H :]
         Hs = x.new_empty(S, L + 1, N, H)
         Hs[:, 0] = h0
@@ -454,7 +448,7 @@ class FeedbackRecurrence(torch.autograd.Function):
         X = h0.new_empty(S, L, N, D + 1)
         X[..., D] = 1
         outs = h0.new_zeros(S, L, N, O)
-        gf, b_hn = gi_fixed + _rz_folded(b_hh), b_hh[..., 2 * H :]
+        gf, b_hn = gi_fixed + rz_folded(b_hh), b_hh[..., 2 * H :]
         w_ho = torch.cat([w_hh, w_out], -1)  # a state's recurrent product and read-out in one
         hs, xs, os = Hs.unbind(1), X.unbind(1), outs.unbind(1)
         saved, out, fast = [], None, isinstance(feedback, TeacherForcing)

@@ -32,7 +32,7 @@ def sequence_usable(*ts: torch.Tensor) -> bool:
             and all(x.dtype == t.dtype and x.device == t.device for x in ts) and cell.enabled())
 
 
-def _rz_folded(b_hh: torch.Tensor) -> torch.Tensor:
+def rz_folded(b_hh: torch.Tensor) -> torch.Tensor:
     """`[b_hr, b_hz, 0]`: the r and z gates add both biases, so the input's share carries them."""
     H = b_hh.shape[-1] // 3
     return torch.cat([b_hh[..., : 2 * H], torch.zeros_like(b_hh[..., 2 * H :])], -1)
@@ -60,7 +60,7 @@ class EncoderSequence(torch.autograd.Function):
         S, L, N, D = x.shape
         H = h0.shape[-1]
         x, w_ih, w_hh = x.contiguous(), w_ih.contiguous(), w_hh.contiguous()
-        bx = (b_ih + _rz_folded(b_hh)).contiguous()
+        bx = (b_ih + rz_folded(b_hh)).contiguous()
         b_hn = b_hh[..., 2 * H :].contiguous()
         Hs = x.new_zeros(S, L + 1, N, H)
         Hs[:, 0] = h0
@@ -105,7 +105,7 @@ class DecoderSequence(torch.autograd.Function):
         D, O = w_x.shape[1], w_out.shape[-1]
         if O != D:
             raise ValueError("DecoderSequence feeds its output back as the next input: read-out size must be the word size")
-        gf = (gi_fixed + _rz_folded(b_hh)).contiguous()
+        gf = (gi_fixed + rz_folded(b_hh)).contiguous()
         w_x, w_hh, w_out = w_x.contiguous(), w_hh.contiguous(), w_out.contiguous()
         b_hn, b_o = b_hh[..., 2 * H :].contiguous(), b_out.contiguous()
         target = feedback.target[:, :L].contiguous()
