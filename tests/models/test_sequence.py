@@ -90,3 +90,28 @@ def test_seed_gru_runs_the_compiled_recurrence_on_cpu_and_the_stepwise_one_witho
         _, h2 = gru(x, torch.tensor([6, 4, 3, 2, 1]))
     assert type(h2.grad_fn).__name__ == "GRURecurrenceBackward"
     assert torch.allclose(h, h2, atol=1e-5)
+
+
+def test_compiled_recurrences_pass_torch_gradcheck_in_float64():
+    """Every output's Jacobian against finite differences (the compiled Functions keep what
+    they saved until the graph goes, so gradcheck's repeated backward is allowed here)."""
+    x, h0, params, lengths, prefix = _encoder_inputs(torch.float64, seed=7)
+
+    def encoder(x, h0, *params):
+        outs, last = EncoderSequence.apply(x, h0, *params, lengths, prefix)
+        return _live(outs, lengths), last
+
+    assert torch.autograd.gradcheck(encoder, (x, h0, *params))
+    args, feedback, L, dprefix = _decoder_inputs(torch.float64, seed=8, always_teach=True)
+    assert torch.autograd.gradcheck(lambda *a: DecoderSequence.apply(*a, feedback, L, dprefix), tuple(args))
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="no CUDA device here")
+def test_cuda_runs_the_stepwise_recurrences_and_agrees_with_the_compiled_cpu_ones():
+    gru = SeedGRU(2, 3, 4)
+    x = torch.randn(2, 5, 6, 3)
+    lengths = torch.tensor([6, 4, 3, 2, 1])
+    _, h_cpu = gru(x, lengths)
+    _, h_gpu = gru.cuda()(x.cuda(), lengths.cuda())
+    assert type(h_gpu.grad_fn).__name__ == "GRURecurrenceBackward"
+    assert torch.allclose(h_cpu, h_gpu.cpu(), atol=1e-5)
