@@ -7,13 +7,14 @@ work in one pass each way (used by `lcil.models.gru`'s stepwise loops), and
 `kernels/gru_sequence.c` whole recurrences, products included, in one call each way
 (`lcil.models.sequence`, the default on CPU).
 
-Both are compiled on first use with the system's C compiler (`cc -O3 -march=native`, a
-second or two) into a per-user cache (`$LCIL_KERNEL_DIR`, else
-`$XDG_CACHE_HOME/lcil/kernels`, else `~/.cache/lcil/kernels`), keyed by the sources' hash
-and the flags, and loaded with `ctypes`. Where they cannot be used (no compiler, a CUDA
-tensor, a dtype other than float32/float64, `LCIL_FUSED_CELL=0` in the environment, inside
-`use_kernel(False)`), `lcil.models.gru` runs the same equations as torch operations, so
-the code is device-agnostic; the paths agree to float rounding (tested).
+Both are compiled on first use with the system's C compiler (`cc -O3 -march=native`: 1 s
+here, 16 s while the machine ran 35 jobs on its 2 cores) into a per-user cache
+(`$LCIL_KERNEL_DIR`, else `$XDG_CACHE_HOME/lcil/kernels`, else `~/.cache/lcil/kernels`),
+keyed by the sources' hash, the compiler, the flags and the CPU, and loaded with `ctypes`.
+Where they cannot be used (no compiler, a CUDA tensor, a dtype other than float32/float64,
+`LCIL_FUSED_CELL=0` in the environment, inside `use_kernel(False)`), `lcil.models.gru` runs
+the same equations as torch operations, so the code is device-agnostic; the paths agree to
+float rounding (tested).
 
 Layouts of the step kernels: every tensor argument is `(S, n, k)` with a contiguous last
 dimension (seed and row strides may be anything, e.g. a row range of a time-major buffer).
@@ -27,6 +28,7 @@ import contextlib
 import ctypes
 import hashlib
 import os
+import platform
 import shutil
 import subprocess
 from collections.abc import Iterator
@@ -52,11 +54,23 @@ def kernel_dir() -> Path:
     return Path(cache) / "lcil" / "kernels"
 
 
+def _cpu_signature() -> bytes:
+    """What `-march=native` compiles for: a cache shared by machines of different CPUs (a home
+    folder on a cluster) then keeps one library per CPU, never one another CPU cannot run."""
+    try:
+        lines = Path("/proc/cpuinfo").read_text().splitlines()
+    except OSError:
+        lines = []
+    picked = sorted({ln for ln in lines if ln.startswith(("model name", "flags", "Features", "CPU part"))})
+    return ("\n".join(picked) + platform.machine() + platform.processor()).encode()
+
+
 def _build() -> ctypes.CDLL | bool:
     compiler = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
     if compiler is None or not all(p.is_file() for p in SOURCES):
         return False
-    digest = hashlib.sha256(b"".join(p.read_bytes() for p in SOURCES) + " ".join(FLAGS).encode()).hexdigest()[:16]
+    key = b"".join(p.read_bytes() for p in SOURCES) + " ".join([compiler, *FLAGS]).encode() + _cpu_signature()
+    digest = hashlib.sha256(key).hexdigest()[:16]
     lib_path = kernel_dir() / f"gru-{digest}.so"
     try:
         if not lib_path.is_file():
