@@ -5,6 +5,7 @@ import dataclasses
 import pytest
 
 from lcil.experiments import config_hash, grid
+from lcil.experiments.grid import without_missing_extras
 from lcil.presets import UnknownPresetError, get_preset
 from lcil.registry import ALGORITHM_IDS, COLUMNS, EXPERIMENTS
 
@@ -75,3 +76,29 @@ def test_config_hash_changes_with_settings_not_device():
     assert base != config_hash(_Cfg(lr=1e-3))
     assert base != config_hash(_Cfg(algo="elcil"))
     assert len(base) == 10
+
+
+def test_learners_beyond_the_thesis_run_beside_it_except_in_the_thesis_preset():
+    thesis = {(r.train_experiment, r.algo) for r in grid(get_preset("thesis"))}
+    quick = {(r.train_experiment, r.algo) for r in grid(get_preset("quick"))}
+    assert not any(a == "st-cil" for _, a in thesis)  # the thesis preset stays the thesis
+    assert quick - thesis == {("multi-confusion", "st-cil"), ("composite-ambiguous", "st-cil")}
+    st = next(r for r in grid(get_preset("quick")) if r.algo == "st-cil" and r.train_experiment != "multi-confusion")
+    assert [s.experiment for s in st.serves] == ["composite-confusion", "composite-ambiguous"]  # shared like EL-CIL
+    # Its cells: every column whose sentences it reads, none where the thesis's rows are.
+    assert all(c.fills("st-cil") for c in COLUMNS)
+    assert [c.label for c in COLUMNS if c.fills("cil")] == ["Multi", "Comp", "Amb"]
+    assert "st-cil" not in ALGORITHM_IDS and all("st-cil" not in e.algorithms for e in EXPERIMENTS.values())
+
+
+def test_a_learner_whose_extra_is_missing_leaves_the_grid_with_a_line(monkeypatch):
+    from lcil.lang import encoder
+
+    quick = get_preset("quick")
+    if encoder.available():
+        assert without_missing_extras(quick) == (quick, [])
+    monkeypatch.setattr(encoder, "available", lambda: False)
+    left, lines = without_missing_extras(quick)
+    assert left.beyond_thesis == () and len(lines) == 1 and "ST-CIL skipped" in lines[0] and "encoder" in lines[0]
+    assert {(r.train_experiment, r.algo) for r in grid(left)} == {
+        (r.train_experiment, r.algo) for r in grid(quick) if r.algo != "st-cil"}

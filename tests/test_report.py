@@ -3,7 +3,7 @@
 import matplotlib.image as mpimg
 import numpy as np
 
-from lcil.metrics.stats import mark_column
+from lcil.metrics.stats import mark_beside, mark_column
 from lcil.report.figures import (
     CurvePanel,
     RolloutPanel,
@@ -139,6 +139,23 @@ def test_tables_mark_best_and_significance():
     assert "**0.017** ±" in elcil_row
     thesis = thesis_table_markdown(COLS, ALGOS)
     assert "**0.017**" in thesis and "**0.008**" in thesis and "1.064*" in thesis
+
+
+def test_rows_beyond_the_thesis_follow_its_rows_marked_and_explained():
+    f = _finals()
+    marked = {c: mark_column(v) for c, v in f.items()}
+    marked["Multi"] = {**marked["Multi"], **mark_beside(f["Multi"], {"st-cil": [0.001, 0.0012, 0.0011]})}
+    data = ReportData(
+        preset="quick", command="lcil reproduce", columns=COLS, algos=ALGOS, marked=marked, findings=[],
+        figures=[], deviations=[], wall_seconds=1, train_seconds=1, runs=[], beside=["st-cil"],
+        skipped=["Something skipped: because."],
+    )
+    text = render_report(data)
+    ours = text.split("| ours |")[1].split("\n\n")[0].splitlines()
+    assert ours[-1].startswith("| ST-CIL † | 0.0011")  # the last row, below the thesis's learners
+    assert "**0.0011**" not in ours[-1] and "not a learner of the thesis" in text
+    theirs = text.split("| thesis |")[1].split("\n\n")[0]
+    assert "ST-CIL" not in theirs and "- Something skipped: because." in text
 
 
 def test_render_report_has_every_part():

@@ -9,7 +9,7 @@ from typer.testing import CliRunner
 
 from lcil.cli import app
 
-from lcil.experiments import grid, run_grid
+from lcil.experiments import grid, reproduce, run_grid
 from lcil.experiments.closed_loop import reproduce_section
 from lcil.experiments.parallel import parallel_map
 from lcil.metrics.intervals import wilson
@@ -168,3 +168,95 @@ def test_a_second_reproduce_on_one_output_folder_is_refused(tmp_path):
     finally:
         holder.kill()
         holder.wait()
+
+
+# --- beyond the thesis: ST-CIL's rows and the paraphrases ----------------------------------
+
+from lcil import Policy  # noqa: E402
+from lcil.evaluate.paraphrases import paraphrase_success  # noqa: E402
+from lcil.lang import encoder  # noqa: E402
+from lcil.lang.unknown import UNKNOWN_POLICIES  # noqa: E402
+from lcil.report.table import fmt_value  # noqa: E402
+from lcil.train import read_metrics  # noqa: E402
+
+needs_encoder = pytest.mark.skipif(not encoder.available(), reason="the optional extra `encoder` is not installed")
+
+
+def _row(text: str, header: str, label: str) -> list[str]:
+    """The cells of the row `label` of the first table after the line starting with `header`."""
+    lines = text.splitlines()
+    start = next(i for i, line in enumerate(lines) if line.startswith(header))
+    for line in lines[start:]:
+        if not line.startswith("|"):
+            break
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        if cells[0] == label:
+            return cells[1:]
+    raise AssertionError(f"no row {label!r} in the table under {header!r}")
+
+
+def _final_mean(run_dir, metric: str, epoch: int) -> float:
+    rows = [r for r in read_metrics(run_dir) if r["epoch"] == epoch]
+    return sum(r[metric] for r in rows) / len(rows)
+
+
+@needs_encoder
+def test_smoke_report_shows_st_cil_beside_the_thesis_learners(smoke_report):
+    text = smoke_report.read_text()
+    out = smoke_report.parent
+    cells = _row(text, "| ours |", "ST-CIL †")
+    assert len(cells) == len(COLUMNS) and "–" not in cells and not any("**" in c for c in cells)
+    # Its Multi cell is its run's own test MSE at Multi's read epoch (not someone else's).
+    run = next((out / "runs").glob("multi-confusion__st-cil__*"))
+    epoch = get_preset("smoke").epochs_for("multi-confusion")
+    assert cells[0].startswith(fmt_value(_final_mean(run, "test_mse", epoch)))
+    with pytest.raises(AssertionError):
+        _row(text, "| thesis |", "ST-CIL †")  # the thesis's own table has no such row
+    assert "not a learner of the thesis" in text and "](fig18_beyond_thesis.png)" in text
+    # Closed loop: its rows in the summary, with seen-word and new-word columns.
+    summary = _row(text, "| algorithm | Multi |", "ST-CIL")
+    assert summary[0] != "–" and summary[1] != "–"
+    cl = json.loads((out / "closed_loop.json").read_text())
+    assert {"multi-confusion/ST-CIL", "composite-ambiguous/ST-CIL"} <= set(cl)
+
+
+@needs_encoder
+def test_smoke_paraphrase_section_is_what_a_direct_call_measures(smoke_report):
+    out, preset = smoke_report.parent, get_preset("smoke")
+    para = json.loads((out / "paraphrases.json").read_text())
+    assert set(para) == {"EL-CIL", "L-CIL", "ST-CIL"}
+    assert list(para["EL-CIL"]["policies"]) == list(UNKNOWN_POLICIES)
+    assert list(para["ST-CIL"]["policies"]) == ["as typed"]
+    run = next((out / "runs").glob("multi-confusion__elcil__*"))
+    direct = paraphrase_success(Policy.load_all(run, unknown="spelling"), episodes=preset.paraphrase_episodes,
+                                max_steps=preset.closed_loop_max_steps)
+    stored = para["EL-CIL"]["policies"]["spelling"]
+    assert stored["successes_per_seed"] == direct.per_seed and stored["refused"] == direct.refused
+    assert stored["episodes_per_seed"] == direct.episodes_per_seed
+    text = smoke_report.read_text()
+    assert "### Paraphrases: instructions in the user's own words" in text
+    header = next(line for line in text.splitlines() if line.startswith("| learner | test sentences |"))
+    assert [c.strip() for c in header.strip("|").split("|")] == [
+        "learner", "test sentences", "new-word sentences", *UNKNOWN_POLICIES, "as typed"]
+    row = _row(text, "| learner | test sentences |", "EL-CIL")
+    assert row[2 + UNKNOWN_POLICIES.index("spelling")].startswith(direct.rate.cell())
+    st = _row(text, "| learner | test sentences |", "ST-CIL")  # reads any word: no policy
+    assert st[2:-1] == ["–"] * len(UNKNOWN_POLICIES) and st[-1] != "–"
+
+
+@pytest.mark.slow
+def test_reproduce_without_the_encoder_skips_st_cil_with_a_line(smoke_report, tmp_path, monkeypatch):
+    """The extra missing (pretended): no ST-CIL rows nor encoder policies, a line saying why."""
+    out = tmp_path / "no_encoder"
+    shutil.copytree(smoke_report.parent, out, ignore=shutil.ignore_patterns("*st-cil*"))
+    monkeypatch.setattr(encoder, "available", lambda: False)
+    text = reproduce("smoke", out, log=None).read_text()
+    assert "ST-CIL skipped: it needs the optional extra `encoder`, which is not installed" in text
+    assert "| ST-CIL" not in text
+    assert "Unknown-word policies vector, encoder skipped" in text
+    header = next(line for line in text.splitlines() if line.startswith("| learner | test sentences |"))
+    assert [c.strip() for c in header.strip("|").split("|")][3:] == ["refuse", "drop", "spelling"]
+    para = json.loads((out / "paraphrases.json").read_text())
+    assert set(para) == {"EL-CIL", "L-CIL"}
+    assert not list((out / "runs").glob("*st-cil*"))  # nothing trained for it either
+

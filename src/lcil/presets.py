@@ -7,8 +7,8 @@ evaluation and DAgger the report gets. The trainer turns it into a `TrainConfig`
 
 | preset | what |
 |---|---|
-| `thesis` | the thesis as written: every setting of its record (`lcil.thesis`, `scenarios/thesis_settings.toml`) |
-| `tuned` | the thesis's sizes (seeds, epochs, data) with this package's choices where it departs (`TrainConfig`'s defaults) |
+| `thesis` | the thesis as written: every setting of its record (`lcil.thesis`, `scenarios/thesis_settings.toml`), the thesis's learners only |
+| `tuned` | the thesis's sizes (seeds, epochs, data) with this package's choices where it departs (`TrainConfig`'s defaults), and ST-CIL beside the thesis's learners |
 | `quick` | about ten minutes of `lcil reproduce` on a 2-core CPU (the default there) |
 | `smoke` | seconds, for tests: its numbers mean nothing |
 """
@@ -58,6 +58,12 @@ class Preset:
     """DAgger rounds added to the runs of the grid (`lcil.dagger`; 0: none; `--dagger`)."""
     dagger_experiments: tuple[str, ...] | None = None
     """Training experiments whose runs get the DAgger rounds (None: all of them)."""
+    beyond_thesis: tuple[str, ...] = ()
+    """Learners that are not the thesis's (`lcil.registry.BEYOND_THESIS_IDS`) trained beside
+    its learners on every experiment, in rows of their own (the `thesis` preset: none)."""
+    paraphrase_episodes: int = 0
+    """Closed-loop episodes per shipped paraphrase, seed and unknown-word policy in the
+    report's paraphrase section (each Multi behaviour has 6 paraphrases; 0: no section)."""
     description: str = ""
     """One line for the report."""
 
@@ -96,6 +102,7 @@ PRESETS: Mapping[str, Preset] = {
             train=_thesis_train(),
             rollout_starts=6,
             closed_loop_episodes=50,
+            paraphrase_episodes=10,
             description="The thesis as written (Table 6.1, §6–§7; readings in scenarios/thesis_settings.toml).",
         ),
         Preset(
@@ -105,6 +112,8 @@ PRESETS: Mapping[str, Preset] = {
             epochs=THESIS_EPOCHS,
             rollout_starts=6,
             closed_loop_episodes=50,
+            beyond_thesis=("st-cil",),
+            paraphrase_episodes=10,
             description="The thesis's sizes with this package's choices where it departs from the thesis.",
         ),
         Preset(
@@ -119,6 +128,8 @@ PRESETS: Mapping[str, Preset] = {
             # Multi only: that is where instruction-following is measured at three decision
             # points; DAgger on the long composite runs would double the preset's time.
             dagger_experiments=("multi-confusion",),
+            beyond_thesis=("st-cil",),
+            paraphrase_episodes=2,
             description="Sized for about ten minutes on a 2-core CPU, with 2 DAgger rounds on Multi.",
         ),
         Preset(
@@ -131,6 +142,8 @@ PRESETS: Mapping[str, Preset] = {
             rollout_starts=2,
             closed_loop_episodes=2,
             closed_loop_max_steps=60,
+            beyond_thesis=("st-cil",),
+            paraphrase_episodes=1,
             description="Seconds; for tests only, its numbers mean nothing.",
         ),
     )

@@ -15,8 +15,11 @@ records; adding an algorithm is one `Algorithm(...)` line here plus its model cl
 | `st-cil` | ST-CIL | stcil | sentence (frozen pretrained encoder) | – (the encoder never trains) |
 
 ST-CIL is not a learner of the thesis (`Algorithm.thesis` False): it is trainable
-(`lcil train --algo st-cil`, optional extra `encoder`) but not in `ALGORITHM_IDS`, the
-rows of Table 8.1, nor in the experiments' grid.
+(`lcil train --algo st-cil`, optional extra `encoder`) but not in `ALGORITHM_IDS` (the
+thesis's rows of Table 8.1) nor in `Experiment.algorithms`. A preset trains it beside the
+thesis's learners on every experiment when it lists it in `Preset.beyond_thesis` (every
+preset but `thesis`); the report shows it in rows of its own, marked as beyond the thesis,
+with a cell in every column whose sentences it reads (`Column.fills`).
 
 Three experiments (Table 7.1), each tested with seen-word sentences (T) and with new-word
 sentences (N, "Linguistic Generalisation"), give the six columns of Table 8.1.
@@ -67,6 +70,8 @@ class Algorithm:
     """Its colour in every figure."""
     thesis: bool = True
     """One of the thesis's learners (the rows of Table 8.1 and the grid)."""
+    extra: str | None = None
+    """The optional extra (`pip install 'lcil[...]'`) it needs, or None."""
 
     @property
     def uses_language(self) -> bool:
@@ -88,13 +93,16 @@ ALGORITHMS: Mapping[str, Algorithm] = {
         Algorithm("lcil", "L-CIL", "lcil", "sentence", None, 1.0, "#2ca02c"),
         Algorithm("elcil-f", "EL-CIL f", "elcil", "sentence", "epochs", 0.5, "#d62728"),
         Algorithm("lcil-f", "L-CIL f", "lcil", "sentence", "rises", 1.0, "#9467bd"),
-        Algorithm("st-cil", "ST-CIL", "stcil", "sentence", None, 0.4, "#8c564b", thesis=False),
+        Algorithm("st-cil", "ST-CIL", "stcil", "sentence", None, 0.4, "#8c564b", thesis=False, extra="encoder"),
     )
 }
 """Every algorithm, the thesis's first in Table 8.1's row order."""
 
 ALGORITHM_IDS: tuple[str, ...] = tuple(a.id for a in ALGORITHMS.values() if a.thesis)
 """The thesis's learners: the rows of Table 8.1, in its order."""
+
+BEYOND_THESIS_IDS: tuple[str, ...] = tuple(a.id for a in ALGORITHMS.values() if not a.thesis)
+"""The learners that are not the thesis's (a preset may train them beside it)."""
 
 
 def get_algorithm(algo: str) -> Algorithm:
@@ -170,6 +178,14 @@ class Column:
         if self.split == "new_word":
             return tuple(a for a in algos if ALGORITHMS[a].uses_language)
         return algos
+
+    def fills(self, algo: str) -> bool:
+        """Whether `algo` has a cell in this column: the thesis's learners where the thesis
+        filled one; a learner beyond the thesis wherever it reads the column's sentences."""
+        a = ALGORITHMS[algo]
+        if a.thesis:
+            return algo in self.algorithms()
+        return self.split == "test" or a.uses_language
 
 
 COLUMNS: tuple[Column, ...] = tuple(Column(e, s) for e in EXPERIMENTS for s in ("test", "new_word"))

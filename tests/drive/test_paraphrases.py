@@ -5,7 +5,8 @@ from __future__ import annotations
 import pytest
 
 from lcil import Policy
-from lcil.drive.paraphrases import load_paraphrases, paraphrase_success, paraphrase_table
+from lcil.evaluate.paraphrases import load_paraphrases, paraphrase_success
+from lcil.report.paraphrases import paraphrase_table
 from lcil.lang import collection_vocabulary, generates, tokenize
 from lcil.sim.mapfile import MapFileError
 from lcil.train import make_config, train

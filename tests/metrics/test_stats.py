@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy import stats as st
 
-from lcil.metrics.stats import NotEnoughSamplesError, mark_column, t_interval, welch_pvalue
+from lcil.metrics.stats import NotEnoughSamplesError, mark_beside, mark_column, t_interval, welch_pvalue
 
 
 @pytest.mark.parametrize("n", [2, 5, 10])
@@ -65,3 +65,15 @@ def test_marking_rejects_empty():
         mark_column({"bc": []})
     with pytest.raises(NotEnoughSamplesError):
         mark_column({})
+
+
+def test_mark_beside_tests_against_the_columns_best_and_never_takes_the_bold():
+    column = {"a": [1.0, 1.1, 0.9, 1.05], "b": [2.0, 2.1, 1.9, 2.05]}
+    beside = mark_beside(column, {"x": [0.5, 0.55, 0.45, 0.52], "y": [1.0, 1.12, 0.92, 1.01]})
+    assert not beside["x"].best and not beside["y"].best  # even below the column's lowest mean
+    assert beside["x"].significant and not beside["y"].significant
+    assert beside["x"].p_vs_best == welch_pvalue([0.5, 0.55, 0.45, 0.52], column["a"])
+    assert beside["x"].mean == pytest.approx(0.505) and beside["x"].n == 4
+    assert mark_column(column)["a"].best  # the column's own marking is not touched
+    with pytest.raises(NotEnoughSamplesError):
+        mark_beside(column, {"z": []})

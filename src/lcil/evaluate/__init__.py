@@ -6,6 +6,7 @@
 | `closed_loop` | `closed_loop(policy, behavior, n, seed)`: batched episodes, verified |
 | `suite` | every behaviour of a run, with new-word and instruction-swap episodes (`evaluate_run`) |
 | `rates` | the numbers of a suite: rates with intervals, outcome and manoeuvre counts, sensitivity |
+| `paraphrases` | the shipped hand-written paraphrases and a policy's closed-loop success on them, per seed |
 
 It computes, renders nothing (`lcil.report.closed_loop`) and trains nothing. Kept
 import-light (no torch here): import the submodule you need, e.g.

@@ -24,7 +24,7 @@ import numpy as np
 from lcil.evaluate.closed_loop import ClosedLoopResult, closed_loop, episode_starts, policy_conditioning
 from lcil.lang import sentences
 from lcil.policy import Policy
-from lcil.registry import ALGORITHM_IDS, get_experiment, labels
+from lcil.registry import ALGORITHMS, get_experiment, labels
 from lcil.train import read_metrics
 from lcil.world.behaviors import collection_behaviors, get_behavior
 from lcil.world.expert import Expert
@@ -32,8 +32,9 @@ from lcil.world.expert import Expert
 EXPERT = "expert"
 """`RunRef.algo` of the reference row: each behaviour driven by its own expert."""
 
-ROW_ORDER: tuple[str, ...] = (EXPERT,) + ALGORITHM_IDS
-"""Order of the rows of every closed-loop table: the expert, then the registry's algorithms."""
+ROW_ORDER: tuple[str, ...] = (EXPERT,) + tuple(ALGORITHMS)
+"""Order of the rows of every closed-loop table: the expert, then the registry's algorithms
+(the thesis's learners first, then those beyond the thesis)."""
 
 
 @dataclass(frozen=True)

@@ -8,6 +8,7 @@
 | `results` | Table 8.1's numbers, curves, BLEU and sentence embeddings read from the runs |
 | `rollouts` | seed-0 rollouts of the runs for Figs. 15–17 |
 | `closed_loop` | the closed-loop section: DAgger rounds, evaluation, `closed_loop.json` |
+| `paraphrases` | which runs drive the shipped paraphrases under which unknown-word policies, `paraphrases.json` |
 | `reproduce` | `lcil reproduce`: all of the above, then `report.md` |
 
 The experiments, algorithms and Table 8.1's columns are `lcil.registry`'s; the presets

@@ -1,7 +1,10 @@
 """# The grid of training runs of Table 7.1, and the name of each run's folder
 
 Three experiments (`lcil.registry.EXPERIMENTS`), each run by the algorithms the thesis ran
-on it, with the seeds and epochs of a preset (`lcil.presets`). Composite-confusion and
+on it and the preset's learners beyond the thesis (`Preset.beyond_thesis`: ST-CIL, on
+every experiment), with the seeds and epochs of a preset (`lcil.presets`). A learner
+beyond the thesis whose optional extra is not installed is left out by
+`without_missing_extras`, with a line saying so, instead of failing the grid. Composite-confusion and
 composite-ambiguous train on the same data, so with `Preset.share_composite` one
 composite training run serves both: Comp is read at its own epoch count, Amb at the
 end. With a constant learning rate and no early stopping this equals two separate runs.
@@ -21,6 +24,7 @@ import json
 from dataclasses import dataclass
 from typing import Any
 
+from lcil.lang import encoder
 from lcil.presets import Preset
 from lcil.registry import EXPERIMENTS, get_algorithm
 from lcil.train import TrainConfig, make_config
@@ -58,11 +62,31 @@ def shares_composite(algo: str) -> bool:
     return get_algorithm(algo).freeze != "rises"
 
 
+def _extra_installed(extra: str) -> bool:
+    # Through the module, so that a test can pretend the extra is missing.
+    return {"encoder": encoder.available}[extra]()
+
+
+def without_missing_extras(preset: Preset) -> tuple[Preset, list[str]]:
+    """`preset` without the learners beyond the thesis whose optional extra is not
+    installed, and one line per learner left out saying why."""
+    keep, lines = [], []
+    for algo in preset.beyond_thesis:
+        a = get_algorithm(algo)
+        if a.extra is None or _extra_installed(a.extra):
+            keep.append(algo)
+        else:
+            lines.append(f"{a.label} skipped: it needs the optional extra `{a.extra}`, which is not installed "
+                         f"(pip install 'lcil[{a.extra}]').")
+    return dataclasses.replace(preset, beyond_thesis=tuple(keep)), lines
+
+
 def grid(preset: Preset) -> list[RunSpec]:
-    """The training runs of Table 7.1 under `preset`, composite runs shared if it says so."""
+    """The training runs of Table 7.1 under `preset` (and its learners beyond the thesis on
+    every experiment), composite runs shared if it says so."""
     runs: list[RunSpec] = []
     for exp in EXPERIMENTS.values():
-        for algo in exp.algorithms:
+        for algo in dict.fromkeys(exp.algorithms + tuple(preset.beyond_thesis)):
             shared = preset.share_composite and shares_composite(algo)
             epochs = preset.epochs_for(exp.id)
             if shared and exp.id == "composite-confusion":

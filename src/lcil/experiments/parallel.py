@@ -1,8 +1,8 @@
 """# Worker processes for `lcil reproduce`: training runs, DAgger rounds, evaluations
 
 `worker_pool(n)` is the one pool every parallel stage uses (`lcil.experiments.runner` for
-the training runs, `parallel_map` for DAgger rounds and closed-loop evaluations of
-different runs, which share nothing). Each job is seeded by its own arguments, so the
+the training runs, `parallel_map` for DAgger rounds, `parallel_calls` for the closed-loop
+and paraphrase evaluations of different runs, which share nothing). Each job is seeded by its own arguments, so the
 results do not depend on the pool's size or order (a test checks that against `jobs=1`).
 
 ## No orphans
@@ -69,12 +69,19 @@ def parallel_map(fn: Callable[..., T], calls: Sequence[tuple[tuple, dict]], jobs
     and its arguments must pickle (top-level functions, plain data). A job's error is
     raised here (the other workers are stopped).
     """
+    return parallel_calls([(fn, args, kwargs) for args, kwargs in calls], jobs, threads, cost)
+
+
+def parallel_calls(calls: Sequence[tuple[Callable[..., Any], tuple, dict]], jobs: int = 1, threads: int = 1,
+                   cost: Sequence[float] | None = None) -> list[Any]:
+    """`parallel_map` of different functions in one pool: `fn(*args, **kwargs)` for every
+    `(fn, args, kwargs)` of `calls`, in order (so unlike jobs share the workers)."""
     if jobs <= 1 or len(calls) <= 1:
-        return [fn(*args, **kwargs) for args, kwargs in calls]
+        return [fn(*args, **kwargs) for fn, args, kwargs in calls]
     order = sorted(range(len(calls)), key=lambda i: -(cost[i] if cost is not None else 0.0))
     results: list[Any] = [None] * len(calls)
     with worker_pool(min(jobs, len(calls))) as pool:
-        futures = {i: pool.submit(run_in_worker, fn, *calls[i], threads) for i in order}
+        futures = {i: pool.submit(run_in_worker, *calls[i], threads) for i in order}
         for i, f in futures.items():
             results[i] = f.result()
     return results

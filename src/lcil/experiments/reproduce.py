@@ -2,8 +2,13 @@
 
 `reproduce(preset, out)` trains every run of `grid(preset)` (resuming), reads Table 8.1's
 numbers, the curves, BLEU, embeddings and rollouts from the runs, adds the closed-loop
-section (with the preset's DAgger rounds), checks chapter 8's findings and writes
-`out/report.md` with Figures 6–17 beside it (`lcil.report`).
+section (with the preset's DAgger rounds and the paraphrases), checks chapter 8's findings
+and writes `out/report.md` with Figures 6–18 beside it (`lcil.report`).
+
+The preset's learners beyond the thesis (`Preset.beyond_thesis`, ST-CIL) get rows of
+their own, marked †, that leave the thesis's rows, bold and asterisks as they are; the
+findings are the thesis's learners'. One whose optional extra is missing is skipped with
+a line in the report.
 """
 
 from __future__ import annotations
@@ -17,16 +22,23 @@ from typing import Any
 from lcil.device import default_jobs, describe_machine, torch_threads
 from lcil.experiments.closed_loop import reproduce_section
 from lcil.experiments.deviations import deviations
+from lcil.experiments.grid import without_missing_extras
 from lcil.experiments.results import read_embeddings, read_offline
 from lcil.experiments.rollouts import rollouts
 from lcil.experiments.runner import RunRecord, TrainFn, check_out_dir, print_line, run_grid
 from lcil.files import FolderLock
-from lcil.metrics.stats import mark_column
+from lcil.metrics.stats import mark_beside, mark_column
 from lcil.presets import Preset, get_preset
-from lcil.registry import ALGORITHM_IDS, COLUMNS
+from lcil.registry import ALGORITHM_IDS, ALGORITHMS, BEYOND_THESIS_IDS, COLUMNS
 from lcil.report import findings as fd
 from lcil.report.markdown import ReportData, write_report
-from lcil.report.thesis_figures import bleu_figure, learning_curve_figures, rollout_figures, tsne_figures
+from lcil.report.thesis_figures import (
+    beyond_thesis_figure,
+    bleu_figure,
+    learning_curve_figures,
+    rollout_figures,
+    tsne_figures,
+)
 from lcil.sim.mapfile import load_map
 from lcil.train import read_metrics
 from lcil.viz.map import plot_routes
@@ -55,6 +67,16 @@ def _notes(preset: Preset) -> list[str]:
         "(the ambiguous ones from where they enter the ambiguous area) and give every car of a panel the "
         "first of those trajectories' test sentences; CIL is given the behaviour id.",
     ]
+    beyond = [ALGORITHMS[a].label for a in BEYOND_THESIS_IDS]
+    if preset.beyond_thesis:
+        notes.append(f"Beyond the thesis: {', '.join(ALGORITHMS[a].label for a in preset.beyond_thesis)} trains beside "
+                     "the thesis's learners on every experiment (same data, seeds and epochs; composite runs shared "
+                     "like EL-CIL's), and is shown in rows of its own (Table 8.1's †, the closed-loop tables, the "
+                     "paraphrases, Fig. 18); the findings of chapter 8 and Figures 7–17 are about the thesis's "
+                     "learners only.")
+    elif beyond:
+        notes.append(f"This preset trains the thesis's learners only; {', '.join(beyond)} (beyond the thesis) trains "
+                     "in the presets that list it (`Preset.beyond_thesis`: tuned, quick, smoke).")
     if preset.share_composite:
         notes.insert(1, "Composite-confusion and composite-ambiguous share their training runs (same training data "
                         "D, seeds, initialisation and batch order; the run trains for the longer of the two "
@@ -98,12 +120,15 @@ def _reproduce(preset, out, device, seeds, train_fn, log, command, t0, threads, 
     p = get_preset(preset).with_seeds(seeds)
     if dagger is not None:
         p = dataclasses.replace(p, dagger_rounds=int(dagger))
+    p, skipped = without_missing_extras(p)
     out = Path(out) if out is not None else Path("runs") / p.name
     check_out_dir(out)  # before the lock file: a foreign folder gets nothing written into it
     out.mkdir(parents=True, exist_ok=True)
     # One `lcil reproduce` per output folder at a time (each run folder has its own lock too).
     with FolderLock(out, "lcil reproduce output folder"):
         say = log or (lambda s: None)
+        for line in skipped:
+            say(line)
         records = run_grid(p, out, device=device, train_fn=train_fn, log=log, jobs=jobs, threads=threads,
                            executor=executor)
 
@@ -115,9 +140,10 @@ def _reproduce(preset, out, device, seeds, train_fn, log, command, t0, threads, 
         figures.append(_map_figure(out))
         figures += learning_curve_figures(out, offline.curves)
         figures += bleu_figure(out, offline.bleu)
+        figures += beyond_thesis_figure(out, offline.curves, p.beyond_thesis)
 
         say("sentence embeddings and t-SNE ...")
-        emb = read_embeddings(records, AMBIGUOUS)
+        emb = read_embeddings([r for r in records if ALGORITHMS[r.spec.algo].thesis], AMBIGUOUS)
         figures += tsne_figures(out, emb.points, emb.labels)
 
         say("rollouts ...")
@@ -127,14 +153,16 @@ def _reproduce(preset, out, device, seeds, train_fn, log, command, t0, threads, 
         closed_md, closed_figs = reproduce_section(out, p, records, log=log, jobs=jobs, threads=threads)
         figures += closed_figs
 
+        finals = offline.thesis_finals  # chapter 8's findings and the columns' marking are about its learners
         marked = {}
-        for col, by_algo in offline.finals.items():
-            marked[col] = mark_column(by_algo)
+        for col, by_algo in finals.items():
+            beside = {a: v for a, v in offline.finals[col].items() if a not in by_algo}
+            marked[col] = {**mark_column(by_algo), **(mark_beside(by_algo, beside) if beside else {})}
         findings = [
-            fd.finding_bc_worst(offline.finals),
-            fd.finding_conditional_close(offline.finals),
-            fd.finding_cil_fails_ambiguous(offline.finals),
-            fd.finding_freezing_helps(offline.finals),
+            fd.finding_bc_worst(finals),
+            fd.finding_conditional_close(finals),
+            fd.finding_cil_fails_ambiguous(finals),
+            fd.finding_freezing_helps(finals),
             fd.finding_ambiguous_embeddings(emb.distances),
             fd.finding_bleu(offline.bleu),
         ]
@@ -157,9 +185,11 @@ def _reproduce(preset, out, device, seeds, train_fn, log, command, t0, threads, 
             wall_seconds=time.perf_counter() - t0,
             train_seconds=train_seconds,
             runs=[(r.dir.name, r.status) for r in records],
-            notes=_notes(p),
+            notes=_notes(p) + list(skipped),
             extra_sections=[("Closed-loop evaluation", closed_md)],
             machine=f"{describe_machine(device)}; {jobs} training process(es) × {threads} torch thread(s)",
+            beside=list(p.beyond_thesis),
+            skipped=skipped,
         )
         path = write_report(out, data)
         say(f"wrote {path} ({data.wall_seconds:.0f} s)")

@@ -65,9 +65,15 @@ class OfflineResults:
     curves: dict[str, dict[str, np.ndarray]]
     """Column label → algo → (seeds, epochs) test MSE, up to the column's read epoch."""
     finals: dict[str, dict[str, np.ndarray]]
-    """Column label → algo → (seeds,) test MSE at the read epoch (Table 8.1's numbers)."""
+    """Column label → algo → (seeds,) test MSE at the read epoch (Table 8.1's numbers; the
+    learners beyond the thesis too, `thesis_finals` without them)."""
     bleu: dict[str, dict[str, np.ndarray]]
     """L-CIL / L-CIL f of composite-ambiguous → sentence set → (seeds, epochs) BLEU."""
+
+    @property
+    def thesis_finals(self) -> dict[str, dict[str, np.ndarray]]:
+        """`finals` of the thesis's learners only (what chapter 8's findings are about)."""
+        return {c: {a: v for a, v in by.items() if ALGORITHMS[a].thesis} for c, by in self.finals.items()}
 
 
 BLEU_SETS: Mapping[str, str] = {
@@ -89,7 +95,7 @@ def read_offline(records: Sequence[RunRecord]) -> OfflineResults:
                 continue
             c = metric_curves(rec.dir, column_metric(rec.spec, column), epoch)
             curves.setdefault(column.label, {})[rec.spec.algo] = c
-            if rec.spec.algo in column.algorithms():
+            if column.fills(rec.spec.algo):
                 finals.setdefault(column.label, {})[rec.spec.algo] = c[:, -1]
     bleu: dict[str, dict[str, np.ndarray]] = {}
     for rec in records:

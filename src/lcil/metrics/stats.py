@@ -19,6 +19,8 @@ two-sided t-test (unequal variances, since BC has 5 seeds and the others 10) at 
   epochs: samples of shape (seeds, epochs)).
 - `welch_pvalue(a, b)` → two-sided p-value.
 - `mark_column({algo: samples})` → `{algo: Cell}` with `best` and `significant` flags.
+- `mark_beside(column, others)` → cells of methods shown beside a column without joining its
+  marking (each tested against the column's best; never bold).
 """
 
 from __future__ import annotations
@@ -135,4 +137,23 @@ def mark_column(samples: Mapping[str, ArrayLike], alpha: float = ALPHA) -> dict[
             p_vs_best=p,
             significant=bool(p < alpha),
         )
+    return out
+
+
+def mark_beside(samples: Mapping[str, ArrayLike], others: Mapping[str, ArrayLike], alpha: float = ALPHA) -> dict[str, Cell]:
+    """Cells of methods shown beside a column (Table 8.1's learners beyond the thesis): each
+    tested against the lowest mean of `samples` (asterisk where Welch's p < `alpha`), never
+    bold, so the column's own marking (`mark_column(samples)`) is unchanged by them."""
+    if not samples:
+        raise NotEnoughSamplesError("mark_beside: no methods in the column")
+    arrays = {k: np.asarray(v, dtype=np.float64).ravel() for k, v in samples.items()}
+    best = arrays[min(arrays, key=lambda k: float(arrays[k].mean()))]
+    out: dict[str, Cell] = {}
+    for k, v in others.items():
+        v = np.asarray(v, dtype=np.float64).ravel()
+        if v.size == 0:
+            raise NotEnoughSamplesError(f"mark_beside: method {k!r} has no samples")
+        p = welch_pvalue(v, best)
+        out[k] = Cell(mean=float(v.mean()), half_width=float(t_interval(v).half_width), n=v.size, best=False,
+                      p_vs_best=p, significant=bool(p < alpha))
     return out

@@ -10,16 +10,18 @@ trains nothing and loads no model. The figures follow chapter 8 of the thesis:
 | `fig12_bleu.png` | Fig. 12 | BLEU per epoch for L-CIL and L-CIL f |
 | `fig13_tsne.png`, `fig14_tsne_frozen.png` | Figs. 13–14 | t-SNE of test-sentence embeddings |
 | `fig15_rollouts_multi.png` … `fig17_rollouts_ambiguous.png` | Figs. 15–17 | rollouts on the map |
+| `fig18_beyond_thesis.png` | – | test MSE per epoch of the learners beyond the thesis (ST-CIL) beside EL-CIL and L-CIL |
 | `fig_closed_loop_*.png`, `closed_loop.json` | – | the closed-loop evaluation |
 
 | module | what |
 |---|---|
 | `figures` | figure primitives: curve panels, t-SNE scatters, rollouts on the map |
-| `thesis_figures` | which panels make Figs. 7–17 |
+| `thesis_figures` | which panels make Figs. 7–17 (and Fig. 18, beyond the thesis) |
 | `table` | Table 8.1, ours and the thesis's |
 | `findings` | chapter 8's claims and their decision rules |
 | `markdown` | `ReportData`, `render_report`, `write_report` |
 | `closed_loop` | the closed-loop section's tables, figures and `closed_loop.json` |
+| `paraphrases` | the paraphrase table (learner × unknown-word policy) of the closed-loop section |
 
 The names below are re-exported so `from lcil.report import render_report` keeps working.
 """

@@ -45,6 +45,7 @@ from lcil.evaluate.rates import (  # noqa: E402
 )
 from lcil.evaluate.suite import EXPERT, RunEval  # noqa: E402
 from lcil.metrics.intervals import spearman  # noqa: E402
+from lcil.registry import ALGORITHMS  # noqa: E402
 from lcil.sim.mapfile import load_map  # noqa: E402
 from lcil.viz.figures import save_figure  # noqa: E402
 from lcil.viz.map import draw_map  # noqa: E402
@@ -262,6 +263,15 @@ def figure_offline_online(path: Path, points: dict[str, list[tuple[str, float, f
 # -- the section ----------------------------------------------------------------------------
 
 
+def _beyond_lines(evals: Sequence[RunEval]) -> list[str]:
+    names = list(dict.fromkeys(ALGORITHMS[ev.ref.algo].label for ev in evals
+                               if ev.ref.algo in ALGORITHMS and not ALGORITHMS[ev.ref.algo].thesis))
+    if not names:
+        return []
+    return [f"{', '.join(names)}: not a learner of the thesis (beyond the thesis), in the rows after the thesis's "
+            "learners; it reads every sentence through a frozen pretrained encoder.", ""]
+
+
 def closed_loop_section(out_dir: Path, evals: Sequence[RunEval], n_episodes: int, seed: int = 0,
                         figure_prefix: str = "fig_closed_loop") -> tuple[str, list[tuple[str, str]]]:
     """(Markdown body of the "Closed-loop evaluation" section, [(figure file, caption)])."""
@@ -283,6 +293,7 @@ def closed_loop_section(out_dir: Path, evals: Sequence[RunEval], n_episodes: int
         "seeds count different numbers of episodes, as for *right branch* below, the mean of the seeds' "
         "shares can differ from the pooled share the Wilson interval is about.)",
         "",
+        *_beyond_lines(evals),
         "### Success / instruction-following, over each column's behaviours",
         "",
         summary_table(evals),

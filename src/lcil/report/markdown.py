@@ -15,7 +15,8 @@ from pathlib import Path
 from lcil.files import atomic_write_text
 from lcil.metrics.stats import Cell
 from lcil.report.findings import NOT_MEASURED, NOT_REPRODUCED, PARTLY, REPRODUCED, Finding
-from lcil.report.table import table_markdown, thesis_table_markdown
+from lcil.registry import ALGORITHMS
+from lcil.report.table import BEYOND_MARK, table_markdown, thesis_table_markdown
 
 
 @dataclass
@@ -50,12 +51,30 @@ class ReportData:
     """(heading, Markdown body) appended after the findings (e.g. closed-loop tables)."""
     machine: str = ""
     """Where it ran."""
+    beside: Sequence[str] = ()
+    """Rows after Table 8.1's: learners beyond the thesis (algorithm ids; cells in `marked`)."""
+    skipped: Sequence[str] = ()
+    """One line per learner beyond the thesis the preset lists but this invocation left out."""
 
 
 def _duration(s: float) -> str:
     m, sec = divmod(int(round(s)), 60)
     h, m = divmod(m, 60)
     return f"{h} h {m:02d} min {sec:02d} s" if h else f"{m} min {sec:02d} s"
+
+
+def _beside_lines(data: ReportData) -> list[str]:
+    """What the rows beyond the thesis are, and which were left out (empty: none of either)."""
+    out = []
+    if data.beside:
+        names = ", ".join(ALGORITHMS[a].label for a in data.beside)
+        out += [f"{BEYOND_MARK} {names}: not a learner of the thesis (beyond the thesis: a frozen pretrained "
+                "sentence encoder, `lcil.models.stcil`), trained on the same data, seeds and epochs as the "
+                "thesis's learners. Its cells do not take part in the column's marking (bold, and the other "
+                "rows' asterisks, stay the thesis's learners'); its * says it differs from the column's bold "
+                "thesis learner (Welch, p < 0.05).", ""]
+    out += [f"- {line}" for line in data.skipped]
+    return out + ([""] if data.skipped else [])
 
 
 def render_report(data: ReportData) -> str:
@@ -75,8 +94,9 @@ def render_report(data: ReportData) -> str:
         "sample variance, n seeds). **Bold**: the lowest mean of the column. *: the method "
         "differs from the column's best with Welch's two-sided t-test, p < 0.05.",
         "",
-        table_markdown(data.marked, data.columns, data.algos),
+        table_markdown(data.marked, data.columns, data.algos, data.beside),
         "",
+        *_beside_lines(data),
         "The thesis's Table 8.1 (its asterisks; bold recomputed as the lowest mean):",
         "",
         thesis_table_markdown(data.columns, data.algos),

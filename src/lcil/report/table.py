@@ -63,12 +63,18 @@ def fmt_value(x: float) -> str:
     return f"{x:.2g}"
 
 
+BEYOND_MARK = "†"
+"""Appended to the row label of a learner that is not the thesis's."""
+
+
 def table_markdown(marked: Mapping[str, Mapping[str, Cell]], columns: Sequence[str],
-                   algos: Sequence[str]) -> str:
+                   algos: Sequence[str], beside: Sequence[str] = ()) -> str:
     """Our Table 8.1: mean ± 95% half-width; lowest mean bold; * where Welch p < 0.05
-    against it. `marked[column][algo]` comes from `lcil.metrics.stats.mark_column`."""
+    against it. `marked[column][algo]` comes from `lcil.metrics.stats.mark_column`; the
+    rows of `beside` (learners beyond the thesis, `lcil.metrics.stats.mark_beside`) follow,
+    their labels marked with `BEYOND_MARK`."""
     rows = ["| ours | " + " | ".join(columns) + " |", "|---" * (len(columns) + 1) + "|"]
-    for a in algos:
+    for a in list(algos) + list(beside):
         cells = []
         for c in columns:
             cell = marked.get(c, {}).get(a)
@@ -80,5 +86,6 @@ def table_markdown(marked: Mapping[str, Mapping[str, Cell]], columns: Sequence[s
             star = "*" if cell.significant else ""
             hw = "" if not np.isfinite(cell.half_width) else f" ± {fmt_value(cell.half_width)}"
             cells.append(f"{m}{star}{hw}")
-        rows.append(f"| {ALGORITHMS[a].label} | " + " | ".join(cells) + " |")
+        mark = f" {BEYOND_MARK}" if a in beside else ""
+        rows.append(f"| {ALGORITHMS[a].label}{mark} | " + " | ".join(cells) + " |")
     return "\n".join(rows)

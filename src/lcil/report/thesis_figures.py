@@ -42,7 +42,12 @@ CURVE_FIGURES: Sequence[tuple[str, str, Sequence[tuple[str, Sequence[str] | None
      (("Amb LG", ("elcil", "lcil"), "(a) Composite-ambiguous, new words"),
       ("Amb LG", ("elcil-f", "lcil-f"), "(b) frozen L-CIL and EL-CIL, new words"))),
 )
-"""(file, caption, panels): each panel is (column label, algorithms or None for all, title)."""
+"""(file, caption, panels): each panel is (column label, algorithms or None for all the
+thesis's, title)."""
+
+BEYOND_FIGURE = "fig18_beyond_thesis.png"
+BEYOND_BASELINES = ("elcil", "lcil")
+"""The thesis's learners drawn beside the learners beyond the thesis in `BEYOND_FIGURE`."""
 
 BLEU_COLORS = {"composite train sentences": "#e377c2", "composite test sentences": "#17becf",
                "ambiguous": "#3cb521"}
@@ -55,11 +60,29 @@ def learning_curve_figures(out_dir: Path, curves: Mapping[str, Mapping[str, np.n
         panels = []
         for col, algos, title in spec:
             have = curves.get(col, {})
-            chosen = {a: have[a] for a in (algos or have) if a in have}
+            chosen = {a: have[a] for a in (algos or [a for a in have if ALGORITHMS[a].thesis]) if a in have}
             panels.append(CurvePanel(title, chosen, ylabel="test action MSE"))
         figure_curves(Path(out_dir) / name, panels)
         made.append((name, caption))
     return made
+
+
+def beyond_thesis_figure(out_dir: Path, curves: Mapping[str, Mapping[str, np.ndarray]],
+                         beside: Sequence[str]) -> list[tuple[str, str]]:
+    """Test MSE per epoch of the learners beyond the thesis beside EL-CIL and L-CIL, a panel
+    per column of Table 8.1 they have a curve in ([] without such learners)."""
+    panels = []
+    for col, have in curves.items():
+        if not any(a in have for a in beside):
+            continue
+        chosen = {a: have[a] for a in (*BEYOND_BASELINES, *beside) if a in have}
+        panels.append(CurvePanel(col, chosen, ylabel="test action MSE"))
+    if not panels:
+        return []
+    figure_curves(Path(out_dir) / BEYOND_FIGURE, panels)
+    names = ", ".join(ALGORITHMS[a].label for a in beside)
+    return [(BEYOND_FIGURE, f"Beyond the thesis: {names} against EL-CIL and L-CIL, test MSE per epoch, every column "
+                            "of Table 8.1 (95% t-bands)")]
 
 
 def bleu_figure(out_dir: Path, bleu: Mapping[str, Mapping[str, np.ndarray]]) -> list[tuple[str, str]]:

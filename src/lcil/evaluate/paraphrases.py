@@ -4,15 +4,19 @@
 `paraphrase_success(policy, ...)` drives every paraphrase of every behaviour the policy
 trained on from `episodes` starts of the evaluation's start distribution (the same starts
 for every paraphrase of a behaviour, every policy and every unknown-word policy), under
-the policy's unknown-word policy, and counts the successes. A paraphrase the policy
-refuses (the "refuse" policy, or a sentence with no known word left) fails all of its
-episodes and is counted in `refused`. Every seed of an all-seeds policy drives.
+the policy's unknown-word policy, and counts the successes per seed. A paraphrase the
+policy refuses (the "refuse" policy, or a sentence with no known word left) fails all of
+its episodes and is counted in `refused`. Every seed of an all-seeds policy drives; a
+behaviour's paraphrases drive in one batched `closed_loop` call.
 
 ```python
 policy = lcil.Policy.load_all("runs/quick/multi-confusion/elcil", unknown="spelling")
 res = paraphrase_success(policy, episodes=5)
-res.interval            # Wilson 95% interval of the pooled success rate
+res.rate.cell()         # mean over seeds ± t half-width (Wilson interval of all episodes)
 ```
+
+`lcil reproduce` measures it per learner and unknown-word policy
+(`lcil.experiments.paraphrases`); `lcil.report.paraphrases` renders it.
 """
 
 from __future__ import annotations
@@ -21,10 +25,14 @@ import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from lcil.evaluate.closed_loop import closed_loop, episode_starts
+import numpy as np
+
+from lcil.evaluate.closed_loop import closed_loop, episode_starts, policy_conditioning
+from lcil.evaluate.rates import Rate
 from lcil.lang.unknown import NoKnownWordError
 from lcil.lang.word2vec import OutOfVocabularyError
 from lcil.metrics.intervals import Interval, wilson
+from lcil.policy import Policy
 from lcil.sim.mapfile import Fields, read_toml, shipped_path
 from lcil.world.behaviors import BEHAVIORS, get_behavior
 
@@ -56,23 +64,39 @@ def load_paraphrases(path: str | os.PathLike | None = None) -> dict[str, list[st
 
 @dataclass
 class ParaphraseResult:
-    """Successes on the paraphrases of each behaviour (episodes of every seed pooled)."""
+    """Successes on the paraphrases of each behaviour, per seed."""
 
     unknown: str
     """the unknown-word policy used"""
-    successes: dict[str, int] = field(default_factory=dict)
-    episodes: dict[str, int] = field(default_factory=dict)
+    seeds: list[int] = field(default_factory=list)
+    """the policy's seeds (rows of `per_seed`)"""
+    per_seed: dict[str, list[int]] = field(default_factory=dict)
+    """per behaviour: successes of each seed"""
+    episodes_per_seed: dict[str, int] = field(default_factory=dict)
+    """per behaviour: episodes each seed drove (refused paraphrases' included)"""
     refused: dict[str, int] = field(default_factory=dict)
     """per behaviour: paraphrases the policy would not read"""
+
+    @property
+    def successes(self) -> dict[str, int]:
+        """per behaviour: successes of every seed pooled"""
+        return {b: int(sum(v)) for b, v in self.per_seed.items()}
+
+    @property
+    def episodes(self) -> dict[str, int]:
+        """per behaviour: episodes of every seed pooled"""
+        return {b: n * len(self.seeds) for b, n in self.episodes_per_seed.items()}
 
     @property
     def total(self) -> tuple[int, int]:
         return sum(self.successes.values()), sum(self.episodes.values())
 
     @property
-    def rate(self) -> float:
-        k, n = self.total
-        return k / n if n else float("nan")
+    def rate(self) -> Rate:
+        """Per seed the share of its episodes that succeeded, with both intervals (`Rate.cell`)."""
+        n = sum(self.episodes_per_seed.values())
+        k = np.array([sum(v[i] for v in self.per_seed.values()) for i in range(len(self.seeds))], dtype=float)
+        return Rate(k / n if n else np.zeros(0), *self.total)
 
     @property
     def interval(self) -> Interval:
@@ -90,41 +114,36 @@ def paraphrase_success(policy, episodes: int = 5, paraphrases: dict[str, list[st
     table = paraphrases if paraphrases is not None else load_paraphrases()
     trained = set(getattr(policy, "behaviors", [])[: getattr(policy, "n_train_behaviors", None)])
     bids = behaviors or [b for b in table if b in trained]
-    res = ParaphraseResult(str(getattr(policy, "unknown", "refuse")))
-    rows = len(getattr(policy, "seeds", [0])) if getattr(policy, "all_seeds", False) else 1
+    seeds = list(getattr(policy, "seeds", None) or [0])
+    seeds = seeds if getattr(policy, "all_seeds", False) else seeds[:1]
+    res = ParaphraseResult(str(getattr(policy, "unknown", "refuse")), seeds)
+    cond = policy_conditioning(policy)
     for bid in bids:
         b = get_behavior(bid)
         starts = episode_starts(b, episodes, seed)
-        ok = total = refused = 0
+        read = []
         for sentence in table[bid]:
-            total += episodes * rows
             try:
-                if policy.model.conditioning == "sentence":
+                if cond == "sentence":
                     policy.rewrite([sentence])  # refused here, before any episode
-                instr = bid if policy.model.conditioning == "behavior" else sentence
-                r = closed_loop(policy, b, episodes, seed, instr, starts=starts, max_steps=max_steps)
+                read.append(sentence)
             except (OutOfVocabularyError, NoKnownWordError):
-                refused += 1
-                continue
-            ok += int(r.success.sum())
-        res.successes[bid], res.episodes[bid], res.refused[bid] = ok, total, refused
+                pass
+        ok = np.zeros(len(seeds), dtype=int)
+        if read:
+            instr = [bid if cond == "behavior" else s for s in read for _ in range(episodes)]
+            r = closed_loop(policy, b, len(instr), seed, instr, starts=np.concatenate([starts] * len(read)),
+                            max_steps=max_steps)
+            ok = r.success.sum(axis=1)
+        res.per_seed[bid] = [int(x) for x in ok]
+        res.episodes_per_seed[bid] = episodes * len(table[bid])
+        res.refused[bid] = len(table[bid]) - len(read)
     return res
 
 
-def paraphrase_table(results: dict[str, dict[str, ParaphraseResult]]) -> str:
-    """Markdown: one row per learner label, one column per unknown-word policy:
-    success rate [Wilson 95%] (refused paraphrases)."""
-    policies = list(dict.fromkeys(p for row in results.values() for p in row))
-    lines = ["| learner | " + " | ".join(policies) + " |", "|---" * (len(policies) + 1) + "|"]
-    for label, row in results.items():
-        cells = []
-        for p in policies:
-            r = row.get(p)
-            if r is None:
-                cells.append("–")
-                continue
-            iv = r.interval
-            k, n = r.total
-            cells.append(f"{r.rate:.2f} [{iv.low:.2f}, {iv.high:.2f}] ({k}/{n}; {sum(r.refused.values())} refused)")
-        lines.append(f"| {label} | " + " | ".join(cells) + " |")
-    return "\n".join(lines)
+def evaluate_paraphrases(run_dir: str | os.PathLike, unknown: str, episodes: int, max_steps: int | None = None,
+                         paraphrases: dict[str, list[str]] | None = None) -> ParaphraseResult:
+    """`paraphrase_success` of every seed of a run folder under one unknown-word policy (a
+    worker's job: plain arguments in, a plain result out)."""
+    policy = Policy.load_all(run_dir, unknown=unknown)
+    return paraphrase_success(policy, episodes, paraphrases=paraphrases, max_steps=max_steps)
