@@ -85,7 +85,7 @@ def reproduce(
                                  "cluster; the `ray` extra)."),
     address: str = typer.Option(None, help="--executor ray: the cluster's address (default: start a local one)."),
 ) -> None:
-    """Train the thesis's experiment grid, then write Table 8.1, Figures 6–17 and report.md."""
+    """Train the thesis's experiment grid, then write Table 8.1, Figures 6–18 and report.md (ST-CIL and the paraphrases beside the thesis)."""
     if executor not in ("pool", "ray"):
         raise typer.BadParameter(f"unknown executor {executor!r}; valid: pool, ray", param_hint="--executor")
     if address is not None and executor != "ray":

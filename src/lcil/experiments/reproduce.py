@@ -52,7 +52,7 @@ ZOOM_MARGIN = 250.0
 """Pixels shown around the ambiguous area in Fig. 17."""
 
 
-def _notes(preset: Preset) -> list[str]:
+def _notes(preset: Preset, skipped: Sequence[str] = ()) -> list[str]:
     notes = [
         "Table 8.1's numbers are the test action MSE (clipped policy output against the expert) at the "
         "column's last epoch; Multi and Comp are read at the composite-confusion epoch count, Amb at "
@@ -74,7 +74,7 @@ def _notes(preset: Preset) -> list[str]:
                      "like EL-CIL's), and is shown in rows of its own (Table 8.1's †, the closed-loop tables, the "
                      "paraphrases, Fig. 18); the findings of chapter 8 and Figures 7–17 are about the thesis's "
                      "learners only.")
-    elif beyond:
+    elif beyond and not skipped:
         notes.append(f"This preset trains the thesis's learners only; {', '.join(beyond)} (beyond the thesis) trains "
                      "in the presets that list it (`Preset.beyond_thesis`: tuned, quick, smoke).")
     if preset.share_composite:
@@ -103,7 +103,7 @@ def reproduce(
     executor: Any = None,
 ) -> Path:
     """Train the grid of `preset` (resuming), then write `out/report.md` with Table 8.1,
-    the findings of chapter 8 and Figures 6–17 beside it. Returns the report's path.
+    the findings of chapter 8 and Figures 6–18 beside it. Returns the report's path.
 
     `threads`: torch intra-op threads per process (None: `lcil.device.default_threads()`);
     `jobs`: training runs at once (None: `lcil.device.default_jobs()`); `dagger`: DAgger
@@ -185,7 +185,7 @@ def _reproduce(preset, out, device, seeds, train_fn, log, command, t0, threads, 
             wall_seconds=time.perf_counter() - t0,
             train_seconds=train_seconds,
             runs=[(r.dir.name, r.status) for r in records],
-            notes=_notes(p) + list(skipped),
+            notes=_notes(p, skipped) + list(skipped),
             extra_sections=[("Closed-loop evaluation", closed_md)],
             machine=f"{describe_machine(device)}; {jobs} training process(es) × {threads} torch thread(s)",
             beside=list(p.beyond_thesis),

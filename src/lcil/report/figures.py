@@ -100,11 +100,15 @@ def _draw_curves(ax: plt.Axes, panel: CurvePanel) -> None:
         ax.text(0.5, 0.5, "no runs", ha="center", va="center", transform=ax.transAxes)
 
 
-def figure_curves(path: Path, panels: Sequence[CurvePanel], suptitle: str = "") -> Path:
-    """Side-by-side curve panels in one PNG."""
+def figure_curves(path: Path, panels: Sequence[CurvePanel], suptitle: str = "", ncols: int | None = None) -> Path:
+    """Curve panels in one PNG: side by side, or in rows of `ncols`."""
     n = len(panels)
-    fig, axes = plt.subplots(1, n, figsize=(5.6 * n, 4.2), squeeze=False)
-    for ax, panel in zip(axes[0], panels):
+    ncols = n if ncols is None else max(1, min(ncols, n))
+    nrows = -(-n // ncols)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(5.6 * ncols, 4.2 * nrows), squeeze=False)
+    for ax in axes.ravel()[n:]:
+        ax.set_visible(False)
+    for ax, panel in zip(axes.ravel(), panels):
         _draw_curves(ax, panel)
     if suptitle:
         fig.suptitle(suptitle, fontsize=12)

@@ -79,7 +79,7 @@ def beyond_thesis_figure(out_dir: Path, curves: Mapping[str, Mapping[str, np.nda
         panels.append(CurvePanel(col, chosen, ylabel="test action MSE"))
     if not panels:
         return []
-    figure_curves(Path(out_dir) / BEYOND_FIGURE, panels)
+    figure_curves(Path(out_dir) / BEYOND_FIGURE, panels, ncols=2)  # T and N of one experiment side by side
     names = ", ".join(ALGORITHMS[a].label for a in beside)
     return [(BEYOND_FIGURE, f"Beyond the thesis: {names} against EL-CIL and L-CIL, test MSE per epoch, every column "
                             "of Table 8.1 (95% t-bands)")]
