@@ -95,7 +95,7 @@ def test_dagger_runs_only_on_the_presets_experiments(tmp_path, monkeypatch):
                                      dir=tmp_path / e)
                for e in ("multi-confusion", "composite-ambiguous")]
     preset = types.SimpleNamespace(dagger_rounds=1, dagger_experiments=("multi-confusion",), closed_loop_episodes=1,
-                                   closed_loop_max_steps=None)
+                                   closed_loop_max_steps=None, paraphrase_episodes=0)
     ecl.reproduce_section(tmp_path, preset, records)
     assert calls == [tmp_path / "multi-confusion"]
     assert [(r.experiment, r.dagger_round) for r in evaluated if r.algo == "cil"] == [
