@@ -89,7 +89,7 @@ def reproduce(
     address: str = typer.Option(None, help="--executor ray: the cluster's address (default: start a local one)."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress (bars or lines): only errors and the final path."),
 ) -> None:
-    """Train the thesis's experiment grid, then write Table 8.1, Figures 6–17 and report.md."""
+    """Train the thesis's experiment grid, then write Table 8.1, Figures 6–18 and report.md (ST-CIL and the paraphrases beside the thesis)."""
     if executor not in ("pool", "ray"):
         raise typer.BadParameter(f"unknown executor {executor!r}; valid: pool, ray", param_hint="--executor")
     if address is not None and executor != "ray":

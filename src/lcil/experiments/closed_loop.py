@@ -7,7 +7,10 @@ plain numbers (episodes per behaviour and seed, a step limit) for
 Different runs' DAgger rounds and evaluations run in parallel in one stage of the worker
 pool (`lcil.experiments.parallel`; a run's rounds and then its last round's evaluation are
 one job), costliest first, or as Ray tasks (`lcil.experiments.ray_grid`); one progress line
-(or a bar, on a terminal) per finished job.
+(or a bar, on a terminal) per finished job. The paraphrase measurement
+(`lcil.experiments.paraphrases`: the language learners' Multi runs, their last DAgger rounds
+included, on the shipped paraphrases, per unknown-word policy) is a stage of its own after
+them, kept in `paraphrases.json` and rendered as a subsection (`lcil.report.paraphrases`).
 """
 
 from __future__ import annotations
@@ -19,7 +22,9 @@ from pathlib import Path
 from typing import Any
 
 from lcil.dagger import DaggerConfig, dagger
+from lcil.evaluate.paraphrases import load_paraphrases
 from lcil.evaluate.suite import EXPERT, RunEval, RunRef, evaluate_run
+from lcil.experiments.paraphrases import paraphrase_calls, paraphrase_json, paraphrase_plan
 from lcil.experiments.parallel import Job, run_jobs
 from lcil.experiments.runner import RunRecord
 from lcil.files import atomic_write_text
@@ -27,6 +32,7 @@ from lcil.presets import Preset
 from lcil.progress import Progress
 from lcil.registry import ALGORITHMS
 from lcil.report.closed_loop import closed_loop_section, summary_json
+from lcil.report.paraphrases import paraphrase_section
 
 
 DAGGER_ROUND_COST = 4.0
@@ -126,7 +132,8 @@ def reproduce_section(out_dir: Path, preset: Preset, records: Sequence[RunRecord
     if executor is None:
         evals = p.evals(run_jobs(p.jobs(), title + (f", DAgger {k} round(s)" if p.dagger_runs else ""), log, jobs,
                                  threads))
-        return write_section(out_dir, evals, n, seed)
+        md, figures = write_section(out_dir, evals, n, seed)
+        return md + paraphrase_subsection(out_dir, preset, evals, log, jobs, threads), figures
     chosen, names = p.dagger_runs, [f"DAgger: {k} round(s) of {r.dir.name}" for r in p.dagger_runs]
     with Progress(len(chosen), f"DAgger, {k} round(s) a run", log=log, total_weight=sum(p.dagger_cost)) as progress:
         lasts = executor.dagger_all([(r.config, r.dir) for r in chosen], p.dagger_config, threads, p.dagger_cost,
@@ -137,4 +144,26 @@ def reproduce_section(out_dir: Path, preset: Preset, records: Sequence[RunRecord
         evals = executor.evaluate_all(refs, n, seed, p.max_steps, threads, cost,
                                       lambda i, _: progress.step(f"closed loop: {refs[i].label} ({refs[i].experiment})",
                                                                  cost[i]))
-    return write_section(out_dir, evals, n, seed)
+    md, figures = write_section(out_dir, evals, n, seed)
+    return md + paraphrase_subsection(out_dir, preset, evals, log, jobs, threads), figures
+
+
+def paraphrase_subsection(out_dir: Path, preset: Preset, evals: Sequence[RunEval], log: Callable[[str], None] | None = None,
+                          jobs: int = 1, threads: int = 1) -> str:
+    """The paraphrase measurement of the evaluated runs (`lcil.experiments.paraphrases`): a
+    stage of `jobs` workers after the DAgger rounds whose last rounds it reads;
+    `paraphrases.json` and the report's subsection ("" when the preset measures none)."""
+    para_jobs, skipped = paraphrase_plan(preset, [ev.ref for ev in evals])
+    if not para_jobs:
+        return ""
+    e, n = preset.paraphrase_episodes, max(preset.closed_loop_episodes, 1)
+    # A paraphrase job drives 6 sentences × e starts per behaviour against an evaluation's
+    # ≈ 3 × n (test, new-word, swaps).
+    work = [Job(fn, args, kwargs, evaluation_cost(j.ref.algo, 1) * 2 * e / n, f"paraphrases: {j.ref.label} ({j.policy})")
+            for j, (fn, args, kwargs) in zip(para_jobs, paraphrase_calls(preset, para_jobs))]
+    results = run_jobs(work, f"paraphrases, {e} episode(s) per paraphrase and seed", log, jobs, threads)
+    atomic_write_text(Path(out_dir) / "paraphrases.json", json.dumps(paraphrase_json(para_jobs, results), indent=1) + "\n")
+    rows: dict = {}
+    for j, r in zip(para_jobs, results):
+        rows.setdefault(j.ref.label, {})[j.policy] = r
+    return "\n" + paraphrase_section(evals, rows, e, load_paraphrases(), skipped)

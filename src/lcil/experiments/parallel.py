@@ -1,9 +1,9 @@
 """# Worker processes for `lcil reproduce`: training runs, DAgger rounds, evaluations, figures
 
 `worker_pool(n)` is the one pool every parallel stage uses (`lcil.experiments.runner` for
-the training runs, `parallel_calls` / `parallel_map` for the DAgger rounds, closed-loop
-evaluations, t-SNE and rollouts of different runs, which share nothing). Each job is
-seeded by its own arguments, so the results do not depend on the pool's size or order
+the training runs, `parallel_calls` / `parallel_map` for the DAgger rounds, closed-loop and
+paraphrase evaluations, t-SNE and rollouts of different runs, which share nothing). Each job
+is seeded by its own arguments, so the results do not depend on the pool's size or order
 (tests check that against `jobs=1`).
 
 ## No orphans

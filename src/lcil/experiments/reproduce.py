@@ -2,14 +2,20 @@
 
 `reproduce(preset, out)` trains every run of `grid(preset)` (resuming), reads Table 8.1's
 numbers, the curves, BLEU, embeddings and rollouts from the runs, adds the closed-loop
-section (with the preset's DAgger rounds), checks chapter 8's findings and writes
-`out/report.md` with Figures 6–17 beside it (`lcil.report`).
+section (with the preset's DAgger rounds and the paraphrases), checks chapter 8's findings
+and writes `out/report.md` with Figures 6–18 beside it (`lcil.report`).
 
 Two stages use every core (`--jobs` worker processes, `lcil.experiments.parallel`): the
 training runs, then everything else that is made of different runs — the figures, the
 t-SNE of each language run, the rollouts, each run's DAgger rounds and every closed-loop
-evaluation — longest first. Each job is seeded by its own arguments: one process or many
-give the same report.
+evaluation — longest first; the paraphrases, which read the last DAgger rounds, follow as
+a stage of their own. Each job is seeded by its own arguments: one process or many give
+the same report.
+
+The preset's learners beyond the thesis (`Preset.beyond_thesis`, ST-CIL) get rows of
+their own, marked †, that leave the thesis's rows, bold and asterisks as they are; the
+findings are the thesis's learners'. One whose optional extra is missing is skipped with
+a line in the report.
 """
 
 from __future__ import annotations
@@ -23,18 +29,25 @@ from typing import Any
 from lcil.device import default_jobs, describe_machine, torch_threads
 from lcil.experiments import closed_loop
 from lcil.experiments.deviations import deviations
+from lcil.experiments.grid import without_missing_extras
 from lcil.experiments.parallel import Job, run_jobs
 from lcil.experiments.results import EmbeddingResults, embed_run, embedding_runs, gather_embeddings, read_offline
 from lcil.experiments.rollouts import AMBIGUOUS, RolloutJob, RolloutSet, rollout_job, rollout_plan
 from lcil.experiments.runner import RunRecord, TrainFn, check_out_dir, print_line, run_grid
 from lcil.files import FolderLock
-from lcil.metrics.stats import mark_column
+from lcil.metrics.stats import mark_beside, mark_column
 from lcil.presets import Preset, get_preset
-from lcil.registry import ALGORITHM_IDS, COLUMNS
+from lcil.registry import ALGORITHM_IDS, ALGORITHMS, BEYOND_THESIS_IDS, COLUMNS
 from lcil.report import findings as fd
 from lcil.report.markdown import ReportData, write_report
 from lcil.report.figures import figure_probe
-from lcil.report.thesis_figures import bleu_figure, learning_curve_figures, rollout_figures, tsne_figures
+from lcil.report.thesis_figures import (
+    beyond_thesis_figure,
+    bleu_figure,
+    learning_curve_figures,
+    rollout_figures,
+    tsne_figures,
+)
 from lcil.sim.mapfile import load_map
 from lcil.train import read_metrics
 from lcil.viz.map import plot_routes
@@ -56,7 +69,7 @@ ZOOM_MARGIN = 250.0
 """Pixels shown around the ambiguous area in Fig. 17."""
 
 
-def _notes(preset: Preset) -> list[str]:
+def _notes(preset: Preset, skipped: Sequence[str] = ()) -> list[str]:
     notes = [
         "Table 8.1's numbers are the test action MSE (clipped policy output against the expert) at the "
         "column's last epoch; Multi and Comp are read at the composite-confusion epoch count, Amb at "
@@ -71,6 +84,16 @@ def _notes(preset: Preset) -> list[str]:
         "(the ambiguous ones from where they enter the ambiguous area) and give every car of a panel the "
         "first of those trajectories' test sentences; CIL is given the behaviour id.",
     ]
+    beyond = [ALGORITHMS[a].label for a in BEYOND_THESIS_IDS]
+    if preset.beyond_thesis:
+        notes.append(f"Beyond the thesis: {', '.join(ALGORITHMS[a].label for a in preset.beyond_thesis)} trains beside "
+                     "the thesis's learners on every experiment (same data, seeds and epochs; composite runs shared "
+                     "like EL-CIL's), and is shown in rows of its own (Table 8.1's †, the closed-loop tables, the "
+                     "paraphrases, Fig. 18); the findings of chapter 8 and Figures 7–17 are about the thesis's "
+                     "learners only.")
+    elif beyond and not skipped:
+        notes.append(f"This preset trains the thesis's learners only; {', '.join(beyond)} (beyond the thesis) trains "
+                     "in the presets that list it (`Preset.beyond_thesis`: tuned, quick, smoke).")
     if preset.share_composite:
         notes.insert(1, "Composite-confusion and composite-ambiguous share their training runs (same training data "
                         "D, seeds, initialisation and batch order; the run trains for the longer of the two "
@@ -97,7 +120,7 @@ def reproduce(
     executor: Any = None,
 ) -> Path:
     """Train the grid of `preset` (resuming), then write `out/report.md` with Table 8.1,
-    the findings of chapter 8 and Figures 6–17 beside it. Returns the report's path.
+    the findings of chapter 8 and Figures 6–18 beside it. Returns the report's path.
 
     `threads`: torch intra-op threads per process (None: `lcil.device.default_threads()`);
     `jobs`: training runs at once (None: `lcil.device.default_jobs()`); `dagger`: DAgger
@@ -116,12 +139,15 @@ def _reproduce(preset, out, device, seeds, train_fn, log, command, t0, threads, 
     p = get_preset(preset).with_seeds(seeds)
     if dagger is not None:
         p = dataclasses.replace(p, dagger_rounds=int(dagger))
+    p, skipped = without_missing_extras(p)
     out = Path(out) if out is not None else Path("runs") / p.name
     check_out_dir(out)  # before the lock file: a foreign folder gets nothing written into it
     out.mkdir(parents=True, exist_ok=True)
     # One `lcil reproduce` per output folder at a time (each run folder has its own lock too).
     with FolderLock(out, "lcil reproduce output folder"):
         say = log or (lambda s: None)
+        for line in skipped:
+            say(line)
         records = run_grid(p, out, device=device, train_fn=train_fn, log=log, jobs=jobs, threads=threads,
                            executor=executor, progress=None if log is not None else False)  # log=None: quiet
 
@@ -129,16 +155,19 @@ def _reproduce(preset, out, device, seeds, train_fn, log, command, t0, threads, 
         offline = read_offline(records)
 
         emb, figures, closed_md = _figures_and_closed_loop(out, p, records, offline, log, jobs, threads, executor)
+        figures += beyond_thesis_figure(out, offline.curves, p.beyond_thesis)
         figures += _probe_figures(out, records)
 
+        finals = offline.thesis_finals  # chapter 8's findings and the columns' marking are about its learners
         marked = {}
-        for col, by_algo in offline.finals.items():
-            marked[col] = mark_column(by_algo)
+        for col, by_algo in finals.items():
+            beside = {a: v for a, v in offline.finals[col].items() if a not in by_algo}
+            marked[col] = {**mark_column(by_algo), **(mark_beside(by_algo, beside) if beside else {})}
         findings = [
-            fd.finding_bc_worst(offline.finals),
-            fd.finding_conditional_close(offline.finals),
-            fd.finding_cil_fails_ambiguous(offline.finals),
-            fd.finding_freezing_helps(offline.finals),
+            fd.finding_bc_worst(finals),
+            fd.finding_conditional_close(finals),
+            fd.finding_cil_fails_ambiguous(finals),
+            fd.finding_freezing_helps(finals),
             fd.finding_ambiguous_embeddings(emb.distances),
             fd.finding_bleu(offline.bleu),
         ]
@@ -161,9 +190,11 @@ def _reproduce(preset, out, device, seeds, train_fn, log, command, t0, threads, 
             wall_seconds=time.perf_counter() - t0,
             train_seconds=train_seconds,
             runs=[(r.dir.name, r.status) for r in records],
-            notes=_notes(p),
+            notes=_notes(p, skipped) + list(skipped),
             extra_sections=[("Closed-loop evaluation", closed_md)],
             machine=f"{describe_machine(device)}; {jobs} training process(es) × {threads} torch thread(s)",
+            beside=list(p.beyond_thesis),
+            skipped=skipped,
         )
         path = write_report(out, data)
         say(f"wrote {path} ({data.wall_seconds:.0f} s)")
@@ -197,15 +228,20 @@ def _figure_jobs(preset: Preset, records: Sequence[RunRecord]) -> list[Job]:
     """The t-SNE of every language run (`embed_run`) and the rollouts of Figs. 15–17
     (`rollout_plan`), as jobs of a worker pool, in that order."""
     return ([Job(embed_run, (rec, AMBIGUOUS), {}, TSNE_COST, f"t-SNE of {rec.dir.name}")
-             for rec in embedding_runs(records)]
+             for rec in embedding_runs(_thesis_runs(records))]
             + [Job(rollout_job, (job, preset.rollout_starts), {}, job.cost * ROLLOUT_STEP_COST,
                    f"{job.figure} rollouts of {job.rec.dir.name}") for job in rollout_plan(preset, records)])
+
+
+def _thesis_runs(records: Sequence[RunRecord]) -> list[RunRecord]:
+    """The runs of the thesis's learners: Figs. 13–14 and chapter 8's embedding finding are theirs."""
+    return [r for r in records if ALGORITHMS[r.spec.algo].thesis]
 
 
 def _figure_data(records: Sequence[RunRecord], plan: Sequence[RolloutJob], results: Sequence
                  ) -> tuple[EmbeddingResults, dict[str, list[RolloutSet]]]:
     """The embeddings and {figure: rollout sets, in the plan's order} of `_figure_jobs`' results."""
-    n = len(embedding_runs(records))
+    n = len(embedding_runs(_thesis_runs(records)))
     rolled: dict[str, list[RolloutSet]] = {"multi": [], "composite": [], "ambiguous": []}
     for job, sets in zip(plan, results[n:]):
         rolled[job.figure] += sets
@@ -236,8 +272,9 @@ def _figures_and_closed_loop(out: Path, preset: Preset, records: Sequence[RunRec
     figures += tsne_figures(out, emb.points, emb.labels)
     figures += _rollout_figures(out, rolled)
     if executor is None:
-        closed_md, closed_figs = closed_loop.write_section(out, closed.evals(done[len(local):]), closed.n_episodes,
-                                                           closed.seed)
+        evals = closed.evals(done[len(local):])
+        closed_md, closed_figs = closed_loop.write_section(out, evals, closed.n_episodes, closed.seed)
+        closed_md += closed_loop.paraphrase_subsection(out, preset, evals, log, jobs, threads)
     else:
         say("closed-loop evaluation ...")
         closed_md, closed_figs = closed_loop.reproduce_section(out, preset, records, log=log, jobs=jobs,
