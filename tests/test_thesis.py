@@ -32,7 +32,7 @@ def test_every_training_setting_is_on_the_record_or_declared_not_the_thesiss():
 
 
 def test_rows_that_need_a_reading_record_it_and_their_alternatives_are_valid_configs():
-    for name in ("init", "sentence_loss", "state_input", "word_vector_corpus"):
+    for name in ("init", "sentence_loss", "state_input", "word_vector_corpus", "seed_data"):
         s = get_setting(name)
         assert s.reading and s.alternatives, name
         for alt in s.alternatives:
@@ -41,7 +41,7 @@ def test_rows_that_need_a_reading_record_it_and_their_alternatives_are_valid_con
 
 def test_fixed_rows_say_what_the_code_does():
     assert get_setting("word_dim").package == str(Word2VecConfig().vector_size)
-    assert [d.setting.name for d in fixed_differences()] == ["seed_data", "language"]
+    assert [d.setting.name for d in fixed_differences()] == ["language"]
 
 
 @pytest.mark.parametrize("exp", list(EXPERIMENTS))
@@ -53,7 +53,7 @@ def test_the_thesis_preset_is_the_record(exp):
 
 
 @pytest.mark.parametrize("name, value", [("lr", 1e-3), ("init", "default"), ("sentence_loss", "mse"),
-                                         ("state_input", "normalized"), ("trajectories", 50)])
+                                         ("state_input", "normalized"), ("trajectories", 50), ("seed_data", "shared")])
 def test_one_changed_setting_gives_exactly_that_row(name, value):
     cfg = make_config("thesis", algo="lcil", **{name: value})
     diffs = differences(cfg.to_dict(), fixed=False)
@@ -74,9 +74,21 @@ def test_the_report_lists_exactly_the_changed_row():
     assert not reads("bc", "sentence_loss") and reads("lcil", "sentence_loss")
 
 
+def test_shared_data_is_a_departure_of_every_run_and_independent_data_none():
+    thesis = get_preset("thesis")
+    assert thesis.train["seed_data"] == "independent"
+    assert not any(d.startswith("seed_data") for d in deviations(thesis))
+    shared = dataclasses.replace(thesis, train={**thesis.train, "seed_data": "shared"})
+    rows = [d for d in deviations(shared) if "[fixed in the code]" not in d]
+    assert len(rows) == 1 and rows[0].startswith("seed_data: 'shared' (thesis: 'independent'; §8.1)")
+    assert "[all runs]" in rows[0] and "alternative reading" in rows[0]
+
+
 def test_tuned_is_the_trainers_defaults_at_the_thesis_sizes():
     tuned, thesis = get_preset("tuned"), get_preset("thesis")
-    assert tuned.train == {} and (tuned.seeds, tuned.seeds_bc, tuned.epochs) == (thesis.seeds, thesis.seeds_bc, thesis.epochs)
+    # independent seeds are the thesis's (§8.1), not a choice of ours: tuned keeps them
+    assert tuned.train == {"seed_data": "independent"}
+    assert (tuned.seeds, tuned.seeds_bc, tuned.epochs) == (thesis.seeds, thesis.seeds_bc, thesis.epochs)
     names = {line.split(":", 1)[0] for line in deviations(tuned) if "[fixed in the code]" not in line}
     assert names == {"init", "sentence_loss", "state_input", "heading", "word_vector_corpus"}
 

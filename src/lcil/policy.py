@@ -41,12 +41,18 @@ from lcil.models import ModelSpec, SeedPolicyNet, SentenceTable, build_model
 from lcil.train.data import sentence_table
 from lcil.train.embeddings import with_sentence_embeddings
 from lcil.train.rundir import CheckpointError, RunDir, restore_model
+from lcil.train.seeded import concat_tables, independent_data_seed, union_vocabulary
 from lcil.world.behaviors import get_behavior
 
 __all__ = ["CheckpointError", "Policy", "SeedNotInRunError"]
 
 #: State-dict entries that are not stacked over seeds.
 _SHARED = ("state_shift", "state_scale")
+
+
+def per_seed_instructions(sentences) -> bool:
+    """Whether `sentences` holds one list of instructions per seed (rather than one per state)."""
+    return len(sentences) > 0 and not isinstance(sentences[0], str) and isinstance(sentences[0], Sequence)
 
 
 class SeedNotInRunError(KeyError):
@@ -69,7 +75,8 @@ class Policy:
 
     def __init__(self, model: SeedPolicyNet, seeds: list[int], config: dict, behaviors: list[str],
                  n_train_behaviors: int, words: list[str], vectors: np.ndarray, word_vectors=None,
-                 all_seeds: bool = False, device: torch.device | str = "cpu", unknown: str = "refuse") -> None:
+                 all_seeds: bool = False, device: torch.device | str = "cpu", unknown: str = "refuse",
+                 seed_vectors: Sequence[tuple[np.ndarray, object]] | None = None) -> None:
         self.device = torch.device(device)
         self.model = model.to(self.device).eval()
         self.seeds = list(seeds)
@@ -84,6 +91,13 @@ class Policy:
         self.unknown = check_policy(unknown)
         """the unknown-word policy (`lcil.lang.unknown.UNKNOWN_POLICIES`); settable"""
         self._candidates: list[str] | None = None
+        self.seed_vectors = list(seed_vectors) if seed_vectors else None
+        """Independent-data runs: (vectors in `words`' order, `WordVectors`) of each seed row
+        (`lcil.train.seeded`); None: every seed reads one vocabulary."""
+        independent = self.config.get("seed_data", "shared") == "independent"
+        base = int(self.config.get("data_seed", 0))
+        self.data_seeds = [independent_data_seed(base, k) if independent else base for k in self.seeds]
+        """The data seed (demonstrations, sentence splits) each seed row trained on."""
 
     # --- loading ------------------------------------------------------------------------
     @classmethod
@@ -100,15 +114,22 @@ class Policy:
             if seed not in seeds:
                 raise SeedNotInRunError(f"seed {seed} is not in run {run_dir}; its seeds: {seeds}")
             model, seeds = _slice_seed(model, seeds.index(seed)), [seed]
-        words, vectors = [], np.zeros((0, model.spec.word_dim), np.float32)
-        vocab = rd.load_vocab()
-        if vocab is not None:
-            words, vectors = vocab
-        elif model.conditioning == "sentence":
-            raise CheckpointError(f"{run_dir}: a language model's run folder lacks {rd.VOCAB}")
+        run_seeds = list(ckpt["seeds"])
+        dirs = [rd]
+        if ckpt["config"].get("seed_data", "shared") == "independent":  # each seed its own vocabulary
+            dirs = [rd.seed_data(k, first=i == 0) for i, k in enumerate(run_seeds)]
+        vocabs = [d.load_vocab() for d in dirs]
+        if any(v is None for v in vocabs):
+            if model.conditioning == "sentence":
+                raise CheckpointError(f"{dirs[vocabs.index(None)].path}: a language model's run folder lacks {rd.VOCAB}")
+            vocabs = [([], np.zeros((0, model.spec.word_dim), np.float32))] * len(dirs)
+        wvs = [d.load_word_vectors() for d in dirs]
+        words, per_seed = union_vocabulary(vocabs) if len(dirs) > 1 else (vocabs[0][0], vocabs[0][1][None])
+        rows = list(range(len(dirs))) if seed is None or len(dirs) == 1 else [run_seeds.index(seeds[0])]
+        seed_vectors = [(per_seed[i], wvs[i]) for i in rows] if len(dirs) > 1 else None
         return cls(model, seeds, ckpt["config"], ckpt["behaviors"], ckpt.get("n_train_behaviors", len(ckpt["behaviors"])),
-                   words, vectors, rd.load_word_vectors(), all_seeds=seed is None, device=resolve_device(device),
-                   unknown=unknown)
+                   words, per_seed[rows[0]], wvs[rows[0]], all_seeds=seed is None, device=resolve_device(device),
+                   unknown=unknown, seed_vectors=seed_vectors)
 
     @classmethod
     def load_all(cls, run_dir: str | Path, device: str = "cpu", unknown: str = "refuse") -> "Policy":
@@ -131,20 +152,23 @@ class Policy:
         wv = self.word_vectors
         return set() if wv is None else set(wv.meta.get("held_out", ())) - set(wv.words)
 
-    def _encode_words(self, tokens: list[str]) -> np.ndarray:
-        if self.word_vectors is not None:
+    def _encode_words(self, tokens: list[str], row: int = 0) -> np.ndarray:
+        wv, vectors = self.word_vectors, self.vectors
+        if self.seed_vectors is not None:
+            vectors, wv = self.seed_vectors[row]
+        if wv is not None:
             held = self._held_out_unknowns()  # any other unknown word is an error
-            return self.word_vectors.encode([UNK_TOKEN if t in held else t for t in tokens], unk="error")
+            return wv.encode([UNK_TOKEN if t in held else t for t in tokens], unk="error")
         index = {w: i for i, w in enumerate(self.words)}
         missing = [w for w in tokens if w not in index]
         if missing:
             raise OutOfVocabularyError(missing[0], None, " of this run's vocabulary")
-        return self.vectors[[index[w] for w in tokens]]
+        return vectors[[index[w] for w in tokens]]
 
     def candidate_sentences(self) -> list[str]:
         """The "encoder" unknown-word policy's choices: the training behaviours' train sentences."""
         if self._candidates is None:
-            seed = int(self.config.get("data_seed", 0))
+            seed = self.data_seeds[0]
             self._candidates = [s for b in self.behaviors[: self.n_train_behaviors]
                                 for s in split_sentences(b, "train", seed=seed)]
         return self._candidates
@@ -159,20 +183,46 @@ class Policy:
         known = set(self.words) | self._held_out_unknowns()  # words the learner was trained to read
         return [rewrite(s, known, self.unknown, candidates=self.candidate_sentences) for s in sentences]
 
-    def _sentences(self, sentences: Sequence[str]) -> tuple[SentenceTable, torch.Tensor]:
-        """A table of the distinct sentences and each input's row in it."""
-        if isinstance(sentences, str):
-            raise TypeError("pass a list of sentences, one per state, not a single string")
-        distinct: dict[str, int] = {}
-        rows = [distinct.setdefault(s, len(distinct)) for s in sentences]
-        tokens = [list(r.tokens) for r in self.rewrite(list(distinct))]
-        encode = self._encode_words
+    def _table(self, distinct: list[str], row: int) -> SentenceTable:
+        """The sentence table of `distinct` sentences, read with seed row `row`'s words."""
+        tokens = [list(r.tokens) for r in self.rewrite(distinct)]
+        encode = lambda toks: self._encode_words(toks, row)  # noqa: E731
         if self.model.reads_text:  # its code ignores the word vectors: no word is unknown to it
             encode = lambda toks: np.zeros((len(toks), self.vectors.shape[1]), np.float32)  # noqa: E731
-        table = sentence_table(tokens, self.words, self.vectors, encode).to(self.device)
+        vectors = self.vectors if self.seed_vectors is None else self.seed_vectors[row][0]
+        table = sentence_table(tokens, self.words, vectors, encode)
         if self.model.reads_text:
-            table = with_sentence_embeddings(table, list(distinct))
-        return table, torch.tensor(rows, dtype=torch.long, device=self.device)
+            table = with_sentence_embeddings(table, distinct)
+        return table
+
+    def _sentences(self, sentences) -> tuple[SentenceTable, torch.Tensor, torch.Tensor]:
+        """A table of the distinct sentences, each seed's rows of it `(S, U)` and each input's
+        column in those `(S, n)`.
+
+        `sentences`: one per input for every seed, or (`per_seed_instructions`) one such
+        list per seed. Seeds of an independent-data run read with their own word vectors."""
+        if isinstance(sentences, str):
+            raise TypeError("pass a list of sentences, one per state, not a single string")
+        S = self.model.n_seeds
+        lists = [list(x) for x in sentences] if per_seed_instructions(sentences) else None
+        if lists is None and self.seed_vectors is None:
+            distinct: dict[str, int] = {}
+            rows = [distinct.setdefault(x, len(distinct)) for x in sentences]
+            table = self._table(list(distinct), 0).to(self.device)
+            ids = torch.arange(len(distinct), device=self.device).expand(S, -1)
+            return table, ids, torch.tensor(rows, dtype=torch.long, device=self.device).expand(S, -1)
+        if lists is not None and len(lists) != S:
+            raise ValueError(f"{len(lists)} lists of sentences for {S} seeds: pass one list per seed")
+        lists = lists or [list(sentences)] * S
+        tables, cols = [], []
+        for s, sents in enumerate(lists):
+            distinct = {}
+            cols.append([distinct.setdefault(x, len(distinct)) for x in sents])
+            tables.append(self._table(list(distinct), s if self.seed_vectors is not None else 0))
+        table, offsets = concat_tables(tables)
+        U = max(len(t.lengths) for t in tables)
+        ids = torch.stack([o + torch.arange(U).clamp(max=max(len(t.lengths) - 1, 0)) for o, t in zip(offsets, tables)])
+        return table.to(self.device), ids.to(self.device), torch.tensor(cols, dtype=torch.long, device=self.device)
 
     def _behavior_slots(self, behaviors: Sequence[str]) -> torch.Tensor:
         index = {b: i for i, b in enumerate(self.behaviors[: self.n_train_behaviors])}
@@ -188,9 +238,9 @@ class Policy:
         sentence embeddings r (each distinct sentence encoded once) or CIL's one-hot codes."""
         cond = self.model.conditioning
         if cond == "sentence":
-            table, rows = self._sentences(sentences)
-            r = self.model.encode(torch.arange(len(table.lengths), device=self.device).expand(self.model.n_seeds, -1), table)
-            return r[:, rows]
+            table, ids, cols = self._sentences(sentences)
+            r = self.model.encode(ids, table)
+            return torch.gather(r, 1, cols.unsqueeze(-1).expand(*cols.shape, r.shape[-1]))
         if cond == "behavior":
             code, _ = self.model.code(self._behavior_slots(sentences).expand(self.model.n_seeds, -1), None)
             return code
@@ -254,11 +304,10 @@ class Policy:
         Returns one list of words per sentence (all seeds: one such list per seed)."""
         if not self.model.has_decoder:
             raise TypeError(f"{self.algo} has no sentence decoder")
-        table, rows = self._sentences(sentences)
-        ids = torch.arange(len(table.lengths), device=self.device).expand(self.model.n_seeds, -1)
+        table, ids, cols = self._sentences(sentences)
         words = self.model.decoded_words(self.model.decode(self.model.encode(ids, table), ids, table, None), table)
-        lengths = table.lengths.tolist()
-        out = [[[self.words[w] for w in words[s, j, : lengths[j]].tolist()] for j in rows.tolist()]
+        lengths = table.lengths[ids].tolist()
+        out = [[[self.words[w] for w in words[s, j, : lengths[s][j]].tolist()] for j in cols[s].tolist()]
                for s in range(self.model.n_seeds)]
         return out if self.all_seeds else out[0]
 

@@ -8,9 +8,9 @@ evaluation and DAgger the report gets. The trainer turns it into a `TrainConfig`
 | preset | what |
 |---|---|
 | `thesis` | the thesis as written: every setting of its record (`lcil.thesis`, `scenarios/thesis_settings.toml`) |
-| `tuned` | the thesis's sizes (seeds, epochs, data) with this package's choices where it departs (`TrainConfig`'s defaults) |
-| `quick` | about ten minutes of `lcil reproduce` on a 2-core CPU (the default there) |
-| `smoke` | seconds, for tests: its numbers mean nothing |
+| `tuned` | the thesis's sizes (seeds, epochs, data) with this package's choices where it departs (`TrainConfig`'s defaults), independent seeds |
+| `quick` | about ten minutes of `lcil reproduce` on a 2-core CPU (the default there), independent seeds |
+| `smoke` | seconds, for tests: its numbers mean nothing (shared data: one dataset for its seeds) |
 """
 
 from __future__ import annotations
@@ -103,6 +103,8 @@ PRESETS: Mapping[str, Preset] = {
             seeds=10,
             seeds_bc=5,
             epochs=THESIS_EPOCHS,
+            # Independent seeds (thesis §8.1): the intervals then measure what the thesis's do.
+            train={"seed_data": "independent"},
             rollout_starts=6,
             closed_loop_episodes=50,
             description="The thesis's sizes with this package's choices where it departs from the thesis.",
@@ -112,7 +114,8 @@ PRESETS: Mapping[str, Preset] = {
             seeds=5,
             seeds_bc=3,
             epochs={"multi-confusion": 50, "composite-confusion": 30, "composite-ambiguous": 40},
-            train={"trajectories": 20, "step_stride": 4, "lr": 1e-3, "freeze_after_epochs": 6},
+            train={"trajectories": 20, "step_stride": 4, "lr": 1e-3, "freeze_after_epochs": 6,
+                   "seed_data": "independent"},
             # Plain behavioural cloning leaves the road on most closed-loop episodes at this
             # size; two DAgger rounds show what the conditioning does once the learner stays on it.
             dagger_rounds=2,

@@ -20,14 +20,14 @@ same instructions, so seeds and algorithms are compared on identical episodes.
 
 | policy | what it is given |
 |---|---|
-| EL-CIL, L-CIL (and f) | the behaviour's sentences of `split` ("test" or "new_word", drawn with the run's `data_seed`, so exactly the sentences of its offline T and N sets), cycled over the episodes |
+| EL-CIL, L-CIL (and f) | the behaviour's sentences of `split` ("test" or "new_word", drawn with the run's `data_seed`, so exactly the sentences of its offline T and N sets; each seed its own of an independent-data run), cycled over the episodes |
 | CIL | the behaviour id (an unseen behaviour gets CIL's unused one-hot slot) |
 | BC, the expert, any other policy | nothing it reads (the expert ignores the sentences) |
 
 A hand-written policy can declare `conditioning = "behavior"` (or `"sentence"`) to be
 given behaviour ids (or sentences) like CIL (or EL-CIL).
 
-Pass `sentences` (one per episode, or one for all) to give other instructions — for a CIL
+Pass `sentences` (one per episode, one for all, or one list of one per episode for each seed row) to give other instructions — for a CIL
 policy they are behaviour ids. The language-sensitivity check of the report gives each
 start another behaviour's instruction this way (`lcil.evaluate.suite`).
 
@@ -52,6 +52,7 @@ from lcil.device import torch_threads
 from lcil.evaluate.verifier import FAILURE_KINDS, EpisodeOutcome, Verifier, VerifierConfig
 from lcil.lang import sentences as split_sentences
 from lcil.metrics.intervals import Interval, seed_interval, wilson
+from lcil.policy import per_seed_instructions
 from lcil.sim.road import RoadMap
 from lcil.sim.rollout import rollout
 from lcil.world.behaviors import Behavior, get_behavior
@@ -80,8 +81,9 @@ class ClosedLoopResult:
     """[seed row][episode] verdicts of the verifier"""
     starts: np.ndarray
     """(n, 4) float32 start states (the same for every seed)"""
-    instructions: list[str] | None
-    """(n,) what each episode was told (sentences or behaviour ids); None when nothing"""
+    instructions: list[str] | list[list[str]] | None
+    """(n,) what each episode was told (sentences or behaviour ids), or one such list per seed
+    row (an independent-data run: each seed its own sentences); None when nothing"""
     split: str | None = None
     """"test" / "new_word" when the sentences came from that split, else None"""
     trajectories: list[list[np.ndarray]] | None = None
@@ -163,9 +165,19 @@ def default_instructions(policy, behavior: Behavior, n: int, split: str = "test"
         return None, None
     if split not in SENTENCE_KINDS:
         raise ClosedLoopInputError(f"split must be one of {SENTENCE_KINDS}, got {split!r}")
-    data_seed = int(getattr(policy, "config", {}).get("data_seed", 0))
-    pool = list(split_sentences(behavior.id, split, seed=data_seed))
-    return [pool[i % len(pool)] for i in range(n)], split
+    data_seeds = seed_data_seeds(policy)
+    pools = {d: list(split_sentences(behavior.id, split, seed=d)) for d in dict.fromkeys(data_seeds)}
+    lists = [[pools[d][i % len(pools[d])] for i in range(n)] for d in data_seeds]
+    return (lists[0] if len(pools) == 1 else lists), split
+
+
+def seed_data_seeds(policy) -> list[int]:
+    """The data seed of each seed row of `policy` (its sentence splits): one for a policy of one
+    seed or of shared data, one per seed for all seeds of an independent-data run."""
+    seeds = getattr(policy, "data_seeds", None)
+    if seeds is None:
+        return [int(getattr(policy, "config", {}).get("data_seed", 0))]
+    return list(seeds) if getattr(policy, "all_seeds", False) else list(seeds)[:1]
 
 
 def _act_fn(policy, instructions: list[str] | None, n: int, all_seeds: bool):
@@ -232,8 +244,10 @@ def closed_loop(
         instructions = [sentences] * n
     else:
         instructions = list(sentences)
-        if len(instructions) != n:
-            raise ClosedLoopInputError(f"{len(instructions)} sentences for {n} episodes: pass one per episode or one for all")
+        # one per episode, or (per seed: an independent-data run's own sentences) one such list per seed
+        for row in instructions if per_seed_instructions(instructions) else [instructions]:
+            if len(row) != n:
+                raise ClosedLoopInputError(f"{len(row)} sentences for {n} episodes: pass one per episode or one for all")
     seeds, all_seeds = _seeds(policy)
     rows = len(seeds) if all_seeds else 1
     if not all_seeds:

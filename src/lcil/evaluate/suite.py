@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lcil.evaluate.closed_loop import ClosedLoopResult, closed_loop, episode_starts, policy_conditioning
+from lcil.evaluate.closed_loop import ClosedLoopResult, closed_loop, episode_starts, policy_conditioning, seed_data_seeds
 from lcil.lang import sentences
 from lcil.policy import Policy
 from lcil.registry import ALGORITHM_IDS, get_experiment, labels
@@ -136,6 +136,14 @@ def _instructions(cond: str, behavior: str, kind: str, idx: np.ndarray, data_see
     return [pool[int(i) % len(pool)] for i in idx]
 
 
+def _seed_instructions(cond: str, behavior: str, kind: str, idx: np.ndarray, data_seeds: list[int]):
+    """`_instructions` of each seed row's sentence splits: one list for all seeds where they share
+    one data seed, one list per seed of an independent-data run (its own test sentences)."""
+    if cond != "sentence" or len(set(data_seeds)) == 1:
+        return _instructions(cond, behavior, kind, idx, data_seeds[0])
+    return [_instructions(cond, behavior, kind, idx, d) for d in data_seeds]
+
+
 def _load(ref: RunRef):
     if ref.algo == EXPERT:
         return None
@@ -171,7 +179,8 @@ def evaluate_run(ref: RunRef, n_episodes: int, seed: int = 0, behaviors: Sequenc
     if policy is None:
         policy = _load(ref)
     cond = "passthrough" if policy is None else policy_conditioning(policy)
-    data_seed = int(getattr(policy, "config", {}).get("data_seed", 0)) if policy is not None else 0
+    data_seeds = seed_data_seeds(policy) if policy is not None else [0]
+    per_seed = cond == "sentence" and len(set(data_seeds)) > 1
     kinds = ["test", "new_word"] if cond == "sentence" else ["test"]
     bids = list(behaviors) if behaviors is not None else _behaviors_of(ref, policy)
     starts = {b: episode_starts(b, n_episodes, seed) for b in bids}
@@ -186,16 +195,24 @@ def evaluate_run(ref: RunRef, n_episodes: int, seed: int = 0, behaviors: Sequenc
     out: dict[str, BehaviorEpisodes] = {}
     for b in bids:
         idx = np.arange(n_episodes)
-        parts_s, parts_i, kind, src, src_i = [], [], [], [], []
+        parts_s, kind, src, src_i = [], [], [], []
+        parts_i = [[] for _ in data_seeds] if per_seed else []
+
+        def add(more):
+            if per_seed:
+                for row, m in zip(parts_i, more):
+                    row += m
+            else:
+                parts_i.extend(more)
         for k in kinds:
             parts_s.append(starts[b])
-            parts_i += _instructions(cond, b, k, idx, data_seed)
+            add(_seed_instructions(cond, b, k, idx, data_seeds))
             kind += [k] * n_episodes
             src += [""] * n_episodes
             src_i += [-1] * n_episodes
         if swaps[b]:
             parts_s.append(np.stack([starts[a][j] for a, j in swaps[b]]))
-            parts_i += _instructions(cond, b, "swap", np.array([j for _, j in swaps[b]]), data_seed)
+            add(_seed_instructions(cond, b, "swap", np.array([j for _, j in swaps[b]]), data_seeds))
             kind += ["swap"] * len(swaps[b])
             src += [a for a, _ in swaps[b]]
             src_i += [j for _, j in swaps[b]]

@@ -104,7 +104,8 @@ class SentenceTable:
     tokens: torch.Tensor
     """(n_sentences, L_max) int64 vocabulary index of each token (0 past each length)."""
     embedding: torch.Tensor
-    """(vocab, word_dim) the word vectors of the vocabulary (decoder feedback, nearest word)."""
+    """(vocab, word_dim) the word vectors of the vocabulary (decoder feedback, nearest word);
+    (S, vocab, word_dim) where each seed has vectors of its own (`lcil.train.seeded`)."""
     words: list[str] = field(default_factory=list)
     """The vocabulary, in the order of `embedding`'s rows."""
     decodable: torch.Tensor | None = None

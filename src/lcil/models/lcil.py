@@ -36,6 +36,15 @@ from lcil.models.gru import FeedbackRecurrence, SeedGRU, TeacherForcing, active_
 from lcil.models.layers import SeedLinear
 
 
+def word_vectors(table: SentenceTable, words: torch.Tensor) -> torch.Tensor:
+    """The vectors `(S, ..., dim)` of vocabulary indices `words (S, ...)`: the table's one
+    embedding, or each seed's own where it has one per seed (`(S, V, dim)`)."""
+    if table.embedding.dim() == 2:
+        return table.embedding[words]
+    rows = torch.arange(words.shape[0], device=words.device).view(-1, *([1] * (words.dim() - 1)))
+    return table.embedding[rows, words]
+
+
 class LCIL(ELCIL):
     has_decoder = True
 
@@ -78,7 +87,7 @@ class LCIL(ELCIL):
             def feedback(t: int, out: torch.Tensor | None) -> torch.Tensor:
                 if t == 0:
                     return start
-                own = table.embedding[self._argmax(out, table)]
+                own = word_vectors(table, self._argmax(out, table))
                 if teacher is None:
                     return own
                 return torch.where(teacher[:, t].view(-1, 1, 1), target[:, t - 1, : own.shape[1]], own)
@@ -115,7 +124,10 @@ class LCIL(ELCIL):
         Only `table.decodable` rows are candidates (never padding, start or unknown)."""
         if self.spec.sentence_loss == "ce":
             return self._argmax(outputs.detach(), table)
-        dist = torch.cdist(outputs.detach().flatten(0, 2), table.embedding)
+        if table.embedding.dim() == 3:  # each seed its own vectors (independent data, `lcil.train.seeded`)
+            dist = torch.cdist(outputs.detach().flatten(1, 2), table.embedding)
+        else:
+            dist = torch.cdist(outputs.detach().flatten(0, 2), table.embedding)
         if table.decodable is not None:
             dist = dist.masked_fill(~table.decodable, float("inf"))
         return dist.argmin(-1).view(outputs.shape[:3])

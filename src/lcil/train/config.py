@@ -22,6 +22,7 @@ from lcil.models import HEADINGS, INIT_SCHEMES, SENTENCE_LOSSES, STATE_INPUTS
 from lcil.presets import Preset, UnknownPresetError, get_preset
 from lcil.registry import UnknownAlgorithmError, UnknownExperimentError, get_algorithm
 from lcil.train.data import DataConfig, check_experiment
+from lcil.train.seeded import SEED_DATA, independent_data_seed
 
 
 class ConfigError(ValueError):
@@ -83,7 +84,12 @@ class TrainConfig:
     step_stride: int = 1
     """Keep every k-th step of each trajectory (thesis: 1)."""
     data_seed: int = 0
-    """Seed of the demonstrations and the sentence splits (the same for every training seed)."""
+    """Seed of the demonstrations, the sentence splits and the word vectors (with
+    seed_data "independent", each seed's own are drawn from it and the seed)."""
+    seed_data: str = "shared"
+    """"independent": each seed is an independent run, with its own demonstrations, sentence
+    splits and pairing and word vectors (thesis §8.1); "shared": every seed trains on the data
+    of data_seed and differs in initialisation and batch order only."""
     word_vector_corpus: str = "all"
     """word2vec corpus: "all" sentences of the collection, "seen" (all but those with a held-out
     word) or "train" (the train split only)."""
@@ -100,7 +106,7 @@ class TrainConfig:
         except UnknownExperimentError as e:
             raise ConfigError(f"experiment: {e}", "experiment") from None
         for name, valid in (("sentence_loss", SENTENCE_LOSSES), ("init", INIT_SCHEMES), ("heading", HEADINGS),
-                            ("state_input", STATE_INPUTS), ("device", DEVICES)):
+                            ("state_input", STATE_INPUTS), ("device", DEVICES), ("seed_data", SEED_DATA)):
             if getattr(self, name) not in valid:
                 raise ConfigError(f"{name}: unknown value {getattr(self, name)!r}; valid: {', '.join(valid)}", name)
         for name in ("seeds", "epochs", "batch_size", "hidden", "gru_hidden", "freeze_patience"):
@@ -117,21 +123,29 @@ class TrainConfig:
         object.__setattr__(self, "betas", tuple(float(b) for b in self.betas))
         self.data_config()  # validates the data sizes
 
-    def data_config(self) -> DataConfig:
+    def data_config(self, seed: int | None = None) -> DataConfig:
+        """The data of the run (shared data), or of its seed `seed` (independent data: drawn
+        from `lcil.train.seeded.independent_data_seed`, word vectors included)."""
+        own = self.seed_data == "independent" and seed is not None
+        data_seed = independent_data_seed(self.data_seed, seed) if own else self.data_seed
         try:
             return DataConfig(
                 experiment=self.experiment,
                 trajectories=self.trajectories,
                 train_fraction=self.train_fraction,
                 step_stride=self.step_stride,
-                seed=self.data_seed,
+                seed=data_seed,
                 word_vector_corpus=self.word_vector_corpus,
                 # The "train" corpus is the train split of the sentence splits, which data_seed
                 # draws: word2vec must see the dataset's own train sentences, no test ones.
-                word_vector_seed=self.data_seed if self.word_vector_corpus == "train" else 0,
+                word_vector_seed=data_seed if (own or self.word_vector_corpus == "train") else 0,
             )
         except ValueError as e:
             raise ConfigError(str(e), _field_named(str(e))) from None
+
+    def seed_data_seed(self, seed: int) -> int:
+        """The data seed seed `seed` trains on (`data_seed` itself under shared data)."""
+        return self.data_config(seed).seed
 
     @property
     def seed_list(self) -> list[int]:

@@ -47,6 +47,7 @@ from lcil.train.embeddings import with_sentence_embeddings
 from lcil.train.freezer import Freezer
 from lcil.train.offline import evaluate
 from lcil.train.rundir import CheckpointError, RunDir
+from lcil.train.seeded import SeedData, SeededSplit, batch, held_step, merge, seed_counts
 
 
 class TrainingDivergedError(RuntimeError):
@@ -150,6 +151,33 @@ def _prepare_data(config: TrainConfig, rd: RunDir, data, cache_dir) -> tuple[Dat
     return dataset, list(words), np.asarray(vectors, dtype=np.float32), encode
 
 
+def _prepare_seed_data(config: TrainConfig, rd: RunDir, data, cache_dir) -> list[SeedData]:
+    """Independent data: each seed's dataset and word vectors (`lcil.train.seeded`), from its
+    folder of the run if cached there, else built (or the caller's `data[s]`) and cached."""
+    if data is not None and (len(data) != config.seeds or not isinstance(data[0], (tuple, list))):
+        raise ConfigError("seed_data 'independent' with caller-made data needs one (dataset, words, vectors) per "
+                          "seed", "seed_data")
+    out = []
+    for s, seed in enumerate(config.seed_list):
+        own = rd.seed_data(seed, first=s == 0)
+        own.path.mkdir(parents=True, exist_ok=True)
+        if own.has_data:
+            dataset, (words, vectors), wv = own.load_dataset(), own.load_vocab(), own.load_word_vectors()
+        elif data is not None:
+            (dataset, words, vectors), wv = data[s], None
+        else:
+            dc = config.data_config(seed)
+            dataset, wv = load_or_build_dataset(dc, cache_dir), train_word_vectors(dc, cache_dir)
+            own.save_word_vectors(wv)
+            words, vectors = list(wv.words), np.asarray(wv.vectors, dtype=np.float32)
+        if not own.has_data:
+            own.save_dataset(dataset)
+            own.save_vocab(words, vectors)  # written last: marks the seed's data complete
+        encode = None if wv is None else (lambda toks, wv=wv: wv.encode(toks, unk="vector"))
+        out.append(SeedData(dataset, list(words), np.asarray(vectors, dtype=np.float32), encode))
+    return out
+
+
 def make_optimizer(model: SeedPolicyNet, config: TrainConfig) -> torch.optim.Adam:
     """Adam with the config's lr and betas over every parameter of the (seed-batched) model.
 
@@ -173,15 +201,19 @@ def train_epoch(
     teacher_gens: Sequence[torch.Generator],
     teacher_forcing: float,
     on_batch: Callable[[], None] | None = None,
+    seed_batches: torch.Tensor | None = None,
 ) -> dict[str, torch.Tensor]:
     """One pass over `perm (S, N)` (each seed's sample order) in batches: the hot loop.
 
-    Returns the sums over batches of each per-seed loss part, `(S,)` tensors (no host sync
-    inside the loop).
+    `seed_batches (S,)`: batches of each seed (independent data: seeds of fewer samples end
+    sooner and are held through the rest, `lcil.train.seeded.held_step`); None: N // batch_size
+    for all. Returns the sums over batches of each per-seed loss part, `(S,)` tensors (no
+    host sync inside the loop).
     """
     model.train()
     S, N = perm.shape
-    n_batches = max(1, N // batch_size)
+    n_batches = max(1, N // batch_size) if seed_batches is None else int(seed_batches.max())
+    last_full = n_batches if seed_batches is None else int(seed_batches.min())
     L_max = table.max_len if table is not None else 1
     device = perm.device
     sums: dict[str, torch.Tensor] = {}
@@ -193,13 +225,18 @@ def train_epoch(
             # L_max of them, so a seed's draws do not depend on which seeds train beside it.
             draws = torch.stack([torch.rand(L_max, generator=g) for g in teacher_gens])
             teacher = (draws < teacher_forcing).to(device)
-        ids = train_ids[idx] if train_ids is not None else None
-        loss, parts = model.batch_loss(train_set.states[idx], train_set.actions[idx], ids, table, teacher)
-        optimizer.zero_grad(set_to_none=True)
-        loss.sum().backward()  # sum over seeds: each seed's gradient is its own
-        freezer.step(optimizer)
+        states, actions, sentence, behavior = batch(train_set, idx)
+        ids = {"sentence": sentence, "behavior": behavior}.get(model.conditioning) if train_ids is not None else None
+        active = None if i < last_full else (seed_batches > i)
+        with held_step(model, optimizer, None if active is None else torch.nonzero(~active).flatten()):
+            loss, parts = model.batch_loss(states, actions, ids, table, teacher)
+            optimizer.zero_grad(set_to_none=True)
+            # sum over seeds: each seed's gradient is its own (a held seed's is none)
+            (loss.sum() if active is None else (loss * active).sum()).backward()
+            freezer.step(optimizer)
         for k, v in {"train_loss": loss, **{f"train_{k}": p for k, p in parts.items()}}.items():
-            sums[k] = sums.get(k, 0) + v.detach()
+            v = v.detach() if active is None else v.detach() * active
+            sums[k] = sums.get(k, 0) + v
         if on_batch is not None:
             on_batch()
     return sums
@@ -256,6 +293,13 @@ def epoch_line(epoch: int, epochs: int, metrics: Mapping[str, Sequence[float]], 
     return "  ".join(parts)
 
 
+def _order(n: int, N: int, gen: torch.Generator) -> torch.Tensor:
+    """A seed's sample order for one epoch: a permutation of its n samples, padded to N with
+    sample 0 (only a held batch reads past n)."""
+    perm = torch.randperm(n, generator=gen)
+    return perm if n == N else torch.cat([perm, perm.new_zeros(N - n)])
+
+
 def _train(config, out_dir, eval_hooks, on_epoch_end, progress, data, cache_dir, log=None) -> Path:
     run_dir = Path(out_dir)
     rd = RunDir(run_dir)
@@ -274,9 +318,13 @@ def _train(config, out_dir, eval_hooks, on_epoch_end, progress, data, cache_dir,
 def _train_locked(config, rd, device, eval_hooks, on_epoch_end, progress, data, cache_dir, log) -> Path:
     run_dir = rd.path
     cache_dir = cache_dir if cache_dir is not None else os.environ.get("LCIL_CACHE_DIR") or None
-    dataset, words, vectors, encode = _prepare_data(config, rd, data, cache_dir)
     needs_table = get_algorithm(config.algo).uses_language
-    table = sentence_table(dataset.tokens, words, vectors, encode).to(device) if needs_table else None
+    if config.seed_data == "independent":
+        dataset, table = merge(_prepare_seed_data(config, rd, data, cache_dir))
+        table = table.to(device) if needs_table else None
+    else:
+        dataset, words, vectors, encode = _prepare_data(config, rd, data, cache_dir)
+        table = sentence_table(dataset.tokens, words, vectors, encode).to(device) if needs_table else None
     if table is not None and model_class(config.algo).reads_text:  # ST-CIL: embedded once, cached in the run
         table = with_sentence_embeddings(table, dataset.sentences, rd)
     seeds = config.seed_list
@@ -316,8 +364,10 @@ def _train_locked(config, rd, device, eval_hooks, on_epoch_end, progress, data, 
     eval_sets = {k: v.to(device) for k, v in dataset.splits.items()}
     train_ids = condition_ids(model, train_set)
     N, S = len(train_set), config.seeds
-    B = min(config.batch_size, N)
-    n_batches = max(1, N // B)
+    counts = seed_counts(train_set, S)
+    B = min(config.batch_size, int(counts.min()))
+    seed_batches = (counts // B).clamp(min=1).to(device) if isinstance(train_set, SeededSplit) else None
+    n_batches = max(1, N // B) if seed_batches is None else int(seed_batches.max())
 
     show = sys.stderr.isatty() if progress is None else progress
     bar = tqdm(total=(config.epochs - start) * n_batches, disable=not show,
@@ -327,10 +377,11 @@ def _train_locked(config, rd, device, eval_hooks, on_epoch_end, progress, data, 
         for epoch in range(start + 1, config.epochs + 1):
             t0 = time.perf_counter()
             model.train()
-            perm = torch.stack([torch.randperm(N, generator=g) for g in batch_gens]).to(device)
+            perm = torch.stack([_order(int(n), N, g) for n, g in zip(counts, batch_gens)]).to(device)
             sums = train_epoch(model, optimizer, freezer, train_set, train_ids, table, perm, B, teacher_gens,
-                               config.teacher_forcing, on_batch=lambda: bar.update(1))
-            metrics = {k: (v / n_batches).tolist() for k, v in sums.items()}
+                               config.teacher_forcing, on_batch=lambda: bar.update(1), seed_batches=seed_batches)
+            per = n_batches if seed_batches is None else seed_batches
+            metrics = {k: (v / per).tolist() for k, v in sums.items()}
             check_finite(epoch, seeds, metrics, run_dir)
             metrics.update(evaluate(model, dataset, eval_sets, table))
             freezer.end_of_epoch(epoch, metrics)

@@ -15,6 +15,7 @@ import torch
 from lcil.metrics.bleu import sentence_bleu
 from lcil.models import SeedPolicyNet, SentenceTable
 from lcil.train.data import Dataset, SampleSet
+from lcil.train.seeded import SeededSplit
 
 #: The columns of a run's metrics file, one row per epoch per seed.
 METRICS = {
@@ -36,8 +37,25 @@ METRICS = {
 
 
 @torch.no_grad()
-def evaluate_split(model: SeedPolicyNet, split: SampleSet, table: SentenceTable | None, chunk: int = 16384) -> torch.Tensor:
+def _evaluate_seeded(model: SeedPolicyNet, split: SeededSplit, table: SentenceTable | None, chunk: int) -> torch.Tensor:
+    """`evaluate_split` of each seed's own samples (independent data, `lcil.train.seeded`)."""
+    total = torch.zeros(model.n_seeds, device=split.states.device)
+    valid = split.valid
+    for a in range(0, len(split), chunk):
+        b = min(len(split), a + chunk)
+        ids = {"sentence": split.sentence, "behavior": split.behavior}.get(model.conditioning)
+        code = model.code(ids[:, a:b], table)[0] if ids is not None else None
+        pred = model.act(split.states[:, a:b], code).clamp(-1.0, 1.0)
+        total += ((pred - split.actions[:, a:b]).square().sum(2) * valid[:, a:b]).sum(1)
+    return total / (split.counts.to(total.device) * split.actions.shape[-1])
+
+
+@torch.no_grad()
+def evaluate_split(model: SeedPolicyNet, split: SampleSet | SeededSplit, table: SentenceTable | None,
+                   chunk: int = 16384) -> torch.Tensor:
     """Action MSE `(S,)` of the clipped outputs on every sample of a split (model in eval mode)."""
+    if isinstance(split, SeededSplit):
+        return _evaluate_seeded(model, split, table, chunk)
     S = model.n_seeds
     n = len(split)
     total = torch.zeros(S, device=split.states.device)
@@ -62,21 +80,40 @@ def evaluate_split(model: SeedPolicyNet, split: SampleSet, table: SentenceTable 
 
 @torch.no_grad()
 def decode_sentences(model, sentence_ids: torch.Tensor, table: SentenceTable) -> tuple[torch.Tensor, list[list[list[str]]]]:
-    """L-CIL, free-running: per-sentence loss `(S, n)` and the decoded words per seed per sentence."""
+    """L-CIL, free-running: per-sentence loss `(S, n)` and the decoded words per seed per sentence.
+
+    `sentence_ids`: `(n,)` rows every seed decodes, or `(S, n)` each seed's own."""
     S = model.n_seeds
-    ids = sentence_ids.expand(S, -1)
+    ids = sentence_ids.expand(S, -1) if sentence_ids.dim() == 1 else sentence_ids
     r = model.encode(ids, table)
     outputs = model.decode(r, ids, table, None)
     losses = model.sentence_losses(outputs, ids, table)
     words = model.decoded_words(outputs, table).cpu().numpy()
-    lengths = table.lengths[sentence_ids].cpu().numpy()
+    lengths = table.lengths[ids].cpu().numpy()
     vocab = table.words
-    decoded = [[[vocab[w] for w in words[s, j, : lengths[j]]] for j in range(len(lengths))] for s in range(S)]
+    decoded = [[[vocab[w] for w in words[s, j, : lengths[s, j]]] for j in range(ids.shape[1])] for s in range(S)]
     return losses, decoded
 
 
-def _bleu_per_seed(decoded: list[list[list[str]]], references: list[list[str]]) -> list[float]:
-    return [float(np.mean([sentence_bleu(ref, hyp) for ref, hyp in zip(references, per_seed)])) for per_seed in decoded]
+def _bleu_per_seed(decoded: list[list[list[str]]], references: list[list[list[str]]]) -> list[float]:
+    """Mean BLEU of each seed's decoded sentences against its references (one list per seed)."""
+    return [float(np.mean([sentence_bleu(ref, hyp) for ref, hyp in zip(refs, per_seed)]))
+            for refs, per_seed in zip(references, decoded)]
+
+
+def _decode_metrics(model, dataset: Dataset, split: SampleSet | SeededSplit, table) -> tuple[list[float], list[float]]:
+    """Mean free-running sentence loss and BLEU of each seed over its split's distinct sentences."""
+    if isinstance(split, SeededSplit):
+        ids, real = split.sentence_ids()
+    else:
+        ids = split.sentence_ids().expand(model.n_seeds, -1)
+        real = torch.ones_like(ids, dtype=torch.bool)
+    losses, decoded = decode_sentences(model, ids, table)
+    keep = real.cpu().numpy()
+    refs = [[dataset.tokens[i] for i, k in zip(row, kr) if k] for row, kr in zip(ids.tolist(), keep)]
+    decoded = [[d for d, k in zip(per_seed, kr) if k] for per_seed, kr in zip(decoded, keep)]
+    mean = losses.mean(1) if bool(real.all()) else (losses * real).sum(1) / real.sum(1)
+    return mean.tolist(), _bleu_per_seed(decoded, refs)
 
 
 def evaluate(model: SeedPolicyNet, dataset: Dataset, splits: Mapping[str, SampleSet], table: SentenceTable | None) -> dict[str, list[float]]:
@@ -89,9 +126,6 @@ def evaluate(model: SeedPolicyNet, dataset: Dataset, splits: Mapping[str, Sample
             out[f"{name}_mse"] = evaluate_split(model, split, table).tolist()
     if model.has_decoder:
         for name, split in splits.items():
-            ids = split.sentence_ids()
-            losses, decoded = decode_sentences(model, ids, table)
-            out[f"{name}_sentence_loss"] = losses.mean(1).tolist()
-            out[f"{name}_bleu"] = _bleu_per_seed(decoded, [dataset.tokens[i] for i in ids.tolist()])
+            out[f"{name}_sentence_loss"], out[f"{name}_bleu"] = _decode_metrics(model, dataset, split, table)
     model.train(was_training)
     return out

@@ -10,6 +10,7 @@
 | `done` | written when the configured epochs are finished: the epochs and the seeds |
 | `manifest.json` | the SHA-256 of each file above, rewritten atomically with each of them |
 | `lock` | the writer's lock file (`lcil.files.FolderLock`): pid, host and command of the last holder |
+| `seed_data/seed-<k>/` | independent-data runs: seed k's own dataset, vocabulary and word vectors, with their manifest (`lcil.train.seeded`; the first seed's are the folder's own) |
 | `dagger_<k>/`, `dagger.json` | DAgger rounds trained from this run (`lcil.dagger`) and their summary |
 | `tensorboard/` | optional: TensorBoard event files mirroring `metrics.jsonl` and the config (`lcil train --log tensorboard`); `metrics.jsonl` stays the source of truth |
 
@@ -97,6 +98,7 @@ class RunDir:
     MANIFEST = "manifest.json"
     LOCK = LOCK_NAME
     DAGGER_ROUND_PREFIX = "dagger_"
+    SEED_DATA = "seed_data"
     #: The files the manifest covers.
     TRACKED = (CONFIG, DATASET, VOCAB, WORD_VECTORS, SENTENCE_EMBEDDINGS, METRICS, CHECKPOINT, DONE)
     #: The vocabulary, word vectors and (ST-CIL) sentence embeddings: what a run trained on
@@ -193,7 +195,7 @@ class RunDir:
             return
         if not self.path.is_dir():
             raise NotARunDirError(f"{self.path} is a file, not a run folder; give --out a new or empty folder")
-        known = set(self.TRACKED) | {self.MANIFEST, self.LOCK, self.DAGGER_SUMMARY, self.TENSORBOARD}
+        known = set(self.TRACKED) | {self.MANIFEST, self.LOCK, self.DAGGER_SUMMARY, self.TENSORBOARD, self.SEED_DATA}
         foreign = sorted(p.name for p in self.path.iterdir()
                          if p.name not in known and not is_temp_name(p.name)
                          and not (p.is_dir() and re.fullmatch(rf"{self.DAGGER_ROUND_PREFIX}[0-9]+", p.name)))
@@ -214,6 +216,7 @@ class RunDir:
             if r.is_dir():
                 shutil.rmtree(r)
         shutil.rmtree(self.tensorboard, ignore_errors=True)
+        shutil.rmtree(self.path / self.SEED_DATA, ignore_errors=True)
         self.remove_stale_temps()
 
     # --- the manifest ---------------------------------------------------------------------
@@ -477,6 +480,11 @@ class RunDir:
         return restore_model(self.load_checkpoint(), self.checkpoint)
 
     # --- the data and the language ---------------------------------------------------------
+
+    def seed_data(self, seed: int, first: bool) -> RunDir:
+        """Where seed `seed`'s data live in an independent-data run: here for the run's `first`
+        seed, else `seed_data/seed-<k>/` (`lcil.train.seeded`)."""
+        return self if first else RunDir(self.path / self.SEED_DATA / f"seed-{int(seed)}")
 
     @property
     def has_data(self) -> bool:
