@@ -34,10 +34,11 @@ the same starts, sentences and policy).
 ## Choices
 
 - **Who drives**: the learner alone (DAgger's β = 0 after round 0); the expert only labels.
-- **Seeds share one aggregate**: all seeds of a run train as one batched model on one
-  dataset, so the states that every seed visited are pooled. This matches the base runs,
-  where all seeds already share one set of demonstrations: the across-seed interval
-  measures training randomness given the data, as before.
+- **Each seed its own aggregate where it has its own data**: under shared data
+  (`TrainConfig.seed_data`) all seeds train on one dataset, so the states every seed
+  visited are pooled into it; in an independent-data run (`lcil.train.seeded`) each seed
+  drives with its own training sentences and only its own states join its own dataset
+  (`seed_data/seed-<k>/` of the round's folder), so the seeds stay independent runs.
 - **Which states are labelled**: those within `max_label_offset` (100 px, one lane width)
   of the behaviour's reference path and heading less than 90° away from it. Farther off
   (after a wrong branch, say), the expert's label would steer back toward a route the car
@@ -143,42 +144,55 @@ def collect(policy, dataset, n_episodes: int, seed: int, round_index: int, strid
             max_label_offset: float = 100.0, max_steps: int | None = None):
     """The learner's episodes on every training behaviour, labelled by the expert.
 
-    Returns (a `lcil.train.data.SampleSet` of the new samples, {behaviour: samples}).
+    `dataset`: the run's dataset, or (an independent-data run) a list of each seed row's own:
+    every seed then drives with its own training sentences and gets its own samples.
+    Returns (a `lcil.train.data.SampleSet` of the new samples, or one per seed row for a
+    list; {behaviour: samples, all seeds together}).
     """
     cond = policy_conditioning(policy)
-    parts, counts = [], {}
-    for i, bid in enumerate(dataset.train_behaviors):
-        rows = _train_rows(dataset, i)
-        if len(rows) == 0:
+    own = isinstance(dataset, list)
+    datasets = dataset if own else [dataset]
+    parts: list[list] = [[] for _ in datasets]
+    counts = {}
+    for i, bid in enumerate(datasets[0].train_behaviors):
+        rows = [_train_rows(d, i) for d in datasets]
+        if any(len(r) == 0 for r in rows):
             continue
-        ep_rows = rows[np.arange(n_episodes) % len(rows)]
-        told = [bid] * n_episodes if cond == "behavior" else [dataset.sentences[r] for r in ep_rows]
+        ep_rows = [r[np.arange(n_episodes) % len(r)] for r in rows]
+        told = [[d.sentences[r] for r in er] for d, er in zip(datasets, ep_rows)]
+        told = [bid] * n_episodes if cond == "behavior" else (told if own else told[0])
         rng = np.random.default_rng([int(seed), int(round_index), zlib.crc32(bid.encode()), _DAGGER_STREAM])
         starts = sample_starts(get_behavior(bid), n_episodes, rng)
         res = closed_loop(policy, bid, n_episodes, seed, sentences=told, starts=starts, keep_trajectories=True,
                           max_steps=max_steps)
         expert = Expert(bid)
-        st_parts, row_parts = [], []
-        for per_seed in res.trajectories:
+        counts[bid] = 0
+        for row, per_seed in enumerate(res.trajectories):
+            target = row if own else 0
+            st_parts, row_parts = [], []
             for j, traj in enumerate(per_seed):
                 st_parts.append(traj[::stride])
-                row_parts.append(np.full(len(st_parts[-1]), ep_rows[j], dtype=np.int64))
-        states = np.concatenate(st_parts).astype(np.float32)
-        srows = np.concatenate(row_parts)
-        _, lat, psi = expert.path.project(states[:, :2].astype(np.float64))
-        keep = (np.abs(lat) <= max_label_offset) & (np.abs(wrap_angle(states[:, 2] - psi)) < math.pi / 2)
-        states, srows = states[keep], srows[keep]
-        actions = expert.act(states).astype(np.float32)
-        counts[bid] = int(len(states))
-        parts.append((states, actions, srows, np.full(len(states), i, dtype=np.int64)))
+                row_parts.append(np.full(len(st_parts[-1]), ep_rows[target][j], dtype=np.int64))
+            states = np.concatenate(st_parts).astype(np.float32)
+            srows = np.concatenate(row_parts)
+            _, lat, psi = expert.path.project(states[:, :2].astype(np.float64))
+            keep = (np.abs(lat) <= max_label_offset) & (np.abs(wrap_angle(states[:, 2] - psi)) < math.pi / 2)
+            states, srows = states[keep], srows[keep]
+            actions = expert.act(states).astype(np.float32)
+            counts[bid] += int(len(states))
+            parts[target].append((states, actions, srows, np.full(len(states), i, dtype=np.int64)))
+    news = [_sample_set(p) for p in parts]
+    return (news if own else news[0]), counts
+
+
+def _sample_set(parts) -> SampleSet:
     cat = [np.concatenate([p[k] for p in parts]) if parts else np.zeros((0,)) for k in range(4)]
-    new = SampleSet(
+    return SampleSet(
         states=torch.from_numpy(cat[0].reshape(-1, 4).astype(np.float32)),
         actions=torch.from_numpy(cat[1].reshape(-1, 2).astype(np.float32)),
         sentence=torch.from_numpy(cat[2].astype(np.int64)),
         behavior=torch.from_numpy(cat[3].astype(np.int64)),
     )
-    return new, counts
 
 
 def aggregate(dataset, new):
@@ -243,15 +257,22 @@ def dagger(
         if not rd.dataset.exists():
             say(f"DAgger round {k}/{dc.rounds}: {episodes} episodes per behaviour per seed, expert labels")
             rd.path.mkdir(parents=True, exist_ok=True)
-            base_dir.copy_to(rd, RunDir.LANGUAGE_FILES)  # the same vocabulary and word vectors as round 0
+            # Each seed's data folder (one, under shared data): the same vocabulary and word vectors as round 0.
+            seeds = config.seed_list if config.seed_data == "independent" else config.seed_list[:1]
+            homes = [(prev.seed_data(s, i == 0), rd.seed_data(s, i == 0)) for i, s in enumerate(seeds)]
+            for i, (s, (_, r)) in enumerate(zip(seeds, homes)):
+                base_dir.seed_data(s, i == 0).copy_to(r, RunDir.LANGUAGE_FILES)
             if dc.warm_start:
                 prev.copy_to(rd, RunDir.RESUME_FILES)
             policy = Policy.load_all(prev.path, device=config.device)
-            base = prev.load_dataset()
-            new, counts = collect(policy, base, episodes, dc.seed, k, config.step_stride, dc.max_label_offset,
-                                  dc.max_steps)
-            added = {"total": len(new), **counts}
-            rd.save_dataset(aggregate(base, new))  # written last: marks the data complete
+            bases = [p.load_dataset() for p, _ in homes]
+            news, counts = collect(policy, bases if len(bases) > 1 else bases[0], episodes, dc.seed, k,
+                                   config.step_stride, dc.max_label_offset, dc.max_steps)
+            news = news if len(bases) > 1 else [news]
+            added = {"total": sum(len(n) for n in news), **counts}
+            # The first seed's dataset (the folder's own) written last: marks the round's data complete.
+            for (_, r), base, new in list(zip(homes, bases, news))[::-1]:
+                r.save_dataset(aggregate(base, new))
         train(cfg_k, rd.path, progress=progress, cache_dir=cache_dir)
         if added is None:  # collected by an earlier invocation
             added = next((r.get("added") for r in earlier.get("rounds", []) if r.get("round") == k), None)

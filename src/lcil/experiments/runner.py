@@ -13,6 +13,7 @@ with it).
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable
 from concurrent.futures import as_completed
 from dataclasses import dataclass
@@ -49,6 +50,10 @@ TrainFn = Callable[[Any, Path], Any]
 def print_line(message: str) -> None:
     """The default progress log of `run_grid` and `reproduce`."""
     print(message, flush=True)  # progress lines must show up at once, also through a pipe
+
+
+DATA_CACHE = "data_cache"
+"""Folder of `out_dir` where the grid's datasets and word vectors are kept for its runs."""
 
 
 def _cost(spec: RunSpec) -> float:
@@ -107,6 +112,9 @@ def run_grid(
     """
     check_out_dir(out_dir)
     root = Path(out_dir) / "runs"
+    # The runs of one experiment train on the same data (each seed's own, under independent
+    # seeds): each dataset and word-vector set is built once for the grid, not once per run.
+    cache = os.environ.get("LCIL_CACHE_DIR") or str(Path(out_dir) / DATA_CACHE)
     records: list[RunRecord] = []
     todo: list[RunRecord] = []
     specs = grid(preset)
@@ -142,7 +150,7 @@ def run_grid(
         if train_fn is None:
 
             def train_fn(config, run_dir):  # noqa: E306
-                return train(config, run_dir, progress=progress)
+                return train(config, run_dir, progress=progress, cache_dir=cache)
 
         for i, rec in enumerate(todo, 1):
             started(i, rec)
@@ -153,7 +161,8 @@ def run_grid(
         futures = {}
         for i, rec in enumerate(order, 1):
             started(i, rec, queued=True)
-            futures[pool.submit(run_in_worker, train, (rec.config, rec.dir), {"progress": False}, t)] = rec
+            kwargs = {"progress": False, "cache_dir": cache}
+            futures[pool.submit(run_in_worker, train, (rec.config, rec.dir), kwargs, t)] = rec
         with Progress(n, "training runs", log=log, total_weight=sum(_cost(r.spec) for r in order)) as progress:
             for f in as_completed(futures):
                 f.result()  # a run's error stops the grid here (worker_pool stops the others)

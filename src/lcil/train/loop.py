@@ -215,19 +215,25 @@ def train_epoch(
     n_batches = max(1, N // batch_size) if seed_batches is None else int(seed_batches.max())
     last_full = n_batches if seed_batches is None else int(seed_batches.min())
     L_max = table.max_len if table is not None else 1
+    own_len = getattr(train_set, "sentence_len", None) or [L_max] * S
     device = perm.device
     sums: dict[str, torch.Tensor] = {}
     for i in range(n_batches):
         idx = perm[:, i * batch_size : (i + 1) * batch_size]
+        active = None if i < last_full else (seed_batches > i)
         teacher = None
         if model.has_decoder:
-            # One coin per decoder step per seed, from that seed's own generator; always
-            # L_max of them, so a seed's draws do not depend on which seeds train beside it.
-            draws = torch.stack([torch.rand(L_max, generator=g) for g in teacher_gens])
+            # One coin per decoder step per seed, from that seed's own generator; always as
+            # many as its longest sentence (L_max), and none while it is held, so a seed's
+            # draws do not depend on which seeds train beside it.
+            moving = [True] * S if active is None else active.tolist()
+            draws = torch.zeros(S, L_max)
+            for s, (g, n) in enumerate(zip(teacher_gens, own_len)):
+                if moving[s]:
+                    draws[s, :n] = torch.rand(n, generator=g)
             teacher = (draws < teacher_forcing).to(device)
         states, actions, sentence, behavior = batch(train_set, idx)
         ids = {"sentence": sentence, "behavior": behavior}.get(model.conditioning) if train_ids is not None else None
-        active = None if i < last_full else (seed_batches > i)
         with held_step(model, optimizer, None if active is None else torch.nonzero(~active).flatten()):
             loss, parts = model.batch_loss(states, actions, ids, table, teacher)
             optimizer.zero_grad(set_to_none=True)

@@ -73,13 +73,15 @@ class SeededSplit:
     behavior: torch.Tensor
     counts: torch.Tensor
     """(S,) int64: seed s's samples are its first counts[s] rows; the rest repeat its first one."""
+    sentence_len: list[int] | None = None
+    """Each seed's longest sentence (of all its data): its teacher-forcing coins per batch."""
 
     def __len__(self) -> int:
         return int(self.states.shape[1])
 
     def to(self, device: torch.device | str) -> "SeededSplit":
         return SeededSplit(*(t.to(device) for t in (self.states, self.actions, self.sentence, self.behavior,
-                                                     self.counts)))
+                                                     self.counts)), self.sentence_len)
 
     @property
     def valid(self) -> torch.Tensor:
@@ -96,7 +98,7 @@ class SeededSplit:
         return ids, real
 
 
-def _stack(splits: Sequence[SampleSet], offsets: Sequence[int]) -> SeededSplit:
+def _stack(splits: Sequence[SampleSet], offsets: Sequence[int], sentence_len: list[int]) -> SeededSplit:
     n = max(len(s) for s in splits)
 
     def pad(t: torch.Tensor) -> torch.Tensor:
@@ -108,6 +110,7 @@ def _stack(splits: Sequence[SampleSet], offsets: Sequence[int]) -> SeededSplit:
         sentence=torch.stack([pad(s.sentence + o) for s, o in zip(splits, offsets)]),
         behavior=torch.stack([pad(s.behavior) for s in splits]),
         counts=torch.tensor([len(s) for s in splits], dtype=torch.int64),
+        sentence_len=sentence_len,
     )
 
 
@@ -161,7 +164,8 @@ def merge(parts: Sequence[SeedData]) -> tuple[Dataset, SentenceTable]:
     words, vectors = union_vocabulary([(p.words, p.vectors) for p in parts])
     tables = [sentence_table(p.dataset.tokens, words, vectors[s], p.encode) for s, p in enumerate(parts)]
     table, offsets = concat_tables(tables)
-    splits = {k: _stack([p.dataset.splits[k] for p in parts], offsets) for k in first.splits}
+    longest = [t.max_len for t in tables]
+    splits = {k: _stack([p.dataset.splits[k] for p in parts], offsets, longest) for k in first.splits}
     dataset = replace(first, sentences=[x for p in parts for x in p.dataset.sentences],
                       tokens=[x for p in parts for x in p.dataset.tokens],
                       sentence_behavior=[x for p in parts for x in p.dataset.sentence_behavior],
