@@ -121,7 +121,8 @@ class Policy:
         vocabs = [d.load_vocab() for d in dirs]
         if any(v is None for v in vocabs):
             if model.conditioning == "sentence":
-                raise CheckpointError(f"{dirs[vocabs.index(None)].path}: a language model's run folder lacks {rd.VOCAB}")
+                lacking = dirs[vocabs.index(None)].path
+                raise CheckpointError(f"{lacking}: a language model's run folder lacks {rd.VOCAB}")
             vocabs = [([], np.zeros((0, model.spec.word_dim), np.float32))] * len(dirs)
         wvs = [d.load_word_vectors() for d in dirs]
         words, per_seed = union_vocabulary(vocabs) if len(dirs) > 1 else (vocabs[0][0], vocabs[0][1][None])

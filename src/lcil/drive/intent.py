@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lcil.evaluate.closed_loop import episode_starts
+from lcil.evaluate.closed_loop import episode_starts, seed_data_seeds
 from lcil.lang import generates, tokenize
 from lcil.lang import sentences as split_sentences
 from lcil.lang.encoder import available as encoder_available
@@ -69,7 +69,7 @@ def infer_behavior(policy, sentence: str, behaviors: list[str] | None = None, to
     for b in cands:
         if generates(b, toks):
             return Intent(b, "grammar", 1.0)
-    seed = int(getattr(policy, "config", {}).get("data_seed", 0))
+    seed = seed_data_seeds(policy)[0]  # the sentence splits the (first) seed trained on
     pools = {b: _pool(b, seed) for b in cands}
     words = set(toks)
     overlap = {b: max(len(words & set(tokenize(s))) / len(words | set(tokenize(s))) for s in p) for b, p in pools.items()}

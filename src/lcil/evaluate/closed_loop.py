@@ -27,8 +27,8 @@ same instructions, so seeds and algorithms are compared on identical episodes.
 A hand-written policy can declare `conditioning = "behavior"` (or `"sentence"`) to be
 given behaviour ids (or sentences) like CIL (or EL-CIL).
 
-Pass `sentences` (one per episode, one for all, or one list of one per episode for each seed row) to give other instructions — for a CIL
-policy they are behaviour ids. The language-sensitivity check of the report gives each
+Pass `sentences` (one per episode, one for all, or one such list per seed row) to give other
+instructions — for a CIL policy they are behaviour ids. The language-sensitivity check of the report gives each
 start another behaviour's instruction this way (`lcil.evaluate.suite`).
 
 ## Policies
@@ -247,7 +247,8 @@ def closed_loop(
         # one per episode, or (per seed: an independent-data run's own sentences) one such list per seed
         for row in instructions if per_seed_instructions(instructions) else [instructions]:
             if len(row) != n:
-                raise ClosedLoopInputError(f"{len(row)} sentences for {n} episodes: pass one per episode or one for all")
+                raise ClosedLoopInputError(f"{len(row)} sentences for {n} episodes: pass one per episode or one "
+                                           "for all")
     seeds, all_seeds = _seeds(policy)
     rows = len(seeds) if all_seeds else 1
     if not all_seeds:

@@ -21,7 +21,13 @@ from pathlib import Path
 
 import numpy as np
 
-from lcil.evaluate.closed_loop import ClosedLoopResult, closed_loop, episode_starts, policy_conditioning, seed_data_seeds
+from lcil.evaluate.closed_loop import (
+    ClosedLoopResult,
+    closed_loop,
+    episode_starts,
+    policy_conditioning,
+    seed_data_seeds,
+)
 from lcil.lang import sentences
 from lcil.policy import Policy
 from lcil.registry import ALGORITHM_IDS, get_experiment, labels

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lcil.experiments.grid import RunSpec, config_dict
+from lcil.experiments.grid import RunSpec
 from lcil.experiments.runner import RunRecord
 from lcil.lang import sentences, tokenize
 from lcil.metrics.tsne import centroid_distances, tsne_2d
@@ -144,8 +144,12 @@ def read_embeddings(records: Sequence[RunRecord], ambiguous: str = "ambiguous/se
         if algo is None or not algo.uses_language or rec.spec.train_experiment != "composite-ambiguous":
             continue
         dataset = RunDir(rec.dir).load_dataset()  # verified against the run's manifest
-        sents, labels = _test_sentences(dataset, int(config_dict(rec.config).get("data_seed", 0)))
-        emb = np.asarray(Policy.load_all(rec.dir).embed(sents))  # (S, N, 32)
+        policy = Policy.load_all(rec.dir)
+        # each seed its own test sentences (independent seeds); as many per behaviour, in one order
+        pools = [_test_sentences(dataset, d) for d in policy.data_seeds]
+        sents, labels = pools[0]
+        told = sents if len(set(policy.data_seeds)) == 1 else [s for s, _ in pools]
+        emb = np.asarray(policy.embed(told))  # (S, N, 32)
         res.points[rec.spec.algo] = tsne_2d(emb[0], seed=0)
         res.labels[rec.spec.algo] = labels
         per_seed = [centroid_distances(e, labels, ambiguous) for e in emb]

@@ -12,6 +12,7 @@ run = train(make_config("smoke", algo="lcil", experiment="multi-confusion", seed
 | `rundir` | `RunDir`: the run folder's files (config check, metrics, checkpoint, vocabulary, done) |
 | `offline` | the per-epoch metrics on each split (`METRICS`) |
 | `freezer` | per-seed encoder freezing of the "f" variants |
+| `seeded` | independent seeds: each seed's own data, batched as one model |
 | `loop` | `train`, `train_epoch`, `make_optimizer`: the batched, resumable loop |
 
 This package re-exports the public names of its modules, so `lcil.train.train` and the

@@ -10,6 +10,10 @@ seeds of each seed's mean loss, so each seed's gradient is the one it would get 
 and Adam — elementwise — then updates each slice exactly as a one-seed Adam would. A run
 of S seeds therefore equals S one-seed runs up to float rounding (tested).
 
+Under independent seeds (`TrainConfig.seed_data`, `lcil.train.seeded`) seed `s` also has its
+own data; a seed with fewer samples is held through the batches past its end, so it takes
+the steps it would take alone.
+
 The last incomplete batch of an epoch is dropped (batch norm needs a full batch; the
 order changes every epoch, so no sample is always left out).
 
