@@ -14,10 +14,13 @@ import torch
 
 from lcil.sim.dynamics import step
 from lcil.train.data import SampleSet
+from lcil.train.seeded import SeededSplit
 
 
-def demonstration_next_states(split: SampleSet) -> torch.Tensor:
-    """`(N, 4)` float32, on the split's device: the state after each sample's action."""
-    states = split.states.detach().cpu().numpy().astype(np.float64)
-    actions = split.actions.detach().cpu().numpy().astype(np.float64)
-    return torch.from_numpy(step(states, actions).astype(np.float32)).to(split.states.device)
+def demonstration_next_states(split: SampleSet | SeededSplit) -> torch.Tensor:
+    """`(N, 4)` float32 (independent seeds' splits: `(S, N, 4)`), on the split's device: the
+    state after each sample's action."""
+    shape = split.states.shape
+    states = split.states.detach().cpu().numpy().astype(np.float64).reshape(-1, shape[-1])
+    actions = split.actions.detach().cpu().numpy().astype(np.float64).reshape(-1, split.actions.shape[-1])
+    return torch.from_numpy(step(states, actions).astype(np.float32).reshape(shape)).to(split.states.device)
