@@ -145,9 +145,15 @@ def test_closed_loop_section_is_the_same_on_one_or_two_processes(smoke_report, t
         results.append((base / "closed_loop.json").read_bytes())
         assert all(RunDir(c.dir).dagger_round(1).is_done for c in copies)
         evaluated = len(json.loads(results[-1]))
-        assert _progress_counts(lines) == [evaluated], lines  # a run's rounds and its last round's evaluation: one job
+        # the paraphrases, a stage of their own after the DAgger rounds whose last rounds they drive
+        para = json.loads((base / "paraphrases.json").read_text())
+        results.append((base / "paraphrases.json").read_bytes())
+        measured = sum(len(run["policies"]) for run in para.values())
+        assert measured > 0
+        # a run's rounds and its last round's evaluation: one job
+        assert _progress_counts(lines) == [evaluated, measured], lines
         assert sum("DAgger: 1 round(s) of" in line for line in lines) == len(copies)
-    assert results[0] == results[1]  # byte for byte
+    assert results[:2] == results[2:]  # byte for byte, closed loop and paraphrases
     assert any(v["dagger_round"] == 1 for v in json.loads(results[0]).values())
 
 
