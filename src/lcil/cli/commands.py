@@ -35,6 +35,7 @@ from lcil.lang.unknown import NoKnownWordError, UnknownPolicyError, check_policy
 from lcil.lang.word2vec import OutOfVocabularyError
 from lcil.policy import Policy, SeedNotInRunError
 from lcil.presets import UnknownPresetError, get_preset
+from lcil.sim.features import BUILTIN_FEATURES
 from lcil.train import (
     CheckpointError,
     ConfigError,
@@ -250,15 +251,17 @@ def export_command(
     behavior: list[str] = typer.Option(None, "--behavior", help="A behaviour id to export (repeat it); default: all nine."),
     n: int = typer.Option(10, min=1, help="Demonstrations per behaviour."),
     seed: int = typer.Option(0, min=0, help="Seed of the starts (as lcil world) and of the instructions."),
-    features: str = typer.Option("pose", help="The env's observation features: pose or beams."),
+    features: str = typer.Option("pose", help="The env's observation features: pose, beams or ego (the pose, "
+                                 "the beams and the lane under the car: what --observation ego learners read)."),
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing dataset of that id."),
 ) -> None:
     """Write the expert's demonstrations, with their instructions, as a dataset for other tools (Minari)."""
 
     if format != "minari":
         raise typer.BadParameter(f"unknown format {format!r}; formats: minari", param_hint="--format")
-    if features not in ("pose", "beams"):
-        raise typer.BadParameter(f"unknown features {features!r}; features: pose, beams", param_hint="--features")
+    if features not in BUILTIN_FEATURES:
+        raise typer.BadParameter(f"unknown features {features!r}; features: {', '.join(BUILTIN_FEATURES)}",
+                                 param_hint="--features")
     try:
         dataset = export_minari(out, behaviors=behavior or None, n=n, seed=seed, features=features,
                                 overwrite=overwrite, log=typer.echo)

@@ -27,7 +27,10 @@ an object) raises `InvalidActionError` (a `ValueError`).
   K = 4: ⟨x, y⟩ in px within the map bounds (x right, y down the screen), θ in [-π, π]
   (θ = 0 points down the screen), v in [0, 20] px/step. With `features="beams"` K = 9:
   distances (px, ≤ 500) to the road edge along 8 beams 45° apart relative to the heading,
-  then v. A callable gives whatever it returns, with its declared or inferred bounds.
+  then v. With `features="ego"` K = 16: the pose, the 8 beams, then the lane under the car
+  (on a lane, lateral offset, heading error, distance to the next junction): exactly what a
+  learner of `observation="ego"` reads. A callable gives whatever it returns, with its
+  declared or inferred bounds.
   Positions in the observation are clipped to the space's bounds; the car leaving the map
   ends the episode.
 * `instruction`: the episode's instruction (str), fixed during the episode. Gymnasium's
@@ -74,7 +77,7 @@ silently continued episode would record states past its outcome. Call `reset`.
   (a pygame window; headless machines may set `SDL_VIDEODRIVER=dummy`). `"human"` is
   listed in `metadata["render_modes"]` only where pygame is installed (`pip install
   pygame-ce`), so Gymnasium's `check_env` passes on a base install.
-* `features`: `"pose"` (default), `"beams"`, a `lcil.sim.features.FeatureFunction` or a
+* `features`: `"pose"` (default), `"beams"`, `"ego"`, a `lcil.sim.features.FeatureFunction` or a
   callable `f(states (N, 4), roadmap) -> (N, K)`.
 * `behavior`: the behaviour (an id or a `Behavior`) used when `reset` gets none; None
   (default) draws one of `behaviors` uniformly per episode.

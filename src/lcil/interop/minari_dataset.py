@@ -68,7 +68,7 @@ def export_minari(dataset_id: str = DEFAULT_DATASET_ID, behaviors: Optional[Sequ
     if int(n) < 1:
         raise ExportError(f"n must be >= 1, got {n}")
     if not isinstance(features, str):
-        raise ExportError("features must be a name ('pose' or 'beams'): the dataset records the env's arguments")
+        raise ExportError("features must be a name ('pose', 'beams' or 'ego'): the dataset records the env's arguments")
     if dataset_id in minari.list_local_datasets():
         if not overwrite:
             raise ExportError(f"Minari dataset {dataset_id!r} exists; delete it (minari delete {dataset_id}) "
