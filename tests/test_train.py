@@ -6,6 +6,8 @@ import pytest
 import torch
 
 import lcil.train.rundir as rundir_module
+from lcil.presets import Preset
+from lcil.train.config import epoch_lr
 from lcil.train.data import sentence_table, synthetic_dataset
 from lcil.models import build_model
 from lcil.train import (
@@ -188,3 +190,24 @@ def test_presets_and_bad_settings():
     with pytest.raises(ConfigError, match="train_fraction") as bad:
         make_config("smoke", trajectories=4, train_fraction=0.1)
     assert bad.value.field == "trajectories"  # the data-size message names trajectories first
+
+
+def test_cosine_schedule_sets_each_epochs_rate(tmp_path, data):
+    cfg = _cfg("cil", epochs=2, lr_schedule="cosine")
+    assert [epoch_lr(cfg, e) for e in (1, 2)] == pytest.approx([1e-3, 0.5e-3])
+    ckpt = load_checkpoint(train(cfg, tmp_path / "cos", data=data, progress=False) / "checkpoint.pt")
+    assert [g["lr"] for g in ckpt["optimizer"]["param_groups"]] == pytest.approx([0.5e-3])
+    const = load_checkpoint(train(_cfg("cil", epochs=2), tmp_path / "const", data=data, progress=False) / "checkpoint.pt")
+    assert [g["lr"] for g in const["optimizer"]["param_groups"]] == pytest.approx([1e-3])
+    with pytest.raises(ConfigError, match="lr_schedule: unknown value 'linear'") as bad:
+        _cfg("cil", lr_schedule="linear")
+    assert bad.value.field == "lr_schedule"
+
+
+def test_a_preset_can_set_one_experiments_training_only():
+    p = Preset("mine", 1, 1, {"multi-confusion": 3, "composite-ambiguous": 4}, train={"trajectories": 8, "lr": 1e-3},
+               train_by_experiment={"multi-confusion": {"trajectories": 12}})
+    multi, comp = (make_config(p, experiment=e) for e in ("multi-confusion", "composite-ambiguous"))
+    assert (multi.trajectories, multi.lr, multi.epochs) == (12, 1e-3, 3)
+    assert (comp.trajectories, comp.lr, comp.epochs) == (8, 1e-3, 4)
+    assert make_config(p, experiment="multi-confusion", trajectories=16).trajectories == 16  # overrides win

@@ -45,6 +45,8 @@ class Preset:
     """Epochs per experiment id (thesis: 100, 200 for composite-ambiguous)."""
     train: Mapping[str, Any] = field(default_factory=dict)
     """`TrainConfig` fields changed from their defaults (lr, data size...)."""
+    train_by_experiment: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+    """Experiment id → `TrainConfig` fields changed for that experiment's runs only, over `train`."""
     share_composite: bool = True
     """Train composite once for both composite experiments (needs the trainer to
     evaluate both test sets in one run)."""
@@ -73,6 +75,10 @@ class Preset:
     def seeds_for(self, algo: str) -> int:
         """Number of seeds `algo` trains with."""
         return self.seeds_bc if algo == "bc" else self.seeds
+
+    def train_for(self, experiment: str) -> dict[str, Any]:
+        """The `TrainConfig` overrides of `experiment`'s runs: `train`, then its own."""
+        return {**self.train, **self.train_by_experiment.get(experiment, {})}
 
     def epochs_for(self, experiment: str) -> int:
         """Epochs of `experiment` under this preset."""

@@ -24,6 +24,18 @@ from lcil.registry import UnknownAlgorithmError, UnknownExperimentError, get_alg
 from lcil.train.data import DataConfig, check_experiment
 
 
+LR_SCHEDULES: tuple[str, ...] = ("constant", "cosine")
+"""Values of `TrainConfig.lr_schedule`."""
+
+
+def epoch_lr(config: "TrainConfig", epoch: int) -> float:
+    """The learning rate of 1-based `epoch` under the config's schedule (a function of the epoch
+    alone, so a resumed run continues on the same curve)."""
+    if config.lr_schedule == "cosine":
+        return config.lr * 0.5 * (1.0 + math.cos(math.pi * (epoch - 1) / config.epochs))
+    return config.lr
+
+
 class ConfigError(ValueError):
     """A training setting with an invalid value (the message names the field and the valid values).
 
@@ -51,6 +63,9 @@ class TrainConfig:
     """Passes over the training set (thesis: 100, 200 for composite-ambiguous)."""
     lr: float = 3e-5
     """Adam learning rate (Table 6.1)."""
+    lr_schedule: str = "constant"
+    """"constant" (Table 6.1) or "cosine": epoch e of E trains at lr · (1 + cos(π (e − 1) / E)) / 2,
+    so a short run takes large steps first and settles at the end."""
     batch_size: int = 128
     """Samples per batch per seed (Table 6.1)."""
     betas: tuple[float, float] = (0.9, 0.999)
@@ -99,7 +114,7 @@ class TrainConfig:
             check_experiment(self.experiment)
         except UnknownExperimentError as e:
             raise ConfigError(f"experiment: {e}", "experiment") from None
-        for name, valid in (("sentence_loss", SENTENCE_LOSSES), ("init", INIT_SCHEMES), ("heading", HEADINGS),
+        for name, valid in (("lr_schedule", LR_SCHEDULES), ("sentence_loss", SENTENCE_LOSSES), ("init", INIT_SCHEMES), ("heading", HEADINGS),
                             ("state_input", STATE_INPUTS), ("device", DEVICES)):
             if getattr(self, name) not in valid:
                 raise ConfigError(f"{name}: unknown value {getattr(self, name)!r}; valid: {', '.join(valid)}", name)
@@ -167,7 +182,8 @@ def make_config(preset: str | Preset = "thesis", **overrides: Any) -> TrainConfi
     """A `TrainConfig` from a preset (a name of `lcil.presets`, or a `Preset`) plus overrides
     (None values are ignored).
 
-    The preset gives its `train` overrides and its epochs for the config's experiment.
+    The preset gives its `train` overrides (with those of the config's experiment) and its
+    epochs for that experiment.
     """
     try:
         p = preset if isinstance(preset, Preset) else get_preset(preset)
@@ -178,12 +194,12 @@ def make_config(preset: str | Preset = "thesis", **overrides: Any) -> TrainConfi
     unknown = sorted(set(overrides) - known)
     if unknown:
         raise ConfigError(f"unknown setting(s) {unknown}; valid: {', '.join(sorted(known))}")
-    values = dict(p.train)
     experiment = overrides.get("experiment", TrainConfig.experiment)
+    values = p.train_for(experiment)
     if experiment in p.epochs:  # an unknown experiment is TrainConfig's to reject, by name
         values["epochs"] = p.epochs_for(experiment)
     values.update(overrides)
     return TrainConfig(**values)
 
 
-__all__ = ["ConfigError", "TrainConfig", "make_config"]
+__all__ = ["LR_SCHEDULES", "ConfigError", "TrainConfig", "epoch_lr", "make_config"]

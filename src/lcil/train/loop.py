@@ -41,7 +41,7 @@ from tqdm.auto import tqdm
 from lcil.device import DeviceError, check_threads, resolve_device, torch_threads
 from lcil.models import ModelSpec, SeedPolicyNet, SentenceTable, build_model, model_class
 from lcil.registry import get_algorithm
-from lcil.train.config import ConfigError, TrainConfig
+from lcil.train.config import ConfigError, TrainConfig, epoch_lr
 from lcil.train.data import Dataset, SampleSet, load_or_build_dataset, sentence_table, train_word_vectors
 from lcil.train.embeddings import with_sentence_embeddings
 from lcil.train.freezer import Freezer
@@ -328,6 +328,8 @@ def _train_locked(config, rd, device, eval_hooks, on_epoch_end, progress, data, 
             t0 = time.perf_counter()
             model.train()
             perm = torch.stack([torch.randperm(N, generator=g) for g in batch_gens]).to(device)
+            for group in optimizer.param_groups:
+                group["lr"] = epoch_lr(config, epoch)
             sums = train_epoch(model, optimizer, freezer, train_set, train_ids, table, perm, B, teacher_gens,
                                config.teacher_forcing, on_batch=lambda: bar.update(1))
             metrics = {k: (v / n_batches).tolist() for k, v in sums.items()}
