@@ -170,8 +170,10 @@ def test_presets_and_bad_settings():
     assert make_config("smoke", epochs=5).epochs == 5
     # The one preset table (lcil.presets): its train overrides and its epochs per experiment.
     quick = make_config("quick", algo="lcil", experiment="multi-confusion")
-    assert (quick.epochs, quick.trajectories, quick.step_stride, quick.lr, quick.freeze_after_epochs) == (50, 20, 4, 1e-3, 6)
-    assert make_config("quick", experiment="composite-ambiguous").epochs == 40
+    assert (quick.epochs, quick.trajectories, quick.step_stride, quick.lr, quick.lr_schedule) == (15, 60, 2, 1e-3, "cosine")
+    comp = make_config("quick", experiment="composite-ambiguous")  # Multi's own settings stay Multi's
+    assert (comp.epochs, comp.trajectories, comp.step_stride, comp.lr_schedule, comp.freeze_after_epochs) == (
+        40, 20, 4, "constant", 6)
     assert make_config("smoke", experiment="composite-ambiguous").epochs == 3
     assert make_config("smoke", experiment="multi-confusion").epochs == 2
     with pytest.raises(ConfigError, match="valid: bc, cil"):

@@ -9,7 +9,7 @@ evaluation and DAgger the report gets. The trainer turns it into a `TrainConfig`
 |---|---|
 | `thesis` | the thesis as written: every setting of its record (`lcil.thesis`, `scenarios/thesis_settings.toml`) |
 | `tuned` | the thesis's sizes (seeds, epochs, data) with this package's choices where it departs (`TrainConfig`'s defaults) |
-| `quick` | about ten minutes of `lcil reproduce` on a 2-core CPU (the default there) |
+| `quick` | about fifteen minutes of `lcil reproduce` on a 2-core CPU (the default there); Multi sized for closed-loop success |
 | `smoke` | seconds, for tests: its numbers mean nothing |
 """
 
@@ -117,15 +117,19 @@ PRESETS: Mapping[str, Preset] = {
             name="quick",
             seeds=5,
             seeds_bc=3,
-            epochs={"multi-confusion": 50, "composite-confusion": 30, "composite-ambiguous": 40},
+            epochs={"multi-confusion": 15, "composite-confusion": 30, "composite-ambiguous": 40},
             train={"trajectories": 20, "step_stride": 4, "lr": 1e-3, "freeze_after_epochs": 6},
-            # Plain behavioural cloning leaves the road on most closed-loop episodes at this
-            # size; two DAgger rounds show what the conditioning does once the learner stays on it.
+            # Multi is planned for closed-loop success per CPU-second, not for MSE: 3× the
+            # demonstrations at twice the step density, a third of the epochs, a cosine schedule
+            # (issue 11 item 1: measured closed-loop, 3 seeds). Composite keeps the constant
+            # rate its shared run needs (Comp is read mid-run) and the smaller data.
+            train_by_experiment={"multi-confusion": {"trajectories": 60, "step_stride": 2, "lr_schedule": "cosine"}},
+            # Two DAgger rounds on Multi: the learner's own drifts, labelled by the expert.
             dagger_rounds=2,
             # Multi only: that is where instruction-following is measured at three decision
             # points; DAgger on the long composite runs would double the preset's time.
             dagger_experiments=("multi-confusion",),
-            description="Sized for about ten minutes on a 2-core CPU, with 2 DAgger rounds on Multi.",
+            description="Sized for about fifteen minutes on a 2-core CPU, Multi planned for closed-loop success, with 2 DAgger rounds on Multi.",
         ),
         Preset(
             name="smoke",
