@@ -1,5 +1,7 @@
 """The trainer: batched seeds = sequential seeds, resume = uninterrupted, freezing, config checks."""
 
+import hashlib
+import json
 from pathlib import Path
 
 import pytest
@@ -8,6 +10,7 @@ import torch
 import lcil.train.rundir as rundir_module
 from lcil.presets import Preset
 from lcil.train.config import epoch_lr
+from lcil.train.integrity import RESUMABLE_FIELDS
 from lcil.train.data import sentence_table, synthetic_dataset
 from lcil.models import build_model
 from lcil.train import (
@@ -213,3 +216,14 @@ def test_a_preset_can_set_one_experiments_training_only():
     assert (multi.trajectories, multi.lr, multi.epochs) == (12, 1e-3, 3)
     assert (comp.trajectories, comp.lr, comp.epochs) == (8, 1e-3, 4)
     assert make_config(p, experiment="multi-confusion", trajectories=16).trajectories == 16  # overrides win
+
+
+def test_a_checkpoint_from_before_a_field_existed_still_resumes(tmp_path):
+    cfg = _cfg("cil")
+    old = {k: v for k, v in cfg.to_dict().items() if k != "lr_schedule"}  # as saved before the field
+    blob = json.dumps({k: v for k, v in old.items() if k not in RESUMABLE_FIELDS}, sort_keys=True, separators=(",", ":"))
+    ckpt = {"config": old, "config_hash": hashlib.sha256(blob.encode()).hexdigest()}
+    rd = RunDir(tmp_path)
+    rd.check_checkpoint_config(ckpt, cfg)  # the field's default is what that run trained with
+    with pytest.raises(RunConfigMismatchError, match="lr_schedule: checkpoint has 'constant', asked 'cosine'"):
+        rd.check_checkpoint_config(ckpt, _cfg("cil", lr_schedule="cosine"))

@@ -463,8 +463,10 @@ class RunDir:
     def check_checkpoint_config(self, ckpt: Mapping[str, Any], config: TrainConfig) -> None:
         """`RunConfigMismatchError` if the checkpoint is of another config than `config`
         (its `config_hash`; a legacy checkpoint's own "config")."""
-        found = ckpt.get("config_hash") or config_fingerprint(ckpt["config"])
-        if found != config_fingerprint(config):
+        found, want = ckpt.get("config_hash") or config_fingerprint(ckpt["config"]), config_fingerprint(config)
+        if found != want and "config" in ckpt and config_fingerprint(ckpt["config"]) == want:
+            found = want  # saved before a field existed: its config, with today's defaults, is this one
+        if found != want:
             old, new = with_new_defaults(ckpt.get("config") or {}), config.to_dict()
             diff = sorted(k for k in set(old) | set(new) if k not in RESUMABLE_FIELDS and old.get(k) != new.get(k))
             details = "; ".join(f"{k}: checkpoint has {old.get(k)!r}, asked {new.get(k)!r}" for k in diff) or \
