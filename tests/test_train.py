@@ -1,11 +1,16 @@
 """The trainer: batched seeds = sequential seeds, resume = uninterrupted, freezing, config checks."""
 
+import hashlib
+import json
 from pathlib import Path
 
 import pytest
 import torch
 
 import lcil.train.rundir as rundir_module
+from lcil.presets import Preset
+from lcil.train.config import epoch_lr
+from lcil.train.integrity import RESUMABLE_FIELDS
 from lcil.train.data import sentence_table, synthetic_dataset
 from lcil.models import build_model
 from lcil.train import (
@@ -168,15 +173,19 @@ def test_presets_and_bad_settings():
     assert make_config("smoke", epochs=5).epochs == 5
     # The one preset table (lcil.presets): its train overrides and its epochs per experiment.
     quick = make_config("quick", algo="lcil", experiment="multi-confusion")
-    assert (quick.epochs, quick.trajectories, quick.step_stride, quick.lr, quick.freeze_after_epochs) == (50, 20, 4, 1e-3, 6)
-    assert make_config("quick", experiment="composite-ambiguous").epochs == 40
+    assert (quick.epochs, quick.trajectories, quick.step_stride, quick.lr, quick.lr_schedule) == (50, 20, 4, 1e-3, "constant")
+    comp = make_config("quick", experiment="composite-ambiguous")
+    assert (comp.epochs, comp.trajectories, comp.step_stride, comp.lr_schedule, comp.freeze_after_epochs) == (
+        40, 20, 4, "constant", 6)
+    drive = make_config("drive", algo="lcil", experiment="composite-confusion")  # quick's sizes, and the levers
+    assert (drive.epochs, drive.trajectories, drive.observation, drive.dart_noise) == (30, 20, "ego", 0.3)
     assert make_config("smoke", experiment="composite-ambiguous").epochs == 3
     assert make_config("smoke", experiment="multi-confusion").epochs == 2
     with pytest.raises(ConfigError, match="valid: bc, cil"):
         make_config("smoke", algo="gail")
     with pytest.raises(ConfigError, match="valid: multi-confusion"):
         make_config("smoke", experiment="nope")
-    with pytest.raises(ConfigError, match="valid presets: thesis, tuned, quick, smoke") as bad:
+    with pytest.raises(ConfigError, match="valid presets: thesis, tuned, quick, drive, smoke") as bad:
         make_config("huge")
     assert bad.value.field == "preset"
     with pytest.raises(ConfigError, match="device") as bad:
@@ -188,3 +197,35 @@ def test_presets_and_bad_settings():
     with pytest.raises(ConfigError, match="train_fraction") as bad:
         make_config("smoke", trajectories=4, train_fraction=0.1)
     assert bad.value.field == "trajectories"  # the data-size message names trajectories first
+
+
+def test_cosine_schedule_sets_each_epochs_rate(tmp_path, data):
+    cfg = _cfg("cil", epochs=2, lr_schedule="cosine")
+    assert [epoch_lr(cfg, e) for e in (1, 2)] == pytest.approx([1e-3, 0.5e-3])
+    ckpt = load_checkpoint(train(cfg, tmp_path / "cos", data=data, progress=False) / "checkpoint.pt")
+    assert [g["lr"] for g in ckpt["optimizer"]["param_groups"]] == pytest.approx([0.5e-3])
+    const = load_checkpoint(train(_cfg("cil", epochs=2), tmp_path / "const", data=data, progress=False) / "checkpoint.pt")
+    assert [g["lr"] for g in const["optimizer"]["param_groups"]] == pytest.approx([1e-3])
+    with pytest.raises(ConfigError, match="lr_schedule: unknown value 'linear'") as bad:
+        _cfg("cil", lr_schedule="linear")
+    assert bad.value.field == "lr_schedule"
+
+
+def test_a_preset_can_set_one_experiments_training_only():
+    p = Preset("mine", 1, 1, {"multi-confusion": 3, "composite-ambiguous": 4}, train={"trajectories": 8, "lr": 1e-3},
+               train_by_experiment={"multi-confusion": {"trajectories": 12}})
+    multi, comp = (make_config(p, experiment=e) for e in ("multi-confusion", "composite-ambiguous"))
+    assert (multi.trajectories, multi.lr, multi.epochs) == (12, 1e-3, 3)
+    assert (comp.trajectories, comp.lr, comp.epochs) == (8, 1e-3, 4)
+    assert make_config(p, experiment="multi-confusion", trajectories=16).trajectories == 16  # overrides win
+
+
+def test_a_checkpoint_from_before_a_field_existed_still_resumes(tmp_path):
+    cfg = _cfg("cil")
+    old = {k: v for k, v in cfg.to_dict().items() if k != "lr_schedule"}  # as saved before the field
+    blob = json.dumps({k: v for k, v in old.items() if k not in RESUMABLE_FIELDS}, sort_keys=True, separators=(",", ":"))
+    ckpt = {"config": old, "config_hash": hashlib.sha256(blob.encode()).hexdigest()}
+    rd = RunDir(tmp_path)
+    rd.check_checkpoint_config(ckpt, cfg)  # the field's default is what that run trained with
+    with pytest.raises(RunConfigMismatchError, match="lr_schedule: checkpoint has 'constant', asked 'cosine'"):
+        rd.check_checkpoint_config(ckpt, _cfg("cil", lr_schedule="cosine"))

@@ -10,6 +10,7 @@ evaluation and DAgger the report gets. The trainer turns it into a `TrainConfig`
 | `thesis` | the thesis as written: every setting of its record (`lcil.thesis`, `scenarios/thesis_settings.toml`), the thesis's learners only |
 | `tuned` | the thesis's sizes (seeds, epochs, data) with this package's choices where it departs (`TrainConfig`'s defaults), independent seeds, and ST-CIL beside the thesis's learners |
 | `quick` | about ten minutes of `lcil reproduce` on a 2-core CPU (the default there), independent seeds |
+| `drive` | `quick`'s sizes with lane-relative inputs and DART demonstrations (beyond the thesis: the levers that make the cars drive) |
 | `smoke` | seconds, for tests: its numbers mean nothing (shared data: one dataset for its seeds) |
 """
 
@@ -45,6 +46,8 @@ class Preset:
     """Epochs per experiment id (thesis: 100, 200 for composite-ambiguous)."""
     train: Mapping[str, Any] = field(default_factory=dict)
     """`TrainConfig` fields changed from their defaults (lr, data size...)."""
+    train_by_experiment: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+    """Experiment id → `TrainConfig` fields changed for that experiment's runs only, over `train`."""
     share_composite: bool = True
     """Train composite once for both composite experiments (needs the trainer to
     evaluate both test sets in one run)."""
@@ -79,6 +82,10 @@ class Preset:
     def seeds_for(self, algo: str) -> int:
         """Number of seeds `algo` trains with."""
         return self.seeds_bc if algo == "bc" else self.seeds
+
+    def train_for(self, experiment: str) -> dict[str, Any]:
+        """The `TrainConfig` overrides of `experiment`'s runs: `train`, then its own."""
+        return {**self.train, **self.train_by_experiment.get(experiment, {})}
 
     def epochs_for(self, experiment: str) -> int:
         """Epochs of `experiment` under this preset."""
@@ -134,6 +141,21 @@ PRESETS: Mapping[str, Preset] = {
             beyond_thesis=("st-cil",),
             paraphrase_episodes=2,
             description="Sized for about ten minutes on a 2-core CPU, with 2 DAgger rounds on Multi.",
+        ),
+        Preset(
+            name="drive",
+            seeds=5,
+            seeds_bc=3,
+            epochs={"multi-confusion": 50, "composite-confusion": 30, "composite-ambiguous": 40},
+            # quick's sizes with the two levers that made the cars drive (issue 11; measured on
+            # quick, 3 seeds, test sentences): the lane-relative inputs (`observation` "ego": the
+            # 8 road-edge beams, on-lane flag, lateral offset, heading error, distance to the
+            # lane's end; no route knowledge) and DART demonstrations (expert driven with noise
+            # 0.3, labelled clean). Multi success CIL 26 → 100 %, L-CIL 12 → 60 %; Comp CIL
+            # 0 → 100 %, L-CIL 0 → 92 %; the ambiguous route stays unsolved (L-CIL 3 %).
+            train={"trajectories": 20, "step_stride": 4, "lr": 1e-3, "freeze_after_epochs": 6,
+                   "seed_data": "independent", "observation": "ego", "dart_noise": 0.3},
+            description="quick's sizes with lane-relative inputs and DART demonstrations: the levers that make the cars drive.",
         ),
         Preset(
             name="smoke",

@@ -48,7 +48,7 @@ from lcil.models import ModelSpec, SeedPolicyNet, SentenceTable, build_model, mo
 from lcil.registry import get_algorithm
 from lcil.sim.features import ego_scale
 from lcil.sim.mapfile import load_map
-from lcil.train.config import ConfigError, TrainConfig
+from lcil.train.config import ConfigError, TrainConfig, epoch_lr
 from lcil.train.data import (
     Dataset,
     SampleSet,
@@ -459,6 +459,8 @@ def _train_locked(config, rd, device, eval_hooks, on_epoch_end, progress, data, 
             t0 = time.perf_counter()
             model.train()
             perm = torch.stack([_order(int(n), N, g) for n, g in zip(counts, batch_gens)]).to(device)
+            for group in optimizer.param_groups:
+                group["lr"] = epoch_lr(config, epoch)
             sums = train_epoch(model, optimizer, freezer, train_set, train_ids, table, perm, B, teacher_gens,
                                config.teacher_forcing, on_batch=lambda: bar.update(1), next_states=next_states,
                                seed_batches=seed_batches)
