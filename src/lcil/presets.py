@@ -58,6 +58,11 @@ class Preset:
     """DAgger rounds added to the runs of the grid (`lcil.dagger`; 0: none; `--dagger`)."""
     dagger_experiments: tuple[str, ...] | None = None
     """Training experiments whose runs get the DAgger rounds (None: all of them)."""
+    extra_experiments: tuple[str, ...] = ()
+    """Experiments beyond the thesis's three (`lcil.registry.Experiment.thesis` False, e.g.
+    "recombination") that the grid also trains; none by default, to keep each preset's time."""
+    ambiguity_demonstrations: int = 100
+    """Expert demonstrations per behaviour in the report's ambiguity check (issue 15)."""
     description: str = ""
     """One line for the report."""
 
@@ -111,7 +116,8 @@ PRESETS: Mapping[str, Preset] = {
             name="quick",
             seeds=5,
             seeds_bc=3,
-            epochs={"multi-confusion": 50, "composite-confusion": 30, "composite-ambiguous": 40},
+            epochs={"multi-confusion": 50, "composite-confusion": 30, "composite-ambiguous": 40,
+                    "recombination": 30},
             train={"trajectories": 20, "step_stride": 4, "lr": 1e-3, "freeze_after_epochs": 6},
             # Plain behavioural cloning leaves the road on most closed-loop episodes at this
             # size; two DAgger rounds show what the conditioning does once the learner stays on it.
@@ -125,12 +131,14 @@ PRESETS: Mapping[str, Preset] = {
             name="smoke",
             seeds=2,
             seeds_bc=2,
-            epochs={"multi-confusion": 2, "composite-confusion": 2, "composite-ambiguous": 3},
+            epochs={"multi-confusion": 2, "composite-confusion": 2, "composite-ambiguous": 3,
+                    "recombination": 2},
             train={"trajectories": 4, "train_fraction": 0.75, "step_stride": 10, "lr": 1e-3,
                    "freeze_after_epochs": 1, "freeze_patience": 1},
             rollout_starts=2,
             closed_loop_episodes=2,
             closed_loop_max_steps=60,
+            ambiguity_demonstrations=10,
             description="Seconds; for tests only, its numbers mean nothing.",
         ),
     )

@@ -21,7 +21,8 @@ ST-CIL is not a learner of the thesis (`Algorithm.thesis` False): it is trainabl
 rows of Table 8.1, nor in the experiments' grid. FiLM-CIL (BabyAI's conditioning) and
 L-CIL-wm (the world model the thesis only proposes) are beyond the thesis too, in the same way.
 
-Three experiments (Table 7.1), each tested with seen-word sentences (T) and with new-word
+Three experiments (Table 7.1; plus issue 15's `recombination`, `thesis` False: not a
+column of Table 8.1 nor in the default grid), each tested with seen-word sentences (T) and with new-word
 sentences (N, "Linguistic Generalisation"), give the six columns of Table 8.1.
 """
 
@@ -136,6 +137,11 @@ class Experiment:
     """Epochs at which the thesis reads the result (§8.1.4)."""
     algorithms: tuple[str, ...]
     """Algorithms the thesis ran on it."""
+    thesis: bool = True
+    """One of the thesis's experiments (Table 8.1's columns and the default grid)."""
+    test_area: str = "ambiguous_area"
+    """Where the test-only behaviour's trajectories are kept as test data: "ambiguous_area"
+    (the map's, thesis §7.2.3) or "decisions" (near each of its decision points)."""
 
 
 EXPERIMENTS: Mapping[str, Experiment] = {
@@ -144,9 +150,16 @@ EXPERIMENTS: Mapping[str, Experiment] = {
         Experiment("multi-confusion", "Multi", "multi", None, 100, ("bc", "cil", "elcil", "lcil")),
         Experiment("composite-confusion", "Comp", "composite", None, 100, ALGORITHM_IDS),
         Experiment("composite-ambiguous", "Amb", "composite", "ambiguous", 200, ALGORITHM_IDS),
+        # Issue 15: trained on three two-decision behaviours, tested on a fourth that
+        # recombines their manoeuvres where the state cannot tell them apart (behaviors.toml).
+        Experiment("recombination", "Recomb", "recombination", "recombined", 100,
+                   ALGORITHM_IDS + ("film-cil", "lcil-wm"), thesis=False, test_area="decisions"),
     )
 }
-"""The three experiments, in Table 8.1's column order."""
+"""Every experiment: the thesis's three first, in Table 8.1's column order."""
+
+THESIS_EXPERIMENT_IDS: tuple[str, ...] = tuple(e.id for e in EXPERIMENTS.values() if e.thesis)
+"""The thesis's experiments: Table 8.1's columns and the default grid."""
 
 THESIS_EPOCHS: Mapping[str, int] = {e.id: e.thesis_epochs for e in EXPERIMENTS.values()}
 
@@ -182,5 +195,5 @@ class Column:
         return algos
 
 
-COLUMNS: tuple[Column, ...] = tuple(Column(e, s) for e in EXPERIMENTS for s in ("test", "new_word"))
+COLUMNS: tuple[Column, ...] = tuple(Column(e, s) for e in THESIS_EXPERIMENT_IDS for s in ("test", "new_word"))
 """The six columns of Table 8.1, in its order."""

@@ -138,6 +138,13 @@ class ClosedLoopResult:
         """Student-t 95% interval of the per-seed rates (NaN ends with one seed)."""
         return seed_interval(self.per_seed(what))
 
+    def branch_choice(self, node: str) -> Interval:
+        """Wilson 95% interval of the share of the episodes that took a branch at decision point
+        `node`, having reached it on the route's lane (every seed pooled), that took the instructed one."""
+        here = [d for row in self.outcomes for o in row for d in o.decisions
+                if d.at == node and d.reached and d.executed is not None]
+        return wilson(sum(d.followed for d in here), len(here))
+
 
 # -- the policy as a rollout function ----------------------------------------------------
 

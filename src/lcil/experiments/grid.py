@@ -62,6 +62,8 @@ def grid(preset: Preset) -> list[RunSpec]:
     """The training runs of Table 7.1 under `preset`, composite runs shared if it says so."""
     runs: list[RunSpec] = []
     for exp in EXPERIMENTS.values():
+        if not exp.thesis and exp.id not in preset.extra_experiments:
+            continue  # beyond the thesis: only where the preset asks for it
         for algo in exp.algorithms:
             shared = preset.share_composite and shares_composite(algo)
             epochs = preset.epochs_for(exp.id)

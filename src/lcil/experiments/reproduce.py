@@ -24,6 +24,7 @@ from lcil.device import default_jobs, describe_machine, torch_threads
 from lcil.experiments import closed_loop
 from lcil.experiments.deviations import deviations
 from lcil.experiments.parallel import Job, run_jobs
+from lcil.experiments.recombination import RECOMBINATION, ambiguity_check, branch_choice, recombination_section
 from lcil.experiments.results import EmbeddingResults, embed_run, embedding_runs, gather_embeddings, read_offline
 from lcil.experiments.rollouts import AMBIGUOUS, RolloutJob, RolloutSet, rollout_job, rollout_plan
 from lcil.experiments.runner import RunRecord, TrainFn, check_out_dir, print_line, run_grid
@@ -162,12 +163,21 @@ def _reproduce(preset, out, device, seeds, train_fn, log, command, t0, threads, 
             train_seconds=train_seconds,
             runs=[(r.dir.name, r.status) for r in records],
             notes=_notes(p),
-            extra_sections=[("Closed-loop evaluation", closed_md)],
+            extra_sections=[("Closed-loop evaluation", closed_md), _recombination(p, records)],
             machine=f"{describe_machine(device)}; {jobs} training process(es) × {threads} torch thread(s)",
         )
         path = write_report(out, data)
         say(f"wrote {path} ({data.wall_seconds:.0f} s)")
         return path
+
+
+def _recombination(p: Preset, records: Sequence[RunRecord]) -> tuple[str, str]:
+    """Issue 15's section: the ambiguity check always (seconds); the branch choice of the
+    recombination runs when the preset trains them (`Preset.extra_experiments`)."""
+    runs = [(f"{r.spec.algo}", branch_choice(r.dir, p.closed_loop_episodes, max_steps=p.closed_loop_max_steps))
+            for r in records if r.spec.train_experiment == RECOMBINATION]
+    return ("Recombination: a split the state cannot tell apart (issue 15)",
+            recombination_section(ambiguity_check(n=p.ambiguity_demonstrations), runs))
 
 
 def _probe_figures(out: Path, records) -> list[tuple[str, str]]:

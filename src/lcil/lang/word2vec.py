@@ -279,6 +279,11 @@ def _train_cached(key: str, collection: str, corpus: str, seed: int,
     return wv
 
 
+#: Id prefixes of the test-only behaviours (their collections are never trained on):
+#: the thesis's ambiguous one and issue 15's recombined one.
+TEST_ONLY_PREFIXES = ("ambiguous/", "recombined/")
+
+
 def corpus_sentences(collection: str, corpus: str = "all", seed: int = 0,
                      max_sentences: int = Word2VecConfig.max_sentences,
                      language: LanguageConfig | None = None) -> list[list[str]]:
@@ -291,7 +296,7 @@ def corpus_sentences(collection: str, corpus: str = "all", seed: int = 0,
     if corpus == "train":
         rows = []
         for b in behaviors:
-            if b.startswith("ambiguous/"):  # never trained on (thesis §7.2.3)
+            if b.startswith(TEST_ONLY_PREFIXES):  # never trained on (thesis §7.2.3)
                 continue
             keys = g.language(b).keys
             rows.extend(keys[split_indices(b, seed, lang)["train"]])

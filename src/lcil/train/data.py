@@ -13,6 +13,7 @@ sentence.
 | `multi-confusion` | the multi behaviours | their test trajectories | |
 | `composite-confusion` | the composite behaviours | their test trajectories | |
 | `composite-ambiguous` | the composite behaviours | the ambiguous behaviour, all its trajectories, cut to the ambiguous area | `confusion_test`, `confusion_new_word`: composite-confusion's T and N, so one run serves both composite experiments |
+| `recombination` | the recombination behaviours (issue 15) | the recombined behaviour, all its trajectories, cut to within `DECISION_RADIUS` of its decision points | `confusion_test`, `confusion_new_word`: the training behaviours' own T and N |
 
 The ambiguous behaviour has no training data, so all of its `trajectories`
 trajectories are test data (§7.2.3: T_ambiguous ∪ D_ambiguous), kept only where the map
@@ -60,7 +61,7 @@ from lcil.registry import UnknownExperimentError, get_experiment  # noqa: F401 (
 from lcil.sim.features import observation_features
 from lcil.sim.mapfile import load_map
 from lcil.train.demos import Demonstration, Demos, DemosError
-from lcil.world.behaviors import collection_behaviors
+from lcil.world.behaviors import collection_behaviors, get_behavior
 from lcil.world.dart import DartNoiseError, check_noise, demonstrate_dart
 from lcil.world.expert import demonstrate
 
@@ -70,7 +71,7 @@ EXPERIMENTS: dict[str, tuple[str, str | None]] = {
     e.id: (e.train_collection, e.test_collection) for e in REGISTERED_EXPERIMENTS.values()
 }
 #: Language collection (word vectors, vocabulary) of each training collection.
-LANGUAGE_COLLECTION = {"multi": "multi", "composite": "composite"}
+LANGUAGE_COLLECTION = {"multi": "multi", "composite": "composite", "recombination": "recombination"}
 WORD_VECTOR_CORPORA = ("all", "train", "seen")
 MAX_SPEED = 20.0  # px / step, the simulator's speed limit
 DATASET_FORMAT = 1
@@ -309,6 +310,19 @@ def _pool(lang, behavior: str, split: str, n: int, seed: int) -> list[str]:
     return pool[:n]
 
 
+#: px around each decision point of a test-only behaviour kept as its test data (test_area
+#: "decisions"): the junction box (100 px) and about 300 px of approach and exit.
+DECISION_RADIUS = 400.0
+
+
+def _test_area(area: str, behavior: str, xy: np.ndarray, roadmap) -> np.ndarray:
+    """(n,) bool: the states of a test-only behaviour's trajectory kept as test data."""
+    if area == "ambiguous_area":
+        return np.asarray(roadmap.in_ambiguous_area(xy), dtype=bool)
+    centres = np.array([roadmap.junctions[d.at].at for d in get_behavior(behavior).decisions])
+    return np.abs(xy[:, None, :] - centres[None]).max(axis=2).min(axis=1) <= DECISION_RADIUS
+
+
 def experiment_behaviors(experiment: str) -> tuple[list[str], list[str]]:
     """(behaviour ids trained on, test-only behaviour ids) of an experiment, in the world's file order."""
     train_coll, test_coll = EXPERIMENTS[experiment]
@@ -365,7 +379,7 @@ def build_dataset(config: DataConfig, demos: Demos | None = None) -> Dataset:
     for i, b in enumerate(test_ids, start=len(train_ids)):
         for j, d in enumerate(_demonstrations(config, b, demos)):
             tr = d.trajectory
-            keep = np.asarray(roadmap.in_ambiguous_area(tr.states[:, :2]), dtype=bool)
+            keep = _test_area(get_experiment(config.experiment).test_area, b, tr.states[:, :2], roadmap)
             build.add("test", tr.states, tr.actions, d.instruction or pools[b]["test"][j], i, keep)
             build.add("new_word", tr.states, tr.actions, pools[b]["new_word"][j], i, keep)
     if demos is not None:

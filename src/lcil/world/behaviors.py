@@ -36,7 +36,7 @@ from lcil.sim.road import RoadMap
 from lcil.sim.route import ReferencePath, RouteError
 
 #: The behaviour collections, in the thesis's order.
-COLLECTIONS = ("multi", "composite", "ambiguous")
+COLLECTIONS = ("multi", "composite", "ambiguous", "recombination", "recombined")
 DEFAULT_BEHAVIORS = "behaviors.toml"
 
 

@@ -74,6 +74,10 @@ def approach_overlap(trajectories_by_behavior: dict[str, Sequence[Trajectory]], 
     xs = [approach_states(trajectories_by_behavior[b], lane, distance, roadmap).astype(np.float64) for b in names]
     X = np.concatenate(xs) / np.asarray(resolution, dtype=np.float64)
     y = np.concatenate([np.full(len(x), i) for i, x in enumerate(xs)])
+    # Rows in a random order: demonstrations often cross the line in the very same state,
+    # and the nearest-neighbour search breaks such ties by row order, which was class order.
+    order = np.random.default_rng(seed).permutation(len(y))
+    X, y = X[order], y[order]
     ranges = {b: np.stack([x.min(0), x.max(0)], axis=1) for b, x in zip(names, xs)}
     pad = np.asarray(resolution, dtype=np.float64) / 2
     lo = np.max([r[:, 0] for r in ranges.values()], axis=0) - pad

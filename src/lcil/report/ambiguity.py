@@ -1,0 +1,51 @@
+"""Markdown of the recombination experiment's checks (issue 15), computed in
+`lcil.experiments.recombination`: the state-ambiguity check at each decision point of the
+test behaviour, and the closed-loop branch choice of trained runs there."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+from lcil.world.ambiguity import DecisionAmbiguity
+
+
+def _short(bid: str) -> str:
+    return bid.split("/", 1)[-1]
+
+
+def ambiguity_markdown(checks: Sequence[DecisionAmbiguity]) -> str:
+    """One row per decision point: who is compared, both classifiers' accuracy with its
+    Wilson 95% interval, chance, and whether chance lies inside both intervals."""
+    if not checks:
+        return "No test-only behaviour to check."
+    c0 = checks[0]
+    lines = [
+        f"Can the state tell the branch? At each decision point of the test behaviour, the training "
+        f"behaviours that arrive on the same lane and part there are classified from the state "
+        f"⟨x, y, θ, v⟩ {c0.distance:g} px before the junction box (5-fold cross-validated logistic "
+        f"regression and 15-nearest-neighbours, {c0.n // len(c0.behaviors)} expert demonstrations each; "
+        f"Wilson 95% intervals over the states). At chance, the state carries no hint of the branch: "
+        f"a learner that takes the test behaviour's branches there reads them from the sentence.",
+        "",
+        "| test behaviour | decision point | its branch | compared (branch) | logistic | 15-NN | chance | at chance |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for c in checks:
+        compared = ", ".join(f"{_short(b)} ({br})" for b, br in zip(c.behaviors, c.branches))
+        lines.append(f"| {_short(c.behavior)} | {c.at} | {c.branch} | {compared} | {c.interval('logistic').fmt()} | "
+                     f"{c.interval('knn').fmt()} | {100 * c.chance:.0f}% | {'yes' if c.at_chance else '**no**'} |")
+    return "\n".join(lines)
+
+
+def branch_choice_markdown(runs) -> str:
+    """`runs`: (label, [BranchChoice]) pairs: success, following and the instructed branch's
+    share at each decision point (of the cars that reached it), Wilson 95% intervals."""
+    lines = ["Closed loop on the test behaviour (every seed pooled; branch: share of the cars reaching the "
+             "decision point that took the instructed branch):", "",
+             "| run | behaviour | sentences | success | following | branches |", "|---|---|---|---|---|---|"]
+    for label, choices in runs:
+        for bc in choices:
+            branches = "; ".join(f"{at} {br}: {iv.fmt()} (n={iv.n})" for at, br, iv in bc.decisions)
+            lines.append(f"| {label} | {_short(bc.behavior)} | {bc.split} | {bc.success.fmt()} | "
+                         f"{bc.following.fmt()} | {branches} |")
+    return "\n".join(lines)

@@ -1,0 +1,109 @@
+"""Issue 15's recombination split: behaviours, sentences, the ambiguity check, the plumbing."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from lcil import lang
+from lcil.experiments.grid import grid
+from lcil.experiments.recombination import ambiguity_check, branch_choice
+from lcil.presets import get_preset
+from lcil.sim.mapfile import load_map
+from lcil.registry import COLUMNS, EXPERIMENTS, get_experiment
+from lcil.report.ambiguity import ambiguity_markdown, branch_choice_markdown
+from lcil.train import make_config, train
+from lcil.train.data import DECISION_RADIUS, build_dataset, experiment_behaviors
+from lcil.world.ambiguity import DecisionAmbiguity, NoDivergenceError, decision_ambiguity, diverging_behaviors
+from lcil.world.behaviors import collection_behaviors, get_behavior
+
+TEST = "recombined/left_then_right"
+
+
+def test_the_test_behaviour_recombines_manoeuvres_the_training_behaviours_make_separately():
+    train_ids, test_ids = experiment_behaviors("recombination")
+    assert test_ids == [TEST] and len(train_ids) == 3
+    training = collection_behaviors("recombination")
+    test = get_behavior(TEST)
+    for dec in test.decisions:  # at each decision, one training behaviour takes the test's branch, another does not
+        found = diverging_behaviors(dec, training)
+        branches = {d.branch for _, d in found}
+        assert dec.branch in branches and len(branches) >= 2
+    # its route is no training route
+    assert all(b.route != test.route for b in training)
+    with pytest.raises(NoDivergenceError):  # a decision no two training behaviours part at
+        diverging_behaviors(get_behavior("recombination/straight_then_straight").decisions[1], training)
+
+
+def test_recombination_sentences_and_held_out_words():
+    held = set(lang.held_out_words("recombination"))
+    assert len(held) == 5
+    seen = {}
+    for b in experiment_behaviors("recombination")[0] + [TEST]:
+        tr, te, nw = (set(lang.sentences(b, s, seed=0)) for s in ("train", "test", "new_word"))
+        assert len(tr) == 80 and len(te) == 20 and len(nw) == 20 and not (tr & te)
+        for s in tr | te:
+            assert not held & set(lang.tokenize(s))
+        for s in nw:
+            assert held & set(lang.tokenize(s))
+        seen[b] = tr | te
+    # the test behaviour's sentences are none of the training behaviours'
+    assert not seen[TEST] & set().union(*(v for k, v in seen.items() if k != TEST))
+
+
+@pytest.mark.slow
+def test_every_decision_of_the_test_behaviour_is_at_chance_and_the_check_can_fail():
+    checks = ambiguity_check("recombination", n=100, seed=0)
+    assert [c.at for c in checks] == [d.at for d in get_behavior(TEST).decisions]
+    for c in checks:
+        assert c.chance == 0.5 and c.n == 200
+        assert c.at_chance, (c.at, c.accuracy_logistic, c.accuracy_knn)
+        for k in ("logistic", "knn"):
+            iv = c.interval(k)
+            assert iv.low <= 0.5 <= iv.high
+    # 40 px before the Alley x Krucza box the right turn has begun: the state tells it.
+    late = decision_ambiguity(TEST, experiment_behaviors("recombination")[0], n=30, seed=0, distance=40.0)
+    assert not late[1].at_chance and late[1].accuracy_logistic > 0.8
+
+
+def test_ambiguity_markdown_marks_a_decision_off_chance():
+    ok = DecisionAmbiguity(TEST, "a", "left", "l:W", 100.0, ("x/p", "x/q"), ("left", "straight"), 200, 0.5, 0.52, 0.5)
+    bad = dataclasses.replace(ok, at="b", accuracy_knn=0.9)
+    md = ambiguity_markdown([ok, bad])
+    rows = [r for r in md.splitlines() if r.startswith(f"| {TEST.split('/')[1]}")]
+    assert len(rows) == 2 and rows[0].endswith("| yes |") and rows[1].endswith("| **no** |")
+    assert ok.at_chance and not bad.at_chance
+
+
+def test_recombination_is_an_opt_in_experiment_of_the_grid():
+    assert "recombination" in EXPERIMENTS and not get_experiment("recombination").thesis
+    assert all(c.experiment != "recombination" for c in COLUMNS)
+    quick = get_preset("quick")
+    assert all(r.train_experiment != "recombination" for r in grid(quick))
+    extra = dataclasses.replace(quick, extra_experiments=("recombination",))
+    runs = [r for r in grid(extra) if r.train_experiment == "recombination"]
+    assert {r.algo for r in runs} >= {"bc", "cil", "elcil", "lcil", "film-cil"}
+    assert all(r.epochs == quick.epochs_for("recombination") for r in runs)
+
+
+@pytest.mark.slow
+def test_recombination_dataset_trains_and_drives(tmp_path):
+    """Smoke plumbing: the dataset (test behaviour cut to its decision points), BC trains on
+    it, and the closed-loop branch choice comes back per decision point and renders."""
+    cfg = make_config("smoke", algo="bc", experiment="recombination", seeds=2)
+    data = build_dataset(cfg.data_config())
+    assert set(data.splits) == {"train", "test", "new_word", "confusion_test", "confusion_new_word"}
+    centres = np.array([load_map().junctions[d.at].at for d in get_behavior(TEST).decisions])
+    xy = data.splits["test"].states[:, :2].numpy()
+    near = np.abs(xy[:, None] - centres[None]).max(axis=2).min(axis=1)
+    assert near.max() <= DECISION_RADIUS and (near < 150).any()  # both ends: kept near, the rest cut
+    assert data.behaviors[data.n_train_behaviors:] == [TEST]
+    run = train(cfg, tmp_path / "bc", progress=False)
+    choices = branch_choice(run, n_episodes=3, seed=0, max_steps=60)
+    assert [(c.behavior, c.split) for c in choices] == [(TEST, "test")]
+    assert [at for at, _, _ in choices[0].decisions] == ["swietokrzyska_krucza", "alley_krucza"]
+    assert choices[0].success.n == 6  # 3 episodes × 2 seeds
+    md = branch_choice_markdown([("BC", choices)])
+    assert "alley_krucza right" in md and "| BC | left_then_right | test |" in md
