@@ -9,6 +9,7 @@ import pytest
 import lcil
 from lcil.world.behaviors import (
     BEHAVIORS,
+    THESIS_COLLECTIONS,
     Behavior,
     UnknownBehaviorError,
     _parse,
@@ -30,10 +31,17 @@ IDS = [
     "composite/second_right",
     "ambiguous/second_left",
 ]
+RECOMBINATION_IDS = [  # issue 15's split, after the thesis's nine
+    "recombination/left_then_straight",
+    "recombination/straight_then_straight",
+    "recombination/straight_then_right",
+    "recombined/left_then_right",
+]
 
 
 def test_exactly_the_nine_ids_in_order():
-    assert list(BEHAVIORS) == IDS
+    assert list(BEHAVIORS) == IDS + RECOMBINATION_IDS
+    assert [b.id for c in THESIS_COLLECTIONS for b in collection_behaviors(c)] == IDS
     assert lcil.BEHAVIORS is BEHAVIORS
     assert all(isinstance(b, Behavior) and b.id == i for i, b in BEHAVIORS.items())
     assert [b.id for b in collection_behaviors("multi")] == IDS[:6]
@@ -122,7 +130,7 @@ def test_load_behaviors_from_a_file(tmp_path):
     p.write_text(text + '\n[[behavior]]\nid = "multi/left_then_right"\ncollection = "multi"\n'
                  'description = "turn left at krucza"\nroute = ["alley_east:W", "krucza_south:S", "krucza_far_south:S"]\n')
     got = load_behaviors(p)
-    assert list(got)[-1] == "multi/left_then_right" and len(got) == 10
+    assert list(got)[-1] == "multi/left_then_right" and len(got) == len(BEHAVIORS) + 1
     p.write_text(text.replace('route = ["alley_east:W", "krucza_centre:N"]', 'route = ["alley_east:W", "krucza_centre"]'))
     with pytest.raises(MapFileError, match=r"mine\.toml: behavior\[1\]\.route\[1\]"):
         load_behaviors(p)

@@ -138,10 +138,12 @@ class ClosedLoopResult:
         """Student-t 95% interval of the per-seed rates (NaN ends with one seed)."""
         return seed_interval(self.per_seed(what))
 
-    def branch_choice(self, node: str) -> Interval:
+    def branch_choice(self, node: str, row: int | None = None) -> Interval:
         """Wilson 95% interval of the share of the episodes that took a branch at decision point
-        `node`, having reached it on the route's lane (every seed pooled), that took the instructed one."""
-        here = [d for row in self.outcomes for o in row for d in o.decisions
+        `node`, having reached it on the route's lane, that took the instructed one (every seed
+        pooled, or seed row `row` only)."""
+        rows = self.outcomes if row is None else self.outcomes[row:row + 1]
+        here = [d for r in rows for o in r for d in o.decisions
                 if d.at == node and d.reached and d.executed is not None]
         return wilson(sum(d.followed for d in here), len(here))
 

@@ -5,8 +5,9 @@ test-only behaviour of the experiment against its training behaviours: per decis
 how well a classifier tells the diverging training behaviours apart from the state just
 before it (at chance: the split has no state loophole). `branch_choice(run_dir)` drives a
 trained run's policy (every seed) on the test-only behaviours and returns, per sentence
-split, success, following and, per decision point, the share of the cars reaching it that
-took the instructed branch: BC, which reads no instruction, should be at chance there.
+split, success, following and, per decision point, the share of the cars that took the
+instructed branch there (started just before it): BC reads no instruction, so whatever it
+takes there it takes for every sentence.
 `recombination_section` renders both for the report (`lcil.report.ambiguity`).
 """
 
@@ -24,6 +25,8 @@ from lcil.report.ambiguity import ambiguity_markdown, branch_choice_markdown
 from lcil.train.data import experiment_behaviors
 from lcil.world.ambiguity import DecisionAmbiguity, decision_ambiguity
 from lcil.world.behaviors import get_behavior
+from lcil.world.expert import demonstrate
+from lcil.world.overlap import approach_states
 
 RECOMBINATION = "recombination"
 
@@ -32,6 +35,10 @@ def ambiguity_check(experiment: str = RECOMBINATION, n: int = 100, seed: int = 0
     """The classifier check at every decision point of every test-only behaviour of `experiment`."""
     train_ids, test_ids = experiment_behaviors(get_experiment(experiment).id)
     return [c for b in test_ids for c in decision_ambiguity(b, train_ids, n=n, seed=seed)]
+
+
+#: px before a decision's junction box where its branch-choice episodes start.
+APPROACH_START = 250.0
 
 
 @dataclass(frozen=True)
@@ -43,25 +50,38 @@ class BranchChoice:
     """"test" (seen words) or "new_word"; "test" for a policy that reads no sentence"""
     success: Interval
     following: Interval
+    """whole-route episodes from the thesis's start distribution"""
     decisions: tuple[tuple[str, str, Interval], ...]
-    """(node, instructed branch, share of the cars reaching it that took that branch)"""
+    """(node, instructed branch, share of the cars that took a branch there that took that
+    one), from episodes started `APPROACH_START` px before the node on the expert's states"""
+    per_seed: tuple[tuple[Interval, ...], ...] = ()
+    """the same share per seed, one tuple per decision (BC commits each seed to a branch)"""
 
 
 def branch_choice(run_dir: str | Path, n_episodes: int = 50, seed: int = 0,
                   max_steps: int | None = None) -> list[BranchChoice]:
-    """Closed-loop success, following and per-decision branch choice of a run (every seed,
-    Wilson intervals over the pooled episodes) on its experiment's test-only behaviours."""
+    """Closed-loop success and following of a run (every seed, Wilson intervals over the
+    pooled episodes) on its experiment's test-only behaviours, and its branch choice at each
+    decision point. The branch choice is driven from the test behaviour's own expert states
+    `APPROACH_START` px before the decision (`n_episodes` demonstrations, seed `seed`), so
+    that a policy that leaves the road earlier on the route is still asked at every decision."""
     policy = Policy.load_all(run_dir)
     experiment = policy.config.get("experiment", RECOMBINATION)
     _, test_ids = experiment_behaviors(get_experiment(experiment).id)
     splits = SENTENCE_KINDS if policy_conditioning(policy) == "sentence" else ("test",)
     out = []
     for b in test_ids:
+        demos = demonstrate(b, n_episodes, seed)
+        approach = {d.at: approach_states(demos, d.lane_in, APPROACH_START) for d in get_behavior(b).decisions}
         for split in splits:
             res = closed_loop(policy, b, n_episodes, seed, split=split, max_steps=max_steps)
-            out.append(BranchChoice(
-                b, split, res.interval_episodes("success"), res.interval_episodes("following"),
-                tuple((d.at, d.branch, res.branch_choice(d.at)) for d in get_behavior(b).decisions)))
+            choice, per_seed = [], []
+            for d in get_behavior(b).decisions:
+                at = closed_loop(policy, b, n_episodes, seed, split=split, starts=approach[d.at], max_steps=max_steps)
+                choice.append((d.at, d.branch, at.branch_choice(d.at)))
+                per_seed.append(tuple(at.branch_choice(d.at, r) for r in range(len(at.seeds))))
+            out.append(BranchChoice(b, split, res.interval_episodes("success"), res.interval_episodes("following"),
+                                    tuple(choice), tuple(per_seed)))
     return out
 
 

@@ -39,7 +39,7 @@ from lcil.report.thesis_figures import bleu_figure, learning_curve_figures, roll
 from lcil.sim.mapfile import load_map
 from lcil.train import read_metrics
 from lcil.viz.map import plot_routes
-from lcil.world.behaviors import BEHAVIORS
+from lcil.world.behaviors import THESIS_COLLECTIONS, collection_behaviors
 from lcil.world.expert import demonstrate
 
 # Rough costs of the jobs after training, in the closed loop's units
@@ -197,7 +197,7 @@ def _probe_figures(out: Path, records) -> list[tuple[str, str]]:
 
 
 def _map_figure(out: Path, per_behavior: int = 5, seed: int = 0) -> tuple[str, str]:
-    trajs = {b: demonstrate(b, per_behavior, seed=seed) for b in BEHAVIORS}
+    trajs = {b.id: demonstrate(b, per_behavior, seed=seed) for c in THESIS_COLLECTIONS for b in collection_behaviors(c)}
     name = "fig06_map.png"
     plot_routes(trajs, out / name, title=f"Expert demonstrations ({per_behavior} per behaviour, seed {seed})")
     return name, "Fig. 6: the map with expert routes of the nine behaviours"

@@ -13,6 +13,10 @@
 | `composite/u_shape` | composite | north on Krucza, left onto Swietokrzyska, left onto Marszalkowska |
 | `composite/second_right` | composite | west on Swietokrzyska past Krucza, right at Marszalkowska |
 | `ambiguous/second_left` | ambiguous | west on Swietokrzyska past Krucza, left at Marszalkowska |
+| `recombination/left_then_straight` | recombination | west on Swietokrzyska, left onto Krucza, straight through the Alley |
+| `recombination/straight_then_straight` | recombination | west on Swietokrzyska, straight through Krucza and Marszalkowska |
+| `recombination/straight_then_right` | recombination | south on Krucza through Swietokrzyska, right onto the Alley |
+| `recombined/left_then_right` | recombined | west on Swietokrzyska, left onto Krucza, right onto the Alley (issue 15's test) |
 
 A route is an ordered tuple of directed lane ids of the map (see `lcil.sim.road`); the
 loader checks that consecutive lanes meet and that every listed decision matches the turn
@@ -37,6 +41,8 @@ from lcil.sim.route import ReferencePath, RouteError
 
 #: The behaviour collections, in the thesis's order.
 COLLECTIONS = ("multi", "composite", "ambiguous", "recombination", "recombined")
+#: The thesis's collections (its nine behaviours); recombination / recombined are issue 15's.
+THESIS_COLLECTIONS = COLLECTIONS[:3]
 DEFAULT_BEHAVIORS = "behaviors.toml"
 
 
@@ -174,6 +180,7 @@ def collection_behaviors(name: str) -> list[Behavior]:
 __all__ = [
     "BEHAVIORS",
     "COLLECTIONS",
+    "THESIS_COLLECTIONS",
     "Behavior",
     "Decision",
     "MapFileError",
