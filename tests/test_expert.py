@@ -18,7 +18,9 @@ IDS = list(BEHAVIORS)
 SEEDS = (0, 1, 2)
 KRUCZA = ["multi/straight_to_roundabout", "multi/right_at_krucza", "multi/left_at_krucza", "multi/uturn_at_krucza"]
 #: The thesis's trajectory lengths (§7.2.3), steps.
-LENGTHS = {"multi": (200, 500), "composite": (600, 1200), "ambiguous": (600, 800)}
+LENGTHS = {"multi": (200, 500), "composite": (600, 1200), "ambiguous": (600, 800),
+           # issue 15's two-junction routes (not the thesis's): composite-like lengths
+           "recombination": (550, 800), "recombined": (600, 800)}
 
 
 @pytest.fixture(scope="module")

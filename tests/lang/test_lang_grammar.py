@@ -62,6 +62,8 @@ BEHAVIORS = [
     "multi/straight_to_roundabout", "multi/right_at_krucza", "multi/left_at_krucza",
     "multi/uturn_at_krucza", "multi/roundabout_first_exit", "multi/roundabout_second_exit",
     "composite/u_shape", "composite/second_right", "ambiguous/second_left",
+    "recombination/left_then_straight", "recombination/straight_then_straight",
+    "recombination/straight_then_right", "recombined/left_then_right",
 ]
 
 
@@ -101,7 +103,8 @@ def test_table_7_2_training_samples_have_no_held_out_word(grammar):
 def test_every_behaviour_has_a_grammar_and_collections_match(grammar):
     assert list(grammar.behaviors) == BEHAVIORS
     assert grammar.collection_behaviors("multi") == BEHAVIORS[:6]
-    assert grammar.collection_behaviors("composite") == BEHAVIORS[6:]
+    assert grammar.collection_behaviors("composite") == BEHAVIORS[6:9]
+    assert grammar.collection_behaviors("recombination") == BEHAVIORS[9:]
 
 
 def test_grammar_ids_match_the_behaviour_file_when_present(grammar):
