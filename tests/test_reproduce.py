@@ -104,6 +104,9 @@ def test_smoke_report_has_table_figures_and_findings(smoke_report):
         assert finding in text
     assert "## Differences from the thesis" in text and "lr: 0.001 (thesis: 3e-05;" in text
     assert "Wall time of this invocation" in text
+    # issue 15's ambiguity check: one row per decision point of the recombined behaviour
+    assert "## Recombination: a split the state cannot tell apart" in text
+    assert text.count("| left_then_right | ") == 2 and "| swietokrzyska_krucza | left |" in text
 
 
 def test_smoke_runs_record_config_and_are_not_retrained(smoke_report):
