@@ -7,7 +7,10 @@ import dataclasses
 import numpy as np
 import pytest
 
+from typer.testing import CliRunner
+
 from lcil import lang
+from lcil.cli import app
 from lcil.experiments.grid import grid
 from lcil.experiments.recombination import ambiguity_check, branch_choice
 from lcil.presets import get_preset
@@ -107,3 +110,9 @@ def test_recombination_dataset_trains_and_drives(tmp_path):
     assert choices[0].success.n == 6  # 3 episodes × 2 seeds
     md = branch_choice_markdown([("BC", choices)])
     assert "alley_krucza right" in md and "| BC | left_then_right | test |" in md
+
+
+def test_lcil_recombination_refuses_a_folder_that_is_no_run(tmp_path):
+    res = CliRunner().invoke(app, ["recombination", str(tmp_path)])
+    flat = "".join(c for c in res.output if c not in "│ \n")  # the error box wraps long paths
+    assert res.exit_code == 2 and "isnotarunfolder(noconfig.json)" in flat
