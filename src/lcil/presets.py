@@ -67,6 +67,11 @@ class Preset:
     paraphrase_episodes: int = 0
     """Closed-loop episodes per shipped paraphrase, seed and unknown-word policy in the
     report's paraphrase section (each Multi behaviour has 6 paraphrases; 0: no section)."""
+    extra_experiments: tuple[str, ...] = ()
+    """Experiments beyond the thesis's three (`lcil.registry.Experiment.thesis` False, e.g.
+    "recombination") that the grid also trains; none by default, to keep each preset's time."""
+    ambiguity_demonstrations: int = 100
+    """Expert demonstrations per behaviour in the report's ambiguity check (issue 15)."""
     description: str = ""
     """One line for the report."""
 
@@ -129,7 +134,8 @@ PRESETS: Mapping[str, Preset] = {
             name="quick",
             seeds=5,
             seeds_bc=3,
-            epochs={"multi-confusion": 50, "composite-confusion": 30, "composite-ambiguous": 40},
+            epochs={"multi-confusion": 50, "composite-confusion": 30, "composite-ambiguous": 40,
+                    "recombination": 30},
             train={"trajectories": 20, "step_stride": 4, "lr": 1e-3, "freeze_after_epochs": 6,
                    "seed_data": "independent"},
             # Plain behavioural cloning leaves the road on most closed-loop episodes at this
@@ -146,7 +152,8 @@ PRESETS: Mapping[str, Preset] = {
             name="drive",
             seeds=5,
             seeds_bc=3,
-            epochs={"multi-confusion": 50, "composite-confusion": 30, "composite-ambiguous": 40},
+            epochs={"multi-confusion": 50, "composite-confusion": 30, "composite-ambiguous": 40,
+                    "recombination": 30},
             # quick's sizes with the two levers that made the cars drive (issue 11; measured on
             # quick, 3 seeds, test sentences): the lane-relative inputs (`observation` "ego": the
             # 8 road-edge beams, on-lane flag, lateral offset, heading error, distance to the
@@ -161,7 +168,8 @@ PRESETS: Mapping[str, Preset] = {
             name="smoke",
             seeds=2,
             seeds_bc=2,
-            epochs={"multi-confusion": 2, "composite-confusion": 2, "composite-ambiguous": 3},
+            epochs={"multi-confusion": 2, "composite-confusion": 2, "composite-ambiguous": 3,
+                    "recombination": 2},
             train={"trajectories": 4, "train_fraction": 0.75, "step_stride": 10, "lr": 1e-3,
                    "freeze_after_epochs": 1, "freeze_patience": 1},
             rollout_starts=2,
@@ -169,6 +177,7 @@ PRESETS: Mapping[str, Preset] = {
             closed_loop_max_steps=60,
             beyond_thesis=("st-cil",),
             paraphrase_episodes=1,
+            ambiguity_demonstrations=10,
             description="Seconds; for tests only, its numbers mean nothing.",
         ),
     )

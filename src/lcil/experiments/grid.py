@@ -86,6 +86,8 @@ def grid(preset: Preset) -> list[RunSpec]:
     every experiment), composite runs shared if it says so."""
     runs: list[RunSpec] = []
     for exp in EXPERIMENTS.values():
+        if not exp.thesis and exp.id not in preset.extra_experiments:
+            continue  # beyond the thesis: only where the preset asks for it
         for algo in dict.fromkeys(exp.algorithms + tuple(preset.beyond_thesis)):
             shared = preset.share_composite and shares_composite(algo)
             epochs = preset.epochs_for(exp.id)

@@ -31,6 +31,7 @@ from lcil.experiments import closed_loop
 from lcil.experiments.deviations import deviations
 from lcil.experiments.grid import without_missing_extras
 from lcil.experiments.parallel import Job, run_jobs
+from lcil.experiments.recombination import RECOMBINATION, ambiguity_check, branch_choice, recombination_section
 from lcil.experiments.results import EmbeddingResults, embed_run, embedding_runs, gather_embeddings, read_offline
 from lcil.experiments.rollouts import AMBIGUOUS, RolloutJob, RolloutSet, rollout_job, rollout_plan
 from lcil.experiments.runner import RunRecord, TrainFn, check_out_dir, print_line, run_grid
@@ -51,7 +52,7 @@ from lcil.report.thesis_figures import (
 from lcil.sim.mapfile import load_map
 from lcil.train import read_metrics
 from lcil.viz.map import plot_routes
-from lcil.world.behaviors import BEHAVIORS
+from lcil.world.behaviors import THESIS_COLLECTIONS, collection_behaviors
 from lcil.world.expert import demonstrate
 
 # Rough costs of the jobs after training, in the closed loop's units
@@ -191,7 +192,7 @@ def _reproduce(preset, out, device, seeds, train_fn, log, command, t0, threads, 
             train_seconds=train_seconds,
             runs=[(r.dir.name, r.status) for r in records],
             notes=_notes(p, skipped) + list(skipped),
-            extra_sections=[("Closed-loop evaluation", closed_md)],
+            extra_sections=[("Closed-loop evaluation", closed_md), _recombination(p, records)],
             machine=f"{describe_machine(device)}; {jobs} training process(es) × {threads} torch thread(s)",
             beside=list(p.beyond_thesis),
             skipped=skipped,
@@ -199,6 +200,15 @@ def _reproduce(preset, out, device, seeds, train_fn, log, command, t0, threads, 
         path = write_report(out, data)
         say(f"wrote {path} ({data.wall_seconds:.0f} s)")
         return path
+
+
+def _recombination(p: Preset, records: Sequence[RunRecord]) -> tuple[str, str]:
+    """Issue 15's section: the ambiguity check always (seconds); the branch choice of the
+    recombination runs when the preset trains them (`Preset.extra_experiments`)."""
+    runs = [(f"{r.spec.algo}", branch_choice(r.dir, p.closed_loop_episodes, max_steps=p.closed_loop_max_steps))
+            for r in records if r.spec.train_experiment == RECOMBINATION]
+    return ("Recombination: a split the state cannot tell apart (issue 15)",
+            recombination_section(ambiguity_check(n=p.ambiguity_demonstrations), runs))
 
 
 def _probe_figures(out: Path, records) -> list[tuple[str, str]]:
@@ -218,7 +228,7 @@ def _probe_figures(out: Path, records) -> list[tuple[str, str]]:
 
 
 def _map_figure(out: Path, per_behavior: int = 5, seed: int = 0) -> tuple[str, str]:
-    trajs = {b: demonstrate(b, per_behavior, seed=seed) for b in BEHAVIORS}
+    trajs = {b.id: demonstrate(b, per_behavior, seed=seed) for c in THESIS_COLLECTIONS for b in collection_behaviors(c)}
     name = "fig06_map.png"
     plot_routes(trajs, out / name, title=f"Expert demonstrations ({per_behavior} per behaviour, seed {seed})")
     return name, "Fig. 6: the map with expert routes of the nine behaviours"
