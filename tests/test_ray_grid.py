@@ -79,13 +79,17 @@ def test_dagger_and_closed_loop_as_ray_tasks_give_the_pool_numbers(cluster, tmp_
         results[name] = (base / "closed_loop.json").read_bytes(), [RunDir(c.dir).dagger_round(1) for c in copies]
         n_dagger = sum(c.spec.train_experiment == "multi-confusion" for c in copies)
         # a line per job: the pool's DAgger job evaluates its last round too; Ray's are two stages
-        expected = len(json.loads(results[name][0])) + (n_dagger if executor is not None else 0)
+        para = json.loads((base / "paraphrases.json").read_text())  # a stage of its own, after the rounds
+        expected = (len(json.loads(results[name][0])) + (n_dagger if executor is not None else 0)
+                    + sum(len(run["policies"]) for run in para.values()))
         assert sum(line.startswith("[") for line in lines) == expected, lines
+        results[name] += ((base / "paraphrases.json").read_bytes(),)
     assert results["ray"][0] == results["pool"][0]  # the report's closed-loop numbers, byte for byte
+    assert results["ray"][2] == results["pool"][2]  # and the paraphrases
     assert any(v["dagger_round"] == 1 for v in json.loads(results["ray"][0]).values())
     pairs = list(zip(results["pool"][1], results["ray"][1]))
     multi = [(a, b) for a, b in pairs if a.path.parent.name.startswith("multi-confusion")]
-    assert len(multi) == 4  # BC, CIL, EL-CIL, L-CIL
+    assert len(multi) == sum(r.spec.train_experiment == "multi-confusion" for r in trained) == 5  # + ST-CIL
     assert not any(b.path.exists() for a, b in pairs if (a, b) not in multi)  # rounds only where asked
     for a, b in multi:
         assert b.is_done and _metrics(b.path) == _metrics(a.path), b.path  # the round trained on the cluster

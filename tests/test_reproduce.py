@@ -14,7 +14,7 @@ from lcil.experiments import grid, reproduce, run_grid
 from lcil.experiments.closed_loop import reproduce_section
 from lcil.experiments.parallel import parallel_map
 from lcil.experiments.parallel import run_jobs
-from lcil.experiments.reproduce import _figure_data, _figure_jobs
+from lcil.experiments.reproduce import _figure_data, _figure_jobs, _thesis_runs
 from lcil.experiments.results import embedding_runs
 from lcil.experiments.rollouts import rollout_plan
 from lcil.metrics.intervals import wilson
@@ -196,7 +196,8 @@ def test_tsne_and_rollouts_are_the_same_on_one_or_two_processes(smoke_report):
     preset = get_preset("smoke")
     records = run_grid(preset, smoke_report.parent, train_fn=_fake_train([]), log=None)
     jobs = _figure_jobs(preset, records)
-    assert len(jobs) == len(embedding_runs(records)) + len(rollout_plan(preset, records)) == 4 + 8
+    # the t-SNE of the thesis's language learners only (ST-CIL's rows stand beside them)
+    assert len(jobs) == len(embedding_runs(_thesis_runs(records))) + len(rollout_plan(preset, records)) == 4 + 8
     data, lines = {}, {}
     for n in (1, 2):
         lines[n] = []

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from lcil import Policy
+from lcil.models.cell import use_kernel
 from lcil.train import RunDir, make_config, read_metrics, train
 from lcil.train.data import Dataset
 
@@ -41,6 +42,13 @@ def test_an_old_run_folder_resumes_as_if_never_interrupted(tmp_path):
     before = read_metrics(run)
     assert [(r["epoch"], r["seed"]) for r in before] == [(1, 0)]
     config = make_config("smoke", algo="lcil", experiment="multi-confusion", seeds=1, epochs=2)
+    # The old code's GRU ran as torch operations; the compiled recurrences (lcil.models.cell) agree
+    # with them to float rounding only (tests/models/test_sequence.py), so equality is the torch path's.
+    with use_kernel(False):
+        _resume_and_compare(config, run, before, tmp_path)
+
+
+def _resume_and_compare(config, run, before, tmp_path):
     train(config, run, progress=False)  # no RunConfigMismatchError: the same config, more epochs
     after = read_metrics(run)
     assert after[:1] == before  # epoch 1 untouched, seconds included

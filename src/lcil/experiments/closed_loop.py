@@ -153,6 +153,8 @@ def paraphrase_subsection(out_dir: Path, preset: Preset, evals: Sequence[RunEval
     """The paraphrase measurement of the evaluated runs (`lcil.experiments.paraphrases`): a
     stage of `jobs` workers after the DAgger rounds whose last rounds it reads;
     `paraphrases.json` and the report's subsection ("" when the preset measures none)."""
+    if not preset.paraphrase_episodes:
+        return ""
     para_jobs, skipped = paraphrase_plan(preset, [ev.ref for ev in evals])
     if not para_jobs:
         return ""

@@ -83,6 +83,14 @@ class SeededSplit:
         return SeededSplit(*(t.to(device) for t in (self.states, self.actions, self.sentence, self.behavior,
                                                      self.counts)), self.sentence_len)
 
+    def observed(self, observation: str) -> "SeededSplit":
+        """`SampleSet.observed` of every seed: `states` replaced by what a learner of `observation` reads."""
+        if observation == "state":
+            return self
+        S, N, k = self.states.shape
+        flat = SampleSet(self.states.reshape(S * N, k), self.actions, self.sentence, self.behavior).observed(observation)
+        return replace(self, states=flat.states.reshape(S, N, -1))
+
     @property
     def valid(self) -> torch.Tensor:
         """(S, N) bool: the real samples."""
