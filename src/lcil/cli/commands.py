@@ -7,6 +7,8 @@ itself lives in the modules (this file holds no logic of its own).
 from __future__ import annotations
 
 import contextlib
+import os
+import sys
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -143,7 +145,12 @@ def run_errors() -> Iterator[None]:
         raise typer.Exit(1) from None
     except KeyboardInterrupt:
         typer.echo("interrupted: run the same command again to resume", err=True)
-        raise typer.Exit(130) from None
+        sys.stdout.flush()
+        sys.stderr.flush()
+        # Finished work is on disk (atomic writes) and the worker pools have stopped their
+        # workers; exit now instead of waiting at interpreter exit for a pool's feeder and
+        # manager threads, which can block on a pipe that no (terminated) worker reads.
+        os._exit(130)
 
 
 @app.command("train")
