@@ -103,9 +103,7 @@ def _thesis_train() -> dict[str, Any]:
             for s in thesis_settings() if s.field and s.by is None}
 
 
-PRESETS: Mapping[str, Preset] = {
-    p.name: p
-    for p in (
+_PRESETS: tuple[Preset, ...] = (
         Preset(
             name="thesis",
             seeds=10,
@@ -149,22 +147,6 @@ PRESETS: Mapping[str, Preset] = {
             description="Sized for about ten minutes on a 2-core CPU, with 2 DAgger rounds on Multi.",
         ),
         Preset(
-            name="drive",
-            seeds=5,
-            seeds_bc=3,
-            epochs={"multi-confusion": 50, "composite-confusion": 30, "composite-ambiguous": 40,
-                    "recombination": 30},
-            # quick's sizes with the two levers that made the cars drive (issue 11; measured on
-            # quick, 3 seeds, test sentences): the lane-relative inputs (`observation` "ego": the
-            # 8 road-edge beams, on-lane flag, lateral offset, heading error, distance to the
-            # lane's end; no route knowledge) and DART demonstrations (expert driven with noise
-            # 0.3, labelled clean). Multi success CIL 26 → 100 %, L-CIL 12 → 60 %; Comp CIL
-            # 0 → 100 %, L-CIL 0 → 92 %; the ambiguous route stays unsolved (L-CIL 3 %).
-            train={"trajectories": 20, "step_stride": 4, "lr": 1e-3, "freeze_after_epochs": 6,
-                   "seed_data": "independent", "observation": "ego", "dart_noise": 0.3},
-            description="quick's sizes with lane-relative inputs and DART demonstrations: the levers that make the cars drive.",
-        ),
-        Preset(
             name="smoke",
             seeds=2,
             seeds_bc=2,
@@ -180,7 +162,25 @@ PRESETS: Mapping[str, Preset] = {
             ambiguity_demonstrations=10,
             description="Seconds; for tests only, its numbers mean nothing.",
         ),
-    )
+)
+
+
+def _drive(quick: Preset) -> Preset:
+    """quick's sizes with the two levers that made the cars drive (issue 11; measured on quick,
+    3 seeds, test sentences, without DAgger): the lane-relative inputs (`observation` "ego":
+    the 8 road-edge beams, on-lane flag, lateral offset, heading error, distance to the lane's
+    end; no route knowledge) and DART demonstrations (the expert driven with noise 0.3,
+    labelled clean). Multi success CIL 26 → 100 %, L-CIL 12 → 60 %; Comp CIL 0 → 100 %,
+    L-CIL 0 → 92 %; the ambiguous route stays unsolved (L-CIL 3 %)."""
+    return dataclasses.replace(
+        quick, name="drive", train={**quick.train, "observation": "ego", "dart_noise": 0.3},
+        dagger_rounds=0, dagger_experiments=None, beyond_thesis=(), paraphrase_episodes=0,
+        description="quick's sizes with lane-relative inputs and DART demonstrations: the levers that make the cars drive.")
+
+
+# `drive` is derived from `quick` (only its levers differ) and listed right after it.
+PRESETS: Mapping[str, Preset] = {
+    q.name: q for p in _PRESETS for q in ((p, _drive(p)) if p.name == "quick" else (p,))
 }
 
 

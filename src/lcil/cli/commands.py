@@ -109,13 +109,7 @@ def reproduce(
             check_out_dir(out)
         except NotARunDirError as e:
             raise typer.BadParameter(str(e), param_hint="--out") from None
-    runner = None
-    if executor == "ray":
-
-        try:
-            runner = RayExecutor(address)
-        except RayMissingError as e:
-            raise typer.BadParameter(str(e), param_hint="--executor") from None
+    runner = ray_executor(executor, address)
     with run_errors():
         path = _reproduce(preset=preset, out=out, device=device, seeds=seeds, jobs=jobs, dagger=dagger, executor=runner,
                           **({"log": None} if quiet else {}))
@@ -133,6 +127,16 @@ def _check_out(out: str | None) -> None:
     if out is not None and not out.strip():
         raise typer.BadParameter("an empty folder name; give the folder to write (e.g. runs/demo)",
                                  param_hint="--out")
+
+
+def ray_executor(executor: str, address: str | None) -> RayExecutor | None:
+    """`--executor ray [--address]`'s executor (None: the process pool); Ray missing is a usage error."""
+    if executor != "ray":
+        return None
+    try:
+        return RayExecutor(address)
+    except RayMissingError as e:
+        raise typer.BadParameter(str(e), param_hint="--executor") from None
 
 
 @contextlib.contextmanager

@@ -10,8 +10,7 @@ from pathlib import Path
 
 import typer
 
-from lcil.cli.commands import _check_device, _check_out, app, run_errors
-from lcil.experiments.ray_grid import RayExecutor, RayMissingError
+from lcil.cli.commands import _check_device, _check_out, app, ray_executor, run_errors
 from lcil.experiments.sweep import (
     DIRECTIONS,
     OptunaMissingError,
@@ -75,12 +74,7 @@ def sweep(
         require_optuna()
     except OptunaMissingError as e:  # the extra is this command's own requirement
         raise typer.BadParameter(str(e), param_hint="lcil sweep") from None
-    runner = None
-    if executor == "ray":
-        try:
-            runner = RayExecutor(address)
-        except RayMissingError as e:
-            raise typer.BadParameter(str(e), param_hint="--executor") from None
+    runner = ray_executor(executor, address)
     searched = {d.name: None for a in cfg.algorithms() for d in search_space(a)}
     typer.echo(f"searching {', '.join(searched)} of {' / '.join(cfg.algorithms())} on {experiment} "
                f"({cfg.objective.direction} {cfg.objective.metric})")
