@@ -132,3 +132,36 @@ def test_bad_sizes_are_refused():
     # More trajectories than the grammar has distinct sentences: refused before any driving.
     with pytest.raises(ValueError, match="sentences"):
         build_dataset(DataConfig("multi-confusion", trajectories=100000))
+
+
+def test_several_sentences_per_trajectory_take_turns_and_leave_the_test_splits_alone(multi):
+    from lcil.lang import sentences
+
+    k = 3
+    more = build_dataset(DataConfig("multi-confusion", trajectories=5, train_fraction=0.6, step_stride=3,
+                                    sentences_per_trajectory=k))
+    one, tr = multi.splits["train"], more.splits["train"]
+    # The same samples; only the sentence each sample carries differs.
+    assert torch.equal(one.states, tr.states) and torch.equal(one.behavior, tr.behavior)
+    for name in ("test", "new_word"):
+        a, b = multi.splits[name], more.splits[name]
+        assert torch.equal(a.states, b.states)
+        assert [multi.sentences[i] for i in a.sentence] == [more.sentences[i] for i in b.sentence]
+    n_train = 3  # 5 trajectories × 0.6
+    for bi, behavior in enumerate(more.train_behaviors):
+        ids = tr.sentence[tr.behavior == bi].numpy()
+        pool = sentences(behavior, "train", seed=0, n=n_train * k)
+        assert {more.sentences[i] for i in ids} == set(pool)  # every one of the n × k sentences is used
+        test_pool = set(sentences(behavior, "test", seed=0, n=2)) | set(sentences(behavior, "new_word", seed=0, n=2))
+        assert not test_pool & set(pool)
+    # Within a trajectory the k sentences follow each other sample by sample.
+    first = tr.sentence[: k * 2].numpy()
+    assert len(set(first[:k])) == k and list(first[:k]) == list(first[k:2 * k])
+
+
+def test_sentences_per_trajectory_must_be_positive_and_within_the_grammar():
+    with pytest.raises(DataConfigError, match="sentences_per_trajectory"):
+        DataConfig("multi-confusion", trajectories=5, sentences_per_trajectory=0)
+    with pytest.raises(DataConfigError, match="distinct train sentences, more than the grammar has"):
+        build_dataset(DataConfig("multi-confusion", trajectories=5, train_fraction=0.6, step_stride=50,
+                                 sentences_per_trajectory=100_000))

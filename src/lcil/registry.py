@@ -90,6 +90,12 @@ class Algorithm:
         return self.family in ("lcil", "lcilwm")
 
     @property
+    def encodes_words(self) -> bool:
+        """Its sentence code r is a GRU's over the word vectors (EL-CIL's family; not ST-CIL's
+        pretrained encoder): what the auxiliary behaviour loss reads (`behavior_weight`)."""
+        return self.family in ("elcil", "lcil", "film", "lcilwm")
+
+    @property
     def models_world(self) -> bool:
         """It also predicts the next state (L-CIL-wm's world-model loss)."""
         return self.family == "lcilwm"

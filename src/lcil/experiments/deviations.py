@@ -25,6 +25,7 @@ _READ_BY = {
     "sentence_loss": lambda a: a.decodes,
     "sentence_weight": lambda a: a.decodes,
     "world_model_weight": lambda a: a.models_world,
+    "behavior_weight": lambda a: a.encodes_words,
     "gru_hidden": lambda a: a.uses_language,
     "word_vector_corpus": lambda a: a.uses_language,
 }

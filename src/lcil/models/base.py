@@ -73,6 +73,8 @@ class ModelSpec:
     """L-CIL family: weight of the sentence loss in the total loss (the thesis: 1)."""
     world_model_weight: float = 1.0
     """L-CIL-wm: weight of the world-model (next-state) loss in the total loss."""
+    behavior_weight: float = 0.0
+    """EL-CIL family: weight of the auxiliary loss naming a sentence's behaviour from r (0: no head)."""
     heading: str = "sincos"
     """How θ enters the network: "sincos" (sin θ, cos θ) or "angle" (θ / π)."""
     state_shift: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0)
@@ -118,12 +120,16 @@ class SentenceTable:
     sentence_embeddings: torch.Tensor | None = None
     """(n_sentences, sentence_dim) float32 pretrained-encoder embedding of each sentence
     (ST-CIL only; None otherwise)."""
+    behaviors: torch.Tensor | None = None
+    """(n_sentences,) int64 training-behaviour index of each sentence, −1 for a test-only
+    behaviour's (read by the auxiliary behaviour loss, `ModelSpec.behavior_weight`; None: not given)."""
 
     def to(self, device: torch.device | str) -> "SentenceTable":
         return SentenceTable(
             self.vectors.to(device), self.lengths.to(device), self.tokens.to(device), self.embedding.to(device),
             self.words, None if self.decodable is None else self.decodable.to(device),
             None if self.sentence_embeddings is None else self.sentence_embeddings.to(device),
+            None if self.behaviors is None else self.behaviors.to(device),
         )
 
     @property

@@ -9,15 +9,24 @@ r is the GRU state after the sentence's last word. It depends on the sentence on
 each distinct sentence of a batch is encoded once per seed and its code gathered for
 every sample that carries it (`lcil.models.base.unique_per_seed`), longest first so that
 the GRUs' steps only compute the sentences still running (`lcil.models.gru.active_prefix`).
+
+Beyond the thesis, `ModelSpec.behavior_weight` > 0 adds a linear head on r, trained only:
+the cross-entropy of each training sentence's behaviour, once per distinct sentence of the
+batch weighted by its samples, is added to the loss with that weight. word2vec gives words
+of identical contexts nearly identical vectors (in the multi collection "first" and
+"second" are 0.3 apart at a norm of 10.7), so sentences that name different behaviours can
+enter the encoder almost alike; the action loss only tells them apart at the few states
+where their behaviours part, the head at every sample.
 """
 
 from __future__ import annotations
 
 import torch
+import torch.nn.functional as F
 
 from lcil.models.base import ModelSpec, SentenceTable, SeedPolicyNet, longest_first, unique_per_seed
 from lcil.models.gru import SeedGRU
-from lcil.models.layers import SeedMLP
+from lcil.models.layers import SeedLinear, SeedMLP
 
 
 class ELCIL(SeedPolicyNet):
@@ -27,6 +36,8 @@ class ELCIL(SeedPolicyNet):
         super().__init__(spec)
         self.encoder = SeedGRU(spec.n_seeds, spec.word_dim, spec.gru_hidden)
         self.mlp = SeedMLP(spec.n_seeds, spec.input_dim + spec.gru_hidden, spec.hidden, 2, spec.action_dim, batch_norm=True)
+        self.behavior_head = (SeedLinear(spec.n_seeds, spec.gru_hidden, spec.n_behaviors)
+                              if spec.behavior_weight > 0 else None)
 
     def encoder_parameters(self) -> list[torch.nn.Parameter]:
         return list(self.encoder.parameters())
@@ -50,3 +61,24 @@ class ELCIL(SeedPolicyNet):
 
     def act(self, states: torch.Tensor, code: torch.Tensor | None) -> torch.Tensor:
         return self.mlp(torch.cat([self.normalize(states), code], -1))
+
+    def with_behavior_loss(self, total: torch.Tensor, parts: dict, extra: dict, n_samples: int,
+                           table: SentenceTable) -> tuple[torch.Tensor, dict]:
+        """`total` plus `behavior_weight` × the auxiliary behaviour loss (`parts["behavior_loss"]`,
+        per seed: the mean over the batch's samples of the cross-entropy of their sentence's
+        behaviour from r); unchanged without the head."""
+        if self.behavior_head is None:
+            return total, parts
+        if table.behaviors is None:
+            raise ValueError("the auxiliary behaviour loss needs each sentence's behaviour (SentenceTable.behaviors)")
+        logits = self.behavior_head(extra["r"])  # (S, U, n_behaviors)
+        target = table.behaviors[extra["uniq"]]
+        weight = extra["counts"] * (target >= 0)  # padding rows count 0; a test-only behaviour's sentence is not named
+        ce = F.cross_entropy(logits.flatten(0, 1), target.clamp(min=0).flatten(), reduction="none").view(target.shape)
+        behavior = (ce * weight).sum(1) / n_samples
+        return total + self.spec.behavior_weight * behavior, {**parts, "behavior_loss": behavior}
+
+    def batch_loss(self, states, actions, ids, table, teacher=None):
+        code, extra = self.code(ids, table)
+        action_mse = (self.act(states, code) - actions).square().mean((1, 2))
+        return self.with_behavior_loss(action_mse, {"action_loss": action_mse}, extra, ids.shape[1], table)

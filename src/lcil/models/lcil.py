@@ -150,4 +150,5 @@ class LCIL(ELCIL):
         action_mse = (self.act(states, code) - actions).square().mean((1, 2))
         sentence = self.batch_sentence_loss(extra, ids.shape[1], table, teacher)
         total = action_mse + self.spec.sentence_weight * sentence
-        return total, {"action_loss": action_mse, "sentence_loss": sentence}
+        return self.with_behavior_loss(total, {"action_loss": action_mse, "sentence_loss": sentence}, extra,
+                                       ids.shape[1], table)

@@ -72,4 +72,5 @@ class LCILWM(LCIL):
         sentence = self.batch_sentence_loss(extra, ids.shape[1], table, teacher)
         world = (self.predict_change(h, actions) - self.next_state_target(states, next_states)).square().mean((1, 2))
         total = action_mse + self.spec.sentence_weight * sentence + self.spec.world_model_weight * world
-        return total, {"action_loss": action_mse, "sentence_loss": sentence, "world_model_loss": world}
+        return self.with_behavior_loss(total, {"action_loss": action_mse, "sentence_loss": sentence,
+                                               "world_model_loss": world}, extra, ids.shape[1], table)

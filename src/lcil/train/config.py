@@ -81,6 +81,9 @@ class TrainConfig:
     """L-CIL (and its variants): weight of the sentence loss in the total loss (thesis: 1, the plain sum)."""
     world_model_weight: float = 1.0
     """lcil-wm: weight of the world-model loss (the scaled next-state error, §9.3.2) in the total loss."""
+    behavior_weight: float = 0.0
+    """Learners with a sentence encoder (beyond the thesis): weight of an auxiliary cross-entropy naming each
+    training sentence's behaviour from its code r (a linear head per seed, used in training only); 0: off."""
     init: str = "default"
     """"default" (PyTorch's), "thesis" (N(0.1, std 0.01) weights, zero biases) or "thesis-variance"
     (N(0.1, std 0.1): Table 6.1's N(0.1, 0.01) with 0.01 the variance)."""
@@ -119,6 +122,9 @@ class TrainConfig:
     """DART (Laskey et al. 2017): the expert drives the training demonstrations with Gaussian noise of
     this standard deviation on both actions (in [-1, 1] units) and is recorded with its clean actions
     at the states it visits; test demonstrations stay clean (0: no noise, the thesis)."""
+    sentences_per_trajectory: int = 1
+    """Training sentences paired with each training trajectory, its samples taking them in turn (beyond the
+    thesis: a behaviour is taught with that many times more paraphrases at the same number of samples; 1: the thesis)."""
     word_vector_corpus: str = "all"
     """word2vec corpus: "all" sentences of the collection, "seen" (all but those with a held-out
     word) or "train" (the train split only)."""
@@ -163,9 +169,12 @@ class TrainConfig:
             raise ConfigError(f"betas must be two numbers in [0, 1), got {self.betas}", "betas")
         if not 0 <= self.teacher_forcing <= 1:
             raise ConfigError(f"teacher_forcing must be in [0, 1], got {self.teacher_forcing}", "teacher_forcing")
-        for name in ("sentence_weight", "world_model_weight"):
+        for name in ("sentence_weight", "world_model_weight", "behavior_weight"):
             if not (math.isfinite(getattr(self, name)) and getattr(self, name) >= 0):
                 raise ConfigError(f"{name} must be >= 0 and finite, got {getattr(self, name)}", name)
+        if self.behavior_weight > 0 and not get_algorithm(self.algo).encodes_words:
+            raise ConfigError(f"behavior_weight: {self.algo} has no word encoder to train (only elcil, lcil, their "
+                              "frozen variants, film-cil and lcil-wm read it)", "behavior_weight")
         object.__setattr__(self, "betas", tuple(float(b) for b in self.betas))
         if self.demos_sha256 is not None and not (self.demos and re.fullmatch(r"[0-9a-f]{64}", self.demos_sha256)):
             raise ConfigError(f"demos_sha256 must be the 64 hex digits of the demos' hash, with demos given; got "
@@ -186,6 +195,7 @@ class TrainConfig:
                 seed=data_seed,
                 word_vector_corpus=self.word_vector_corpus,
                 dart_noise=self.dart_noise,
+                sentences_per_trajectory=self.sentences_per_trajectory,
                 # The "train" corpus is the train split of the sentence splits, which data_seed
                 # draws: word2vec must see the dataset's own train sentences, no test ones.
                 word_vector_seed=data_seed if (own or self.word_vector_corpus == "train") else 0,

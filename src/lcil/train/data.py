@@ -44,6 +44,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -114,6 +115,9 @@ class DataConfig:
     dart_noise: float = 0.0
     """DART (`lcil.world.dart`): the training trajectories are driven with this action noise and
     labelled with the expert's clean actions; the test trajectories stay clean (0: no noise)."""
+    sentences_per_trajectory: int = 1
+    """Training sentences paired with each training trajectory, its samples taking them in turn
+    (1: one sentence per trajectory, the thesis; test and new-word trajectories keep one)."""
 
     def __post_init__(self) -> None:
         check_experiment(self.experiment)
@@ -129,6 +133,8 @@ class DataConfig:
             )
         if self.step_stride < 1:
             raise DataConfigError(f"step_stride must be >= 1, got {self.step_stride}")
+        if self.sentences_per_trajectory < 1:
+            raise DataConfigError(f"sentences_per_trajectory must be >= 1, got {self.sentences_per_trajectory}")
         try:
             check_noise(self.dart_noise)
         except DartNoiseError as e:
@@ -212,6 +218,11 @@ class Dataset:
     def eval_splits(self) -> list[str]:
         return [k for k in self.splits if k != "train"]
 
+    def sentence_training_behaviors(self) -> torch.Tensor:
+        """(n_sentences,) int64: each sentence's training-behaviour index, −1 for a test-only behaviour's."""
+        b = torch.tensor(self.sentence_behavior, dtype=torch.int64)
+        return torch.where(b < self.n_train_behaviors, b, torch.full_like(b, -1))
+
     def save(self, path: str | Path) -> None:
         """Write atomically (temp file in the same folder, then rename)."""
         blob = {
@@ -260,7 +271,7 @@ class _Builder:
         self.sentence_index: dict[str, int] = {}
         self.sentences: list[str] = []
         self.sentence_behavior: list[int] = []
-        self.parts: dict[str, list[tuple[np.ndarray, np.ndarray, int, int]]] = {}
+        self.parts: dict[str, list[tuple[np.ndarray, np.ndarray, np.ndarray, int]]] = {}
         self.pairs: set[tuple[str, int]] = set()
 
     def sentence_id(self, sentence: str, behavior: int) -> int:
@@ -270,14 +281,17 @@ class _Builder:
             self.sentence_behavior.append(behavior)
         return self.sentence_index[sentence]
 
-    def add(self, split: str, states: np.ndarray, actions: np.ndarray, sentence: str, behavior: int,
+    def add(self, split: str, states: np.ndarray, actions: np.ndarray, sentence: str | Sequence[str], behavior: int,
             keep: np.ndarray | None = None) -> None:
+        """One trajectory, paired with `sentence`, or with several that its kept samples take in turn."""
         states, actions = states[:: self.stride], actions[:: self.stride]
         if keep is not None:
             keep = keep[:: self.stride]
             states, actions = states[keep], actions[keep]
-        self.parts.setdefault(split, []).append((states, actions, self.sentence_id(sentence, behavior), behavior))
-        self.pairs.add((sentence, behavior))
+        paired = [sentence] if isinstance(sentence, str) else list(sentence)
+        ids = np.array([self.sentence_id(s, behavior) for s in paired], dtype=np.int64)
+        self.parts.setdefault(split, []).append((states, actions, ids[np.arange(len(states)) % len(ids)], behavior))
+        self.pairs.update((s, behavior) for s in paired)
 
     def check_one_behavior_per_sentence(self, behaviors: list[str], source: str) -> None:
         """`DemosError` if one sentence was recorded for episodes of two behaviours (a
@@ -297,14 +311,17 @@ class _Builder:
             out[name] = SampleSet(
                 states=torch.from_numpy(np.concatenate([p[0] for p in parts]).astype(np.float32)),
                 actions=torch.from_numpy(np.concatenate([p[1] for p in parts]).astype(np.float32)),
-                sentence=torch.from_numpy(np.repeat([p[2] for p in parts], n).astype(np.int64)),
+                sentence=torch.from_numpy(np.concatenate([p[2] for p in parts]).astype(np.int64)),
                 behavior=torch.from_numpy(np.repeat([p[3] for p in parts], n).astype(np.int64)),
             )
         return out
 
 
 def _pool(lang, behavior: str, split: str, n: int, seed: int) -> list[str]:
-    pool = list(lang.sentences(behavior, split, seed=seed, n=n))
+    try:
+        pool = list(lang.sentences(behavior, split, seed=seed, n=n))
+    except lang.NotEnoughSentencesError as e:  # the grammar's own message, said as the data's size problem
+        raise DataConfigError(f"{behavior}: the data need {n} distinct {split} sentences, more than the grammar has ({e})") from None
     if len(pool) < n or len(set(pool)) < n:
         raise DataConfigError(f"{behavior}: {n} trajectories need {n} distinct {split} sentences, the grammar gave {len(set(pool))}")
     return pool[:n]
@@ -355,7 +372,8 @@ def build_dataset(config: DataConfig, demos: Demos | None = None) -> Dataset:
     if demos is not None:  # every behaviour there, before any sentence is drawn
         demos.check_covers(behaviors, config.trajectories)
     # Sentences first: a size the grammar cannot serve fails before any demonstration runs.
-    pools = {b: {s: _pool(lang, b, s, n, config.seed) for s, n in (("train", n_tr), ("test", n_te), ("new_word", n_te))}
+    k = config.sentences_per_trajectory
+    pools = {b: {s: _pool(lang, b, s, n, config.seed) for s, n in (("train", n_tr * k), ("test", n_te), ("new_word", n_te))}
              for b in train_ids}
     for b in test_ids:
         n = config.trajectories
@@ -371,7 +389,8 @@ def build_dataset(config: DataConfig, demos: Demos | None = None) -> Dataset:
                            b, config.trajectories, seed=config.seed, noise=config.dart_noise)]
                        if config.dart_noise and demos is None else trajs)
         for j, d in enumerate(train_trajs[:n_tr]):
-            build.add("train", d.trajectory.states, d.trajectory.actions, d.instruction or pools[b]["train"][j], i)
+            build.add("train", d.trajectory.states, d.trajectory.actions,
+                      d.instruction or pools[b]["train"][j * k:(j + 1) * k], i)
         for j, d in enumerate(trajs[n_tr:]):
             tr = d.trajectory
             build.add(prefix + "test", tr.states, tr.actions, d.instruction or pools[b]["test"][j], i)
@@ -417,8 +436,9 @@ def load_or_build_dataset(config: DataConfig, cache_dir: str | Path | None = Non
     if cache_dir is None:
         return build_dataset(config, demos)
     key = asdict(config)
-    if not key["dart_noise"]:  # a setting added later: at its default the key (and cached files) stay as before
-        del key["dart_noise"]
+    for name, default in (("dart_noise", 0.0), ("sentences_per_trajectory", 1)):
+        if key[name] == default:  # settings added later: at their defaults the key (and cached files) stay as before
+            del key[name]
     key = [DATASET_FORMAT, key] + ([demos.sha256] if demos is not None else [])
     blob = json.dumps(key, sort_keys=True).encode()
     path = Path(cache_dir) / f"dataset-{config.experiment}-{hashlib.sha256(blob).hexdigest()[:12]}.pt"

@@ -25,7 +25,8 @@ CHECKPOINT_FORMAT = 1
 RESUMABLE_FIELDS = frozenset({"epochs", "device", "probe_every", "probe_episodes"})
 #: Config fields left out of the fingerprint at these (default) values: a config of a run from
 #: before they existed keeps its fingerprint, so that run still resumes.
-FINGERPRINT_DEFAULTS = {"demos": "", "demos_sha256": None, "dart_noise": 0.0, "observation": "state"}
+FINGERPRINT_DEFAULTS = {"demos": "", "demos_sha256": None, "dart_noise": 0.0, "observation": "state",
+                        "behavior_weight": 0.0, "sentences_per_trajectory": 1}
 
 
 class RunConfigMismatchError(ValueError):

@@ -147,6 +147,7 @@ def model_spec(config: TrainConfig, dataset: Dataset, table: SentenceTable | Non
         sentence_loss=config.sentence_loss,
         sentence_weight=config.sentence_weight,
         world_model_weight=config.world_model_weight,
+        behavior_weight=config.behavior_weight,
         heading=config.heading,
         state_dim=4 + len(extra),
         # "raw": the state enters as the simulator gives it (§7.1), an identity map.
@@ -398,6 +399,8 @@ def _train_locked(config, rd, device, eval_hooks, on_epoch_end, progress, data, 
     else:
         dataset, words, vectors, encode = _prepare_data(config, rd, data, cache_dir, demos)
         table = sentence_table(dataset.tokens, words, vectors, encode).to(device) if needs_table else None
+    if table is not None:  # each row's training behaviour, for the auxiliary behaviour loss
+        table.behaviors = dataset.sentence_training_behaviors().to(device)
     if table is not None and model_class(config.algo).reads_text:  # ST-CIL: embedded once, cached in the run
         table = with_sentence_embeddings(table, dataset.sentences, rd)
     seeds = config.seed_list
