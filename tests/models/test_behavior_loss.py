@@ -86,10 +86,12 @@ def test_training_logs_the_loss_and_it_falls(tmp_path):
     assert losses[-1] < losses[0], losses
 
 
-@pytest.mark.parametrize("algo", ["bc", "cil", "st-cil"])
-def test_a_learner_without_a_word_encoder_refuses_the_weight(algo):
-    with pytest.raises(ConfigError, match="behavior_weight"):
-        TrainConfig(algo=algo, experiment="multi-confusion", behavior_weight=1.0)
+def test_only_the_word_encoders_read_the_weight_and_it_is_a_departure_only_for_them():
+    from lcil.experiments.deviations import reads
+    from lcil.registry import ALGORITHMS
+
+    assert [a for a in ALGORITHMS if reads(a, "behavior_weight")] == ["elcil", "lcil", "elcil-f", "lcil-f",
+                                                                       "film-cil", "lcil-wm"]
 
 
 @pytest.mark.parametrize("bad", [-1.0, float("nan"), float("inf")])

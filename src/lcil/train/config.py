@@ -82,8 +82,9 @@ class TrainConfig:
     world_model_weight: float = 1.0
     """lcil-wm: weight of the world-model loss (the scaled next-state error, §9.3.2) in the total loss."""
     behavior_weight: float = 0.0
-    """Learners with a sentence encoder (beyond the thesis): weight of an auxiliary cross-entropy naming each
-    training sentence's behaviour from its code r (a linear head per seed, used in training only); 0: off."""
+    """Learners with a word encoder (EL-CIL, L-CIL, their frozen variants, FiLM-CIL, L-CIL-wm; beyond the thesis):
+    weight of an auxiliary cross-entropy naming each training sentence's behaviour from its code r (a linear head
+    per seed, used in training only); 0: off. Other learners ignore it, as they ignore teacher_forcing."""
     init: str = "default"
     """"default" (PyTorch's), "thesis" (N(0.1, std 0.01) weights, zero biases) or "thesis-variance"
     (N(0.1, std 0.1): Table 6.1's N(0.1, 0.01) with 0.01 the variance)."""
@@ -172,9 +173,6 @@ class TrainConfig:
         for name in ("sentence_weight", "world_model_weight", "behavior_weight"):
             if not (math.isfinite(getattr(self, name)) and getattr(self, name) >= 0):
                 raise ConfigError(f"{name} must be >= 0 and finite, got {getattr(self, name)}", name)
-        if self.behavior_weight > 0 and not get_algorithm(self.algo).encodes_words:
-            raise ConfigError(f"behavior_weight: {self.algo} has no word encoder to train (only elcil, lcil, their "
-                              "frozen variants, film-cil and lcil-wm read it)", "behavior_weight")
         object.__setattr__(self, "betas", tuple(float(b) for b in self.betas))
         if self.demos_sha256 is not None and not (self.demos and re.fullmatch(r"[0-9a-f]{64}", self.demos_sha256)):
             raise ConfigError(f"demos_sha256 must be the 64 hex digits of the demos' hash, with demos given; got "
