@@ -8,9 +8,9 @@ evaluation and DAgger the report gets. The trainer turns it into a `TrainConfig`
 | preset | what |
 |---|---|
 | `thesis` | the thesis as written: every setting of its record (`lcil.thesis`, `scenarios/thesis_settings.toml`), the thesis's learners only |
-| `tuned` | the thesis's sizes (seeds, epochs, data) with this package's choices where it departs (`TrainConfig`'s defaults), independent seeds, and ST-CIL beside the thesis's learners |
-| `quick` | about ten minutes of `lcil reproduce` on a 2-core CPU (the default there), independent seeds |
-| `drive` | `quick`'s sizes with lane-relative inputs and DART demonstrations (beyond the thesis: the levers that make the cars drive) |
+| `tuned` | the thesis's sizes (seeds, epochs, data) with this package's choices where it departs (`TrainConfig`'s defaults and `DRIVING_LEVERS`), independent seeds, and ST-CIL beside the thesis's learners |
+| `quick` | about ten minutes of `lcil reproduce` on a 2-core CPU (the default there), independent seeds, with the levers that make the cars drive (`DRIVING_LEVERS`, beyond the thesis) |
+| `drive` | `quick` with its levers' ablation (each lever on and off) |
 | `smoke` | seconds, for tests: its numbers mean nothing (shared data: one dataset for its seeds) |
 """
 
@@ -97,6 +97,17 @@ class Preset:
         return int(self.epochs[experiment])
 
 
+#: The settings that make the quick preset's cars drive (issue 11; beyond the thesis, each a
+#: `TrainConfig` field): lane-relative inputs (`observation` "ego": the 8 road-edge beams, on-lane
+#: flag, lateral offset, heading error, distance to the lane's end; no route knowledge); DART
+#: demonstrations (the expert driven with noise 0.3, labelled clean); the auxiliary behaviour loss
+#: on the sentence code and 8 training sentences per trajectory (word2vec gives "first" and
+#: "second" nearly one vector, so the language learners chose the roundabout's exit at chance).
+#: Measured at quick's sizes, 3 seeds, Multi test sentences: EL-CIL 12 % → 93 % success.
+DRIVING_LEVERS: Mapping[str, Any] = {"observation": "ego", "dart_noise": 0.3, "behavior_weight": 1.0,
+                                     "sentences_per_trajectory": 8}
+
+
 def _thesis_train() -> dict[str, Any]:
     """The record's value of every training setting that is one value for all runs."""
     return {s.name: (tuple(s.value) if isinstance(s.value, list) else s.value)
@@ -121,7 +132,7 @@ _PRESETS: tuple[Preset, ...] = (
             seeds_bc=5,
             epochs=THESIS_EPOCHS,
             # Independent seeds (thesis §8.1): the intervals then measure what the thesis's do.
-            train={"seed_data": "independent"},
+            train={"seed_data": "independent", **DRIVING_LEVERS},
             rollout_starts=6,
             closed_loop_episodes=50,
             beyond_thesis=("st-cil",),
@@ -135,16 +146,11 @@ _PRESETS: tuple[Preset, ...] = (
             epochs={"multi-confusion": 50, "composite-confusion": 30, "composite-ambiguous": 40,
                     "recombination": 30},
             train={"trajectories": 20, "step_stride": 4, "lr": 1e-3, "freeze_after_epochs": 6,
-                   "seed_data": "independent"},
-            # Plain behavioural cloning leaves the road on most closed-loop episodes at this
-            # size; two DAgger rounds show what the conditioning does once the learner stays on it.
-            dagger_rounds=2,
-            # Multi only: that is where instruction-following is measured at three decision
-            # points; DAgger on the long composite runs would double the preset's time.
-            dagger_experiments=("multi-confusion",),
+                   "seed_data": "independent", **DRIVING_LEVERS},
             beyond_thesis=("st-cil",),
             paraphrase_episodes=2,
-            description="Sized for about ten minutes on a 2-core CPU, with 2 DAgger rounds on Multi.",
+            description="Sized for about ten minutes on a 2-core CPU, with the levers that make the cars drive "
+                        "(lane-relative inputs, DART demonstrations, the behaviour loss, 8 sentences per trajectory).",
         ),
         Preset(
             name="smoke",
@@ -166,16 +172,10 @@ _PRESETS: tuple[Preset, ...] = (
 
 
 def _drive(quick: Preset) -> Preset:
-    """quick's sizes with the two levers that made the cars drive (issue 11; measured on quick,
-    3 seeds, test sentences, without DAgger): the lane-relative inputs (`observation` "ego":
-    the 8 road-edge beams, on-lane flag, lateral offset, heading error, distance to the lane's
-    end; no route knowledge) and DART demonstrations (the expert driven with noise 0.3,
-    labelled clean). Multi success CIL 26 → 100 %, L-CIL 12 → 60 %; Comp CIL 0 → 100 %,
-    L-CIL 0 → 92 %; the ambiguous route stays unsolved (L-CIL 3 %)."""
+    """quick, the grid of its levers' ablation beside it (each lever on and off): longer."""
     return dataclasses.replace(
-        quick, name="drive", train={**quick.train, "observation": "ego", "dart_noise": 0.3},
-        dagger_rounds=0, dagger_experiments=None, beyond_thesis=(), paraphrase_episodes=0,
-        description="quick's sizes with lane-relative inputs and DART demonstrations: the levers that make the cars drive.")
+        quick, name="drive", beyond_thesis=(), paraphrase_episodes=0,
+        description="quick's sizes and levers, with its levers' ablation.")
 
 
 # `drive` is derived from `quick` (only its levers differ) and listed right after it.
