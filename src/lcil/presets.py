@@ -8,8 +8,8 @@ evaluation and DAgger the report gets. The trainer turns it into a `TrainConfig`
 | preset | what |
 |---|---|
 | `thesis` | the thesis as written: every setting of its record (`lcil.thesis`, `scenarios/thesis_settings.toml`), the thesis's learners only |
-| `tuned` | the thesis's sizes (seeds, epochs, data) with this package's choices where it departs (`TrainConfig`'s defaults and `DRIVING_LEVERS`), independent seeds, and ST-CIL beside the thesis's learners |
-| `quick` | about ten minutes of `lcil reproduce` on a 2-core CPU (the default there), independent seeds, with the levers that make the cars drive (`DRIVING_LEVERS`, beyond the thesis) |
+| `tuned` | the thesis's sizes (seeds, epochs, data) with this package's choices where it departs (`TrainConfig`'s defaults, `DRIVING_LEVERS`, and `LANGUAGE_LEVERS` on Multi), independent seeds, and ST-CIL beside the thesis's learners |
+| `quick` | about ten minutes of `lcil reproduce` on a 2-core CPU (the default there), independent seeds, with the levers that make the cars drive (`DRIVING_LEVERS`, and `LANGUAGE_LEVERS` on Multi; beyond the thesis) |
 | `drive` | `quick` with its levers' ablation (each lever on and off) |
 | `smoke` | seconds, for tests: its numbers mean nothing (shared data: one dataset for its seeds) |
 """
@@ -97,15 +97,19 @@ class Preset:
         return int(self.epochs[experiment])
 
 
-#: The settings that make the quick preset's cars drive (issue 11; beyond the thesis, each a
-#: `TrainConfig` field): lane-relative inputs (`observation` "ego": the 8 road-edge beams, on-lane
-#: flag, lateral offset, heading error, distance to the lane's end; no route knowledge); DART
-#: demonstrations (the expert driven with noise 0.3, labelled clean); the auxiliary behaviour loss
-#: on the sentence code and 8 training sentences per trajectory (word2vec gives "first" and
-#: "second" nearly one vector, so the language learners chose the roundabout's exit at chance).
-#: Measured at quick's sizes, 3 seeds, Multi test sentences: EL-CIL 12 % → 93 % success.
-DRIVING_LEVERS: Mapping[str, Any] = {"observation": "ego", "dart_noise": 0.3, "behavior_weight": 1.0,
-                                     "sentences_per_trajectory": 8}
+#: The settings that keep the quick preset's cars on the road (issue 11; beyond the thesis, each
+#: a `TrainConfig` field): lane-relative inputs (`observation` "ego": the 8 road-edge beams,
+#: on-lane flag, lateral offset, heading error, distance to the lane's end; no route knowledge)
+#: and DART demonstrations (the expert driven with noise 0.3, labelled clean).
+DRIVING_LEVERS: Mapping[str, Any] = {"observation": "ego", "dart_noise": 0.3}
+#: The settings that make the language learners choose Multi's branches (beyond the thesis):
+#: the auxiliary behaviour loss on the sentence code and 8 training sentences per trajectory.
+#: word2vec gives "first" and "second" nearly one vector (0.3 apart at a norm of 10.7), and with
+#: one sentence per trajectory a behaviour is taught with 16 paraphrases only, so with the
+#: driving levers alone EL-CIL chose the roundabout's exit at chance. Multi only: the composite
+#: experiments' two behaviours part at their first junction, and their 25-word sentences made 8
+#: per trajectory cost several times the training time there.
+LANGUAGE_LEVERS: Mapping[str, Any] = {"behavior_weight": 1.0, "sentences_per_trajectory": 8}
 
 
 def _thesis_train() -> dict[str, Any]:
@@ -133,6 +137,7 @@ _PRESETS: tuple[Preset, ...] = (
             epochs=THESIS_EPOCHS,
             # Independent seeds (thesis §8.1): the intervals then measure what the thesis's do.
             train={"seed_data": "independent", **DRIVING_LEVERS},
+            train_by_experiment={"multi-confusion": LANGUAGE_LEVERS},
             rollout_starts=6,
             closed_loop_episodes=50,
             beyond_thesis=("st-cil",),
@@ -147,6 +152,7 @@ _PRESETS: tuple[Preset, ...] = (
                     "recombination": 30},
             train={"trajectories": 20, "step_stride": 4, "lr": 1e-3, "freeze_after_epochs": 6,
                    "seed_data": "independent", **DRIVING_LEVERS},
+            train_by_experiment={"multi-confusion": LANGUAGE_LEVERS},
             beyond_thesis=("st-cil",),
             paraphrase_episodes=2,
             description="Sized for about ten minutes on a 2-core CPU, with the levers that make the cars drive "
