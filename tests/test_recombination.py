@@ -11,12 +11,18 @@ from typer.testing import CliRunner
 
 from lcil import lang
 from lcil.cli import app
-from lcil.experiments.grid import grid
-from lcil.experiments.recombination import ambiguity_check, branch_choice
+from lcil.evaluate.rates import matrix_rate
+from lcil.evaluate.swap import InstructionSwap, SwapDecision
+from lcil.experiments.grid import grid, train_config
+from lcil.experiments.reproduce import _recombination
+from lcil.experiments.runner import RunRecord
+from lcil.experiments.recombination import BranchChoice, ambiguity_check, branch_choice
+from lcil.metrics.intervals import wilson
 from lcil.presets import get_preset
 from lcil.sim.mapfile import load_map
 from lcil.registry import COLUMNS, EXPERIMENTS, get_experiment
 from lcil.report.ambiguity import ambiguity_markdown, branch_choice_markdown
+from lcil.report.recombination import RecombinationRow, recombination_table
 from lcil.train import make_config, train
 from lcil.train.data import DECISION_RADIUS, build_dataset, experiment_behaviors
 from lcil.world.ambiguity import DecisionAmbiguity, NoDivergenceError, decision_ambiguity, diverging_behaviors
@@ -116,3 +122,63 @@ def test_lcil_recombination_refuses_a_folder_that_is_no_run(tmp_path):
     res = CliRunner().invoke(app, ["recombination", str(tmp_path)])
     flat = "".join(c for c in res.output if c not in "│ \n")  # the error box wraps long paths
     assert res.exit_code == 2 and "isnotarunfolder(noconfig.json)" in flat
+
+
+def _choice(split, success, swap_hits=None):
+    """A BranchChoice with `success` (S, n) bool and a one-decision swap of (2, S, n) hits."""
+
+    success = np.asarray(success, dtype=bool)
+    swap = None
+    if swap_hits is not None:
+        h = np.asarray(swap_hits, dtype=bool)
+        swap = InstructionSwap(TEST, split, (SwapDecision("alley_krucza", ("right", "straight"), (TEST, "x/y"),
+                                                          h, np.ones_like(h)),))
+    return BranchChoice(TEST, split, wilson(int(success.sum()), success.size), wilson(0, success.size), (), (),
+                        matrix_rate(success), matrix_rate(np.zeros_like(success)), swap)
+
+
+def test_recombination_table_rows_marks_and_empty_cells():
+
+    ok = [[1, 1, 0, 1], [1, 1, 1, 1]]
+    blind = [[[1, 1, 1, 1], [1, 1, 1, 1]], [[0, 0, 0, 0], [0, 0, 0, 0]]]  # 100 % / 0 %: exactly 50 %
+    follows = np.ones((2, 2, 4))
+    rows = [RecombinationRow("BC", "bc", {"test": np.array([0.05, 0.0505]), "new_word": np.array([0.05, 0.0505])},
+                             [_choice("test", ok, blind)]),
+            RecombinationRow("L-CIL", "lcil", {"test": np.array([0.02, 0.022]), "new_word": np.array([0.03, 0.032])},
+                             [_choice("test", ok, follows), _choice("new_word", ok, blind)]),
+            RecombinationRow("FiLM-CIL", "film-cil", {"test": np.array([0.01, 0.011])},
+                             [_choice("test", ok)], beside=True)]
+    md = recombination_table(rows)
+    lines = {ln.split(" | ")[0][2:]: ln.split(" | ") for ln in md.splitlines() if ln.startswith("| ") and " | 2 | " in ln}
+    bc, lcil, film = lines["BC"], lines["L-CIL"], lines["FiLM-CIL †"]
+    assert bc[2].startswith("0.050*") and bc[3] == "–"  # BC: worse than the best (Welch), no new-word cell
+    assert lcil[2].startswith("**0.021") and lcil[3].startswith("**0.031")  # best of the thesis's rows
+    assert not film[2].startswith("**")  # beside: never bold, though lower
+    assert bc[4] == matrix_rate(np.array(ok, dtype=bool)).cell() and bc[4].startswith("88 ± ")  # 7/8 episodes
+    assert bc[8] == "50 ± 0 (28–72)" and lcil[8].startswith("100 ± 0") and lcil[9].rstrip(" |").startswith("50")
+    assert bc[9].rstrip(" |") == "–" and film[8] == "–" and film[9].rstrip(" |") == "–"
+    with pytest.raises(ValueError, match="unique"):
+        recombination_table(rows + rows[:1])
+
+
+@pytest.mark.slow
+def test_the_report_gets_the_recombination_table_at_smoke_scale(tmp_path):
+    """A preset with `extra_experiments=("recombination",)`: the report's section holds the
+    experiment's table for its runs (BC and EL-CIL here, trained at smoke scale), and BC's
+    swap drives the same cars whatever it is told."""
+
+    p = dataclasses.replace(get_preset("smoke"), extra_experiments=("recombination",))
+    specs = [s for s in grid(p) if s.train_experiment == "recombination" and s.algo in ("bc", "elcil")]
+    records = []
+    for s in specs:
+        cfg = train_config(s, p)
+        records.append(RunRecord(s, cfg, train(cfg, tmp_path / s.algo, progress=False), "trained"))
+    title, md = _recombination(p, records)
+    assert "Recombination" in title and "| method | seeds | MSE T | MSE N |" in md
+    assert "| BC | 2 | " in md and "| EL-CIL | 2 | " in md
+    assert md.count("| EL-CIL | new_word | ") >= 2  # its swap per decision, new words too
+    (bc,) = branch_choice(records[0].dir, n_episodes=3, seed=0)
+    for d in bc.swap.decisions:  # told either branch, BC's cars are the same cars
+        assert (d.counted[0] == d.counted[1]).all() and ((d.hits[0] | d.hits[1]) == d.counted[0]).all()
+        if d.counted.any():
+            assert d.rate().mean == 0.5

@@ -1,31 +1,43 @@
-"""`lcil recombination`: issue 15's checks, printed as the report prints them
-(`lcil.experiments.recombination`).
+"""`lcil recombination`: issue 15's checks and the experiment's table, printed as the report
+prints them (`lcil.experiments.recombination`).
 
 Registered on the `lcil` app by importing this module (`lcil.cli`).
 """
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import typer
 
 from lcil.cli.commands import app
-from lcil.experiments.recombination import ambiguity_check, branch_choice, recombination_section
+from lcil.experiments.recombination import RECOMBINATION, ambiguity_check, recombination_row, recombination_section
+
+
+def _check_run(r: str) -> None:
+    cfg = Path(r) / "config.json"
+    if not cfg.is_file():
+        raise typer.BadParameter(f"{r!r} is not a run folder (no config.json)", param_hint="RUNS")
+    exp = json.loads(cfg.read_text()).get("experiment")
+    if exp != RECOMBINATION:
+        raise typer.BadParameter(f"{r!r} was trained on --experiment {exp}, not {RECOMBINATION}", param_hint="RUNS")
 
 
 @app.command("recombination")
 def recombination(
     runs: list[str] = typer.Argument(None, help="Run folders trained on --experiment recombination: their "
-                                     "closed-loop success, following and branch choice on the test behaviour."),
+                                     "table row (offline MSE, closed-loop success and following, the instruction "
+                                     "swap), branch choice and swap per decision point on the test behaviour."),
     n: int = typer.Option(100, min=5, help="Expert demonstrations per behaviour in the ambiguity check."),
-    episodes: int = typer.Option(100, min=1, help="Closed-loop episodes per seed (and per decision point)."),
+    episodes: int = typer.Option(100, min=1, help="Closed-loop episodes per seed (and per decision point and "
+                                 "instructed branch)."),
     seed: int = typer.Option(0, min=0, help="Seed of the demonstrations, the classifiers' folds and the starts."),
 ) -> None:
     """Print issue 15's checks: per decision point of the recombined test behaviour, classifier accuracy on
-    the state before it (at chance?), and each run's closed-loop branch choice there."""
+    the state before it (at chance?); then each run's row of the experiment's table, its closed-loop branch
+    choice and the instruction swap there (a learner that ignores the instruction scores exactly 50%)."""
     for r in runs or ():
-        if not (Path(r) / "config.json").is_file():
-            raise typer.BadParameter(f"{r!r} is not a run folder (no config.json)", param_hint="RUNS")
-    done = [(Path(r).name, branch_choice(r, episodes, seed)) for r in runs or ()]
-    typer.echo(recombination_section(ambiguity_check(n=n, seed=seed), done))
+        _check_run(r)
+    rows = [recombination_row(r, episodes, seed) for r in runs or ()]
+    typer.echo(recombination_section(ambiguity_check(n=n, seed=seed), rows))

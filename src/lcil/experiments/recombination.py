@@ -1,27 +1,37 @@
-"""Issue 15's recombination experiment: its ambiguity check and its closed-loop branch choice.
+"""Issue 15's recombination experiment: its ambiguity check, its closed loop and its table.
 
 `ambiguity_check(experiment)` runs `lcil.world.ambiguity.decision_ambiguity` on each
 test-only behaviour of the experiment against its training behaviours: per decision point,
 how well a classifier tells the diverging training behaviours apart from the state just
 before it (at chance: the split has no state loophole). `branch_choice(run_dir)` drives a
 trained run's policy (every seed) on the test-only behaviours and returns, per sentence
-split, success, following and, per decision point, the share of the cars that took the
-instructed branch there (started just before it): BC reads no instruction, so whatever it
-takes there it takes for every sentence.
-`recombination_section` renders both for the report (`lcil.report.ambiguity`).
+split, success and following on the whole route, per decision point the share of the cars
+that took the instructed branch there (started just before it), and the instruction swap
+(`lcil.evaluate.swap`): the same starts told, in turn, to take each branch there. BC
+reads no instruction, so whatever it takes there it takes for every sentence, and the
+swap scores it at exactly 50%. `recombination_row(run_dir)` adds the run's offline test
+MSE: a row of the experiment's table (`lcil.report.recombination`).
+`recombination_section` renders all of it for the report and `lcil recombination`.
 """
 
 from __future__ import annotations
 
+import json
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 from lcil.evaluate.closed_loop import SENTENCE_KINDS, closed_loop, policy_conditioning
+from lcil.evaluate.rates import Rate, matrix_rate
+from lcil.evaluate.swap import InstructionSwap, instruction_swap
+from lcil.experiments.results import metric_curves
 from lcil.metrics.intervals import Interval
 from lcil.policy import Policy
-from lcil.registry import get_experiment
+from lcil.registry import get_algorithm, get_experiment
 from lcil.report.ambiguity import ambiguity_markdown, branch_choice_markdown
+from lcil.report.recombination import SPLITS, RecombinationRow, recombination_table, swap_markdown
 from lcil.train.data import experiment_behaviors
 from lcil.world.ambiguity import DecisionAmbiguity, decision_ambiguity
 from lcil.world.behaviors import get_behavior
@@ -56,18 +66,26 @@ class BranchChoice:
     one), from episodes started `APPROACH_START` px before the node on the expert's states"""
     per_seed: tuple[tuple[Interval, ...], ...] = ()
     """the same share per seed, one tuple per decision (BC commits each seed to a branch)"""
+    success_rate: Rate | None = None
+    following_rate: Rate | None = None
+    """success and following with both intervals (per seed t, pooled Wilson)"""
+    swap: InstructionSwap | None = None
+    """the instruction swap from the same approach starts"""
 
 
 def branch_choice(run_dir: str | Path, n_episodes: int = 50, seed: int = 0,
-                  max_steps: int | None = None) -> list[BranchChoice]:
+                  max_steps: int | None = None, policy=None) -> list[BranchChoice]:
     """Closed-loop success and following of a run (every seed, Wilson intervals over the
-    pooled episodes) on its experiment's test-only behaviours, and its branch choice at each
-    decision point. The branch choice is driven from the test behaviour's own expert states
-    `APPROACH_START` px before the decision (`n_episodes` demonstrations, seed `seed`), so
-    that a policy that leaves the road earlier on the route is still asked at every decision."""
-    policy = Policy.load_all(run_dir)
-    experiment = policy.config.get("experiment", RECOMBINATION)
-    _, test_ids = experiment_behaviors(get_experiment(experiment).id)
+    pooled episodes) on its experiment's test-only behaviours, its branch choice at each
+    decision point and the instruction swap there. The branch choice and the swap are
+    driven from the test behaviour's own expert states `APPROACH_START` px before the
+    decision (`n_episodes` demonstrations, seed `seed`), so that a policy that leaves the
+    road earlier on the route is still asked at every decision. `policy` drives instead of
+    the run folder's (which still names the experiment)."""
+    policy = Policy.load_all(run_dir) if policy is None else policy
+    config = getattr(policy, "config", None)  # a hand-written policy (or the expert) has no run config
+    experiment = config.get("experiment", RECOMBINATION) if isinstance(config, dict) else RECOMBINATION
+    train_ids, test_ids = experiment_behaviors(get_experiment(experiment).id)
     splits = SENTENCE_KINDS if policy_conditioning(policy) == "sentence" else ("test",)
     out = []
     for b in test_ids:
@@ -75,20 +93,65 @@ def branch_choice(run_dir: str | Path, n_episodes: int = 50, seed: int = 0,
         approach = {d.at: approach_states(demos, d.lane_in, APPROACH_START) for d in get_behavior(b).decisions}
         for split in splits:
             res = closed_loop(policy, b, n_episodes, seed, split=split, max_steps=max_steps)
-            choice, per_seed = [], []
+            choice, per_seed, driven = [], [], {}
             for d in get_behavior(b).decisions:
                 at = closed_loop(policy, b, n_episodes, seed, split=split, starts=approach[d.at], max_steps=max_steps)
+                driven[d.at] = at
                 choice.append((d.at, d.branch, at.branch_choice(d.at)))
                 per_seed.append(tuple(at.branch_choice(d.at, r) for r in range(len(at.seeds))))
+            swap = instruction_swap(policy, b, train_ids, approach, split, max_steps, driven=driven)
             out.append(BranchChoice(b, split, res.interval_episodes("success"), res.interval_episodes("following"),
-                                    tuple(choice), tuple(per_seed)))
+                                    tuple(choice), tuple(per_seed), matrix_rate(res.success),
+                                    matrix_rate(res.following), swap))
     return out
 
 
-def recombination_section(checks: Sequence[DecisionAmbiguity],
-                          runs: Sequence[tuple[str, Sequence[BranchChoice]]] = ()) -> str:
-    """The report's section: the ambiguity check, then each (label, run)'s branch choice."""
+def run_label(config: dict) -> tuple[str, bool]:
+    """(row label, beside): the algorithm's label, with its inputs where they are not the raw
+    state; beside the marking for a learner beyond the thesis or other inputs."""
+    a = get_algorithm(config["algo"])
+    obs = str(config.get("observation", "state"))
+    return a.label + ("" if obs == "state" else f" ({obs})"), (not a.thesis) or obs != "state"
+
+
+def offline_mse(run_dir: str | Path) -> dict[str, np.ndarray]:
+    """split → (S,) test MSE on the recombined behaviour at the run's last logged epoch."""
+    out = {}
+    for split in SPLITS:
+        try:
+            out[split] = metric_curves(Path(run_dir), f"{split}_mse")[:, -1]
+        except KeyError:
+            continue
+    return out
+
+
+def recombination_row(run_dir: str | Path, n_episodes: int = 50, seed: int = 0, max_steps: int | None = None,
+                      label: str | None = None) -> RecombinationRow:
+    """A run's row of the experiment's table: its offline MSE and `branch_choice`."""
+    config = json.loads((Path(run_dir) / "config.json").read_text())
+    own, beside = run_label(config)
+    return RecombinationRow(label or own, config["algo"], offline_mse(run_dir),
+                            branch_choice(run_dir, n_episodes, seed, max_steps), beside)
+
+
+def unique_labels(rows: Sequence[RecombinationRow]) -> list[RecombinationRow]:
+    """The rows, a label that repeats numbered ("L-CIL", "L-CIL #2", ...)."""
+    seen: dict[str, int] = {}
+    out = []
+    for r in rows:
+        seen[r.label] = seen.get(r.label, 0) + 1
+        out.append(r if seen[r.label] == 1 else RecombinationRow(f"{r.label} #{seen[r.label]}", r.algo, r.mse,
+                                                                 r.choices, r.beside))
+    return out
+
+
+def recombination_section(checks: Sequence[DecisionAmbiguity], rows: Sequence[RecombinationRow] = ()) -> str:
+    """The report's section: the ambiguity check, then (with runs) the experiment's table,
+    each run's branch choice and the instruction swap per decision point."""
     body = ambiguity_markdown(checks)
-    if runs:
-        body += "\n\n" + branch_choice_markdown(runs)
+    if rows:
+        rows = unique_labels(rows)
+        body += "\n\n" + recombination_table(rows)
+        body += "\n\n" + branch_choice_markdown([(r.label, r.choices) for r in rows])
+        body += "\n\n" + swap_markdown(rows)
     return body

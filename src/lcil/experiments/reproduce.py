@@ -31,12 +31,12 @@ from lcil.experiments import closed_loop
 from lcil.experiments.deviations import deviations
 from lcil.experiments.grid import without_missing_extras
 from lcil.experiments.parallel import Job, run_jobs
-from lcil.experiments.recombination import RECOMBINATION, ambiguity_check, branch_choice, recombination_section
+from lcil.experiments.recombination import RECOMBINATION, ambiguity_check, recombination_row, recombination_section
 from lcil.experiments.results import EmbeddingResults, embed_run, embedding_runs, gather_embeddings, read_offline
 from lcil.experiments.rollouts import AMBIGUOUS, RolloutJob, RolloutSet, rollout_job, rollout_plan
 from lcil.experiments.runner import RunRecord, TrainFn, check_out_dir, print_line, run_grid
 from lcil.files import FolderLock
-from lcil.metrics.stats import mark_beside, mark_column
+from lcil.metrics.stats import mark_with_beside
 from lcil.presets import Preset, get_preset
 from lcil.registry import ALGORITHM_IDS, ALGORITHMS, BEYOND_THESIS_IDS, COLUMNS
 from lcil.report import findings as fd
@@ -163,7 +163,7 @@ def _reproduce(preset, out, device, seeds, train_fn, log, command, t0, threads, 
         marked = {}
         for col, by_algo in finals.items():
             beside = {a: v for a, v in offline.finals[col].items() if a not in by_algo}
-            marked[col] = {**mark_column(by_algo), **(mark_beside(by_algo, beside) if beside else {})}
+            marked[col] = mark_with_beside(by_algo, beside)
         findings = [
             fd.finding_bc_worst(finals),
             fd.finding_conditional_close(finals),
@@ -203,12 +203,13 @@ def _reproduce(preset, out, device, seeds, train_fn, log, command, t0, threads, 
 
 
 def _recombination(p: Preset, records: Sequence[RunRecord]) -> tuple[str, str]:
-    """Issue 15's section: the ambiguity check always (seconds); the branch choice of the
-    recombination runs when the preset trains them (`Preset.extra_experiments`)."""
-    runs = [(f"{r.spec.algo}", branch_choice(r.dir, p.closed_loop_episodes, max_steps=p.closed_loop_max_steps))
+    """Issue 15's section: the ambiguity check always (seconds); with the recombination runs,
+    when the preset trains them (`Preset.extra_experiments`), the experiment's table (offline
+    MSE, closed-loop success and following, the instruction swap) and each run's branch choice."""
+    rows = [recombination_row(r.dir, p.closed_loop_episodes, max_steps=p.closed_loop_max_steps)
             for r in records if r.spec.train_experiment == RECOMBINATION]
     return ("Recombination: a split the state cannot tell apart (issue 15)",
-            recombination_section(ambiguity_check(n=p.ambiguity_demonstrations), runs))
+            recombination_section(ambiguity_check(n=p.ambiguity_demonstrations), rows))
 
 
 def _probe_figures(out: Path, records) -> list[tuple[str, str]]:

@@ -157,3 +157,13 @@ def mark_beside(samples: Mapping[str, ArrayLike], others: Mapping[str, ArrayLike
         out[k] = Cell(mean=float(v.mean()), half_width=float(t_interval(v).half_width), n=v.size, best=False,
                       p_vs_best=p, significant=bool(p < alpha))
     return out
+
+
+def mark_with_beside(samples: Mapping[str, ArrayLike], beside: Mapping[str, ArrayLike],
+                     alpha: float = ALPHA) -> dict[str, Cell]:
+    """One column of a table with rows beside it: `mark_column(samples)`, then `beside`'s
+    cells by `mark_beside` (tested against the column's best, never bold). With no
+    `samples` the rows beside are the column (`mark_column(beside)`)."""
+    if not samples:
+        return mark_column(beside, alpha)
+    return {**mark_column(samples, alpha), **(mark_beside(samples, beside, alpha) if beside else {})}

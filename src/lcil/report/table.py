@@ -67,6 +67,18 @@ BEYOND_MARK = "†"
 """Appended to the row label of a learner that is not the thesis's."""
 
 
+def cell_markdown(cell: Cell | None) -> str:
+    """One cell as Table 8.1 prints it: the mean (bold where best, * where Welch p < 0.05
+    against the best) ± its 95% half-width; "–" for no cell."""
+    if cell is None:
+        return "–"
+    m = fmt_value(cell.mean)
+    m = f"**{m}**" if cell.best else m
+    star = "*" if cell.significant else ""
+    hw = "" if not np.isfinite(cell.half_width) else f" ± {fmt_value(cell.half_width)}"
+    return f"{m}{star}{hw}"
+
+
 def table_markdown(marked: Mapping[str, Mapping[str, Cell]], columns: Sequence[str],
                    algos: Sequence[str], beside: Sequence[str] = ()) -> str:
     """Our Table 8.1: mean ± 95% half-width; lowest mean bold; * where Welch p < 0.05
@@ -75,17 +87,7 @@ def table_markdown(marked: Mapping[str, Mapping[str, Cell]], columns: Sequence[s
     their labels marked with `BEYOND_MARK`."""
     rows = ["| ours | " + " | ".join(columns) + " |", "|---" * (len(columns) + 1) + "|"]
     for a in list(algos) + list(beside):
-        cells = []
-        for c in columns:
-            cell = marked.get(c, {}).get(a)
-            if cell is None:
-                cells.append("–")
-                continue
-            m = fmt_value(cell.mean)
-            m = f"**{m}**" if cell.best else m
-            star = "*" if cell.significant else ""
-            hw = "" if not np.isfinite(cell.half_width) else f" ± {fmt_value(cell.half_width)}"
-            cells.append(f"{m}{star}{hw}")
+        cells = [cell_markdown(marked.get(c, {}).get(a)) for c in columns]
         mark = f" {BEYOND_MARK}" if a in beside else ""
         rows.append(f"| {ALGORITHMS[a].label}{mark} | " + " | ".join(cells) + " |")
     return "\n".join(rows)

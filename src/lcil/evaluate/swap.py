@@ -1,0 +1,169 @@
+"""# The instruction swap: does the instruction pick the branch? (issue 15)
+
+At each decision point of a test behaviour the same approach starts (states just before
+the decision) are driven once per branch available there, each time with an instruction
+that asks for that branch: the test behaviour's own instruction for its branch, and for
+every other branch the instruction of a training behaviour that takes it there, arriving
+on the same lane (`lcil.world.ambiguity.diverging_behaviors`). Every run is judged by the
+test behaviour's verifier (the same reference path: a policy that reads no instruction
+drives exactly the same cars each time), which records the branch each car took.
+
+The measure, per decision point and seed: for each instructed branch, the share of the
+cars that took one of the compared branches that took the instructed one; then the mean
+over the instructed branches (balanced: each branch counts the same however many cars
+took it). A policy that ignores its instruction drives the same cars to the same branches
+whatever it is told, so its shares over the k instructed branches sum to 1 and it scores
+exactly 1/k — chance, 50 % with two branches — whatever branch it commits to; one that
+follows every instruction scores 100 %. Cars that left the road before the decision or
+took a branch nobody was asked for are not counted (`SwapDecision.coverage` says how many
+were). Summaries are `lcil.evaluate.rates.Rate`s: the mean over seeds with its Student-t
+interval, and the Wilson interval of all counted cars pooled.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from lcil.evaluate.closed_loop import ClosedLoopResult, closed_loop, default_instructions
+from lcil.evaluate.rates import Rate, matrix_rate
+from lcil.world.ambiguity import diverging_behaviors
+from lcil.world.behaviors import Behavior, get_behavior
+
+
+class SwapInputError(ValueError):
+    """Bad arguments to `instruction_swap` (a decision point without approach starts)."""
+
+
+def _nanmean(x: np.ndarray, axis: int) -> np.ndarray:
+    with warnings.catch_warnings():  # an all-NaN slice is NaN, which is what we mean
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return np.nanmean(x, axis=axis)
+
+
+@dataclass(frozen=True)
+class SwapDecision:
+    """The swap at one decision point: one closed loop per instructed branch."""
+
+    at: str
+    """node id of the decision"""
+    branches: tuple[str, ...]
+    """the instructed branches, the test behaviour's first"""
+    sources: tuple[str, ...]
+    """the behaviour whose instruction asked for each branch"""
+    hits: np.ndarray
+    """(k, S, n) bool: instructed branch i, seed s, start j took branch i"""
+    counted: np.ndarray
+    """(k, S, n) bool: ... took one of the compared branches"""
+
+    @property
+    def chance(self) -> float:
+        """1/k: what a policy that ignores its instruction scores."""
+        return 1.0 / len(self.branches)
+
+    def branch_shares(self) -> np.ndarray:
+        """(k, S) share of the counted cars that took the instructed branch (NaN: none counted)."""
+        n = self.counted.sum(axis=2)
+        return np.where(n > 0, self.hits.sum(axis=2) / np.maximum(n, 1), np.nan)
+
+    def per_seed(self) -> np.ndarray:
+        """(S,) balanced share: the mean over the instructed branches (NaN where one counted no car)."""
+        return self.branch_shares().mean(axis=0)
+
+    def rate(self) -> Rate:
+        """Balanced share over seeds (t) and every counted car pooled (Wilson)."""
+        return _rate(self.per_seed(), self.hits, self.counted)
+
+    def branch_rate(self, i: int) -> Rate:
+        """The share for instructed branch `i` alone."""
+        return matrix_rate(self.hits[i], self.counted[i])
+
+    @property
+    def coverage(self) -> float:
+        """Share of the cars driven that took one of the compared branches."""
+        return float(self.counted.mean()) if self.counted.size else float("nan")
+
+
+def _rate(per_seed: np.ndarray, hits: Sequence[np.ndarray], counted: Sequence[np.ndarray]) -> Rate:
+    ok = per_seed[np.isfinite(per_seed)]
+    if ok.size == 0:  # no seed counted a car under every instruction: nothing to balance
+        return Rate(np.zeros(0), 0, 0)
+    return Rate(ok.astype(float), int(sum(int(h.sum()) for h in hits)), int(sum(int(c.sum()) for c in counted)))
+
+
+@dataclass(frozen=True)
+class InstructionSwap:
+    """The swap at every decision point of a test behaviour, with one kind of sentence."""
+
+    behavior: str
+    split: str
+    """"test" (seen words) or "new_word"; "test" for a policy that reads no sentence"""
+    decisions: tuple[SwapDecision, ...]
+
+    def per_seed(self) -> np.ndarray:
+        """(S,) each seed's balanced share, averaged over the decision points it counted cars at."""
+        return _nanmean(np.stack([d.per_seed() for d in self.decisions]), axis=0)
+
+    def rate(self) -> Rate:
+        """Over seeds (t) and over all counted cars of every decision pooled (Wilson)."""
+        return _rate(self.per_seed(), [d.hits for d in self.decisions], [d.counted for d in self.decisions])
+
+    @property
+    def chance(self) -> float:
+        return float(np.mean([d.chance for d in self.decisions]))
+
+
+def _executed(res: ClosedLoopResult, node: str) -> np.ndarray:
+    """(S, n) object: the branch each car took at `node` (None: it took none there)."""
+    return np.array([[next((d.executed for d in o.decisions if d.at == node), None) for o in row]
+                     for row in res.outcomes], dtype=object)
+
+
+def swap_sources(behavior: Behavior | str, training: Sequence[Behavior | str]) -> list[tuple[str, dict[str, str]]]:
+    """Per decision point of `behavior`: (node, {branch: behaviour whose instruction asks for
+    it}), the test behaviour's branch first, then each other branch a training behaviour
+    arriving on the same lane takes there (the first such behaviour)."""
+    test = get_behavior(behavior)
+    train = [get_behavior(b) for b in training]
+    out = []
+    for dec in test.decisions:
+        sources = {dec.branch: test.id}
+        for b, d in diverging_behaviors(dec, train):
+            sources.setdefault(d.branch, b.id)
+        out.append((dec.at, sources))
+    return out
+
+
+def instruction_swap(policy, behavior: Behavior | str, training: Sequence[Behavior | str],
+                     approach: Mapping[str, np.ndarray], split: str = "test", max_steps: int | None = None,
+                     driven: Mapping[str, ClosedLoopResult] | None = None) -> InstructionSwap:
+    """The swap measure of `policy` (any `closed_loop` policy, all seeds) on `behavior`.
+
+    `approach[node]`: (n, 4) starts before each decision point; `split`: which sentences a
+    language policy is told (each behaviour's `split` sentences, as `closed_loop` draws
+    them; CIL: behaviour ids). `driven[node]`: a closed loop already driven from those
+    starts with the test behaviour's own instruction (`closed_loop(policy, behavior, ...,
+    split=split, starts=approach[node])`), reused instead of driving it again."""
+    test = get_behavior(behavior)
+    driven = driven or {}
+    out = []
+    for node, sources in swap_sources(test, training):
+        if node not in approach:
+            raise SwapInputError(f"no approach starts for decision point {node!r} of {test.id}")
+        starts = np.asarray(approach[node], dtype=np.float32)
+        hits, counted = [], []
+        for branch, src in sources.items():
+            res = driven.get(node) if src == test.id else None
+            if res is None:
+                told, _ = default_instructions(policy, get_behavior(src), len(starts), split)
+                res = closed_loop(policy, test, len(starts), 0, sentences=told, split=split, starts=starts,
+                                  max_steps=max_steps)
+            ex = _executed(res, node)
+            hits.append(np.array([[x == branch for x in row] for row in ex], dtype=bool).reshape(ex.shape))
+            counted.append(np.array([[x in sources for x in row] for row in ex], dtype=bool).reshape(ex.shape))
+        out.append(SwapDecision(node, tuple(sources), tuple(sources.values()),
+                                np.stack(hits).astype(bool), np.stack(counted).astype(bool)))
+    return InstructionSwap(test.id, split, tuple(out))
