@@ -155,7 +155,7 @@ def test_recombination_table_rows_marks_and_empty_cells():
     assert lcil[2].startswith("**0.021") and lcil[3].startswith("**0.031")  # best of the thesis's rows
     assert not film[2].startswith("**")  # beside: never bold, though lower
     assert bc[4] == matrix_rate(np.array(ok, dtype=bool)).cell() and bc[4].startswith("88 ± ")  # 7/8 episodes
-    assert bc[8] == "50 ± 0 (28–72)" and lcil[8].startswith("100 ± 0") and lcil[9].rstrip(" |").startswith("50")
+    assert bc[8] == "50 ± 0 (28–72); 100% counted" and lcil[8].startswith("100 ± 0") and lcil[9].rstrip(" |").startswith("50")
     assert bc[9].rstrip(" |") == "–" and film[8] == "–" and film[9].rstrip(" |") == "–"
     with pytest.raises(ValueError, match="unique"):
         recombination_table(rows + rows[:1])

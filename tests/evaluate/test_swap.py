@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lcil.evaluate.swap import SwapInputError, instruction_swap, swap_sources
+from lcil.evaluate.swap import SwapDecision, SwapInputError, instruction_swap, swap_sources
 from lcil.experiments.recombination import APPROACH_START, branch_choice
 from lcil.train.data import experiment_behaviors
 from lcil.world.behaviors import get_behavior
@@ -86,3 +86,16 @@ def test_branch_choice_carries_the_swap_and_both_intervals(tmp_path):
     assert fol.following_rate.mean == 1.0 and fol.swap.rate().mean == 1.0
     (blind,) = branch_choice(tmp_path, n_episodes=3, seed=0, policy=Expert("recombination/left_then_straight"))
     assert blind.swap.rate().mean == 0.5 and blind.success_rate.k == 0
+
+
+def test_only_starts_counted_under_every_instruction_count():
+    """Start 0 follows both instructions; start 1 leaves the road when told the first branch
+    (and takes the second when told it): only start 0 counts, so 100 %, n = 2 (one start × 2)."""
+    hits = np.array([[[True, False]], [[True, True]]])
+    counted = np.array([[[True, False]], [[True, True]]])
+    d = SwapDecision("n", ("left", "straight"), ("a/x", "a/y"), hits, counted)
+    assert d.paired.tolist() == [[True, False]] and d.coverage == 0.5
+    assert d.rate().mean == 1.0 and (d.rate().k, d.rate().n) == (2, 2)
+    blind = SwapDecision("n", ("left", "straight"), ("a/x", "a/y"), np.array([[[True, False]], [[False, False]]]),
+                         counted)  # took "left" from start 0 whatever it was told
+    assert blind.rate().mean == 0.5 and (blind.rate().k, blind.rate().n) == (1, 2)

@@ -8,16 +8,18 @@ on the same lane (`lcil.world.ambiguity.diverging_behaviors`). Every run is judg
 test behaviour's verifier (the same reference path: a policy that reads no instruction
 drives exactly the same cars each time), which records the branch each car took.
 
-The measure, per decision point and seed: for each instructed branch, the share of the
-cars that took one of the compared branches that took the instructed one; then the mean
-over the instructed branches (balanced: each branch counts the same however many cars
-took it). A policy that ignores its instruction drives the same cars to the same branches
-whatever it is told, so its shares over the k instructed branches sum to 1 and it scores
-exactly 1/k — chance, 50 % with two branches — whatever branch it commits to; one that
-follows every instruction scores 100 %. Cars that left the road before the decision or
-took a branch nobody was asked for are not counted (`SwapDecision.coverage` says how many
-were). Summaries are `lcil.evaluate.rates.Rate`s: the mean over seeds with its Student-t
-interval, and the Wilson interval of all counted cars pooled.
+The measure is paired: a start (of one seed) counts when its car took one of the compared
+branches under every instruction (`SwapDecision.paired`); over the counted starts, each
+instructed branch's share of cars that took it, then their mean (balanced over the
+branches). A policy that ignores its instruction drives each counted start to the same
+branch whatever it is told, so its shares over the k instructed branches sum to 1 and it
+scores exactly 1/k — chance, 50 % with two branches — whatever branch it commits to; one
+that follows every instruction scores 100 %, one that does the opposite 0 %. Starts whose
+car left the road, or took a branch nobody asked for, under some instruction are not
+counted (`SwapDecision.coverage` says how many were). Every instructed branch has the
+same counted starts, so the pooled share (all seeds' counted starts, Wilson interval) is
+balanced too; the per-seed shares give the mean over seeds and its Student-t interval
+(`lcil.evaluate.rates.Rate`).
 """
 
 from __future__ import annotations
@@ -55,7 +57,7 @@ class SwapDecision:
     sources: tuple[str, ...]
     """the behaviour whose instruction asked for each branch"""
     hits: np.ndarray
-    """(k, S, n) bool: instructed branch i, seed s, start j took branch i"""
+    """(k, S, n) bool: told branch i, seed s's car from start j took branch i"""
     counted: np.ndarray
     """(k, S, n) bool: ... took one of the compared branches"""
 
@@ -64,32 +66,38 @@ class SwapDecision:
         """1/k: what a policy that ignores its instruction scores."""
         return 1.0 / len(self.branches)
 
+    @property
+    def paired(self) -> np.ndarray:
+        """(S, n) bool: the starts whose car took one of the compared branches under every instruction."""
+        return self.counted.all(axis=0)
+
     def branch_shares(self) -> np.ndarray:
-        """(k, S) share of the counted cars that took the instructed branch (NaN: none counted)."""
-        n = self.counted.sum(axis=2)
-        return np.where(n > 0, self.hits.sum(axis=2) / np.maximum(n, 1), np.nan)
+        """(k, S) share of each seed's counted starts whose car took the instructed branch (NaN: none counted)."""
+        n = self.paired.sum(axis=1)
+        k = (self.hits & self.paired).sum(axis=2)
+        return np.where(n > 0, k / np.maximum(n, 1), np.nan)
 
     def per_seed(self) -> np.ndarray:
-        """(S,) balanced share: the mean over the instructed branches (NaN where one counted no car)."""
+        """(S,) balanced share: the mean over the instructed branches (NaN: the seed counted no start)."""
         return self.branch_shares().mean(axis=0)
 
     def rate(self) -> Rate:
-        """Balanced share over seeds (t) and every counted car pooled (Wilson)."""
-        return _rate(self.per_seed(), self.hits, self.counted)
+        """Balanced share over seeds (t) and over every counted start pooled (Wilson)."""
+        return _rate(self.per_seed(), [self.hits & self.paired], [np.broadcast_to(self.paired, self.hits.shape)])
 
     def branch_rate(self, i: int) -> Rate:
-        """The share for instructed branch `i` alone."""
-        return matrix_rate(self.hits[i], self.counted[i])
+        """The share for instructed branch `i` alone (over the counted starts)."""
+        return matrix_rate(self.hits[i] & self.paired, self.paired)
 
     @property
     def coverage(self) -> float:
-        """Share of the cars driven that took one of the compared branches."""
-        return float(self.counted.mean()) if self.counted.size else float("nan")
+        """Share of the starts (every seed) that count."""
+        return float(self.paired.mean()) if self.paired.size else float("nan")
 
 
 def _rate(per_seed: np.ndarray, hits: Sequence[np.ndarray], counted: Sequence[np.ndarray]) -> Rate:
     ok = per_seed[np.isfinite(per_seed)]
-    if ok.size == 0:  # no seed counted a car under every instruction: nothing to balance
+    if ok.size == 0:  # no seed counted a start: nothing to compare
         return Rate(np.zeros(0), 0, 0)
     return Rate(ok.astype(float), int(sum(int(h.sum()) for h in hits)), int(sum(int(c.sum()) for c in counted)))
 
@@ -104,12 +112,18 @@ class InstructionSwap:
     decisions: tuple[SwapDecision, ...]
 
     def per_seed(self) -> np.ndarray:
-        """(S,) each seed's balanced share, averaged over the decision points it counted cars at."""
+        """(S,) each seed's balanced share, averaged over the decision points where it counted starts."""
         return _nanmean(np.stack([d.per_seed() for d in self.decisions]), axis=0)
 
     def rate(self) -> Rate:
-        """Over seeds (t) and over all counted cars of every decision pooled (Wilson)."""
-        return _rate(self.per_seed(), [d.hits for d in self.decisions], [d.counted for d in self.decisions])
+        """Over seeds (t) and over the counted starts of every decision pooled (Wilson)."""
+        return _rate(self.per_seed(), [d.hits & d.paired for d in self.decisions],
+                     [np.broadcast_to(d.paired, d.hits.shape) for d in self.decisions])
+
+    @property
+    def coverage(self) -> float:
+        """Share of the starts (every decision and seed) that count."""
+        return float(np.mean([d.paired.mean() for d in self.decisions]))
 
     @property
     def chance(self) -> float:

@@ -64,7 +64,9 @@ def _rate_cell(choice, what: str) -> str:
     if choice is None:
         return "–"
     if what == "swap":
-        return choice.swap.rate().cell() if choice.swap is not None else "–"
+        if choice.swap is None:
+            return "–"
+        return f"{choice.swap.rate().cell()}; {_pct(choice.swap.coverage)}% counted"
     r = getattr(choice, f"{what}_rate", None)
     return r.cell() if r is not None else "–"
 
@@ -84,9 +86,10 @@ def recombination_table(rows: Sequence[RecombinationRow]) -> str:
         "bold and * where Welch's p < 0.05 against it (rows marked " + BEYOND_MARK + " are beside that "
         "marking). Success and following: whole-route closed-loop episodes from the thesis's start "
         "distribution. Swap: the instruction swap — at each decision point the same approach starts "
-        "driven once per branch there, told the sentence that asks for it; the share of instructed "
-        "branches taken, balanced over the branches (a policy that ignores its instruction scores exactly "
-        "50%). Rates: mean over seeds ± 95% t half-width (Wilson 95% interval of all episodes pooled), in %.",
+        "driven once per branch there, told the sentence that asks for it; over the starts whose car took "
+        "one of those branches under every instruction, the share of instructed branches taken, balanced "
+        "over the branches (a policy that ignores its instruction scores exactly 50%). Rates: mean over "
+        "seeds ± 95% t half-width (Wilson 95% interval of all episodes, or counted starts, pooled), in %.",
         "",
         "| method | seeds | MSE T | MSE N | success T | success N | following T | following N | swap T | swap N |",
         "|---|---|---|---|---|---|---|---|---|---|",
@@ -110,8 +113,9 @@ def swap_markdown(rows: Sequence[RecombinationRow]) -> str:
     for it), the balanced share with its intervals, each seed's, and the coverage."""
     lines = ["Instruction swap per decision point: the approach starts (250 px before it) driven once per "
              "branch, told the sentence (CIL: the behaviour id) of the behaviour in brackets. Per instructed "
-             "branch, the share of the cars that took one of the compared branches that took it; balanced: "
-             "their mean (chance 50%); coverage: the share of the cars driven that took one of them.", "",
+             "branch, the share of the counted starts (those whose car took one of the compared branches under "
+             "every instruction) whose car took it; balanced: "
+             "their mean (chance 50%); coverage: the share of the starts (every seed) that count.", "",
              "| run | sentences | decision | instructed branch: share taken | balanced | per seed | coverage |",
              "|---|---|---|---|---|---|---|"]
     for r in rows:
