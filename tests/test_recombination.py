@@ -182,3 +182,10 @@ def test_the_report_gets_the_recombination_table_at_smoke_scale(tmp_path):
         assert (d.counted[0] == d.counted[1]).all() and ((d.hits[0] | d.hits[1]) == d.counted[0]).all()
         if d.counted.any():
             assert d.rate().mean == 0.5
+
+
+def test_lcil_recombination_refuses_a_run_of_another_experiment(tmp_path):
+    (tmp_path / "config.json").write_text('{"algo": "bc", "experiment": "multi-confusion"}')
+    res = CliRunner().invoke(app, ["recombination", str(tmp_path)])
+    flat = "".join(c for c in res.output if c not in "│ \n")
+    assert res.exit_code == 2 and "wastrainedon--experimentmulti-confusion,notrecombination" in flat
