@@ -16,7 +16,7 @@ from lcil.evaluate.swap import InstructionSwap, SwapDecision
 from lcil.experiments.grid import grid, train_config
 from lcil.experiments.reproduce import _recombination
 from lcil.experiments.runner import RunRecord
-from lcil.experiments.recombination import BranchChoice, ambiguity_check, branch_choice
+from lcil.experiments.recombination import BranchChoice, ambiguity_check, branch_choice, run_label
 from lcil.metrics.intervals import wilson
 from lcil.presets import get_preset
 from lcil.sim.mapfile import load_map
@@ -189,3 +189,9 @@ def test_lcil_recombination_refuses_a_run_of_another_experiment(tmp_path):
     res = CliRunner().invoke(app, ["recombination", str(tmp_path)])
     flat = "".join(c for c in res.output if c not in "│ \n")
     assert res.exit_code == 2 and "wastrainedon--experimentmulti-confusion,notrecombination" in flat
+
+
+def test_run_label_names_the_levers_and_puts_them_beside_the_marking():
+    assert run_label({"algo": "lcil", "observation": "state", "dart_noise": 0.0}) == ("L-CIL", False)
+    assert run_label({"algo": "cil", "observation": "ego", "dart_noise": 0.3}) == ("CIL (ego, DART 0.3)", True)
+    assert run_label({"algo": "film-cil"}) == ("FiLM-CIL", True)

@@ -107,11 +107,14 @@ def branch_choice(run_dir: str | Path, n_episodes: int = 50, seed: int = 0,
 
 
 def run_label(config: dict) -> tuple[str, bool]:
-    """(row label, beside): the algorithm's label, with its inputs where they are not the raw
-    state; beside the marking for a learner beyond the thesis or other inputs."""
+    """(row label, beside): the algorithm's label, with its levers where it has any (inputs
+    other than the raw state, DART noise); beside the marking for a learner beyond the thesis
+    or one with levers."""
     a = get_algorithm(config["algo"])
     obs = str(config.get("observation", "state"))
-    return a.label + ("" if obs == "state" else f" ({obs})"), (not a.thesis) or obs != "state"
+    dart = float(config.get("dart_noise") or 0.0)
+    levers = ([] if obs == "state" else [obs]) + ([f"DART {dart:g}"] if dart > 0 else [])
+    return a.label + (f" ({', '.join(levers)})" if levers else ""), (not a.thesis) or bool(levers)
 
 
 def offline_mse(run_dir: str | Path) -> dict[str, np.ndarray]:
