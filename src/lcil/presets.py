@@ -10,7 +10,7 @@ evaluation and DAgger the report gets. The trainer turns it into a `TrainConfig`
 | `thesis` | the thesis as written: every setting of its record (`lcil.thesis`, `scenarios/thesis_settings.toml`), the thesis's learners only |
 | `tuned` | the thesis's sizes (seeds, epochs, data) with this package's choices where it departs (`TrainConfig`'s defaults), independent seeds, and ST-CIL beside the thesis's learners |
 | `quick` | about ten minutes of `lcil reproduce` on a 2-core CPU (the default there), independent seeds |
-| `drive` | `quick`'s sizes with lane-relative inputs and DART demonstrations (beyond the thesis: the levers that make the cars drive) |
+| `drive` | `quick`'s sizes with lane-relative inputs and DART demonstrations (beyond the thesis: the levers that make the cars drive), and their ablation (each lever on and off) |
 | `smoke` | seconds, for tests: its numbers mean nothing (shared data: one dataset for its seeds) |
 """
 
@@ -21,7 +21,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from lcil.registry import THESIS_EPOCHS
+from lcil.registry import ALGORITHMS, EXPERIMENTS, THESIS_EPOCHS
 from lcil.thesis import thesis_settings
 
 
@@ -30,6 +30,10 @@ class UnknownPresetError(KeyError):
 
     def __str__(self) -> str:  # KeyError would print the repr of the message
         return str(self.args[0])
+
+
+_RUN_FIELDS = frozenset({"algo", "experiment", "seeds", "epochs", "device", "out_dir"})
+"""`TrainConfig` fields the grid sets for each run: not a lever of an ablation."""
 
 
 @dataclass(frozen=True)
@@ -72,8 +76,36 @@ class Preset:
     "recombination") that the grid also trains; none by default, to keep each preset's time."""
     ambiguity_demonstrations: int = 100
     """Expert demonstrations per behaviour in the report's ambiguity check (issue 15)."""
+    ablation: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+    """Lever set name → `TrainConfig` fields over the runs' own (`train_for`), for example
+    "none": the preset with its levers off. Each lever set trains the learners of
+    `ablation_runs` once more beside the grid (`lcil.experiments.grid.ablation_grid`; a lever
+    set that changes nothing is the grid's own run, trained once), and the report gets an
+    "Ablation" section. Empty: no ablation runs and no section."""
+    ablation_runs: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
+    """Training experiment → the learners trained under every lever set of `ablation` (a
+    shared composite run, keyed "composite-ambiguous", serves Comp and Amb)."""
     description: str = ""
     """One line for the report."""
+
+    def __post_init__(self) -> None:
+        if bool(self.ablation) != bool(self.ablation_runs):
+            raise ValueError(f"preset {self.name!r}: ablation and ablation_runs go together (one is empty)")
+        for exp, algos in self.ablation_runs.items():
+            if exp not in EXPERIMENTS:
+                raise ValueError(f"preset {self.name!r}: ablation_runs names unknown experiment {exp!r}; "
+                                 f"valid: {', '.join(EXPERIMENTS)}")
+            unknown = [a for a in algos if a not in ALGORITHMS]
+            if exp not in self.epochs:
+                raise ValueError(f"preset {self.name!r}: ablation_runs names {exp!r}, which has no epochs in it")
+            if unknown or not algos:
+                raise ValueError(f"preset {self.name!r}: ablation_runs[{exp!r}] needs learners of "
+                                 f"{', '.join(ALGORITHMS)}; got {list(algos)}")
+        for name, values in self.ablation.items():
+            sized = sorted(set(values) & _RUN_FIELDS)
+            if sized:
+                raise ValueError(f"preset {self.name!r}: lever set {name!r} sets {sized}, which the grid "
+                                 "sizes (each ablation run is sized as the grid's run of its learner)")
 
     def with_seeds(self, n: int | None) -> Preset:
         """The same preset with `n` seeds for every algorithm (BC keeps its half, ≥ 1)."""
@@ -171,10 +203,19 @@ def _drive(quick: Preset) -> Preset:
     the 8 road-edge beams, on-lane flag, lateral offset, heading error, distance to the lane's
     end; no route knowledge) and DART demonstrations (the expert driven with noise 0.3,
     labelled clean). Multi success CIL 26 → 100 %, L-CIL 12 → 60 %; Comp CIL 0 → 100 %,
-    L-CIL 0 → 92 %; the ambiguous route stays unsolved (L-CIL 3 %)."""
+    L-CIL 0 → 92 %; the ambiguous route stays unsolved (L-CIL 3 %).
+
+    Its ablation trains each lever on and off (the `ego + DART 0.3` set is the grid's own runs)
+    for CIL and L-CIL on Multi and on the shared composite runs (Comp and Amb), with BC beside
+    them there."""
+    levers = {"observation": "ego", "dart_noise": 0.3}
+    off = {"observation": "state", "dart_noise": 0.0}  # TrainConfig's defaults: quick's values
     return dataclasses.replace(
-        quick, name="drive", train={**quick.train, "observation": "ego", "dart_noise": 0.3},
+        quick, name="drive", train={**quick.train, **levers},
         dagger_rounds=0, dagger_experiments=None, beyond_thesis=(), paraphrase_episodes=0,
+        ablation={"none": off, "ego": {"dart_noise": off["dart_noise"]},
+                  "DART 0.3": {"observation": off["observation"]}, "ego + DART 0.3": {}},
+        ablation_runs={"multi-confusion": ("cil", "lcil"), "composite-ambiguous": ("bc", "cil", "lcil")},
         description="quick's sizes with lane-relative inputs and DART demonstrations: the levers that make the cars drive.")
 
 

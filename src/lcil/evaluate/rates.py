@@ -207,17 +207,24 @@ def pooled_rate(sens: Sequence[Sensitivity], name: str) -> Rate:
 # -- offline against online -----------------------------------------------------------------
 
 
+def offline_mse(ev: RunEval, label: str, kind: str = "test") -> np.ndarray | None:
+    """(S,) offline action MSE of column `label` (of `experiment_behaviors`) with `kind`'s
+    sentences at the run's last epoch; None if the run did not log it. A shared composite
+    run logs Comp's as `confusion_*` beside Amb's."""
+    shared = "confusion_test_mse" in ev.offline
+    split = ("confusion_" if shared and label == "Comp" else "") + kind
+    return ev.offline.get(f"{split}_mse")
+
+
 def offline_online(evals: Sequence[RunEval]) -> dict[str, list[tuple[str, float, float]]]:
     """Column → [(run label, offline MSE, closed-loop success)] per seed of every run."""
     out: dict[str, list[tuple[str, float, float]]] = {}
     for ev in in_row_order(evals):
         if ev.ref.algo == EXPERT:
             continue
-        shared = "confusion_test_mse" in ev.offline
         for label, bids in experiment_behaviors(ev):
             for k in ev.kinds:
-                split = ("confusion_" if shared and label == "Comp" else "") + k
-                mse = ev.offline.get(f"{split}_mse")
+                mse = offline_mse(ev, label, k)
                 if mse is None:
                     continue
                 succ = rate(ev, bids, k).per_seed

@@ -8,6 +8,7 @@
 | `results` | Table 8.1's numbers, curves, BLEU and sentence embeddings read from the runs |
 | `rollouts` | seed-0 rollouts of the runs for Figs. 15–17 |
 | `closed_loop` | the closed-loop section: DAgger rounds, evaluation, `closed_loop.json` |
+| `ablation` | a preset's ablation (each lever on and off): its runs' evaluation, `ablation.json`, its section |
 | `paraphrases` | which runs drive the shipped paraphrases under which unknown-word policies, `paraphrases.json` |
 | `reproduce` | `lcil reproduce`: all of the above, then `report.md` |
 
@@ -17,7 +18,16 @@ The experiments, algorithms and Table 8.1's columns are `lcil.registry`'s; the p
 
 from lcil.device import default_jobs, default_threads
 from lcil.experiments.deviations import deviations
-from lcil.experiments.grid import ReadPoint, RunSpec, config_dict, config_hash, grid, run_dir_name, train_config
+from lcil.experiments.grid import (
+    ReadPoint,
+    RunSpec,
+    ablation_grid,
+    config_dict,
+    config_hash,
+    grid,
+    run_dir_name,
+    train_config,
+)
 from lcil.experiments.reproduce import reproduce
 from lcil.experiments.results import EmbeddingResults, OfflineResults, metric_curves, read_embeddings, read_offline
 from lcil.experiments.rollouts import RolloutSet, rollouts, test_starts
@@ -25,7 +35,7 @@ from lcil.experiments.runner import RunRecord, run_grid
 from lcil.presets import PRESETS, Preset, UnknownPresetError, get_preset
 
 __all__ = [
-    "default_jobs", "default_threads", "deviations", "ReadPoint", "RunSpec", "config_dict", "config_hash", "grid",
+    "default_jobs", "default_threads", "deviations", "ReadPoint", "RunSpec", "ablation_grid", "config_dict", "config_hash", "grid",
     "run_dir_name", "train_config", "reproduce", "EmbeddingResults", "OfflineResults", "metric_curves",
     "read_embeddings", "read_offline", "RolloutSet", "rollouts", "test_starts", "RunRecord", "run_grid",
     "PRESETS", "Preset", "UnknownPresetError", "get_preset",

@@ -14,6 +14,10 @@ first 10 hex digits of the SHA-256 of its full training configuration (device an
 folder excluded: they change where it runs, not what it computes). Runs of different
 presets or settings therefore never share a folder, and a folder's `config.json` says
 exactly what it holds.
+
+A preset's ablation (`Preset.ablation`) adds runs of its own (`ablation_grid`): the same
+learners and sizes under each lever set. They are ordinary run folders, named the same way,
+so a lever set that changes nothing shares the grid run's folder.
 """
 
 from __future__ import annotations
@@ -54,6 +58,9 @@ class RunSpec:
     """Epochs trained."""
     serves: tuple[ReadPoint, ...]
     """Experiments whose columns read from this run, and at which epoch."""
+    levers: str | None = None
+    """The lever set of the preset's ablation (`Preset.ablation`) it trains with; None: a run
+    of the grid itself."""
 
 
 def shares_composite(algo: str) -> bool:
@@ -81,6 +88,21 @@ def without_missing_extras(preset: Preset) -> tuple[Preset, list[str]]:
     return dataclasses.replace(preset, beyond_thesis=tuple(keep)), lines
 
 
+def _spec(preset: Preset, experiment: str, algo: str) -> RunSpec | None:
+    """The run of `algo` on `experiment` under `preset`; None where a shared composite run
+    (the composite-ambiguous one) serves composite-confusion."""
+    shared = preset.share_composite and shares_composite(algo)
+    epochs = preset.epochs_for(experiment)
+    if shared and experiment == "composite-confusion":
+        return None
+    serves = (ReadPoint(experiment, epochs),)
+    if shared and experiment == "composite-ambiguous":
+        comp = preset.epochs_for("composite-confusion")
+        serves = (ReadPoint("composite-confusion", comp),) + serves
+        epochs = max(epochs, comp)
+    return RunSpec(experiment, algo, preset.seeds_for(algo), epochs, serves)
+
+
 def grid(preset: Preset) -> list[RunSpec]:
     """The training runs of Table 7.1 under `preset` (and its learners beyond the thesis on
     every experiment), composite runs shared if it says so."""
@@ -89,23 +111,32 @@ def grid(preset: Preset) -> list[RunSpec]:
         if not exp.thesis and exp.id not in preset.extra_experiments:
             continue  # beyond the thesis: only where the preset asks for it
         for algo in dict.fromkeys(exp.algorithms + tuple(preset.beyond_thesis)):
-            shared = preset.share_composite and shares_composite(algo)
-            epochs = preset.epochs_for(exp.id)
-            if shared and exp.id == "composite-confusion":
-                continue  # served by the composite-ambiguous run below
-            serves = (ReadPoint(exp.id, epochs),)
-            if shared and exp.id == "composite-ambiguous":
-                comp = preset.epochs_for("composite-confusion")
-                serves = (ReadPoint("composite-confusion", comp),) + serves
-                epochs = max(epochs, comp)
-            runs.append(RunSpec(exp.id, algo, preset.seeds_for(algo), epochs, serves))
+            spec = _spec(preset, exp.id, algo)
+            if spec is not None:  # None: served by the composite-ambiguous run
+                runs.append(spec)
+    return runs
+
+
+def ablation_grid(preset: Preset) -> list[RunSpec]:
+    """The runs of the preset's ablation: every learner of `Preset.ablation_runs` under every
+    lever set of `Preset.ablation`, sized as the grid's run of the same learner and experiment
+    (composite-confusion: the shared composite run, where the preset shares it). A run whose
+    config equals a grid run's has its folder (`run_dir_name`): `run_grid` trains it once.
+    Empty for a preset without an ablation."""
+    runs = []
+    for exp, algos in preset.ablation_runs.items():
+        for algo in algos:
+            spec = _spec(preset, exp, algo) or _spec(preset, "composite-ambiguous", algo)
+            runs += [dataclasses.replace(spec, levers=name) for name in preset.ablation]
     return runs
 
 
 def train_config(spec: RunSpec, preset: Preset, device: str = "auto") -> TrainConfig:
-    """The trainer's `TrainConfig` of one run of the grid."""
-    return make_config(preset, algo=spec.algo, experiment=spec.train_experiment, seeds=spec.seeds,
-                       epochs=spec.epochs, device=device)
+    """The trainer's `TrainConfig` of one run of the grid (or of its ablation: the lever set's
+    overrides over the preset's settings)."""
+    levers = preset.ablation[spec.levers] if spec.levers is not None else {}
+    return make_config(preset, **{**levers, "algo": spec.algo, "experiment": spec.train_experiment,
+                                  "seeds": spec.seeds, "epochs": spec.epochs, "device": device})
 
 
 # --- configuration hashing ---------------------------------------------------------

@@ -12,6 +12,11 @@ evaluation — longest first; the paraphrases, which read the last DAgger rounds
 a stage of their own. Each job is seeded by its own arguments: one process or many give
 the same report.
 
+A preset with an ablation (`Preset.ablation`: `drive`) also trains its lever sets' runs with
+the grid and evaluates them in the closed-loop stage, for an "Ablation" section of their own
+(`lcil.experiments.ablation`); Table 8.1, the figures and the closed-loop section stay the
+grid's. Presets without one (`quick`, `thesis`, ...) get neither runs nor section.
+
 The preset's learners beyond the thesis (`Preset.beyond_thesis`, ST-CIL) get rows of
 their own, marked †, that leave the thesis's rows, bold and asterisks as they are; the
 findings are the thesis's learners'. One whose optional extra is missing is skipped with
@@ -27,7 +32,7 @@ from pathlib import Path
 from typing import Any
 
 from lcil.device import default_jobs, describe_machine, torch_threads
-from lcil.experiments import closed_loop
+from lcil.experiments import ablation, closed_loop
 from lcil.experiments.deviations import deviations
 from lcil.experiments.grid import without_missing_extras
 from lcil.experiments.parallel import Job, run_jobs
@@ -108,7 +113,7 @@ def _notes(preset: Preset, skipped: Sequence[str] = ()) -> list[str]:
 
 
 def reproduce(
-    preset: str = "quick",
+    preset: str | Preset = "quick",
     out: str | Path | None = None,
     device: str = "auto",
     seeds: int | None = None,
@@ -122,6 +127,8 @@ def reproduce(
 ) -> Path:
     """Train the grid of `preset` (resuming), then write `out/report.md` with Table 8.1,
     the findings of chapter 8 and Figures 6–18 beside it. Returns the report's path.
+
+    `preset`: a name of `lcil.presets.PRESETS` or a `Preset` (a stand-in, say).
 
     `threads`: torch intra-op threads per process (None: `lcil.device.default_threads()`);
     `jobs`: training runs at once (None: `lcil.device.default_jobs()`); `dagger`: DAgger
@@ -137,7 +144,7 @@ def reproduce(
 
 def _reproduce(preset, out, device, seeds, train_fn, log, command, t0, threads, jobs, dagger=None,
                executor=None) -> Path:
-    p = get_preset(preset).with_seeds(seeds)
+    p = (preset if isinstance(preset, Preset) else get_preset(preset)).with_seeds(seeds)
     if dagger is not None:
         p = dataclasses.replace(p, dagger_rounds=int(dagger))
     p, skipped = without_missing_extras(p)
@@ -149,13 +156,15 @@ def _reproduce(preset, out, device, seeds, train_fn, log, command, t0, threads, 
         say = log or (lambda s: None)
         for line in skipped:
             say(line)
-        records = run_grid(p, out, device=device, train_fn=train_fn, log=log, jobs=jobs, threads=threads,
+        trained = run_grid(p, out, device=device, train_fn=train_fn, log=log, jobs=jobs, threads=threads,
                            executor=executor, progress=None if log is not None else False)  # log=None: quiet
+        records = ablation.grid_records(trained)  # the ablation's runs are its section's alone
 
         say("reading metrics ...")
         offline = read_offline(records)
 
-        emb, figures, closed_md = _figures_and_closed_loop(out, p, records, offline, log, jobs, threads, executor)
+        emb, figures, closed_md, ablation_md = _figures_and_closed_loop(out, p, trained, offline, log, jobs, threads,
+                                                                        executor)
         figures += beyond_thesis_figure(out, offline.curves, p.beyond_thesis)
         figures += _probe_figures(out, records)
 
@@ -173,7 +182,7 @@ def _reproduce(preset, out, device, seeds, train_fn, log, command, t0, threads, 
             fd.finding_bleu(offline.bleu),
         ]
         train_seconds = 0.0
-        for rec in records:
+        for rec in ablation.unique_runs(trained):
             per_epoch = {r["epoch"]: r.get("seconds", 0.0) for r in read_metrics(rec.dir)}
             train_seconds += sum(per_epoch.values())
         cmd = command or (f"lcil reproduce --preset {p.name} --out {out}" + (f" --device {device}" if device != "auto" else "")
@@ -190,9 +199,10 @@ def _reproduce(preset, out, device, seeds, train_fn, log, command, t0, threads, 
             deviations=deviations(p),
             wall_seconds=time.perf_counter() - t0,
             train_seconds=train_seconds,
-            runs=[(r.dir.name, r.status) for r in records],
+            runs=[(r.dir.name, r.status) for r in ablation.unique_runs(trained)],
             notes=_notes(p, skipped) + list(skipped),
-            extra_sections=[("Closed-loop evaluation", closed_md), _recombination(p, records)],
+            extra_sections=[("Closed-loop evaluation", closed_md)]
+            + ([(ablation.HEADING, ablation_md)] if ablation_md else []) + [_recombination(p, records)],
             machine=f"{describe_machine(device)}; {jobs} training process(es) × {threads} torch thread(s)",
             beside=list(p.beyond_thesis),
             skipped=skipped,
@@ -258,22 +268,28 @@ def _figure_data(records: Sequence[RunRecord], plan: Sequence[RolloutJob], resul
     return gather_embeddings(results[:n]), rolled
 
 
-def _figures_and_closed_loop(out: Path, preset: Preset, records: Sequence[RunRecord], offline, log, jobs: int,
-                             threads: int, executor: Any) -> tuple[EmbeddingResults, list[tuple[str, str]], str]:
-    """Figures 6–17 and the closed-loop section: (embeddings, figures, section).
+def _figures_and_closed_loop(out: Path, preset: Preset, trained: Sequence[RunRecord], offline, log, jobs: int,
+                             threads: int, executor: Any) -> tuple[EmbeddingResults, list[tuple[str, str]], str, str]:
+    """Figures 6–17, the closed-loop section and the ablation section of `trained`
+    (`run_grid`'s records): (embeddings, figures, closed-loop section, ablation section: "" if
+    the preset has no ablation).
 
     The figures, the t-SNE, the rollouts, the DAgger rounds and the evaluations of different
     runs share nothing: they are one stage of `jobs` worker processes, longest first (with
-    an executor, the closed loop is its own stage there)."""
+    an executor, the closed loop and the ablation's evaluations are stages of their own there)."""
     say = log or (lambda s: None)
+    records = ablation.grid_records(trained)
     drawn = [Job(_map_figure, (out,), {}, MAP_COST, "figure 6: map with expert routes"),
              Job(learning_curve_figures, (out, offline.curves), {}, CURVES_COST, "figures 7-11: learning curves"),
              Job(bleu_figure, (out, offline.bleu), {}, CURVES_COST / 5, "figure 12: BLEU")]
     local = drawn + _figure_jobs(preset, records)
     closed = closed_loop.plan(preset, records)
+    abl = ablation.plan(preset, trained, evaluated=[r.dir for r in records] if executor is None else ())
     if executor is None:
         say("figures, t-SNE, rollouts and closed-loop evaluation ...")
-        done = run_jobs(local + closed.jobs(), "figures, t-SNE, rollouts and closed loop", log, jobs, threads)
+        n_closed = len(local) + len(closed.jobs())
+        done = run_jobs(local + closed.jobs() + abl.jobs(), "figures, t-SNE, rollouts and closed loop", log, jobs,
+                        threads)
     else:
         say("figures, t-SNE and rollouts ...")
         done = run_jobs(local, "figures, t-SNE and rollouts", log, jobs, threads)
@@ -282,14 +298,17 @@ def _figures_and_closed_loop(out: Path, preset: Preset, records: Sequence[RunRec
     figures += tsne_figures(out, emb.points, emb.labels)
     figures += _rollout_figures(out, rolled)
     if executor is None:
-        evals = closed.evals(done[len(local):])
+        evals = closed.evals(done[len(local):n_closed])
+        abl_evals = abl.by_dir(done[n_closed:], evals)
         closed_md, closed_figs = closed_loop.write_section(out, evals, closed.n_episodes, closed.seed)
         closed_md += closed_loop.paraphrase_subsection(out, preset, evals, log, jobs, threads)
     else:
         say("closed-loop evaluation ...")
         closed_md, closed_figs = closed_loop.reproduce_section(out, preset, records, log=log, jobs=jobs,
                                                                threads=threads, executor=executor)
-    return emb, figures + closed_figs, closed_md
+        abl_evals = abl.by_dir(abl.evaluate_with(executor, threads) if abl.todo else [])
+    ablation_md = ablation.write_section(out, preset, abl, abl_evals) if abl.records else ""
+    return emb, figures + closed_figs, closed_md, ablation_md
 
 
 def _rollout_figures(out: Path, rolled: dict[str, list[RolloutSet]]) -> list[tuple[str, str]]:

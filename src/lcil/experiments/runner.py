@@ -1,6 +1,7 @@
 """# Training the grid: every run of `grid(preset)` under `OUT/runs/`, resuming
 
-A folder whose run is done (`RunDir.is_done`) is skipped; any other is handed to the
+The preset's ablation runs (`lcil.experiments.grid.ablation_grid`) train with the grid, each
+folder once. A folder whose run is done (`RunDir.is_done`) is skipped; any other is handed to the
 trainer, which resumes from its last checkpoint. A folder whose files fail their check
 (`RunDir.verify`: the manifest; a finished run's metrics complete) is emptied and trained
 again, with a line saying so, instead of failing every later call. Several runs can train
@@ -22,7 +23,7 @@ from typing import Any
 
 from lcil.device import default_threads
 from lcil.evaluate.probe import probe_hooks
-from lcil.experiments.grid import RunSpec, grid, run_dir_name, train_config
+from lcil.experiments.grid import RunSpec, ablation_grid, grid, run_dir_name, train_config
 from lcil.experiments.parallel import run_in_worker, worker_pool
 from lcil.files import LOCK_NAME
 from lcil.presets import Preset
@@ -103,7 +104,9 @@ def run_grid(
     threads: int | None = None,
     executor: Any = None,
 ) -> list[RunRecord]:
-    """Train every run of `grid(preset)` under `out_dir/runs/`, skipping finished ones.
+    """Train every run of `grid(preset)` and of its ablation (`ablation_grid`) under
+    `out_dir/runs/`, skipping finished ones; an ablation run whose folder is a grid run's is
+    trained once and recorded twice (`RunRecord.spec.levers` tells them apart).
 
     `train_fn(config, run_dir)` defaults to `lcil.train.train`; a folder whose run is done
     is not handed to it at all. `jobs` > 1 trains that many runs at once in worker
@@ -118,10 +121,14 @@ def run_grid(
     cache = os.environ.get("LCIL_CACHE_DIR") or str(Path(out_dir) / DATA_CACHE)
     records: list[RunRecord] = []
     todo: list[RunRecord] = []
-    specs = grid(preset)
+    specs = grid(preset) + ablation_grid(preset)
+    by_dir: dict[Path, RunRecord] = {}
     for spec in specs:
         config = train_config(spec, preset, device)
         run_dir = RunDir(root / run_dir_name(spec, config))
+        if run_dir.path in by_dir:  # an ablation run that is a grid run: one folder, trained once
+            records.append(RunRecord(spec, config, run_dir.path, by_dir[run_dir.path].status))
+            continue
         check_run(run_dir, log)
         if run_dir.is_done:
             status = "skipped (done)"
@@ -129,6 +136,7 @@ def run_grid(
             status = "resumed" if run_dir.has_started else "trained"
         rec = RunRecord(spec, config, run_dir.path, status)
         records.append(rec)
+        by_dir[rec.dir] = rec
         if status != "skipped (done)":
             todo.append(rec)
     say = log or (lambda s: None)

@@ -12,6 +12,7 @@ trains nothing and loads no model. The figures follow chapter 8 of the thesis:
 | `fig15_rollouts_multi.png` … `fig17_rollouts_ambiguous.png` | Figs. 15–17 | rollouts on the map |
 | `fig18_beyond_thesis.png` | – | test MSE per epoch of the learners beyond the thesis (ST-CIL) beside EL-CIL and L-CIL |
 | `fig_closed_loop_*.png`, `closed_loop.json` | – | the closed-loop evaluation |
+| `ablation.json` | – | the ablation's per-seed rates (presets with an ablation: `drive`) |
 
 | module | what |
 |---|---|
@@ -22,6 +23,7 @@ trains nothing and loads no model. The figures follow chapter 8 of the thesis:
 | `markdown` | `ReportData`, `render_report`, `write_report` |
 | `closed_loop` | the closed-loop section's tables, figures and `closed_loop.json` |
 | `paraphrases` | the paraphrase table (learner × unknown-word policy) of the closed-loop section |
+| `ablation` | the "Ablation" section: per column, learner and lever set, MSE, success, following, failure kinds |
 
 The names below are re-exported so `from lcil.report import render_report` keeps working.
 """
