@@ -6,7 +6,8 @@ For the README's "Cars that drive" table: train each learner with and without ea
         [--observation ego] [--dart-noise 0.3] --out runs/ablation/multi_cil_ego
 
 then evaluate every run once (`lcil.evaluate.suite.evaluate_run`, `--episodes` per behaviour and
-seed; the evaluation is kept beside the run as `ablation_eval.pkl`):
+seed; the evaluation is kept in `--store`, default `ablation_evals/`, not in the run folder,
+which holds only what lcil wrote):
 
     .venv/bin/python benchmarks/ablation_table.py evaluate --episodes 20 runs/ablation/multi_cil_ego
 
@@ -31,15 +32,21 @@ import torch
 from lcil.evaluate.suite import RunRef, evaluate_run
 from lcil.report.ablation import ablation_table
 
-EVAL_NAME = "ablation_eval.pkl"
+STORE = Path("ablation_evals")
 
 
-def evaluate(run_dir: Path, episodes: int, seed: int = 0) -> Path:
-    """Evaluate `run_dir` and keep the `RunEval` beside it."""
+def stored(run_dir: Path, store: Path = STORE) -> Path:
+    """Where the evaluation of `run_dir` is kept: one file per run folder (a DAgger round too)."""
+    return store / (str(Path(run_dir)).strip("/").replace("/", "__") + ".pkl")
+
+
+def evaluate(run_dir: Path, episodes: int, seed: int = 0, store: Path = STORE) -> Path:
+    """Evaluate `run_dir` and keep the `RunEval` in `store`."""
     cfg = json.loads((run_dir / "config.json").read_text())
     ref = RunRef(cfg["algo"], cfg["experiment"], run_dir)
     ev = evaluate_run(ref, episodes, seed, keep_trajectories=False)
-    path = run_dir / EVAL_NAME
+    path = stored(run_dir, store)
+    path.parent.mkdir(parents=True, exist_ok=True)
     path.write_bytes(pickle.dumps(ev))
     return path
 
@@ -50,18 +57,20 @@ def main() -> None:
     e = sub.add_parser("evaluate")
     e.add_argument("runs", nargs="+", type=Path)
     e.add_argument("--episodes", type=int, default=20)
+    e.add_argument("--store", type=Path, default=STORE)
     t = sub.add_parser("table")
     t.add_argument("runs", nargs="+", help="LEVERS=RUN_DIR (already evaluated)")
+    t.add_argument("--store", type=Path, default=STORE)
     args = ap.parse_args()
     torch.set_num_threads(1)
     if args.cmd == "evaluate":
         for d in args.runs:
-            print(evaluate(d, args.episodes), flush=True)
+            print(evaluate(d, args.episodes, store=args.store), flush=True)
         return
     runs, order = [], []
     for item in args.runs:
         levers, _, d = item.rpartition("=")
-        runs.append((levers, pickle.loads((Path(d) / EVAL_NAME).read_bytes())))
+        runs.append((levers, pickle.loads(stored(Path(d), args.store).read_bytes())))
         order.append(levers)
     print(ablation_table(runs, list(dict.fromkeys(order))))
 

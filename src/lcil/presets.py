@@ -199,11 +199,12 @@ _PRESETS: tuple[Preset, ...] = (
 
 def _drive(quick: Preset) -> Preset:
     """quick's sizes with the two levers that made the cars drive (issue 11; measured on quick,
-    3 seeds, test sentences, without DAgger): the lane-relative inputs (`observation` "ego":
-    the 8 road-edge beams, on-lane flag, lateral offset, heading error, distance to the lane's
-    end; no route knowledge) and DART demonstrations (the expert driven with noise 0.3,
-    labelled clean). Multi success CIL 26 → 100 %, L-CIL 12 → 60 %; Comp CIL 0 → 100 %,
-    L-CIL 0 → 92 %; the ambiguous route stays unsolved (L-CIL 3 %).
+    5 seeds, test sentences, without DAgger: README, "Cars that drive"): the lane-relative
+    inputs (`observation` "ego": the 8 road-edge beams, on-lane flag, lateral offset, heading
+    error, distance to the lane's end; no route knowledge) and DART demonstrations (the expert driven with noise 0.3,
+    labelled clean). Multi success CIL 30 → 97 %, L-CIL 9 → 60 %; Comp CIL 0 → 100 %,
+    L-CIL 0 → 94 %; the ambiguous route stays unsolved (L-CIL 0 %, 88 % of its episodes the
+    wrong branch).
 
     Its ablation trains each lever on and off (the `ego + DART 0.3` set is the grid's own runs)
     for CIL and L-CIL on Multi and on the shared composite runs (Comp and Amb), with BC beside

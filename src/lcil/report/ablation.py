@@ -45,7 +45,8 @@ def mse_cell(ev: RunEval, label: str, kind: str = "test") -> str:
 def failure_cell(ev: RunEval, behaviors: Sequence[str]) -> str:
     """The test episodes' outcomes other than success, as shares of all of them ("none")."""
     counts, n = outcome_counts(ev, behaviors, "test")
-    parts = [f"{k.replace('_', ' ')} {100 * counts[k] / n:.0f}%" for k in OUTCOMES[1:] if n and counts[k]]
+    share = lambda k: f"{100 * counts[k] / n:.0f}%" if 100 * counts[k] / n >= 0.5 else "<1%"  # noqa: E731
+    parts = [f"{k.replace('_', ' ')} {share(k)}" for k in OUTCOMES[1:] if n and counts[k]]
     return ", ".join(parts) or "none"
 
 
