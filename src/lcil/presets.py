@@ -21,7 +21,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from lcil.registry import THESIS_EPOCHS
+from lcil.registry import ALGORITHMS, EXPERIMENTS, THESIS_EPOCHS
 from lcil.thesis import thesis_settings
 
 
@@ -30,6 +30,10 @@ class UnknownPresetError(KeyError):
 
     def __str__(self) -> str:  # KeyError would print the repr of the message
         return str(self.args[0])
+
+
+_RUN_FIELDS = frozenset({"algo", "experiment", "seeds", "epochs", "device", "out_dir"})
+"""`TrainConfig` fields the grid sets for each run: not a lever of an ablation."""
 
 
 @dataclass(frozen=True)
@@ -72,8 +76,36 @@ class Preset:
     "recombination") that the grid also trains; none by default, to keep each preset's time."""
     ambiguity_demonstrations: int = 100
     """Expert demonstrations per behaviour in the report's ambiguity check (issue 15)."""
+    ablation: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+    """Lever set name → `TrainConfig` fields over the runs' own (`train_for`), for example
+    "none": the preset with its levers off. Each lever set trains the learners of
+    `ablation_runs` once more beside the grid (`lcil.experiments.grid.ablation_grid`; a lever
+    set that changes nothing is the grid's own run, trained once), and the report gets an
+    "Ablation" section. Empty: no ablation runs and no section."""
+    ablation_runs: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
+    """Training experiment → the learners trained under every lever set of `ablation` (a
+    shared composite run, keyed "composite-ambiguous", serves Comp and Amb)."""
     description: str = ""
     """One line for the report."""
+
+    def __post_init__(self) -> None:
+        if bool(self.ablation) != bool(self.ablation_runs):
+            raise ValueError(f"preset {self.name!r}: ablation and ablation_runs go together (one is empty)")
+        for exp, algos in self.ablation_runs.items():
+            if exp not in EXPERIMENTS:
+                raise ValueError(f"preset {self.name!r}: ablation_runs names unknown experiment {exp!r}; "
+                                 f"valid: {', '.join(EXPERIMENTS)}")
+            unknown = [a for a in algos if a not in ALGORITHMS]
+            if exp not in self.epochs:
+                raise ValueError(f"preset {self.name!r}: ablation_runs names {exp!r}, which has no epochs in it")
+            if unknown or not algos:
+                raise ValueError(f"preset {self.name!r}: ablation_runs[{exp!r}] needs learners of "
+                                 f"{', '.join(ALGORITHMS)}; got {list(algos)}")
+        for name, values in self.ablation.items():
+            sized = sorted(set(values) & _RUN_FIELDS)
+            if sized:
+                raise ValueError(f"preset {self.name!r}: lever set {name!r} sets {sized}, which the grid "
+                                 "sizes (each ablation run is sized as the grid's run of its learner)")
 
     def with_seeds(self, n: int | None) -> Preset:
         """The same preset with `n` seeds for every algorithm (BC keeps its half, ≥ 1)."""
@@ -178,10 +210,21 @@ _PRESETS: tuple[Preset, ...] = (
 
 
 def _drive(quick: Preset) -> Preset:
-    """quick, the grid of its levers' ablation beside it (each lever on and off): longer."""
+    """quick (its sizes and levers) with its levers' ablation: each lever on and off, for CIL
+    and L-CIL on Multi and on the shared composite runs (Comp and Amb), BC beside them there.
+    The last lever set is the grid's own runs. Measured without the language levers (quick's
+    sizes, 5 seeds, test sentences: README, "Cars that drive"): Multi success CIL 30 → 97 %,
+    L-CIL 9 → 60 % with ego + DART; Comp CIL 0 → 100 %, L-CIL 0 → 94 %; the ambiguous route
+    stays unsolved (L-CIL 0 %, 88 % of its episodes the wrong branch)."""
+    no_language = {"behavior_weight": 0.0, "sentences_per_trajectory": 1}  # TrainConfig's defaults
+    no_ego, no_dart = {"observation": "state"}, {"dart_noise": 0.0}
     return dataclasses.replace(
         quick, name="drive", beyond_thesis=(), paraphrase_episodes=0,
-        description="quick's sizes and levers, with its levers' ablation.")
+        ablation={"none": {**no_ego, **no_dart, **no_language}, "ego": {**no_dart, **no_language},
+                  "DART 0.3": {**no_ego, **no_language}, "ego + DART 0.3": no_language,
+                  "ego + DART 0.3 + language levers": {}},
+        ablation_runs={"multi-confusion": ("cil", "lcil"), "composite-ambiguous": ("bc", "cil", "lcil")},
+        description="quick's sizes and levers, with its levers' ablation (each lever on and off).")
 
 
 # `drive` is derived from `quick` (only its levers differ) and listed right after it.
