@@ -78,6 +78,8 @@ def test_left_out_options_take_the_presets_values(tmp_path, monkeypatch):
     ("--sentence-loss", "l1", "valid: mse, ce"),
     ("--device", "tpu", "valid: cpu, cuda, auto"),
     ("--trajectories", "1", "trajectories must be >= 2"),
+    ("--behavior-weight", "-1", "behavior_weight must be >= 0"),
+    ("--sentences-per-trajectory", "0", "sentences_per_trajectory must be >= 1"),
     ("--word-vector-corpus", "web", "valid: all, train"),
     ("--threads", "0", "threads must be >= 1"),
     ("--dagger", "-1", "rounds must be >= 0"),
