@@ -67,7 +67,9 @@ def test_interrupting_reproduce_leaves_no_process(tmp_path, how):
             os.killpg(parent.pid, signal.SIGINT)  # a terminal sends it to the whole foreground group
         else:
             os.kill(parent.pid, getattr(signal, how))
-        parent.wait(timeout=30)
+        # A bound, not a timing: at a load of 6 on this 2-core machine a Ctrl-C'd reproduce was
+        # once still stopping its pools after 30 s (cause not proven); it must still end, orphan-free.
+        parent.wait(timeout=90)
         assert wait_until(lambda: session_processes(parent.pid) == [], 10), \
             f"still alive 10 s after {how}: {session_processes(parent.pid)}"
     finally:
