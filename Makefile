@@ -26,8 +26,12 @@ $(VENV)/.installed: pyproject.toml
 reproduce: setup
 	$(VENV)/bin/lcil reproduce --out $(OUT)
 
+# The interrupt tests count a reproduce's processes and signal them: run alone, after the rest,
+# so that they never share the two cores with the parallel suite (under that load a Ctrl-C'd
+# reproduce has twice taken over 30 s to stop; cause not proven).
 test: setup
-	$(PY) -m pytest -q -n 2
+	$(PY) -m pytest -q -n 2 --deselect tests/faults/test_orphans.py::test_interrupting_reproduce_leaves_no_process
+	$(PY) -m pytest -q -p no:cacheprovider "tests/faults/test_orphans.py::test_interrupting_reproduce_leaves_no_process"
 	$(MAKE) test-gym-low
 
 # tests/envs (the env, its wrappers, SB3) on the lowest supported gymnasium.
