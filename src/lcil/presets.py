@@ -188,7 +188,8 @@ _PRESETS: tuple[Preset, ...] = (
             beyond_thesis=("st-cil",),
             paraphrase_episodes=2,
             description="Sized for about ten minutes on a 2-core CPU, with the levers that make the cars drive "
-                        "(lane-relative inputs, DART demonstrations, the behaviour loss, 8 sentences per trajectory).",
+                        "(lane-relative inputs and DART demonstrations; on Multi also the behaviour loss and 8 sentences "
+                        "per trajectory).",
         ),
         Preset(
             name="smoke",
