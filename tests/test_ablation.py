@@ -84,6 +84,23 @@ def test_drive_ablates_every_lever_and_trains_its_grid_runs_once():
         assert (run_dir_name(s, cfg) == grid_dirs[key]) == own, (s, cfg)
 
 
+def test_drive_gives_dagger_rounds_to_its_composite_runs_only(tmp_path):
+    """The ambiguous route's lever (README, "Cars that drive"): the closed loop of drive's grid
+    adds 4 DAgger rounds to every shared composite run, none to Multi's or the ablation's."""
+    from lcil.experiments import closed_loop
+    from lcil.experiments.ablation import grid_records
+
+    drive, quick = get_preset("drive"), get_preset("quick")
+    records = grid_records(run_grid(drive, tmp_path, train_fn=_fake_train([]), log=None))
+    assert {r.spec.algo for r in records} == {s.algo for s in grid(quick)}  # ST-CIL too
+    p = closed_loop.plan(drive, records)
+    assert p.dagger_config.rounds == 4
+    assert sorted(r.spec.algo for r in p.dagger_runs) == sorted(
+        r.spec.algo for r in records if r.spec.train_experiment == "composite-ambiguous")
+    assert p.dagger_runs and all(r.spec.train_experiment == "composite-ambiguous" for r in p.dagger_runs)
+    assert closed_loop.plan(quick, records).dagger_runs == []
+
+
 @pytest.mark.parametrize("change,says", [
     ({"ablation_runs": {}}, "ablation and ablation_runs go together"),
     ({"ablation_runs": {"multi-confusion": ("cil",), "multi": ("cil",)}}, "unknown experiment 'multi'"),

@@ -10,7 +10,7 @@ evaluation and DAgger the report gets. The trainer turns it into a `TrainConfig`
 | `thesis` | the thesis as written: every setting of its record (`lcil.thesis`, `scenarios/thesis_settings.toml`), the thesis's learners only |
 | `tuned` | the thesis's sizes (seeds, epochs, data) with this package's choices where it departs (`TrainConfig`'s defaults, `DRIVING_LEVERS`, and `LANGUAGE_LEVERS` on Multi), independent seeds, and ST-CIL beside the thesis's learners |
 | `quick` | about ten minutes of `lcil reproduce` on a 2-core CPU (the default there), independent seeds, with the levers that make the cars drive (`DRIVING_LEVERS`, and `LANGUAGE_LEVERS` on Multi; beyond the thesis) |
-| `drive` | `quick` with its levers' ablation (each lever on and off) |
+| `drive` | `quick` with 4 DAgger rounds on the composite runs (the ambiguous route) and its levers' ablation (each lever on and off) |
 | `smoke` | seconds, for tests: its numbers mean nothing (shared data: one dataset for its seeds) |
 """
 
@@ -211,21 +211,23 @@ _PRESETS: tuple[Preset, ...] = (
 
 
 def _drive(quick: Preset) -> Preset:
-    """quick (its sizes and levers) with its levers' ablation: each lever on and off, for CIL
-    and L-CIL on Multi and on the shared composite runs (Comp and Amb), BC beside them there.
-    The last lever set is the grid's own runs. Measured without the language levers (quick's
-    sizes, 5 seeds, test sentences: README, "Cars that drive"): Multi success CIL 30 → 97 %,
-    L-CIL 9 → 60 % with ego + DART; Comp CIL 0 → 100 %, L-CIL 0 → 94 %; the ambiguous route
-    stays unsolved (L-CIL 0 %, 88 % of its episodes the wrong branch)."""
+    """quick (its sizes, levers and ST-CIL) with 4 DAgger rounds on the composite runs, and its
+    levers' ablation: each lever on and off, for CIL and L-CIL on Multi and on the shared
+    composite runs (Comp and Amb), BC beside them there. The last lever set is the grid's own
+    runs. Measured at quick's sizes, 5 seeds, 10 episodes per behaviour and seed (README, "Cars
+    that drive"): DAgger is the lever that drives the ambiguous route, L-CIL 0 → 66 % (2 rounds)
+    → 78 % (4 rounds), ST-CIL 44 % (quick report) → 92 % (4 rounds); without it the levers leave
+    L-CIL at 0 % there."""
     no_language = {"behavior_weight": 0.0, "sentences_per_trajectory": 1}  # TrainConfig's defaults
     no_ego, no_dart = {"observation": "state"}, {"dart_noise": 0.0}
     return dataclasses.replace(
-        quick, name="drive", beyond_thesis=(), paraphrase_episodes=0,
+        quick, name="drive", paraphrase_episodes=0, dagger_rounds=4, dagger_experiments=("composite-ambiguous",),
         ablation={"none": {**no_ego, **no_dart, **no_language}, "ego": {**no_dart, **no_language},
                   "DART 0.3": {**no_ego, **no_language}, "ego + DART 0.3": no_language,
                   "ego + DART 0.3 + language levers": {}},
         ablation_runs={"multi-confusion": ("cil", "lcil"), "composite-ambiguous": ("bc", "cil", "lcil")},
-        description="quick's sizes and levers, with its levers' ablation (each lever on and off).")
+        description="quick's sizes, levers and learners, 4 DAgger rounds on the composite runs, and the levers' "
+                    "ablation (each lever on and off).")
 
 
 # `drive` is derived from `quick` (only its levers differ) and listed right after it.
