@@ -48,9 +48,17 @@ def reproduce_command(out: Path, *options: str) -> list[str]:
     return [sys.executable, "-m", "lcil", "reproduce", "--preset", "smoke", "--out", str(out), *options]
 
 
+def _as_from_a_terminal() -> None:
+    """SIGINT as a terminal's foreground job has it. A process started in the background by a
+    non-interactive shell (`make test &`, a CI runner) inherits SIGINT ignored, and Python then
+    installs no KeyboardInterrupt handler: the Ctrl-C is lost and the reproduce runs on to its
+    end (measured: exit 0 after 140 s at a load of 4, where a slow stop was suspected)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def start_reproduce(out: Path, *options: str) -> subprocess.Popen:
     """`lcil reproduce --preset smoke` in a session of its own (so its processes are countable)."""
-    return subprocess.Popen(reproduce_command(out, *options), start_new_session=True,
+    return subprocess.Popen(reproduce_command(out, *options), start_new_session=True, preexec_fn=_as_from_a_terminal,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env={**os.environ, "PYTHONPATH": SRC})
 
 
@@ -67,9 +75,8 @@ def test_interrupting_reproduce_leaves_no_process(tmp_path, how):
             os.killpg(parent.pid, signal.SIGINT)  # a terminal sends it to the whole foreground group
         else:
             os.kill(parent.pid, getattr(signal, how))
-        # A bound, not a timing: at a load of 6 on this 2-core machine a Ctrl-C'd reproduce was
-        # once still stopping its pools after 30 s (cause not proven); it must still end, orphan-free.
-        parent.wait(timeout=90)
+        # A bound, not a timing: it must end, orphan-free, and by the signal, not by finishing.
+        assert parent.wait(timeout=60) == {"Ctrl-C": 130, "SIGTERM": -signal.SIGTERM, "SIGKILL": -signal.SIGKILL}[how]
         assert wait_until(lambda: session_processes(parent.pid) == [], 10), \
             f"still alive 10 s after {how}: {session_processes(parent.pid)}"
     finally:
