@@ -216,8 +216,8 @@ def _drive(quick: Preset) -> Preset:
     composite runs (Comp and Amb), BC beside them there. The last lever set is the grid's own
     runs. Measured at quick's sizes, 5 seeds, 10 episodes per behaviour and seed (README, "Cars
     that drive"): DAgger is the lever that drives the ambiguous route, L-CIL 0 → 66 % (2 rounds)
-    → 78 % (4 rounds), ST-CIL 44 % (quick report) → 92 % (4 rounds); without it the levers leave
-    L-CIL at 0 % there."""
+    → 78 % (4 rounds), L-CIL f 2 → 82 → 86 % (Comp 100 %), ST-CIL 44 % (quick report) → 92 %
+    (4 rounds); without it the levers leave L-CIL at 0 % there."""
     no_language = {"behavior_weight": 0.0, "sentences_per_trajectory": 1}  # TrainConfig's defaults
     no_ego, no_dart = {"observation": "state"}, {"dart_noise": 0.0}
     return dataclasses.replace(
