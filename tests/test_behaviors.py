@@ -37,10 +37,16 @@ RECOMBINATION_IDS = [  # issue 15's split, after the thesis's nine
     "recombination/straight_then_right",
     "recombined/left_then_right",
 ]
+TRANSFER_IDS = [  # issue 15 item 2's split, after it
+    "transfer/right_at_marszalkowska",
+    "transfer/straight_at_marszalkowska",
+    "transfer/straight_at_alley",
+    "transferred/right_at_alley",
+]
 
 
 def test_exactly_the_nine_ids_in_order():
-    assert list(BEHAVIORS) == IDS + RECOMBINATION_IDS
+    assert list(BEHAVIORS) == IDS + RECOMBINATION_IDS + TRANSFER_IDS
     assert [b.id for c in THESIS_COLLECTIONS for b in collection_behaviors(c)] == IDS
     assert lcil.BEHAVIORS is BEHAVIORS
     assert all(isinstance(b, Behavior) and b.id == i for i, b in BEHAVIORS.items())
@@ -122,6 +128,14 @@ def test_malformed_behaviours_file(data):
     bad(data, lambda d: d["behavior"][3].__setitem__("collection", "other"), "behavior[3].collection", "unknown collection")
     bad(data, lambda d: d["behavior"][4].__setitem__("route", "alley_centre:W"), "behavior[4].route", "expected a list")
     bad(data, lambda d: d["behavior"][5].__setitem__("id", IDS[0]), "behavior[5].id", "duplicate")
+    bad(data, lambda d: d["behavior"][-1].__setitem__("instructed_as", "transfer/right_at_krucza"),
+        f"behavior[{len(data['behavior']) - 1}].instructed_as", "'transfer/right_at_krucza' is no behaviour defined")
+    bad(data, lambda d: d["behavior"][-1].__setitem__("instructed_as", 3), "instructed_as", "expected a string")
+
+
+def test_only_the_transferred_right_turn_is_told_as_another_behaviour():
+    told = {b.id: b.instructed_as for b in BEHAVIORS.values() if b.instructed_as}
+    assert told == {"transferred/right_at_alley": "transfer/right_at_marszalkowska"}
 
 
 def test_load_behaviors_from_a_file(tmp_path):

@@ -20,7 +20,9 @@ KRUCZA = ["multi/straight_to_roundabout", "multi/right_at_krucza", "multi/left_a
 #: The thesis's trajectory lengths (§7.2.3), steps.
 LENGTHS = {"multi": (200, 500), "composite": (600, 1200), "ambiguous": (600, 800),
            # issue 15's two-junction routes (not the thesis's): composite-like lengths
-           "recombination": (550, 800), "recombined": (600, 800)}
+           "recombination": (550, 800), "recombined": (600, 800),
+           # issue 15 item 2's one-junction routes: a 1000 px approach and one exit
+           "transfer": (200, 500), "transferred": (200, 500)}
 
 
 @pytest.fixture(scope="module")

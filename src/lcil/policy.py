@@ -44,7 +44,7 @@ from lcil.train.data import sentence_table
 from lcil.train.embeddings import with_sentence_embeddings
 from lcil.train.rundir import CheckpointError, RunDir, restore_model
 from lcil.train.seeded import concat_tables, independent_data_seed, union_vocabulary
-from lcil.world.behaviors import get_behavior
+from lcil.world.behaviors import BEHAVIORS, get_behavior
 
 __all__ = ["CheckpointError", "Policy", "SeedNotInRunError"]
 
@@ -243,7 +243,8 @@ class Policy:
         for b in behaviors:
             if b not in index and b not in self.behaviors:
                 get_behavior(b)  # an id that is no behaviour at all gets its clear error
-            slots.append(index.get(b, self.n_train_behaviors))  # unseen → the unused slot
+            told = getattr(BEHAVIORS.get(b), "instructed_as", None)  # a test-only behaviour told as a trained one
+            slots.append(index.get(b, index.get(told, self.n_train_behaviors)))  # unseen → the unused slot
         return torch.tensor(slots, dtype=torch.long, device=self.device)
 
     def _codes(self, sentences: Sequence[str]) -> torch.Tensor | None:

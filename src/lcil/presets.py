@@ -73,7 +73,7 @@ class Preset:
     report's paraphrase section (each Multi behaviour has 6 paraphrases; 0: no section)."""
     extra_experiments: tuple[str, ...] = ()
     """Experiments beyond the thesis's three (`lcil.registry.Experiment.thesis` False, e.g.
-    "recombination") that the grid also trains; none by default, to keep each preset's time."""
+    "recombination", "transfer") that the grid also trains; none by default, to keep each preset's time."""
     ambiguity_demonstrations: int = 100
     """Expert demonstrations per behaviour in the report's ambiguity check (issue 15)."""
     ablation: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
@@ -181,7 +181,7 @@ _PRESETS: tuple[Preset, ...] = (
             seeds=5,
             seeds_bc=3,
             epochs={"multi-confusion": 50, "composite-confusion": 30, "composite-ambiguous": 40,
-                    "recombination": 30},
+                    "recombination": 30, "transfer": 30},
             train={"trajectories": 20, "step_stride": 4, "lr": 1e-3, "freeze_after_epochs": 6,
                    "seed_data": "independent", **DRIVING_LEVERS},
             train_by_experiment={"multi-confusion": LANGUAGE_LEVERS},
@@ -195,7 +195,7 @@ _PRESETS: tuple[Preset, ...] = (
             seeds=2,
             seeds_bc=2,
             epochs={"multi-confusion": 2, "composite-confusion": 2, "composite-ambiguous": 3,
-                    "recombination": 2},
+                    "recombination": 2, "transfer": 2},
             train={"trajectories": 4, "train_fraction": 0.75, "step_stride": 10, "lr": 1e-3,
                    "freeze_after_epochs": 1, "freeze_patience": 1},
             rollout_starts=2,

@@ -26,7 +26,7 @@ conditioning) and L-CIL-wm (the world model the thesis only proposes) are beyond
 too, trainable with `lcil train --algo` and shown in rows of their own wherever a preset's
 `beyond_thesis` lists them.
 
-Three experiments (Table 7.1; plus issue 15's `recombination`, `thesis` False: not a
+Three experiments (Table 7.1; plus issue 15's `recombination` and `transfer`, `thesis` False: not a
 column of Table 8.1 nor in the default grid), each tested with seen-word sentences (T) and with new-word
 sentences (N, "Linguistic Generalisation"), give the six columns of Table 8.1.
 """
@@ -169,6 +169,10 @@ EXPERIMENTS: Mapping[str, Experiment] = {
         # Issue 15: trained on three two-decision behaviours, tested on a fourth that
         # recombines their manoeuvres where the state cannot tell them apart (behaviors.toml).
         Experiment("recombination", "Recomb", "recombination", "recombined", 100,
+                   ALGORITHM_IDS + ("film-cil", "lcil-wm"), thesis=False, test_area="decisions"),
+        # Issue 15 item 2: a right turn trained at one junction, tested at another that the
+        # training behaviours only go straight through (behaviors.toml).
+        Experiment("transfer", "Transfer", "transfer", "transferred", 100,
                    ALGORITHM_IDS + ("film-cil", "lcil-wm"), thesis=False, test_area="decisions"),
     )
 }

@@ -64,6 +64,8 @@ BEHAVIORS = [
     "composite/u_shape", "composite/second_right", "ambiguous/second_left",
     "recombination/left_then_straight", "recombination/straight_then_straight",
     "recombination/straight_then_right", "recombined/left_then_right",
+    "transfer/right_at_marszalkowska", "transfer/straight_at_marszalkowska",
+    "transfer/straight_at_alley", "transferred/right_at_alley",
 ]
 
 
@@ -104,7 +106,8 @@ def test_every_behaviour_has_a_grammar_and_collections_match(grammar):
     assert list(grammar.behaviors) == BEHAVIORS
     assert grammar.collection_behaviors("multi") == BEHAVIORS[:6]
     assert grammar.collection_behaviors("composite") == BEHAVIORS[6:9]
-    assert grammar.collection_behaviors("recombination") == BEHAVIORS[9:]
+    assert grammar.collection_behaviors("recombination") == BEHAVIORS[9:13]
+    assert grammar.collection_behaviors("transfer") == BEHAVIORS[13:]
 
 
 def test_grammar_ids_match_the_behaviour_file_when_present(grammar):
@@ -123,9 +126,18 @@ def test_counts_exceed_the_thesis_and_are_exact(grammar):
 
 
 def test_behaviours_share_no_sentence(grammar):
-    width = max(grammar.language(b).keys.shape[1] for b in BEHAVIORS)
-    rows = []
+    # ... unless they share a start symbol: the transfer split's right turns (and its two
+    # straight behaviours) are one manoeuvre at two junctions, said alike
+    by_start = {}
     for b in BEHAVIORS:
+        by_start.setdefault(grammar.behavior(b).start, []).append(b)
+    assert [v for v in by_start.values() if len(v) > 1] == [
+        ["transfer/right_at_marszalkowska", "transferred/right_at_alley"],
+        ["transfer/straight_at_marszalkowska", "transfer/straight_at_alley"]]
+    distinct = [v[0] for v in by_start.values()]
+    width = max(grammar.language(b).keys.shape[1] for b in distinct)
+    rows = []
+    for b in distinct:
         k = grammar.language(b).keys
         pad = np.full((len(k), width), 0x7FFF, dtype=np.uint16)
         pad[:, : k.shape[1]] = k

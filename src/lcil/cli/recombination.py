@@ -1,5 +1,5 @@
-"""`lcil recombination`: issue 15's checks and the experiment's table, printed as the report
-prints them (`lcil.experiments.recombination`).
+"""`lcil recombination` and `lcil transfer`: issue 15's checks and each experiment's table,
+printed as the report prints them (`lcil.experiments.recombination`).
 
 Registered on the `lcil` app by importing this module (`lcil.cli`).
 """
@@ -12,16 +12,27 @@ from pathlib import Path
 import typer
 
 from lcil.cli.commands import app
-from lcil.experiments.recombination import RECOMBINATION, ambiguity_check, recombination_row, recombination_section
+from lcil.experiments.recombination import (
+    RECOMBINATION,
+    TRANSFER,
+    ambiguity_check,
+    recombination_row,
+    recombination_section,
+    transfer_section,
+)
 
 
-def _check_run(r: str) -> None:
+def _check_run(r: str, experiment: str = RECOMBINATION) -> None:
     cfg = Path(r) / "config.json"
     if not cfg.is_file():
         raise typer.BadParameter(f"{r!r} is not a run folder (no config.json)", param_hint="RUNS")
     exp = json.loads(cfg.read_text()).get("experiment")
-    if exp != RECOMBINATION:
-        raise typer.BadParameter(f"{r!r} was trained on --experiment {exp}, not {RECOMBINATION}", param_hint="RUNS")
+    if exp != experiment:
+        raise typer.BadParameter(f"{r!r} was trained on --experiment {exp}, not {experiment}", param_hint="RUNS")
+
+
+_EPISODES_HELP = "Closed-loop episodes per seed (and per decision point and instructed branch)."
+_SEED_HELP = "Seed of the demonstrations, the classifiers' folds and the starts."
 
 
 @app.command("recombination")
@@ -30,9 +41,8 @@ def recombination(
                                      "table row (offline MSE, closed-loop success and following, the instruction "
                                      "swap), branch choice and swap per decision point on the test behaviour."),
     n: int = typer.Option(100, min=5, help="Expert demonstrations per behaviour in the ambiguity check."),
-    episodes: int = typer.Option(100, min=1, help="Closed-loop episodes per seed (and per decision point and "
-                                 "instructed branch)."),
-    seed: int = typer.Option(0, min=0, help="Seed of the demonstrations, the classifiers' folds and the starts."),
+    episodes: int = typer.Option(100, min=1, help=_EPISODES_HELP),
+    seed: int = typer.Option(0, min=0, help=_SEED_HELP),
 ) -> None:
     """Print issue 15's checks: per decision point of the recombined test behaviour, classifier accuracy on
     the state before it (at chance?); then each run's row of the experiment's table, its closed-loop branch
@@ -41,3 +51,19 @@ def recombination(
         _check_run(r)
     rows = [recombination_row(r, episodes, seed) for r in runs or ()]
     typer.echo(recombination_section(ambiguity_check(n=n, seed=seed), rows))
+
+
+@app.command("transfer")
+def transfer(
+    runs: list[str] = typer.Argument(None, help="Run folders trained on --experiment transfer: their table row "
+                                     "(offline MSE, closed-loop success and following, the instruction swap), branch "
+                                     "choice and swap at the test behaviour's junction."),
+    episodes: int = typer.Option(100, min=1, help=_EPISODES_HELP),
+    seed: int = typer.Option(0, min=0, help=_SEED_HELP),
+) -> None:
+    """Print issue 15 item 2's experiment: where the test behaviour's right turn is new (the training
+    behaviours only go straight through its junction; the right turn is trained at another), then each
+    run's row of the table, its closed-loop branch choice there and the instruction swap."""
+    for r in runs or ():
+        _check_run(r, TRANSFER)
+    typer.echo(transfer_section([recombination_row(r, episodes, seed) for r in runs or ()]))

@@ -21,7 +21,7 @@ same instructions, so seeds and algorithms are compared on identical episodes.
 | policy | what it is given |
 |---|---|
 | EL-CIL, L-CIL (and f) | the behaviour's sentences of `split` ("test" or "new_word", drawn with the run's `data_seed`, so exactly the sentences of its offline T and N sets; each seed its own of an independent-data run), cycled over the episodes |
-| CIL | the behaviour id (an unseen behaviour gets CIL's unused one-hot slot) |
+| CIL | the behaviour id (an unseen behaviour gets CIL's unused one-hot slot; one told as a trained behaviour, `Behavior.instructed_as`, that behaviour's) |
 | BC, the expert, any other policy | nothing it reads (the expert ignores the sentences) |
 
 A hand-written policy can declare `conditioning = "behavior"` (or `"sentence"`) to be

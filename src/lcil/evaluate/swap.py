@@ -4,7 +4,7 @@ At each decision point of a test behaviour the same approach starts (states just
 the decision) are driven once per branch available there, each time with an instruction
 that asks for that branch: the test behaviour's own instruction for its branch, and for
 every other branch the instruction of a training behaviour that takes it there, arriving
-on the same lane (`lcil.world.ambiguity.diverging_behaviors`). Every run is judged by the
+on the same lane (`lcil.world.ambiguity.arriving_behaviors`). Every run is judged by the
 test behaviour's verifier (the same reference path: a policy that reads no instruction
 drives exactly the same cars each time), which records the branch each car took.
 
@@ -32,7 +32,7 @@ import numpy as np
 
 from lcil.evaluate.closed_loop import ClosedLoopResult, closed_loop, default_instructions
 from lcil.evaluate.rates import Rate, matrix_rate
-from lcil.world.ambiguity import diverging_behaviors
+from lcil.world.ambiguity import arriving_behaviors
 from lcil.world.behaviors import Behavior, get_behavior
 
 
@@ -145,7 +145,7 @@ def swap_sources(behavior: Behavior | str, training: Sequence[Behavior | str]) -
     out = []
     for dec in test.decisions:
         sources = {dec.branch: test.id}
-        for b, d in diverging_behaviors(dec, train):
+        for b, d in arriving_behaviors(dec, train):  # the transfer split: one branch trained there
             sources.setdefault(d.branch, b.id)
         out.append((dec.at, sources))
     return out

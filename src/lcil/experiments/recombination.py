@@ -12,6 +12,12 @@ reads no instruction, so whatever it takes there it takes for every sentence, an
 swap scores it at exactly 50%. `recombination_row(run_dir)` adds the run's offline test
 MSE: a row of the experiment's table (`lcil.report.recombination`).
 `recombination_section` renders all of it for the report and `lcil recombination`.
+
+The transfer experiment (issue 15 item 2) is measured the same way (`branch_choice` and
+`recombination_row` read the run's experiment): its test behaviour turns right at a
+junction that the training behaviours only go straight through, with the training right
+turn's sentences. `new_branches` says where its branch is new; `transfer_section` renders
+that and the runs' table for the report and `lcil transfer`.
 """
 
 from __future__ import annotations
@@ -33,12 +39,13 @@ from lcil.registry import get_algorithm, get_experiment
 from lcil.report.ambiguity import ambiguity_markdown, branch_choice_markdown
 from lcil.report.recombination import SPLITS, RecombinationRow, recombination_table, swap_markdown
 from lcil.train.data import experiment_behaviors
-from lcil.world.ambiguity import DecisionAmbiguity, decision_ambiguity
-from lcil.world.behaviors import get_behavior
+from lcil.world.ambiguity import DecisionAmbiguity, arriving_behaviors, decision_ambiguity
+from lcil.world.behaviors import Decision, get_behavior
 from lcil.world.expert import demonstrate
 from lcil.world.overlap import approach_states
 
 RECOMBINATION = "recombination"
+TRANSFER = "transfer"
 
 
 def ambiguity_check(experiment: str = RECOMBINATION, n: int = 100, seed: int = 0) -> list[DecisionAmbiguity]:
@@ -148,13 +155,40 @@ def unique_labels(rows: Sequence[RecombinationRow]) -> list[RecombinationRow]:
     return out
 
 
+def runs_markdown(rows: Sequence[RecombinationRow], experiment: str = RECOMBINATION) -> str:
+    """The experiment's table, each run's branch choice and the instruction swap per decision point."""
+    rows = unique_labels(rows)
+    return "\n\n".join((recombination_table(rows, experiment),
+                         branch_choice_markdown([(r.label, r.choices) for r in rows]), swap_markdown(rows)))
+
+
 def recombination_section(checks: Sequence[DecisionAmbiguity], rows: Sequence[RecombinationRow] = ()) -> str:
-    """The report's section: the ambiguity check, then (with runs) the experiment's table,
-    each run's branch choice and the instruction swap per decision point."""
+    """The report's section: the ambiguity check, then (with runs) `runs_markdown`."""
     body = ambiguity_markdown(checks)
-    if rows:
-        rows = unique_labels(rows)
-        body += "\n\n" + recombination_table(rows)
-        body += "\n\n" + branch_choice_markdown([(r.label, r.choices) for r in rows])
-        body += "\n\n" + swap_markdown(rows)
-    return body
+    return body + ("\n\n" + runs_markdown(rows) if rows else "")
+
+
+def new_branches(experiment: str = TRANSFER) -> list[tuple[str, Decision, tuple[str, ...]]]:
+    """Per decision point of each test-only behaviour of `experiment`: (its id, the decision,
+    the branches the training behaviours arriving on the same lane take there). In the
+    transfer split the test behaviour's branch is none of them: it is trained elsewhere."""
+    train_ids, test_ids = experiment_behaviors(get_experiment(experiment).id)
+    training = [get_behavior(b) for b in train_ids]
+    return [(b, d, tuple(sorted({t.branch for _, t in arriving_behaviors(d, training)})))
+            for b in test_ids for d in get_behavior(b).decisions]
+
+
+def transfer_section(rows: Sequence[RecombinationRow] = ()) -> str:
+    """The transfer experiment's section: where its test behaviour's branch was trained, then
+    (with runs) `runs_markdown`."""
+    train_ids, _ = experiment_behaviors(TRANSFER)
+    lines = ["Where the test behaviour's branch is new: at each of its decision points, the branches the training "
+             "behaviours arriving on the same lane take there, and the training behaviours that take its branch "
+             "elsewhere.", "", "| test behaviour | decision point | from lane | its branch | trained there | "
+             "trained elsewhere |", "|---|---|---|---|---|---|"]
+    for b, d, there in new_branches(TRANSFER):
+        elsewhere = [f"{t} (at {e.at})" for t in train_ids for e in get_behavior(t).decisions
+                     if e.branch == d.branch and (e.at, e.lane_in) != (d.at, d.lane_in)]
+        lines.append(f"| {b} | {d.at} | {d.lane_in} | {d.branch} | {', '.join(there) or 'nothing'} | "
+                     f"{', '.join(elsewhere) or 'nowhere'} |")
+    return "\n".join(lines) + ("\n\n" + runs_markdown(rows, TRANSFER) if rows else "")

@@ -36,7 +36,14 @@ from lcil.experiments import ablation, closed_loop
 from lcil.experiments.deviations import deviations
 from lcil.experiments.grid import without_missing_extras
 from lcil.experiments.parallel import Job, run_jobs
-from lcil.experiments.recombination import RECOMBINATION, ambiguity_check, recombination_row, recombination_section
+from lcil.experiments.recombination import (
+    RECOMBINATION,
+    TRANSFER,
+    ambiguity_check,
+    recombination_row,
+    recombination_section,
+    transfer_section,
+)
 from lcil.experiments.results import EmbeddingResults, embed_run, embedding_runs, gather_embeddings, read_offline
 from lcil.experiments.rollouts import AMBIGUOUS, RolloutJob, RolloutSet, rollout_job, rollout_plan
 from lcil.experiments.runner import RunRecord, TrainFn, check_out_dir, print_line, run_grid
@@ -202,7 +209,8 @@ def _reproduce(preset, out, device, seeds, train_fn, log, command, t0, threads, 
             runs=[(r.dir.name, r.status) for r in ablation.unique_runs(trained)],
             notes=_notes(p, skipped) + list(skipped),
             extra_sections=[("Closed-loop evaluation", closed_md)]
-            + ([(ablation.HEADING, ablation_md)] if ablation_md else []) + [_recombination(p, records)],
+            + ([(ablation.HEADING, ablation_md)] if ablation_md else []) + [_recombination(p, records)]
+            + _transfer(p, records),
             machine=f"{describe_machine(device)}; {jobs} training process(es) × {threads} torch thread(s)",
             beside=list(p.beyond_thesis),
             skipped=skipped,
@@ -220,6 +228,14 @@ def _recombination(p: Preset, records: Sequence[RunRecord]) -> tuple[str, str]:
             for r in records if r.spec.train_experiment == RECOMBINATION]
     return ("Recombination: a split the state cannot tell apart (issue 15)",
             recombination_section(ambiguity_check(n=p.ambiguity_demonstrations), rows))
+
+
+def _transfer(p: Preset, records: Sequence[RunRecord]) -> list[tuple[str, str]]:
+    """Issue 15 item 2's section, when the preset trains the transfer runs (`Preset.extra_experiments`)."""
+    rows = [recombination_row(r.dir, p.closed_loop_episodes, max_steps=p.closed_loop_max_steps)
+            for r in records if r.spec.train_experiment == TRANSFER]
+    heading = "Transfer: a manoeuvre trained at one junction, asked at another (issue 15)"
+    return [(heading, transfer_section(rows))] if rows else []
 
 
 def _probe_figures(out: Path, records) -> list[tuple[str, str]]:

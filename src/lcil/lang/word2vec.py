@@ -280,8 +280,8 @@ def _train_cached(key: str, collection: str, corpus: str, seed: int,
 
 
 #: Id prefixes of the test-only behaviours (their collections are never trained on):
-#: the thesis's ambiguous one and issue 15's recombined one.
-TEST_ONLY_PREFIXES = ("ambiguous/", "recombined/")
+#: the thesis's ambiguous one and issue 15's recombined and transferred ones.
+TEST_ONLY_PREFIXES = ("ambiguous/", "recombined/", "transferred/")
 
 
 def corpus_sentences(collection: str, corpus: str = "all", seed: int = 0,

@@ -1,7 +1,7 @@
-"""# The recombination experiment's table and its instruction swap (issue 15), Table 8.1's way
+"""# The recombination and transfer experiments' table and instruction swap (issue 15), Table 8.1's way
 
-`recombination_table(rows)`: one row per run trained on `--experiment recombination`:
-the offline test MSE on the recombined test behaviour (seen and new words; mean ± 95%
+`recombination_table(rows, experiment)`: one row per run trained on `--experiment recombination`
+(or `transfer`): the offline test MSE on the test-only behaviour (seen and new words; mean ± 95%
 t half-width over seeds, Table 8.1's bold and asterisks, `lcil.report.table.cell_markdown`),
 its closed-loop success and following on the whole route and the instruction swap
 (`lcil.evaluate.swap`), each rate as `lcil.evaluate.rates.Rate.cell` prints it: mean over
@@ -20,6 +20,7 @@ import numpy as np
 from lcil.metrics.stats import mark_with_beside
 from lcil.registry import ALGORITHMS
 from lcil.report.table import BEYOND_MARK, cell_markdown
+from lcil.train.data import experiment_behaviors
 
 SPLITS = ("test", "new_word")
 """Seen-word (T) and new-word (N) sentences."""
@@ -71,17 +72,19 @@ def _rate_cell(choice, what: str) -> str:
     return r.cell() if r is not None else "–"
 
 
-def recombination_table(rows: Sequence[RecombinationRow]) -> str:
-    """The experiment's table: MSE, success, following and the swap, seen (T) and new (N) words."""
+def recombination_table(rows: Sequence[RecombinationRow], experiment: str = "recombination") -> str:
+    """The experiment's table: MSE, success, following and the swap, seen (T) and new (N) words
+    (`experiment`: "recombination" or "transfer", whose behaviours the caption names)."""
     if not rows:
-        return "No run trained on the recombination experiment."
+        return f"No run trained on the {experiment} experiment."
     labels = [r.label for r in rows]
     if len(set(labels)) != len(labels):
         raise ValueError(f"recombination_table: row labels must be unique, got {labels}")
     marked = _mse_cells(rows)
+    train_ids, test_ids = experiment_behaviors(experiment)
     lines = [
-        "Trained on the three recombination behaviours, tested on `recombined/left_then_right` (T: seen-word "
-        "test sentences, N: sentences with the held-out words). Test MSE: offline, on the test behaviour's "
+        f"Trained on {', '.join(f'`{b}`' for b in train_ids)}, tested on {', '.join(f'`{b}`' for b in test_ids)} "
+        "(T: seen-word test sentences, N: sentences with the held-out words). Test MSE: offline, on the test behaviour's "
         "states near its decision points, at the last epoch; mean ± 95% t half-width over seeds, lowest mean "
         "bold and * where Welch's p < 0.05 against it (rows marked " + BEYOND_MARK + " are beside that "
         "marking). Success and following: whole-route closed-loop episodes from the thesis's start "

@@ -12,6 +12,15 @@ batched rollouts of trained policies and datasets.
 | `"pose"` (default) | 4 | x, y (px), θ (rad, θ = 0 points down the screen), v (px/step) | map bounds, [-π, π], [0, 20] |
 | `"beams"` | 9 | 8 distances (px) from the car to the road edge along beams 45° apart, the first straight ahead, counter-clockwise (θ + k·π/4), then v | [0, `max_range`] (500 px), [0, 20] |
 | `"ego"` | 16 | the pose, the 8 beams, then what the lane under the car says (no route knowledge): on a lane (1, else 0), lateral offset from its centre (px, + to the right), heading error to its direction (rad), distance to its end, the next junction (px, ≤ 500) | pose's, beams', [0, 1], ±lane width, [-π, π], [0, 500] |
+| `"local"` | 16 | `"ego"` with x, y and θ set to 0 (v kept): the road around the car, not where on the map it is | as `"ego"` |
+
+## Local features: the road, not the map
+
+`"local"` (`observation="local"`) is `"ego"` without the map position and compass heading:
+x, y and θ read 0, so what the networks see is the speed, the beams and the lane values,
+alike at two junctions of one shape. It is the input that can carry a manoeuvre learned at
+one junction to another (issue 15 item 2, the `transfer` experiment); the vector keeps the
+16 slots of `"ego"` so that the networks' normalisation is the same.
 
 ## Ego features: the road, not the route
 
@@ -247,6 +256,17 @@ class EgoFeatures(FeatureFunction):
         return low, high
 
 
+class LocalFeatures(EgoFeatures):
+    """`EgoFeatures` with x, y and θ set to 0, v kept (see "Local features")."""
+
+    name = "local"
+
+    def __call__(self, states: np.ndarray, roadmap: "RoadMap") -> np.ndarray:
+        out = super().__call__(states, roadmap)
+        out[:, :3] = 0.0
+        return out
+
+
 def ego_scale(roadmap: "RoadMap") -> tuple[float, ...]:
     """The unit of each ego value past the pose (the networks' divisor): beams and the distance
     to the junction by 500 px, the lateral offset by the lane width, the heading error by π."""
@@ -255,14 +275,14 @@ def ego_scale(roadmap: "RoadMap") -> tuple[float, ...]:
 
 #: Built-in feature sets by name.
 BUILTIN_FEATURES: dict[str, Callable[[], FeatureFunction]] = {"pose": PoseFeatures, "beams": BeamFeatures,
-                                                              "ego": EgoFeatures}
+                                                              "ego": EgoFeatures, "local": LocalFeatures}
 
 #: The learners' `observation` settings → the feature set their networks read.
-OBSERVATIONS: dict[str, str] = {"state": "pose", "ego": "ego"}
+OBSERVATIONS: dict[str, str] = {"state": "pose", "ego": "ego", "local": "local"}
 
 
 def observation_features(observation: str) -> FeatureFunction:
-    """The feature function of a learner's `observation` ("state": the pose; "ego")."""
+    """The feature function of a learner's `observation` ("state": the pose; "ego"; "local")."""
     try:
         return make_features(OBSERVATIONS[observation])
     except KeyError:

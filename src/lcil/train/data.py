@@ -14,6 +14,7 @@ sentence.
 | `composite-confusion` | the composite behaviours | their test trajectories | |
 | `composite-ambiguous` | the composite behaviours | the ambiguous behaviour, all its trajectories, cut to the ambiguous area | `confusion_test`, `confusion_new_word`: composite-confusion's T and N, so one run serves both composite experiments |
 | `recombination` | the recombination behaviours (issue 15) | the recombined behaviour, all its trajectories, cut to within `DECISION_RADIUS` of its decision points | `confusion_test`, `confusion_new_word`: the training behaviours' own T and N |
+| `transfer` | the transfer behaviours (issue 15 item 2) | the transferred behaviour, the same way | the same |
 
 The ambiguous behaviour has no training data, so all of its `trajectories`
 trajectories are test data (§7.2.3: T_ambiguous ∪ D_ambiguous), kept only where the map
@@ -29,7 +30,10 @@ way; an episode recorded with an instruction (a Minari export) keeps it as its s
 D and T, while N pairs T's states with the grammar's new-word sentences as usual.
 
 Behaviour indices: the training behaviours first (in the world's file order), then the
-test-only ones; CIL maps any index past the training behaviours to its unused slot.
+test-only ones; CIL maps any index past the training behaviours to its unused slot. A
+test-only behaviour told as a training one (`Behavior.instructed_as`: the transferred right
+turn, whose sentences are the training right turn's) is stored under that behaviour's index,
+so CIL's offline test reads that behaviour's one-hot code, as its closed loop does.
 
 ## Input normalisation
 
@@ -72,7 +76,8 @@ EXPERIMENTS: dict[str, tuple[str, str | None]] = {
     e.id: (e.train_collection, e.test_collection) for e in REGISTERED_EXPERIMENTS.values()
 }
 #: Language collection (word vectors, vocabulary) of each training collection.
-LANGUAGE_COLLECTION = {"multi": "multi", "composite": "composite", "recombination": "recombination"}
+LANGUAGE_COLLECTION = {"multi": "multi", "composite": "composite", "recombination": "recombination",
+                       "transfer": "transfer"}
 WORD_VECTOR_CORPORA = ("all", "train", "seen")
 MAX_SPEED = 20.0  # px / step, the simulator's speed limit
 DATASET_FORMAT = 1
@@ -396,6 +401,8 @@ def build_dataset(config: DataConfig, demos: Demos | None = None) -> Dataset:
             build.add(prefix + "test", tr.states, tr.actions, d.instruction or pools[b]["test"][j], i)
             build.add(prefix + "new_word", tr.states, tr.actions, pools[b]["new_word"][j], i)
     for i, b in enumerate(test_ids, start=len(train_ids)):
+        told = get_behavior(b).instructed_as
+        i = train_ids.index(told) if told in train_ids else i  # CIL's code: the behaviour it is told as
         for j, d in enumerate(_demonstrations(config, b, demos)):
             tr = d.trajectory
             keep = _test_area(get_experiment(config.experiment).test_area, b, tr.states[:, :2], roadmap)

@@ -133,8 +133,8 @@ def _derived_seed(seed: int, purpose: int) -> int:
 def model_spec(config: TrainConfig, dataset: Dataset, table: SentenceTable | None) -> ModelSpec:
     """The `ModelSpec` of a run: its algorithm's model family, sized by the config and data.
 
-    `observation="ego"`: the pose's normalisation, then each ego value by its unit (`ego_scale`)."""
-    extra = ego_scale(load_map()) if config.observation == "ego" else ()
+    `observation="ego"` (or "local"): the pose's normalisation, then each ego value by its unit (`ego_scale`)."""
+    extra = ego_scale(load_map()) if config.observation in ("ego", "local") else ()
     normalized = config.state_input == "normalized"
     return ModelSpec(
         algo=get_algorithm(config.algo).family,

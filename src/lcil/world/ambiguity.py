@@ -68,10 +68,15 @@ class DecisionAmbiguity:
         return all(iv.low <= self.chance <= iv.high for iv in (self.interval("logistic"), self.interval("knn")))
 
 
-def diverging_behaviors(decision: Decision, training: Sequence[Behavior]) -> list[tuple[Behavior, Decision]]:
+def arriving_behaviors(decision: Decision, training: Sequence[Behavior]) -> list[tuple[Behavior, Decision]]:
     """The training behaviours that decide at `decision`'s node arriving on its lane, each
-    with its own decision there; NoDivergenceError unless they take two branches or more."""
-    found = [(b, d) for b in training for d in b.decisions if d.at == decision.at and d.lane_in == decision.lane_in]
+    with its own decision there (none, one or several; the branches may all be one)."""
+    return [(b, d) for b in training for d in b.decisions if d.at == decision.at and d.lane_in == decision.lane_in]
+
+
+def diverging_behaviors(decision: Decision, training: Sequence[Behavior]) -> list[tuple[Behavior, Decision]]:
+    """`arriving_behaviors`; NoDivergenceError unless they take two branches or more."""
+    found = arriving_behaviors(decision, training)
     if len({d.branch for _, d in found}) < 2:
         raise NoDivergenceError(f"at {decision.at!r} from {decision.lane_in!r} the training behaviours take "
                                 f"{sorted({d.branch for _, d in found}) or 'no'} branch(es): nothing to tell apart")

@@ -17,6 +17,14 @@
 | `recombination/straight_then_straight` | recombination | west on Swietokrzyska, straight through Krucza and Marszalkowska |
 | `recombination/straight_then_right` | recombination | south on Krucza through Swietokrzyska, right onto the Alley |
 | `recombined/left_then_right` | recombined | west on Swietokrzyska, left onto Krucza, right onto the Alley (issue 15's test) |
+| `transfer/right_at_marszalkowska` | transfer | west on Swietokrzyska from Krucza, right onto Marszalkowska |
+| `transfer/straight_at_marszalkowska` | transfer | west on Swietokrzyska from Krucza, straight through Marszalkowska |
+| `transfer/straight_at_alley` | transfer | south on Krucza from Swietokrzyska, straight through the Alley |
+| `transferred/right_at_alley` | transferred | south on Krucza from Swietokrzyska, right onto the Alley (issue 15 item 2's test) |
+
+A test-only behaviour may name, as `instructed_as`, a behaviour whose instruction it
+shares (the transfer split's right turn at a new junction): CIL, which reads a behaviour
+id, is then given that behaviour's (`lcil.policy`, `lcil.train.data`).
 
 A route is an ordered tuple of directed lane ids of the map (see `lcil.sim.road`); the
 loader checks that consecutive lanes meet and that every listed decision matches the turn
@@ -40,8 +48,9 @@ from lcil.sim.road import RoadMap
 from lcil.sim.route import ReferencePath, RouteError
 
 #: The behaviour collections, in the thesis's order.
-COLLECTIONS = ("multi", "composite", "ambiguous", "recombination", "recombined")
-#: The thesis's collections (its nine behaviours); recombination / recombined are issue 15's.
+COLLECTIONS = ("multi", "composite", "ambiguous", "recombination", "recombined", "transfer", "transferred")
+#: The thesis's collections (its nine behaviours); recombination / recombined and
+#: transfer / transferred are issue 15's.
 THESIS_COLLECTIONS = COLLECTIONS[:3]
 DEFAULT_BEHAVIORS = "behaviors.toml"
 
@@ -80,6 +89,8 @@ class Behavior:
     route: tuple[str, ...]
     """directed lane ids, in driving order"""
     decisions: tuple[Decision, ...] = ()
+    instructed_as: Optional[str] = None
+    """the behaviour whose instruction this one shares (CIL is given its id), or None"""
 
     def path(self, roadmap: Optional[RoadMap] = None) -> ReferencePath:
         """The reference path of the route on `roadmap` (None: the shipped map).
@@ -99,7 +110,7 @@ def _parse(data: dict, source: str, roadmap: RoadMap) -> dict[str, Behavior]:
     for i, bt in enumerate(items):
         w = f"behavior[{i}]"
         bt = f.table(bt, w)
-        f.known(bt, w, {"id", "collection", "description", "route", "decisions"})
+        f.known(bt, w, {"id", "collection", "description", "route", "decisions", "instructed_as"})
         bid = f.get(bt, "id", w, "str")
         if bid in out:
             raise f.error(f"{w}.id", f"duplicate behaviour id {bid!r}")
@@ -139,7 +150,10 @@ def _parse(data: dict, source: str, roadmap: RoadMap) -> dict[str, Behavior]:
             if branch != kind:
                 raise f.error(f"{wd}.branch", f"the route goes {kind!r} at {at!r}, not {branch!r}")
             decisions.append(Decision(at, branch, lin, lout))
-        b = Behavior(bid, coll, desc, tuple(route), tuple(decisions))
+        told = f.get(bt, "instructed_as", w, "str", None)
+        if told is not None and told not in out:
+            raise f.error(f"{w}.instructed_as", f"{told!r} is no behaviour defined before {bid!r}; defined: {list(out)}")
+        b = Behavior(bid, coll, desc, tuple(route), tuple(decisions), told)
         try:  # the geometry must work too (turns fit into their segments)
             b.path(roadmap)
         except RouteError as e:
