@@ -120,11 +120,11 @@ def test_lcil_transfer_prints_where_the_branch_is_new_and_refuses_other_runs(tmp
     assert r.exit_code == 2 and "not transfer" in r.output
 
 
-@pytest.mark.slow
 def test_cil_trains_on_transfer_and_is_told_the_training_right_turn(tmp_path):
     """Smoke plumbing: the dataset (the test behaviour cut to its junction, stored under the
     training right turn's index), CIL trains, its closed loop gives the right turn's one-hot,
-    and the table, the branch choice and the swap at the junction come back and render."""
+    and the table, the branch choice and the swap at the junction (and, the control, at the
+    training junction) come back and render."""
     cfg = make_config("smoke", algo="cil", experiment=TRANSFER, seeds=2)
     data = build_dataset(cfg.data_config())
     assert data.behaviors == TRAIN + [TEST] and data.n_train_behaviors == 3
@@ -141,5 +141,9 @@ def test_cil_trains_on_transfer_and_is_told_the_training_right_turn(tmp_path):
     assert [(at, br) for at, br, _ in choice.decisions] == [("alley_krucza", "right")]
     (swap,) = choice.swap.decisions
     assert swap.branches == ("right", "straight") and swap.sources == (TEST, "transfer/straight_at_alley")
+    (control,) = row.control  # the same closed loop where the right turn was trained
+    assert control.behavior == RIGHT and [at for at, _, _ in control.decisions] == ["swietokrzyska_marszalkowska"]
+    assert control.swap.decisions[0].sources == (RIGHT, "transfer/straight_at_marszalkowska")
     md = transfer_section([row])
+    assert "| CIL | right_at_marszalkowska | test |" in md and "| CIL | test | swietokrzyska_marszalkowska |" in md
     assert "| CIL | 2 |" in md and "alley_krucza right" in md and "`transferred/right_at_alley`" in md

@@ -22,6 +22,7 @@ that and the runs' table for the report and `lcil transfer`.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -81,21 +82,22 @@ class BranchChoice:
 
 
 def branch_choice(run_dir: str | Path, n_episodes: int = 50, seed: int = 0,
-                  max_steps: int | None = None, policy=None) -> list[BranchChoice]:
+                  max_steps: int | None = None, policy=None, behaviors: Sequence[str] | None = None) -> list[BranchChoice]:
     """Closed-loop success and following of a run (every seed, Wilson intervals over the
     pooled episodes) on its experiment's test-only behaviours, its branch choice at each
     decision point and the instruction swap there. The branch choice and the swap are
     driven from the test behaviour's own expert states `APPROACH_START` px before the
     decision (`n_episodes` demonstrations, seed `seed`), so that a policy that leaves the
     road earlier on the route is still asked at every decision. `policy` drives instead of
-    the run folder's (which still names the experiment)."""
+    the run folder's (which still names the experiment); `behaviors` are driven instead of
+    the test-only ones (the transfer split's control: `told_behaviors`)."""
     policy = Policy.load_all(run_dir) if policy is None else policy
     config = getattr(policy, "config", None)  # a hand-written policy (or the expert) has no run config
     experiment = config.get("experiment", RECOMBINATION) if isinstance(config, dict) else RECOMBINATION
     train_ids, test_ids = experiment_behaviors(get_experiment(experiment).id)
     splits = SENTENCE_KINDS if policy_conditioning(policy) == "sentence" else ("test",)
     out = []
-    for b in test_ids:
+    for b in test_ids if behaviors is None else behaviors:
         demos = demonstrate(b, n_episodes, seed)
         approach = {d.at: approach_states(demos, d.lane_in, APPROACH_START) for d in get_behavior(b).decisions}
         for split in splits:
@@ -135,13 +137,23 @@ def offline_mse(run_dir: str | Path) -> dict[str, np.ndarray]:
     return out
 
 
+def told_behaviors(experiment: str) -> list[str]:
+    """The training behaviours a test-only behaviour of `experiment` is told as
+    (`Behavior.instructed_as`: the transfer split's right turn at its training junction)."""
+    _, test_ids = experiment_behaviors(get_experiment(experiment).id)
+    return list(dict.fromkeys(t for t in (get_behavior(b).instructed_as for b in test_ids) if t))
+
+
 def recombination_row(run_dir: str | Path, n_episodes: int = 50, seed: int = 0, max_steps: int | None = None,
                       label: str | None = None) -> RecombinationRow:
-    """A run's row of the experiment's table: its offline MSE and `branch_choice`."""
+    """A run's row of the experiment's table: its offline MSE and `branch_choice`, and the
+    same closed loop on `told_behaviors` (the control: the manoeuvre where it was trained)."""
     config = json.loads((Path(run_dir) / "config.json").read_text())
     own, beside = run_label(config)
+    told = told_behaviors(config.get("experiment", RECOMBINATION))
+    control = branch_choice(run_dir, n_episodes, seed, max_steps, behaviors=told) if told else ()
     return RecombinationRow(label or own, config["algo"], offline_mse(run_dir),
-                            branch_choice(run_dir, n_episodes, seed, max_steps), beside)
+                            branch_choice(run_dir, n_episodes, seed, max_steps), beside, tuple(control))
 
 
 def unique_labels(rows: Sequence[RecombinationRow]) -> list[RecombinationRow]:
@@ -150,8 +162,7 @@ def unique_labels(rows: Sequence[RecombinationRow]) -> list[RecombinationRow]:
     out = []
     for r in rows:
         seen[r.label] = seen.get(r.label, 0) + 1
-        out.append(r if seen[r.label] == 1 else RecombinationRow(f"{r.label} #{seen[r.label]}", r.algo, r.mse,
-                                                                 r.choices, r.beside))
+        out.append(r if seen[r.label] == 1 else dataclasses.replace(r, label=f"{r.label} #{seen[r.label]}"))
     return out
 
 
@@ -159,7 +170,7 @@ def runs_markdown(rows: Sequence[RecombinationRow], experiment: str = RECOMBINAT
     """The experiment's table, each run's branch choice and the instruction swap per decision point."""
     rows = unique_labels(rows)
     return "\n\n".join((recombination_table(rows, experiment),
-                         branch_choice_markdown([(r.label, r.choices) for r in rows]), swap_markdown(rows)))
+                         branch_choice_markdown([(r.label, [*r.choices, *r.control]) for r in rows]), swap_markdown(rows)))
 
 
 def recombination_section(checks: Sequence[DecisionAmbiguity], rows: Sequence[RecombinationRow] = ()) -> str:

@@ -40,6 +40,8 @@ class RecombinationRow:
     """one `lcil.experiments.recombination.BranchChoice` per sentence split it reads"""
     beside: bool = False
     """shown beside the column's marking (a learner beyond the thesis, other inputs): never bold"""
+    control: Sequence = ()
+    """the same closed loop on the training behaviour the test one is told as (transfer), or none"""
 
     @property
     def seeds(self) -> int:
@@ -122,7 +124,7 @@ def swap_markdown(rows: Sequence[RecombinationRow]) -> str:
              "| run | sentences | decision | instructed branch: share taken | balanced | per seed | coverage |",
              "|---|---|---|---|---|---|---|"]
     for r in rows:
-        for c in r.choices:
+        for c in [*r.choices, *r.control]:
             if c.swap is None:
                 continue
             for d in c.swap.decisions:
