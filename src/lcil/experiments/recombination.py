@@ -12,10 +12,17 @@ reads no instruction, so whatever it takes there it takes for every sentence, an
 swap scores it at exactly 50%. `recombination_row(run_dir)` adds the run's offline test
 MSE: a row of the experiment's table (`lcil.report.recombination`).
 `recombination_section` renders all of it for the report and `lcil recombination`.
+
+The transfer experiment (issue 15 item 2) is measured the same way (`branch_choice` and
+`recombination_row` read the run's experiment): its test behaviour turns right at a
+junction that the training behaviours only go straight through, with the training right
+turn's sentences. `new_branches` says where its branch is new; `transfer_section` renders
+that and the runs' table for the report and `lcil transfer`.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -33,12 +40,13 @@ from lcil.registry import get_algorithm, get_experiment
 from lcil.report.ambiguity import ambiguity_markdown, branch_choice_markdown
 from lcil.report.recombination import SPLITS, RecombinationRow, recombination_table, swap_markdown
 from lcil.train.data import experiment_behaviors
-from lcil.world.ambiguity import DecisionAmbiguity, decision_ambiguity
-from lcil.world.behaviors import get_behavior
+from lcil.world.ambiguity import DecisionAmbiguity, arriving_behaviors, decision_ambiguity
+from lcil.world.behaviors import Decision, get_behavior
 from lcil.world.expert import demonstrate
 from lcil.world.overlap import approach_states
 
 RECOMBINATION = "recombination"
+TRANSFER = "transfer"
 
 
 def ambiguity_check(experiment: str = RECOMBINATION, n: int = 100, seed: int = 0) -> list[DecisionAmbiguity]:
@@ -74,21 +82,22 @@ class BranchChoice:
 
 
 def branch_choice(run_dir: str | Path, n_episodes: int = 50, seed: int = 0,
-                  max_steps: int | None = None, policy=None) -> list[BranchChoice]:
+                  max_steps: int | None = None, policy=None, behaviors: Sequence[str] | None = None) -> list[BranchChoice]:
     """Closed-loop success and following of a run (every seed, Wilson intervals over the
     pooled episodes) on its experiment's test-only behaviours, its branch choice at each
     decision point and the instruction swap there. The branch choice and the swap are
     driven from the test behaviour's own expert states `APPROACH_START` px before the
     decision (`n_episodes` demonstrations, seed `seed`), so that a policy that leaves the
     road earlier on the route is still asked at every decision. `policy` drives instead of
-    the run folder's (which still names the experiment)."""
+    the run folder's (which still names the experiment); `behaviors` are driven instead of
+    the test-only ones (the transfer split's control: `told_behaviors`)."""
     policy = Policy.load_all(run_dir) if policy is None else policy
     config = getattr(policy, "config", None)  # a hand-written policy (or the expert) has no run config
     experiment = config.get("experiment", RECOMBINATION) if isinstance(config, dict) else RECOMBINATION
     train_ids, test_ids = experiment_behaviors(get_experiment(experiment).id)
     splits = SENTENCE_KINDS if policy_conditioning(policy) == "sentence" else ("test",)
     out = []
-    for b in test_ids:
+    for b in test_ids if behaviors is None else behaviors:
         demos = demonstrate(b, n_episodes, seed)
         approach = {d.at: approach_states(demos, d.lane_in, APPROACH_START) for d in get_behavior(b).decisions}
         for split in splits:
@@ -128,13 +137,23 @@ def offline_mse(run_dir: str | Path) -> dict[str, np.ndarray]:
     return out
 
 
+def told_behaviors(experiment: str) -> list[str]:
+    """The training behaviours a test-only behaviour of `experiment` is told as
+    (`Behavior.instructed_as`: the transfer split's right turn at its training junction)."""
+    _, test_ids = experiment_behaviors(get_experiment(experiment).id)
+    return list(dict.fromkeys(t for t in (get_behavior(b).instructed_as for b in test_ids) if t))
+
+
 def recombination_row(run_dir: str | Path, n_episodes: int = 50, seed: int = 0, max_steps: int | None = None,
                       label: str | None = None) -> RecombinationRow:
-    """A run's row of the experiment's table: its offline MSE and `branch_choice`."""
+    """A run's row of the experiment's table: its offline MSE and `branch_choice`, and the
+    same closed loop on `told_behaviors` (the control: the manoeuvre where it was trained)."""
     config = json.loads((Path(run_dir) / "config.json").read_text())
     own, beside = run_label(config)
+    told = told_behaviors(config.get("experiment", RECOMBINATION))
+    control = branch_choice(run_dir, n_episodes, seed, max_steps, behaviors=told) if told else ()
     return RecombinationRow(label or own, config["algo"], offline_mse(run_dir),
-                            branch_choice(run_dir, n_episodes, seed, max_steps), beside)
+                            branch_choice(run_dir, n_episodes, seed, max_steps), beside, tuple(control))
 
 
 def unique_labels(rows: Sequence[RecombinationRow]) -> list[RecombinationRow]:
@@ -143,18 +162,44 @@ def unique_labels(rows: Sequence[RecombinationRow]) -> list[RecombinationRow]:
     out = []
     for r in rows:
         seen[r.label] = seen.get(r.label, 0) + 1
-        out.append(r if seen[r.label] == 1 else RecombinationRow(f"{r.label} #{seen[r.label]}", r.algo, r.mse,
-                                                                 r.choices, r.beside))
+        out.append(r if seen[r.label] == 1 else dataclasses.replace(r, label=f"{r.label} #{seen[r.label]}"))
     return out
 
 
+def runs_markdown(rows: Sequence[RecombinationRow], experiment: str = RECOMBINATION) -> str:
+    """The experiment's table, each run's branch choice and the instruction swap per decision point."""
+    rows = unique_labels(rows)
+    return "\n\n".join((recombination_table(rows, experiment),
+                         branch_choice_markdown([(r.label, [*r.choices, *r.control]) for r in rows]), swap_markdown(rows)))
+
+
 def recombination_section(checks: Sequence[DecisionAmbiguity], rows: Sequence[RecombinationRow] = ()) -> str:
-    """The report's section: the ambiguity check, then (with runs) the experiment's table,
-    each run's branch choice and the instruction swap per decision point."""
+    """The report's section: the ambiguity check, then (with runs) `runs_markdown`."""
     body = ambiguity_markdown(checks)
-    if rows:
-        rows = unique_labels(rows)
-        body += "\n\n" + recombination_table(rows)
-        body += "\n\n" + branch_choice_markdown([(r.label, r.choices) for r in rows])
-        body += "\n\n" + swap_markdown(rows)
-    return body
+    return body + ("\n\n" + runs_markdown(rows) if rows else "")
+
+
+def new_branches(experiment: str = TRANSFER) -> list[tuple[str, Decision, tuple[str, ...]]]:
+    """Per decision point of each test-only behaviour of `experiment`: (its id, the decision,
+    the branches the training behaviours arriving on the same lane take there). In the
+    transfer split the test behaviour's branch is none of them: it is trained elsewhere."""
+    train_ids, test_ids = experiment_behaviors(get_experiment(experiment).id)
+    training = [get_behavior(b) for b in train_ids]
+    return [(b, d, tuple(sorted({t.branch for _, t in arriving_behaviors(d, training)})))
+            for b in test_ids for d in get_behavior(b).decisions]
+
+
+def transfer_section(rows: Sequence[RecombinationRow] = ()) -> str:
+    """The transfer experiment's section: where its test behaviour's branch was trained, then
+    (with runs) `runs_markdown`."""
+    train_ids, _ = experiment_behaviors(TRANSFER)
+    lines = ["Where the test behaviour's branch is new: at each of its decision points, the branches the training "
+             "behaviours arriving on the same lane take there, and the training behaviours that take its branch "
+             "elsewhere.", "", "| test behaviour | decision point | from lane | its branch | trained there | "
+             "trained elsewhere |", "|---|---|---|---|---|---|"]
+    for b, d, there in new_branches(TRANSFER):
+        elsewhere = [f"{t} (at {e.at})" for t in train_ids for e in get_behavior(t).decisions
+                     if e.branch == d.branch and (e.at, e.lane_in) != (d.at, d.lane_in)]
+        lines.append(f"| {b} | {d.at} | {d.lane_in} | {d.branch} | {', '.join(there) or 'nothing'} | "
+                     f"{', '.join(elsewhere) or 'nowhere'} |")
+    return "\n".join(lines) + ("\n\n" + runs_markdown(rows, TRANSFER) if rows else "")
