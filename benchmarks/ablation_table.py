@@ -15,6 +15,11 @@ and print the table of any evaluated runs, each named by its lever set:
 
     .venv/bin/python benchmarks/ablation_table.py table "ego=runs/ablation/multi_cil_ego" ...
 
+or the closed-loop section's detail tables of evaluated runs (success and following per
+behaviour, failure kinds, instructed × executed manoeuvre), as `lcil reproduce` writes them:
+
+    .venv/bin/python benchmarks/ablation_table.py details runs/ablation/multi_cil_ego ...
+
 The rows are the report's (`lcil.report.ablation.ablation_table`): per column, learner and lever
 set, test MSE (mean ± 95 % t over seeds), success, following and new-word success (mean ± t over
 seeds, Wilson of the pooled episodes) and the failure kinds.
@@ -30,7 +35,9 @@ from pathlib import Path
 import torch
 
 from lcil.evaluate.suite import RunRef, evaluate_run
+from lcil.evaluate.rates import experiment_behaviors
 from lcil.report.ablation import ablation_table
+from lcil.report.closed_loop import behavior_table, confusion_tables, failure_table, summary_table
 
 STORE = Path("ablation_evals")
 
@@ -51,6 +58,19 @@ def evaluate(run_dir: Path, episodes: int, seed: int = 0, store: Path = STORE) -
     return path
 
 
+def details(evals: list) -> str:
+    """The closed-loop section's tables of `evals` (`lcil.report.closed_loop`): the summary,
+    success and following per behaviour of every column, failure kinds, the confusion matrices."""
+    labels = list(dict.fromkeys(lab for ev in evals for lab, _ in experiment_behaviors(ev)))
+    parts = ["### Success / following", summary_table(evals)]
+    for lab in labels:
+        for what in ("success", "following"):
+            parts += [f"### {lab}: {what} per behaviour", behavior_table(evals, lab, what)]
+    parts += ["### Failure kinds (test sentences)", failure_table(evals),
+              "### Instructed × executed manoeuvre (test sentences)", confusion_tables(evals)]
+    return "\n\n".join(parts)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -61,11 +81,17 @@ def main() -> None:
     t = sub.add_parser("table")
     t.add_argument("runs", nargs="+", help="LEVERS=RUN_DIR (already evaluated)")
     t.add_argument("--store", type=Path, default=STORE)
+    d = sub.add_parser("details")
+    d.add_argument("runs", nargs="+", type=Path, help="run folders (already evaluated)")
+    d.add_argument("--store", type=Path, default=STORE)
     args = ap.parse_args()
     torch.set_num_threads(1)
     if args.cmd == "evaluate":
         for d in args.runs:
             print(evaluate(d, args.episodes, store=args.store), flush=True)
+        return
+    if args.cmd == "details":
+        print(details([pickle.loads(stored(d, args.store).read_bytes()) for d in args.runs]))
         return
     runs, order = [], []
     for item in args.runs:
