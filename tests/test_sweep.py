@@ -64,6 +64,26 @@ def test_the_objective_is_a_metric_column_averaged_over_seeds():
         Objective("nope").epoch_values(rows)
 
 
+def test_a_probe_objective_skips_the_epochs_the_probe_did_not_run():
+    rows = [{"epoch": 1, "seed": 0, "test_mse": 0.4}, {"epoch": 1, "seed": 1, "test_mse": 0.2},
+            {"epoch": 2, "seed": 0, "test_mse": 0.1, "probe_train_success": 0.5},
+            {"epoch": 2, "seed": 1, "test_mse": 0.3, "probe_train_success": 1.0}]
+    probe = objective_named("probe_train_success")
+    assert probe.direction == "maximize" and probe.epoch_values(rows) == pytest.approx({2: 0.75})
+    assert probe.epoch_values(rows[:2]) == {}  # not probed yet: nothing to report
+    with pytest.raises(SweepError, match="'confusion_test_mse' is not a metric of this run"):
+        Objective("confusion_test_mse").epoch_values(rows)  # any other column must be in every row
+
+
+def test_the_probe_settings_reach_every_trial_and_the_study_identity(tmp_path):
+    plain = SweepConfig(algo="lcil", experiment="recombination", trials=2, out=tmp_path / "a", preset="smoke")
+    probed = SweepConfig(algo="lcil", experiment="recombination", trials=2, out=tmp_path / "b", preset="smoke",
+                         probe_every=10, probe_episodes=5, objective=objective_named("probe_train_success"))
+    assert (plain.base_config().probe_every, probed.base_config().probe_every) == (0, 10)
+    assert probed.base_config(lr=1e-4).probe_episodes == 5
+    assert "probe_every" not in plain.identity() and probed.identity()["probe_every"] == 10
+
+
 @pytest.fixture(scope="module")
 def finished_sweep(tmp_path_factory):
     out = tmp_path_factory.mktemp("sweep") / "s"
@@ -130,6 +150,8 @@ def test_pruned_trials_stop_early_and_count_as_finished(tmp_path, monkeypatch):
     (["--algo", "lcil", "--experiment", "nope", "--preset", "smoke", "--trials", "2"], "--experiment", "unknown experiment"),
     (["--algo", "lcil", "--experiment", "multi-confusion", "--preset", "huge", "--trials", "2"], "--preset", "unknown preset"),
     (["--algo", "lcil", *SMOKE, "--trials", "2", "--direction", "up"], "--direction", "unknown direction"),
+    (["--algo", "lcil", *SMOKE, "--trials", "2", "--objective", "probe_train_success"], "--probe-every",
+     "'probe_train_success' is the closed-loop probe's: it needs --probe-every K"),
 ])
 def test_bad_input_is_a_usage_error(args, option, message, tmp_path):
     res = CliRunner().invoke(app, ["sweep", *args, "--out", str(tmp_path / "s")])

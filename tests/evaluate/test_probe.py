@@ -27,6 +27,25 @@ def test_probe_equals_closed_loop_on_the_same_checkpoint(tmp_path, algo, one_tor
     assert [r["probe_following"] for r in last] == pytest.approx(following.tolist(), abs=0)
 
 
+def test_the_training_columns_leave_the_test_only_behaviour_out(monkeypatch):
+    from types import SimpleNamespace
+
+    from lcil.evaluate import probe
+
+    driven = []
+
+    def fake_closed_loop(policy, behavior, episodes, seed):  # 2 seeds; only the test behaviour succeeds
+        driven.append(behavior)
+        ok = np.full((2, episodes), float(behavior.startswith("recombined/")))
+        return SimpleNamespace(success=ok, following=ok)
+
+    monkeypatch.setattr(probe, "closed_loop", fake_closed_loop)
+    rates = probe.probe_rates(None, "recombination", 3)
+    assert sorted(driven) == sorted(experiment_behavior_ids("recombination")) and len(driven) == 4  # each once
+    assert rates["probe_success"] == [0.25, 0.25] and rates["probe_following"] == [0.25, 0.25]
+    assert rates["probe_train_success"] == [0.0, 0.0] and rates["probe_train_following"] == [0.0, 0.0]
+
+
 def test_probe_changes_no_training_number(tmp_path, one_torch_thread):
     base = make_config("smoke", algo="cil", experiment="multi-confusion", seeds=1, epochs=2, device="cpu")
     probed = make_config("smoke", algo="cil", experiment="multi-confusion", seeds=1, epochs=2, device="cpu",

@@ -46,6 +46,12 @@ def sweep(
     device: str = typer.Option(None, help="cpu, cuda or auto (default: the preset's)."),
     executor: str = typer.Option("local", help="local (this process; per-epoch pruning) or ray (a Ray cluster, "
                                  "--parallel trials at a time; the `ray` extra)."),
+    probe_every: int = typer.Option(0, min=0, help="The closed-loop probe every K epochs and at the last (as lcil "
+                                    "train --probe-every; 0: off): its columns probe_success, probe_following and, on "
+                                    "the training behaviours only, probe_train_success, probe_train_following can "
+                                    "then be the --objective."),
+    probe_episodes: int = typer.Option(None, min=1, help="Probe episodes per behaviour and seed (as lcil train "
+                                       "--probe-episodes)."),
     freezing: bool = typer.Option(False, "--search-freezing", help="Also search the freezing rule: the algorithm "
                                   "or its variant under another rule (lcil or lcil-f, elcil or elcil-f)."),
     parallel: int = typer.Option(2, min=1, help="--executor ray: trials trained at once."),
@@ -66,7 +72,7 @@ def sweep(
     try:
         cfg = SweepConfig(algo=algo, experiment=experiment, trials=trials, out=Path(out), preset=preset, seeds=seeds,
                           epochs=epochs, device=device, threads=threads, seed=seed, prune=prune, parallel=parallel,
-                          search_freezing=freezing,
+                          search_freezing=freezing, probe_every=probe_every, probe_episodes=probe_episodes,
                           objective=objective_named(objective, direction))
     except SweepError as e:
         raise typer.BadParameter(str(e), param_hint=e.option) from None

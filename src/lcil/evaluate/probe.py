@@ -10,6 +10,9 @@ the starts of `closed_loop`'s seed `PROBE_SEED`, and logs per seed
 
 - `probe_success`: the share of those episodes that succeeded,
 - `probe_following`: the share that took the instructed branch at every decision point,
+- `probe_train_success`, `probe_train_following`: the same over the experiment's training
+  behaviours only (its `train_collection`), so that a choice made on them (`lcil sweep
+  --objective probe_train_success`) never sees a test-only behaviour such as recombination's,
 - `probe_seconds`: the probe's wall time (inside the epoch's `seconds`).
 
 So the probe's numbers at an epoch are exactly `closed_loop(Policy.load_all(run), b,
@@ -27,7 +30,9 @@ import numpy as np
 from lcil.evaluate.closed_loop import closed_loop
 from lcil.evaluate.suite import experiment_behavior_ids
 from lcil.policy import Policy
+from lcil.registry import get_experiment
 from lcil.train import EpochContext, RunDir, TrainConfig
+from lcil.world.behaviors import collection_behaviors
 
 PROBE_SEED = 0
 """`closed_loop`'s start seed of the probe (the report's evaluation seed)."""
@@ -43,10 +48,18 @@ def probe_policy(ctx: EpochContext) -> Policy:
 
 
 def probe_rates(policy, experiment: str, episodes: int, seed: int = PROBE_SEED) -> dict[str, list[float]]:
-    """{probe_success, probe_following: one rate per seed} over every behaviour of `experiment`."""
-    results = [closed_loop(policy, b, episodes, seed) for b in experiment_behavior_ids(experiment)]
-    return {"probe_success": np.concatenate([r.success for r in results], axis=1).mean(axis=1).tolist(),
-            "probe_following": np.concatenate([r.following for r in results], axis=1).mean(axis=1).tolist()}
+    """{probe_success, probe_following: one rate per seed} over every behaviour of `experiment`,
+    and {probe_train_success, probe_train_following} over its training behaviours only."""
+    ids = experiment_behavior_ids(experiment)
+    results = {b: closed_loop(policy, b, episodes, seed) for b in ids}
+    trained = {b.id for b in collection_behaviors(get_experiment(experiment).train_collection)}
+
+    def pooled(field: str, behaviors) -> list[float]:
+        return np.concatenate([getattr(results[b], field) for b in behaviors], axis=1).mean(axis=1).tolist()
+
+    train_ids = [b for b in ids if b in trained]
+    return {"probe_success": pooled("success", ids), "probe_following": pooled("following", ids),
+            "probe_train_success": pooled("success", train_ids), "probe_train_following": pooled("following", train_ids)}
 
 
 class ClosedLoopProbe:

@@ -50,7 +50,7 @@ from lcil.experiments.grid import config_hash
 from lcil.files import FolderLock
 from lcil.presets import UnknownPresetError, get_preset
 from lcil.registry import ALGORITHMS, UnknownAlgorithmError, UnknownExperimentError, get_algorithm, get_experiment
-from lcil.train import ConfigError, TrainConfig, TrainingDivergedError, make_config, train
+from lcil.train import PROBE_METRICS, ConfigError, TrainConfig, TrainingDivergedError, make_config, train
 from lcil.train.rundir import RunDir
 
 STUDY_FILE = "study.db"
@@ -139,9 +139,12 @@ class Objective:
             raise SweepError(f"unknown direction {self.direction!r}; valid: {', '.join(DIRECTIONS)}", "--direction")
 
     def epoch_values(self, rows: Sequence[Mapping[str, Any]]) -> dict[int, float]:
-        """{epoch: the seeds' mean of the metric} over a run's metric rows."""
+        """{epoch: the seeds' mean of the metric} over a run's metric rows. A probe column
+        (`PROBE_METRICS`) is written on the probed epochs only: the other epochs are left out."""
         by_epoch: dict[int, list[float]] = {}
         for r in rows:
+            if self.metric not in r and self.metric in PROBE_METRICS:
+                continue
             if self.metric not in r:
                 known = ", ".join(sorted(k for k in r if k not in ("epoch", "seed")))
                 raise SweepError(f"objective {self.metric!r} is not a metric of this run; its metrics: {known}",
@@ -183,6 +186,11 @@ class SweepConfig:
     """Trials sampled at random and never pruned before TPE and the pruner start."""
     parallel: int = 1
     """With an executor: trials trained at once."""
+    probe_every: int = 0
+    """The closed-loop probe every k epochs and at the last (`TrainConfig.probe_every`; 0: off):
+    what makes its columns (`PROBE_METRICS`) an objective."""
+    probe_episodes: int | None = None
+    """Probe episodes per behaviour and seed (None: `TrainConfig`'s)."""
     search_freezing: bool = False
     """Also search the freezing rule itself: `algo` or one of its `freezing_variants` (an
     `algo` parameter of the trials; the rule's own setting follows the variant drawn)."""
@@ -204,11 +212,15 @@ class SweepConfig:
             if getattr(self, name) < 1:
                 raise SweepError(f"{name} must be >= 1, got {getattr(self, name)}", option_of(name))
         self.base_config()  # the fixed settings are valid ones
+        if self.objective.metric in PROBE_METRICS and not self.base_config().probe_every:
+            raise SweepError(f"objective {self.objective.metric!r} is the closed-loop probe's: "
+                             "it needs --probe-every K (> 0)", "--probe-every")
 
     def base_config(self, **params: Any) -> TrainConfig:
         """The preset's config of the run with `params` (`algo` among them, or the sweep's):
         what a trial trains."""
-        fixed = {"algo": self.algo, "seeds": self.seeds, "epochs": self.epochs, "device": self.device}
+        fixed = {"algo": self.algo, "seeds": self.seeds, "epochs": self.epochs, "device": self.device,
+                 "probe_every": self.probe_every or None, "probe_episodes": self.probe_episodes}
         try:
             return make_config(self.preset, experiment=self.experiment, **{**fixed, **params})
         except ConfigError as e:
@@ -218,7 +230,9 @@ class SweepConfig:
         """What a study folder is a sweep of (a rerun must ask the same)."""
         return {"algo": self.algo, "experiment": self.experiment, "preset": self.preset,
                 "objective": self.objective.metric, "direction": self.objective.direction,
-                "seeds": self.seeds, "epochs": self.epochs, "search_freezing": self.search_freezing}
+                "seeds": self.seeds, "epochs": self.epochs, "search_freezing": self.search_freezing,
+                # only when probed, so that an unprobed study's folder keeps its identity
+                **({"probe_every": self.probe_every, "probe_episodes": self.probe_episodes} if self.probe_every else {})}
 
     def algorithms(self) -> list[str]:
         """The algorithms its trials train."""

@@ -111,8 +111,9 @@ class EpochContext:
 #: A per-epoch evaluation hook: returns extra metric columns {name: one value per seed}.
 EvalHook = Callable[[EpochContext], Mapping[str, Sequence[float]] | None]
 
-#: The columns the closed-loop probe (`config.probe_every`) logs, per seed, on the epochs it runs.
-PROBE_METRICS = ("probe_success", "probe_following")
+#: The columns the closed-loop probe (`config.probe_every`) logs, per seed, on the epochs it runs
+#: (all the experiment's behaviours, then its training behaviours only).
+PROBE_METRICS = ("probe_success", "probe_following", "probe_train_success", "probe_train_following")
 
 
 def check_probe(config: TrainConfig, eval_hooks: Sequence[EvalHook]) -> None:
