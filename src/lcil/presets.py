@@ -214,10 +214,10 @@ def _drive(quick: Preset) -> Preset:
     """quick (its sizes, levers and ST-CIL) with 4 DAgger rounds on the composite runs, and its
     levers' ablation: each lever on and off, for CIL and L-CIL on Multi and on the shared
     composite runs (Comp and Amb), BC beside them there. The last lever set is the grid's own
-    runs. Measured at quick's sizes, 5 seeds, 10 episodes per behaviour and seed (README, "Cars
-    that drive"): DAgger is the lever that drives the ambiguous route, L-CIL 0 → 66 % (2 rounds)
-    → 78 % (4 rounds), L-CIL f 2 → 82 → 86 % (Comp 100 %), ST-CIL 44 % (quick report) → 92 %
-    (4 rounds); without it the levers leave L-CIL at 0 % there."""
+    runs. DAgger is the lever that drives the ambiguous route (README, "Cars that drive"; 5
+    seeds): in drive's report (20 episodes per behaviour and seed) L-CIL f goes 1 → 89 % there
+    with `u_shape` and `second_right` at 100 %, L-CIL 1 → 78 %, ST-CIL 44 → 78 %; without it
+    the levers leave L-CIL at 0–1 % there."""
     no_language = {"behavior_weight": 0.0, "sentences_per_trajectory": 1}  # TrainConfig's defaults
     no_ego, no_dart = {"observation": "state"}, {"dart_noise": 0.0}
     return dataclasses.replace(
@@ -230,7 +230,7 @@ def _drive(quick: Preset) -> Preset:
                     "ablation (each lever on and off).")
 
 
-# `drive` is derived from `quick` (only its levers differ) and listed right after it.
+# `drive` is derived from `quick` (its DAgger rounds and ablation are its own) and listed right after it.
 PRESETS: Mapping[str, Preset] = {
     q.name: q for p in _PRESETS for q in ((p, _drive(p)) if p.name == "quick" else (p,))
 }
