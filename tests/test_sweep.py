@@ -181,39 +181,52 @@ def _study_state(db: Path) -> tuple[int, list]:
     return done, trials
 
 
+#: `lcil sweep` with the second trial held (asleep) once it has checkpointed 2 of its epochs, so
+#: the test kills it mid-trial however loaded the machine is, instead of racing its training.
+_HELD_SWEEP = """
+import pathlib, sys, time
+from lcil.cli import app
+from lcil.train.rundir import RunDir
+marker, runs, save = pathlib.Path(sys.argv[1]), [], RunDir.save_checkpoint
+def save_then_hold(self, state, metrics=None):
+    save(self, state, metrics)
+    runs.append(self.path) if self.path not in runs else None
+    if len(runs) >= 2 and metrics and max(r["epoch"] for r in metrics) >= 2:
+        marker.write_text(self.path.name)
+        time.sleep(3600)
+RunDir.save_checkpoint = save_then_hold
+app(args=sys.argv[2:], prog_name="lcil")
+"""
+
+
 @pytest.mark.slow
 def test_a_killed_sweep_resumes_to_its_trials(tmp_path):
     out = tmp_path / "s"
     db = out / "study.db"
-    cmd = [sys.executable, "-m", "lcil", "sweep", "--algo", "elcil", *SMOKE, "--trials", "3", "--out", str(out),
-           "--epochs", "6", "--seeds", "2"]
+    marker = tmp_path / "held"
+    args = ["sweep", "--algo", "elcil", *SMOKE, "--trials", "3", "--out", str(out), "--epochs", "6", "--seeds", "2"]
+    cmd = [sys.executable, "-m", "lcil", *args]
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
-    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    killed_run, before = None, None
+    proc = subprocess.Popen([sys.executable, "-c", _HELD_SWEEP, str(marker), *args], env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 600
     try:
-        # Kill it once a trial has finished and the next one has a checkpoint but not all its epochs.
-        while killed_run is None and time.monotonic() < deadline and proc.poll() is None:
+        while not marker.exists() and time.monotonic() < deadline and proc.poll() is None:
             time.sleep(0.2)
-            if not db.exists():
-                continue
-            try:
-                done, trials = _study_state(db)
-            except Exception:  # the study is still being created
-                continue
-            running = [t for t in trials if t.state == optuna.trial.TrialState.RUNNING and "run" in t.user_attrs]
-            if done >= 1 and running:
-                rd = RunDir(out / running[0].user_attrs["run"])
-                epochs = {r["epoch"] for r in rd.read_metrics()} if rd.metrics.exists() else set()
-                if epochs and max(epochs) < 6:
-                    proc.send_signal(signal.SIGKILL)
-                    killed_run, before = running[0], rd.metrics.read_text()
+        held = marker.exists()
+        proc.kill()
+        _, err = proc.communicate()
     finally:
-        if proc.poll() is None and killed_run is None:
+        if proc.poll() is None:
             proc.kill()
-        proc.wait()
-    assert killed_run is not None, "the sweep finished before it could be killed mid-trial"
-    assert proc.returncode == -signal.SIGKILL
+    assert held, f"the second trial never checkpointed 2 epochs (exit {proc.returncode}): {err[-2000:]}"
+    done, trials = _study_state(db)
+    assert done == 1
+    (killed_run,) = [t for t in trials if t.state == optuna.trial.TrialState.RUNNING]
+    assert Path(killed_run.user_attrs["run"]).name == marker.read_text()
+    rd = RunDir(out / killed_run.user_attrs["run"])
+    before = rd.metrics.read_text()
+    assert {r["epoch"] for r in rd.read_metrics()} == {1, 2}
 
     rerun = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=600)
     assert rerun.returncode == 0, rerun.stderr
