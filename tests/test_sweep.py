@@ -190,7 +190,8 @@ from lcil.train.rundir import RunDir
 marker, runs, save = pathlib.Path(sys.argv[1]), [], RunDir.save_checkpoint
 def save_then_hold(self, state, metrics=None):
     save(self, state, metrics)
-    runs.append(self.path) if self.path not in runs else None
+    if self.path not in runs:
+        runs.append(self.path)
     if len(runs) >= 2 and metrics and max(r["epoch"] for r in metrics) >= 2:
         marker.write_text(self.path.name)
         time.sleep(3600)
@@ -210,15 +211,11 @@ def test_a_killed_sweep_resumes_to_its_trials(tmp_path):
     proc = subprocess.Popen([sys.executable, "-c", _HELD_SWEEP, str(marker), *args], env=env,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 600
-    try:
-        while not marker.exists() and time.monotonic() < deadline and proc.poll() is None:
-            time.sleep(0.2)
-        held = marker.exists()
-        proc.kill()
-        _, err = proc.communicate()
-    finally:
-        if proc.poll() is None:
-            proc.kill()
+    while not marker.exists() and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.2)
+    held = marker.exists()
+    proc.kill()  # SIGKILL: no handler of the sweep runs
+    _, err = proc.communicate()
     assert held, f"the second trial never checkpointed 2 epochs (exit {proc.returncode}): {err[-2000:]}"
     done, trials = _study_state(db)
     assert done == 1
