@@ -13,7 +13,7 @@ from lcil import lang
 from lcil.cli import app
 from lcil.evaluate.rates import matrix_rate
 from lcil.evaluate.swap import InstructionSwap, SwapDecision
-from lcil.experiments.grid import grid, train_config
+from lcil.experiments.grid import grid, run_dir_name, train_config
 from lcil.experiments.reproduce import _recombination
 from lcil.experiments.runner import RunRecord
 from lcil.experiments.recombination import BranchChoice, ambiguity_check, branch_choice, run_label
@@ -96,6 +96,23 @@ def test_recombination_is_an_opt_in_experiment_of_the_grid():
     assert {r.algo for r in runs} >= {"bc", "cil", "elcil", "lcil", "film-cil"}
     assert all(r.epochs == quick.epochs_for("recombination") for r in runs)
 
+
+
+def test_generalise_trains_every_method_on_both_of_issue_15s_splits_beside_quicks_grid():
+    quick, gen = get_preset("quick"), get_preset("generalise")
+    runs = grid(gen)
+    for exp in ("recombination", "transfer"):
+        mine = [r for r in runs if r.train_experiment == exp]
+        assert {r.algo for r in mine} == set(get_experiment(exp).algorithms) | set(quick.beyond_thesis)
+        assert {r.seeds for r in mine} == {5}  # BC too: the issue asks for 5 seeds per method
+    observation = {r.train_experiment: train_config(r, gen).observation for r in runs}
+    assert observation.pop("transfer") == "local" and set(observation.values()) == {"ego"}
+    # The thesis's experiments are quick's runs (the same folders), BC apart (5 seeds, not 3).
+    def dirs(p):
+        return {(r.train_experiment, r.algo): run_dir_name(r, train_config(r, p)) for r in grid(p)
+                if get_experiment(r.train_experiment).thesis}
+    same = {k for k, v in dirs(gen).items() if dirs(quick).get(k) == v}
+    assert same == {k for k in dirs(quick) if k[1] != "bc"}
 
 @pytest.mark.slow
 def test_recombination_dataset_trains_and_drives(tmp_path):

@@ -230,9 +230,22 @@ def _drive(quick: Preset) -> Preset:
                     "ablation (each lever on and off).")
 
 
-# `drive` is derived from `quick` (its DAgger rounds and ablation are its own) and listed right after it.
+def _generalise(quick: Preset) -> Preset:
+    """quick (its sizes, levers and ST-CIL) plus issue 15's two splits, recombination and
+    transfer, where every learner of their grid trains (the thesis's four, their frozen
+    variants, FiLM-CIL, L-CIL-wm and ST-CIL), BC with 5 seeds as the others; the transfer runs
+    read `local` inputs, the ones that carry a manoeuvre to another junction (README, "The
+    transfer experiment"). Its report has both splits' sections: every method's table."""
+    return dataclasses.replace(
+        quick, name="generalise", seeds_bc=quick.seeds, extra_experiments=("recombination", "transfer"),
+        train_by_experiment={**quick.train_by_experiment, "transfer": {"observation": "local"}},
+        description="quick's sizes, levers and learners, BC with 5 seeds, and issue 15's recombination and "
+                    "transfer splits for every learner (transfer with local inputs).")
+
+
+# `drive` and `generalise` are derived from `quick` and listed right after it.
 PRESETS: Mapping[str, Preset] = {
-    q.name: q for p in _PRESETS for q in ((p, _drive(p)) if p.name == "quick" else (p,))
+    q.name: q for p in _PRESETS for q in ((p, _drive(p), _generalise(p)) if p.name == "quick" else (p,))
 }
 
 
