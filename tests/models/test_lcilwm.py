@@ -1,4 +1,5 @@
-"""L-CIL-wm: the world-model loss's target is the demonstration's next state, and it learns."""
+"""L-CIL-wm: the world-model loss's target is the demonstration's next state (or what an ego /
+local learner reads there), and it learns."""
 
 from __future__ import annotations
 
@@ -8,9 +9,11 @@ import torch
 
 from lcil.models import LCIL, LCILWM, ModelSpec
 from lcil.models.lcilwm import MissingNextStatesError
+from lcil.sim.features import observation_features
+from lcil.sim.mapfile import load_map
 from lcil.train import ConfigError, TrainConfig, make_config, read_metrics, train
 from lcil.train.data import SampleSet, sentence_table, synthetic_dataset
-from lcil.train.next_state import demonstration_next_states
+from lcil.train.next_state import demonstration_next_observations, demonstration_next_states
 from lcil.world.expert import demonstrate
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
@@ -41,6 +44,22 @@ def test_the_target_is_the_next_state_of_the_demonstration():
     assert np.abs(dtheta).max() < 1e-4
     # Not the trivial "next = this": the car moves.
     assert np.abs(tr.states[1:, :2] - tr.states[:-1, :2]).max() > 1.0
+
+
+def test_with_ego_or_local_inputs_the_target_is_what_the_learner_reads_at_the_next_state():
+    (tr,) = demonstrate("multi/right_at_krucza", 1, seed=3)
+    n = len(tr.states) - 1
+    split = SampleSet(torch.from_numpy(tr.states[:-1]), torch.from_numpy(tr.actions[:-1]),
+                      torch.zeros(n, dtype=torch.long), torch.zeros(n, dtype=torch.long))
+    for observation in ("ego", "local"):
+        predicted = demonstration_next_observations(split, observation).numpy()
+        read_there = observation_features(observation)(tr.states[1:], load_map())
+        assert predicted.shape == read_there.shape and predicted.shape[1] > 4
+        other = [k for k in range(predicted.shape[1]) if k != 2]  # 2: the heading, equal modulo its ±π wrap
+        np.testing.assert_allclose(predicted[:, other], read_there[:, other], atol=2e-2)
+        assert np.abs(np.angle(np.exp(1j * (predicted[:, 2] - read_there[:, 2])))).max() < 1e-4
+        assert np.abs(read_there - observation_features(observation)(tr.states[:-1], load_map())).max() > 1e-2
+    np.testing.assert_array_equal(demonstration_next_observations(split, "state"), demonstration_next_states(split))
 
 
 def test_the_world_model_loss_decreases_on_a_toy_batch(data):
@@ -87,8 +106,10 @@ def test_the_weights_enter_the_total_and_zero_weight_is_l_cil(data):
         wm.batch_loss(*args)
 
 
-def test_lcil_wm_trains_and_logs_its_world_model_loss(tmp_path):
-    config = make_config("smoke", algo="lcil-wm", experiment="multi-confusion", seeds=2, epochs=3, world_model_weight=2.0)
+@pytest.mark.parametrize("observation", ["state", "ego"])
+def test_lcil_wm_trains_and_logs_its_world_model_loss(tmp_path, observation):
+    config = make_config("smoke", algo="lcil-wm", experiment="multi-confusion", seeds=2, epochs=3, world_model_weight=2.0,
+                         observation=observation)
     rows = read_metrics(train(config, tmp_path / "run", progress=False))
     first = [r["train_world_model_loss"] for r in rows if r["epoch"] == 1]
     last = [r["train_world_model_loss"] for r in rows if r["epoch"] == 3]

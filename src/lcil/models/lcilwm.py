@@ -15,8 +15,9 @@ of the network's input features from this state to the demonstration's next one:
 
     Δ = (normalize(s′) − normalize(s)) / next_state_scale
 
-`normalize` is the learners' input map (x, y, sin θ, cos θ, v, rescaled), so θ's wrap at ±π
-does not appear in the target, and `next_state_scale` (a buffer, per feature: the standard
+`normalize` is the learners' input map (the raw state: x, y, sin θ, cos θ, v, rescaled, so
+θ's wrap at ±π does not appear in the target; `ego` / `local` inputs: their features at s and
+s′, standardised), and `next_state_scale` (a buffer, per feature: the standard
 deviation of Δ over the training set, `fit_next_state_scale`) makes each feature's error
 count alike — raw, a step moves x and y by about 1 % of the map. Loss = mean squared error
 of Δ̂; its gradient reaches h's layers and the encoder, which the action loss shares. Total
@@ -50,7 +51,7 @@ class LCILWM(LCIL):
     @torch.no_grad()
     def fit_next_state_scale(self, states: torch.Tensor, next_states: torch.Tensor) -> None:
         """Set `next_state_scale` to the per-feature standard deviation of the change of the
-        input features over `states (N, 4)` → `next_states (N, 4)` (a constant feature: 1)."""
+        input features over `states (N, K)` → `next_states (N, K)` (a constant feature: 1)."""
         delta = self.normalize(next_states) - self.normalize(states)
         std = delta.std(0)
         self.next_state_scale.copy_(torch.where(std > 1e-8, std, torch.ones_like(std)).expand_as(self.next_state_scale))

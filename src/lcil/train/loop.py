@@ -60,7 +60,7 @@ from lcil.train.data import (
 from lcil.train.demos import Demos, load_checked_demos
 from lcil.train.embeddings import with_sentence_embeddings
 from lcil.train.freezer import Freezer
-from lcil.train.next_state import demonstration_next_states
+from lcil.train.next_state import demonstration_next_observations
 from lcil.train.offline import evaluate
 from lcil.train.rundir import CheckpointError, RunDir
 from lcil.train.seeded import SeedData, SeededSplit, batch, held_step, merge, seed_counts
@@ -442,12 +442,10 @@ def _train_locked(config, rd, device, eval_hooks, on_epoch_end, progress, data, 
     eval_sets = {k: v.observed(config.observation).to(device) for k, v in dataset.splits.items()}
     train_ids = condition_ids(model, train_set)
     next_states = None
-    if model.predicts_next_state:  # L-CIL-wm: the demonstrations' next states, its scale fitted on them
-        if config.observation != "state":  # its world model predicts the next pose, from the pose
-            raise ConfigError(f"{config.algo} predicts the next state from the raw state: it needs "
-                              f"observation 'state', not {config.observation!r}")
-        next_states = demonstration_next_states(train_set)
-        model.fit_next_state_scale(train_set.states.reshape(-1, 4), next_states.reshape(-1, 4))
+    if model.predicts_next_state:  # L-CIL-wm: what it reads at the demonstrations' next states, its scale fitted on them
+        next_states = demonstration_next_observations(dataset.splits["train"], config.observation).to(device)
+        k = train_set.states.shape[-1]
+        model.fit_next_state_scale(train_set.states.reshape(-1, k), next_states.reshape(-1, k))
     N, S = len(train_set), config.seeds
     counts = seed_counts(train_set, S)
     B = min(config.batch_size, int(counts.min()))
