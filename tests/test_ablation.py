@@ -101,6 +101,18 @@ def test_drive_gives_dagger_rounds_to_its_composite_runs_only(tmp_path):
     assert closed_loop.plan(quick, records).dagger_runs == []
 
 
+def test_generalise_gives_dagger_rounds_to_its_recombination_runs_only(tmp_path):
+    from lcil.experiments import closed_loop
+    from lcil.experiments.ablation import grid_records
+
+    gen = get_preset("generalise")
+    records = grid_records(run_grid(gen, tmp_path, train_fn=_fake_train([]), log=None))
+    p = closed_loop.plan(gen, records)
+    recombination = [r for r in records if r.spec.train_experiment == "recombination"]
+    assert p.dagger_config.rounds == 4 and len(recombination) == 9
+    assert sorted(r.dir.name for r in p.dagger_runs) == sorted(r.dir.name for r in recombination)
+
+
 @pytest.mark.parametrize("change,says", [
     ({"ablation_runs": {}}, "ablation and ablation_runs go together"),
     ({"ablation_runs": {"multi-confusion": ("cil",), "multi": ("cil",)}}, "unknown experiment 'multi'"),

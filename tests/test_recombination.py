@@ -11,19 +11,20 @@ from typer.testing import CliRunner
 
 from lcil import lang
 from lcil.cli import app
+from lcil.dagger import DaggerConfig, dagger
 from lcil.evaluate.rates import matrix_rate
 from lcil.evaluate.swap import InstructionSwap, SwapDecision
 from lcil.experiments.grid import grid, run_dir_name, train_config
 from lcil.experiments.reproduce import _recombination
 from lcil.experiments.runner import RunRecord
-from lcil.experiments.recombination import BranchChoice, ambiguity_check, branch_choice, run_label
+from lcil.experiments.recombination import BranchChoice, ambiguity_check, branch_choice, dagger_round_of, run_label
 from lcil.metrics.intervals import wilson
 from lcil.presets import get_preset
 from lcil.sim.mapfile import load_map
 from lcil.registry import COLUMNS, EXPERIMENTS, get_experiment
 from lcil.report.ambiguity import ambiguity_markdown, branch_choice_markdown
 from lcil.report.recombination import RecombinationRow, recombination_table
-from lcil.train import make_config, train
+from lcil.train import RunDir, make_config, train
 from lcil.train.data import DECISION_RADIUS, build_dataset, experiment_behaviors
 from lcil.world.ambiguity import DecisionAmbiguity, NoDivergenceError, decision_ambiguity, diverging_behaviors
 from lcil.world.behaviors import collection_behaviors, get_behavior
@@ -190,9 +191,12 @@ def test_the_report_gets_the_recombination_table_at_smoke_scale(tmp_path):
     for s in specs:
         cfg = train_config(s, p)
         records.append(RunRecord(s, cfg, train(cfg, tmp_path / s.algo, progress=False), "trained"))
+    # EL-CIL's run has DAgger rounds (as the generalise preset's closed loop gives them): its last is a row too.
+    dagger(records[1].config, records[1].dir, dagger_config=DaggerConfig(rounds=2, max_steps=20), progress=False)
     title, md = _recombination(p, records)
     assert "Recombination" in title and "| method | seeds | MSE T | MSE N |" in md
-    assert "| BC | 2 | " in md and "| EL-CIL | 2 | " in md
+    assert "| BC | 2 | " in md and "| EL-CIL | 2 | " in md and "| EL-CIL + DAgger 2 † | 2 | " in md
+    assert "DAgger 1" not in md
     assert md.count("| EL-CIL | new_word | ") >= 2  # its swap per decision, new words too
     (bc,) = branch_choice(records[0].dir, n_episodes=3, seed=0)
     for d in bc.swap.decisions:  # told either branch, BC's cars are the same cars
@@ -212,3 +216,14 @@ def test_run_label_names_the_levers_and_puts_them_beside_the_marking():
     assert run_label({"algo": "lcil", "observation": "state", "dart_noise": 0.0}) == ("L-CIL", False)
     assert run_label({"algo": "cil", "observation": "ego", "dart_noise": 0.3}) == ("CIL (ego, DART 0.3)", True)
     assert run_label({"algo": "film-cil"}) == ("FiLM-CIL", True)
+    assert run_label({"algo": "lcil", "observation": "state"}, dagger_round=4) == ("L-CIL + DAgger 4", True)
+
+
+def test_a_dagger_round_is_known_by_its_place_in_its_run(tmp_path):
+    run = RunDir(tmp_path / "run")
+    for k in (1, 2):
+        run.dagger_round(k).path.mkdir(parents=True)
+    assert [dagger_round_of(run.dagger_round(k)) for k in (1, 2)] == [1, 2]
+    assert dagger_round_of(run) is None
+    (tmp_path / "run" / "dagger_x").mkdir()
+    assert dagger_round_of(tmp_path / "run" / "dagger_x") is None

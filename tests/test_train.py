@@ -185,7 +185,7 @@ def test_presets_and_bad_settings():
         make_config("smoke", algo="gail")
     with pytest.raises(ConfigError, match="valid: multi-confusion"):
         make_config("smoke", experiment="nope")
-    with pytest.raises(ConfigError, match="valid presets: thesis, tuned, quick, drive, smoke") as bad:
+    with pytest.raises(ConfigError, match="valid presets: thesis, tuned, quick, drive, generalise, smoke") as bad:
         make_config("huge")
     assert bad.value.field == "preset"
     with pytest.raises(ConfigError, match="device") as bad:

@@ -71,7 +71,7 @@ def test_left_out_options_take_the_presets_values(tmp_path, monkeypatch):
 @pytest.mark.parametrize("option,value,says", [
     ("--algo", "gail", "valid: bc"),
     ("--experiment", "multi", "valid: multi-confusion"),
-    ("--preset", "huge", "thesis, tuned, quick, drive, smoke"),
+    ("--preset", "huge", "thesis, tuned, quick, drive, generalise, smoke"),
     ("--lr", "0", "lr must be > 0"),
     ("--batch-size", "1", "batch_size must be >= 2"),
     ("--teacher-forcing", "2", "teacher_forcing must be in [0, 1]"),

@@ -235,12 +235,16 @@ def _generalise(quick: Preset) -> Preset:
     transfer, where every learner of their grid trains (the thesis's four, their frozen
     variants, FiLM-CIL, L-CIL-wm and ST-CIL), BC with 5 seeds as the others; the transfer runs
     read `local` inputs, the ones that carry a manoeuvre to another junction (README, "The
-    transfer experiment"). Its report has both splits' sections: every method's table."""
+    transfer experiment"), and the recombination runs get 4 DAgger rounds, drive's lever for
+    the ambiguous route (their rounds add states of the training behaviours only). Its report
+    has both splits' sections: every method's table, the recombination's with and without
+    DAgger."""
     return dataclasses.replace(
         quick, name="generalise", seeds_bc=quick.seeds, extra_experiments=("recombination", "transfer"),
         train_by_experiment={**quick.train_by_experiment, "transfer": {"observation": "local"}},
-        description="quick's sizes, levers and learners, BC with 5 seeds, and issue 15's recombination and "
-                    "transfer splits for every learner (transfer with local inputs).")
+        dagger_rounds=4, dagger_experiments=("recombination",),
+        description="quick's sizes, levers and learners, BC with 5 seeds, and issue 15's recombination (with and "
+                    "without 4 DAgger rounds) and transfer (local inputs) splits for every learner.")
 
 
 # `drive` and `generalise` are derived from `quick` and listed right after it.

@@ -40,6 +40,7 @@ from lcil.registry import get_algorithm, get_experiment
 from lcil.report.ambiguity import ambiguity_markdown, branch_choice_markdown
 from lcil.report.recombination import SPLITS, RecombinationRow, recombination_table, swap_markdown
 from lcil.train.data import experiment_behaviors
+from lcil.train.rundir import RunDir
 from lcil.world.ambiguity import DecisionAmbiguity, arriving_behaviors, decision_ambiguity
 from lcil.world.behaviors import Decision, get_behavior
 from lcil.world.expert import demonstrate
@@ -115,15 +116,24 @@ def branch_choice(run_dir: str | Path, n_episodes: int = 50, seed: int = 0,
     return out
 
 
-def run_label(config: dict) -> tuple[str, bool]:
+def run_label(config: dict, dagger_round: int | None = None) -> tuple[str, bool]:
     """(row label, beside): the algorithm's label, with its levers where it has any (inputs
-    other than the raw state, DART noise); beside the marking for a learner beyond the thesis
-    or one with levers."""
+    other than the raw state, DART noise) and, for DAgger round k of a run, "+ DAgger k";
+    beside the marking for a learner beyond the thesis or one with levers."""
     a = get_algorithm(config["algo"])
     obs = str(config.get("observation", "state"))
     dart = float(config.get("dart_noise") or 0.0)
     levers = ([] if obs == "state" else [obs]) + ([f"DART {dart:g}"] if dart > 0 else [])
-    return a.label + (f" ({', '.join(levers)})" if levers else ""), (not a.thesis) or bool(levers)
+    label = a.label + (f" ({', '.join(levers)})" if levers else "") + (f" + DAgger {dagger_round}" if dagger_round else "")
+    return label, (not a.thesis) or bool(levers) or bool(dagger_round)
+
+
+def dagger_round_of(run_dir: str | Path) -> int | None:
+    """k where `run_dir` is DAgger round k of the run above it (`RunDir.dagger_round`); None
+    for a run of its own."""
+    path = Path(run_dir).resolve()
+    rounds = RunDir(path.parent).dagger_rounds()
+    return next((k for k, r in enumerate(rounds, 1) if r.path.resolve() == path), None)
 
 
 def offline_mse(run_dir: str | Path) -> dict[str, np.ndarray]:
@@ -149,7 +159,7 @@ def recombination_row(run_dir: str | Path, n_episodes: int = 50, seed: int = 0, 
     """A run's row of the experiment's table: its offline MSE and `branch_choice`, and the
     same closed loop on `told_behaviors` (the control: the manoeuvre where it was trained)."""
     config = json.loads((Path(run_dir) / "config.json").read_text())
-    own, beside = run_label(config)
+    own, beside = run_label(config, dagger_round_of(run_dir))
     told = told_behaviors(config.get("experiment", RECOMBINATION))
     control = branch_choice(run_dir, n_episodes, seed, max_steps, behaviors=told) if told else ()
     return RecombinationRow(label or own, config["algo"], offline_mse(run_dir),

@@ -62,7 +62,7 @@ from lcil.report.thesis_figures import (
     tsne_figures,
 )
 from lcil.sim.mapfile import load_map
-from lcil.train import read_metrics
+from lcil.train import RunDir, read_metrics
 from lcil.viz.map import plot_routes
 from lcil.world.behaviors import THESIS_COLLECTIONS, collection_behaviors
 from lcil.world.expert import demonstrate
@@ -224,16 +224,22 @@ def _recombination(p: Preset, records: Sequence[RunRecord]) -> tuple[str, str]:
     """Issue 15's section: the ambiguity check always (seconds); with the recombination runs,
     when the preset trains them (`Preset.extra_experiments`), the experiment's table (offline
     MSE, closed-loop success and following, the instruction swap) and each run's branch choice."""
-    rows = [recombination_row(r.dir, p.closed_loop_episodes, max_steps=p.closed_loop_max_steps)
-            for r in records if r.spec.train_experiment == RECOMBINATION]
+    rows = [recombination_row(d, p.closed_loop_episodes, max_steps=p.closed_loop_max_steps)
+            for r in records if r.spec.train_experiment == RECOMBINATION for d in _with_last_dagger_round(r)]
     return ("Recombination: a split the state cannot tell apart (issue 15)",
             recombination_section(ambiguity_check(n=p.ambiguity_demonstrations), rows))
 
 
+def _with_last_dagger_round(rec: RunRecord) -> list[Path]:
+    """A run's folder and, where the closed loop gave it DAgger rounds, its last round's: the
+    rows of issue 15's tables."""
+    return [rec.dir, *[r.path for r in RunDir(rec.dir).dagger_rounds()[-1:]]]
+
+
 def _transfer(p: Preset, records: Sequence[RunRecord]) -> list[tuple[str, str]]:
     """Issue 15 item 2's section, when the preset trains the transfer runs (`Preset.extra_experiments`)."""
-    rows = [recombination_row(r.dir, p.closed_loop_episodes, max_steps=p.closed_loop_max_steps)
-            for r in records if r.spec.train_experiment == TRANSFER]
+    rows = [recombination_row(d, p.closed_loop_episodes, max_steps=p.closed_loop_max_steps)
+            for r in records if r.spec.train_experiment == TRANSFER for d in _with_last_dagger_round(r)]
     heading = "Transfer: a manoeuvre trained at one junction, asked at another (issue 15)"
     return [(heading, transfer_section(rows))] if rows else []
 
