@@ -15,7 +15,7 @@ from lcil.dagger import DaggerConfig, dagger
 from lcil.evaluate.rates import matrix_rate
 from lcil.evaluate.swap import InstructionSwap, SwapDecision
 from lcil.experiments.grid import grid, run_dir_name, train_config
-from lcil.experiments.reproduce import _recombination
+from lcil.experiments.reproduce import _issue15_sections
 from lcil.experiments.runner import RunRecord
 from lcil.experiments.recombination import BranchChoice, ambiguity_check, branch_choice, dagger_round_of, run_label
 from lcil.metrics.intervals import wilson
@@ -193,7 +193,7 @@ def test_the_report_gets_the_recombination_table_at_smoke_scale(tmp_path):
         records.append(RunRecord(s, cfg, train(cfg, tmp_path / s.algo, progress=False), "trained"))
     # EL-CIL's run has DAgger rounds (as the generalise preset's closed loop gives them): its last is a row too.
     dagger(records[1].config, records[1].dir, dagger_config=DaggerConfig(rounds=2, max_steps=20), progress=False)
-    title, md = _recombination(p, records)
+    ((title, md),) = _issue15_sections(p, records, jobs=2)  # no transfer runs: no transfer section
     assert "Recombination" in title and "| method | seeds | MSE T | MSE N |" in md
     assert "| BC | 2 | " in md and "| EL-CIL | 2 | " in md and "| EL-CIL + DAgger 2 † | 2 | " in md
     assert "DAgger 1" not in md

@@ -175,6 +175,9 @@ def _reproduce(preset, out, device, seeds, train_fn, log, command, t0, threads, 
         figures += beyond_thesis_figure(out, offline.curves, p.beyond_thesis)
         figures += _probe_figures(out, records)
 
+        say("issue 15's tables ...")
+        issue15 = _issue15_sections(p, records, log, jobs, threads)
+
         finals = offline.thesis_finals  # chapter 8's findings and the columns' marking are about its learners
         marked = {}
         for col, by_algo in finals.items():
@@ -209,8 +212,7 @@ def _reproduce(preset, out, device, seeds, train_fn, log, command, t0, threads, 
             runs=[(r.dir.name, r.status) for r in ablation.unique_runs(trained)],
             notes=_notes(p, skipped) + list(skipped),
             extra_sections=[("Closed-loop evaluation", closed_md)]
-            + ([(ablation.HEADING, ablation_md)] if ablation_md else []) + [_recombination(p, records)]
-            + _transfer(p, records),
+            + ([(ablation.HEADING, ablation_md)] if ablation_md else []) + issue15,
             machine=f"{describe_machine(device)}; {jobs} training process(es) × {threads} torch thread(s)",
             beside=list(p.beyond_thesis),
             skipped=skipped,
@@ -220,28 +222,31 @@ def _reproduce(preset, out, device, seeds, train_fn, log, command, t0, threads, 
         return path
 
 
-def _recombination(p: Preset, records: Sequence[RunRecord]) -> tuple[str, str]:
-    """Issue 15's section: the ambiguity check always (seconds); with the recombination runs,
-    when the preset trains them (`Preset.extra_experiments`), the experiment's table (offline
-    MSE, closed-loop success and following, the instruction swap) and each run's branch choice."""
-    rows = [recombination_row(d, p.closed_loop_episodes, max_steps=p.closed_loop_max_steps)
-            for r in records if r.spec.train_experiment == RECOMBINATION for d in _with_last_dagger_round(r)]
-    return ("Recombination: a split the state cannot tell apart (issue 15)",
-            recombination_section(ambiguity_check(n=p.ambiguity_demonstrations), rows))
+def _issue15_sections(p: Preset, records: Sequence[RunRecord], log=None, jobs: int = 1, threads: int = 1
+                      ) -> list[tuple[str, str]]:
+    """Issue 15's sections. The recombination one always: its ambiguity check (seconds), and
+    where the preset trains the recombination runs (`Preset.extra_experiments`) the
+    experiment's table (offline MSE, closed-loop success and following, the instruction swap)
+    and each run's branch choice; the transfer one where it trains those runs. A row per run
+    and per run's last DAgger round, each row a job of one stage of the worker pool."""
+    todo = [(r.spec.train_experiment, d, closed_loop.evaluation_cost(r.spec.algo, r.spec.seeds))
+            for r in records if r.spec.train_experiment in (RECOMBINATION, TRANSFER) for d in _with_last_dagger_round(r)]
+    kw = {"max_steps": p.closed_loop_max_steps}
+    rows = run_jobs([Job(recombination_row, (d, p.closed_loop_episodes), kw, cost, f"issue 15's table: {d.parent.name}/{d.name}")
+                     for _, d, cost in todo], "issue 15's tables", log, jobs, threads) if todo else []
+    by_exp = {exp: [row for (e, _, _), row in zip(todo, rows) if e == exp] for exp in (RECOMBINATION, TRANSFER)}
+    sections = [("Recombination: a split the state cannot tell apart (issue 15)",
+                 recombination_section(ambiguity_check(n=p.ambiguity_demonstrations), by_exp[RECOMBINATION]))]
+    if by_exp[TRANSFER]:
+        sections.append(("Transfer: a manoeuvre trained at one junction, asked at another (issue 15)",
+                         transfer_section(by_exp[TRANSFER])))
+    return sections
 
 
 def _with_last_dagger_round(rec: RunRecord) -> list[Path]:
     """A run's folder and, where the closed loop gave it DAgger rounds, its last round's: the
     rows of issue 15's tables."""
-    return [rec.dir, *[r.path for r in RunDir(rec.dir).dagger_rounds()[-1:]]]
-
-
-def _transfer(p: Preset, records: Sequence[RunRecord]) -> list[tuple[str, str]]:
-    """Issue 15 item 2's section, when the preset trains the transfer runs (`Preset.extra_experiments`)."""
-    rows = [recombination_row(d, p.closed_loop_episodes, max_steps=p.closed_loop_max_steps)
-            for r in records if r.spec.train_experiment == TRANSFER for d in _with_last_dagger_round(r)]
-    heading = "Transfer: a manoeuvre trained at one junction, asked at another (issue 15)"
-    return [(heading, transfer_section(rows))] if rows else []
+    return [Path(rec.dir), *[r.path for r in RunDir(rec.dir).dagger_rounds()[-1:]]]
 
 
 def _probe_figures(out: Path, records) -> list[tuple[str, str]]:
