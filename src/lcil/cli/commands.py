@@ -82,7 +82,8 @@ def main(
 @app.command()
 def reproduce(
     preset: str = typer.Option("quick", help="quick (default, ~15 min on 2 CPU cores), thesis (as written), tuned (thesis sizes, our choices), "
-                               "drive (quick's sizes with the driving levers, and their ablation table), or smoke."),
+                               "drive (quick's sizes with the driving levers, and their ablation table), generalise "
+                               "(quick plus issue 15's recombination and transfer splits for every learner), or smoke."),
     out: str = typer.Option(None, help="Output folder (default runs/<preset>); re-running resumes."),
     device: str = typer.Option("auto", help="cpu, cuda or auto."),
     seeds: int = typer.Option(None, min=1, help="Override the preset's seeds per algorithm (BC gets half)."),
