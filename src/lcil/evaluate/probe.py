@@ -28,11 +28,9 @@ import time
 import numpy as np
 
 from lcil.evaluate.closed_loop import closed_loop
-from lcil.evaluate.suite import experiment_behavior_ids
 from lcil.policy import Policy
-from lcil.registry import get_experiment
 from lcil.train import EpochContext, RunDir, TrainConfig
-from lcil.world.behaviors import collection_behaviors
+from lcil.train.data import experiment_behaviors
 
 PROBE_SEED = 0
 """`closed_loop`'s start seed of the probe (the report's evaluation seed)."""
@@ -50,14 +48,13 @@ def probe_policy(ctx: EpochContext) -> Policy:
 def probe_rates(policy, experiment: str, episodes: int, seed: int = PROBE_SEED) -> dict[str, list[float]]:
     """{probe_success, probe_following: one rate per seed} over every behaviour of `experiment`,
     and {probe_train_success, probe_train_following} over its training behaviours only."""
-    ids = experiment_behavior_ids(experiment)
+    train_ids, test_ids = experiment_behaviors(experiment)
+    ids = train_ids + test_ids  # `experiment_behavior_ids`: what the run is evaluated on
     results = {b: closed_loop(policy, b, episodes, seed) for b in ids}
-    trained = {b.id for b in collection_behaviors(get_experiment(experiment).train_collection)}
 
     def pooled(field: str, behaviors) -> list[float]:
         return np.concatenate([getattr(results[b], field) for b in behaviors], axis=1).mean(axis=1).tolist()
 
-    train_ids = [b for b in ids if b in trained]
     return {"probe_success": pooled("success", ids), "probe_following": pooled("following", ids),
             "probe_train_success": pooled("success", train_ids), "probe_train_following": pooled("following", train_ids)}
 

@@ -31,6 +31,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+from lcil.dagger import dagger_runs
 from lcil.device import default_jobs, describe_machine, torch_threads
 from lcil.experiments import ablation, closed_loop
 from lcil.experiments.deviations import deviations
@@ -62,7 +63,7 @@ from lcil.report.thesis_figures import (
     tsne_figures,
 )
 from lcil.sim.mapfile import load_map
-from lcil.train import RunDir, read_metrics
+from lcil.train import read_metrics
 from lcil.viz.map import plot_routes
 from lcil.world.behaviors import THESIS_COLLECTIONS, collection_behaviors
 from lcil.world.expert import demonstrate
@@ -244,9 +245,10 @@ def _issue15_sections(p: Preset, records: Sequence[RunRecord], log=None, jobs: i
 
 
 def _with_last_dagger_round(rec: RunRecord) -> list[Path]:
-    """A run's folder and, where the closed loop gave it DAgger rounds, its last round's: the
-    rows of issue 15's tables."""
-    return [Path(rec.dir), *[r.path for r in RunDir(rec.dir).dagger_rounds()[-1:]]]
+    """A run's folder and, where the closed loop gave it DAgger rounds, its last trained
+    round's: the rows of issue 15's tables."""
+    rounds = dagger_runs(rec.dir)  # the run itself, then each trained round
+    return [Path(rec.dir), *rounds[1:][-1:]]
 
 
 def _probe_figures(out: Path, records) -> list[tuple[str, str]]:
