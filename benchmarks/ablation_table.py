@@ -34,8 +34,8 @@ from pathlib import Path
 
 import torch
 
-from lcil.evaluate.suite import RunRef, evaluate_run
 from lcil.evaluate.rates import experiment_behaviors
+from lcil.evaluate.suite import RunRef, evaluate_run
 from lcil.report.ablation import ablation_table
 from lcil.report.closed_loop import behavior_table, confusion_tables, failure_table, summary_table
 
@@ -66,8 +66,12 @@ def details(evals: list) -> str:
     for lab in labels:
         for what in ("success", "following"):
             parts += [f"### {lab}: {what} per behaviour", behavior_table(evals, lab, what)]
-    parts += ["### Failure kinds (test sentences)", failure_table(evals),
-              "### Instructed × executed manoeuvre (test sentences)", confusion_tables(evals)]
+    parts += [
+        "### Failure kinds (test sentences)",
+        failure_table(evals),
+        "### Instructed × executed manoeuvre (test sentences)",
+        confusion_tables(evals),
+    ]
     return "\n\n".join(parts)
 
 

@@ -71,12 +71,12 @@ def bench_dynamics(n_cars: int, n_steps: int, repeats: int) -> dict:
 
 def bench_rollout_step(n_cars: int, repeats: int) -> dict:
     """dynamics + on_road + progress per step, on the states of an expert rollout of n cars."""
-    from lcil.world.behaviors import get_behavior
-    from lcil.world.expert import Expert
-    from lcil.world.starts import sample_starts
     from lcil.sim.dynamics import step
     from lcil.sim.mapfile import load_map
     from lcil.sim.rollout import rollout
+    from lcil.world.behaviors import get_behavior
+    from lcil.world.expert import Expert
+    from lcil.world.starts import sample_starts
 
     roadmap = load_map()
     b = get_behavior("multi/left_at_krucza")
@@ -227,9 +227,7 @@ def main(argv: list[str] | None = None) -> dict:
         "warsaw_over_highway": ratio,
         "demonstrations_s": res["demonstrations"]["seconds"],
     }
-    met = {
-        k: (summary[k] <= v if k == "demonstrations_s" else summary[k] >= v) for k, v in TARGETS.items()
-    }
+    met = {k: (summary[k] <= v if k == "demonstrations_s" else summary[k] >= v) for k, v in TARGETS.items()}
     out = {
         "benchmark": "bench_sim",
         "time": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
@@ -245,7 +243,11 @@ def main(argv: list[str] | None = None) -> dict:
     rows = [
         ("dynamics, 1024 cars", f"{summary['dynamics_car_steps_per_s']:,.0f} car-steps/s", "≥ 1,000,000"),
         ("dynamics, 4096 cars", f"{res['dynamics_4096']['car_steps_per_s']:,.0f} car-steps/s", ""),
-        ("rollout step (dyn+on_road+progress), 1024", f"{summary['rollout_step_car_steps_per_s']:,.0f} car-steps/s", ""),
+        (
+            "rollout step (dyn+on_road+progress), 1024",
+            f"{summary['rollout_step_car_steps_per_s']:,.0f} car-steps/s",
+            "",
+        ),
         ("lcil/Warsaw-v0 single env", f"{summary['warsaw_steps_per_s']:,.0f} steps/s", "≥ 10,000"),
         ("highway-env roundabout-v0", f"{summary['highway_steps_per_s']:,.1f} steps/s", ""),
         ("Warsaw / roundabout", f"{ratio:,.0f}×", "≥ 200×"),

@@ -53,12 +53,11 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from lcil.models import cell
+from lcil.models import ModelSpec, build_model, cell, unique_per_seed
 from lcil.models.gru import FeedbackRecurrence, GRURecurrence
 from lcil.models.sequence import DecoderSequence, EncoderSequence
-from lcil.train.data import SampleSet, sentence_table
-from lcil.models import ModelSpec, build_model, unique_per_seed
 from lcil.train import Freezer, TrainConfig, evaluate, make_optimizer, train_epoch
+from lcil.train.data import SampleSet, sentence_table
 
 B, S, S_BC = 128, 10, 5
 TARGET = 10.0  # batched vs one seed at a time, samples × seeds per second (issue 16; issue 4 asked 5)
@@ -73,10 +72,32 @@ RESULTS = Path(__file__).parent / "results" / "bench_train.json"
 #: Per experiment: training behaviours, train trajectories per behaviour, mean steps per
 #: trajectory, epochs (thesis), sentences per behaviour in D, test samples per eval split.
 EXPERIMENTS = {
-    "multi-confusion": dict(collection="multi", behaviors=6, steps=350, epochs=100, eval_splits={"test": 6 * 20 * 350, "new_word": 6 * 20 * 350}),
-    "composite-confusion": dict(collection="composite", behaviors=2, steps=850, epochs=100, eval_splits={"test": 2 * 20 * 850, "new_word": 2 * 20 * 850}),
-    "composite-ambiguous": dict(collection="composite", behaviors=2, steps=850, epochs=200,
-                                eval_splits={"test": 100 * 60, "new_word": 100 * 60, "confusion_test": 2 * 20 * 850, "confusion_new_word": 2 * 20 * 850}),
+    "multi-confusion": {
+        "collection": "multi",
+        "behaviors": 6,
+        "steps": 350,
+        "epochs": 100,
+        "eval_splits": {"test": 6 * 20 * 350, "new_word": 6 * 20 * 350},
+    },
+    "composite-confusion": {
+        "collection": "composite",
+        "behaviors": 2,
+        "steps": 850,
+        "epochs": 100,
+        "eval_splits": {"test": 2 * 20 * 850, "new_word": 2 * 20 * 850},
+    },
+    "composite-ambiguous": {
+        "collection": "composite",
+        "behaviors": 2,
+        "steps": 850,
+        "epochs": 200,
+        "eval_splits": {
+            "test": 100 * 60,
+            "new_word": 100 * 60,
+            "confusion_test": 2 * 20 * 850,
+            "confusion_new_word": 2 * 20 * 850,
+        },
+    },
 }
 FALLBACK_LENGTHS = {"multi": (6, 19), "composite": (20, 30)}
 
@@ -106,7 +127,8 @@ def make_table(collection: str, n_sentences: int, seed: int = 0):
 def make_samples(n: int, n_sentences: int, n_behaviors: int, seed: int = 0) -> SampleSet:
     g = torch.Generator().manual_seed(seed)
     return SampleSet(
-        states=torch.rand(n, 4, generator=g) * torch.tensor([1000.0, 1000.0, 6.28, 20.0]) - torch.tensor([0, 0, 3.14, 0]),
+        states=torch.rand(n, 4, generator=g) * torch.tensor([1000.0, 1000.0, 6.28, 20.0])
+        - torch.tensor([0, 0, 3.14, 0]),
         actions=torch.rand(n, 2, generator=g) * 2 - 1,
         sentence=torch.randint(0, n_sentences, (n,), generator=g),
         behavior=torch.randint(0, n_behaviors, (n,), generator=g),
@@ -117,8 +139,14 @@ def make_samples(n: int, n_sentences: int, n_behaviors: int, seed: int = 0) -> S
 
 
 def batched_setup(family: str, n_seeds: int, table, n_behaviors: int):
-    spec = ModelSpec(algo=family, n_seeds=n_seeds, n_behaviors=n_behaviors, vocab_size=len(table.words),
-                     state_shift=(500.0, 500.0, 0.0, 10.0), state_scale=(500.0, 500.0, np.pi, 10.0))
+    spec = ModelSpec(
+        algo=family,
+        n_seeds=n_seeds,
+        n_behaviors=n_behaviors,
+        vocab_size=len(table.words),
+        state_shift=(500.0, 500.0, 0.0, 10.0),
+        state_scale=(500.0, 500.0, np.pi, 10.0),
+    )
     model = build_model(spec).initialize(list(range(n_seeds)), "default")
     config = TrainConfig(algo=family, seeds=n_seeds)  # Table 6.1: lr 3e-5, betas (0.9, 0.999)
     opt = make_optimizer(model, config)
@@ -126,8 +154,9 @@ def batched_setup(family: str, n_seeds: int, table, n_behaviors: int):
     return model, opt, freezer
 
 
-def time_batched(family: str, n_seeds: int, table, samples: SampleSet, n_batches: int, n_behaviors: int,
-                 path: str = "compiled") -> float:
+def time_batched(
+    family: str, n_seeds: int, table, samples: SampleSet, n_batches: int, n_behaviors: int, path: str = "compiled"
+) -> float:
     """Seconds per batch (all seeds) of the trainer's hot loop, on GRU path `path` (`PATHS`)."""
     with cell.use_kernel(PATHS[path]):
         return _time_batched(family, n_seeds, table, samples, n_batches, n_behaviors)
@@ -225,7 +254,9 @@ def _phase_profile(table, samples: SampleSet, n_batches: int, path: str) -> dict
     return {
         "encoder GRU forward": med["encoder GRU forward"],
         "decoder GRU forward": med["decoder GRU forward"],
-        "rest of forward (MLP, losses, gathers)": med["forward"] - med["encoder GRU forward"] - med["decoder GRU forward"],
+        "rest of forward (MLP, losses, gathers)": med["forward"]
+        - med["encoder GRU forward"]
+        - med["decoder GRU forward"],
         "decoder GRU backward": med["decoder GRU backward"],
         "encoder GRU backward": med["encoder GRU backward"],
         "rest of backward": med["backward"] - med["decoder GRU backward"] - med["encoder GRU backward"],
@@ -252,8 +283,15 @@ class BaselineLCIL(nn.Module):
     def __init__(self) -> None:
         super().__init__()
         self.encoder = nn.GRU(WORD, H, batch_first=True)
-        self.mlp = nn.Sequential(nn.Linear(4 + H, FF), nn.BatchNorm1d(FF), nn.ReLU(), nn.Linear(FF, FF),
-                                 nn.BatchNorm1d(FF), nn.ReLU(), nn.Linear(FF, 2))
+        self.mlp = nn.Sequential(
+            nn.Linear(4 + H, FF),
+            nn.BatchNorm1d(FF),
+            nn.ReLU(),
+            nn.Linear(FF, FF),
+            nn.BatchNorm1d(FF),
+            nn.ReLU(),
+            nn.Linear(FF, 2),
+        )
         self.bridge = nn.Linear(H, H)
         self.decoder = nn.GRU(WORD + H, H, batch_first=True)
         self.readout = nn.Linear(H, WORD)
@@ -295,7 +333,9 @@ def time_baseline(table, samples: SampleSet, n_seeds: int, n_batches: int) -> fl
             idx = perm[i * B : (i + 1) * B]
             sid = samples.sentence[idx]
             teacher = list(rng.random(table.max_len) < 0.5)
-            loss = model.loss(samples.states[idx], samples.actions[idx], table.vectors[sid], table.lengths[sid], teacher)
+            loss = model.loss(
+                samples.states[idx], samples.actions[idx], table.vectors[sid], table.lengths[sid], teacher
+            )
             opt.zero_grad()
             loss.backward()
             opt.step()
@@ -308,8 +348,10 @@ def time_baseline(table, samples: SampleSet, n_seeds: int, n_batches: int) -> fl
 
 def time_eval(family: str, n_seeds: int, table, exp: dict) -> float:
     model, _, _ = batched_setup(family, n_seeds, table, exp["behaviors"])
-    splits = {name: make_samples(n, table.vectors.shape[0], exp["behaviors"], seed=i)
-              for i, (name, n) in enumerate(exp["eval_splits"].items())}
+    splits = {
+        name: make_samples(n, table.vectors.shape[0], exp["behaviors"], seed=i)
+        for i, (name, n) in enumerate(exp["eval_splits"].items())
+    }
     if model.has_decoder:
         splits["train"] = make_samples(1000, table.vectors.shape[0], exp["behaviors"], seed=99)
     n_sent = table.vectors.shape[0]
@@ -330,20 +372,38 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="fewer batches (noisier)")
     ap.add_argument("--grid-threads", type=int, default=1, help="torch threads for the grid estimate (default 1)")
-    ap.add_argument("--threads", type=int, nargs="+", default=None,
-                    help="torch thread counts of the L-CIL comparison (default: 1 and torch's default)")
-    ap.add_argument("--repeats", type=int, default=None, help="alternating repeats of each comparison (default 3; quick 1)")
+    ap.add_argument(
+        "--threads",
+        type=int,
+        nargs="+",
+        default=None,
+        help="torch thread counts of the L-CIL comparison (default: 1 and torch's default)",
+    )
+    ap.add_argument(
+        "--repeats", type=int, default=None, help="alternating repeats of each comparison (default 3; quick 1)"
+    )
     args = ap.parse_args()
     nb_ours, nb_base, nb_grid, repeats = (8, 2, 4, 1) if args.quick else (20, 4, 10, 3)
     repeats = args.repeats or repeats
     torch.manual_seed(0)
     threads = torch.get_num_threads()
     print(f"torch {torch.__version__}, {threads} threads, {platform.processor() or platform.machine()}")
-    result: dict = {"torch": torch.__version__, "python": platform.python_version(), "platform": platform.platform(),
-                    "cpus": os.cpu_count(), "threads": threads, "batch": B, "seeds": S, "target_speedup": TARGET,
-                    "target_fraction_of_matmul": TARGET_MATMUL_FRACTION, "load_avg_1min_start": os.getloadavg()[0],
-                    "kernel_compiled": cell.enabled(), "repeats": repeats,
-                    "lcil": {}, "grid": {}}
+    result: dict = {
+        "torch": torch.__version__,
+        "python": platform.python_version(),
+        "platform": platform.platform(),
+        "cpus": os.cpu_count(),
+        "threads": threads,
+        "batch": B,
+        "seeds": S,
+        "target_speedup": TARGET,
+        "target_fraction_of_matmul": TARGET_MATMUL_FRACTION,
+        "load_avg_1min_start": os.getloadavg()[0],
+        "kernel_compiled": cell.enabled(),
+        "repeats": repeats,
+        "lcil": {},
+        "grid": {},
+    }
 
     peak = matmul_flops()
     print(f"2048² fp32 matmul: {peak / 1e9:.1f} GFLOP/s")
@@ -388,20 +448,26 @@ def main() -> None:
                 "raw_s": times,
             }
             result["lcil"][coll]["threads"][th] = r
-            print(f"L-CIL, {coll} sentences (mean {table.lengths.float().mean():.1f} words), batch {B}, {S} seeds, "
-                  f"{th} thread(s): compiled {r['batched_samples_seeds_per_s']:,.0f}, stepwise "
-                  f"{r['stepwise_samples_seeds_per_s']:,.0f}, one-seed baseline {r['baseline_samples_seeds_per_s']:,.0f} "
-                  f"samples×seeds/s = {r['speedup']:.1f}× (stepwise {r['stepwise_speedup']:.1f}×; compiled/stepwise "
-                  f"{r['compiled_vs_stepwise']:.2f}×); hot loop {r['hot_loop_gflops']:.2f} GFLOP/s = "
-                  f"{100 * r['fraction_of_matmul']:.1f}% of the matmul's (stepwise "
-                  f"{100 * r['stepwise_fraction_of_matmul']:.1f}%; {100 * r['useful_fraction_of_matmul']:.1f}% counting "
-                  f"only real words' steps); load {r['load_avg_1min'][0]:.1f}→{r['load_avg_1min'][1]:.1f}", flush=True)
+            print(
+                f"L-CIL, {coll} sentences (mean {table.lengths.float().mean():.1f} words), batch {B}, {S} seeds, "
+                f"{th} thread(s): compiled {r['batched_samples_seeds_per_s']:,.0f}, stepwise "
+                f"{r['stepwise_samples_seeds_per_s']:,.0f}, one-seed baseline {r['baseline_samples_seeds_per_s']:,.0f} "
+                f"samples×seeds/s = {r['speedup']:.1f}× (stepwise {r['stepwise_speedup']:.1f}×; compiled/stepwise "
+                f"{r['compiled_vs_stepwise']:.2f}×); hot loop {r['hot_loop_gflops']:.2f} GFLOP/s = "
+                f"{100 * r['fraction_of_matmul']:.1f}% of the matmul's (stepwise "
+                f"{100 * r['stepwise_fraction_of_matmul']:.1f}%; {100 * r['useful_fraction_of_matmul']:.1f}% counting "
+                f"only real words' steps); load {r['load_avg_1min'][0]:.1f}→{r['load_avg_1min'][1]:.1f}",
+                flush=True,
+            )
         torch.set_num_threads(1)
         for path in PATHS:
             prof = phase_profile(table, samples, 10 if args.quick else 30, path)
             result["lcil"][coll]["phases_ms_1_thread" + ("" if path == "compiled" else "_stepwise")] = prof
-            print(f"  where a batched step's time goes ({path}, 1 thread, ms, median of batches): "
-                  + ", ".join(f"{k} {v:.1f}" for k, v in prof.items()), flush=True)
+            print(
+                f"  where a batched step's time goes ({path}, 1 thread, ms, median of batches): "
+                + ", ".join(f"{k} {v:.1f}" for k, v in prof.items()),
+                flush=True,
+            )
         torch.set_num_threads(threads)
 
     # Grid: per-batch and per-epoch-eval time of each family at each experiment's sizes.
@@ -424,9 +490,12 @@ def main() -> None:
                 sfx = "" if path == "compiled" else "_stepwise"
                 row.update({f"step_s{sfx}": step, f"eval_s{sfx}": ev, f"epoch_s{sfx}": epoch})
             result["grid"][f"{exp_id}/{family}"] = row
-            print(f"  {exp_id:20s} {family:6s} ×{n_seeds:2d}: {row['step_s'] * 1e3:6.1f} ms/batch (stepwise "
-                  f"{row['step_s_stepwise'] * 1e3:6.1f}), eval {row['eval_s']:5.2f} s ({row['eval_s_stepwise']:5.2f}), "
-                  f"epoch {row['epoch_s']:6.1f} s ({row['epoch_s_stepwise']:6.1f})", flush=True)
+            print(
+                f"  {exp_id:20s} {family:6s} ×{n_seeds:2d}: {row['step_s'] * 1e3:6.1f} ms/batch (stepwise "
+                f"{row['step_s_stepwise'] * 1e3:6.1f}), eval {row['eval_s']:5.2f} s ({row['eval_s_stepwise']:5.2f}), "
+                f"epoch {row['epoch_s']:6.1f} s ({row['epoch_s_stepwise']:6.1f})",
+                flush=True,
+            )
     fam = {"bc": "bc", "cil": "cil", "elcil": "elcil", "lcil": "lcil", "elcil-f": "elcil", "lcil-f": "lcil"}
     for path, runs in per_run.items():
         full = sum(EXPERIMENTS[e]["epochs"] * runs[(e, fam[a])] for e in EXPERIMENTS for a in fam)
@@ -436,9 +505,13 @@ def main() -> None:
         sfx = "" if path == "compiled" else "_stepwise"
         result[f"grid_hours_165_runs{sfx}"] = full / 3600
         result[f"grid_hours_experiments_py{sfx}"] = shared / 3600
-        print(f"{path}: thesis grid, 165 runs (18 batched trainings): {full / 3600:.1f} h on this machine now; "
-              f"as lcil.experiments trains it (multi: 4 algorithms; composite shared, 200 epochs): {shared / 3600:.1f} h")
-    result["grid_stepwise_over_compiled"] = result["grid_hours_experiments_py_stepwise"] / result["grid_hours_experiments_py"]
+        print(
+            f"{path}: thesis grid, 165 runs (18 batched trainings): {full / 3600:.1f} h on this machine now; "
+            f"as lcil.experiments trains it (multi: 4 algorithms; composite shared, 200 epochs): {shared / 3600:.1f} h"
+        )
+    result["grid_stepwise_over_compiled"] = (
+        result["grid_hours_experiments_py_stepwise"] / result["grid_hours_experiments_py"]
+    )
     result["load_avg_1min_end"] = os.getloadavg()[0]
     out = RESULTS.with_name(RESULTS.stem + "_quick.json") if args.quick else RESULTS
     out.parent.mkdir(parents=True, exist_ok=True)

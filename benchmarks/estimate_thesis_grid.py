@@ -69,14 +69,21 @@ def rescale(estimate: dict, bench: dict) -> dict:
     rows = []
     for r in estimate["runs"]:
         f = factor.get(get_algorithm(r["algo"]).family, 1.0)
-        rows.append({**r, "epoch_s": r["epoch_s"] * f, "estimate_s": r["data_s"] + r["epochs"] * r["epoch_s"] * f,
-                     "factor": f})
+        rows.append(
+            {**r, "epoch_s": r["epoch_s"] * f, "estimate_s": r["data_s"] + r["epochs"] * r["epoch_s"] * f, "factor": f}
+        )
     serial = sum(r["estimate_s"] for r in rows)
-    return {"derived_from": ["estimate_thesis_grid.json", "bench_train.json"], "factors": factor,
-            "jobs": estimate["jobs"], "serial_s": serial, "makespan_s": makespan([r["estimate_s"] for r in rows],
-                                                                                   estimate["jobs"]),
-            "measured_serial_s": estimate["serial_s"], "measured_makespan_s": estimate["makespan_s"], "runs": rows,
-            "load_avg_1min": os.getloadavg()[0]}
+    return {
+        "derived_from": ["estimate_thesis_grid.json", "bench_train.json"],
+        "factors": factor,
+        "jobs": estimate["jobs"],
+        "serial_s": serial,
+        "makespan_s": makespan([r["estimate_s"] for r in rows], estimate["jobs"]),
+        "measured_serial_s": estimate["serial_s"],
+        "measured_makespan_s": estimate["makespan_s"],
+        "runs": rows,
+        "load_avg_1min": os.getloadavg()[0],
+    }
 
 
 def main() -> None:
@@ -84,17 +91,24 @@ def main() -> None:
     ap.add_argument("--epochs", type=int, default=1, help="epochs measured per run")
     ap.add_argument("--jobs", type=int, default=2, help="parallel training processes for the makespan")
     ap.add_argument("--threads", type=int, default=None, help="torch threads (default: as lcil reproduce)")
-    ap.add_argument("--rescale", action="store_true",
-                    help="train nothing: rescale the last estimate by bench_train.json's side-by-side ratios")
+    ap.add_argument(
+        "--rescale",
+        action="store_true",
+        help="train nothing: rescale the last estimate by bench_train.json's side-by-side ratios",
+    )
     args = ap.parse_args()
     if args.rescale:
-        result = rescale(json.loads((RESULTS / "estimate_thesis_grid.json").read_text()),
-                         json.loads((RESULTS / "bench_train.json").read_text()))
+        result = rescale(
+            json.loads((RESULTS / "estimate_thesis_grid.json").read_text()),
+            json.loads((RESULTS / "bench_train.json").read_text()),
+        )
         out = RESULTS / "estimate_thesis_grid_rescaled.json"
         atomic_write_json(out, result)
-        print(f"factors {result['factors']}; grid, one process: {result['serial_s'] / 3600:.1f} h (measured "
-              f"{result['measured_serial_s'] / 3600:.1f} h); {result['jobs']} processes (longest first): "
-              f"{result['makespan_s'] / 3600:.1f} h (measured {result['measured_makespan_s'] / 3600:.1f} h); wrote {out}")
+        print(
+            f"factors {result['factors']}; grid, one process: {result['serial_s'] / 3600:.1f} h (measured "
+            f"{result['measured_serial_s'] / 3600:.1f} h); {result['jobs']} processes (longest first): "
+            f"{result['makespan_s'] / 3600:.1f} h (measured {result['measured_makespan_s'] / 3600:.1f} h); wrote {out}"
+        )
         return
     threads = default_threads() if args.threads is None else args.threads
     torch.set_num_threads(threads)
@@ -114,19 +128,40 @@ def main() -> None:
             est = data_s + spec.epochs * epoch_s
             ds = torch.load(run_dir / "dataset.pt", weights_only=True)
             n_train = int(ds["splits"]["train"]["states"].shape[0])
-            rows.append({"experiment": spec.train_experiment, "algo": spec.algo, "seeds": spec.seeds,
-                         "epochs": spec.epochs, "train_samples": n_train, "data_s": data_s,
-                         "epoch_s": epoch_s, "estimate_s": est})
-            print(f"{spec.train_experiment:20s} {spec.algo:8s} seeds {spec.seeds:2d}  samples {n_train:6d}  "
-                  f"data {data_s:6.1f} s  epoch {epoch_s:7.1f} s  × {spec.epochs} → {est / 3600:6.2f} h", flush=True)
+            rows.append(
+                {
+                    "experiment": spec.train_experiment,
+                    "algo": spec.algo,
+                    "seeds": spec.seeds,
+                    "epochs": spec.epochs,
+                    "train_samples": n_train,
+                    "data_s": data_s,
+                    "epoch_s": epoch_s,
+                    "estimate_s": est,
+                }
+            )
+            print(
+                f"{spec.train_experiment:20s} {spec.algo:8s} seeds {spec.seeds:2d}  samples {n_train:6d}  "
+                f"data {data_s:6.1f} s  epoch {epoch_s:7.1f} s  × {spec.epochs} → {est / 3600:6.2f} h",
+                flush=True,
+            )
     serial = sum(r["estimate_s"] for r in rows)
     span = makespan([r["estimate_s"] for r in rows], args.jobs)
     print(f"grid, one process: {serial / 3600:.1f} h; {args.jobs} processes (longest first): {span / 3600:.1f} h")
     result = {
-        "measured_epochs_per_run": args.epochs, "threads": threads, "jobs": args.jobs,
-        "serial_s": serial, "makespan_s": span, "runs": rows,
-        "machine": {"python": sys.version.split()[0], "platform": platform.platform(), "cpus": os.cpu_count(),
-                    "torch": torch.__version__, "load_avg_1min": os.getloadavg()[0]},
+        "measured_epochs_per_run": args.epochs,
+        "threads": threads,
+        "jobs": args.jobs,
+        "serial_s": serial,
+        "makespan_s": span,
+        "runs": rows,
+        "machine": {
+            "python": sys.version.split()[0],
+            "platform": platform.platform(),
+            "cpus": os.cpu_count(),
+            "torch": torch.__version__,
+            "load_avg_1min": os.getloadavg()[0],
+        },
     }
     out = Path(__file__).parent / "results" / "estimate_thesis_grid.json"
     out.parent.mkdir(exist_ok=True)

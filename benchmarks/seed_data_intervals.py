@@ -51,8 +51,11 @@ def main() -> None:
         success = {k: rate(ev, ev.behaviors, k).cell() for k in ev.kinds}
         following = pooled_rate(sensitivity(ev), "following").cell()
         data = json.loads((Path(d) / "config.json").read_text()).get("seed_data", "shared")  # older runs: shared
-        print(f"| {algo} | {data} | {_mse(rows, 'test_mse')} | {_mse(rows, 'new_word_mse')} | "
-              f"{success.get('test', '–')} | {success.get('new_word', '–')} | {following} |", flush=True)
+        print(
+            f"| {algo} | {data} | {_mse(rows, 'test_mse')} | {_mse(rows, 'new_word_mse')} | "
+            f"{success.get('test', '–')} | {success.get('new_word', '–')} | {following} |",
+            flush=True,
+        )
 
 
 if __name__ == "__main__":

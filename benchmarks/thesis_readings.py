@@ -51,8 +51,15 @@ def main() -> None:
     out = Path(args.out or tempfile.mkdtemp(prefix="thesis_readings_"))
     for text in args.variants:
         name, kw = _variant(text)
-        cfg = make_config(args.preset, algo=args.algo, experiment=args.experiment, seeds=args.seeds,
-                          epochs=args.epochs, device="cpu", **kw)
+        cfg = make_config(
+            args.preset,
+            algo=args.algo,
+            experiment=args.experiment,
+            seeds=args.seeds,
+            epochs=args.epochs,
+            device="cpu",
+            **kw,
+        )
         d = train(cfg, out / f"{args.experiment}__{args.algo}__{name}", threads=1, cache_dir=args.cache)
         rows = [json.loads(line) for line in (d / "metrics.jsonl").read_text().splitlines()]
         last = [r for r in rows if r["epoch"] == cfg.epochs]
@@ -63,8 +70,9 @@ def main() -> None:
                 spread = (seed_interval(x).high - seed_interval(x).low) / 2 if args.ci else x.std(ddof=1)
                 res[k] = f"{x.mean():.4f} ± {spread:.4f}"
         if args.episodes:
-            ev = evaluate_run(RunRef(args.algo, args.experiment, d), n_episodes=args.episodes, seed=0,
-                              keep_trajectories=False)
+            ev = evaluate_run(
+                RunRef(args.algo, args.experiment, d), n_episodes=args.episodes, seed=0, keep_trajectories=False
+            )
             res["closed_loop_success_%"] = rate(ev, experiment_behavior_ids(args.experiment), "test").cell()
         print(args.algo, args.experiment, name, json.dumps(res, ensure_ascii=False), flush=True)
 

@@ -66,12 +66,19 @@ if __name__ == "__main__":
     t0 = time.perf_counter()
     trajectories = to_trajectories(env, N, SEED)
     t1 = time.perf_counter()
-    trainer = bc.BC(observation_space=env.observation_space, action_space=env.action_space,
-                    demonstrations=trajectories, rng=np.random.default_rng(SEED), device="cpu")
+    trainer = bc.BC(
+        observation_space=env.observation_space,
+        action_space=env.action_space,
+        demonstrations=trajectories,
+        rng=np.random.default_rng(SEED),
+        device="cpu",
+    )
     trainer.train(n_epochs=EPOCHS, progress_bar=False, log_interval=10**9)
     t2 = time.perf_counter()
     rate = success_rate(trainer.policy, env, 18)
     t3 = time.perf_counter()
     steps = sum(len(t.acts) for t in trajectories)
-    print(f"{len(trajectories)} demonstrations ({steps} steps) converted in {t1 - t0:.1f} s; "
-          f"BC {EPOCHS} epochs in {t2 - t1:.1f} s; closed-loop success {rate:.2f} on 18 episodes ({t3 - t2:.1f} s)")
+    print(
+        f"{len(trajectories)} demonstrations ({steps} steps) converted in {t1 - t0:.1f} s; "
+        f"BC {EPOCHS} epochs in {t2 - t1:.1f} s; closed-loop success {rate:.2f} on 18 episodes ({t3 - t2:.1f} s)"
+    )

@@ -12,14 +12,15 @@ from lcil.evaluate.suite import RunRef, evaluate_run
 from lcil.experiments import ablation_grid, grid, reproduce, run_dir_name, run_grid, train_config
 from lcil.presets import PRESETS, get_preset
 from lcil.train import ConfigError
-
 from test_reproduce import _fake_train, _row
 
 # A stand-in preset: smoke with a tiny ablation ("none" changes nothing: the grid's own runs).
 STAND_IN = dataclasses.replace(
-    get_preset("smoke"), name="smoke-ablation",
+    get_preset("smoke"),
+    name="smoke-ablation",
     ablation={"none": {}, "lr 5e-4": {"lr": 5e-4}},
-    ablation_runs={"multi-confusion": ("cil",), "composite-ambiguous": ("bc",)})
+    ablation_runs={"multi-confusion": ("cil",), "composite-ambiguous": ("bc",)},
+)
 
 
 def test_ablation_runs_are_run_folders_one_per_learner_experiment_and_lever_set(tmp_path):
@@ -29,8 +30,11 @@ def test_ablation_runs_are_run_folders_one_per_learner_experiment_and_lever_set(
     abl = [r for r in records if r.spec.levers is not None]
     assert [r.spec for r in base] == grid(STAND_IN)
     assert sorted((r.spec.train_experiment, r.spec.algo, r.spec.levers) for r in abl) == [
-        ("composite-ambiguous", "bc", "lr 5e-4"), ("composite-ambiguous", "bc", "none"),
-        ("multi-confusion", "cil", "lr 5e-4"), ("multi-confusion", "cil", "none")]
+        ("composite-ambiguous", "bc", "lr 5e-4"),
+        ("composite-ambiguous", "bc", "none"),
+        ("multi-confusion", "cil", "lr 5e-4"),
+        ("multi-confusion", "cil", "none"),
+    ]
     by_run = {(r.spec.train_experiment, r.spec.algo): r for r in base}
     for r in abl:
         twin = by_run[(r.spec.train_experiment, r.spec.algo)]
@@ -65,8 +69,12 @@ def test_drive_ablates_every_lever_and_trains_its_grid_runs_once():
     specs = ablation_grid(drive)
     assert list(drive.ablation) == ["none", "ego", "DART 0.3", "ego + DART 0.3", "ego + DART 0.3 + language levers"]
     assert {(s.train_experiment, s.algo) for s in specs} == {
-        ("multi-confusion", "cil"), ("multi-confusion", "lcil"), ("composite-ambiguous", "bc"),
-        ("composite-ambiguous", "cil"), ("composite-ambiguous", "lcil")}
+        ("multi-confusion", "cil"),
+        ("multi-confusion", "lcil"),
+        ("composite-ambiguous", "bc"),
+        ("composite-ambiguous", "cil"),
+        ("composite-ambiguous", "lcil"),
+    }
     assert len(specs) == 5 * 5
     grid_dirs = {(s.train_experiment, s.algo): run_dir_name(s, train_config(s, drive)) for s in grid(drive)}
     quick_dirs = {(s.train_experiment, s.algo): run_dir_name(s, train_config(s, quick)) for s in grid(quick)}
@@ -75,8 +83,11 @@ def test_drive_ablates_every_lever_and_trains_its_grid_runs_once():
         cfg = train_config(s, drive)
         key = (s.train_experiment, s.algo)
         language = s.train_experiment == "multi-confusion" and s.levers.endswith("language levers")
-        assert (cfg.observation, cfg.dart_noise) == {"none": ("state", 0.0), "ego": ("ego", 0.0), "DART 0.3": ("state", 0.3)}.get(
-            s.levers, ("ego", 0.3))
+        assert (cfg.observation, cfg.dart_noise) == {
+            "none": ("state", 0.0),
+            "ego": ("ego", 0.0),
+            "DART 0.3": ("state", 0.3),
+        }.get(s.levers, ("ego", 0.3))
         assert (cfg.behavior_weight, cfg.sentences_per_trajectory) == ((1.0, 8) if language else (0.0, 1))
         # all the levers: the drive grid's own run; on the composite runs, which quick trains without
         # the language levers, "ego + DART 0.3" is that run too
@@ -96,7 +107,8 @@ def test_drive_gives_dagger_rounds_to_its_composite_runs_only(tmp_path):
     p = closed_loop.plan(drive, records)
     assert p.dagger_config.rounds == 4
     assert sorted(r.spec.algo for r in p.dagger_runs) == sorted(
-        r.spec.algo for r in records if r.spec.train_experiment == "composite-ambiguous")
+        r.spec.algo for r in records if r.spec.train_experiment == "composite-ambiguous"
+    )
     assert p.dagger_runs and all(r.spec.train_experiment == "composite-ambiguous" for r in p.dagger_runs)
     assert closed_loop.plan(quick, records).dagger_runs == []
 
@@ -113,12 +125,15 @@ def test_generalise_gives_dagger_rounds_to_its_recombination_runs_only(tmp_path)
     assert sorted(r.dir.name for r in p.dagger_runs) == sorted(r.dir.name for r in recombination)
 
 
-@pytest.mark.parametrize("change,says", [
-    ({"ablation_runs": {}}, "ablation and ablation_runs go together"),
-    ({"ablation_runs": {"multi-confusion": ("cil",), "multi": ("cil",)}}, "unknown experiment 'multi'"),
-    ({"ablation_runs": {"multi-confusion": ("cill",)}}, "needs learners of"),
-    ({"ablation": {"none": {}, "longer": {"epochs": 9}}}, "lever set 'longer' sets ['epochs']"),
-])
+@pytest.mark.parametrize(
+    "change,says",
+    [
+        ({"ablation_runs": {}}, "ablation and ablation_runs go together"),
+        ({"ablation_runs": {"multi-confusion": ("cil",), "multi": ("cil",)}}, "unknown experiment 'multi'"),
+        ({"ablation_runs": {"multi-confusion": ("cill",)}}, "needs learners of"),
+        ({"ablation": {"none": {}, "longer": {"epochs": 9}}}, "lever set 'longer' sets ['epochs']"),
+    ],
+)
 def test_a_bad_ablation_is_refused_naming_it(change, says):
     with pytest.raises(ValueError, match=re.escape(says)):
         dataclasses.replace(STAND_IN, **change)
@@ -145,16 +160,29 @@ def test_a_stand_in_preset_gets_an_ablation_section_with_one_row_per_lever_set(s
     text = reproduce(STAND_IN, out, log=None).read_text()
     assert "## Ablation: each lever on and off" in text
     section = text.split("## Ablation: each lever on and off", 1)[1].split("\n## ", 1)[0]
-    rows = [[c.strip() for c in line.strip("|").split("|")] for line in section.splitlines()
-            if line.startswith("| ") and not line.startswith("| column |")]
+    rows = [
+        [c.strip() for c in line.strip("|").split("|")]
+        for line in section.splitlines()
+        if line.startswith("| ") and not line.startswith("| column |")
+    ]
     assert [r[:3] for r in rows] == [
-        ["Multi", "CIL", "none"], ["Multi", "CIL", "lr 5e-4"],
-        ["Comp", "BC", "none"], ["Comp", "BC", "lr 5e-4"], ["Amb", "BC", "none"], ["Amb", "BC", "lr 5e-4"]]
+        ["Multi", "CIL", "none"],
+        ["Multi", "CIL", "lr 5e-4"],
+        ["Comp", "BC", "none"],
+        ["Comp", "BC", "lr 5e-4"],
+        ["Amb", "BC", "none"],
+        ["Amb", "BC", "lr 5e-4"],
+    ]
     # the new run's row is its own folder's evaluation, with the closed-loop section's episodes
     spec = next(s for s in ablation_grid(STAND_IN) if s.algo == "cil" and s.levers == "lr 5e-4")
     run = out / "runs" / run_dir_name(spec, train_config(spec, STAND_IN))
-    ev = evaluate_run(RunRef("cil", "multi-confusion", run), STAND_IN.closed_loop_episodes, 0,
-                      max_steps=STAND_IN.closed_loop_max_steps, keep_trajectories=False)
+    ev = evaluate_run(
+        RunRef("cil", "multi-confusion", run),
+        STAND_IN.closed_loop_episodes,
+        0,
+        max_steps=STAND_IN.closed_loop_max_steps,
+        keep_trajectories=False,
+    )
     assert rows[1][5:7] == [rate(ev, ev.behaviors, "test").cell(), rate(ev, ev.behaviors, "test", "following").cell()]
     assert rows[1][3] == str(len(ev.seeds)) and rows[1][7] == "–"  # CIL reads no sentences
     # the "none" row is the grid's run: the closed-loop section's numbers

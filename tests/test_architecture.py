@@ -23,8 +23,14 @@ _LINT = "import sys; from importlinter.cli import lint_imports_command; sys.exit
 def _lint(src: Path) -> subprocess.CompletedProcess:
     """import-linter with the project's contract on the package found under `src`."""
     env = {**os.environ, "PYTHONPATH": str(src)}
-    return subprocess.run([sys.executable, "-c", _LINT, str(ROOT / "pyproject.toml"), "--no-cache"],
-                          cwd=src, env=env, capture_output=True, text=True, timeout=600)
+    return subprocess.run(
+        [sys.executable, "-c", _LINT, str(ROOT / "pyproject.toml"), "--no-cache"],
+        cwd=src,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
 
 
 def test_layer_contract_holds():
@@ -98,8 +104,13 @@ def test_function_import_scanner_sees_marked_and_unmarked_imports():
         "    def m(self):\n"
         "        from . import x\n"
     )
-    assert function_imports(src) == [(3, "torch", True), (4, "lcil.sim", False), (7, "pygame", True), (8, "pygame.display", True),
-                                   (11, ".", False)]
+    assert function_imports(src) == [
+        (3, "torch", True),
+        (4, "lcil.sim", False),
+        (7, "pygame", True),
+        (8, "pygame.display", True),
+        (11, ".", False),
+    ]
 
 
 def test_every_import_inside_a_function_says_why_it_is_lazy():
@@ -108,14 +119,21 @@ def test_every_import_inside_a_function_says_why_it_is_lazy():
         for line, module, marked in function_imports(path.read_text()):
             if not marked:
                 unmarked.append(f"{path.relative_to(SRC)}:{line} imports {module}")
-    assert not unmarked, ("imports inside functions without a 'lazily' comment saying why "
-                          "(move them to the top of the module):\n" + "\n".join(unmarked))
+    assert not unmarked, (
+        "imports inside functions without a 'lazily' comment saying why "
+        "(move them to the top of the module):\n" + "\n".join(unmarked)
+    )
 
 
 def test_import_lcil_stays_light():
     """`import lcil` registers the environment without loading torch or matplotlib."""
     code = "import sys, lcil; print(sorted(m for m in ('torch', 'matplotlib', 'gensim') if m in sys.modules))"
-    res = subprocess.run([sys.executable, "-c", code], env={**os.environ, "PYTHONPATH": str(SRC)},
-                         capture_output=True, text=True, timeout=120)
+    res = subprocess.run(
+        [sys.executable, "-c", code],
+        env={**os.environ, "PYTHONPATH": str(SRC)},
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert res.returncode == 0, res.stderr
     assert res.stdout.strip() == "[]"

@@ -7,6 +7,8 @@ import numpy as np
 import pytest
 
 import lcil
+from lcil.sim.mapfile import MapFileError, load_map, shipped_path
+from lcil.sim.route import ReferencePath
 from lcil.world.behaviors import (
     BEHAVIORS,
     THESIS_COLLECTIONS,
@@ -17,8 +19,6 @@ from lcil.world.behaviors import (
     get_behavior,
     load_behaviors,
 )
-from lcil.sim.mapfile import MapFileError, load_map, shipped_path
-from lcil.sim.route import ReferencePath
 
 IDS = [
     "multi/straight_to_roundabout",
@@ -84,11 +84,15 @@ def test_krucza_multis_share_their_approach_and_differ_at_the_junction():
     assert [d.branch for d in branches] == ["straight", "right", "left", "uturn"]
     exits = [BEHAVIORS[b].decisions[0] for b in IDS[4:6]]
     assert [(d.at, d.branch, d.lane_out) for d in exits] == [
-        ("roundabout", "exit1", "marszalkowska_centre:N"), ("roundabout", "exit2", "alley_west:W")]
+        ("roundabout", "exit1", "marszalkowska_centre:N"),
+        ("roundabout", "exit2", "alley_west:W"),
+    ]
 
 
 def test_ambiguous_is_made_of_the_composites():
-    amb, right, ushape = (BEHAVIORS[i] for i in ("ambiguous/second_left", "composite/second_right", "composite/u_shape"))
+    amb, right, ushape = (
+        BEHAVIORS[i] for i in ("ambiguous/second_left", "composite/second_right", "composite/u_shape")
+    )
     assert amb.route[:2] == right.route[:2]  # the prefix of second_right
     assert amb.route[-2:] == ushape.route[-2:]  # the suffix of u_shape
     roadmap = load_map()
@@ -114,22 +118,51 @@ def bad(data, edit, field, problem):
 
 
 def test_malformed_behaviours_file(data):
-    bad(data, lambda d: d["behavior"][2]["route"].__setitem__(1, "krucza_mid:S"), "behavior[2].route[1]",
-        "unknown segment 'krucza_mid'")
-    bad(data, lambda d: d["behavior"][2]["route"].__setitem__(1, "krucza_south:E"), "behavior[2].route[1]",
-        "has no lane 'krucza_south:E'")
-    bad(data, lambda d: d["behavior"][0]["route"].__setitem__(1, "swietokrzyska_east:W"), "behavior[0].route[1]",
-        "does not start where")
-    bad(data, lambda d: d["behavior"][1]["decisions"][0].__setitem__("branch", "left"), "behavior[1].decisions[0].branch",
-        "goes 'right'")
-    bad(data, lambda d: d["behavior"][1]["decisions"][0].__setitem__("at", "roundabout"), "behavior[1].decisions[0].at",
-        "does not pass through")
+    bad(
+        data,
+        lambda d: d["behavior"][2]["route"].__setitem__(1, "krucza_mid:S"),
+        "behavior[2].route[1]",
+        "unknown segment 'krucza_mid'",
+    )
+    bad(
+        data,
+        lambda d: d["behavior"][2]["route"].__setitem__(1, "krucza_south:E"),
+        "behavior[2].route[1]",
+        "has no lane 'krucza_south:E'",
+    )
+    bad(
+        data,
+        lambda d: d["behavior"][0]["route"].__setitem__(1, "swietokrzyska_east:W"),
+        "behavior[0].route[1]",
+        "does not start where",
+    )
+    bad(
+        data,
+        lambda d: d["behavior"][1]["decisions"][0].__setitem__("branch", "left"),
+        "behavior[1].decisions[0].branch",
+        "goes 'right'",
+    )
+    bad(
+        data,
+        lambda d: d["behavior"][1]["decisions"][0].__setitem__("at", "roundabout"),
+        "behavior[1].decisions[0].at",
+        "does not pass through",
+    )
     bad(data, lambda d: d["behavior"][3].pop("description"), "behavior[3].description", "missing")
-    bad(data, lambda d: d["behavior"][3].__setitem__("collection", "other"), "behavior[3].collection", "unknown collection")
+    bad(
+        data,
+        lambda d: d["behavior"][3].__setitem__("collection", "other"),
+        "behavior[3].collection",
+        "unknown collection",
+    )
     bad(data, lambda d: d["behavior"][4].__setitem__("route", "alley_centre:W"), "behavior[4].route", "expected a list")
     bad(data, lambda d: d["behavior"][5].__setitem__("id", IDS[0]), "behavior[5].id", "duplicate")
-    bad(data, lambda d: d["behavior"][-1].__setitem__("instructed_as", "transfer/right_at_krucza"),
-        f"behavior[{len(data['behavior']) - 1}].instructed_as", "'transfer/right_at_krucza' is no behaviour defined")
+    bad(
+        data,
+        lambda d: d["behavior"][-1].__setitem__("instructed_as", "transfer/right_at_krucza"),
+        f"behavior[{len(data['behavior']) - 1}].instructed_as",
+        "'transfer/right_at_krucza' is no behaviour defined",
+    )
     bad(data, lambda d: d["behavior"][-1].__setitem__("instructed_as", 3), "instructed_as", "expected a string")
 
 
@@ -141,11 +174,15 @@ def test_only_the_transferred_right_turn_is_told_as_another_behaviour():
 def test_load_behaviors_from_a_file(tmp_path):
     text = shipped_path("behaviors.toml").read_text()
     p = tmp_path / "mine.toml"
-    p.write_text(text + '\n[[behavior]]\nid = "multi/left_then_right"\ncollection = "multi"\n'
-                 'description = "turn left at krucza"\nroute = ["alley_east:W", "krucza_south:S", "krucza_far_south:S"]\n')
+    p.write_text(
+        text + '\n[[behavior]]\nid = "multi/left_then_right"\ncollection = "multi"\n'
+        'description = "turn left at krucza"\nroute = ["alley_east:W", "krucza_south:S", "krucza_far_south:S"]\n'
+    )
     got = load_behaviors(p)
     assert list(got)[-1] == "multi/left_then_right" and len(got) == len(BEHAVIORS) + 1
-    p.write_text(text.replace('route = ["alley_east:W", "krucza_centre:N"]', 'route = ["alley_east:W", "krucza_centre"]'))
+    p.write_text(
+        text.replace('route = ["alley_east:W", "krucza_centre:N"]', 'route = ["alley_east:W", "krucza_centre"]')
+    )
     with pytest.raises(MapFileError, match=r"mine\.toml: behavior\[1\]\.route\[1\]"):
         load_behaviors(p)
 

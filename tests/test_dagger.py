@@ -23,8 +23,9 @@ def dagger_run(tmp_path_factory):
     cfg = make_config("smoke", algo="bc", experiment="multi-confusion", seeds=2, device="cpu")
     # Episodes long enough for a smoke-trained learner to drift off the demonstrated states, short
     # enough to keep the test fast.
-    last = dagger(cfg, root / "bc", rounds=2, dagger_config=DaggerConfig(max_steps=400), progress=False,
-                  cache_dir=root / "cache")
+    last = dagger(
+        cfg, root / "bc", rounds=2, dagger_config=DaggerConfig(max_steps=400), progress=False, cache_dir=root / "cache"
+    )
     return cfg, root / "bc", last
 
 
@@ -37,7 +38,7 @@ def _train(path):
 def test_rounds_aggregate_expert_labelled_states(dagger_run):
     from lcil.world.expert import Expert
 
-    cfg, out, last = dagger_run
+    _cfg, out, last = dagger_run
     assert last == round_dir(out, 2) and dagger_runs(out) == [out, round_dir(out, 1), last]
     assert last == out / "dagger_2" and (out / "dagger.json").exists()  # the file names of old run folders
     d0, d1, d2 = (_train(p) for p in dagger_runs(out))

@@ -34,8 +34,8 @@ def _trajectory_sentences(split):
 
 
 def test_multi_splits_pair_each_trajectory_with_its_own_sentence(multi):
-    from lcil.world.behaviors import collection_behaviors
     from lcil.lang import held_out_words, tokenize
+    from lcil.world.behaviors import collection_behaviors
 
     assert multi.behaviors == [b.id for b in collection_behaviors("multi")] and multi.n_train_behaviors == 6
     assert list(multi.splits) == ["train", "test", "new_word"]
@@ -138,8 +138,9 @@ def test_several_sentences_per_trajectory_take_turns_and_leave_the_test_splits_a
     from lcil.lang import sentences
 
     k = 3
-    more = build_dataset(DataConfig("multi-confusion", trajectories=5, train_fraction=0.6, step_stride=3,
-                                    sentences_per_trajectory=k))
+    more = build_dataset(
+        DataConfig("multi-confusion", trajectories=5, train_fraction=0.6, step_stride=3, sentences_per_trajectory=k)
+    )
     one, tr = multi.splits["train"], more.splits["train"]
     # The same samples; only the sentence each sample carries differs.
     assert torch.equal(one.states, tr.states) and torch.equal(one.behavior, tr.behavior)
@@ -156,12 +157,15 @@ def test_several_sentences_per_trajectory_take_turns_and_leave_the_test_splits_a
         assert not test_pool & set(pool)
     # Within a trajectory the k sentences follow each other sample by sample.
     first = tr.sentence[: k * 2].numpy()
-    assert len(set(first[:k])) == k and list(first[:k]) == list(first[k:2 * k])
+    assert len(set(first[:k])) == k and list(first[:k]) == list(first[k : 2 * k])
 
 
 def test_sentences_per_trajectory_must_be_positive_and_within_the_grammar():
     with pytest.raises(DataConfigError, match="sentences_per_trajectory"):
         DataConfig("multi-confusion", trajectories=5, sentences_per_trajectory=0)
     with pytest.raises(DataConfigError, match="distinct train sentences, more than the grammar has"):
-        build_dataset(DataConfig("multi-confusion", trajectories=5, train_fraction=0.6, step_stride=50,
-                                 sentences_per_trajectory=100_000))
+        build_dataset(
+            DataConfig(
+                "multi-confusion", trajectories=5, train_fraction=0.6, step_stride=50, sentences_per_trajectory=100_000
+            )
+        )

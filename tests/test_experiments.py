@@ -44,10 +44,13 @@ def test_shared_composite_runs_serve_both_experiments():
             ("composite-ambiguous", 200),
         ]
     # L-CIL f freezes on its experiment's test sentences: one run per composite experiment.
-    own = sorted((r.train_experiment, r.epochs, [(s.experiment, s.epoch) for s in r.serves])
-                 for r in comp if r.algo == "lcil-f")
-    assert own == [("composite-ambiguous", 200, [("composite-ambiguous", 200)]),
-                   ("composite-confusion", 100, [("composite-confusion", 100)])]
+    own = sorted(
+        (r.train_experiment, r.epochs, [(s.experiment, s.epoch) for s in r.serves]) for r in comp if r.algo == "lcil-f"
+    )
+    assert own == [
+        ("composite-ambiguous", 200, [("composite-ambiguous", 200)]),
+        ("composite-confusion", 100, [("composite-confusion", 100)]),
+    ]
 
 
 def test_presets_and_seed_override():
@@ -101,4 +104,5 @@ def test_a_learner_whose_extra_is_missing_leaves_the_grid_with_a_line(monkeypatc
     left, lines = without_missing_extras(quick)
     assert left.beyond_thesis == () and len(lines) == 1 and "ST-CIL skipped" in lines[0] and "encoder" in lines[0]
     assert {(r.train_experiment, r.algo) for r in grid(left)} == {
-        (r.train_experiment, r.algo) for r in grid(quick) if r.algo != "st-cil"}
+        (r.train_experiment, r.algo) for r in grid(quick) if r.algo != "st-cil"
+    }

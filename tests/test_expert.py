@@ -5,24 +5,29 @@ import pytest
 from typer.testing import CliRunner
 
 import lcil.expert
-
-from lcil.world.behaviors import BEHAVIORS, UnknownBehaviorError
 from lcil.cli import app
+from lcil.sim.mapfile import load_map
+from lcil.world.behaviors import BEHAVIORS, UnknownBehaviorError
 from lcil.world.demonstrations import load_demonstrations, save_demonstrations
 from lcil.world.expert import Expert, ExpertConfig, ExpertFailure, Trajectory, demonstrate
 from lcil.world.overlap import approach_overlap
 from lcil.world.starts import behavior_rng, sample_starts
-from lcil.sim.mapfile import load_map
 
 IDS = list(BEHAVIORS)
 SEEDS = (0, 1, 2)
 KRUCZA = ["multi/straight_to_roundabout", "multi/right_at_krucza", "multi/left_at_krucza", "multi/uturn_at_krucza"]
 #: The thesis's trajectory lengths (§7.2.3), steps.
-LENGTHS = {"multi": (200, 500), "composite": (600, 1200), "ambiguous": (600, 800),
-           # issue 15's two-junction routes (not the thesis's): composite-like lengths
-           "recombination": (550, 800), "recombined": (600, 800),
-           # issue 15 item 2's one-junction routes: a 1000 px approach and one exit
-           "transfer": (200, 500), "transferred": (200, 500)}
+LENGTHS = {
+    "multi": (200, 500),
+    "composite": (600, 1200),
+    "ambiguous": (600, 800),
+    # issue 15's two-junction routes (not the thesis's): composite-like lengths
+    "recombination": (550, 800),
+    "recombined": (600, 800),
+    # issue 15 item 2's one-junction routes: a 1000 px approach and one exit
+    "transfer": (200, 500),
+    "transferred": (200, 500),
+}
 
 
 @pytest.fixture(scope="module")
@@ -86,7 +91,7 @@ def test_starts_follow_the_thesis_distribution():
     np.testing.assert_allclose(lat, np.round(lat), atol=1e-3)  # integer pixels
     np.testing.assert_allclose(s, np.round(s), atol=1e-3)
     assert set(np.round(lat).astype(int)) == set(range(-20, 21))
-    assert set(np.round(s).astype(int)) == set(range(0, 151))
+    assert set(np.round(s).astype(int)) == set(range(151))
     np.testing.assert_allclose(starts[:, 2], h, atol=1e-6)  # along the lane
 
 
@@ -114,7 +119,7 @@ def test_expert_is_a_pure_vectorised_function_of_the_state():
     assert a.shape == (len(states), 2) and a.dtype == np.float32
     assert np.all(np.abs(a) <= 1.0) and np.all(np.isfinite(a))
     np.testing.assert_array_equal(a, e.act(states, sentences=["anything"] * len(states)))
-    one = np.concatenate([e.act(states[i:i + 1]) for i in range(0, 300, 30)])
+    one = np.concatenate([e.act(states[i : i + 1]) for i in range(0, 300, 30)])
     np.testing.assert_array_equal(one, a[::30])
     # Off its lane to the left, it steers right; stopped, it accelerates.
     path = e.path

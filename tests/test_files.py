@@ -8,11 +8,10 @@ from lcil.files import atomic_copy, atomic_path, atomic_write_json, atomic_write
 def test_failed_write_keeps_the_previous_version(tmp_path):
     target = tmp_path / "metrics.json"
     atomic_write_json(target, {"epoch": 1})
-    with pytest.raises(RuntimeError):
-        with atomic_path(target) as tmp:
-            with open(tmp, "w") as f:
-                f.write('{"epoch": 2, "trunc')
-            raise RuntimeError("killed mid-write")
+    with pytest.raises(RuntimeError), atomic_path(target) as tmp:
+        with open(tmp, "w") as f:
+            f.write('{"epoch": 2, "trunc')
+        raise RuntimeError("killed mid-write")
     assert target.read_text() == '{\n  "epoch": 1\n}\n'
     assert sorted(p.name for p in tmp_path.iterdir()) == ["metrics.json"]
 

@@ -30,8 +30,12 @@ def _env_observations(start, actions):
 def test_env_batched_features_and_demonstration_samples_agree():
     trajs = demonstrate(B, 3, seed=2)
     feats = EgoFeatures()(np.concatenate([t.states for t in trajs]), load_map())  # every car at once
-    samples = SampleSet(torch.from_numpy(np.concatenate([t.states for t in trajs])), torch.zeros(len(feats), 2),
-                        torch.zeros(len(feats), dtype=torch.long), torch.zeros(len(feats), dtype=torch.long))
+    samples = SampleSet(
+        torch.from_numpy(np.concatenate([t.states for t in trajs])),
+        torch.zeros(len(feats), 2),
+        torch.zeros(len(feats), dtype=torch.long),
+        torch.zeros(len(feats), dtype=torch.long),
+    )
     np.testing.assert_array_equal(samples.observed("ego").states.numpy(), feats)  # the training data's inputs
     tr = trajs[0]
     np.testing.assert_array_equal(_env_observations(tr.states[0], tr.actions), feats[: len(tr)])

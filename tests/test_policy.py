@@ -7,11 +7,10 @@ import numpy as np
 import pytest
 import torch
 
-from lcil.train.data import synthetic_dataset
 from lcil.lang.word2vec import OutOfVocabularyError
 from lcil.policy import CheckpointError, Policy, SeedNotInRunError
 from lcil.train import TrainConfig, read_metrics, train
-
+from lcil.train.data import synthetic_dataset
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
@@ -135,19 +134,32 @@ def smoke_run(tmp_path_factory):
     from lcil.cli import app
 
     out = tmp_path_factory.mktemp("smoke")
-    args = ["train", "--algo", "lcil", "--experiment", "multi-confusion", "--preset", "smoke", "--seeds", "2",
-            "--out", str(out), "--device", "cpu"]
+    args = [
+        "train",
+        "--algo",
+        "lcil",
+        "--experiment",
+        "multi-confusion",
+        "--preset",
+        "smoke",
+        "--seeds",
+        "2",
+        "--out",
+        str(out),
+        "--device",
+        "cpu",
+    ]
     result = CliRunner().invoke(app, args)
     assert result.exit_code == 0, result.output
     return out
 
 
 def test_cli_smoke_run_acts_and_resumes(smoke_run):
-    from lcil.train.data import Dataset
-    from lcil.lang import sentences
     from typer.testing import CliRunner
 
     from lcil.cli import app
+    from lcil.lang import sentences
+    from lcil.train.data import Dataset
 
     assert (smoke_run / "done").exists()
     rows = read_metrics(smoke_run)
@@ -163,11 +175,43 @@ def test_cli_smoke_run_acts_and_resumes(smoke_run):
     with pytest.raises(OutOfVocabularyError, match="skateboard"):
         policy.act(np.zeros((1, 4)), ["turn left at the skateboard"])
     # Same folder again: finished, nothing retrained; another setting: refused, exit 1.
-    again = CliRunner().invoke(app, ["train", "--algo", "lcil", "--experiment", "multi-confusion", "--preset",
-                                     "smoke", "--seeds", "2", "--out", str(smoke_run), "--device", "cpu"])
+    again = CliRunner().invoke(
+        app,
+        [
+            "train",
+            "--algo",
+            "lcil",
+            "--experiment",
+            "multi-confusion",
+            "--preset",
+            "smoke",
+            "--seeds",
+            "2",
+            "--out",
+            str(smoke_run),
+            "--device",
+            "cpu",
+        ],
+    )
     assert again.exit_code == 0 and read_metrics(smoke_run) == rows
-    other = CliRunner().invoke(app, ["train", "--algo", "lcil", "--experiment", "multi-confusion", "--preset",
-                                     "smoke", "--seeds", "2", "--lr", "0.5", "--out", str(smoke_run)])
+    other = CliRunner().invoke(
+        app,
+        [
+            "train",
+            "--algo",
+            "lcil",
+            "--experiment",
+            "multi-confusion",
+            "--preset",
+            "smoke",
+            "--seeds",
+            "2",
+            "--lr",
+            "0.5",
+            "--out",
+            str(smoke_run),
+        ],
+    )
     assert other.exit_code == 1 and "different config" in other.output
 
 
@@ -176,10 +220,16 @@ def test_cli_rejects_bad_values(tmp_path):
 
     from lcil.cli import app
 
-    for flag, value, valid in (("--algo", "gail", "lcil-f"), ("--experiment", "multi", "composite-ambiguous"),
-                               ("--preset", "huge", "quick"), ("--device", "tpu", "cuda")):
+    for flag, value, valid in (
+        ("--algo", "gail", "lcil-f"),
+        ("--experiment", "multi", "composite-ambiguous"),
+        ("--preset", "huge", "quick"),
+        ("--device", "tpu", "cuda"),
+    ):
         args = {"--algo": "bc", "--experiment": "multi-confusion", "--preset": "smoke", "--device": "cpu"}
         args[flag] = value
-        result = CliRunner().invoke(app, ["train", "--out", str(tmp_path / "x")] + [x for kv in args.items() for x in kv])
+        result = CliRunner().invoke(
+            app, ["train", "--out", str(tmp_path / "x")] + [x for kv in args.items() for x in kv]
+        )
         assert result.exit_code == 2, result.output
         assert value in result.output and valid in result.output

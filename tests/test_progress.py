@@ -11,8 +11,11 @@ def test_one_line_per_unit_with_elapsed_and_time_left():
         p.step("finished a", weight=1.0)
         p.step("finished b", weight=2.0)
         p.step("finished c", weight=1.0)
-    assert [re.sub(r"\(.*\)", "()", line) for line in lines] == ["[1/3] finished a ()", "[2/3] finished b ()",
-                                                                  "[3/3] finished c ()"]
+    assert [re.sub(r"\(.*\)", "()", line) for line in lines] == [
+        "[1/3] finished a ()",
+        "[2/3] finished b ()",
+        "[3/3] finished c ()",
+    ]
     assert all("elapsed" in line for line in lines)
     assert "left" in lines[0] and "left" in lines[1] and "left" not in lines[2]  # nothing is left at the end
 
@@ -68,8 +71,11 @@ def test_train_prints_one_line_per_epoch_and_quiet_only_the_run(tmp_path):
     args = ["train", "--algo", "bc", "--experiment", "multi-confusion", "--preset", "smoke", "--epochs", "3"]
     loud = CliRunner().invoke(app, [*args, "--out", str(tmp_path / "a")])
     assert loud.exit_code == 0, loud.output
-    assert [line.split("  ")[0] for line in loud.output.splitlines() if line.startswith("epoch ")] == \
-        ["epoch 1/3", "epoch 2/3", "epoch 3/3"]
+    assert [line.split("  ")[0] for line in loud.output.splitlines() if line.startswith("epoch ")] == [
+        "epoch 1/3",
+        "epoch 2/3",
+        "epoch 3/3",
+    ]
     quiet = CliRunner().invoke(app, [*args, "--out", str(tmp_path / "b"), "--quiet"])
     assert quiet.exit_code == 0, quiet.output
     assert quiet.output.splitlines() == [f"run: {tmp_path / 'b'}"]

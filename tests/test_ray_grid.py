@@ -26,8 +26,10 @@ from lcil.train.rundir import RunDir  # noqa: E402
 
 
 def _metrics(run_dir) -> list[dict]:
-    return [{k: v for k, v in json.loads(line).items() if k != "seconds"}
-            for line in RunDir(run_dir).metrics.read_text().splitlines()]
+    return [
+        {k: v for k, v in json.loads(line).items() if k != "seconds"}
+        for line in RunDir(run_dir).metrics.read_text().splitlines()
+    ]
 
 
 @pytest.fixture(scope="module")
@@ -74,14 +76,16 @@ def test_dagger_and_closed_loop_as_ray_tasks_give_the_pool_numbers(cluster, tmp_
         for r, c in zip(trained, copies):
             shutil.copytree(r.dir, c.dir)
         lines = []
-        reproduce_section(base, smoke, copies, dagger_rounds=1, jobs=1, threads=1, executor=executor,
-                          log=lines.append)
+        reproduce_section(base, smoke, copies, dagger_rounds=1, jobs=1, threads=1, executor=executor, log=lines.append)
         results[name] = (base / "closed_loop.json").read_bytes(), [RunDir(c.dir).dagger_round(1) for c in copies]
         n_dagger = sum(c.spec.train_experiment == "multi-confusion" for c in copies)
         # a line per job: the pool's DAgger job evaluates its last round too; Ray's are two stages
         para = json.loads((base / "paraphrases.json").read_text())  # a stage of its own, after the rounds
-        expected = (len(json.loads(results[name][0])) + (n_dagger if executor is not None else 0)
-                    + sum(len(run["policies"]) for run in para.values()))
+        expected = (
+            len(json.loads(results[name][0]))
+            + (n_dagger if executor is not None else 0)
+            + sum(len(run["policies"]) for run in para.values())
+        )
         assert sum(line.startswith("[") for line in lines) == expected, lines
         results[name] += ((base / "paraphrases.json").read_bytes(),)
     assert results["ray"][0] == results["pool"][0]  # the report's closed-loop numbers, byte for byte
@@ -99,7 +103,8 @@ def test_dagger_and_closed_loop_as_ray_tasks_give_the_pool_numbers(cluster, tmp_
         assert b.is_done, b.path
         ours, theirs = _metrics(b.path), _metrics(a.path)
         assert [{k: v for k, v in r.items() if k.startswith("train_") or k in ("epoch", "seed")} for r in ours] == [
-            {k: v for k, v in r.items() if k.startswith("train_") or k in ("epoch", "seed")} for r in theirs], b.path
+            {k: v for k, v in r.items() if k.startswith("train_") or k in ("epoch", "seed")} for r in theirs
+        ], b.path
         assert all(r == pytest.approx(t, rel=1e-6) for r, t in zip(ours, theirs)), b.path
         assert _unlocked(b.path.parent)  # the keeper let the run folder go
 
@@ -116,7 +121,7 @@ def _unlocked(folder) -> bool:
 def test_grid_on_two_nodes_survives_a_killed_node_with_the_pool_numbers(cluster, tmp_path, one_torch_thread):
     c, workers = cluster
     smoke = get_preset("smoke")
-    preset = dataclasses.replace(smoke, epochs={e: 6 for e in smoke.epochs})
+    preset = dataclasses.replace(smoke, epochs=dict.fromkeys(smoke.epochs, 6))
 
     local = run_grid(preset, tmp_path / "pool", device="cpu", log=None)
 

@@ -6,7 +6,6 @@ import dataclasses
 
 import numpy as np
 import pytest
-
 from typer.testing import CliRunner
 
 from lcil import lang
@@ -15,15 +14,15 @@ from lcil.dagger import DaggerConfig, dagger
 from lcil.evaluate.rates import matrix_rate
 from lcil.evaluate.swap import InstructionSwap, SwapDecision
 from lcil.experiments.grid import grid, run_dir_name, train_config
+from lcil.experiments.recombination import BranchChoice, ambiguity_check, branch_choice, dagger_round_of, run_label
 from lcil.experiments.reproduce import _issue15_sections
 from lcil.experiments.runner import RunRecord
-from lcil.experiments.recombination import BranchChoice, ambiguity_check, branch_choice, dagger_round_of, run_label
 from lcil.metrics.intervals import wilson
 from lcil.presets import get_preset
-from lcil.sim.mapfile import load_map
 from lcil.registry import COLUMNS, EXPERIMENTS, get_experiment
 from lcil.report.ambiguity import ambiguity_markdown, branch_choice_markdown
 from lcil.report.recombination import RecombinationRow, recombination_table
+from lcil.sim.mapfile import load_map
 from lcil.train import RunDir, make_config, train
 from lcil.train.data import DECISION_RADIUS, build_dataset, experiment_behaviors
 from lcil.world.ambiguity import DecisionAmbiguity, NoDivergenceError, decision_ambiguity, diverging_behaviors
@@ -98,7 +97,6 @@ def test_recombination_is_an_opt_in_experiment_of_the_grid():
     assert all(r.epochs == quick.epochs_for("recombination") for r in runs)
 
 
-
 def test_generalise_trains_every_method_on_both_of_issue_15s_splits_beside_quicks_grid():
     quick, gen = get_preset("quick"), get_preset("generalise")
     runs = grid(gen)
@@ -108,12 +106,18 @@ def test_generalise_trains_every_method_on_both_of_issue_15s_splits_beside_quick
         assert {r.seeds for r in mine} == {5}  # BC too: the issue asks for 5 seeds per method
     observation = {r.train_experiment: train_config(r, gen).observation for r in runs}
     assert observation.pop("transfer") == "local" and set(observation.values()) == {"ego"}
+
     # The thesis's experiments are quick's runs (the same folders), BC apart (5 seeds, not 3).
     def dirs(p):
-        return {(r.train_experiment, r.algo): run_dir_name(r, train_config(r, p)) for r in grid(p)
-                if get_experiment(r.train_experiment).thesis}
+        return {
+            (r.train_experiment, r.algo): run_dir_name(r, train_config(r, p))
+            for r in grid(p)
+            if get_experiment(r.train_experiment).thesis
+        }
+
     same = {k for k, v in dirs(gen).items() if dirs(quick).get(k) == v}
     assert same == {k for k in dirs(quick) if k[1] != "bc"}
+
 
 @pytest.mark.slow
 def test_recombination_dataset_trains_and_drives(tmp_path):
@@ -126,7 +130,7 @@ def test_recombination_dataset_trains_and_drives(tmp_path):
     xy = data.splits["test"].states[:, :2].numpy()
     near = np.abs(xy[:, None] - centres[None]).max(axis=2).min(axis=1)
     assert near.max() <= DECISION_RADIUS and (near < 150).any()  # both ends: kept near, the rest cut
-    assert data.behaviors[data.n_train_behaviors:] == [TEST]
+    assert data.behaviors[data.n_train_behaviors :] == [TEST]
     run = train(cfg, tmp_path / "bc", progress=False)
     choices = branch_choice(run, n_episodes=3, seed=0, max_steps=60)
     assert [(c.behavior, c.split) for c in choices] == [(TEST, "test")]
@@ -149,10 +153,20 @@ def _choice(split, success, swap_hits=None):
     swap = None
     if swap_hits is not None:
         h = np.asarray(swap_hits, dtype=bool)
-        swap = InstructionSwap(TEST, split, (SwapDecision("alley_krucza", ("right", "straight"), (TEST, "x/y"),
-                                                          h, np.ones_like(h)),))
-    return BranchChoice(TEST, split, wilson(int(success.sum()), success.size), wilson(0, success.size), (), (),
-                        matrix_rate(success), matrix_rate(np.zeros_like(success)), swap)
+        swap = InstructionSwap(
+            TEST, split, (SwapDecision("alley_krucza", ("right", "straight"), (TEST, "x/y"), h, np.ones_like(h)),)
+        )
+    return BranchChoice(
+        TEST,
+        split,
+        wilson(int(success.sum()), success.size),
+        wilson(0, success.size),
+        (),
+        (),
+        matrix_rate(success),
+        matrix_rate(np.zeros_like(success)),
+        swap,
+    )
 
 
 def test_recombination_table_rows_marks_and_empty_cells():
@@ -160,20 +174,35 @@ def test_recombination_table_rows_marks_and_empty_cells():
     ok = [[1, 1, 0, 1], [1, 1, 1, 1]]
     blind = [[[1, 1, 1, 1], [1, 1, 1, 1]], [[0, 0, 0, 0], [0, 0, 0, 0]]]  # 100 % / 0 %: exactly 50 %
     follows = np.ones((2, 2, 4))
-    rows = [RecombinationRow("BC", "bc", {"test": np.array([0.05, 0.0505]), "new_word": np.array([0.05, 0.0505])},
-                             [_choice("test", ok, blind)]),
-            RecombinationRow("L-CIL", "lcil", {"test": np.array([0.02, 0.022]), "new_word": np.array([0.03, 0.032])},
-                             [_choice("test", ok, follows), _choice("new_word", ok, blind)]),
-            RecombinationRow("FiLM-CIL", "film-cil", {"test": np.array([0.01, 0.011])},
-                             [_choice("test", ok)], beside=True)]
+    rows = [
+        RecombinationRow(
+            "BC",
+            "bc",
+            {"test": np.array([0.05, 0.0505]), "new_word": np.array([0.05, 0.0505])},
+            [_choice("test", ok, blind)],
+        ),
+        RecombinationRow(
+            "L-CIL",
+            "lcil",
+            {"test": np.array([0.02, 0.022]), "new_word": np.array([0.03, 0.032])},
+            [_choice("test", ok, follows), _choice("new_word", ok, blind)],
+        ),
+        RecombinationRow("FiLM-CIL", "film-cil", {"test": np.array([0.01, 0.011])}, [_choice("test", ok)], beside=True),
+    ]
     md = recombination_table(rows)
-    lines = {ln.split(" | ")[0][2:]: ln.split(" | ") for ln in md.splitlines() if ln.startswith("| ") and " | 2 | " in ln}
+    lines = {
+        ln.split(" | ")[0][2:]: ln.split(" | ") for ln in md.splitlines() if ln.startswith("| ") and " | 2 | " in ln
+    }
     bc, lcil, film = lines["BC"], lines["L-CIL"], lines["FiLM-CIL †"]
     assert bc[2].startswith("0.050*") and bc[3] == "–"  # BC: worse than the best (Welch), no new-word cell
     assert lcil[2].startswith("**0.021") and lcil[3].startswith("**0.031")  # best of the thesis's rows
     assert not film[2].startswith("**")  # beside: never bold, though lower
     assert bc[4] == matrix_rate(np.array(ok, dtype=bool)).cell() and bc[4].startswith("88 ± ")  # 7/8 episodes
-    assert bc[8] == "50 ± 0 (28–72); 100% counted" and lcil[8].startswith("100 ± 0") and lcil[9].rstrip(" |").startswith("50")
+    assert (
+        bc[8] == "50 ± 0 (28–72); 100% counted"
+        and lcil[8].startswith("100 ± 0")
+        and lcil[9].rstrip(" |").startswith("50")
+    )
     assert bc[9].rstrip(" |") == "–" and film[8] == "–" and film[9].rstrip(" |") == "–"
     with pytest.raises(ValueError, match="unique"):
         recombination_table(rows + rows[:1])

@@ -67,11 +67,26 @@ def test_tsne_and_rollout_figures(tmp_path):
 def _finals(**over):
     base = {
         "Multi": {"bc": _seeds(0.06, 5), "cil": _seeds(0.021), "elcil": _seeds(0.017), "lcil": _seeds(0.025)},
-        "Comp": {a: _seeds(m) for a, m in
-                 {"bc": 0.014, "cil": 0.010, "elcil": 0.016, "lcil": 0.015, "elcil-f": 0.014, "lcil-f": 0.015}.items()},
+        "Comp": {
+            a: _seeds(m)
+            for a, m in {
+                "bc": 0.014,
+                "cil": 0.010,
+                "elcil": 0.016,
+                "lcil": 0.015,
+                "elcil-f": 0.014,
+                "lcil-f": 0.015,
+            }.items()
+        },
         "Comp LG": {"elcil": _seeds(0.075), "lcil": _seeds(0.098), "elcil-f": _seeds(0.056), "lcil-f": _seeds(0.033)},
-        "Amb": {"bc": _seeds(0.028, 5), "cil": _seeds(1.0, sd=0.1), "elcil": _seeds(0.10), "lcil": _seeds(0.057),
-                "elcil-f": _seeds(0.034), "lcil-f": _seeds(0.033)},
+        "Amb": {
+            "bc": _seeds(0.028, 5),
+            "cil": _seeds(1.0, sd=0.1),
+            "elcil": _seeds(0.10),
+            "lcil": _seeds(0.057),
+            "elcil-f": _seeds(0.034),
+            "lcil-f": _seeds(0.033),
+        },
         "Amb LG": {"elcil": _seeds(0.116), "lcil": _seeds(0.069), "elcil-f": _seeds(0.034), "lcil-f": _seeds(0.038)},
     }
     base.update(over)
@@ -89,8 +104,14 @@ def test_findings_reproduced_on_thesis_like_numbers():
 def test_findings_not_reproduced_when_the_shape_differs():
     f = _finals(
         Multi={"bc": _seeds(0.01, 5), "cil": _seeds(0.02), "elcil": _seeds(0.017), "lcil": _seeds(0.09)},
-        Amb={"bc": _seeds(0.028, 5), "cil": _seeds(0.03), "elcil": _seeds(0.02), "lcil": _seeds(0.05),
-             "elcil-f": _seeds(0.2), "lcil-f": _seeds(0.2)},
+        Amb={
+            "bc": _seeds(0.028, 5),
+            "cil": _seeds(0.03),
+            "elcil": _seeds(0.02),
+            "lcil": _seeds(0.05),
+            "elcil-f": _seeds(0.2),
+            "lcil-f": _seeds(0.2),
+        },
     )
     assert finding_bc_worst(f).status == NOT_REPRODUCED
     assert finding_conditional_close(f).status == PARTLY  # Multi spread 5.3×, Comp fine
@@ -103,8 +124,10 @@ def test_findings_not_reproduced_when_the_shape_differs():
 
 def test_embedding_finding():
     near, far = "composite/u_shape", "composite/second_right"
-    d = {"lcil": {near: _seeds(1.0, sd=0.1), far: _seeds(2.0, sd=0.1, seed=1)},
-         "elcil": {near: _seeds(2.0, sd=0.1), far: _seeds(1.0, sd=0.1, seed=1)}}
+    d = {
+        "lcil": {near: _seeds(1.0, sd=0.1), far: _seeds(2.0, sd=0.1, seed=1)},
+        "elcil": {near: _seeds(2.0, sd=0.1), far: _seeds(1.0, sd=0.1, seed=1)},
+    }
     assert finding_ambiguous_embeddings(d).status == REPRODUCED
     d["elcil"] = {near: _seeds(0.5, sd=0.05), far: _seeds(2.0, sd=0.1, seed=1)}  # EL-CIL even nearer
     assert finding_ambiguous_embeddings(d).status == PARTLY
@@ -118,8 +141,11 @@ def test_bleu_finding():
     noise = lambda: rng.normal(0, 0.01, (5, 20))  # noqa: E731
     amb = "ambiguous"
     bleu = {
-        "lcil": {"composite/u_shape": 0.2 + 0.5 * ep + noise(), "composite/second_right": 0.2 + 0.5 * ep + noise(),
-                 amb: 0.1 + 0.05 * ep + noise()},
+        "lcil": {
+            "composite/u_shape": 0.2 + 0.5 * ep + noise(),
+            "composite/second_right": 0.2 + 0.5 * ep + noise(),
+            amb: 0.1 + 0.05 * ep + noise(),
+        },
         "lcil-f": {"composite/u_shape": 0.8 + noise(), "composite/second_right": 0.8 + noise(), amb: 0.4 + noise()},
     }
     assert finding_bleu(bleu).status == REPRODUCED
@@ -146,8 +172,18 @@ def test_rows_beyond_the_thesis_follow_its_rows_marked_and_explained():
     marked = {c: mark_column(v) for c, v in f.items()}
     marked["Multi"] = {**marked["Multi"], **mark_beside(f["Multi"], {"st-cil": [0.001, 0.0012, 0.0011]})}
     data = ReportData(
-        preset="quick", command="lcil reproduce", columns=COLS, algos=ALGOS, marked=marked, findings=[],
-        figures=[], deviations=[], wall_seconds=1, train_seconds=1, runs=[], beside=["st-cil"],
+        preset="quick",
+        command="lcil reproduce",
+        columns=COLS,
+        algos=ALGOS,
+        marked=marked,
+        findings=[],
+        figures=[],
+        deviations=[],
+        wall_seconds=1,
+        train_seconds=1,
+        runs=[],
+        beside=["st-cil"],
         skipped=["Something skipped: because."],
     )
     text = render_report(data)
@@ -161,10 +197,17 @@ def test_rows_beyond_the_thesis_follow_its_rows_marked_and_explained():
 def test_render_report_has_every_part():
     f = _finals()
     data = ReportData(
-        preset="smoke", command="lcil reproduce --preset smoke", columns=COLS, algos=ALGOS,
-        marked={c: mark_column(v) for c, v in f.items()}, findings=[finding_bc_worst(f)],
-        figures=[("fig07_multi.png", "Fig. 7")], deviations=["epochs 2"], wall_seconds=61,
-        train_seconds=30, runs=[("multi-confusion__bc__abc", "trained")],
+        preset="smoke",
+        command="lcil reproduce --preset smoke",
+        columns=COLS,
+        algos=ALGOS,
+        marked={c: mark_column(v) for c, v in f.items()},
+        findings=[finding_bc_worst(f)],
+        figures=[("fig07_multi.png", "Fig. 7")],
+        deviations=["epochs 2"],
+        wall_seconds=61,
+        train_seconds=30,
+        runs=[("multi-confusion__bc__abc", "trained")],
         extra_sections=[("Closed loop", "a table")],
     )
     text = render_report(data)

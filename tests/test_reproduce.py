@@ -9,17 +9,15 @@ import pytest
 from typer.testing import CliRunner
 
 from lcil.cli import app
-
 from lcil.experiments import grid, reproduce, run_grid
 from lcil.experiments.closed_loop import reproduce_section
-from lcil.experiments.parallel import parallel_map
-from lcil.experiments.parallel import run_jobs
+from lcil.experiments.parallel import parallel_map, run_jobs
 from lcil.experiments.reproduce import _figure_data, _figure_jobs, _thesis_runs
 from lcil.experiments.results import embedding_runs
 from lcil.experiments.rollouts import rollout_plan
 from lcil.metrics.intervals import wilson
-from lcil.train.rundir import RunDir
 from lcil.presets import get_preset
+from lcil.train.rundir import RunDir
 
 
 def _fake_train(calls):
@@ -80,9 +78,17 @@ import matplotlib.image as mpimg  # noqa: E402
 from lcil.registry import COLUMNS  # noqa: E402
 
 FIGURES = [
-    "fig06_map.png", "fig07_multi.png", "fig08_composite.png", "fig09_ambiguous.png",
-    "fig10_ambiguous_frozen.png", "fig11_ambiguous_lg.png", "fig12_bleu.png", "fig13_tsne.png",
-    "fig14_tsne_frozen.png", "fig15_rollouts_multi.png", "fig16_rollouts_composite.png",
+    "fig06_map.png",
+    "fig07_multi.png",
+    "fig08_composite.png",
+    "fig09_ambiguous.png",
+    "fig10_ambiguous_frozen.png",
+    "fig11_ambiguous_lg.png",
+    "fig12_bleu.png",
+    "fig13_tsne.png",
+    "fig14_tsne_frozen.png",
+    "fig15_rollouts_multi.png",
+    "fig16_rollouts_composite.png",
     "fig17_rollouts_ambiguous.png",
 ]
 
@@ -99,8 +105,14 @@ def test_smoke_report_has_table_figures_and_findings(smoke_report):
         assert f"]({name})" in text, name
         img = mpimg.imread(smoke_report.parent / name)
         assert img.shape[0] > 300 and img.shape[1] > 300, name
-    for finding in ("BC worst on Multi-confusion", "Conditional methods close", "CIL fails",
-                    "Freezing the encoder", "nearer the u-shape", "BLEU trends"):
+    for finding in (
+        "BC worst on Multi-confusion",
+        "Conditional methods close",
+        "CIL fails",
+        "Freezing the encoder",
+        "nearer the u-shape",
+        "BLEU trends",
+    ):
         assert finding in text
     assert "## Differences from the thesis" in text and "lr: 0.001 (thesis: 3e-05;" in text
     assert "Wall time of this invocation" in text
@@ -121,10 +133,13 @@ def test_smoke_runs_record_config_and_are_not_retrained(smoke_report):
         assert cfg["seeds"] == rec.spec.seeds and cfg["epochs"] == rec.spec.epochs
 
 
-@pytest.mark.parametrize("args,says", [
-    (["--executor", "slurm"], "unknown executor 'slurm'; valid: pool, ray"),
-    (["--address", "10.0.0.1:6379"], "--address needs --executor ray"),
-])
+@pytest.mark.parametrize(
+    "args,says",
+    [
+        (["--executor", "slurm"], "unknown executor 'slurm'; valid: pool, ray"),
+        (["--address", "10.0.0.1:6379"], "--address needs --executor ray"),
+    ],
+)
 def test_reproduce_refuses_a_bad_executor_as_a_usage_error(args, says, tmp_path):
     result = CliRunner().invoke(app, ["reproduce", "--preset", "smoke", "--out", str(tmp_path), *args])
     assert result.exit_code == 2
@@ -201,8 +216,9 @@ def test_tsne_and_rollouts_are_the_same_on_one_or_two_processes(smoke_report):
     data, lines = {}, {}
     for n in (1, 2):
         lines[n] = []
-        emb, rolled = _figure_data(records, rollout_plan(preset, records),
-                                   run_jobs(jobs, "t-SNE and rollouts", lines[n].append, n, 1))
+        emb, rolled = _figure_data(
+            records, rollout_plan(preset, records), run_jobs(jobs, "t-SNE and rollouts", lines[n].append, n, 1)
+        )
         data[n] = json.dumps(_plain({"embeddings": emb, "rollouts": rolled}))
         assert set(emb.points) == {"elcil", "lcil", "elcil-f", "lcil-f"}
         assert rolled["multi"] and rolled["composite"] and len(rolled["ambiguous"]) == 6
@@ -235,9 +251,16 @@ def test_a_second_reproduce_on_one_output_folder_is_refused(tmp_path):
     from lcil.experiments import reproduce
     from lcil.files import FolderLockedError
 
-    holder = subprocess.Popen([sys.executable, "-c", "import sys, time; from lcil.files import FolderLock\n"
-                               f"with FolderLock({str(tmp_path)!r}):\n    print('held', flush=True); time.sleep(60)"],
-                              stdout=subprocess.PIPE, text=True)
+    holder = subprocess.Popen(
+        [
+            sys.executable,
+            "-c",
+            "import sys, time; from lcil.files import FolderLock\n"
+            f"with FolderLock({str(tmp_path)!r}):\n    print('held', flush=True); time.sleep(60)",
+        ],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
     try:
         assert holder.stdout.readline().strip() == "held"
         with pytest.raises(FolderLockedError, match=f"pid {holder.pid}"):
@@ -306,8 +329,11 @@ def test_smoke_paraphrase_section_is_what_a_direct_call_measures(smoke_report):
     assert list(para["EL-CIL"]["policies"]) == list(UNKNOWN_POLICIES)
     assert list(para["ST-CIL"]["policies"]) == ["as typed"]
     run = next((out / "runs").glob("multi-confusion__elcil__*"))
-    direct = paraphrase_success(Policy.load_all(run, unknown="spelling"), episodes=preset.paraphrase_episodes,
-                                max_steps=preset.closed_loop_max_steps)
+    direct = paraphrase_success(
+        Policy.load_all(run, unknown="spelling"),
+        episodes=preset.paraphrase_episodes,
+        max_steps=preset.closed_loop_max_steps,
+    )
     stored = para["EL-CIL"]["policies"]["spelling"]
     assert stored["successes_per_seed"] == direct.per_seed and stored["refused"] == direct.refused
     assert stored["episodes_per_seed"] == direct.episodes_per_seed
@@ -315,7 +341,12 @@ def test_smoke_paraphrase_section_is_what_a_direct_call_measures(smoke_report):
     assert "### Paraphrases: instructions in the user's own words" in text
     header = next(line for line in text.splitlines() if line.startswith("| learner | test sentences |"))
     assert [c.strip() for c in header.strip("|").split("|")] == [
-        "learner", "test sentences", "new-word sentences", *UNKNOWN_POLICIES, "as typed"]
+        "learner",
+        "test sentences",
+        "new-word sentences",
+        *UNKNOWN_POLICIES,
+        "as typed",
+    ]
     row = _row(text, "| learner | test sentences |", "EL-CIL")
     assert row[2 + UNKNOWN_POLICIES.index("spelling")].startswith(direct.rate.cell())
     st = _row(text, "| learner | test sentences |", "ST-CIL")  # reads any word: no policy
@@ -337,4 +368,3 @@ def test_reproduce_without_the_encoder_skips_st_cil_with_a_line(smoke_report, tm
     para = json.loads((out / "paraphrases.json").read_text())
     assert set(para) == {"EL-CIL", "L-CIL"}
     assert not list((out / "runs").glob("*st-cil*"))  # nothing trained for it either
-

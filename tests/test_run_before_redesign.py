@@ -23,7 +23,15 @@ def _strip(rows):
 
 def test_the_asset_is_small_and_complete():
     names = {p.name for p in ASSET.iterdir()}
-    assert names == {"config.json", "dataset.pt", "vocab.pt", "word_vectors.npz", "metrics.jsonl", "checkpoint.pt", "done"}
+    assert names == {
+        "config.json",
+        "dataset.pt",
+        "vocab.pt",
+        "word_vectors.npz",
+        "metrics.jsonl",
+        "checkpoint.pt",
+        "done",
+    }
     assert sum(p.stat().st_size for p in ASSET.iterdir()) < 1_000_000
 
 

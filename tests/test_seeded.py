@@ -5,26 +5,33 @@ import json
 import numpy as np
 import pytest
 import torch
-
 from typer.testing import CliRunner
 
 import lcil
 from lcil.cli import app
 from lcil.evaluate.suite import RunRef, evaluate_run
 from lcil.lang import sentences
-from lcil.train import RunDir, RunDirIntegrityError, TrainConfig, load_checkpoint, make_config, read_metrics, train
-from lcil.train.data import synthetic_dataset
 from lcil.models import ModelSpec, build_model
-from lcil.train import make_optimizer
-from lcil.train.data import sentence_table
+from lcil.train import (
+    RunDir,
+    RunDirIntegrityError,
+    TrainConfig,
+    load_checkpoint,
+    make_config,
+    make_optimizer,
+    read_metrics,
+    train,
+)
+from lcil.train.data import sentence_table, synthetic_dataset
 from lcil.train.seeded import _seed_tensors, held_step, independent_data_seed
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def _smoke(tmp_path, name, seed_data, algo="lcil", **kw):
-    cfg = make_config("smoke", algo=algo, experiment="multi-confusion", seeds=kw.pop("seeds", 2), seed_data=seed_data,
-                      **kw)
+    cfg = make_config(
+        "smoke", algo=algo, experiment="multi-confusion", seeds=kw.pop("seeds", 2), seed_data=seed_data, **kw
+    )
     return train(cfg, tmp_path / name, progress=False)
 
 
@@ -90,7 +97,7 @@ def test_same_seed_same_numbers_and_a_seeds_data_do_not_depend_on_its_neighbours
     strip = lambda rows: [{k: v for k, v in r.items() if k != "seconds"} for r in rows]  # noqa: E731
     assert strip(read_metrics(again)) == strip(read_metrics(independent))
     alone = _smoke(tmp_path, "alone", "independent", seeds=1, first_seed=1)
-    (d_alone, v_alone, _), = _seed_files(alone, [1])
+    ((d_alone, v_alone, _),) = _seed_files(alone, [1])
     _, (d1, v1, _) = _seed_files(independent, [0, 1])
     assert _train_pairs(d_alone) == _train_pairs(d1) and np.array_equal(v_alone[1], v1[1])
 
@@ -103,10 +110,20 @@ def test_seeds_of_unequal_data_train_as_they_would_alone(tmp_path, algo):
     1 to within 1e-4 from the 13th step with betas of 0.5 (with Table 6.1's, a drift of
     about 1 % in MSE after 3 epochs of this extreme imbalance; at quick scale a seed lags by
     at most one step in 70)."""
-    data = [synthetic_dataset(n_behaviors=3, trajectories=5, samples_per_trajectory=n, seed=s)
-            for s, n in ((0, 16), (1, 24))]
-    cfg = dict(algo=algo, epochs=3, lr=1e-3, batch_size=16, trajectories=5, device="cpu", seed_data="independent",
-               betas=(0.5, 0.5))
+    data = [
+        synthetic_dataset(n_behaviors=3, trajectories=5, samples_per_trajectory=n, seed=s)
+        for s, n in ((0, 16), (1, 24))
+    ]
+    cfg = {
+        "algo": algo,
+        "epochs": 3,
+        "lr": 1e-3,
+        "batch_size": 16,
+        "trajectories": 5,
+        "device": "cpu",
+        "seed_data": "independent",
+        "betas": (0.5, 0.5),
+    }
     together = train(TrainConfig(seeds=2, **cfg), tmp_path / "all", data=data, progress=False)
     rows_all = read_metrics(together)
     params_all = load_checkpoint(together / "checkpoint.pt")["model"]
@@ -147,8 +164,12 @@ def test_a_held_seed_leaves_the_step_as_it_entered():
 
 def test_one_dataset_for_an_independent_run_is_refused(tmp_path):
     with pytest.raises(lcil.train.ConfigError, match="one .dataset, words, vectors. per seed"):
-        train(TrainConfig(seeds=2, epochs=1, seed_data="independent"), tmp_path / "r", data=synthetic_dataset(),
-              progress=False)
+        train(
+            TrainConfig(seeds=2, epochs=1, seed_data="independent"),
+            tmp_path / "r",
+            data=synthetic_dataset(),
+            progress=False,
+        )
 
 
 def test_a_changed_seed_data_file_is_caught_on_resume(tmp_path):
@@ -171,7 +192,21 @@ def test_the_closed_loop_suite_tells_each_seed_its_own_test_sentences(independen
 
 
 def test_bad_seed_data_is_a_usage_error(tmp_path):
-    res = CliRunner().invoke(app, ["train", "--algo", "cil", "--experiment", "multi-confusion", "--preset", "smoke",
-                                   "--seed-data", "both", "--out", str(tmp_path / "r")])
+    res = CliRunner().invoke(
+        app,
+        [
+            "train",
+            "--algo",
+            "cil",
+            "--experiment",
+            "multi-confusion",
+            "--preset",
+            "smoke",
+            "--seed-data",
+            "both",
+            "--out",
+            str(tmp_path / "r"),
+        ],
+    )
     assert res.exit_code == 2 and "seed_data" in res.output.replace("-", "_") and "independent" in res.output
     assert not json.dumps(res.output).count("Traceback")

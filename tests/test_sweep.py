@@ -7,7 +7,6 @@ import json
 import os
 import re
 import shlex
-import signal
 import subprocess
 import sys
 import time
@@ -51,9 +50,11 @@ def test_the_search_space_is_what_each_algorithm_reads():
 
 
 def test_the_objective_is_a_metric_column_averaged_over_seeds():
-    rows = [{"epoch": 1, "seed": 0, "test_mse": 0.4, "probe_success": 0.5},
-            {"epoch": 1, "seed": 1, "test_mse": 0.2, "probe_success": 0.0},
-            {"epoch": 2, "seed": 0, "test_mse": 0.1, "probe_success": 1.0}]
+    rows = [
+        {"epoch": 1, "seed": 0, "test_mse": 0.4, "probe_success": 0.5},
+        {"epoch": 1, "seed": 1, "test_mse": 0.2, "probe_success": 0.0},
+        {"epoch": 2, "seed": 0, "test_mse": 0.1, "probe_success": 1.0},
+    ]
     assert Objective().epoch_values(rows) == pytest.approx({1: 0.3, 2: 0.1})
     probe = objective_named("probe_success")
     assert probe.direction == "maximize" and probe.epoch_values(rows) == pytest.approx({1: 0.25, 2: 1.0})
@@ -65,9 +66,12 @@ def test_the_objective_is_a_metric_column_averaged_over_seeds():
 
 
 def test_a_probe_objective_skips_the_epochs_the_probe_did_not_run():
-    rows = [{"epoch": 1, "seed": 0, "test_mse": 0.4}, {"epoch": 1, "seed": 1, "test_mse": 0.2},
-            {"epoch": 2, "seed": 0, "test_mse": 0.1, "probe_train_success": 0.5},
-            {"epoch": 2, "seed": 1, "test_mse": 0.3, "probe_train_success": 1.0}]
+    rows = [
+        {"epoch": 1, "seed": 0, "test_mse": 0.4},
+        {"epoch": 1, "seed": 1, "test_mse": 0.2},
+        {"epoch": 2, "seed": 0, "test_mse": 0.1, "probe_train_success": 0.5},
+        {"epoch": 2, "seed": 1, "test_mse": 0.3, "probe_train_success": 1.0},
+    ]
     probe = objective_named("probe_train_success")
     assert probe.direction == "maximize" and probe.epoch_values(rows) == pytest.approx({2: 0.75})
     assert probe.epoch_values(rows[:2]) == {}  # not probed yet: nothing to report
@@ -77,8 +81,16 @@ def test_a_probe_objective_skips_the_epochs_the_probe_did_not_run():
 
 def test_the_probe_settings_reach_every_trial_and_the_study_identity(tmp_path):
     plain = SweepConfig(algo="lcil", experiment="recombination", trials=2, out=tmp_path / "a", preset="smoke")
-    probed = SweepConfig(algo="lcil", experiment="recombination", trials=2, out=tmp_path / "b", preset="smoke",
-                         probe_every=10, probe_episodes=5, objective=objective_named("probe_train_success"))
+    probed = SweepConfig(
+        algo="lcil",
+        experiment="recombination",
+        trials=2,
+        out=tmp_path / "b",
+        preset="smoke",
+        probe_every=10,
+        probe_episodes=5,
+        objective=objective_named("probe_train_success"),
+    )
     assert (plain.base_config().probe_every, probed.base_config().probe_every) == (0, 10)
     assert probed.base_config(lr=1e-4).probe_episodes == 5
     assert "probe_every" not in plain.identity() and probed.identity()["probe_every"] == 10
@@ -112,8 +124,10 @@ def test_every_trial_reports_each_epoch_and_keeps_its_run(finished_sweep):
 @pytest.mark.slow
 def test_the_best_trial_prints_as_flags_lcil_train_takes(finished_sweep, tmp_path):
     cfg, result, _ = finished_sweep
-    res = CliRunner().invoke(app, ["sweep", "--algo", "elcil", *SMOKE, "--trials", "3", "--out", str(cfg.out),
-                                   "--epochs", "2", "--seeds", "2"])
+    res = CliRunner().invoke(
+        app,
+        ["sweep", "--algo", "elcil", *SMOKE, "--trials", "3", "--out", str(cfg.out), "--epochs", "2", "--seeds", "2"],
+    )
     assert res.exit_code == 0, res.output
     (line,) = [ln for ln in res.output.splitlines() if ln.startswith("train it: ")]
     argv = shlex.split(line.removeprefix("train it: "))
@@ -130,10 +144,12 @@ def test_the_best_trial_prints_as_flags_lcil_train_takes(finished_sweep, tmp_pat
 
 
 def test_pruned_trials_stop_early_and_count_as_finished(tmp_path, monkeypatch):
-    monkeypatch.setattr(sweep_module, "make_pruner",
-                        lambda cfg, optuna: optuna.pruners.ThresholdPruner(upper=0.0, n_warmup_steps=2))
-    cfg = SweepConfig(algo="bc", experiment="multi-confusion", trials=2, out=tmp_path / "s", preset="smoke",
-                      epochs=4, seeds=2)
+    monkeypatch.setattr(
+        sweep_module, "make_pruner", lambda cfg, optuna: optuna.pruners.ThresholdPruner(upper=0.0, n_warmup_steps=2)
+    )
+    cfg = SweepConfig(
+        algo="bc", experiment="multi-confusion", trials=2, out=tmp_path / "s", preset="smoke", epochs=4, seeds=2
+    )
     result = run_sweep(cfg)
     study = optuna.load_study(study_name="lcil-sweep", storage=f"sqlite:///{cfg.out / 'study.db'}")
     assert result.finished == 2 and result.best_config is None
@@ -144,15 +160,29 @@ def test_pruned_trials_stop_early_and_count_as_finished(tmp_path, monkeypatch):
         assert not rd.is_done and {r["epoch"] for r in rd.read_metrics()} == {1, 2}
 
 
-@pytest.mark.parametrize("args,option,message", [
-    (["--algo", "dagger", *SMOKE, "--trials", "2"], "--algo", "unknown algorithm 'dagger'"),
-    (["--algo", "lcil", *SMOKE, "--trials", "0"], "--trials", "must be >= 1"),
-    (["--algo", "lcil", "--experiment", "nope", "--preset", "smoke", "--trials", "2"], "--experiment", "unknown experiment"),
-    (["--algo", "lcil", "--experiment", "multi-confusion", "--preset", "huge", "--trials", "2"], "--preset", "unknown preset"),
-    (["--algo", "lcil", *SMOKE, "--trials", "2", "--direction", "up"], "--direction", "unknown direction"),
-    (["--algo", "lcil", *SMOKE, "--trials", "2", "--objective", "probe_train_success"], "--probe-every",
-     "'probe_train_success' is the closed-loop probe's: it needs --probe-every K"),
-])
+@pytest.mark.parametrize(
+    "args,option,message",
+    [
+        (["--algo", "dagger", *SMOKE, "--trials", "2"], "--algo", "unknown algorithm 'dagger'"),
+        (["--algo", "lcil", *SMOKE, "--trials", "0"], "--trials", "must be >= 1"),
+        (
+            ["--algo", "lcil", "--experiment", "nope", "--preset", "smoke", "--trials", "2"],
+            "--experiment",
+            "unknown experiment",
+        ),
+        (
+            ["--algo", "lcil", "--experiment", "multi-confusion", "--preset", "huge", "--trials", "2"],
+            "--preset",
+            "unknown preset",
+        ),
+        (["--algo", "lcil", *SMOKE, "--trials", "2", "--direction", "up"], "--direction", "unknown direction"),
+        (
+            ["--algo", "lcil", *SMOKE, "--trials", "2", "--objective", "probe_train_success"],
+            "--probe-every",
+            "'probe_train_success' is the closed-loop probe's: it needs --probe-every K",
+        ),
+    ],
+)
 def test_bad_input_is_a_usage_error(args, option, message, tmp_path):
     res = CliRunner().invoke(app, ["sweep", *args, "--out", str(tmp_path / "s")])
     assert res.exit_code == 2, res.output
@@ -163,15 +193,20 @@ def test_bad_input_is_a_usage_error(args, option, message, tmp_path):
 def test_without_optuna_it_is_a_usage_error(tmp_path, monkeypatch):
     monkeypatch.setitem(sys.modules, "optuna", None)  # import optuna now raises ImportError
     res = CliRunner().invoke(app, ["sweep", "--algo", "lcil", *SMOKE, "--trials", "2", "--out", str(tmp_path / "s")])
-    assert res.exit_code == 2 and 'lcil sweep needs Optuna: pip install "lcil[optuna]"' in _plain(res.output), res.output
+    assert res.exit_code == 2 and 'lcil sweep needs Optuna: pip install "lcil[optuna]"' in _plain(res.output), (
+        res.output
+    )
 
 
 @pytest.mark.slow
 def test_a_folder_of_another_sweep_is_refused(finished_sweep):
     cfg, _, _ = finished_sweep
-    res = CliRunner().invoke(app, ["sweep", "--algo", "bc", *SMOKE, "--trials", "3", "--out", str(cfg.out),
-                                   "--epochs", "2", "--seeds", "2"])
-    assert res.exit_code == 2 and "holds another sweep (algo: folder has 'elcil', asked 'bc')" in _plain(res.output), res.output
+    res = CliRunner().invoke(
+        app, ["sweep", "--algo", "bc", *SMOKE, "--trials", "3", "--out", str(cfg.out), "--epochs", "2", "--seeds", "2"]
+    )
+    assert res.exit_code == 2 and "holds another sweep (algo: folder has 'elcil', asked 'bc')" in _plain(res.output), (
+        res.output
+    )
 
 
 def _study_state(db: Path) -> tuple[int, list]:
@@ -208,8 +243,13 @@ def test_a_killed_sweep_resumes_to_its_trials(tmp_path):
     args = ["sweep", "--algo", "elcil", *SMOKE, "--trials", "3", "--out", str(out), "--epochs", "6", "--seeds", "2"]
     cmd = [sys.executable, "-m", "lcil", *args]
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
-    proc = subprocess.Popen([sys.executable, "-c", _HELD_SWEEP, str(marker), *args], env=env,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-c", _HELD_SWEEP, str(marker), *args],
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     deadline = time.monotonic() + 600
     while not marker.exists() and time.monotonic() < deadline and proc.poll() is None:
         time.sleep(0.2)
@@ -246,8 +286,16 @@ def test_the_sweep_runs_on_the_ray_executor(tmp_path):
     # "local": a cluster of its own, never one another test (or `ray start`) left on this machine
     ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False)
     try:
-        cfg = SweepConfig(algo="bc", experiment="multi-confusion", trials=3, out=tmp_path / "s", preset="smoke",
-                          epochs=2, seeds=2, parallel=2)
+        cfg = SweepConfig(
+            algo="bc",
+            experiment="multi-confusion",
+            trials=3,
+            out=tmp_path / "s",
+            preset="smoke",
+            epochs=2,
+            seeds=2,
+            parallel=2,
+        )
         lines = []
         result = run_sweep(cfg, say=lines.append, executor=RayExecutor())
     finally:
@@ -265,8 +313,17 @@ def test_the_freezing_rule_itself_can_be_searched(tmp_path):
     assert sweep_module.freezing_variants("lcil") == ["lcil", "lcil-f"]
     assert sweep_module.freezing_variants("elcil-f") == ["elcil", "elcil-f"]
     assert sweep_module.freezing_variants("lcil-wm") == ["lcil-wm"]
-    cfg = SweepConfig(algo="elcil", experiment="multi-confusion", trials=4, out=tmp_path / "s", preset="smoke",
-                      epochs=3, seeds=2, search_freezing=True, prune=False)
+    cfg = SweepConfig(
+        algo="elcil",
+        experiment="multi-confusion",
+        trials=4,
+        out=tmp_path / "s",
+        preset="smoke",
+        epochs=3,
+        seeds=2,
+        search_freezing=True,
+        prune=False,
+    )
     run_sweep(cfg)
     _, trials = _study_state(cfg.out / "study.db")
     assert {t.params["algo"] for t in trials} == {"elcil", "elcil-f"}  # both drawn (sampler seed 0)
@@ -276,4 +333,7 @@ def test_the_freezing_rule_itself_can_be_searched(tmp_path):
         # The rule's own setting is searched exactly when the variant drawn has that rule.
         assert ("freeze_after_epochs" in t.params) == (t.params["algo"] == "elcil-f")
         if t.params["algo"] == "elcil-f":
-            assert 1 <= config["freeze_after_epochs"] <= 2 and "frozen" in RunDir(cfg.out / t.user_attrs["run"]).read_metrics()[0]
+            assert (
+                1 <= config["freeze_after_epochs"] <= 2
+                and "frozen" in RunDir(cfg.out / t.user_attrs["run"]).read_metrics()[0]
+            )

@@ -52,8 +52,17 @@ def test_the_thesis_preset_is_the_record(exp):
         assert differences(cfg.to_dict(), fixed=False) == [], (algo, exp)
 
 
-@pytest.mark.parametrize("name, value", [("lr", 1e-3), ("init", "default"), ("sentence_loss", "mse"),
-                                         ("state_input", "normalized"), ("trajectories", 50), ("seed_data", "shared")])
+@pytest.mark.parametrize(
+    "name, value",
+    [
+        ("lr", 1e-3),
+        ("init", "default"),
+        ("sentence_loss", "mse"),
+        ("state_input", "normalized"),
+        ("trajectories", 50),
+        ("seed_data", "shared"),
+    ],
+)
 def test_one_changed_setting_gives_exactly_that_row(name, value):
     cfg = make_config("thesis", algo="lcil", **{name: value})
     diffs = differences(cfg.to_dict(), fixed=False)
@@ -92,8 +101,15 @@ def test_tuned_is_the_trainers_defaults_at_the_thesis_sizes():
     assert tuned.train_by_experiment == {"multi-confusion": LANGUAGE_LEVERS}
     assert (tuned.seeds, tuned.seeds_bc, tuned.epochs) == (thesis.seeds, thesis.seeds_bc, thesis.epochs)
     names = {line.split(":", 1)[0] for line in deviations(tuned) if "[fixed in the code]" not in line}
-    assert names == {"init", "sentence_loss", "state_input", "heading", "word_vector_corpus",
-                     *DRIVING_LEVERS, *LANGUAGE_LEVERS}
+    assert names == {
+        "init",
+        "sentence_loss",
+        "state_input",
+        "heading",
+        "word_vector_corpus",
+        *DRIVING_LEVERS,
+        *LANGUAGE_LEVERS,
+    }
 
 
 @pytest.mark.parametrize("scheme, std", [("thesis", 0.01), ("thesis-variance", 0.1)])
@@ -106,7 +122,7 @@ def test_the_two_readings_of_n_0_1_0_01(scheme, std):
 
 
 def test_raw_state_input_is_the_identity_map():
-    ds, words, vectors = synthetic_dataset()
+    ds, _words, _vectors = synthetic_dataset()
     raw = model_spec(TrainConfig(state_input="raw", heading="angle"), ds, None)
     assert raw.state_shift == (0.0,) * 4 and raw.state_scale == (1.0,) * 4 and raw.input_dim == 4
     norm = model_spec(TrainConfig(), ds, None)
@@ -124,14 +140,19 @@ def test_lcil_f_on_composite_confusion_is_the_same_run_in_train_and_in_reproduce
     rows = []
     for name, cfg in (("grid", ours), ("cli", cli)):
         d = train(cfg, tmp_path / name, cache_dir=tmp_path / "cache")
-        rows.append([{k: v for k, v in json.loads(line).items() if k != "seconds"}
-                     for line in (d / "metrics.jsonl").read_text().splitlines()])
+        rows.append(
+            [
+                {k: v for k, v in json.loads(line).items() if k != "seconds"}
+                for line in (d / "metrics.jsonl").read_text().splitlines()
+            ]
+        )
     assert rows[0] == rows[1] and "frozen" in rows[0][0] and "test_sentence_loss" in rows[0][0]
 
 
 def test_a_train_corpus_policy_reads_held_out_words_as_the_trainer_did(tmp_path):
-    cfg = make_config("smoke", algo="elcil", experiment="multi-confusion", seeds=2, word_vector_corpus="train",
-                      device="cpu")
+    cfg = make_config(
+        "smoke", algo="elcil", experiment="multi-confusion", seeds=2, word_vector_corpus="train", device="cpu"
+    )
     run = train(cfg, tmp_path / "run", cache_dir=tmp_path / "cache")
     policy = Policy.load_all(run)
     held = set(policy.word_vectors.meta["held_out"]) - set(policy.word_vectors.words)

@@ -8,11 +8,8 @@ import pytest
 import torch
 
 import lcil.train.rundir as rundir_module
-from lcil.presets import Preset
-from lcil.train.config import epoch_lr
-from lcil.train.integrity import RESUMABLE_FIELDS
-from lcil.train.data import sentence_table, synthetic_dataset
 from lcil.models import build_model
+from lcil.presets import Preset
 from lcil.train import (
     ConfigError,
     Freezer,
@@ -25,7 +22,9 @@ from lcil.train import (
     read_metrics,
     train,
 )
-
+from lcil.train.config import epoch_lr
+from lcil.train.data import sentence_table, synthetic_dataset
+from lcil.train.integrity import RESUMABLE_FIELDS
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
@@ -36,8 +35,18 @@ def data():
 
 
 def _cfg(algo, **kw):
-    base = dict(algo=algo, seeds=3, epochs=2, lr=1e-3, batch_size=32, trajectories=5, train_fraction=0.8,
-                device="cpu", freeze_after_epochs=1, freeze_patience=1)
+    base = {
+        "algo": algo,
+        "seeds": 3,
+        "epochs": 2,
+        "lr": 1e-3,
+        "batch_size": 32,
+        "trajectories": 5,
+        "train_fraction": 0.8,
+        "device": "cpu",
+        "freeze_after_epochs": 1,
+        "freeze_patience": 1,
+    }
     base.update(kw)
     return TrainConfig(**base)
 
@@ -122,15 +131,22 @@ def test_freezing_keeps_encoder_weights_while_the_rest_trains(data):
 
     def steps(n):
         for _ in range(n):
-            loss, _ = model.batch_loss(split.states[idx], split.actions[idx], split.sentence[idx], table,
-                                       torch.zeros(2, table.max_len, dtype=torch.bool))
+            loss, _ = model.batch_loss(
+                split.states[idx],
+                split.actions[idx],
+                split.sentence[idx],
+                table,
+                torch.zeros(2, table.max_len, dtype=torch.bool),
+            )
             opt.zero_grad()
             loss.sum().backward()
             fr.step(opt)
 
     steps(3)  # build up Adam momentum on the encoder first
     enc0 = [p.detach().clone() for p in model.encoder.parameters()]
-    rest0 = [p.detach().clone() for p in model.mlp.parameters()] + [p.detach().clone() for p in model.decoder.parameters()]
+    rest0 = [p.detach().clone() for p in model.mlp.parameters()] + [
+        p.detach().clone() for p in model.decoder.parameters()
+    ]
     # Seed 0's sentence loss "rises" once (patience 1): only seed 0 freezes.
     fr.last = torch.tensor([0.0, 10.0], dtype=torch.float64)
     fr.end_of_epoch(1, {"test_sentence_loss": [1.0, 1.0]})
@@ -160,8 +176,18 @@ def test_metrics_have_every_column(tmp_path, data):
     assert seen == [(1, False, [0, 1])]
     assert [r["closed_loop_success"] for r in rows] == [0.25, 0.5]
     assert len(rows) == 2
-    for key in ("train_loss", "train_action_loss", "train_sentence_loss", "test_mse", "new_word_mse",
-                "test_sentence_loss", "test_bleu", "new_word_bleu", "train_bleu", "seconds"):
+    for key in (
+        "train_loss",
+        "train_action_loss",
+        "train_sentence_loss",
+        "test_mse",
+        "new_word_mse",
+        "test_sentence_loss",
+        "test_bleu",
+        "new_word_bleu",
+        "train_bleu",
+        "seconds",
+    ):
         assert key in rows[0]
     assert 0 <= rows[0]["test_bleu"] <= 1
 
@@ -173,10 +199,21 @@ def test_presets_and_bad_settings():
     assert make_config("smoke", epochs=5).epochs == 5
     # The one preset table (lcil.presets): its train overrides and its epochs per experiment.
     quick = make_config("quick", algo="lcil", experiment="multi-confusion")
-    assert (quick.epochs, quick.trajectories, quick.step_stride, quick.lr, quick.lr_schedule) == (50, 20, 4, 1e-3, "constant")
+    assert (quick.epochs, quick.trajectories, quick.step_stride, quick.lr, quick.lr_schedule) == (
+        50,
+        20,
+        4,
+        1e-3,
+        "constant",
+    )
     comp = make_config("quick", experiment="composite-ambiguous")
     assert (comp.epochs, comp.trajectories, comp.step_stride, comp.lr_schedule, comp.freeze_after_epochs) == (
-        40, 20, 4, "constant", 6)
+        40,
+        20,
+        4,
+        "constant",
+        6,
+    )
     drive = make_config("drive", algo="lcil", experiment="composite-confusion")  # quick's sizes, and the levers
     assert (drive.epochs, drive.trajectories, drive.observation, drive.dart_noise) == (30, 20, "ego", 0.3)
     assert make_config("smoke", experiment="composite-ambiguous").epochs == 3
@@ -204,7 +241,9 @@ def test_cosine_schedule_sets_each_epochs_rate(tmp_path, data):
     assert [epoch_lr(cfg, e) for e in (1, 2)] == pytest.approx([1e-3, 0.5e-3])
     ckpt = load_checkpoint(train(cfg, tmp_path / "cos", data=data, progress=False) / "checkpoint.pt")
     assert [g["lr"] for g in ckpt["optimizer"]["param_groups"]] == pytest.approx([0.5e-3])
-    const = load_checkpoint(train(_cfg("cil", epochs=2), tmp_path / "const", data=data, progress=False) / "checkpoint.pt")
+    const = load_checkpoint(
+        train(_cfg("cil", epochs=2), tmp_path / "const", data=data, progress=False) / "checkpoint.pt"
+    )
     assert [g["lr"] for g in const["optimizer"]["param_groups"]] == pytest.approx([1e-3])
     with pytest.raises(ConfigError, match="lr_schedule: unknown value 'linear'") as bad:
         _cfg("cil", lr_schedule="linear")
@@ -212,8 +251,14 @@ def test_cosine_schedule_sets_each_epochs_rate(tmp_path, data):
 
 
 def test_a_preset_can_set_one_experiments_training_only():
-    p = Preset("mine", 1, 1, {"multi-confusion": 3, "composite-ambiguous": 4}, train={"trajectories": 8, "lr": 1e-3},
-               train_by_experiment={"multi-confusion": {"trajectories": 12}})
+    p = Preset(
+        "mine",
+        1,
+        1,
+        {"multi-confusion": 3, "composite-ambiguous": 4},
+        train={"trajectories": 8, "lr": 1e-3},
+        train_by_experiment={"multi-confusion": {"trajectories": 12}},
+    )
     multi, comp = (make_config(p, experiment=e) for e in ("multi-confusion", "composite-ambiguous"))
     assert (multi.trajectories, multi.lr, multi.epochs) == (12, 1e-3, 3)
     assert (comp.trajectories, comp.lr, comp.epochs) == (8, 1e-3, 4)
@@ -223,7 +268,9 @@ def test_a_preset_can_set_one_experiments_training_only():
 def test_a_checkpoint_from_before_a_field_existed_still_resumes(tmp_path):
     cfg = _cfg("cil")
     old = {k: v for k, v in cfg.to_dict().items() if k != "lr_schedule"}  # as saved before the field
-    blob = json.dumps({k: v for k, v in old.items() if k not in RESUMABLE_FIELDS}, sort_keys=True, separators=(",", ":"))
+    blob = json.dumps(
+        {k: v for k, v in old.items() if k not in RESUMABLE_FIELDS}, sort_keys=True, separators=(",", ":")
+    )
     ckpt = {"config": old, "config_hash": hashlib.sha256(blob.encode()).hexdigest()}
     rd = RunDir(tmp_path)
     rd.check_checkpoint_config(ckpt, cfg)  # the field's default is what that run trained with

@@ -16,8 +16,19 @@ from lcil.cli import app
 from lcil.cli.options import field_docs, option_name, scalar_fields
 from lcil.train import RunDir, TrainConfig
 
-OLD_OPTIONS = ("--algo", "--experiment", "--out", "--preset", "--seeds", "--epochs", "--lr", "--trajectories",
-               "--device", "--threads", "--dagger")
+OLD_OPTIONS = (
+    "--algo",
+    "--experiment",
+    "--out",
+    "--preset",
+    "--seeds",
+    "--epochs",
+    "--lr",
+    "--trajectories",
+    "--device",
+    "--threads",
+    "--dagger",
+)
 
 
 def _train_command():
@@ -57,8 +68,24 @@ def test_left_out_options_take_the_presets_values(tmp_path, monkeypatch):
         return out
 
     monkeypatch.setattr(lcil.cli.commands, "train", fake_train)
-    result = CliRunner().invoke(app, ["train", "--algo", "lcil", "--experiment", "composite-ambiguous", "--preset",
-                                      "smoke", "--batch-size", "64", "--sentence-loss", "ce", "--out", str(tmp_path)])
+    result = CliRunner().invoke(
+        app,
+        [
+            "train",
+            "--algo",
+            "lcil",
+            "--experiment",
+            "composite-ambiguous",
+            "--preset",
+            "smoke",
+            "--batch-size",
+            "64",
+            "--sentence-loss",
+            "ce",
+            "--out",
+            str(tmp_path),
+        ],
+    )
     assert result.exit_code == 0, result.output
     c = got["config"]
     assert (c.batch_size, c.sentence_loss) == (64, "ce")  # given
@@ -68,22 +95,25 @@ def test_left_out_options_take_the_presets_values(tmp_path, monkeypatch):
     assert "no epochs trained" in result.output  # the fake trained nothing, and the command says so
 
 
-@pytest.mark.parametrize("option,value,says", [
-    ("--algo", "gail", "valid: bc"),
-    ("--experiment", "multi", "valid: multi-confusion"),
-    ("--preset", "huge", "thesis, tuned, quick, drive, generalise, smoke"),
-    ("--lr", "0", "lr must be > 0"),
-    ("--batch-size", "1", "batch_size must be >= 2"),
-    ("--teacher-forcing", "2", "teacher_forcing must be in [0, 1]"),
-    ("--sentence-loss", "l1", "valid: mse, ce"),
-    ("--device", "tpu", "valid: cpu, cuda, auto"),
-    ("--trajectories", "1", "trajectories must be >= 2"),
-    ("--behavior-weight", "-1", "behavior_weight must be >= 0"),
-    ("--sentences-per-trajectory", "0", "sentences_per_trajectory must be >= 1"),
-    ("--word-vector-corpus", "web", "valid: all, train"),
-    ("--threads", "0", "threads must be >= 1"),
-    ("--dagger", "-1", "rounds must be >= 0"),
-])
+@pytest.mark.parametrize(
+    "option,value,says",
+    [
+        ("--algo", "gail", "valid: bc"),
+        ("--experiment", "multi", "valid: multi-confusion"),
+        ("--preset", "huge", "thesis, tuned, quick, drive, generalise, smoke"),
+        ("--lr", "0", "lr must be > 0"),
+        ("--batch-size", "1", "batch_size must be >= 2"),
+        ("--teacher-forcing", "2", "teacher_forcing must be in [0, 1]"),
+        ("--sentence-loss", "l1", "valid: mse, ce"),
+        ("--device", "tpu", "valid: cpu, cuda, auto"),
+        ("--trajectories", "1", "trajectories must be >= 2"),
+        ("--behavior-weight", "-1", "behavior_weight must be >= 0"),
+        ("--sentences-per-trajectory", "0", "sentences_per_trajectory must be >= 1"),
+        ("--word-vector-corpus", "web", "valid: all, train"),
+        ("--threads", "0", "threads must be >= 1"),
+        ("--dagger", "-1", "rounds must be >= 0"),
+    ],
+)
 def test_a_bad_value_is_a_usage_error_naming_its_option(tmp_path, option, value, says):
     args = {"--algo": "bc", "--experiment": "multi-confusion", "--preset": "smoke", "--out": str(tmp_path / "x")}
     args[option] = value
@@ -98,9 +128,29 @@ def test_a_bad_value_is_a_usage_error_naming_its_option(tmp_path, option, value,
 def test_train_through_a_pipe_prints_one_line_per_epoch_and_the_final_error(tmp_path):
     """Unattended (a log file, nohup, a cluster job): no bar, but a line per epoch."""
     out = tmp_path / "run"
-    res = subprocess.run([sys.executable, "-m", "lcil.cli", "train", "--algo", "cil", "--experiment", "multi-confusion",
-                          "--preset", "smoke", "--seeds", "2", "--epochs", "3", "--out", str(out)],
-                         capture_output=True, text=True, timeout=600)
+    res = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "lcil.cli",
+            "train",
+            "--algo",
+            "cil",
+            "--experiment",
+            "multi-confusion",
+            "--preset",
+            "smoke",
+            "--seeds",
+            "2",
+            "--epochs",
+            "3",
+            "--out",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert res.returncode == 0, res.stderr
     lines = res.stdout.splitlines()
     epochs = [line for line in lines if line.startswith("epoch ")]

@@ -38,7 +38,9 @@ def test_the_split_and_its_registration():
     assert all(c.experiment != TRANSFER for c in COLUMNS)
     quick = get_preset("quick")
     assert all(r.train_experiment != TRANSFER for r in grid(quick))  # opt-in, like recombination
-    runs = [r for r in grid(dataclasses.replace(quick, extra_experiments=(TRANSFER,))) if r.train_experiment == TRANSFER]
+    runs = [
+        r for r in grid(dataclasses.replace(quick, extra_experiments=(TRANSFER,))) if r.train_experiment == TRANSFER
+    ]
     assert {r.algo for r in runs} >= {"bc", "cil", "lcil"} and all(r.epochs == 30 for r in runs)
 
 
@@ -54,7 +56,7 @@ def test_the_test_branch_is_trained_only_at_the_other_junction():
     length = {lane: float(np.hypot(*(lanes[lane].end - lanes[lane].start))) for lane in (right.lane_in, d.lane_in)}
     assert length[right.lane_in] == pytest.approx(length[d.lane_in])
     # the new-branch check is not vacuous: in the recombination split the same turn is trained there
-    assert ("right",) != next(t for _, x, t in new_branches("recombination") if x.at == "alley_krucza")
+    assert next(t for _, x, t in new_branches("recombination") if x.at == "alley_krucza") != ("right",)
 
 
 def test_local_features_see_the_two_approaches_alike_and_ego_features_do_not():
@@ -74,8 +76,10 @@ def test_local_features_see_the_two_approaches_alike_and_ego_features_do_not():
     np.testing.assert_array_equal(loc_a[3:], ego_a[3:])  # the rest is ego's
     np.testing.assert_allclose(loc_a, loc_b, atol=1e-3)
     assert np.abs(ego_a[:3] - ego_b[:3]).max() > 500  # the pose tells the junctions apart
-    assert get_setting("observation") and make_config("smoke", algo="cil", experiment=TRANSFER,
-                                                      observation="local").observation == "local"
+    assert (
+        get_setting("observation")
+        and make_config("smoke", algo="cil", experiment=TRANSFER, observation="local").observation == "local"
+    )
 
 
 @pytest.mark.parametrize("bid", TRAIN + [TEST])
@@ -95,7 +99,9 @@ def test_the_test_behaviour_is_said_as_the_training_right_turn():
     np.testing.assert_array_equal(keys[TRAIN[1]], keys[TRAIN[2]])
     held = set(lang.held_out_words(TRANSFER))
     assert len(held) == 5
-    right, straight = (set(map(tuple, (lang.tokenize(s) for s in lang.sentences(b, "train", seed=0)))) for b in TRAIN[:2])
+    right, straight = (
+        set(map(tuple, (lang.tokenize(s) for s in lang.sentences(b, "train", seed=0)))) for b in TRAIN[:2]
+    )
     assert not right & straight  # the manoeuvre words tell them apart
     for b in TRAIN + [TEST]:
         tr, te, nw = (set(lang.sentences(b, s, seed=0)) for s in ("train", "test", "new_word"))

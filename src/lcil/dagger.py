@@ -141,8 +141,16 @@ def _train_rows(dataset, behavior_index: int) -> np.ndarray:
     return rows[np.sort(first)]
 
 
-def collect(policy, dataset, n_episodes: int, seed: int, round_index: int, stride: int = 1,
-            max_label_offset: float = 100.0, max_steps: int | None = None):
+def collect(
+    policy,
+    dataset,
+    n_episodes: int,
+    seed: int,
+    round_index: int,
+    stride: int = 1,
+    max_label_offset: float = 100.0,
+    max_steps: int | None = None,
+):
     """The learner's episodes on every training behaviour, labelled by the expert.
 
     `dataset`: the run's dataset, or (an independent-data run) a list of each seed row's own:
@@ -164,8 +172,9 @@ def collect(policy, dataset, n_episodes: int, seed: int, round_index: int, strid
         told = [bid] * n_episodes if cond == "behavior" else (told if own else told[0])
         rng = np.random.default_rng([int(seed), int(round_index), zlib.crc32(bid.encode()), _DAGGER_STREAM])
         starts = sample_starts(get_behavior(bid), n_episodes, rng)
-        res = closed_loop(policy, bid, n_episodes, seed, sentences=told, starts=starts, keep_trajectories=True,
-                          max_steps=max_steps)
+        res = closed_loop(
+            policy, bid, n_episodes, seed, sentences=told, starts=starts, keep_trajectories=True, max_steps=max_steps
+        )
         expert = Expert(bid)
         counts[bid] = 0
         for row, per_seed in enumerate(res.trajectories):
@@ -180,7 +189,7 @@ def collect(policy, dataset, n_episodes: int, seed: int, round_index: int, strid
             keep = (np.abs(lat) <= max_label_offset) & (np.abs(wrap_angle(states[:, 2] - psi)) < math.pi / 2)
             states, srows = states[keep], srows[keep]
             actions = expert.act(states).astype(np.float32)
-            counts[bid] += int(len(states))
+            counts[bid] += len(states)
             parts[target].append((states, actions, srows, np.full(len(states), i, dtype=np.int64)))
     news = [_sample_set(p) for p in parts]
     return (news if own else news[0]), counts
@@ -199,8 +208,14 @@ def _sample_set(parts) -> SampleSet:
 def aggregate(dataset, new):
     """The dataset with `new` samples appended to its training split (other splits unchanged)."""
     tr = dataset.splits["train"]
-    merged = SampleSet(*(torch.cat([a, b]) for a, b in zip(
-        (tr.states, tr.actions, tr.sentence, tr.behavior), (new.states, new.actions, new.sentence, new.behavior))))
+    merged = SampleSet(
+        *(
+            torch.cat([a, b])
+            for a, b in zip(
+                (tr.states, tr.actions, tr.sentence, tr.behavior), (new.states, new.actions, new.sentence, new.behavior)
+            )
+        )
+    )
     config = dict(dataset.config)
     config["dagger_samples"] = list(config.get("dagger_samples", [])) + [len(new)]
     return dataclasses.replace(dataset, splits={**dataset.splits, "train": merged}, config=config)
@@ -231,28 +246,43 @@ def dagger(
     out = Path(out_dir)
     base_dir = RunDir(out)
     summary_path = base_dir.dagger_summary
-    train(config, out, progress=progress, cache_dir=cache_dir, on_epoch_end=on_epoch_end, log=log,
-          eval_hooks=probe_hooks(config))
+    train(
+        config,
+        out,
+        progress=progress,
+        cache_dir=cache_dir,
+        on_epoch_end=on_epoch_end,
+        log=log,
+        eval_hooks=probe_hooks(config),
+    )
     n_train = int(round(config.trajectories * config.train_fraction))
     episodes = dc.episodes or max(1, math.ceil(n_train / config.seeds))
     per_round = dc.epochs or (max(1, config.epochs // 2) if dc.warm_start else config.epochs)
-    summary = {"dagger": asdict(dc), "episodes": episodes, "epochs_per_round": per_round,
-               "rounds": [{"round": 0, "dir": ".", "epochs": config.epochs}]}
+    summary = {
+        "dagger": asdict(dc),
+        "episodes": episodes,
+        "epochs_per_round": per_round,
+        "rounds": [{"round": 0, "dir": ".", "epochs": config.epochs}],
+    }
     try:
         earlier = json.loads(summary_path.read_text()) if summary_path.exists() else {}
         if not isinstance(earlier, dict):
             raise ValueError("not a JSON object")
     except (OSError, ValueError) as e:  # JSONDecodeError is a ValueError
-        raise RunDirIntegrityError(f"{summary_path}: unreadable DAgger summary ({e}); delete the folder's "
-                                   "dagger_* rounds and dagger.json to train them again") from None
+        raise RunDirIntegrityError(
+            f"{summary_path}: unreadable DAgger summary ({e}); delete the folder's "
+            "dagger_* rounds and dagger.json to train them again"
+        ) from None
     if earlier:  # rounds of other settings are never mixed (more or fewer rounds may be asked)
         old = {k: v for k, v in earlier.get("dagger", {}).items() if k != "rounds"}
         new = {k: v for k, v in asdict(dc).items() if k != "rounds"}
         if old != new:
-            diff = "; ".join(f"{k}: folder has {old.get(k)!r}, asked {new.get(k)!r}" for k in sorted(new)
-                             if old.get(k) != new.get(k))
-            raise DaggerConfigError(f"{summary_path} holds DAgger rounds of other settings ({diff}); "
-                                    "use another --out folder")
+            diff = "; ".join(
+                f"{k}: folder has {old.get(k)!r}, asked {new.get(k)!r}" for k in sorted(new) if old.get(k) != new.get(k)
+            )
+            raise DaggerConfigError(
+                f"{summary_path} holds DAgger rounds of other settings ({diff}); use another --out folder"
+            )
     prev, prev_epochs = base_dir, config.epochs
     for k in range(1, dc.rounds + 1):
         rd = base_dir.dagger_round(k)
@@ -271,15 +301,30 @@ def dagger(
                 prev.copy_to(rd, RunDir.RESUME_FILES)
             policy = Policy.load_all(prev.path, device=config.device)
             bases = [p.load_dataset() for p, _ in homes]
-            news, counts = collect(policy, bases if len(bases) > 1 else bases[0], episodes, dc.seed, k,
-                                   config.step_stride, dc.max_label_offset, dc.max_steps)
+            news, counts = collect(
+                policy,
+                bases if len(bases) > 1 else bases[0],
+                episodes,
+                dc.seed,
+                k,
+                config.step_stride,
+                dc.max_label_offset,
+                dc.max_steps,
+            )
             news = news if len(bases) > 1 else [news]
             added = {"total": sum(len(n) for n in news), **counts}
             # The first seed's dataset (the folder's own) written last: marks the round's data complete.
             for (_, r), base, new in list(zip(homes, bases, news))[::-1]:
                 r.save_dataset(aggregate(base, new))
-        train(cfg_k, rd.path, progress=progress, cache_dir=cache_dir, on_epoch_end=on_epoch_end, log=log,
-              eval_hooks=probe_hooks(cfg_k))
+        train(
+            cfg_k,
+            rd.path,
+            progress=progress,
+            cache_dir=cache_dir,
+            on_epoch_end=on_epoch_end,
+            log=log,
+            eval_hooks=probe_hooks(cfg_k),
+        )
         if added is None:  # collected by an earlier invocation
             added = next((r.get("added") for r in earlier.get("rounds", []) if r.get("round") == k), None)
         summary["rounds"].append({"round": k, "dir": rd.name, "epochs": epochs, "added": added})

@@ -65,7 +65,7 @@ class torch_threads:
         self.only_if_loaded = only_if_loaded
         self.old: int | None = None
 
-    def __enter__(self) -> "torch_threads":
+    def __enter__(self) -> torch_threads:
         torch = sys.modules.get("torch")
         if torch is None and not self.only_if_loaded:
             import torch  # lazily: see the module docstring
@@ -88,7 +88,7 @@ def default_jobs(device: str = "auto", threads: int | None = None) -> int:
 
 
 def describe_machine(device: str) -> str:
-    """"host, CPU (n cores) | GPU name, torch version", for reports."""
+    """ "host, CPU (n cores) | GPU name, torch version", for reports."""
     import torch  # lazily: see the module docstring
 
     dev = resolve_device(device)

@@ -24,8 +24,9 @@ import socket
 import sys
 import tempfile
 import threading
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Any, Iterator, Union
+from typing import Any, Union
 
 PathLike = Union[str, os.PathLike]
 
@@ -35,8 +36,11 @@ class DiskFullError(OSError):
 
 
 def _disk_full(e: OSError, path: PathLike) -> DiskFullError:
-    return DiskFullError(e.errno, f"no space left on the disk of {Path(path).parent}: free some space "
-                                  f"(or choose another folder) and run the command again; {path} was not changed")
+    return DiskFullError(
+        e.errno,
+        f"no space left on the disk of {Path(path).parent}: free some space "
+        f"(or choose another folder) and run the command again; {path} was not changed",
+    )
 
 
 @contextlib.contextmanager
@@ -179,7 +183,7 @@ class FolderLock:
         except (OSError, ValueError):
             return {}
 
-    def __enter__(self) -> "FolderLock":
+    def __enter__(self) -> FolderLock:
         key = os.path.realpath(self.folder)
         with _held_guard:
             if key in _held:
@@ -192,10 +196,15 @@ class FolderLock:
             except BlockingIOError:
                 f.close()
                 h = self.holder()
-                who = (f"pid {h.get('pid', '?')} on host {h.get('host', '?')} (command: {h.get('command', '?')})"
-                       if h else "another process")
-                raise FolderLockedError(f"{self.folder} is in use by {who}: one {self.what} has one writer at a "
-                                        "time; wait for it to finish or stop it, or use another --out folder") from None
+                who = (
+                    f"pid {h.get('pid', '?')} on host {h.get('host', '?')} (command: {h.get('command', '?')})"
+                    if h
+                    else "another process"
+                )
+                raise FolderLockedError(
+                    f"{self.folder} is in use by {who}: one {self.what} has one writer at a "
+                    "time; wait for it to finish or stop it, or use another --out folder"
+                ) from None
             f.seek(0)
             f.truncate()
             f.write(json.dumps({"pid": os.getpid(), "host": socket.gethostname(), "command": " ".join(sys.argv)}))

@@ -75,10 +75,21 @@ def _slice_seed(model: SeedPolicyNet, s: int) -> SeedPolicyNet:
 class Policy:
     """A trained run's learner, one seed or all of them (see the module docstring)."""
 
-    def __init__(self, model: SeedPolicyNet, seeds: list[int], config: dict, behaviors: list[str],
-                 n_train_behaviors: int, words: list[str], vectors: np.ndarray, word_vectors=None,
-                 all_seeds: bool = False, device: torch.device | str = "cpu", unknown: str = "refuse",
-                 seed_vectors: Sequence[tuple[np.ndarray, object]] | None = None) -> None:
+    def __init__(
+        self,
+        model: SeedPolicyNet,
+        seeds: list[int],
+        config: dict,
+        behaviors: list[str],
+        n_train_behaviors: int,
+        words: list[str],
+        vectors: np.ndarray,
+        word_vectors=None,
+        all_seeds: bool = False,
+        device: torch.device | str = "cpu",
+        unknown: str = "refuse",
+        seed_vectors: Sequence[tuple[np.ndarray, object]] | None = None,
+    ) -> None:
         self.device = torch.device(device)
         self.model = model.to(self.device).eval()
         self.seeds = list(seeds)
@@ -106,7 +117,7 @@ class Policy:
 
     # --- loading ------------------------------------------------------------------------
     @classmethod
-    def load(cls, run_dir: str | Path, seed: int | None = 0, device: str = "cpu", unknown: str = "refuse") -> "Policy":
+    def load(cls, run_dir: str | Path, seed: int | None = 0, device: str = "cpu", unknown: str = "refuse") -> Policy:
         """The policy of one seed of a run (`seed=None`: all seeds, batched); `unknown`: the
         unknown-word policy."""
         check_policy(unknown)
@@ -133,12 +144,23 @@ class Policy:
         words, per_seed = union_vocabulary(vocabs) if len(dirs) > 1 else (vocabs[0][0], vocabs[0][1][None])
         rows = list(range(len(dirs))) if seed is None or len(dirs) == 1 else [run_seeds.index(seeds[0])]
         seed_vectors = [(per_seed[i], wvs[i]) for i in rows] if len(dirs) > 1 else None
-        return cls(model, seeds, ckpt["config"], ckpt["behaviors"], ckpt.get("n_train_behaviors", len(ckpt["behaviors"])),
-                   words, per_seed[rows[0]], wvs[rows[0]], all_seeds=seed is None, device=resolve_device(device),
-                   unknown=unknown, seed_vectors=seed_vectors)
+        return cls(
+            model,
+            seeds,
+            ckpt["config"],
+            ckpt["behaviors"],
+            ckpt.get("n_train_behaviors", len(ckpt["behaviors"])),
+            words,
+            per_seed[rows[0]],
+            wvs[rows[0]],
+            all_seeds=seed is None,
+            device=resolve_device(device),
+            unknown=unknown,
+            seed_vectors=seed_vectors,
+        )
 
     @classmethod
-    def load_all(cls, run_dir: str | Path, device: str = "cpu", unknown: str = "refuse") -> "Policy":
+    def load_all(cls, run_dir: str | Path, device: str = "cpu", unknown: str = "refuse") -> Policy:
         """All seeds of a run: `act` returns `(S, B, 2)`."""
         return cls.load(run_dir, seed=None, device=device, unknown=unknown)
 
@@ -182,8 +204,9 @@ class Policy:
         """The "encoder" unknown-word policy's choices: the training behaviours' train sentences."""
         if self._candidates is None:
             seed = self.data_seeds[0]
-            self._candidates = [s for b in self.behaviors[: self.n_train_behaviors]
-                                for s in split_sentences(b, "train", seed=seed)]
+            self._candidates = [
+                s for b in self.behaviors[: self.n_train_behaviors] for s in split_sentences(b, "train", seed=seed)
+            ]
         return self._candidates
 
     def rewrite(self, sentences: Sequence[str]) -> list[Rewrite]:
@@ -273,11 +296,10 @@ class Policy:
         cond = self.model.conditioning
         if B == 0 and (sentences is None or len(sentences) == 0):  # nothing to act on (the encoders need a sentence)
             return self._out(torch.zeros(self.model.n_seeds, 0, 2)).astype(np.float32)
-        if cond != "none":
-            if sentences is None or len(sentences) != B:
-                what = "behaviour ids" if cond == "behavior" else "sentences"
-                got = "none" if sentences is None else len(sentences)
-                raise ValueError(f"{self.algo} needs one of its {what} per state: {B} states, {got} {what}")
+        if cond != "none" and (sentences is None or len(sentences) != B):
+            what = "behaviour ids" if cond == "behavior" else "sentences"
+            got = "none" if sentences is None else len(sentences)
+            raise ValueError(f"{self.algo} needs one of its {what} per state: {B} states, {got} {what}")
         code = self._codes(sentences) if cond != "none" else None
         return self._out(self.model.act(x, code).clamp(-1.0, 1.0)).astype(np.float32)
 
@@ -299,7 +321,11 @@ class Policy:
             x = self._states(states)
             if x.shape[1] == 0:
                 return self._out(torch.zeros(self.model.n_seeds, 0, 2)).astype(np.float32)
-            c = None if code is None else code[:, torch.as_tensor(np.asarray(rows), dtype=torch.long, device=self.device)]
+            c = (
+                None
+                if code is None
+                else code[:, torch.as_tensor(np.asarray(rows), dtype=torch.long, device=self.device)]
+            )
             return self._out(self.model.act(x, c).clamp(-1.0, 1.0)).astype(np.float32)
 
         return act_rows
@@ -321,8 +347,10 @@ class Policy:
         table, ids, cols = self._sentences(sentences)
         words = self.model.decoded_words(self.model.decode(self.model.encode(ids, table), ids, table, None), table)
         lengths = table.lengths[ids].tolist()
-        out = [[[self.words[w] for w in words[s, j, : lengths[s][j]].tolist()] for j in cols[s].tolist()]
-               for s in range(self.model.n_seeds)]
+        out = [
+            [[self.words[w] for w in words[s, j, : lengths[s][j]].tolist()] for j in cols[s].tolist()]
+            for s in range(self.model.n_seeds)
+        ]
         return out if self.all_seeds else out[0]
 
     def __repr__(self) -> str:

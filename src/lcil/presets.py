@@ -93,19 +93,25 @@ class Preset:
             raise ValueError(f"preset {self.name!r}: ablation and ablation_runs go together (one is empty)")
         for exp, algos in self.ablation_runs.items():
             if exp not in EXPERIMENTS:
-                raise ValueError(f"preset {self.name!r}: ablation_runs names unknown experiment {exp!r}; "
-                                 f"valid: {', '.join(EXPERIMENTS)}")
+                raise ValueError(
+                    f"preset {self.name!r}: ablation_runs names unknown experiment {exp!r}; "
+                    f"valid: {', '.join(EXPERIMENTS)}"
+                )
             unknown = [a for a in algos if a not in ALGORITHMS]
             if exp not in self.epochs:
                 raise ValueError(f"preset {self.name!r}: ablation_runs names {exp!r}, which has no epochs in it")
             if unknown or not algos:
-                raise ValueError(f"preset {self.name!r}: ablation_runs[{exp!r}] needs learners of "
-                                 f"{', '.join(ALGORITHMS)}; got {list(algos)}")
+                raise ValueError(
+                    f"preset {self.name!r}: ablation_runs[{exp!r}] needs learners of "
+                    f"{', '.join(ALGORITHMS)}; got {list(algos)}"
+                )
         for name, values in self.ablation.items():
             sized = sorted(set(values) & _RUN_FIELDS)
             if sized:
-                raise ValueError(f"preset {self.name!r}: lever set {name!r} sets {sized}, which the grid "
-                                 "sizes (each ablation run is sized as the grid's run of its learner)")
+                raise ValueError(
+                    f"preset {self.name!r}: lever set {name!r} sets {sized}, which the grid "
+                    "sizes (each ablation run is sized as the grid's run of its learner)"
+                )
 
     def with_seeds(self, n: int | None) -> Preset:
         """The same preset with `n` seeds for every algorithm (BC keeps its half, ≥ 1)."""
@@ -146,67 +152,92 @@ LANGUAGE_LEVERS: Mapping[str, Any] = {"behavior_weight": 1.0, "sentences_per_tra
 
 def _thesis_train() -> dict[str, Any]:
     """The record's value of every training setting that is one value for all runs."""
-    return {s.name: (tuple(s.value) if isinstance(s.value, list) else s.value)
-            for s in thesis_settings() if s.field and s.by is None}
+    return {
+        s.name: (tuple(s.value) if isinstance(s.value, list) else s.value)
+        for s in thesis_settings()
+        if s.field and s.by is None
+    }
 
 
 _PRESETS: tuple[Preset, ...] = (
-        Preset(
-            name="thesis",
-            seeds=10,
-            seeds_bc=5,
-            epochs=THESIS_EPOCHS,
-            train=_thesis_train(),
-            rollout_starts=6,
-            closed_loop_episodes=50,
-            paraphrase_episodes=10,
-            description="The thesis as written (Table 6.1, §6–§7; readings in scenarios/thesis_settings.toml).",
-        ),
-        Preset(
-            name="tuned",
-            seeds=10,
-            seeds_bc=5,
-            epochs=THESIS_EPOCHS,
-            # Independent seeds (thesis §8.1): the intervals then measure what the thesis's do.
-            train={"seed_data": "independent", **DRIVING_LEVERS},
-            train_by_experiment={"multi-confusion": LANGUAGE_LEVERS},
-            rollout_starts=6,
-            closed_loop_episodes=50,
-            beyond_thesis=("st-cil",),
-            paraphrase_episodes=10,
-            description="The thesis's sizes with this package's choices where it departs from the thesis.",
-        ),
-        Preset(
-            name="quick",
-            seeds=5,
-            seeds_bc=3,
-            epochs={"multi-confusion": 50, "composite-confusion": 30, "composite-ambiguous": 40,
-                    "recombination": 30, "transfer": 30},
-            train={"trajectories": 20, "step_stride": 4, "lr": 1e-3, "freeze_after_epochs": 6,
-                   "seed_data": "independent", **DRIVING_LEVERS},
-            train_by_experiment={"multi-confusion": LANGUAGE_LEVERS},
-            beyond_thesis=("st-cil",),
-            paraphrase_episodes=2,
-            description="Sized for about ten minutes on a 2-core CPU, with the levers that make the cars drive "
-                        "(lane-relative inputs and DART demonstrations; on Multi also the behaviour loss and 8 sentences "
-                        "per trajectory).",
-        ),
-        Preset(
-            name="smoke",
-            seeds=2,
-            seeds_bc=2,
-            epochs={"multi-confusion": 2, "composite-confusion": 2, "composite-ambiguous": 3,
-                    "recombination": 2, "transfer": 2},
-            train={"trajectories": 4, "train_fraction": 0.75, "step_stride": 10, "lr": 1e-3,
-                   "freeze_after_epochs": 1, "freeze_patience": 1},
-            rollout_starts=2,
-            closed_loop_episodes=2,
-            closed_loop_max_steps=60,
-            beyond_thesis=("st-cil",),
-            paraphrase_episodes=1,
-            ambiguity_demonstrations=10,
-            description="Seconds; for tests only, its numbers mean nothing.",
-        ),
+    Preset(
+        name="thesis",
+        seeds=10,
+        seeds_bc=5,
+        epochs=THESIS_EPOCHS,
+        train=_thesis_train(),
+        rollout_starts=6,
+        closed_loop_episodes=50,
+        paraphrase_episodes=10,
+        description="The thesis as written (Table 6.1, §6–§7; readings in scenarios/thesis_settings.toml).",
+    ),
+    Preset(
+        name="tuned",
+        seeds=10,
+        seeds_bc=5,
+        epochs=THESIS_EPOCHS,
+        # Independent seeds (thesis §8.1): the intervals then measure what the thesis's do.
+        train={"seed_data": "independent", **DRIVING_LEVERS},
+        train_by_experiment={"multi-confusion": LANGUAGE_LEVERS},
+        rollout_starts=6,
+        closed_loop_episodes=50,
+        beyond_thesis=("st-cil",),
+        paraphrase_episodes=10,
+        description="The thesis's sizes with this package's choices where it departs from the thesis.",
+    ),
+    Preset(
+        name="quick",
+        seeds=5,
+        seeds_bc=3,
+        epochs={
+            "multi-confusion": 50,
+            "composite-confusion": 30,
+            "composite-ambiguous": 40,
+            "recombination": 30,
+            "transfer": 30,
+        },
+        train={
+            "trajectories": 20,
+            "step_stride": 4,
+            "lr": 1e-3,
+            "freeze_after_epochs": 6,
+            "seed_data": "independent",
+            **DRIVING_LEVERS,
+        },
+        train_by_experiment={"multi-confusion": LANGUAGE_LEVERS},
+        beyond_thesis=("st-cil",),
+        paraphrase_episodes=2,
+        description="Sized for about ten minutes on a 2-core CPU, with the levers that make the cars drive "
+        "(lane-relative inputs and DART demonstrations; on Multi also the behaviour loss and 8 sentences "
+        "per trajectory).",
+    ),
+    Preset(
+        name="smoke",
+        seeds=2,
+        seeds_bc=2,
+        epochs={
+            "multi-confusion": 2,
+            "composite-confusion": 2,
+            "composite-ambiguous": 3,
+            "recombination": 2,
+            "transfer": 2,
+        },
+        train={
+            "trajectories": 4,
+            "train_fraction": 0.75,
+            "step_stride": 10,
+            "lr": 1e-3,
+            "freeze_after_epochs": 1,
+            "freeze_patience": 1,
+        },
+        rollout_starts=2,
+        closed_loop_episodes=2,
+        closed_loop_max_steps=60,
+        beyond_thesis=("st-cil",),
+        paraphrase_episodes=1,
+        ambiguity_demonstrations=10,
+        description="Seconds; for tests only, its numbers mean nothing.",
+    ),
 )
 
 
@@ -221,13 +252,22 @@ def _drive(quick: Preset) -> Preset:
     no_language = {"behavior_weight": 0.0, "sentences_per_trajectory": 1}  # TrainConfig's defaults
     no_ego, no_dart = {"observation": "state"}, {"dart_noise": 0.0}
     return dataclasses.replace(
-        quick, name="drive", paraphrase_episodes=0, dagger_rounds=4, dagger_experiments=("composite-ambiguous",),
-        ablation={"none": {**no_ego, **no_dart, **no_language}, "ego": {**no_dart, **no_language},
-                  "DART 0.3": {**no_ego, **no_language}, "ego + DART 0.3": no_language,
-                  "ego + DART 0.3 + language levers": {}},
+        quick,
+        name="drive",
+        paraphrase_episodes=0,
+        dagger_rounds=4,
+        dagger_experiments=("composite-ambiguous",),
+        ablation={
+            "none": {**no_ego, **no_dart, **no_language},
+            "ego": {**no_dart, **no_language},
+            "DART 0.3": {**no_ego, **no_language},
+            "ego + DART 0.3": no_language,
+            "ego + DART 0.3 + language levers": {},
+        },
         ablation_runs={"multi-confusion": ("cil", "lcil"), "composite-ambiguous": ("bc", "cil", "lcil")},
         description="quick's sizes, levers and learners, 4 DAgger rounds on the composite runs, and the levers' "
-                    "ablation (each lever on and off).")
+        "ablation (each lever on and off).",
+    )
 
 
 def _generalise(quick: Preset) -> Preset:
@@ -240,11 +280,16 @@ def _generalise(quick: Preset) -> Preset:
     has both splits' sections: every method's table, the recombination's with and without
     DAgger."""
     return dataclasses.replace(
-        quick, name="generalise", seeds_bc=quick.seeds, extra_experiments=("recombination", "transfer"),
+        quick,
+        name="generalise",
+        seeds_bc=quick.seeds,
+        extra_experiments=("recombination", "transfer"),
         train_by_experiment={**quick.train_by_experiment, "transfer": {"observation": "local"}},
-        dagger_rounds=4, dagger_experiments=("recombination",),
+        dagger_rounds=4,
+        dagger_experiments=("recombination",),
         description="quick's sizes, levers and learners, BC with 5 seeds, and issue 15's recombination (with and "
-                    "without 4 DAgger rounds) and transfer (local inputs) splits for every learner.")
+        "without 4 DAgger rounds) and transfer (local inputs) splits for every learner.",
+    )
 
 
 # `drive` and `generalise` are derived from `quick` and listed right after it.

@@ -30,8 +30,15 @@ def duration(seconds: float) -> str:
 class Progress:
     """Counts finished units of a job of `total` (see the module docstring)."""
 
-    def __init__(self, total: int, desc: str, unit: str = "run", log: Callable[[str], None] | None = print,
-                 bar: bool | None = None, total_weight: float | None = None) -> None:
+    def __init__(
+        self,
+        total: int,
+        desc: str,
+        unit: str = "run",
+        log: Callable[[str], None] | None = print,
+        bar: bool | None = None,
+        total_weight: float | None = None,
+    ) -> None:
         self.total, self.desc, self.unit, self.log = int(total), desc, unit, log
         self.total_weight = float(total if total_weight is None else total_weight)
         self.done, self.done_weight = 0, 0.0

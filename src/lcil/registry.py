@@ -168,12 +168,28 @@ EXPERIMENTS: Mapping[str, Experiment] = {
         Experiment("composite-ambiguous", "Amb", "composite", "ambiguous", 200, ALGORITHM_IDS),
         # Issue 15: trained on three two-decision behaviours, tested on a fourth that
         # recombines their manoeuvres where the state cannot tell them apart (behaviors.toml).
-        Experiment("recombination", "Recomb", "recombination", "recombined", 100,
-                   ALGORITHM_IDS + ("film-cil", "lcil-wm"), thesis=False, test_area="decisions"),
+        Experiment(
+            "recombination",
+            "Recomb",
+            "recombination",
+            "recombined",
+            100,
+            ALGORITHM_IDS + ("film-cil", "lcil-wm"),
+            thesis=False,
+            test_area="decisions",
+        ),
         # Issue 15 item 2: a right turn trained at one junction, tested at another that the
         # training behaviours only go straight through (behaviors.toml).
-        Experiment("transfer", "Transfer", "transfer", "transferred", 100,
-                   ALGORITHM_IDS + ("film-cil", "lcil-wm"), thesis=False, test_area="decisions"),
+        Experiment(
+            "transfer",
+            "Transfer",
+            "transfer",
+            "transferred",
+            100,
+            ALGORITHM_IDS + ("film-cil", "lcil-wm"),
+            thesis=False,
+            test_area="decisions",
+        ),
     )
 }
 """Every experiment: the thesis's three first, in Table 8.1's column order."""
@@ -203,7 +219,7 @@ class Column:
 
     @property
     def label(self) -> str:
-        """"Multi", "Multi LG", ..."""
+        """ "Multi", "Multi LG", ..."""
         base = EXPERIMENTS[self.experiment].label
         return base if self.split == "test" else f"{base} LG"
 

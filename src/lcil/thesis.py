@@ -21,8 +21,19 @@ from typing import Any
 SETTINGS_FILE = "thesis_settings.toml"
 #: TrainConfig fields that are not settings of the thesis: what runs, where, under which seed, on which
 #: demonstrations, and what is measured while it trains (the closed-loop probe changes no number of the learner).
-NOT_THESIS_SETTINGS = frozenset({"algo", "experiment", "first_seed", "data_seed", "device", "demos", "demos_sha256",
-                                 "probe_every", "probe_episodes"})
+NOT_THESIS_SETTINGS = frozenset(
+    {
+        "algo",
+        "experiment",
+        "first_seed",
+        "data_seed",
+        "device",
+        "demos",
+        "demos_sha256",
+        "probe_every",
+        "probe_episodes",
+    }
+)
 
 
 class ThesisRecordError(ValueError):
@@ -151,5 +162,15 @@ def differences(config: Mapping[str, Any], fixed: bool = True) -> list[Differenc
     return out + (fixed_differences() if fixed else [])
 
 
-__all__ = ["NOT_THESIS_SETTINGS", "Alternative", "Difference", "ThesisRecordError", "ThesisSetting",
-           "differences", "fixed_differences", "get_setting", "thesis_settings", "thesis_values"]
+__all__ = [
+    "NOT_THESIS_SETTINGS",
+    "Alternative",
+    "Difference",
+    "ThesisRecordError",
+    "ThesisSetting",
+    "differences",
+    "fixed_differences",
+    "get_setting",
+    "thesis_settings",
+    "thesis_values",
+]

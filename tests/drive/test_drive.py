@@ -33,8 +33,9 @@ def test_gif_has_one_frame_per_step_and_the_verdict_is_closed_loops(smoke_run, t
     sentence = sentences("multi/left_at_krucza", "test", seed=0)[0]
     d = drive(policy, sentence, seed=3, max_steps=120)
     assert d.intent.behavior == "multi/left_at_krucza" and d.intent.method == "grammar"
-    ref = closed_loop(policy, "multi/left_at_krucza", 1, seed=3, sentences=sentence, max_steps=120,
-                      keep_trajectories=True)
+    ref = closed_loop(
+        policy, "multi/left_at_krucza", 1, seed=3, sentences=sentence, max_steps=120, keep_trajectories=True
+    )
     assert d.outcome == ref.outcomes[0][0]
     assert np.array_equal(d.start, ref.starts[0])
     assert np.array_equal(d.trajectory, ref.trajectories[0][0])
@@ -46,8 +47,21 @@ def test_gif_has_one_frame_per_step_and_the_verdict_is_closed_loops(smoke_run, t
 
 def test_cli_drive_writes_gif_and_still_and_prints_the_verdict(smoke_run, tmp_path):
     out = tmp_path / "u.gif"
-    res = CliRunner().invoke(app, ["drive", "please do a u-turn on the alley", "--run", str(smoke_run),
-                                   "--unknown", "drop", "--start", "alley_east:W", "--out", str(out)])
+    res = CliRunner().invoke(
+        app,
+        [
+            "drive",
+            "please do a u-turn on the alley",
+            "--run",
+            str(smoke_run),
+            "--unknown",
+            "drop",
+            "--start",
+            "alley_east:W",
+            "--out",
+            str(out),
+        ],
+    )
     assert res.exit_code == 0, res.output
     assert "words changed: dropped 'please'" in res.output
     assert "lanes driven: alley_east:W" in res.output and "at alley_krucza:" in res.output

@@ -6,8 +6,8 @@ import pytest
 
 from lcil import Policy
 from lcil.evaluate.paraphrases import load_paraphrases, paraphrase_success
-from lcil.report.paraphrases import paraphrase_table
 from lcil.lang import collection_vocabulary, generates, tokenize
+from lcil.report.paraphrases import paraphrase_table
 from lcil.sim.mapfile import MapFileError
 from lcil.train import make_config, train
 from lcil.world.behaviors import collection_behaviors

@@ -23,6 +23,7 @@ from lcil.world.expert import Expert
 
 SRC = Path(lcil.__file__).resolve().parents[1]
 
+
 def test_starts_are_drawn_on_the_envs_own_map(tmp_path):
     # The shipped map with the Alley 300 px longer to the east: routes on alley_east:W
     # start 300 px further east.
@@ -49,32 +50,44 @@ def test_custom_behaviours_from_load_behaviors():
     assert seen == set(chosen)
     obs, info = env.reset(seed=0, options={"behavior": "composite/u_shape"})
     assert env.behavior is chosen["composite/u_shape"]
-    obs, info = env.reset(seed=0, options={"behavior": mine["multi/right_at_krucza"]})  # an object passes
+    _obs, info = env.reset(seed=0, options={"behavior": mine["multi/right_at_krucza"]})  # an object passes
     assert info["behavior"] == "multi/right_at_krucza"
     with pytest.raises(UnknownBehaviorError, match="composite/u_shape"):
         env.reset(seed=0, options={"behavior": "multi/right_at_krucza"})  # not among this env's ids
     with pytest.raises(TypeError, match="Behavior"):
         WarsawEnv(behaviors=["multi/left_at_krucza"])
 
+
 def test_step_after_the_end_raises_until_reset():
     env = WarsawEnv(behavior="multi/straight_to_roundabout", max_steps=3)
     env.reset(seed=0)
     for _ in range(3):
-        _, _, term, trunc, _ = env.step(np.zeros(2, np.float32))
+        _, _, _term, trunc, _ = env.step(np.zeros(2, np.float32))
     assert trunc
     with pytest.raises(EpisodeEndedError, match="reset"):
         env.step(np.zeros(2, np.float32))
     env.reset(seed=0)
     env.step(np.zeros(2, np.float32))  # a new episode steps again
 
-@pytest.mark.parametrize("action", [np.array([0.5 + 1j, 0.0]), ["1", "0"], np.array(["0.5", "0"]),
-                                    [0.5, None], np.array([True, False]), [[0.1, 0.2], [0.3]]],
-                         ids=["complex", "str-list", "str-array", "none", "bool", "ragged"])
+
+@pytest.mark.parametrize(
+    "action",
+    [
+        np.array([0.5 + 1j, 0.0]),
+        ["1", "0"],
+        np.array(["0.5", "0"]),
+        [0.5, None],
+        np.array([True, False]),
+        [[0.1, 0.2], [0.3]],
+    ],
+    ids=["complex", "str-list", "str-array", "none", "bool", "ragged"],
+)
 def test_non_real_actions_are_rejected(action):
     env = WarsawEnv()
     env.reset(seed=0)
     with pytest.raises(InvalidActionError, match="real numbers|2 numbers"):
         env.step(action)
+
 
 def test_finite_out_of_range_actions_are_clipped():
     def run(actions):
@@ -92,6 +105,7 @@ def test_finite_out_of_range_actions_are_clipped():
     with pytest.raises(InvalidActionError, match="finite"):
         env.step([np.inf, 0.0])
 
+
 def test_info_has_the_same_keys_and_types_at_every_step():
     bid = "multi/roundabout_first_exit"
     env = WarsawEnv(behavior=bid, traffic=2)
@@ -105,12 +119,19 @@ def test_info_has_the_same_keys_and_types_at_every_step():
         if term or trunc:
             break
     want = {k: type(v) for k, v in infos[0].items()}
-    assert want == {"behavior": str, "route_progress": float, "on_road": bool, "success": bool,
-                    "collision": bool, "outcome": str}
+    assert want == {
+        "behavior": str,
+        "route_progress": float,
+        "on_road": bool,
+        "success": bool,
+        "collision": bool,
+        "outcome": str,
+    }
     for i in infos:
         assert {k: type(v) for k, v in i.items()} == want
     assert [i["outcome"] for i in infos[:-1]] == [RUNNING_OUTCOME] * (len(infos) - 1)
     assert infos[-1]["outcome"] != RUNNING_OUTCOME
+
 
 def test_async_and_sync_vector_envs_give_the_same_instructions():
     got = {}
@@ -128,6 +149,7 @@ def test_async_and_sync_vector_envs_give_the_same_instructions():
     # Gymnasium's own async default (shared memory) would return blank instructions: refused.
     with pytest.raises(ValueError, match="shared_memory=False"):
         gymnasium.make_vec("lcil/Warsaw-v0", 2, vectorization_mode="async")
+
 
 def test_check_env_passes_without_pygame():
     """A base install (no pygame): "human" is not offered, and Gymnasium's checker is clean."""
@@ -157,7 +179,7 @@ def test_reset_can_place_the_car_at_a_given_start():
     env = WarsawEnv(behavior="multi/left_at_krucza")
     env.reset(seed=0)
     start = env.car_state + np.array([0.0, 3.0, 0.0, 1.0], np.float32)
-    obs, info = env.reset(seed=9, options={"start": start})
+    obs, _info = env.reset(seed=9, options={"start": start})
     np.testing.assert_array_equal(env.car_state, start)
     np.testing.assert_array_equal(obs["state"], start)
     for bad in ([1.0, 2.0, 3.0], [np.nan, 0, 0, 0], ["a", "b", "c", "d"]):

@@ -11,7 +11,6 @@ from gymnasium.utils.env_checker import check_env
 import lcil
 from lcil import lang
 from lcil.envs.warsaw import (
-    EpisodeEndedError,
     InvalidActionError,
     InvalidInstructionError,
     WarsawEnv,
@@ -71,7 +70,7 @@ def _run(env, seed, actions, options=None):
     obs, info = env.reset(seed=seed, options=options)
     out = [obs["state"].copy()]
     for a in actions:
-        obs, r, term, trunc, info = env.step(a)
+        obs, _r, term, trunc, info = env.step(a)
         out.append(obs["state"].copy())
         if term or trunc:
             break
@@ -272,7 +271,7 @@ def test_leaving_the_road_terminates():
 def test_truncation_at_step_limit():
     env = WarsawEnv(behavior="multi/straight_to_roundabout", max_steps=5)
     env.reset(seed=0)
-    for i in range(5):
+    for _i in range(5):
         _, _, term, trunc, info = env.step(np.zeros(2, np.float32))  # standing still
     assert trunc and not term and info["outcome"] == "timeout"
 
@@ -313,7 +312,7 @@ def test_npc_collision_ends_the_episode():
     env.reset(seed=0)
     assert np.any(np.all(env.render() == np.array([50, 110, 220], np.uint8), axis=-1))  # the NPC is drawn
     for _ in range(1000):
-        _, r, term, trunc, info = env.step(expert.act(env.car_state[None])[0])
+        _, _r, term, trunc, info = env.step(expert.act(env.car_state[None])[0])
         if term or trunc:
             break
     assert term and info["collision"] and info["outcome"] == "collision" and not info["success"]

@@ -9,7 +9,7 @@ import gymnasium
 import numpy as np
 import pytest
 
-import lcil  # noqa: F401  (registers lcil/Warsaw-v0)
+import lcil
 from lcil.envs.wrappers import (
     DEFAULT_MAX_WORDS,
     BehaviorOneHotObservation,
@@ -38,8 +38,21 @@ def lcil_run(tmp_path_factory):
     from lcil.cli import app
 
     out = tmp_path_factory.mktemp("lcil-run")
-    args = ["train", "--algo", "lcil", "--experiment", "multi-confusion", "--preset", "smoke", "--seeds", "1",
-            "--out", str(out), "--device", "cpu"]
+    args = [
+        "train",
+        "--algo",
+        "lcil",
+        "--experiment",
+        "multi-confusion",
+        "--preset",
+        "smoke",
+        "--seeds",
+        "1",
+        "--out",
+        str(out),
+        "--device",
+        "cpu",
+    ]
     result = CliRunner().invoke(app, args)
     assert result.exit_code == 0, result.output
     return out
@@ -56,8 +69,9 @@ def _wrapped(kind, lcil_run=None, word_vectors=None):
     if kind == "words-2d":
         return WordVectorObservation(gymnasium.make("lcil/Warsaw-v0", behaviors=MULTI), word_vectors)
     if kind == "embedding":
-        return SentenceEmbeddingObservation(gymnasium.make("lcil/Warsaw-v0", behaviors=MULTI),
-                                            lcil.Policy.load(lcil_run))
+        return SentenceEmbeddingObservation(
+            gymnasium.make("lcil/Warsaw-v0", behaviors=MULTI), lcil.Policy.load(lcil_run)
+        )
     return BehaviorOneHotObservation(gymnasium.make("lcil/Warsaw-v0"))
 
 

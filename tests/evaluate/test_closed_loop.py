@@ -118,8 +118,9 @@ def test_trained_policy_all_seeds_equal_one_by_one(smoke_runs):
     pool = sentences(b, "test", seed=allp.config["data_seed"])
     assert res.split == "test" and res.instructions == [pool[i % len(pool)] for i in range(6)]
     for k, seed in enumerate(res.seeds):
-        one = closed_loop(Policy.load(smoke_runs["elcil"], seed=seed), b, 6, seed=0, keep_trajectories=True,
-                          max_steps=150)
+        one = closed_loop(
+            Policy.load(smoke_runs["elcil"], seed=seed), b, 6, seed=0, keep_trajectories=True, max_steps=150
+        )
         for a, c in zip(one.trajectories[0], res.trajectories[k]):
             np.testing.assert_allclose(a, c, atol=1e-4)
     nw = closed_loop(allp, b, 6, seed=0, split="new_word", max_steps=5)

@@ -8,8 +8,14 @@ from lcil.evaluate.suite import RunRef, evaluate_run, group_node, start_groups
 from lcil.report.closed_loop import summary_table
 from lcil.world.expert import Expert
 
-MULTI = ["multi/straight_to_roundabout", "multi/right_at_krucza", "multi/left_at_krucza",
-         "multi/uturn_at_krucza", "multi/roundabout_first_exit", "multi/roundabout_second_exit"]
+MULTI = [
+    "multi/straight_to_roundabout",
+    "multi/right_at_krucza",
+    "multi/left_at_krucza",
+    "multi/uturn_at_krucza",
+    "multi/roundabout_first_exit",
+    "multi/roundabout_second_exit",
+]
 N = 6
 
 
@@ -54,8 +60,10 @@ def test_groups_and_their_decision_points():
 @pytest.fixture(scope="module")
 def evals():
     ref = RunRef("cil", "multi-confusion", None)
-    return {"obedient": evaluate_run(ref, N, seed=0, behaviors=MULTI, policy=Obedient()),
-            "deaf": evaluate_run(ref, N, seed=0, behaviors=MULTI, policy=Deaf())}
+    return {
+        "obedient": evaluate_run(ref, N, seed=0, behaviors=MULTI, policy=Obedient()),
+        "deaf": evaluate_run(ref, N, seed=0, behaviors=MULTI, policy=Deaf()),
+    }
 
 
 def test_an_obedient_policy_follows_every_swapped_instruction(evals):
@@ -74,7 +82,7 @@ def test_a_policy_deaf_to_language_scores_at_chance(evals):
         # It completes exactly one member's route from every start: 1/k of the swaps.
         assert s.rate("follows_swapped").k / s.rate("follows_swapped").n == pytest.approx(s.chance)
         assert s.rate("following").k / s.rate("following").n == pytest.approx(s.chance)
-    node, labels, counts = confusion(ev, MULTI[:4])
+    node, _labels, counts = confusion(ev, MULTI[:4])
     assert node == "alley_krucza"
     assert all(set(c) == {"right"} for c in counts.values())  # every row executed "right"
     assert "| BC" not in summary_table([ev]) and "CIL" in summary_table([ev])
@@ -91,12 +99,23 @@ def test_dagger_runs_only_on_the_presets_experiments(tmp_path, monkeypatch):
     monkeypatch.setattr(ecl, "evaluate_run", lambda ref, *a, **kw: evaluated.append(ref))
     monkeypatch.setattr(ecl, "summary_json", lambda evals: {})
     monkeypatch.setattr(ecl, "closed_loop_section", lambda *a, **kw: ("", []))
-    records = [types.SimpleNamespace(spec=types.SimpleNamespace(algo="cil", train_experiment=e, seeds=1), config=None,
-                                     dir=tmp_path / e)
-               for e in ("multi-confusion", "composite-ambiguous")]
-    preset = types.SimpleNamespace(dagger_rounds=1, dagger_experiments=("multi-confusion",), closed_loop_episodes=1,
-                                   closed_loop_max_steps=None, paraphrase_episodes=0)
+    records = [
+        types.SimpleNamespace(
+            spec=types.SimpleNamespace(algo="cil", train_experiment=e, seeds=1), config=None, dir=tmp_path / e
+        )
+        for e in ("multi-confusion", "composite-ambiguous")
+    ]
+    preset = types.SimpleNamespace(
+        dagger_rounds=1,
+        dagger_experiments=("multi-confusion",),
+        closed_loop_episodes=1,
+        closed_loop_max_steps=None,
+        paraphrase_episodes=0,
+    )
     ecl.reproduce_section(tmp_path, preset, records)
     assert calls == [tmp_path / "multi-confusion"]
     assert [(r.experiment, r.dagger_round) for r in evaluated if r.algo == "cil"] == [
-        ("multi-confusion", 0), ("composite-ambiguous", 0), ("multi-confusion", 1)]
+        ("multi-confusion", 0),
+        ("composite-ambiguous", 0),
+        ("multi-confusion", 1),
+    ]

@@ -96,6 +96,7 @@ def test_only_starts_counted_under_every_instruction_count():
     d = SwapDecision("n", ("left", "straight"), ("a/x", "a/y"), hits, counted)
     assert d.paired.tolist() == [[True, False]] and d.coverage == 0.5
     assert d.rate().mean == 1.0 and (d.rate().k, d.rate().n) == (2, 2)
-    blind = SwapDecision("n", ("left", "straight"), ("a/x", "a/y"), np.array([[[True, False]], [[False, False]]]),
-                         counted)  # took "left" from start 0 whatever it was told
+    blind = SwapDecision(
+        "n", ("left", "straight"), ("a/x", "a/y"), np.array([[[True, False]], [[False, False]]]), counted
+    )  # took "left" from start 0 whatever it was told
     assert blind.rate().mean == 0.5 and (blind.rate().k, blind.rate().n) == (1, 2)

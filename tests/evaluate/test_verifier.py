@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
-from lcil.world.behaviors import BEHAVIORS, get_behavior
 from lcil.evaluate.closed_loop import closed_loop
 from lcil.evaluate.verifier import FAILURE_KINDS, VerifierConfig, executed_branches, verify
-from lcil.world.expert import Expert, sample_starts
 from lcil.sim.rollout import rollout
+from lcil.world.behaviors import BEHAVIORS, get_behavior
+from lcil.world.expert import Expert, sample_starts
 
 N = 24  # episodes per behaviour: enough to cover the start distribution's corners
 
@@ -30,8 +30,14 @@ def test_expert_succeeds_and_follows_on_every_behaviour(bid):
     assert [d.executed for d in o.decisions] == [d.branch for d in get_behavior(bid).decisions]
 
 
-TURNING = ["multi/right_at_krucza", "multi/left_at_krucza", "multi/uturn_at_krucza",
-           "composite/u_shape", "composite/second_right", "ambiguous/second_left"]
+TURNING = [
+    "multi/right_at_krucza",
+    "multi/left_at_krucza",
+    "multi/uturn_at_krucza",
+    "composite/u_shape",
+    "composite/second_right",
+    "ambiguous/second_left",
+]
 
 
 @pytest.mark.parametrize("bid", TURNING)

@@ -31,10 +31,23 @@ RUN_FILES = tuple(n for n in RunDir.TRACKED if n != RunDir.SENTENCE_EMBEDDINGS)
 FILES = (*RUN_FILES, RunDir.MANIFEST)
 STATES = ("finished", "half-finished")
 ACTIONS = ("load", "resume", "reproduce")
-CELLS = [(name, fault, state, action) for name in FILES for fault in FAULTS for state in STATES for action in ACTIONS
-         if not (state == "half-finished" and name == RunDir.DONE)]
-LEGACY_CELLS = [(name, fault, state, action) for name in RUN_FILES for fault in FAULTS if fault != "flip"
-                for state in STATES for action in ACTIONS if not (state == "half-finished" and name == RunDir.DONE)]
+CELLS = [
+    (name, fault, state, action)
+    for name in FILES
+    for fault in FAULTS
+    for state in STATES
+    for action in ACTIONS
+    if not (state == "half-finished" and name == RunDir.DONE)
+]
+LEGACY_CELLS = [
+    (name, fault, state, action)
+    for name in RUN_FILES
+    for fault in FAULTS
+    if fault != "flip"
+    for state in STATES
+    for action in ACTIONS
+    if not (state == "half-finished" and name == RunDir.DONE)
+]
 NAMED_ERRORS = (CheckpointError, RunConfigMismatchError)
 
 
@@ -65,8 +78,12 @@ def expected(pristine):
     """The correct results: each state's load probe, and the finished run's metrics and weights."""
     inputs = _inputs(pristine["finished"])
     probes = {state: _probe(run, inputs) for state, run in pristine.items()}
-    return {"inputs": inputs, "probe": probes, "final_metrics": _strip(read_metrics(pristine["finished"])),
-            "final_weights": _weights(pristine["finished"])}
+    return {
+        "inputs": inputs,
+        "probe": probes,
+        "final_metrics": _strip(read_metrics(pristine["finished"])),
+        "final_weights": _weights(pristine["finished"]),
+    }
 
 
 def test_the_matrix_has_every_cell():
@@ -80,8 +97,9 @@ def test_a_damaged_file_gives_a_named_error_or_the_correct_result(copy_run, expe
 
 
 @pytest.mark.parametrize("name,fault,state,action", LEGACY_CELLS, ids=["-".join(c) for c in LEGACY_CELLS])
-def test_a_damaged_legacy_file_gives_a_named_error_or_the_correct_result(copy_run, expected, name, fault, state,
-                                                                         action):
+def test_a_damaged_legacy_file_gives_a_named_error_or_the_correct_result(
+    copy_run, expected, name, fault, state, action
+):
     run = copy_run(state)
     (run / RunDir.MANIFEST).unlink()
     _cell(run, expected, name, fault, state, action)
@@ -99,8 +117,9 @@ def _cell(run, expected, name, fault, state, action):
             check_run(RunDir(run))
             train(smoke_config(), run, progress=False)
     except NAMED_ERRORS as e:
-        assert action != "reproduce" or RunDir(run).read_manifest() is None, \
+        assert action != "reproduce" or RunDir(run).read_manifest() is None, (
             f"reproduce must retrain a run whose files fail their check, not stop: {e}"
+        )
         assert name in str(e), f"the error does not name the damaged file {name}: {e}"
         assert (run / RunDir.DONE).exists() == was_done  # a refused resume finishes nothing
         return

@@ -58,8 +58,14 @@ def _as_from_a_terminal() -> None:
 
 def start_reproduce(out: Path, *options: str) -> subprocess.Popen:
     """`lcil reproduce --preset smoke` in a session of its own (so its processes are countable)."""
-    return subprocess.Popen(reproduce_command(out, *options), start_new_session=True, preexec_fn=_as_from_a_terminal,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env={**os.environ, "PYTHONPATH": SRC})
+    return subprocess.Popen(
+        reproduce_command(out, *options),
+        start_new_session=True,
+        preexec_fn=_as_from_a_terminal,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        env={**os.environ, "PYTHONPATH": SRC},
+    )
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="counts processes through /proc")
@@ -68,8 +74,9 @@ def test_interrupting_reproduce_leaves_no_process(tmp_path, how):
     parent = start_reproduce(tmp_path, "--jobs", "2")
     try:
         # the two training workers (and the resource tracker) are up and training
-        assert wait_until(lambda: len(session_processes(parent.pid)) >= 3 and any(
-            (tmp_path / "runs").glob("*/config.json")), 120), "the workers never started"
+        assert wait_until(
+            lambda: len(session_processes(parent.pid)) >= 3 and any((tmp_path / "runs").glob("*/config.json")), 120
+        ), "the workers never started"
         time.sleep(1.0)
         if how == "Ctrl-C":
             os.killpg(parent.pid, signal.SIGINT)  # a terminal sends it to the whole foreground group
@@ -77,8 +84,9 @@ def test_interrupting_reproduce_leaves_no_process(tmp_path, how):
             os.kill(parent.pid, getattr(signal, how))
         # A bound, not a timing: it must end, orphan-free, and by the signal, not by finishing.
         assert parent.wait(timeout=60) == {"Ctrl-C": 130, "SIGTERM": -signal.SIGTERM, "SIGKILL": -signal.SIGKILL}[how]
-        assert wait_until(lambda: session_processes(parent.pid) == [], 10), \
+        assert wait_until(lambda: session_processes(parent.pid) == [], 10), (
             f"still alive 10 s after {how}: {session_processes(parent.pid)}"
+        )
     finally:
         for pid in session_processes(parent.pid):
             os.kill(pid, signal.SIGKILL)
@@ -108,12 +116,14 @@ def test_a_kill_at_a_random_moment_then_the_same_command_gives_the_uninterrupted
         except subprocess.TimeoutExpired:
             os.kill(parent.pid, signal.SIGKILL)
             parent.wait(timeout=30)
-        assert wait_until(lambda: session_processes(parent.pid) == [], 10), \
+        assert wait_until(lambda: session_processes(parent.pid) == [], 10), (
             f"killed at {at:.1f} s (seed {seed}): still alive {session_processes(parent.pid)}"
+        )
     finally:
         for pid in session_processes(parent.pid):
             os.kill(pid, signal.SIGKILL)
-    again = subprocess.run(reproduce_command(tmp_path), capture_output=True, text=True,
-                           env={**os.environ, "PYTHONPATH": SRC}, timeout=600)
+    again = subprocess.run(
+        reproduce_command(tmp_path), capture_output=True, text=True, env={**os.environ, "PYTHONPATH": SRC}, timeout=600
+    )
     assert again.returncode == 0, f"killed at {at:.1f} s (seed {seed}): {again.stderr[-2000:]}"
     assert comparable(tmp_path / "report.md") == comparable(smoke_report), f"killed at {at:.1f} s (seed {seed})"

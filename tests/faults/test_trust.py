@@ -25,6 +25,7 @@ from lcil.experiments import run_grid
 from lcil.files import DiskFullError, FolderLock, FolderLockedError, atomic_write_text
 from lcil.lang.grammar import GrammarError, parse_grammar
 from lcil.lang.word2vec import WordVectors, WordVectorsFileError
+from lcil.presets import get_preset
 from lcil.train import (
     NotARunDirError,
     RunConfigMismatchError,
@@ -35,7 +36,6 @@ from lcil.train import (
     read_metrics,
     train,
 )
-from lcil.presets import get_preset
 from lcil.train.data import synthetic_dataset
 from lcil.train.loop import check_finite
 
@@ -50,7 +50,16 @@ def data():
 
 
 def _cfg(**kw):
-    base = dict(algo="bc", seeds=2, epochs=2, lr=1e-3, batch_size=32, trajectories=5, train_fraction=0.8, device="cpu")
+    base = {
+        "algo": "bc",
+        "seeds": 2,
+        "epochs": 2,
+        "lr": 1e-3,
+        "batch_size": 32,
+        "trajectories": 5,
+        "train_fraction": 0.8,
+        "device": "cpu",
+    }
     base.update(kw)
     return TrainConfig(**base)
 
@@ -71,8 +80,13 @@ def _hold_lock(folder: Path) -> subprocess.Popen:
             print("held", flush=True)
             sys.stdin.read()
     """)
-    p = subprocess.Popen([sys.executable, "-c", code], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
-                         env={**os.environ, "PYTHONPATH": SRC})
+    p = subprocess.Popen(
+        [sys.executable, "-c", code],
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        text=True,
+        env={**os.environ, "PYTHONPATH": SRC},
+    )
     assert p.stdout.readline().strip() == "held"
     return p
 
@@ -85,8 +99,9 @@ def test_a_second_writer_is_refused_at_once_naming_the_holder(tmp_path, data):
             train(_cfg(lr=2e-3), run, data=data, progress=False)
         assert f"pid {holder.pid}" in str(e.value) and "host" in str(e.value) and "command" in str(e.value)
         assert not (run / "config.json").exists()  # the refused writer wrote nothing
-        result = CliRunner().invoke(app, ["train", "--algo", "bc", "--experiment", "multi-confusion", "--preset",
-                                          "smoke", "--out", str(run)])
+        result = CliRunner().invoke(
+            app, ["train", "--algo", "bc", "--experiment", "multi-confusion", "--preset", "smoke", "--out", str(run)]
+        )
         assert result.exit_code == 1 and f"pid {holder.pid}" in _plain(result.output)
     finally:
         holder.stdin.close()
@@ -101,8 +116,9 @@ def test_a_training_run_holds_its_folders_lock(tmp_path, data):
     seen = []
 
     def try_to_lock(epoch):
-        r = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
-                           env={**os.environ, "PYTHONPATH": SRC})
+        r = subprocess.run(
+            [sys.executable, "-c", probe], capture_output=True, text=True, env={**os.environ, "PYTHONPATH": SRC}
+        )
         seen.append((r.returncode, "FolderLockedError" in r.stderr and f"pid {os.getpid()}" in r.stderr))
 
     train(_cfg(epochs=1), run, data=data, progress=False, on_epoch_end=[try_to_lock])
@@ -148,8 +164,26 @@ def test_a_later_epochs_divergence_names_that_epoch_and_seed(tmp_path):
 
 
 def test_the_cli_refuses_a_diverging_run_without_a_traceback(tmp_path):
-    result = CliRunner().invoke(app, ["train", "--algo", "bc", "--experiment", "multi-confusion", "--preset", "smoke",
-                                      "--seeds", "1", "--epochs", "1", "--lr", "1e30", "--out", str(tmp_path / "r")])
+    result = CliRunner().invoke(
+        app,
+        [
+            "train",
+            "--algo",
+            "bc",
+            "--experiment",
+            "multi-confusion",
+            "--preset",
+            "smoke",
+            "--seeds",
+            "1",
+            "--epochs",
+            "1",
+            "--lr",
+            "1e30",
+            "--out",
+            str(tmp_path / "r"),
+        ],
+    )
     assert result.exit_code == 1 and "training diverged at epoch 1" in _plain(result.output)
     assert not (tmp_path / "r" / "done").exists()
 
@@ -205,8 +239,22 @@ def test_a_failed_start_does_not_block_the_corrected_command(tmp_path, data):
 
 
 def test_a_failed_device_check_writes_nothing(tmp_path, data, monkeypatch):
-    result = CliRunner().invoke(app, ["train", "--algo", "bc", "--experiment", "multi-confusion", "--preset", "smoke",
-                                      "--device", "tpu", "--out", str(tmp_path / "r")])
+    result = CliRunner().invoke(
+        app,
+        [
+            "train",
+            "--algo",
+            "bc",
+            "--experiment",
+            "multi-confusion",
+            "--preset",
+            "smoke",
+            "--device",
+            "tpu",
+            "--out",
+            str(tmp_path / "r"),
+        ],
+    )
     assert result.exit_code == 2 and not (tmp_path / "r").exists()
 
 
@@ -215,8 +263,9 @@ def test_a_foreign_folder_is_never_written_into(tmp_path, data):
     with pytest.raises(NotARunDirError, match="thesis.tex"):
         train(_cfg(), tmp_path, data=data, progress=False)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["thesis.tex"]
-    result = CliRunner().invoke(app, ["train", "--algo", "bc", "--experiment", "multi-confusion", "--out",
-                                      str(tmp_path)])
+    result = CliRunner().invoke(
+        app, ["train", "--algo", "bc", "--experiment", "multi-confusion", "--out", str(tmp_path)]
+    )
     assert result.exit_code == 2 and "not an lcil run folder" in _plain(result.output)
 
 
@@ -260,18 +309,21 @@ def test_parse_errors_of_the_packages_files_are_its_own_errors(tmp_path):
 # --- usage errors (defect 8) --------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("args,option", [
-    (["reproduce", "--seeds", "0"], "--seeds"),
-    (["reproduce", "--preset", "xyz"], "--preset"),
-    (["reproduce", "--device", "tpu"], "--device"),
-    (["reproduce", "--jobs", "-2"], "--jobs"),
-    (["reproduce", "--dagger", "-1"], "--dagger"),
-    (["reproduce", "--out", ""], "--out"),
-    (["train", "--algo", "bc", "--experiment", "multi-confusion", "--dagger", "-1", "--out", "x"], "--dagger"),
-    (["train", "--algo", "bc", "--experiment", "multi-confusion", "--out", ""], "--out"),
-    (["world", "--seed", "-1", "--out", "x"], "--seed"),
-    (["lang-stats", "--seed", "-1"], "--seed"),
-])
+@pytest.mark.parametrize(
+    "args,option",
+    [
+        (["reproduce", "--seeds", "0"], "--seeds"),
+        (["reproduce", "--preset", "xyz"], "--preset"),
+        (["reproduce", "--device", "tpu"], "--device"),
+        (["reproduce", "--jobs", "-2"], "--jobs"),
+        (["reproduce", "--dagger", "-1"], "--dagger"),
+        (["reproduce", "--out", ""], "--out"),
+        (["train", "--algo", "bc", "--experiment", "multi-confusion", "--dagger", "-1", "--out", "x"], "--dagger"),
+        (["train", "--algo", "bc", "--experiment", "multi-confusion", "--out", ""], "--out"),
+        (["world", "--seed", "-1", "--out", "x"], "--seed"),
+        (["lang-stats", "--seed", "-1"], "--seed"),
+    ],
+)
 def test_every_bad_option_is_a_usage_error(tmp_path, monkeypatch, args, option):
     monkeypatch.chdir(tmp_path)
     result = CliRunner().invoke(app, args)
@@ -328,9 +380,8 @@ def test_a_full_disk_seen_by_torch_is_said_as_such(tmp_path, monkeypatch):
         free = 0
 
     monkeypatch.setattr(files_module.shutil, "disk_usage", lambda path: Usage)
-    with pytest.raises(DiskFullError, match="no space left"):
-        with files_module.atomic_path(target) as tmp:
-            torch_full(tmp)
+    with pytest.raises(DiskFullError, match="no space left"), files_module.atomic_path(target) as tmp:
+        torch_full(tmp)
     assert list(tmp_path.iterdir()) == []
 
 

@@ -72,12 +72,18 @@ def test_an_existing_dataset_is_not_overwritten_silently():
 
 def test_cli_export_and_its_usage_errors():
     runner = CliRunner()
-    r = runner.invoke(app, ["export", "--format", "minari", "--out", "lcil/cli-v0", "--n", "1",
-                            "--behavior", "multi/uturn_at_krucza"])
+    r = runner.invoke(
+        app, ["export", "--format", "minari", "--out", "lcil/cli-v0", "--n", "1", "--behavior", "multi/uturn_at_krucza"]
+    )
     assert r.exit_code == 0, r.output
     assert "1 episodes" in r.output and minari.load_dataset("lcil/cli-v0").total_episodes == 1
-    for args, hint in [(["--format", "parquet"], "--format"), (["--behavior", "nope"], "--behavior"),
-                       (["--features", "lidar"], "--features"), (["--out", "lcil/cli-v0"], "--out"),
-                       (["--out", "bad id"], "--out"), (["--out", ""], "--out")]:
+    for args, hint in [
+        (["--format", "parquet"], "--format"),
+        (["--behavior", "nope"], "--behavior"),
+        (["--features", "lidar"], "--features"),
+        (["--out", "lcil/cli-v0"], "--out"),
+        (["--out", "bad id"], "--out"),
+        (["--out", ""], "--out"),
+    ]:
         r = runner.invoke(app, ["export", "--n", "1", *args])
         assert r.exit_code == 2 and hint in r.output, (args, r.output)

@@ -28,8 +28,24 @@ def client_at(monkeypatch):
 
 
 def _train(out, log, *extra, code=0):
-    args = ["train", "--algo", "bc", "--experiment", "multi-confusion", "--preset", "smoke", "--seeds", "2",
-            "--out", str(out), "--device", "cpu", "--log", log, *extra]
+    args = [
+        "train",
+        "--algo",
+        "bc",
+        "--experiment",
+        "multi-confusion",
+        "--preset",
+        "smoke",
+        "--seeds",
+        "2",
+        "--out",
+        str(out),
+        "--device",
+        "cpu",
+        "--log",
+        log,
+        *extra,
+    ]
     result = CliRunner().invoke(app, args)
     assert result.exit_code == code, result.output
     return result
@@ -79,10 +95,13 @@ def test_a_store_of_ones_own_beside_tensorboard_and_network_stores_refused(tmp_p
     assert (tmp_path / "a" / "tensorboard").is_dir() and not (tmp_path / "a" / "mlruns").exists()
     runs = _runs(client_at(store.resolve().as_uri()))
     assert sorted(r.data.tags[RUN_DIR_TAG] for r in runs) == [str((tmp_path / n).resolve()) for n in "ab"]
-    for log, message in [("mlflow=http://localhost:5000", "not a local store"),
-                         ("mlflow=databricks://profile", "not a local store"),
-                         ("mlflow,mlflow", "given twice"), ("tensorboard=x", "takes no store"),
-                         ("mlflow,wandb", "unknown tracker 'wandb'")]:
+    for log, message in [
+        ("mlflow=http://localhost:5000", "not a local store"),
+        ("mlflow=databricks://profile", "not a local store"),
+        ("mlflow,mlflow", "given twice"),
+        ("tensorboard=x", "takes no store"),
+        ("mlflow,wandb", "unknown tracker 'wandb'"),
+    ]:
         result = _train(tmp_path / "c", log, code=2)
         assert message in result.output and "--log" in result.output, (log, result.output)
         assert not (tmp_path / "c").exists()

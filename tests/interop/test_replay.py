@@ -20,7 +20,9 @@ def test_replay_gives_the_demonstration_and_its_final_state(bid):
     assert len(ep.observations) == len(ep.infos) == T + 1 and ep.actions.shape == (T, 2)
     np.testing.assert_array_equal(np.stack([o["state"] for o in ep.observations[:T]]), demo.states)
     assert ep.terminations[-1] and not ep.terminations[:-1].any() and not ep.truncations.any()
-    assert ep.infos[-1]["success"] and ep.rewards.sum() == pytest.approx(100 * (1 - ep.infos[0]["route_progress"]), abs=1e-3)
+    assert ep.infos[-1]["success"] and ep.rewards.sum() == pytest.approx(
+        100 * (1 - ep.infos[0]["route_progress"]), abs=1e-3
+    )
     # Through a wrapper, the same episode in the wrapper's observations (imitation's input).
     flat = gymnasium.wrappers.FlattenObservation(BehaviorOneHotObservation(gymnasium.make("lcil/Warsaw-v0")))
     wrapped = replay(flat, bid, demo, seed=7)

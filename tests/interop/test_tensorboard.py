@@ -12,7 +12,7 @@ from lcil.cli import app
 from lcil.train.rundir import RunDir
 
 pytest.importorskip("tensorboard")
-from tensorboard.backend.event_processing.event_accumulator import EventAccumulator  # noqa: E402
+from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
@@ -24,8 +24,24 @@ def _events(run: RunDir) -> EventAccumulator:
 
 
 def _train(out, *extra):
-    args = ["train", "--algo", "bc", "--experiment", "multi-confusion", "--preset", "smoke", "--seeds", "2",
-            "--out", str(out), "--device", "cpu", "--log", "tensorboard", *extra]
+    args = [
+        "train",
+        "--algo",
+        "bc",
+        "--experiment",
+        "multi-confusion",
+        "--preset",
+        "smoke",
+        "--seeds",
+        "2",
+        "--out",
+        str(out),
+        "--device",
+        "cpu",
+        "--log",
+        "tensorboard",
+        *extra,
+    ]
     result = CliRunner().invoke(app, args)
     assert result.exit_code == 0, result.output
     return RunDir(out)
@@ -55,6 +71,20 @@ def test_every_metric_and_the_config_are_mirrored_and_a_resumed_run_gets_one_log
 
 
 def test_an_unknown_tracker_is_a_usage_error(tmp_path):
-    result = CliRunner().invoke(app, ["train", "--algo", "bc", "--experiment", "multi-confusion", "--preset", "smoke",
-                                      "--out", str(tmp_path / "r"), "--log", "wandb"])
+    result = CliRunner().invoke(
+        app,
+        [
+            "train",
+            "--algo",
+            "bc",
+            "--experiment",
+            "multi-confusion",
+            "--preset",
+            "smoke",
+            "--out",
+            str(tmp_path / "r"),
+            "--log",
+            "wandb",
+        ],
+    )
     assert result.exit_code == 2 and "unknown tracker 'wandb'" in result.output and not (tmp_path / "r").exists()

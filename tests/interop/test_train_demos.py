@@ -47,8 +47,22 @@ def minari_home(tmp_path_factory):
 
 
 def _train(out, *extra, algo="lcil"):
-    args = ["train", "--algo", algo, "--experiment", "multi-confusion", "--preset", "smoke", "--seeds", "2",
-            "--device", "cpu", "--out", str(out), *extra]
+    args = [
+        "train",
+        "--algo",
+        algo,
+        "--experiment",
+        "multi-confusion",
+        "--preset",
+        "smoke",
+        "--seeds",
+        "2",
+        "--device",
+        "cpu",
+        "--out",
+        str(out),
+        *extra,
+    ]
     return CliRunner().invoke(app, args)
 
 
@@ -73,8 +87,11 @@ def test_a_minari_export_gives_the_tensors_of_the_same_demonstrations_and_its_in
     episodes = list(minari.load_dataset(DATASET).iterate_episodes())
     n_train = SMOKE.n_train
     for split, picked in (("train", range(n_train)), ("test", range(n_train, SMOKE.trajectories))):
-        want = [episodes[b * SMOKE.trajectories + j].observations["instruction"][0] for b in range(len(MULTI))
-                for j in picked]
+        want = [
+            episodes[b * SMOKE.trajectories + j].observations["instruction"][0]
+            for b in range(len(MULTI))
+            for j in picked
+        ]
         got = [read.sentences[i] for i in torch.unique_consecutive(read.splits[split].sentence).tolist()]
         assert got == want, split
     new_word = lambda ds: [ds.sentences[i] for i in ds.splits["new_word"].sentence.tolist()]  # noqa: E731
@@ -100,8 +117,10 @@ def test_the_ambiguous_experiment_reads_its_test_only_behaviour_from_the_dataset
 
 def test_one_instruction_for_two_behaviours_is_refused(minari_home):
     demos = load_demos(DATASET)
-    same = {b: [dataclasses.replace(d, instruction="Drive on") if b in MULTI[:2] else d for d in episodes]
-            for b, episodes in demos.by_behavior.items()}
+    same = {
+        b: [dataclasses.replace(d, instruction="Drive on") if b in MULTI[:2] else d for d in episodes]
+        for b, episodes in demos.by_behavior.items()
+    }
     with pytest.raises(DemosError, match=f"'Drive on' is recorded for episodes of {MULTI[0]} and of {MULTI[1]}"):
         build_dataset(SMOKE, dataclasses.replace(demos, by_behavior=same))
 
@@ -145,11 +164,26 @@ def _one_episode_dataset(dataset_id: str, env: gym.Env, observations, actions, i
     """A Minari dataset of one short episode, written from a buffer (no jax needed)."""
     T = len(actions)
     buffer = minari.data_collector.EpisodeBuffer(
-        id=0, observations=observations, actions=actions, rewards=np.zeros(T), infos=infos,
-        terminations=np.arange(T) == T - 1, truncations=np.zeros(T, bool))
-    minari.create_dataset_from_buffers(dataset_id, [buffer], env=env, eval_env=env, algorithm_name="test",
-                                       author="lcil", code_permalink="none", author_email="none@example.org",
-                                       description="a test dataset", **spaces)
+        id=0,
+        observations=observations,
+        actions=actions,
+        rewards=np.zeros(T),
+        infos=infos,
+        terminations=np.arange(T) == T - 1,
+        truncations=np.zeros(T, bool),
+    )
+    minari.create_dataset_from_buffers(
+        dataset_id,
+        [buffer],
+        env=env,
+        eval_env=env,
+        algorithm_name="test",
+        author="lcil",
+        code_permalink="none",
+        author_email="none@example.org",
+        description="a test dataset",
+        **spaces,
+    )
 
 
 def _dataset_without_instructions(dataset_id: str) -> None:
@@ -159,8 +193,14 @@ def _dataset_without_instructions(dataset_id: str) -> None:
     states, actions = [obs["state"]], np.zeros((3, 2), np.float32)
     for a in actions:
         states.append(env.step(a)[0]["state"])
-    _one_episode_dataset(dataset_id, env, {"state": np.stack(states)}, actions, {"behavior": [MULTI[0]] * 4},
-                         observation_space=gym.spaces.Dict({"state": env.observation_space["state"]}))
+    _one_episode_dataset(
+        dataset_id,
+        env,
+        {"state": np.stack(states)},
+        actions,
+        {"behavior": [MULTI[0]] * 4},
+        observation_space=gym.spaces.Dict({"state": env.observation_space["state"]}),
+    )
 
 
 def _dataset_of_another_env(dataset_id: str) -> None:

@@ -16,56 +16,73 @@ from lcil.lang.grammar import GrammarError, MissingGrammarError, load_grammar, p
 # straight, turn left onto Marszalkowska, drive to the roundabout) are the ambiguous
 # behaviour's (printed in italics in the thesis); see the notes in warsaw.bnf.
 TABLE_7_2 = [
-    ("multi/straight_to_roundabout",
-     "Go straight past the junction with Krucza street until you reach the traffic circle"),
-    ("composite/second_right",
-     "Go straight ahead past the crossing with Krucza street until you reach the crossroads "
-     "with Marszalkowska street, and make a right turn"),
-    ("multi/uturn_at_krucza",
-     "Pull a one eighty when you reach the junction with Krucza street and go straight"),
+    (
+        "multi/straight_to_roundabout",
+        "Go straight past the junction with Krucza street until you reach the traffic circle",
+    ),
+    (
+        "composite/second_right",
+        "Go straight ahead past the crossing with Krucza street until you reach the crossroads "
+        "with Marszalkowska street, and make a right turn",
+    ),
+    ("multi/uturn_at_krucza", "Pull a one eighty when you reach the junction with Krucza street and go straight"),
     ("multi/roundabout_first_exit", "Turn right on the roundabout and drive forwards"),
-    ("multi/roundabout_first_exit",
-     "When you reach the roundabout leave it through the first exit and go forwards"),
+    ("multi/roundabout_first_exit", "When you reach the roundabout leave it through the first exit and go forwards"),
     ("multi/roundabout_second_exit", "Leave the roundabout through the second exit"),
-    ("composite/u_shape",
-     "Go straight, turn left to Swietokrzyska street, go straight, make a left turn to "
-     "Marszalkowska street, and go straight ahead till you arrive at the roundabout"),
-    ("ambiguous/second_left",
-     "Head straight, do a left turn to Marszalkowska street, and drive straight until you "
-     "approach the rotary"),
-    ("multi/straight_to_roundabout",
-     "Go straight ahead through the intersection with Krucza street till you arrive at the "
-     "rotary"),
-    ("multi/right_at_krucza",
-     "Do a right turn to Krucza street and drive forwards until you get to an intersection "
-     "with Swietokrzyska street"),
-    ("multi/left_at_krucza",
-     "Once you reach the crossing with Krucza street, do a left turn and drive straight"),
-    ("multi/uturn_at_krucza",
-     "Do a u-ey as soon as you reach the crossing with Krucza street and go forwards"),
+    (
+        "composite/u_shape",
+        "Go straight, turn left to Swietokrzyska street, go straight, make a left turn to "
+        "Marszalkowska street, and go straight ahead till you arrive at the roundabout",
+    ),
+    (
+        "ambiguous/second_left",
+        "Head straight, do a left turn to Marszalkowska street, and drive straight until you approach the rotary",
+    ),
+    (
+        "multi/straight_to_roundabout",
+        "Go straight ahead through the intersection with Krucza street till you arrive at the rotary",
+    ),
+    (
+        "multi/right_at_krucza",
+        "Do a right turn to Krucza street and drive forwards until you get to an intersection "
+        "with Swietokrzyska street",
+    ),
+    ("multi/left_at_krucza", "Once you reach the crossing with Krucza street, do a left turn and drive straight"),
+    ("multi/uturn_at_krucza", "Do a u-ey as soon as you reach the crossing with Krucza street and go forwards"),
     ("multi/uturn_at_krucza", "Do a u-turn and go straight"),
-    ("multi/roundabout_first_exit",
-     "Once you arrive at the roundabout exit it at the first exit, and drive forwards"),
+    ("multi/roundabout_first_exit", "Once you arrive at the roundabout exit it at the first exit, and drive forwards"),
     ("multi/roundabout_first_exit", "Turn right at the rotonda and drive straight"),
-    ("multi/roundabout_second_exit",
-     "Head forwards and when you reach the rotonda take the second exit on it"),
-    ("composite/u_shape",
-     "Head straight, make a left turn to Swietokrzyska street, head forwards, complete a left "
-     "turn to Marszalkowska street, and go straight ahead until you arrive at the rotary"),
-    ("ambiguous/second_left",
-     "Go forwards, go left to Marszalkowska street, and drive forwards until you get to the "
-     "roundabout"),
+    ("multi/roundabout_second_exit", "Head forwards and when you reach the rotonda take the second exit on it"),
+    (
+        "composite/u_shape",
+        "Head straight, make a left turn to Swietokrzyska street, head forwards, complete a left "
+        "turn to Marszalkowska street, and go straight ahead until you arrive at the rotary",
+    ),
+    (
+        "ambiguous/second_left",
+        "Go forwards, go left to Marszalkowska street, and drive forwards until you get to the roundabout",
+    ),
 ]
 TRAINING_SAMPLES = TABLE_7_2[:8]
 
 BEHAVIORS = [
-    "multi/straight_to_roundabout", "multi/right_at_krucza", "multi/left_at_krucza",
-    "multi/uturn_at_krucza", "multi/roundabout_first_exit", "multi/roundabout_second_exit",
-    "composite/u_shape", "composite/second_right", "ambiguous/second_left",
-    "recombination/left_then_straight", "recombination/straight_then_straight",
-    "recombination/straight_then_right", "recombined/left_then_right",
-    "transfer/right_at_marszalkowska", "transfer/straight_at_marszalkowska",
-    "transfer/straight_at_alley", "transferred/right_at_alley",
+    "multi/straight_to_roundabout",
+    "multi/right_at_krucza",
+    "multi/left_at_krucza",
+    "multi/uturn_at_krucza",
+    "multi/roundabout_first_exit",
+    "multi/roundabout_second_exit",
+    "composite/u_shape",
+    "composite/second_right",
+    "ambiguous/second_left",
+    "recombination/left_then_straight",
+    "recombination/straight_then_straight",
+    "recombination/straight_then_right",
+    "recombined/left_then_right",
+    "transfer/right_at_marszalkowska",
+    "transfer/straight_at_marszalkowska",
+    "transfer/straight_at_alley",
+    "transferred/right_at_alley",
 ]
 
 
@@ -133,7 +150,8 @@ def test_behaviours_share_no_sentence(grammar):
         by_start.setdefault(grammar.behavior(b).start, []).append(b)
     assert [v for v in by_start.values() if len(v) > 1] == [
         ["transfer/right_at_marszalkowska", "transferred/right_at_alley"],
-        ["transfer/straight_at_marszalkowska", "transfer/straight_at_alley"]]
+        ["transfer/straight_at_marszalkowska", "transfer/straight_at_alley"],
+    ]
     distinct = [v[0] for v in by_start.values()]
     width = max(grammar.language(b).keys.shape[1] for b in distinct)
     rows = []
@@ -168,12 +186,14 @@ def test_small_language_matches_brute_force_enumeration():
 
 
 def test_comma_is_shown_but_not_a_token():
-    g = parse_grammar(textwrap.dedent("""
+    g = parse_grammar(
+        textwrap.dedent("""
     %category w go left now
     %behavior multi/x multi <S>
     <S> ::= <A> ',' 'now'
     <A> ::= 'go' | 'go left'
-    """))
+    """)
+    )
     L = g.language("multi/x")
     shown = sorted(g.render(r) for r in L.display)
     assert shown == ["Go left, now", "Go, now"]
@@ -198,8 +218,7 @@ def test_vocabulary_near_the_thesis(grammar):
     # navigation 12, place 18, preposition 12); see the grammar file's header for why
     # object is lower and navigation higher
     assert set(cats) >= {"object", "adjective", "proper", "navigation", "place", "preposition"}
-    assert set(cats["proper"]) == {"krucza", "swietokrzyska", "marszalkowska", "alley",
-                                   "independence"}
+    assert set(cats["proper"]) == {"krucza", "swietokrzyska", "marszalkowska", "alley", "independence"}
     assert 19 <= len(cats["adjective"]) <= 25
     assert 15 <= len(cats["place"]) <= 21
     assert 10 <= len(cats["preposition"]) <= 14
@@ -210,9 +229,27 @@ def test_vocabulary_near_the_thesis(grammar):
     assert sum(len(cats[c]) for c in others) <= 6
     assert 80 <= len(main) - sum(len(cats[c]) for c in others) <= 95
     # the issue's synonyms are all there
-    for w in ["roundabout", "rotary", "rotonda", "traffic", "circle", "island", "intersection",
-              "crossing", "junction", "interchange", "crossroads", "straight", "forwards",
-              "ahead", "u-turn", "u-ey", "one", "eighty", "pull"]:
+    for w in [
+        "roundabout",
+        "rotary",
+        "rotonda",
+        "traffic",
+        "circle",
+        "island",
+        "intersection",
+        "crossing",
+        "junction",
+        "interchange",
+        "crossroads",
+        "straight",
+        "forwards",
+        "ahead",
+        "u-turn",
+        "u-ey",
+        "one",
+        "eighty",
+        "pull",
+    ]:
         assert w in main
     # streets and where roads meet are places; roundabouts are things you go round
     assert {"street", "intersection", "crossing", "junction", "corner"} <= set(cats["place"])
@@ -228,17 +265,15 @@ def test_held_out_words_are_object_words_or_adjectives_with_a_seen_synonym(gramm
         assert len(held) == 5
         assert {grammar.category_of[w] for w in held} <= {"object", "adjective"}
         for w in held:
-            swaps = [[v] for v in grammar.categories[grammar.category_of[w]]
-                     if v not in held] + [[]]
+            swaps = [[v] for v in grammar.categories[grammar.category_of[w]] if v not in held] + [[]]
             found = False
             for b in grammar.collection_behaviors(coll):
-                for key in grammar.language(b).keys[:: 997]:
+                for key in grammar.language(b).keys[::997]:
                     words = grammar.key_words(key)
                     if w not in words or len(set(words) & set(held)) > 1:
                         continue
                     i = words.index(w)
-                    found = any(grammar.generates(b, words[:i] + v + words[i + 1:])
-                                for v in swaps)
+                    found = any(grammar.generates(b, words[:i] + v + words[i + 1 :]) for v in swaps)
                     break
                 if found:
                     break
@@ -260,23 +295,28 @@ def test_composite_count_stays_in_check():
 
 # Phrasings beyond Table 7.2, each true of its route on the map and of no other
 INSTRUCTOR_PHRASINGS = [
-    ("composite/u_shape",
-     "Head north on Krucza street, turn left onto Swietokrzyska street, then turn left onto "
-     "Marszalkowska street, and drive south to the roundabout"),
-    ("composite/u_shape",
-     "Turn left at the third intersection, then make a left turn again at the next corner, "
-     "and continue down the avenue to the big traffic circle"),
-    ("composite/u_shape",
-     "Take the second left, then the first left, and go all the way to the roundabout"),
-    ("composite/second_right",
-     "Drive west on Swietokrzyska street, go straight past Krucza street, and turn right "
-     "onto Marszalkowska street, then head north"),
+    (
+        "composite/u_shape",
+        "Head north on Krucza street, turn left onto Swietokrzyska street, then turn left onto "
+        "Marszalkowska street, and drive south to the roundabout",
+    ),
+    (
+        "composite/u_shape",
+        "Turn left at the third intersection, then make a left turn again at the next corner, "
+        "and continue down the avenue to the big traffic circle",
+    ),
+    ("composite/u_shape", "Take the second left, then the first left, and go all the way to the roundabout"),
+    (
+        "composite/second_right",
+        "Drive west on Swietokrzyska street, go straight past Krucza street, and turn right "
+        "onto Marszalkowska street, then head north",
+    ),
     ("composite/second_right", "Take the second right onto Marszalkowska street"),
-    ("composite/second_right",
-     "Turn right at the end of the second block onto Marszalkowska street and drive north"),
-    ("ambiguous/second_left",
-     "Go straight, then take a left onto Marszalkowska street, and head down the road to the "
-     "rotary"),
+    ("composite/second_right", "Turn right at the end of the second block onto Marszalkowska street and drive north"),
+    (
+        "ambiguous/second_left",
+        "Go straight, then take a left onto Marszalkowska street, and head down the road to the rotary",
+    ),
     ("ambiguous/second_left", "Turn left at the second corner, and drive south to the rotary"),
     ("ambiguous/second_left", "Take the second turning on the left, and go south to the big rotary"),
 ]
@@ -317,20 +357,22 @@ def test_synonym_phrases_are_generated(grammar):
         assert grammar.generates("multi/straight_to_roundabout", lang.tokenize(s))
 
 
-@pytest.mark.parametrize("text,message", [
-    ("<S> ::= 'a'\n%behavior multi/x multi <S>", "in no %category"),
-    ("%category w a\n%behavior multi/x multi <S>\n<S> ::= <T>", "<T> is used but never defined"),
-    ("%category w a\n%behavior multi/x multi <S>\n<S> ::= 'a' <S>", "recursive"),
-    ("%category w a b\n%behavior multi/x multi <S>\n<S> ::= 'a'", "no rule uses it"),
-    ("%category w a\n%behavior multi/x multi <S>\n<S> ::= 'a'\n<S> ::= 'a'", "defined twice"),
-    ("%category w a\n%behavior multi/x other <S>\n<S> ::= 'a'", "collection 'other'"),
-    ("%category w a\n%behavior multi/x multi <S>\n<S> ::= 'a' |", "empty alternative"),
-    ("%category w a\n%behavior multi/x multi <S>\n<S> ::= a", "single quotes"),
-    ("%category w a\n%behavior multi/x multi <S>\n<S> ::= 'a'\n<U> ::= 'a'", "not reachable"),
-    ("%category w a\n%held_out multi b\n%behavior multi/x multi <S>\n<S> ::= 'a'",
-     "not in the multi vocabulary"),
-    ("%category w a\n%oops\n%behavior multi/x multi <S>\n<S> ::= 'a'", "unknown directive"),
-])
+@pytest.mark.parametrize(
+    "text,message",
+    [
+        ("<S> ::= 'a'\n%behavior multi/x multi <S>", "in no %category"),
+        ("%category w a\n%behavior multi/x multi <S>\n<S> ::= <T>", "<T> is used but never defined"),
+        ("%category w a\n%behavior multi/x multi <S>\n<S> ::= 'a' <S>", "recursive"),
+        ("%category w a b\n%behavior multi/x multi <S>\n<S> ::= 'a'", "no rule uses it"),
+        ("%category w a\n%behavior multi/x multi <S>\n<S> ::= 'a'\n<S> ::= 'a'", "defined twice"),
+        ("%category w a\n%behavior multi/x other <S>\n<S> ::= 'a'", "collection 'other'"),
+        ("%category w a\n%behavior multi/x multi <S>\n<S> ::= 'a' |", "empty alternative"),
+        ("%category w a\n%behavior multi/x multi <S>\n<S> ::= a", "single quotes"),
+        ("%category w a\n%behavior multi/x multi <S>\n<S> ::= 'a'\n<U> ::= 'a'", "not reachable"),
+        ("%category w a\n%held_out multi b\n%behavior multi/x multi <S>\n<S> ::= 'a'", "not in the multi vocabulary"),
+        ("%category w a\n%oops\n%behavior multi/x multi <S>\n<S> ::= 'a'", "unknown directive"),
+    ],
+)
 def test_malformed_grammar_names_file_line_and_problem(text, message):
     with pytest.raises(GrammarError, match=message) as e:
         parse_grammar(text, path="mine.bnf")
@@ -348,11 +390,12 @@ def test_unknown_behaviour_lists_known_ones(grammar):
 
 def test_user_grammar_file_is_used(tmp_path):
     path = tmp_path / "tiny.bnf"
-    path.write_text("%category w go left right now\n%held_out multi now\n"
-                    "%behavior multi/x multi <S>\n<S> ::= 'go' <D> <T>\n"
-                    "<D> ::= 'left' | 'right'\n<T> ::= ε | 'now'\n")
+    path.write_text(
+        "%category w go left right now\n%held_out multi now\n"
+        "%behavior multi/x multi <S>\n<S> ::= 'go' <D> <T>\n"
+        "<D> ::= 'left' | 'right'\n<T> ::= ε | 'now'\n"
+    )
     cfg = lang.LanguageConfig(grammar=str(path), n_train=1, n_test=1, n_new_word=2)
     assert lang.count_sentences("multi", cfg) == 4
-    assert sorted(lang.sentences("multi/x", "new_word", config=cfg)) == ["Go left now",
-                                                                         "Go right now"]
+    assert sorted(lang.sentences("multi/x", "new_word", config=cfg)) == ["Go left now", "Go right now"]
     assert lang.held_out_words("multi", cfg) == ["now"]

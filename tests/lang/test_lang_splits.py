@@ -45,19 +45,24 @@ def test_deterministic_and_seed_dependent(all_splits):
     assert lang.sentences(b, "train", seed=0) == lang.sentences(b, "train", seed=0)
     assert all_splits[b, 0]["train"] != all_splits[b, 1]["train"]
     # behaviours get independent draws even with the same seed
-    assert all_splits["multi/right_at_krucza", 0]["train"][0] != \
-        all_splits["multi/left_at_krucza", 0]["train"][0]
+    assert all_splits["multi/right_at_krucza", 0]["train"][0] != all_splits["multi/left_at_krucza", 0]["train"][0]
 
 
 def test_sentences_are_stable_in_a_fresh_process():
     import subprocess
     import sys
 
-    code = ("from lcil import lang; print(repr(lang.sentences('multi/uturn_at_krucza', "
-            "'test', seed=3)))")
-    out = [subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                          env={"PYTHONHASHSEED": h, "PATH": ""}, check=True).stdout
-           for h in ("1", "2")]
+    code = "from lcil import lang; print(repr(lang.sentences('multi/uturn_at_krucza', 'test', seed=3)))"
+    out = [
+        subprocess.run(
+            [sys.executable, "-c", code],
+            capture_output=True,
+            text=True,
+            env={"PYTHONHASHSEED": h, "PATH": ""},
+            check=True,
+        ).stdout
+        for h in ("1", "2")
+    ]
     assert out[0] == out[1] == repr(lang.sentences("multi/uturn_at_krucza", "test", seed=3)) + "\n"
 
 

@@ -24,14 +24,21 @@ def test_statistics_agree_with_the_api():
     cats = s["vocabulary"]["categories"]
     for coll in ("multi", "composite"):
         by_cat = lang.vocabulary_by_category(coll)
-        assert {c: v[coll] for c, v in cats.items() if c in by_cat} == \
-            {c: len(ws) for c, ws in by_cat.items()}
+        assert {c: v[coll] for c, v in cats.items() if c in by_cat} == {c: len(ws) for c, ws in by_cat.items()}
     six = ("object", "adjective", "proper", "navigation", "place", "preposition")
-    assert s["vocabulary"]["in_thesis_categories"] == sum(cats[c]["ours"] for c in six) \
+    assert (
+        s["vocabulary"]["in_thesis_categories"]
+        == sum(cats[c]["ours"] for c in six)
         == sum(len(lang.vocabulary_by_category()[c]) for c in six)
-    assert {c: cats[c]["thesis"] for c in six} == {"object": 20, "adjective": 22, "proper": 5,
-                                                   "navigation": 12, "place": 18,
-                                                   "preposition": 12}
+    )
+    assert {c: cats[c]["thesis"] for c in six} == {
+        "object": 20,
+        "adjective": 22,
+        "proper": 5,
+        "navigation": 12,
+        "place": 18,
+        "preposition": 12,
+    }
     assert s["length"]["min"] <= s["length"]["mean"] <= s["length"]["max"]
     bleu = s["bleu_ambiguous_vs"]
     # the thesis's finding: ambiguous sentences read like the u-shape behaviour's
@@ -46,5 +53,4 @@ def test_cli_prints_tables_and_json():
     assert "composite sentences" in text.output and "thesis" in text.output
     js = runner.invoke(app, ["lang-stats", "--json"])
     assert js.exit_code == 0
-    assert json.loads(js.output)["collections"]["multi"]["sentences"] == \
-        lang.count_sentences("multi")
+    assert json.loads(js.output)["collections"]["multi"]["sentences"] == lang.count_sentences("multi")

@@ -5,8 +5,19 @@ from lcil import lang
 
 def test_lower_case_and_punctuation():
     assert lang.tokenize("Once you reach the crossing with Krucza street, do a left turn.") == [
-        "once", "you", "reach", "the", "crossing", "with", "krucza", "street", "do", "a",
-        "left", "turn"]
+        "once",
+        "you",
+        "reach",
+        "the",
+        "crossing",
+        "with",
+        "krucza",
+        "street",
+        "do",
+        "a",
+        "left",
+        "turn",
+    ]
     assert lang.tokenize("Do a U-ey!  Now?") == ["do", "a", "u-ey", "now"]
     assert lang.tokenize("a,b") == ["a", "b"]
 

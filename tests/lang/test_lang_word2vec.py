@@ -42,13 +42,22 @@ def test_two_trainings_are_identical():
 
 
 def test_independent_of_pythonhashseed():
-    code = ("from lcil.lang.word2vec import _train, Word2VecConfig; from lcil.lang import "
-            "LanguageConfig; import sys; v = _train('multi', 'all', 3, "
-            "Word2VecConfig(max_sentences=3000), LanguageConfig()).vectors; "
-            "sys.stdout.write(v.tobytes().hex())")
-    outs = [subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                           env={"PYTHONHASHSEED": h, "PATH": ""}, check=True).stdout
-            for h in ("0", "12345")]
+    code = (
+        "from lcil.lang.word2vec import _train, Word2VecConfig; from lcil.lang import "
+        "LanguageConfig; import sys; v = _train('multi', 'all', 3, "
+        "Word2VecConfig(max_sentences=3000), LanguageConfig()).vectors; "
+        "sys.stdout.write(v.tobytes().hex())"
+    )
+    outs = [
+        subprocess.run(
+            [sys.executable, "-c", code],
+            capture_output=True,
+            text=True,
+            env={"PYTHONHASHSEED": h, "PATH": ""},
+            check=True,
+        ).stdout
+        for h in ("0", "12345")
+    ]
     assert outs[0] == outs[1] and len(outs[0]) > 0
 
 
@@ -57,8 +66,7 @@ def test_corpus_all_covers_every_word_and_is_sampled():
     words = {w for s in sents for w in s}
     assert words == set(lang.collection_vocabulary("composite"))
     assert 2000 <= len(sents) <= 2000 + len(words)
-    assert len(corpus_sentences("multi", "all", seed=0, max_sentences=10**6)) == \
-        lang.count_sentences("multi")
+    assert len(corpus_sentences("multi", "all", seed=0, max_sentences=10**6)) == lang.count_sentences("multi")
 
 
 def test_corpus_train_has_no_held_out_word(composite_train):

@@ -6,7 +6,7 @@ import pytest
 
 from lcil.metrics.bleu import corpus_bleu, sentence_bleu
 
-REF = "go straight past the junction with krucza street".split()
+REF = ["go", "straight", "past", "the", "junction", "with", "krucza", "street"]
 
 
 def test_sentence_bleu_by_hand():
@@ -46,8 +46,8 @@ def test_corpus_bleu_identity_and_brevity_penalty():
 
 
 def test_corpus_bleu_pools_counts_over_the_corpus():
-    h1, r1 = "a b c d".split(), "a b c d".split()
-    h2, r2 = "e f g h".split(), "e f x h".split()
+    h1, r1 = ["a", "b", "c", "d"], ["a", "b", "c", "d"]
+    h2, r2 = ["e", "f", "g", "h"], ["e", "f", "x", "h"]
     # pooled: 1-grams (4+3)/8, 2-grams (3+1)/6, 3-grams (2+0)/4, 4-grams (1+0)/2;
     # equal lengths, so no brevity penalty
     expected = (7 / 8 * 4 / 6 * 2 / 4 * 1 / 2) ** 0.25
@@ -55,8 +55,8 @@ def test_corpus_bleu_pools_counts_over_the_corpus():
 
 
 def test_corpus_bleu_multi_reference_and_smoothing():
-    hyp = "a b c d".split()
-    refs = ["a b x x".split(), "x x c d".split()]
+    hyp = ["a", "b", "c", "d"]
+    refs = [["a", "b", "x", "x"], ["x", "x", "c", "d"]]
     # 4-gram never matches: 0 without smoothing, > 0 with epsilon smoothing
     assert corpus_bleu([hyp], [refs]) == 0.0
     smoothed = corpus_bleu([hyp], [refs], smoothing="epsilon")
@@ -69,7 +69,6 @@ def test_corpus_bleu_multi_reference_and_smoothing():
 
 
 def test_corpus_bleu_shared_reference_list_counts_like_copies():
-    hyps = ["a b c d".split(), "a b c e".split()]
-    refs = ["a b c d".split(), "z b c e".split()]
-    assert corpus_bleu(hyps, [refs, refs]) == pytest.approx(
-        corpus_bleu(hyps, [list(refs), list(refs)]))
+    hyps = [["a", "b", "c", "d"], ["a", "b", "c", "e"]]
+    refs = [["a", "b", "c", "d"], ["z", "b", "c", "e"]]
+    assert corpus_bleu(hyps, [refs, refs]) == pytest.approx(corpus_bleu(hyps, [list(refs), list(refs)]))

@@ -23,8 +23,15 @@ def data():
 
 
 def _model(cls, ds, table, **kw):
-    spec = ModelSpec(algo=cls.__name__.lower(), n_seeds=S, state_shift=ds.state_shift, state_scale=ds.state_scale,
-                     vocab_size=len(table.words), n_behaviors=ds.n_train_behaviors, **kw)
+    spec = ModelSpec(
+        algo=cls.__name__.lower(),
+        n_seeds=S,
+        state_shift=ds.state_shift,
+        state_scale=ds.state_scale,
+        vocab_size=len(table.words),
+        n_behaviors=ds.n_train_behaviors,
+        **kw,
+    )
     return cls(spec).initialize([0, 1], "default")
 
 
@@ -44,11 +51,17 @@ def test_the_loss_is_the_mean_cross_entropy_of_every_samples_sentence_behaviour(
     total, parts = model.batch_loss(states, actions, ids, table, teacher)
     # Per sample, the plain way: the head on each sample's own code, against its sentence's behaviour.
     code, _ = model.code(ids, table)
-    expected = F.cross_entropy(model.behavior_head(code).flatten(0, 1), table.behaviors[ids].flatten(),
-                               reduction="none").view(S, -1).mean(1)
+    expected = (
+        F.cross_entropy(model.behavior_head(code).flatten(0, 1), table.behaviors[ids].flatten(), reduction="none")
+        .view(S, -1)
+        .mean(1)
+    )
     torch.testing.assert_close(parts["behavior_loss"], expected)
-    rest = sum(v * (model.spec.sentence_weight if k == "sentence_loss" else 1)
-               for k, v in parts.items() if k != "behavior_loss")
+    rest = sum(
+        v * (model.spec.sentence_weight if k == "sentence_loss" else 1)
+        for k, v in parts.items()
+        if k != "behavior_loss"
+    )
     torch.testing.assert_close(total, rest + 0.5 * expected)
 
 
@@ -57,13 +70,14 @@ def test_a_test_only_behaviours_sentences_are_not_named(data):
     model = _model(ELCIL, ds, table, behavior_weight=1.0)
     states, actions, ids = _batch(ds)
     hidden = table.behaviors.clone()
-    hidden[table.behaviors[ids[0, 0]]  == table.behaviors] = -1  # one behaviour's sentences made test-only
+    hidden[table.behaviors[ids[0, 0]] == table.behaviors] = -1  # one behaviour's sentences made test-only
     masked = type(table)(**{**table.__dict__, "behaviors": hidden})
     _, parts = model.batch_loss(states, actions, ids, masked)
     code, _ = model.code(ids, table)
     keep = hidden[ids] >= 0
-    ce = F.cross_entropy(model.behavior_head(code).flatten(0, 1), hidden[ids].clamp(min=0).flatten(),
-                         reduction="none").view(S, -1)
+    ce = F.cross_entropy(
+        model.behavior_head(code).flatten(0, 1), hidden[ids].clamp(min=0).flatten(), reduction="none"
+    ).view(S, -1)
     torch.testing.assert_close(parts["behavior_loss"], (ce * keep).sum(1) / ids.shape[1])
     assert bool((~keep).any()) and bool(keep.any())
 
@@ -79,8 +93,17 @@ def test_without_a_weight_there_is_no_head_and_the_loss_is_unchanged(data):
 
 
 def test_training_logs_the_loss_and_it_falls(tmp_path):
-    config = TrainConfig(algo="elcil", experiment="multi-confusion", seeds=1, epochs=3, trajectories=4,
-                         train_fraction=0.75, step_stride=10, lr=3e-3, behavior_weight=1.0)
+    config = TrainConfig(
+        algo="elcil",
+        experiment="multi-confusion",
+        seeds=1,
+        epochs=3,
+        trajectories=4,
+        train_fraction=0.75,
+        step_stride=10,
+        lr=3e-3,
+        behavior_weight=1.0,
+    )
     rows = read_metrics(train(config, tmp_path / "run"))
     losses = [r["train_behavior_loss"] for r in sorted(rows, key=lambda r: r["epoch"])]
     assert losses[-1] < losses[0], losses
@@ -90,8 +113,14 @@ def test_only_the_word_encoders_read_the_weight_and_it_is_a_departure_only_for_t
     from lcil.experiments.deviations import reads
     from lcil.registry import ALGORITHMS
 
-    assert [a for a in ALGORITHMS if reads(a, "behavior_weight")] == ["elcil", "lcil", "elcil-f", "lcil-f",
-                                                                       "film-cil", "lcil-wm"]
+    assert [a for a in ALGORITHMS if reads(a, "behavior_weight")] == [
+        "elcil",
+        "lcil",
+        "elcil-f",
+        "lcil-f",
+        "film-cil",
+        "lcil-wm",
+    ]
 
 
 @pytest.mark.parametrize("bad", [-1.0, float("nan"), float("inf")])

@@ -8,8 +8,9 @@ import torch
 from lcil.models import cell
 from lcil.models.gru import FeedbackRecurrence, GRURecurrence, SeedGRU, TeacherForcing, _gates, active_prefix
 
-needs_kernel = pytest.mark.skipif(shutil.which("cc") is None and shutil.which("gcc") is None,
-                                  reason="no C compiler: the kernel cannot be built")
+needs_kernel = pytest.mark.skipif(
+    shutil.which("cc") is None and shutil.which("gcc") is None, reason="no C compiler: the kernel cannot be built"
+)
 
 
 @needs_kernel
@@ -69,8 +70,15 @@ def _decoder_inputs(dtype, seed=0, always_teach=False):
     def rand(*shape):
         return (0.5 * torch.randn(*shape, generator=g, dtype=dtype)).requires_grad_(True)
 
-    args = [rand(S, N, 3 * H), rand(S, N, H), rand(S, D, 3 * H), rand(S, H, 3 * H), rand(S, 1, 3 * H),
-            rand(S, H, D), rand(S, 1, D)]
+    args = [
+        rand(S, N, 3 * H),
+        rand(S, N, H),
+        rand(S, D, 3 * H),
+        rand(S, H, 3 * H),
+        rand(S, 1, 3 * H),
+        rand(S, H, D),
+        rand(S, 1, D),
+    ]
     target = torch.randn(S, L, N, D, generator=g, dtype=dtype)
     teach = torch.ones(S, L, dtype=dtype) if always_teach else (torch.rand(S, L, generator=g) < 0.5).to(dtype)
     return args, TeacherForcing(target, teach), L, active_prefix(torch.tensor([5, 5, 3, 1]), L, N)

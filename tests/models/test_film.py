@@ -20,8 +20,9 @@ def data():
 
 
 def _model(ds, table) -> FiLMCIL:
-    spec = ModelSpec(algo="film", n_seeds=S, state_shift=ds.state_shift, state_scale=ds.state_scale,
-                     vocab_size=len(table.words))
+    spec = ModelSpec(
+        algo="film", n_seeds=S, state_shift=ds.state_shift, state_scale=ds.state_scale, vocab_size=len(table.words)
+    )
     return FiLMCIL(spec).initialize([0, 1], "default").eval()
 
 
@@ -88,7 +89,9 @@ def test_film_cil_learns_to_act_by_sentence(data):
     targets = torch.tensor([[0.5, -0.5], [-0.5, 0.5]]).repeat(8, 1).expand(S, 16, 2)
     opt = torch.optim.Adam(model.parameters(), lr=1e-2)
     for _ in range(150):
-        loss, _ = model.batch_loss(states + torch.randn_like(states) * torch.tensor([5.0, 5.0, 0.0, 0.0]), targets, ids, table)
+        loss, _ = model.batch_loss(
+            states + torch.randn_like(states) * torch.tensor([5.0, 5.0, 0.0, 0.0]), targets, ids, table
+        )
         opt.zero_grad()
         loss.sum().backward()
         opt.step()

@@ -9,7 +9,13 @@ from lcil.models import BC, ModelSpec, build_model
 
 
 def _model(heading):
-    spec = ModelSpec(algo="bc", n_seeds=1, heading=heading, state_shift=(0.0, 0.0, 0.0, 10.0), state_scale=(100.0, 100.0, math.pi, 10.0))
+    spec = ModelSpec(
+        algo="bc",
+        n_seeds=1,
+        heading=heading,
+        state_shift=(0.0, 0.0, 0.0, 10.0),
+        state_scale=(100.0, 100.0, math.pi, 10.0),
+    )
     return build_model(spec)
 
 

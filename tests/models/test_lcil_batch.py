@@ -6,8 +6,8 @@ import pytest
 import torch
 import torch.nn.functional as F
 
-from lcil.train.data import sentence_table, synthetic_dataset
 from lcil.models import LCIL, ModelSpec
+from lcil.train.data import sentence_table, synthetic_dataset
 
 S, B = 3, 24
 
@@ -39,7 +39,11 @@ def _reference_loss(model: LCIL, states, actions, ids, table, teacher):
         if t == 0:
             prev = x.new_zeros(S, B, wd)
         else:
-            own = out.detach() if model.spec.sentence_loss == "mse" else table.embedding[model._argmax(out.detach(), table)]
+            own = (
+                out.detach()
+                if model.spec.sentence_loss == "mse"
+                else table.embedding[model._argmax(out.detach(), table)]
+            )
             prev = torch.where(teacher[:, t].view(-1, 1, 1), x[:, :, t - 1], own)
         hd = dec.cell(torch.baddbmm(gi_ctx, prev, dec.w_ih[:, :wd]), hd)
         out = model.readout(hd)
@@ -58,8 +62,15 @@ def _reference_loss(model: LCIL, states, actions, ids, table, teacher):
 @pytest.mark.parametrize("loss", ["mse", "ce"])
 def test_batched_loss_and_gradients_equal_the_per_sample_formulation(data, loss):
     ds, table = data
-    spec = ModelSpec(algo="lcil", n_seeds=S, n_behaviors=3, vocab_size=len(table.words), sentence_loss=loss,
-                     state_shift=ds.state_shift, state_scale=ds.state_scale)
+    spec = ModelSpec(
+        algo="lcil",
+        n_seeds=S,
+        n_behaviors=3,
+        vocab_size=len(table.words),
+        sentence_loss=loss,
+        state_shift=ds.state_shift,
+        state_scale=ds.state_scale,
+    )
     model = LCIL(spec).initialize([0, 1, 2], "default").double()
     split = ds.splits["train"]
     g = torch.Generator().manual_seed(4)
@@ -70,7 +81,7 @@ def test_batched_loss_and_gradients_equal_the_per_sample_formulation(data, loss)
     teacher = torch.rand(S, table.max_len, generator=g) < 0.5
     states, actions = split.states[idx].double(), split.actions[idx].double()
 
-    params = [p for p in model.parameters()]
+    params = list(model.parameters())
     ours, _ = model.batch_loss(states, actions, ids, table, teacher)
     g_ours = torch.autograd.grad(ours.sum(), params)
     ref = _reference_loss(model, states, actions, ids, table, teacher)

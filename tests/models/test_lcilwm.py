@@ -27,15 +27,25 @@ def data():
 
 
 def _spec(ds, table, **kw) -> ModelSpec:
-    return ModelSpec(algo="lcilwm", n_seeds=S, state_shift=ds.state_shift, state_scale=ds.state_scale,
-                     vocab_size=len(table.words), **kw)
+    return ModelSpec(
+        algo="lcilwm",
+        n_seeds=S,
+        state_shift=ds.state_shift,
+        state_scale=ds.state_scale,
+        vocab_size=len(table.words),
+        **kw,
+    )
 
 
 def test_the_target_is_the_next_state_of_the_demonstration():
     (tr,) = demonstrate("multi/right_at_krucza", 1, seed=3)
     n = len(tr.states) - 1
-    split = SampleSet(torch.from_numpy(tr.states[:-1]), torch.from_numpy(tr.actions[:-1]),
-                      torch.zeros(n, dtype=torch.long), torch.zeros(n, dtype=torch.long))
+    split = SampleSet(
+        torch.from_numpy(tr.states[:-1]),
+        torch.from_numpy(tr.actions[:-1]),
+        torch.zeros(n, dtype=torch.long),
+        torch.zeros(n, dtype=torch.long),
+    )
     predicted = demonstration_next_states(split).numpy()
     assert predicted.shape == (n, 4)
     # Positions in px and speed to float32 rounding; headings modulo the ±π wrap.
@@ -49,8 +59,12 @@ def test_the_target_is_the_next_state_of_the_demonstration():
 def test_with_ego_or_local_inputs_the_target_is_what_the_learner_reads_at_the_next_state():
     (tr,) = demonstrate("multi/right_at_krucza", 1, seed=3)
     n = len(tr.states) - 1
-    split = SampleSet(torch.from_numpy(tr.states[:-1]), torch.from_numpy(tr.actions[:-1]),
-                      torch.zeros(n, dtype=torch.long), torch.zeros(n, dtype=torch.long))
+    split = SampleSet(
+        torch.from_numpy(tr.states[:-1]),
+        torch.from_numpy(tr.actions[:-1]),
+        torch.zeros(n, dtype=torch.long),
+        torch.zeros(n, dtype=torch.long),
+    )
     for observation in ("ego", "local"):
         predicted = demonstration_next_observations(split, observation).numpy()
         read_there = observation_features(observation)(tr.states[1:], load_map())
@@ -76,8 +90,9 @@ def test_the_world_model_loss_decreases_on_a_toy_batch(data):
     opt = torch.optim.Adam(model.parameters(), lr=1e-2)
     losses = []
     for _ in range(150):
-        loss, parts = model.batch_loss(split.states[idx], split.actions[idx], split.sentence[idx], table, teacher,
-                                       next_states=nxt[idx])
+        loss, parts = model.batch_loss(
+            split.states[idx], split.actions[idx], split.sentence[idx], table, teacher, next_states=nxt[idx]
+        )
         opt.zero_grad()
         loss.sum().backward()
         opt.step()
@@ -108,8 +123,15 @@ def test_the_weights_enter_the_total_and_zero_weight_is_l_cil(data):
 
 @pytest.mark.parametrize("observation", ["state", "ego"])
 def test_lcil_wm_trains_and_logs_its_world_model_loss(tmp_path, observation):
-    config = make_config("smoke", algo="lcil-wm", experiment="multi-confusion", seeds=2, epochs=3, world_model_weight=2.0,
-                         observation=observation)
+    config = make_config(
+        "smoke",
+        algo="lcil-wm",
+        experiment="multi-confusion",
+        seeds=2,
+        epochs=3,
+        world_model_weight=2.0,
+        observation=observation,
+    )
     rows = read_metrics(train(config, tmp_path / "run", progress=False))
     first = [r["train_world_model_loss"] for r in rows if r["epoch"] == 1]
     last = [r["train_world_model_loss"] for r in rows if r["epoch"] == 3]

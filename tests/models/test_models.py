@@ -3,10 +3,10 @@
 import pytest
 import torch
 
-from lcil.train.data import sentence_table, synthetic_dataset
 from lcil.models import CIL, MODELS, ModelSpec, build_model, family, model_class, unique_per_seed
-from lcil.registry import ALGORITHMS
 from lcil.models.layers import SeedBatchNorm, SeedLinear
+from lcil.registry import ALGORITHMS
+from lcil.train.data import sentence_table, synthetic_dataset
 
 S, B = 3, 16
 
@@ -22,7 +22,9 @@ pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 def _spec(fam, table, sentence_loss="mse", n_seeds=S, ds=None):
     norm = {} if ds is None else {"state_shift": ds.state_shift, "state_scale": ds.state_scale}
-    return ModelSpec(algo=fam, n_seeds=n_seeds, n_behaviors=2, vocab_size=len(table.words), sentence_loss=sentence_loss, **norm)
+    return ModelSpec(
+        algo=fam, n_seeds=n_seeds, n_behaviors=2, vocab_size=len(table.words), sentence_loss=sentence_loss, **norm
+    )
 
 
 def _ids(fam, split, idx):
@@ -76,8 +78,10 @@ def test_overfits_a_tiny_dataset(data, fam, loss):
     ids = _ids(fam, split, idx)
     opt = torch.optim.Adam(model.parameters(), lr=1e-2)
     first = None
-    for step in range(200):
-        loss_s, parts = model.batch_loss(split.states[idx], split.actions[idx], ids, table, torch.ones(2, table.max_len, dtype=torch.bool))
+    for _step in range(200):
+        loss_s, parts = model.batch_loss(
+            split.states[idx], split.actions[idx], ids, table, torch.ones(2, table.max_len, dtype=torch.bool)
+        )
         opt.zero_grad()
         loss_s.sum().backward()
         opt.step()
@@ -92,7 +96,7 @@ def test_overfits_a_tiny_dataset(data, fam, loss):
 
 
 def test_cil_unseen_behavior_uses_the_unused_slot(data):
-    ds, table = data
+    _ds, table = data
     model = CIL(_spec("cil", table)).initialize([0, 1, 2], "default")
     ids = torch.tensor([[0, 1, 2, 5]]).expand(S, 4)  # 2 and 5 are unseen: both → slot 2
     code, _ = model.code(ids, table)
@@ -110,11 +114,11 @@ def test_unique_per_seed_round_trips():
     for s in range(4):
         u, c = torch.unique(ids[s], return_counts=True)
         assert torch.equal(uniq[s, : len(u)], u) and torch.equal(counts[s, : len(u)], c.float())
-        assert torch.all(counts[s, len(u):] == 0)
+        assert torch.all(counts[s, len(u) :] == 0)
 
 
 def test_padding_does_not_change_the_code(data):
-    ds, table = data
+    _ds, table = data
     model = build_model(_spec("elcil", table)).initialize([0, 1, 2], "default")
     ids = torch.tensor([[0, 1, 2]]).expand(S, 3)
     r = model.encode(ids, table)
@@ -139,6 +143,8 @@ def test_seed_linear_and_batch_norm_match_torch():
             ref_l.weight.copy_(lin.weight[s].t())
             ref_l.bias.copy_(lin.bias[s, 0])
         assert torch.allclose(y[s], ref_b(ref_l(x[s])), atol=1e-6)
-        assert torch.allclose(bn.running_mean[s], ref_b.running_mean) and torch.allclose(bn.running_var[s], ref_b.running_var)
+        assert torch.allclose(bn.running_mean[s], ref_b.running_mean) and torch.allclose(
+            bn.running_var[s], ref_b.running_var
+        )
     # Default init of seed 1 equals a fresh nn.Linear-style bound.
     assert lin.weight.abs().max() <= 5**-0.5

@@ -3,12 +3,11 @@ against finite differences: same outputs, same gradients, same numbers twice."""
 
 import pytest
 import torch
+from test_cell import _check_gradient, _decoder_inputs, _encoder_inputs, _live, needs_kernel
 
 from lcil.models import cell
 from lcil.models.gru import FeedbackRecurrence, GRURecurrence, SeedGRU, TeacherForcing
 from lcil.models.sequence import DecoderSequence, EncoderSequence
-
-from test_cell import _check_gradient, _decoder_inputs, _encoder_inputs, _live, needs_kernel
 
 pytestmark = needs_kernel
 

@@ -7,8 +7,8 @@ import pytest
 
 pytest.importorskip("sentence_transformers", reason="ST-CIL needs the optional extra `encoder`")
 
-from lcil import Policy  # noqa: E402
-from lcil.train import RunDir, make_config, train  # noqa: E402
+from lcil import Policy
+from lcil.train import RunDir, make_config, train
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 

@@ -51,7 +51,7 @@ def test_turning_radius_at_full_lock_is_about_87_px(steer):
     centre, r = fit_circle(tr[:, :2])
     assert abs(r - 86.6) < 1.0, r
     assert abs(r - MIN_TURN_RADIUS) < 0.2
-    assert MIN_TURN_RADIUS == pytest.approx(WHEELBASE / np.tan(np.pi / 6))
+    assert pytest.approx(WHEELBASE / np.tan(np.pi / 6)) == MIN_TURN_RADIUS
     # Positive steering turns left: heading down the screen, the centre lies to +x
     # (counter-clockwise on the screen); negative steering turns the other way.
     assert np.sign(centre[0] - 500.0) == np.sign(steer)
@@ -104,7 +104,7 @@ def test_vectorised_equals_one_car_at_a_time_and_inputs_untouched():
     a = rng.uniform(-1.5, 1.5, (64, 2))
     s0, a0 = s.copy(), a.copy()
     batch = step(s, a)
-    single = np.concatenate([step(s[i:i + 1], a[i:i + 1]) for i in range(64)])
+    single = np.concatenate([step(s[i : i + 1], a[i : i + 1]) for i in range(64)])
     np.testing.assert_array_equal(batch, single)
     np.testing.assert_array_equal(s, s0)
     np.testing.assert_array_equal(a, a0)

@@ -7,8 +7,8 @@ import tomllib
 
 import pytest
 
-from lcil.sim.mapfile import MAX_MAP_SIDE, MapFileError, parse_map, shipped_path
 from lcil.sim.dynamics import CAR_WIDTH
+from lcil.sim.mapfile import MAX_MAP_SIDE, MapFileError, parse_map, shipped_path
 
 
 @pytest.fixture(scope="module")
@@ -34,10 +34,13 @@ def test_the_shipped_map_passes_every_range_check(data):
     parse_map(copy.deepcopy(data), "warsaw.toml")
 
 
-@pytest.mark.parametrize("bounds,says", [
-    ([0.0, 0.0, float("inf"), 3200.0], "must be finite"),
-    ([0.0, 0.0, 1e12, 3200.0], f"{MAX_MAP_SIDE:g} px a side"),
-])
+@pytest.mark.parametrize(
+    "bounds,says",
+    [
+        ([0.0, 0.0, float("inf"), 3200.0], "must be finite"),
+        ([0.0, 0.0, 1e12, 3200.0], f"{MAX_MAP_SIDE:g} px a side"),
+    ],
+)
 def test_bounds_must_be_finite_and_of_sane_size(data, bounds, says):
     msg = _error(data, lambda d: d["map"].__setitem__("bounds", bounds))
     assert "map.bounds" in msg and says in msg
@@ -60,7 +63,9 @@ def test_a_turn_radius_larger_than_a_block_is_refused(data):
 
 
 def test_streets_crossing_without_a_junction_are_refused(data):
-    msg = _error(data, lambda d: _street(d, "cut", [{"id": "cut_seg", "from": [1000.0, 500.0], "to": [1000.0, 1500.0]}]))
+    msg = _error(
+        data, lambda d: _street(d, "cut", [{"id": "cut_seg", "from": [1000.0, 500.0], "to": [1000.0, 1500.0]}])
+    )
     assert f"streets[{len(data['streets'])}].segments[0]" in msg
     assert "crosses segment 'swietokrzyska_centre'" in msg and "junction" in msg
 

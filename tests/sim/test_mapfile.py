@@ -51,23 +51,39 @@ def test_missing_field(data):
 def test_wrong_type(data):
     bad(data, lambda d: d["map"].__setitem__("lane_width", "wide"), "map.lane_width", "expected a number")
     bad(data, lambda d: d["junctions"][0].__setitem__("at", [1.0]), "junctions[0].at", "expected [x, y]")
-    bad(data, lambda d: d["streets"][1]["segments"][0].__setitem__("from", [0.0, "a"]), "streets[1].segments[0].from",
-        "expected [x, y]")
+    bad(
+        data,
+        lambda d: d["streets"][1]["segments"][0].__setitem__("from", [0.0, "a"]),
+        "streets[1].segments[0].from",
+        "expected [x, y]",
+    )
     bad(data, lambda d: d["streets"][0].__setitem__("name", 3), "streets[0].name", "expected a string")
     bad(data, lambda d: d["map"].__setitem__("bounds", [0, 0, 10]), "map.bounds", "four numbers")
 
 
 def test_reference_to_unknown_node(data):
-    msg = bad(data, lambda d: d["streets"][1]["segments"][1].__setitem__("to", "krucza_alley"),
-              "streets[1].segments[1].to", "unknown node 'krucza_alley'")
+    msg = bad(
+        data,
+        lambda d: d["streets"][1]["segments"][1].__setitem__("to", "krucza_alley"),
+        "streets[1].segments[1].to",
+        "unknown node 'krucza_alley'",
+    )
     assert "alley_krucza" in msg  # lists the known nodes
-    bad(data, lambda d: d["ambiguous_area"].__setitem__("junction", "nowhere"), "ambiguous_area.junction",
-        "unknown junction")
+    bad(
+        data,
+        lambda d: d["ambiguous_area"].__setitem__("junction", "nowhere"),
+        "ambiguous_area.junction",
+        "unknown junction",
+    )
 
 
 def test_duplicate_ids_and_bad_values(data):
-    bad(data, lambda d: d["streets"][0]["segments"][1].__setitem__("id", "marszalkowska_north"),
-        "streets[0].segments[1].id", "duplicate id")
+    bad(
+        data,
+        lambda d: d["streets"][0]["segments"][1].__setitem__("id", "marszalkowska_north"),
+        "streets[0].segments[1].id",
+        "duplicate id",
+    )
     bad(data, lambda d: d["turns"].__setitem__("right_radius", 60.0), "turns.right_radius", "minimum turning radius")
     bad(data, lambda d: d["roundabout"].__setitem__("lane_radius", 300.0), "roundabout.lane_radius", "island_radius <")
     bad(data, lambda d: d["junctions"][0].__setitem__("at", [-5.0, 1000.0]), "junctions[0].at", "outside map.bounds")
@@ -78,13 +94,23 @@ def test_geometry_errors_name_the_file(data):
     # A junction whose arms do not meet at a right angle.
     def skew(d):
         d["junctions"].append({"id": "skew", "at": [2500.0, 1500.0]})
-        d["streets"].append({"id": "diag", "name": "Diagonal", "segments": [
-            {"id": "diag_a", "from": [2300.0, 1300.0], "to": "skew"},
-            {"id": "diag_b", "from": "skew", "to": [2900.0, 1500.0]}]})
+        d["streets"].append(
+            {
+                "id": "diag",
+                "name": "Diagonal",
+                "segments": [
+                    {"id": "diag_a", "from": [2300.0, 1300.0], "to": "skew"},
+                    {"id": "diag_b", "from": "skew", "to": [2900.0, 1500.0]},
+                ],
+            }
+        )
+
     bad(data, skew, "junction 'skew'", "right angle")
+
     # A segment shorter than its junction boxes.
     def short(d):
         d["junctions"][1]["at"] = [700.0, 1000.0]
+
     bad(data, short, "segment", "shorter")
 
 
@@ -108,9 +134,16 @@ def test_a_user_can_add_a_street(data, tmp_path):
     for st in d["streets"]:
         if st["id"] == "marszalkowska":
             st["segments"][2]["to"] = "hoza_marszalkowska"
-            st["segments"].append({"id": "marszalkowska_far_south", "from": "hoza_marszalkowska", "to": [600.0, 3200.0]})
-    d["streets"].append({"id": "hoza", "name": "Hoza", "segments": [
-        {"id": "hoza_west", "from": "hoza_marszalkowska", "to": [1200.0, 2800.0]}]})
+            st["segments"].append(
+                {"id": "marszalkowska_far_south", "from": "hoza_marszalkowska", "to": [600.0, 3200.0]}
+            )
+    d["streets"].append(
+        {
+            "id": "hoza",
+            "name": "Hoza",
+            "segments": [{"id": "hoza_west", "from": "hoza_marszalkowska", "to": [1200.0, 2800.0]}],
+        }
+    )
     m = parse_map(d, "extended.toml")
     assert m.locate(np.array([[900.0, 2800.0]])) == ["hoza_west"]
     assert m.manoeuvre("marszalkowska_south:S", "hoza_west:E") == "left"

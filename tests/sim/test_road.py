@@ -15,10 +15,19 @@ def test_map_summary(roadmap):
     assert roadmap.bounds == (0.0, 0.0, 3000.0, 3200.0)
     assert roadmap.lane_width == 100.0
     assert set(roadmap.junctions) == {
-        "swietokrzyska_marszalkowska", "swietokrzyska_krucza", "alley_krucza", "krucza_unnamed"}
+        "swietokrzyska_marszalkowska",
+        "swietokrzyska_krucza",
+        "alley_krucza",
+        "krucza_unnamed",
+    }
     assert roadmap.roundabout.id == "roundabout"
     assert {s.name for s in roadmap.streets.values()} == {
-        "Marszalkowska", "Krucza", "Swietokrzyska", "Alley of the Independence", ""}
+        "Marszalkowska",
+        "Krucza",
+        "Swietokrzyska",
+        "Alley of the Independence",
+        "",
+    }
     seg = roadmap.segments["krucza_centre"]
     assert seg.name == "Krucza" and seg.centreline.shape == (2, 2)
 
@@ -68,12 +77,27 @@ def test_rounded_kerb_at_junction_corners(roadmap):
 
 
 def test_locate_tells_segments_junctions_and_roundabout_apart(roadmap):
-    xy = np.array([[2000, 1950], [1600, 2000], [1650, 1500], [600, 1800], [1000, 1500], [650, 400], [1650, 2300]], float)
+    xy = np.array(
+        [[2000, 1950], [1600, 2000], [1650, 1500], [600, 1800], [1000, 1500], [650, 400], [1650, 2300]], float
+    )
     assert roadmap.locate(xy) == [
-        "alley_east", "alley_krucza", "krucza_centre", "roundabout", None, "marszalkowska_north", "krucza_south"]
+        "alley_east",
+        "alley_krucza",
+        "krucza_centre",
+        "roundabout",
+        None,
+        "marszalkowska_north",
+        "krucza_south",
+    ]
     assert roadmap.street_name(xy) == [
-        "Alley of the Independence", "Krucza × Alley of the Independence", "Krucza", "the roundabout", None,
-        "Marszalkowska", "Krucza"]
+        "Alley of the Independence",
+        "Krucza × Alley of the Independence",
+        "Krucza",
+        "the roundabout",
+        None,
+        "Marszalkowska",
+        "Krucza",
+    ]
     labels = roadmap.labels(xy)
     assert labels.dtype.kind == "i" and labels[4] == -1
     assert [roadmap.element_ids[i] for i in labels if i >= 0] == [x for x in roadmap.locate(xy) if x]
@@ -83,12 +107,16 @@ def test_raster_lookup_matches_exact_geometry(roadmap):
     rng = np.random.default_rng(1)
     xy = rng.uniform([-20, -20], [3020, 3220], (200_000, 2))
     # and points hugging every boundary: kerbs, junction edges, the ring and the island
-    edges = np.concatenate([
-        np.c_[rng.uniform(0, 3000, 20000), 1900 + rng.normal(0, 0.01, 20000)],
-        np.c_[1700 + rng.normal(0, 0.01, 20000), rng.uniform(0, 3200, 20000)],
-        600 + 225.0 * np.c_[np.cos(a := rng.uniform(0, 6.3, 20000)), np.sin(a)] + rng.normal(0, 0.01, (20000, 2))
-        + np.array([0, 1400]),
-    ])
+    edges = np.concatenate(
+        [
+            np.c_[rng.uniform(0, 3000, 20000), 1900 + rng.normal(0, 0.01, 20000)],
+            np.c_[1700 + rng.normal(0, 0.01, 20000), rng.uniform(0, 3200, 20000)],
+            600
+            + 225.0 * np.c_[np.cos(a := rng.uniform(0, 6.3, 20000)), np.sin(a)]
+            + rng.normal(0, 0.01, (20000, 2))
+            + np.array([0, 1400]),
+        ]
+    )
     for pts in (xy, edges):
         fast = roadmap.labels(pts)
         exact = roadmap._classify_chunked(pts)

@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from lcil.world.behaviors import BEHAVIORS
 from lcil.sim.dynamics import MIN_TURN_RADIUS, wrap_angle
 from lcil.sim.mapfile import load_map
 from lcil.sim.route import END_MARGIN, SPACING, ReferencePath, RouteError
+from lcil.world.behaviors import BEHAVIORS
 
 IDS = list(BEHAVIORS)
 

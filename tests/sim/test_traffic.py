@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lcil.world.behaviors import BEHAVIORS, get_behavior
 from lcil.sim.mapfile import load_map
 from lcil.sim.route import ReferencePath
 from lcil.sim.traffic import (
@@ -17,6 +16,7 @@ from lcil.sim.traffic import (
     parse_traffic,
     random_specs,
 )
+from lcil.world.behaviors import BEHAVIORS, get_behavior
 
 
 @pytest.fixture(scope="module")

@@ -53,7 +53,7 @@ def test_frame_shows_the_car_where_it_is(view):
     fb = view.render(ego=b)
     assert not np.array_equal(fa, fb)
     # Moving the car only touches pixels near its old and new places.
-    changed_rows, changed_cols = np.nonzero(np.any(fa != fb, axis=-1))
+    changed_rows, _changed_cols = np.nonzero(np.any(fa != fb, axis=-1))
     assert np.all(np.abs(changed_rows - r[0]) <= 10)
 
 

@@ -7,6 +7,8 @@ itself lives in the modules (this file holds no logic of its own).
 from __future__ import annotations
 
 import contextlib
+import functools
+import operator
 import os
 import sys
 from collections.abc import Iterator
@@ -55,8 +57,15 @@ from lcil.world.behaviors import UnknownBehaviorError
 from lcil.world.demonstrations import write_world
 
 #: Errors of a run that the user can act on: one line naming the problem, exit 1, no traceback.
-RUN_ERRORS = (RunConfigMismatchError, CheckpointError, NotARunDirError, FolderLockedError, TrainingDivergedError,
-              DiskFullError, DaggerConfigError)
+RUN_ERRORS = (
+    RunConfigMismatchError,
+    CheckpointError,
+    NotARunDirError,
+    FolderLockedError,
+    TrainingDivergedError,
+    DiskFullError,
+    DaggerConfigError,
+)
 
 app = typer.Typer(
     add_completion=False,
@@ -73,26 +82,35 @@ def _print_version(value: bool) -> None:
 
 @app.callback()
 def main(
-    version: bool = typer.Option(False, "--version", callback=_print_version, is_eager=True,
-                                 help="Print the version and exit."),
+    version: bool = typer.Option(
+        False, "--version", callback=_print_version, is_eager=True, help="Print the version and exit."
+    ),
 ) -> None:
     """Language-conditional imitation learning on a Monicar-style car in central Warsaw."""
 
 
 @app.command()
 def reproduce(
-    preset: str = typer.Option("quick", help="quick (default, ~15 min on 2 CPU cores), thesis (as written), tuned (thesis sizes, our choices), "
-                               "drive (quick's sizes with the driving levers, and their ablation table), generalise "
-                               "(quick plus issue 15's recombination and transfer splits for every learner), or smoke."),
+    preset: str = typer.Option(
+        "quick",
+        help="quick (default, ~15 min on 2 CPU cores), thesis (as written), tuned (thesis sizes, our choices), "
+        "drive (quick's sizes with the driving levers, and their ablation table), generalise "
+        "(quick plus issue 15's recombination and transfer splits for every learner), or smoke.",
+    ),
     out: str = typer.Option(None, help="Output folder (default runs/<preset>); re-running resumes."),
     device: str = typer.Option("auto", help="cpu, cuda or auto."),
     seeds: int = typer.Option(None, min=1, help="Override the preset's seeds per algorithm (BC gets half)."),
     jobs: int = typer.Option(None, min=1, help="Training runs at once (default: one per CPU core; 1 on a GPU)."),
-    dagger: int = typer.Option(None, min=0, help="DAgger rounds on every run, reported beside the plain runs (default: the preset's, 0)."),
-    executor: str = typer.Option("pool", help="Where the runs train: pool (this machine's processes) or ray (a Ray "
-                                 "cluster; the `ray` extra)."),
+    dagger: int = typer.Option(
+        None, min=0, help="DAgger rounds on every run, reported beside the plain runs (default: the preset's, 0)."
+    ),
+    executor: str = typer.Option(
+        "pool", help="Where the runs train: pool (this machine's processes) or ray (a Ray cluster; the `ray` extra)."
+    ),
     address: str = typer.Option(None, help="--executor ray: the cluster's address (default: start a local one)."),
-    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress (bars or lines): only errors and the final path."),
+    quiet: bool = typer.Option(
+        False, "--quiet", "-q", help="No progress (bars or lines): only errors and the final path."
+    ),
 ) -> None:
     """Train the thesis's experiment grid, then write Table 8.1, Figures 6–18 and report.md (ST-CIL and the paraphrases beside the thesis)."""
     if executor not in ("pool", "ray"):
@@ -113,8 +131,16 @@ def reproduce(
             raise typer.BadParameter(str(e), param_hint="--out") from None
     runner = ray_executor(executor, address)
     with run_errors():
-        path = _reproduce(preset=preset, out=out, device=device, seeds=seeds, jobs=jobs, dagger=dagger, executor=runner,
-                          **({"log": None} if quiet else {}))
+        path = _reproduce(
+            preset=preset,
+            out=out,
+            device=device,
+            seeds=seeds,
+            jobs=jobs,
+            dagger=dagger,
+            executor=runner,
+            **({"log": None} if quiet else {}),
+        )
     typer.echo(f"report: {path}")
 
 
@@ -127,8 +153,7 @@ def _check_device(device: str) -> None:
 
 def _check_out(out: str | None) -> None:
     if out is not None and not out.strip():
-        raise typer.BadParameter("an empty folder name; give the folder to write (e.g. runs/demo)",
-                                 param_hint="--out")
+        raise typer.BadParameter("an empty folder name; give the folder to write (e.g. runs/demo)", param_hint="--out")
 
 
 def ray_executor(executor: str, address: str | None) -> RayExecutor | None:
@@ -164,15 +189,27 @@ def run_errors() -> Iterator[None]:
 def train_command(
     settings: dict,
     out: str = typer.Option(..., help="Run folder (config, metrics, checkpoint); re-running it resumes."),
-    preset: str = typer.Option("quick", help="quick (default: minutes on a CPU), thesis (as written: hours), tuned "
-                               "(thesis sizes, our choices) or smoke (seconds); every option left out takes the preset's value."),
-    threads: int = typer.Option(None, help="torch CPU threads (default: $OMP_NUM_THREADS, else 1, as `lcil reproduce`: "
-                                "these small models lose time to a second thread's synchronisation)."),
+    preset: str = typer.Option(
+        "quick",
+        help="quick (default: minutes on a CPU), thesis (as written: hours), tuned "
+        "(thesis sizes, our choices) or smoke (seconds); every option left out takes the preset's value.",
+    ),
+    threads: int = typer.Option(
+        None,
+        help="torch CPU threads (default: $OMP_NUM_THREADS, else 1, as `lcil reproduce`: "
+        "these small models lose time to a second thread's synchronisation).",
+    ),
     dagger: int = typer.Option(0, help="DAgger rounds after the ordinary training (0: none)."),
-    log: str = typer.Option(None, "--log", help="Also mirror every epoch's metrics and the config to: tensorboard "
-                            "(<out>/tensorboard/), mlflow (a local store, <out>/mlruns/, or mlflow=FOLDER), or both "
-                            "(tensorboard,mlflow); metrics.jsonl stays the record."),
-    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress (bars or lines): only errors and the final path."),
+    log: str = typer.Option(
+        None,
+        "--log",
+        help="Also mirror every epoch's metrics and the config to: tensorboard "
+        "(<out>/tensorboard/), mlflow (a local store, <out>/mlruns/, or mlflow=FOLDER), or both "
+        "(tensorboard,mlflow); metrics.jsonl stays the record.",
+    ),
+    quiet: bool = typer.Option(
+        False, "--quiet", "-q", help="No progress (bars or lines): only errors and the final path."
+    ),
 ) -> None:
     """Train one algorithm on one experiment, all its seeds at once (see README, "Training")."""
     tracker = _tracker(log, out)
@@ -208,8 +245,7 @@ def train_command(
             if config.probe_every:  # the closed-loop probe drives the policy: a hook from the layer above train
                 extra["eval_hooks"] = probe_hooks(config)
             shown = {"log": None, "progress": False} if quiet else {"log": typer.echo}
-            path = (run_dagger(config, out, rounds=dagger, **shown) if dagger
-                    else train(config, out, **shown, **extra))
+            path = run_dagger(config, out, rounds=dagger, **shown) if dagger else train(config, out, **shown, **extra)
         except ConfigError as e:  # e.g. --device cuda without a GPU
             raise _bad_value(e) from None
         except DemosError as e:  # e.g. changed since the run in --out started
@@ -238,7 +274,7 @@ def _demos(settings: dict) -> Demos | None:
     try:
         demos = load_demos(settings["demos"])
         if "trajectories" not in settings and settings["experiment"] in EXPERIMENTS:  # else make_config names it
-            behaviors = sum(experiment_behaviors(settings["experiment"]), [])
+            behaviors = functools.reduce(operator.iadd, experiment_behaviors(settings["experiment"]), [])
             demos.check_covers(behaviors, 2)  # one to train on, one to test on
             settings["trajectories"] = min(demos.count(b) for b in behaviors)
     except DemosError as e:
@@ -253,8 +289,10 @@ def _check_demos(demos: Demos, config: TrainConfig) -> None:
     except DemosError as e:
         raise typer.BadParameter(str(e), param_hint="--demos") from None
     behaviors = train_ids + test_ids
-    typer.echo(f"demos: {demos.source} ({demos.kind}): {config.trajectories} episodes of each of the {len(behaviors)} "
-               f"behaviours of {config.experiment}, sha256 {demos.sha256[:12]}")
+    typer.echo(
+        f"demos: {demos.source} ({demos.kind}): {config.trajectories} episodes of each of the {len(behaviors)} "
+        f"behaviours of {config.experiment}, sha256 {demos.sha256[:12]}"
+    )
 
 
 def _tracker(name: str | None, out: str):
@@ -303,7 +341,9 @@ def world(
     out: str = typer.Option(..., help="Output folder: <collection>/<name>.npz per behaviour, and map.png."),
     n: int = typer.Option(100, min=1, help="Demonstrations per behaviour (the thesis: 100)."),
     seed: int = typer.Option(0, min=0, help="Seed of the starts; the same seed gives the same files."),
-    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress (bars or lines): only errors and the final path."),
+    quiet: bool = typer.Option(
+        False, "--quiet", "-q", help="No progress (bars or lines): only errors and the final path."
+    ),
 ) -> None:
     """Generate the thesis's demonstration set (9 behaviours × n) and draw the map with the expert's routes."""
 
@@ -315,13 +355,21 @@ def world(
 @app.command("export")
 def export_command(
     format: str = typer.Option("minari", "--format", help="Output format: minari (a Minari dataset)."),
-    out: str = typer.Option("lcil/warsaw-expert-v0", "--out",
-                            help="The Minari dataset id to write, e.g. lcil/warsaw-expert-v0 (under MINARI_DATASETS_PATH)."),
-    behavior: list[str] = typer.Option(None, "--behavior", help="A behaviour id to export (repeat it); default: all nine."),
+    out: str = typer.Option(
+        "lcil/warsaw-expert-v0",
+        "--out",
+        help="The Minari dataset id to write, e.g. lcil/warsaw-expert-v0 (under MINARI_DATASETS_PATH).",
+    ),
+    behavior: list[str] = typer.Option(
+        None, "--behavior", help="A behaviour id to export (repeat it); default: all nine."
+    ),
     n: int = typer.Option(10, min=1, help="Demonstrations per behaviour."),
     seed: int = typer.Option(0, min=0, help="Seed of the starts (as lcil world) and of the instructions."),
-    features: str = typer.Option("pose", help="The env's observation features: pose, beams or ego (the pose, "
-                                 "the beams and the lane under the car: what --observation ego learners read)."),
+    features: str = typer.Option(
+        "pose",
+        help="The env's observation features: pose, beams or ego (the pose, "
+        "the beams and the lane under the car: what --observation ego learners read).",
+    ),
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing dataset of that id."),
 ) -> None:
     """Write the expert's demonstrations, with their instructions, as a dataset for other tools (Minari)."""
@@ -329,17 +377,21 @@ def export_command(
     if format != "minari":
         raise typer.BadParameter(f"unknown format {format!r}; formats: minari", param_hint="--format")
     if features not in BUILTIN_FEATURES:
-        raise typer.BadParameter(f"unknown features {features!r}; features: {', '.join(BUILTIN_FEATURES)}",
-                                 param_hint="--features")
+        raise typer.BadParameter(
+            f"unknown features {features!r}; features: {', '.join(BUILTIN_FEATURES)}", param_hint="--features"
+        )
     try:
-        dataset = export_minari(out, behaviors=behavior or None, n=n, seed=seed, features=features,
-                                overwrite=overwrite, log=typer.echo)
+        dataset = export_minari(
+            out, behaviors=behavior or None, n=n, seed=seed, features=features, overwrite=overwrite, log=typer.echo
+        )
     except UnknownBehaviorError as e:
         raise typer.BadParameter(str(e), param_hint="--behavior") from None
     except ExportError as e:
         raise typer.BadParameter(str(e), param_hint="--out") from None
-    typer.echo(f"minari dataset {out}: {dataset.total_episodes} episodes, {dataset.total_steps} steps "
-               f"(minari.load_dataset({out!r}))")
+    typer.echo(
+        f"minari dataset {out}: {dataset.total_episodes} episodes, {dataset.total_steps} steps "
+        f"(minari.load_dataset({out!r}))"
+    )
 
 
 # --- driving from a sentence -----------------------------------------------------------------
@@ -367,13 +419,21 @@ def drive(
     sentence: str = typer.Argument(..., help="The instruction, in your own words."),
     run: str = typer.Option(..., help="A trained run folder (lcil train --out)."),
     seed: int = typer.Option(0, help="Which of the run's seeds drives; also draws the start."),
-    start: str = typer.Option(None, help="Start on this lane (its entry, e.g. alley_east:W) or at 'x,y,θ' "
-                              "(px, px, radians); default: drawn from the behaviour's start distribution."),
+    start: str = typer.Option(
+        None,
+        help="Start on this lane (its entry, e.g. alley_east:W) or at 'x,y,θ' "
+        "(px, px, radians); default: drawn from the behaviour's start distribution.",
+    ),
     out: str = typer.Option("drive.gif", help="The animation (GIF); a PNG still of the path is written beside it."),
-    unknown: str = typer.Option("refuse", help="Unknown words: refuse (name the word), drop, spelling (nearest "
-                                "spelling), vector (nearest word by the pretrained encoder), encoder (nearest "
-                                "known sentence by it). See README, \"Unknown words\"."),
-    behavior: str = typer.Option(None, help="Judge against this behaviour id instead of the one the sentence is read as."),
+    unknown: str = typer.Option(
+        "refuse",
+        help="Unknown words: refuse (name the word), drop, spelling (nearest "
+        "spelling), vector (nearest word by the pretrained encoder), encoder (nearest "
+        'known sentence by it). See README, "Unknown words".',
+    ),
+    behavior: str = typer.Option(
+        None, help="Judge against this behaviour id instead of the one the sentence is read as."
+    ),
 ) -> None:
     """Drive a trained policy from a sentence; write a GIF and a still, print the verifier's verdict."""
 
@@ -382,8 +442,11 @@ def drive(
         result = drive_sentence(policy, sentence, seed=seed, start=start, behavior=behavior)
     except OutOfVocabularyError as e:
         hint = f"; did you mean {e.suggestion!r}?" if e.suggestion else ""
-        raise typer.BadParameter(f"word {e.word!r} is not in this run's vocabulary{hint} Pass --unknown drop, spelling, "
-                                 "vector or encoder to drive it anyway.", param_hint="SENTENCE") from None
+        raise typer.BadParameter(
+            f"word {e.word!r} is not in this run's vocabulary{hint} Pass --unknown drop, spelling, "
+            "vector or encoder to drive it anyway.",
+            param_hint="SENTENCE",
+        ) from None
     except NoKnownWordError as e:
         raise typer.BadParameter(str(e), param_hint="SENTENCE") from None
     except StartError as e:
@@ -405,7 +468,9 @@ def drive(
 def serve(
     run: str = typer.Option(..., help="A trained run folder (lcil train --out)."),
     seed: int = typer.Option(0, help="Which of the run's seeds drives; also draws the starts."),
-    unknown: str = typer.Option("refuse", help="Unknown words: refuse, drop, spelling, vector or encoder (as lcil drive)."),
+    unknown: str = typer.Option(
+        "refuse", help="Unknown words: refuse, drop, spelling, vector or encoder (as lcil drive)."
+    ),
     host: str = typer.Option("127.0.0.1", help="Address to listen on (default: this machine only)."),
     port: int = typer.Option(8765, min=0, max=65535, help="Port (0: any free one)."),
 ) -> None:

@@ -20,6 +20,7 @@ import ast
 import dataclasses
 import functools
 import inspect
+import itertools
 import textwrap
 import typing
 from collections.abc import Callable, Iterable
@@ -37,9 +38,14 @@ def field_docs(cls: type) -> dict[str, str]:
     tree = ast.parse(textwrap.dedent(inspect.getsource(cls)))
     body = tree.body[0].body
     docs = {}
-    for node, after in zip(body, body[1:]):
-        if (isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name) and isinstance(after, ast.Expr)
-                and isinstance(after.value, ast.Constant) and isinstance(after.value.value, str)):
+    for node, after in itertools.pairwise(body):
+        if (
+            isinstance(node, ast.AnnAssign)
+            and isinstance(node.target, ast.Name)
+            and isinstance(after, ast.Expr)
+            and isinstance(after.value, ast.Constant)
+            and isinstance(after.value.value, str)
+        ):
             docs[node.target.id] = " ".join(inspect.cleandoc(after.value.value).split())
     return docs
 
@@ -65,17 +71,24 @@ def config_options(cls: type, required: Iterable[str] = ()) -> Callable[[Callabl
 
     def decorate(fn: Callable[..., Any]) -> Callable[..., Any]:
         hints = typing.get_type_hints(fn)
-        own = [p.replace(annotation=hints.get(p.name, p.annotation))
-               for p in inspect.signature(fn).parameters.values() if p.name != "settings"]
+        own = [
+            p.replace(annotation=hints.get(p.name, p.annotation))
+            for p in inspect.signature(fn).parameters.values()
+            if p.name != "settings"
+        ]
         docs = field_docs(cls)
         fields = scalar_fields(cls)
         generated = []
         for name, kind in fields:
             needed = name in required
-            option = typer.Option(... if needed else None, option_name(name), help=docs.get(name, ""),
-                                  show_default=False)
-            generated.append(inspect.Parameter(name, inspect.Parameter.KEYWORD_ONLY, default=option,
-                                               annotation=kind if needed else Optional[kind]))
+            option = typer.Option(
+                ... if needed else None, option_name(name), help=docs.get(name, ""), show_default=False
+            )
+            generated.append(
+                inspect.Parameter(
+                    name, inspect.Parameter.KEYWORD_ONLY, default=option, annotation=kind if needed else Optional[kind]
+                )
+            )
         names = {name for name, _ in fields}
 
         @functools.wraps(fn)

@@ -37,9 +37,12 @@ _SEED_HELP = "Seed of the demonstrations, the classifiers' folds and the starts.
 
 @app.command("recombination")
 def recombination(
-    runs: list[str] = typer.Argument(None, help="Run folders trained on --experiment recombination: their "
-                                     "table row (offline MSE, closed-loop success and following, the instruction "
-                                     "swap), branch choice and swap per decision point on the test behaviour."),
+    runs: list[str] = typer.Argument(
+        None,
+        help="Run folders trained on --experiment recombination: their "
+        "table row (offline MSE, closed-loop success and following, the instruction "
+        "swap), branch choice and swap per decision point on the test behaviour.",
+    ),
     n: int = typer.Option(100, min=5, help="Expert demonstrations per behaviour in the ambiguity check."),
     episodes: int = typer.Option(100, min=1, help=_EPISODES_HELP),
     seed: int = typer.Option(0, min=0, help=_SEED_HELP),
@@ -55,9 +58,12 @@ def recombination(
 
 @app.command("transfer")
 def transfer(
-    runs: list[str] = typer.Argument(None, help="Run folders trained on --experiment transfer: their table row "
-                                     "(offline MSE, closed-loop success and following, the instruction swap), branch "
-                                     "choice and swap at the test behaviour's junction."),
+    runs: list[str] = typer.Argument(
+        None,
+        help="Run folders trained on --experiment transfer: their table row "
+        "(offline MSE, closed-loop success and following, the instruction swap), branch "
+        "choice and swap at the test behaviour's junction.",
+    ),
     episodes: int = typer.Option(100, min=1, help=_EPISODES_HELP),
     seed: int = typer.Option(0, min=0, help=_SEED_HELP),
 ) -> None:

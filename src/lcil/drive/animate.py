@@ -17,17 +17,17 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from PIL import Image, ImageDraw, ImageFont  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+from PIL import Image, ImageDraw, ImageFont
 
-from lcil.drive.episode import Drive  # noqa: E402
-from lcil.files import atomic_path  # noqa: E402
-from lcil.viz.figures import save_figure  # noqa: E402
-from lcil.viz.map import draw_map  # noqa: E402
-from lcil.viz.raster import map_raster, view_around  # noqa: E402
-from lcil.viz.style import OUTCOME_COLORS  # noqa: E402
-from lcil.world.behaviors import get_behavior  # noqa: E402
+from lcil.drive.episode import Drive
+from lcil.files import atomic_path
+from lcil.viz.figures import save_figure
+from lcil.viz.map import draw_map
+from lcil.viz.raster import map_raster, view_around
+from lcil.viz.style import OUTCOME_COLORS
+from lcil.world.behaviors import get_behavior
 
 FPS = 30
 """Frames per second of the GIF (one frame per simulator step)."""
@@ -72,8 +72,9 @@ def gif_frames(drive: Drive, width: int = 420) -> list[Image.Image]:
         u = np.array([np.sin(th), np.cos(th)])  # the simulator's heading convention (lcil.sim.dynamics)
         nrm = np.array([-u[1], u[0]])
         tip, back = np.array([x, y]) + u * L / 2, np.array([x, y]) - u * L / 2
-        d.polygon([tuple(tip), tuple(back + nrm * L / 3), tuple(back - nrm * L / 3)], fill=(230, 57, 70),
-                  outline=(40, 40, 40))
+        d.polygon(
+            [tuple(tip), tuple(back + nrm * L / 3), tuple(back - nrm * L / 3)], fill=(230, 57, 70), outline=(40, 40, 40)
+        )
         d.text((6, 3), title, fill=(20, 20, 20), font=font)
         status = f"step {k + 1} / {n}" + (f"   {drive.result}" if k == n - 1 else "")
         d.text((6, 20), status, fill=colour if k == n - 1 else (90, 90, 90), font=small)
@@ -96,13 +97,19 @@ def write_still(drive: Drive, path: str | os.PathLike) -> Path:
     route = get_behavior(drive.behavior).path().points
     fig, ax = plt.subplots(figsize=(7, 7.8))
     draw_map(ax)  # the whole map, so the path is seen in its place
-    ax.plot(route[:, 0], route[:, 1], color="#ffd21f", lw=2.5, ls=(0, (4, 3)), zorder=3, label=f"route of {drive.behavior}")
+    ax.plot(
+        route[:, 0], route[:, 1], color="#ffd21f", lw=2.5, ls=(0, (4, 3)), zorder=3, label=f"route of {drive.behavior}"
+    )
     colour = OUTCOME_COLORS.get(drive.result, "#1f5fbf")
     ax.plot(traj[:, 0], traj[:, 1], color=colour, lw=2.2, zorder=4, label=f"driven: {drive.result}")
     ax.plot(*traj[0, :2], marker="o", color=colour, ms=6, zorder=5)
     ax.plot(*traj[-1, :2], marker="s", color=colour, ms=6, zorder=5)
     ax.legend(loc="lower left", fontsize=8, framealpha=0.9)
-    ax.set_title(_clip(drive.sentence, 70) + f"\n{drive.result}, {drive.steps} steps"
-                 + (f" — matches {', '.join(drive.matches)}" if drive.matches else ""), fontsize=9)
+    ax.set_title(
+        _clip(drive.sentence, 70)
+        + f"\n{drive.result}, {drive.steps} steps"
+        + (f" — matches {', '.join(drive.matches)}" if drive.matches else ""),
+        fontsize=9,
+    )
     ax.tick_params(labelsize=7)
     return save_figure(fig, path)

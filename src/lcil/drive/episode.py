@@ -13,11 +13,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from lcil.drive.intent import Intent, behaviors_starting_on, infer_behavior, run_behaviors, start_state
 from lcil.evaluate.closed_loop import closed_loop, policy_conditioning
 from lcil.evaluate.verifier import NONE_BRANCH, EpisodeOutcome
-from lcil.drive.intent import Intent, behaviors_starting_on, infer_behavior, run_behaviors, start_state
-from lcil.lang.unknown import Rewrite
 from lcil.lang.tokenizer import tokenize
+from lcil.lang.unknown import Rewrite
 from lcil.world.behaviors import BEHAVIORS, get_behavior
 
 
@@ -49,7 +49,7 @@ class Drive:
 
     @property
     def result(self) -> str:
-        """"success", "off_road", "stalled", "wrong_branch" or "timeout"."""
+        """ "success", "off_road", "stalled", "wrong_branch" or "timeout"."""
         return "success" if self.outcome.success else str(self.outcome.failure)
 
     def verdict(self) -> dict:
@@ -65,8 +65,14 @@ class Drive:
             "success": bool(o.success),
             "followed": bool(o.followed),
             "lanes": list(o.lanes),
-            "decisions": [{"at": d.at, "instructed": d.instructed,
-                           "executed": d.executed if d.executed is not None else NONE_BRANCH} for d in o.decisions],
+            "decisions": [
+                {
+                    "at": d.at,
+                    "instructed": d.instructed,
+                    "executed": d.executed if d.executed is not None else NONE_BRANCH,
+                }
+                for d in o.decisions
+            ],
             "matches": list(self.matches),
             "steps": int(o.steps),
             "progress": float(o.progress),
@@ -77,7 +83,8 @@ class Drive:
         o = self.outcome
         lines = [
             f"instruction: {self.sentence}",
-            f"words changed: {self.rewrite.describe()}" + (f" (read as: {self.rewrite.text})" if self.rewrite.changed else ""),
+            f"words changed: {self.rewrite.describe()}"
+            + (f" (read as: {self.rewrite.text})" if self.rewrite.changed else ""),
             f"read as behaviour: {self.behavior} ({self.intent.method}, score {self.intent.score:.2f})",
             f"start: x={self.start[0]:.0f} y={self.start[1]:.0f} θ={self.start[2]:.2f}",
             f"lanes driven: {' → '.join(o.lanes) if o.lanes else '(none)'}",
@@ -86,8 +93,10 @@ class Drive:
             ex = d.executed if d.executed is not None else NONE_BRANCH
             lines.append(f"at {d.at}: {ex} (instructed {d.instructed})")
         lines.append(f"matches known behaviour: {', '.join(self.matches) if self.matches else 'none'}")
-        lines.append(f"result: {self.result} after {o.steps} steps (route progress {o.progress:.0%})"
-                     + (", stood still" if o.stalled and not o.success else ""))
+        lines.append(
+            f"result: {self.result} after {o.steps} steps (route progress {o.progress:.0%})"
+            + (", stood still" if o.stalled and not o.success else "")
+        )
         return "\n".join(lines)
 
 
@@ -103,8 +112,14 @@ def instruction_for(policy, behavior: str, sentence: str):
     return behavior if cond == "behavior" else sentence
 
 
-def drive(policy, sentence: str, seed: int = 0, start: str | None = None, behavior: str | None = None,
-          max_steps: int | None = None) -> Drive:
+def drive(
+    policy,
+    sentence: str,
+    seed: int = 0,
+    start: str | None = None,
+    behavior: str | None = None,
+    max_steps: int | None = None,
+) -> Drive:
     """Drive `sentence` once with `policy` (one seed); see the module docstring.
 
     `start`: None (the evaluation's start distribution, drawn with `seed`), a lane id or
@@ -125,9 +140,18 @@ def drive(policy, sentence: str, seed: int = 0, start: str | None = None, behavi
             cands = behaviors_starting_on(start.strip(), cands) or cands
         intent = infer_behavior(policy, sentence, cands, rw.tokens)
     s0 = start_state(intent.behavior, start, seed)
-    res = closed_loop(policy, intent.behavior, 1, seed, instruction_for(policy, intent.behavior, sentence),
-                      starts=s0[None], max_steps=max_steps, keep_trajectories=True)
-    (outcome,), = res.outcomes
+    res = closed_loop(
+        policy,
+        intent.behavior,
+        1,
+        seed,
+        instruction_for(policy, intent.behavior, sentence),
+        starts=s0[None],
+        max_steps=max_steps,
+        keep_trajectories=True,
+    )
+    ((outcome,),) = res.outcomes
     traj = np.asarray(res.trajectories[0][0], dtype=np.float32)
-    return Drive(sentence, rw, intent, s0, outcome, traj, matching_behaviors(outcome.lanes),
-                 str(getattr(policy, "algo", "")))
+    return Drive(
+        sentence, rw, intent, s0, outcome, traj, matching_behaviors(outcome.lanes), str(getattr(policy, "algo", ""))
+    )

@@ -58,8 +58,9 @@ def run_behaviors(policy) -> list[str]:
     return out or list(BEHAVIORS)
 
 
-def infer_behavior(policy, sentence: str, behaviors: list[str] | None = None, tokens: tuple[str, ...] | None = None,
-                   encoder=None) -> Intent:
+def infer_behavior(
+    policy, sentence: str, behaviors: list[str] | None = None, tokens: tuple[str, ...] | None = None, encoder=None
+) -> Intent:
     """The behaviour `sentence` most likely asks for (see the module docstring).
 
     `tokens`: what the learner reads of it (default: the sentence's own tokens).
@@ -72,12 +73,13 @@ def infer_behavior(policy, sentence: str, behaviors: list[str] | None = None, to
     seed = seed_data_seeds(policy)[0]  # the sentence splits the (first) seed trained on
     pools = {b: _pool(b, seed) for b in cands}
     words = set(toks)
-    overlap = {b: max(len(words & set(tokenize(s))) / len(words | set(tokenize(s))) for s in p) for b, p in pools.items()}
+    overlap = {
+        b: max(len(words & set(tokenize(s))) / len(words | set(tokenize(s))) for s in p) for b, p in pools.items()
+    }
     if encoder is None and not encoder_available():
         b = max(cands, key=overlap.get)
         return Intent(b, "words", overlap[b])
     if encoder is None:
-
         encoder = default_encoder()
     q = encoder.encode([sentence])[0]
     # The encoder alone confuses "left" and "right", "first" and "second" (its sentence

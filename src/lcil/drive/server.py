@@ -56,21 +56,31 @@ class DriveApp:
 
     def info(self) -> dict:
         w, h = self.raster.size
-        return {"run": self.run, "algo": getattr(self.policy, "algo", ""), "seed": self.seed,
-                "unknown": getattr(self.policy, "unknown", "refuse"), "width": w, "height": h}
+        return {
+            "run": self.run,
+            "algo": getattr(self.policy, "algo", ""),
+            "seed": self.seed,
+            "unknown": getattr(self.policy, "unknown", "refuse"),
+            "width": w,
+            "height": h,
+        }
 
     def drive(self, sentence: str) -> dict:
         """The verdict and the trajectory of `sentence`; ValueError with a message to show."""
         with self.lock:
             d = drive(self.policy, sentence, seed=self.seed)
         px = self.raster.to_pixels(d.trajectory[:, :2])
-        return {**d.verdict(), "text": d.describe(), "points": [[round(float(u), 1), round(float(v), 1)] for u, v in px],
-                "headings": [round(float(t), 3) for t in d.trajectory[:, 2]]}
+        return {
+            **d.verdict(),
+            "text": d.describe(),
+            "points": [[round(float(u), 1), round(float(v), 1)] for u, v in px],
+            "headings": [round(float(t), 3) for t in d.trajectory[:, 2]],
+        }
 
 
 def _handler(app: DriveApp) -> type[BaseHTTPRequestHandler]:
     class Handler(BaseHTTPRequestHandler):
-        def log_message(self, format, *args):  # noqa: A002 (the base class's name)
+        def log_message(self, format, *args):
             pass  # a quiet server: the terminal shows the URL only
 
         def _send(self, status: int, body: bytes, kind: str) -> None:
@@ -84,7 +94,7 @@ def _handler(app: DriveApp) -> type[BaseHTTPRequestHandler]:
         def _json(self, status: int, data: dict) -> None:
             self._send(status, json.dumps(data).encode(), "application/json")
 
-        def do_GET(self) -> None:  # noqa: N802 (http.server's name)
+        def do_GET(self) -> None:
             if self.path in ("/", "/index.html"):
                 self._send(HTTPStatus.OK, app.page, "text/html; charset=utf-8")
             elif self.path == "/map.png":
@@ -94,7 +104,7 @@ def _handler(app: DriveApp) -> type[BaseHTTPRequestHandler]:
             else:
                 self._json(HTTPStatus.NOT_FOUND, {"error": f"no page {self.path}"})
 
-        def do_POST(self) -> None:  # noqa: N802
+        def do_POST(self) -> None:
             if self.path != "/drive":
                 self._json(HTTPStatus.NOT_FOUND, {"error": f"no page {self.path}"})
                 return
@@ -109,8 +119,13 @@ def _handler(app: DriveApp) -> type[BaseHTTPRequestHandler]:
                 self._json(HTTPStatus.OK, app.drive(sentence))
             except OutOfVocabularyError as e:
                 hint = f" (did you mean {e.suggestion!r}?)" if e.suggestion else ""
-                self._json(HTTPStatus.BAD_REQUEST, {"error": f"the learner does not know the word {e.word!r}{hint}; "
-                                                             "restart with --unknown drop, spelling, vector or encoder"})
+                self._json(
+                    HTTPStatus.BAD_REQUEST,
+                    {
+                        "error": f"the learner does not know the word {e.word!r}{hint}; "
+                        "restart with --unknown drop, spelling, vector or encoder"
+                    },
+                )
             except (NoKnownWordError, StartError, EncoderUnavailableError, ValueError) as e:
                 self._json(HTTPStatus.BAD_REQUEST, {"error": str(e)})
 

@@ -11,21 +11,33 @@ documented way round it:
 
 from __future__ import annotations
 
-from typing import Any, Callable, Optional, Sequence
+from collections.abc import Callable, Sequence
+from typing import Any
 
 import gymnasium as gym
 
 ENV_ID = "lcil/Warsaw-v0"
 
 
-def make_vec(num_envs: int, vectorization_mode: str = "sync", vector_kwargs: Optional[dict] = None,
-             wrappers: Optional[Sequence[Callable[[gym.Env], gym.Wrapper]]] = None, env_id: str = ENV_ID,
-             **env_kwargs: Any) -> gym.vector.VectorEnv:
+def make_vec(
+    num_envs: int,
+    vectorization_mode: str = "sync",
+    vector_kwargs: dict | None = None,
+    wrappers: Sequence[Callable[[gym.Env], gym.Wrapper]] | None = None,
+    env_id: str = ENV_ID,
+    **env_kwargs: Any,
+) -> gym.vector.VectorEnv:
     """`gymnasium.make_vec(env_id, num_envs, ...)` whose async vectors keep the instruction."""
     vk = dict(vector_kwargs or {})
     if vectorization_mode == "async":
         if vk.get("shared_memory", False):
             raise ValueError("shared_memory=True loses the instruction in Gymnasium's async vector env; leave it out")
         vk["shared_memory"] = False
-    return gym.make_vec(env_id, num_envs, vectorization_mode=vectorization_mode, vector_kwargs=vk,
-                        wrappers=list(wrappers or []), **env_kwargs)
+    return gym.make_vec(
+        env_id,
+        num_envs,
+        vectorization_mode=vectorization_mode,
+        vector_kwargs=vk,
+        wrappers=list(wrappers or []),
+        **env_kwargs,
+    )

@@ -112,9 +112,9 @@ import importlib.util
 import math
 import os
 import string
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from types import MappingProxyType
-from typing import Any, Callable, Optional, Union
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -215,19 +215,21 @@ class WarsawEnv(gym.Env):
 
     def __init__(
         self,
-        render_mode: Optional[str] = None,
-        features: Union[str, FeatureFunction, Callable] = "pose",
-        behavior: Union[None, str, Behavior] = None,
-        max_steps: Optional[int] = None,
+        render_mode: str | None = None,
+        features: str | FeatureFunction | Callable = "pose",
+        behavior: str | Behavior | None = None,
+        max_steps: int | None = None,
         traffic: TrafficSpec = None,
-        instruction_sampler: Optional[Callable[[Behavior, np.random.Generator], str]] = None,
+        instruction_sampler: Callable[[Behavior, np.random.Generator], str] | None = None,
         max_instruction_length: int = 256,
-        roadmap: Union[None, str, os.PathLike, RoadMap] = None,
+        roadmap: str | os.PathLike | RoadMap | None = None,
         frame_width: int = 960,
-        behaviors: Union[None, Mapping[str, Behavior], Sequence[Behavior]] = None,
+        behaviors: Mapping[str, Behavior] | Sequence[Behavior] | None = None,
     ) -> None:
         if render_mode == "human" and "human" not in self.metadata["render_modes"]:
-            raise ImportError('render_mode="human" needs pygame: pip install pygame-ce (or use render_mode="rgb_array")')
+            raise ImportError(
+                'render_mode="human" needs pygame: pip install pygame-ce (or use render_mode="rgb_array")'
+            )
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
         if max_steps is not None and int(max_steps) < 1:
@@ -259,12 +261,12 @@ class WarsawEnv(gym.Env):
         self._max_len = int(max_instruction_length)
 
         self._paths: dict[str, ReferencePath] = {}  # per behaviour id, built once (NPCs look paths up by id)
-        self._path: Optional[ReferencePath] = None  # this episode's route
+        self._path: ReferencePath | None = None  # this episode's route
         self._length = 1.0  # px, this episode's route length
         self._view = None
         self._window = None
         # Episode state (set by reset).
-        self.behavior: Optional[Behavior] = None
+        self.behavior: Behavior | None = None
         self.instruction: str = ""
         # The car is simulated in float64 and seen in float32, as in lcil.sim.rollout, so an
         # episode here and a batched rollout from the same start agree bit for bit.
@@ -294,7 +296,7 @@ class WarsawEnv(gym.Env):
             )
         return MappingProxyType({b.id: b for b in items})
 
-    def get_behavior(self, behavior: Union[str, Behavior]) -> Behavior:
+    def get_behavior(self, behavior: str | Behavior) -> Behavior:
         """A behaviour of this env by id (a `Behavior` passes through); UnknownBehaviorError otherwise."""
         if isinstance(behavior, Behavior):
             return behavior
@@ -315,7 +317,7 @@ class WarsawEnv(gym.Env):
         return self._s32[0].copy()
 
     @property
-    def path(self) -> Optional[ReferencePath]:
+    def path(self) -> ReferencePath | None:
         """The current episode's reference path."""
         return None if self.behavior is None else self._path
 
@@ -342,7 +344,7 @@ class WarsawEnv(gym.Env):
 
     # -- Gymnasium API -------------------------------------------------------------------
 
-    def reset(self, *, seed: Optional[int] = None, options: Optional[dict[str, Any]] = None):
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
         self.behavior = None  # until this reset succeeds, step() refuses to run
         options = dict(options or {})
@@ -361,7 +363,9 @@ class WarsawEnv(gym.Env):
         if start is not None:
             start = np.asarray(start)
             if start.dtype.kind not in "iuf" or start.size != 4 or not np.all(np.isfinite(start)):
-                raise ValueError(f"reset: option 'start' must be 4 finite numbers ⟨x, y, θ, v⟩, got {options['start']!r}")
+                raise ValueError(
+                    f"reset: option 'start' must be 4 finite numbers ⟨x, y, θ, v⟩, got {options['start']!r}"
+                )
             self._s32 = start.astype(np.float32).reshape(1, 4).copy()
         else:  # drawn on this env's map: a custom `roadmap` moves the starts with its routes
             self._s32 = np.asarray(sample_starts(behavior, 1, rng, self.roadmap), dtype=np.float32).reshape(1, 4).copy()
@@ -375,9 +379,7 @@ class WarsawEnv(gym.Env):
         n_or_specs = self._traffic_spec
         if isinstance(n_or_specs, int):
             specs = (
-                random_specs(n_or_specs, rng, list(self.behaviors), self.path_for, self._s[0, :2])
-                if n_or_specs
-                else ()
+                random_specs(n_or_specs, rng, list(self.behaviors), self.path_for, self._s[0, :2]) if n_or_specs else ()
             )
         else:
             specs = n_or_specs
@@ -408,7 +410,9 @@ class WarsawEnv(gym.Env):
         if self.behavior is None:
             raise RuntimeError("WarsawEnv.step called before reset")
         if self._ended:
-            raise EpisodeEndedError("WarsawEnv.step called after the episode ended (terminated or truncated); call reset()")
+            raise EpisodeEndedError(
+                "WarsawEnv.step called after the episode ended (terminated or truncated); call reset()"
+            )
         try:
             raw = np.asarray(action)
         except (ValueError, TypeError) as e:  # ragged input

@@ -25,7 +25,8 @@ reuses the numbers at every step.
 from __future__ import annotations
 
 import os
-from typing import Any, Optional, Protocol, Sequence, Union
+from collections.abc import Sequence
+from typing import Any, Protocol
 
 import gymnasium as gym
 import numpy as np
@@ -62,7 +63,7 @@ class _InstructionObservation(gym.ObservationWrapper):
         super().__init__(env)
         base = _base_spaces(env)
         self.observation_space = spaces.Dict({"state": base["state"], **extra})
-        self._text: Optional[str] = None
+        self._text: str | None = None
         self._code: dict[str, Any] = {}
 
     def _encode(self, text: str) -> dict[str, Any]:
@@ -73,7 +74,10 @@ class _InstructionObservation(gym.ObservationWrapper):
         if text != self._text:  # once per episode: the instruction is fixed during one
             self._code, self._text = self._encode(text), text
         # Copies: a caller (or a vector env's buffer) may write into what it is given.
-        return {"state": observation["state"], **{k: v.copy() if isinstance(v, np.ndarray) else v for k, v in self._code.items()}}
+        return {
+            "state": observation["state"],
+            **{k: v.copy() if isinstance(v, np.ndarray) else v for k, v in self._code.items()},
+        }
 
 
 class WordVectorObservation(_InstructionObservation):
@@ -87,8 +91,14 @@ class WordVectorObservation(_InstructionObservation):
     shape SB3's `check_env` recommends.
     """
 
-    def __init__(self, env: gym.Env, word_vectors: Union[WordVectors, str, os.PathLike],
-                 max_words: int = DEFAULT_MAX_WORDS, unk: str = "vector", flatten: bool = False) -> None:
+    def __init__(
+        self,
+        env: gym.Env,
+        word_vectors: WordVectors | str | os.PathLike,
+        max_words: int = DEFAULT_MAX_WORDS,
+        unk: str = "vector",
+        flatten: bool = False,
+    ) -> None:
         if not isinstance(word_vectors, WordVectors):
             word_vectors = WordVectors.load(word_vectors)
         if int(max_words) < 1:
@@ -98,16 +108,20 @@ class WordVectorObservation(_InstructionObservation):
         self.word_vectors, self.max_words, self.unk, self.flatten = word_vectors, int(max_words), unk, bool(flatten)
         bound = float(np.abs(word_vectors.vectors).max()) if len(word_vectors) else 1.0
         shape = (self.max_words * word_vectors.dim,) if self.flatten else (self.max_words, word_vectors.dim)
-        super().__init__(env, {
-            "words": spaces.Box(-bound, bound, shape, np.float32),
-            "length": spaces.Discrete(self.max_words + 1),
-        })
+        super().__init__(
+            env,
+            {
+                "words": spaces.Box(-bound, bound, shape, np.float32),
+                "length": spaces.Discrete(self.max_words + 1),
+            },
+        )
 
     def _encode(self, text: str) -> dict[str, Any]:
         tokens = tokenize(text)
         if len(tokens) > self.max_words:
             raise InstructionTooLongError(
-                f"instruction has {len(tokens)} words, more than max_words={self.max_words}: {text!r}")
+                f"instruction has {len(tokens)} words, more than max_words={self.max_words}: {text!r}"
+            )
         words = np.zeros((self.max_words, self.word_vectors.dim), np.float32)
         if tokens:
             words[: len(tokens)] = self.word_vectors.encode(tokens, unk=self.unk)
@@ -122,9 +136,11 @@ class SentenceEmbeddingObservation(_InstructionObservation):
     `OutOfVocabularyError` (restrict the env's `behaviors` to the run's collection).
     """
 
-    def __init__(self, env: gym.Env, encoder: SentenceEncoder, probe: Optional[str] = None) -> None:
+    def __init__(self, env: gym.Env, encoder: SentenceEncoder, probe: str | None = None) -> None:
         if not callable(getattr(encoder, "embed", None)):
-            raise TypeError(f"encoder needs an embed(sentences) method (e.g. lcil.Policy.load(run_dir)), got {encoder!r}")
+            raise TypeError(
+                f"encoder needs an embed(sentences) method (e.g. lcil.Policy.load(run_dir)), got {encoder!r}"
+            )
         self.encoder = encoder
         unwrapped = env.unwrapped
         behaviors = getattr(unwrapped, "behaviors", None)
@@ -136,8 +152,10 @@ class SentenceEmbeddingObservation(_InstructionObservation):
     def _embed(self, text: str) -> np.ndarray:
         r = np.asarray(self.encoder.embed([text]), dtype=np.float32)
         if r.ndim != 2 or r.shape[0] != 1:
-            raise ValueError(f"encoder.embed([sentence]) must return shape (1, D), got {r.shape} "
-                             "(load one seed: lcil.Policy.load(run_dir, seed=0))")
+            raise ValueError(
+                f"encoder.embed([sentence]) must return shape (1, D), got {r.shape} "
+                "(load one seed: lcil.Policy.load(run_dir, seed=0))"
+            )
         return r[0]
 
     def _encode(self, text: str) -> dict[str, Any]:

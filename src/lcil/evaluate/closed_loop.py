@@ -120,7 +120,7 @@ class ClosedLoopResult:
     @property
     def failures(self) -> dict[str, int]:
         """Count of failed episodes by kind (every kind listed, zeros included)."""
-        counts = {k: 0 for k in FAILURE_KINDS}
+        counts = dict.fromkeys(FAILURE_KINDS, 0)
         for row in self.outcomes:
             for o in row:
                 if o.failure is not None:
@@ -144,9 +144,10 @@ class ClosedLoopResult:
         """Wilson 95% interval of the share of the episodes that took a branch at decision point
         `node`, having reached it on the route's lane, that took the instructed one (every seed
         pooled, or seed row `row` only)."""
-        rows = self.outcomes if row is None else self.outcomes[row:row + 1]
-        here = [d for r in rows for o in r for d in o.decisions
-                if d.at == node and d.reached and d.executed is not None]
+        rows = self.outcomes if row is None else self.outcomes[row : row + 1]
+        here = [
+            d for r in rows for o in r for d in o.decisions if d.at == node and d.reached and d.executed is not None
+        ]
         return wilson(sum(d.followed for d in here), len(here))
 
 
@@ -154,7 +155,7 @@ class ClosedLoopResult:
 
 
 def policy_conditioning(policy) -> str:
-    """"none" | "behavior" | "sentence" | "passthrough" (hand-written policies, the expert)."""
+    """ "none" | "behavior" | "sentence" | "passthrough" (hand-written policies, the expert)."""
     model = getattr(policy, "model", None)
     cond = getattr(model, "conditioning", None) or getattr(policy, "conditioning", None)
     return cond if cond in ("none", "behavior", "sentence") else "passthrough"
@@ -165,7 +166,9 @@ def _seeds(policy) -> tuple[list[int], bool]:
     return seeds, bool(getattr(policy, "all_seeds", False))
 
 
-def default_instructions(policy, behavior: Behavior, n: int, split: str = "test") -> tuple[list[str] | None, str | None]:
+def default_instructions(
+    policy, behavior: Behavior, n: int, split: str = "test"
+) -> tuple[list[str] | None, str | None]:
     """The instructions `closed_loop` gives when none are passed, and their split."""
     cond = policy_conditioning(policy)
     if cond == "behavior":
@@ -256,8 +259,9 @@ def closed_loop(
         # one per episode, or (per seed: an independent-data run's own sentences) one such list per seed
         for row in instructions if per_seed_instructions(instructions) else [instructions]:
             if len(row) != n:
-                raise ClosedLoopInputError(f"{len(row)} sentences for {n} episodes: pass one per episode or one "
-                                           "for all")
+                raise ClosedLoopInputError(
+                    f"{len(row)} sentences for {n} episodes: pass one per episode or one for all"
+                )
     seeds, all_seeds = _seeds(policy)
     rows = len(seeds) if all_seeds else 1
     if not all_seeds:
@@ -269,8 +273,13 @@ def closed_loop(
     # core spends it at OpenMP barriers (`lcil.device.default_threads`: 0.2 ms against 34 ms
     # per CIL step). A process without torch is left alone.
     with torch_threads(1, only_if_loaded=True):
-        res = rollout(_act_fn(policy, instructions, n, all_seeds), np.tile(starts, (rows, 1)), verifier.path,
-                      max_steps=limit, pass_ids=True)
+        res = rollout(
+            _act_fn(policy, instructions, n, all_seeds),
+            np.tile(starts, (rows, 1)),
+            verifier.path,
+            max_steps=limit,
+            pass_ids=True,
+        )
     verdicts = verifier.verify(res)
     outcomes = [verdicts[r * n : (r + 1) * n] for r in range(rows)]
     trajectories = [res.states[r * n : (r + 1) * n] for r in range(rows)] if keep_trajectories else None

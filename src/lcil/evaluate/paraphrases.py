@@ -104,9 +104,14 @@ class ParaphraseResult:
         return wilson(*self.total)
 
 
-def paraphrase_success(policy, episodes: int = 5, paraphrases: dict[str, list[str]] | None = None,
-                       behaviors: list[str] | None = None, max_steps: int | None = None,
-                       seed: int = _EVAL_SEED) -> ParaphraseResult:
+def paraphrase_success(
+    policy,
+    episodes: int = 5,
+    paraphrases: dict[str, list[str]] | None = None,
+    behaviors: list[str] | None = None,
+    max_steps: int | None = None,
+    seed: int = _EVAL_SEED,
+) -> ParaphraseResult:
     """Closed-loop success of `policy` on the paraphrases (see the module docstring).
 
     `behaviors`: which behaviours (default: those of `paraphrases` the policy trained on).
@@ -132,8 +137,9 @@ def paraphrase_success(policy, episodes: int = 5, paraphrases: dict[str, list[st
         ok = np.zeros(len(seeds), dtype=int)
         if read:
             instr = [bid if cond == "behavior" else s for s in read for _ in range(episodes)]
-            r = closed_loop(policy, b, len(instr), seed, instr, starts=np.concatenate([starts] * len(read)),
-                            max_steps=max_steps)
+            r = closed_loop(
+                policy, b, len(instr), seed, instr, starts=np.concatenate([starts] * len(read)), max_steps=max_steps
+            )
             ok = r.success.sum(axis=1)
         res.per_seed[bid] = [int(x) for x in ok]
         res.episodes_per_seed[bid] = episodes * len(table[bid])
@@ -141,8 +147,13 @@ def paraphrase_success(policy, episodes: int = 5, paraphrases: dict[str, list[st
     return res
 
 
-def evaluate_paraphrases(run_dir: str | os.PathLike, unknown: str, episodes: int, max_steps: int | None = None,
-                         paraphrases: dict[str, list[str]] | None = None) -> ParaphraseResult:
+def evaluate_paraphrases(
+    run_dir: str | os.PathLike,
+    unknown: str,
+    episodes: int,
+    max_steps: int | None = None,
+    paraphrases: dict[str, list[str]] | None = None,
+) -> ParaphraseResult:
     """`paraphrase_success` of every seed of a run folder under one unknown-word policy (a
     worker's job: plain arguments in, a plain result out)."""
     policy = Policy.load_all(run_dir, unknown=unknown)

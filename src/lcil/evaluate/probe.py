@@ -41,8 +41,18 @@ def probe_policy(ctx: EpochContext) -> Policy:
     rd = RunDir(ctx.run_dir)
     vocab = rd.load_vocab()
     words, vectors = vocab if vocab is not None else ([], np.zeros((0, ctx.model.spec.word_dim), np.float32))
-    return Policy(ctx.model, ctx.seeds, ctx.config.to_dict(), list(ctx.dataset.behaviors), ctx.dataset.n_train_behaviors,
-                  words, vectors, rd.load_word_vectors(), all_seeds=True, device=ctx.device)
+    return Policy(
+        ctx.model,
+        ctx.seeds,
+        ctx.config.to_dict(),
+        list(ctx.dataset.behaviors),
+        ctx.dataset.n_train_behaviors,
+        words,
+        vectors,
+        rd.load_word_vectors(),
+        all_seeds=True,
+        device=ctx.device,
+    )
 
 
 def probe_rates(policy, experiment: str, episodes: int, seed: int = PROBE_SEED) -> dict[str, list[float]]:
@@ -55,8 +65,12 @@ def probe_rates(policy, experiment: str, episodes: int, seed: int = PROBE_SEED) 
     def pooled(field: str, behaviors) -> list[float]:
         return np.concatenate([getattr(results[b], field) for b in behaviors], axis=1).mean(axis=1).tolist()
 
-    return {"probe_success": pooled("success", ids), "probe_following": pooled("following", ids),
-            "probe_train_success": pooled("success", train_ids), "probe_train_following": pooled("following", train_ids)}
+    return {
+        "probe_success": pooled("success", ids),
+        "probe_following": pooled("following", ids),
+        "probe_train_success": pooled("success", train_ids),
+        "probe_train_following": pooled("following", train_ids),
+    }
 
 
 class ClosedLoopProbe:

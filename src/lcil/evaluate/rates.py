@@ -83,8 +83,9 @@ def experiment_behaviors(ev: RunEval) -> list[tuple[str, list[str]]]:
 
 def in_row_order(evals: Sequence[RunEval]) -> list[RunEval]:
     """The runs in the tables' row order: `ROW_ORDER`, then DAgger rounds after their run."""
-    return sorted(evals, key=lambda e: (ROW_ORDER.index(e.ref.algo) if e.ref.algo in ROW_ORDER else 99,
-                                        e.ref.dagger_round))
+    return sorted(
+        evals, key=lambda e: (ROW_ORDER.index(e.ref.algo) if e.ref.algo in ROW_ORDER else 99, e.ref.dagger_round)
+    )
 
 
 def outcome_counts(ev: RunEval, behaviors: Sequence[str], kind: str = "test") -> tuple[dict[str, int], int]:
@@ -191,8 +192,12 @@ def sensitivity(ev: RunEval) -> list[Sensitivity]:
             chg.append(ch)
         cat = lambda xs: np.concatenate(xs, axis=1) if xs else np.zeros((S, 0), bool)  # noqa: E731
         ones = lambda m: np.ones_like(m, dtype=bool)  # noqa: E731
-        mats = {"following": (cat(fol), ones(cat(fol))), "accuracy": (cat(cor), cat(dec)),
-                "follows_swapped": (cat(sw_f), ones(cat(sw_f))), "changed": (cat(chg), ones(cat(chg)))}
+        mats = {
+            "following": (cat(fol), ones(cat(fol))),
+            "accuracy": (cat(cor), cat(dec)),
+            "follows_swapped": (cat(sw_f), ones(cat(sw_f))),
+            "changed": (cat(chg), ones(cat(chg))),
+        }
         out.append(Sensitivity(tuple(g), node, mats))
     return out
 

@@ -176,8 +176,15 @@ def _offline(ref: RunRef) -> dict[str, np.ndarray]:
     return out
 
 
-def evaluate_run(ref: RunRef, n_episodes: int, seed: int = 0, behaviors: Sequence[str] | None = None,
-                 keep_trajectories: bool = True, max_steps: int | None = None, policy=None) -> RunEval:
+def evaluate_run(
+    ref: RunRef,
+    n_episodes: int,
+    seed: int = 0,
+    behaviors: Sequence[str] | None = None,
+    keep_trajectories: bool = True,
+    max_steps: int | None = None,
+    policy=None,
+) -> RunEval:
     """Closed-loop episodes of a run: per behaviour, its test (and new-word) episodes and the
     language-sensitivity swaps, in one batched `closed_loop` call per behaviour.
 
@@ -211,6 +218,7 @@ def evaluate_run(ref: RunRef, n_episodes: int, seed: int = 0, behaviors: Sequenc
                     row += m
             else:
                 parts_i.extend(more)
+
         for k in kinds:
             parts_s.append(starts[b])
             add(_seed_instructions(cond, b, k, idx, data_seeds))
@@ -225,8 +233,16 @@ def evaluate_run(ref: RunRef, n_episodes: int, seed: int = 0, behaviors: Sequenc
             src_i += [j for _, j in swaps[b]]
         st = np.concatenate(parts_s)
         pol = Expert(b) if policy is None else policy
-        res = closed_loop(pol, b, len(st), seed, sentences=None if cond in ("none", "passthrough") else parts_i,
-                          starts=st, keep_trajectories=keep_trajectories, max_steps=max_steps)
+        res = closed_loop(
+            pol,
+            b,
+            len(st),
+            seed,
+            sentences=None if cond in ("none", "passthrough") else parts_i,
+            starts=st,
+            keep_trajectories=keep_trajectories,
+            max_steps=max_steps,
+        )
         out[b] = BehaviorEpisodes(b, res, np.array(kind), np.array(src, dtype=object), np.array(src_i))
     seeds = next(iter(out.values())).result.seeds if out else [0]
     offline = _offline(ref)

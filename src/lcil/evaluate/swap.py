@@ -117,8 +117,11 @@ class InstructionSwap:
 
     def rate(self) -> Rate:
         """Over seeds (t) and over the counted starts of every decision pooled (Wilson)."""
-        return _rate(self.per_seed(), [d.hits & d.paired for d in self.decisions],
-                     [np.broadcast_to(d.paired, d.hits.shape) for d in self.decisions])
+        return _rate(
+            self.per_seed(),
+            [d.hits & d.paired for d in self.decisions],
+            [np.broadcast_to(d.paired, d.hits.shape) for d in self.decisions],
+        )
 
     @property
     def coverage(self) -> float:
@@ -132,8 +135,10 @@ class InstructionSwap:
 
 def _executed(res: ClosedLoopResult, node: str) -> np.ndarray:
     """(S, n) object: the branch each car took at `node` (None: it took none there)."""
-    return np.array([[next((d.executed for d in o.decisions if d.at == node), None) for o in row]
-                     for row in res.outcomes], dtype=object)
+    return np.array(
+        [[next((d.executed for d in o.decisions if d.at == node), None) for o in row] for row in res.outcomes],
+        dtype=object,
+    )
 
 
 def swap_sources(behavior: Behavior | str, training: Sequence[Behavior | str]) -> list[tuple[str, dict[str, str]]]:
@@ -151,9 +156,15 @@ def swap_sources(behavior: Behavior | str, training: Sequence[Behavior | str]) -
     return out
 
 
-def instruction_swap(policy, behavior: Behavior | str, training: Sequence[Behavior | str],
-                     approach: Mapping[str, np.ndarray], split: str = "test", max_steps: int | None = None,
-                     driven: Mapping[str, ClosedLoopResult] | None = None) -> InstructionSwap:
+def instruction_swap(
+    policy,
+    behavior: Behavior | str,
+    training: Sequence[Behavior | str],
+    approach: Mapping[str, np.ndarray],
+    split: str = "test",
+    max_steps: int | None = None,
+    driven: Mapping[str, ClosedLoopResult] | None = None,
+) -> InstructionSwap:
     """The swap measure of `policy` (any `closed_loop` policy, all seeds) on `behavior`.
 
     `approach[node]`: (n, 4) starts before each decision point; `split`: which sentences a
@@ -173,11 +184,19 @@ def instruction_swap(policy, behavior: Behavior | str, training: Sequence[Behavi
             res = driven.get(node) if src == test.id else None
             if res is None:
                 told, _ = default_instructions(policy, get_behavior(src), len(starts), split)
-                res = closed_loop(policy, test, len(starts), 0, sentences=told, split=split, starts=starts,
-                                  max_steps=max_steps)
+                res = closed_loop(
+                    policy, test, len(starts), 0, sentences=told, split=split, starts=starts, max_steps=max_steps
+                )
             ex = _executed(res, node)
             hits.append(np.array([[x == branch for x in row] for row in ex], dtype=bool).reshape(ex.shape))
             counted.append(np.array([[x in sources for x in row] for row in ex], dtype=bool).reshape(ex.shape))
-        out.append(SwapDecision(node, tuple(sources), tuple(sources.values()),
-                                np.stack(hits).astype(bool), np.stack(counted).astype(bool)))
+        out.append(
+            SwapDecision(
+                node,
+                tuple(sources),
+                tuple(sources.values()),
+                np.stack(hits).astype(bool),
+                np.stack(counted).astype(bool),
+            )
+        )
     return InstructionSwap(test.id, split, tuple(out))

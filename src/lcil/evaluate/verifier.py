@@ -68,9 +68,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lcil.world.behaviors import Behavior, get_behavior
 from lcil.sim.road import RoadMap
 from lcil.sim.rollout import Rollout, default_max_steps
+from lcil.world.behaviors import Behavior, get_behavior
 
 FAILURE_KINDS: tuple[str, ...] = ("off_road", "wrong_branch", "stalled", "timeout")
 """The failure kinds, in the order tables print them."""
@@ -174,8 +174,9 @@ def _runs(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 class Verifier:
     """Judges rollouts of one behaviour (see the module docstring)."""
 
-    def __init__(self, behavior: Behavior | str, roadmap: RoadMap | None = None,
-                 config: VerifierConfig = VerifierConfig()) -> None:
+    def __init__(
+        self, behavior: Behavior | str, roadmap: RoadMap | None = None, config: VerifierConfig = VerifierConfig()
+    ) -> None:
         self.behavior = get_behavior(behavior)
         self.path = self.behavior.path(roadmap)
         self.roadmap = self.path.roadmap
@@ -188,8 +189,12 @@ class Verifier:
         by_seg: dict[str, dict[bool, str]] = {}
         for lane in rm.lanes.values():
             by_seg.setdefault(lane.segment, {})[lane.forward] = lane.id
-        self._seg_theta = np.array([math.atan2(*rm.segments[e].direction) if k == "segment" else np.nan
-                                    for e, k in zip(rm.element_ids, rm.element_kinds)])
+        self._seg_theta = np.array(
+            [
+                math.atan2(*rm.segments[e].direction) if k == "segment" else np.nan
+                for e, k in zip(rm.element_ids, rm.element_kinds)
+            ]
+        )
         self._lanes_of = [by_seg.get(e) for e in rm.element_ids]
 
     # -- per car -------------------------------------------------------------------------
@@ -211,8 +216,11 @@ class Verifier:
                 continue
             lab = labels[a:b]
             on_seg = lab[lab >= 0]
-            on_seg = on_seg[np.asarray([self._lanes_of[i] is not None for i in on_seg.tolist()], bool)] \
-                if len(on_seg) else on_seg
+            on_seg = (
+                on_seg[np.asarray([self._lanes_of[i] is not None for i in on_seg.tolist()], bool)]
+                if len(on_seg)
+                else on_seg
+            )
             if len(on_seg) == 0:
                 continue  # only off-road points (the crash itself)
             seg = int(np.bincount(on_seg).argmax())
@@ -270,8 +278,18 @@ class Verifier:
             failure = "stalled"
         else:
             failure = "timeout"
-        return EpisodeOutcome(success, followed, failure, tuple(decisions), tuple(lanes), tuple(transitions),
-                              steps, progress, outcome, stalled)
+        return EpisodeOutcome(
+            success,
+            followed,
+            failure,
+            tuple(decisions),
+            tuple(lanes),
+            tuple(transitions),
+            steps,
+            progress,
+            outcome,
+            stalled,
+        )
 
     # -- public --------------------------------------------------------------------------
 
@@ -281,8 +299,10 @@ class Verifier:
         if n == 0:
             return []
         # Judge the states before each action plus the final one (where a car crashed).
-        traj = [np.concatenate([s.astype(np.float64), result.final_states[i : i + 1].astype(np.float64)])
-                for i, s in enumerate(result.states)]
+        traj = [
+            np.concatenate([s.astype(np.float64), result.final_states[i : i + 1].astype(np.float64)])
+            for i, s in enumerate(result.states)
+        ]
         lengths = np.array([len(t) for t in traj])
         allst = np.concatenate(traj)
         xy = allst[:, :2]
@@ -298,13 +318,15 @@ class Verifier:
         out = []
         for i, (st, lab, zo) in enumerate(zip(np.split(allst, cuts), np.split(labels, cuts), np.split(zone, cuts))):
             lanes, transitions = self._drive(st[:, :2], st[:, 2], lab, zo)
-            out.append(self._judge(lanes, transitions, st[:-1, 3], result.outcome[i], float(result.progress[i]),
-                                   len(st) - 1))
+            out.append(
+                self._judge(lanes, transitions, st[:-1, 3], result.outcome[i], float(result.progress[i]), len(st) - 1)
+            )
         return out
 
 
-def verify(result: Rollout, behavior: Behavior | str, roadmap: RoadMap | None = None,
-           config: VerifierConfig = VerifierConfig()) -> list[EpisodeOutcome]:
+def verify(
+    result: Rollout, behavior: Behavior | str, roadmap: RoadMap | None = None, config: VerifierConfig = VerifierConfig()
+) -> list[EpisodeOutcome]:
     """Judge every car of `result`, a rollout of `behavior` (see the module docstring)."""
     return Verifier(behavior, roadmap, config).verify(result)
 

@@ -69,16 +69,28 @@ class AblationPlan:
 
     def jobs(self) -> list[Job]:
         """The evaluations of `todo`, as jobs of a worker pool (`lcil.experiments.parallel`)."""
-        return [Job(evaluate_run, (_ref(r), self.n_episodes, self.seed), {"max_steps": self.max_steps},
-                    evaluation_cost(r.spec.algo, r.spec.seeds),
-                    f"closed loop (ablation, {r.spec.levers}): {_ref(r).label} ({r.spec.train_experiment})")
-                for r in self.todo]
+        return [
+            Job(
+                evaluate_run,
+                (_ref(r), self.n_episodes, self.seed),
+                {"max_steps": self.max_steps},
+                evaluation_cost(r.spec.algo, r.spec.seeds),
+                f"closed loop (ablation, {r.spec.levers}): {_ref(r).label} ({r.spec.train_experiment})",
+            )
+            for r in self.todo
+        ]
 
     def evaluate_with(self, executor: Any, threads: int) -> list[RunEval]:
         """The evaluations of `todo` as tasks of `executor` (`lcil.experiments.ray_grid.RayExecutor`)."""
         refs = [_ref(r) for r in self.todo]
-        return executor.evaluate_all(refs, self.n_episodes, self.seed, self.max_steps, threads,
-                                     [evaluation_cost(r.spec.algo, r.spec.seeds) for r in self.todo])
+        return executor.evaluate_all(
+            refs,
+            self.n_episodes,
+            self.seed,
+            self.max_steps,
+            threads,
+            [evaluation_cost(r.spec.algo, r.spec.seeds) for r in self.todo],
+        )
 
     def by_dir(self, results: Sequence[RunEval], evaluated: Sequence[RunEval] = ()) -> dict[Path, RunEval]:
         """Run folder → evaluation, of the results of `jobs()` (in their order) and of the
@@ -88,8 +100,7 @@ class AblationPlan:
         return out
 
 
-def plan(preset: Preset, records: Sequence[RunRecord], evaluated: Collection[Path] = (), seed: int = 0
-         ) -> AblationPlan:
+def plan(preset: Preset, records: Sequence[RunRecord], evaluated: Collection[Path] = (), seed: int = 0) -> AblationPlan:
     """The evaluations of the ablation runs among `records` (`run_grid`'s) that are not among
     the folders of `evaluated` (those the closed-loop section drives), with that section's
     episodes per behaviour and step limit."""

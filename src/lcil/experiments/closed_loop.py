@@ -24,8 +24,8 @@ from typing import Any
 from lcil.dagger import DaggerConfig, dagger
 from lcil.evaluate.paraphrases import load_paraphrases
 from lcil.evaluate.suite import EXPERT, RunEval, RunRef, evaluate_run
-from lcil.experiments.paraphrases import paraphrase_calls, paraphrase_json, paraphrase_plan
 from lcil.experiments.parallel import Job, run_jobs
+from lcil.experiments.paraphrases import paraphrase_calls, paraphrase_json, paraphrase_plan
 from lcil.experiments.runner import RunRecord
 from lcil.files import atomic_write_text
 from lcil.presets import Preset
@@ -33,7 +33,6 @@ from lcil.progress import Progress
 from lcil.registry import ALGORITHMS
 from lcil.report.closed_loop import closed_loop_section, summary_json
 from lcil.report.paraphrases import paraphrase_section
-
 
 DAGGER_ROUND_COST = 4.0
 """A DAgger round's cost in evaluations of the same run (its episodes, then epochs of
@@ -53,8 +52,9 @@ def _dagger_runs(preset: Preset, records: Sequence[RunRecord], rounds: int) -> l
     return [r for r in records if only is None or r.spec.train_experiment in only]
 
 
-def dagger_then_evaluate(rec: RunRecord, dagger_config: DaggerConfig, n_episodes: int, seed: int = 0,
-                         max_steps: int | None = None) -> tuple[Path, RunEval]:
+def dagger_then_evaluate(
+    rec: RunRecord, dagger_config: DaggerConfig, n_episodes: int, seed: int = 0, max_steps: int | None = None
+) -> tuple[Path, RunEval]:
     """A run's DAgger rounds (resuming) and the closed-loop evaluation of its last round: one
     job of the pool, so the evaluation needs no stage of its own."""
     last = dagger(rec.config, rec.dir, dagger_config=dagger_config, progress=False)  # bars would garble the pool's
@@ -84,19 +84,28 @@ class ClosedLoopPlan:
         independent jobs of a worker pool (`lcil.experiments.parallel.run_jobs`)."""
         n, seed, kw = self.n_episodes, self.seed, {"max_steps": self.max_steps}
         k = self.dagger_config.rounds
-        return ([Job(evaluate_run, (ref, n, seed), kw, c, f"closed loop: {ref.label} ({ref.experiment})")
-                 for ref, c in zip(self.refs, self.cost)]
-                + [Job(dagger_then_evaluate, (r, self.dagger_config, n, seed), kw, c,
-                       f"DAgger: {k} round(s) of {r.dir.name}, then its closed loop")
-                   for r, c in zip(self.dagger_runs, self.dagger_cost)])
+        return [
+            Job(evaluate_run, (ref, n, seed), kw, c, f"closed loop: {ref.label} ({ref.experiment})")
+            for ref, c in zip(self.refs, self.cost)
+        ] + [
+            Job(
+                dagger_then_evaluate,
+                (r, self.dagger_config, n, seed),
+                kw,
+                c,
+                f"DAgger: {k} round(s) of {r.dir.name}, then its closed loop",
+            )
+            for r, c in zip(self.dagger_runs, self.dagger_cost)
+        ]
 
     def evals(self, results: Sequence) -> list[RunEval]:
         """The `RunEval`s, in the section's order, of the results of `jobs()`."""
-        return list(results[:len(self.refs)]) + [ev for _, ev in results[len(self.refs):]]
+        return list(results[: len(self.refs)]) + [ev for _, ev in results[len(self.refs) :]]
 
 
-def plan(preset: Preset, records: Sequence[RunRecord], dagger_rounds: int | None = None, seed: int = 0
-         ) -> ClosedLoopPlan:
+def plan(
+    preset: Preset, records: Sequence[RunRecord], dagger_rounds: int | None = None, seed: int = 0
+) -> ClosedLoopPlan:
     """What the closed-loop section runs: DAgger rounds (None: the preset's) on the runs of the
     preset's DAgger experiments, the evaluation of every run, of the expert of every training
     experiment and of each last round."""
@@ -107,21 +116,37 @@ def plan(preset: Preset, records: Sequence[RunRecord], dagger_rounds: int | None
     chosen = _dagger_runs(preset, records, k)
     # The learner's episodes get the same step limit as the evaluation's (smoke: short).
     dc = DaggerConfig(rounds=max(k, 0), max_steps=preset.closed_loop_max_steps)
-    return ClosedLoopPlan(refs, chosen, dc, preset.closed_loop_episodes, seed, preset.closed_loop_max_steps,
-                          [evaluation_cost(ref.algo, seeds.get((ref.algo, ref.experiment), 1)) for ref in refs],
-                          [evaluation_cost(r.spec.algo, r.spec.seeds) * (1 + DAGGER_ROUND_COST * k) for r in chosen])
+    return ClosedLoopPlan(
+        refs,
+        chosen,
+        dc,
+        preset.closed_loop_episodes,
+        seed,
+        preset.closed_loop_max_steps,
+        [evaluation_cost(ref.algo, seeds.get((ref.algo, ref.experiment), 1)) for ref in refs],
+        [evaluation_cost(r.spec.algo, r.spec.seeds) * (1 + DAGGER_ROUND_COST * k) for r in chosen],
+    )
 
 
-def write_section(out_dir: Path, evals: Sequence[RunEval], n_episodes: int, seed: int = 0
-                  ) -> tuple[str, list[tuple[str, str]]]:
+def write_section(
+    out_dir: Path, evals: Sequence[RunEval], n_episodes: int, seed: int = 0
+) -> tuple[str, list[tuple[str, str]]]:
     """`closed_loop.json` and the report section with its figures."""
     atomic_write_text(Path(out_dir) / "closed_loop.json", json.dumps(summary_json(evals), indent=1) + "\n")
     return closed_loop_section(out_dir, evals, n_episodes, seed)
 
 
-def reproduce_section(out_dir: Path, preset: Preset, records: Sequence[RunRecord], dagger_rounds: int | None = None,
-                      seed: int = 0, log: Callable[[str], None] | None = None, jobs: int = 1,
-                      threads: int = 1, executor: Any = None) -> tuple[str, list[tuple[str, str]]]:
+def reproduce_section(
+    out_dir: Path,
+    preset: Preset,
+    records: Sequence[RunRecord],
+    dagger_rounds: int | None = None,
+    seed: int = 0,
+    log: Callable[[str], None] | None = None,
+    jobs: int = 1,
+    threads: int = 1,
+    executor: Any = None,
+) -> tuple[str, list[tuple[str, str]]]:
     """The closed-loop section (`plan`, then `write_section`): `jobs` worker processes take
     every job of the plan at once, costliest first; with `executor` (a
     `lcil.experiments.ray_grid.RayExecutor`) the DAgger rounds are Ray tasks, then the
@@ -130,26 +155,46 @@ def reproduce_section(out_dir: Path, preset: Preset, records: Sequence[RunRecord
     n, k = p.n_episodes, p.dagger_config.rounds
     title = f"closed loop, {n} episodes per behaviour and seed"
     if executor is None:
-        evals = p.evals(run_jobs(p.jobs(), title + (f", DAgger {k} round(s)" if p.dagger_runs else ""), log, jobs,
-                                 threads))
+        evals = p.evals(
+            run_jobs(p.jobs(), title + (f", DAgger {k} round(s)" if p.dagger_runs else ""), log, jobs, threads)
+        )
         md, figures = write_section(out_dir, evals, n, seed)
         return md + paraphrase_subsection(out_dir, preset, evals, log, jobs, threads), figures
     chosen, names = p.dagger_runs, [f"DAgger: {k} round(s) of {r.dir.name}" for r in p.dagger_runs]
     with Progress(len(chosen), f"DAgger, {k} round(s) a run", log=log, total_weight=sum(p.dagger_cost)) as progress:
-        lasts = executor.dagger_all([(r.config, r.dir) for r in chosen], p.dagger_config, threads, p.dagger_cost,
-                                    lambda i, _: progress.step(names[i], p.dagger_cost[i]))
-    refs = p.refs + [RunRef(r.spec.algo, r.spec.train_experiment, last, dagger_round=k) for r, last in zip(chosen, lasts)]
+        lasts = executor.dagger_all(
+            [(r.config, r.dir) for r in chosen],
+            p.dagger_config,
+            threads,
+            p.dagger_cost,
+            lambda i, _: progress.step(names[i], p.dagger_cost[i]),
+        )
+    refs = p.refs + [
+        RunRef(r.spec.algo, r.spec.train_experiment, last, dagger_round=k) for r, last in zip(chosen, lasts)
+    ]
     cost = p.cost + [evaluation_cost(r.spec.algo, r.spec.seeds) for r in chosen]
     with Progress(len(refs), title, log=log, total_weight=sum(cost)) as progress:
-        evals = executor.evaluate_all(refs, n, seed, p.max_steps, threads, cost,
-                                      lambda i, _: progress.step(f"closed loop: {refs[i].label} ({refs[i].experiment})",
-                                                                 cost[i]))
+        evals = executor.evaluate_all(
+            refs,
+            n,
+            seed,
+            p.max_steps,
+            threads,
+            cost,
+            lambda i, _: progress.step(f"closed loop: {refs[i].label} ({refs[i].experiment})", cost[i]),
+        )
     md, figures = write_section(out_dir, evals, n, seed)
     return md + paraphrase_subsection(out_dir, preset, evals, log, jobs, threads), figures
 
 
-def paraphrase_subsection(out_dir: Path, preset: Preset, evals: Sequence[RunEval], log: Callable[[str], None] | None = None,
-                          jobs: int = 1, threads: int = 1) -> str:
+def paraphrase_subsection(
+    out_dir: Path,
+    preset: Preset,
+    evals: Sequence[RunEval],
+    log: Callable[[str], None] | None = None,
+    jobs: int = 1,
+    threads: int = 1,
+) -> str:
     """The paraphrase measurement of the evaluated runs (`lcil.experiments.paraphrases`): a
     stage of `jobs` workers after the DAgger rounds whose last rounds it reads;
     `paraphrases.json` and the report's subsection ("" when the preset measures none)."""
@@ -161,10 +206,14 @@ def paraphrase_subsection(out_dir: Path, preset: Preset, evals: Sequence[RunEval
     e, n = preset.paraphrase_episodes, max(preset.closed_loop_episodes, 1)
     # A paraphrase job drives 6 sentences × e starts per behaviour against an evaluation's
     # ≈ 3 × n (test, new-word, swaps).
-    work = [Job(fn, args, kwargs, evaluation_cost(j.ref.algo, 1) * 2 * e / n, f"paraphrases: {j.ref.label} ({j.policy})")
-            for j, (fn, args, kwargs) in zip(para_jobs, paraphrase_calls(preset, para_jobs))]
+    work = [
+        Job(fn, args, kwargs, evaluation_cost(j.ref.algo, 1) * 2 * e / n, f"paraphrases: {j.ref.label} ({j.policy})")
+        for j, (fn, args, kwargs) in zip(para_jobs, paraphrase_calls(preset, para_jobs))
+    ]
     results = run_jobs(work, f"paraphrases, {e} episode(s) per paraphrase and seed", log, jobs, threads)
-    atomic_write_text(Path(out_dir) / "paraphrases.json", json.dumps(paraphrase_json(para_jobs, results), indent=1) + "\n")
+    atomic_write_text(
+        Path(out_dir) / "paraphrases.json", json.dumps(paraphrase_json(para_jobs, results), indent=1) + "\n"
+    )
     rows: dict = {}
     for j, r in zip(para_jobs, results):
         rows.setdefault(j.ref.label, {})[j.policy] = r

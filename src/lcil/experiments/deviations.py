@@ -16,7 +16,6 @@ from lcil.presets import Preset
 from lcil.registry import ALGORITHMS, EXPERIMENTS
 from lcil.thesis import Difference, differences, fixed_differences
 
-
 #: Settings only some algorithms read (`lcil.registry`): a run of another one does not depart in them.
 _READ_BY = {
     "freeze_after_epochs": lambda a: a.freeze == "epochs",
@@ -55,8 +54,9 @@ def _fmt(v: Any) -> str:
     return repr(tuple(v)) if isinstance(v, list) else repr(v)
 
 
-def run_differences(config: dict[str, Any], read_experiment: str | None = None, read_epoch: int | None = None,
-                    fixed: bool = True) -> list[Difference]:
+def run_differences(
+    config: dict[str, Any], read_experiment: str | None = None, read_epoch: int | None = None, fixed: bool = True
+) -> list[Difference]:
     """The record's rows where one run (a config dict), read as `read_experiment` at `read_epoch`, departs."""
     d = dict(config)
     if read_experiment is not None:

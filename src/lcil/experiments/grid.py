@@ -83,8 +83,10 @@ def without_missing_extras(preset: Preset) -> tuple[Preset, list[str]]:
         if a.extra is None or _extra_installed(a.extra):
             keep.append(algo)
         else:
-            lines.append(f"{a.label} skipped: it needs the optional extra `{a.extra}`, which is not installed "
-                         f"(pip install 'lcil[{a.extra}]').")
+            lines.append(
+                f"{a.label} skipped: it needs the optional extra `{a.extra}`, which is not installed "
+                f"(pip install 'lcil[{a.extra}]')."
+            )
     return dataclasses.replace(preset, beyond_thesis=tuple(keep)), lines
 
 
@@ -135,8 +137,17 @@ def train_config(spec: RunSpec, preset: Preset, device: str = "auto") -> TrainCo
     """The trainer's `TrainConfig` of one run of the grid (or of its ablation: the lever set's
     overrides over the preset's settings)."""
     levers = preset.ablation[spec.levers] if spec.levers is not None else {}
-    return make_config(preset, **{**levers, "algo": spec.algo, "experiment": spec.train_experiment,
-                                  "seeds": spec.seeds, "epochs": spec.epochs, "device": device})
+    return make_config(
+        preset,
+        **{
+            **levers,
+            "algo": spec.algo,
+            "experiment": spec.train_experiment,
+            "seeds": spec.seeds,
+            "epochs": spec.epochs,
+            "device": device,
+        },
+    )
 
 
 # --- configuration hashing ---------------------------------------------------------

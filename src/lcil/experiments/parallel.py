@@ -29,6 +29,7 @@ from lcil.progress import Progress
 
 T = TypeVar("T")
 
+
 def _stop_workers(pool: ProcessPoolExecutor) -> None:
     """Cancel queued runs and terminate the running workers (the parent stops on an error or
     an interrupt and must not leave them training)."""
@@ -47,8 +48,9 @@ def _stop_workers(pool: ProcessPoolExecutor) -> None:
 def worker_pool(n: int) -> Iterator[ProcessPoolExecutor]:
     """A pool of `n` spawn workers that die with this process; on an error or an interrupt
     the running workers are terminated before it is re-raised."""
-    pool = ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("spawn"),
-                               initializer=exit_with_parent, initargs=(os.getpid(),))
+    pool = ProcessPoolExecutor(
+        max_workers=n, mp_context=mp.get_context("spawn"), initializer=exit_with_parent, initargs=(os.getpid(),)
+    )
     try:
         yield pool
     except BaseException:
@@ -67,8 +69,13 @@ Call = tuple[Callable[..., Any], tuple, dict]
 """`(fn, args, kwargs)`: one job of `parallel_calls`."""
 
 
-def parallel_calls(calls: Sequence[Call], jobs: int = 1, threads: int = 1, cost: Sequence[float] | None = None,
-                   on_done: Callable[[int, Any], None] | None = None) -> list:
+def parallel_calls(
+    calls: Sequence[Call],
+    jobs: int = 1,
+    threads: int = 1,
+    cost: Sequence[float] | None = None,
+    on_done: Callable[[int, Any], None] | None = None,
+) -> list:
     """`fn(*args, **kwargs)` for every `(fn, args, kwargs)` of `calls`; the results in order.
 
     With `jobs` > 1 and more than one call, they run in a pool of `jobs` spawn processes,
@@ -94,8 +101,14 @@ def parallel_calls(calls: Sequence[Call], jobs: int = 1, threads: int = 1, cost:
     return results
 
 
-def parallel_map(fn: Callable[..., T], calls: Sequence[tuple[tuple, dict]], jobs: int = 1, threads: int = 1,
-                 cost: Sequence[float] | None = None, on_done: Callable[[int, T], None] | None = None) -> list[T]:
+def parallel_map(
+    fn: Callable[..., T],
+    calls: Sequence[tuple[tuple, dict]],
+    jobs: int = 1,
+    threads: int = 1,
+    cost: Sequence[float] | None = None,
+    on_done: Callable[[int, T], None] | None = None,
+) -> list[T]:
     """`parallel_calls` of one function: `fn(*args, **kwargs)` for every `(args, kwargs)`."""
     return parallel_calls([(fn, args, kwargs) for args, kwargs in calls], jobs, threads, cost, on_done)
 
@@ -112,11 +125,17 @@ class Job:
     what: str
 
 
-def run_jobs(jobs: Sequence[Job], title: str, log: Callable[[str], None] | None, n_jobs: int = 1,
-             threads: int = 1) -> list:
+def run_jobs(
+    jobs: Sequence[Job], title: str, log: Callable[[str], None] | None, n_jobs: int = 1, threads: int = 1
+) -> list:
     """`parallel_calls` of `jobs` (results in order) with a `lcil.progress.Progress` of them:
     a bar on a terminal, one line per finished job to `log` otherwise (None: quiet)."""
     cost = [j.cost for j in jobs]
     with Progress(len(jobs), title, unit="job", log=log, total_weight=sum(cost)) as progress:
-        return parallel_calls([(j.fn, j.args, j.kwargs) for j in jobs], n_jobs, threads, cost,
-                              lambda i, _: progress.step(jobs[i].what, cost[i]))
+        return parallel_calls(
+            [(j.fn, j.args, j.kwargs) for j in jobs],
+            n_jobs,
+            threads,
+            cost,
+            lambda i, _: progress.step(jobs[i].what, cost[i]),
+        )

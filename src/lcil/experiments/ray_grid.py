@@ -48,8 +48,11 @@ def _read_folder(path: Path, tree: bool = False) -> dict[str, bytes]:
     if not path.is_dir():
         return {}
     found = sorted(path.rglob("*") if tree else path.iterdir())
-    return {p.relative_to(path).as_posix(): p.read_bytes() for p in found
-            if p.is_file() and p.name != LOCK_NAME and not is_temp_name(p.name)}
+    return {
+        p.relative_to(path).as_posix(): p.read_bytes()
+        for p in found
+        if p.is_file() and p.name != LOCK_NAME and not is_temp_name(p.name)
+    }
 
 
 def _digest(data: bytes) -> str:
@@ -142,8 +145,13 @@ def _dagger_task(config: dict, run_dir: str, dagger_config: dict, threads: int, 
     with tempfile.TemporaryDirectory(prefix="lcil-ray-") as tmp:
         mirror = _Mirror(ray, keeper, run_dir, Path(tmp) / Path(run_dir).name, tree=True)
         with torch_threads(threads):
-            last = dagger(TrainConfig.from_dict(config), mirror.scratch, dagger_config=DaggerConfig(**dagger_config),
-                          progress=False, on_epoch_end=[mirror.sync])
+            last = dagger(
+                TrainConfig.from_dict(config),
+                mirror.scratch,
+                dagger_config=DaggerConfig(**dagger_config),
+                progress=False,
+                on_epoch_end=[mirror.sync],
+            )
         mirror.sync()  # the last round's `done` and the DAgger summary
         return Path(last).relative_to(mirror.scratch).as_posix()
 
@@ -195,11 +203,14 @@ class RayExecutor:
 
             here = ray.get_runtime_context().get_node_id()
             keeper_cls = ray.remote(num_cpus=0)(_FolderKeeper)
-            self.keeper = keeper_cls.options(scheduling_strategy=NodeAffinitySchedulingStrategy(here, soft=False)).remote()
+            self.keeper = keeper_cls.options(
+                scheduling_strategy=NodeAffinitySchedulingStrategy(here, soft=False)
+            ).remote()
         return ray
 
-    def _run(self, ray, task, calls: Sequence[tuple], cost: Sequence[float] | None,
-             on_done: Callable[[int, Any], None]) -> list:
+    def _run(
+        self, ray, task, calls: Sequence[tuple], cost: Sequence[float] | None, on_done: Callable[[int, Any], None]
+    ) -> list:
         """`task.remote(*call, keeper)` for every call, costliest first; results in the calls'
         order, `on_done(i, result)` as each arrives (a task's own error is raised here)."""
         order = sorted(range(len(calls)), key=lambda i: -(cost[i] if cost is not None else 0.0))
@@ -214,11 +225,13 @@ class RayExecutor:
         return results
 
     def _task(self, ray, fn, threads: int, gpus: int = 0):
-        return ray.remote(fn).options(num_cpus=threads, num_gpus=gpus, max_retries=self.max_retries,
-                                      retry_exceptions=False)
+        return ray.remote(fn).options(
+            num_cpus=threads, num_gpus=gpus, max_retries=self.max_retries, retry_exceptions=False
+        )
 
-    def train_all(self, runs: Sequence[tuple[TrainConfig, Path]], threads: int,
-                  say: Callable[[str], None] = lambda s: None) -> list[str]:
+    def train_all(
+        self, runs: Sequence[tuple[TrainConfig, Path]], threads: int, say: Callable[[str], None] = lambda s: None
+    ) -> list[str]:
         """Train every (config, run folder) on the cluster, in the order given (longest
         first is the caller's choice); returns the node id each run finished on."""
         ray = self._connect()
@@ -234,9 +247,14 @@ class RayExecutor:
 
         return self._run(ray, self._task(ray, _train_task, threads, gpus), calls, cost, finished)
 
-    def dagger_all(self, runs: Sequence[tuple[TrainConfig, Path]], dagger_config: DaggerConfig, threads: int,
-                   cost: Sequence[float] | None = None,
-                   on_done: Callable[[int, Path], None] = lambda i, last: None) -> list[Path]:
+    def dagger_all(
+        self,
+        runs: Sequence[tuple[TrainConfig, Path]],
+        dagger_config: DaggerConfig,
+        threads: int,
+        cost: Sequence[float] | None = None,
+        on_done: Callable[[int, Path], None] = lambda i, last: None,
+    ) -> list[Path]:
         """`lcil.dagger.dagger` of every finished (config, run folder) on the cluster,
         costliest first; returns each run's last round folder (on the driver)."""
         ray = self._connect()
@@ -250,9 +268,16 @@ class RayExecutor:
         lasts = self._run(ray, self._task(ray, _dagger_task, threads, gpus), calls, cost, finished)
         return [Path(d) / last for (_, d), last in zip(runs, lasts)]
 
-    def evaluate_all(self, refs: Sequence[RunRef], n_episodes: int, seed: int, max_steps: int | None, threads: int,
-                     cost: Sequence[float] | None = None,
-                     on_done: Callable[[int, RunEval], None] = lambda i, ev: None) -> list[RunEval]:
+    def evaluate_all(
+        self,
+        refs: Sequence[RunRef],
+        n_episodes: int,
+        seed: int,
+        max_steps: int | None,
+        threads: int,
+        cost: Sequence[float] | None = None,
+        on_done: Callable[[int, RunEval], None] = lambda i, ev: None,
+    ) -> list[RunEval]:
         """`lcil.evaluate.suite.evaluate_run` of every run on the cluster, costliest first."""
         ray = self._connect()
         calls = [(ref, n_episodes, seed, max_steps, threads) for ref in refs]

@@ -82,8 +82,14 @@ class BranchChoice:
     """the instruction swap from the same approach starts"""
 
 
-def branch_choice(run_dir: str | Path, n_episodes: int = 50, seed: int = 0,
-                  max_steps: int | None = None, policy=None, behaviors: Sequence[str] | None = None) -> list[BranchChoice]:
+def branch_choice(
+    run_dir: str | Path,
+    n_episodes: int = 50,
+    seed: int = 0,
+    max_steps: int | None = None,
+    policy=None,
+    behaviors: Sequence[str] | None = None,
+) -> list[BranchChoice]:
     """Closed-loop success and following of a run (every seed, Wilson intervals over the
     pooled episodes) on its experiment's test-only behaviours, its branch choice at each
     decision point and the instruction swap there. The branch choice and the swap are
@@ -110,9 +116,19 @@ def branch_choice(run_dir: str | Path, n_episodes: int = 50, seed: int = 0,
                 choice.append((d.at, d.branch, at.branch_choice(d.at)))
                 per_seed.append(tuple(at.branch_choice(d.at, r) for r in range(len(at.seeds))))
             swap = instruction_swap(policy, b, train_ids, approach, split, max_steps, driven=driven)
-            out.append(BranchChoice(b, split, res.interval_episodes("success"), res.interval_episodes("following"),
-                                    tuple(choice), tuple(per_seed), matrix_rate(res.success),
-                                    matrix_rate(res.following), swap))
+            out.append(
+                BranchChoice(
+                    b,
+                    split,
+                    res.interval_episodes("success"),
+                    res.interval_episodes("following"),
+                    tuple(choice),
+                    tuple(per_seed),
+                    matrix_rate(res.success),
+                    matrix_rate(res.following),
+                    swap,
+                )
+            )
     return out
 
 
@@ -124,7 +140,9 @@ def run_label(config: dict, dagger_round: int | None = None) -> tuple[str, bool]
     obs = str(config.get("observation", "state"))
     dart = float(config.get("dart_noise") or 0.0)
     levers = ([] if obs == "state" else [obs]) + ([f"DART {dart:g}"] if dart > 0 else [])
-    label = a.label + (f" ({', '.join(levers)})" if levers else "") + (f" + DAgger {dagger_round}" if dagger_round else "")
+    label = (
+        a.label + (f" ({', '.join(levers)})" if levers else "") + (f" + DAgger {dagger_round}" if dagger_round else "")
+    )
     return label, (not a.thesis) or bool(levers) or bool(dagger_round)
 
 
@@ -154,16 +172,23 @@ def told_behaviors(experiment: str) -> list[str]:
     return list(dict.fromkeys(t for t in (get_behavior(b).instructed_as for b in test_ids) if t))
 
 
-def recombination_row(run_dir: str | Path, n_episodes: int = 50, seed: int = 0, max_steps: int | None = None,
-                      label: str | None = None) -> RecombinationRow:
+def recombination_row(
+    run_dir: str | Path, n_episodes: int = 50, seed: int = 0, max_steps: int | None = None, label: str | None = None
+) -> RecombinationRow:
     """A run's row of the experiment's table: its offline MSE and `branch_choice`, and the
     same closed loop on `told_behaviors` (the control: the manoeuvre where it was trained)."""
     config = json.loads((Path(run_dir) / "config.json").read_text())
     own, beside = run_label(config, dagger_round_of(run_dir))
     told = told_behaviors(config.get("experiment", RECOMBINATION))
     control = branch_choice(run_dir, n_episodes, seed, max_steps, behaviors=told) if told else ()
-    return RecombinationRow(label or own, config["algo"], offline_mse(run_dir),
-                            branch_choice(run_dir, n_episodes, seed, max_steps), beside, tuple(control))
+    return RecombinationRow(
+        label or own,
+        config["algo"],
+        offline_mse(run_dir),
+        branch_choice(run_dir, n_episodes, seed, max_steps),
+        beside,
+        tuple(control),
+    )
 
 
 def unique_labels(rows: Sequence[RecombinationRow]) -> list[RecombinationRow]:
@@ -179,8 +204,13 @@ def unique_labels(rows: Sequence[RecombinationRow]) -> list[RecombinationRow]:
 def runs_markdown(rows: Sequence[RecombinationRow], experiment: str = RECOMBINATION) -> str:
     """The experiment's table, each run's branch choice and the instruction swap per decision point."""
     rows = unique_labels(rows)
-    return "\n\n".join((recombination_table(rows, experiment),
-                         branch_choice_markdown([(r.label, [*r.choices, *r.control]) for r in rows]), swap_markdown(rows)))
+    return "\n\n".join(
+        (
+            recombination_table(rows, experiment),
+            branch_choice_markdown([(r.label, [*r.choices, *r.control]) for r in rows]),
+            swap_markdown(rows),
+        )
+    )
 
 
 def recombination_section(checks: Sequence[DecisionAmbiguity], rows: Sequence[RecombinationRow] = ()) -> str:
@@ -195,21 +225,34 @@ def new_branches(experiment: str = TRANSFER) -> list[tuple[str, Decision, tuple[
     transfer split the test behaviour's branch is none of them: it is trained elsewhere."""
     train_ids, test_ids = experiment_behaviors(get_experiment(experiment).id)
     training = [get_behavior(b) for b in train_ids]
-    return [(b, d, tuple(sorted({t.branch for _, t in arriving_behaviors(d, training)})))
-            for b in test_ids for d in get_behavior(b).decisions]
+    return [
+        (b, d, tuple(sorted({t.branch for _, t in arriving_behaviors(d, training)})))
+        for b in test_ids
+        for d in get_behavior(b).decisions
+    ]
 
 
 def transfer_section(rows: Sequence[RecombinationRow] = ()) -> str:
     """The transfer experiment's section: where its test behaviour's branch was trained, then
     (with runs) `runs_markdown`."""
     train_ids, _ = experiment_behaviors(TRANSFER)
-    lines = ["Where the test behaviour's branch is new: at each of its decision points, the branches the training "
-             "behaviours arriving on the same lane take there, and the training behaviours that take its branch "
-             "elsewhere.", "", "| test behaviour | decision point | from lane | its branch | trained there | "
-             "trained elsewhere |", "|---|---|---|---|---|---|"]
+    lines = [
+        "Where the test behaviour's branch is new: at each of its decision points, the branches the training "
+        "behaviours arriving on the same lane take there, and the training behaviours that take its branch "
+        "elsewhere.",
+        "",
+        "| test behaviour | decision point | from lane | its branch | trained there | trained elsewhere |",
+        "|---|---|---|---|---|---|",
+    ]
     for b, d, there in new_branches(TRANSFER):
-        elsewhere = [f"{t} (at {e.at})" for t in train_ids for e in get_behavior(t).decisions
-                     if e.branch == d.branch and (e.at, e.lane_in) != (d.at, d.lane_in)]
-        lines.append(f"| {b} | {d.at} | {d.lane_in} | {d.branch} | {', '.join(there) or 'nothing'} | "
-                     f"{', '.join(elsewhere) or 'nowhere'} |")
+        elsewhere = [
+            f"{t} (at {e.at})"
+            for t in train_ids
+            for e in get_behavior(t).decisions
+            if e.branch == d.branch and (e.at, e.lane_in) != (d.at, d.lane_in)
+        ]
+        lines.append(
+            f"| {b} | {d.at} | {d.lane_in} | {d.branch} | {', '.join(there) or 'nothing'} | "
+            f"{', '.join(elsewhere) or 'nowhere'} |"
+        )
     return "\n".join(lines) + ("\n\n" + runs_markdown(rows, TRANSFER) if rows else "")

@@ -53,8 +53,8 @@ from lcil.metrics.stats import mark_with_beside
 from lcil.presets import Preset, get_preset
 from lcil.registry import ALGORITHM_IDS, ALGORITHMS, BEYOND_THESIS_IDS, COLUMNS
 from lcil.report import findings as fd
-from lcil.report.markdown import ReportData, write_report
 from lcil.report.figures import figure_probe
+from lcil.report.markdown import ReportData, write_report
 from lcil.report.thesis_figures import (
     beyond_thesis_figure,
     bleu_figure,
@@ -100,23 +100,30 @@ def _notes(preset: Preset, skipped: Sequence[str] = ()) -> list[str]:
     ]
     beyond = [ALGORITHMS[a].label for a in BEYOND_THESIS_IDS]
     if preset.beyond_thesis:
-        notes.append(f"Beyond the thesis: {', '.join(ALGORITHMS[a].label for a in preset.beyond_thesis)} trains beside "
-                     "the thesis's learners on every experiment (same data, seeds and epochs; composite runs shared "
-                     "like EL-CIL's), and is shown in rows of its own (Table 8.1's †, the closed-loop tables, the "
-                     "paraphrases, Fig. 18); the findings of chapter 8 and Figures 7–17 are about the thesis's "
-                     "learners only.")
+        notes.append(
+            f"Beyond the thesis: {', '.join(ALGORITHMS[a].label for a in preset.beyond_thesis)} trains beside "
+            "the thesis's learners on every experiment (same data, seeds and epochs; composite runs shared "
+            "like EL-CIL's), and is shown in rows of its own (Table 8.1's †, the closed-loop tables, the "
+            "paraphrases, Fig. 18); the findings of chapter 8 and Figures 7–17 are about the thesis's "
+            "learners only."
+        )
     elif beyond and not skipped:
-        notes.append(f"This preset trains the thesis's learners only; {', '.join(beyond)} (beyond the thesis) trains "
-                     "in the presets that list it (`Preset.beyond_thesis`: tuned, quick, smoke).")
+        notes.append(
+            f"This preset trains the thesis's learners only; {', '.join(beyond)} (beyond the thesis) trains "
+            "in the presets that list it (`Preset.beyond_thesis`: tuned, quick, smoke)."
+        )
     if preset.share_composite:
-        notes.insert(1, "Composite-confusion and composite-ambiguous share their training runs (same training data "
-                        "D, seeds, initialisation and batch order; the run trains for the longer of the two "
-                        "epoch counts): the trainer evaluates the composite T and N (`confusion_test_mse`, "
-                        "`confusion_new_word_mse`) and the ambiguous T and N in the same run, so Comp is read "
-                        "at its epoch of the longer run. With a constant learning rate and no early stopping this "
-                        "equals separate runs. Not shared: L-CIL f, whose freezing rule reads its experiment's "
-                        "test sentences (the ambiguous ones in Amb, the composite ones in Comp); it trains once per "
-                        "composite experiment, each run the one `lcil train --experiment ...` makes.")
+        notes.insert(
+            1,
+            "Composite-confusion and composite-ambiguous share their training runs (same training data "
+            "D, seeds, initialisation and batch order; the run trains for the longer of the two "
+            "epoch counts): the trainer evaluates the composite T and N (`confusion_test_mse`, "
+            "`confusion_new_word_mse`) and the ambiguous T and N in the same run, so Comp is read "
+            "at its epoch of the longer run. With a constant learning rate and no early stopping this "
+            "equals separate runs. Not shared: L-CIL f, whose freezing rule reads its experiment's "
+            "test sentences (the ambiguous ones in Amb, the composite ones in Comp); it trains once per "
+            "composite experiment, each run the one `lcil train --experiment ...` makes.",
+        )
     return notes
 
 
@@ -150,8 +157,9 @@ def reproduce(
         return _reproduce(preset, out, device, seeds, train_fn, log, command, t0, th.n, jobs, dagger, executor)
 
 
-def _reproduce(preset, out, device, seeds, train_fn, log, command, t0, threads, jobs, dagger=None,
-               executor=None) -> Path:
+def _reproduce(
+    preset, out, device, seeds, train_fn, log, command, t0, threads, jobs, dagger=None, executor=None
+) -> Path:
     p = (preset if isinstance(preset, Preset) else get_preset(preset)).with_seeds(seeds)
     if dagger is not None:
         p = dataclasses.replace(p, dagger_rounds=int(dagger))
@@ -164,15 +172,25 @@ def _reproduce(preset, out, device, seeds, train_fn, log, command, t0, threads, 
         say = log or (lambda s: None)
         for line in skipped:
             say(line)
-        trained = run_grid(p, out, device=device, train_fn=train_fn, log=log, jobs=jobs, threads=threads,
-                           executor=executor, progress=None if log is not None else False)  # log=None: quiet
+        trained = run_grid(
+            p,
+            out,
+            device=device,
+            train_fn=train_fn,
+            log=log,
+            jobs=jobs,
+            threads=threads,
+            executor=executor,
+            progress=None if log is not None else False,
+        )  # log=None: quiet
         records = ablation.grid_records(trained)  # the ablation's runs are its section's alone
 
         say("reading metrics ...")
         offline = read_offline(records)
 
-        emb, figures, closed_md, ablation_md = _figures_and_closed_loop(out, p, trained, offline, log, jobs, threads,
-                                                                        executor)
+        emb, figures, closed_md, ablation_md = _figures_and_closed_loop(
+            out, p, trained, offline, log, jobs, threads, executor
+        )
         figures += beyond_thesis_figure(out, offline.curves, p.beyond_thesis)
         figures += _probe_figures(out, records)
 
@@ -196,9 +214,12 @@ def _reproduce(preset, out, device, seeds, train_fn, log, command, t0, threads, 
         for rec in ablation.unique_runs(trained):
             per_epoch = {r["epoch"]: r.get("seconds", 0.0) for r in read_metrics(rec.dir)}
             train_seconds += sum(per_epoch.values())
-        cmd = command or (f"lcil reproduce --preset {p.name} --out {out}" + (f" --device {device}" if device != "auto" else "")
-                          + (f" --seeds {seeds}" if seeds is not None else "")
-                          + (f" --dagger {dagger}" if dagger is not None else ""))
+        cmd = command or (
+            f"lcil reproduce --preset {p.name} --out {out}"
+            + (f" --device {device}" if device != "auto" else "")
+            + (f" --seeds {seeds}" if seeds is not None else "")
+            + (f" --dagger {dagger}" if dagger is not None else "")
+        )
         data = ReportData(
             preset=p.name,
             command=cmd,
@@ -213,7 +234,8 @@ def _reproduce(preset, out, device, seeds, train_fn, log, command, t0, threads, 
             runs=[(r.dir.name, r.status) for r in ablation.unique_runs(trained)],
             notes=_notes(p, skipped) + list(skipped),
             extra_sections=[("Closed-loop evaluation", closed_md)]
-            + ([(ablation.HEADING, ablation_md)] if ablation_md else []) + issue15,
+            + ([(ablation.HEADING, ablation_md)] if ablation_md else [])
+            + issue15,
             machine=f"{describe_machine(device)}; {jobs} training process(es) × {threads} torch thread(s)",
             beside=list(p.beyond_thesis),
             skipped=skipped,
@@ -223,24 +245,55 @@ def _reproduce(preset, out, device, seeds, train_fn, log, command, t0, threads, 
         return path
 
 
-def _issue15_sections(p: Preset, records: Sequence[RunRecord], log=None, jobs: int = 1, threads: int = 1
-                      ) -> list[tuple[str, str]]:
+def _issue15_sections(
+    p: Preset, records: Sequence[RunRecord], log=None, jobs: int = 1, threads: int = 1
+) -> list[tuple[str, str]]:
     """Issue 15's sections. The recombination one always: its ambiguity check (seconds), and
     where the preset trains the recombination runs (`Preset.extra_experiments`) the
     experiment's table (offline MSE, closed-loop success and following, the instruction swap)
     and each run's branch choice; the transfer one where it trains those runs. A row per run
     and per run's last DAgger round, each row a job of one stage of the worker pool."""
-    todo = [(r.spec.train_experiment, d, closed_loop.evaluation_cost(r.spec.algo, r.spec.seeds))
-            for r in records if r.spec.train_experiment in (RECOMBINATION, TRANSFER) for d in _with_last_dagger_round(r)]
+    todo = [
+        (r.spec.train_experiment, d, closed_loop.evaluation_cost(r.spec.algo, r.spec.seeds))
+        for r in records
+        if r.spec.train_experiment in (RECOMBINATION, TRANSFER)
+        for d in _with_last_dagger_round(r)
+    ]
     kw = {"max_steps": p.closed_loop_max_steps}
-    rows = run_jobs([Job(recombination_row, (d, p.closed_loop_episodes), kw, cost, f"issue 15's table: {d.parent.name}/{d.name}")
-                     for _, d, cost in todo], "issue 15's tables", log, jobs, threads) if todo else []
+    rows = (
+        run_jobs(
+            [
+                Job(
+                    recombination_row,
+                    (d, p.closed_loop_episodes),
+                    kw,
+                    cost,
+                    f"issue 15's table: {d.parent.name}/{d.name}",
+                )
+                for _, d, cost in todo
+            ],
+            "issue 15's tables",
+            log,
+            jobs,
+            threads,
+        )
+        if todo
+        else []
+    )
     by_exp = {exp: [row for (e, _, _), row in zip(todo, rows) if e == exp] for exp in (RECOMBINATION, TRANSFER)}
-    sections = [("Recombination: a split the state cannot tell apart (issue 15)",
-                 recombination_section(ambiguity_check(n=p.ambiguity_demonstrations), by_exp[RECOMBINATION]))]
+    sections = [
+        (
+            "Recombination: a split the state cannot tell apart (issue 15)",
+            recombination_section(ambiguity_check(n=p.ambiguity_demonstrations), by_exp[RECOMBINATION]),
+        )
+    ]
     if by_exp[TRANSFER]:
-        sections.append(("Transfer: a manoeuvre trained at one junction, asked at another (issue 15)",
-                         transfer_section(by_exp[TRANSFER])))
+        sections.append(
+            (
+                "Transfer: a manoeuvre trained at one junction, asked at another (issue 15)",
+                transfer_section(by_exp[TRANSFER]),
+            )
+        )
     return sections
 
 
@@ -262,8 +315,13 @@ def _probe_figures(out: Path, records) -> list[tuple[str, str]]:
     for exp, runs in by_exp.items():
         name = f"probe_{exp}.png"
         figure_probe(out / name, runs, suptitle=f"{exp}: test MSE and the in-training closed-loop probe")
-        made.append((name, f"{exp}: test MSE per epoch beside the closed-loop probe's success and following "
-                           "(per seed, 95% t-bands; test sentences)"))
+        made.append(
+            (
+                name,
+                f"{exp}: test MSE per epoch beside the closed-loop probe's success and following "
+                "(per seed, 95% t-bands; test sentences)",
+            )
+        )
     return made
 
 
@@ -277,10 +335,19 @@ def _map_figure(out: Path, per_behavior: int = 5, seed: int = 0) -> tuple[str, s
 def _figure_jobs(preset: Preset, records: Sequence[RunRecord]) -> list[Job]:
     """The t-SNE of every language run (`embed_run`) and the rollouts of Figs. 15–17
     (`rollout_plan`), as jobs of a worker pool, in that order."""
-    return ([Job(embed_run, (rec, AMBIGUOUS), {}, TSNE_COST, f"t-SNE of {rec.dir.name}")
-             for rec in embedding_runs(_thesis_runs(records))]
-            + [Job(rollout_job, (job, preset.rollout_starts), {}, job.cost * ROLLOUT_STEP_COST,
-                   f"{job.figure} rollouts of {job.rec.dir.name}") for job in rollout_plan(preset, records)])
+    return [
+        Job(embed_run, (rec, AMBIGUOUS), {}, TSNE_COST, f"t-SNE of {rec.dir.name}")
+        for rec in embedding_runs(_thesis_runs(records))
+    ] + [
+        Job(
+            rollout_job,
+            (job, preset.rollout_starts),
+            {},
+            job.cost * ROLLOUT_STEP_COST,
+            f"{job.figure} rollouts of {job.rec.dir.name}",
+        )
+        for job in rollout_plan(preset, records)
+    ]
 
 
 def _thesis_runs(records: Sequence[RunRecord]) -> list[RunRecord]:
@@ -288,8 +355,9 @@ def _thesis_runs(records: Sequence[RunRecord]) -> list[RunRecord]:
     return [r for r in records if ALGORITHMS[r.spec.algo].thesis]
 
 
-def _figure_data(records: Sequence[RunRecord], plan: Sequence[RolloutJob], results: Sequence
-                 ) -> tuple[EmbeddingResults, dict[str, list[RolloutSet]]]:
+def _figure_data(
+    records: Sequence[RunRecord], plan: Sequence[RolloutJob], results: Sequence
+) -> tuple[EmbeddingResults, dict[str, list[RolloutSet]]]:
     """The embeddings and {figure: rollout sets, in the plan's order} of `_figure_jobs`' results."""
     n = len(embedding_runs(_thesis_runs(records)))
     rolled: dict[str, list[RolloutSet]] = {"multi": [], "composite": [], "ambiguous": []}
@@ -298,8 +366,9 @@ def _figure_data(records: Sequence[RunRecord], plan: Sequence[RolloutJob], resul
     return gather_embeddings(results[:n]), rolled
 
 
-def _figures_and_closed_loop(out: Path, preset: Preset, trained: Sequence[RunRecord], offline, log, jobs: int,
-                             threads: int, executor: Any) -> tuple[EmbeddingResults, list[tuple[str, str]], str, str]:
+def _figures_and_closed_loop(
+    out: Path, preset: Preset, trained: Sequence[RunRecord], offline, log, jobs: int, threads: int, executor: Any
+) -> tuple[EmbeddingResults, list[tuple[str, str]], str, str]:
     """Figures 6–17, the closed-loop section and the ablation section of `trained`
     (`run_grid`'s records): (embeddings, figures, closed-loop section, ablation section: "" if
     the preset has no ablation).
@@ -309,33 +378,37 @@ def _figures_and_closed_loop(out: Path, preset: Preset, trained: Sequence[RunRec
     an executor, the closed loop and the ablation's evaluations are stages of their own there)."""
     say = log or (lambda s: None)
     records = ablation.grid_records(trained)
-    drawn = [Job(_map_figure, (out,), {}, MAP_COST, "figure 6: map with expert routes"),
-             Job(learning_curve_figures, (out, offline.curves), {}, CURVES_COST, "figures 7-11: learning curves"),
-             Job(bleu_figure, (out, offline.bleu), {}, CURVES_COST / 5, "figure 12: BLEU")]
+    drawn = [
+        Job(_map_figure, (out,), {}, MAP_COST, "figure 6: map with expert routes"),
+        Job(learning_curve_figures, (out, offline.curves), {}, CURVES_COST, "figures 7-11: learning curves"),
+        Job(bleu_figure, (out, offline.bleu), {}, CURVES_COST / 5, "figure 12: BLEU"),
+    ]
     local = drawn + _figure_jobs(preset, records)
     closed = closed_loop.plan(preset, records)
     abl = ablation.plan(preset, trained, evaluated=[r.dir for r in records] if executor is None else ())
     if executor is None:
         say("figures, t-SNE, rollouts and closed-loop evaluation ...")
         n_closed = len(local) + len(closed.jobs())
-        done = run_jobs(local + closed.jobs() + abl.jobs(), "figures, t-SNE, rollouts and closed loop", log, jobs,
-                        threads)
+        done = run_jobs(
+            local + closed.jobs() + abl.jobs(), "figures, t-SNE, rollouts and closed loop", log, jobs, threads
+        )
     else:
         say("figures, t-SNE and rollouts ...")
         done = run_jobs(local, "figures, t-SNE and rollouts", log, jobs, threads)
     figures: list[tuple[str, str]] = [done[0], *done[1], *done[2]]
-    emb, rolled = _figure_data(records, rollout_plan(preset, records), done[len(drawn):len(local)])
+    emb, rolled = _figure_data(records, rollout_plan(preset, records), done[len(drawn) : len(local)])
     figures += tsne_figures(out, emb.points, emb.labels)
     figures += _rollout_figures(out, rolled)
     if executor is None:
-        evals = closed.evals(done[len(local):n_closed])
+        evals = closed.evals(done[len(local) : n_closed])
         abl_evals = abl.by_dir(done[n_closed:], evals)
         closed_md, closed_figs = closed_loop.write_section(out, evals, closed.n_episodes, closed.seed)
         closed_md += closed_loop.paraphrase_subsection(out, preset, evals, log, jobs, threads)
     else:
         say("closed-loop evaluation ...")
-        closed_md, closed_figs = closed_loop.reproduce_section(out, preset, records, log=log, jobs=jobs,
-                                                               threads=threads, executor=executor)
+        closed_md, closed_figs = closed_loop.reproduce_section(
+            out, preset, records, log=log, jobs=jobs, threads=threads, executor=executor
+        )
         abl_evals = abl.by_dir(abl.evaluate_with(executor, threads) if abl.todo else [])
     ablation_md = ablation.write_section(out, preset, abl, abl_evals) if abl.records else ""
     return emb, figures + closed_figs, closed_md, ablation_md

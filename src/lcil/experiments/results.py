@@ -8,6 +8,7 @@ of the ambiguous-embedding finding).
 
 from __future__ import annotations
 
+import contextlib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -102,10 +103,8 @@ def read_offline(records: Sequence[RunRecord]) -> OfflineResults:
         if get_algorithm(rec.spec.algo).decodes and rec.spec.train_experiment == "composite-ambiguous":
             sets = {}
             for prefix, label in BLEU_SETS.items():
-                try:
+                with contextlib.suppress(KeyError):
                     sets["ambiguous" if prefix == "test" else label] = metric_curves(rec.dir, f"{prefix}_bleu")
-                except KeyError:
-                    pass
             bleu[rec.spec.algo] = sets
     return OfflineResults(curves, finals, bleu)
 
@@ -176,9 +175,13 @@ def embed_run(rec: RunRecord, ambiguous: str = "ambiguous/second_left") -> RunEm
     emb = np.asarray(policy.embed(told))  # (S, N, 32)
     per_seed = [centroid_distances(e, labels, ambiguous) for e in emb]
     bow = _mean_word_vectors(sents, rec.dir)
-    return RunEmbedding(rec.spec.algo, tsne_2d(emb[0], seed=0), labels,
-                        {b: np.array([d[b] for d in per_seed]) for b in per_seed[0]},
-                        None if bow is None else centroid_distances(bow, labels, ambiguous))
+    return RunEmbedding(
+        rec.spec.algo,
+        tsne_2d(emb[0], seed=0),
+        labels,
+        {b: np.array([d[b] for d in per_seed]) for b in per_seed[0]},
+        None if bow is None else centroid_distances(bow, labels, ambiguous),
+    )
 
 
 def gather_embeddings(parts: Sequence[RunEmbedding]) -> EmbeddingResults:

@@ -60,8 +60,9 @@ class RolloutSet:
     """The expert's paths from the same starts."""
 
 
-def _rollout_policy(run_dir: Path, algo: str, behavior: Behavior, starts: np.ndarray, sentence: str,
-                    max_steps: int | None) -> tuple[list[np.ndarray], list[str]]:
+def _rollout_policy(
+    run_dir: Path, algo: str, behavior: Behavior, starts: np.ndarray, sentence: str, max_steps: int | None
+) -> tuple[list[np.ndarray], list[str]]:
     policy = Policy.load(run_dir, seed=0)
     cue = behavior.id if algo == "cil" else sentence
     act_rows = policy.instructed([cue])  # the instruction is encoded once, not at every step
@@ -73,14 +74,12 @@ def _rollout_policy(run_dir: Path, algo: str, behavior: Behavior, starts: np.nda
     return list(r.states), list(r.outcome)
 
 
-def rollouts(rec: RunRecord, behaviors: Sequence[str], n_starts: int,
-             max_steps: int | None = None) -> list[RolloutSet]:
+def rollouts(rec: RunRecord, behaviors: Sequence[str], n_starts: int, max_steps: int | None = None) -> list[RolloutSet]:
     """Seed 0 of a run driving each of `behaviors` from its first `n_starts` test starts
     (T, or the composite T of a composite-ambiguous run), cued by the first start's test
     sentence."""
     dataset = RunDir(rec.dir).load_dataset()  # verified against the run's manifest
-    starts = [s for split in ("test", "confusion_test") if split in dataset.splits
-              for s in test_starts(dataset, split)]
+    starts = [s for split in ("test", "confusion_test") if split in dataset.splits for s in test_starts(dataset, split)]
     out = []
     for b in behaviors:
         mine = [s for s in starts if s[2] == b][:n_starts]
@@ -118,12 +117,14 @@ def rollout_plan(preset: Preset, records: Sequence[RunRecord]) -> list[RolloutJo
     by = {(r.spec.train_experiment, r.spec.algo): r for r in records}
     plan = []
     if ("multi-confusion", "lcil") in by:
-        plan.append(RolloutJob("multi", by[("multi-confusion", "lcil")],
-                               tuple(b.id for b in collection_behaviors("multi"))))
+        plan.append(
+            RolloutJob("multi", by[("multi-confusion", "lcil")], tuple(b.id for b in collection_behaviors("multi")))
+        )
     comp_exp = "composite-ambiguous" if preset.share_composite else "composite-confusion"
     if (comp_exp, "lcil") in by:
-        plan.append(RolloutJob("composite", by[(comp_exp, "lcil")],
-                               tuple(b.id for b in collection_behaviors("composite"))))
+        plan.append(
+            RolloutJob("composite", by[(comp_exp, "lcil")], tuple(b.id for b in collection_behaviors("composite")))
+        )
     for algo in ALGORITHM_IDS:
         rec = by.get(("composite-ambiguous", algo))
         if rec is not None:

@@ -32,6 +32,7 @@ from lcil.registry import ALGORITHMS
 from lcil.train import train
 from lcil.train.rundir import NotARunDirError, RunDir, RunDirIntegrityError
 
+
 @dataclass
 class RunRecord:
     """One run of the grid after `run_grid`."""
@@ -74,8 +75,9 @@ def check_out_dir(out_dir: str | Path) -> None:
     names = {p.name for p in out.iterdir()} - {LOCK_NAME}  # a lock alone: a start that failed at once
     if names and not names & {"runs", "report.md"}:
         shown = ", ".join(sorted(names)[:5])
-        raise NotARunDirError(f"{out} is not a folder lcil reproduce wrote (it holds {shown}); give --out a new "
-                              "or empty folder")
+        raise NotARunDirError(
+            f"{out} is not a folder lcil reproduce wrote (it holds {shown}); give --out a new or empty folder"
+        )
 
 
 def check_run(run_dir: RunDir, log: Callable[[str], None] | None = None) -> None:
@@ -144,8 +146,10 @@ def run_grid(
 
     def started(i: int, rec: RunRecord, queued: bool = False) -> None:
         verb = "resuming" if rec.status == "resumed" else "training"
-        say(f"[{i}/{n}] {'queued for ' + verb if queued else verb} {rec.dir.name} "
-            f"({rec.spec.seeds} seeds, {rec.spec.epochs} epochs)")
+        say(
+            f"[{i}/{n}] {'queued for ' + verb if queued else verb} {rec.dir.name} "
+            f"({rec.spec.seeds} seeds, {rec.spec.epochs} epochs)"
+        )
 
     t = default_threads() if threads is None else max(1, int(threads))
     order = sorted(todo, key=lambda r: -_cost(r.spec))
@@ -158,7 +162,7 @@ def run_grid(
     if train_fn is not None or jobs <= 1 or n <= 1:
         if train_fn is None:
 
-            def train_fn(config, run_dir):  # noqa: E306
+            def train_fn(config, run_dir):
                 return train(config, run_dir, progress=progress, cache_dir=cache, eval_hooks=probe_hooks(config))
 
         for i, rec in enumerate(todo, 1):

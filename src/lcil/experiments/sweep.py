@@ -96,7 +96,11 @@ class Dimension:
             return trial.suggest_categorical(self.name, list(self.choices))
         if self.kind == "int":
             # A rule counted in epochs cannot wait past the run (freeze_after_epochs).
-            high = min(int(self.high), max(int(self.low), epochs - 1)) if self.name == "freeze_after_epochs" else int(self.high)
+            high = (
+                min(int(self.high), max(int(self.low), epochs - 1))
+                if self.name == "freeze_after_epochs"
+                else int(self.high)
+            )
             return trial.suggest_int(self.name, int(self.low), high)
         return trial.suggest_float(self.name, self.low, self.high, log=self.kind == "log")
 
@@ -147,8 +151,9 @@ class Objective:
                 continue
             if self.metric not in r:
                 known = ", ".join(sorted(k for k in r if k not in ("epoch", "seed")))
-                raise SweepError(f"objective {self.metric!r} is not a metric of this run; its metrics: {known}",
-                                 "--objective")
+                raise SweepError(
+                    f"objective {self.metric!r} is not a metric of this run; its metrics: {known}", "--objective"
+                )
             value = r[self.metric]  # a non-finite metric is written as null
             by_epoch.setdefault(int(r["epoch"]), []).append(float("nan") if value is None else float(value))
         return {e: float(np.mean(v)) for e, v in sorted(by_epoch.items())}
@@ -213,14 +218,22 @@ class SweepConfig:
                 raise SweepError(f"{name} must be >= 1, got {getattr(self, name)}", option_of(name))
         self.base_config()  # the fixed settings are valid ones
         if self.objective.metric in PROBE_METRICS and not self.base_config().probe_every:
-            raise SweepError(f"objective {self.objective.metric!r} is the closed-loop probe's: "
-                             "it needs --probe-every K (> 0)", "--probe-every")
+            raise SweepError(
+                f"objective {self.objective.metric!r} is the closed-loop probe's: it needs --probe-every K (> 0)",
+                "--probe-every",
+            )
 
     def base_config(self, **params: Any) -> TrainConfig:
         """The preset's config of the run with `params` (`algo` among them, or the sweep's):
         what a trial trains."""
-        fixed = {"algo": self.algo, "seeds": self.seeds, "epochs": self.epochs, "device": self.device,
-                 "probe_every": self.probe_every or None, "probe_episodes": self.probe_episodes}
+        fixed = {
+            "algo": self.algo,
+            "seeds": self.seeds,
+            "epochs": self.epochs,
+            "device": self.device,
+            "probe_every": self.probe_every or None,
+            "probe_episodes": self.probe_episodes,
+        }
         try:
             return make_config(self.preset, experiment=self.experiment, **{**fixed, **params})
         except ConfigError as e:
@@ -228,11 +241,18 @@ class SweepConfig:
 
     def identity(self) -> dict[str, Any]:
         """What a study folder is a sweep of (a rerun must ask the same)."""
-        return {"algo": self.algo, "experiment": self.experiment, "preset": self.preset,
-                "objective": self.objective.metric, "direction": self.objective.direction,
-                "seeds": self.seeds, "epochs": self.epochs, "search_freezing": self.search_freezing,
-                # only when probed, so that an unprobed study's folder keeps its identity
-                **({"probe_every": self.probe_every, "probe_episodes": self.probe_episodes} if self.probe_every else {})}
+        return {
+            "algo": self.algo,
+            "experiment": self.experiment,
+            "preset": self.preset,
+            "objective": self.objective.metric,
+            "direction": self.objective.direction,
+            "seeds": self.seeds,
+            "epochs": self.epochs,
+            "search_freezing": self.search_freezing,
+            # only when probed, so that an unprobed study's folder keeps its identity
+            **({"probe_every": self.probe_every, "probe_episodes": self.probe_episodes} if self.probe_every else {}),
+        }
 
     def algorithms(self) -> list[str]:
         """The algorithms its trials train."""
@@ -289,21 +309,30 @@ def make_pruner(cfg: SweepConfig, optuna):
     """The median rule once `startup_trials` trials are finished, from each trial's second epoch."""
     if not cfg.prune:
         return optuna.pruners.NopPruner()
-    return optuna.pruners.MedianPruner(n_startup_trials=cfg.startup_trials, n_warmup_steps=2)  # steps are epochs, from 1
+    return optuna.pruners.MedianPruner(
+        n_startup_trials=cfg.startup_trials, n_warmup_steps=2
+    )  # steps are epochs, from 1
 
 
 def _open_study(cfg: SweepConfig, optuna):
     cfg.out.mkdir(parents=True, exist_ok=True)
     storage = optuna.storages.RDBStorage(f"sqlite:///{(cfg.out / STUDY_FILE).resolve()}")
     sampler = optuna.samplers.TPESampler(seed=cfg.seed, n_startup_trials=cfg.startup_trials)
-    study = optuna.create_study(storage=storage, study_name=STUDY_NAME, direction=cfg.objective.direction,
-                                sampler=sampler, pruner=make_pruner(cfg, optuna), load_if_exists=True)
+    study = optuna.create_study(
+        storage=storage,
+        study_name=STUDY_NAME,
+        direction=cfg.objective.direction,
+        sampler=sampler,
+        pruner=make_pruner(cfg, optuna),
+        load_if_exists=True,
+    )
     held = study.user_attrs.get("sweep")
     if held is None:
         study.set_user_attr("sweep", cfg.identity())
     elif held != cfg.identity():
-        diff = "; ".join(f"{k}: folder has {held.get(k)!r}, asked {v!r}" for k, v in cfg.identity().items()
-                         if held.get(k) != v)
+        diff = "; ".join(
+            f"{k}: folder has {held.get(k)!r}, asked {v!r}" for k, v in cfg.identity().items() if held.get(k) != v
+        )
         raise SweepError(f"{cfg.out} holds another sweep ({diff}); use another --out folder", "--out")
     return study, storage
 
@@ -377,8 +406,15 @@ def _train_one(cfg: SweepConfig, study, optuna, say) -> None:
         if RunDir(run_dir).metrics.exists():  # a retried (or repeated) trial: its epochs so far
             reporter()
         # with `probe_every` the closed-loop probe's columns can be the objective (`--objective probe_success`)
-        train(config, run_dir, on_epoch_end=[reporter], threads=cfg.threads, progress=False,
-              cache_dir=cfg.out / "cache", eval_hooks=probe_hooks(config))
+        train(
+            config,
+            run_dir,
+            on_epoch_end=[reporter],
+            threads=cfg.threads,
+            progress=False,
+            cache_dir=cfg.out / "cache",
+            eval_hooks=probe_hooks(config),
+        )
         reporter()  # a run that was done already reports here
     except optuna.TrialPruned as e:
         _tell(study, trial, reporter, optuna, say, params, pruned=str(e))
@@ -399,7 +435,7 @@ def _train_batch(cfg: SweepConfig, study, optuna, executor, n: int, say) -> None
         executor.train_all([(config, run_dir) for _, _, config, run_dir in batch], cfg.threads or 1, say=say)
     except TrainingDivergedError:
         pass  # told below: a run without all its epochs is pruned
-    for trial, params, config, run_dir in batch:
+    for trial, params, _config, run_dir in batch:
         reporter = _Reporter(trial, run_dir, cfg.objective, False, optuna)
         reporter()
         complete = RunDir(run_dir).is_done
@@ -429,10 +465,29 @@ def _result(cfg: SweepConfig, study, optuna) -> SweepResult:
     if not complete:
         return SweepResult(_finished(study, optuna), None, None, None, None, cfg.preset)
     best = study.best_trial
-    return SweepResult(_finished(study, optuna), best.number, best.value,
-                       TrainConfig.from_dict(best.user_attrs["config"]), cfg.out / best.user_attrs["run"], cfg.preset)
+    return SweepResult(
+        _finished(study, optuna),
+        best.number,
+        best.value,
+        TrainConfig.from_dict(best.user_attrs["config"]),
+        cfg.out / best.user_attrs["run"],
+        cfg.preset,
+    )
 
 
-__all__ = ["DIRECTIONS", "SEARCH_SPACE", "Dimension", "Objective", "OptunaMissingError", "SweepConfig", "SweepError",
-           "require_optuna",
-           "SweepResult", "freezing_variants", "objective_named", "run_sweep", "search_space", "train_flags"]
+__all__ = [
+    "DIRECTIONS",
+    "SEARCH_SPACE",
+    "Dimension",
+    "Objective",
+    "OptunaMissingError",
+    "SweepConfig",
+    "SweepError",
+    "SweepResult",
+    "freezing_variants",
+    "objective_named",
+    "require_optuna",
+    "run_sweep",
+    "search_space",
+    "train_flags",
+]

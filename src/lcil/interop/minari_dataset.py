@@ -17,7 +17,7 @@ optional extra (`pip install "minari[hdf5]"`), loaded lazily.
 from __future__ import annotations
 
 import warnings
-from typing import Callable, Optional, Sequence
+from collections.abc import Callable, Sequence
 
 import gymnasium as gym
 import numpy as np
@@ -48,9 +48,15 @@ def episode_seed(seed: int, k: int) -> int:
     return int(seed) * 1_000_000 + int(k)
 
 
-def export_minari(dataset_id: str = DEFAULT_DATASET_ID, behaviors: Optional[Sequence[str]] = None, n: int = 10,
-                  seed: int = 0, features: str = "pose", overwrite: bool = False,
-                  log: Optional[Callable[[str], None]] = None):
+def export_minari(
+    dataset_id: str = DEFAULT_DATASET_ID,
+    behaviors: Sequence[str] | None = None,
+    n: int = 10,
+    seed: int = 0,
+    features: str = "pose",
+    overwrite: bool = False,
+    log: Callable[[str], None] | None = None,
+):
     """Write the expert's demonstrations as the Minari dataset `dataset_id`; return it.
 
     `behaviors`: ids (default: all nine); `n` demonstrations of each; `features` the env's
@@ -71,8 +77,10 @@ def export_minari(dataset_id: str = DEFAULT_DATASET_ID, behaviors: Optional[Sequ
         raise ExportError("features must be a name ('pose', 'beams' or 'ego'): the dataset records the env's arguments")
     if dataset_id in minari.list_local_datasets():
         if not overwrite:
-            raise ExportError(f"Minari dataset {dataset_id!r} exists; delete it (minari delete {dataset_id}) "
-                              "or overwrite it (--overwrite)")
+            raise ExportError(
+                f"Minari dataset {dataset_id!r} exists; delete it (minari delete {dataset_id}) "
+                "or overwrite it (--overwrite)"
+            )
         minari.delete_dataset(dataset_id)
     env = gym.make(ENV_ID, features=features)
     buffers = []
@@ -91,8 +99,10 @@ def export_minari(dataset_id: str = DEFAULT_DATASET_ID, behaviors: Optional[Sequ
             eval_env=env,
             algorithm_name="lcil expert (lcil.world.expert.demonstrate)",
             author="lcil",
-            description=(f"{n} expert demonstrations of each of {len(ids)} behaviours of lcil/Warsaw-v0 (seed {seed}, "
-                         f"features {features!r}), each with a grammar sentence as its instruction."),
+            description=(
+                f"{n} expert demonstrations of each of {len(ids)} behaviours of lcil/Warsaw-v0 (seed {seed}, "
+                f"features {features!r}), each with a grammar sentence as its instruction."
+            ),
         )
     env.close()
     return dataset
@@ -105,8 +115,10 @@ def _episode_buffer(minari, env: gym.Env, bid: str, traj, seed: int, episode_id:
         id=episode_id,
         seed=ep.seed,
         options=ep.options,
-        observations={"state": np.stack([o["state"] for o in ep.observations]).astype(np.float32),
-                      "instruction": [o["instruction"] for o in ep.observations]},
+        observations={
+            "state": np.stack([o["state"] for o in ep.observations]).astype(np.float32),
+            "instruction": [o["instruction"] for o in ep.observations],
+        },
         actions=ep.actions,
         rewards=ep.rewards,
         terminations=ep.terminations,

@@ -57,8 +57,16 @@ def replay(env: gym.Env, behavior: str, trajectory: Trajectory, seed: int) -> Ep
         truncs.append(truncated)
     if not (terminated and info["success"]):
         raise RuntimeError(f"{behavior}: the replayed demonstration did not end in success ({info['outcome']})")
-    return Episode(observations, np.asarray(trajectory.actions, np.float32), np.asarray(rewards, np.float64),
-                   np.asarray(terms, bool), np.asarray(truncs, bool), infos, int(seed), options)
+    return Episode(
+        observations,
+        np.asarray(trajectory.actions, np.float32),
+        np.asarray(rewards, np.float64),
+        np.asarray(terms, bool),
+        np.asarray(truncs, bool),
+        infos,
+        int(seed),
+        options,
+    )
 
 
 __all__ = ["Episode", "replay"]

@@ -30,7 +30,6 @@ import os
 import shutil
 import time
 from pathlib import Path
-from typing import Optional
 from urllib.parse import urlparse
 
 from lcil.train.rundir import RunDir
@@ -55,9 +54,17 @@ def new_rows(run: RunDir, written: set[tuple[int, int]]):
         if key in written:
             continue
         written.add(key)
-        yield key, {name: float(value) for name, value in row.items()
-                    if name not in _NOT_METRICS and isinstance(value, (int, float)) and not isinstance(value, bool)
-                    and math.isfinite(value)}
+        yield (
+            key,
+            {
+                name: float(value)
+                for name, value in row.items()
+                if name not in _NOT_METRICS
+                and isinstance(value, (int, float))
+                and not isinstance(value, bool)
+                and math.isfinite(value)
+            },
+        )
 
 
 def _summary_writer():
@@ -89,7 +96,7 @@ class TensorBoardMirror:
     def log_dir(self) -> Path:
         return self.run.tensorboard
 
-    def sync(self, epoch: Optional[int] = None) -> int:
+    def sync(self, epoch: int | None = None) -> int:
         """Write the metric rows not yet mirrored (and the config, once); returns how many.
 
         `epoch` is ignored: the signature of `lcil.train.train`'s `on_epoch_end` hooks."""
@@ -114,7 +121,7 @@ class TensorBoardMirror:
         if self._writer is not None:
             self._writer.close()
 
-    def __enter__(self) -> "TensorBoardMirror":
+    def __enter__(self) -> TensorBoardMirror:
         return self
 
     def __exit__(self, *exc) -> None:
@@ -139,15 +146,17 @@ def local_store_uri(target: str | os.PathLike) -> str:
     if scheme in ("file", "sqlite"):
         return target
     if scheme and len(scheme) > 1:  # one letter: a Windows drive
-        raise TrackingError(f"mlflow={target}: not a local store; give a folder, a file: URI or an sqlite: database "
-                            "(lcil logs nothing over the network)")
+        raise TrackingError(
+            f"mlflow={target}: not a local store; give a folder, a file: URI or an sqlite: database "
+            "(lcil logs nothing over the network)"
+        )
     return Path(target).expanduser().resolve().as_uri()
 
 
 class MlflowMirror:
     """Mirrors a run folder's metrics and config into one run of a local MLflow store."""
 
-    def __init__(self, run_dir, uri: Optional[str] = None) -> None:
+    def __init__(self, run_dir, uri: str | None = None) -> None:
         client_class, self._entities = _mlflow()  # fails here, before any training, if MLflow is missing
         self.run = RunDir(run_dir)
         self.uri = local_store_uri(uri if uri else self.run.mlflow)
@@ -156,7 +165,7 @@ class MlflowMirror:
             os.environ.setdefault("MLFLOW_ALLOW_FILE_STORE", "true")
         self._client_class = client_class
         self._client = None
-        self.run_id: Optional[str] = None
+        self.run_id: str | None = None
         self._written: set[tuple[int, int]] = set()
         self._config_written = False
 
@@ -166,11 +175,13 @@ class MlflowMirror:
             try:
                 client = self._client_class(tracking_uri=self.uri)
                 experiment = client.get_experiment_by_name(MLFLOW_EXPERIMENT)
-                self._experiment_id = (experiment.experiment_id if experiment
-                                       else client.create_experiment(MLFLOW_EXPERIMENT))
+                self._experiment_id = (
+                    experiment.experiment_id if experiment else client.create_experiment(MLFLOW_EXPERIMENT)
+                )
             except Exception as e:  # MLflow's own errors: a store it refuses or cannot write
-                raise TrackingError(f"--log mlflow: the MLflow store {self.uri} is not usable "
-                                    f"({type(e).__name__}: {e})") from None
+                raise TrackingError(
+                    f"--log mlflow: the MLflow store {self.uri} is not usable ({type(e).__name__}: {e})"
+                ) from None
             self._client = client
 
     def _open(self):
@@ -180,11 +191,12 @@ class MlflowMirror:
             quote = "'" if "'" not in folder else '"'
             for old in client.search_runs([self._experiment_id], f"tags.`{RUN_DIR_TAG}` = {quote}{folder}{quote}"):
                 client.delete_run(old.info.run_id)  # rebuilt from metrics.jsonl
-            self.run_id = client.create_run(self._experiment_id, run_name=Path(folder).name,
-                                            tags={RUN_DIR_TAG: folder}).info.run_id
+            self.run_id = client.create_run(
+                self._experiment_id, run_name=Path(folder).name, tags={RUN_DIR_TAG: folder}
+            ).info.run_id
         return self._client
 
-    def sync(self, epoch: Optional[int] = None) -> int:
+    def sync(self, epoch: int | None = None) -> int:
         """Log the metric rows not yet mirrored (and the config, once); returns how many.
 
         `epoch` is ignored: the signature of `lcil.train.train`'s `on_epoch_end` hooks."""
@@ -202,15 +214,18 @@ class MlflowMirror:
             config = json.loads(self.run.config.read_text())
             params = [Param(k, json.dumps(v) if not isinstance(v, str) else v) for k, v in sorted(config.items())]
             for i in range(0, len(params), 100):  # MLflow's batch limit
-                client.log_batch(self.run_id, params=params[i:i + 100])
+                client.log_batch(self.run_id, params=params[i : i + 100])
             client.log_dict(self.run_id, config, "config.json")
             self._config_written = True
         now = int(time.time() * 1000)
         rows = list(new_rows(self.run, self._written))
-        metrics = [Metric(f"{name}/seed_{seed}", value, now, epoch) for (epoch, seed), values in rows
-                   for name, value in values.items()]
+        metrics = [
+            Metric(f"{name}/seed_{seed}", value, now, epoch)
+            for (epoch, seed), values in rows
+            for name, value in values.items()
+        ]
         for i in range(0, len(metrics), 1000):  # MLflow's batch limit
-            client.log_batch(self.run_id, metrics=metrics[i:i + 1000])
+            client.log_batch(self.run_id, metrics=metrics[i : i + 1000])
         return len(rows)
 
     def where(self) -> str:
@@ -222,7 +237,7 @@ class MlflowMirror:
         if self.run_id is not None:
             self._client.set_terminated(self.run_id)
 
-    def __enter__(self) -> "MlflowMirror":
+    def __enter__(self) -> MlflowMirror:
         return self
 
     def __exit__(self, *exc) -> None:
@@ -240,7 +255,7 @@ class Trackers:
         for t in self.trackers:
             getattr(t, "check", lambda: None)()
 
-    def sync(self, epoch: Optional[int] = None) -> None:
+    def sync(self, epoch: int | None = None) -> None:
         for t in self.trackers:
             t.sync(epoch)
 
@@ -252,7 +267,7 @@ class Trackers:
         return [t.where() for t in self.trackers]
 
 
-def make_tracker(spec: Optional[str], run_dir) -> Optional[Trackers]:
+def make_tracker(spec: str | None, run_dir) -> Trackers | None:
     """The trackers `--log spec` asks for (None: none): names joined by commas, `mlflow=STORE`
     for a store other than the run folder's; `TrackingError` for an unknown or missing one."""
     if spec is None:
@@ -274,5 +289,15 @@ def make_tracker(spec: Optional[str], run_dir) -> Optional[Trackers]:
     return Trackers(trackers)
 
 
-__all__ = ["MLFLOW_EXPERIMENT", "RUN_DIR_TAG", "TRACKERS", "MlflowMirror", "TensorBoardMirror", "Trackers",
-           "TrackingError", "local_store_uri", "make_tracker", "new_rows"]
+__all__ = [
+    "MLFLOW_EXPERIMENT",
+    "RUN_DIR_TAG",
+    "TRACKERS",
+    "MlflowMirror",
+    "TensorBoardMirror",
+    "Trackers",
+    "TrackingError",
+    "local_store_uri",
+    "make_tracker",
+    "new_rows",
+]

@@ -60,8 +60,6 @@ _WORD_RE = re.compile(r"^[a-z0-9]+(?:[-'][a-z0-9]+)*$")
 _SYMBOL_RE = re.compile(r"\s*(?:(<[A-Za-z0-9_]+>)|'([^']*)'|(ε)|(\|)|(\S+))")
 
 
-
-
 @dataclass
 class Grammar:
     """A parsed grammar file. Use `load_grammar` (cached) rather than the constructor."""
@@ -117,11 +115,12 @@ class Grammar:
         ids = [b.id for b in self.behaviors.values() if b.collection == collection]
         if not ids:
             hint = ""
-            owners = {b.collection for b in self.behaviors.values()
-                      if b.id.split("/")[0] == collection}
+            owners = {b.collection for b in self.behaviors.values() if b.id.split("/")[0] == collection}
             if owners:
-                hint = (f" (behaviours named {collection}/... count with the "
-                        f"{' / '.join(sorted(owners))} language collection)")
+                hint = (
+                    f" (behaviours named {collection}/... count with the "
+                    f"{' / '.join(sorted(owners))} language collection)"
+                )
             raise UnknownCollectionError(
                 f"unknown language collection {collection!r}; "
                 f"collections of {Path(self.path).name}: {', '.join(self.collections)}{hint}"
@@ -137,7 +136,7 @@ class Grammar:
             used |= self._reachable_words(self.behavior(b).start)
         return [w for w in self.words if w in used]
 
-    @functools.lru_cache(maxsize=None)  # noqa: B019 - a Grammar lives as long as the process
+    @functools.cache  # noqa: B019 - a Grammar lives as long as the process
     def _reachable_words(self, start: str) -> frozenset[str]:
         seen: set[str] = set()
         words: set[str] = set()
@@ -266,25 +265,24 @@ def parse_grammar(text: str, path: str = "<string>", digest: str = "") -> Gramma
                     raise err(lineno, f"behaviour {bid!r} declared twice")
                 behaviors[bid] = BehaviorGrammar(bid, coll, start, lineno)
             else:
-                raise err(lineno, f"unknown directive {kind!r} (expected %category, "
-                                  "%held_out or %behavior)")
+                raise err(lineno, f"unknown directive {kind!r} (expected %category, %held_out or %behavior)")
             continue
         m = re.match(r"^<([A-Za-z0-9_]+)>\s*::=(.*)$", line)
         if not m:
-            raise err(lineno, f"expected '<NAME> ::= ...' or a %directive, got {line[:60]!r} "
-                              "(a line that continues the one before must be indented)")
+            raise err(
+                lineno,
+                f"expected '<NAME> ::= ...' or a %directive, got {line[:60]!r} "
+                "(a line that continues the one before must be indented)",
+            )
         name_ = m.group(1)
         if name_ in rules:
-            raise err(lineno, f"rule <{name_}> defined twice (first on line "
-                              f"{rules[name_][1]})")
+            raise err(lineno, f"rule <{name_}> defined twice (first on line {rules[name_][1]})")
         rules[name_] = [_parse_alternatives(m.group(2), lineno, err), lineno]
 
     grammar = Grammar(
         path=path,
         digest=digest,
-        rules={
-            n: Rule(n, tuple(tuple(a) for a in alts), line) for n, (alts, line) in rules.items()
-        },
+        rules={n: Rule(n, tuple(tuple(a) for a in alts), line) for n, (alts, line) in rules.items()},
         behaviors=behaviors,
         categories=categories,
         held_out=held_out,
@@ -332,16 +330,17 @@ def _parse_alternatives(text: str, lineno: int, err) -> list[list[Symbol]]:
                     raise err(lineno, f"{tok!r} is not a word (letters, digits, '-' or \"'\")")
                 alts[-1].append(Terminal(tok))
         else:
-            raise err(lineno, f"unexpected {junk!r}: terminals go in single quotes, "
-                              "nonterminals in <ANGLE_BRACKETS>")
+            raise err(lineno, f"unexpected {junk!r}: terminals go in single quotes, nonterminals in <ANGLE_BRACKETS>")
     for alt, eps in zip(alts, empty_marked):
         if eps and alt:
             raise err(lineno, "ε (or '') must stand alone in its alternative")
         if not eps and not alt:
             raise err(lineno, "empty alternative: write ε for the empty string")
         if alt and isinstance(alt[0], Terminal) and alt[0].surface == ",":
-            raise err(lineno, "an alternative cannot start with a comma (a comma follows "
-                              "the word before it in the same alternative)")
+            raise err(
+                lineno,
+                "an alternative cannot start with a comma (a comma follows the word before it in the same alternative)",
+            )
     return alts
 
 
@@ -358,15 +357,14 @@ def _check(g: Grammar, err, held_lines: dict[str, int]) -> None:
         if b.start not in g.rules:
             raise err(b.line, f"behaviour {b.id}: start symbol <{b.start}> is never defined")
         if b.collection not in COLLECTIONS:
-            raise err(b.line, f"behaviour {b.id}: collection {b.collection!r} is not one of "
-                              f"{', '.join(COLLECTIONS)}")
+            raise err(b.line, f"behaviour {b.id}: collection {b.collection!r} is not one of {', '.join(COLLECTIONS)}")
     state: dict[str, int] = {}  # 1 = on stack, 2 = done
 
     def visit(name: str, path: list[str]) -> None:
         if state.get(name) == 2:
             return
         if state.get(name) == 1:
-            cycle = " -> ".join(f"<{n}>" for n in path[path.index(name):] + [name])
+            cycle = " -> ".join(f"<{n}>" for n in path[path.index(name) :] + [name])
             raise err(g.rules[name].line, f"recursive rules make the language infinite: {cycle}")
         state[name] = 1
         for alt in g.rules[name].alternatives:
@@ -382,8 +380,10 @@ def _check(g: Grammar, err, held_lines: dict[str, int]) -> None:
 
     def min_words(name: str) -> int:
         if name not in shortest:
-            shortest[name] = min(sum(min_words(s.name) if isinstance(s, NonTerminal) else int(s.surface != ",")
-                                     for s in alt) for alt in g.rules[name].alternatives)
+            shortest[name] = min(
+                sum(min_words(s.name) if isinstance(s, NonTerminal) else int(s.surface != ",") for s in alt)
+                for alt in g.rules[name].alternatives
+            )
         return shortest[name]
 
     for b in g.behaviors.values():
@@ -391,16 +391,16 @@ def _check(g: Grammar, err, held_lines: dict[str, int]) -> None:
             raise err(b.line, f"behaviour {b.id}: its start symbol <{b.start}> can derive a sentence of no words")
     unused = [r for r in g.rules.values() if r.name not in state]
     if unused:
-        raise err(unused[0].line, f"rule <{unused[0].name}> is not reachable from any "
-                                  "%behavior start symbol")
+        raise err(unused[0].line, f"rule <{unused[0].name}> is not reachable from any %behavior start symbol")
 
     # words: declared exactly once, every declared word used
     declared: dict[str, str] = {}
     for cat, words in g.categories.items():
         for w in words:
             if w in declared:
-                raise GrammarError(f"{Path(g.path).name}: word {w!r} is declared in two "
-                                   f"categories ({declared[w]} and {cat})")
+                raise GrammarError(
+                    f"{Path(g.path).name}: word {w!r} is declared in two categories ({declared[w]} and {cat})"
+                )
             declared[w] = cat
     used: dict[str, int] = {}
     for rule in g.rules.values():
@@ -413,8 +413,9 @@ def _check(g: Grammar, err, held_lines: dict[str, int]) -> None:
             raise err(line, f"word {w!r} is in no %category")
     for w in declared:
         if w not in used:
-            raise GrammarError(f"{Path(g.path).name}: word {w!r} is declared in category "
-                               f"{declared[w]} but no rule uses it")
+            raise GrammarError(
+                f"{Path(g.path).name}: word {w!r} is declared in category {declared[w]} but no rule uses it"
+            )
     g.words = [w for words in g.categories.values() for w in words]
     if len(g.words) >= PAD:
         raise GrammarError(f"{Path(g.path).name}: too many words ({len(g.words)})")
@@ -432,8 +433,7 @@ def _check(g: Grammar, err, held_lines: dict[str, int]) -> None:
     for coll, words in g.held_out.items():
         line = held_lines[coll]
         if coll not in g.collections:
-            raise err(line, f"%held_out for unknown collection {coll!r}; collections: "
-                            f"{', '.join(g.collections)}")
+            raise err(line, f"%held_out for unknown collection {coll!r}; collections: {', '.join(g.collections)}")
         vocab = set(g.vocabulary(g.collection_behaviors(coll)))
         for w in words:
             if w not in vocab:

@@ -99,8 +99,7 @@ def held_out_words(collection: str, config: LanguageConfig | None = None) -> lis
             )
         words = default[:chosen]
     elif isinstance(chosen, str):
-        raise HeldOutWordError(f"held_out[{collection!r}] must be a list of words or an int, "
-                               f"got the string {chosen!r}")
+        raise HeldOutWordError(f"held_out[{collection!r}] must be a list of words or an int, got the string {chosen!r}")
     else:
         words = [str(w).lower() for w in chosen]
     vocab = set(g.vocabulary(g.collection_behaviors(collection)))
@@ -139,8 +138,7 @@ def _rng(seed: int, behavior: str) -> np.random.Generator:
     return np.random.default_rng([int(seed), zlib.crc32(behavior.encode())])
 
 
-def split_indices(behavior: str, seed: int = 0,
-                  config: LanguageConfig | None = None) -> dict[str, np.ndarray]:
+def split_indices(behavior: str, seed: int = 0, config: LanguageConfig | None = None) -> dict[str, np.ndarray]:
     """Indices into `Grammar.language(behavior)` of the three splits."""
     cfg = _config(config)
     g = _grammar(cfg)
@@ -163,19 +161,18 @@ def split_indices(behavior: str, seed: int = 0,
     }
 
 
-def splits(behavior: str, seed: int = 0,
-           config: LanguageConfig | None = None) -> dict[str, list[str]]:
+def splits(behavior: str, seed: int = 0, config: LanguageConfig | None = None) -> dict[str, list[str]]:
     """All three splits of a behaviour at once: {"train": [...], "test": [...],
     "new_word": [...]}."""
     cfg = _config(config)
     g = _grammar(cfg)
     lang = g.language(behavior)
-    return {k: [g.render(lang.display[i]) for i in idx]
-            for k, idx in split_indices(behavior, seed, cfg).items()}
+    return {k: [g.render(lang.display[i]) for i in idx] for k, idx in split_indices(behavior, seed, cfg).items()}
 
 
-def sentences(behavior: str, split: str, seed: int = 0, n: int | None = None,
-              config: LanguageConfig | None = None) -> list[str]:
+def sentences(
+    behavior: str, split: str, seed: int = 0, n: int | None = None, config: LanguageConfig | None = None
+) -> list[str]:
     """The sentences of one split of a behaviour.
 
     `split` is "train", "test" or "new_word"; `n` overrides that split's size from

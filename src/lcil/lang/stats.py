@@ -29,16 +29,15 @@ import json
 
 import numpy as np
 
-from lcil.metrics.bleu import corpus_bleu
 from lcil.lang.grammar import load_grammar
 from lcil.lang.splits import LanguageConfig, _pools, held_out_words, sentences
 from lcil.lang.tokenizer import tokenize
+from lcil.metrics.bleu import corpus_bleu
 
 THESIS = {
     "sentences": {"multi": "> 32 000", "composite": "> 600 000"},
     "vocabulary": {"main": 89, "multi": 43, "composite": 71},
-    "categories": {"object": 20, "adjective": 22, "proper": 5, "navigation": 12,
-                   "place": 18, "preposition": 12},
+    "categories": {"object": 20, "adjective": 22, "proper": 5, "navigation": 12, "place": 18, "preposition": 12},
     "length": "11 to 31",
     "bleu": {"composite/u_shape": 0.28, "composite/second_right": 0.04},
 }
@@ -48,7 +47,8 @@ AMBIGUOUS = "ambiguous/second_left"
 def _length_stats(lengths: np.ndarray) -> dict:
     hist = np.bincount(lengths)
     return {
-        "min": int(lengths.min()), "mean": round(float(lengths.mean()), 2),
+        "min": int(lengths.min()),
+        "mean": round(float(lengths.mean()), 2),
         "max": int(lengths.max()),
         "histogram": {int(k): int(v) for k, v in enumerate(hist) if v},
     }
@@ -60,8 +60,10 @@ def ambiguity_bleu(seed: int = 0, config: LanguageConfig | None = None) -> dict:
     g = load_grammar(cfg.grammar)
     if AMBIGUOUS not in g.behaviors:
         return {}
-    hyps = [tokenize(s) for s in sentences(AMBIGUOUS, "train", seed, config=cfg)
-            + sentences(AMBIGUOUS, "test", seed, config=cfg)]
+    hyps = [
+        tokenize(s)
+        for s in sentences(AMBIGUOUS, "train", seed, config=cfg) + sentences(AMBIGUOUS, "test", seed, config=cfg)
+    ]
     out = {}
     for b in g.collection_behaviors(g.behavior(AMBIGUOUS).collection):
         if b == AMBIGUOUS:
@@ -90,9 +92,13 @@ def language_statistics(seed: int = 0, config: LanguageConfig | None = None) -> 
         for b in g.collection_behaviors(coll):
             lang = g.language(b)
             seen, new = _pools(g.digest, cfg.grammar, b, tuple(held))
-            per_b[b] = {"sentences": len(lang), "derivations": lang.derivations,
-                        "without_held_out": int(len(seen)), "with_held_out": int(len(new)),
-                        "length": _length_stats(lang.lengths)}
+            per_b[b] = {
+                "sentences": len(lang),
+                "derivations": lang.derivations,
+                "without_held_out": len(seen),
+                "with_held_out": len(new),
+                "length": _length_stats(lang.lengths),
+            }
             lengths.append(lang.lengths)
         lengths = np.concatenate(lengths)
         all_lengths.append(lengths)
@@ -107,21 +113,23 @@ def language_statistics(seed: int = 0, config: LanguageConfig | None = None) -> 
             "categories": {c: sum(w in set(vocab) for w in ws) for c, ws in g.categories.items()},
             "held_out": held,
         }
-    cats = {c: {"ours": len(ws), "thesis": THESIS["categories"].get(c)}
-            for c, ws in g.categories.items()}
+    cats = {c: {"ours": len(ws), "thesis": THESIS["categories"].get(c)} for c, ws in g.categories.items()}
     for c, n in THESIS["categories"].items():
         cats.setdefault(c, {"ours": 0, "thesis": n})
     for c in cats.values():
-        c.update({coll: 0 for coll in collections})
+        c.update(dict.fromkeys(collections, 0))
     for coll, v in collections.items():
         for c, n in v["categories"].items():
             cats[c][coll] = n
     return {
         "grammar": g.path,
         "collections": collections,
-        "vocabulary": {"main": len(g.words), "thesis_main": THESIS["vocabulary"]["main"],
-                       "in_thesis_categories": sum(cats[c]["ours"] for c in THESIS["categories"]),
-                       "categories": cats},
+        "vocabulary": {
+            "main": len(g.words),
+            "thesis_main": THESIS["vocabulary"]["main"],
+            "in_thesis_categories": sum(cats[c]["ours"] for c in THESIS["categories"]),
+            "categories": cats,
+        },
         "length": dict(_length_stats(np.concatenate(all_lengths)), thesis=THESIS["length"]),
         "bleu_ambiguous_vs": ambiguity_bleu(seed, cfg),
         "seed": seed,
@@ -131,51 +139,50 @@ def language_statistics(seed: int = 0, config: LanguageConfig | None = None) -> 
 def format_statistics(stats: dict) -> str:
     """The statistics as plain-text tables (ours beside the thesis's)."""
     lines = [f"grammar: {stats['grammar']}", ""]
-    lines.append(f"{'behaviour':32s} {'sentences':>10s} {'derivations':>11s} "
-                 f"{'no held-out':>11s} {'held-out':>9s} {'words':>9s}")
+    lines.append(
+        f"{'behaviour':32s} {'sentences':>10s} {'derivations':>11s} {'no held-out':>11s} {'held-out':>9s} {'words':>9s}"
+    )
     for coll, c in stats["collections"].items():
         for b, s in c["behaviors"].items():
             L = s["length"]
-            lines.append(f"{b:32s} {s['sentences']:10,d} {s['derivations']:11,d} "
-                         f"{s['without_held_out']:11,d} {s['with_held_out']:9,d} "
-                         f"{L['min']:>3d}-{L['max']:<3d}  ")
+            lines.append(
+                f"{b:32s} {s['sentences']:10,d} {s['derivations']:11,d} "
+                f"{s['without_held_out']:11,d} {s['with_held_out']:9,d} "
+                f"{L['min']:>3d}-{L['max']:<3d}  "
+            )
     lines.append("")
     lines.append(f"{'':22s} {'ours':>12s}   thesis")
     for coll, c in stats["collections"].items():
         lines.append(f"{coll + ' sentences':22s} {c['sentences']:12,d}   {c['thesis_sentences']}")
     for coll, c in stats["collections"].items():
         L = c["length"]
-        lines.append(f"{coll + ' length (words)':22s} {L['min']:>4d} / {L['mean']:5.1f} / "
-                     f"{L['max']:<3d} (min / mean / max)")
+        lines.append(
+            f"{coll + ' length (words)':22s} {L['min']:>4d} / {L['mean']:5.1f} / {L['max']:<3d} (min / mean / max)"
+        )
     L = stats["length"]
-    lines.append(f"{'all lengths':22s} {L['min']:>4d} / {L['mean']:5.1f} / {L['max']:<3d}   "
-                 f"{L['thesis']}")
+    lines.append(f"{'all lengths':22s} {L['min']:>4d} / {L['mean']:5.1f} / {L['max']:<3d}   {L['thesis']}")
     v = stats["vocabulary"]
     lines.append(f"{'main vocabulary':22s} {v['main']:12d}   {v['thesis_main']}")
     six = sum(THESIS["categories"].values())
-    lines.append(f"{'  in the six':22s} {v['in_thesis_categories']:12d}   {six} "
-                 "(words in the thesis's six categories)")
+    lines.append(f"{'  in the six':22s} {v['in_thesis_categories']:12d}   {six} (words in the thesis's six categories)")
     for coll, c in stats["collections"].items():
-        lines.append(f"{coll + ' vocabulary':22s} {c['vocabulary']:12d}   "
-                     f"{c['thesis_vocabulary']}")
+        lines.append(f"{coll + ' vocabulary':22s} {c['vocabulary']:12d}   {c['thesis_vocabulary']}")
     lines.append("")
     colls = list(stats["collections"])
-    lines.append(f"{'words per category':22s} {'main':>6s} " + " ".join(f"{c:>9s}" for c in colls)
-                 + "   thesis (main)")
+    lines.append(f"{'words per category':22s} {'main':>6s} " + " ".join(f"{c:>9s}" for c in colls) + "   thesis (main)")
     for cat, n in v["categories"].items():
         thesis = "-" if n["thesis"] is None else n["thesis"]
-        lines.append(f"{'  ' + cat:22s} {n['ours']:6d} "
-                     + " ".join(f"{n.get(c, 0):9d}" for c in colls) + f"   {thesis}")
+        lines.append(
+            f"{'  ' + cat:22s} {n['ours']:6d} " + " ".join(f"{n.get(c, 0):9d}" for c in colls) + f"   {thesis}"
+        )
     lines.append("")
     for coll, c in stats["collections"].items():
         lines.append(f"held-out words ({coll}): {', '.join(c['held_out'])}")
     if stats["bleu_ambiguous_vs"]:
         lines.append("")
-        lines.append(f"corpus BLEU, ambiguous vs   {'paired':>8s} {'80 refs':>8s}   thesis "
-                     f"(seed {stats['seed']})")
+        lines.append(f"corpus BLEU, ambiguous vs   {'paired':>8s} {'80 refs':>8s}   thesis (seed {stats['seed']})")
         for b, s in stats["bleu_ambiguous_vs"].items():
-            lines.append(f"  {b:26s} {s['paired']:8.3f} {s['multi_reference']:8.3f}   "
-                         f"{s['thesis']}")
+            lines.append(f"  {b:26s} {s['paired']:8.3f} {s['multi_reference']:8.3f}   {s['thesis']}")
     return "\n".join(lines)
 
 

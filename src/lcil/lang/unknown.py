@@ -78,7 +78,7 @@ class Rewrite:
         if not self.changes:
             return "no words changed"
         if self.policy == "encoder":
-            (_, new), = self.changes
+            ((_, new),) = self.changes
             return f"sentence replaced by the nearest known one: {new!r}"
         dropped = [w for w, r in self.changes if r is None]
         moved = [f"{w!r} → {r!r}" for w, r in self.changes if r is not None]
@@ -104,8 +104,14 @@ def _encoder():
     return default_encoder()
 
 
-def rewrite(sentence: str, known: Collection[str], policy: str = "refuse", *,
-            candidates: Sequence[str] | Callable[[], Sequence[str]] | None = None, encoder=None) -> Rewrite:
+def rewrite(
+    sentence: str,
+    known: Collection[str],
+    policy: str = "refuse",
+    *,
+    candidates: Sequence[str] | Callable[[], Sequence[str]] | None = None,
+    encoder=None,
+) -> Rewrite:
     """Apply `policy` to `sentence` against the vocabulary `known` (see the module docstring).
 
     `candidates`: the sentences `encoder` may choose from (or a function returning them,
@@ -142,11 +148,12 @@ def rewrite(sentence: str, known: Collection[str], policy: str = "refuse", *,
     elif policy == "spelling":
         near = {w: nearest_spelling(w, vocab) for w in dict.fromkeys(unknown)}
     else:  # drop
-        near = {w: None for w in unknown}
+        near = dict.fromkeys(unknown)
     out = [w if w in kset else near[w] for w in tokens]
     changes = tuple((w, near[w]) for w in tokens if w not in kset)
     kept = tuple(w for w in out if w is not None)
     if not kept:
-        raise NoKnownWordError(f"sentence {sentence!r} has no word this learner knows "
-                               f"(unknown: {', '.join(repr(w) for w in unknown)})")
+        raise NoKnownWordError(
+            f"sentence {sentence!r} has no word this learner knows (unknown: {', '.join(repr(w) for w in unknown)})"
+        )
     return Rewrite(sentence, kept, changes, policy)

@@ -14,8 +14,7 @@ from lcil.lang.splits import LanguageConfig
 from lcil.lang.tokenizer import tokenize
 
 
-def collection_vocabulary(collection: str | None = None,
-                          config: LanguageConfig | None = None) -> list[str]:
+def collection_vocabulary(collection: str | None = None, config: LanguageConfig | None = None) -> list[str]:
     """Words of a collection's grammars (None = the main vocabulary), in file order."""
     g = load_grammar((config or LanguageConfig()).grammar)
     if collection is None:
@@ -23,16 +22,14 @@ def collection_vocabulary(collection: str | None = None,
     return g.vocabulary(g.collection_behaviors(collection))
 
 
-def vocabulary_by_category(collection: str | None = None,
-                           config: LanguageConfig | None = None) -> dict[str, list[str]]:
+def vocabulary_by_category(collection: str | None = None, config: LanguageConfig | None = None) -> dict[str, list[str]]:
     """Category → its words in the collection (None = main vocabulary)."""
     g = load_grammar((config or LanguageConfig()).grammar)
     words = set(collection_vocabulary(collection, config))
     return {c: [w for w in ws if w in words] for c, ws in g.categories.items()}
 
 
-def generates(behavior: str, sentence: str | list[str],
-              config: LanguageConfig | None = None) -> bool:
+def generates(behavior: str, sentence: str | list[str], config: LanguageConfig | None = None) -> bool:
     """Whether a behaviour's grammar produces the sentence (compared as tokens)."""
     g = load_grammar((config or LanguageConfig()).grammar)
     tokens = tokenize(sentence) if isinstance(sentence, str) else list(sentence)

@@ -128,10 +128,15 @@ class WordVectors:
 
     # -- construction ---------------------------------------------------------------
     @classmethod
-    def train(cls, collection: str, corpus: str = "all", seed: int = 0,
-              config: Word2VecConfig | None = None,
-              language: LanguageConfig | None = None,
-              cache_dir: str | Path | None = None) -> WordVectors:
+    def train(
+        cls,
+        collection: str,
+        corpus: str = "all",
+        seed: int = 0,
+        config: Word2VecConfig | None = None,
+        language: LanguageConfig | None = None,
+        cache_dir: str | Path | None = None,
+    ) -> WordVectors:
         """Train word vectors on a language collection ("multi" or "composite").
 
         Cached per process; with `cache_dir`, also on disk (a `.npz` per setting, keyed by
@@ -143,11 +148,11 @@ class WordVectors:
         lang = language or LanguageConfig()
         g = load_grammar(lang.grammar)
         g.collection_behaviors(collection)  # validates the name
-        key = json.dumps([collection, corpus, int(seed), asdict(cfg), _lang_key(lang),
-                          g.digest], sort_keys=True, default=str)
+        key = json.dumps(
+            [collection, corpus, int(seed), asdict(cfg), _lang_key(lang), g.digest], sort_keys=True, default=str
+        )
         if cache_dir is not None:
-            path = Path(cache_dir) / f"w2v-{collection}-{corpus}-{seed}-" \
-                                     f"{zlib.crc32(key.encode()):08x}.npz"
+            path = Path(cache_dir) / f"w2v-{collection}-{corpus}-{seed}-{zlib.crc32(key.encode()):08x}.npz"
             if path.exists():
                 wv = cls.load(path)
                 if wv.meta.get("key") == key:
@@ -169,11 +174,14 @@ class WordVectors:
         except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile) as e:
             raise WordVectorsFileError(f"{path}: not a word-vector file ({type(e).__name__}: {e})") from None
         if meta.get("format") != _FORMAT:
-            raise WordVectorsFileError(f"{path}: format {meta.get('format')!r}, expected "
-                                       f"{_FORMAT!r}")
+            raise WordVectorsFileError(f"{path}: format {meta.get('format')!r}, expected {_FORMAT!r}")
         words = meta.pop("words", None)
-        if (not isinstance(words, list) or not all(isinstance(w, str) for w in words) or vectors.ndim != 2
-                or len(words) != len(vectors)):
+        if (
+            not isinstance(words, list)
+            or not all(isinstance(w, str) for w in words)
+            or vectors.ndim != 2
+            or len(words) != len(vectors)
+        ):
             raise WordVectorsFileError(f"{path}: its words and its vectors of shape {vectors.shape} do not match")
         return cls(words=tuple(words), vectors=vectors, meta=meta)
 
@@ -209,12 +217,10 @@ class WordVectors:
         coll = self.meta.get("collection")
         context = f" of the {coll} word vectors" if coll else ""
         if word in self.meta.get("held_out", []):
-            context += (" (a held-out word: these vectors were trained on train sentences "
-                        "only)")
+            context += " (a held-out word: these vectors were trained on train sentences only)"
         return OutOfVocabularyError(word, close[0] if close else None, context)
 
-    def ids(self, tokens: str | Sequence[str], unk: str = "error",
-            eos: bool = False) -> np.ndarray:
+    def ids(self, tokens: str | Sequence[str], unk: str = "error", eos: bool = False) -> np.ndarray:
         """Tokens (or a sentence, tokenized) → (L,) int64 rows of `vectors`.
 
         `unk="error"` raises `OutOfVocabularyError` for an unknown word; `unk="vector"`
@@ -235,15 +241,15 @@ class WordVectors:
             out[i] = j
         return out
 
-    def encode(self, tokens: str | Sequence[str], unk: str = "error",
-               eos: bool = False) -> np.ndarray:
+    def encode(self, tokens: str | Sequence[str], unk: str = "error", eos: bool = False) -> np.ndarray:
         """Tokens (or a sentence) → (L, dim) float32 word vectors (see `ids`)."""
         return self.vectors[self.ids(tokens, unk=unk, eos=eos)]
 
     @functools.cached_property
     def _decodable(self) -> np.ndarray:
-        return np.array([i for i, w in enumerate(self.words)
-                         if w not in (PAD_TOKEN, SOS_TOKEN, UNK_TOKEN)], dtype=np.int64)
+        return np.array(
+            [i for i, w in enumerate(self.words) if w not in (PAD_TOKEN, SOS_TOKEN, UNK_TOKEN)], dtype=np.int64
+        )
 
     def nearest_ids(self, vectors: np.ndarray) -> np.ndarray:
         """(..., dim) vectors → (...) rows of the nearest word or `<eos>` (Euclidean)."""
@@ -262,15 +268,21 @@ class WordVectors:
 
 
 def _lang_key(lang: LanguageConfig) -> list:
-    return [lang.grammar, lang.n_train, lang.n_test, lang.n_new_word,
-            sorted((k, v if isinstance(v, int) else list(v)) for k, v in lang.held_out.items())]
+    return [
+        lang.grammar,
+        lang.n_train,
+        lang.n_test,
+        lang.n_new_word,
+        sorted((k, v if isinstance(v, int) else list(v)) for k, v in lang.held_out.items()),
+    ]
 
 
 _CACHE: dict[str, WordVectors] = {}
 
 
-def _train_cached(key: str, collection: str, corpus: str, seed: int,
-                  cfg: Word2VecConfig, lang: LanguageConfig) -> WordVectors:
+def _train_cached(
+    key: str, collection: str, corpus: str, seed: int, cfg: Word2VecConfig, lang: LanguageConfig
+) -> WordVectors:
     wv = _CACHE.get(key)
     if wv is None:
         wv = _train(collection, corpus, seed, cfg, lang)
@@ -284,9 +296,13 @@ def _train_cached(key: str, collection: str, corpus: str, seed: int,
 TEST_ONLY_PREFIXES = ("ambiguous/", "recombined/", "transferred/")
 
 
-def corpus_sentences(collection: str, corpus: str = "all", seed: int = 0,
-                     max_sentences: int = Word2VecConfig.max_sentences,
-                     language: LanguageConfig | None = None) -> list[list[str]]:
+def corpus_sentences(
+    collection: str,
+    corpus: str = "all",
+    seed: int = 0,
+    max_sentences: int = Word2VecConfig.max_sentences,
+    language: LanguageConfig | None = None,
+) -> list[list[str]]:
     """The token lists word2vec trains on (without `<eos>`), in training order."""
     lang = language or LanguageConfig()
     g = load_grammar(lang.grammar)
@@ -334,8 +350,7 @@ def corpus_sentences(collection: str, corpus: str = "all", seed: int = 0,
     return out
 
 
-def _train(collection: str, corpus: str, seed: int, cfg: Word2VecConfig,
-           lang: LanguageConfig) -> WordVectors:
+def _train(collection: str, corpus: str, seed: int, cfg: Word2VecConfig, lang: LanguageConfig) -> WordVectors:
     # gensim loaded lazily: a second or more of import, needed only when vectors are trained
     import gensim
     from gensim.models import Word2Vec
@@ -344,8 +359,14 @@ def _train(collection: str, corpus: str, seed: int, cfg: Word2VecConfig,
     sents = corpus_sentences(collection, corpus, seed, cfg.max_sentences, lang)
     model = Word2Vec(
         sentences=[s + [EOS_TOKEN] for s in sents],
-        vector_size=cfg.vector_size, window=cfg.window, epochs=cfg.epochs, sg=cfg.sg,
-        negative=cfg.negative, min_count=1, workers=1, seed=int(seed),
+        vector_size=cfg.vector_size,
+        window=cfg.window,
+        epochs=cfg.epochs,
+        sg=cfg.sg,
+        negative=cfg.negative,
+        min_count=1,
+        workers=1,
+        seed=int(seed),
         hashfxn=_stable_hash,
     )
     present = {w for s in sents for w in s}
@@ -355,10 +376,13 @@ def _train(collection: str, corpus: str, seed: int, cfg: Word2VecConfig,
     specials[SPECIAL_TOKENS.index(EOS_TOKEN)] = model.wv[EOS_TOKEN]
     specials[SPECIAL_TOKENS.index(UNK_TOKEN)] = word_vecs.mean(axis=0)
     meta = {
-        "collection": collection, "corpus": corpus, "seed": int(seed),
-        "corpus_sentences": len(sents), "config": asdict(cfg),
-        "held_out": held_out_words(collection, lang), "gensim": gensim.__version__,
+        "collection": collection,
+        "corpus": corpus,
+        "seed": int(seed),
+        "corpus_sentences": len(sents),
+        "config": asdict(cfg),
+        "held_out": held_out_words(collection, lang),
+        "gensim": gensim.__version__,
         "grammar_digest": g.digest,
     }
-    return WordVectors(words=SPECIAL_TOKENS + tuple(vocab),
-                       vectors=np.concatenate([specials, word_vecs]), meta=meta)
+    return WordVectors(words=SPECIAL_TOKENS + tuple(vocab), vectors=np.concatenate([specials, word_vecs]), meta=meta)

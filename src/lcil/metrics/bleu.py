@@ -47,8 +47,7 @@ def _ngrams(tokens: Sequence[str], n: int) -> Counter:
     return Counter(tuple(tokens[i : i + n]) for i in range(len(tokens) - n + 1))
 
 
-def sentence_bleu(reference: Sequence[str], hypothesis: Sequence[str],
-                  max_order: int = MAX_ORDER) -> float:
+def sentence_bleu(reference: Sequence[str], hypothesis: Sequence[str], max_order: int = MAX_ORDER) -> float:
     """Eq. 8.1: geometric mean of the clipped 1..4-gram precisions of two sentences of
     the same length (no brevity penalty; 0.0 when an order has no match)."""
     ref, hyp = list(reference), list(hypothesis)
@@ -71,10 +70,13 @@ def sentence_bleu(reference: Sequence[str], hypothesis: Sequence[str],
     return math.exp(log_sum / orders)
 
 
-def corpus_bleu(hypotheses: Sequence[Sequence[str]],
-                references: Sequence[Sequence[Sequence[str]]],
-                max_order: int = MAX_ORDER, smoothing: str = "none",
-                epsilon: float = 0.1) -> float:
+def corpus_bleu(
+    hypotheses: Sequence[Sequence[str]],
+    references: Sequence[Sequence[Sequence[str]]],
+    max_order: int = MAX_ORDER,
+    smoothing: str = "none",
+    epsilon: float = 0.1,
+) -> float:
     """Corpus BLEU (Papineni 2002) of token-list hypotheses, each against its own list of
     token-list references; brevity penalty; `smoothing` "none" or "epsilon"."""
     if len(hypotheses) != len(references):

@@ -140,7 +140,9 @@ def mark_column(samples: Mapping[str, ArrayLike], alpha: float = ALPHA) -> dict[
     return out
 
 
-def mark_beside(samples: Mapping[str, ArrayLike], others: Mapping[str, ArrayLike], alpha: float = ALPHA) -> dict[str, Cell]:
+def mark_beside(
+    samples: Mapping[str, ArrayLike], others: Mapping[str, ArrayLike], alpha: float = ALPHA
+) -> dict[str, Cell]:
     """Cells of methods shown beside a column (Table 8.1's learners beyond the thesis): each
     tested against the lowest mean of `samples` (asterisk where Welch's p < `alpha`), never
     bold, so the column's own marking (`mark_column(samples)`) is unchanged by them."""
@@ -154,13 +156,20 @@ def mark_beside(samples: Mapping[str, ArrayLike], others: Mapping[str, ArrayLike
         if v.size == 0:
             raise NotEnoughSamplesError(f"mark_beside: method {k!r} has no samples")
         p = welch_pvalue(v, best)
-        out[k] = Cell(mean=float(v.mean()), half_width=float(t_interval(v).half_width), n=v.size, best=False,
-                      p_vs_best=p, significant=bool(p < alpha))
+        out[k] = Cell(
+            mean=float(v.mean()),
+            half_width=float(t_interval(v).half_width),
+            n=v.size,
+            best=False,
+            p_vs_best=p,
+            significant=bool(p < alpha),
+        )
     return out
 
 
-def mark_with_beside(samples: Mapping[str, ArrayLike], beside: Mapping[str, ArrayLike],
-                     alpha: float = ALPHA) -> dict[str, Cell]:
+def mark_with_beside(
+    samples: Mapping[str, ArrayLike], beside: Mapping[str, ArrayLike], alpha: float = ALPHA
+) -> dict[str, Cell]:
     """One column of a table with rows beside it: `mark_column(samples)`, then `beside`'s
     cells by `mark_beside` (tested against the column's best, never bold). With no
     `samples` the rows beside are the column (`mark_column(beside)`)."""

@@ -8,7 +8,15 @@ algorithm id; `build_model(spec)` builds from a saved `ModelSpec`.
 
 from __future__ import annotations
 
-from lcil.models.base import HEADINGS, SENTENCE_LOSSES, STATE_INPUTS, ModelSpec, SeedPolicyNet, SentenceTable, unique_per_seed
+from lcil.models.base import (
+    HEADINGS,
+    SENTENCE_LOSSES,
+    STATE_INPUTS,
+    ModelSpec,
+    SeedPolicyNet,
+    SentenceTable,
+    unique_per_seed,
+)
 from lcil.models.bc import BC
 from lcil.models.cil import CIL
 from lcil.models.elcil import ELCIL
@@ -21,8 +29,15 @@ from lcil.models.stcil import STCIL
 from lcil.registry import UnknownAlgorithmError, get_algorithm
 
 #: Model family of every model name.
-MODELS: dict[str, type[SeedPolicyNet]] = {"bc": BC, "cil": CIL, "elcil": ELCIL, "lcil": LCIL, "stcil": STCIL,
-                                       "film": FiLMCIL, "lcilwm": LCILWM}
+MODELS: dict[str, type[SeedPolicyNet]] = {
+    "bc": BC,
+    "cil": CIL,
+    "elcil": ELCIL,
+    "lcil": LCIL,
+    "stcil": STCIL,
+    "film": FiLMCIL,
+    "lcilwm": LCILWM,
+}
 
 
 def family(algo: str) -> str:
@@ -42,7 +57,25 @@ def build_model(spec: ModelSpec) -> SeedPolicyNet:
 
 
 __all__ = [
-    "BC", "CIL", "ELCIL", "FiLMCIL", "HEADINGS", "INIT_SCHEMES", "LCIL", "LCILWM", "MODELS", "STCIL", "SENTENCE_LOSSES", "STATE_INPUTS",
-    "ModelSpec", "SeedGRU",
-    "SeedPolicyNet", "SentenceTable", "UnknownAlgorithmError", "build_model", "family", "model_class", "unique_per_seed",
+    "BC",
+    "CIL",
+    "ELCIL",
+    "HEADINGS",
+    "INIT_SCHEMES",
+    "LCIL",
+    "LCILWM",
+    "MODELS",
+    "SENTENCE_LOSSES",
+    "STATE_INPUTS",
+    "STCIL",
+    "FiLMCIL",
+    "ModelSpec",
+    "SeedGRU",
+    "SeedPolicyNet",
+    "SentenceTable",
+    "UnknownAlgorithmError",
+    "build_model",
+    "family",
+    "model_class",
+    "unique_per_seed",
 ]

@@ -86,7 +86,7 @@ class ModelSpec:
         return asdict(self)
 
     @classmethod
-    def from_dict(cls, d: dict) -> "ModelSpec":
+    def from_dict(cls, d: dict) -> ModelSpec:
         d = dict(d)
         d["state_shift"] = tuple(d["state_shift"])
         d["state_scale"] = tuple(d["state_scale"])
@@ -124,10 +124,14 @@ class SentenceTable:
     """(n_sentences,) int64 training-behaviour index of each sentence, −1 for a test-only
     behaviour's (read by the auxiliary behaviour loss, `ModelSpec.behavior_weight`; None: not given)."""
 
-    def to(self, device: torch.device | str) -> "SentenceTable":
+    def to(self, device: torch.device | str) -> SentenceTable:
         return SentenceTable(
-            self.vectors.to(device), self.lengths.to(device), self.tokens.to(device), self.embedding.to(device),
-            self.words, None if self.decodable is None else self.decodable.to(device),
+            self.vectors.to(device),
+            self.lengths.to(device),
+            self.tokens.to(device),
+            self.embedding.to(device),
+            self.words,
+            None if self.decodable is None else self.decodable.to(device),
             None if self.sentence_embeddings is None else self.sentence_embeddings.to(device),
             None if self.behaviors is None else self.behaviors.to(device),
         )
@@ -161,7 +165,9 @@ def longest_first(
     """`unique_per_seed`'s result with each seed's rows reordered by sentence length, longest
     first (ties by id), `inverse` and `counts` following. `lengths (n,)` of every table row."""
     order = torch.argsort(lengths[uniq], dim=1, descending=True, stable=True)
-    rank = torch.empty_like(order).scatter_(1, order, torch.arange(order.shape[1], device=order.device).expand_as(order))
+    rank = torch.empty_like(order).scatter_(
+        1, order, torch.arange(order.shape[1], device=order.device).expand_as(order)
+    )
     return uniq.gather(1, order), rank.gather(1, inverse), counts.gather(1, order)
 
 
@@ -187,7 +193,7 @@ class SeedPolicyNet(nn.Module):
     def n_seeds(self) -> int:
         return self.spec.n_seeds
 
-    def initialize(self, seeds: list[int], scheme: str) -> "SeedPolicyNet":
+    def initialize(self, seeds: list[int], scheme: str) -> SeedPolicyNet:
         """Initialise slice `s` from `torch.Generator().manual_seed(seeds[s])`, layer by layer."""
         if len(seeds) != self.n_seeds:
             raise ValueError(f"need {self.n_seeds} seeds, got {len(seeds)}")

@@ -43,7 +43,7 @@ SOURCES = [Path(__file__).with_name("kernels") / name for name in ("gru_cell.c",
 # diverging loss still shows as non-finite.
 FLAGS = ["-O3", "-march=native", "-ffast-math", "-fno-finite-math-only", "-shared", "-fPIC", "-std=c99"]
 
-_lib: ctypes.CDLL | None | bool = None  # None: not tried yet; False: unavailable
+_lib: ctypes.CDLL | bool | None = None  # None: not tried yet; False: unavailable
 _switch: list[bool] = []
 
 
@@ -75,18 +75,26 @@ def _build() -> ctypes.CDLL | bool:
     try:
         if not lib_path.is_file():
             with atomic_path(lib_path) as tmp:  # two processes building at once: the last wins, both whole
-                subprocess.run([compiler, *FLAGS, *map(str, SOURCES), "-o", tmp, "-lm"], check=True,
-                               capture_output=True, timeout=120)
+                subprocess.run(
+                    [compiler, *FLAGS, *map(str, SOURCES), "-o", tmp, "-lm"],
+                    check=True,
+                    capture_output=True,
+                    timeout=120,
+                )
         lib = ctypes.CDLL(str(lib_path))
     except (OSError, subprocess.SubprocessError):
         return False
     i64, ptr = ctypes.c_int64, ctypes.c_void_p
     # Argument kinds per function: "i" an int64, "p" a pointer, "a" an array (pointer, seed
     # stride, row stride).
-    kinds = {"gru_forward": "iii" + "a" * 3 + "pi" + "a" * 3, "gru_backward": "iii" + "a" * 6,
-             "gru_encoder_forward": "iiiii" + "p" * 8, "gru_encoder_backward": "iiiii" + "p" * 15,
-             "gru_decoder_forward": "iiiiii" + "p" * 8 + "i" + "p" * 5,
-             "gru_decoder_backward": "iiiiii" + "p" * 15}
+    kinds = {
+        "gru_forward": "iii" + "a" * 3 + "pi" + "a" * 3,
+        "gru_backward": "iii" + "a" * 6,
+        "gru_encoder_forward": "iiiii" + "p" * 8,
+        "gru_encoder_backward": "iiiii" + "p" * 15,
+        "gru_decoder_forward": "iiiiii" + "p" * 8 + "i" + "p" * 5,
+        "gru_decoder_backward": "iiiiii" + "p" * 15,
+    }
     expand = {"i": [i64], "p": [ptr], "a": [ptr, i64, i64]}
     for name, kind in kinds.items():
         for suffix in ("f32", "f64"):
@@ -129,8 +137,12 @@ def use_kernel(on: bool) -> Iterator[None]:
 def usable(*ts: torch.Tensor) -> bool:
     """Whether the kernel can take these tensors: CPU, one float dtype, last dimension contiguous."""
     t = ts[0]
-    return t.device.type == "cpu" and t.dtype in (torch.float32, torch.float64) and enabled() and all(
-        x.dtype == t.dtype and x.stride(-1) == 1 for x in ts)
+    return (
+        t.device.type == "cpu"
+        and t.dtype in (torch.float32, torch.float64)
+        and enabled()
+        and all(x.dtype == t.dtype and x.stride(-1) == 1 for x in ts)
+    )
 
 
 def _args(t: torch.Tensor | None) -> tuple:
@@ -139,19 +151,45 @@ def _args(t: torch.Tensor | None) -> tuple:
     return (t.data_ptr(), t.stride(0), t.stride(1))
 
 
-def forward(gxa: torch.Tensor, gxb: torch.Tensor | None, gh: torch.Tensor, b_hn: torch.Tensor, h: torch.Tensor,
-            h_out: torch.Tensor, saved: torch.Tensor) -> None:
+def forward(
+    gxa: torch.Tensor,
+    gxb: torch.Tensor | None,
+    gh: torch.Tensor,
+    b_hn: torch.Tensor,
+    h: torch.Tensor,
+    h_out: torch.Tensor,
+    saved: torch.Tensor,
+) -> None:
     """One step: `h_out ← GRU(h)` from the input share `gxa (+ gxb)` `(S, n, 3H)` (all biases
     but `b_hn`), the state's `gh = h W_hh (S, n, ≥3H)` (first 3H columns read), `b_hn (S, 1, H)`;
     writes `saved (S, n, 4H)`. Call only where `usable`."""
     S, n, H = h.shape
-    function("gru_forward", h.dtype)(S, n, H, *_args(gxa), *_args(gxb), *_args(gh), b_hn.data_ptr(), b_hn.stride(0), *_args(h), *_args(h_out),
-       *_args(saved))
+    function("gru_forward", h.dtype)(
+        S,
+        n,
+        H,
+        *_args(gxa),
+        *_args(gxb),
+        *_args(gh),
+        b_hn.data_ptr(),
+        b_hn.stride(0),
+        *_args(h),
+        *_args(h_out),
+        *_args(saved),
+    )
 
 
-def backward(dh: torch.Tensor, d: torch.Tensor | None, saved: torch.Tensor, h_new: torch.Tensor, G: torch.Tensor,
-             base: torch.Tensor) -> None:
+def backward(
+    dh: torch.Tensor,
+    d: torch.Tensor | None,
+    saved: torch.Tensor,
+    h_new: torch.Tensor,
+    G: torch.Tensor,
+    base: torch.Tensor,
+) -> None:
     """One step back: gate gradients `G (S, n, 4H)` from `dh = ∂/∂h' (S, n, H)`, and
     `base = dh z (+ d)`, the state-before's gradient except through `W_hh`. Call only where `usable`."""
     S, n, H = dh.shape
-    function("gru_backward", dh.dtype)(S, n, H, *_args(dh), *_args(d), *_args(saved), *_args(h_new), *_args(G), *_args(base))
+    function("gru_backward", dh.dtype)(
+        S, n, H, *_args(dh), *_args(d), *_args(saved), *_args(h_new), *_args(G), *_args(base)
+    )

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import torch
 
-from lcil.models.base import ModelSpec, SentenceTable, SeedPolicyNet
+from lcil.models.base import ModelSpec, SeedPolicyNet, SentenceTable
 from lcil.models.layers import SeedEmbeddingLinear, SeedMLP
 
 

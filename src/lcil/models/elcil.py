@@ -24,7 +24,7 @@ from __future__ import annotations
 import torch
 import torch.nn.functional as F
 
-from lcil.models.base import ModelSpec, SentenceTable, SeedPolicyNet, longest_first, unique_per_seed
+from lcil.models.base import ModelSpec, SeedPolicyNet, SentenceTable, longest_first, unique_per_seed
 from lcil.models.gru import SeedGRU
 from lcil.models.layers import SeedLinear, SeedMLP
 
@@ -35,14 +35,19 @@ class ELCIL(SeedPolicyNet):
     def __init__(self, spec: ModelSpec) -> None:
         super().__init__(spec)
         self.encoder = SeedGRU(spec.n_seeds, spec.word_dim, spec.gru_hidden)
-        self.mlp = SeedMLP(spec.n_seeds, spec.input_dim + spec.gru_hidden, spec.hidden, 2, spec.action_dim, batch_norm=True)
-        self.behavior_head = (SeedLinear(spec.n_seeds, spec.gru_hidden, spec.n_behaviors)
-                              if spec.behavior_weight > 0 else None)
+        self.mlp = SeedMLP(
+            spec.n_seeds, spec.input_dim + spec.gru_hidden, spec.hidden, 2, spec.action_dim, batch_norm=True
+        )
+        self.behavior_head = (
+            SeedLinear(spec.n_seeds, spec.gru_hidden, spec.n_behaviors) if spec.behavior_weight > 0 else None
+        )
 
     def encoder_parameters(self) -> list[torch.nn.Parameter]:
         return list(self.encoder.parameters())
 
-    def encode(self, sentence_ids: torch.Tensor, table: SentenceTable, vectors: torch.Tensor | None = None) -> torch.Tensor:
+    def encode(
+        self, sentence_ids: torch.Tensor, table: SentenceTable, vectors: torch.Tensor | None = None
+    ) -> torch.Tensor:
         """Sentence embeddings r `(S, U, gru_hidden)` of table rows `sentence_ids (S, U)`.
 
         `vectors`: `table.vectors[sentence_ids]` if the caller has gathered it already."""
@@ -62,8 +67,9 @@ class ELCIL(SeedPolicyNet):
     def act(self, states: torch.Tensor, code: torch.Tensor | None) -> torch.Tensor:
         return self.mlp(torch.cat([self.normalize(states), code], -1))
 
-    def with_behavior_loss(self, total: torch.Tensor, parts: dict, extra: dict, n_samples: int,
-                           table: SentenceTable) -> tuple[torch.Tensor, dict]:
+    def with_behavior_loss(
+        self, total: torch.Tensor, parts: dict, extra: dict, n_samples: int, table: SentenceTable
+    ) -> tuple[torch.Tensor, dict]:
         """`total` plus `behavior_weight` × the auxiliary behaviour loss (`parts["behavior_loss"]`,
         per seed: the mean over the batch's samples of the cross-entropy of their sentence's
         behaviour from r); unchanged without the head."""

@@ -33,8 +33,9 @@ class FiLMNet(nn.Module):
     The linear layers before batch norm have no bias (as `SeedMLP`'s: batch norm removes it).
     """
 
-    def __init__(self, n_seeds: int, in_features: int, cond_features: int, hidden: int, depth: int,
-                 out_features: int) -> None:
+    def __init__(
+        self, n_seeds: int, in_features: int, cond_features: int, hidden: int, depth: int, out_features: int
+    ) -> None:
         super().__init__()
         widths = [in_features] + [hidden] * depth
         self.linears = nn.ModuleList(SeedLinear(n_seeds, w, hidden, bias=False) for w in widths[:-1])

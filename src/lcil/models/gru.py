@@ -108,7 +108,12 @@ class SeedGRU(nn.Module):
     @torch.no_grad()
     def load_torch_gru(self, s: int, gru: nn.GRU) -> None:
         """Copy a one-layer `nn.GRU`'s weights into seed slice `s`."""
-        if gru.num_layers != 1 or gru.bidirectional or gru.input_size != self.input_size or gru.hidden_size != self.hidden_size:
+        if (
+            gru.num_layers != 1
+            or gru.bidirectional
+            or gru.input_size != self.input_size
+            or gru.hidden_size != self.hidden_size
+        ):
             raise ValueError("load_torch_gru needs a one-layer unidirectional nn.GRU of the same sizes")
         self.w_ih[s] = gru.weight_ih_l0.t()
         self.w_hh[s] = gru.weight_hh_l0.t()
@@ -146,8 +151,9 @@ class SeedGRU(nn.Module):
         h = x.new_zeros(S, N, self.hidden_size) if h0 is None else h0
         prefix = active_prefix(lengths, L, N)
         fn = EncoderSequence if sequence_usable(x, h, self.w_ih) else GRURecurrence
-        outs, h_last = fn.apply(x.transpose(1, 2).contiguous(), h, self.w_ih, self.w_hh, self.b_ih, self.b_hh,
-                                lengths, prefix)
+        outs, h_last = fn.apply(
+            x.transpose(1, 2).contiguous(), h, self.w_ih, self.w_hh, self.b_ih, self.b_hh, lengths, prefix
+        )
         if not return_outputs:
             return None, h_last
         if lengths is not None:  # past its length a row's output repeats its last state
@@ -164,8 +170,14 @@ def _with_ones(x: torch.Tensor) -> torch.Tensor:
     return torch.cat([x, x.new_ones(*x.shape[:-1], 1)], -1)
 
 
-def _gates(gx: torch.Tensor, gh: torch.Tensor, h: torch.Tensor, b_hn: torch.Tensor, h_out: torch.Tensor,
-           gx_add: torch.Tensor | None = None):
+def _gates(
+    gx: torch.Tensor,
+    gh: torch.Tensor,
+    h: torch.Tensor,
+    b_hn: torch.Tensor,
+    h_out: torch.Tensor,
+    gx_add: torch.Tensor | None = None,
+):
     """One GRU step without autograd, the new state written into `h_out`.
 
     `gx (S, n, 3H)` the input's share `x W_ih + b_ih + [b_hr, b_hz, 0]` (plus `gx_add` if
@@ -254,10 +266,19 @@ class _Grads:
         return torch.cat([self.w_x[:, -1:, H : 3 * H], self.w_x[:, -1:, :H]], -1)
 
 
-def _backward_through_time(Hs: torch.Tensor, X: torch.Tensor, saved: list, w_hh: torch.Tensor, prefix: list[int],
-                           grads: _Grads, inject: Callable[[int, int], torch.Tensor | None] | None = None,
-                           d_out: torch.Tensor | None = None, w_out: torch.Tensor | None = None,
-                           w_x: torch.Tensor | None = None, dX: torch.Tensor | None = None) -> torch.Tensor:
+def _backward_through_time(
+    Hs: torch.Tensor,
+    X: torch.Tensor,
+    saved: list,
+    w_hh: torch.Tensor,
+    prefix: list[int],
+    grads: _Grads,
+    inject: Callable[[int, int], torch.Tensor | None] | None = None,
+    d_out: torch.Tensor | None = None,
+    w_out: torch.Tensor | None = None,
+    w_x: torch.Tensor | None = None,
+    dX: torch.Tensor | None = None,
+) -> torch.Tensor:
     """Back-propagate a GRU recurrence through time, accumulating into `grads`.
 
     `Hs (S, L+1, N, H)` the states (index 0: h0, t+1: after step t), `X (S, L, N, D+1)`
@@ -407,8 +428,9 @@ class TeacherForcing:
 
     def __call__(self, t: int, out: torch.Tensor | None) -> torch.Tensor:
         """`x_t` as a plain feedback function would return it."""
-        x = self.target.new_empty(self.target.shape[0], self.target.shape[2] if out is None else out.shape[1],
-                                  self.target.shape[3])
+        x = self.target.new_empty(
+            self.target.shape[0], self.target.shape[2] if out is None else out.shape[1], self.target.shape[3]
+        )
         self.write(t, out, x)
         return x
 
@@ -489,8 +511,18 @@ class FeedbackRecurrence(torch.autograd.Function):
         # Only the rows each step computed read out b_out (a skipped row's output is a zero).
         live = torch.arange(N, device=d_out.device) < torch.tensor(ctx.prefix, device=d_out.device).view(L, 1)
         d_b_out = (d_out * live.view(1, L, N, 1)).view(S, L * N, O).sum(1, keepdim=True)
-        return (grads.rows, dh0, grads.d_w_x(), grads.d_w_hh(), grads.d_b_hh(), grads.d_w_out(), d_b_out,
-                None, None, None)
+        return (
+            grads.rows,
+            dh0,
+            grads.d_w_x(),
+            grads.d_w_hh(),
+            grads.d_b_hh(),
+            grads.d_w_out(),
+            d_b_out,
+            None,
+            None,
+            None,
+        )
 
 
 class FeedbackGRU:

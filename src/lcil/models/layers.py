@@ -160,7 +160,9 @@ class SeedMLP(nn.Module):
     random walk of the bias and of batch norm's running mean.
     """
 
-    def __init__(self, n_seeds: int, in_features: int, hidden: int, depth: int, out_features: int, batch_norm: bool) -> None:
+    def __init__(
+        self, n_seeds: int, in_features: int, hidden: int, depth: int, out_features: int, batch_norm: bool
+    ) -> None:
         super().__init__()
         layers: list[nn.Module] = []
         width = in_features
@@ -191,7 +193,7 @@ class SeedFiLM(nn.Module):
         self.generator = SeedLinear(n_seeds, cond_features, 2 * features)
 
     @torch.no_grad()
-    def identity_(self) -> "SeedFiLM":
+    def identity_(self) -> SeedFiLM:
         """Zero γ and β for every seed: the layer becomes the identity."""
         self.generator.weight.zero_()
         self.generator.bias.zero_()

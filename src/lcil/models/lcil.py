@@ -63,7 +63,11 @@ class LCIL(ELCIL):
         self.readout = SeedLinear(spec.n_seeds, H, out)
 
     def decode(
-        self, r: torch.Tensor, sentence_ids: torch.Tensor, table: SentenceTable, teacher: torch.Tensor | None = None,
+        self,
+        r: torch.Tensor,
+        sentence_ids: torch.Tensor,
+        table: SentenceTable,
+        teacher: torch.Tensor | None = None,
         vectors: torch.Tensor | None = None,
     ) -> torch.Tensor:
         """Decoder outputs `(S, U, L, out)` for embeddings `r (S, U, H)` of table rows `sentence_ids (S, U)`.
@@ -96,12 +100,27 @@ class LCIL(ELCIL):
 
         compiled = isinstance(feedback, TeacherForcing) and sequence_usable(r, dec.w_hh)  # see lcil.models.sequence
         fn = DecoderSequence if compiled else FeedbackRecurrence
-        out = fn.apply(gi_ctx, h0, w_word, dec.w_hh, dec.b_hh, self.readout.weight, self.readout.bias, feedback, L,
-                       active_prefix(lengths, L, r.shape[1]))
+        out = fn.apply(
+            gi_ctx,
+            h0,
+            w_word,
+            dec.w_hh,
+            dec.b_hh,
+            self.readout.weight,
+            self.readout.bias,
+            feedback,
+            L,
+            active_prefix(lengths, L, r.shape[1]),
+        )
         return out.transpose(1, 2)
 
-    def sentence_losses(self, outputs: torch.Tensor, sentence_ids: torch.Tensor, table: SentenceTable,
-                        vectors: torch.Tensor | None = None) -> torch.Tensor:
+    def sentence_losses(
+        self,
+        outputs: torch.Tensor,
+        sentence_ids: torch.Tensor,
+        table: SentenceTable,
+        vectors: torch.Tensor | None = None,
+    ) -> torch.Tensor:
         """Per-sentence loss `(S, U)`: mean over each sentence's words (`vectors` as in `decode`)."""
         L = outputs.shape[2]
         lengths = table.lengths[sentence_ids]
@@ -113,7 +132,9 @@ class LCIL(ELCIL):
             per_word = (out - vectors[:, :, :L].transpose(1, 2)).square().mean(-1)
         else:
             tokens = table.tokens[sentence_ids][:, :, :L].transpose(1, 2)
-            per_word = F.cross_entropy(out.reshape(-1, out.shape[-1]), tokens.reshape(-1), reduction="none").view(tokens.shape)
+            per_word = F.cross_entropy(out.reshape(-1, out.shape[-1]), tokens.reshape(-1), reduction="none").view(
+                tokens.shape
+            )
         return (per_word * mask).sum(1) / lengths
 
     @staticmethod
@@ -136,8 +157,9 @@ class LCIL(ELCIL):
             dist = dist.masked_fill(~table.decodable, float("inf"))
         return dist.argmin(-1).view(outputs.shape[:3])
 
-    def batch_sentence_loss(self, extra: dict, n_samples: int, table: SentenceTable,
-                            teacher: torch.Tensor | None) -> torch.Tensor:
+    def batch_sentence_loss(
+        self, extra: dict, n_samples: int, table: SentenceTable, teacher: torch.Tensor | None
+    ) -> torch.Tensor:
         """Per-seed sentence loss `(S,)` of a batch of `n_samples`: the mean over its samples,
         each distinct sentence of `code`'s `extra` decoded once and weighted by its count."""
         uniq, counts, vectors = extra["uniq"], extra["counts"], extra["vectors"]
@@ -150,5 +172,6 @@ class LCIL(ELCIL):
         action_mse = (self.act(states, code) - actions).square().mean((1, 2))
         sentence = self.batch_sentence_loss(extra, ids.shape[1], table, teacher)
         total = action_mse + self.spec.sentence_weight * sentence
-        return self.with_behavior_loss(total, {"action_loss": action_mse, "sentence_loss": sentence}, extra,
-                                       ids.shape[1], table)
+        return self.with_behavior_loss(
+            total, {"action_loss": action_mse, "sentence_loss": sentence}, extra, ids.shape[1], table
+        )

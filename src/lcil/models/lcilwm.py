@@ -43,8 +43,9 @@ class LCILWM(LCIL):
 
     def __init__(self, spec: ModelSpec) -> None:
         super().__init__(spec)
-        self.world_model = SeedMLP(spec.n_seeds, spec.hidden + spec.action_dim, spec.hidden, 1, spec.input_dim,
-                                   batch_norm=True)
+        self.world_model = SeedMLP(
+            spec.n_seeds, spec.hidden + spec.action_dim, spec.hidden, 1, spec.input_dim, batch_norm=True
+        )
         # One row per seed (the same for all), so a seed's slice of the model carries its own.
         self.register_buffer("next_state_scale", torch.ones(spec.n_seeds, 1, spec.input_dim))
 
@@ -73,5 +74,10 @@ class LCILWM(LCIL):
         sentence = self.batch_sentence_loss(extra, ids.shape[1], table, teacher)
         world = (self.predict_change(h, actions) - self.next_state_target(states, next_states)).square().mean((1, 2))
         total = action_mse + self.spec.sentence_weight * sentence + self.spec.world_model_weight * world
-        return self.with_behavior_loss(total, {"action_loss": action_mse, "sentence_loss": sentence,
-                                               "world_model_loss": world}, extra, ids.shape[1], table)
+        return self.with_behavior_loss(
+            total,
+            {"action_loss": action_mse, "sentence_loss": sentence, "world_model_loss": world},
+            extra,
+            ids.shape[1],
+            table,
+        )

@@ -28,8 +28,12 @@ from lcil.models import cell
 def sequence_usable(*ts: torch.Tensor) -> bool:
     """Whether the compiled recurrences can take these tensors: CPU, one float dtype, kernel on."""
     t = ts[0]
-    return (t.device.type == "cpu" and t.dtype in (torch.float32, torch.float64)
-            and all(x.dtype == t.dtype and x.device == t.device for x in ts) and cell.enabled())
+    return (
+        t.device.type == "cpu"
+        and t.dtype in (torch.float32, torch.float64)
+        and all(x.dtype == t.dtype and x.device == t.device for x in ts)
+        and cell.enabled()
+    )
 
 
 def rz_folded(b_hh: torch.Tensor) -> torch.Tensor:
@@ -66,8 +70,12 @@ class EncoderSequence(torch.autograd.Function):
         Hs[:, 0] = h0
         saved = x.new_empty(S, L, N, 4 * H)
         pre = _prefix(prefix)
-        _check(cell.function("gru_encoder_forward", x.dtype)(S, L, N, D, H, _p(x), _p(w_ih), _p(w_hh), _p(bx),
-                                                             _p(b_hn), _p(pre), _p(Hs), _p(saved)), "encoder")
+        _check(
+            cell.function("gru_encoder_forward", x.dtype)(
+                S, L, N, D, H, _p(x), _p(w_ih), _p(w_hh), _p(bx), _p(b_hn), _p(pre), _p(Hs), _p(saved)
+            ),
+            "encoder",
+        )
         if lengths is None:
             h_last = Hs[:, L].clone()
         else:
@@ -88,10 +96,31 @@ class EncoderSequence(torch.autograd.Function):
         d_w_ih, d_w_hh = torch.zeros_like(w_ih), torch.zeros_like(w_hh)
         d_bx, d_bh = x.new_zeros(S, 1, 3 * H), x.new_zeros(S, 1, 3 * H)
         dx = torch.zeros_like(x) if ctx.needs_input_grad[0] else None
-        _check(cell.function("gru_encoder_backward", x.dtype)(
-            S, L, N, D, H, _p(x), _p(w_ih), _p(w_hh), _p(Hs), _p(saved), _p(ctx.pre), _p(d_outs), _p(d_last),
-            _p(lengths if d_last is not None else None), _p(dh), _p(d_w_ih), _p(d_w_hh), _p(d_bx), _p(d_bh),
-            _p(dx)), "encoder")
+        _check(
+            cell.function("gru_encoder_backward", x.dtype)(
+                S,
+                L,
+                N,
+                D,
+                H,
+                _p(x),
+                _p(w_ih),
+                _p(w_hh),
+                _p(Hs),
+                _p(saved),
+                _p(ctx.pre),
+                _p(d_outs),
+                _p(d_last),
+                _p(lengths if d_last is not None else None),
+                _p(dh),
+                _p(d_w_ih),
+                _p(d_w_hh),
+                _p(d_bx),
+                _p(d_bh),
+                _p(dx),
+            ),
+            "encoder",
+        )
         return dx, dh, d_w_ih, d_w_hh, d_bx, d_bh, None, None
 
 
@@ -104,7 +133,9 @@ class DecoderSequence(torch.autograd.Function):
         S, N, H = h0.shape
         D, O = w_x.shape[1], w_out.shape[-1]
         if O != D:
-            raise ValueError("DecoderSequence feeds its output back as the next input: read-out size must be the word size")
+            raise ValueError(
+                "DecoderSequence feeds its output back as the next input: read-out size must be the word size"
+            )
         gf = (gi_fixed + rz_folded(b_hh)).contiguous()
         w_x, w_hh, w_out = w_x.contiguous(), w_hh.contiguous(), w_out.contiguous()
         b_hn, b_o = b_hh[..., 2 * H :].contiguous(), b_out.contiguous()
@@ -115,9 +146,31 @@ class DecoderSequence(torch.autograd.Function):
         saved = h0.new_empty(S, L, N, 4 * H)
         X, outs = h0.new_empty(S, L, N, D), h0.new_zeros(S, L, N, O)
         pre = _prefix(prefix)
-        _check(cell.function("gru_decoder_forward", h0.dtype)(
-            S, L, N, D, H, O, _p(gf), _p(w_x), _p(w_hh), _p(b_hn), _p(w_out), _p(b_o), _p(target), _p(teach),
-            0 if teach is None else teach.stride(0), _p(pre), _p(Hs), _p(saved), _p(X), _p(outs)), "decoder")
+        _check(
+            cell.function("gru_decoder_forward", h0.dtype)(
+                S,
+                L,
+                N,
+                D,
+                H,
+                O,
+                _p(gf),
+                _p(w_x),
+                _p(w_hh),
+                _p(b_hn),
+                _p(w_out),
+                _p(b_o),
+                _p(target),
+                _p(teach),
+                0 if teach is None else teach.stride(0),
+                _p(pre),
+                _p(Hs),
+                _p(saved),
+                _p(X),
+                _p(outs),
+            ),
+            "decoder",
+        )
         ctx.pre = pre
         ctx.save_for_backward(X, w_x, w_hh, w_out, Hs, saved)
         return outs
@@ -131,7 +184,30 @@ class DecoderSequence(torch.autograd.Function):
         dh, d_gf = X.new_zeros(S, N, H), X.new_zeros(S, N, 3 * H)
         d_w_x, d_w_hh, d_w_out = torch.zeros_like(w_x), torch.zeros_like(w_hh), torch.zeros_like(w_out)
         d_bh, d_b_out = X.new_zeros(S, 1, 3 * H), X.new_zeros(S, 1, O)
-        _check(cell.function("gru_decoder_backward", X.dtype)(
-            S, L, N, D, H, O, _p(X), _p(w_x), _p(w_hh), _p(w_out), _p(Hs), _p(saved), _p(ctx.pre), _p(d_out),
-            _p(dh), _p(d_gf), _p(d_w_x), _p(d_w_hh), _p(d_bh), _p(d_w_out), _p(d_b_out)), "decoder")
+        _check(
+            cell.function("gru_decoder_backward", X.dtype)(
+                S,
+                L,
+                N,
+                D,
+                H,
+                O,
+                _p(X),
+                _p(w_x),
+                _p(w_hh),
+                _p(w_out),
+                _p(Hs),
+                _p(saved),
+                _p(ctx.pre),
+                _p(d_out),
+                _p(dh),
+                _p(d_gf),
+                _p(d_w_x),
+                _p(d_w_hh),
+                _p(d_bh),
+                _p(d_w_out),
+                _p(d_b_out),
+            ),
+            "decoder",
+        )
         return d_gf, dh, d_w_x, d_w_hh, d_bh, d_w_out, d_b_out, None, None, None

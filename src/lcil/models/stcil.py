@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import torch
 
-from lcil.models.base import ModelSpec, SentenceTable, SeedPolicyNet
+from lcil.models.base import ModelSpec, SeedPolicyNet, SentenceTable
 from lcil.models.layers import SeedLinear, SeedMLP
 
 
@@ -33,7 +33,9 @@ class STCIL(SeedPolicyNet):
     def __init__(self, spec: ModelSpec) -> None:
         super().__init__(spec)
         self.project = SeedLinear(spec.n_seeds, spec.sentence_dim, spec.gru_hidden)
-        self.mlp = SeedMLP(spec.n_seeds, spec.input_dim + spec.gru_hidden, spec.hidden, 2, spec.action_dim, batch_norm=True)
+        self.mlp = SeedMLP(
+            spec.n_seeds, spec.input_dim + spec.gru_hidden, spec.hidden, 2, spec.action_dim, batch_norm=True
+        )
 
     def encoder_parameters(self) -> list[torch.nn.Parameter]:
         return list(self.project.parameters())
@@ -41,11 +43,14 @@ class STCIL(SeedPolicyNet):
     def _embeddings(self, table: SentenceTable) -> torch.Tensor:
         e = table.sentence_embeddings
         if e is None:
-            raise MissingSentenceEmbeddingsError("ST-CIL needs the sentences' pretrained-encoder embeddings "
-                                                 "(SentenceTable.sentence_embeddings)")
+            raise MissingSentenceEmbeddingsError(
+                "ST-CIL needs the sentences' pretrained-encoder embeddings (SentenceTable.sentence_embeddings)"
+            )
         return e
 
-    def encode(self, sentence_ids: torch.Tensor, table: SentenceTable, vectors: torch.Tensor | None = None) -> torch.Tensor:
+    def encode(
+        self, sentence_ids: torch.Tensor, table: SentenceTable, vectors: torch.Tensor | None = None
+    ) -> torch.Tensor:
         """Sentence codes r `(S, U, gru_hidden)` of table rows `sentence_ids (S, U)`."""
         return torch.tanh(self.project(self._embeddings(table)[sentence_ids]))
 

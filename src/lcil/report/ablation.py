@@ -28,8 +28,9 @@ from lcil.evaluate.suite import ROW_ORDER, RunEval
 from lcil.metrics.intervals import seed_interval
 from lcil.report.table import fmt_value
 
-HEADER = ("| column | learner | levers | seeds | test MSE | success | following | new-word success | "
-          "failure kinds (test) |")
+HEADER = (
+    "| column | learner | levers | seeds | test MSE | success | following | new-word success | failure kinds (test) |"
+)
 
 
 def mse_cell(ev: RunEval, label: str, kind: str = "test") -> str:
@@ -59,9 +60,11 @@ def ablation_rows(runs: Sequence[tuple[str, RunEval]], lever_sets: Sequence[str]
     for levers, ev in runs:
         for label, bids in experiment_behaviors(ev):
             new_word = rate(ev, bids, "new_word").cell() if "new_word" in ev.kinds else "–"
-            row = (f"| {label} | {ev.ref.label} | {levers} | {len(ev.seeds)} | {mse_cell(ev, label)} | "
-                   f"{rate(ev, bids, 'test').cell()} | {rate(ev, bids, 'test', 'following').cell()} | {new_word} | "
-                   f"{failure_cell(ev, bids)} |")
+            row = (
+                f"| {label} | {ev.ref.label} | {levers} | {len(ev.seeds)} | {mse_cell(ev, label)} | "
+                f"{rate(ev, bids, 'test').cell()} | {rate(ev, bids, 'test', 'following').cell()} | {new_word} | "
+                f"{failure_cell(ev, bids)} |"
+            )
             algo = ROW_ORDER.index(ev.ref.algo) if ev.ref.algo in ROW_ORDER else len(ROW_ORDER)
             cells.setdefault(label, []).append(((algo, ev.ref.dagger_round, order.get(levers, len(order))), row))
     return [row for label in cells for _, row in sorted(cells[label], key=lambda c: c[0])]
@@ -76,18 +79,25 @@ def _overrides(values: Mapping[str, Any]) -> str:
     return ", ".join(f"`{k}={v}`" for k, v in values.items()) or "the preset's own settings"
 
 
-def ablation_section(runs: Sequence[tuple[str, RunEval]], ablation: Mapping[str, Mapping[str, Any]],
-                     n_episodes: int, seed: int = 0) -> str:
+def ablation_section(
+    runs: Sequence[tuple[str, RunEval]], ablation: Mapping[str, Mapping[str, Any]], n_episodes: int, seed: int = 0
+) -> str:
     """The Markdown body of the "Ablation" section: what each lever set changes, then the table."""
-    md = ["Each lever set trains the learners below once more, over the preset's own settings "
-          "(`Preset.ablation`); a lever set that changes nothing is the grid's own run, not a second one:", ""]
+    md = [
+        "Each lever set trains the learners below once more, over the preset's own settings "
+        "(`Preset.ablation`); a lever set that changes nothing is the grid's own run, not a second one:",
+        "",
+    ]
     md += [f"- **{name}**: {_overrides(values)}" for name, values in ablation.items()]
-    md += ["",
-           f"Every seed drives **{n_episodes} episodes per behaviour** from the closed-loop section's starts "
-           f"(start stream seed {seed}), judged as there. Test MSE: the column's offline test action MSE at the "
-           "run's last epoch (the closed-loop policy's; for a shared composite run the longer run's end), mean "
-           "± 95% t half-width over seeds. Success, following (test sentences) and new-word success: `mean ± h "
-           "(lo–hi)` in %, the mean over seeds ± the 95% t half-width, then the 95% Wilson interval of all "
-           "seeds' episodes pooled. Failure kinds: shares of the test episodes, all seeds pooled.", "",
-           ablation_table(runs, list(ablation))]
+    md += [
+        "",
+        f"Every seed drives **{n_episodes} episodes per behaviour** from the closed-loop section's starts "
+        f"(start stream seed {seed}), judged as there. Test MSE: the column's offline test action MSE at the "
+        "run's last epoch (the closed-loop policy's; for a shared composite run the longer run's end), mean "
+        "± 95% t half-width over seeds. Success, following (test sentences) and new-word success: `mean ± h "
+        "(lo–hi)` in %, the mean over seeds ± the 95% t half-width, then the 95% Wilson interval of all "
+        "seeds' episodes pooled. Failure kinds: shares of the test episodes, all seeds pooled.",
+        "",
+        ablation_table(runs, list(ablation)),
+    ]
     return "\n".join(md)

@@ -32,25 +32,35 @@ def ambiguity_markdown(checks: Sequence[DecisionAmbiguity]) -> str:
     ]
     for c in checks:
         compared = ", ".join(f"{_short(b)} ({br})" for b, br in zip(c.behaviors, c.branches))
-        lines.append(f"| {_short(c.behavior)} | {c.at} | {c.branch} | {compared} | {c.interval('logistic').fmt()} | "
-                     f"{c.interval('knn').fmt()} | {100 * c.chance:.0f}% | {'yes' if c.at_chance else '**no**'} |")
+        lines.append(
+            f"| {_short(c.behavior)} | {c.at} | {c.branch} | {compared} | {c.interval('logistic').fmt()} | "
+            f"{c.interval('knn').fmt()} | {100 * c.chance:.0f}% | {'yes' if c.at_chance else '**no**'} |"
+        )
     return "\n".join(lines)
 
 
 def branch_choice_markdown(runs) -> str:
     """`runs`: (label, [BranchChoice]) pairs: success, following and the instructed branch's
     share at each decision point (of the cars that reached it), Wilson 95% intervals."""
-    lines = ["Closed loop on the test behaviour, every seed pooled. Success and following: whole-route episodes "
-             "from the thesis's start distribution. Branches: episodes started on the expert's states "
-             "250 px before each decision point; the share of the cars that took a branch there (n) that "
-             "took the instructed one.", "",
-             "| run | behaviour | sentences | success | following | branches |", "|---|---|---|---|---|---|"]
+    lines = [
+        "Closed loop on the test behaviour, every seed pooled. Success and following: whole-route episodes "
+        "from the thesis's start distribution. Branches: episodes started on the expert's states "
+        "250 px before each decision point; the share of the cars that took a branch there (n) that "
+        "took the instructed one.",
+        "",
+        "| run | behaviour | sentences | success | following | branches |",
+        "|---|---|---|---|---|---|",
+    ]
     for label, choices in runs:
         for bc in choices:
             seeds = bc.per_seed or [()] * len(bc.decisions)
-            branches = "; ".join(f"{at} {br}: {iv.fmt()} (n={iv.n}; per seed "
-                                 f"{'/'.join('–' if s.n == 0 else f'{100 * s.estimate:.0f}' for s in ps)})"
-                                 for (at, br, iv), ps in zip(bc.decisions, seeds))
-            lines.append(f"| {label} | {_short(bc.behavior)} | {bc.split} | {bc.success.fmt()} | "
-                         f"{bc.following.fmt()} | {branches} |")
+            branches = "; ".join(
+                f"{at} {br}: {iv.fmt()} (n={iv.n}; per seed "
+                f"{'/'.join('–' if s.n == 0 else f'{100 * s.estimate:.0f}' for s in ps)})"
+                for (at, br, iv), ps in zip(bc.decisions, seeds)
+            )
+            lines.append(
+                f"| {label} | {_short(bc.behavior)} | {bc.split} | {bc.success.fmt()} | "
+                f"{bc.following.fmt()} | {branches} |"
+            )
     return "\n".join(lines)

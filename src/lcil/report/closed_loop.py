@@ -26,11 +26,11 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.lines import Line2D  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.lines import Line2D
 
-from lcil.evaluate.rates import (  # noqa: E402
+from lcil.evaluate.rates import (
     OUTCOMES,
     SENSITIVITY_FIELDS,
     confusion,
@@ -43,13 +43,13 @@ from lcil.evaluate.rates import (  # noqa: E402
     rate,
     sensitivity,
 )
-from lcil.evaluate.suite import EXPERT, RunEval  # noqa: E402
-from lcil.metrics.intervals import spearman  # noqa: E402
-from lcil.registry import ALGORITHMS  # noqa: E402
-from lcil.sim.mapfile import load_map  # noqa: E402
-from lcil.viz.figures import save_figure  # noqa: E402
-from lcil.viz.map import draw_map  # noqa: E402
-from lcil.viz.style import OUTCOME_COLORS, short_behavior  # noqa: E402
+from lcil.evaluate.suite import EXPERT, RunEval
+from lcil.metrics.intervals import spearman
+from lcil.registry import ALGORITHMS
+from lcil.sim.mapfile import load_map
+from lcil.viz.figures import save_figure
+from lcil.viz.map import draw_map
+from lcil.viz.style import OUTCOME_COLORS, short_behavior
 
 
 def _pct(x: float) -> str:
@@ -89,8 +89,10 @@ def behavior_table(evals: Sequence[RunEval], label: str, what: str) -> str:
     if not sel:
         return ""
     bids = list(dict.fromkeys(b for _, bs in sel for b in bs))
-    out = ["| algorithm | sentences | " + " | ".join(f"`{short_behavior(b)}`" for b in bids) + " | all |",
-           "|---|---|" + "---|" * (len(bids) + 1)]
+    out = [
+        "| algorithm | sentences | " + " | ".join(f"`{short_behavior(b)}`" for b in bids) + " | all |",
+        "|---|---|" + "---|" * (len(bids) + 1),
+    ]
     for ev, mine in sel:
         for k in ev.kinds:
             kind = {"test": "test", "new_word": "new-word"}[k]
@@ -109,8 +111,11 @@ def failure_table(evals: Sequence[RunEval]) -> str:
     for ev in in_row_order(evals):
         for label, bids in experiment_behaviors(ev):
             counts, n = outcome_counts(ev, bids, "test")
-            out.append(f"| {ev.ref.label} | {label} | {n} | " + " | ".join(_pct(counts[k] / n if n else np.nan)
-                                                                      for k in OUTCOMES) + " |")
+            out.append(
+                f"| {ev.ref.label} | {label} | {n} | "
+                + " | ".join(_pct(counts[k] / n if n else np.nan) for k in OUTCOMES)
+                + " |"
+            )
     return "\n".join(out)
 
 
@@ -124,8 +129,12 @@ def confusion_tables(evals: Sequence[RunEval]) -> str:
         for g in ev.groups:
             node, labels, counts = confusion(ev, g)
             name = roadmap.junctions[node].name if node in roadmap.junctions else "the roundabout"
-            out += [f"**{ev.ref.label}, {name}** (row: instructed behaviour and branch; % of its episodes)", "",
-                    "| instructed | " + " | ".join(labels) + " |", "|---|" + "---|" * len(labels)]
+            out += [
+                f"**{ev.ref.label}, {name}** (row: instructed behaviour and branch; % of its episodes)",
+                "",
+                "| instructed | " + " | ".join(labels) + " |",
+                "|---|" + "---|" * len(labels),
+            ]
             for b in g:
                 inst = instructed_branch(b, node)
                 tot = sum(counts[b].values())
@@ -138,8 +147,11 @@ def confusion_tables(evals: Sequence[RunEval]) -> str:
 
 def sensitivity_table(evals: Sequence[RunEval]) -> str:
     """Per algorithm and start group: following, branch accuracy and the swap check, with chance."""
-    out = ["| algorithm | run | behaviours sharing a start | chance | following | right branch, of those that took "
-           "one | new instruction followed (swap) | branch changed (swap) |", "|---|---|---|---|---|---|---|---|"]
+    out = [
+        "| algorithm | run | behaviours sharing a start | chance | following | right branch, of those that took "
+        "one | new instruction followed (swap) | branch changed (swap) |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     for ev in in_row_order(evals):
         if ev.ref.algo == EXPERT:
             continue
@@ -159,8 +171,11 @@ def sensitivity_table(evals: Sequence[RunEval]) -> str:
 
 def offline_online_table(points: dict[str, list[tuple[str, float, float]]]) -> str:
     """Per column: Spearman's ρ of offline MSE against closed-loop success, and the extremes."""
-    out = ["| column | policies (run × seed) | Spearman's ρ (MSE vs success) | p | lowest-MSE policy's success | "
-           "best success |", "|---|---|---|---|---|---|"]
+    out = [
+        "| column | policies (run × seed) | Spearman's ρ (MSE vs success) | p | lowest-MSE policy's success | "
+        "best success |",
+        "|---|---|---|---|---|---|",
+    ]
     for col, pts in points.items():
         mse = np.array([p[1] for p in pts])
         suc = np.array([p[2] for p in pts])
@@ -169,8 +184,10 @@ def offline_online_table(points: dict[str, list[tuple[str, float, float]]]) -> s
         j = int(np.argmax(suc))
         rho_s = "– (a constant)" if not np.isfinite(rho) else f"{rho:+.2f}"
         p_s = "–" if not np.isfinite(p) else f"{p:.3f}"
-        out.append(f"| {col} | {len(pts)} | {rho_s} | {p_s} | {_pct(suc[i])} ({pts[i][0]}, MSE {mse[i]:.4f}) | "
-                   f"{_pct(suc[j])} ({pts[j][0]}, MSE {mse[j]:.4f}) |")
+        out.append(
+            f"| {col} | {len(pts)} | {rho_s} | {p_s} | {_pct(suc[i])} ({pts[i][0]}, MSE {mse[i]:.4f}) | "
+            f"{_pct(suc[j])} ({pts[j][0]}, MSE {mse[j]:.4f}) |"
+        )
     return "\n".join(out)
 
 
@@ -185,20 +202,26 @@ def dagger_table(evals: Sequence[RunEval]) -> str:
         for label, bids in experiment_behaviors(ev):
             r0, r1 = rate(b0, bids, "test"), rate(ev, bids, "test")
             f0, f1 = rate(b0, bids, "test", "following"), rate(ev, bids, "test", "following")
-            rows.append(f"| {b0.ref.label} | {label} | {ev.ref.dagger_round} | {b0.epochs} → {ev.epochs} | "
-                        f"{r0.cell()} | {r1.cell()} | {f0.cell()} | {f1.cell()} |")
+            rows.append(
+                f"| {b0.ref.label} | {label} | {ev.ref.dagger_round} | {b0.epochs} → {ev.epochs} | "
+                f"{r0.cell()} | {r1.cell()} | {f0.cell()} | {f1.cell()} |"
+            )
     if not rows:
         return ""
-    head = ["| algorithm | column | rounds | epochs | success without | success with DAgger | following without | "
-            "following with DAgger |", "|---|---|---|---|---|---|---|---|"]
+    head = [
+        "| algorithm | column | rounds | epochs | success without | success with DAgger | following without | "
+        "following with DAgger |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     return "\n".join(head + rows)
 
 
 # -- figures --------------------------------------------------------------------------------
 
 
-def figure_trajectories(path: Path, evals: Sequence[RunEval], label: str, per_behavior: int = 4,
-                        title: str = "") -> Path:
+def figure_trajectories(
+    path: Path, evals: Sequence[RunEval], label: str, per_behavior: int = 4, title: str = ""
+) -> Path:
     """Seed 0's test episodes of each run on the map, coloured by outcome."""
     sel = [(ev, bids) for ev in in_row_order(evals) for lab, bids in experiment_behaviors(ev) if lab == label]
     n = len(sel)
@@ -226,8 +249,15 @@ def figure_trajectories(path: Path, evals: Sequence[RunEval], label: str, per_be
         ax.set_xticks([])
         ax.set_yticks([])
     handles = [Line2D([], [], color=c, lw=3) for c in OUTCOME_COLORS.values()]
-    fig.legend(handles, [k.replace("_", " ") for k in OUTCOME_COLORS], loc="lower center", ncol=5, fontsize=9,
-               frameon=False, bbox_to_anchor=(0.5, -0.01))
+    fig.legend(
+        handles,
+        [k.replace("_", " ") for k in OUTCOME_COLORS],
+        loc="lower center",
+        ncol=5,
+        fontsize=9,
+        frameon=False,
+        bbox_to_anchor=(0.5, -0.01),
+    )
     if title:
         fig.suptitle(title, fontsize=11)
     fig.tight_layout(rect=(0, 0.03, 1, 0.97 if title else 1))
@@ -264,20 +294,28 @@ def figure_offline_online(path: Path, points: dict[str, list[tuple[str, float, f
 
 
 def _beyond_lines(evals: Sequence[RunEval]) -> list[str]:
-    names = list(dict.fromkeys(ALGORITHMS[ev.ref.algo].label for ev in evals
-                               if ev.ref.algo in ALGORITHMS and not ALGORITHMS[ev.ref.algo].thesis))
+    names = list(
+        dict.fromkeys(
+            ALGORITHMS[ev.ref.algo].label
+            for ev in evals
+            if ev.ref.algo in ALGORITHMS and not ALGORITHMS[ev.ref.algo].thesis
+        )
+    )
     if not names:
         return []
-    return [f"{', '.join(names)}: not a learner of the thesis (beyond the thesis), in the rows after the thesis's "
-            "learners; it reads every sentence through a frozen pretrained encoder.", ""]
+    return [
+        f"{', '.join(names)}: not a learner of the thesis (beyond the thesis), in the rows after the thesis's "
+        "learners; it reads every sentence through a frozen pretrained encoder.",
+        "",
+    ]
 
 
-def closed_loop_section(out_dir: Path, evals: Sequence[RunEval], n_episodes: int, seed: int = 0,
-                        figure_prefix: str = "fig_closed_loop") -> tuple[str, list[tuple[str, str]]]:
+def closed_loop_section(
+    out_dir: Path, evals: Sequence[RunEval], n_episodes: int, seed: int = 0, figure_prefix: str = "fig_closed_loop"
+) -> tuple[str, list[tuple[str, str]]]:
     """(Markdown body of the "Closed-loop evaluation" section, [(figure file, caption)])."""
     out_dir = Path(out_dir)
-    labels = list(dict.fromkeys(lab for ev in evals for lab, _ in experiment_behaviors(ev)
-                                if ev.ref.algo != EXPERT))
+    labels = list(dict.fromkeys(lab for ev in evals for lab, _ in experiment_behaviors(ev) if ev.ref.algo != EXPERT))
     md = [
         f"Every seed of every run drives **{n_episodes} episodes per behaviour** from fresh starts of the "
         "thesis's start distribution (the same starts for every seed and algorithm; start stream seed "
@@ -304,46 +342,72 @@ def closed_loop_section(out_dir: Path, evals: Sequence[RunEval], n_episodes: int
             t = behavior_table(evals, label, what)
             if t:
                 md += [f"### {label}: {what} per behaviour", "", t, ""]
-    md += ["### Failure kinds (test sentences, all seeds)", "", failure_table(evals), "",
-           "### Instructed × executed manoeuvre (test sentences, all seeds)", "",
-           "At the decision point where behaviours that start on the same lane part ways. `none`: the car "
-           "never left the decision point (off the road or out of time there) or never reached it.", "",
-           confusion_tables(evals), "",
-           "### Instruction-following and language sensitivity", "",
-           "Behaviours that start on the same lane (same collection) are told apart only by the instruction. "
-           "Per group of k such behaviours: **following** (test episodes whose every instructed branch was "
-           "taken), **right branch** (of the test episodes that took some branch at the point where the group "
-           "parts ways, the share that took the instructed one: crashes before the decision are left out), "
-           "and the **swap** check: each test start is driven again with the instruction of another member "
-           "(test sentences; CIL: its id), spread evenly over the others, and judged against that member; "
-           "**branch changed** compares, start by start and seed by seed, the branch taken with the original "
-           "and with the new instruction. **Chance** = 1/k: a policy blind to its instruction drives a start the "
-           "same way whatever it is told, so it follows (or follows the swapped instruction) on at most 1/k of "
-           "the starts, takes the right branch on 1/k of them in expectation (the instructions are spread "
-           "evenly over the group), and never changes branch.", "",
-           sensitivity_table(evals), ""]
+    md += [
+        "### Failure kinds (test sentences, all seeds)",
+        "",
+        failure_table(evals),
+        "",
+        "### Instructed × executed manoeuvre (test sentences, all seeds)",
+        "",
+        "At the decision point where behaviours that start on the same lane part ways. `none`: the car "
+        "never left the decision point (off the road or out of time there) or never reached it.",
+        "",
+        confusion_tables(evals),
+        "",
+        "### Instruction-following and language sensitivity",
+        "",
+        "Behaviours that start on the same lane (same collection) are told apart only by the instruction. "
+        "Per group of k such behaviours: **following** (test episodes whose every instructed branch was "
+        "taken), **right branch** (of the test episodes that took some branch at the point where the group "
+        "parts ways, the share that took the instructed one: crashes before the decision are left out), "
+        "and the **swap** check: each test start is driven again with the instruction of another member "
+        "(test sentences; CIL: its id), spread evenly over the others, and judged against that member; "
+        "**branch changed** compares, start by start and seed by seed, the branch taken with the original "
+        "and with the new instruction. **Chance** = 1/k: a policy blind to its instruction drives a start the "
+        "same way whatever it is told, so it follows (or follows the swapped instruction) on at most 1/k of "
+        "the starts, takes the right branch on 1/k of them in expectation (the instructions are spread "
+        "evenly over the group), and never changes branch.",
+        "",
+        sensitivity_table(evals),
+        "",
+    ]
     figures: list[tuple[str, str]] = []
     points = offline_online(evals)
     if points:
         name = f"{figure_prefix}_offline_online.png"
         figure_offline_online(out_dir / name, points)
         figures.append((name, "Offline test MSE against closed-loop success, one point per seed of each run"))
-        md += ["### Offline MSE against closed-loop success", "",
-               "One point per seed of each run: its action MSE on the column's test set at the run's last epoch "
-               "(where the closed-loop policy comes from; for shared composite runs this is the longer "
-               "composite-ambiguous run's end, not Table 8.1's read epoch) against its closed-loop success rate. "
-               "A negative ρ means lower MSE goes with more success.", "",
-               offline_online_table(points), ""]
+        md += [
+            "### Offline MSE against closed-loop success",
+            "",
+            "One point per seed of each run: its action MSE on the column's test set at the run's last epoch "
+            "(where the closed-loop policy comes from; for shared composite runs this is the longer "
+            "composite-ambiguous run's end, not Table 8.1's read epoch) against its closed-loop success rate. "
+            "A negative ρ means lower MSE goes with more success.",
+            "",
+            offline_online_table(points),
+            "",
+        ]
     dt = dagger_table(evals)
     if dt:
-        md += ["### DAgger", "",
-               "Test sentences; the same starts with and without DAgger. Each round also trains more epochs "
-               "(warm start), so part of a gain may come from training longer: a plain run trained for as many "
-               "epochs separates the two (`lcil train --epochs`).", "", dt, ""]
+        md += [
+            "### DAgger",
+            "",
+            "Test sentences; the same starts with and without DAgger. Each round also trains more epochs "
+            "(warm start), so part of a gain may come from training longer: a plain run trained for as many "
+            "epochs separates the two (`lcil train --epochs`).",
+            "",
+            dt,
+            "",
+        ]
     for label in labels:
         name = f"{figure_prefix}_{label.lower().replace(' ', '_')}.png"
-        figure_trajectories(out_dir / name, evals, label,
-                            title=f"Closed-loop episodes ({label}, seed 0, test sentences), coloured by outcome")
+        figure_trajectories(
+            out_dir / name,
+            evals,
+            label,
+            title=f"Closed-loop episodes ({label}, seed 0, test sentences), coloured by outcome",
+        )
         figures.append((name, f"Closed-loop trajectories ({label}), coloured by outcome"))
     return "\n".join(md), figures
 
@@ -353,8 +417,16 @@ def summary_json(evals: Sequence[RunEval]) -> dict:
     out: dict = {}
     for ev in evals:
         key = f"{ev.ref.experiment}/{ev.ref.label}"
-        d = out.setdefault(key, {"algo": ev.ref.algo, "experiment": ev.ref.experiment, "seeds": ev.seeds,
-                                 "dagger_round": ev.ref.dagger_round, "behaviors": {}})
+        d = out.setdefault(
+            key,
+            {
+                "algo": ev.ref.algo,
+                "experiment": ev.ref.experiment,
+                "seeds": ev.seeds,
+                "dagger_round": ev.ref.dagger_round,
+                "behaviors": {},
+            },
+        )
         for b, e in ev.episodes.items():
             for k in ("test", "new_word", "swap"):
                 if not (e.kind == k).any():
@@ -364,6 +436,13 @@ def summary_json(evals: Sequence[RunEval]) -> dict:
                     "success": e.select(k, "success").mean(axis=1).tolist(),
                     "following": e.select(k, "following").mean(axis=1).tolist(),
                 }
-        d["sensitivity"] = [{"group": list(s.group), "node": s.node, "chance": s.chance,
-                             **{f: s.rate(f).per_seed.tolist() for f in SENSITIVITY_FIELDS}} for s in sensitivity(ev)]
+        d["sensitivity"] = [
+            {
+                "group": list(s.group),
+                "node": s.node,
+                "chance": s.chance,
+                **{f: s.rate(f).per_seed.tolist() for f in SENSITIVITY_FIELDS},
+            }
+            for s in sensitivity(ev)
+        ]
     return out

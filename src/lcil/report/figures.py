@@ -17,17 +17,17 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.lines import Line2D  # noqa: E402
-from matplotlib.ticker import MaxNLocator  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.lines import Line2D
+from matplotlib.ticker import MaxNLocator
 
-from lcil.metrics.stats import t_interval  # noqa: E402
-from lcil.registry import ALGORITHMS  # noqa: E402
-from lcil.registry import labels as algorithm_labels  # noqa: E402
-from lcil.viz.figures import save_figure  # noqa: E402
-from lcil.viz.map import draw_map as draw_shipped_map  # noqa: E402
-from lcil.viz.style import BEHAVIOR_COLORS, short_behavior  # noqa: E402
+from lcil.metrics.stats import t_interval
+from lcil.registry import ALGORITHMS
+from lcil.registry import labels as algorithm_labels
+from lcil.viz.figures import save_figure
+from lcil.viz.map import draw_map as draw_shipped_map
+from lcil.viz.style import BEHAVIOR_COLORS, short_behavior
 
 
 def algorithm_colors() -> dict[str, str]:
@@ -134,16 +134,27 @@ def figure_probe(path: Path, runs: Mapping[str, Sequence[Mapping]], suptitle: st
     """Test MSE per epoch beside the in-training closed-loop probe's success and following
     (`lcil.evaluate.probe`), one curve per run (`runs`: key → its metrics rows; keys that are
     algorithm ids get their colours). Runs without probe columns draw only the MSE."""
-    panels = [CurvePanel("test MSE", {k: probe_curves(v, "test_mse")[1] for k, v in runs.items()}, ylabel="test action MSE")]
+    panels = [
+        CurvePanel("test MSE", {k: probe_curves(v, "test_mse")[1] for k, v in runs.items()}, ylabel="test action MSE")
+    ]
     for metric, title in (("probe_success", "closed-loop success (probe)"), ("probe_following", "following (probe)")):
         for key, rows in runs.items():
             epochs, values = probe_curves(rows, metric)
             if epochs:
-                panels.append(CurvePanel(f"{title}: {algorithm_labels().get(key, key)}", {key: values},
-                                         ylabel=metric.replace("_", " "), log=False, epochs=epochs))
+                panels.append(
+                    CurvePanel(
+                        f"{title}: {algorithm_labels().get(key, key)}",
+                        {key: values},
+                        ylabel=metric.replace("_", " "),
+                        log=False,
+                        epochs=epochs,
+                    )
+                )
     n = len(panels)
     cols = min(n, 3)
-    fig, axes = plt.subplots((n + cols - 1) // cols, cols, figsize=(5.6 * cols, 4.2 * ((n + cols - 1) // cols)), squeeze=False)
+    fig, axes = plt.subplots(
+        (n + cols - 1) // cols, cols, figsize=(5.6 * cols, 4.2 * ((n + cols - 1) // cols)), squeeze=False
+    )
     for ax, panel in zip(axes.flat, panels):
         _draw_curves(ax, panel)
     for ax in list(axes.flat)[n:]:
@@ -246,7 +257,7 @@ def figure_rollouts(
     `auto_zoom` > 0, the tracks' bounding box plus that many pixels."""
     if draw_map is None:
 
-        def draw_map(ax):  # noqa: E306 - the shipped map, street names only when not zoomed
+        def draw_map(ax):
             draw_shipped_map(ax, street_names=zoom is None)
 
     n = len(panels)
@@ -269,8 +280,7 @@ def figure_rollouts(
             ax.plot(xy[:, 0], xy[:, 1], color=tr.color, lw=2.0, alpha=0.9, zorder=4)
             ax.plot(xy[0, 0], xy[0, 1], marker="^", color=tr.color, ms=6, zorder=5)
             if tr.outcome in _END_MARKERS:
-                ax.plot(xy[-1, 0], xy[-1, 1], marker=_END_MARKERS[tr.outcome], color=tr.color,
-                        mec="k", ms=7, zorder=5)
+                ax.plot(xy[-1, 0], xy[-1, 1], marker=_END_MARKERS[tr.outcome], color=tr.color, mec="k", ms=7, zorder=5)
         box = zoom
         if box is None and auto_zoom:
             pts = [np.asarray(t.xy)[:, :2] for t in panel.tracks if len(t.xy)]
@@ -298,8 +308,16 @@ def figure_rollouts(
         if panel.captions:
             handles = [Line2D([], [], color=c or "k", lw=3) for c, _ in panel.captions]
             texts = [textwrap.fill(t, wrap) for _, t in panel.captions]
-            ax.legend(handles, texts, loc="upper left", bbox_to_anchor=(0.0, -0.01), fontsize=8.5,
-                      frameon=False, handlelength=1.5, borderaxespad=0.0)
+            ax.legend(
+                handles,
+                texts,
+                loc="upper left",
+                bbox_to_anchor=(0.0, -0.01),
+                fontsize=8.5,
+                frameon=False,
+                handlelength=1.5,
+                borderaxespad=0.0,
+            )
     legend = "▲ start   ● route completed   ✕ left the road   ■ time-out   (dashed: the expert from the same start)"
     fig.suptitle(f"{suptitle}\n{legend}" if suptitle else legend, fontsize=10)
     fig.tight_layout(rect=(0, 0, 1, 1 - 0.35 / (6.6 * nrows)))  # room for the marker legend

@@ -90,8 +90,7 @@ def finding_bc_worst(finals: Mapping[str, Mapping[str, np.ndarray]]) -> Finding:
     return f
 
 
-def finding_conditional_close(finals: Mapping[str, Mapping[str, np.ndarray]],
-                              max_ratio: float = 2.0) -> Finding:
+def finding_conditional_close(finals: Mapping[str, Mapping[str, np.ndarray]], max_ratio: float = 2.0) -> Finding:
     """The conditional methods' means lie within `max_ratio` of each other on Multi and Comp."""
     f = Finding(
         "Conditional methods close to one another",
@@ -114,7 +113,8 @@ def finding_conditional_close(finals: Mapping[str, Mapping[str, np.ndarray]],
         ratio = hi / lo if lo > 0 else float("inf")
         oks.append(ratio <= max_ratio)
         lines.append(
-            f"{c}: " + ", ".join(f"{ALGORITHMS[a].label} {fmt_value(m)}" for a, m in means.items())
+            f"{c}: "
+            + ", ".join(f"{ALGORITHMS[a].label} {fmt_value(m)}" for a, m in means.items())
             + f" → spread {ratio:.2f}×"
         )
     if not oks:
@@ -146,8 +146,10 @@ def finding_cil_fails_ambiguous(finals: Mapping[str, Mapping[str, np.ndarray]]) 
     p = welch_pvalue(col["cil"], col[best])
     f.status = REPRODUCED if highest and p < 0.05 else PARTLY if highest else NOT_REPRODUCED
     others = ", ".join(f"{ALGORITHMS[a].label} {fmt_value(m)}" for a, m in means.items() if a != "cil")
-    f.evidence = (f"Amb: CIL {fmt_value(means['cil'])} ({means['cil'] / means[best]:.1f}× the best, "
-                  f"{ALGORITHMS[best].label}; Welch {_p(p)}); others: {others}.")
+    f.evidence = (
+        f"Amb: CIL {fmt_value(means['cil'])} ({means['cil'] / means[best]:.1f}× the best, "
+        f"{ALGORITHMS[best].label}; Welch {_p(p)}); others: {others}."
+    )
     return f
 
 
@@ -174,20 +176,23 @@ def finding_freezing_helps(finals: Mapping[str, Mapping[str, np.ndarray]]) -> Fi
             p = welch_pvalue(col[frozen], col[base])
             lower += mf < mb
             sig += (mf < mb) and p < 0.05
-            rows.append(f"{c}: {ALGORITHMS[base].label} {fmt_value(mb)} → {ALGORITHMS[frozen].label} {fmt_value(mf)} ({_p(p)})")
+            rows.append(
+                f"{c}: {ALGORITHMS[base].label} {fmt_value(mb)} → {ALGORITHMS[frozen].label} {fmt_value(mf)} ({_p(p)})"
+            )
     if not rows:
         f.evidence = "No frozen/unfrozen pairs were run."
         return f
     n = len(rows)
-    f.status = (REPRODUCED if lower == n and sig >= n / 2 else PARTLY if lower >= 2 * n / 3
-                else NOT_REPRODUCED)
+    f.status = REPRODUCED if lower == n and sig >= n / 2 else PARTLY if lower >= 2 * n / 3 else NOT_REPRODUCED
     f.evidence = f"Frozen lower in {lower}/{n}, significantly in {sig}/{n}. " + "; ".join(rows) + "."
     return f
 
 
-def finding_ambiguous_embeddings(distances: Mapping[str, Mapping[str, np.ndarray]],
-                                 near: str = "composite/u_shape",
-                                 far: str = "composite/second_right") -> Finding:
+def finding_ambiguous_embeddings(
+    distances: Mapping[str, Mapping[str, np.ndarray]],
+    near: str = "composite/u_shape",
+    far: str = "composite/second_right",
+) -> Finding:
     """L-CIL's ambiguous-sentence embeddings lie nearer the u-shape centroid (paired t), and
     relatively nearer than EL-CIL's (Welch on the per-seed ratios)."""
     f = Finding(
@@ -217,9 +222,11 @@ def finding_ambiguous_embeddings(distances: Mapping[str, Mapping[str, np.ndarray
     def name(a):
         return labels().get(a, a)
 
-    text = [f"{name(a)}: d_u {_mean(dn):.3f}, d_r {_mean(df):.3f} (ratio {_mean(dn / df):.2f}"
-            + (f"; nearer u-shape in {np.mean(dn < df):.0%} of {dn.size} seeds; paired {_p(p)})" if dn.size > 1 else ")")
-            for a, (dn, df, p) in rows.items()]
+    text = [
+        f"{name(a)}: d_u {_mean(dn):.3f}, d_r {_mean(df):.3f} (ratio {_mean(dn / df):.2f}"
+        + (f"; nearer u-shape in {np.mean(dn < df):.0%} of {dn.size} seeds; paired {_p(p)})" if dn.size > 1 else ")")
+        for a, (dn, df, p) in rows.items()
+    ]
     if "lcil" in rows:
         dn, df, p = rows["lcil"]
         a_ok = _mean(dn) < _mean(df) and p < 0.05
@@ -228,14 +235,19 @@ def finding_ambiguous_embeddings(distances: Mapping[str, Mapping[str, np.ndarray
             en, ef, _ = rows["elcil"]
             pb = welch_pvalue(dn / df, en / ef)
             b_ok = _mean(dn / df) < _mean(en / ef) and pb < 0.05
-            text.append(f"contrast: L-CIL ratio {_mean(dn / df):.2f} against EL-CIL {_mean(en / ef):.2f} (Welch {_p(pb)})")
+            text.append(
+                f"contrast: L-CIL ratio {_mean(dn / df):.2f} against EL-CIL {_mean(en / ef):.2f} (Welch {_p(pb)})"
+            )
         f.status = REPRODUCED if a_ok and b_ok else PARTLY if a_ok else NOT_REPRODUCED
     f.evidence = "; ".join(text) + "."
     return f
 
 
-def finding_bleu(bleu: Mapping[str, Mapping[str, np.ndarray]], ambiguous: str = "ambiguous",
-                 train_key: str = "composite train sentences") -> Finding:
+def finding_bleu(
+    bleu: Mapping[str, Mapping[str, np.ndarray]],
+    ambiguous: str = "ambiguous",
+    train_key: str = "composite train sentences",
+) -> Finding:
     """Fig. 12's BLEU trends: train-sentence BLEU rises, ambiguous BLEU barely; L-CIL f higher."""
     f = Finding(
         "BLEU trends (Fig. 12)",
@@ -275,8 +287,10 @@ def finding_bleu(bleu: Mapping[str, Mapping[str, np.ndarray]], ambiguous: str = 
         rise_amb = amb[:, -1] - amb[:, 0]
         pb = _paired_p(rise_amb, rise_tr)
         checks.append(_mean(rise_amb) < _mean(rise_tr) and pb < 0.05)
-        lines.append(f"(b) ambiguous BLEU {_mean(amb[:, 0]):.3f} → {_mean(amb[:, -1]):.3f}, rise "
-                     f"{_mean(rise_amb):+.3f} against {_mean(rise_tr):+.3f} ({_p(pb)})")
+        lines.append(
+            f"(b) ambiguous BLEU {_mean(amb[:, 0]):.3f} → {_mean(amb[:, -1]):.3f}, rise "
+            f"{_mean(rise_amb):+.3f} against {_mean(rise_tr):+.3f} ({_p(pb)})"
+        )
     trf, ambf = groups("lcil-f")
     if trf is not None:
         allf = trf if ambf is None else (trf + ambf) / 2

@@ -14,8 +14,8 @@ from pathlib import Path
 
 from lcil.files import atomic_write_text
 from lcil.metrics.stats import Cell
-from lcil.report.findings import NOT_MEASURED, NOT_REPRODUCED, PARTLY, REPRODUCED, Finding
 from lcil.registry import ALGORITHMS
+from lcil.report.findings import NOT_MEASURED, NOT_REPRODUCED, PARTLY, REPRODUCED, Finding
 from lcil.report.table import BEYOND_MARK, table_markdown, thesis_table_markdown
 
 
@@ -68,11 +68,14 @@ def _beside_lines(data: ReportData) -> list[str]:
     out = []
     if data.beside:
         names = ", ".join(ALGORITHMS[a].label for a in data.beside)
-        out += [f"{BEYOND_MARK} {names}: not a learner of the thesis (beyond the thesis: a frozen pretrained "
-                "sentence encoder, `lcil.models.stcil`), trained on the same data, seeds and epochs as the "
-                "thesis's learners. Its cells do not take part in the column's marking (bold, and the other "
-                "rows' asterisks, stay the thesis's learners'); its * says it differs from the column's bold "
-                "thesis learner (Welch, p < 0.05).", ""]
+        out += [
+            f"{BEYOND_MARK} {names}: not a learner of the thesis (beyond the thesis: a frozen pretrained "
+            "sentence encoder, `lcil.models.stcil`), trained on the same data, seeds and epochs as the "
+            "thesis's learners. Its cells do not take part in the column's marking (bold, and the other "
+            "rows' asterisks, stay the thesis's learners'); its * says it differs from the column's bold "
+            "thesis learner (Welch, p < 0.05).",
+            "",
+        ]
     out += [f"- {line}" for line in data.skipped]
     return out + ([""] if data.skipped else [])
 
@@ -83,7 +86,8 @@ def render_report(data: ReportData) -> str:
         "# Reproducing *Language-Conditional Imitation Learning*, chapter 8",
         "",
         f"Preset **{data.preset}**, produced by `{data.command}`"
-        + (f" on {data.machine}" if data.machine else "") + ".",
+        + (f" on {data.machine}" if data.machine else "")
+        + ".",
         f"Wall time of this invocation: **{_duration(data.wall_seconds)}** "
         f"({data.wall_seconds:.0f} s); training time logged by all runs: "
         f"{_duration(data.train_seconds)} ({data.train_seconds:.0f} s).",
@@ -105,8 +109,9 @@ def render_report(data: ReportData) -> str:
         "",
     ]
     counts = {k: sum(f.status == k for f in data.findings) for k in (REPRODUCED, PARTLY, NOT_REPRODUCED, NOT_MEASURED)}
-    out.append(f"Summary, {len(data.findings)} findings: "
-               + ", ".join(f"{v} {k}" for k, v in counts.items() if v) + ".")
+    out.append(
+        f"Summary, {len(data.findings)} findings: " + ", ".join(f"{v} {k}" for k, v in counts.items() if v) + "."
+    )
     out.append("")
     for i, f in enumerate(data.findings, 1):
         out += [
@@ -122,9 +127,13 @@ def render_report(data: ReportData) -> str:
     out += ["## Figures", ""]
     for name, caption in data.figures:
         out += [f"**{caption}**", "", f"![{caption}]({name})", ""]
-    out += ["## Differences from the thesis", "",
-            "Each run's actual training config against the thesis's record of its settings "
-            "(`scenarios/thesis_settings.toml`: value, where the thesis states it, the reading taken).", ""]
+    out += [
+        "## Differences from the thesis",
+        "",
+        "Each run's actual training config against the thesis's record of its settings "
+        "(`scenarios/thesis_settings.toml`: value, where the thesis states it, the reading taken).",
+        "",
+    ]
     out += [f"- {d}" for d in data.deviations] or ["- none: every run has the thesis's settings."]
     out.append("")
     if data.notes:

@@ -24,8 +24,9 @@ REFERENCE_COLUMNS = {"test": "test sentences", "new_word": "new-word sentences"}
 _NO_RATE = Rate(np.zeros(0), 0, 0)  # its cell is "–"
 
 
-def paraphrase_table(results: Mapping[str, Mapping[str, ParaphraseResult]],
-                     reference: Mapping[str, Mapping[str, Rate]] | None = None) -> str:
+def paraphrase_table(
+    results: Mapping[str, Mapping[str, ParaphraseResult]], reference: Mapping[str, Mapping[str, Rate]] | None = None
+) -> str:
     """Markdown: one row per learner label; the `reference` columns (kind → rate), then one
     column per unknown-word policy: its cell, and how many paraphrases it refused."""
     policies = list(dict.fromkeys(p for row in results.values() for p in row))
@@ -45,8 +46,13 @@ def paraphrase_table(results: Mapping[str, Mapping[str, ParaphraseResult]],
     return "\n".join(lines)
 
 
-def paraphrase_section(evals: Sequence[RunEval], results: Mapping[str, Mapping[str, ParaphraseResult]],
-                       episodes: int, paraphrases: Mapping[str, Sequence[str]], skipped: Sequence[str] = ()) -> str:
+def paraphrase_section(
+    evals: Sequence[RunEval],
+    results: Mapping[str, Mapping[str, ParaphraseResult]],
+    episodes: int,
+    paraphrases: Mapping[str, Sequence[str]],
+    skipped: Sequence[str] = (),
+) -> str:
     """The "Paraphrases" subsection of the closed-loop section ("" without results)."""
     if not results:
         return "\n".join(f"- {s}" for s in skipped)
@@ -63,7 +69,7 @@ def paraphrase_section(evals: Sequence[RunEval], results: Mapping[str, Mapping[s
         "",
         f"The {n_para} shipped paraphrases of the {len(paraphrases)} Multi behaviours (`scenarios/paraphrases.toml`, "
         "written by hand outside the grammar: new verbs, prepositions, word orders, street names with and "
-        f"without \"street\"), each driven from **{episodes} start(s) per seed** (the same starts for every "
+        f'without "street"), each driven from **{episodes} start(s) per seed** (the same starts for every '
         "paraphrase of a behaviour, every learner and every policy), judged by the verifier like the tables "
         "above. Each learner's Multi run drives them as the closed-loop section ends with it (its last DAgger "
         "round where the preset has DAgger rounds). The thesis's learners read only the grammar's words, so "

@@ -45,7 +45,7 @@ class RecombinationRow:
 
     @property
     def seeds(self) -> int:
-        return int(len(self.mse.get("test", ())))
+        return len(self.mse.get("test", ()))
 
 
 def _fills(row: RecombinationRow, split: str) -> bool:
@@ -116,20 +116,27 @@ def _pct(x: float) -> str:
 def swap_markdown(rows: Sequence[RecombinationRow]) -> str:
     """The instruction swap per decision point: each instructed branch's share (who asked
     for it), the balanced share with its intervals, each seed's, and the coverage."""
-    lines = ["Instruction swap per decision point: the approach starts (250 px before it) driven once per "
-             "branch, told the sentence (CIL: the behaviour id) of the behaviour in brackets. Per instructed "
-             "branch, the share of the counted starts (those whose car took one of the compared branches under "
-             "every instruction) whose car took it; balanced: "
-             "their mean (chance 50%); coverage: the share of the starts (every seed) that count.", "",
-             "| run | sentences | decision | instructed branch: share taken | balanced | per seed | coverage |",
-             "|---|---|---|---|---|---|---|"]
+    lines = [
+        "Instruction swap per decision point: the approach starts (250 px before it) driven once per "
+        "branch, told the sentence (CIL: the behaviour id) of the behaviour in brackets. Per instructed "
+        "branch, the share of the counted starts (those whose car took one of the compared branches under "
+        "every instruction) whose car took it; balanced: "
+        "their mean (chance 50%); coverage: the share of the starts (every seed) that count.",
+        "",
+        "| run | sentences | decision | instructed branch: share taken | balanced | per seed | coverage |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for r in rows:
         for c in [*r.choices, *r.control]:
             if c.swap is None:
                 continue
             for d in c.swap.decisions:
-                shares = "; ".join(f"{br} ({src.split('/', 1)[-1]}): {d.branch_rate(i).cell()}"
-                                   for i, (br, src) in enumerate(zip(d.branches, d.sources)))
-                lines.append(f"| {r.label} | {c.split} | {d.at} | {shares} | {d.rate().cell()} | "
-                             f"{'/'.join(_pct(x) for x in d.per_seed())} | {_pct(d.coverage)}% |")
+                shares = "; ".join(
+                    f"{br} ({src.split('/', 1)[-1]}): {d.branch_rate(i).cell()}"
+                    for i, (br, src) in enumerate(zip(d.branches, d.sources))
+                )
+                lines.append(
+                    f"| {r.label} | {c.split} | {d.at} | {shares} | {d.rate().cell()} | "
+                    f"{'/'.join(_pct(x) for x in d.per_seed())} | {_pct(d.coverage)}% |"
+                )
     return "\n".join(lines)

@@ -19,10 +19,22 @@ THESIS_TABLE_81: Mapping[str, Mapping[str, str]] = {
     # significantly from the column's lowest mean). Columns as in `lcil.registry.COLUMNS`.
     "bc": {"Multi": "0.062*", "Comp": "0.014*", "Amb": "0.028"},
     "cil": {"Multi": "0.021", "Comp": "0.008", "Amb": "1.064*"},
-    "elcil": {"Multi": "0.017", "Multi LG": "0.022", "Comp": "0.016*", "Comp LG": "0.075*",
-              "Amb": "0.101*", "Amb LG": "0.116*"},
-    "lcil": {"Multi": "0.029*", "Multi LG": "0.032*", "Comp": "0.015*", "Comp LG": "0.098*",
-             "Amb": "0.057*", "Amb LG": "0.069*"},
+    "elcil": {
+        "Multi": "0.017",
+        "Multi LG": "0.022",
+        "Comp": "0.016*",
+        "Comp LG": "0.075*",
+        "Amb": "0.101*",
+        "Amb LG": "0.116*",
+    },
+    "lcil": {
+        "Multi": "0.029*",
+        "Multi LG": "0.032*",
+        "Comp": "0.015*",
+        "Comp LG": "0.098*",
+        "Amb": "0.057*",
+        "Amb LG": "0.069*",
+    },
     "elcil-f": {"Comp": "0.014*", "Comp LG": "0.056", "Amb": "0.034", "Amb LG": "0.034"},
     "lcil-f": {"Comp": "0.015*", "Comp LG": "0.033", "Amb": "0.033", "Amb LG": "0.038"},
 }
@@ -79,8 +91,9 @@ def cell_markdown(cell: Cell | None) -> str:
     return f"{m}{star}{hw}"
 
 
-def table_markdown(marked: Mapping[str, Mapping[str, Cell]], columns: Sequence[str],
-                   algos: Sequence[str], beside: Sequence[str] = ()) -> str:
+def table_markdown(
+    marked: Mapping[str, Mapping[str, Cell]], columns: Sequence[str], algos: Sequence[str], beside: Sequence[str] = ()
+) -> str:
     """Our Table 8.1: mean ± 95% half-width; lowest mean bold; * where Welch p < 0.05
     against it. `marked[column][algo]` comes from `lcil.metrics.stats.mark_column`; the
     rows of `beside` (learners beyond the thesis, `lcil.metrics.stats.mark_beside`) follow,

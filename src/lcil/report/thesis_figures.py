@@ -11,8 +11,8 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 
-from matplotlib.axes import Axes
 import numpy as np
+from matplotlib.axes import Axes
 
 from lcil.registry import ALGORITHMS
 from lcil.report.figures import (
@@ -27,20 +27,43 @@ from lcil.report.figures import (
 from lcil.viz.style import BEHAVIOR_COLORS, short_behavior
 
 CURVE_FIGURES: Sequence[tuple[str, str, Sequence[tuple[str, Sequence[str] | None, str]]]] = (
-    ("fig07_multi.png", "Fig. 7: Multi-confusion, test MSE per epoch (95% t-bands)",
-     (("Multi", None, "(a) Multi-confusion, seen words"),
-      ("Multi LG", ("cil", "elcil", "lcil"), "(b) with Linguistic Generalisation (new words)"))),
-    ("fig08_composite.png", "Fig. 8: Composite-confusion, test MSE per epoch",
-     (("Comp", None, "(a) Composite-confusion, seen words"),
-      ("Comp LG", ("cil", "elcil", "lcil", "elcil-f", "lcil-f"), "(b) with Linguistic Generalisation"))),
-    ("fig09_ambiguous.png", "Fig. 9: Composite-ambiguous (ambiguous area), test MSE per epoch",
-     (("Amb", ("bc", "cil", "elcil", "lcil", "elcil-f", "lcil-f"), "(a) Composite-ambiguous, all methods"),
-      ("Amb", ("bc", "elcil", "lcil"), "(b) L-CIL, EL-CIL and BC"))),
-    ("fig10_ambiguous_frozen.png", "Fig. 10: Composite-ambiguous, frozen encoders against BC",
-     (("Amb", ("bc", "elcil-f", "lcil-f"), "Composite-ambiguous: L-CIL f, EL-CIL f, BC"),)),
-    ("fig11_ambiguous_lg.png", "Fig. 11: Composite-ambiguous with Linguistic Generalisation",
-     (("Amb LG", ("elcil", "lcil"), "(a) Composite-ambiguous, new words"),
-      ("Amb LG", ("elcil-f", "lcil-f"), "(b) frozen L-CIL and EL-CIL, new words"))),
+    (
+        "fig07_multi.png",
+        "Fig. 7: Multi-confusion, test MSE per epoch (95% t-bands)",
+        (
+            ("Multi", None, "(a) Multi-confusion, seen words"),
+            ("Multi LG", ("cil", "elcil", "lcil"), "(b) with Linguistic Generalisation (new words)"),
+        ),
+    ),
+    (
+        "fig08_composite.png",
+        "Fig. 8: Composite-confusion, test MSE per epoch",
+        (
+            ("Comp", None, "(a) Composite-confusion, seen words"),
+            ("Comp LG", ("cil", "elcil", "lcil", "elcil-f", "lcil-f"), "(b) with Linguistic Generalisation"),
+        ),
+    ),
+    (
+        "fig09_ambiguous.png",
+        "Fig. 9: Composite-ambiguous (ambiguous area), test MSE per epoch",
+        (
+            ("Amb", ("bc", "cil", "elcil", "lcil", "elcil-f", "lcil-f"), "(a) Composite-ambiguous, all methods"),
+            ("Amb", ("bc", "elcil", "lcil"), "(b) L-CIL, EL-CIL and BC"),
+        ),
+    ),
+    (
+        "fig10_ambiguous_frozen.png",
+        "Fig. 10: Composite-ambiguous, frozen encoders against BC",
+        (("Amb", ("bc", "elcil-f", "lcil-f"), "Composite-ambiguous: L-CIL f, EL-CIL f, BC"),),
+    ),
+    (
+        "fig11_ambiguous_lg.png",
+        "Fig. 11: Composite-ambiguous with Linguistic Generalisation",
+        (
+            ("Amb LG", ("elcil", "lcil"), "(a) Composite-ambiguous, new words"),
+            ("Amb LG", ("elcil-f", "lcil-f"), "(b) frozen L-CIL and EL-CIL, new words"),
+        ),
+    ),
 )
 """(file, caption, panels): each panel is (column label, algorithms or None for all the
 thesis's, title)."""
@@ -49,8 +72,7 @@ BEYOND_FIGURE = "fig18_beyond_thesis.png"
 BEYOND_BASELINES = ("elcil", "lcil")
 """The thesis's learners drawn beside the learners beyond the thesis in `BEYOND_FIGURE`."""
 
-BLEU_COLORS = {"composite train sentences": "#e377c2", "composite test sentences": "#17becf",
-               "ambiguous": "#3cb521"}
+BLEU_COLORS = {"composite train sentences": "#e377c2", "composite test sentences": "#17becf", "ambiguous": "#3cb521"}
 
 
 def learning_curve_figures(out_dir: Path, curves: Mapping[str, Mapping[str, np.ndarray]]) -> list[tuple[str, str]]:
@@ -67,8 +89,9 @@ def learning_curve_figures(out_dir: Path, curves: Mapping[str, Mapping[str, np.n
     return made
 
 
-def beyond_thesis_figure(out_dir: Path, curves: Mapping[str, Mapping[str, np.ndarray]],
-                         beside: Sequence[str]) -> list[tuple[str, str]]:
+def beyond_thesis_figure(
+    out_dir: Path, curves: Mapping[str, Mapping[str, np.ndarray]], beside: Sequence[str]
+) -> list[tuple[str, str]]:
     """Test MSE per epoch of the learners beyond the thesis beside EL-CIL and L-CIL, a panel
     per column of Table 8.1 they have a curve in ([] without such learners)."""
     panels = []
@@ -81,28 +104,47 @@ def beyond_thesis_figure(out_dir: Path, curves: Mapping[str, Mapping[str, np.nda
         return []
     figure_curves(Path(out_dir) / BEYOND_FIGURE, panels, ncols=2)  # T and N of one experiment side by side
     names = ", ".join(ALGORITHMS[a].label for a in beside)
-    return [(BEYOND_FIGURE, f"Beyond the thesis: {names} against EL-CIL and L-CIL, test MSE per epoch, every column "
-                            "of Table 8.1 (95% t-bands)")]
+    return [
+        (
+            BEYOND_FIGURE,
+            f"Beyond the thesis: {names} against EL-CIL and L-CIL, test MSE per epoch, every column "
+            "of Table 8.1 (95% t-bands)",
+        )
+    ]
 
 
 def bleu_figure(out_dir: Path, bleu: Mapping[str, Mapping[str, np.ndarray]]) -> list[tuple[str, str]]:
     """Figure 12: BLEU per epoch for L-CIL and L-CIL f, one line per sentence set."""
     panels = []
     for algo, tag in (("lcil", "(a)"), ("lcil-f", "(b)")):
-        panels.append(CurvePanel(f"{tag} BLEU for {ALGORITHMS[algo].label}", bleu.get(algo, {}), ylabel="BLEU (eq. 8.1)",
-                                 colors=BLEU_COLORS, labels={}, log=False, errorbars=True))
+        panels.append(
+            CurvePanel(
+                f"{tag} BLEU for {ALGORITHMS[algo].label}",
+                bleu.get(algo, {}),
+                ylabel="BLEU (eq. 8.1)",
+                colors=BLEU_COLORS,
+                labels={},
+                log=False,
+                errorbars=True,
+            )
+        )
     name = "fig12_bleu.png"
     figure_curves(Path(out_dir) / name, panels)
     return [(name, "Fig. 12: BLEU of decoded against input sentences, composite-ambiguous runs (95% t-bars)")]
 
 
-def tsne_figures(out_dir: Path, points: Mapping[str, np.ndarray], labels: Mapping[str, Sequence[str]]) -> list[tuple[str, str]]:
+def tsne_figures(
+    out_dir: Path, points: Mapping[str, np.ndarray], labels: Mapping[str, Sequence[str]]
+) -> list[tuple[str, str]]:
     """Figures 13 (EL-CIL, L-CIL) and 14 (EL-CIL f, L-CIL f)."""
     made = []
     for name, algos, caption in (
         ("fig13_tsne.png", ("elcil", "lcil"), "Fig. 13: t-SNE of test-sentence embeddings, EL-CIL and L-CIL (seed 0)"),
-        ("fig14_tsne_frozen.png", ("elcil-f", "lcil-f"),
-         "Fig. 14: t-SNE of test-sentence embeddings, EL-CIL f and L-CIL f (seed 0)"),
+        (
+            "fig14_tsne_frozen.png",
+            ("elcil-f", "lcil-f"),
+            "Fig. 14: t-SNE of test-sentence embeddings, EL-CIL f and L-CIL f (seed 0)",
+        ),
     ):
         panels = [ScatterPanel(ALGORITHMS[a].label, points[a], labels[a]) for a in algos if a in points]
         if not panels:
@@ -125,9 +167,14 @@ def _caption(rs) -> str:
     return f"“{rs.sentence}”"
 
 
-def rollout_figures(out_dir: Path, multi: Sequence, composite: Sequence, ambiguous: Sequence,
-                    zoom: tuple[float, float, float, float] | None,
-                    draw_map: Callable[[Axes], None] | None = None) -> list[tuple[str, str]]:
+def rollout_figures(
+    out_dir: Path,
+    multi: Sequence,
+    composite: Sequence,
+    ambiguous: Sequence,
+    zoom: tuple[float, float, float, float] | None,
+    draw_map: Callable[[Axes], None] | None = None,
+) -> list[tuple[str, str]]:
     """Figures 15–17 from `lcil.experiments.rollouts.RolloutSet`s: multi (L-CIL, one panel), composite
     (L-CIL, a panel per behaviour) and ambiguous (one panel per algorithm, zoomed)."""
     made = []
@@ -135,24 +182,50 @@ def rollout_figures(out_dir: Path, multi: Sequence, composite: Sequence, ambiguo
         panel = RolloutPanel(
             f"{ALGORITHMS[multi[0].algo].label}, multi behaviours (seed 0, test starts)",
             [t for rs in multi for t in _tracks(rs)],
-            [(BEHAVIOR_COLORS.get(rs.behavior, "k"), f"{short_behavior(rs.behavior)}: “{rs.sentence}”") for rs in multi],
+            [
+                (BEHAVIOR_COLORS.get(rs.behavior, "k"), f"{short_behavior(rs.behavior)}: “{rs.sentence}”")
+                for rs in multi
+            ],
             [p[:, :2] for rs in multi for p in rs.expert],
         )
-        figure_rollouts(Path(out_dir) / "fig15_rollouts_multi.png", [panel], draw_map=draw_map, ncols=1,
-                        auto_zoom=200.0)
-        made.append(("fig15_rollouts_multi.png", "Fig. 15: rollouts of L-CIL on the multi behaviours "
-                     "(dashed: the expert from the same starts)"))
+        figure_rollouts(
+            Path(out_dir) / "fig15_rollouts_multi.png", [panel], draw_map=draw_map, ncols=1, auto_zoom=200.0
+        )
+        made.append(
+            (
+                "fig15_rollouts_multi.png",
+                "Fig. 15: rollouts of L-CIL on the multi behaviours (dashed: the expert from the same starts)",
+            )
+        )
     if composite:
-        panels = [RolloutPanel(f"{ALGORITHMS[rs.algo].label}: {short_behavior(rs.behavior)}", _tracks(rs),
-                               [(BEHAVIOR_COLORS.get(rs.behavior, "k"), f"“{rs.sentence}”")], [p[:, :2] for p in rs.expert])
-                  for rs in composite]
+        panels = [
+            RolloutPanel(
+                f"{ALGORITHMS[rs.algo].label}: {short_behavior(rs.behavior)}",
+                _tracks(rs),
+                [(BEHAVIOR_COLORS.get(rs.behavior, "k"), f"“{rs.sentence}”")],
+                [p[:, :2] for p in rs.expert],
+            )
+            for rs in composite
+        ]
         figure_rollouts(Path(out_dir) / "fig16_rollouts_composite.png", panels, draw_map=draw_map, ncols=2)
         made.append(("fig16_rollouts_composite.png", "Fig. 16: rollouts of L-CIL on the composite behaviours"))
     if ambiguous:
-        panels = [RolloutPanel(ALGORITHMS[rs.algo].label, _tracks(rs), [(BEHAVIOR_COLORS.get(rs.behavior, "k"), _caption(rs))],
-                               [p[:, :2] for p in rs.expert]) for rs in ambiguous]
+        panels = [
+            RolloutPanel(
+                ALGORITHMS[rs.algo].label,
+                _tracks(rs),
+                [(BEHAVIOR_COLORS.get(rs.behavior, "k"), _caption(rs))],
+                [p[:, :2] for p in rs.expert],
+            )
+            for rs in ambiguous
+        ]
         figure_rollouts(Path(out_dir) / "fig17_rollouts_ambiguous.png", panels, zoom=zoom, draw_map=draw_map, ncols=3)
-        made.append(("fig17_rollouts_ambiguous.png", "Fig. 17: partial rollouts of the ambiguous behaviour from where "
-                     "the test trajectories enter the ambiguous area, every method (seed 0; the correct move is a left "
-                     "turn; each rollout is cut after a fixed number of steps, which ■ marks)"))
+        made.append(
+            (
+                "fig17_rollouts_ambiguous.png",
+                "Fig. 17: partial rollouts of the ambiguous behaviour from where "
+                "the test trajectories enter the ambiguous area, every method (seed 0; the correct move is a left "
+                "turn; each rollout is cut after a fixed number of steps, which ■ marks)",
+            )
+        )
     return made

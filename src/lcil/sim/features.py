@@ -50,8 +50,9 @@ The output is cast to float32; a wrong shape or a non-finite probe value raises
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Callable, Union
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -77,10 +78,10 @@ class FeatureFunction:
 
     name: str = "features"
 
-    def __call__(self, states: np.ndarray, roadmap: "RoadMap") -> np.ndarray:  # pragma: no cover
+    def __call__(self, states: np.ndarray, roadmap: RoadMap) -> np.ndarray:  # pragma: no cover
         raise NotImplementedError
 
-    def bounds(self, roadmap: "RoadMap") -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover
+    def bounds(self, roadmap: RoadMap) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover
         """(low, high), each (K,) float32."""
         raise NotImplementedError
 
@@ -90,10 +91,10 @@ class PoseFeatures(FeatureFunction):
 
     name = "pose"
 
-    def __call__(self, states: np.ndarray, roadmap: "RoadMap") -> np.ndarray:
+    def __call__(self, states: np.ndarray, roadmap: RoadMap) -> np.ndarray:
         return np.asarray(states, dtype=np.float32).reshape(-1, 4).copy()
 
-    def bounds(self, roadmap: "RoadMap") -> tuple[np.ndarray, np.ndarray]:
+    def bounds(self, roadmap: RoadMap) -> tuple[np.ndarray, np.ndarray]:
         xmin, ymin, xmax, ymax = (float(b) for b in roadmap.bounds)
         low = np.array([xmin, ymin, -np.pi, 0.0], dtype=np.float32)
         high = np.array([xmax, ymax, np.pi, MAX_SPEED], dtype=np.float32)
@@ -110,7 +111,7 @@ class BeamFeatures(FeatureFunction):
     """longest measured distance (px)"""
     name: str = "beams"
 
-    def __call__(self, states: np.ndarray, roadmap: "RoadMap") -> np.ndarray:
+    def __call__(self, states: np.ndarray, roadmap: RoadMap) -> np.ndarray:
         states = np.asarray(states).reshape(-1, 4)
         n, k = states.shape[0], len(self.angles)
         out = np.empty((n, k + 1), dtype=np.float32)
@@ -119,7 +120,7 @@ class BeamFeatures(FeatureFunction):
         out[:, k] = states[:, 3]
         return out
 
-    def bounds(self, roadmap: "RoadMap") -> tuple[np.ndarray, np.ndarray]:
+    def bounds(self, roadmap: RoadMap) -> tuple[np.ndarray, np.ndarray]:
         k = len(self.angles)
         low = np.zeros(k + 1, dtype=np.float32)
         high = np.full(k + 1, self.max_range, dtype=np.float32)
@@ -133,9 +134,9 @@ class CallableFeatures(FeatureFunction):
 
     fn: FeatureFn
     """`fn(states (N, 4), roadmap) -> (N, K)`"""
-    low: Union[float, np.ndarray, None] = None
+    low: float | np.ndarray | None = None
     """lower bound, scalar or (K,); None = -inf (inferred)"""
-    high: Union[float, np.ndarray, None] = None
+    high: float | np.ndarray | None = None
     """upper bound, scalar or (K,); None = +inf (inferred)"""
     name: str = ""
 
@@ -146,13 +147,13 @@ class CallableFeatures(FeatureFunction):
             self.name = getattr(self.fn, "__name__", type(self.fn).__name__)
         self._size: int | None = None
 
-    def __call__(self, states: np.ndarray, roadmap: "RoadMap") -> np.ndarray:
+    def __call__(self, states: np.ndarray, roadmap: RoadMap) -> np.ndarray:
         out = np.asarray(self.fn(states, roadmap), dtype=np.float32)
         if out.ndim == 1 and self._size is not None and out.shape[0] == self._size:
             out = out[None, :]
         return out
 
-    def size(self, roadmap: "RoadMap") -> int:
+    def size(self, roadmap: RoadMap) -> int:
         """K, learned by probing the function once on a state at the map centre."""
         if self._size is None:
             xmin, ymin, xmax, ymax = (float(b) for b in roadmap.bounds)
@@ -169,7 +170,7 @@ class CallableFeatures(FeatureFunction):
             self._size = int(out.shape[1])
         return self._size
 
-    def bounds(self, roadmap: "RoadMap") -> tuple[np.ndarray, np.ndarray]:
+    def bounds(self, roadmap: RoadMap) -> tuple[np.ndarray, np.ndarray]:
         k = self.size(roadmap)
         low = np.full(k, -np.inf if self.low is None else 0.0, dtype=np.float32)
         high = np.full(k, np.inf if self.high is None else 0.0, dtype=np.float32)
@@ -203,7 +204,7 @@ class EgoFeatures(FeatureFunction):
         self.beams = BeamFeatures()
         self._lanes: dict[int, tuple] = {}
 
-    def _lane_table(self, roadmap: "RoadMap") -> tuple:
+    def _lane_table(self, roadmap: RoadMap) -> tuple:
         """Per element label: is it a segment, and its two lanes' start, direction, end, heading."""
         key = id(roadmap)
         if key not in self._lanes:
@@ -219,7 +220,7 @@ class EgoFeatures(FeatureFunction):
             self._lanes[key] = (roadmap, seg, start, direc, end)  # the map kept alive with its id
         return self._lanes[key][1:]
 
-    def lane_values(self, states: np.ndarray, roadmap: "RoadMap") -> np.ndarray:
+    def lane_values(self, states: np.ndarray, roadmap: RoadMap) -> np.ndarray:
         """(N, 4) float64 `LANE_VALUES` of each car (zeros where it is on no lane)."""
         states = np.asarray(states, dtype=np.float64).reshape(-1, 4)
         seg, start, direc, end = self._lane_table(roadmap)
@@ -242,17 +243,19 @@ class EgoFeatures(FeatureFunction):
         out[on, 3] = np.clip(np.einsum("ij,ij->i", p1 - xy, d), 0.0, BEAM_MAX_RANGE)
         return out
 
-    def __call__(self, states: np.ndarray, roadmap: "RoadMap") -> np.ndarray:
+    def __call__(self, states: np.ndarray, roadmap: RoadMap) -> np.ndarray:
         states = np.asarray(states, dtype=np.float32).reshape(-1, 4)
         beams = self.beams(states, roadmap)[:, :-1]
         return np.concatenate([states, beams, self.lane_values(states, roadmap)], axis=1).astype(np.float32)
 
-    def bounds(self, roadmap: "RoadMap") -> tuple[np.ndarray, np.ndarray]:
+    def bounds(self, roadmap: RoadMap) -> tuple[np.ndarray, np.ndarray]:
         pose_low, pose_high = PoseFeatures().bounds(roadmap)
         k = len(self.beams.angles)
         w = roadmap.lane_width
         low = np.concatenate([pose_low, np.zeros(k), [0.0, -2 * w, -np.pi, 0.0]]).astype(np.float32)
-        high = np.concatenate([pose_high, np.full(k, BEAM_MAX_RANGE), [1.0, 2 * w, np.pi, BEAM_MAX_RANGE]]).astype(np.float32)
+        high = np.concatenate([pose_high, np.full(k, BEAM_MAX_RANGE), [1.0, 2 * w, np.pi, BEAM_MAX_RANGE]]).astype(
+            np.float32
+        )
         return low, high
 
 
@@ -261,21 +264,25 @@ class LocalFeatures(EgoFeatures):
 
     name = "local"
 
-    def __call__(self, states: np.ndarray, roadmap: "RoadMap") -> np.ndarray:
+    def __call__(self, states: np.ndarray, roadmap: RoadMap) -> np.ndarray:
         out = super().__call__(states, roadmap)
         out[:, :3] = 0.0
         return out
 
 
-def ego_scale(roadmap: "RoadMap") -> tuple[float, ...]:
+def ego_scale(roadmap: RoadMap) -> tuple[float, ...]:
     """The unit of each ego value past the pose (the networks' divisor): beams and the distance
     to the junction by 500 px, the lateral offset by the lane width, the heading error by π."""
     return (BEAM_MAX_RANGE,) * len(BEAM_ANGLES) + (1.0, float(roadmap.lane_width), float(np.pi), BEAM_MAX_RANGE)
 
 
 #: Built-in feature sets by name.
-BUILTIN_FEATURES: dict[str, Callable[[], FeatureFunction]] = {"pose": PoseFeatures, "beams": BeamFeatures,
-                                                              "ego": EgoFeatures, "local": LocalFeatures}
+BUILTIN_FEATURES: dict[str, Callable[[], FeatureFunction]] = {
+    "pose": PoseFeatures,
+    "beams": BeamFeatures,
+    "ego": EgoFeatures,
+    "local": LocalFeatures,
+}
 
 #: The learners' `observation` settings → the feature set their networks read.
 OBSERVATIONS: dict[str, str] = {"state": "pose", "ego": "ego", "local": "local"}
@@ -289,7 +296,7 @@ def observation_features(observation: str) -> FeatureFunction:
         raise FeatureError(f"unknown observation {observation!r}; valid: {', '.join(OBSERVATIONS)}") from None
 
 
-def make_features(spec: Union[str, FeatureFunction, FeatureFn] = "pose") -> FeatureFunction:
+def make_features(spec: str | FeatureFunction | FeatureFn = "pose") -> FeatureFunction:
     """Resolve a `features=` argument: a built-in name, a `FeatureFunction` or a callable."""
     if isinstance(spec, FeatureFunction):
         return spec

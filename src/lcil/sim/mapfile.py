@@ -21,7 +21,7 @@ import os
 import tomllib
 from importlib import resources
 from pathlib import Path
-from typing import Any, Optional, Union
+from typing import Any, Union
 
 from lcil.sim.dynamics import CAR_WIDTH, MIN_TURN_RADIUS
 from lcil.sim.elements import AmbiguousArea, Junction, MapGeometryError, Roundabout, Segment, Street, Turns
@@ -62,7 +62,9 @@ class Fields:
     def known(self, table: dict, where: str, allowed: set[str]) -> None:
         extra = sorted(set(table) - allowed)
         if extra:
-            raise self.error(f"{where}.{extra[0]}" if where else extra[0], f"unknown field; valid fields: {sorted(allowed)}")
+            raise self.error(
+                f"{where}.{extra[0]}" if where else extra[0], f"unknown field; valid fields: {sorted(allowed)}"
+            )
 
     def get(self, table: dict, key: str, where: str, kind: str, default: Any = ...) -> Any:
         path = f"{where}.{key}" if where else key
@@ -134,8 +136,11 @@ def parse_map(data: dict, source: str = "<map>") -> RoadMap:
     if not (bounds[0] < bounds[2] and bounds[1] < bounds[3]):
         raise f.error("map.bounds", f"needs xmin < xmax and ymin < ymax, got {list(bounds)}")
     if max(bounds[2] - bounds[0], bounds[3] - bounds[1]) > MAX_MAP_SIDE:
-        raise f.error("map.bounds", f"a map of {bounds[2] - bounds[0]:g} × {bounds[3] - bounds[1]:g} px is larger than "
-                                    f"the {MAX_MAP_SIDE:g} px a side this simulator takes")
+        raise f.error(
+            "map.bounds",
+            f"a map of {bounds[2] - bounds[0]:g} × {bounds[3] - bounds[1]:g} px is larger than "
+            f"the {MAX_MAP_SIDE:g} px a side this simulator takes",
+        )
     lane_width = f.positive(m, "lane_width", "map")
     if lane_width <= CAR_WIDTH:
         raise f.error("map.lane_width", f"{lane_width:g} px is not wider than the car ({CAR_WIDTH:g} px)")
@@ -150,7 +155,9 @@ def parse_map(data: dict, source: str = "<map>") -> RoadMap:
     for k in fields:
         v = f.get(t, k, "turns", "number")
         if v < MIN_TURN_RADIUS:
-            raise f.error(f"turns.{k}", f"{v:g} px is tighter than the car's minimum turning radius {MIN_TURN_RADIUS:.1f} px")
+            raise f.error(
+                f"turns.{k}", f"{v:g} px is tighter than the car's minimum turning radius {MIN_TURN_RADIUS:.1f} px"
+            )
         radii[k] = v
     turns = Turns(**radii)
 
@@ -192,9 +199,15 @@ def parse_map(data: dict, source: str = "<map>") -> RoadMap:
         ro = f.positive(rt, "outer_radius", "roundabout")
         rl = f.positive(rt, "lane_radius", "roundabout")
         if not ri < rl < ro:
-            raise f.error("roundabout.lane_radius", f"needs island_radius < lane_radius < outer_radius, got {ri:g}, {rl:g}, {ro:g}")
+            raise f.error(
+                "roundabout.lane_radius",
+                f"needs island_radius < lane_radius < outer_radius, got {ri:g}, {rl:g}, {ro:g}",
+            )
         if rl < MIN_TURN_RADIUS:
-            raise f.error("roundabout.lane_radius", f"{rl:g} px is tighter than the car's minimum turning radius {MIN_TURN_RADIUS:.1f} px")
+            raise f.error(
+                "roundabout.lane_radius",
+                f"{rl:g} px is tighter than the car's minimum turning radius {MIN_TURN_RADIUS:.1f} px",
+            )
         roundabout = Roundabout(rid, centre, ri, ro, rl, f.get(rt, "name", "roundabout", "str", "the roundabout"))
 
     nodes = {j.id: j.at for j in junctions}
@@ -250,17 +263,34 @@ def parse_map(data: dict, source: str = "<map>") -> RoadMap:
         f.known(at, "ambiguous_area", {"junction", "rect"})
         jid = f.get(at, "junction", "ambiguous_area", "str")
         if jid not in {j.id for j in junctions}:
-            raise f.error("ambiguous_area.junction", f"unknown junction {jid!r}; known junctions: {sorted(j.id for j in junctions)}")
+            raise f.error(
+                "ambiguous_area.junction",
+                f"unknown junction {jid!r}; known junctions: {sorted(j.id for j in junctions)}",
+            )
         r = f.get(at, "rect", "ambiguous_area", "list")
-        if len(r) != 4 or not all(isinstance(c, (int, float)) and not isinstance(c, bool) for c in r) or not (r[0] < r[2] and r[1] < r[3]):
-            raise f.error("ambiguous_area.rect", f"expected [xmin, ymin, xmax, ymax] with xmin < xmax, ymin < ymax; got {r!r}")
+        if (
+            len(r) != 4
+            or not all(isinstance(c, (int, float)) and not isinstance(c, bool) for c in r)
+            or not (r[0] < r[2] and r[1] < r[3])
+        ):
+            raise f.error(
+                "ambiguous_area.rect", f"expected [xmin, ymin, xmax, ymax] with xmin < xmax, ymin < ymax; got {r!r}"
+            )
         ambiguous = AmbiguousArea(jid, tuple(float(c) for c in r))
 
     try:
         road = RoadMap(
-            name=name, bounds=bounds, lane_width=lane_width, corner_radius=corner_radius, turns=turns,
-            junctions=junctions, roundabout=roundabout, streets=streets, segments=segments,
-            ambiguous_area=ambiguous, source=source,
+            name=name,
+            bounds=bounds,
+            lane_width=lane_width,
+            corner_radius=corner_radius,
+            turns=turns,
+            junctions=junctions,
+            roundabout=roundabout,
+            streets=streets,
+            segments=segments,
+            ambiguous_area=ambiguous,
+            source=source,
         )
     except MapGeometryError as e:
         raise MapFileError(str(e)) from None
@@ -270,21 +300,27 @@ def parse_map(data: dict, source: str = "<map>") -> RoadMap:
     return road
 
 
-def check_block_sizes(f: Fields, segments: list[Segment], lane_width: float, corner_radius: float,
-                      radii: dict[str, float]) -> None:
+def check_block_sizes(
+    f: Fields, segments: list[Segment], lane_width: float, corner_radius: float, radii: dict[str, float]
+) -> None:
     """The rounded kerbs and the turns must fit the shortest segment (a block): its half-length
     holds a junction's half-width (`lane_width`) plus the kerb's `corner_radius`, and each turn
     radius at most that half-length."""
     shortest = min(segments, key=lambda s: s.length)
     half = shortest.length / 2
     if corner_radius > half - lane_width:
-        raise f.error("map.corner_radius", f"{corner_radius:g} px does not fit the shortest segment "
-                                           f"{shortest.id!r} ({shortest.length:g} px): at most half its length minus "
-                                           f"lane_width, {max(0.0, half - lane_width):g} px")
+        raise f.error(
+            "map.corner_radius",
+            f"{corner_radius:g} px does not fit the shortest segment "
+            f"{shortest.id!r} ({shortest.length:g} px): at most half its length minus "
+            f"lane_width, {max(0.0, half - lane_width):g} px",
+        )
     for k, v in radii.items():
         if v > half:
-            raise f.error(f"turns.{k}", f"{v:g} px is more than half the shortest segment {shortest.id!r} "
-                                        f"({shortest.length:g} px)")
+            raise f.error(
+                f"turns.{k}",
+                f"{v:g} px is more than half the shortest segment {shortest.id!r} ({shortest.length:g} px)",
+            )
 
 
 def _cross(o, a, b) -> float:
@@ -293,7 +329,10 @@ def _cross(o, a, b) -> float:
 
 def _on(p, a, b) -> bool:
     """p lies on segment a–b (given collinear)."""
-    return min(a[0], b[0]) - 1e-9 <= p[0] <= max(a[0], b[0]) + 1e-9 and min(a[1], b[1]) - 1e-9 <= p[1] <= max(a[1], b[1]) + 1e-9
+    return (
+        min(a[0], b[0]) - 1e-9 <= p[0] <= max(a[0], b[0]) + 1e-9
+        and min(a[1], b[1]) - 1e-9 <= p[1] <= max(a[1], b[1]) + 1e-9
+    )
 
 
 def _meet(a, b, c, d) -> bool:
@@ -301,8 +340,12 @@ def _meet(a, b, c, d) -> bool:
     d1, d2, d3, d4 = _cross(c, d, a), _cross(c, d, b), _cross(a, b, c), _cross(a, b, d)
     if ((d1 > 0) != (d2 > 0)) and ((d3 > 0) != (d4 > 0)) and 0 not in (d1, d2, d3, d4):
         return True
-    return ((d1 == 0 and _on(a, c, d)) or (d2 == 0 and _on(b, c, d)) or (d3 == 0 and _on(c, a, b))
-            or (d4 == 0 and _on(d, a, b)))
+    return (
+        (d1 == 0 and _on(a, c, d))
+        or (d2 == 0 and _on(b, c, d))
+        or (d3 == 0 and _on(c, a, b))
+        or (d4 == 0 and _on(d, a, b))
+    )
 
 
 def check_crossings(f: Fields, segments: list[Segment], where: dict[str, str]) -> None:
@@ -315,7 +358,7 @@ def check_crossings(f: Fields, segments: list[Segment], where: dict[str, str]) -
             raise f.error(where[s.id], f"duplicate geometry: it joins the same nodes as segment {pairs[key]!r}")
         pairs[key] = s.id
     for i, s in enumerate(segments):
-        for t in segments[i + 1:]:
+        for t in segments[i + 1 :]:
             shared = {s.from_node, s.to_node} & {t.from_node, t.to_node}
             if shared:
                 # segments on one node meet there; they overlap only if collinear and pointing the same way
@@ -325,12 +368,18 @@ def check_crossings(f: Fields, segments: list[Segment], where: dict[str, str]) -
                 at = s.a if s.from_node == n else s.b
                 u = (ps[0] - at[0], ps[1] - at[1])
                 v = (pt[0] - at[0], pt[1] - at[1])
-                if abs(u[0] * v[1] - u[1] * v[0]) < 1e-9 * math.hypot(*u) * math.hypot(*v) and u[0] * v[0] + u[1] * v[1] > 0:
+                if (
+                    abs(u[0] * v[1] - u[1] * v[0]) < 1e-9 * math.hypot(*u) * math.hypot(*v)
+                    and u[0] * v[0] + u[1] * v[1] > 0
+                ):
                     raise f.error(where[t.id], f"overlaps segment {s.id!r} (duplicate geometry)")
                 continue
             if _meet(s.a, s.b, t.a, t.b):
-                raise f.error(where[t.id], f"crosses segment {s.id!r} where no junction is: streets meet only "
-                                                   "at a junction or the roundabout (add one to [[junctions]])")
+                raise f.error(
+                    where[t.id],
+                    f"crosses segment {s.id!r} where no junction is: streets meet only "
+                    "at a junction or the roundabout (add one to [[junctions]])",
+                )
 
 
 @functools.lru_cache(maxsize=1)
@@ -339,7 +388,7 @@ def _default_map() -> RoadMap:
     return parse_map(data, source)
 
 
-def load_map(path: Optional[PathLike] = None) -> RoadMap:
+def load_map(path: PathLike | None = None) -> RoadMap:
     """Load a map file; None = the shipped Warsaw map (loaded once per process, shared)."""
     if path is None:
         return _default_map()

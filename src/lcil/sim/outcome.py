@@ -17,7 +17,7 @@ In order of precedence, a car after its `steps`-th step
 
 from __future__ import annotations
 
-from typing import NamedTuple, Optional
+from typing import NamedTuple
 
 import numpy as np
 
@@ -45,8 +45,9 @@ class Judgement(NamedTuple):
         return self.code != RUNNING
 
 
-def judge(arc: np.ndarray, length: float, on_road: np.ndarray, steps: int, limit: int,
-          collision: Optional[np.ndarray] = None) -> Judgement:
+def judge(
+    arc: np.ndarray, length: float, on_road: np.ndarray, steps: int, limit: int, collision: np.ndarray | None = None
+) -> Judgement:
     """Apply the rule (module docstring) to N cars after their `steps`-th step.
 
     `arc` (N,) px along the reference path of length `length`; `on_road` (N,) bool (False

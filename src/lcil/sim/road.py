@@ -34,13 +34,23 @@ the centreline.
 from __future__ import annotations
 
 import math
-from typing import Optional, Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
 from lcil.sim.dynamics import wrap_angle
 from lcil.sim.elements import (
-    AmbiguousArea, Junction, Lane, MapGeometryError, Node, Roundabout, Segment, Street, Turns, compass, right_normal,
+    AmbiguousArea,
+    Junction,
+    Lane,
+    MapGeometryError,
+    Node,
+    Roundabout,
+    Segment,
+    Street,
+    Turns,
+    compass,
+    right_normal,
 )
 
 #: Raster cell size (px) of the label look-up table.
@@ -63,10 +73,10 @@ class RoadMap:
         corner_radius: float,
         turns: Turns,
         junctions: Sequence[Junction],
-        roundabout: Optional[Roundabout],
+        roundabout: Roundabout | None,
         streets: Sequence[Street],
         segments: Sequence[Segment],
-        ambiguous_area: Optional[AmbiguousArea] = None,
+        ambiguous_area: AmbiguousArea | None = None,
         source: str = "<map>",
     ) -> None:
         self.name = name
@@ -94,15 +104,22 @@ class RoadMap:
             return " × ".join(out)
 
         self.junctions = {
-            j.id: Junction(j.id, tuple(map(float, j.at)), tuple(arms.get(j.id, ())), j.name or names(arms.get(j.id, ())))
+            j.id: Junction(
+                j.id, tuple(map(float, j.at)), tuple(arms.get(j.id, ())), j.name or names(arms.get(j.id, ()))
+            )
             for j in junctions
         }
         self.roundabout = None
         if roundabout is not None:
             r = roundabout
             self.roundabout = Roundabout(
-                r.id, tuple(map(float, r.centre)), float(r.island_radius), float(r.outer_radius),
-                float(r.lane_radius), r.name, tuple(arms.get(r.id, ())),
+                r.id,
+                tuple(map(float, r.centre)),
+                float(r.island_radius),
+                float(r.outer_radius),
+                float(r.lane_radius),
+                r.name,
+                tuple(arms.get(r.id, ())),
             )
         self.nodes: dict[str, Node] = {}
         for j in self.junctions.values():
@@ -121,8 +138,8 @@ class RoadMap:
             self._add_segment(s)
         self._check_junctions()
         self._build_shapes()
-        self._raster: Optional[np.ndarray] = None
-        self._rays: Optional[tuple] = None
+        self._raster: np.ndarray | None = None
+        self._rays: tuple | None = None
         self._path_cache: dict = {}
 
     # -- construction ------------------------------------------------------------------
@@ -167,7 +184,9 @@ class RoadMap:
     def _check_junctions(self) -> None:
         for j in self.junctions.values():
             if len(j.arms) < 2:
-                raise MapGeometryError(f"{self.source}: junction {j.id!r} has {len(j.arms)} street segment(s); needs 2 or more")
+                raise MapGeometryError(
+                    f"{self.source}: junction {j.id!r} has {len(j.arms)} street segment(s); needs 2 or more"
+                )
             u0 = self._arm_direction(j.id, j.arms[0])
             for sid in j.arms[1:]:
                 u = self._arm_direction(j.id, sid)
@@ -195,7 +214,7 @@ class RoadMap:
                 continue
             dirs = [self._arm_direction(j.id, sid) for sid in j.arms]
             for i, u1 in enumerate(dirs):
-                for u2 in dirs[i + 1:]:
+                for u2 in dirs[i + 1 :]:
                     if abs(u1 @ u2) > 1e-6:
                         continue  # collinear arms: a straight kerb, no corner
                     corner = c + hw * (u1 + u2)
@@ -220,7 +239,7 @@ class RoadMap:
             m = (p0 + p1) / 2
             rects_s.append((m[0], m[1], u[0], u[1], np.hypot(*(p1 - p0)) / 2, hw, lab))
         self.element_ids: tuple[str, ...] = tuple(ids)
-        kinds = {**{j: "junction" for j in self.junctions}, **{s: "segment" for s in self.segments}}
+        kinds = {**dict.fromkeys(self.junctions, "junction"), **dict.fromkeys(self.segments, "segment")}
         if self.roundabout is not None:
             kinds[self.roundabout.id] = "roundabout"
         self.element_kinds = tuple(kinds[i] for i in ids)
@@ -278,7 +297,11 @@ class RoadMap:
         return lab
 
     def _classify_chunked(self, xy: np.ndarray, chunk: int = 65536) -> np.ndarray:
-        return np.concatenate([self._classify_exact(xy[i:i + chunk]) for i in range(0, len(xy), chunk)]) if len(xy) else np.zeros(0, np.int64)
+        return (
+            np.concatenate([self._classify_exact(xy[i : i + chunk]) for i in range(0, len(xy), chunk)])
+            if len(xy)
+            else np.zeros(0, np.int64)
+        )
 
     # -- raster ------------------------------------------------------------------------
 
@@ -380,12 +403,12 @@ class RoadMap:
         """(N,) bool: is each point (N, 2) px on the road (boundary included)."""
         return self.labels(xy) >= 0
 
-    def locate(self, xy: np.ndarray) -> list[Optional[str]]:
+    def locate(self, xy: np.ndarray) -> list[str | None]:
         """Id of the segment, junction or roundabout each point is on; None off the road."""
         ids = self._ids_or_none
         return [ids[i] for i in self.labels(xy).tolist()]
 
-    def street_name(self, xy: np.ndarray) -> list[Optional[str]]:
+    def street_name(self, xy: np.ndarray) -> list[str | None]:
         """Name of the street (segment), junction ('A × B') or roundabout; None off the road.
 
         An unnamed street has the name ''.
@@ -504,11 +527,13 @@ class RoadMap:
             raise ValueError(f"lanes {lane_in!r} and {lane_out!r} meet at a dead end / map edge, not at a junction")
         if node.kind == "roundabout":
             entry_arm = -a.direction  # the arm the car comes from, pointing out of the roundabout
+
             def key(u):  # counter-clockwise on screen = decreasing compass bearing
                 be = math.atan2(entry_arm[0], -entry_arm[1])
                 bu = math.atan2(u[0], -u[1])
                 k = (be - bu) % (2 * math.pi)
                 return k if k > 1e-9 else 2 * math.pi
+
             order = sorted(node.arms, key=lambda sid: key(self._arm_direction(node.id, sid)))
             return f"exit{order.index(b.segment) + 1}"
         if a.segment == b.segment:

@@ -21,8 +21,8 @@ itself.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable, Optional
 
 import numpy as np
 
@@ -75,7 +75,7 @@ def rollout(
     act: Policy,
     starts: np.ndarray,
     path: ReferencePath,
-    max_steps: Optional[int] = None,
+    max_steps: int | None = None,
     pass_ids: bool = False,
 ) -> Rollout:
     """Drive N cars from `starts` (N, 4) along `path` (on its map) with `act`; see the module docstring.
@@ -112,7 +112,9 @@ def rollout(
         obs = state.astype(np.float32)
         a = np.asarray(act(obs, ids) if pass_ids else act(obs))
         if a.shape != (len(ids), 2):
-            raise PolicyOutputError(f"policy returned actions of shape {a.shape} for {len(ids)} cars; expected ({len(ids)}, 2)")
+            raise PolicyOutputError(
+                f"policy returned actions of shape {a.shape} for {len(ids)} cars; expected ({len(ids)}, 2)"
+            )
         a = a.astype(np.float32, copy=False)
         if not np.all(np.isfinite(a)):
             raise PolicyOutputError(f"policy returned NaN or inf actions at step {t}")

@@ -26,15 +26,15 @@ part of a path that comes close to itself.
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
-from typing import Optional, Union
 
 import numpy as np
 
 from lcil.sim.dynamics import wrap_angle
-from lcil.sim.mapfile import load_map
 from lcil.sim.elements import Lane
+from lcil.sim.mapfile import load_map
 from lcil.sim.road import RoadMap
 
 #: Distance between the path's samples (px).
@@ -256,7 +256,7 @@ class ReferencePath:
             if span is not None:
                 self.node_spans[nid] = span
 
-    def _disc_span(self, centre: np.ndarray, radius: float) -> Optional[tuple[float, float]]:
+    def _disc_span(self, centre: np.ndarray, radius: float) -> tuple[float, float] | None:
         """(first, last) arc length where the path is within `radius` of `centre`.
 
         The crossings are solved on the polyline piece that crosses the circle, so the
@@ -285,7 +285,7 @@ class ReferencePath:
     # -- construction ------------------------------------------------------------------
 
     @classmethod
-    def for_route(cls, lanes: tuple[str, ...], roadmap: Optional[RoadMap] = None) -> "ReferencePath":
+    def for_route(cls, lanes: tuple[str, ...], roadmap: RoadMap | None = None) -> ReferencePath:
         """Path along a route given as directed lane ids, on `roadmap` (None: the shipped map).
 
         Cached per map: the same route on the same map is the same object.
@@ -303,7 +303,7 @@ class ReferencePath:
         pieces: list = []
         cursor = L[0].start.copy()
         nodes = []
-        for a, b in zip(L[:-1], L[1:]):
+        for a, b in itertools.pairwise(L):
             try:
                 arcs = connector(roadmap, a, b)
             except ValueError as e:
@@ -399,7 +399,7 @@ class ReferencePath:
         lat = (xy[:, 0] - px) * np.cos(h) - (xy[:, 1] - py) * np.sin(h)
         return np.minimum(s, self.length), lat, h
 
-    def project(self, xy: np.ndarray, near_s: Optional[np.ndarray] = None):
+    def project(self, xy: np.ndarray, near_s: np.ndarray | None = None):
         """Nearest path point per point (N, 2): (s (N,) px, lateral (N,) px, heading (N,) rad).
 
         `lateral` > 0 means the point is to the left of the path. Without `near_s` the
@@ -426,8 +426,9 @@ class ReferencePath:
             pts = np.asarray(self.points, dtype=np.float64)
             seg = np.diff(pts, axis=0)
             len2 = np.maximum((seg**2).sum(axis=1), 1e-12)
-            pieces = self._scalar_pieces = list(zip(pts[:-1, 0].tolist(), pts[:-1, 1].tolist(),
-                                                    seg[:, 0].tolist(), seg[:, 1].tolist(), len2.tolist()))
+            pieces = self._scalar_pieces = list(
+                zip(pts[:-1, 0].tolist(), pts[:-1, 1].tolist(), seg[:, 0].tolist(), seg[:, 1].tolist(), len2.tolist())
+            )
             self._scalar_s = np.asarray(self.s, dtype=np.float64).tolist()
         s = self._scalar_s
         i0 = min(int(near_s * (1.0 / SPACING)), len(s) - 2)  # as _index
@@ -447,12 +448,12 @@ class ReferencePath:
             return s[bj + 1]
         return s[bj] + bt * (s[bj + 1] - s[bj])
 
-    def progress(self, xy: np.ndarray, near_s: Optional[np.ndarray] = None) -> np.ndarray:
+    def progress(self, xy: np.ndarray, near_s: np.ndarray | None = None) -> np.ndarray:
         """(N,) fraction of the path completed, in [0, 1]; exactly 1.0 once past its end."""
         s, _, _ = self.project(xy, near_s)
         return np.clip(s / self.length, 0.0, 1.0)
 
-    def pose_at(self, s: np.ndarray, lateral: Union[float, np.ndarray] = 0.0) -> np.ndarray:
+    def pose_at(self, s: np.ndarray, lateral: float | np.ndarray = 0.0) -> np.ndarray:
         """(N, 3) x, y, θ at arc lengths s (N,) px, `lateral` px to the left of the path."""
         s = np.clip(np.asarray(s, dtype=np.float64).reshape(-1), 0.0, self.length)
         i = self._index(s)

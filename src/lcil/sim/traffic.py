@@ -16,8 +16,9 @@ up to the step limit, so a step costs one distance test.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Callable, Iterable, Mapping, Sequence, Union
+from typing import TYPE_CHECKING, Any, Union
 
 import numpy as np
 
@@ -51,10 +52,10 @@ class NPCSpec:
     """arc length (px) along the reference path where it is at reset"""
 
 
-TrafficSpec = Union[None, int, Sequence[Union[NPCSpec, Mapping[str, Any]]]]
+TrafficSpec = Union[None, int, Sequence[NPCSpec | Mapping[str, Any]]]
 
 
-def parse_traffic(spec: TrafficSpec) -> Union[int, tuple[NPCSpec, ...]]:
+def parse_traffic(spec: TrafficSpec) -> int | tuple[NPCSpec, ...]:
     """Validate a `traffic=` argument: None/0 (off), an int n (n random NPCs per episode),
     or a sequence of `NPCSpec` / dicts with the same fields (the same NPCs every episode)."""
     if spec is None:
@@ -106,9 +107,9 @@ class Traffic:
     def build(
         cls,
         specs: Sequence[NPCSpec],
-        path_for: Callable[[str], "ReferencePath"],
+        path_for: Callable[[str], ReferencePath],
         horizon: int,
-    ) -> "Traffic":
+    ) -> Traffic:
         """Precompute poses; `path_for(behavior_id)` gives the reference path (cached by the caller)."""
         n = len(specs)
         t = np.arange(horizon + 1, dtype=np.float64)
@@ -124,7 +125,7 @@ class Traffic:
         return cls(specs, states, active)
 
     @classmethod
-    def empty(cls) -> "Traffic":
+    def empty(cls) -> Traffic:
         return cls((), np.zeros((0, 1, 4), np.float32), np.zeros((0, 1), bool))
 
     def at(self, t: int) -> np.ndarray:
@@ -146,7 +147,7 @@ def random_specs(
     n: int,
     rng: np.random.Generator,
     behavior_ids: Sequence[str],
-    path_for: Callable[[str], "ReferencePath"],
+    path_for: Callable[[str], ReferencePath],
     ego_xy: np.ndarray,
     clearance: float = 3 * CAR_LENGTH,
     speed_range: tuple[float, float] = (3.0, 8.0),

@@ -20,7 +20,7 @@ only when first used. Headless machines can set `SDL_VIDEODRIVER=dummy`.
 from __future__ import annotations
 
 import weakref
-from typing import TYPE_CHECKING, Any, Optional
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -47,7 +47,7 @@ DASH = 24.0
 _BACKGROUNDS: dict[tuple[int, int], tuple[Any, np.ndarray]] = {}
 
 
-def _road_raster(roadmap: "RoadMap", width: int, height: int, scale: float) -> np.ndarray:
+def _road_raster(roadmap: RoadMap, width: int, height: int, scale: float) -> np.ndarray:
     """(H, W, 3) uint8 road/grass picture from on_road at every pixel centre, in row chunks."""
     xmin, ymin = float(roadmap.bounds[0]), float(roadmap.bounds[1])
     xs = xmin + (np.arange(width) + 0.5) / scale
@@ -76,7 +76,7 @@ def _road_raster(roadmap: "RoadMap", width: int, height: int, scale: float) -> n
     return out
 
 
-def background(roadmap: "RoadMap", width: int = FRAME_WIDTH) -> np.ndarray:
+def background(roadmap: RoadMap, width: int = FRAME_WIDTH) -> np.ndarray:
     """The cached, read-only background raster of a map at a frame width."""
     key = (id(roadmap), int(width))
     hit = _BACKGROUNDS.get(key)
@@ -97,11 +97,11 @@ def background(roadmap: "RoadMap", width: int = FRAME_WIDTH) -> np.ndarray:
 class MapView:
     """Draws frames of one map at one scale (frame px per map px)."""
 
-    def __init__(self, roadmap: "RoadMap", width: int = FRAME_WIDTH) -> None:
+    def __init__(self, roadmap: RoadMap, width: int = FRAME_WIDTH) -> None:
         if width < 16:
             raise ValueError(f"MapView: frame width must be >= 16 px, got {width}")
         self.roadmap = roadmap
-        xmin, ymin, xmax, ymax = (float(b) for b in roadmap.bounds)
+        xmin, ymin, xmax, _ymax = (float(b) for b in roadmap.bounds)
         self.origin = np.array([xmin, ymin])
         self.scale = width / (xmax - xmin)  # frame px per map px
         self._bg = background(roadmap, width)
@@ -113,7 +113,7 @@ class MapView:
         # The same offsets back in map px (pixel centres relative to the car's pixel corner).
         self._dx = (self._dc + 0.5) / self.scale
         self._dy = (self._dr + 0.5) / self.scale
-        self._route_px: Optional[tuple[np.ndarray, np.ndarray]] = None
+        self._route_px: tuple[np.ndarray, np.ndarray] | None = None
 
     @property
     def shape(self) -> tuple[int, int, int]:
@@ -124,7 +124,7 @@ class MapView:
         p = (np.asarray(xy, dtype=np.float64).reshape(-1, 2) - self.origin) * self.scale
         return np.floor(p[:, 0]).astype(np.intp), np.floor(p[:, 1]).astype(np.intp)
 
-    def set_route(self, points: Optional[np.ndarray]) -> None:
+    def set_route(self, points: np.ndarray | None) -> None:
         """Polyline (M, 2) map px to draw under the cars (None: no route). Rasterised once here."""
         if points is None or len(points) < 2:
             self._route_px = None
@@ -160,7 +160,7 @@ class MapView:
         inside &= (cols >= 0) & (cols < self.width) & (rows >= 0) & (rows < self.height)
         frame[rows[inside], cols[inside]] = np.where((u[inside] > CAR_LENGTH / 4)[:, None], front, body)
 
-    def render(self, ego: Optional[np.ndarray] = None, npcs: Optional[np.ndarray] = None) -> np.ndarray:
+    def render(self, ego: np.ndarray | None = None, npcs: np.ndarray | None = None) -> np.ndarray:
         """A new (H, W, 3) uint8 frame: background, route, NPC states (n, 4), ego state (4,)."""
         frame = self._bg.copy()
         if self._route_px is not None:

@@ -23,8 +23,8 @@ others keep their old addresses.
 from lcil.train.config import ConfigError, TrainConfig, make_config
 from lcil.train.freezer import Freezer
 from lcil.train.loop import (
-    EpochContext,
     PROBE_METRICS,
+    EpochContext,
     EvalHook,
     TrainingDivergedError,
     condition_ids,
@@ -49,8 +49,32 @@ from lcil.train.rundir import (
 )
 
 __all__ = [
-    "CHECKPOINT_FORMAT", "METRICS", "RESUMABLE_FIELDS", "CheckpointError", "ConfigError", "EpochContext", "EvalHook",
-    "PROBE_METRICS",     "Freezer", "NotARunDirError", "RunConfigMismatchError", "RunDir", "RunDirIntegrityError", "TrainingDivergedError", "TrainConfig", "condition_ids", "decode_sentences", "evaluate",
-    "evaluate_split", "load_checkpoint", "load_word_vectors", "make_config", "make_optimizer", "model_spec",
-    "read_metrics", "restore_model", "train", "train_epoch",
+    "CHECKPOINT_FORMAT",
+    "METRICS",
+    "PROBE_METRICS",
+    "RESUMABLE_FIELDS",
+    "CheckpointError",
+    "ConfigError",
+    "EpochContext",
+    "EvalHook",
+    "Freezer",
+    "NotARunDirError",
+    "RunConfigMismatchError",
+    "RunDir",
+    "RunDirIntegrityError",
+    "TrainConfig",
+    "TrainingDivergedError",
+    "condition_ids",
+    "decode_sentences",
+    "evaluate",
+    "evaluate_split",
+    "load_checkpoint",
+    "load_word_vectors",
+    "make_config",
+    "make_optimizer",
+    "model_spec",
+    "read_metrics",
+    "restore_model",
+    "train",
+    "train_epoch",
 ]

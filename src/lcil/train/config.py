@@ -26,12 +26,11 @@ from lcil.sim.features import OBSERVATIONS
 from lcil.train.data import DataConfig, check_experiment
 from lcil.train.seeded import SEED_DATA, independent_data_seed
 
-
 LR_SCHEDULES: tuple[str, ...] = ("constant", "cosine")
 """Values of `TrainConfig.lr_schedule`."""
 
 
-def epoch_lr(config: "TrainConfig", epoch: int) -> float:
+def epoch_lr(config: TrainConfig, epoch: int) -> float:
     """The learning rate of 1-based `epoch` under the config's schedule (a function of the epoch
     alone, so a resumed run continues on the same curve)."""
     if config.lr_schedule == "cosine":
@@ -153,9 +152,16 @@ class TrainConfig:
             check_experiment(self.experiment)
         except UnknownExperimentError as e:
             raise ConfigError(f"experiment: {e}", "experiment") from None
-        for name, valid in (("lr_schedule", LR_SCHEDULES), ("sentence_loss", SENTENCE_LOSSES), ("init", INIT_SCHEMES),
-                            ("heading", HEADINGS), ("state_input", STATE_INPUTS), ("observation", tuple(OBSERVATIONS)),
-                            ("device", DEVICES), ("seed_data", SEED_DATA)):
+        for name, valid in (
+            ("lr_schedule", LR_SCHEDULES),
+            ("sentence_loss", SENTENCE_LOSSES),
+            ("init", INIT_SCHEMES),
+            ("heading", HEADINGS),
+            ("state_input", STATE_INPUTS),
+            ("observation", tuple(OBSERVATIONS)),
+            ("device", DEVICES),
+            ("seed_data", SEED_DATA),
+        ):
             if getattr(self, name) not in valid:
                 raise ConfigError(f"{name}: unknown value {getattr(self, name)!r}; valid: {', '.join(valid)}", name)
         for name in ("seeds", "epochs", "batch_size", "hidden", "gru_hidden", "freeze_patience", "probe_episodes"):
@@ -176,8 +182,11 @@ class TrainConfig:
                 raise ConfigError(f"{name} must be >= 0 and finite, got {getattr(self, name)}", name)
         object.__setattr__(self, "betas", tuple(float(b) for b in self.betas))
         if self.demos_sha256 is not None and not (self.demos and re.fullmatch(r"[0-9a-f]{64}", self.demos_sha256)):
-            raise ConfigError(f"demos_sha256 must be the 64 hex digits of the demos' hash, with demos given; got "
-                              f"{self.demos_sha256!r} for demos {self.demos!r}", "demos_sha256")
+            raise ConfigError(
+                f"demos_sha256 must be the 64 hex digits of the demos' hash, with demos given; got "
+                f"{self.demos_sha256!r} for demos {self.demos!r}",
+                "demos_sha256",
+            )
         self.data_config()  # validates the data sizes
 
     def data_config(self, seed: int | None = None) -> DataConfig:
@@ -214,7 +223,7 @@ class TrainConfig:
         return json.loads(json.dumps(asdict(self)))
 
     @classmethod
-    def from_dict(cls, d: Mapping[str, Any]) -> "TrainConfig":
+    def from_dict(cls, d: Mapping[str, Any]) -> TrainConfig:
         known = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(d) - known)
         if unknown:

@@ -76,8 +76,12 @@ EXPERIMENTS: dict[str, tuple[str, str | None]] = {
     e.id: (e.train_collection, e.test_collection) for e in REGISTERED_EXPERIMENTS.values()
 }
 #: Language collection (word vectors, vocabulary) of each training collection.
-LANGUAGE_COLLECTION = {"multi": "multi", "composite": "composite", "recombination": "recombination",
-                       "transfer": "transfer"}
+LANGUAGE_COLLECTION = {
+    "multi": "multi",
+    "composite": "composite",
+    "recombination": "recombination",
+    "transfer": "transfer",
+}
 WORD_VECTOR_CORPORA = ("all", "train", "seen")
 MAX_SPEED = 20.0  # px / step, the simulator's speed limit
 DATASET_FORMAT = 1
@@ -175,10 +179,10 @@ class SampleSet:
     def __len__(self) -> int:
         return self.states.shape[0]
 
-    def to(self, device: torch.device | str) -> "SampleSet":
+    def to(self, device: torch.device | str) -> SampleSet:
         return SampleSet(*(t.to(device) for t in (self.states, self.actions, self.sentence, self.behavior)))
 
-    def observed(self, observation: str) -> "SampleSet":
+    def observed(self, observation: str) -> SampleSet:
         """The samples with `states` replaced by what a learner of `observation` reads (the one
         function `lcil.Policy` applies too: `lcil.sim.features.observation_features`)."""
         if observation == "state":
@@ -232,8 +236,19 @@ class Dataset:
         """Write atomically (temp file in the same folder, then rename)."""
         blob = {
             "format": DATASET_FORMAT,
-            **{k: getattr(self, k) for k in ("experiment", "collection", "behaviors", "n_train_behaviors",
-                                               "sentences", "tokens", "sentence_behavior", "config")},
+            **{
+                k: getattr(self, k)
+                for k in (
+                    "experiment",
+                    "collection",
+                    "behaviors",
+                    "n_train_behaviors",
+                    "sentences",
+                    "tokens",
+                    "sentence_behavior",
+                    "config",
+                )
+            },
             "state_shift": list(self.state_shift),
             "state_scale": list(self.state_scale),
             "splits": {k: asdict(v) for k, v in self.splits.items()},
@@ -241,7 +256,7 @@ class Dataset:
         atomic_torch_save(blob, path)
 
     @classmethod
-    def load(cls, path: str | Path) -> "Dataset":
+    def load(cls, path: str | Path) -> Dataset:
         try:
             blob = torch.load(path, weights_only=True, map_location="cpu")
             if blob.get("format") != DATASET_FORMAT:
@@ -286,8 +301,15 @@ class _Builder:
             self.sentence_behavior.append(behavior)
         return self.sentence_index[sentence]
 
-    def add(self, split: str, states: np.ndarray, actions: np.ndarray, sentence: str | Sequence[str], behavior: int,
-            keep: np.ndarray | None = None) -> None:
+    def add(
+        self,
+        split: str,
+        states: np.ndarray,
+        actions: np.ndarray,
+        sentence: str | Sequence[str],
+        behavior: int,
+        keep: np.ndarray | None = None,
+    ) -> None:
         """One trajectory, paired with `sentence`, or with several that its kept samples take in turn."""
         states, actions = states[:: self.stride], actions[:: self.stride]
         if keep is not None:
@@ -326,9 +348,13 @@ def _pool(lang, behavior: str, split: str, n: int, seed: int) -> list[str]:
     try:
         pool = list(lang.sentences(behavior, split, seed=seed, n=n))
     except lang.NotEnoughSentencesError as e:  # the grammar's own message, said as the data's size problem
-        raise DataConfigError(f"{behavior}: the data need {n} distinct {split} sentences, more than the grammar has ({e})") from None
+        raise DataConfigError(
+            f"{behavior}: the data need {n} distinct {split} sentences, more than the grammar has ({e})"
+        ) from None
     if len(pool) < n or len(set(pool)) < n:
-        raise DataConfigError(f"{behavior}: {n} trajectories need {n} distinct {split} sentences, the grammar gave {len(set(pool))}")
+        raise DataConfigError(
+            f"{behavior}: {n} trajectories need {n} distinct {split} sentences, the grammar gave {len(set(pool))}"
+        )
     return pool[:n]
 
 
@@ -348,8 +374,10 @@ def _test_area(area: str, behavior: str, xy: np.ndarray, roadmap) -> np.ndarray:
 def experiment_behaviors(experiment: str) -> tuple[list[str], list[str]]:
     """(behaviour ids trained on, test-only behaviour ids) of an experiment, in the world's file order."""
     train_coll, test_coll = EXPERIMENTS[experiment]
-    return ([b.id for b in collection_behaviors(train_coll)],
-            [b.id for b in collection_behaviors(test_coll)] if test_coll else [])
+    return (
+        [b.id for b in collection_behaviors(train_coll)],
+        [b.id for b in collection_behaviors(test_coll)] if test_coll else [],
+    )
 
 
 def _demonstrations(config: DataConfig, behavior: str, demos: Demos | None) -> list[Demonstration]:
@@ -378,8 +406,10 @@ def build_dataset(config: DataConfig, demos: Demos | None = None) -> Dataset:
         demos.check_covers(behaviors, config.trajectories)
     # Sentences first: a size the grammar cannot serve fails before any demonstration runs.
     k = config.sentences_per_trajectory
-    pools = {b: {s: _pool(lang, b, s, n, config.seed) for s, n in (("train", n_tr * k), ("test", n_te), ("new_word", n_te))}
-             for b in train_ids}
+    pools = {
+        b: {s: _pool(lang, b, s, n, config.seed) for s, n in (("train", n_tr * k), ("test", n_te), ("new_word", n_te))}
+        for b in train_ids
+    }
     for b in test_ids:
         n = config.trajectories
         seen = _pool(lang, b, "train", n_tr, config.seed) + _pool(lang, b, "test", n_te, config.seed)
@@ -390,12 +420,22 @@ def build_dataset(config: DataConfig, demos: Demos | None = None) -> Dataset:
         trajs = _demonstrations(config, b, demos)
         # DART: the same starts driven with noise, clean labels; the test trajectories stay clean.
         # (all `trajectories` starts are drawn: the start stream's first n_tr draws are not the same starts)
-        train_trajs = ([Demonstration(t, None) for t in demonstrate_dart(
-                           b, config.trajectories, seed=config.seed, noise=config.dart_noise)]
-                       if config.dart_noise and demos is None else trajs)
+        train_trajs = (
+            [
+                Demonstration(t, None)
+                for t in demonstrate_dart(b, config.trajectories, seed=config.seed, noise=config.dart_noise)
+            ]
+            if config.dart_noise and demos is None
+            else trajs
+        )
         for j, d in enumerate(train_trajs[:n_tr]):
-            build.add("train", d.trajectory.states, d.trajectory.actions,
-                      d.instruction or pools[b]["train"][j * k:(j + 1) * k], i)
+            build.add(
+                "train",
+                d.trajectory.states,
+                d.trajectory.actions,
+                d.instruction or pools[b]["train"][j * k : (j + 1) * k],
+                i,
+            )
         for j, d in enumerate(trajs[n_tr:]):
             tr = d.trajectory
             build.add(prefix + "test", tr.states, tr.actions, d.instruction or pools[b]["test"][j], i)
@@ -432,8 +472,9 @@ def build_dataset(config: DataConfig, demos: Demos | None = None) -> Dataset:
     )
 
 
-def load_or_build_dataset(config: DataConfig, cache_dir: str | Path | None = None,
-                          demos: Demos | None = None) -> Dataset:
+def load_or_build_dataset(
+    config: DataConfig, cache_dir: str | Path | None = None, demos: Demos | None = None
+) -> Dataset:
     """`build_dataset`, cached in `cache_dir` (if given) under a hash of the config (and of
     the demonstrations' content, `demos.sha256`, when brought in).
 
@@ -459,8 +500,9 @@ def load_or_build_dataset(config: DataConfig, cache_dir: str | Path | None = Non
 
 def train_word_vectors(config: DataConfig, cache_dir: str | Path | None = None):
     """word2vec of the experiment's language collection (`lcil.lang.WordVectors`), cached on disk if asked."""
-    return WordVectors.train(config.collection, corpus=config.word_vector_corpus, seed=config.word_vector_seed,
-                             cache_dir=cache_dir)
+    return WordVectors.train(
+        config.collection, corpus=config.word_vector_corpus, seed=config.word_vector_seed, cache_dir=cache_dir
+    )
 
 
 def sentence_table(tokens: list[list[str]], words: list[str], vectors: np.ndarray, encode=None) -> SentenceTable:

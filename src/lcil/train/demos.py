@@ -24,7 +24,6 @@ import os
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Optional
 
 import numpy as np
 
@@ -45,7 +44,7 @@ class Demonstration:
     """One episode brought in: its trajectory and the sentence it was recorded with (None: none recorded)."""
 
     trajectory: Trajectory
-    instruction: Optional[str]
+    instruction: str | None
 
 
 @dataclass(frozen=True)
@@ -66,8 +65,10 @@ class Demos:
         have = self.count(behavior)
         if have < n:
             held = ", ".join(f"{b} ({len(e)})" for b, e in self.by_behavior.items())
-            raise DemosError(f"{self.source}: {have} episodes of {behavior}, the run needs {n} per behaviour "
-                             f"(--trajectories); it holds: {held}")
+            raise DemosError(
+                f"{self.source}: {have} episodes of {behavior}, the run needs {n} per behaviour "
+                f"(--trajectories); it holds: {held}"
+            )
         return self.by_behavior[behavior][:n]
 
     def check_covers(self, behaviors: Iterable[str], n: int) -> None:
@@ -91,20 +92,24 @@ def load_demos(source: str | os.PathLike) -> Demos:
         files = sorted(path.rglob("*.npz"))
         if files:
             return _from_lcil_files(source, files)
-        raise DemosError(f"{source}: neither a Minari dataset folder (no data/metadata.json) nor a folder of lcil "
-                         "demonstration files (no .npz)")
+        raise DemosError(
+            f"{source}: neither a Minari dataset folder (no data/metadata.json) nor a folder of lcil "
+            "demonstration files (no .npz)"
+        )
     if path.exists():
         raise DemosError(f"{source}: not a Minari dataset folder nor an lcil demonstrations file (.npz)")
     return _from_minari(source, None)
 
 
-def load_checked_demos(source: str, sha256: Optional[str], behaviors: Iterable[str], n: int) -> Demos:
+def load_checked_demos(source: str, sha256: str | None, behaviors: Iterable[str], n: int) -> Demos:
     """`load_demos(source)`, checked to hold `n` episodes of each of `behaviors` and, when
     `sha256` is given (a run's recorded hash), to be the content that hash records."""
     demos = load_demos(source)
     if sha256 is not None and sha256 != demos.sha256:
-        raise DemosError(f"{source}: its demonstrations changed since the run started (sha256 {demos.sha256[:12]}…, "
-                         f"the run recorded {sha256[:12]}…); train on them into another --out folder")
+        raise DemosError(
+            f"{source}: its demonstrations changed since the run started (sha256 {demos.sha256[:12]}…, "
+            f"the run recorded {sha256[:12]}…); train on them into another --out folder"
+        )
     demos.check_covers(behaviors, n)
     return demos
 
@@ -117,12 +122,13 @@ def _minari():
     return minari
 
 
-def _from_minari(source: str, data_path: Optional[Path]) -> Demos:
+def _from_minari(source: str, data_path: Path | None) -> Demos:
     try:
         minari = _minari()
     except DemosError as e:
-        raise DemosError(f"{source}: no such file or folder; as a Minari dataset id, {e}" if data_path is None
-                         else str(e)) from None
+        raise DemosError(
+            f"{source}: no such file or folder; as a Minari dataset id, {e}" if data_path is None else str(e)
+        ) from None
     if data_path is None:
         try:
             minari.dataset.minari_dataset.parse_dataset_id(source)
@@ -130,8 +136,10 @@ def _from_minari(source: str, data_path: Optional[Path]) -> Demos:
             raise DemosError(f"{source}: no such file or folder, nor a Minari dataset id (namespace/name-vN)") from None
         if source not in minari.list_local_datasets():
             root = os.environ.get("MINARI_DATASETS_PATH", "~/.minari/datasets")
-            raise DemosError(f"no Minari dataset {source!r} under {root} (MINARI_DATASETS_PATH); write one with "
-                             f"lcil export --format minari --out {source}")
+            raise DemosError(
+                f"no Minari dataset {source!r} under {root} (MINARI_DATASETS_PATH); write one with "
+                f"lcil export --format minari --out {source}"
+            )
         data_path = Path(minari.storage.get_dataset_path(source)) / "data"
     try:
         dataset = minari.MinariDataset(str(data_path))
@@ -143,8 +151,10 @@ def _from_minari(source: str, data_path: Optional[Path]) -> Demos:
         raise DemosError(f"{source}: a dataset of the env {env_id!r}; lcil trains on datasets of {ENV_ID}")
     features = (getattr(env_spec, "kwargs", None) or {}).get("features", "pose")
     if features != "pose":
-        raise DemosError(f"{source}: recorded with features={features!r}; lcil train reads the car's pose "
-                         "(export with --features pose)")
+        raise DemosError(
+            f"{source}: recorded with features={features!r}; lcil train reads the car's pose "
+            "(export with --features pose)"
+        )
     episodes = []
     for k, ep in enumerate(dataset.iterate_episodes()):
         episodes.append(_minari_episode(source, k, ep))
@@ -162,22 +172,30 @@ def _minari_episode(source: str, k: int, ep) -> Demonstration:
     if not isinstance(obs, dict) or "state" not in obs:
         raise DemosError(f"{source}: episode {k} has no 'state' observation")
     if "behavior" not in infos or len(infos["behavior"]) == 0:
-        raise DemosError(f"{source}: episode {k} records no behaviour (info['behavior']; record infos: "
-                         "DataCollector(record_infos=True))")
+        raise DemosError(
+            f"{source}: episode {k} records no behaviour (info['behavior']; record infos: "
+            "DataCollector(record_infos=True))"
+        )
     behavior = _text(infos["behavior"][0])
     if behavior not in BEHAVIORS:
-        raise DemosError(f"{source}: episode {k} is of behaviour {behavior!r}, not one of lcil's: {', '.join(BEHAVIORS)}")
+        raise DemosError(
+            f"{source}: episode {k} is of behaviour {behavior!r}, not one of lcil's: {', '.join(BEHAVIORS)}"
+        )
     instructions = [_text(s) for s in obs.get("instruction", ())]
     if not instructions or not instructions[0].strip():
-        raise DemosError(f"{source}: episode {k} ({behavior}) has no instruction; lcil trains on each episode's "
-                         "instruction as its sentence")
+        raise DemosError(
+            f"{source}: episode {k} ({behavior}) has no instruction; lcil trains on each episode's "
+            "instruction as its sentence"
+        )
     if len(set(instructions)) > 1:
         raise DemosError(f"{source}: episode {k} ({behavior}) changes its instruction during the episode")
     actions = np.asarray(ep.actions, dtype=np.float32)
     states = np.asarray(obs["state"], dtype=np.float32)[: len(actions)]
     if actions.ndim != 2 or actions.shape[1] != 2 or len(actions) == 0 or states.shape != (len(actions), 4):
-        raise DemosError(f"{source}: episode {k} ({behavior}) has actions of shape {actions.shape} and states of "
-                         f"shape {states.shape}; expected (T, 2) and (T + 1, 4)")
+        raise DemosError(
+            f"{source}: episode {k} ({behavior}) has actions of shape {actions.shape} and states of "
+            f"shape {states.shape}; expected (T, 2) and (T + 1, 4)"
+        )
     success = bool(np.asarray(ep.terminations)[-1]) and bool(np.asarray(infos.get("success", [True]))[-1])
     return Demonstration(Trajectory(states, actions, behavior, success), instructions[0])
 
@@ -203,8 +221,12 @@ def _demos(source: str, kind: str, episodes: list[Demonstration]) -> Demos:
     by_behavior: dict[str, list[Demonstration]] = {}
     for d in episodes:
         t = d.trajectory
-        for part in (t.behavior.encode(), (d.instruction or "").encode(), np.ascontiguousarray(t.states).tobytes(),
-                     np.ascontiguousarray(t.actions).tobytes()):
+        for part in (
+            t.behavior.encode(),
+            (d.instruction or "").encode(),
+            np.ascontiguousarray(t.states).tobytes(),
+            np.ascontiguousarray(t.actions).tobytes(),
+        ):
             h.update(len(part).to_bytes(8, "little"))
             h.update(part)
         by_behavior.setdefault(t.behavior, []).append(d)

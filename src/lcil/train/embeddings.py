@@ -39,8 +39,9 @@ def embed_sentences(sentences: Sequence[str], run: RunDir | None = None, encoder
     return np.stack([cached[s] for s in sentences]).astype(np.float32)
 
 
-def with_sentence_embeddings(table: SentenceTable, sentences: Sequence[str], run: RunDir | None = None,
-                             encoder=None) -> SentenceTable:
+def with_sentence_embeddings(
+    table: SentenceTable, sentences: Sequence[str], run: RunDir | None = None, encoder=None
+) -> SentenceTable:
     """`table` (whose rows are `sentences`) with `sentence_embeddings` filled in."""
     emb = torch.from_numpy(embed_sentences(list(sentences), run, encoder)).to(table.vectors.device)
     table.sentence_embeddings = emb

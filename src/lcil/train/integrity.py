@@ -25,8 +25,14 @@ CHECKPOINT_FORMAT = 1
 RESUMABLE_FIELDS = frozenset({"epochs", "device", "probe_every", "probe_episodes"})
 #: Config fields left out of the fingerprint at these (default) values: a config of a run from
 #: before they existed keeps its fingerprint, so that run still resumes.
-FINGERPRINT_DEFAULTS = {"demos": "", "demos_sha256": None, "dart_noise": 0.0, "observation": "state",
-                        "behavior_weight": 0.0, "sentences_per_trajectory": 1}
+FINGERPRINT_DEFAULTS = {
+    "demos": "",
+    "demos_sha256": None,
+    "dart_noise": 0.0,
+    "observation": "state",
+    "behavior_weight": 0.0,
+    "sentences_per_trajectory": 1,
+}
 
 
 class RunConfigMismatchError(ValueError):
@@ -59,8 +65,11 @@ def config_fingerprint(config: TrainConfig | Mapping[str, Any]) -> str:
     """SHA-256 (hex) of a config without `RESUMABLE_FIELDS`: equal exactly when a run folder of
     one may be resumed with the other."""
     d = config.to_dict() if isinstance(config, TrainConfig) else with_new_defaults(config)
-    d = {k: v for k, v in d.items()
-         if k not in RESUMABLE_FIELDS and not (k in FINGERPRINT_DEFAULTS and v == FINGERPRINT_DEFAULTS[k])}
+    d = {
+        k: v
+        for k, v in d.items()
+        if k not in RESUMABLE_FIELDS and not (k in FINGERPRINT_DEFAULTS and v == FINGERPRINT_DEFAULTS[k])
+    }
     return hashlib.sha256(json.dumps(d, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
 
 

@@ -1,4 +1,4 @@
-'''The training loop: all seeds of one algorithm as one batched model, resumable.
+"""The training loop: all seeds of one algorithm as one batched model, resumable.
 
 ## One model, S seeds
 
@@ -27,7 +27,7 @@ verifies the folder's files against their manifest before it reads any, resumes 
 checkpoint of its own config whose metrics hold every earlier epoch × seed, and stops with
 `TrainingDivergedError` (naming the epoch and the seeds) at the first epoch whose loss is
 not finite: that epoch is not written, and neither is `done`.
-'''
+"""
 
 from __future__ import annotations
 
@@ -80,14 +80,18 @@ class TrainingDivergedError(RuntimeError):
 
 def check_finite(epoch: int, seeds: Sequence[int], metrics: Mapping[str, Sequence[float]], run_dir: Path) -> None:
     """`TrainingDivergedError` if a training loss of the epoch is not finite for some seed."""
-    bad = sorted({seeds[s] for k, v in metrics.items() if k.startswith("train_")
-                  for s, x in enumerate(v) if not np.isfinite(x)})
+    bad = sorted(
+        {seeds[s] for k, v in metrics.items() if k.startswith("train_") for s, x in enumerate(v) if not np.isfinite(x)}
+    )
     if bad:
         kept = f"epochs 1–{epoch - 1} are kept" if epoch > 1 else "no epoch is kept"
         raise TrainingDivergedError(
             f"{run_dir}: training diverged at epoch {epoch}: the loss of seed(s) {seeds_text(bad)} is not finite; "
             f"the run stopped ({kept}, it is not marked done). Lower the learning rate (--lr)"
-            + (" and train into another --out folder" if epoch > 1 else ""), epoch, bad)
+            + (" and train into another --out folder" if epoch > 1 else ""),
+            epoch,
+            bad,
+        )
 
 
 def seeds_text(seeds: Sequence[int]) -> str:
@@ -123,8 +127,11 @@ def check_probe(config: TrainConfig, eval_hooks: Sequence[EvalHook]) -> None:
     hook (`lcil.evaluate.probe.probe_hooks`: `lcil train`, `lcil reproduce` and DAgger pass
     it); a caller of `train` who forgets it is told so rather than getting no probe."""
     if config.probe_every and not any(getattr(h, "closed_loop_probe", False) for h in eval_hooks):
-        raise ConfigError("probe_every needs the closed-loop probe hook: pass "
-                          "eval_hooks=lcil.evaluate.probe.probe_hooks(config) to train", "probe_every")
+        raise ConfigError(
+            "probe_every needs the closed-loop probe hook: pass "
+            "eval_hooks=lcil.evaluate.probe.probe_hooks(config) to train",
+            "probe_every",
+        )
 
 
 def _derived_seed(seed: int, purpose: int) -> int:
@@ -162,8 +169,9 @@ def condition_ids(model: SeedPolicyNet, split: SampleSet) -> torch.Tensor | None
     return {"behavior": split.behavior, "sentence": split.sentence}.get(model.conditioning)
 
 
-def _prepare_data(config: TrainConfig, rd: RunDir, data, cache_dir,
-                  demos: Demos | None = None) -> tuple[Dataset, list[str], np.ndarray, Callable | None]:
+def _prepare_data(
+    config: TrainConfig, rd: RunDir, data, cache_dir, demos: Demos | None = None
+) -> tuple[Dataset, list[str], np.ndarray, Callable | None]:
     """The dataset and word vectors, from the run folder if cached there, else built and cached.
 
     Dataset sentences are encoded with `unk="vector"`: with the "train" word-vector corpus
@@ -195,8 +203,9 @@ def _prepare_seed_data(config: TrainConfig, rd: RunDir, data, cache_dir) -> list
     """Independent data: each seed's dataset and word vectors (`lcil.train.seeded`), from its
     folder of the run if cached there, else built (or the caller's `data[s]`) and cached."""
     if data is not None and (len(data) != config.seeds or not isinstance(data[0], (tuple, list))):
-        raise ConfigError("seed_data 'independent' with caller-made data needs one (dataset, words, vectors) per "
-                          "seed", "seed_data")
+        raise ConfigError(
+            "seed_data 'independent' with caller-made data needs one (dataset, words, vectors) per seed", "seed_data"
+        )
     out = []
     for s, seed in enumerate(config.seed_list):
         own = rd.seed_data(seed, first=s == 0)
@@ -278,8 +287,11 @@ def train_epoch(
         ids = {"sentence": sentence, "behavior": behavior}.get(model.conditioning) if train_ids is not None else None
         extra = {}
         if next_states is not None:
-            extra["next_states"] = (next_states[idx] if next_states.dim() == 2
-                                    else next_states[torch.arange(idx.shape[0], device=idx.device).unsqueeze(1), idx])
+            extra["next_states"] = (
+                next_states[idx]
+                if next_states.dim() == 2
+                else next_states[torch.arange(idx.shape[0], device=idx.device).unsqueeze(1), idx]
+            )
         with held_step(model, optimizer, None if active is None else torch.nonzero(~active).flatten()):
             loss, parts = model.batch_loss(states, actions, ids, table, teacher, **extra)
             optimizer.zero_grad(set_to_none=True)
@@ -338,8 +350,9 @@ def train(
         return _train(config, out_dir, eval_hooks, on_epoch_end, progress, data, cache_dir, log)
 
 
-def epoch_line(epoch: int, epochs: int, metrics: Mapping[str, Sequence[float]], seconds: float,
-               mean_seconds: float) -> str:
+def epoch_line(
+    epoch: int, epochs: int, metrics: Mapping[str, Sequence[float]], seconds: float, mean_seconds: float
+) -> str:
     """`epoch 3/50  train_loss 0.0123  test_mse 0.0456  1.2 s/epoch, 56 s left` (seed means)."""
     parts = [f"epoch {epoch}/{epochs}"]
     for name in ("train_loss", "test_mse", "new_word_mse", "test_bleu"):
@@ -442,7 +455,9 @@ def _train_locked(config, rd, device, eval_hooks, on_epoch_end, progress, data, 
     eval_sets = {k: v.observed(config.observation).to(device) for k, v in dataset.splits.items()}
     train_ids = condition_ids(model, train_set)
     next_states = None
-    if model.predicts_next_state:  # L-CIL-wm: what it reads at the demonstrations' next states, its scale fitted on them
+    if (
+        model.predicts_next_state
+    ):  # L-CIL-wm: what it reads at the demonstrations' next states, its scale fitted on them
         next_states = demonstration_next_observations(dataset.splits["train"], config.observation).to(device)
         k = train_set.states.shape[-1]
         model.fit_next_state_scale(train_set.states.reshape(-1, k), next_states.reshape(-1, k))
@@ -453,8 +468,12 @@ def _train_locked(config, rd, device, eval_hooks, on_epoch_end, progress, data, 
     n_batches = max(1, N // B) if seed_batches is None else int(seed_batches.max())
 
     show = sys.stderr.isatty() if progress is None else progress
-    bar = tqdm(total=(config.epochs - start) * n_batches, disable=not show,
-               desc=f"{config.algo} {config.experiment} ×{S}", unit="batch")
+    bar = tqdm(
+        total=(config.epochs - start) * n_batches,
+        disable=not show,
+        desc=f"{config.algo} {config.experiment} ×{S}",
+        unit="batch",
+    )
     elapsed = 0.0  # seconds of this invocation's epochs, for the time left
     try:
         for epoch in range(start + 1, config.epochs + 1):
@@ -463,9 +482,21 @@ def _train_locked(config, rd, device, eval_hooks, on_epoch_end, progress, data, 
             perm = torch.stack([_order(int(n), N, g) for n, g in zip(counts, batch_gens)]).to(device)
             for group in optimizer.param_groups:
                 group["lr"] = epoch_lr(config, epoch)
-            sums = train_epoch(model, optimizer, freezer, train_set, train_ids, table, perm, B, teacher_gens,
-                               config.teacher_forcing, on_batch=lambda: bar.update(1), next_states=next_states,
-                               seed_batches=seed_batches)
+            sums = train_epoch(
+                model,
+                optimizer,
+                freezer,
+                train_set,
+                train_ids,
+                table,
+                perm,
+                B,
+                teacher_gens,
+                config.teacher_forcing,
+                on_batch=lambda: bar.update(1),
+                next_states=next_states,
+                seed_batches=seed_batches,
+            )
             per = n_batches if seed_batches is None else seed_batches
             metrics = {k: (v / per).tolist() for k, v in sums.items()}
             check_finite(epoch, seeds, metrics, run_dir)
@@ -494,8 +525,10 @@ def _train_locked(config, rd, device, eval_hooks, on_epoch_end, progress, data, 
                     "n_train_behaviors": dataset.n_train_behaviors,
                     "model": {k: v.detach().cpu() for k, v in model.state_dict().items()},
                     "optimizer": optimizer.state_dict(),
-                    "rng": {"batches": [g.get_state() for g in batch_gens],
-                            "teacher": [g.get_state() for g in teacher_gens]},
+                    "rng": {
+                        "batches": [g.get_state() for g in batch_gens],
+                        "teacher": [g.get_state() for g in teacher_gens],
+                    },
                     "freeze": freezer.state(),
                 },
                 metrics=rows,  # the metrics and the checkpoint: one step of the manifest
@@ -503,7 +536,9 @@ def _train_locked(config, rd, device, eval_hooks, on_epoch_end, progress, data, 
             if show:
                 test = np.mean(metrics.get("test_mse", [float("nan")]))
                 probe = {k: f"{np.mean(metrics[k]):.0%}" for k in PROBE_METRICS[:1] if k in metrics}
-                bar.set_postfix(epoch=epoch, loss=f"{np.mean(metrics['train_loss']):.4f}", test_mse=f"{test:.4f}", **probe)
+                bar.set_postfix(
+                    epoch=epoch, loss=f"{np.mean(metrics['train_loss']):.4f}", test_mse=f"{test:.4f}", **probe
+                )
             elif log is not None:
                 elapsed += seconds
                 log(epoch_line(epoch, config.epochs, metrics, seconds, elapsed / (epoch - start)))

@@ -35,7 +35,6 @@ METRICS = {
 }
 
 
-
 @torch.no_grad()
 def _evaluate_seeded(model: SeedPolicyNet, split: SeededSplit, table: SentenceTable | None, chunk: int) -> torch.Tensor:
     """`evaluate_split` of each seed's own samples (independent data, `lcil.train.seeded`)."""
@@ -51,8 +50,9 @@ def _evaluate_seeded(model: SeedPolicyNet, split: SeededSplit, table: SentenceTa
 
 
 @torch.no_grad()
-def evaluate_split(model: SeedPolicyNet, split: SampleSet | SeededSplit, table: SentenceTable | None,
-                   chunk: int = 16384) -> torch.Tensor:
+def evaluate_split(
+    model: SeedPolicyNet, split: SampleSet | SeededSplit, table: SentenceTable | None, chunk: int = 16384
+) -> torch.Tensor:
     """Action MSE `(S,)` of the clipped outputs on every sample of a split (model in eval mode)."""
     if isinstance(split, SeededSplit):
         return _evaluate_seeded(model, split, table, chunk)
@@ -79,7 +79,9 @@ def evaluate_split(model: SeedPolicyNet, split: SampleSet | SeededSplit, table: 
 
 
 @torch.no_grad()
-def decode_sentences(model, sentence_ids: torch.Tensor, table: SentenceTable) -> tuple[torch.Tensor, list[list[list[str]]]]:
+def decode_sentences(
+    model, sentence_ids: torch.Tensor, table: SentenceTable
+) -> tuple[torch.Tensor, list[list[list[str]]]]:
     """L-CIL, free-running: per-sentence loss `(S, n)` and the decoded words per seed per sentence.
 
     `sentence_ids`: `(n,)` rows every seed decodes, or `(S, n)` each seed's own."""
@@ -97,8 +99,10 @@ def decode_sentences(model, sentence_ids: torch.Tensor, table: SentenceTable) ->
 
 def _bleu_per_seed(decoded: list[list[list[str]]], references: list[list[list[str]]]) -> list[float]:
     """Mean BLEU of each seed's decoded sentences against its references (one list per seed)."""
-    return [float(np.mean([sentence_bleu(ref, hyp) for ref, hyp in zip(refs, per_seed)]))
-            for refs, per_seed in zip(references, decoded)]
+    return [
+        float(np.mean([sentence_bleu(ref, hyp) for ref, hyp in zip(refs, per_seed)]))
+        for refs, per_seed in zip(references, decoded)
+    ]
 
 
 def _decode_metrics(model, dataset: Dataset, split: SampleSet | SeededSplit, table) -> tuple[list[float], list[float]]:
@@ -116,7 +120,9 @@ def _decode_metrics(model, dataset: Dataset, split: SampleSet | SeededSplit, tab
     return mean.tolist(), _bleu_per_seed(decoded, refs)
 
 
-def evaluate(model: SeedPolicyNet, dataset: Dataset, splits: Mapping[str, SampleSet], table: SentenceTable | None) -> dict[str, list[float]]:
+def evaluate(
+    model: SeedPolicyNet, dataset: Dataset, splits: Mapping[str, SampleSet], table: SentenceTable | None
+) -> dict[str, list[float]]:
     """Every per-split metric of `METRICS` for all seeds: {name: [value per seed]}."""
     was_training = model.training
     model.eval()

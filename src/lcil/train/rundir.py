@@ -202,15 +202,27 @@ class RunDir:
             return
         if not self.path.is_dir():
             raise NotARunDirError(f"{self.path} is a file, not a run folder; give --out a new or empty folder")
-        known = set(self.TRACKED) | {self.MANIFEST, self.LOCK, self.DAGGER_SUMMARY, self.TENSORBOARD, self.MLFLOW,
-                                     self.SEED_DATA}
-        foreign = sorted(p.name for p in self.path.iterdir()
-                         if p.name not in known and not is_temp_name(p.name)
-                         and not (p.is_dir() and re.fullmatch(rf"{self.DAGGER_ROUND_PREFIX}[0-9]+", p.name)))
+        known = set(self.TRACKED) | {
+            self.MANIFEST,
+            self.LOCK,
+            self.DAGGER_SUMMARY,
+            self.TENSORBOARD,
+            self.MLFLOW,
+            self.SEED_DATA,
+        }
+        foreign = sorted(
+            p.name
+            for p in self.path.iterdir()
+            if p.name not in known
+            and not is_temp_name(p.name)
+            and not (p.is_dir() and re.fullmatch(rf"{self.DAGGER_ROUND_PREFIX}[0-9]+", p.name))
+        )
         if foreign:
             shown = ", ".join(foreign[:5]) + (", ..." if len(foreign) > 5 else "")
-            raise NotARunDirError(f"{self.path} is not an lcil run folder (it holds {shown}); give --out a new or "
-                                  "empty folder, or one an lcil run wrote")
+            raise NotARunDirError(
+                f"{self.path} is not an lcil run folder (it holds {shown}); give --out a new or "
+                "empty folder, or one an lcil run wrote"
+            )
 
     def remove_stale_temps(self) -> list[str]:
         """Delete temp files left by an interrupted write (hold `lock()`)."""
@@ -236,16 +248,22 @@ class RunDir:
             return None
         try:
             m = json.loads(self.manifest.read_text(encoding="utf-8"))
-            if not (isinstance(m, dict) and m.get("format") == MANIFEST_FORMAT and isinstance(m.get("files"), dict)
-                    and isinstance(m.get("pending", {}), dict)):
+            if not (
+                isinstance(m, dict)
+                and m.get("format") == MANIFEST_FORMAT
+                and isinstance(m.get("files"), dict)
+                and isinstance(m.get("pending", {}), dict)
+            ):
                 raise ValueError("not a manifest of format 1")
         except (OSError, ValueError) as e:
             raise RunDirIntegrityError(f"{self.manifest}: unreadable manifest ({e}); {self._advice()}") from None
         return m
 
     def _advice(self) -> str:
-        return (f"the folder's files cannot be trusted: delete {self.path} and train again "
-                "(`lcil reproduce` retrains such a run itself)")
+        return (
+            f"the folder's files cannot be trusted: delete {self.path} and train again "
+            "(`lcil reproduce` retrains such a run itself)"
+        )
 
     def verify(self, names: Iterable[str] | None = None) -> bool:
         """Check the files `names` (default: all tracked) against the manifest.
@@ -271,17 +289,20 @@ class RunDir:
             path = self.path / name
             if not accepted:
                 if path.exists():
-                    raise RunDirIntegrityError(f"{path}: not in {self.MANIFEST}, so not written by this run (copied "
-                                               f"in?); {self._advice()}")
+                    raise RunDirIntegrityError(
+                        f"{path}: not in {self.MANIFEST}, so not written by this run (copied in?); {self._advice()}"
+                    )
                 continue  # not written yet
             if not path.exists():
                 if name in pending and name not in files:
                     continue  # killed before a first version was moved into place
                 raise RunDirIntegrityError(f"{path}: missing, though {self.MANIFEST} lists it; {self._advice()}")
             if file_sha256(path) not in accepted:
-                raise RunDirIntegrityError(f"{path}: its content does not match its SHA-256 in {self.MANIFEST} (the "
-                                           f"file, or {self.MANIFEST}, was changed or corrupted after it was "
-                                           f"written); {self._advice()}")
+                raise RunDirIntegrityError(
+                    f"{path}: its content does not match its SHA-256 in {self.MANIFEST} (the "
+                    f"file, or {self.MANIFEST}, was changed or corrupted after it was "
+                    f"written); {self._advice()}"
+                )
         return True
 
     def _commit(self, writers: Mapping[str, Callable[[str], None]]) -> None:
@@ -350,7 +371,7 @@ class RunDir:
             first, n = int(cfg.get("first_seed", 0)), int(cfg["seeds"])
         except (OSError, ValueError, KeyError, TypeError) as e:
             raise RunDirIntegrityError(f"{self.done}: unreadable ({type(e).__name__}: {e}); {self._advice()}") from None
-        return {s: epochs for s in range(first, first + n)}
+        return dict.fromkeys(range(first, first + n), epochs)
 
     def clear_done(self) -> None:
         m = self.read_manifest()
@@ -381,8 +402,9 @@ class RunDir:
                 if not (isinstance(row, dict) and isinstance(row["epoch"], int) and isinstance(row["seed"], int)):
                     raise ValueError("not a row with an int epoch and seed")
             except (ValueError, KeyError) as e:
-                raise RunDirIntegrityError(f"{self.metrics}, line {i}: not a metrics row ({e}); "
-                                           f"{self._advice()}") from None
+                raise RunDirIntegrityError(
+                    f"{self.metrics}, line {i}: not a metrics row ({e}); {self._advice()}"
+                ) from None
             rows.append(row)
         return rows if upto_epoch is None else [r for r in rows if r["epoch"] <= upto_epoch]
 
@@ -393,10 +415,14 @@ class RunDir:
         missing = sorted(want - set(have))
         extra = sorted(set(have) - want) or sorted({k for k in have if have.count(k) > 1})
         if missing or extra:
-            what = (f"lacks {len(missing)} (epoch, seed) row(s), e.g. {missing[:3]}" if missing
-                    else f"has unexpected or repeated rows, e.g. {extra[:3]}")
-            raise RunDirIntegrityError(f"{self.metrics}: incomplete for epochs 1–{epochs} × seeds {sorted(seeds)}: "
-                                       f"{what}; {self._advice()}")
+            what = (
+                f"lacks {len(missing)} (epoch, seed) row(s), e.g. {missing[:3]}"
+                if missing
+                else f"has unexpected or repeated rows, e.g. {extra[:3]}"
+            )
+            raise RunDirIntegrityError(
+                f"{self.metrics}: incomplete for epochs 1–{epochs} × seeds {sorted(seeds)}: {what}; {self._advice()}"
+            )
 
     def read_checked_metrics(self) -> list[dict]:
         """The metrics, verified against the manifest and complete: every epoch × seed that
@@ -481,10 +507,14 @@ class RunDir:
         if found != want:
             old, new = with_new_defaults(ckpt.get("config") or {}), config.to_dict()
             diff = sorted(k for k in set(old) | set(new) if k not in RESUMABLE_FIELDS and old.get(k) != new.get(k))
-            details = "; ".join(f"{k}: checkpoint has {old.get(k)!r}, asked {new.get(k)!r}" for k in diff) or \
-                "its config_hash differs"
-            raise RunConfigMismatchError(f"{self.checkpoint} is a checkpoint of another config ({details}); it is "
-                                         "never resumed: use another --out folder")
+            details = (
+                "; ".join(f"{k}: checkpoint has {old.get(k)!r}, asked {new.get(k)!r}" for k in diff)
+                or "its config_hash differs"
+            )
+            raise RunConfigMismatchError(
+                f"{self.checkpoint} is a checkpoint of another config ({details}); it is "
+                "never resumed: use another --out folder"
+            )
 
     def restore_model(self) -> SeedPolicyNet:
         """The seed-batched model of the checkpoint (CPU)."""
@@ -541,10 +571,12 @@ class RunDir:
         except WordVectorsFileError as e:
             raise CheckpointError(str(e)) from None
         vocab = self.load_vocab()
-        if vocab is not None and (list(wv.words) != vocab[0] or not np.array_equal(np.asarray(wv.vectors, np.float32),
-                                                                                   vocab[1])):
-            raise RunDirIntegrityError(f"{self.word_vectors}: its words or vectors differ from {self.vocab}'s; "
-                                       f"{self._advice()}")
+        if vocab is not None and (
+            list(wv.words) != vocab[0] or not np.array_equal(np.asarray(wv.vectors, np.float32), vocab[1])
+        ):
+            raise RunDirIntegrityError(
+                f"{self.word_vectors}: its words or vectors differ from {self.vocab}'s; {self._advice()}"
+            )
         return wv
 
     def save_word_vectors(self, wv: WordVectors) -> None:
@@ -563,8 +595,9 @@ class RunDir:
             blob = torch.load(self.sentence_embeddings, map_location="cpu", weights_only=True)
             return dict(zip(blob["sentences"], blob["embeddings"].numpy()))
         except Exception as e:
-            raise CheckpointError(f"{self.sentence_embeddings}: unreadable sentence embeddings "
-                                  f"({type(e).__name__}: {e})") from e
+            raise CheckpointError(
+                f"{self.sentence_embeddings}: unreadable sentence embeddings ({type(e).__name__}: {e})"
+            ) from e
 
     def save_sentence_embeddings(self, table: Mapping[str, np.ndarray]) -> None:
         sentences = list(table)

@@ -79,16 +79,20 @@ class SeededSplit:
     def __len__(self) -> int:
         return int(self.states.shape[1])
 
-    def to(self, device: torch.device | str) -> "SeededSplit":
-        return SeededSplit(*(t.to(device) for t in (self.states, self.actions, self.sentence, self.behavior,
-                                                     self.counts)), self.sentence_len)
+    def to(self, device: torch.device | str) -> SeededSplit:
+        return SeededSplit(
+            *(t.to(device) for t in (self.states, self.actions, self.sentence, self.behavior, self.counts)),
+            self.sentence_len,
+        )
 
-    def observed(self, observation: str) -> "SeededSplit":
+    def observed(self, observation: str) -> SeededSplit:
         """`SampleSet.observed` of every seed: `states` replaced by what a learner of `observation` reads."""
         if observation == "state":
             return self
         S, N, k = self.states.shape
-        flat = SampleSet(self.states.reshape(S * N, k), self.actions, self.sentence, self.behavior).observed(observation)
+        flat = SampleSet(self.states.reshape(S * N, k), self.actions, self.sentence, self.behavior).observed(
+            observation
+        )
         return replace(self, states=flat.states.reshape(S, N, -1))
 
     @property
@@ -148,8 +152,11 @@ def concat_tables(tables: Sequence[SentenceTable]) -> tuple[SentenceTable, list[
     offsets = list(np.cumsum([0] + [len(t.lengths) for t in tables[:-1]]))
 
     def pad(x: torch.Tensor) -> torch.Tensor:
-        return torch.nn.functional.pad(x, (0, 0, 0, L - x.shape[1])) if x.dim() == 3 else \
-            torch.nn.functional.pad(x, (0, L - x.shape[1]))
+        return (
+            torch.nn.functional.pad(x, (0, 0, 0, L - x.shape[1]))
+            if x.dim() == 3
+            else torch.nn.functional.pad(x, (0, L - x.shape[1]))
+        )
 
     emb = [t.sentence_embeddings for t in tables]
     return SentenceTable(
@@ -174,10 +181,14 @@ def merge(parts: Sequence[SeedData]) -> tuple[Dataset, SentenceTable]:
     table, offsets = concat_tables(tables)
     longest = [t.max_len for t in tables]
     splits = {k: _stack([p.dataset.splits[k] for p in parts], offsets, longest) for k in first.splits}
-    dataset = replace(first, sentences=[x for p in parts for x in p.dataset.sentences],
-                      tokens=[x for p in parts for x in p.dataset.tokens],
-                      sentence_behavior=[x for p in parts for x in p.dataset.sentence_behavior],
-                      splits=splits, config={"seeds": [p.dataset.config for p in parts]})
+    dataset = replace(
+        first,
+        sentences=[x for p in parts for x in p.dataset.sentences],
+        tokens=[x for p in parts for x in p.dataset.tokens],
+        sentence_behavior=[x for p in parts for x in p.dataset.sentence_behavior],
+        splits=splits,
+        config={"seeds": [p.dataset.config for p in parts]},
+    )
     return dataset, table
 
 

@@ -8,9 +8,9 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.pyplot as plt
 
-from lcil.files import atomic_path  # noqa: E402
+from lcil.files import atomic_path
 
 DPI = 110
 

@@ -13,21 +13,21 @@
 from __future__ import annotations
 
 import os
+from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Mapping, Optional, Sequence, Union
 
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.patheffects as pe  # noqa: E402
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.patches import Circle, Polygon, Rectangle  # noqa: E402
+import matplotlib.patheffects as pe
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.patches import Circle, Polygon, Rectangle
 
-from lcil.sim.mapfile import load_map  # noqa: E402
-from lcil.sim.road import RoadMap  # noqa: E402
-from lcil.viz.figures import save_figure  # noqa: E402
-from lcil.viz.style import COLLECTION_COLORS  # noqa: E402
+from lcil.sim.mapfile import load_map
+from lcil.sim.road import RoadMap
+from lcil.viz.figures import save_figure
+from lcil.viz.style import COLLECTION_COLORS
 
 ROAD = "#8f9398"
 BLOCK = "#dfe8d3"
@@ -36,7 +36,7 @@ DIVIDER = "#f4f4f4"
 GLOW = "#ffd21f"
 
 
-def _default_map(roadmap: Optional[RoadMap]) -> RoadMap:
+def _default_map(roadmap: RoadMap | None) -> RoadMap:
     return roadmap if roadmap is not None else load_map()
 
 
@@ -45,7 +45,7 @@ def _rect_corners(c, u, hl, hw) -> np.ndarray:
     return np.array([c + hl * u + hw * n, c - hl * u + hw * n, c - hl * u - hw * n, c + hl * u - hw * n])
 
 
-def draw_map(ax: plt.Axes, roadmap: Optional[RoadMap] = None, street_names: bool = True) -> None:
+def draw_map(ax: plt.Axes, roadmap: RoadMap | None = None, street_names: bool = True) -> None:
     """Draw the road network on `ax` (pixels, y down the screen, equal aspect)."""
     m = _default_map(roadmap)
     xmin, ymin, xmax, ymax = m.bounds
@@ -56,7 +56,9 @@ def draw_map(ax: plt.Axes, roadmap: Optional[RoadMap] = None, street_names: bool
         e0 = hw if m.nodes[s.from_node].kind == "junction" else 0.0
         e1 = hw if m.nodes[s.to_node].kind == "junction" else 0.0
         p0, p1 = a + e0 * u, b - e1 * u
-        ax.add_patch(Polygon(_rect_corners((p0 + p1) / 2, u, np.hypot(*(p1 - p0)) / 2, hw), fc=ROAD, ec=ROAD, lw=0.6, zorder=1))
+        ax.add_patch(
+            Polygon(_rect_corners((p0 + p1) / 2, u, np.hypot(*(p1 - p0)) / 2, hw), fc=ROAD, ec=ROAD, lw=0.6, zorder=1)
+        )
     rho = m.corner_radius
     for j in m.junctions.values():
         c = np.asarray(j.at)
@@ -65,7 +67,7 @@ def draw_map(ax: plt.Axes, roadmap: Optional[RoadMap] = None, street_names: bool
         if rho <= 0:
             continue
         for i, u1 in enumerate(dirs):
-            for u2 in dirs[i + 1:]:
+            for u2 in dirs[i + 1 :]:
                 if abs(u1 @ u2) > 1e-6:
                     continue
                 corner = c + hw * (u1 + u2)
@@ -77,8 +79,7 @@ def draw_map(ax: plt.Axes, roadmap: Optional[RoadMap] = None, street_names: bool
         r = m.roundabout
         ax.add_patch(Circle(r.centre, r.outer_radius, fc=ROAD, ec=ROAD, lw=0.6, zorder=1))
         ax.add_patch(Circle(r.centre, r.island_radius, color=ISLAND, lw=0, zorder=2))
-        ax.add_patch(Circle(r.centre, r.lane_radius, fill=False,
-                            ec=DIVIDER, lw=0.6, ls=(0, (1, 4)), zorder=2))
+        ax.add_patch(Circle(r.centre, r.lane_radius, fill=False, ec=DIVIDER, lw=0.6, ls=(0, (1, 4)), zorder=2))
     # Lane dividers along each segment's visible centreline.
     for s in m.segments.values():
         cl = s.centreline
@@ -95,13 +96,25 @@ def draw_map(ax: plt.Axes, roadmap: Optional[RoadMap] = None, street_names: bool
                 angle -= 180
             elif angle <= -90:
                 angle += 180
-            ax.text(mid[0], mid[1], st.name, rotation=angle, rotation_mode="anchor", ha="center", va="center",
-                    fontsize=9, color="white", fontweight="bold", zorder=6,
-                    path_effects=[pe.withStroke(linewidth=2.2, foreground="#3a3d42")])
+            ax.text(
+                mid[0],
+                mid[1],
+                st.name,
+                rotation=angle,
+                rotation_mode="anchor",
+                ha="center",
+                va="center",
+                fontsize=9,
+                color="white",
+                fontweight="bold",
+                zorder=6,
+                path_effects=[pe.withStroke(linewidth=2.2, foreground="#3a3d42")],
+            )
         if m.roundabout is not None:
             r = m.roundabout
-            ax.text(r.centre[0], r.centre[1], "roundabout", ha="center", va="center", fontsize=7, color="#2f5d1e",
-                    zorder=6)
+            ax.text(
+                r.centre[0], r.centre[1], "roundabout", ha="center", va="center", fontsize=7, color="#2f5d1e", zorder=6
+            )
     ax.set_xlim(xmin, xmax)
     ax.set_ylim(ymax, ymin)  # y grows down the screen
     ax.set_aspect("equal")
@@ -123,15 +136,20 @@ def _arrows(ax, xy: np.ndarray, color: str, every: float = 450.0, zorder: int = 
         j = min(int(np.searchsorted(s, target + 25.0)), len(xy) - 1)
         if j <= i:
             continue
-        ax.annotate("", xy=xy[j], xytext=xy[i], zorder=zorder,
-                    arrowprops=dict(arrowstyle="-|>,head_length=0.6,head_width=0.35", color=color, lw=1.2))
+        ax.annotate(
+            "",
+            xy=xy[j],
+            xytext=xy[i],
+            zorder=zorder,
+            arrowprops={"arrowstyle": "-|>,head_length=0.6,head_width=0.35", "color": color, "lw": 1.2},
+        )
 
 
 def plot_routes(
     trajectories_by_behavior: Mapping[str, Sequence],
-    path: Union[str, os.PathLike],
+    path: str | os.PathLike,
     title: str = "Expert demonstrations of the nine behaviours",
-    roadmap: Optional[RoadMap] = None,
+    roadmap: RoadMap | None = None,
     dpi: int = 150,
 ) -> Path:
     """Draw trajectories (objects with `.states`, or (T, ≥2) arrays) per behaviour id on the map; write a PNG."""
@@ -142,8 +160,17 @@ def plot_routes(
     if m.ambiguous_area is not None:
         x0, y0, x1, y1 = m.ambiguous_area.rect
         ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, ec=GLOW, lw=1.6, ls="--", zorder=3))
-        ax.text(x1 + 15, y0 + 10, "ambiguous\narea", color="#8a6d00", fontsize=8, va="top", ha="left", zorder=6,
-                path_effects=[pe.withStroke(linewidth=2, foreground="white")])
+        ax.text(
+            x1 + 15,
+            y0 + 10,
+            "ambiguous\narea",
+            color="#8a6d00",
+            fontsize=8,
+            va="top",
+            ha="left",
+            zorder=6,
+            path_effects=[pe.withStroke(linewidth=2, foreground="white")],
+        )
     handles = {}
     placed: list[np.ndarray] = []
     for bid, trajs in trajectories_by_behavior.items():
@@ -164,11 +191,23 @@ def plot_routes(
                 while any(np.hypot(*(at - q)) < 60 for q in placed):
                     at = at + np.array([0.0, 70.0])
                 placed.append(at)
-                ax.text(at[0], at[1], bid.split("/")[-1].replace("_", " "), fontsize=7, color=color, ha="left",
-                        va="center", zorder=7, path_effects=[pe.withStroke(linewidth=2, foreground="white")])
+                ax.text(
+                    at[0],
+                    at[1],
+                    bid.split("/")[-1].replace("_", " "),
+                    fontsize=7,
+                    color=color,
+                    ha="left",
+                    va="center",
+                    zorder=7,
+                    path_effects=[pe.withStroke(linewidth=2, foreground="white")],
+                )
         handles.setdefault(coll, line if trajs else None)
-    labels = {"multi": "multi-behaviour collection (6)", "composite": "composite collection (2)",
-              "ambiguous": "ambiguous behaviour (yellow glow)"}
+    labels = {
+        "multi": "multi-behaviour collection (6)",
+        "composite": "composite collection (2)",
+        "ambiguous": "ambiguous behaviour (yellow glow)",
+    }
     hs = [(h, labels.get(c, c)) for c, h in handles.items() if h is not None]
     if hs:
         ax.legend([h for h, _ in hs], [l for _, l in hs], loc="upper right", fontsize=9, framealpha=0.9)

@@ -14,12 +14,12 @@ from dataclasses import dataclass
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from lcil.sim.mapfile import load_map  # noqa: E402
-from lcil.sim.road import RoadMap  # noqa: E402
-from lcil.viz.map import draw_map  # noqa: E402
+from lcil.sim.mapfile import load_map
+from lcil.sim.road import RoadMap
+from lcil.viz.map import draw_map
 
 _DPI = 100
 
@@ -61,8 +61,12 @@ def view_around(points, margin: float = 150.0, roadmap: RoadMap | None = None) -
     return float(x0), float(y0), float(x1), float(y1)
 
 
-def map_raster(view: tuple[float, float, float, float] | None = None, width: int = 480,
-               roadmap: RoadMap | None = None, street_names: bool = True) -> MapRaster:
+def map_raster(
+    view: tuple[float, float, float, float] | None = None,
+    width: int = 480,
+    roadmap: RoadMap | None = None,
+    street_names: bool = True,
+) -> MapRaster:
     """The map (or the `view` part of it) drawn `width` image px wide, aspect kept."""
     m = roadmap if roadmap is not None else load_map()
     x0, y0, x1, y1 = view if view is not None else m.bounds

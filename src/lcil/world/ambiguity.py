@@ -78,13 +78,20 @@ def diverging_behaviors(decision: Decision, training: Sequence[Behavior]) -> lis
     """`arriving_behaviors`; NoDivergenceError unless they take two branches or more."""
     found = arriving_behaviors(decision, training)
     if len({d.branch for _, d in found}) < 2:
-        raise NoDivergenceError(f"at {decision.at!r} from {decision.lane_in!r} the training behaviours take "
-                                f"{sorted({d.branch for _, d in found}) or 'no'} branch(es): nothing to tell apart")
+        raise NoDivergenceError(
+            f"at {decision.at!r} from {decision.lane_in!r} the training behaviours take "
+            f"{sorted({d.branch for _, d in found}) or 'no'} branch(es): nothing to tell apart"
+        )
     return found
 
 
-def decision_ambiguity(test_behavior: Behavior | str, training: Sequence[Behavior | str], n: int = 100,
-                       seed: int = 0, distance: float = DECISION_DISTANCE) -> list[DecisionAmbiguity]:
+def decision_ambiguity(
+    test_behavior: Behavior | str,
+    training: Sequence[Behavior | str],
+    n: int = 100,
+    seed: int = 0,
+    distance: float = DECISION_DISTANCE,
+) -> list[DecisionAmbiguity]:
     """The check at every decision point of `test_behavior`, in route order, from `n`
     expert demonstrations (seed `seed`) of each compared training behaviour."""
     test = get_behavior(test_behavior)
@@ -97,9 +104,19 @@ def decision_ambiguity(test_behavior: Behavior | str, training: Sequence[Behavio
             if b.id not in demos:
                 demos[b.id] = demonstrate(b, n, seed)
         r = approach_overlap({b.id: demos[b.id] for b, _ in found}, dec.lane_in, distance, seed=seed)
-        out.append(DecisionAmbiguity(
-            behavior=test.id, at=dec.at, branch=dec.branch, lane=dec.lane_in, distance=float(distance),
-            behaviors=tuple(b.id for b, _ in found), branches=tuple(d.branch for _, d in found),
-            n=int(sum(r["n"])), accuracy_logistic=r["accuracy_logistic"], accuracy_knn=r["accuracy_knn"],
-            chance=r["chance"]))
+        out.append(
+            DecisionAmbiguity(
+                behavior=test.id,
+                at=dec.at,
+                branch=dec.branch,
+                lane=dec.lane_in,
+                distance=float(distance),
+                behaviors=tuple(b.id for b, _ in found),
+                branches=tuple(d.branch for _, d in found),
+                n=int(sum(r["n"])),
+                accuracy_logistic=r["accuracy_logistic"],
+                accuracy_knn=r["accuracy_knn"],
+                chance=r["chance"],
+            )
+        )
     return out

@@ -39,9 +39,9 @@ takes `Behavior` objects.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 from types import MappingProxyType
-from typing import Mapping, Optional
 
 from lcil.sim.mapfile import Fields, MapFileError, PathLike, load_map, read_toml, shipped_path
 from lcil.sim.road import RoadMap
@@ -89,10 +89,10 @@ class Behavior:
     route: tuple[str, ...]
     """directed lane ids, in driving order"""
     decisions: tuple[Decision, ...] = ()
-    instructed_as: Optional[str] = None
+    instructed_as: str | None = None
     """the behaviour whose instruction this one shares (CIL is given its id), or None"""
 
-    def path(self, roadmap: Optional[RoadMap] = None) -> ReferencePath:
+    def path(self, roadmap: RoadMap | None = None) -> ReferencePath:
         """The reference path of the route on `roadmap` (None: the shipped map).
 
         Cached: the path is built once per behaviour and map (in the map's path cache,
@@ -129,7 +129,10 @@ def _parse(data: dict, source: str, roadmap: RoadMap) -> dict[str, Behavior]:
                 if seg in roadmap.segments:
                     valid = sorted(l for l in roadmap.lanes if l.startswith(seg + ":"))
                     raise f.error(f"{w}.route[{k}]", f"segment {seg!r} has no lane {lid!r}; its lanes: {valid}")
-                raise f.error(f"{w}.route[{k}]", f"unknown segment {seg!r} (lane ids are '<segment>:<heading>'); known segments: {sorted(roadmap.segments)}")
+                raise f.error(
+                    f"{w}.route[{k}]",
+                    f"unknown segment {seg!r} (lane ids are '<segment>:<heading>'); known segments: {sorted(roadmap.segments)}",
+                )
         passed: dict[str, tuple[str, str, str]] = {}
         for k in range(1, len(route)):
             try:
@@ -152,7 +155,9 @@ def _parse(data: dict, source: str, roadmap: RoadMap) -> dict[str, Behavior]:
             decisions.append(Decision(at, branch, lin, lout))
         told = f.get(bt, "instructed_as", w, "str", None)
         if told is not None and told not in out:
-            raise f.error(f"{w}.instructed_as", f"{told!r} is no behaviour defined before {bid!r}; defined: {list(out)}")
+            raise f.error(
+                f"{w}.instructed_as", f"{told!r} is no behaviour defined before {bid!r}; defined: {list(out)}"
+            )
         b = Behavior(bid, coll, desc, tuple(route), tuple(decisions), told)
         try:  # the geometry must work too (turns fit into their segments)
             b.path(roadmap)
@@ -164,7 +169,7 @@ def _parse(data: dict, source: str, roadmap: RoadMap) -> dict[str, Behavior]:
     return out
 
 
-def load_behaviors(path: Optional[PathLike] = None, roadmap: Optional[RoadMap] = None) -> dict[str, Behavior]:
+def load_behaviors(path: PathLike | None = None, roadmap: RoadMap | None = None) -> dict[str, Behavior]:
     """Read and validate a behaviours file against a map (defaults: the shipped ones)."""
     data, source = read_toml(shipped_path(DEFAULT_BEHAVIORS) if path is None else path)
     return _parse(data, source, roadmap if roadmap is not None else load_map())

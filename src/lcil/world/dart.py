@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import math
 import zlib
-from typing import Optional, Union
 
 import numpy as np
 
@@ -50,8 +49,14 @@ def noise_rng(behavior: Behavior, seed: int) -> np.random.Generator:
     return np.random.default_rng([int(seed), zlib.crc32(behavior.id.encode()), _NOISE_STREAM])
 
 
-def demonstrate_dart(behavior: Union[Behavior, str], n: int, seed: int = 0, noise: float = 0.0,
-                     roadmap: Optional[RoadMap] = None, config: ExpertConfig = ExpertConfig()) -> list[Trajectory]:
+def demonstrate_dart(
+    behavior: Behavior | str,
+    n: int,
+    seed: int = 0,
+    noise: float = 0.0,
+    roadmap: RoadMap | None = None,
+    config: ExpertConfig = ExpertConfig(),
+) -> list[Trajectory]:
     """n demonstrations of `behavior` driven with action noise `noise`, labelled with the
     expert's clean actions at the states visited (see the module docstring)."""
     b = get_behavior(behavior)

@@ -12,8 +12,8 @@ from __future__ import annotations
 import os
 import time
 import zipfile
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Callable, Optional, Sequence, Union
 
 import numpy as np
 
@@ -24,7 +24,7 @@ from lcil.world.behaviors import BEHAVIORS
 from lcil.world.expert import Trajectory, demonstrate
 
 
-def save_demonstrations(path: Union[str, os.PathLike], trajectories: Sequence[Trajectory], **meta) -> Path:
+def save_demonstrations(path: str | os.PathLike, trajectories: Sequence[Trajectory], **meta) -> Path:
     """Write trajectories to one compressed .npz, atomically (temp file + os.replace).
 
     Arrays: `states` (ΣT, 4) and `actions` (ΣT, 2) float32 concatenated, `offsets`
@@ -43,9 +43,8 @@ def save_demonstrations(path: Union[str, os.PathLike], trajectories: Sequence[Tr
     }
     for k, v in meta.items():
         arrays[f"meta_{k}"] = np.asarray(v)
-    with atomic_path(path) as tmp:
-        with open(tmp, "wb") as f:
-            np.savez_compressed(f, **arrays)
+    with atomic_path(path) as tmp, open(tmp, "wb") as f:
+        np.savez_compressed(f, **arrays)
     return path
 
 
@@ -53,28 +52,35 @@ class DemonstrationFileError(ValueError):
     """A demonstrations file that cannot be read (the message names the file)."""
 
 
-def load_demonstrations(path: Union[str, os.PathLike]) -> list[Trajectory]:
+def load_demonstrations(path: str | os.PathLike) -> list[Trajectory]:
     """Read a file written by `save_demonstrations`; `DemonstrationFileError` if it is not one."""
     try:
         with np.load(path, allow_pickle=False) as z:
             states, actions, off = z["states"], z["actions"], z["offsets"]
             beh, ok = z["behavior"], z["success"]
             return [
-                Trajectory(states[off[i]:off[i + 1]].copy(), actions[off[i]:off[i + 1]].copy(), str(beh[i]),
-                           bool(ok[i]))
+                Trajectory(
+                    states[off[i] : off[i + 1]].copy(), actions[off[i] : off[i + 1]].copy(), str(beh[i]), bool(ok[i])
+                )
                 for i in range(len(beh))
             ]
     except (OSError, ValueError, KeyError, IndexError, zipfile.BadZipFile, EOFError) as e:
         raise DemonstrationFileError(f"{path}: not a readable demonstrations file ({type(e).__name__}: {e})") from None
 
 
-def demonstration_file(out_dir: Union[str, os.PathLike], behavior_id: str) -> Path:
+def demonstration_file(out_dir: str | os.PathLike, behavior_id: str) -> Path:
     """Where `write_world` puts a behaviour's file: `<out>/<collection>/<name>.npz`."""
     return Path(out_dir) / f"{behavior_id}.npz"
 
 
-def write_world(out_dir: Union[str, os.PathLike], n: int = 100, seed: int = 0, plot: bool = True,
-                per_behavior_plot: int = 5, log: Optional[Callable[[str], None]] = None) -> dict:
+def write_world(
+    out_dir: str | os.PathLike,
+    n: int = 100,
+    seed: int = 0,
+    plot: bool = True,
+    per_behavior_plot: int = 5,
+    log: Callable[[str], None] | None = None,
+) -> dict:
     """The thesis's demonstration set (every behaviour × n) as .npz files, plus `map.png`.
 
     Returns a summary: per behaviour id, the file, the number of trajectories and their
@@ -96,14 +102,17 @@ def write_world(out_dir: Union[str, os.PathLike], n: int = 100, seed: int = 0, p
             f = save_demonstrations(demonstration_file(out, bid), trajs, seed=seed)
             lengths = np.array([len(t) for t in trajs])
             r = summary["behaviors"][bid] = {
-                "file": str(f), "n": len(trajs),
+                "file": str(f),
+                "n": len(trajs),
                 "mean_length": float(lengths.mean()) if len(trajs) else 0.0,
                 "min_length": int(lengths.min()) if len(trajs) else 0,
                 "max_length": int(lengths.max()) if len(trajs) else 0,
             }
             shown[bid] = trajs[:per_behavior_plot]
-            progress.step(f"{bid:32s} {r['n']:4d} trajectories, length mean {r['mean_length']:6.1f} "
-                          f"[{r['min_length']}, {r['max_length']}] steps -> {f}")
+            progress.step(
+                f"{bid:32s} {r['n']:4d} trajectories, length mean {r['mean_length']:6.1f} "
+                f"[{r['min_length']}, {r['max_length']}] steps -> {f}"
+            )
     summary["seconds"] = seconds
     if log is not None:
         log(f"generated {sum(len(t) for t in generated.values())} trajectories in {summary['seconds']:.2f} s")

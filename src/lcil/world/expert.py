@@ -37,8 +37,8 @@ approach-overlap check in `lcil.world.overlap`. `sample_starts`, `behavior_rng` 
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Optional, Sequence, Union
 
 import numpy as np
 
@@ -122,14 +122,15 @@ class Expert:
     A public entry point: `behavior` is a `Behavior` or its id (resolved here, once).
     """
 
-    def __init__(self, behavior: Union[Behavior, str], roadmap: Optional[RoadMap] = None,
-                 config: ExpertConfig = ExpertConfig()) -> None:
+    def __init__(
+        self, behavior: Behavior | str, roadmap: RoadMap | None = None, config: ExpertConfig = ExpertConfig()
+    ) -> None:
         self.behavior = get_behavior(behavior)
         self.path = self.behavior.path(roadmap)
         self.config = config
         self.speed = SpeedProfile(self.path, config)
 
-    def act(self, states: np.ndarray, sentences: Optional[Sequence[str]] = None) -> np.ndarray:
+    def act(self, states: np.ndarray, sentences: Sequence[str] | None = None) -> np.ndarray:
         """(B, 2) float32 actions in [-1, 1] for states (B, 4); `sentences` is ignored."""
         states = np.asarray(states, dtype=np.float64).reshape(-1, 4)
         c = self.config
@@ -173,8 +174,13 @@ class Trajectory:
         return len(self.states)
 
 
-def demonstrate(behavior: Union[Behavior, str], n: int, seed: int = 0,
-                roadmap: Optional[RoadMap] = None, config: ExpertConfig = ExpertConfig()) -> list[Trajectory]:
+def demonstrate(
+    behavior: Behavior | str,
+    n: int,
+    seed: int = 0,
+    roadmap: RoadMap | None = None,
+    config: ExpertConfig = ExpertConfig(),
+) -> list[Trajectory]:
     """n expert demonstrations of a behaviour (a `Behavior` or its id); raises ExpertFailure if any start fails."""
     b = get_behavior(behavior)  # the boundary: the id is resolved here, once
     if int(n) < 0:

@@ -9,7 +9,8 @@ classifiers tell the behaviour from the state (near chance when they overlap).
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Optional, Sequence
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -20,8 +21,9 @@ if TYPE_CHECKING:  # pragma: no cover
     from lcil.world.expert import Trajectory
 
 
-def approach_states(trajectories: Sequence[Trajectory], lane: str, distance: float,
-                    roadmap: Optional[RoadMap] = None) -> np.ndarray:
+def approach_states(
+    trajectories: Sequence[Trajectory], lane: str, distance: float, roadmap: RoadMap | None = None
+) -> np.ndarray:
     """(n, 4) state of each trajectory at the first step past a line across `lane`.
 
     The line is `distance` px before the lane's end (e.g. the junction box's edge).
@@ -35,7 +37,9 @@ def approach_states(trajectories: Sequence[Trajectory], lane: str, distance: flo
     for i, t in enumerate(trajectories):
         past = (t.states[:, :2].astype(np.float64) - mark) @ ln.direction >= 0
         if not past.any():
-            raise ValueError(f"trajectory {i} ({t.behavior}) never crosses the line {distance:g} px before the end of {lane!r}")
+            raise ValueError(
+                f"trajectory {i} ({t.behavior}) never crosses the line {distance:g} px before the end of {lane!r}"
+            )
         rows.append(t.states[int(np.argmax(past))])
     return np.asarray(rows, dtype=np.float32)
 
@@ -45,10 +49,15 @@ def approach_states(trajectories: Sequence[Trajectory], lane: str, distance: flo
 STATE_RESOLUTION = (1.0, 1.0, 0.01, 0.05)
 
 
-def approach_overlap(trajectories_by_behavior: dict[str, Sequence[Trajectory]], lane: str = "alley_east:W",
-                     distance: float = 150.0, folds: int = 5, seed: int = 0,
-                     roadmap: Optional[RoadMap] = None,
-                     resolution: Sequence[float] = STATE_RESOLUTION) -> dict:
+def approach_overlap(
+    trajectories_by_behavior: dict[str, Sequence[Trajectory]],
+    lane: str = "alley_east:W",
+    distance: float = 150.0,
+    folds: int = 5,
+    seed: int = 0,
+    roadmap: RoadMap | None = None,
+    resolution: Sequence[float] = STATE_RESOLUTION,
+) -> dict:
     """How alike the behaviours' states are where they cross a line before a junction.
 
     For each behaviour, the states ⟨x, y, θ, v⟩ at the first step past the line

@@ -11,7 +11,6 @@ demonstrations' one.
 from __future__ import annotations
 
 import zlib
-from typing import Optional
 
 import numpy as np
 
@@ -25,13 +24,13 @@ START_LONGITUDINAL = 150
 
 def _behavior(behavior: Behavior, what: str) -> Behavior:
     if not isinstance(behavior, Behavior):
-        raise TypeError(f"{what} takes a Behavior (resolve an id with lcil.world.behaviors.get_behavior), "
-                        f"got {behavior!r}")
+        raise TypeError(
+            f"{what} takes a Behavior (resolve an id with lcil.world.behaviors.get_behavior), got {behavior!r}"
+        )
     return behavior
 
 
-def sample_starts(behavior: Behavior, n: int, rng: np.random.Generator,
-                  roadmap: Optional[RoadMap] = None) -> np.ndarray:
+def sample_starts(behavior: Behavior, n: int, rng: np.random.Generator, roadmap: RoadMap | None = None) -> np.ndarray:
     """(n, 4) float32 starts from the thesis's distribution (see the module docstring)."""
     path = _behavior(behavior, "sample_starts").path(roadmap)
     lateral = rng.integers(-START_LATERAL, START_LATERAL + 1, size=n)
