@@ -9,6 +9,10 @@ from __future__ import annotations
 import os
 import platform
 import sys
+from typing import TYPE_CHECKING, overload
+
+if TYPE_CHECKING:
+    import torch
 
 DEVICES = ("cpu", "cuda", "auto")
 
@@ -17,7 +21,7 @@ class DeviceError(ValueError):
     """A device or thread setting that cannot be honoured (the message names it)."""
 
 
-def resolve_device(device: str):
+def resolve_device(device: str) -> torch.device:
     """`torch.device` of "cpu", "cuda" or "auto" (cuda when torch sees one)."""
     import torch  # lazily: this module is imported by torch-free layers
 
@@ -46,6 +50,10 @@ def default_threads() -> int:
         return 1
 
 
+@overload
+def check_threads(threads: int) -> int: ...
+@overload
+def check_threads(threads: None) -> None: ...
 def check_threads(threads: int | None) -> int | None:
     """`threads` unchanged if None or ≥ 1; `DeviceError` otherwise."""
     if threads is not None and threads < 1:
@@ -74,7 +82,7 @@ class torch_threads:
             torch.set_num_threads(self.n)
         return self
 
-    def __exit__(self, *exc) -> None:
+    def __exit__(self, *exc: object) -> None:
         if self.old is not None:
             sys.modules["torch"].set_num_threads(self.old)
 

@@ -25,10 +25,11 @@ import sys
 import tempfile
 import threading
 from collections.abc import Iterator
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Union
+from typing import IO, Any
 
-PathLike = Union[str, os.PathLike]
+PathLike = str | os.PathLike[str]
 
 
 class DiskFullError(OSError):
@@ -109,7 +110,7 @@ def remove_stale_temps(folder: PathLike) -> list[str]:
     """Delete the temp files an interrupted write left in `folder` (call it only while holding the
     folder's lock: another writer's temp files are live). Returns the names removed."""
     folder = Path(folder)
-    removed = []
+    removed: list[str] = []
     if folder.is_dir():
         for p in folder.iterdir():
             if p.is_file() and is_temp_name(p.name):
@@ -159,7 +160,15 @@ class FolderLockedError(RuntimeError):
     """Another process holds the folder's lock."""
 
 
-_held: dict[str, list] = {}  # resolved folder -> [open lock file, depth]: re-entrant within a process
+@dataclass
+class _Held:
+    """A lock this process holds: its open lock file and how many `with` blocks hold it."""
+
+    file: IO[str]
+    depth: int
+
+
+_held: dict[str, _Held] = {}  # resolved folder -> its lock: re-entrant within a process
 _held_guard = threading.Lock()
 
 
@@ -176,10 +185,11 @@ class FolderLock:
     def path(self) -> Path:
         return self.folder / LOCK_NAME
 
-    def holder(self) -> dict:
+    def holder(self) -> dict[str, Any]:
         """What the lock file says of its (last) holder: pid, host, command."""
         try:
-            return json.loads(self.path.read_text(encoding="utf-8") or "{}")
+            holder: dict[str, Any] = json.loads(self.path.read_text(encoding="utf-8") or "{}")
+            return holder
         except (OSError, ValueError):
             return {}
 
@@ -187,7 +197,7 @@ class FolderLock:
         key = os.path.realpath(self.folder)
         with _held_guard:
             if key in _held:
-                _held[key][1] += 1
+                _held[key].depth += 1
                 return self
             self.folder.mkdir(parents=True, exist_ok=True)
             f = open(self.path, "a+", encoding="utf-8")
@@ -209,16 +219,16 @@ class FolderLock:
             f.truncate()
             f.write(json.dumps({"pid": os.getpid(), "host": socket.gethostname(), "command": " ".join(sys.argv)}))
             f.flush()
-            _held[key] = [f, 1]
+            _held[key] = _Held(f, 1)
         return self
 
-    def __exit__(self, *exc) -> None:
+    def __exit__(self, *exc: object) -> None:
         key = os.path.realpath(self.folder)
         with _held_guard:
             entry = _held.get(key)
             if entry is None:
                 return
-            entry[1] -= 1
-            if entry[1] == 0:
+            entry.depth -= 1
+            if entry.depth == 0:
                 del _held[key]
-                entry[0].close()  # closing drops the flock; the file stays (unlinking it would race)
+                entry.file.close()  # closing drops the flock; the file stays (unlinking it would race)

@@ -135,7 +135,7 @@ def _plain(v: Any) -> Any:
 def _same(ours: Any, theirs: Any) -> bool:
     if isinstance(ours, (list, tuple)) or isinstance(theirs, (list, tuple)):
         return list(ours) == list(theirs)
-    return ours == theirs
+    return bool(ours == theirs)
 
 
 def fixed_differences() -> list[Difference]:

@@ -85,7 +85,7 @@ class SentenceEncoder:
 
     dim = DIM
 
-    def __init__(self, path: str | os.PathLike | None = None, device: str = "cpu") -> None:
+    def __init__(self, path: str | os.PathLike[str] | None = None, device: str = "cpu") -> None:
         path = Path(path) if path is not None else model_path()
         # Never reach the network: the weights are local, and a run must not depend on a hub.
         os.environ.setdefault("HF_HUB_OFFLINE", "1")
@@ -101,7 +101,8 @@ class SentenceEncoder:
             # lazily: transformers is loaded by sentence-transformers just above
             from transformers.utils import logging as hf_logging
 
-            hf_logging.disable_progress_bar()  # no weight-loading bar on the terminal
+            # no weight-loading bar on the terminal; transformers leaves this function unannotated
+            hf_logging.disable_progress_bar()  # type: ignore[no-untyped-call]
         except ImportError:
             pass
         self.model = SentenceTransformer(str(path), device=device)

@@ -28,23 +28,25 @@ from __future__ import annotations
 import functools
 import hashlib
 import re
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
+from typing import Literal, overload
 
 import numpy as np
+from numpy.typing import NDArray
 
-from lcil.lang.symbols import (  # the records of a parsed grammar, re-exported here
-    BehaviorGrammar,
-    GrammarError,
-    Language,
-    MissingGrammarError,
-    NonTerminal,
-    Rule,
-    Symbol,
-    Terminal,
-    UnknownCollectionError,
-)
+# The records of a parsed grammar, re-exported here (`X as X` marks a re-export).
+from lcil.lang.symbols import BehaviorGrammar as BehaviorGrammar
+from lcil.lang.symbols import GrammarError as GrammarError
+from lcil.lang.symbols import Language as Language
+from lcil.lang.symbols import MissingGrammarError as MissingGrammarError
+from lcil.lang.symbols import NonTerminal as NonTerminal
+from lcil.lang.symbols import Rule as Rule
+from lcil.lang.symbols import Symbol as Symbol
+from lcil.lang.symbols import Terminal as Terminal
+from lcil.lang.symbols import UnknownCollectionError as UnknownCollectionError
 
 PAD = 0x7FFF
 """Padding id of a row (also the word key of padding)."""
@@ -234,7 +236,7 @@ def parse_grammar(text: str, path: str = "<string>", digest: str = "") -> Gramma
     def err(line: int, msg: str) -> GrammarError:
         return GrammarError(f"{name}:{line}: {msg}")
 
-    rules: dict[str, list] = {}  # name -> [alternatives, line]
+    rules: dict[str, tuple[list[list[Symbol]], int]] = {}  # name -> (alternatives, line)
     behaviors: dict[str, BehaviorGrammar] = {}
     categories: dict[str, tuple[str, ...]] = {}
     held_out: dict[str, tuple[str, ...]] = {}
@@ -277,7 +279,7 @@ def parse_grammar(text: str, path: str = "<string>", digest: str = "") -> Gramma
         name_ = m.group(1)
         if name_ in rules:
             raise err(lineno, f"rule <{name_}> defined twice (first on line {rules[name_][1]})")
-        rules[name_] = [_parse_alternatives(m.group(2), lineno, err), lineno]
+        rules[name_] = (_parse_alternatives(m.group(2), lineno, err), lineno)
 
     grammar = Grammar(
         path=path,
@@ -291,22 +293,27 @@ def parse_grammar(text: str, path: str = "<string>", digest: str = "") -> Gramma
     return grammar
 
 
-def _logical_lines(text: str):
+def _logical_lines(text: str) -> list[tuple[int, str]]:
     """(first line number, text) of each logical line: comments stripped, indented lines
     joined to the line before."""
-    out: list[list] = []
+    out: list[tuple[int, str]] = []
     for lineno, raw in enumerate(text.splitlines(), start=1):
         body = raw.split("#", 1)[0]
         if not body.strip():
             continue
         if body[:1].isspace() and out:
-            out[-1][1] += " " + body.strip()
+            first, joined = out[-1]
+            out[-1] = (first, joined + " " + body.strip())
         else:
-            out.append([lineno, body.strip()])
-    return [tuple(x) for x in out]
+            out.append((lineno, body.strip()))
+    return out
 
 
-def _parse_alternatives(text: str, lineno: int, err) -> list[list[Symbol]]:
+_LineError = Callable[[int, str], GrammarError]
+"""`err(line, message)`: a `GrammarError` naming the grammar file and the line."""
+
+
+def _parse_alternatives(text: str, lineno: int, err: _LineError) -> list[list[Symbol]]:
     alts: list[list[Symbol]] = [[]]
     empty_marked = [False]
     pos = 0
@@ -344,7 +351,7 @@ def _parse_alternatives(text: str, lineno: int, err) -> list[list[Symbol]]:
     return alts
 
 
-def _check(g: Grammar, err, held_lines: dict[str, int]) -> None:
+def _check(g: Grammar, err: _LineError, held_lines: dict[str, int]) -> None:
     if not g.behaviors:
         raise GrammarError(f"{Path(g.path).name}: the grammar declares no %behavior (nothing to describe)")
     # nonterminals defined, no recursion
@@ -444,9 +451,9 @@ def _check(g: Grammar, err, held_lines: dict[str, int]) -> None:
 # Enumeration
 
 
-def derivation_count(g: Grammar, name: str, _memo: dict | None = None) -> int:
+def derivation_count(g: Grammar, name: str, _memo: dict[str, int] | None = None) -> int:
     """Number of derivations of a nonterminal (exact integer; ≥ its distinct strings)."""
-    memo = {} if _memo is None else _memo
+    memo: dict[str, int] = {} if _memo is None else _memo
     if name in memo:
         return memo[name]
     total = 0
@@ -460,7 +467,11 @@ def derivation_count(g: Grammar, name: str, _memo: dict | None = None) -> int:
     return total
 
 
-def _dedupe(rows: np.ndarray, return_index: bool = False):
+@overload
+def _dedupe(rows: np.ndarray, return_index: Literal[False] = False) -> np.ndarray: ...
+@overload
+def _dedupe(rows: np.ndarray, return_index: Literal[True]) -> tuple[np.ndarray, np.ndarray]: ...
+def _dedupe(rows: np.ndarray, return_index: bool = False) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
     """Unique rows of a 2-D uint16 array, sorted by their bytes."""
     rows = np.ascontiguousarray(rows)
     if rows.shape[1] == 0:
@@ -471,8 +482,9 @@ def _dedupe(rows: np.ndarray, return_index: bool = False):
     return (rows[idx], idx) if return_index else rows[idx]
 
 
-def _lengths(rows: np.ndarray) -> np.ndarray:
-    return (rows != PAD).sum(axis=1).astype(np.int32)
+def _lengths(rows: np.ndarray) -> NDArray[np.int32]:
+    lengths: NDArray[np.int32] = (rows != PAD).sum(axis=1).astype(np.int32)
+    return lengths
 
 
 def _concat(left: np.ndarray, right: np.ndarray) -> np.ndarray:
@@ -507,6 +519,14 @@ def _add_comma(rows: np.ndarray) -> np.ndarray:
     return rows
 
 
+def _flush_words(acc: np.ndarray, words: list[int]) -> np.ndarray:
+    """`acc` with the terminals read since the last nonterminal appended (`words` is emptied)."""
+    if words:
+        acc = _concat(acc, np.array([words], dtype=np.uint16))
+        words.clear()
+    return acc
+
+
 def _enumerate(g: Grammar, name: str, memo: dict[str, np.ndarray]) -> np.ndarray:
     if name in memo:
         return memo[name]
@@ -514,13 +534,6 @@ def _enumerate(g: Grammar, name: str, memo: dict[str, np.ndarray]) -> np.ndarray
     for alt in g.rules[name].alternatives:
         acc = np.zeros((1, 0), dtype=np.uint16)  # the empty string
         words: list[int] = []
-
-        def flush(acc: np.ndarray) -> np.ndarray:
-            if words:
-                acc = _concat(acc, np.array([words], dtype=np.uint16))
-                words.clear()
-            return acc
-
         for sym in alt:
             if isinstance(sym, Terminal):
                 if sym.surface == ",":
@@ -531,9 +544,9 @@ def _enumerate(g: Grammar, name: str, memo: dict[str, np.ndarray]) -> np.ndarray
                 else:
                     words.append(g._surface_ids[sym.surface])
             else:
-                acc = flush(acc)
+                acc = _flush_words(acc, words)
                 acc = _concat(acc, _enumerate(g, sym.name, memo))
-        parts.append(flush(acc))
+        parts.append(_flush_words(acc, words))
     width = max(p.shape[1] for p in parts)
     rows = np.full((sum(len(p) for p in parts), width), PAD, dtype=np.uint16)
     at = 0

@@ -31,6 +31,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 
 import numpy as np
+from numpy.typing import NDArray
 
 from lcil.lang.grammar import PAD, Grammar, Language, load_grammar
 
@@ -123,7 +124,9 @@ def count_sentences(collection: str, config: LanguageConfig | None = None) -> in
 
 
 @functools.lru_cache(maxsize=64)
-def _pools(digest: str, path: str | None, behavior: str, held: tuple[str, ...]):
+def _pools(
+    digest: str, path: str | None, behavior: str, held: tuple[str, ...]
+) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
     """(seen indices, new-word indices) of a behaviour's sentences; cached."""
     g = load_grammar(path)
     lang = g.language(behavior)
@@ -183,7 +186,12 @@ def sentences(
         raise UnknownSplitError(f"unknown split {split!r}; splits: {', '.join(SPLITS)}")
     cfg = _config(config)
     if n is not None:
-        cfg = replace(cfg, **{"n_" + split: int(n)})
+        if split == "train":
+            cfg = replace(cfg, n_train=int(n))
+        elif split == "test":
+            cfg = replace(cfg, n_test=int(n))
+        else:
+            cfg = replace(cfg, n_new_word=int(n))
     return splits(behavior, seed, cfg)[split]
 
 

@@ -26,6 +26,7 @@ tables `lcil lang-stats` shows.
 from __future__ import annotations
 
 import json
+from typing import TypedDict
 
 import numpy as np
 
@@ -34,7 +35,84 @@ from lcil.lang.splits import LanguageConfig, _pools, held_out_words, sentences
 from lcil.lang.tokenizer import tokenize
 from lcil.metrics.bleu import corpus_bleu
 
-THESIS = {
+
+class ThesisFigures(TypedDict):
+    """The thesis's language figures (§7.2.2, §9.2), as it states them."""
+
+    sentences: dict[str, str]
+    vocabulary: dict[str, int]
+    categories: dict[str, int]
+    length: str
+    bleu: dict[str, float]
+
+
+class LengthStats(TypedDict):
+    """Sentence lengths in words: min, mean, max and {length: sentences}."""
+
+    min: int
+    mean: float
+    max: int
+    histogram: dict[int, int]
+
+
+class AllLengthStats(LengthStats):
+    """`LengthStats` over every collection, with the thesis's range beside."""
+
+    thesis: str
+
+
+class BehaviorStats(TypedDict):
+    """One behaviour's sentences: distinct, derivations, without / with a held-out word, lengths."""
+
+    sentences: int
+    derivations: int
+    without_held_out: int
+    with_held_out: int
+    length: LengthStats
+
+
+class CollectionStats(TypedDict):
+    """One collection's sentences, lengths, vocabulary and held-out words, with the thesis's figures."""
+
+    sentences: int
+    thesis_sentences: str | None
+    behaviors: dict[str, BehaviorStats]
+    length: LengthStats
+    vocabulary: int
+    thesis_vocabulary: int | None
+    categories: dict[str, int]
+    held_out: list[str]
+
+
+class BleuStats(TypedDict):
+    """Corpus BLEU of the ambiguous sentences against one behaviour's, in both readings."""
+
+    paired: float
+    multi_reference: float
+    thesis: float | None
+
+
+class VocabularyStats(TypedDict):
+    """Main-vocabulary sizes; `categories` maps a category to {"ours", "thesis", collection: words}."""
+
+    main: int
+    thesis_main: int
+    in_thesis_categories: int
+    categories: dict[str, dict[str, int | None]]
+
+
+class LanguageStatistics(TypedDict):
+    """What `language_statistics` returns (JSON-able)."""
+
+    grammar: str
+    collections: dict[str, CollectionStats]
+    vocabulary: VocabularyStats
+    length: AllLengthStats
+    bleu_ambiguous_vs: dict[str, BleuStats]
+    seed: int
+
+
+THESIS: ThesisFigures = {
     "sentences": {"multi": "> 32 000", "composite": "> 600 000"},
     "vocabulary": {"main": 89, "multi": 43, "composite": 71},
     "categories": {"object": 20, "adjective": 22, "proper": 5, "navigation": 12, "place": 18, "preposition": 12},
@@ -44,7 +122,7 @@ THESIS = {
 AMBIGUOUS = "ambiguous/second_left"
 
 
-def _length_stats(lengths: np.ndarray) -> dict:
+def _length_stats(lengths: np.ndarray) -> LengthStats:
     hist = np.bincount(lengths)
     return {
         "min": int(lengths.min()),
@@ -54,7 +132,7 @@ def _length_stats(lengths: np.ndarray) -> dict:
     }
 
 
-def ambiguity_bleu(seed: int = 0, config: LanguageConfig | None = None) -> dict:
+def ambiguity_bleu(seed: int = 0, config: LanguageConfig | None = None) -> dict[str, BleuStats]:
     """Corpus BLEU of the ambiguous sentences against each composite behaviour's."""
     cfg = config or LanguageConfig()
     g = load_grammar(cfg.grammar)
@@ -64,7 +142,7 @@ def ambiguity_bleu(seed: int = 0, config: LanguageConfig | None = None) -> dict:
         tokenize(s)
         for s in sentences(AMBIGUOUS, "train", seed, config=cfg) + sentences(AMBIGUOUS, "test", seed, config=cfg)
     ]
-    out = {}
+    out: dict[str, BleuStats] = {}
     for b in g.collection_behaviors(g.behavior(AMBIGUOUS).collection):
         if b == AMBIGUOUS:
             continue
@@ -79,16 +157,16 @@ def ambiguity_bleu(seed: int = 0, config: LanguageConfig | None = None) -> dict:
     return out
 
 
-def language_statistics(seed: int = 0, config: LanguageConfig | None = None) -> dict:
-    """Every language statistic of issue 3, with the thesis's numbers beside ours."""
+def language_statistics(seed: int = 0, config: LanguageConfig | None = None) -> LanguageStatistics:
+    """Every language statistic of the thesis's §7.2.2 and §9.2, with the thesis's numbers beside ours."""
     cfg = config or LanguageConfig()
     g = load_grammar(cfg.grammar)
-    collections = {}
-    all_lengths = []
+    collections: dict[str, CollectionStats] = {}
+    all_lengths: list[np.ndarray] = []
     for coll in g.collections:
         held = held_out_words(coll, cfg)
-        per_b = {}
-        lengths = []
+        per_b: dict[str, BehaviorStats] = {}
+        behavior_lengths: list[np.ndarray] = []
         for b in g.collection_behaviors(coll):
             lang = g.language(b)
             seen, new = _pools(g.digest, cfg.grammar, b, tuple(held))
@@ -99,8 +177,8 @@ def language_statistics(seed: int = 0, config: LanguageConfig | None = None) -> 
                 "with_held_out": len(new),
                 "length": _length_stats(lang.lengths),
             }
-            lengths.append(lang.lengths)
-        lengths = np.concatenate(lengths)
+            behavior_lengths.append(lang.lengths)
+        lengths = np.concatenate(behavior_lengths)
         all_lengths.append(lengths)
         vocab = g.vocabulary(g.collection_behaviors(coll))
         collections[coll] = {
@@ -113,11 +191,14 @@ def language_statistics(seed: int = 0, config: LanguageConfig | None = None) -> 
             "categories": {c: sum(w in set(vocab) for w in ws) for c, ws in g.categories.items()},
             "held_out": held,
         }
-    cats = {c: {"ours": len(ws), "thesis": THESIS["categories"].get(c)} for c, ws in g.categories.items()}
+    ours = {c: len(ws) for c, ws in g.categories.items()}
+    cats: dict[str, dict[str, int | None]] = {
+        c: {"ours": n, "thesis": THESIS["categories"].get(c)} for c, n in ours.items()
+    }
     for c, n in THESIS["categories"].items():
         cats.setdefault(c, {"ours": 0, "thesis": n})
-    for c in cats.values():
-        c.update(dict.fromkeys(collections, 0))
+    for row in cats.values():
+        row.update(dict.fromkeys(collections, 0))
     for coll, v in collections.items():
         for c, n in v["categories"].items():
             cats[c][coll] = n
@@ -127,16 +208,16 @@ def language_statistics(seed: int = 0, config: LanguageConfig | None = None) -> 
         "vocabulary": {
             "main": len(g.words),
             "thesis_main": THESIS["vocabulary"]["main"],
-            "in_thesis_categories": sum(cats[c]["ours"] for c in THESIS["categories"]),
+            "in_thesis_categories": sum(ours.get(c, 0) for c in THESIS["categories"]),
             "categories": cats,
         },
-        "length": dict(_length_stats(np.concatenate(all_lengths)), thesis=THESIS["length"]),
+        "length": {**_length_stats(np.concatenate(all_lengths)), "thesis": THESIS["length"]},
         "bleu_ambiguous_vs": ambiguity_bleu(seed, cfg),
         "seed": seed,
     }
 
 
-def format_statistics(stats: dict) -> str:
+def format_statistics(stats: LanguageStatistics) -> str:
     """The statistics as plain-text tables (ours beside the thesis's)."""
     lines = [f"grammar: {stats['grammar']}", ""]
     lines.append(
@@ -181,8 +262,8 @@ def format_statistics(stats: dict) -> str:
     if stats["bleu_ambiguous_vs"]:
         lines.append("")
         lines.append(f"corpus BLEU, ambiguous vs   {'paired':>8s} {'80 refs':>8s}   thesis (seed {stats['seed']})")
-        for b, s in stats["bleu_ambiguous_vs"].items():
-            lines.append(f"  {b:26s} {s['paired']:8.3f} {s['multi_reference']:8.3f}   {s['thesis']}")
+        for b, bleu in stats["bleu_ambiguous_vs"].items():
+            lines.append(f"  {b:26s} {bleu['paired']:8.3f} {bleu['multi_reference']:8.3f}   {bleu['thesis']}")
     return "\n".join(lines)
 
 

@@ -33,7 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lcil.lang.encoder import default_encoder
+from lcil.lang.encoder import SentenceEncoder, default_encoder
 from lcil.lang.tokenizer import SPECIAL_TOKENS, tokenize
 from lcil.lang.word2vec import OutOfVocabularyError
 
@@ -99,8 +99,7 @@ def nearest_spelling(word: str, known: Sequence[str], cutoff: float = SPELLING_C
     return close[0] if close else None
 
 
-def _encoder():
-
+def _encoder() -> SentenceEncoder:
     return default_encoder()
 
 
@@ -110,7 +109,7 @@ def rewrite(
     policy: str = "refuse",
     *,
     candidates: Sequence[str] | Callable[[], Sequence[str]] | None = None,
-    encoder=None,
+    encoder: SentenceEncoder | None = None,
 ) -> Rewrite:
     """Apply `policy` to `sentence` against the vocabulary `known` (see the module docstring).
 
@@ -144,7 +143,9 @@ def rewrite(
         enc = encoder or _encoder()
         table = enc.encode(vocab)
         queries = list(dict.fromkeys(unknown))
-        near = {w: vocab[int(i)] for w, i in zip(queries, np.argmax(enc.encode(queries) @ table.T, axis=1))}
+        near: dict[str, str | None] = {
+            w: vocab[int(i)] for w, i in zip(queries, np.argmax(enc.encode(queries) @ table.T, axis=1))
+        }
     elif policy == "spelling":
         near = {w: nearest_spelling(w, vocab) for w in dict.fromkeys(unknown)}
     else:  # drop

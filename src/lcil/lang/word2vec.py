@@ -49,6 +49,7 @@ import zlib
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -114,7 +115,7 @@ class WordVectors:
     """Token of each row: the special tokens (`SPECIAL_TOKENS` order) then the words."""
     vectors: np.ndarray
     """(V, dim) float32, read-only."""
-    meta: dict = field(default_factory=dict)
+    meta: dict[str, Any] = field(default_factory=dict)
     """How the vectors were made (collection, corpus, seed, settings, gensim version)."""
 
     def __post_init__(self) -> None:
@@ -243,7 +244,8 @@ class WordVectors:
 
     def encode(self, tokens: str | Sequence[str], unk: str = "error", eos: bool = False) -> np.ndarray:
         """Tokens (or a sentence) → (L, dim) float32 word vectors (see `ids`)."""
-        return self.vectors[self.ids(tokens, unk=unk, eos=eos)]
+        vectors: np.ndarray = self.vectors[self.ids(tokens, unk=unk, eos=eos)]
+        return vectors
 
     @functools.cached_property
     def _decodable(self) -> np.ndarray:
@@ -259,7 +261,8 @@ class WordVectors:
         cand = self.vectors[self._decodable]  # (C, dim)
         flat = v.reshape(-1, self.dim)
         d2 = ((flat[:, None, :] - cand[None, :, :]) ** 2).sum(-1)
-        return self._decodable[d2.argmin(axis=1)].reshape(v.shape[:-1])
+        ids: np.ndarray = self._decodable[d2.argmin(axis=1)].reshape(v.shape[:-1])
+        return ids
 
     def nearest(self, vectors: np.ndarray) -> list[str]:
         """(L, dim) vectors → the nearest word (or `<eos>`) of each, by Euclidean
@@ -267,7 +270,7 @@ class WordVectors:
         return [self.words[i] for i in np.ravel(self.nearest_ids(vectors))]
 
 
-def _lang_key(lang: LanguageConfig) -> list:
+def _lang_key(lang: LanguageConfig) -> list[object]:
     return [
         lang.grammar,
         lang.n_train,
@@ -310,12 +313,12 @@ def corpus_sentences(
     rng = np.random.default_rng([int(seed), zlib.crc32(f"word2vec/{collection}".encode())])
     words = np.array(g.words, dtype=object)
     if corpus == "train":
-        rows = []
+        rows: list[np.ndarray] = []
         for b in behaviors:
             if b.startswith(TEST_ONLY_PREFIXES):  # never trained on (thesis §7.2.3)
                 continue
-            keys = g.language(b).keys
-            rows.extend(keys[split_indices(b, seed, lang)["train"]])
+            behavior_keys = g.language(b).keys
+            rows.extend(behavior_keys[split_indices(b, seed, lang)["train"]])
         rows = [rows[i] for i in rng.permutation(len(rows))]
         return [words[r[r != PAD]].tolist() for r in rows]
     keys = [g.language(b).keys for b in behaviors]

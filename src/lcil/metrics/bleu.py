@@ -43,7 +43,7 @@ from collections.abc import Sequence
 MAX_ORDER = 4
 
 
-def _ngrams(tokens: Sequence[str], n: int) -> Counter:
+def _ngrams(tokens: Sequence[str], n: int) -> Counter[tuple[str, ...]]:
     return Counter(tuple(tokens[i : i + n]) for i in range(len(tokens) - n + 1))
 
 
@@ -88,7 +88,7 @@ def corpus_bleu(
     matched = [0] * max_order
     total = [0] * max_order
     hyp_len = ref_len = 0
-    max_counts: dict[int, list[Counter]] = {}  # id(reference list) -> per order
+    max_counts: dict[int, list[Counter[tuple[str, ...]]]] = {}  # id(reference list) -> per order
     ref_lens: dict[int, list[int]] = {}
     for hyp, refs in zip(hypotheses, references):
         if len(refs) == 0:
@@ -97,7 +97,7 @@ def corpus_bleu(
         if key not in max_counts:
             per_order = []
             for n in range(1, max_order + 1):
-                m: Counter = Counter()
+                m: Counter[tuple[str, ...]] = Counter()
                 for r in refs:
                     m |= _ngrams(list(r), n)  # element-wise maximum
                 per_order.append(m)
@@ -115,7 +115,7 @@ def corpus_bleu(
     for n in range(max_order):
         if total[n] == 0:
             return 0.0
-        num = matched[n]
+        num: float = matched[n]
         if num == 0:
             if smoothing == "none":
                 return 0.0

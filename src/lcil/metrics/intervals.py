@@ -18,6 +18,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy import stats as _sps
 
 from lcil.metrics.stats import t_interval
@@ -64,7 +65,7 @@ def wilson(successes: int, n: int, confidence: float = 0.95) -> Interval:
     return Interval(p, float(low), float(high), n)
 
 
-def seed_interval(values, confidence: float = 0.95) -> Interval:
+def seed_interval(values: ArrayLike, confidence: float = 0.95) -> Interval:
     """Mean and Student-t interval of one value per seed (`lcil.metrics.stats`).
 
     With fewer than two seeds the width is unknown: the ends are NaN.
@@ -75,7 +76,7 @@ def seed_interval(values, confidence: float = 0.95) -> Interval:
     return Interval(float(iv.mean), float(iv.low), float(iv.high), iv.n)
 
 
-def spearman(x, y) -> tuple[float, float]:
+def spearman(x: ArrayLike, y: ArrayLike) -> tuple[float, float]:
     """Spearman's rho and its two-sided p-value (SciPy); NaN when undefined."""
     x = np.asarray(x, dtype=float).ravel()
     y = np.asarray(y, dtype=float).ravel()

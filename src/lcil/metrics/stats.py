@@ -59,7 +59,8 @@ class MeanInterval(NamedTuple):
     @property
     def half_width(self) -> np.ndarray:
         """t_{.975, n-1} · sqrt(Var / n)."""
-        return (self.high - self.low) / 2.0
+        half: np.ndarray = (self.high - self.low) / 2.0
+        return half
 
 
 def t_interval(samples: ArrayLike, axis: int = 0, confidence: float = CONFIDENCE) -> MeanInterval:
@@ -124,7 +125,7 @@ def mark_column(samples: Mapping[str, ArrayLike], alpha: float = ALPHA) -> dict[
         if v.size == 0:
             raise NotEnoughSamplesError(f"mark_column: method {k!r} has no samples")
     means = {k: float(v.mean()) for k, v in arrays.items()}
-    best = min(means, key=means.get)
+    best = min(means, key=means.__getitem__)
     out: dict[str, Cell] = {}
     for k, v in arrays.items():
         iv = t_interval(v)

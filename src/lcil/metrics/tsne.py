@@ -63,7 +63,8 @@ def tsne_2d(embeddings: ArrayLike, seed: int = 0, perplexity: float = DEFAULT_PE
         random_state=seed,
         learning_rate="auto",
     )
-    return tsne.fit_transform(x)
+    layout: np.ndarray = tsne.fit_transform(x)  # scikit-learn ships no type information
+    return layout
 
 
 def centroid_distances(embeddings: ArrayLike, labels: Sequence[str], query: str) -> dict[str, float]:

@@ -11,6 +11,8 @@ trained policies and the benchmarks.
 
 from __future__ import annotations
 
+from typing import overload
+
 import numpy as np
 
 MAX_ACC = 1.0  # px / step^2 at a[0] = 1
@@ -23,9 +25,14 @@ CAR_LENGTH = 40.0  # px, bumper to bumper (drawn cars, collisions: lcil.sim.traf
 CAR_WIDTH = 20.0  # px (a map's lanes must be wider: lcil.sim.mapfile)
 
 
-def wrap_angle(theta: np.ndarray) -> np.ndarray:
-    """Wrap angles to [-π, π)."""
-    return (np.asarray(theta) + np.pi) % (2 * np.pi) - np.pi
+@overload
+def wrap_angle(theta: float) -> float: ...
+@overload
+def wrap_angle(theta: np.ndarray) -> np.ndarray: ...
+def wrap_angle(theta: float | np.ndarray) -> float | np.ndarray:
+    """Wrap angles to [-π, π): a float (a numpy scalar) for a float, an array for an array."""
+    wrapped: float | np.ndarray = (np.asarray(theta) + np.pi) % (2 * np.pi) - np.pi
+    return wrapped
 
 
 def step(states: np.ndarray, actions: np.ndarray) -> np.ndarray:

@@ -98,13 +98,15 @@ class Segment:
     """position of the from-node (px)"""
     b: tuple[float, float]
     """position of the to-node (px)"""
-    centreline: np.ndarray = field(repr=False, compare=False, default=None)  # type: ignore[assignment]
-    """(2, 2) px: the visible centreline, from the from-node's edge to the to-node's edge"""
+    centreline: np.ndarray | None = field(repr=False, compare=False, default=None)
+    """(2, 2) px: the visible centreline, from the from-node's edge to the to-node's edge
+    (`RoadMap` computes it; None on the segments a map file lists)"""
 
     @property
     def direction(self) -> np.ndarray:
         d = np.subtract(self.b, self.a)
-        return d / np.hypot(d[0], d[1])
+        unit: np.ndarray = d / np.hypot(d[0], d[1])
+        return unit
 
     @property
     def length(self) -> float:

@@ -55,6 +55,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import NDArray
 
 from lcil.sim.dynamics import MAX_SPEED
 
@@ -186,13 +187,20 @@ class CallableFeatures(FeatureFunction):
         return low, high
 
 
-def custom(fn: FeatureFn, low=None, high=None, name: str = "") -> CallableFeatures:
+def custom(
+    fn: FeatureFn, low: float | np.ndarray | None = None, high: float | np.ndarray | None = None, name: str = ""
+) -> CallableFeatures:
     """Wrap `fn(states, roadmap) -> (N, K)` with declared bounds (scalars or (K,) arrays)."""
     return CallableFeatures(fn=fn, low=low, high=high, name=name)
 
 
 #: Lane values of `EgoFeatures`: on a lane, lateral offset, heading error, distance to the lane's end.
 LANE_VALUES = ("on_lane", "lateral", "heading_error", "to_junction")
+
+
+_LaneTable = tuple[NDArray[np.bool_], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]
+"""`EgoFeatures._lane_table`: per element label, is it a segment, and its two lanes' (2, 2)
+starts, directions and ends."""
 
 
 class EgoFeatures(FeatureFunction):
@@ -202,9 +210,9 @@ class EgoFeatures(FeatureFunction):
 
     def __init__(self) -> None:
         self.beams = BeamFeatures()
-        self._lanes: dict[int, tuple] = {}
+        self._lanes: dict[int, tuple[RoadMap, _LaneTable]] = {}
 
-    def _lane_table(self, roadmap: RoadMap) -> tuple:
+    def _lane_table(self, roadmap: RoadMap) -> _LaneTable:
         """Per element label: is it a segment, and its two lanes' start, direction, end, heading."""
         key = id(roadmap)
         if key not in self._lanes:
@@ -217,8 +225,8 @@ class EgoFeatures(FeatureFunction):
                     seg[i] = True
                     for k, ln in enumerate(sorted(lanes, key=lambda ln: not ln.forward)):
                         start[i, k], direc[i, k], end[i, k] = ln.start, ln.direction, ln.end
-            self._lanes[key] = (roadmap, seg, start, direc, end)  # the map kept alive with its id
-        return self._lanes[key][1:]
+            self._lanes[key] = (roadmap, (seg, start, direc, end))  # the map kept alive with its id
+        return self._lanes[key][1]
 
     def lane_values(self, states: np.ndarray, roadmap: RoadMap) -> np.ndarray:
         """(N, 4) float64 `LANE_VALUES` of each car (zeros where it is on no lane)."""

@@ -19,9 +19,10 @@ import functools
 import math
 import os
 import tomllib
+from collections.abc import Sequence
 from importlib import resources
 from pathlib import Path
-from typing import Any, Union
+from typing import Any
 
 from lcil.sim.dynamics import CAR_WIDTH, MIN_TURN_RADIUS
 from lcil.sim.elements import AmbiguousArea, Junction, MapGeometryError, Roundabout, Segment, Street, Turns
@@ -30,7 +31,7 @@ from lcil.sim.road import RoadMap
 MAX_MAP_SIDE = 20_000.0
 """Largest map side (px) accepted: the shipped map is 3200 px; rasters of the map grow with its area."""
 
-PathLike = Union[str, os.PathLike]
+PathLike = str | os.PathLike[str]
 
 
 class MapFileError(ValueError):
@@ -54,19 +55,19 @@ class Fields:
     def error(self, where: str, msg: str) -> MapFileError:
         return MapFileError(f"{self.source}: {where}: {msg}")
 
-    def table(self, data: Any, where: str) -> dict:
+    def table(self, data: Any, where: str) -> dict[str, Any]:
         if not isinstance(data, dict):
             raise self.error(where, f"expected a table, got {type(data).__name__}")
         return data
 
-    def known(self, table: dict, where: str, allowed: set[str]) -> None:
+    def known(self, table: dict[str, Any], where: str, allowed: set[str]) -> None:
         extra = sorted(set(table) - allowed)
         if extra:
             raise self.error(
                 f"{where}.{extra[0]}" if where else extra[0], f"unknown field; valid fields: {sorted(allowed)}"
             )
 
-    def get(self, table: dict, key: str, where: str, kind: str, default: Any = ...) -> Any:
+    def get(self, table: dict[str, Any], key: str, where: str, kind: str, default: Any = ...) -> Any:
         path = f"{where}.{key}" if where else key
         if key not in table:
             if default is not ...:
@@ -100,14 +101,14 @@ class Fields:
             raise self.error(path, f"expected [x, y] (two numbers, px), got {v!r}")
         return float(v[0]), float(v[1])
 
-    def positive(self, table: dict, key: str, where: str, minimum: float = 0.0, default: Any = ...) -> float:
-        v = self.get(table, key, where, "number", default)
+    def positive(self, table: dict[str, Any], key: str, where: str, minimum: float = 0.0, default: Any = ...) -> float:
+        v: float = self.get(table, key, where, "number", default)
         if not v > minimum:
             raise self.error(f"{where}.{key}", f"must be > {minimum:g}, got {v:g}")
         return v
 
 
-def read_toml(path: PathLike) -> tuple[dict, str]:
+def read_toml(path: PathLike) -> tuple[dict[str, Any], str]:
     """Parse a TOML file; a syntax error becomes a MapFileError naming the file."""
     p = Path(path)
     source = str(p)
@@ -118,7 +119,7 @@ def read_toml(path: PathLike) -> tuple[dict, str]:
         raise MapFileError(f"{source}: invalid TOML: {e}") from None
 
 
-def parse_map(data: dict, source: str = "<map>") -> RoadMap:
+def parse_map(data: dict[str, Any], source: str = "<map>") -> RoadMap:
     """Validate a parsed map file (a dict as `tomllib` returns it) and build the `RoadMap`."""
     f = Fields(source)
     f.table(data, "(top level)")
@@ -130,7 +131,7 @@ def parse_map(data: dict, source: str = "<map>") -> RoadMap:
     b = f.get(m, "bounds", "map", "list")
     if len(b) != 4 or not all(isinstance(c, (int, float)) and not isinstance(c, bool) for c in b):
         raise f.error("map.bounds", f"expected [xmin, ymin, xmax, ymax] (four numbers, px), got {b!r}")
-    bounds = tuple(float(c) for c in b)
+    bounds = (float(b[0]), float(b[1]), float(b[2]), float(b[3]))
     if not all(math.isfinite(c) for c in bounds):
         raise f.error("map.bounds", f"must be finite numbers, got {b!r}")
     if not (bounds[0] < bounds[2] and bounds[1] < bounds[3]):
@@ -230,8 +231,8 @@ def parse_map(data: dict, source: str = "<map>") -> RoadMap:
         seg_list = f.get(st, "segments", w, "list")
         if not seg_list:
             raise f.error(f"{w}.segments", "a street needs at least one segment")
-        for k, sg in enumerate(seg_list):
-            ws = f"{w}.segments[{k}]"
+        for seg_no, sg in enumerate(seg_list):
+            ws = f"{w}.segments[{seg_no}]"
             sg = f.table(sg, ws)
             f.known(sg, ws, {"id", "from", "to"})
             gid = f.get(sg, "id", ws, "str")
@@ -276,7 +277,7 @@ def parse_map(data: dict, source: str = "<map>") -> RoadMap:
             raise f.error(
                 "ambiguous_area.rect", f"expected [xmin, ymin, xmax, ymax] with xmin < xmax, ymin < ymax; got {r!r}"
             )
-        ambiguous = AmbiguousArea(jid, tuple(float(c) for c in r))
+        ambiguous = AmbiguousArea(jid, (float(r[0]), float(r[1]), float(r[2]), float(r[3])))
 
     try:
         road = RoadMap(
@@ -323,11 +324,15 @@ def check_block_sizes(
             )
 
 
-def _cross(o, a, b) -> float:
+_Point = Sequence[float]
+"""[x, y] px: a map file's point, or a segment's end."""
+
+
+def _cross(o: _Point, a: _Point, b: _Point) -> float:
     return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
 
 
-def _on(p, a, b) -> bool:
+def _on(p: _Point, a: _Point, b: _Point) -> bool:
     """p lies on segment a–b (given collinear)."""
     return (
         min(a[0], b[0]) - 1e-9 <= p[0] <= max(a[0], b[0]) + 1e-9
@@ -335,7 +340,7 @@ def _on(p, a, b) -> bool:
     )
 
 
-def _meet(a, b, c, d) -> bool:
+def _meet(a: _Point, b: _Point, c: _Point, d: _Point) -> bool:
     """Segments a–b and c–d share at least one point."""
     d1, d2, d3, d4 = _cross(c, d, a), _cross(c, d, b), _cross(a, b, c), _cross(a, b, d)
     if ((d1 > 0) != (d2 > 0)) and ((d3 > 0) != (d4 > 0)) and 0 not in (d1, d2, d3, d4):
@@ -351,7 +356,7 @@ def _meet(a, b, c, d) -> bool:
 def check_crossings(f: Fields, segments: list[Segment], where: dict[str, str]) -> None:
     """Two segments on the same two nodes (duplicate geometry), or two that meet anywhere but at a
     node they share (streets crossing without a junction), are a `MapFileError` naming both."""
-    pairs: dict[frozenset, str] = {}
+    pairs: dict[frozenset[str], str] = {}
     for s in segments:
         key = frozenset((s.from_node, s.to_node))
         if key in pairs:

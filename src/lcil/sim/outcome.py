@@ -42,7 +42,8 @@ class Judgement(NamedTuple):
     @property
     def ended(self) -> np.ndarray:
         """(N,) bool: the car stops here."""
-        return self.code != RUNNING
+        ended: np.ndarray = self.code != RUNNING
+        return ended
 
 
 def judge(

@@ -34,9 +34,10 @@ the centreline.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Iterable, Iterator, Sequence
 
 import numpy as np
+from numpy.typing import NDArray
 
 from lcil.sim.dynamics import wrap_angle
 from lcil.sim.elements import (
@@ -60,6 +61,17 @@ _MIXED = -2
 #: Label of a point off the road.
 OFF_ROAD = -1
 
+_RayTables = tuple[
+    NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], int
+]
+"""`RoadMap._ray_tables`: the rectangles' axes, offsets and half sizes, the disks' centres
+(2, D), |c|² - r² per disk, and how many of the disks are road (the rest are holes)."""
+
+
+def _point(p: Sequence[float]) -> tuple[float, float]:
+    x, y = map(float, p)
+    return x, y
+
 
 class RoadMap:
     """The drivable area of a map; see the module docstring. Treat it as immutable."""
@@ -80,7 +92,8 @@ class RoadMap:
         source: str = "<map>",
     ) -> None:
         self.name = name
-        self.bounds = tuple(float(b) for b in bounds)
+        xmin, ymin, xmax, ymax = map(float, bounds)
+        self.bounds = (xmin, ymin, xmax, ymax)
         self.lane_width = float(lane_width)
         self.corner_radius = float(corner_radius)
         self.turns = turns
@@ -95,8 +108,8 @@ class RoadMap:
             arms.setdefault(s.from_node, []).append(s.id)
             arms.setdefault(s.to_node, []).append(s.id)
 
-        def names(ids):
-            out = []
+        def names(ids: Iterable[str]) -> str:
+            out: list[str] = []
             for i in ids:
                 n = seg_by_id[i].name
                 if n and n not in out:
@@ -104,17 +117,15 @@ class RoadMap:
             return " × ".join(out)
 
         self.junctions = {
-            j.id: Junction(
-                j.id, tuple(map(float, j.at)), tuple(arms.get(j.id, ())), j.name or names(arms.get(j.id, ()))
-            )
+            j.id: Junction(j.id, _point(j.at), tuple(arms.get(j.id, ())), j.name or names(arms.get(j.id, ())))
             for j in junctions
         }
-        self.roundabout = None
+        self.roundabout: Roundabout | None = None
         if roundabout is not None:
             r = roundabout
             self.roundabout = Roundabout(
                 r.id,
-                tuple(map(float, r.centre)),
+                _point(r.centre),
                 float(r.island_radius),
                 float(r.outer_radius),
                 float(r.lane_radius),
@@ -130,7 +141,7 @@ class RoadMap:
         for s in segments:
             for nid, pos in ((s.from_node, s.a), (s.to_node, s.b)):
                 if nid not in self.nodes:
-                    self.nodes[nid] = Node(nid, "end", tuple(map(float, pos)), (s.id,))
+                    self.nodes[nid] = Node(nid, "end", _point(pos), (s.id,))
 
         self.segments: dict[str, Segment] = {}
         self.lanes: dict[str, Lane] = {}
@@ -139,8 +150,8 @@ class RoadMap:
         self._check_junctions()
         self._build_shapes()
         self._raster: np.ndarray | None = None
-        self._rays: tuple | None = None
-        self._path_cache: dict = {}
+        self._rays: _RayTables | None = None
+        self._path_cache: dict[tuple[str, ...], object] = {}
 
     # -- construction ------------------------------------------------------------------
 
@@ -150,6 +161,7 @@ class RoadMap:
         if node.kind == "junction":
             return self.lane_width
         if node.kind == "roundabout":
+            assert self.roundabout is not None  # a node of kind "roundabout" is the map's roundabout
             r = self.roundabout.outer_radius
             return math.sqrt(max(r * r - offset * offset, 0.0))
         return 0.0
@@ -163,7 +175,7 @@ class RoadMap:
                 f"{self.source}: segment {s.id!r} is {s.length:.0f} px long, shorter than its nodes' extents"
             )
         centre = np.stack([a + e0 * u, b - e1 * u])
-        seg = Segment(s.id, s.street, s.name, s.from_node, s.to_node, tuple(a), tuple(b), centre)
+        seg = Segment(s.id, s.street, s.name, s.from_node, s.to_node, (a[0], a[1]), (b[0], b[1]), centre)
         self.segments[s.id] = seg
         off = self.lane_width / 2.0
         for forward in (True, False):
@@ -199,10 +211,10 @@ class RoadMap:
         """Stack every shape into arrays for vectorised tests (see the module docstring)."""
         hw = self.lane_width
         ids: list[str] = []
-        rects_j: list[tuple] = []  # (cx, cy, ux, uy, half_len, half_wid, label)
-        rects_s: list[tuple] = []
-        neg: list[tuple] = []  # (cx, cy, r)
-        pos: list[tuple] = []  # (cx, cy, r, label)
+        rects_j: list[tuple[float, ...]] = []  # (cx, cy, ux, uy, half_len, half_wid, label)
+        rects_s: list[tuple[float, ...]] = []
+        neg: list[tuple[float, ...]] = []  # (cx, cy, r)
+        pos: list[tuple[float, ...]] = []  # (cx, cy, r, label)
         rho = self.corner_radius
         for j in self.junctions.values():
             lab = len(ids)
@@ -243,18 +255,19 @@ class RoadMap:
         if self.roundabout is not None:
             kinds[self.roundabout.id] = "roundabout"
         self.element_kinds = tuple(kinds[i] for i in ids)
-        self._names = []
-        for i in ids:
-            if i in self.segments:
-                self._names.append(self.segments[i].name)
-            elif i in self.junctions:
-                self._names.append(self.junctions[i].name)
+        self._names: list[str] = []
+        for eid in ids:
+            if eid in self.segments:
+                self._names.append(self.segments[eid].name)
+            elif eid in self.junctions:
+                self._names.append(self.junctions[eid].name)
             else:
+                assert self.roundabout is not None  # every other element is the roundabout
                 self._names.append(self.roundabout.name)
-        self._ids_or_none = list(ids) + [None]  # index -1 → None
-        self._names_or_none = list(self._names) + [None]
+        self._ids_or_none: list[str | None] = [*ids, None]  # index -1 → None
+        self._names_or_none: list[str | None] = [*self._names, None]
 
-        def arr(rows, width):
+        def arr(rows: list[tuple[float, ...]], width: int) -> NDArray[np.float64]:
             return np.asarray(rows, dtype=np.float64).reshape(-1, width)
 
         rj, rs = arr(rects_j, 7), arr(rects_s, 7)
@@ -313,12 +326,12 @@ class RoadMap:
         """
         out = np.full((len(gy), len(gx)), OFF_ROAD, dtype=np.int64)
 
-        def window(x0, x1, y0, y1):
+        def window(x0: float, x1: float, y0: float, y1: float) -> tuple[slice, slice]:
             i0, i1 = np.searchsorted(gx, x0, "left"), np.searchsorted(gx, x1, "right")
             j0, j1 = np.searchsorted(gy, y0, "left"), np.searchsorted(gy, y1, "right")
             return slice(j0, j1), slice(i0, i1)
 
-        def paint_rects(idx):
+        def paint_rects(idx: list[int]) -> None:
             for r in reversed(idx):  # the lowest index wins, as argmax does
                 c, u, hl, hw = self._rc[r], self._ru[r], self._rhl[r], self._rhw[r]
                 ex = abs(u[0]) * hl + abs(u[1]) * hw
@@ -329,7 +342,9 @@ class RoadMap:
                 m = (np.abs(dx * u[0] + dy * u[1]) <= hl) & (np.abs(dy * u[0] - dx * u[1]) <= hw)
                 out[sy, sx][m] = self._rlab[r]
 
-        def disks(centres, radii, strict):
+        def disks(
+            centres: np.ndarray, radii: np.ndarray, strict: bool
+        ) -> Iterator[tuple[slice, slice, NDArray[np.bool_]]]:
             for c, rad in zip(centres, radii):
                 sy, sx = window(c[0] - rad, c[0] + rad, c[1] - rad, c[1] + rad)
                 d2 = (gx[sx][None, :] - c[0]) ** 2 + (gy[sy][:, None] - c[1]) ** 2
@@ -379,13 +394,13 @@ class RoadMap:
         nx, ny = self._raster_shape
         inv = self._inv_cell
         if xy.shape[0] == 1:  # the single-car hot path: plain floats, no temporaries
-            x, y = float(xy[0, 0]), float(xy[0, 1])
-            if not (xmin <= x <= xmax and ymin <= y <= ymax):
+            px, py = float(xy[0, 0]), float(xy[0, 1])
+            if not (xmin <= px <= xmax and ymin <= py <= ymax):
                 return np.array([OFF_ROAD], dtype=np.int64)
-            lab = int(grid[min(int((y - ymin) * inv), ny - 1), min(int((x - xmin) * inv), nx - 1)])
-            if lab == _MIXED:
+            cell = int(grid[min(int((py - ymin) * inv), ny - 1), min(int((px - xmin) * inv), nx - 1)])
+            if cell == _MIXED:
                 return self._classify_exact(xy)
-            return np.array([lab], dtype=np.int64)
+            return np.array([cell], dtype=np.int64)
         x, y = xy[:, 0], xy[:, 1]
         inb = (x >= xmin) & (x <= xmax) & (y >= ymin) & (y <= ymax)
         ix = np.minimum((np.where(inb, x, xmin) - xmin) * inv, nx - 1).astype(np.intp)
@@ -427,9 +442,10 @@ class RoadMap:
             inside[inside] = self.on_road(xy[inside])
         return inside
 
-    def _ray_tables(self) -> tuple:
+    def _ray_tables(self) -> _RayTables:
         """Shapes rearranged so that a batch of rays meets all of them in a few matrix products."""
-        if getattr(self, "_rays", None) is None:
+        rays: _RayTables | None = getattr(self, "_rays", None)
+        if rays is None:
             u = self._ru
             n = np.stack([-u[:, 1], u[:, 0]], axis=1)
             c = self._rc
@@ -441,8 +457,8 @@ class RoadMap:
             half = np.concatenate([self._rhl, self._rhw]) + 1e-6
             disks = np.concatenate([self._pc, self._nc]).reshape(-1, 2)
             r2 = np.concatenate([self._pr, self._nr]) ** 2
-            self._rays = (axes, offs, half, disks.T.copy(), (disks**2).sum(1) - r2, len(self._pr))
-        return self._rays
+            rays = self._rays = (axes, offs, half, disks.T.copy(), (disks**2).sum(1) - r2, len(self._pr))
+        return rays
 
     def ray_distance(self, xy: np.ndarray, angles: np.ndarray, *, max_range: float = 500.0) -> np.ndarray:
         """(N, K) distance (px) from each point to the road edge along each absolute angle.
@@ -528,7 +544,7 @@ class RoadMap:
         if node.kind == "roundabout":
             entry_arm = -a.direction  # the arm the car comes from, pointing out of the roundabout
 
-            def key(u):  # counter-clockwise on screen = decreasing compass bearing
+            def key(u: np.ndarray) -> float:  # counter-clockwise on screen = decreasing compass bearing
                 be = math.atan2(entry_arm[0], -entry_arm[1])
                 bu = math.atan2(u[0], -u[1])
                 k = (be - bu) % (2 * math.pi)
@@ -545,8 +561,9 @@ class RoadMap:
             raise ValueError(f"{lane_in!r} → {lane_out!r}: a U-turn onto another segment is not a junction move")
         return "left" if turn > 0 else "right"
 
-    def path_cache(self) -> dict:
-        """Per-map cache of reference paths (filled by `lcil.sim.route`)."""
+    def path_cache(self) -> dict[tuple[str, ...], object]:
+        """Per-map cache of reference paths by route (filled and read by `lcil.sim.route`, which
+        this module cannot import: the values are typed there)."""
         return self._path_cache
 
     def __repr__(self) -> str:

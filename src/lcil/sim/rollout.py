@@ -23,6 +23,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 
@@ -31,6 +32,9 @@ from lcil.sim.outcome import OUTCOMES, TIMEOUT, judge
 from lcil.sim.route import ReferencePath
 
 Policy = Callable[[np.ndarray], np.ndarray]
+"""`act(states) -> actions`: (B, 4) float32 states of the running cars to (B, 2) actions."""
+PolicyWithIds = Callable[[np.ndarray, np.ndarray], np.ndarray]
+"""`act(states, ids) -> actions`, also given the running cars' indices (`rollout(pass_ids=True)`)."""
 
 
 class PolicyOutputError(ValueError):
@@ -72,7 +76,7 @@ def default_max_steps(path: ReferencePath) -> int:
 
 
 def rollout(
-    act: Policy,
+    act: Policy | PolicyWithIds,
     starts: np.ndarray,
     path: ReferencePath,
     max_steps: int | None = None,
@@ -110,7 +114,8 @@ def rollout(
         if len(ids) == 0:
             break
         obs = state.astype(np.float32)
-        a = np.asarray(act(obs, ids) if pass_ids else act(obs))
+        # which of the two signatures `act` has is what `pass_ids` says
+        a = np.asarray(cast(PolicyWithIds, act)(obs, ids) if pass_ids else cast(Policy, act)(obs))
         if a.shape != (len(ids), 2):
             raise PolicyOutputError(
                 f"policy returned actions of shape {a.shape} for {len(ids)} cars; expected ({len(ids)}, 2)"

@@ -31,6 +31,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 
 from lcil.sim.dynamics import wrap_angle
 from lcil.sim.elements import Lane
@@ -46,6 +47,12 @@ END_MARGIN = 40.0
 WINDOW_BACK, WINDOW_AHEAD = 8, 16
 #: `node_spans` reach this far beyond a junction's box / the roundabout's outer kerb (px).
 NODE_MARGIN = 100.0
+
+
+_Samples = tuple[np.ndarray, np.ndarray, np.ndarray]
+"""A piece's samples at arc lengths σ along it: (M, 2) points, (M,) headings, (M,) curvatures."""
+_Projection = tuple[np.ndarray, np.ndarray, np.ndarray]
+"""Nearest path points of N points: (N,) arc length, (N,) lateral offset, (N,) heading."""
 
 
 class RouteError(ValueError):
@@ -70,7 +77,7 @@ class _Line:
     def length(self) -> float:
         return float(np.hypot(*(self.p1 - self.p0)))
 
-    def sample(self, sig: np.ndarray):
+    def sample(self, sig: np.ndarray) -> _Samples:
         L = self.length
         d = (self.p1 - self.p0) / L if L > 0 else np.array([0.0, 1.0])
         pts = self.p0 + sig[:, None] * d
@@ -95,12 +102,13 @@ class _Arc:
     def length(self) -> float:
         return self.radius * abs(self.sweep)
 
-    def _pos(self, th):
+    def _pos(self, th: np.ndarray) -> NDArray[np.float64]:
         sign = 1.0 if self.sweep > 0 else -1.0
         # Left turn: the centre is on the car's left, p = c - r·left(θ); right: p = c + r·left(θ).
-        return self.centre - sign * self.radius * np.stack([np.cos(th), -np.sin(th)], axis=-1)
+        pos: NDArray[np.float64] = self.centre - sign * self.radius * np.stack([np.cos(th), -np.sin(th)], axis=-1)
+        return pos
 
-    def sample(self, sig: np.ndarray):
+    def sample(self, sig: np.ndarray) -> _Samples:
         sign = 1.0 if self.sweep > 0 else -1.0
         th = self.theta0 + sign * sig / self.radius
         return self._pos(th), th, np.full(len(sig), sign / self.radius)
@@ -119,7 +127,11 @@ def _arc_from(p: np.ndarray, theta: float, radius: float, sweep: float) -> _Arc:
     return _Arc(p + sign * radius * _left(theta), radius, theta, sweep)
 
 
-def _fillet(a: Lane, b: Lane, radius: float) -> list:
+_Piece = _Line | _Arc
+"""A piece of a reference path."""
+
+
+def _fillet(a: Lane, b: Lane, radius: float) -> list[_Arc]:
     """One arc tangent to lane a's line and lane b's line."""
     ta, tb = a.theta, b.theta
     turn = float(wrap_angle(tb - ta))
@@ -132,7 +144,9 @@ def _fillet(a: Lane, b: Lane, radius: float) -> list:
     return [_arc_from(x - t * da, ta, radius, turn)]
 
 
-def _onto_circle(lane: Lane, centre: np.ndarray, ring_r: float, r: float, entering: bool):
+def _onto_circle(
+    lane: Lane, centre: np.ndarray, ring_r: float, r: float, entering: bool
+) -> tuple[np.ndarray, float, _Arc]:
     """Right-hand arc of radius r between a lane's line and a circle driven counter-clockwise.
 
     Returns (point on the lane's line, heading on the circle at the tangency point, arc).
@@ -168,7 +182,7 @@ def _circle_between(centre: np.ndarray, radius: float, th_in: float, th_out: flo
     return _arc_from(p, th_in, radius, sweep)
 
 
-def connector(roadmap: RoadMap, a: Lane, b: Lane) -> list:
+def connector(roadmap: RoadMap, a: Lane, b: Lane) -> list[_Arc]:
     """The arcs that take a car from lane a onto lane b (empty: straight on)."""
     kind = roadmap.manoeuvre(a.id, b.id)
     node = roadmap.nodes[a.to_node]
@@ -183,6 +197,7 @@ def connector(roadmap: RoadMap, a: Lane, b: Lane) -> list:
     if kind == "uturn":
         ring_r, r = turns.uturn_radius, turns.uturn_entry_radius
     else:  # roundabout exit
+        assert roadmap.roundabout is not None  # `manoeuvre` names exits only at the roundabout
         ring_r, r = roadmap.roundabout.lane_radius, turns.roundabout_entry_radius
     _, th1, arc_in = _onto_circle(a, centre, ring_r, r, entering=True)
     _, th2, arc_out = _onto_circle(b, centre, ring_r, r, entering=False)
@@ -198,7 +213,7 @@ class ReferencePath:
     the node's area (a circle)} for the nodes the route passes through.
     """
 
-    def __init__(self, pieces: list, lanes: tuple[str, ...], roadmap: RoadMap, nodes: tuple[str, ...]) -> None:
+    def __init__(self, pieces: list[_Piece], lanes: tuple[str, ...], roadmap: RoadMap, nodes: tuple[str, ...]) -> None:
         lengths = np.array([p.length for p in pieces])
         total = float(lengths.sum())
         n = int(math.floor(total / SPACING))
@@ -251,7 +266,11 @@ class ReferencePath:
         self.node_spans: dict[str, tuple[float, float]] = {}
         for nid in nodes:
             node = roadmap.nodes[nid]
-            reach = (roadmap.lane_width if node.kind == "junction" else roadmap.roundabout.outer_radius) + NODE_MARGIN
+            if node.kind == "junction":
+                reach = roadmap.lane_width + NODE_MARGIN
+            else:
+                assert roadmap.roundabout is not None  # a route passes through junctions and the roundabout
+                reach = roadmap.roundabout.outer_radius + NODE_MARGIN
             span = self._disc_span(np.asarray(node.at, dtype=np.float64), reach)
             if span is not None:
                 self.node_spans[nid] = span
@@ -295,14 +314,14 @@ class ReferencePath:
         lanes = tuple(lanes)
         cache = roadmap.path_cache()
         hit = cache.get(lanes)
-        if hit is not None:
+        if isinstance(hit, ReferencePath):  # the cache holds nothing else
             return hit
         if not lanes:
             raise RouteError("a route needs at least one lane")
         L = [roadmap.lane(i) for i in lanes]
-        pieces: list = []
+        pieces: list[_Piece] = []
         cursor = L[0].start.copy()
-        nodes = []
+        nodes: list[str] = []
         for a, b in itertools.pairwise(L):
             try:
                 arcs = connector(roadmap, a, b)
@@ -334,10 +353,11 @@ class ReferencePath:
 
     # -- queries -----------------------------------------------------------------------
 
-    def _index(self, s: np.ndarray) -> np.ndarray:
-        return np.minimum((np.asarray(s) * (1.0 / SPACING)).astype(np.intp), len(self.s) - 2)
+    def _index(self, s: np.ndarray) -> NDArray[np.intp]:
+        index: NDArray[np.intp] = np.minimum((np.asarray(s) * (1.0 / SPACING)).astype(np.intp), len(self.s) - 2)
+        return index
 
-    def _project_window(self, xy: np.ndarray, near_s: np.ndarray):
+    def _project_window(self, xy: np.ndarray, near_s: np.ndarray) -> _Projection:
         """Nearest point on the polyline pieces around each car's previous arc length."""
         m = len(self.s) - 1  # number of polyline pieces
         i0 = self._index(near_s)
@@ -356,7 +376,7 @@ class ReferencePath:
         lat = rx[rows, k] * self._cos_h[j] - ry[rows, k] * self._sin_h[j]
         return s, lat, self._seg_heading[j]
 
-    def _project_exact(self, xy: np.ndarray):
+    def _project_exact(self, xy: np.ndarray) -> _Projection:
         """Nearest point on the exact lines and arcs of the path (all of them)."""
         qx, qy = xy[:, 0:1], xy[:, 1:2]
         # Lines.
@@ -399,7 +419,7 @@ class ReferencePath:
         lat = (xy[:, 0] - px) * np.cos(h) - (xy[:, 1] - py) * np.sin(h)
         return np.minimum(s, self.length), lat, h
 
-    def project(self, xy: np.ndarray, near_s: np.ndarray | None = None):
+    def project(self, xy: np.ndarray, near_s: np.ndarray | None = None) -> _Projection:
         """Nearest path point per point (N, 2): (s (N,) px, lateral (N,) px, heading (N,) rad).
 
         `lateral` > 0 means the point is to the left of the path. Without `near_s` the
@@ -429,7 +449,7 @@ class ReferencePath:
             pieces = self._scalar_pieces = list(
                 zip(pts[:-1, 0].tolist(), pts[:-1, 1].tolist(), seg[:, 0].tolist(), seg[:, 1].tolist(), len2.tolist())
             )
-            self._scalar_s = np.asarray(self.s, dtype=np.float64).tolist()
+            self._scalar_s: list[float] = np.asarray(self.s, dtype=np.float64).tolist()
         s = self._scalar_s
         i0 = min(int(near_s * (1.0 / SPACING)), len(s) - 2)  # as _index
         lo = max(i0 - WINDOW_BACK, 0)

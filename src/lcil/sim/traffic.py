@@ -131,7 +131,8 @@ class Traffic:
     def at(self, t: int) -> np.ndarray:
         """(n_active, 4) states of the NPCs still on the map at step t."""
         t = min(t, self._horizon)
-        return self.states[self.active[:, t], t]
+        states: np.ndarray = self.states[self.active[:, t], t]
+        return states
 
     def collides(self, xy: np.ndarray, t: int) -> bool:
         """Whether a car centred at `xy` (2,) px is within COLLISION_DISTANCE of an active NPC at step t."""

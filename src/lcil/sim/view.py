@@ -27,6 +27,8 @@ import numpy as np
 from lcil.sim.dynamics import CAR_LENGTH, CAR_WIDTH
 
 if TYPE_CHECKING:  # pragma: no cover
+    import pygame
+
     from lcil.sim.road import RoadMap
 
 #: Default frame width (px); the height follows from the map's aspect ratio.
@@ -178,8 +180,8 @@ class HumanWindow:
 
     def __init__(self, title: str = "lcil", fps: int = 30) -> None:
         self.title, self.fps = title, fps
-        self._screen = None
-        self._clock = None
+        self._screen: pygame.Surface | None = None
+        self._clock: pygame.time.Clock | None = None
 
     def show(self, frame: np.ndarray) -> None:
         try:  # pygame is loaded lazily: an optional extra, needed only for a window
@@ -201,6 +203,7 @@ class HumanWindow:
         pygame.event.pump()
         pygame.surfarray.blit_array(self._screen, np.ascontiguousarray(frame.transpose(1, 0, 2)))
         pygame.display.flip()
+        assert self._clock is not None  # made with the window
         self._clock.tick(self.fps)
 
     def close(self) -> None:
