@@ -96,7 +96,7 @@ def test_shared_data_is_a_departure_of_every_run_and_independent_data_none():
 def test_tuned_is_the_trainers_defaults_at_the_thesis_sizes():
     tuned, thesis = get_preset("tuned"), get_preset("thesis")
     # independent seeds are the thesis's (§8.1), not a choice of ours: tuned keeps them; the driving
-    # levers (issue 11) are ours, and the report lists them as departures
+    # levers (`DRIVING_LEVERS`) are ours, and the report lists them as departures
     assert tuned.train == {"seed_data": "independent", **DRIVING_LEVERS}
     assert tuned.train_by_experiment == {"multi-confusion": LANGUAGE_LEVERS}
     assert (tuned.seeds, tuned.seeds_bc, tuned.epochs) == (thesis.seeds, thesis.seeds_bc, thesis.epochs)

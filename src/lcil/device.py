@@ -39,9 +39,8 @@ def default_threads() -> int:
 
     The models are small (batch 128 × seeds, width 128): on a 2-core CPU that anything
     else also uses, torch's default of one thread per core spends its time waiting at
-    OpenMP barriers. Measured here with other jobs running: a quick-preset L-CIL epoch
-    took 1.7–2.2 s with 1 thread and 13–63 s with 2; a single-state policy step of CIL
-    (batch norm) 0.2 ms against 34 ms.
+    OpenMP barriers, so a training epoch, and a single-state policy step above all, run
+    many times slower with 2 threads than with 1.
     """
     env = os.environ.get("OMP_NUM_THREADS")
     try:

@@ -25,7 +25,7 @@ def test_known_sentences_pass_every_policy_untouched():
 
 
 def test_refuse_names_the_first_unknown_word_and_a_spelling():
-    with pytest.raises(OutOfVocabularyError, match="'krutcha'.*did you mean 'krucza'"):
+    with pytest.raises(OutOfVocabularyError, match=r"'krutcha'.*did you mean 'krucza'"):
         rewrite("turn right at krutcha please", KNOWN, "refuse")
 
 

@@ -1,6 +1,6 @@
-"""Map values are range-checked (issue 13, defect 7): radii against block sizes, bounds finite and
-of sane size, lanes wider than the car, no streets crossing without a junction, no duplicate
-geometry. Each error names the file and the field."""
+"""Map values are range-checked: radii against block sizes, bounds finite and of sane size,
+lanes wider than the car, no streets crossing without a junction, no duplicate geometry.
+Each error names the file and the field."""
 
 import copy
 import tomllib

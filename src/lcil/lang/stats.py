@@ -223,7 +223,7 @@ def format_statistics(stats: LanguageStatistics) -> str:
     lines.append(
         f"{'behaviour':32s} {'sentences':>10s} {'derivations':>11s} {'no held-out':>11s} {'held-out':>9s} {'words':>9s}"
     )
-    for coll, c in stats["collections"].items():
+    for c in stats["collections"].values():
         for b, s in c["behaviors"].items():
             L = s["length"]
             lines.append(

@@ -10,7 +10,7 @@ can read, and says what it changed:
 | `drop` | removed; a sentence with no known word left is refused |
 | `spelling` | replaced by the known word of the closest spelling (`difflib` ratio ≥ `SPELLING_CUTOFF`), else removed |
 | `vector` | replaced by the known word whose pretrained-encoder embedding (`lcil.lang.encoder`) is nearest (cosine) |
-| `encoder` | the whole sentence replaced by the candidate sentence (the run's training sentences) nearest by the pretrained encoder |
+| `encoder` | the whole sentence replaced by the pretrained encoder's nearest candidate (the run's training sentences) |
 
 A sentence whose words are all known is left alone by every policy. `vector` and
 `encoder` need the optional `encoder` extra (`EncoderUnavailableError` says how to

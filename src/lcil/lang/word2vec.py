@@ -192,9 +192,9 @@ class WordVectors:
         path.parent.mkdir(parents=True, exist_ok=True)
         header = dict(self.meta, format=_FORMAT, words=list(self.words))
         meta = np.frombuffer(json.dumps(header).encode("utf-8"), dtype=np.uint8)
-        with atomic_path(path) as tmp:
-            with open(tmp, "wb") as f:  # a file object: np.savez would append ".npz" to a name
-                np.savez(f, vectors=self.vectors, meta_json=meta)
+        # a file object: np.savez would append ".npz" to a name
+        with atomic_path(path) as tmp, open(tmp, "wb") as f:
+            np.savez(f, vectors=self.vectors, meta_json=meta)
 
     # -- look-up --------------------------------------------------------------------
     @property
@@ -295,7 +295,7 @@ def _train_cached(
 
 
 #: Id prefixes of the test-only behaviours (their collections are never trained on):
-#: the thesis's ambiguous one and issue 15's recombined and transferred ones.
+#: the thesis's ambiguous one and those of the recombination and transfer splits.
 TEST_ONLY_PREFIXES = ("ambiguous/", "recombined/", "transferred/")
 
 

@@ -7,19 +7,24 @@ batched rollouts of trained policies and datasets.
 
 ## Built-in feature sets
 
-| name | K | values | bounds |
-|---|---|---|---|
-| `"pose"` (default) | 4 | x, y (px), θ (rad, θ = 0 points down the screen), v (px/step) | map bounds, [-π, π], [0, 20] |
-| `"beams"` | 9 | 8 distances (px) from the car to the road edge along beams 45° apart, the first straight ahead, counter-clockwise (θ + k·π/4), then v | [0, `max_range`] (500 px), [0, 20] |
-| `"ego"` | 16 | the pose, the 8 beams, then what the lane under the car says (no route knowledge): on a lane (1, else 0), lateral offset from its centre (px, + to the right), heading error to its direction (rad), distance to its end, the next junction (px, ≤ 500) | pose's, beams', [0, 1], ±lane width, [-π, π], [0, 500] |
-| `"local"` | 16 | `"ego"` with x, y and θ set to 0 (v kept): the road around the car, not where on the map it is | as `"ego"` |
+- `"pose"` (default), K = 4: x, y (px), θ (rad, θ = 0 points down the screen), v (px/step).
+  Bounds: the map's bounds, [-π, π], [0, 20].
+- `"beams"`, K = 9: 8 distances (px) from the car to the road edge along beams 45° apart,
+  the first straight ahead, counter-clockwise (θ + k·π/4), then v.
+  Bounds: [0, `max_range`] (500 px), [0, 20].
+- `"ego"`, K = 16: the pose, the 8 beams, then what the lane under the car says (no route
+  knowledge): on a lane (1, else 0), lateral offset from its centre (px, + to the right),
+  heading error to its direction (rad), distance to its end, the next junction (px, ≤ 500).
+  Bounds: the pose's, the beams', [0, 1], ±lane width, [-π, π], [0, 500].
+- `"local"`, K = 16: `"ego"` with x, y and θ set to 0 (v kept): the road around the car, not
+  where on the map it is. Bounds: as `"ego"`.
 
 ## Local features: the road, not the map
 
 `"local"` (`observation="local"`) is `"ego"` without the map position and compass heading:
 x, y and θ read 0, so what the networks see is the speed, the beams and the lane values,
 alike at two junctions of one shape. It is the input that can carry a manoeuvre learned at
-one junction to another (issue 15 item 2, the `transfer` experiment); the vector keeps the
+one junction to another (the transfer split, the `transfer` experiment); the vector keeps the
 16 slots of `"ego"` so that the networks' normalisation is the same.
 
 ## Ego features: the road, not the route

@@ -204,7 +204,8 @@ class RoadMap:
                 u = self._arm_direction(j.id, sid)
                 if abs(u0[0] * u[1] - u0[1] * u[0]) > 1e-6 and abs(u0 @ u) > 1e-6:
                     raise MapGeometryError(
-                        f"{self.source}: junction {j.id!r}: segment {sid!r} does not meet {j.arms[0]!r} at a right angle"
+                        f"{self.source}: junction {j.id!r}: segment {sid!r} does not meet {j.arms[0]!r} "
+                        "at a right angle"
                     )
 
     def _build_shapes(self) -> None:

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Union
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -52,7 +52,7 @@ class NPCSpec:
     """arc length (px) along the reference path where it is at reset"""
 
 
-TrafficSpec = Union[None, int, Sequence[NPCSpec | Mapping[str, Any]]]
+TrafficSpec = None | int | Sequence[NPCSpec | Mapping[str, Any]]
 
 
 def parse_traffic(spec: TrafficSpec) -> int | tuple[NPCSpec, ...]:

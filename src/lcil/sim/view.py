@@ -19,6 +19,7 @@ only when first used. Headless machines can set `SDL_VIDEODRIVER=dummy`.
 
 from __future__ import annotations
 
+import contextlib
 import weakref
 from typing import TYPE_CHECKING, Any
 
@@ -89,10 +90,8 @@ def background(roadmap: RoadMap, width: int = FRAME_WIDTH) -> np.ndarray:
     height = max(1, int(round((ymax - ymin) * scale)))
     raster = _road_raster(roadmap, int(width), height, scale)
     raster.flags.writeable = False
-    try:
+    with contextlib.suppress(TypeError):  # a map type without weak references: no caching
         _BACKGROUNDS[key] = (weakref.ref(roadmap), raster)
-    except TypeError:  # a map type without weak references: no caching
-        pass
     return raster
 
 
