@@ -31,13 +31,13 @@ IDS = [
     "composite/second_right",
     "ambiguous/second_left",
 ]
-RECOMBINATION_IDS = [  # issue 15's split, after the thesis's nine
+RECOMBINATION_IDS = [  # the recombination split, after the thesis's nine
     "recombination/left_then_straight",
     "recombination/straight_then_straight",
     "recombination/straight_then_right",
     "recombined/left_then_right",
 ]
-TRANSFER_IDS = [  # issue 15 item 2's split, after it
+TRANSFER_IDS = [  # the transfer split, after it
     "transfer/right_at_marszalkowska",
     "transfer/straight_at_marszalkowska",
     "transfer/straight_at_alley",

@@ -26,17 +26,20 @@ sentence. ST-CIL reads any word (its pretrained encoder sees the sentence as typ
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import os
+from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any, Protocol, cast
 
 import numpy as np
 import torch
+from numpy.typing import ArrayLike
 
 from lcil.device import resolve_device
 from lcil.lang import sentences as split_sentences
 from lcil.lang.tokenizer import UNK_TOKEN, tokenize
 from lcil.lang.unknown import Rewrite, check_policy, rewrite
-from lcil.lang.word2vec import OutOfVocabularyError
+from lcil.lang.word2vec import OutOfVocabularyError, WordVectors
 from lcil.models import ModelSpec, SeedPolicyNet, SentenceTable, build_model
 from lcil.sim.features import observation_features
 from lcil.sim.mapfile import load_map
@@ -51,8 +54,28 @@ __all__ = ["CheckpointError", "Policy", "SeedNotInRunError"]
 #: State-dict entries that are not stacked over seeds.
 _SHARED = ("state_shift", "state_scale")
 
+Instructions = Sequence[str] | Sequence[Sequence[str]]
+"""One instruction per input (sentences or behaviour ids), or (`per_seed_instructions`) one such
+list per seed row."""
 
-def per_seed_instructions(sentences) -> bool:
+
+class _SentenceEncoder(Protocol):
+    """The sentence encoder of a learner conditioned on sentences (EL-CIL, L-CIL, ST-CIL...)."""
+
+    def encode(self, sentence_ids: torch.Tensor, table: SentenceTable) -> torch.Tensor: ...
+
+
+class _SentenceDecoder(_SentenceEncoder, Protocol):
+    """L-CIL's sentence decoder."""
+
+    def decode(
+        self, r: torch.Tensor, sentence_ids: torch.Tensor, table: SentenceTable, teacher: torch.Tensor | None
+    ) -> torch.Tensor: ...
+
+    def decoded_words(self, outputs: torch.Tensor, table: SentenceTable) -> torch.Tensor: ...
+
+
+def per_seed_instructions(sentences: Sequence[object]) -> bool:
     """Whether `sentences` holds one list of instructions per seed (rather than one per state)."""
     return len(sentences) > 0 and not isinstance(sentences[0], str) and isinstance(sentences[0], Sequence)
 
@@ -79,16 +102,16 @@ class Policy:
         self,
         model: SeedPolicyNet,
         seeds: list[int],
-        config: dict,
+        config: dict[str, Any],
         behaviors: list[str],
         n_train_behaviors: int,
         words: list[str],
         vectors: np.ndarray,
-        word_vectors=None,
+        word_vectors: WordVectors | None = None,
         all_seeds: bool = False,
         device: torch.device | str = "cpu",
         unknown: str = "refuse",
-        seed_vectors: Sequence[tuple[np.ndarray, object]] | None = None,
+        seed_vectors: Sequence[tuple[np.ndarray, WordVectors | None]] | None = None,
     ) -> None:
         self.device = torch.device(device)
         self.model = model.to(self.device).eval()
@@ -117,7 +140,9 @@ class Policy:
 
     # --- loading ------------------------------------------------------------------------
     @classmethod
-    def load(cls, run_dir: str | Path, seed: int | None = 0, device: str = "cpu", unknown: str = "refuse") -> Policy:
+    def load(
+        cls, run_dir: str | os.PathLike[str], seed: int | None = 0, device: str = "cpu", unknown: str = "refuse"
+    ) -> Policy:
         """The policy of one seed of a run (`seed=None`: all seeds, batched); `unknown`: the
         unknown-word policy."""
         check_policy(unknown)
@@ -134,10 +159,11 @@ class Policy:
         dirs = [rd]
         if ckpt["config"].get("seed_data", "shared") == "independent":  # each seed its own vocabulary
             dirs = [rd.seed_data(k, first=i == 0) for i, k in enumerate(run_seeds)]
-        vocabs = [d.load_vocab() for d in dirs]
-        if any(v is None for v in vocabs):
+        loaded = [d.load_vocab() for d in dirs]
+        vocabs: list[tuple[list[str], np.ndarray]] = [v for v in loaded if v is not None]
+        if len(vocabs) < len(loaded):
             if model.conditioning == "sentence":
-                lacking = dirs[vocabs.index(None)].path
+                lacking = dirs[loaded.index(None)].path
                 raise CheckpointError(f"{lacking}: a language model's run folder lacks {rd.VOCAB}")
             vocabs = [([], np.zeros((0, model.spec.word_dim), np.float32))] * len(dirs)
         wvs = [d.load_word_vectors() for d in dirs]
@@ -160,24 +186,24 @@ class Policy:
         )
 
     @classmethod
-    def load_all(cls, run_dir: str | Path, device: str = "cpu", unknown: str = "refuse") -> Policy:
+    def load_all(cls, run_dir: str | os.PathLike[str], device: str = "cpu", unknown: str = "refuse") -> Policy:
         """All seeds of a run: `act` returns `(S, B, 2)`."""
         return cls.load(run_dir, seed=None, device=device, unknown=unknown)
 
     # --- inputs -------------------------------------------------------------------------
-    def observe(self, states) -> np.ndarray:
+    def observe(self, states: ArrayLike) -> np.ndarray:
         """(B, K) float32: what the networks read of raw states (B, 4): the states themselves, or
         the features of the run's `observation` (`lcil.sim.features.observation_features`, the
         function its training data went through)."""
-        states = np.asarray(states, dtype=np.float32)
-        if states.ndim != 2 or states.shape[1] != 4:
-            raise ValueError(f"states must have shape (B, 4), got {states.shape}")
-        bad = np.flatnonzero(~np.isfinite(states).all(axis=1)).tolist()
+        raw = np.asarray(states, dtype=np.float32)
+        if raw.ndim != 2 or raw.shape[1] != 4:
+            raise ValueError(f"states must have shape (B, 4), got {raw.shape}")
+        bad = np.flatnonzero(~np.isfinite(raw).all(axis=1)).tolist()
         if bad:  # a NaN would come out as a NaN action, outside the promised [-1, 1]
             raise ValueError(f"states must be finite; row(s) {bad[:5]} hold NaN or inf")
-        return states if self.observation == "state" else self._features(states, load_map())
+        return raw if self.observation == "state" else self._features(raw, load_map())
 
-    def _states(self, states) -> torch.Tensor:
+    def _states(self, states: ArrayLike) -> torch.Tensor:
         x = torch.as_tensor(self.observe(states), device=self.device)
         return x.expand(self.model.n_seeds, -1, -1)
 
@@ -231,7 +257,7 @@ class Policy:
             table = with_sentence_embeddings(table, distinct)
         return table
 
-    def _sentences(self, sentences) -> tuple[SentenceTable, torch.Tensor, torch.Tensor]:
+    def _sentences(self, sentences: Instructions) -> tuple[SentenceTable, torch.Tensor, torch.Tensor]:
         """A table of the distinct sentences, each seed's rows of it `(S, U)` and each input's
         column in those `(S, n)`.
 
@@ -241,16 +267,19 @@ class Policy:
             raise TypeError("pass a list of sentences, one per state, not a single string")
         S = self.model.n_seeds
         lists = [list(x) for x in sentences] if per_seed_instructions(sentences) else None
+        # str is itself a sequence of str: only `per_seed_instructions` tells the two layouts apart
+        one = cast(Sequence[str], sentences)  # read only when not per seed
         if lists is None and self.seed_vectors is None:
             distinct: dict[str, int] = {}
-            rows = [distinct.setdefault(x, len(distinct)) for x in sentences]
+            rows = [distinct.setdefault(x, len(distinct)) for x in one]
             table = self._table(list(distinct), 0).to(self.device)
             ids = torch.arange(len(distinct), device=self.device).expand(S, -1)
             return table, ids, torch.tensor(rows, dtype=torch.long, device=self.device).expand(S, -1)
         if lists is not None and len(lists) != S:
             raise ValueError(f"{len(lists)} lists of sentences for {S} seeds: pass one list per seed")
-        lists = lists or [list(sentences)] * S
-        tables, cols = [], []
+        lists = lists or [list(one)] * S
+        tables: list[SentenceTable] = []
+        cols: list[list[int]] = []
         for s, sents in enumerate(lists):
             distinct = {}
             cols.append([distinct.setdefault(x, len(distinct)) for x in sents])
@@ -266,30 +295,37 @@ class Policy:
         for b in behaviors:
             if b not in index and b not in self.behaviors:
                 get_behavior(b)  # an id that is no behaviour at all gets its clear error
-            told = getattr(BEHAVIORS.get(b), "instructed_as", None)  # a test-only behaviour told as a trained one
-            slots.append(index.get(b, index.get(told, self.n_train_behaviors)))  # unseen → the unused slot
+            known = BEHAVIORS.get(b)
+            told = None if known is None else known.instructed_as  # a test-only behaviour told as a trained one
+            unseen = self.n_train_behaviors  # unseen → the unused slot
+            slots.append(index.get(b, unseen if told is None else index.get(told, unseen)))
         return torch.tensor(slots, dtype=torch.long, device=self.device)
 
-    def _codes(self, sentences: Sequence[str]) -> torch.Tensor | None:
+    def _sentence_codes(self, sentences: Instructions) -> torch.Tensor:
+        """Sentence embeddings r `(S, len(sentences), C)` (each distinct sentence encoded once)."""
+        table, ids, cols = self._sentences(sentences)
+        r = cast(_SentenceEncoder, self.model).encode(ids, table)
+        return torch.gather(r, 1, cols.unsqueeze(-1).expand(*cols.shape, r.shape[-1]))
+
+    def _codes(self, sentences: Instructions) -> torch.Tensor | None:
         """Conditioning codes `(S, len(sentences), C)` of the instructions (None for BC):
         sentence embeddings r (each distinct sentence encoded once) or CIL's one-hot codes."""
         cond = self.model.conditioning
         if cond == "sentence":
-            table, ids, cols = self._sentences(sentences)
-            r = self.model.encode(ids, table)
-            return torch.gather(r, 1, cols.unsqueeze(-1).expand(*cols.shape, r.shape[-1]))
+            return self._sentence_codes(sentences)
         if cond == "behavior":
-            code, _ = self.model.code(self._behavior_slots(sentences).expand(self.model.n_seeds, -1), None)
+            ids = cast(Sequence[str], sentences)  # behaviour ids, one per input
+            code, _ = self.model.code(self._behavior_slots(ids).expand(self.model.n_seeds, -1), None)
             return code
         return None
 
     def _out(self, x: torch.Tensor) -> np.ndarray:
-        x = x.detach().cpu().numpy()
-        return x if self.all_seeds else x[0]
+        out = x.detach().cpu().numpy()
+        return out if self.all_seeds else out[0]
 
     # --- the policy -----------------------------------------------------------------------
     @torch.no_grad()
-    def act(self, states, sentences: Sequence[str] | None = None) -> np.ndarray:
+    def act(self, states: ArrayLike, sentences: Instructions | None = None) -> np.ndarray:
         """Actions `(B, 2)` (all-seed policy: `(S, B, 2)`) float32 in [−1, 1]."""
         x = self._states(states)
         B = x.shape[1]
@@ -300,11 +336,11 @@ class Policy:
             what = "behaviour ids" if cond == "behavior" else "sentences"
             got = "none" if sentences is None else len(sentences)
             raise ValueError(f"{self.algo} needs one of its {what} per state: {B} states, {got} {what}")
-        code = self._codes(sentences) if cond != "none" else None
+        code = self._codes(sentences) if cond != "none" and sentences is not None else None
         return self._out(self.model.act(x, code).clamp(-1.0, 1.0)).astype(np.float32)
 
     @torch.no_grad()
-    def instructed(self, sentences: Sequence[str] | None):
+    def instructed(self, sentences: Instructions | None) -> Callable[[ArrayLike, ArrayLike], np.ndarray]:
         """`act_rows(states (B, 4), rows (B,))`: `act` with each state's instruction
         `sentences[rows[i]]`, encoded once here rather than at every call.
 
@@ -314,10 +350,10 @@ class Policy:
         cond = self.model.conditioning
         if cond != "none" and sentences is None:
             raise ValueError(f"{self.algo} needs its instructions (sentences or behaviour ids)")
-        code = self._codes(sentences) if cond != "none" else None
+        code = self._codes(sentences) if cond != "none" and sentences is not None else None
 
         @torch.no_grad()
-        def act_rows(states, rows) -> np.ndarray:
+        def act_rows(states: ArrayLike, rows: ArrayLike) -> np.ndarray:
             x = self._states(states)
             if x.shape[1] == 0:
                 return self._out(torch.zeros(self.model.n_seeds, 0, 2)).astype(np.float32)
@@ -331,21 +367,22 @@ class Policy:
         return act_rows
 
     @torch.no_grad()
-    def embed(self, sentences: Sequence[str]) -> np.ndarray:
+    def embed(self, sentences: Instructions) -> np.ndarray:
         """Sentence embeddings r `(B, gru_hidden)` (all seeds: `(S, B, gru_hidden)`)."""
         if self.model.conditioning != "sentence":
             raise TypeError(f"{self.algo} has no sentence encoder")
-        return self._out(self._codes(sentences))
+        return self._out(self._sentence_codes(sentences))
 
     @torch.no_grad()
-    def decode(self, sentences: Sequence[str]) -> list:
+    def decode(self, sentences: Instructions) -> list[Any]:
         """L-CIL: each sentence auto-encoded and decoded to words (free-running decoder).
 
         Returns one list of words per sentence (all seeds: one such list per seed)."""
         if not self.model.has_decoder:
             raise TypeError(f"{self.algo} has no sentence decoder")
         table, ids, cols = self._sentences(sentences)
-        words = self.model.decoded_words(self.model.decode(self.model.encode(ids, table), ids, table, None), table)
+        model = cast(_SentenceDecoder, self.model)
+        words = model.decoded_words(model.decode(model.encode(ids, table), ids, table, None), table)
         lengths = table.lengths[ids].tolist()
         out = [
             [[self.words[w] for w in words[s, j, : lengths[s][j]].tolist()] for j in cols[s].tolist()]

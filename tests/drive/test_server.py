@@ -83,10 +83,12 @@ def test_page_in_headless_chromium(server, tmp_path):
             drawn = page.evaluate("window.framesDrawn")
             # Pixels of the path's blue or the car's red: the canvas shows more than the map.
             marked = page.evaluate("""() => {
-                const c = document.getElementById('map'), d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
+                const c = document.getElementById('map');
+                const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
                 let n = 0;
                 for (let i = 0; i < d.length; i += 4) {
-                    if ((d[i] === 31 && d[i+1] === 95 && d[i+2] === 191) || (d[i] === 230 && d[i+1] === 57 && d[i+2] === 70)) n++;
+                    if ((d[i] === 31 && d[i+1] === 95 && d[i+2] === 191)
+                        || (d[i] === 230 && d[i+1] === 57 && d[i+2] === 70)) n++;
                 }
                 return n;
             }""")

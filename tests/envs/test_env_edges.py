@@ -48,7 +48,7 @@ def test_custom_behaviours_from_load_behaviors():
     env = WarsawEnv(behaviors=chosen)
     seen = {env.reset(seed=s)[1]["behavior"] for s in range(12)}
     assert seen == set(chosen)
-    obs, info = env.reset(seed=0, options={"behavior": "composite/u_shape"})
+    _obs, info = env.reset(seed=0, options={"behavior": "composite/u_shape"})
     assert env.behavior is chosen["composite/u_shape"]
     _obs, info = env.reset(seed=0, options={"behavior": mine["multi/right_at_krucza"]})  # an object passes
     assert info["behavior"] == "multi/right_at_krucza"
@@ -85,7 +85,7 @@ def test_step_after_the_end_raises_until_reset():
 def test_non_real_actions_are_rejected(action):
     env = WarsawEnv()
     env.reset(seed=0)
-    with pytest.raises(InvalidActionError, match="real numbers|2 numbers"):
+    with pytest.raises(InvalidActionError, match=r"real numbers|2 numbers"):
         env.step(action)
 
 

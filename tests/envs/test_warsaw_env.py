@@ -341,7 +341,7 @@ def test_bad_inputs():
     env = WarsawEnv()
     with pytest.raises(InvalidInstructionError, match="outside the charset"):
         env.reset(seed=0, options={"instruction": "turn left ✓"})
-    with pytest.raises(InvalidInstructionError, match="1..256"):
+    with pytest.raises(InvalidInstructionError, match=r"1\.\.256"):
         env.reset(seed=0, options={"instruction": ""})
     with pytest.raises(RuntimeError, match="before reset"):
         env.step(np.zeros(2))

@@ -1,4 +1,4 @@
-"""The instruction swap of issue 15 (`lcil.evaluate.swap`): a policy that reads no
+"""The instruction swap of the recombination and transfer splits (`lcil.evaluate.swap`): a policy that reads no
 instruction scores exactly chance, one that follows every instruction scores 100 %."""
 
 from __future__ import annotations

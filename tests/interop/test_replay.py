@@ -33,5 +33,5 @@ def test_replay_gives_the_demonstration_and_its_final_state(bid):
 
 def test_a_demonstration_of_another_behaviour_is_refused():
     [demo] = demonstrate("multi/left_at_krucza", 1, seed=0)
-    with pytest.raises(RuntimeError, match="did not end in success|left the demonstration"):
+    with pytest.raises(RuntimeError, match=r"did not end in success|left the demonstration"):
         replay(gymnasium.make("lcil/Warsaw-v0"), "multi/right_at_krucza", demo, seed=0)

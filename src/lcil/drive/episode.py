@@ -9,6 +9,7 @@ verdict, the result names every known behaviour whose route equals the lanes dri
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -18,6 +19,7 @@ from lcil.evaluate.closed_loop import closed_loop, policy_conditioning
 from lcil.evaluate.verifier import NONE_BRANCH, EpisodeOutcome
 from lcil.lang.tokenizer import tokenize
 from lcil.lang.unknown import Rewrite
+from lcil.policy import Policy
 from lcil.world.behaviors import BEHAVIORS, get_behavior
 
 
@@ -100,12 +102,12 @@ class Drive:
         return "\n".join(lines)
 
 
-def matching_behaviors(lanes) -> tuple[str, ...]:
+def matching_behaviors(lanes: Sequence[str]) -> tuple[str, ...]:
     """Known behaviours whose route is exactly `lanes`."""
     return tuple(b.id for b in BEHAVIORS.values() if tuple(b.route) == tuple(lanes))
 
 
-def instruction_for(policy, behavior: str, sentence: str):
+def instruction_for(policy: object, behavior: str, sentence: str) -> str:
     """What `closed_loop` gives the policy: the sentence (language learners), the behaviour
     id (CIL) or nothing it reads (BC)."""
     cond = policy_conditioning(policy)
@@ -113,7 +115,7 @@ def instruction_for(policy, behavior: str, sentence: str):
 
 
 def drive(
-    policy,
+    policy: Policy,
     sentence: str,
     seed: int = 0,
     start: str | None = None,
@@ -151,6 +153,7 @@ def drive(
         keep_trajectories=True,
     )
     ((outcome,),) = res.outcomes
+    assert res.trajectories is not None  # kept: keep_trajectories=True
     traj = np.asarray(res.trajectories[0][0], dtype=np.float32)
     return Drive(
         sentence, rw, intent, s0, outcome, traj, matching_behaviors(outcome.lanes), str(getattr(policy, "algo", ""))

@@ -25,8 +25,8 @@ import numpy as np
 from lcil.evaluate.closed_loop import episode_starts, seed_data_seeds
 from lcil.lang import generates, tokenize
 from lcil.lang import sentences as split_sentences
+from lcil.lang.encoder import SentenceEncoder, default_encoder
 from lcil.lang.encoder import available as encoder_available
-from lcil.lang.encoder import default_encoder
 from lcil.world.behaviors import BEHAVIORS, Behavior, get_behavior
 
 INTENT_METHODS = ("grammar", "encoder+words", "words", "given")
@@ -52,14 +52,18 @@ def _pool(behavior: str, seed: int) -> list[str]:
     return list(split_sentences(behavior, "train", seed=seed))
 
 
-def run_behaviors(policy) -> list[str]:
+def run_behaviors(policy: object) -> list[str]:
     """The run's behaviours that the shipped world knows (training ones first)."""
     out = [b for b in getattr(policy, "behaviors", []) if b in BEHAVIORS]
     return out or list(BEHAVIORS)
 
 
 def infer_behavior(
-    policy, sentence: str, behaviors: list[str] | None = None, tokens: tuple[str, ...] | None = None, encoder=None
+    policy: object,
+    sentence: str,
+    behaviors: list[str] | None = None,
+    tokens: tuple[str, ...] | None = None,
+    encoder: SentenceEncoder | None = None,
 ) -> Intent:
     """The behaviour `sentence` most likely asks for (see the module docstring).
 
@@ -77,7 +81,7 @@ def infer_behavior(
         b: max(len(words & set(tokenize(s))) / len(words | set(tokenize(s))) for s in p) for b, p in pools.items()
     }
     if encoder is None and not encoder_available():
-        b = max(cands, key=overlap.get)
+        b = max(cands, key=overlap.__getitem__)
         return Intent(b, "words", overlap[b])
     if encoder is None:
         encoder = default_encoder()
@@ -86,7 +90,7 @@ def infer_behavior(
     # similarity is about topic); the shared words carry them. On the shipped paraphrases
     # the sum reads 30 of 36 right, the encoder alone 24, the words alone 28.
     score = {b: float(np.max(encoder.encode(p) @ q)) + overlap[b] for b, p in pools.items()}
-    b = max(cands, key=score.get)
+    b = max(cands, key=score.__getitem__)
     return Intent(b, "encoder+words", score[b])
 
 

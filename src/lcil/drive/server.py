@@ -8,7 +8,8 @@ a lock) with four routes:
 | `GET /` | the page (`page.html`): a text box, a canvas with the map, the verdict underneath |
 | `GET /map.png` | the whole map (`lcil.viz.raster`), the canvas's background |
 | `GET /info` | JSON: the run, its algorithm, the unknown-word policy, the map picture's size |
-| `POST /drive` | JSON `{"sentence": ...}` → the verdict (`lcil.drive.episode.Drive.verdict`) and the trajectory in map-picture pixels; `{"error": ...}` with status 400 for a sentence it cannot drive |
+| `POST /drive` | JSON `{"sentence": ...}` → the verdict (`lcil.drive.episode.Drive.verdict`) and the \
+trajectory in map-picture pixels; `{"error": ...}` with status 400 for a sentence it cannot drive |
 
 The page replays the trajectory in the canvas (all of it in about five seconds, whatever
 its length), then writes the verdict under it. It listens on 127.0.0.1 unless told
@@ -24,6 +25,7 @@ from http import HTTPStatus
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from importlib import resources
 from pathlib import Path
+from typing import Any
 
 from PIL import Image
 
@@ -32,6 +34,7 @@ from lcil.drive.intent import StartError
 from lcil.lang.encoder import EncoderUnavailableError
 from lcil.lang.unknown import NoKnownWordError
 from lcil.lang.word2vec import OutOfVocabularyError
+from lcil.policy import Policy
 from lcil.viz.raster import map_raster
 
 MAP_WIDTH = 640
@@ -43,7 +46,7 @@ _MAX_BODY = 10_000  # bytes: an instruction is a sentence, not a file
 class DriveApp:
     """What the server serves: one policy, the map picture, the page."""
 
-    def __init__(self, policy, run: str | Path = "", seed: int = 0) -> None:
+    def __init__(self, policy: Policy, run: str | Path = "", seed: int = 0) -> None:
         self.policy = policy
         self.run = str(run)
         self.seed = int(seed)
@@ -80,7 +83,7 @@ class DriveApp:
 
 def _handler(app: DriveApp) -> type[BaseHTTPRequestHandler]:
     class Handler(BaseHTTPRequestHandler):
-        def log_message(self, format, *args):
+        def log_message(self, format: str, *args: Any) -> None:
             pass  # a quiet server: the terminal shows the URL only
 
         def _send(self, status: int, body: bytes, kind: str) -> None:

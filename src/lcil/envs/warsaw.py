@@ -114,7 +114,7 @@ import os
 import string
 from collections.abc import Callable, Mapping, Sequence
 from types import MappingProxyType
-from typing import Any
+from typing import Any, NoReturn
 
 import gymnasium as gym
 import numpy as np
@@ -195,7 +195,7 @@ class InstructionSpace(spaces.Text):
     `lcil.envs.make_vec` sets `shared_memory=False` for async vectors."""
 
 
-def _refuse_shared_memory(space: InstructionSpace, n: int = 1, ctx: Any = None):
+def _refuse_shared_memory(space: InstructionSpace, n: int = 1, ctx: Any = None) -> NoReturn:
     raise CustomSpaceError(
         "lcil's instruction (a Text space) does not survive Gymnasium's shared memory: the async vector env "
         "would return blank instructions. Use AsyncVectorEnv(..., shared_memory=False), "
@@ -211,7 +211,11 @@ for _allocator in (create_shared_memory, getattr(_experimental_vector_utils, "cr
 
 
 class WarsawEnv(gym.Env):
-    metadata = {"render_modes": (["human"] if _pygame_installed() else []) + ["rgb_array"], "render_fps": 30}
+    # Gymnasium declares `metadata` an instance attribute: a ClassVar here would contradict it.
+    metadata: dict[str, Any] = {  # noqa: RUF012
+        "render_modes": (["human"] if _pygame_installed() else []) + ["rgb_array"],
+        "render_fps": 30,
+    }
 
     def __init__(
         self,
@@ -263,8 +267,8 @@ class WarsawEnv(gym.Env):
         self._paths: dict[str, ReferencePath] = {}  # per behaviour id, built once (NPCs look paths up by id)
         self._path: ReferencePath | None = None  # this episode's route
         self._length = 1.0  # px, this episode's route length
-        self._view = None
-        self._window = None
+        self._view: MapView | None = None
+        self._window: HumanWindow | None = None
         # Episode state (set by reset).
         self.behavior: Behavior | None = None
         self.instruction: str = ""
@@ -284,7 +288,7 @@ class WarsawEnv(gym.Env):
     # -- helpers -------------------------------------------------------------------------
 
     @staticmethod
-    def _behavior_table(behaviors) -> Mapping[str, Behavior]:
+    def _behavior_table(behaviors: Mapping[str, Behavior] | Sequence[Behavior] | None) -> Mapping[str, Behavior]:
         if behaviors is None:
             return BEHAVIORS
         items = list(behaviors.values()) if isinstance(behaviors, Mapping) else list(behaviors)
@@ -344,7 +348,9 @@ class WarsawEnv(gym.Env):
 
     # -- Gymnasium API -------------------------------------------------------------------
 
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, Any], dict[str, Any]]:
         super().reset(seed=seed)
         self.behavior = None  # until this reset succeeds, step() refuses to run
         options = dict(options or {})
@@ -406,9 +412,11 @@ class WarsawEnv(gym.Env):
             self.render()
         return self._obs(), info
 
-    def step(self, action):
+    def step(self, action: Any) -> tuple[dict[str, Any], float, bool, bool, dict[str, Any]]:
         if self.behavior is None:
             raise RuntimeError("WarsawEnv.step called before reset")
+        path = self._path
+        assert path is not None  # reset sets the route with the behaviour
         if self._ended:
             raise EpisodeEndedError(
                 "WarsawEnv.step called after the episode ended (terminated or truncated); call reset()"
@@ -439,11 +447,11 @@ class WarsawEnv(gym.Env):
         on_road = self.roadmap.on_road(xy)
         # Windowed projection around the last arc length (as in lcil.sim.rollout): cheaper
         # than a global one, and it cannot jump to a part of the route that passes nearby.
-        arc = self._arc = self._path.arc_length_near(float(s[0, 0]), float(s[0, 1]), self._arc)
+        arc = self._arc = path.arc_length_near(float(s[0, 0]), float(s[0, 1]), self._arc)
         progress = min(max(arc / self._length, 0.0), 1.0)
         collision = self._traffic.collides(xy[0], self._t)
         # The one outcome rule, shared with lcil.sim.rollout: same car, same ending.
-        verdict = judge(arc, self._length, on_road, self._t, self._limit, collision)
+        verdict = judge(np.asarray(arc), self._length, on_road, self._t, self._limit, np.asarray(collision))
         code = int(verdict.code[0])
         off_road = bool(verdict.off_road[0])
 
@@ -468,13 +476,13 @@ class WarsawEnv(gym.Env):
             self.render()
         return self._obs(), float(reward), terminated, truncated, info
 
-    def render(self):
+    def render(self) -> np.ndarray | None:
         if self.render_mode is None:
             gym.logger.warn('WarsawEnv.render: no render_mode set; use render_mode="rgb_array" or "human"')
             return None
         if self._view is None:
             self._view = MapView(self.roadmap, self.frame_width)
-            if self.behavior is not None:
+            if self.behavior is not None and self._path is not None:  # reset sets both
                 self._view.set_route(self._path.points)
         frame = self._view.render(ego=self._s[0], npcs=self._traffic.at(self._t))
         if self.render_mode == "rgb_array":

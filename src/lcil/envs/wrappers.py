@@ -7,9 +7,14 @@ and `PPO("MultiInputPolicy", env)` trains):
 
 | wrapper | replaces the instruction by |
 |---|---|
-| `WordVectorObservation(env, word_vectors, max_words=32, flatten=False)` | `words` (max_words, dim) float32 (`flatten=True`: (max_words × dim,), the 1-D shape SB3 prefers): the sentence's word vectors, zero-padded; `length` Discrete(max_words + 1): how many rows are words |
-| `SentenceEmbeddingObservation(env, encoder)` | `embedding` (D,) float32: a trained sentence encoder's embedding r, e.g. `lcil.Policy.load(run_dir)` of an EL-CIL or L-CIL run (anything with `embed(list[str]) -> (B, D)`) |
-| `BehaviorOneHotObservation(env)` | `behavior` (n,) float32: the episode's behaviour as a one-hot over the env's behaviours (privileged: CIL's command, not language) |
+| `WordVectorObservation(env, word_vectors, max_words=32, flatten=False)` | `words` (max_words, dim) \
+float32 (`flatten=True`: (max_words × dim,), the 1-D shape SB3 prefers): the sentence's word vectors, \
+zero-padded; `length` Discrete(max_words + 1): how many rows are words |
+| `SentenceEmbeddingObservation(env, encoder)` | `embedding` (D,) float32: a trained sentence encoder's \
+embedding r, e.g. `lcil.Policy.load(run_dir)` of an EL-CIL or L-CIL run (anything with \
+`embed(list[str]) -> (B, D)`) |
+| `BehaviorOneHotObservation(env)` | `behavior` (n,) float32: the episode's behaviour as a one-hot over \
+the env's behaviours (privileged: CIL's command, not language) |
 
 ```python
 import gymnasium as gym, lcil
@@ -24,9 +29,9 @@ reuses the numbers at every step.
 
 from __future__ import annotations
 
-import os
-from collections.abc import Sequence
-from typing import Any, Protocol
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Protocol, cast
 
 import gymnasium as gym
 import numpy as np
@@ -34,6 +39,9 @@ from gymnasium import spaces
 
 from lcil.lang.tokenizer import tokenize
 from lcil.lang.word2vec import WordVectors
+
+if TYPE_CHECKING:
+    from lcil.world.behaviors import Behavior
 
 #: Words of the longest sentence the shipped grammar generates (31), plus one.
 DEFAULT_MAX_WORDS = 32
@@ -47,6 +55,15 @@ class SentenceEncoder(Protocol):
     """What `SentenceEmbeddingObservation` needs: `lcil.Policy` of an EL-CIL or L-CIL run."""
 
     def embed(self, sentences: Sequence[str]) -> np.ndarray: ...
+
+
+class BehaviorEnv(Protocol):
+    """What `BehaviorOneHotObservation` reads of the unwrapped env (`lcil/Warsaw-v0`)."""
+
+    behaviors: Mapping[str, Behavior]
+    """the behaviours the env knows, by id"""
+    behavior: Behavior
+    """the episode's behaviour (set by `reset`)"""
 
 
 def _base_spaces(env: gym.Env) -> spaces.Dict:
@@ -94,7 +111,7 @@ class WordVectorObservation(_InstructionObservation):
     def __init__(
         self,
         env: gym.Env,
-        word_vectors: WordVectors | str | os.PathLike,
+        word_vectors: WordVectors | str | Path,
         max_words: int = DEFAULT_MAX_WORDS,
         unk: str = "vector",
         flatten: bool = False,
@@ -167,12 +184,12 @@ class BehaviorOneHotObservation(_InstructionObservation):
     (`env.unwrapped.behaviors`, in order). A behaviour outside them is all zeros."""
 
     def __init__(self, env: gym.Env) -> None:
-        self.behavior_ids = list(env.unwrapped.behaviors)
+        self.behavior_ids = list(cast(BehaviorEnv, env.unwrapped).behaviors)
         super().__init__(env, {"behavior": spaces.Box(0.0, 1.0, (len(self.behavior_ids),), np.float32)})
 
     def observation(self, observation: dict[str, Any]) -> dict[str, Any]:
         hot = np.zeros(len(self.behavior_ids), np.float32)
-        bid = self.env.unwrapped.behavior.id
+        bid = cast(BehaviorEnv, self.env.unwrapped).behavior.id
         if bid in self.behavior_ids:
             hot[self.behavior_ids.index(bid)] = 1.0
         return {"state": observation["state"], "behavior": hot}

@@ -14,9 +14,10 @@ import-light (no torch here): import the submodule you need, e.g.
 """
 
 import importlib
+import types
 
 
-def __getattr__(name: str):
+def __getattr__(name: str) -> types.ModuleType:
     # `lcil.evaluate.closed_loop(policy, behavior, n_episodes, seed)` without importing the
     # submodule first (it loads the map and behaviours, so it stays lazy). The name is the
     # submodule, which is callable (it calls its function `closed_loop`), so the package

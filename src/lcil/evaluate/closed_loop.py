@@ -20,8 +20,11 @@ same instructions, so seeds and algorithms are compared on identical episodes.
 
 | policy | what it is given |
 |---|---|
-| EL-CIL, L-CIL (and f) | the behaviour's sentences of `split` ("test" or "new_word", drawn with the run's `data_seed`, so exactly the sentences of its offline T and N sets; each seed its own of an independent-data run), cycled over the episodes |
-| CIL | the behaviour id (an unseen behaviour gets CIL's unused one-hot slot; one told as a trained behaviour, `Behavior.instructed_as`, that behaviour's) |
+| EL-CIL, L-CIL (and f) | the behaviour's sentences of `split` ("test" or "new_word", drawn with \
+the run's `data_seed`, so exactly the sentences of its offline T and N sets; each seed its own \
+of an independent-data run), cycled over the episodes |
+| CIL | the behaviour id (an unseen behaviour gets CIL's unused one-hot slot; one told as a trained \
+behaviour, `Behavior.instructed_as`, that behaviour's) |
 | BC, the expert, any other policy | nothing it reads (the expert ignores the sentences) |
 
 A hand-written policy can declare `conditioning = "behavior"` (or `"sentence"`) to be
@@ -43,8 +46,9 @@ from __future__ import annotations
 import sys
 import types
 import zlib
-from collections.abc import Sequence
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any, Protocol, cast
 
 import numpy as np
 
@@ -52,7 +56,7 @@ from lcil.device import torch_threads
 from lcil.evaluate.verifier import FAILURE_KINDS, EpisodeOutcome, Verifier, VerifierConfig
 from lcil.lang import sentences as split_sentences
 from lcil.metrics.intervals import Interval, seed_interval, wilson
-from lcil.policy import per_seed_instructions
+from lcil.policy import Instructions, per_seed_instructions
 from lcil.sim.road import RoadMap
 from lcil.sim.rollout import rollout
 from lcil.world.behaviors import Behavior, get_behavior
@@ -63,6 +67,24 @@ SENTENCE_KINDS = ("test", "new_word")
 
 _EVAL_STREAM = 0xC105ED
 """Third word of the start stream's seed: keeps evaluation starts off the demonstrations'."""
+
+
+class InstructedPolicy(Protocol):
+    """`lcil.Policy`: `instructed(instructions)` encodes each episode's instruction once and
+    gives `act_rows(states, rows)`, the actions of states told `instructions[rows[i]]`."""
+
+    def instructed(self, sentences: Instructions | None, /) -> Callable[[np.ndarray, np.ndarray], np.ndarray]: ...
+
+
+class ActingPolicy(Protocol):
+    """A policy with `act(states (B, 4), sentences) -> (B, 2)` (`lcil.world.expert.Expert`, a
+    hand-written one)."""
+
+    def act(self, states: np.ndarray, sentences: list[str] | None, /) -> np.ndarray: ...
+
+
+DrivingPolicy = InstructedPolicy | ActingPolicy | Callable[[np.ndarray], np.ndarray]
+"""What `closed_loop` drives with (the module docstring's Policies)."""
 
 
 class ClosedLoopInputError(ValueError):
@@ -154,21 +176,21 @@ class ClosedLoopResult:
 # -- the policy as a rollout function ----------------------------------------------------
 
 
-def policy_conditioning(policy) -> str:
+def policy_conditioning(policy: object) -> str:
     """ "none" | "behavior" | "sentence" | "passthrough" (hand-written policies, the expert)."""
     model = getattr(policy, "model", None)
     cond = getattr(model, "conditioning", None) or getattr(policy, "conditioning", None)
     return cond if cond in ("none", "behavior", "sentence") else "passthrough"
 
 
-def _seeds(policy) -> tuple[list[int], bool]:
+def _seeds(policy: object) -> tuple[list[int], bool]:
     seeds = list(getattr(policy, "seeds", None) or [0])
     return seeds, bool(getattr(policy, "all_seeds", False))
 
 
 def default_instructions(
-    policy, behavior: Behavior, n: int, split: str = "test"
-) -> tuple[list[str] | None, str | None]:
+    policy: object, behavior: Behavior, n: int, split: str = "test"
+) -> tuple[list[str] | list[list[str]] | None, str | None]:
     """The instructions `closed_loop` gives when none are passed, and their split."""
     cond = policy_conditioning(policy)
     if cond == "behavior":
@@ -183,7 +205,7 @@ def default_instructions(
     return (lists[0] if len(pools) == 1 else lists), split
 
 
-def seed_data_seeds(policy) -> list[int]:
+def seed_data_seeds(policy: object) -> list[int]:
     """The data seed of each seed row of `policy` (its sentence splits): one for a policy of one
     seed or of shared data, one per seed for all seeds of an independent-data run."""
     seeds = getattr(policy, "data_seeds", None)
@@ -192,11 +214,15 @@ def seed_data_seeds(policy) -> list[int]:
     return list(seeds) if getattr(policy, "all_seeds", False) else list(seeds)[:1]
 
 
-def _act_fn(policy, instructions: list[str] | None, n: int, all_seeds: bool):
+def _act_fn(
+    policy: DrivingPolicy, instructions: list[str] | list[list[str]] | None, n: int, all_seeds: bool
+) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
     """act(states, ids) for `rollout(pass_ids=True)`: car id = seed row * n + episode."""
     cond = policy_conditioning(policy)
     if hasattr(policy, "instructed"):  # lcil.Policy: each episode's instruction encoded once
-        act_rows = policy.instructed(instructions if cond != "none" else None)
+        act_rows: Callable[[np.ndarray, np.ndarray], np.ndarray] = policy.instructed(
+            instructions if cond != "none" else None
+        )
     elif hasattr(policy, "act"):
         instr = np.asarray(instructions, dtype=object) if instructions is not None else None
         act_rows = lambda s, rows: policy.act(s, None if instr is None else list(instr[rows]))  # noqa: E731
@@ -222,11 +248,11 @@ def episode_starts(behavior: Behavior | str, n_episodes: int, seed: int, roadmap
 
 
 def closed_loop(
-    policy,
+    policy: DrivingPolicy,
     behavior: Behavior | str,
     n_episodes: int,
     seed: int,
-    sentences: Sequence[str] | str | None = None,
+    sentences: Instructions | str | None = None,
     *,
     split: str = "test",
     starts: np.ndarray | None = None,
@@ -250,12 +276,14 @@ def closed_loop(
         raise ClosedLoopInputError(f"starts must have shape (n >= 1, 4), got {starts.shape}")
     n = len(starts)
     used_split: str | None = None
+    instructions: list[str] | list[list[str]] | None
     if sentences is None:
         instructions, used_split = default_instructions(policy, b, n, split)
     elif isinstance(sentences, str):
         instructions = [sentences] * n
     else:
-        instructions = list(sentences)
+        # as given: one per episode or one list per seed row (the rows are not copied)
+        instructions = cast("list[str] | list[list[str]]", list(sentences))
         # one per episode, or (per seed: an independent-data run's own sentences) one such list per seed
         for row in instructions if per_seed_instructions(instructions) else [instructions]:
             if len(row) != n:
@@ -294,7 +322,7 @@ class _CallableModule(types.ModuleType):
     the function.
     """
 
-    def __call__(self, *args, **kwargs) -> ClosedLoopResult:
+    def __call__(self, *args: Any, **kwargs: Any) -> ClosedLoopResult:
         return closed_loop(*args, **kwargs)
 
 

@@ -22,14 +22,16 @@ res.rate.cell()         # mean over seeds ± t half-width (Wilson interval of al
 from __future__ import annotations
 
 import os
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Protocol, cast
 
 import numpy as np
 
-from lcil.evaluate.closed_loop import closed_loop, episode_starts, policy_conditioning
+from lcil.evaluate.closed_loop import DrivingPolicy, closed_loop, episode_starts, policy_conditioning
 from lcil.evaluate.rates import Rate
-from lcil.lang.unknown import NoKnownWordError
+from lcil.lang.unknown import NoKnownWordError, Rewrite
 from lcil.lang.word2vec import OutOfVocabularyError
 from lcil.metrics.intervals import Interval, wilson
 from lcil.policy import Policy
@@ -104,8 +106,15 @@ class ParaphraseResult:
         return wilson(*self.total)
 
 
+class RewritingPolicy(Protocol):
+    """A policy conditioned on sentences (`lcil.Policy`): it says what its learner reads of each
+    sentence under its unknown-word policy, and refuses one it cannot read."""
+
+    def rewrite(self, sentences: Sequence[str], /) -> list[Rewrite]: ...
+
+
 def paraphrase_success(
-    policy,
+    policy: DrivingPolicy,
     episodes: int = 5,
     paraphrases: dict[str, list[str]] | None = None,
     behaviors: list[str] | None = None,
@@ -130,7 +139,7 @@ def paraphrase_success(
         for sentence in table[bid]:
             try:
                 if cond == "sentence":
-                    policy.rewrite([sentence])  # refused here, before any episode
+                    cast(RewritingPolicy, policy).rewrite([sentence])  # refused here, before any episode
                 read.append(sentence)
             except (OutOfVocabularyError, NoKnownWordError):
                 pass

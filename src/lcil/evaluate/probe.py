@@ -24,10 +24,11 @@ so a probed run trains the same numbers as an unprobed one.
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 
 import numpy as np
 
-from lcil.evaluate.closed_loop import closed_loop
+from lcil.evaluate.closed_loop import DrivingPolicy, closed_loop
 from lcil.policy import Policy
 from lcil.train import EpochContext, RunDir, TrainConfig
 from lcil.train.data import experiment_behaviors
@@ -55,14 +56,16 @@ def probe_policy(ctx: EpochContext) -> Policy:
     )
 
 
-def probe_rates(policy, experiment: str, episodes: int, seed: int = PROBE_SEED) -> dict[str, list[float]]:
+def probe_rates(
+    policy: DrivingPolicy, experiment: str, episodes: int, seed: int = PROBE_SEED
+) -> dict[str, list[float]]:
     """{probe_success, probe_following: one rate per seed} over every behaviour of `experiment`,
     and {probe_train_success, probe_train_following} over its training behaviours only."""
     train_ids, test_ids = experiment_behaviors(experiment)
     ids = train_ids + test_ids  # `experiment_behavior_ids`: what the run is evaluated on
     results = {b: closed_loop(policy, b, episodes, seed) for b in ids}
 
-    def pooled(field: str, behaviors) -> list[float]:
+    def pooled(field: str, behaviors: Sequence[str]) -> list[float]:
         return np.concatenate([getattr(results[b], field) for b in behaviors], axis=1).mean(axis=1).tolist()
 
     return {

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from lcil.evaluate.suite import EXPERT, ROW_ORDER, RunEval, group_node
-from lcil.evaluate.verifier import FAILURE_KINDS, NONE_BRANCH
+from lcil.evaluate.verifier import FAILURE_KINDS, NONE_BRANCH, EpisodeOutcome
 from lcil.metrics.intervals import seed_interval, wilson
 from lcil.registry import EXPERIMENTS
 from lcil.world.behaviors import get_behavior
@@ -160,7 +160,7 @@ class Sensitivity:
         return 1.0 / len(self.group)
 
 
-def _executed(outcome, node: str):
+def _executed(outcome: EpisodeOutcome, node: str) -> str | None:
     return next((d.executed for d in outcome.decisions if d.at == node), None)
 
 

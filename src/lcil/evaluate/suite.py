@@ -18,11 +18,13 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any, cast
 
 import numpy as np
 
 from lcil.evaluate.closed_loop import (
     ClosedLoopResult,
+    DrivingPolicy,
     closed_loop,
     episode_starts,
     policy_conditioning,
@@ -134,7 +136,7 @@ def experiment_behavior_ids(experiment: str) -> list[str]:
 # -- one run --------------------------------------------------------------------------------
 
 
-def _instructions(cond: str, behavior: str, kind: str, idx: np.ndarray, data_seed: int):
+def _instructions(cond: str, behavior: str, kind: str, idx: np.ndarray, data_seed: int) -> list[str]:
     if cond == "behavior":
         return [behavior] * len(idx)
     if cond != "sentence":
@@ -143,7 +145,9 @@ def _instructions(cond: str, behavior: str, kind: str, idx: np.ndarray, data_see
     return [pool[int(i) % len(pool)] for i in idx]
 
 
-def _seed_instructions(cond: str, behavior: str, kind: str, idx: np.ndarray, data_seeds: list[int]):
+def _seed_instructions(
+    cond: str, behavior: str, kind: str, idx: np.ndarray, data_seeds: list[int]
+) -> list[str] | list[list[str]]:
     """`_instructions` of each seed row's sentence splits: one list for all seeds where they share
     one data seed, one list per seed of an independent-data run (its own test sentences)."""
     if cond != "sentence" or len(set(data_seeds)) == 1:
@@ -151,13 +155,22 @@ def _seed_instructions(cond: str, behavior: str, kind: str, idx: np.ndarray, dat
     return [_instructions(cond, behavior, kind, idx, d) for d in data_seeds]
 
 
-def _load(ref: RunRef):
+def _add_instructions(parts: list[Any], more: list[str] | list[list[str]], per_seed: bool) -> None:
+    """Append `more` to `parts`, both one list for all seeds or (`per_seed`) one list per seed row."""
+    if per_seed:
+        for row, m in zip(parts, more):
+            row += m
+    else:
+        parts.extend(more)
+
+
+def _load(ref: RunRef) -> Policy | None:
     if ref.algo == EXPERT:
         return None
-    return Policy.load_all(ref.dir)
+    return Policy.load_all(cast(Path, ref.dir))  # a trained run: only the expert's row has no folder
 
 
-def _behaviors_of(ref: RunRef, policy) -> list[str]:
+def _behaviors_of(ref: RunRef, policy: object) -> list[str]:
     known = getattr(policy, "behaviors", None)
     return list(known) if known else experiment_behavior_ids(ref.experiment)
 
@@ -183,7 +196,7 @@ def evaluate_run(
     behaviors: Sequence[str] | None = None,
     keep_trajectories: bool = True,
     max_steps: int | None = None,
-    policy=None,
+    policy: DrivingPolicy | None = None,
 ) -> RunEval:
     """Closed-loop episodes of a run: per behaviour, its test (and new-word) episodes and the
     language-sensitivity swaps, in one batched `closed_loop` call per behaviour.
@@ -209,30 +222,26 @@ def evaluate_run(
     out: dict[str, BehaviorEpisodes] = {}
     for b in bids:
         idx = np.arange(n_episodes)
-        parts_s, kind, src, src_i = [], [], [], []
-        parts_i = [[] for _ in data_seeds] if per_seed else []
-
-        def add(more):
-            if per_seed:
-                for row, m in zip(parts_i, more):
-                    row += m
-            else:
-                parts_i.extend(more)
-
+        parts_s: list[np.ndarray] = []
+        kind: list[str] = []
+        src: list[str] = []
+        src_i: list[int] = []
+        parts_i: list[Any] = [[] for _ in data_seeds] if per_seed else []
         for k in kinds:
             parts_s.append(starts[b])
-            add(_seed_instructions(cond, b, k, idx, data_seeds))
+            _add_instructions(parts_i, _seed_instructions(cond, b, k, idx, data_seeds), per_seed)
             kind += [k] * n_episodes
             src += [""] * n_episodes
             src_i += [-1] * n_episodes
         if swaps[b]:
             parts_s.append(np.stack([starts[a][j] for a, j in swaps[b]]))
-            add(_seed_instructions(cond, b, "swap", np.array([j for _, j in swaps[b]]), data_seeds))
+            swapped = _seed_instructions(cond, b, "swap", np.array([j for _, j in swaps[b]]), data_seeds)
+            _add_instructions(parts_i, swapped, per_seed)
             kind += ["swap"] * len(swaps[b])
             src += [a for a, _ in swaps[b]]
             src_i += [j for _, j in swaps[b]]
         st = np.concatenate(parts_s)
-        pol = Expert(b) if policy is None else policy
+        pol: DrivingPolicy = Expert(b) if policy is None else policy
         res = closed_loop(
             pol,
             b,

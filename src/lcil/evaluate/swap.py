@@ -1,4 +1,4 @@
-"""# The instruction swap: does the instruction pick the branch? (issue 15)
+"""# The instruction swap of the recombination and transfer splits: does the instruction pick the branch?
 
 At each decision point of a test behaviour the same approach starts (states just before
 the decision) are driven once per branch available there, each time with an instruction
@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lcil.evaluate.closed_loop import ClosedLoopResult, closed_loop, default_instructions
+from lcil.evaluate.closed_loop import ClosedLoopResult, DrivingPolicy, closed_loop, default_instructions
 from lcil.evaluate.rates import Rate, matrix_rate
 from lcil.world.ambiguity import arriving_behaviors
 from lcil.world.behaviors import Behavior, get_behavior
@@ -69,7 +69,7 @@ class SwapDecision:
     @property
     def paired(self) -> np.ndarray:
         """(S, n) bool: the starts whose car took one of the compared branches under every instruction."""
-        return self.counted.all(axis=0)
+        return np.asarray(self.counted.all(axis=0))
 
     def branch_shares(self) -> np.ndarray:
         """(k, S) share of each seed's counted starts whose car took the instructed branch (NaN: none counted)."""
@@ -157,7 +157,7 @@ def swap_sources(behavior: Behavior | str, training: Sequence[Behavior | str]) -
 
 
 def instruction_swap(
-    policy,
+    policy: DrivingPolicy,
     behavior: Behavior | str,
     training: Sequence[Behavior | str],
     approach: Mapping[str, np.ndarray],

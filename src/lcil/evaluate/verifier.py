@@ -195,15 +195,19 @@ class Verifier:
                 for e, k in zip(rm.element_ids, rm.element_kinds)
             ]
         )
-        self._lanes_of = [by_seg.get(e) for e in rm.element_ids]
+        self._lanes_of: list[dict[bool, str] | None] = [by_seg.get(e) for e in rm.element_ids]
 
     # -- per car -------------------------------------------------------------------------
 
     def _lane(self, label: int, theta: np.ndarray) -> str:
         fwd = float(np.mean(np.cos(theta - self._seg_theta[label]))) >= 0.0
-        return self._lanes_of[label][fwd]
+        lanes = self._lanes_of[label]
+        assert lanes is not None  # `_drive` asks only of segments with lanes
+        return lanes[fwd]
 
-    def _drive(self, xy: np.ndarray, theta: np.ndarray, labels: np.ndarray, zone: np.ndarray):
+    def _drive(
+        self, xy: np.ndarray, theta: np.ndarray, labels: np.ndarray, zone: np.ndarray
+    ) -> tuple[list[str], list[tuple[str, str, str]]]:
         """Lanes driven and (node, lane before, lane after) transitions of one car."""
         w = self.config.heading_window
         lanes: list[str] = []
@@ -240,7 +244,15 @@ class Verifier:
         except (ValueError, KeyError):  # e.g. left the node onto an arm, facing back into it
             return OTHER_BRANCH
 
-    def _judge(self, lanes, transitions, speed: np.ndarray, outcome: str, progress: float, steps: int):
+    def _judge(
+        self,
+        lanes: list[str],
+        transitions: list[tuple[str, str, str]],
+        speed: np.ndarray,
+        outcome: str,
+        progress: float,
+        steps: int,
+    ) -> EpisodeOutcome:
         b, c = self.behavior, self.config
         route = b.route
         decisions = []

@@ -18,13 +18,19 @@ from __future__ import annotations
 
 import warnings
 from collections.abc import Callable, Sequence
+from types import ModuleType
+from typing import TYPE_CHECKING
 
 import gymnasium as gym
 import numpy as np
 
 from lcil.interop.replay import replay
 from lcil.world.behaviors import BEHAVIORS, get_behavior
-from lcil.world.expert import demonstrate
+from lcil.world.expert import Trajectory, demonstrate
+
+if TYPE_CHECKING:  # Minari ships no type information: these read as Any
+    from minari import MinariDataset
+    from minari.data_collector import EpisodeBuffer
 
 #: The dataset id `lcil export --format minari` writes when `--out` is not given.
 DEFAULT_DATASET_ID = "lcil/warsaw-expert-v0"
@@ -35,7 +41,7 @@ class ExportError(ValueError):
     """The export cannot be written (the dataset exists, Minari is missing, a bad argument)."""
 
 
-def _minari():
+def _minari() -> ModuleType:
     try:
         import minari  # lazily: an optional extra (pip install "minari[hdf5]")
     except ImportError as e:
@@ -56,7 +62,7 @@ def export_minari(
     features: str = "pose",
     overwrite: bool = False,
     log: Callable[[str], None] | None = None,
-):
+) -> MinariDataset:
     """Write the expert's demonstrations as the Minari dataset `dataset_id`; return it.
 
     `behaviors`: ids (default: all nine); `n` demonstrations of each; `features` the env's
@@ -83,7 +89,7 @@ def export_minari(
             )
         minari.delete_dataset(dataset_id)
     env = gym.make(ENV_ID, features=features)
-    buffers = []
+    buffers: list[EpisodeBuffer] = []
     for bid in ids:
         for traj in demonstrate(bid, int(n), int(seed)):
             k = len(buffers)
@@ -108,7 +114,9 @@ def export_minari(
     return dataset
 
 
-def _episode_buffer(minari, env: gym.Env, bid: str, traj, seed: int, episode_id: int):
+def _episode_buffer(
+    minari: ModuleType, env: gym.Env, bid: str, traj: Trajectory, seed: int, episode_id: int
+) -> EpisodeBuffer:
     """One demonstration replayed through the env, as Minari's EpisodeBuffer."""
     ep = replay(env, bid, traj, seed)
     return minari.data_collector.EpisodeBuffer(

@@ -13,7 +13,7 @@ env and the batched rollout that made it simulate the same car).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Protocol, cast
 
 import gymnasium as gym
 import numpy as np
@@ -21,11 +21,18 @@ import numpy as np
 from lcil.world.expert import Trajectory
 
 
+class SimulatedCar(Protocol):
+    """What `replay` reads of the unwrapped env (`lcil/Warsaw-v0`): the raw car state."""
+
+    @property
+    def car_state(self) -> np.ndarray: ...
+
+
 @dataclass
 class Episode:
     """One replayed demonstration: T + 1 observations, T of everything else."""
 
-    observations: list
+    observations: list[Any]
     """T + 1 observations of the env (as its observation space gives them)"""
     actions: np.ndarray
     """(T, 2) float32"""
@@ -41,7 +48,7 @@ class Episode:
 def replay(env: gym.Env, behavior: str, trajectory: Trajectory, seed: int) -> Episode:
     """Step `trajectory`'s actions through `env` from its first state; `RuntimeError` if the
     car leaves the demonstration or the episode does not end in success there."""
-    base = env.unwrapped
+    base = cast(SimulatedCar, env.unwrapped)
     options = {"behavior": behavior, "start": np.asarray(trajectory.states[0], np.float32)}
     obs, info = env.reset(seed=int(seed), options=options)
     observations, infos, rewards, terms, truncs = [obs], [info], [], [], []

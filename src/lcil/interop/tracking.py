@@ -29,10 +29,16 @@ import math
 import os
 import shutil
 import time
+from collections.abc import Iterable, Iterator
 from pathlib import Path
+from types import ModuleType
+from typing import TYPE_CHECKING, Any, Protocol
 from urllib.parse import urlparse
 
 from lcil.train.rundir import RunDir
+
+if TYPE_CHECKING:
+    from torch.utils.tensorboard import SummaryWriter
 
 #: The trackers `lcil train --log` accepts.
 TRACKERS = ("tensorboard", "mlflow")
@@ -46,7 +52,7 @@ class TrackingError(ValueError):
     """A tracker that is unknown or whose package is missing."""
 
 
-def new_rows(run: RunDir, written: set[tuple[int, int]]):
+def new_rows(run: RunDir, written: set[tuple[int, int]]) -> Iterator[tuple[tuple[int, int], dict[str, float]]]:
     """((epoch, seed), {metric: value}) of each metrics row not in `written` (which it adds):
     the finite numbers of the row, booleans and nulls left out."""
     for row in run.read_metrics():
@@ -67,7 +73,7 @@ def new_rows(run: RunDir, written: set[tuple[int, int]]):
         )
 
 
-def _summary_writer():
+def _summary_writer() -> type[SummaryWriter]:
     try:
         from torch.utils.tensorboard import SummaryWriter  # lazily: needs the optional tensorboard package
     except ImportError as e:
@@ -78,14 +84,15 @@ def _summary_writer():
 class TensorBoardMirror:
     """Mirrors a run folder's metrics and config into TensorBoard event files."""
 
-    def __init__(self, run_dir) -> None:
+    def __init__(self, run_dir: str | os.PathLike[str]) -> None:
         self._writer_class = _summary_writer()  # fails here, before any training, if tensorboard is missing
         self.run = RunDir(run_dir)
-        self._writer = None  # opened at the first sync: the folder is then a run's (config.json written)
+        # opened at the first sync: the folder is then a run's (config.json written)
+        self._writer: SummaryWriter | None = None
         self._written: set[tuple[int, int]] = set()
         self._config_written = False
 
-    def _open(self):
+    def _open(self) -> SummaryWriter:
         if self._writer is None:
             shutil.rmtree(self.run.tensorboard, ignore_errors=True)  # rebuilt from metrics.jsonl
             self.run.tensorboard.mkdir(parents=True, exist_ok=True)
@@ -124,11 +131,11 @@ class TensorBoardMirror:
     def __enter__(self) -> TensorBoardMirror:
         return self
 
-    def __exit__(self, *exc) -> None:
+    def __exit__(self, *exc: object) -> None:
         self.close()
 
 
-def _mlflow():
+def _mlflow() -> tuple[Any, ModuleType]:
     """MLflow's client class and its entities module."""
     try:
         import mlflow.entities  # lazily: the optional mlflow extra
@@ -138,7 +145,7 @@ def _mlflow():
     return MlflowClient, mlflow.entities
 
 
-def local_store_uri(target: str | os.PathLike) -> str:
+def local_store_uri(target: str | os.PathLike[str]) -> str:
     """The MLflow tracking URI of a local store (a folder, `file:` or `sqlite:` URI); `TrackingError`
     for any other (a server, Databricks...): nothing is logged over the network."""
     target = os.fspath(target)
@@ -156,7 +163,7 @@ def local_store_uri(target: str | os.PathLike) -> str:
 class MlflowMirror:
     """Mirrors a run folder's metrics and config into one run of a local MLflow store."""
 
-    def __init__(self, run_dir, uri: str | None = None) -> None:
+    def __init__(self, run_dir: str | os.PathLike[str], uri: str | None = None) -> None:
         client_class, self._entities = _mlflow()  # fails here, before any training, if MLflow is missing
         self.run = RunDir(run_dir)
         self.uri = local_store_uri(uri if uri else self.run.mlflow)
@@ -164,7 +171,7 @@ class MlflowMirror:
             # MLflow 3 refuses file stores ("maintenance mode") without this opt-in; a user's own setting wins.
             os.environ.setdefault("MLFLOW_ALLOW_FILE_STORE", "true")
         self._client_class = client_class
-        self._client = None
+        self._client: Any = None  # an `MlflowClient` once opened (MLflow ships no type information)
         self.run_id: str | None = None
         self._written: set[tuple[int, int]] = set()
         self._config_written = False
@@ -184,7 +191,7 @@ class MlflowMirror:
                 ) from None
             self._client = client
 
-    def _open(self):
+    def _open(self) -> Any:
         if self.run_id is None:
             self.check()
             client, folder = self._client, str(self.run.path.resolve())
@@ -240,14 +247,24 @@ class MlflowMirror:
     def __enter__(self) -> MlflowMirror:
         return self
 
-    def __exit__(self, *exc) -> None:
+    def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+class Tracker(Protocol):
+    """What `Trackers` drives: a mirror of a run folder (`TensorBoardMirror`, `MlflowMirror`)."""
+
+    def sync(self, epoch: int | None = None) -> int: ...
+
+    def close(self) -> None: ...
+
+    def where(self) -> str: ...
 
 
 class Trackers:
     """The trackers of one `--log`: each synced and closed in turn."""
 
-    def __init__(self, trackers) -> None:
+    def __init__(self, trackers: Iterable[Tracker]) -> None:
         self.trackers = list(trackers)
 
     def check(self) -> None:
@@ -267,12 +284,13 @@ class Trackers:
         return [t.where() for t in self.trackers]
 
 
-def make_tracker(spec: str | None, run_dir) -> Trackers | None:
+def make_tracker(spec: str | None, run_dir: str | os.PathLike[str]) -> Trackers | None:
     """The trackers `--log spec` asks for (None: none): names joined by commas, `mlflow=STORE`
     for a store other than the run folder's; `TrackingError` for an unknown or missing one."""
     if spec is None:
         return None
-    trackers, seen = [], set()
+    trackers: list[Tracker] = []
+    seen: set[str] = set()
     for item in (part.strip() for part in spec.split(",")):
         name, _, target = item.partition("=")
         if name not in TRACKERS:
@@ -295,6 +313,7 @@ __all__ = [
     "TRACKERS",
     "MlflowMirror",
     "TensorBoardMirror",
+    "Tracker",
     "Trackers",
     "TrackingError",
     "local_store_uri",

@@ -22,6 +22,7 @@ matplotlib.use("Agg")
 import matplotlib.patheffects as pe
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Polygon, Rectangle
 
 from lcil.sim.mapfile import load_map
@@ -40,7 +41,7 @@ def _default_map(roadmap: RoadMap | None) -> RoadMap:
     return roadmap if roadmap is not None else load_map()
 
 
-def _rect_corners(c, u, hl, hw) -> np.ndarray:
+def _rect_corners(c: np.ndarray, u: np.ndarray, hl: float, hw: float) -> np.ndarray:
     n = np.array([-u[1], u[0]])
     return np.array([c + hl * u + hw * n, c - hl * u + hw * n, c - hl * u - hw * n, c + hl * u - hw * n])
 
@@ -120,12 +121,12 @@ def draw_map(ax: plt.Axes, roadmap: RoadMap | None = None, street_names: bool = 
     ax.set_aspect("equal")
 
 
-def _xy(t) -> np.ndarray:
+def _xy(t: object) -> np.ndarray:
     states = getattr(t, "states", t)
     return np.asarray(states, dtype=np.float64)[:, :2]
 
 
-def _arrows(ax, xy: np.ndarray, color: str, every: float = 450.0, zorder: int = 5) -> None:
+def _arrows(ax: plt.Axes, xy: np.ndarray, color: str, every: float = 450.0, zorder: int = 5) -> None:
     """Arrowheads along a polyline, every `every` px of its length, pointing the way it goes."""
     if len(xy) < 3:
         return
@@ -171,7 +172,7 @@ def plot_routes(
             zorder=6,
             path_effects=[pe.withStroke(linewidth=2, foreground="white")],
         )
-    handles = {}
+    handles: dict[str, Line2D | None] = {}
     placed: list[np.ndarray] = []
     for bid, trajs in trajectories_by_behavior.items():
         coll = bid.split("/")[0]  # behaviour ids are "<collection>/<name>"
@@ -210,7 +211,7 @@ def plot_routes(
     }
     hs = [(h, labels.get(c, c)) for c, h in handles.items() if h is not None]
     if hs:
-        ax.legend([h for h, _ in hs], [l for _, l in hs], loc="upper right", fontsize=9, framealpha=0.9)
+        ax.legend([h for h, _ in hs], [label for _, label in hs], loc="upper right", fontsize=9, framealpha=0.9)
     ax.set_title(title, fontsize=12)
     ax.set_xlabel("x (px)")
     ax.set_ylabel("y (px, down the screen)")

@@ -10,16 +10,21 @@ in a canvas (`lcil.drive.server`).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, cast
 
 import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
+from numpy.typing import ArrayLike
 
 from lcil.sim.mapfile import load_map
 from lcil.sim.road import RoadMap
 from lcil.viz.map import draw_map
+
+if TYPE_CHECKING:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
 
 _DPI = 100
 
@@ -38,12 +43,12 @@ class MapRaster:
         """(width, height) image px"""
         return self.image.shape[1], self.image.shape[0]
 
-    def to_pixels(self, xy) -> np.ndarray:
+    def to_pixels(self, xy: ArrayLike) -> np.ndarray:
         """(N, 2) map px → (N, 2) image px (float; y down in both)."""
-        xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+        p = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
         x0, y0, x1, y1 = self.view
         w, h = self.size
-        return np.column_stack([(xy[:, 0] - x0) / (x1 - x0) * w, (xy[:, 1] - y0) / (y1 - y0) * h])
+        return np.column_stack([(p[:, 0] - x0) / (x1 - x0) * w, (p[:, 1] - y0) / (y1 - y0) * h])
 
     @property
     def scale(self) -> float:
@@ -51,7 +56,9 @@ class MapRaster:
         return self.size[0] / (self.view[2] - self.view[0])
 
 
-def view_around(points, margin: float = 150.0, roadmap: RoadMap | None = None) -> tuple[float, float, float, float]:
+def view_around(
+    points: ArrayLike, margin: float = 150.0, roadmap: RoadMap | None = None
+) -> tuple[float, float, float, float]:
     """The bounding box of `points` (N, 2) plus `margin` px, inside the map's bounds."""
     m = roadmap if roadmap is not None else load_map()
     bx0, by0, bx1, by1 = m.bounds
@@ -82,7 +89,8 @@ def map_raster(
         ax.set_aspect("auto")
         ax.axis("off")
         fig.canvas.draw()
-        image = np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
+        canvas = cast("FigureCanvasAgg", fig.canvas)  # the Agg backend (`matplotlib.use` above)
+        image = np.asarray(canvas.buffer_rgba())[..., :3].copy()
     finally:
         plt.close(fig)
     return MapRaster(image, (float(x0), float(y0), float(x1), float(y1)))

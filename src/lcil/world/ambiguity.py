@@ -1,4 +1,5 @@
-"""The ambiguity check of a test-only behaviour (issue 15): is each of its decisions a guess for BC?
+"""The ambiguity check of a test-only behaviour (the recombination and transfer splits'): is each
+of its decisions a guess for BC?
 
 At every decision point of the test behaviour, the training behaviours that arrive on
 the same lane and decide there (`diverging_behaviors`) must arrive in the same state

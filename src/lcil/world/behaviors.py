@@ -1,26 +1,30 @@
 """The driving behaviours of the thesis (§7.2.1), read from `scenarios/behaviors.toml`.
 
-`BEHAVIORS` maps each id to its `Behavior`, in file order:
+`BEHAVIORS` maps each id to its `Behavior`, in file order (an id's prefix is its collection):
 
-| id | collection | route |
-|---|---|---|
-| `multi/straight_to_roundabout` | multi | west on the Alley, straight through Krucza, to the roundabout |
-| `multi/right_at_krucza` | multi | west on the Alley, right onto Krucza, to Swietokrzyska |
-| `multi/left_at_krucza` | multi | west on the Alley, left onto Krucza, to the next intersection |
-| `multi/uturn_at_krucza` | multi | west on the Alley, U-turn at Krucza, back east |
-| `multi/roundabout_first_exit` | multi | into the roundabout, first exit (north on Marszalkowska) |
-| `multi/roundabout_second_exit` | multi | into the roundabout, second exit (on along the Alley) |
-| `composite/u_shape` | composite | north on Krucza, left onto Swietokrzyska, left onto Marszalkowska |
-| `composite/second_right` | composite | west on Swietokrzyska past Krucza, right at Marszalkowska |
-| `ambiguous/second_left` | ambiguous | west on Swietokrzyska past Krucza, left at Marszalkowska |
-| `recombination/left_then_straight` | recombination | west on Swietokrzyska, left onto Krucza, straight through the Alley |
-| `recombination/straight_then_straight` | recombination | west on Swietokrzyska, straight through Krucza and Marszalkowska |
-| `recombination/straight_then_right` | recombination | south on Krucza through Swietokrzyska, right onto the Alley |
-| `recombined/left_then_right` | recombined | west on Swietokrzyska, left onto Krucza, right onto the Alley (issue 15's test) |
-| `transfer/right_at_marszalkowska` | transfer | west on Swietokrzyska from Krucza, right onto Marszalkowska |
-| `transfer/straight_at_marszalkowska` | transfer | west on Swietokrzyska from Krucza, straight through Marszalkowska |
-| `transfer/straight_at_alley` | transfer | south on Krucza from Swietokrzyska, straight through the Alley |
-| `transferred/right_at_alley` | transferred | south on Krucza from Swietokrzyska, right onto the Alley (issue 15 item 2's test) |
+| id | route |
+|---|---|
+| `multi/straight_to_roundabout` | west on the Alley, straight through Krucza, to the roundabout |
+| `multi/right_at_krucza` | west on the Alley, right onto Krucza, to Swietokrzyska |
+| `multi/left_at_krucza` | west on the Alley, left onto Krucza, to the next intersection |
+| `multi/uturn_at_krucza` | west on the Alley, U-turn at Krucza, back east |
+| `multi/roundabout_first_exit` | into the roundabout, first exit (north on Marszalkowska) |
+| `multi/roundabout_second_exit` | into the roundabout, second exit (on along the Alley) |
+| `composite/u_shape` | north on Krucza, left onto Swietokrzyska, left onto Marszalkowska |
+| `composite/second_right` | west on Swietokrzyska past Krucza, right at Marszalkowska |
+| `ambiguous/second_left` | west on Swietokrzyska past Krucza, left at Marszalkowska |
+| `recombination/left_then_straight` | west on Swietokrzyska, left onto Krucza, straight through the Alley |
+| `recombination/straight_then_straight` | west on Swietokrzyska, straight through Krucza and Marszalkowska |
+| `recombination/straight_then_right` | south on Krucza through Swietokrzyska, right onto the Alley |
+| `recombined/left_then_right` | west on Swietokrzyska, left onto Krucza, right onto the Alley |
+| `transfer/right_at_marszalkowska` | west on Swietokrzyska from Krucza, right onto Marszalkowska |
+| `transfer/straight_at_marszalkowska` | west on Swietokrzyska from Krucza, straight through Marszalkowska |
+| `transfer/straight_at_alley` | south on Krucza from Swietokrzyska, straight through the Alley |
+| `transferred/right_at_alley` | south on Krucza from Swietokrzyska, right onto the Alley |
+
+`recombined/left_then_right` is the recombination split's test behaviour (trained on the
+`recombination` collection), `transferred/right_at_alley` the transfer split's (trained on
+`transfer`).
 
 A test-only behaviour may name, as `instructed_as`, a behaviour whose instruction it
 shares (the transfer split's right turn at a new junction): CIL, which reads a behaviour
@@ -50,7 +54,7 @@ from lcil.sim.route import ReferencePath, RouteError
 #: The behaviour collections, in the thesis's order.
 COLLECTIONS = ("multi", "composite", "ambiguous", "recombination", "recombined", "transfer", "transferred")
 #: The thesis's collections (its nine behaviours); recombination / recombined and
-#: transfer / transferred are issue 15's.
+#: transfer / transferred are the recombination and transfer splits' (beyond the thesis).
 THESIS_COLLECTIONS = COLLECTIONS[:3]
 DEFAULT_BEHAVIORS = "behaviors.toml"
 
@@ -127,11 +131,12 @@ def _parse(data: dict, source: str, roadmap: RoadMap) -> dict[str, Behavior]:
             if lid not in roadmap.lanes:
                 seg = lid.split(":")[0]
                 if seg in roadmap.segments:
-                    valid = sorted(l for l in roadmap.lanes if l.startswith(seg + ":"))
+                    valid = sorted(lane for lane in roadmap.lanes if lane.startswith(seg + ":"))
                     raise f.error(f"{w}.route[{k}]", f"segment {seg!r} has no lane {lid!r}; its lanes: {valid}")
                 raise f.error(
                     f"{w}.route[{k}]",
-                    f"unknown segment {seg!r} (lane ids are '<segment>:<heading>'); known segments: {sorted(roadmap.segments)}",
+                    f"unknown segment {seg!r} (lane ids are '<segment>:<heading>'); "
+                    f"known segments: {sorted(roadmap.segments)}",
                 )
         passed: dict[str, tuple[str, str, str]] = {}
         for k in range(1, len(route)):
@@ -179,7 +184,7 @@ def load_behaviors(path: PathLike | None = None, roadmap: RoadMap | None = None)
 BEHAVIORS: Mapping[str, Behavior] = MappingProxyType(load_behaviors())
 
 
-def get_behavior(behavior_id) -> Behavior:
+def get_behavior(behavior_id: str | Behavior) -> Behavior:
     """The behaviour with this id (a `Behavior` passes through); UnknownBehaviorError otherwise."""
     if isinstance(behavior_id, Behavior):
         return behavior_id

@@ -24,7 +24,7 @@ from lcil.world.behaviors import BEHAVIORS
 from lcil.world.expert import Trajectory, demonstrate
 
 
-def save_demonstrations(path: str | os.PathLike, trajectories: Sequence[Trajectory], **meta) -> Path:
+def save_demonstrations(path: str | os.PathLike, trajectories: Sequence[Trajectory], **meta: object) -> Path:
     """Write trajectories to one compressed .npz, atomically (temp file + os.replace).
 
     Arrays: `states` (ΣT, 4) and `actions` (ΣT, 2) float32 concatenated, `offsets`
@@ -44,7 +44,8 @@ def save_demonstrations(path: str | os.PathLike, trajectories: Sequence[Trajecto
     for k, v in meta.items():
         arrays[f"meta_{k}"] = np.asarray(v)
     with atomic_path(path) as tmp, open(tmp, "wb") as f:
-        np.savez_compressed(f, **arrays)
+        # numpy's stub reads a dict unpacked into **kwds as possibly its `allow_pickle` (a bool)
+        np.savez_compressed(f, **arrays)  # type: ignore[arg-type]
     return path
 
 
