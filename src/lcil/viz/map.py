@@ -25,6 +25,7 @@ import numpy as np
 from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Polygon, Rectangle
 
+from lcil.sim.elements import Segment
 from lcil.sim.mapfile import load_map
 from lcil.sim.road import RoadMap
 from lcil.viz.figures import save_figure
@@ -39,6 +40,13 @@ GLOW = "#ffd21f"
 
 def _default_map(roadmap: RoadMap | None) -> RoadMap:
     return roadmap if roadmap is not None else load_map()
+
+
+def _centreline(s: Segment) -> np.ndarray:
+    """(2, 2) px: a map's segment's visible centreline (the `RoadMap` computes it)."""
+    cl = s.centreline
+    assert cl is not None  # set on every segment of a RoadMap
+    return cl
 
 
 def _rect_corners(c: np.ndarray, u: np.ndarray, hl: float, hw: float) -> np.ndarray:
@@ -83,14 +91,14 @@ def draw_map(ax: plt.Axes, roadmap: RoadMap | None = None, street_names: bool = 
         ax.add_patch(Circle(r.centre, r.lane_radius, fill=False, ec=DIVIDER, lw=0.6, ls=(0, (1, 4)), zorder=2))
     # Lane dividers along each segment's visible centreline.
     for s in m.segments.values():
-        cl = s.centreline
+        cl = _centreline(s)
         ax.plot(cl[:, 0], cl[:, 1], color=DIVIDER, lw=0.8, ls=(0, (6, 6)), zorder=2)
     if street_names:
         for st in m.streets.values():
             if not st.name:
                 continue
-            seg = max((m.segments[i] for i in st.segments), key=lambda s: np.hypot(*np.diff(s.centreline, axis=0)[0]))
-            mid = seg.centreline.mean(axis=0)
+            seg = max((m.segments[i] for i in st.segments), key=lambda s: np.hypot(*np.diff(_centreline(s), axis=0)[0]))
+            mid = _centreline(seg).mean(axis=0)
             u = seg.direction
             angle = np.degrees(np.arctan2(-u[1], u[0]))  # text angle on a y-down axis
             if angle > 90:
