@@ -22,8 +22,10 @@ matplotlib.use("Agg")
 import matplotlib.patheffects as pe
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Polygon, Rectangle
 
+from lcil.sim.elements import Segment
 from lcil.sim.mapfile import load_map
 from lcil.sim.road import RoadMap
 from lcil.viz.figures import save_figure
@@ -40,7 +42,14 @@ def _default_map(roadmap: RoadMap | None) -> RoadMap:
     return roadmap if roadmap is not None else load_map()
 
 
-def _rect_corners(c, u, hl, hw) -> np.ndarray:
+def _centreline(s: Segment) -> np.ndarray:
+    """(2, 2) px: a map's segment's visible centreline (the `RoadMap` computes it)."""
+    cl = s.centreline
+    assert cl is not None  # set on every segment of a RoadMap
+    return cl
+
+
+def _rect_corners(c: np.ndarray, u: np.ndarray, hl: float, hw: float) -> np.ndarray:
     n = np.array([-u[1], u[0]])
     return np.array([c + hl * u + hw * n, c - hl * u + hw * n, c - hl * u - hw * n, c + hl * u - hw * n])
 
@@ -82,14 +91,14 @@ def draw_map(ax: plt.Axes, roadmap: RoadMap | None = None, street_names: bool = 
         ax.add_patch(Circle(r.centre, r.lane_radius, fill=False, ec=DIVIDER, lw=0.6, ls=(0, (1, 4)), zorder=2))
     # Lane dividers along each segment's visible centreline.
     for s in m.segments.values():
-        cl = s.centreline
+        cl = _centreline(s)
         ax.plot(cl[:, 0], cl[:, 1], color=DIVIDER, lw=0.8, ls=(0, (6, 6)), zorder=2)
     if street_names:
         for st in m.streets.values():
             if not st.name:
                 continue
-            seg = max((m.segments[i] for i in st.segments), key=lambda s: np.hypot(*np.diff(s.centreline, axis=0)[0]))
-            mid = seg.centreline.mean(axis=0)
+            seg = max((m.segments[i] for i in st.segments), key=lambda s: np.hypot(*np.diff(_centreline(s), axis=0)[0]))
+            mid = _centreline(seg).mean(axis=0)
             u = seg.direction
             angle = np.degrees(np.arctan2(-u[1], u[0]))  # text angle on a y-down axis
             if angle > 90:
@@ -120,12 +129,12 @@ def draw_map(ax: plt.Axes, roadmap: RoadMap | None = None, street_names: bool = 
     ax.set_aspect("equal")
 
 
-def _xy(t) -> np.ndarray:
+def _xy(t: object) -> np.ndarray:
     states = getattr(t, "states", t)
     return np.asarray(states, dtype=np.float64)[:, :2]
 
 
-def _arrows(ax, xy: np.ndarray, color: str, every: float = 450.0, zorder: int = 5) -> None:
+def _arrows(ax: plt.Axes, xy: np.ndarray, color: str, every: float = 450.0, zorder: int = 5) -> None:
     """Arrowheads along a polyline, every `every` px of its length, pointing the way it goes."""
     if len(xy) < 3:
         return
@@ -171,7 +180,7 @@ def plot_routes(
             zorder=6,
             path_effects=[pe.withStroke(linewidth=2, foreground="white")],
         )
-    handles = {}
+    handles: dict[str, Line2D | None] = {}
     placed: list[np.ndarray] = []
     for bid, trajs in trajectories_by_behavior.items():
         coll = bid.split("/")[0]  # behaviour ids are "<collection>/<name>"
@@ -210,7 +219,7 @@ def plot_routes(
     }
     hs = [(h, labels.get(c, c)) for c, h in handles.items() if h is not None]
     if hs:
-        ax.legend([h for h, _ in hs], [l for _, l in hs], loc="upper right", fontsize=9, framealpha=0.9)
+        ax.legend([h for h, _ in hs], [label for _, label in hs], loc="upper right", fontsize=9, framealpha=0.9)
     ax.set_title(title, fontsize=12)
     ax.set_xlabel("x (px)")
     ax.set_ylabel("y (px, down the screen)")
