@@ -166,7 +166,7 @@ def _time_batched(family: str, n_seeds: int, table, samples: SampleSet, n_batche
     model, opt, freezer = batched_setup(family, n_seeds, table, n_behaviors)
     gens = [torch.Generator().manual_seed(s) for s in range(n_seeds)]
     perm = torch.stack([torch.randperm(len(samples), generator=g) for g in gens])
-    ids = {"behavior": samples.behavior, "sentence": samples.sentence}.get(model.conditioning)
+    ids = {"behavior": samples.behavior, "sentence": samples.sentence}.get(model.learner.conditioning)
     tg = [torch.Generator().manual_seed(100 + s) for s in range(n_seeds)]
     train_epoch(model, opt, freezer, samples, ids, table, perm[:, : 2 * B], B, tg, 0.5)  # warm-up
     t0 = time.perf_counter()
@@ -352,7 +352,7 @@ def time_eval(family: str, n_seeds: int, table, exp: dict) -> float:
         name: make_samples(n, table.vectors.shape[0], exp["behaviors"], seed=i)
         for i, (name, n) in enumerate(exp["eval_splits"].items())
     }
-    if model.has_decoder:
+    if model.learner.decodes:
         splits["train"] = make_samples(1000, table.vectors.shape[0], exp["behaviors"], seed=99)
     n_sent = table.vectors.shape[0]
 
@@ -360,11 +360,7 @@ def time_eval(family: str, n_seeds: int, table, exp: dict) -> float:
         tokens = [[table.words[w] for w in table.tokens[i, : table.lengths[i]].tolist()] for i in range(n_sent)]
 
     t0 = time.perf_counter()
-    try:
-        evaluate(model, _DS, splits, table)
-    except ImportError:  # no BLEU module yet: time without BLEU
-        model.has_decoder = False
-        evaluate(model, _DS, splits, table)
+    evaluate(model, _DS, splits, table)
     return time.perf_counter() - t0
 
 

@@ -6,14 +6,31 @@ is registered (robomimic's per-variant test).
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
 from lcil import Policy
 from lcil.evaluate import closed_loop
 from lcil.evaluate.verifier import FAILURE_KINDS
-from lcil.models import MODELS
-from lcil.registry import ALGORITHMS, COLUMNS, CONDITIONINGS, EXPERIMENTS, FREEZE_RULES, get_algorithm, get_experiment
+from lcil.models import SeedPolicyNet, model_class
+from lcil.registry import (
+    ALGORITHM_IDS,
+    ALGORITHMS,
+    COLUMNS,
+    CONDITIONINGS,
+    EXPERIMENTS,
+    FREEZE_RULES,
+    LEARNER_INPUTS,
+    THESIS_LEARNERS,
+    Learner,
+    LearnerDeclarationError,
+    get_algorithm,
+    get_experiment,
+    model_learner,
+    register_learner,
+)
 from lcil.train import make_config, read_metrics, train
 from lcil.world.behaviors import collection_behaviors
 
@@ -32,7 +49,7 @@ def data_cache(tmp_path_factory):
 @pytest.mark.parametrize("algo", list(ALGORITHMS))
 def test_algorithm_trains_loads_and_drives(algo, tmp_path, data_cache, one_torch_thread):
     record = get_algorithm(algo)
-    if record.family == "stcil":
+    if record.extra == "encoder":
         pytest.importorskip("sentence_transformers", reason="ST-CIL needs the optional extra `encoder`")
     experiment = _experiment_of(algo)
     config = make_config("smoke", algo=algo, experiment=experiment, seeds=2, epochs=2)
@@ -46,8 +63,8 @@ def test_algorithm_trains_loads_and_drives(algo, tmp_path, data_cache, one_torch
 
     policy = Policy.load(run_dir, seed=1)
     assert policy.algo == algo
-    assert policy.model.conditioning == record.conditioning
-    assert type(policy.model) is MODELS[record.family]
+    assert policy.conditioning == policy.model.learner.conditioning == record.conditioning
+    assert type(policy.model) is record.model
 
     behavior = collection_behaviors(get_experiment(experiment).train_collection)[0]
     result = closed_loop(policy, behavior, 2, seed=0, max_steps=40)
@@ -62,11 +79,13 @@ def test_algorithm_trains_loads_and_drives(algo, tmp_path, data_cache, one_torch
 
 def test_registry_records_are_consistent():
     for a in ALGORITHMS.values():
-        assert a.family in MODELS, a
+        assert issubclass(model_class(a.id), SeedPolicyNet), a
+        assert model_learner(a.family).model is a.model, a
         assert a.conditioning in CONDITIONINGS, a
         assert a.freeze in FREEZE_RULES, a
-        assert MODELS[a.family].conditioning == a.conditioning, a
+        assert set(a.inputs) <= set(LEARNER_INPUTS), a
         assert a.cost > 0 and a.color.startswith("#"), a
+    assert ALGORITHM_IDS == THESIS_LEARNERS
     assert len({a.label for a in ALGORITHMS.values()}) == len(ALGORITHMS)
     assert len({a.color for a in ALGORITHMS.values()}) == len(ALGORITHMS)
     for e in EXPERIMENTS.values():
@@ -83,3 +102,44 @@ def test_unknown_ids_name_the_valid_ones():
         get_algorithm("dagger")
     with pytest.raises(KeyError, match="unknown experiment 'multi'; valid: multi-confusion"):
         get_experiment("multi")
+
+
+def test_the_built_in_families_are_the_names_checkpoints_store():
+    assert {a: ALGORITHMS[a].family for a in ALGORITHMS} == {
+        "bc": "bc",
+        "cil": "cil",
+        "elcil": "elcil",
+        "lcil": "lcil",
+        "elcil-f": "elcil",
+        "lcil-f": "lcil",
+        "st-cil": "stcil",
+        "film-cil": "film",
+        "lcil-wm": "lcilwm",
+    }
+    # a checkpoint of old names its algorithm id: the learner's model serves it
+    assert model_learner("lcil-f").model is model_learner("lcil").model
+
+
+def test_capabilities_follow_the_declared_losses_and_inputs():
+    decoders = [a for a in ALGORITHMS if get_algorithm(a).decodes]
+    assert decoders == ["lcil", "lcil-f", "lcil-wm"]
+    assert [a for a in ALGORITHMS if get_algorithm(a).models_world] == ["lcil-wm"]
+    assert [a for a in ALGORITHMS if get_algorithm(a).reads_text] == ["st-cil"]
+    words = [a for a in ALGORITHMS if get_algorithm(a).encodes_words]
+    assert words == ["elcil", "lcil", "elcil-f", "lcil-f", "film-cil", "lcil-wm"]
+
+
+def test_a_bad_declaration_names_its_fault():
+    lcil = get_algorithm("lcil")
+    with pytest.raises(LearnerDeclarationError, match="conditioning 'words' is not one of"):
+        Learner(id="x", label="X", model=lcil.model, conditioning="words", cost=1.0, color="#000000")
+    with pytest.raises(LearnerDeclarationError, match=r"inputs \['maps'\] are not of teacher"):
+        Learner(id="x", label="X", model=lcil.model, conditioning="none", inputs=("maps",), cost=1, color="#000000")
+    with pytest.raises(LearnerDeclarationError, match='freeze "rises" watches the sentence loss'):
+        Learner(id="x", label="X", model=lcil.model, conditioning="sentence", freeze="rises", cost=1, color="#000000")
+    with pytest.raises(LearnerDeclarationError, match="'lcil' is registered already"):
+        register_learner(dataclasses.replace(lcil, label="Another L-CIL"))
+    with pytest.raises(LearnerDeclarationError, match=r"family 'lcil' .* is 'lcil''s, a different model"):
+        register_learner(dataclasses.replace(get_algorithm("bc"), id="bc-as-lcil", family="lcil"))
+    assert register_learner(lcil) is lcil  # the same declaration again: a no-op
+    assert "bc-as-lcil" not in ALGORITHMS

@@ -95,6 +95,8 @@ class Policy:
         self.seeds = list(seeds)
         self.config = dict(config)
         self.algo = self.config.get("algo", model.spec.algo)
+        self.conditioning = model.learner.conditioning
+        """what it reads besides the state: "none", "behavior" or "sentence" (its learner's)"""
         self.behaviors = list(behaviors)
         self.n_train_behaviors = n_train_behaviors
         self.words = list(words)
@@ -136,7 +138,7 @@ class Policy:
             dirs = [rd.seed_data(k, first=i == 0) for i, k in enumerate(run_seeds)]
         vocabs = [d.load_vocab() for d in dirs]
         if any(v is None for v in vocabs):
-            if model.conditioning == "sentence":
+            if model.learner.conditioning == "sentence":
                 lacking = dirs[vocabs.index(None)].path
                 raise CheckpointError(f"{lacking}: a language model's run folder lacks {rd.VOCAB}")
             vocabs = [([], np.zeros((0, model.spec.word_dim), np.float32))] * len(dirs)
@@ -214,7 +216,7 @@ class Policy:
         every sentence as typed, nothing changed)."""
         if isinstance(sentences, str):
             raise TypeError("pass a list of sentences, one per state, not a single string")
-        if self.model.reads_text:
+        if self.model.learner.reads_text:
             return [rewrite(s, set(tokenize(s)), "refuse") for s in sentences]
         known = set(self.words) | self._held_out_unknowns()  # words the learner was trained to read
         return [rewrite(s, known, self.unknown, candidates=self.candidate_sentences) for s in sentences]
@@ -223,11 +225,11 @@ class Policy:
         """The sentence table of `distinct` sentences, read with seed row `row`'s words."""
         tokens = [list(r.tokens) for r in self.rewrite(distinct)]
         encode = lambda toks: self._encode_words(toks, row)  # noqa: E731
-        if self.model.reads_text:  # its code ignores the word vectors: no word is unknown to it
+        if self.model.learner.reads_text:  # its code ignores the word vectors: no word is unknown to it
             encode = lambda toks: np.zeros((len(toks), self.vectors.shape[1]), np.float32)  # noqa: E731
         vectors = self.vectors if self.seed_vectors is None else self.seed_vectors[row][0]
         table = sentence_table(tokens, self.words, vectors, encode)
-        if self.model.reads_text:
+        if self.model.learner.reads_text:
             table = with_sentence_embeddings(table, distinct)
         return table
 
@@ -273,7 +275,7 @@ class Policy:
     def _codes(self, sentences: Sequence[str]) -> torch.Tensor | None:
         """Conditioning codes `(S, len(sentences), C)` of the instructions (None for BC):
         sentence embeddings r (each distinct sentence encoded once) or CIL's one-hot codes."""
-        cond = self.model.conditioning
+        cond = self.conditioning
         if cond == "sentence":
             table, ids, cols = self._sentences(sentences)
             r = self.model.encode(ids, table)
@@ -293,7 +295,7 @@ class Policy:
         """Actions `(B, 2)` (all-seed policy: `(S, B, 2)`) float32 in [−1, 1]."""
         x = self._states(states)
         B = x.shape[1]
-        cond = self.model.conditioning
+        cond = self.conditioning
         if B == 0 and (sentences is None or len(sentences) == 0):  # nothing to act on (the encoders need a sentence)
             return self._out(torch.zeros(self.model.n_seeds, 0, 2)).astype(np.float32)
         if cond != "none" and (sentences is None or len(sentences) != B):
@@ -311,7 +313,7 @@ class Policy:
         For closed loops, where each car keeps its instruction for a whole episode
         (`lcil.evaluate.closed_loop`); the actions equal `act(states, [sentences[r] for r in rows])`.
         """
-        cond = self.model.conditioning
+        cond = self.conditioning
         if cond != "none" and sentences is None:
             raise ValueError(f"{self.algo} needs its instructions (sentences or behaviour ids)")
         code = self._codes(sentences) if cond != "none" else None
@@ -333,7 +335,7 @@ class Policy:
     @torch.no_grad()
     def embed(self, sentences: Sequence[str]) -> np.ndarray:
         """Sentence embeddings r `(B, gru_hidden)` (all seeds: `(S, B, gru_hidden)`)."""
-        if self.model.conditioning != "sentence":
+        if self.conditioning != "sentence":
             raise TypeError(f"{self.algo} has no sentence encoder")
         return self._out(self._codes(sentences))
 
@@ -342,7 +344,7 @@ class Policy:
         """L-CIL: each sentence auto-encoded and decoded to words (free-running decoder).
 
         Returns one list of words per sentence (all seeds: one such list per seed)."""
-        if not self.model.has_decoder:
+        if not self.model.learner.decodes:
             raise TypeError(f"{self.algo} has no sentence decoder")
         table, ids, cols = self._sentences(sentences)
         words = self.model.decoded_words(self.model.decode(self.model.encode(ids, table), ids, table, None), table)

@@ -1,43 +1,83 @@
-"""The thesis's algorithms and experiments: one record each, read by every table and the CLI.
+"""The learners and the experiments: one record each, read by every table and the CLI.
 
-Everything else (the trainer's validation, the model families, the freezer, the grid,
-Table 8.1's rows and columns, figure colours, the order of report rows) reads these
-records; adding an algorithm is one `Algorithm(...)` line here plus its model class.
+## Learners
 
-| id | label | model family | conditioning | encoder frozen |
-|---|---|---|---|---|
-| `bc` | BC | bc | none | – |
-| `cil` | CIL | cil | behaviour id | – |
-| `elcil` | EL-CIL | elcil | sentence | – |
-| `lcil` | L-CIL | lcil | sentence | – |
-| `elcil-f` | EL-CIL f | elcil | sentence | after `freeze_after_epochs` epochs |
-| `lcil-f` | L-CIL f | lcil | sentence | after `freeze_patience` rises of the test sentence loss |
-| `st-cil` | ST-CIL | stcil | sentence (frozen pretrained encoder) | – (the encoder never trains) |
-| `film-cil` | FiLM-CIL | film | sentence, by FiLM of the action network's hidden features | – |
-| `lcil-wm` | L-CIL-wm | lcilwm | sentence (L-CIL plus a world-model auxiliary loss, §9.3.2) | – |
+A learner is declared once, in the module of its model class, by a `Learner` record given
+to `register_learner`; the registry (`ALGORITHMS`) is built from these declarations and is
+the only table of learner facts. The trainer reads from it which model to build, which extra
+inputs to prepare (`LEARNER_INPUTS`) and which freezing rule to apply; the grid its cost and
+optional extra; the report its label, colour and row order; `lcil train --algo` its id.
 
-ST-CIL is not a learner of the thesis (`Algorithm.thesis` False): it is trainable
-(`lcil train --algo st-cil`, optional extra `encoder`) but not in `ALGORITHM_IDS` (the
-thesis's rows of Table 8.1) nor in `Experiment.algorithms`. A preset trains it beside the
-thesis's learners on every experiment when it lists it in `Preset.beyond_thesis` (every
-preset but `thesis`); the report shows it in rows of its own, marked as beyond the thesis,
-with a cell in every column whose sentences it reads (`Column.fills`). FiLM-CIL (BabyAI's
-conditioning) and L-CIL-wm (the world model the thesis only proposes) are beyond the thesis
-too, trainable with `lcil train --algo` and shown in rows of their own wherever a preset's
-`beyond_thesis` lists them.
+```python
+from lcil import Learner, register_learner
+from lcil.models import SeedPolicyNet
 
-Three experiments (Table 7.1; plus issue 15's `recombination` and `transfer`, `thesis` False: not a
-column of Table 8.1 nor in the default grid), each tested with seen-word sentences (T) and with new-word
-sentences (N, "Linguistic Generalisation"), give the six columns of Table 8.1.
+class MyNet(SeedPolicyNet):
+    ...  # act (and code, batch_loss where it needs them): see `lcil.models.base`
+
+LEARNER = register_learner(
+    Learner(id="my-cil", label="My-CIL", model=MyNet, conditioning="sentence", cost=0.5, color="#7f7f7f")
+)
+```
+
+The package's own learners are the modules of `lcil.models` (`lcil.models.bc`, `cil`, `elcil`,
+`lcil`, `stcil`, `film`, `lcilwm`), loaded on the first read of the registry. Learners of other
+packages register on import (`register_learner`), or through the entry-point group
+`lcil.learners` of their distribution, each entry point naming a `Learner` (see
+`examples/custom_learner/`), loaded on that first read too (`discover_learners`).
+
+The thesis's learners (`Learner.thesis`) are the rows of Table 8.1 (`ALGORITHM_IDS`); every
+other learner (`BEYOND_THESIS_IDS`) is trainable with `lcil train --algo`, and a preset trains
+it beside the thesis's learners on every experiment when its `Preset.beyond_thesis` lists it;
+the report shows it in rows of its own, with a cell in every column whose sentences it reads
+(`Column.fills`).
+
+## Experiments
+
+Three experiments (Table 7.1; plus `recombination` and `transfer`, `thesis` False: not a column
+of Table 8.1 nor in the default grid), each tested with seen-word sentences (T) and with
+new-word sentences (N, "Linguistic Generalisation"), give the six columns of Table 8.1.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-from dataclasses import dataclass
+import importlib
+import warnings
+from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import dataclass, field
+from importlib.metadata import entry_points
+from typing import Any
 
 CONDITIONINGS = ("none", "behavior", "sentence")
+"""What a policy reads besides the state: nothing, a behaviour's id, or a sentence."""
 FREEZE_RULES = (None, "epochs", "rises")
+"""Encoder freezing rules (`Learner.freeze`)."""
+
+LOSSES: Mapping[str, str] = {
+    "action_loss": "the action MSE: every learner's",
+    "sentence_loss": "the sentence reconstructed from its code (L-CIL's decoder): the learner implements "
+    "`decode`, `sentence_losses` and `decoded_words`, and gets the sentence loss and BLEU of every split",
+    "behavior_loss": "the auxiliary cross-entropy naming a sentence's behaviour from its code (`behavior_weight`)",
+    "world_model_loss": "the next-state prediction of a world model (`world_model_weight`)",
+}
+"""The loss parts the package gives a meaning to (`Learner.losses`); a learner may report
+others, each logged as `train_<name>`."""
+
+LEARNER_INPUTS: Mapping[str, str] = {
+    "teacher": "teacher-forcing draws: `batch_loss`'s `teacher`, `(S, L_max)` bool, one coin per decoder step "
+    "and seed (`teacher_forcing`)",
+    "next_states": "what the learner reads at each sample's next state: `batch_loss`'s keyword `next_states` "
+    "`(S, B, K)`; `prepare` gets the whole training split's",
+    "sentence_embeddings": "the pretrained encoder's embedding of every sentence "
+    "(`SentenceTable.sentence_embeddings`, `lcil.lang.encoder`)",
+}
+"""The extra inputs the trainer prepares for a learner that declares them (`Learner.inputs`)."""
+
+ENTRY_POINT_GROUP = "lcil.learners"
+"""The entry-point group of learners declared by other packages (each entry point names a `Learner`)."""
+
+BUILT_IN_LEARNERS = "lcil.models"
+"""The package whose modules declare the package's own learners."""
 
 
 class UnknownAlgorithmError(KeyError):
@@ -54,30 +94,75 @@ class UnknownExperimentError(KeyError):
         return str(self.args[0])
 
 
-@dataclass(frozen=True)
-class Algorithm:
-    """One learner of the thesis, as the trainer, the report and the CLI know it."""
+class LearnerDeclarationError(ValueError):
+    """A `Learner` declaration that cannot be registered (the message names the field at fault)."""
+
+
+@dataclass(frozen=True, kw_only=True)
+class Learner:
+    """What a learner declares: everything the trainer, the report and the CLI know of it."""
 
     id: str
     """As `lcil train --algo` spells it."""
     label: str
-    """As the thesis prints it."""
-    family: str
-    """Model family (`lcil.models.MODELS`): "bc", "cil", "elcil", "lcil", "stcil", "film" or "lcilwm"."""
+    """As tables and legends print it."""
+    model: type[Any]
+    """Its model class: a `lcil.models.SeedPolicyNet` that `model(spec)` builds."""
     conditioning: str
     """What the policy reads besides the state: "none", "behavior" (its id) or "sentence"."""
-    freeze: str | None
-    """Encoder freezing rule: None, "epochs" (after `freeze_after_epochs`) or "rises"
-    (after `freeze_patience` consecutive rises of the monitored sentence loss)."""
     cost: float
-    """Rough relative cost of one epoch per seed (measured on the quick preset); only used
-    to start the longest runs first when several train at once."""
+    """Rough relative cost of one epoch per seed (L-CIL's is 1); only used to start the longest
+    runs first when several train at once."""
     color: str
     """Its colour in every figure."""
-    thesis: bool = True
+    family: str = ""
+    """The model's name as a checkpoint stores it (`ModelSpec.algo`); "" : the id. Learners of one
+    model (a freezing variant and its learner) share it."""
+    losses: tuple[str, ...] = ("action_loss",)
+    """The parts of its loss (`batch_loss`'s), those of `LOSSES` with the meaning given there."""
+    inputs: tuple[str, ...] = ()
+    """The extra inputs it needs from the trainer, of `LEARNER_INPUTS`."""
+    defaults: Mapping[str, Any] = field(default_factory=dict, hash=False)
+    """`TrainConfig` settings it trains with unless the preset or the caller sets them
+    (`lcil.train.make_config`)."""
+    freeze: str | None = None
+    """Encoder freezing rule: None, "epochs" (after `freeze_after_epochs`) or "rises" (after
+    `freeze_patience` consecutive rises of the test sentences' loss); it freezes the model's
+    `encoder_parameters`."""
+    thesis: bool = False
     """One of the thesis's learners (the rows of Table 8.1 and the grid)."""
     extra: str | None = None
     """The optional extra (`pip install 'lcil[...]'`) it needs, or None."""
+    order: int = 100
+    """Where its rows stand in tables and figures (lower first, then in order of registration)."""
+
+    def __post_init__(self) -> None:
+        if not self.family:
+            object.__setattr__(self, "family", self.id)
+        object.__setattr__(self, "losses", tuple(self.losses))
+        object.__setattr__(self, "inputs", tuple(self.inputs))
+        problems = []
+        if not self.id or self.id != self.id.strip() or " " in self.id:
+            problems.append(f"id {self.id!r} must be one word")
+        if not isinstance(self.model, type):
+            problems.append(f"model must be a class, got {self.model!r}")
+        if self.conditioning not in CONDITIONINGS:
+            problems.append(f"conditioning {self.conditioning!r} is not one of {', '.join(CONDITIONINGS)}")
+        if self.freeze not in FREEZE_RULES:
+            problems.append(f"freeze {self.freeze!r} is not one of {', '.join(map(str, FREEZE_RULES))}")
+        if self.freeze == "rises" and not self.decodes:
+            problems.append('freeze "rises" watches the sentence loss: losses must include "sentence_loss"')
+        if self.freeze is not None and self.conditioning != "sentence":
+            problems.append("freeze needs a sentence encoder (conditioning 'sentence')")
+        if "action_loss" not in self.losses:
+            problems.append(f"losses {self.losses} must include 'action_loss'")
+        unknown = [i for i in self.inputs if i not in LEARNER_INPUTS]
+        if unknown:
+            problems.append(f"inputs {unknown} are not of {', '.join(LEARNER_INPUTS)}")
+        if not (self.cost > 0):
+            problems.append(f"cost must be > 0, got {self.cost}")
+        if problems:
+            raise LearnerDeclarationError(f"learner {self.id!r}: " + "; ".join(problems))
 
     @property
     def uses_language(self) -> bool:
@@ -87,44 +172,154 @@ class Algorithm:
     @property
     def decodes(self) -> bool:
         """It reconstructs the sentence (L-CIL's decoder: sentence loss and BLEU)."""
-        return self.family in ("lcil", "lcilwm")
+        return "sentence_loss" in self.losses
 
     @property
     def encodes_words(self) -> bool:
-        """Its sentence code r is a GRU's over the word vectors (EL-CIL's family; not ST-CIL's
-        pretrained encoder): what the auxiliary behaviour loss reads (`behavior_weight`)."""
-        return self.family in ("elcil", "lcil", "film", "lcilwm")
+        """It has the auxiliary behaviour loss on its sentence code (`behavior_weight`): a code
+        of the word vectors (EL-CIL's encoder; not ST-CIL's pretrained one)."""
+        return "behavior_loss" in self.losses
 
     @property
     def models_world(self) -> bool:
         """It also predicts the next state (L-CIL-wm's world-model loss)."""
-        return self.family == "lcilwm"
+        return "world_model_loss" in self.losses
+
+    @property
+    def reads_text(self) -> bool:
+        """Its sentence code comes from the pretrained encoder's embeddings, not from the word
+        vectors (ST-CIL): every word is known to it."""
+        return "sentence_embeddings" in self.inputs
+
+    def same_model(self, other: Learner) -> bool:
+        """Whether `other` declares the same model (a variant of it differs in the rest only)."""
+        return (self.model, self.conditioning, self.losses, self.inputs) == (
+            other.model,
+            other.conditioning,
+            other.losses,
+            other.inputs,
+        )
 
 
-ALGORITHMS: Mapping[str, Algorithm] = {
-    a.id: a
-    for a in (
-        Algorithm("bc", "BC", "bc", "none", None, 0.05, "#222222"),
-        Algorithm("cil", "CIL", "cil", "behavior", None, 0.3, "#1f77b4"),
-        Algorithm("elcil", "EL-CIL", "elcil", "sentence", None, 0.5, "#ff7f0e"),
-        Algorithm("lcil", "L-CIL", "lcil", "sentence", None, 1.0, "#2ca02c"),
-        Algorithm("elcil-f", "EL-CIL f", "elcil", "sentence", "epochs", 0.5, "#d62728"),
-        Algorithm("lcil-f", "L-CIL f", "lcil", "sentence", "rises", 1.0, "#9467bd"),
-        Algorithm("st-cil", "ST-CIL", "stcil", "sentence", None, 0.4, "#8c564b", thesis=False, extra="encoder"),
-        Algorithm("film-cil", "FiLM-CIL", "film", "sentence", None, 0.6, "#e377c2", thesis=False),
-        Algorithm("lcil-wm", "L-CIL-wm", "lcilwm", "sentence", None, 1.2, "#17becf", thesis=False),
-    )
-}
-"""Every algorithm, the thesis's first in Table 8.1's row order."""
+class _Registry(Mapping[str, Learner]):
+    """Every registered learner by id, in row order; the package's and the entry points'
+    learners are loaded on the first read."""
 
-ALGORITHM_IDS: tuple[str, ...] = tuple(a.id for a in ALGORITHMS.values() if a.thesis)
-"""The thesis's learners: the rows of Table 8.1, in its order."""
+    def __init__(self) -> None:
+        self._learners: dict[str, Learner] = {}
+        self._loaded = False
 
-BEYOND_THESIS_IDS: tuple[str, ...] = tuple(a.id for a in ALGORITHMS.values() if not a.thesis)
-"""The learners that are not the thesis's (a preset may train them beside it)."""
+    def _load(self) -> None:
+        if self._loaded:
+            return
+        self._loaded = True  # first: the modules loaded here register into this registry
+        try:
+            # lazily: the model modules sit above this layer; each registers its learners on import
+            importlib.import_module(BUILT_IN_LEARNERS)
+        except BaseException:
+            self._loaded = False
+            raise
+        discover_learners()
+
+    def ordered(self) -> list[Learner]:
+        self._load()
+        order = {k: i for i, k in enumerate(self._learners)}
+        return sorted(self._learners.values(), key=lambda a: (a.order, order[a.id]))
+
+    def __getitem__(self, algo: str) -> Learner:
+        self._load()
+        return self._learners[algo]
+
+    def __contains__(self, algo: object) -> bool:
+        self._load()
+        return algo in self._learners
+
+    def __iter__(self) -> Iterator[str]:
+        return iter([a.id for a in self.ordered()])
+
+    def __len__(self) -> int:
+        self._load()
+        return len(self._learners)
+
+    def __repr__(self) -> str:
+        return f"ALGORITHMS({', '.join(self)})"
+
+    def add(self, learner: Learner) -> Learner:
+        have = self._learners.get(learner.id)
+        if have is not None:
+            if have == learner:
+                return have  # its module imported again
+            raise LearnerDeclarationError(f"learner {learner.id!r} is registered already, as {have}")
+        for other in self._learners.values():
+            if other.family == learner.family and not other.same_model(learner):
+                raise LearnerDeclarationError(
+                    f"learner {learner.id!r}: family {learner.family!r} (the model a checkpoint names) is "
+                    f"{other.id!r}'s, a different model; give it a family of its own"
+                )
+        self._learners[learner.id] = learner
+        return learner
 
 
-def get_algorithm(algo: str) -> Algorithm:
+ALGORITHMS: Mapping[str, Learner] = _Registry()
+"""Every learner by id: the thesis's first, in Table 8.1's row order."""
+
+
+def _registry() -> _Registry:
+    assert isinstance(ALGORITHMS, _Registry)
+    return ALGORITHMS
+
+
+def register_learner(learner: Learner) -> Learner:
+    """Add `learner` to the registry and return it (registering the same declaration twice is
+    a no-op); `LearnerDeclarationError` if its id is another learner's, or its family another
+    model's."""
+    return _registry().add(learner)
+
+
+def discover_learners() -> list[str]:
+    """Register the learners of the entry-point group `lcil.learners` not registered yet (each
+    entry point names a `Learner`, or a sequence of them); their ids. Run on the first read of
+    the registry; again after a package is installed into a running process. A plugin that
+    fails to load is left out with a warning naming it."""
+    found = []
+    for ep in entry_points(group=ENTRY_POINT_GROUP):
+        try:
+            declared = ep.load()
+            learners = list(declared) if isinstance(declared, Sequence) else [declared]
+            for learner in learners:
+                if not isinstance(learner, Learner):
+                    raise LearnerDeclarationError(f"it names {learner!r}, not a lcil.Learner")
+                if learner.id not in _registry()._learners:
+                    found.append(register_learner(learner).id)
+        except Exception as e:
+            warnings.warn(
+                f"learner plugin {ep.name} = {ep.value} (entry point group {ENTRY_POINT_GROUP}) left out: "
+                f"{type(e).__name__}: {e}",
+                stacklevel=2,
+            )
+    return found
+
+
+def thesis_ids() -> tuple[str, ...]:
+    """The thesis's learners: the rows of Table 8.1, in its order."""
+    return tuple(a.id for a in _registry().ordered() if a.thesis)
+
+
+def beyond_thesis_ids() -> tuple[str, ...]:
+    """The learners that are not the thesis's (a preset may train them beside it)."""
+    return tuple(a.id for a in _registry().ordered() if not a.thesis)
+
+
+def __getattr__(name: str) -> tuple[str, ...]:
+    # Read when asked for, so that learners registered later are among them.
+    if name == "ALGORITHM_IDS":
+        return thesis_ids()
+    if name == "BEYOND_THESIS_IDS":
+        return beyond_thesis_ids()
+    raise AttributeError(f"module 'lcil.registry' has no attribute {name!r}")
+
+
+def get_algorithm(algo: str) -> Learner:
     """The record of `algo`; an unknown id lists the valid ones."""
     try:
         return ALGORITHMS[algo]
@@ -132,9 +327,26 @@ def get_algorithm(algo: str) -> Algorithm:
         raise UnknownAlgorithmError(f"unknown algorithm {algo!r}; valid: {', '.join(ALGORITHMS)}") from None
 
 
+def model_learner(name: str) -> Learner:
+    """The learner whose model `name` is: a family (`ModelSpec.algo`), or a learner's id (old
+    checkpoints stored the id); of a family's learners the first in row order."""
+    for a in _registry().ordered():
+        if a.family == name:
+            return a
+    try:
+        return get_algorithm(name)
+    except UnknownAlgorithmError:
+        families = dict.fromkeys(a.family for a in _registry().ordered())
+        raise UnknownAlgorithmError(f"unknown model {name!r}; valid: {', '.join(families)}") from None
+
+
 def labels() -> dict[str, str]:
     """{algorithm id: label}, for tables and legends."""
-    return {a.id: a.label for a in ALGORITHMS.values()}
+    return {a.id: a.label for a in _registry().ordered()}
+
+
+THESIS_LEARNERS: tuple[str, ...] = ("bc", "cil", "elcil", "lcil", "elcil-f", "lcil-f")
+"""The learners the thesis ran on its composite experiments: every row of Table 8.1."""
 
 
 @dataclass(frozen=True)
@@ -164,29 +376,29 @@ EXPERIMENTS: Mapping[str, Experiment] = {
     e.id: e
     for e in (
         Experiment("multi-confusion", "Multi", "multi", None, 100, ("bc", "cil", "elcil", "lcil")),
-        Experiment("composite-confusion", "Comp", "composite", None, 100, ALGORITHM_IDS),
-        Experiment("composite-ambiguous", "Amb", "composite", "ambiguous", 200, ALGORITHM_IDS),
-        # Issue 15: trained on three two-decision behaviours, tested on a fourth that
-        # recombines their manoeuvres where the state cannot tell them apart (behaviors.toml).
+        Experiment("composite-confusion", "Comp", "composite", None, 100, THESIS_LEARNERS),
+        Experiment("composite-ambiguous", "Amb", "composite", "ambiguous", 200, THESIS_LEARNERS),
+        # Trained on three two-decision behaviours, tested on a fourth that recombines
+        # their manoeuvres where the state cannot tell them apart (behaviors.toml).
         Experiment(
             "recombination",
             "Recomb",
             "recombination",
             "recombined",
             100,
-            ALGORITHM_IDS + ("film-cil", "lcil-wm"),
+            THESIS_LEARNERS + ("film-cil", "lcil-wm"),
             thesis=False,
             test_area="decisions",
         ),
-        # Issue 15 item 2: a right turn trained at one junction, tested at another that the
-        # training behaviours only go straight through (behaviors.toml).
+        # A right turn trained at one junction, tested at another that the training
+        # behaviours only go straight through (behaviors.toml).
         Experiment(
             "transfer",
             "Transfer",
             "transfer",
             "transferred",
             100,
-            ALGORITHM_IDS + ("film-cil", "lcil-wm"),
+            THESIS_LEARNERS + ("film-cil", "lcil-wm"),
             thesis=False,
             test_area="decisions",
         ),

@@ -3,7 +3,7 @@
 import pytest
 import torch
 
-from lcil.models import CIL, MODELS, ModelSpec, build_model, family, model_class, unique_per_seed
+from lcil.models import CIL, ModelSpec, build_model, model_class, unique_per_seed
 from lcil.models.layers import SeedBatchNorm, SeedLinear
 from lcil.registry import ALGORITHMS
 from lcil.train.data import sentence_table, synthetic_dataset
@@ -62,9 +62,13 @@ def test_shapes_and_per_seed_independence(data, fam, loss):
 def test_every_algorithm_has_a_model():
     assert set(ALGORITHMS) == {"bc", "cil", "elcil", "lcil", "elcil-f", "lcil-f", "st-cil", "film-cil", "lcil-wm"}
     for algo in ALGORITHMS:
-        assert model_class(algo) is MODELS[family(algo)] and family(algo) == ALGORITHMS[algo].family
+        spec = ModelSpec(algo=ALGORITHMS[algo].family, n_seeds=1, n_behaviors=2, vocab_size=3)
+        assert type(build_model(spec)) is model_class(algo) is ALGORITHMS[algo].model
+        assert build_model(spec).learner.family == spec.algo
     with pytest.raises(KeyError, match="valid: bc"):
-        family("dagger")
+        model_class("dagger")
+    with pytest.raises(KeyError, match="unknown model 'dagger'; valid: bc, cil, elcil, lcil, stcil"):
+        build_model(ModelSpec(algo="dagger", n_seeds=1))
 
 
 @pytest.mark.parametrize("fam,loss", [("bc", "mse"), ("cil", "mse"), ("elcil", "mse"), ("lcil", "mse"), ("lcil", "ce")])

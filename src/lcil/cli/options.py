@@ -3,8 +3,9 @@
 A field's docstring is the string literal right under it (the convention of every config
 class here); `field_docs` reads them once from the class's source with `ast`.
 `config_options(Config)` turns each scalar field (str, int, float) into a typer option
-`--field-name` whose help is that docstring and whose default is None ("the preset's
-value"); the command receives the options given as one `settings` dict.
+`--field-name` whose help is that docstring (or the class's `option_help()`, where it has
+one and names the field) and whose default is None ("the preset's value"); the command
+receives the options given as one `settings` dict.
 
 ```python
 @app.command()
@@ -76,7 +77,7 @@ def config_options(cls: type, required: Iterable[str] = ()) -> Callable[[Callabl
             for p in inspect.signature(fn).parameters.values()
             if p.name != "settings"
         ]
-        docs = field_docs(cls)
+        docs = {**field_docs(cls), **(cls.option_help() if hasattr(cls, "option_help") else {})}
         fields = scalar_fields(cls)
         generated = []
         for name, kind in fields:

@@ -21,7 +21,6 @@ from lcil.evaluate.paraphrases import ParaphraseResult, evaluate_paraphrases
 from lcil.evaluate.suite import EXPERT, RunRef
 from lcil.lang import encoder
 from lcil.lang.unknown import UNKNOWN_POLICIES
-from lcil.models import model_class
 from lcil.presets import Preset
 from lcil.registry import ALGORITHMS
 
@@ -58,7 +57,7 @@ def paraphrase_plan(preset: Preset, refs: Sequence[RunRef]) -> tuple[list[Paraph
     have_encoder = encoder.available()
     jobs = []
     for ref in last.values():
-        if model_class(ref.algo).reads_text:
+        if ALGORITHMS[ref.algo].reads_text:
             jobs.append(ParaphraseJob(ref, AS_TYPED))
         else:
             jobs += [ParaphraseJob(ref, p) for p in UNKNOWN_POLICIES if have_encoder or p not in NEEDS_ENCODER]

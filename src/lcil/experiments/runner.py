@@ -5,7 +5,7 @@ folder once. A folder whose run is done (`RunDir.is_done`) is skipped; any other
 trainer, which resumes from its last checkpoint. A folder whose files fail their check
 (`RunDir.verify`: the manifest; a finished run's metrics complete) is emptied and trained
 again, with a line saying so, instead of failing every later call. Several runs can train
-at once in worker processes (`jobs`), longest first (`lcil.registry.Algorithm.cost`).
+at once in worker processes (`jobs`), longest first (`lcil.registry.Learner.cost`).
 
 The workers come from `lcil.experiments.parallel.worker_pool`: they die with their parent,
 however it dies, and a killed worker's run resumes at the next call (its folder's lock dies

@@ -1,9 +1,10 @@
-"""The learners of the thesis, every seed of an algorithm batched in one model.
+"""The learners, every seed of an algorithm batched in one model.
 
-`MODELS` maps a model family to its class; which family an algorithm id uses is the
-registry's (`lcil.registry.ALGORITHMS`: `"elcil-f"` and `"lcil-f"` are EL-CIL and L-CIL
-whose encoder the trainer freezes). `model_class(algo)` returns the class behind an
-algorithm id; `build_model(spec)` builds from a saved `ModelSpec`.
+Each learner is one module: its model class and its declaration (`lcil.registry.Learner`),
+which registers it (`lcil.models.base` describes the API). Importing this package registers
+the package's own: `bc`, `cil`, `elcil` (with `elcil-f`), `lcil` (with `lcil-f`), `stcil`
+(`st-cil`), `film` (`film-cil`) and `lcilwm` (`lcil-wm`). `model_class(algo)` returns the
+class behind an algorithm id; `build_model(spec)` builds from a saved `ModelSpec`.
 """
 
 from __future__ import annotations
@@ -26,34 +27,28 @@ from lcil.models.layers import INIT_SCHEMES
 from lcil.models.lcil import LCIL
 from lcil.models.lcilwm import LCILWM
 from lcil.models.stcil import STCIL
-from lcil.registry import UnknownAlgorithmError, get_algorithm
-
-#: Model family of every model name.
-MODELS: dict[str, type[SeedPolicyNet]] = {
-    "bc": BC,
-    "cil": CIL,
-    "elcil": ELCIL,
-    "lcil": LCIL,
-    "stcil": STCIL,
-    "film": FiLMCIL,
-    "lcilwm": LCILWM,
-}
+from lcil.registry import Learner, UnknownAlgorithmError, get_algorithm, model_learner
 
 
-def family(algo: str) -> str:
-    """Model family ("bc", "cil", "elcil", "lcil") of an algorithm id (the registry's record);
-    `UnknownAlgorithmError` lists the valid ids."""
-    return get_algorithm(algo).family
+class NotAModelError(TypeError):
+    """A learner's declared model is not a `SeedPolicyNet`."""
+
+
+def _checked(learner: Learner) -> type[SeedPolicyNet]:
+    cls = learner.model
+    if not issubclass(cls, SeedPolicyNet):
+        raise NotAModelError(f"learner {learner.id!r}: its model {cls.__qualname__} is not a lcil.models.SeedPolicyNet")
+    return cls
 
 
 def model_class(algo: str) -> type[SeedPolicyNet]:
-    return MODELS[family(algo)]
+    """The model class of an algorithm id; `UnknownAlgorithmError` lists the valid ids."""
+    return _checked(get_algorithm(algo))
 
 
 def build_model(spec: ModelSpec) -> SeedPolicyNet:
-    # A spec names its model family (an algorithm id in checkpoints of old).
-    cls = MODELS[spec.algo] if spec.algo in MODELS else model_class(spec.algo)
-    return cls(spec)
+    """The (uninitialised) model a spec names (`ModelSpec.algo`: a family, or an id in old checkpoints)."""
+    return _checked(model_learner(spec.algo))(spec)
 
 
 __all__ = [
@@ -64,18 +59,17 @@ __all__ = [
     "INIT_SCHEMES",
     "LCIL",
     "LCILWM",
-    "MODELS",
     "SENTENCE_LOSSES",
     "STATE_INPUTS",
     "STCIL",
     "FiLMCIL",
     "ModelSpec",
+    "NotAModelError",
     "SeedGRU",
     "SeedPolicyNet",
     "SentenceTable",
     "UnknownAlgorithmError",
     "build_model",
-    "family",
     "model_class",
     "unique_per_seed",
 ]

@@ -7,7 +7,26 @@ A learner holds `S` independent networks (one per seed) stacked along dimension 
 |---|---|---|
 | `"none"` | ignored | BC |
 | `"behavior"` | one-hot slots (behaviour index; the last slot is for unseen behaviours) | CIL |
-| `"sentence"` | rows of a `SentenceTable` | EL-CIL, L-CIL |
+| `"sentence"` | rows of a `SentenceTable` | EL-CIL, L-CIL and their kin |
+
+## The learner API
+
+A learner is one module: a `SeedPolicyNet` subclass and its declaration, a
+`lcil.registry.Learner` given to `lcil.register_learner` (id, label, conditioning, losses,
+extra inputs, default settings, freezing rule, colour, cost; `lcil.models.bc` is the
+shortest, `examples/custom_learner/` one outside the package). The class implements
+
+- `act(states, code)`: raw actions `(S, B, action_dim)` from raw states and the code;
+- `code(ids, table)`: the conditioning code of each sample (not for conditioning "none");
+  a sentence learner also implements `encode(sentence_ids, table)`, the code of table rows,
+  which evaluation and the policy read;
+- `batch_loss(states, actions, ids, table, teacher, **inputs)`, where its loss has more than
+  the action MSE: the per-seed loss and its parts, named as its declared `losses`, with the
+  extra `inputs` it declares (`lcil.registry.LEARNER_INPUTS`).
+
+and, where its declaration asks for them, `encoder_parameters` (what a freezing rule
+freezes), `prepare` (fitted once to the training data) and, for the loss "sentence_loss",
+L-CIL's `decode`, `sentence_losses` and `decoded_words`. `learner` is its declaration.
 
 ## State normalisation
 
@@ -30,10 +49,13 @@ does anyway.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field
 
 import torch
 from torch import nn
+
+from lcil.registry import Learner, model_learner
 
 SENTENCE_LOSSES = ("mse", "ce")
 #: How the heading θ is fed to the networks (see "State normalisation").
@@ -48,7 +70,8 @@ class ModelSpec:
     """Everything needed to rebuild a learner (saved in its checkpoint)."""
 
     algo: str
-    """Model family: "bc", "cil", "elcil" or "lcil" (the frozen variants share their family's model)."""
+    """The model's name, its learner's `family` ("bc", "cil", "elcil", "lcil", ...: a freezing
+    variant shares its learner's); an algorithm id in checkpoints of old."""
     n_seeds: int
     """Number of seeds `S` batched in the model."""
     state_dim: int = 4
@@ -172,16 +195,7 @@ def longest_first(
 
 
 class SeedPolicyNet(nn.Module):
-    """Base of the four learners: normalisation buffers, seed init, the shared interface."""
-
-    conditioning: str = "none"
-    has_decoder: bool = False
-    reads_text: bool = False
-    """Its sentence code comes from the pretrained encoder's embeddings
-    (`SentenceTable.sentence_embeddings`), not from the word vectors (ST-CIL)."""
-    predicts_next_state: bool = False
-    """Its loss also predicts each sample's next state (L-CIL-wm): `batch_loss` takes the
-    batch's `next_states` and the trainer fits `fit_next_state_scale` once."""
+    """Base of every learner: normalisation buffers, seed init, the interface (see "The learner API")."""
 
     def __init__(self, spec: ModelSpec) -> None:
         super().__init__()
@@ -192,6 +206,11 @@ class SeedPolicyNet(nn.Module):
     @property
     def n_seeds(self) -> int:
         return self.spec.n_seeds
+
+    @property
+    def learner(self) -> Learner:
+        """Its declaration (the registry's record of its model, `ModelSpec.algo`)."""
+        return model_learner(self.spec.algo)
 
     def initialize(self, seeds: list[int], scheme: str) -> SeedPolicyNet:
         """Initialise slice `s` from `torch.Generator().manual_seed(seeds[s])`, layer by layer."""
@@ -212,8 +231,13 @@ class SeedPolicyNet(nn.Module):
         return z
 
     def encoder_parameters(self) -> list[nn.Parameter]:
-        """Parameters frozen by the "f" variants (the sentence encoder); none by default."""
+        """Parameters a freezing rule freezes (the sentence encoder); none by default."""
         return []
+
+    def prepare(self, states: torch.Tensor, inputs: Mapping[str, torch.Tensor]) -> None:
+        """Fit what the model fits to its data, once before training: the training split's
+        states `(N, K)` (independent seeds: `(S, N, K)`) and its declared extra inputs, the
+        same way; nothing by default."""
 
     # --- the interface the trainer and the policy use -------------------------------------
     def code(self, ids: torch.Tensor | None, table: SentenceTable | None) -> tuple[torch.Tensor | None, dict]:
@@ -231,8 +255,10 @@ class SeedPolicyNet(nn.Module):
         ids: torch.Tensor | None,
         table: SentenceTable | None,
         teacher: torch.Tensor | None = None,
+        **inputs: torch.Tensor,
     ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
-        """Per-seed loss `(S,)` of one batch (each seed's mean over its samples) and its parts."""
+        """Per-seed loss `(S,)` of one batch (each seed's mean over its samples) and its parts
+        (`Learner.losses`); `teacher` and `inputs`: the declared extra inputs."""
         code, _ = self.code(ids, table)
         action_mse = (self.act(states, code) - actions).square().mean((1, 2))
         return action_mse, {"action_loss": action_mse}

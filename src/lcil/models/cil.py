@@ -16,11 +16,10 @@ import torch
 
 from lcil.models.base import ModelSpec, SeedPolicyNet, SentenceTable
 from lcil.models.layers import SeedEmbeddingLinear, SeedMLP
+from lcil.registry import Learner, register_learner
 
 
 class CIL(SeedPolicyNet):
-    conditioning = "behavior"
-
     def __init__(self, spec: ModelSpec) -> None:
         super().__init__(spec)
         if spec.n_behaviors < 1:
@@ -34,3 +33,8 @@ class CIL(SeedPolicyNet):
 
     def act(self, states: torch.Tensor, code: torch.Tensor | None) -> torch.Tensor:
         return self.mlp(torch.cat([self.normalize(states), code], -1))
+
+
+LEARNER = register_learner(
+    Learner(id="cil", label="CIL", model=CIL, conditioning="behavior", cost=0.3, color="#1f77b4", thesis=True, order=1)
+)

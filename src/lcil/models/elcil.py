@@ -10,6 +10,9 @@ each distinct sentence of a batch is encoded once per seed and its code gathered
 every sample that carries it (`lcil.models.base.unique_per_seed`), longest first so that
 the GRUs' steps only compute the sentences still running (`lcil.models.gru.active_prefix`).
 
+EL-CIL f (`elcil-f`) is the same model whose encoder the trainer freezes, seed by seed, once
+`freeze_after_epochs` epochs are done.
+
 Beyond the thesis, `ModelSpec.behavior_weight` > 0 adds a linear head on r, trained only:
 the cross-entropy of each training sentence's behaviour, once per distinct sentence of the
 batch weighted by its samples, is added to the loss with that weight. word2vec gives words
@@ -21,17 +24,18 @@ where their behaviours part, the head at every sample.
 
 from __future__ import annotations
 
+import dataclasses
+
 import torch
 import torch.nn.functional as F
 
 from lcil.models.base import ModelSpec, SeedPolicyNet, SentenceTable, longest_first, unique_per_seed
 from lcil.models.gru import SeedGRU
 from lcil.models.layers import SeedLinear, SeedMLP
+from lcil.registry import Learner, register_learner
 
 
 class ELCIL(SeedPolicyNet):
-    conditioning = "sentence"
-
     def __init__(self, spec: ModelSpec) -> None:
         super().__init__(spec)
         self.encoder = SeedGRU(spec.n_seeds, spec.word_dim, spec.gru_hidden)
@@ -88,3 +92,21 @@ class ELCIL(SeedPolicyNet):
         code, extra = self.code(ids, table)
         action_mse = (self.act(states, code) - actions).square().mean((1, 2))
         return self.with_behavior_loss(action_mse, {"action_loss": action_mse}, extra, ids.shape[1], table)
+
+
+LEARNER = register_learner(
+    Learner(
+        id="elcil",
+        label="EL-CIL",
+        model=ELCIL,
+        conditioning="sentence",
+        losses=("action_loss", "behavior_loss"),
+        cost=0.5,
+        color="#ff7f0e",
+        thesis=True,
+        order=2,
+    )
+)
+FROZEN_LEARNER = register_learner(
+    dataclasses.replace(LEARNER, id="elcil-f", label="EL-CIL f", freeze="epochs", color="#d62728", order=4)
+)

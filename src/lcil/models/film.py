@@ -22,6 +22,7 @@ from torch import nn
 from lcil.models.base import ModelSpec
 from lcil.models.elcil import ELCIL
 from lcil.models.layers import SeedBatchNorm, SeedFiLM, SeedLinear
+from lcil.registry import Learner, register_learner
 
 #: Hidden layers of the action network (EL-CIL's depth).
 DEPTH = 2
@@ -57,3 +58,18 @@ class FiLMCIL(ELCIL):
 
     def act(self, states: torch.Tensor, code: torch.Tensor | None) -> torch.Tensor:
         return self.film(self.normalize(states), code)
+
+
+LEARNER = register_learner(
+    Learner(
+        id="film-cil",
+        label="FiLM-CIL",
+        family="film",
+        model=FiLMCIL,
+        conditioning="sentence",
+        losses=("action_loss", "behavior_loss"),
+        cost=0.6,
+        color="#e377c2",
+        order=7,
+    )
+)

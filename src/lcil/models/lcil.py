@@ -24,9 +24,14 @@ Either is averaged over a sentence's words; the batch's sentence loss is the mea
 samples (eq. 6.4 sums over samples), computed once per distinct sentence weighted by how
 many samples carry it. Total loss per seed = action MSE + `sentence_weight` × sentence loss
 (`ModelSpec.sentence_weight`; the thesis's is 1, the plain sum).
+
+L-CIL f (`lcil-f`) is the same model whose encoder the trainer freezes, seed by seed, after
+`freeze_patience` consecutive rises of the test sentences' loss.
 """
 
 from __future__ import annotations
+
+import dataclasses
 
 import torch
 import torch.nn.functional as F
@@ -36,6 +41,7 @@ from lcil.models.elcil import ELCIL
 from lcil.models.gru import FeedbackRecurrence, SeedGRU, TeacherForcing, active_prefix
 from lcil.models.layers import SeedLinear
 from lcil.models.sequence import DecoderSequence, sequence_usable
+from lcil.registry import Learner, register_learner
 
 
 def word_vectors(table: SentenceTable, words: torch.Tensor) -> torch.Tensor:
@@ -48,8 +54,6 @@ def word_vectors(table: SentenceTable, words: torch.Tensor) -> torch.Tensor:
 
 
 class LCIL(ELCIL):
-    has_decoder = True
-
     def __init__(self, spec: ModelSpec) -> None:
         super().__init__(spec)
         if spec.sentence_loss not in SENTENCE_LOSSES:
@@ -175,3 +179,22 @@ class LCIL(ELCIL):
         return self.with_behavior_loss(
             total, {"action_loss": action_mse, "sentence_loss": sentence}, extra, ids.shape[1], table
         )
+
+
+LEARNER = register_learner(
+    Learner(
+        id="lcil",
+        label="L-CIL",
+        model=LCIL,
+        conditioning="sentence",
+        losses=("action_loss", "sentence_loss", "behavior_loss"),
+        inputs=("teacher",),
+        cost=1.0,
+        color="#2ca02c",
+        thesis=True,
+        order=3,
+    )
+)
+FROZEN_LEARNER = register_learner(
+    dataclasses.replace(LEARNER, id="lcil-f", label="L-CIL f", freeze="rises", color="#9467bd", order=5)
+)

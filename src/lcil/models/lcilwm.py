@@ -27,11 +27,14 @@ world-model loss. Acting needs neither the decoder nor the world model.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 import torch
 
 from lcil.models.base import ModelSpec, SentenceTable
 from lcil.models.layers import SeedMLP
 from lcil.models.lcil import LCIL
+from lcil.registry import Learner, register_learner
 
 
 class MissingNextStatesError(ValueError):
@@ -39,8 +42,6 @@ class MissingNextStatesError(ValueError):
 
 
 class LCILWM(LCIL):
-    predicts_next_state = True
-
     def __init__(self, spec: ModelSpec) -> None:
         super().__init__(spec)
         self.world_model = SeedMLP(
@@ -48,6 +49,11 @@ class LCILWM(LCIL):
         )
         # One row per seed (the same for all), so a seed's slice of the model carries its own.
         self.register_buffer("next_state_scale", torch.ones(spec.n_seeds, 1, spec.input_dim))
+
+    def prepare(self, states: torch.Tensor, inputs: Mapping[str, torch.Tensor]) -> None:
+        """`fit_next_state_scale` on the training split's samples (every seed's together)."""
+        k = states.shape[-1]
+        self.fit_next_state_scale(states.reshape(-1, k), inputs["next_states"].reshape(-1, k))
 
     @torch.no_grad()
     def fit_next_state_scale(self, states: torch.Tensor, next_states: torch.Tensor) -> None:
@@ -81,3 +87,19 @@ class LCILWM(LCIL):
             ids.shape[1],
             table,
         )
+
+
+LEARNER = register_learner(
+    Learner(
+        id="lcil-wm",
+        label="L-CIL-wm",
+        family="lcilwm",
+        model=LCILWM,
+        conditioning="sentence",
+        losses=("action_loss", "sentence_loss", "world_model_loss", "behavior_loss"),
+        inputs=("teacher", "next_states"),
+        cost=1.2,
+        color="#17becf",
+        order=8,
+    )
+)

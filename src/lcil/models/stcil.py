@@ -20,6 +20,7 @@ import torch
 
 from lcil.models.base import ModelSpec, SeedPolicyNet, SentenceTable
 from lcil.models.layers import SeedLinear, SeedMLP
+from lcil.registry import Learner, register_learner
 
 
 class MissingSentenceEmbeddingsError(ValueError):
@@ -27,9 +28,6 @@ class MissingSentenceEmbeddingsError(ValueError):
 
 
 class STCIL(SeedPolicyNet):
-    conditioning = "sentence"
-    reads_text = True
-
     def __init__(self, spec: ModelSpec) -> None:
         super().__init__(spec)
         self.project = SeedLinear(spec.n_seeds, spec.sentence_dim, spec.gru_hidden)
@@ -64,3 +62,19 @@ class STCIL(SeedPolicyNet):
 
     def act(self, states: torch.Tensor, code: torch.Tensor | None) -> torch.Tensor:
         return self.mlp(torch.cat([self.normalize(states), code], -1))
+
+
+LEARNER = register_learner(
+    Learner(
+        id="st-cil",
+        label="ST-CIL",
+        family="stcil",
+        model=STCIL,
+        conditioning="sentence",
+        inputs=("sentence_embeddings",),
+        cost=0.4,
+        color="#8c564b",
+        extra="encoder",
+        order=6,
+    )
+)

@@ -5,7 +5,10 @@ defaults in `preset.train`. The defaults are Table 6.1's sizes and rates with th
 choices where it departs from the thesis (the `tuned` preset); the `thesis` preset sets every
 setting of the thesis's record (`lcil.thesis`). `preset.epochs` gives the epochs per experiment.
 Every field has its docstring (the string literal under it): `lcil train` makes one
-option of each scalar field from it, so a new setting is one field with one docstring.
+option of each scalar field from it, so a new setting is one field with one docstring
+(`TrainConfig.option_help` completes those whose valid values are the registry's).
+A learner's declared defaults (`lcil.registry.Learner.defaults`) come between `TrainConfig`'s
+defaults and the preset's values.
 """
 
 from __future__ import annotations
@@ -21,7 +24,7 @@ from typing import Any
 from lcil.device import DEVICES
 from lcil.models import HEADINGS, INIT_SCHEMES, SENTENCE_LOSSES, STATE_INPUTS
 from lcil.presets import Preset, UnknownPresetError, get_preset
-from lcil.registry import UnknownAlgorithmError, UnknownExperimentError, get_algorithm
+from lcil.registry import ALGORITHMS, UnknownAlgorithmError, UnknownExperimentError, get_algorithm
 from lcil.sim.features import OBSERVATIONS
 from lcil.train.data import DataConfig, check_experiment
 from lcil.train.seeded import SEED_DATA, independent_data_seed
@@ -54,7 +57,7 @@ class TrainConfig:
     """One training run: one algorithm, one experiment, `seeds` seeds trained together."""
 
     algo: str = "lcil"
-    """"bc", "cil", "elcil", "lcil", "elcil-f", "lcil-f" (the thesis's), or "st-cil", "film-cil", "lcil-wm"."""
+    """The learner: the id of a registered one (`lcil.registry.ALGORITHMS`, `lcil train --help` lists them)."""
     experiment: str = "multi-confusion"
     """"multi-confusion", "composite-confusion" or "composite-ambiguous"."""
     seeds: int = 10
@@ -97,7 +100,7 @@ class TrainConfig:
     """What the networks read of the car: "state" (the pose ⟨x, y, θ, v⟩, the thesis) or "ego" (the pose,
     the 8 road-edge beams and the lane under the car: lateral offset, heading error, distance to the next
     junction; no route knowledge, `lcil.sim.features`) or "local" (ego with x, y and θ read as 0: the road
-    around the car, not where on the map it is; beyond the thesis, issue 15 item 2)."""
+    around the car, not where on the map it is; beyond the thesis: what carries a manoeuvre to another junction)."""
     hidden: int = 128
     """Feed-forward width (Table 6.1)."""
     gru_hidden: int = 32
@@ -142,6 +145,17 @@ class TrainConfig:
     `probe_episodes` episodes per behaviour, logged as probe_success, probe_following (0: off)."""
     probe_episodes: int = 4
     """Probe episodes per behaviour and seed (test sentences; the starts of `closed_loop`'s seed 0)."""
+
+    @classmethod
+    def option_help(cls) -> dict[str, str]:
+        """Option help texts read from the registry when the command line is made: `--algo`
+        lists every registered learner, a plugin's too."""
+        thesis = [a for a in ALGORITHMS.values() if a.thesis]
+        beyond = [a for a in ALGORITHMS.values() if not a.thesis]
+        ids = ", ".join(a.id for a in thesis) + " (the thesis's)"
+        if beyond:
+            ids += ", or " + ", ".join(a.id for a in beyond)
+        return {"algo": f"The learner: {ids}."}
 
     def __post_init__(self) -> None:
         try:
@@ -245,12 +259,23 @@ def _field_named(message: str) -> str | None:
     return None
 
 
+def _learner_defaults(algo: str, known: set[str]) -> dict[str, Any]:
+    """The declared defaults of learner `algo` (none for an unknown id: `TrainConfig` names it)."""
+    learner = ALGORITHMS.get(algo)
+    if learner is None:
+        return {}
+    unknown = sorted(set(learner.defaults) - known)
+    if unknown:
+        raise ConfigError(f"learner {algo!r} declares defaults of unknown setting(s) {unknown}", "algo")
+    return dict(learner.defaults)
+
+
 def make_config(preset: str | Preset = "thesis", **overrides: Any) -> TrainConfig:
     """A `TrainConfig` from a preset (a name of `lcil.presets`, or a `Preset`) plus overrides
     (None values are ignored).
 
     The preset gives its `train` overrides (with those of the config's experiment) and its
-    epochs for that experiment.
+    epochs for that experiment, over the learner's declared defaults (`Learner.defaults`).
     """
     try:
         p = preset if isinstance(preset, Preset) else get_preset(preset)
@@ -262,7 +287,7 @@ def make_config(preset: str | Preset = "thesis", **overrides: Any) -> TrainConfi
     if unknown:
         raise ConfigError(f"unknown setting(s) {unknown}; valid: {', '.join(sorted(known))}")
     experiment = overrides.get("experiment", TrainConfig.experiment)
-    values = p.train_for(experiment)
+    values = {**_learner_defaults(overrides.get("algo", TrainConfig.algo), known), **p.train_for(experiment)}
     if experiment in p.epochs:  # an unknown experiment is TrainConfig's to reject, by name
         values["epochs"] = p.epochs_for(experiment)
     values.update(overrides)

@@ -1,4 +1,4 @@
-"""Per-seed encoder freezing of the "f" variants (the rule is the registry's `Algorithm.freeze`).
+"""Per-seed encoder freezing (the rule is the learner's declared `Learner.freeze`).
 
 - "epochs" (`elcil-f`): a seed's encoder is frozen once `freeze_after_epochs` epochs are done.
 - "rises" (`lcil-f`): a seed's encoder is frozen after `freeze_patience` consecutive epochs in

@@ -44,8 +44,8 @@ import torch
 from tqdm.auto import tqdm
 
 from lcil.device import DeviceError, check_threads, resolve_device, torch_threads
-from lcil.models import ModelSpec, SeedPolicyNet, SentenceTable, build_model, model_class
-from lcil.registry import get_algorithm
+from lcil.models import ModelSpec, SeedPolicyNet, SentenceTable, build_model
+from lcil.registry import Learner, get_algorithm
 from lcil.sim.features import ego_scale
 from lcil.sim.mapfile import load_map
 from lcil.train.config import ConfigError, TrainConfig, epoch_lr
@@ -166,7 +166,25 @@ def model_spec(config: TrainConfig, dataset: Dataset, table: SentenceTable | Non
 
 def condition_ids(model: SeedPolicyNet, split: SampleSet) -> torch.Tensor | None:
     """The per-sample conditioning ids a model reads: behaviour, sentence, or none."""
-    return {"behavior": split.behavior, "sentence": split.sentence}.get(model.conditioning)
+    return {"behavior": split.behavior, "sentence": split.sentence}.get(model.learner.conditioning)
+
+
+def sample_inputs(learner: Learner, split: SampleSet, observation: str) -> dict[str, torch.Tensor]:
+    """The per-sample extra inputs `learner` declares (`lcil.registry.LEARNER_INPUTS`), over the
+    raw training split `split` (`(N, ...)`; independent seeds: `(S, N, ...)`), on its device."""
+    made = {}
+    if "next_states" in learner.inputs:  # what it reads at the demonstrations' next states
+        made["next_states"] = demonstration_next_observations(split, observation).to(split.states.device)
+    return made
+
+
+def batch_inputs(inputs: Mapping[str, torch.Tensor], idx: torch.Tensor, per_seed: bool) -> dict[str, torch.Tensor]:
+    """Each per-sample input at the batch's samples `idx (S, B)`: `(S, B, ...)`. `per_seed`: the
+    inputs are each seed's own, `(S, N, ...)` (independent data), else `(N, ...)`."""
+    if not per_seed:
+        return {k: v[idx] for k, v in inputs.items()}
+    rows = torch.arange(idx.shape[0], device=idx.device).unsqueeze(1)
+    return {k: v[rows, idx] for k, v in inputs.items()}
 
 
 def _prepare_data(
@@ -250,13 +268,15 @@ def train_epoch(
     teacher_gens: Sequence[torch.Generator],
     teacher_forcing: float,
     on_batch: Callable[[], None] | None = None,
-    next_states: torch.Tensor | None = None,
+    inputs: Mapping[str, torch.Tensor] | None = None,
     seed_batches: torch.Tensor | None = None,
 ) -> dict[str, torch.Tensor]:
     """One pass over `perm (S, N)` (each seed's sample order) in batches: the hot loop.
 
-    `next_states (N, 4)` (independent data: `(S, N, 4)`): each training sample's next state,
-    for a model that predicts it. `seed_batches (S,)`: batches of each seed (independent data:
+    `inputs`: the per-sample extra inputs the model's learner declares (`sample_inputs`: `(N, ...)`,
+    independent data `(S, N, ...)`), passed to `batch_loss` at each batch's samples; the
+    teacher-forcing draws are made here, for a learner that declares "teacher".
+    `seed_batches (S,)`: batches of each seed (independent data:
     seeds of fewer samples end sooner and are held through the rest,
     `lcil.train.seeded.held_step`); None: N // batch_size for all. Returns the sums over
     batches of each per-seed loss part, `(S,)` tensors (no host sync inside the loop).
@@ -268,12 +288,17 @@ def train_epoch(
     L_max = table.max_len if table is not None else 1
     own_len = getattr(train_set, "sentence_len", None) or [L_max] * S
     device = perm.device
+    learner = model.learner
+    draws_teacher = "teacher" in learner.inputs
+    conditioning = learner.conditioning
+    inputs = inputs or {}
+    per_seed = not isinstance(train_set, SampleSet)  # independent data: each seed's own inputs
     sums: dict[str, torch.Tensor] = {}
     for i in range(n_batches):
         idx = perm[:, i * batch_size : (i + 1) * batch_size]
         active = None if i < last_full else (seed_batches > i)
         teacher = None
-        if model.has_decoder:
+        if draws_teacher:
             # One coin per decoder step per seed, from that seed's own generator; always as
             # many as its longest sentence (L_max), and none while it is held, so a seed's
             # draws do not depend on which seeds train beside it.
@@ -284,14 +309,8 @@ def train_epoch(
                     draws[s, :n] = torch.rand(n, generator=g)
             teacher = (draws < teacher_forcing).to(device)
         states, actions, sentence, behavior = batch(train_set, idx)
-        ids = {"sentence": sentence, "behavior": behavior}.get(model.conditioning) if train_ids is not None else None
-        extra = {}
-        if next_states is not None:
-            extra["next_states"] = (
-                next_states[idx]
-                if next_states.dim() == 2
-                else next_states[torch.arange(idx.shape[0], device=idx.device).unsqueeze(1), idx]
-            )
+        ids = {"sentence": sentence, "behavior": behavior}.get(conditioning) if train_ids is not None else None
+        extra = batch_inputs(inputs, idx, per_seed)
         with held_step(model, optimizer, None if active is None else torch.nonzero(~active).flatten()):
             loss, parts = model.batch_loss(states, actions, ids, table, teacher, **extra)
             optimizer.zero_grad(set_to_none=True)
@@ -406,7 +425,8 @@ def _with_demos(config: TrainConfig, data) -> tuple[TrainConfig, Demos | None]:
 def _train_locked(config, rd, device, eval_hooks, on_epoch_end, progress, data, cache_dir, log, demos) -> Path:
     run_dir = rd.path
     cache_dir = cache_dir if cache_dir is not None else os.environ.get("LCIL_CACHE_DIR") or None
-    needs_table = get_algorithm(config.algo).uses_language
+    learner = get_algorithm(config.algo)
+    needs_table = learner.uses_language
     if config.seed_data == "independent":
         dataset, table = merge(_prepare_seed_data(config, rd, data, cache_dir))
         table = table.to(device) if needs_table else None
@@ -415,7 +435,7 @@ def _train_locked(config, rd, device, eval_hooks, on_epoch_end, progress, data, 
         table = sentence_table(dataset.tokens, words, vectors, encode).to(device) if needs_table else None
     if table is not None:  # each row's training behaviour, for the auxiliary behaviour loss
         table.behaviors = dataset.sentence_training_behaviors().to(device)
-    if table is not None and model_class(config.algo).reads_text:  # ST-CIL: embedded once, cached in the run
+    if table is not None and learner.reads_text:  # the pretrained encoder's: embedded once, cached in the run
         table = with_sentence_embeddings(table, dataset.sentences, rd)
     seeds = config.seed_list
     spec = model_spec(config, dataset, table)
@@ -454,13 +474,9 @@ def _train_locked(config, rd, device, eval_hooks, on_epoch_end, progress, data, 
     train_set = dataset.splits["train"].observed(config.observation).to(device)
     eval_sets = {k: v.observed(config.observation).to(device) for k, v in dataset.splits.items()}
     train_ids = condition_ids(model, train_set)
-    next_states = None
-    if (
-        model.predicts_next_state
-    ):  # L-CIL-wm: what it reads at the demonstrations' next states, its scale fitted on them
-        next_states = demonstration_next_observations(dataset.splits["train"], config.observation).to(device)
-        k = train_set.states.shape[-1]
-        model.fit_next_state_scale(train_set.states.reshape(-1, k), next_states.reshape(-1, k))
+    inputs = sample_inputs(learner, dataset.splits["train"], config.observation)
+    inputs = {k: v.to(device) for k, v in inputs.items()}
+    model.prepare(train_set.states, inputs)
     N, S = len(train_set), config.seeds
     counts = seed_counts(train_set, S)
     B = min(config.batch_size, int(counts.min()))
@@ -494,7 +510,7 @@ def _train_locked(config, rd, device, eval_hooks, on_epoch_end, progress, data, 
                 teacher_gens,
                 config.teacher_forcing,
                 on_batch=lambda: bar.update(1),
-                next_states=next_states,
+                inputs=inputs,
                 seed_batches=seed_batches,
             )
             per = n_batches if seed_batches is None else seed_batches

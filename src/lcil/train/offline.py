@@ -40,9 +40,10 @@ def _evaluate_seeded(model: SeedPolicyNet, split: SeededSplit, table: SentenceTa
     """`evaluate_split` of each seed's own samples (independent data, `lcil.train.seeded`)."""
     total = torch.zeros(model.n_seeds, device=split.states.device)
     valid = split.valid
+    conditioning = model.learner.conditioning
     for a in range(0, len(split), chunk):
         b = min(len(split), a + chunk)
-        ids = {"sentence": split.sentence, "behavior": split.behavior}.get(model.conditioning)
+        ids = {"sentence": split.sentence, "behavior": split.behavior}.get(conditioning)
         code = model.code(ids[:, a:b], table)[0] if ids is not None else None
         pred = model.act(split.states[:, a:b], code).clamp(-1.0, 1.0)
         total += ((pred - split.actions[:, a:b]).square().sum(2) * valid[:, a:b]).sum(1)
@@ -59,7 +60,8 @@ def evaluate_split(
     S = model.n_seeds
     n = len(split)
     total = torch.zeros(S, device=split.states.device)
-    if model.conditioning == "sentence":
+    conditioning = model.learner.conditioning
+    if conditioning == "sentence":
         sent_ids = split.sentence_ids()
         r = model.encode(sent_ids.expand(S, -1), table)
         local = torch.full((table.vectors.shape[0],), -1, dtype=torch.long, device=sent_ids.device)
@@ -67,9 +69,9 @@ def evaluate_split(
     for a in range(0, n, chunk):
         b = min(n, a + chunk)
         states = split.states[a:b].expand(S, -1, -1)
-        if model.conditioning == "sentence":
+        if conditioning == "sentence":
             code = r[:, local[split.sentence[a:b]]]
-        elif model.conditioning == "behavior":
+        elif conditioning == "behavior":
             code, _ = model.code(split.behavior[a:b].expand(S, -1), None)
         else:
             code = None
@@ -130,7 +132,7 @@ def evaluate(
     for name, split in splits.items():
         if name != "train":
             out[f"{name}_mse"] = evaluate_split(model, split, table).tolist()
-    if model.has_decoder:
+    if model.learner.decodes:
         for name, split in splits.items():
             out[f"{name}_sentence_loss"], out[f"{name}_bleu"] = _decode_metrics(model, dataset, split, table)
     model.train(was_training)
