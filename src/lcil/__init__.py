@@ -2,12 +2,17 @@
 
 `import lcil` registers the Gymnasium environment `lcil/Warsaw-v0`. Heavier parts
 (`lcil.BEHAVIORS`, `lcil.Policy`) load on first use so that importing the package stays
-cheap (no torch import until a model is needed).
+cheap (no torch import until a model is needed). A learner of another package declares
+itself with `lcil.register_learner(lcil.Learner(...))` (see `lcil.registry`).
 """
 
 from __future__ import annotations
 
 import gymnasium
+
+from lcil.registry import Learner, discover_learners, register_learner
+
+__all__ = ["Learner", "discover_learners", "register_learner"]
 
 __version__ = "0.1.0"
 

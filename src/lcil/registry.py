@@ -281,15 +281,16 @@ def discover_learners() -> list[str]:
     entry point names a `Learner`, or a sequence of them); their ids. Run on the first read of
     the registry; again after a package is installed into a running process. A plugin that
     fails to load is left out with a warning naming it."""
+    before = set(_registry()._learners)
     found = []
     for ep in entry_points(group=ENTRY_POINT_GROUP):
         try:
-            declared = ep.load()
+            declared = ep.load()  # its module may register its learners itself
             learners = list(declared) if isinstance(declared, Sequence) else [declared]
             for learner in learners:
                 if not isinstance(learner, Learner):
                     raise LearnerDeclarationError(f"it names {learner!r}, not a lcil.Learner")
-                if learner.id not in _registry()._learners:
+                if learner.id not in before:
                     found.append(register_learner(learner).id)
         except Exception as e:
             warnings.warn(
