@@ -163,7 +163,7 @@ def test_a_held_seed_leaves_the_step_as_it_entered():
 
 
 def test_one_dataset_for_an_independent_run_is_refused(tmp_path):
-    with pytest.raises(lcil.train.ConfigError, match="one .dataset, words, vectors. per seed"):
+    with pytest.raises(lcil.train.ConfigError, match=r"one .dataset, words, vectors. per seed"):
         train(
             TrainConfig(seeds=2, epochs=1, seed_data="independent"),
             tmp_path / "r",

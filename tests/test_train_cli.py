@@ -14,6 +14,7 @@ import lcil
 import lcil.cli.commands
 from lcil.cli import app
 from lcil.cli.options import field_docs, option_name, scalar_fields
+from lcil.registry import ALGORITHMS
 from lcil.train import RunDir, TrainConfig
 
 OLD_OPTIONS = (
@@ -51,8 +52,10 @@ def test_the_options_are_the_config_fields():
         assert opt in params, opt
     fields = dict(scalar_fields(TrainConfig))
     assert "betas" not in fields  # a tuple: config-only
+    docs = {**field_docs(TrainConfig), **TrainConfig.option_help()}
     for name in fields:
-        assert params[option_name(name)].help == field_docs(TrainConfig)[name]
+        assert params[option_name(name)].help == docs[name]
+    assert all(algo in params["--algo"].help for algo in ALGORITHMS)  # read from the registry
     assert {"--batch-size", "--sentence-loss", "--teacher-forcing", "--word-vector-corpus"} <= set(params)
     assert params["--preset"].default == "quick" and params["--dagger"].default == 0
     assert params["--algo"].required and params["--experiment"].required and params["--out"].required

@@ -8,6 +8,8 @@ itself with `lcil.register_learner(lcil.Learner(...))` (see `lcil.registry`).
 
 from __future__ import annotations
 
+from typing import Any
+
 import gymnasium
 
 from lcil.registry import Learner, discover_learners, register_learner
@@ -25,7 +27,7 @@ def _register_envs() -> None:
 _register_envs()
 
 
-def __getattr__(name: str):
+def __getattr__(name: str) -> Any:
     if name == "BEHAVIORS":
         from lcil.world.behaviors import BEHAVIORS  # lazily: it parses the map and the behaviours
 

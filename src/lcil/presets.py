@@ -5,13 +5,18 @@ settings differ from `TrainConfig`'s defaults (this package's choices), and how 
 evaluation and DAgger the report gets. The trainer turns it into a `TrainConfig`
 (`lcil.train.make_config`), the experiments into a grid of runs (`lcil.experiments`).
 
-| preset | what |
-|---|---|
-| `thesis` | the thesis as written: every setting of its record (`lcil.thesis`, `scenarios/thesis_settings.toml`), the thesis's learners only |
-| `tuned` | the thesis's sizes (seeds, epochs, data) with this package's choices where it departs (`TrainConfig`'s defaults, `DRIVING_LEVERS`, and `LANGUAGE_LEVERS` on Multi), independent seeds, and ST-CIL beside the thesis's learners |
-| `quick` | about ten minutes of `lcil reproduce` on a 2-core CPU (the default there), independent seeds, with the levers that make the cars drive (`DRIVING_LEVERS`, and `LANGUAGE_LEVERS` on Multi; beyond the thesis) |
-| `drive` | `quick` with 4 DAgger rounds on the composite runs (the ambiguous route) and its levers' ablation (each lever on and off) |
-| `smoke` | seconds, for tests: its numbers mean nothing (shared data: one dataset for its seeds) |
+- `thesis`: the thesis as written: every setting of its record (`lcil.thesis`,
+  `scenarios/thesis_settings.toml`), the thesis's learners only
+- `tuned`: the thesis's sizes (seeds, epochs, data) with this package's choices where it departs
+  (`TrainConfig`'s defaults, `DRIVING_LEVERS`, and `LANGUAGE_LEVERS` on Multi), independent
+  seeds, and ST-CIL beside the thesis's learners
+- `quick`: sized for minutes of `lcil reproduce` on a 2-core CPU (the default there),
+  independent seeds, with the levers that make the cars drive (`DRIVING_LEVERS`, and
+  `LANGUAGE_LEVERS` on Multi; beyond the thesis)
+- `drive`: `quick` with 4 DAgger rounds on the composite runs (the ambiguous route) and its
+  levers' ablation (each lever on and off)
+- `generalise`: `quick` with the recombination and transfer splits for every learner
+- `smoke`: seconds, for tests: its numbers mean nothing (shared data: one dataset for its seeds)
 """
 
 from __future__ import annotations
@@ -75,7 +80,7 @@ class Preset:
     """Experiments beyond the thesis's three (`lcil.registry.Experiment.thesis` False, e.g.
     "recombination", "transfer") that the grid also trains; none by default, to keep each preset's time."""
     ambiguity_demonstrations: int = 100
-    """Expert demonstrations per behaviour in the report's ambiguity check (issue 15)."""
+    """Expert demonstrations per behaviour in the report's ambiguity check."""
     ablation: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
     """Lever set name → `TrainConfig` fields over the runs' own (`train_for`), for example
     "none": the preset with its levers off. Each lever set trains the learners of
@@ -135,18 +140,18 @@ class Preset:
         return int(self.epochs[experiment])
 
 
-#: The settings that keep the quick preset's cars on the road (issue 11; beyond the thesis, each
+#: The settings that keep the quick preset's cars on the road (beyond the thesis, each
 #: a `TrainConfig` field): lane-relative inputs (`observation` "ego": the 8 road-edge beams,
 #: on-lane flag, lateral offset, heading error, distance to the lane's end; no route knowledge)
 #: and DART demonstrations (the expert driven with noise 0.3, labelled clean).
 DRIVING_LEVERS: Mapping[str, Any] = {"observation": "ego", "dart_noise": 0.3}
 #: The settings that make the language learners choose Multi's branches (beyond the thesis):
 #: the auxiliary behaviour loss on the sentence code and 8 training sentences per trajectory.
-#: word2vec gives "first" and "second" nearly one vector (0.3 apart at a norm of 10.7), and with
-#: one sentence per trajectory a behaviour is taught with 16 paraphrases only, so with the
-#: driving levers alone EL-CIL chose the roundabout's exit at chance. Multi only: the composite
-#: experiments' two behaviours part at their first junction, and their 25-word sentences made 8
-#: per trajectory cost several times the training time there.
+#: word2vec gives "first" and "second" nearly one vector, and with one sentence per trajectory
+#: a behaviour is taught with its few train paraphrases only, so with the driving levers alone
+#: EL-CIL could not tell the roundabout's exits apart. Multi only: the composite experiments'
+#: two behaviours part at their first junction, and their long sentences make 8 per trajectory
+#: cost several times the training time there.
 LANGUAGE_LEVERS: Mapping[str, Any] = {"behavior_weight": 1.0, "sentences_per_trajectory": 8}
 
 
@@ -245,10 +250,8 @@ def _drive(quick: Preset) -> Preset:
     """quick (its sizes, levers and ST-CIL) with 4 DAgger rounds on the composite runs, and its
     levers' ablation: each lever on and off, for CIL and L-CIL on Multi and on the shared
     composite runs (Comp and Amb), BC beside them there. The last lever set is the grid's own
-    runs. DAgger is the lever that drives the ambiguous route (README, "Cars that drive"; 5
-    seeds): in drive's report (20 episodes per behaviour and seed) L-CIL f goes 1 → 89 % there
-    with `u_shape` and `second_right` at 100 %, L-CIL 1 → 78 %, ST-CIL 44 → 78 %; without it
-    the levers leave L-CIL at 0–1 % there."""
+    runs. DAgger is the lever that drives the ambiguous route: without it the other levers
+    leave the language learners failing there (README, "Cars that drive", has the rates)."""
     no_language = {"behavior_weight": 0.0, "sentences_per_trajectory": 1}  # TrainConfig's defaults
     no_ego, no_dart = {"observation": "state"}, {"dart_noise": 0.0}
     return dataclasses.replace(
@@ -271,8 +274,8 @@ def _drive(quick: Preset) -> Preset:
 
 
 def _generalise(quick: Preset) -> Preset:
-    """quick (its sizes, levers and ST-CIL) plus issue 15's two splits, recombination and
-    transfer, where every learner of their grid trains (the thesis's four, their frozen
+    """quick (its sizes, levers and ST-CIL) plus the two splits beyond the thesis, recombination
+    and transfer, where every learner of their grid trains (the thesis's four, their frozen
     variants, FiLM-CIL, L-CIL-wm and ST-CIL), BC with 5 seeds as the others; the transfer runs
     read `local` inputs, the ones that carry a manoeuvre to another junction (README, "The
     transfer experiment"), and the recombination runs get 4 DAgger rounds, drive's lever for
@@ -287,7 +290,7 @@ def _generalise(quick: Preset) -> Preset:
         train_by_experiment={**quick.train_by_experiment, "transfer": {"observation": "local"}},
         dagger_rounds=4,
         dagger_experiments=("recombination",),
-        description="quick's sizes, levers and learners, BC with 5 seeds, and issue 15's recombination (with and "
+        description="quick's sizes, levers and learners, BC with 5 seeds, and the recombination (with and "
         "without 4 DAgger rounds) and transfer (local inputs) splits for every learner.",
     )
 

@@ -197,6 +197,9 @@ def longest_first(
 class SeedPolicyNet(nn.Module):
     """Base of every learner: normalisation buffers, seed init, the interface (see "The learner API")."""
 
+    state_shift: torch.Tensor
+    state_scale: torch.Tensor
+
     def __init__(self, spec: ModelSpec) -> None:
         super().__init__()
         self.spec = spec
@@ -219,8 +222,9 @@ class SeedPolicyNet(nn.Module):
         for s, seed in enumerate(seeds):
             gen = torch.Generator().manual_seed(int(seed))
             for m in self.modules():
-                if m is not self and hasattr(m, "init_seed"):
-                    m.init_seed(s, gen, scheme)
+                init_seed = getattr(m, "init_seed", None)
+                if m is not self and callable(init_seed):
+                    init_seed(s, gen, scheme)
         return self
 
     def normalize(self, states: torch.Tensor) -> torch.Tensor:

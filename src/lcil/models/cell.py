@@ -8,9 +8,9 @@ work in one pass each way (used by `lcil.models.gru`'s stepwise loops), and
 (`lcil.models.sequence`, the default on CPU).
 
 Both are compiled on first use with the system's C compiler (`cc -O3 -march=native`;
-measured here: 1.1 s for the step kernel alone, 16 s for both at a load of 35 on 2 cores) into a per-user cache
-(`$LCIL_KERNEL_DIR`, else `$XDG_CACHE_HOME/lcil/kernels`, else `~/.cache/lcil/kernels`),
-keyed by the sources' hash, the compiler, the flags and the CPU, and loaded with `ctypes`.
+seconds, once per machine) into a per-user cache (`$LCIL_KERNEL_DIR`, else
+`$XDG_CACHE_HOME/lcil/kernels`, else `~/.cache/lcil/kernels`), keyed by the sources' hash,
+the compiler, the flags and the CPU, and loaded with `ctypes`.
 Where they cannot be used (no compiler, a CUDA tensor, a dtype other than float32/float64,
 `LCIL_FUSED_CELL=0` in the environment, inside `use_kernel(False)`), `lcil.models.gru` runs
 the same equations as torch operations, so the code is device-agnostic; the paths agree to

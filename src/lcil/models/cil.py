@@ -29,9 +29,11 @@ class CIL(SeedPolicyNet):
         self.mlp = SeedMLP(spec.n_seeds, spec.input_dim + spec.hidden, spec.hidden, 2, spec.action_dim, batch_norm=True)
 
     def code(self, ids: torch.Tensor | None, table: SentenceTable | None = None) -> tuple[torch.Tensor, dict]:
+        assert ids is not None, "CIL reads each sample's behaviour"
         return torch.tanh(self.label(ids.clamp(max=self.n_slots - 1))), {}
 
     def act(self, states: torch.Tensor, code: torch.Tensor | None) -> torch.Tensor:
+        assert code is not None, "CIL acts on a behaviour's code"
         return self.mlp(torch.cat([self.normalize(states), code], -1))
 
 

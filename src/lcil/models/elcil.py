@@ -17,7 +17,7 @@ Beyond the thesis, `ModelSpec.behavior_weight` > 0 adds a linear head on r, trai
 the cross-entropy of each training sentence's behaviour, once per distinct sentence of the
 batch weighted by its samples, is added to the loss with that weight. word2vec gives words
 of identical contexts nearly identical vectors (in the multi collection "first" and
-"second" are 0.3 apart at a norm of 10.7), so sentences that name different behaviours can
+"second" nearly coincide), so sentences that name different behaviours can
 enter the encoder almost alike; the action loss only tells them apart at the few states
 where their behaviours part, the head at every sample.
 """
@@ -62,6 +62,7 @@ class ELCIL(SeedPolicyNet):
         return r
 
     def code(self, ids: torch.Tensor | None, table: SentenceTable | None) -> tuple[torch.Tensor, dict]:
+        assert ids is not None and table is not None, "a sentence learner reads each sample's sentence"
         uniq, inverse, counts = longest_first(*unique_per_seed(ids, table.vectors.shape[0]), table.lengths)
         vectors = table.vectors[uniq]  # gathered once for the encoder (and L-CIL's decoder and loss)
         r = self.encode(uniq, table, vectors)
@@ -69,6 +70,7 @@ class ELCIL(SeedPolicyNet):
         return code, {"uniq": uniq, "counts": counts, "r": r, "vectors": vectors}
 
     def act(self, states: torch.Tensor, code: torch.Tensor | None) -> torch.Tensor:
+        assert code is not None, "a sentence learner acts on a sentence's code"
         return self.mlp(torch.cat([self.normalize(states), code], -1))
 
     def with_behavior_loss(
@@ -88,7 +90,16 @@ class ELCIL(SeedPolicyNet):
         behavior = (ce * weight).sum(1) / n_samples
         return total + self.spec.behavior_weight * behavior, {**parts, "behavior_loss": behavior}
 
-    def batch_loss(self, states, actions, ids, table, teacher=None):
+    def batch_loss(
+        self,
+        states: torch.Tensor,
+        actions: torch.Tensor,
+        ids: torch.Tensor | None,
+        table: SentenceTable | None,
+        teacher: torch.Tensor | None = None,
+        **inputs: torch.Tensor,
+    ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+        assert ids is not None and table is not None
         code, extra = self.code(ids, table)
         action_mse = (self.act(states, code) - actions).square().mean((1, 2))
         return self.with_behavior_loss(action_mse, {"action_loss": action_mse}, extra, ids.shape[1], table)

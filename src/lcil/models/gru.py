@@ -526,7 +526,8 @@ class FeedbackRecurrence(torch.autograd.Function):
 
 
 class FeedbackGRU:
-    """`FeedbackRecurrence` over every row and step: `apply(gi_fixed, h0, w_x, w_hh, b_hh, w_out, b_out, feedback, L)`."""
+    """`FeedbackRecurrence` over every row and step:
+    `apply(gi_fixed, h0, w_x, w_hh, b_hh, w_out, b_out, feedback, L)`."""
 
     @staticmethod
     def apply(gi_fixed, h0, w_x, w_hh, b_hh, w_out, b_out, feedback: Callable, L: int) -> torch.Tensor:

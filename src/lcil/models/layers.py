@@ -96,6 +96,9 @@ class SeedBatchNorm(nn.Module):
     pair as its own channel.
     """
 
+    running_mean: torch.Tensor
+    running_var: torch.Tensor
+
     def __init__(self, n_seeds: int, features: int, momentum: float = 0.1, eps: float = 1e-5) -> None:
         super().__init__()
         self.features, self.momentum, self.eps = features, momentum, eps
@@ -195,6 +198,7 @@ class SeedFiLM(nn.Module):
     @torch.no_grad()
     def identity_(self) -> SeedFiLM:
         """Zero γ and β for every seed: the layer becomes the identity."""
+        assert self.generator.bias is not None  # made with one
         self.generator.weight.zero_()
         self.generator.bias.zero_()
         return self

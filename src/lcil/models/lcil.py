@@ -32,6 +32,7 @@ L-CIL f (`lcil-f`) is the same model whose encoder the trainer freezes, seed by 
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 
 import torch
 import torch.nn.functional as F
@@ -89,18 +90,21 @@ class LCIL(ELCIL):
         dec = self.decoder
         w_word, w_ctx = dec.w_ih[:, :wd], dec.w_ih[:, wd:]
         gi_ctx = torch.bmm(r, w_ctx) + dec.b_ih  # r's share of the input, fixed over steps
+        feedback: TeacherForcing | Callable[[int, torch.Tensor | None], torch.Tensor]
         if self.spec.sentence_loss == "mse":  # the own output is fed back as it is
             feedback = TeacherForcing(target, None if teacher is None else teacher.to(r.dtype))
         else:
             start = r.new_zeros(*r.shape[:2], wd)  # <sos> is the zero vector
 
-            def feedback(t: int, out: torch.Tensor | None) -> torch.Tensor:
-                if t == 0:
+            def fed_back(t: int, out: torch.Tensor | None) -> torch.Tensor:
+                if t == 0 or out is None:
                     return start
                 own = word_vectors(table, self._argmax(out, table))
                 if teacher is None:
                     return own
                 return torch.where(teacher[:, t].view(-1, 1, 1), target[:, t - 1, : own.shape[1]], own)
+
+            feedback = fed_back
 
         compiled = isinstance(feedback, TeacherForcing) and sequence_usable(r, dec.w_hh)  # see lcil.models.sequence
         fn = DecoderSequence if compiled else FeedbackRecurrence
@@ -171,7 +175,16 @@ class LCIL(ELCIL):
         per_sentence = self.sentence_losses(outputs, uniq, table, vectors)
         return (per_sentence * counts).sum(1) / n_samples
 
-    def batch_loss(self, states, actions, ids, table, teacher=None):
+    def batch_loss(
+        self,
+        states: torch.Tensor,
+        actions: torch.Tensor,
+        ids: torch.Tensor | None,
+        table: SentenceTable | None,
+        teacher: torch.Tensor | None = None,
+        **inputs: torch.Tensor,
+    ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+        assert ids is not None and table is not None
         code, extra = self.code(ids, table)
         action_mse = (self.act(states, code) - actions).square().mean((1, 2))
         sentence = self.batch_sentence_loss(extra, ids.shape[1], table, teacher)

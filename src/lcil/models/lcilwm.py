@@ -42,6 +42,8 @@ class MissingNextStatesError(ValueError):
 
 
 class LCILWM(LCIL):
+    next_state_scale: torch.Tensor
+
     def __init__(self, spec: ModelSpec) -> None:
         super().__init__(spec)
         self.world_model = SeedMLP(
@@ -71,7 +73,17 @@ class LCILWM(LCIL):
         """Δ̂ `(S, B, input_dim)` from the action network's hidden features and the actions."""
         return self.world_model(torch.cat([h, actions], -1))
 
-    def batch_loss(self, states, actions, ids, table: SentenceTable, teacher=None, next_states=None):
+    def batch_loss(
+        self,
+        states: torch.Tensor,
+        actions: torch.Tensor,
+        ids: torch.Tensor | None,
+        table: SentenceTable | None,
+        teacher: torch.Tensor | None = None,
+        next_states: torch.Tensor | None = None,
+        **inputs: torch.Tensor,
+    ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+        assert ids is not None and table is not None
         if next_states is None:
             raise MissingNextStatesError("L-CIL-wm's loss needs the batch's next states (next_states)")
         code, extra = self.code(ids, table)

@@ -55,12 +55,14 @@ class STCIL(SeedPolicyNet):
     def code(self, ids: torch.Tensor | None, table: SentenceTable | None) -> tuple[torch.Tensor, dict]:
         # Every sentence of the table projected once per batch (a few hundred rows of 384),
         # then gathered per sample: cheaper than projecting each sample's copy.
+        assert ids is not None and table is not None, "ST-CIL reads each sample's sentence"
         e = self._embeddings(table)
         r = torch.tanh(self.project(e.unsqueeze(0).expand(self.n_seeds, -1, -1)))
         code = torch.gather(r, 1, ids.unsqueeze(-1).expand(*ids.shape, r.shape[-1]))
         return code, {"r": r}
 
     def act(self, states: torch.Tensor, code: torch.Tensor | None) -> torch.Tensor:
+        assert code is not None, "ST-CIL acts on a sentence's code"
         return self.mlp(torch.cat([self.normalize(states), code], -1))
 
 

@@ -128,7 +128,8 @@ class TrainConfig:
     at the states it visits; test demonstrations stay clean (0: no noise, the thesis)."""
     sentences_per_trajectory: int = 1
     """Training sentences paired with each training trajectory, its samples taking them in turn (beyond the
-    thesis: a behaviour is taught with that many times more paraphrases at the same number of samples; 1: the thesis)."""
+    thesis: a behaviour is taught with that many times more paraphrases at the same number of samples; 1: the
+    thesis)."""
     word_vector_corpus: str = "all"
     """word2vec corpus: "all" sentences of the collection, "seen" (all but those with a held-out
     word) or "train" (the train split only)."""

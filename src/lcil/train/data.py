@@ -8,13 +8,18 @@ trajectory with one distinct *test* sentence (set T) and, again, with one distin
 trajectory (or every `step_stride`-th) becomes one sample carrying its trajectory's
 sentence.
 
-| experiment | trains on (D) | `test` (T) / `new_word` (N) | also evaluated |
-|---|---|---|---|
-| `multi-confusion` | the multi behaviours | their test trajectories | |
-| `composite-confusion` | the composite behaviours | their test trajectories | |
-| `composite-ambiguous` | the composite behaviours | the ambiguous behaviour, all its trajectories, cut to the ambiguous area | `confusion_test`, `confusion_new_word`: composite-confusion's T and N, so one run serves both composite experiments |
-| `recombination` | the recombination behaviours (issue 15) | the recombined behaviour, all its trajectories, cut to within `DECISION_RADIUS` of its decision points | `confusion_test`, `confusion_new_word`: the training behaviours' own T and N |
-| `transfer` | the transfer behaviours (issue 15 item 2) | the transferred behaviour, the same way | the same |
+What each experiment trains on (D), what its `test` (T) and `new_word` (N) sets hold, and
+what else it is evaluated on:
+
+- `multi-confusion`: the multi behaviours; their test trajectories.
+- `composite-confusion`: the composite behaviours; their test trajectories.
+- `composite-ambiguous`: the composite behaviours; the ambiguous behaviour, all its
+  trajectories, cut to the ambiguous area; also `confusion_test`, `confusion_new_word`:
+  composite-confusion's T and N, so one run serves both composite experiments.
+- `recombination`: the recombination behaviours; the recombined behaviour, all its
+  trajectories, cut to within `DECISION_RADIUS` of its decision points; also
+  `confusion_test`, `confusion_new_word`: the training behaviours' own T and N.
+- `transfer`: the transfer behaviours; the transferred behaviour, the same way; the same.
 
 The ambiguous behaviour has no training data, so all of its `trajectories`
 trajectories are test data (§7.2.3: T_ambiguous ∪ D_ambiguous), kept only where the map

@@ -1,19 +1,21 @@
 """A run folder: the one object that knows its files.
 
-| file | what |
-|---|---|
-| `config.json` | the full `TrainConfig`; a folder is only resumed with the same config (`epochs` and `device` may differ) |
-| `dataset.pt` | the generated dataset, so resuming never regenerates it |
-| `vocab.pt`, `word_vectors.npz` | the vocabulary and word vectors the sentences were encoded with |
-| `metrics.jsonl` | one JSON line per epoch per seed (`lcil.train.METRICS`) |
-| `checkpoint.pt` | model, optimiser, RNG and freeze state after the last finished epoch, written atomically |
-| `done` | written when the configured epochs are finished: the epochs and the seeds |
-| `manifest.json` | the SHA-256 of each file above, rewritten atomically with each of them |
-| `lock` | the writer's lock file (`lcil.files.FolderLock`): pid, host and command of the last holder |
-| `seed_data/seed-<k>/` | independent-data runs: seed k's own dataset, vocabulary and word vectors, with their manifest (`lcil.train.seeded`; the first seed's are the folder's own) |
-| `dagger_<k>/`, `dagger.json` | DAgger rounds trained from this run (`lcil.dagger`) and their summary |
-| `tensorboard/` | optional: TensorBoard event files mirroring `metrics.jsonl` and the config (`lcil train --log tensorboard`); `metrics.jsonl` stays the source of truth |
-| `mlruns/` | optional: the same in a local MLflow store (`lcil train --log mlflow`) |
+- `config.json`: the full `TrainConfig`; a folder is only resumed with the same config
+  (`epochs` and `device` may differ)
+- `dataset.pt`: the generated dataset, so resuming never regenerates it
+- `vocab.pt`, `word_vectors.npz`: the vocabulary and word vectors the sentences were encoded with
+- `metrics.jsonl`: one JSON line per epoch per seed (`lcil.train.METRICS`)
+- `checkpoint.pt`: model, optimiser, RNG and freeze state after the last finished epoch,
+  written atomically
+- `done`: written when the configured epochs are finished: the epochs and the seeds
+- `manifest.json`: the SHA-256 of each file above, rewritten atomically with each of them
+- `lock`: the writer's lock file (`lcil.files.FolderLock`): pid, host and command of the last holder
+- `seed_data/seed-<k>/`: independent-data runs: seed k's own dataset, vocabulary and word
+  vectors, with their manifest (`lcil.train.seeded`; the first seed's are the folder's own)
+- `dagger_<k>/`, `dagger.json`: DAgger rounds trained from this run (`lcil.dagger`) and their summary
+- `tensorboard/`: optional: TensorBoard event files mirroring `metrics.jsonl` and the config
+  (`lcil train --log tensorboard`); `metrics.jsonl` stays the source of truth
+- `mlruns/`: optional: the same in a local MLflow store (`lcil train --log mlflow`)
 
 Every other module asks a `RunDir` for a path, or to read or write one of them, instead of
 spelling a file name. Checkpoints are read with weights-only deserialisation (no pickled
