@@ -248,6 +248,11 @@ class SeedPolicyNet(nn.Module):
         """Conditioning code `(S, B, C)` for ids `(S, B)` (None for BC), plus what the loss reuses."""
         return None, {}
 
+    def encode(self, sentence_ids: torch.Tensor, table: SentenceTable) -> torch.Tensor:
+        """A sentence learner's codes `(S, U, C)` of table rows `sentence_ids (S, U)` (what
+        evaluation and the policy read)."""
+        raise NotImplementedError(f"{type(self).__name__} reads no sentences")
+
     def act(self, states: torch.Tensor, code: torch.Tensor | None) -> torch.Tensor:
         """Raw (unclipped) actions `(S, B, action_dim)` for raw states `(S, B, state_dim)`."""
         raise NotImplementedError

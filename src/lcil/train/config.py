@@ -208,7 +208,7 @@ class TrainConfig:
         """The data of the run (shared data), or of its seed `seed` (independent data: drawn
         from `lcil.train.seeded.independent_data_seed`, word vectors included)."""
         own = self.seed_data == "independent" and seed is not None
-        data_seed = independent_data_seed(self.data_seed, seed) if own else self.data_seed
+        data_seed = independent_data_seed(self.data_seed, seed) if own and seed is not None else self.data_seed
         try:
             return DataConfig(
                 experiment=self.experiment,

@@ -11,7 +11,7 @@ each optimiser step, so Adam's momentum cannot move them.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 
 import torch
 
@@ -33,7 +33,7 @@ class Freezer:
         self.last = torch.full((S,), float("inf"), dtype=torch.float64)
         self.params = model.encoder_parameters()
         self.device = device
-        self._index = None
+        self._index: torch.Tensor | None = None
 
     def state(self) -> dict:
         return {"frozen": self.frozen, "frozen_epoch": self.frozen_epoch, "rises": self.rises, "last": self.last}
@@ -64,7 +64,7 @@ class Freezer:
             for p, v in zip(self.params, saved):
                 p[idx] = v
 
-    def end_of_epoch(self, epoch: int, metrics: Mapping[str, list[float]]) -> None:
+    def end_of_epoch(self, epoch: int, metrics: Mapping[str, Sequence[float]]) -> None:
         if self.mode is None:
             return
         if self.mode == "epochs":

@@ -38,6 +38,7 @@ import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
@@ -74,7 +75,9 @@ class TrainingDivergedError(RuntimeError):
         self.epoch = epoch
         self.seeds = list(seeds)
 
-    def __reduce__(self):  # it crosses from a `reproduce` worker to its parent
+    def __reduce__(
+        self,
+    ) -> tuple[type, tuple[str, int, list[int]]]:  # it crosses from a `reproduce` worker to its parent
         return type(self), (self.args[0], self.epoch, self.seeds)
 
 
@@ -187,8 +190,16 @@ def batch_inputs(inputs: Mapping[str, torch.Tensor], idx: torch.Tensor, per_seed
     return {k: v[rows, idx] for k, v in inputs.items()}
 
 
+#: Caller-made data (`train`'s `data`): (dataset, words, vectors), or one such per seed
+#: (independent data); None: built from the config.
+CallerData = Any
+
+#: Where generated datasets and word vectors are shared between runs (None: nowhere).
+CacheDir = str | Path | None
+
+
 def _prepare_data(
-    config: TrainConfig, rd: RunDir, data, cache_dir, demos: Demos | None = None
+    config: TrainConfig, rd: RunDir, data: CallerData, cache_dir: CacheDir, demos: Demos | None = None
 ) -> tuple[Dataset, list[str], np.ndarray, Callable | None]:
     """The dataset and word vectors, from the run folder if cached there, else built and cached.
 
@@ -197,7 +208,9 @@ def _prepare_data(
     """
     if rd.has_data:
         dataset = rd.load_dataset()
-        words, vectors = rd.load_vocab()
+        vocab = rd.load_vocab()
+        assert vocab is not None  # `has_data`: it is there
+        words, vectors = vocab
         encode = None
         wv = rd.load_word_vectors()
         if wv is not None:
@@ -217,7 +230,7 @@ def _prepare_data(
     return dataset, list(words), np.asarray(vectors, dtype=np.float32), encode
 
 
-def _prepare_seed_data(config: TrainConfig, rd: RunDir, data, cache_dir) -> list[SeedData]:
+def _prepare_seed_data(config: TrainConfig, rd: RunDir, data: CallerData, cache_dir: CacheDir) -> list[SeedData]:
     """Independent data: each seed's dataset and word vectors (`lcil.train.seeded`), from its
     folder of the run if cached there, else built (or the caller's `data[s]`) and cached."""
     if data is not None and (len(data) != config.seeds or not isinstance(data[0], (tuple, list))):
@@ -229,7 +242,9 @@ def _prepare_seed_data(config: TrainConfig, rd: RunDir, data, cache_dir) -> list
         own = rd.seed_data(seed, first=s == 0)
         own.path.mkdir(parents=True, exist_ok=True)
         if own.has_data:
-            dataset, (words, vectors), wv = own.load_dataset(), own.load_vocab(), own.load_word_vectors()
+            vocab = own.load_vocab()
+            assert vocab is not None  # `has_data`: it is there
+            dataset, (words, vectors), wv = own.load_dataset(), vocab, own.load_word_vectors()
         elif data is not None:
             (dataset, words, vectors), wv = data[s], None
         else:
@@ -296,7 +311,7 @@ def train_epoch(
     sums: dict[str, torch.Tensor] = {}
     for i in range(n_batches):
         idx = perm[:, i * batch_size : (i + 1) * batch_size]
-        active = None if i < last_full else (seed_batches > i)
+        active = None if i < last_full or seed_batches is None else (seed_batches > i)
         teacher = None
         if draws_teacher:
             # One coin per decoder step per seed, from that seed's own generator; always as
@@ -392,7 +407,16 @@ def _order(n: int, N: int, gen: torch.Generator) -> torch.Tensor:
     return perm if n == N else torch.cat([perm, perm.new_zeros(N - n)])
 
 
-def _train(config, out_dir, eval_hooks, on_epoch_end, progress, data, cache_dir, log=None) -> Path:
+def _train(
+    config: TrainConfig,
+    out_dir: str | Path,
+    eval_hooks: Sequence[EvalHook],
+    on_epoch_end: Sequence[Callable[[int], None]],
+    progress: bool | None,
+    data: CallerData,
+    cache_dir: CacheDir,
+    log: Callable[[str], None] | None = None,
+) -> Path:
     run_dir = Path(out_dir)
     rd = RunDir(run_dir)
     rd.check_usable()  # before anything is written: a foreign folder is never touched
@@ -408,7 +432,7 @@ def _train(config, out_dir, eval_hooks, on_epoch_end, progress, data, cache_dir,
         return _train_locked(config, rd, device, eval_hooks, on_epoch_end, progress, data, cache_dir, log, demos)
 
 
-def _with_demos(config: TrainConfig, data) -> tuple[TrainConfig, Demos | None]:
+def _with_demos(config: TrainConfig, data: CallerData) -> tuple[TrainConfig, Demos | None]:
     """The config with its demonstrations' content hash recorded, and those demonstrations
     (None: the expert's are generated); `DemosError` if they cannot serve the run."""
     if not config.demos:
@@ -422,14 +446,26 @@ def _with_demos(config: TrainConfig, data) -> tuple[TrainConfig, Demos | None]:
     return dataclasses.replace(config, demos_sha256=demos.sha256, seed_data="shared"), demos
 
 
-def _train_locked(config, rd, device, eval_hooks, on_epoch_end, progress, data, cache_dir, log, demos) -> Path:
+def _train_locked(
+    config: TrainConfig,
+    rd: RunDir,
+    device: torch.device,
+    eval_hooks: Sequence[EvalHook],
+    on_epoch_end: Sequence[Callable[[int], None]],
+    progress: bool | None,
+    data: CallerData,
+    cache_dir: CacheDir,
+    log: Callable[[str], None] | None,
+    demos: Demos | None,
+) -> Path:
     run_dir = rd.path
     cache_dir = cache_dir if cache_dir is not None else os.environ.get("LCIL_CACHE_DIR") or None
     learner = get_algorithm(config.algo)
     needs_table = learner.uses_language
+    table: SentenceTable | None
     if config.seed_data == "independent":
-        dataset, table = merge(_prepare_seed_data(config, rd, data, cache_dir))
-        table = table.to(device) if needs_table else None
+        dataset, merged = merge(_prepare_seed_data(config, rd, data, cache_dir))
+        table = merged.to(device) if needs_table else None
     else:
         dataset, words, vectors, encode = _prepare_data(config, rd, data, cache_dir, demos)
         table = sentence_table(dataset.tokens, words, vectors, encode).to(device) if needs_table else None
@@ -514,7 +550,7 @@ def _train_locked(config, rd, device, eval_hooks, on_epoch_end, progress, data, 
                 seed_batches=seed_batches,
             )
             per = n_batches if seed_batches is None else seed_batches
-            metrics = {k: (v / per).tolist() for k, v in sums.items()}
+            metrics: dict[str, Sequence[float]] = {k: (v / per).tolist() for k, v in sums.items()}
             check_finite(epoch, seeds, metrics, run_dir)
             metrics.update(evaluate(model, dataset, eval_sets, table))
             freezer.end_of_epoch(epoch, metrics)
@@ -524,7 +560,7 @@ def _train_locked(config, rd, device, eval_hooks, on_epoch_end, progress, data, 
                 metrics.update(hook(ctx) or {})
             seconds = time.perf_counter() - t0
             for s, seed in enumerate(seeds):
-                row = {"epoch": epoch, "seed": seed, **{k: float(v[s]) for k, v in metrics.items()}}
+                row: dict[str, Any] = {"epoch": epoch, "seed": seed, **{k: float(v[s]) for k, v in metrics.items()}}
                 if freezer.mode is not None:
                     row["frozen"] = bool(freezer.frozen[s])
                     fe = int(freezer.frozen_epoch[s])

@@ -8,6 +8,7 @@ deterministic), on every split including `train`.
 from __future__ import annotations
 
 from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 import torch
@@ -62,6 +63,7 @@ def evaluate_split(
     total = torch.zeros(S, device=split.states.device)
     conditioning = model.learner.conditioning
     if conditioning == "sentence":
+        assert table is not None, "a sentence learner is evaluated with its sentence table"
         sent_ids = split.sentence_ids()
         r = model.encode(sent_ids.expand(S, -1), table)
         local = torch.full((table.vectors.shape[0],), -1, dtype=torch.long, device=sent_ids.device)
@@ -69,6 +71,7 @@ def evaluate_split(
     for a in range(0, n, chunk):
         b = min(n, a + chunk)
         states = split.states[a:b].expand(S, -1, -1)
+        code: torch.Tensor | None
         if conditioning == "sentence":
             code = r[:, local[split.sentence[a:b]]]
         elif conditioning == "behavior":
@@ -82,9 +85,10 @@ def evaluate_split(
 
 @torch.no_grad()
 def decode_sentences(
-    model, sentence_ids: torch.Tensor, table: SentenceTable
+    model: Any, sentence_ids: torch.Tensor, table: SentenceTable
 ) -> tuple[torch.Tensor, list[list[list[str]]]]:
-    """L-CIL, free-running: per-sentence loss `(S, n)` and the decoded words per seed per sentence.
+    """A decoding learner (its losses include "sentence_loss": L-CIL's `decode`, `sentence_losses`
+    and `decoded_words`), free-running: per-sentence loss `(S, n)` and the decoded words per seed per sentence.
 
     `sentence_ids`: `(n,)` rows every seed decodes, or `(S, n)` each seed's own."""
     S = model.n_seeds
@@ -107,7 +111,9 @@ def _bleu_per_seed(decoded: list[list[list[str]]], references: list[list[list[st
     ]
 
 
-def _decode_metrics(model, dataset: Dataset, split: SampleSet | SeededSplit, table) -> tuple[list[float], list[float]]:
+def _decode_metrics(
+    model: Any, dataset: Dataset, split: SampleSet | SeededSplit, table: SentenceTable
+) -> tuple[list[float], list[float]]:
     """Mean free-running sentence loss and BLEU of each seed over its split's distinct sentences."""
     if isinstance(split, SeededSplit):
         ids, real = split.sentence_ids()
@@ -133,6 +139,7 @@ def evaluate(
         if name != "train":
             out[f"{name}_mse"] = evaluate_split(model, split, table).tolist()
     if model.learner.decodes:
+        assert table is not None, "a decoding learner is evaluated with its sentence table"
         for name, split in splits.items():
             out[f"{name}_sentence_loss"], out[f"{name}_bleu"] = _decode_metrics(model, dataset, split, table)
     model.train(was_training)
