@@ -75,9 +75,8 @@ class TrainingDivergedError(RuntimeError):
         self.epoch = epoch
         self.seeds = list(seeds)
 
-    def __reduce__(
-        self,
-    ) -> tuple[type, tuple[str, int, list[int]]]:  # it crosses from a `reproduce` worker to its parent
+    # It crosses from a `reproduce` worker to its parent.
+    def __reduce__(self) -> tuple[type, tuple[str, int, list[int]]]:
         return type(self), (self.args[0], self.epoch, self.seeds)
 
 
