@@ -53,7 +53,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -70,6 +70,7 @@ from lcil.registry import EXPERIMENTS as REGISTERED_EXPERIMENTS
 from lcil.registry import UnknownExperimentError, get_experiment  # noqa: F401 (UnknownExperimentError: its old address)
 from lcil.sim.features import observation_features
 from lcil.sim.mapfile import load_map
+from lcil.sim.road import RoadMap
 from lcil.train.demos import Demonstration, Demos, DemosError
 from lcil.world.behaviors import collection_behaviors, get_behavior
 from lcil.world.dart import DartNoiseError, check_noise, demonstrate_dart
@@ -277,7 +278,7 @@ class Dataset:
             raise DatasetFileError(f"{path}: not a readable lcil dataset ({type(e).__name__}: {e})") from e
 
 
-def state_normalization(bounds: tuple[float, float, float, float]) -> tuple[tuple[float, ...], tuple[float, ...]]:
+def state_normalization(bounds: tuple[float, ...]) -> tuple[tuple[float, ...], tuple[float, ...]]:
     """(shift, scale) with `(state − shift) / scale` in about [−1, 1] per component.
 
     `bounds` = (xmin, ymin, xmax, ymax) of the map in pixels.
@@ -349,7 +350,7 @@ class _Builder:
         return out
 
 
-def _pool(lang, behavior: str, split: str, n: int, seed: int) -> list[str]:
+def _pool(lang: Any, behavior: str, split: str, n: int, seed: int) -> list[str]:
     try:
         pool = list(lang.sentences(behavior, split, seed=seed, n=n))
     except lang.NotEnoughSentencesError as e:  # the grammar's own message, said as the data's size problem
@@ -368,7 +369,7 @@ def _pool(lang, behavior: str, split: str, n: int, seed: int) -> list[str]:
 DECISION_RADIUS = 400.0
 
 
-def _test_area(area: str, behavior: str, xy: np.ndarray, roadmap) -> np.ndarray:
+def _test_area(area: str, behavior: str, xy: np.ndarray, roadmap: RoadMap) -> np.ndarray:
     """(n,) bool: the states of a test-only behaviour's trajectory kept as test data."""
     if area == "ambiguous_area":
         return np.asarray(roadmap.in_ambiguous_area(xy), dtype=bool)
@@ -488,11 +489,11 @@ def load_or_build_dataset(
     """
     if cache_dir is None:
         return build_dataset(config, demos)
-    key = asdict(config)
+    fields = asdict(config)
     for name, default in (("dart_noise", 0.0), ("sentences_per_trajectory", 1)):
-        if key[name] == default:  # settings added later: at their defaults the key (and cached files) stay as before
-            del key[name]
-    key = [DATASET_FORMAT, key] + ([demos.sha256] if demos is not None else [])
+        if fields[name] == default:  # settings added later: at their defaults the key (and cached files) stay as before
+            del fields[name]
+    key = [DATASET_FORMAT, fields] + ([demos.sha256] if demos is not None else [])
     blob = json.dumps(key, sort_keys=True).encode()
     path = Path(cache_dir) / f"dataset-{config.experiment}-{hashlib.sha256(blob).hexdigest()[:12]}.pt"
     if path.exists():
@@ -503,14 +504,19 @@ def load_or_build_dataset(
     return dataset
 
 
-def train_word_vectors(config: DataConfig, cache_dir: str | Path | None = None):
+def train_word_vectors(config: DataConfig, cache_dir: str | Path | None = None) -> WordVectors:
     """word2vec of the experiment's language collection (`lcil.lang.WordVectors`), cached on disk if asked."""
     return WordVectors.train(
         config.collection, corpus=config.word_vector_corpus, seed=config.word_vector_seed, cache_dir=cache_dir
     )
 
 
-def sentence_table(tokens: list[list[str]], words: list[str], vectors: np.ndarray, encode=None) -> SentenceTable:
+def sentence_table(
+    tokens: list[list[str]],
+    words: list[str],
+    vectors: np.ndarray,
+    encode: Callable[[list[str]], np.ndarray] | None = None,
+) -> SentenceTable:
     """Pad the sentences' word vectors once: `(n, L_max, dim)`, lengths, token ids.
 
     `words`/`vectors`: the vocabulary and its `(V, dim)` vectors. `encode(tokens) -> (L, dim)`

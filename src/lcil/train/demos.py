@@ -24,6 +24,8 @@ import os
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
+from types import ModuleType
+from typing import Any
 
 import numpy as np
 
@@ -114,7 +116,7 @@ def load_checked_demos(source: str, sha256: str | None, behaviors: Iterable[str]
     return demos
 
 
-def _minari():
+def _minari() -> ModuleType:
     try:
         import minari  # lazily: an optional extra (pip install "minari[hdf5]")
     except ImportError as e:
@@ -163,11 +165,11 @@ def _from_minari(source: str, data_path: Path | None) -> Demos:
     return _demos(source, "minari", episodes)
 
 
-def _text(value) -> str:
+def _text(value: object) -> str:
     return value.decode() if isinstance(value, bytes) else str(value)
 
 
-def _minari_episode(source: str, k: int, ep) -> Demonstration:
+def _minari_episode(source: str, k: int, ep: Any) -> Demonstration:
     obs, infos = ep.observations, ep.infos
     if not isinstance(obs, dict) or "state" not in obs:
         raise DemosError(f"{source}: episode {k} has no 'state' observation")

@@ -14,17 +14,19 @@ from collections.abc import Sequence
 import numpy as np
 import torch
 
-from lcil.lang.encoder import default_encoder
+from lcil.lang.encoder import SentenceEncoder, default_encoder
 from lcil.models.base import SentenceTable
 from lcil.train.rundir import RunDir
 
 
-def _encoder():
+def _encoder() -> SentenceEncoder:
 
     return default_encoder()
 
 
-def embed_sentences(sentences: Sequence[str], run: RunDir | None = None, encoder=None) -> np.ndarray:
+def embed_sentences(
+    sentences: Sequence[str], run: RunDir | None = None, encoder: SentenceEncoder | None = None
+) -> np.ndarray:
     """(n, 384) float32 embeddings of `sentences`, read from `run`'s cache where present;
     new ones are computed and added to the cache."""
     cached = run.load_sentence_embeddings() if run is not None else {}
@@ -40,7 +42,7 @@ def embed_sentences(sentences: Sequence[str], run: RunDir | None = None, encoder
 
 
 def with_sentence_embeddings(
-    table: SentenceTable, sentences: Sequence[str], run: RunDir | None = None, encoder=None
+    table: SentenceTable, sentences: Sequence[str], run: RunDir | None = None, encoder: SentenceEncoder | None = None
 ) -> SentenceTable:
     """`table` (whose rows are `sentences`) with `sentence_embeddings` filled in."""
     emb = torch.from_numpy(embed_sentences(list(sentences), run, encoder)).to(table.vectors.device)

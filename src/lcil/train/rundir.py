@@ -280,6 +280,7 @@ class RunDir:
                 if attempt == 2:
                     raise
                 # a writer may have committed between our reading the manifest and the file: look again
+        raise AssertionError("unreachable: the second attempt returns or raises")
 
     def _verify(self, names: list[str]) -> bool:
         m = self.read_manifest()
@@ -307,7 +308,7 @@ class RunDir:
                 )
         return True
 
-    def _commit(self, writers: Mapping[str, Callable[[str], None]]) -> None:
+    def _commit(self, writers: Mapping[str, Callable[[str], object]]) -> None:
         """Write the files `writers` ({name: writer(temp_path)}) as one step the manifest records
         (see the module docstring): after a kill at any moment, `verify` passes."""
         m = self.read_manifest()
@@ -448,7 +449,7 @@ class RunDir:
         self._commit({self.METRICS: self._metrics_writer(rows)})
 
     @staticmethod
-    def _metrics_writer(rows: list[dict]) -> Callable[[str], None]:
+    def _metrics_writer(rows: list[dict]) -> Callable[[str], object]:
         text = "".join(json.dumps({k: _finite(v) for k, v in r.items()}, allow_nan=False) + "\n" for r in rows)
         return lambda tmp: Path(tmp).write_text(text, encoding="utf-8")
 
@@ -495,7 +496,7 @@ class RunDir:
         blob = {"format": CHECKPOINT_FORMAT, **state}
         if "config" in state:
             blob["config_hash"] = config_fingerprint(state["config"])
-        writers = {self.CHECKPOINT: lambda tmp: torch.save(blob, tmp)}
+        writers: dict[str, Callable[[str], object]] = {self.CHECKPOINT: lambda tmp: torch.save(blob, tmp)}
         if metrics is not None:
             writers = {self.METRICS: self._metrics_writer(metrics), **writers}
         self._commit(writers)

@@ -81,7 +81,11 @@ class SeededSplit:
 
     def to(self, device: torch.device | str) -> SeededSplit:
         return SeededSplit(
-            *(t.to(device) for t in (self.states, self.actions, self.sentence, self.behavior, self.counts)),
+            self.states.to(device),
+            self.actions.to(device),
+            self.sentence.to(device),
+            self.behavior.to(device),
+            self.counts.to(device),
             self.sentence_len,
         )
 
@@ -166,7 +170,7 @@ def concat_tables(tables: Sequence[SentenceTable]) -> tuple[SentenceTable, list[
         embedding=torch.stack([t.embedding for t in tables]),
         words=list(tables[0].words),
         decodable=tables[0].decodable,
-        sentence_embeddings=None if any(e is None for e in emb) else torch.cat(emb),
+        sentence_embeddings=None if any(e is None for e in emb) else torch.cat([e for e in emb if e is not None]),
     ), [int(o) for o in offsets]
 
 
@@ -186,7 +190,7 @@ def merge(parts: Sequence[SeedData]) -> tuple[Dataset, SentenceTable]:
         sentences=[x for p in parts for x in p.dataset.sentences],
         tokens=[x for p in parts for x in p.dataset.tokens],
         sentence_behavior=[x for p in parts for x in p.dataset.sentence_behavior],
-        splits=splits,
+        splits=splits,  # type: ignore[arg-type]  # SeededSplits: what a Dataset's readers read of a split
         config={"seeds": [p.dataset.config for p in parts]},
     )
     return dataset, table
@@ -213,7 +217,7 @@ def _seed_tensors(model: torch.nn.Module, optimizer: torch.optim.Optimizer) -> I
 
 
 @contextlib.contextmanager
-def held_step(model: torch.nn.Module, optimizer: torch.optim.Optimizer, held: torch.Tensor | None):
+def held_step(model: torch.nn.Module, optimizer: torch.optim.Optimizer, held: torch.Tensor | None) -> Iterator[None]:
     """Seeds `held` ((k,) indices, None: none) come out of the block's step as they went in."""
     if held is None or len(held) == 0:
         yield
