@@ -24,7 +24,10 @@ The package's own learners are the modules of `lcil.models` (`lcil.models.bc`, `
 `lcil`, `stcil`, `film`, `lcilwm`), loaded on the first read of the registry. Learners of other
 packages register on import (`register_learner`), or through the entry-point group
 `lcil.learners` of their distribution, each entry point naming a `Learner` (see
-`examples/custom_learner/`), loaded on that first read too (`discover_learners`).
+`examples/custom_learner/`), loaded on that first read too (`discover_learners`). The
+command line and the worker processes of `lcil reproduce` (started fresh) find a learner of
+another package through its entry point only: a `register_learner` call counts in the process
+that makes it.
 
 The thesis's learners (`Learner.thesis`) are the rows of Table 8.1 (`ALGORITHM_IDS`); every
 other learner (`BEYOND_THESIS_IDS`) is trainable with `lcil train --algo`, and a preset trains
