@@ -10,16 +10,21 @@ each distinct sentence of a batch is encoded once per seed and its code gathered
 every sample that carries it (`lcil.models.base.unique_per_seed`), longest first so that
 the GRUs' steps only compute the sentences still running (`lcil.models.gru.active_prefix`).
 
+EL-CIL f (`elcil-f`) is the same model whose encoder the trainer freezes, seed by seed, once
+`freeze_after_epochs` epochs are done.
+
 Beyond the thesis, `ModelSpec.behavior_weight` > 0 adds a linear head on r, trained only:
 the cross-entropy of each training sentence's behaviour, once per distinct sentence of the
 batch weighted by its samples, is added to the loss with that weight. word2vec gives words
 of identical contexts nearly identical vectors (in the multi collection "first" and
-"second" are 0.3 apart at a norm of 10.7), so sentences that name different behaviours can
+"second" nearly coincide), so sentences that name different behaviours can
 enter the encoder almost alike; the action loss only tells them apart at the few states
 where their behaviours part, the head at every sample.
 """
 
 from __future__ import annotations
+
+import dataclasses
 
 import torch
 import torch.nn.functional as F
@@ -27,11 +32,10 @@ import torch.nn.functional as F
 from lcil.models.base import ModelSpec, SeedPolicyNet, SentenceTable, longest_first, unique_per_seed
 from lcil.models.gru import SeedGRU
 from lcil.models.layers import SeedLinear, SeedMLP
+from lcil.registry import Learner, register_learner
 
 
 class ELCIL(SeedPolicyNet):
-    conditioning = "sentence"
-
     def __init__(self, spec: ModelSpec) -> None:
         super().__init__(spec)
         self.encoder = SeedGRU(spec.n_seeds, spec.word_dim, spec.gru_hidden)
@@ -58,6 +62,7 @@ class ELCIL(SeedPolicyNet):
         return r
 
     def code(self, ids: torch.Tensor | None, table: SentenceTable | None) -> tuple[torch.Tensor, dict]:
+        assert ids is not None and table is not None, "a sentence learner reads each sample's sentence"
         uniq, inverse, counts = longest_first(*unique_per_seed(ids, table.vectors.shape[0]), table.lengths)
         vectors = table.vectors[uniq]  # gathered once for the encoder (and L-CIL's decoder and loss)
         r = self.encode(uniq, table, vectors)
@@ -65,6 +70,7 @@ class ELCIL(SeedPolicyNet):
         return code, {"uniq": uniq, "counts": counts, "r": r, "vectors": vectors}
 
     def act(self, states: torch.Tensor, code: torch.Tensor | None) -> torch.Tensor:
+        assert code is not None, "a sentence learner acts on a sentence's code"
         return self.mlp(torch.cat([self.normalize(states), code], -1))
 
     def with_behavior_loss(
@@ -84,7 +90,34 @@ class ELCIL(SeedPolicyNet):
         behavior = (ce * weight).sum(1) / n_samples
         return total + self.spec.behavior_weight * behavior, {**parts, "behavior_loss": behavior}
 
-    def batch_loss(self, states, actions, ids, table, teacher=None):
+    def batch_loss(
+        self,
+        states: torch.Tensor,
+        actions: torch.Tensor,
+        ids: torch.Tensor | None,
+        table: SentenceTable | None,
+        teacher: torch.Tensor | None = None,
+        **inputs: torch.Tensor,
+    ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+        assert ids is not None and table is not None
         code, extra = self.code(ids, table)
         action_mse = (self.act(states, code) - actions).square().mean((1, 2))
         return self.with_behavior_loss(action_mse, {"action_loss": action_mse}, extra, ids.shape[1], table)
+
+
+LEARNER = register_learner(
+    Learner(
+        id="elcil",
+        label="EL-CIL",
+        model=ELCIL,
+        conditioning="sentence",
+        losses=("action_loss", "behavior_loss"),
+        cost=0.5,
+        color="#ff7f0e",
+        thesis=True,
+        order=2,
+    )
+)
+FROZEN_LEARNER = register_learner(
+    dataclasses.replace(LEARNER, id="elcil-f", label="EL-CIL f", freeze="epochs", color="#d62728", order=4)
+)

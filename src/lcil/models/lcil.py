@@ -24,9 +24,15 @@ Either is averaged over a sentence's words; the batch's sentence loss is the mea
 samples (eq. 6.4 sums over samples), computed once per distinct sentence weighted by how
 many samples carry it. Total loss per seed = action MSE + `sentence_weight` × sentence loss
 (`ModelSpec.sentence_weight`; the thesis's is 1, the plain sum).
+
+L-CIL f (`lcil-f`) is the same model whose encoder the trainer freezes, seed by seed, after
+`freeze_patience` consecutive rises of the test sentences' loss.
 """
 
 from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
 
 import torch
 import torch.nn.functional as F
@@ -36,6 +42,7 @@ from lcil.models.elcil import ELCIL
 from lcil.models.gru import FeedbackRecurrence, SeedGRU, TeacherForcing, active_prefix
 from lcil.models.layers import SeedLinear
 from lcil.models.sequence import DecoderSequence, sequence_usable
+from lcil.registry import Learner, register_learner
 
 
 def word_vectors(table: SentenceTable, words: torch.Tensor) -> torch.Tensor:
@@ -48,8 +55,6 @@ def word_vectors(table: SentenceTable, words: torch.Tensor) -> torch.Tensor:
 
 
 class LCIL(ELCIL):
-    has_decoder = True
-
     def __init__(self, spec: ModelSpec) -> None:
         super().__init__(spec)
         if spec.sentence_loss not in SENTENCE_LOSSES:
@@ -85,18 +90,21 @@ class LCIL(ELCIL):
         dec = self.decoder
         w_word, w_ctx = dec.w_ih[:, :wd], dec.w_ih[:, wd:]
         gi_ctx = torch.bmm(r, w_ctx) + dec.b_ih  # r's share of the input, fixed over steps
+        feedback: TeacherForcing | Callable[[int, torch.Tensor | None], torch.Tensor]
         if self.spec.sentence_loss == "mse":  # the own output is fed back as it is
             feedback = TeacherForcing(target, None if teacher is None else teacher.to(r.dtype))
         else:
             start = r.new_zeros(*r.shape[:2], wd)  # <sos> is the zero vector
 
-            def feedback(t: int, out: torch.Tensor | None) -> torch.Tensor:
-                if t == 0:
+            def fed_back(t: int, out: torch.Tensor | None) -> torch.Tensor:
+                if t == 0 or out is None:
                     return start
                 own = word_vectors(table, self._argmax(out, table))
                 if teacher is None:
                     return own
                 return torch.where(teacher[:, t].view(-1, 1, 1), target[:, t - 1, : own.shape[1]], own)
+
+            feedback = fed_back
 
         compiled = isinstance(feedback, TeacherForcing) and sequence_usable(r, dec.w_hh)  # see lcil.models.sequence
         fn = DecoderSequence if compiled else FeedbackRecurrence
@@ -167,7 +175,16 @@ class LCIL(ELCIL):
         per_sentence = self.sentence_losses(outputs, uniq, table, vectors)
         return (per_sentence * counts).sum(1) / n_samples
 
-    def batch_loss(self, states, actions, ids, table, teacher=None):
+    def batch_loss(
+        self,
+        states: torch.Tensor,
+        actions: torch.Tensor,
+        ids: torch.Tensor | None,
+        table: SentenceTable | None,
+        teacher: torch.Tensor | None = None,
+        **inputs: torch.Tensor,
+    ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+        assert ids is not None and table is not None
         code, extra = self.code(ids, table)
         action_mse = (self.act(states, code) - actions).square().mean((1, 2))
         sentence = self.batch_sentence_loss(extra, ids.shape[1], table, teacher)
@@ -175,3 +192,22 @@ class LCIL(ELCIL):
         return self.with_behavior_loss(
             total, {"action_loss": action_mse, "sentence_loss": sentence}, extra, ids.shape[1], table
         )
+
+
+LEARNER = register_learner(
+    Learner(
+        id="lcil",
+        label="L-CIL",
+        model=LCIL,
+        conditioning="sentence",
+        losses=("action_loss", "sentence_loss", "behavior_loss"),
+        inputs=("teacher",),
+        cost=1.0,
+        color="#2ca02c",
+        thesis=True,
+        order=3,
+    )
+)
+FROZEN_LEARNER = register_learner(
+    dataclasses.replace(LEARNER, id="lcil-f", label="L-CIL f", freeze="rises", color="#9467bd", order=5)
+)

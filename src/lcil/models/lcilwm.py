@@ -27,11 +27,14 @@ world-model loss. Acting needs neither the decoder nor the world model.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 import torch
 
 from lcil.models.base import ModelSpec, SentenceTable
 from lcil.models.layers import SeedMLP
 from lcil.models.lcil import LCIL
+from lcil.registry import Learner, register_learner
 
 
 class MissingNextStatesError(ValueError):
@@ -39,7 +42,7 @@ class MissingNextStatesError(ValueError):
 
 
 class LCILWM(LCIL):
-    predicts_next_state = True
+    next_state_scale: torch.Tensor
 
     def __init__(self, spec: ModelSpec) -> None:
         super().__init__(spec)
@@ -48,6 +51,11 @@ class LCILWM(LCIL):
         )
         # One row per seed (the same for all), so a seed's slice of the model carries its own.
         self.register_buffer("next_state_scale", torch.ones(spec.n_seeds, 1, spec.input_dim))
+
+    def prepare(self, states: torch.Tensor, inputs: Mapping[str, torch.Tensor]) -> None:
+        """`fit_next_state_scale` on the training split's samples (every seed's together)."""
+        k = states.shape[-1]
+        self.fit_next_state_scale(states.reshape(-1, k), inputs["next_states"].reshape(-1, k))
 
     @torch.no_grad()
     def fit_next_state_scale(self, states: torch.Tensor, next_states: torch.Tensor) -> None:
@@ -65,7 +73,17 @@ class LCILWM(LCIL):
         """Δ̂ `(S, B, input_dim)` from the action network's hidden features and the actions."""
         return self.world_model(torch.cat([h, actions], -1))
 
-    def batch_loss(self, states, actions, ids, table: SentenceTable, teacher=None, next_states=None):
+    def batch_loss(
+        self,
+        states: torch.Tensor,
+        actions: torch.Tensor,
+        ids: torch.Tensor | None,
+        table: SentenceTable | None,
+        teacher: torch.Tensor | None = None,
+        next_states: torch.Tensor | None = None,
+        **inputs: torch.Tensor,
+    ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+        assert ids is not None and table is not None
         if next_states is None:
             raise MissingNextStatesError("L-CIL-wm's loss needs the batch's next states (next_states)")
         code, extra = self.code(ids, table)
@@ -81,3 +99,19 @@ class LCILWM(LCIL):
             ids.shape[1],
             table,
         )
+
+
+LEARNER = register_learner(
+    Learner(
+        id="lcil-wm",
+        label="L-CIL-wm",
+        family="lcilwm",
+        model=LCILWM,
+        conditioning="sentence",
+        losses=("action_loss", "sentence_loss", "world_model_loss", "behavior_loss"),
+        inputs=("teacher", "next_states"),
+        cost=1.2,
+        color="#17becf",
+        order=8,
+    )
+)

@@ -20,6 +20,7 @@ import torch
 
 from lcil.models.base import ModelSpec, SeedPolicyNet, SentenceTable
 from lcil.models.layers import SeedLinear, SeedMLP
+from lcil.registry import Learner, register_learner
 
 
 class MissingSentenceEmbeddingsError(ValueError):
@@ -27,9 +28,6 @@ class MissingSentenceEmbeddingsError(ValueError):
 
 
 class STCIL(SeedPolicyNet):
-    conditioning = "sentence"
-    reads_text = True
-
     def __init__(self, spec: ModelSpec) -> None:
         super().__init__(spec)
         self.project = SeedLinear(spec.n_seeds, spec.sentence_dim, spec.gru_hidden)
@@ -57,10 +55,28 @@ class STCIL(SeedPolicyNet):
     def code(self, ids: torch.Tensor | None, table: SentenceTable | None) -> tuple[torch.Tensor, dict]:
         # Every sentence of the table projected once per batch (a few hundred rows of 384),
         # then gathered per sample: cheaper than projecting each sample's copy.
+        assert ids is not None and table is not None, "ST-CIL reads each sample's sentence"
         e = self._embeddings(table)
         r = torch.tanh(self.project(e.unsqueeze(0).expand(self.n_seeds, -1, -1)))
         code = torch.gather(r, 1, ids.unsqueeze(-1).expand(*ids.shape, r.shape[-1]))
         return code, {"r": r}
 
     def act(self, states: torch.Tensor, code: torch.Tensor | None) -> torch.Tensor:
+        assert code is not None, "ST-CIL acts on a sentence's code"
         return self.mlp(torch.cat([self.normalize(states), code], -1))
+
+
+LEARNER = register_learner(
+    Learner(
+        id="st-cil",
+        label="ST-CIL",
+        family="stcil",
+        model=STCIL,
+        conditioning="sentence",
+        inputs=("sentence_embeddings",),
+        cost=0.4,
+        color="#8c564b",
+        extra="encoder",
+        order=6,
+    )
+)

@@ -1,4 +1,4 @@
-"""Per-seed encoder freezing of the "f" variants (the rule is the registry's `Algorithm.freeze`).
+"""Per-seed encoder freezing (the rule is the learner's declared `Learner.freeze`).
 
 - "epochs" (`elcil-f`): a seed's encoder is frozen once `freeze_after_epochs` epochs are done.
 - "rises" (`lcil-f`): a seed's encoder is frozen after `freeze_patience` consecutive epochs in
@@ -11,7 +11,7 @@ each optimiser step, so Adam's momentum cannot move them.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 
 import torch
 
@@ -33,7 +33,7 @@ class Freezer:
         self.last = torch.full((S,), float("inf"), dtype=torch.float64)
         self.params = model.encoder_parameters()
         self.device = device
-        self._index = None
+        self._index: torch.Tensor | None = None
 
     def state(self) -> dict:
         return {"frozen": self.frozen, "frozen_epoch": self.frozen_epoch, "rises": self.rises, "last": self.last}
@@ -64,7 +64,7 @@ class Freezer:
             for p, v in zip(self.params, saved):
                 p[idx] = v
 
-    def end_of_epoch(self, epoch: int, metrics: Mapping[str, list[float]]) -> None:
+    def end_of_epoch(self, epoch: int, metrics: Mapping[str, Sequence[float]]) -> None:
         if self.mode is None:
             return
         if self.mode == "epochs":

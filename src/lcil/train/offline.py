@@ -8,6 +8,7 @@ deterministic), on every split including `train`.
 from __future__ import annotations
 
 from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 import torch
@@ -40,9 +41,10 @@ def _evaluate_seeded(model: SeedPolicyNet, split: SeededSplit, table: SentenceTa
     """`evaluate_split` of each seed's own samples (independent data, `lcil.train.seeded`)."""
     total = torch.zeros(model.n_seeds, device=split.states.device)
     valid = split.valid
+    conditioning = model.learner.conditioning
     for a in range(0, len(split), chunk):
         b = min(len(split), a + chunk)
-        ids = {"sentence": split.sentence, "behavior": split.behavior}.get(model.conditioning)
+        ids = {"sentence": split.sentence, "behavior": split.behavior}.get(conditioning)
         code = model.code(ids[:, a:b], table)[0] if ids is not None else None
         pred = model.act(split.states[:, a:b], code).clamp(-1.0, 1.0)
         total += ((pred - split.actions[:, a:b]).square().sum(2) * valid[:, a:b]).sum(1)
@@ -59,7 +61,9 @@ def evaluate_split(
     S = model.n_seeds
     n = len(split)
     total = torch.zeros(S, device=split.states.device)
-    if model.conditioning == "sentence":
+    conditioning = model.learner.conditioning
+    if conditioning == "sentence":
+        assert table is not None, "a sentence learner is evaluated with its sentence table"
         sent_ids = split.sentence_ids()
         r = model.encode(sent_ids.expand(S, -1), table)
         local = torch.full((table.vectors.shape[0],), -1, dtype=torch.long, device=sent_ids.device)
@@ -67,9 +71,10 @@ def evaluate_split(
     for a in range(0, n, chunk):
         b = min(n, a + chunk)
         states = split.states[a:b].expand(S, -1, -1)
-        if model.conditioning == "sentence":
+        code: torch.Tensor | None
+        if conditioning == "sentence":
             code = r[:, local[split.sentence[a:b]]]
-        elif model.conditioning == "behavior":
+        elif conditioning == "behavior":
             code, _ = model.code(split.behavior[a:b].expand(S, -1), None)
         else:
             code = None
@@ -80,9 +85,10 @@ def evaluate_split(
 
 @torch.no_grad()
 def decode_sentences(
-    model, sentence_ids: torch.Tensor, table: SentenceTable
+    model: Any, sentence_ids: torch.Tensor, table: SentenceTable
 ) -> tuple[torch.Tensor, list[list[list[str]]]]:
-    """L-CIL, free-running: per-sentence loss `(S, n)` and the decoded words per seed per sentence.
+    """A decoding learner (its losses include "sentence_loss": L-CIL's `decode`, `sentence_losses`
+    and `decoded_words`), free-running: per-sentence loss `(S, n)` and the decoded words per seed per sentence.
 
     `sentence_ids`: `(n,)` rows every seed decodes, or `(S, n)` each seed's own."""
     S = model.n_seeds
@@ -105,7 +111,9 @@ def _bleu_per_seed(decoded: list[list[list[str]]], references: list[list[list[st
     ]
 
 
-def _decode_metrics(model, dataset: Dataset, split: SampleSet | SeededSplit, table) -> tuple[list[float], list[float]]:
+def _decode_metrics(
+    model: Any, dataset: Dataset, split: SampleSet | SeededSplit, table: SentenceTable
+) -> tuple[list[float], list[float]]:
     """Mean free-running sentence loss and BLEU of each seed over its split's distinct sentences."""
     if isinstance(split, SeededSplit):
         ids, real = split.sentence_ids()
@@ -130,7 +138,8 @@ def evaluate(
     for name, split in splits.items():
         if name != "train":
             out[f"{name}_mse"] = evaluate_split(model, split, table).tolist()
-    if model.has_decoder:
+    if model.learner.decodes:
+        assert table is not None, "a decoding learner is evaluated with its sentence table"
         for name, split in splits.items():
             out[f"{name}_sentence_loss"], out[f"{name}_bleu"] = _decode_metrics(model, dataset, split, table)
     model.train(was_training)

@@ -1,19 +1,21 @@
 """A run folder: the one object that knows its files.
 
-| file | what |
-|---|---|
-| `config.json` | the full `TrainConfig`; a folder is only resumed with the same config (`epochs` and `device` may differ) |
-| `dataset.pt` | the generated dataset, so resuming never regenerates it |
-| `vocab.pt`, `word_vectors.npz` | the vocabulary and word vectors the sentences were encoded with |
-| `metrics.jsonl` | one JSON line per epoch per seed (`lcil.train.METRICS`) |
-| `checkpoint.pt` | model, optimiser, RNG and freeze state after the last finished epoch, written atomically |
-| `done` | written when the configured epochs are finished: the epochs and the seeds |
-| `manifest.json` | the SHA-256 of each file above, rewritten atomically with each of them |
-| `lock` | the writer's lock file (`lcil.files.FolderLock`): pid, host and command of the last holder |
-| `seed_data/seed-<k>/` | independent-data runs: seed k's own dataset, vocabulary and word vectors, with their manifest (`lcil.train.seeded`; the first seed's are the folder's own) |
-| `dagger_<k>/`, `dagger.json` | DAgger rounds trained from this run (`lcil.dagger`) and their summary |
-| `tensorboard/` | optional: TensorBoard event files mirroring `metrics.jsonl` and the config (`lcil train --log tensorboard`); `metrics.jsonl` stays the source of truth |
-| `mlruns/` | optional: the same in a local MLflow store (`lcil train --log mlflow`) |
+- `config.json`: the full `TrainConfig`; a folder is only resumed with the same config
+  (`epochs` and `device` may differ)
+- `dataset.pt`: the generated dataset, so resuming never regenerates it
+- `vocab.pt`, `word_vectors.npz`: the vocabulary and word vectors the sentences were encoded with
+- `metrics.jsonl`: one JSON line per epoch per seed (`lcil.train.METRICS`)
+- `checkpoint.pt`: model, optimiser, RNG and freeze state after the last finished epoch,
+  written atomically
+- `done`: written when the configured epochs are finished: the epochs and the seeds
+- `manifest.json`: the SHA-256 of each file above, rewritten atomically with each of them
+- `lock`: the writer's lock file (`lcil.files.FolderLock`): pid, host and command of the last holder
+- `seed_data/seed-<k>/`: independent-data runs: seed k's own dataset, vocabulary and word
+  vectors, with their manifest (`lcil.train.seeded`; the first seed's are the folder's own)
+- `dagger_<k>/`, `dagger.json`: DAgger rounds trained from this run (`lcil.dagger`) and their summary
+- `tensorboard/`: optional: TensorBoard event files mirroring `metrics.jsonl` and the config
+  (`lcil train --log tensorboard`); `metrics.jsonl` stays the source of truth
+- `mlruns/`: optional: the same in a local MLflow store (`lcil train --log mlflow`)
 
 Every other module asks a `RunDir` for a path, or to read or write one of them, instead of
 spelling a file name. Checkpoints are read with weights-only deserialisation (no pickled
@@ -278,6 +280,7 @@ class RunDir:
                 if attempt == 2:
                     raise
                 # a writer may have committed between our reading the manifest and the file: look again
+        raise AssertionError("unreachable: the second attempt returns or raises")
 
     def _verify(self, names: list[str]) -> bool:
         m = self.read_manifest()
@@ -305,7 +308,7 @@ class RunDir:
                 )
         return True
 
-    def _commit(self, writers: Mapping[str, Callable[[str], None]]) -> None:
+    def _commit(self, writers: Mapping[str, Callable[[str], object]]) -> None:
         """Write the files `writers` ({name: writer(temp_path)}) as one step the manifest records
         (see the module docstring): after a kill at any moment, `verify` passes."""
         m = self.read_manifest()
@@ -446,7 +449,7 @@ class RunDir:
         self._commit({self.METRICS: self._metrics_writer(rows)})
 
     @staticmethod
-    def _metrics_writer(rows: list[dict]) -> Callable[[str], None]:
+    def _metrics_writer(rows: list[dict]) -> Callable[[str], object]:
         text = "".join(json.dumps({k: _finite(v) for k, v in r.items()}, allow_nan=False) + "\n" for r in rows)
         return lambda tmp: Path(tmp).write_text(text, encoding="utf-8")
 
@@ -493,7 +496,7 @@ class RunDir:
         blob = {"format": CHECKPOINT_FORMAT, **state}
         if "config" in state:
             blob["config_hash"] = config_fingerprint(state["config"])
-        writers = {self.CHECKPOINT: lambda tmp: torch.save(blob, tmp)}
+        writers: dict[str, Callable[[str], object]] = {self.CHECKPOINT: lambda tmp: torch.save(blob, tmp)}
         if metrics is not None:
             writers = {self.METRICS: self._metrics_writer(metrics), **writers}
         self._commit(writers)
