@@ -1,7 +1,11 @@
 # Two commands do everything on a fresh machine:
 #   make reproduce   set up .venv, then run the main job (lcil reproduce, quick preset)
-#   make test        set up .venv, then run the test suite; then the env tests again on the
-#                    lowest supported gymnasium (GYM_LOW), in .venv-gym-low
+#   make test        set up .venv, run `make lint`, then the whole test suite; then the env
+#                    tests again on the lowest supported gymnasium (GYM_LOW), in .venv-gym-low
+# While working on the code:
+#   make test-fast   every test not marked `slow` (no training beyond a few steps, no
+#                    reproduce, no fault matrix, no Ray/Optuna/MLflow/browser): after each change
+#   make lint        ruff (lint and format) and mypy, with the settings in pyproject.toml
 VENV   ?= .venv
 PY     := $(VENV)/bin/python
 # torch 2.13.0 (CPU) lies on this kind of machine's disk; any torch the user already
@@ -13,7 +17,13 @@ GYM_LOW ?= gymnasium==0.29.1
 VENV_LOW ?= .venv-gym-low
 PY_LOW := $(VENV_LOW)/bin/python
 
-.PHONY: setup reproduce test test-gym-low bench clean
+.PHONY: setup reproduce lint test test-fast test-gym-low bench clean
+
+# What ruff checks and formats (mypy's files are in pyproject.toml).
+LINTED := src tests benchmarks examples
+# Two workers: the machines this is run on have two cores. The 25 slowest tests are printed
+# so that a test growing slow shows.
+PYTEST := $(PY) -m pytest -q -n 2 --durations=25
 
 setup: $(VENV)/.installed
 
@@ -29,10 +39,18 @@ reproduce: setup
 # The interrupt tests count a reproduce's processes and signal them: run alone, after the rest,
 # so that they never share the two cores with the parallel suite (under that load a Ctrl-C'd
 # reproduce has twice taken over 30 s to stop; cause not proven).
-test: setup
-	$(PY) -m pytest -q -n 2 --deselect tests/faults/test_orphans.py::test_interrupting_reproduce_leaves_no_process
+test: setup lint
+	$(PYTEST) --deselect tests/faults/test_orphans.py::test_interrupting_reproduce_leaves_no_process
 	$(PY) -m pytest -q -p no:cacheprovider "tests/faults/test_orphans.py::test_interrupting_reproduce_leaves_no_process"
 	$(MAKE) test-gym-low
+
+test-fast: setup
+	$(PYTEST) -m "not slow"
+
+lint: setup
+	$(PY) -m ruff check $(LINTED)
+	$(PY) -m ruff format --check $(LINTED)
+	$(PY) -m mypy
 
 # tests/envs (the env, its wrappers, SB3) on the lowest supported gymnasium.
 test-gym-low: $(VENV_LOW)/.installed

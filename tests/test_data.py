@@ -1,5 +1,7 @@
 """Datasets D, T, N built from the real world and language modules (small sizes)."""
 
+import re
+
 import numpy as np
 import pytest
 import torch
@@ -106,7 +108,7 @@ def test_deterministic_save_load_and_cache(multi, tmp_path):
             assert torch.equal(ds.splits[k].sentence, multi.splits[k].sentence)
     bad = tmp_path / "bad.pt"
     bad.write_bytes(b"not a dataset")
-    with pytest.raises(DatasetFileError, match="bad.pt"):
+    with pytest.raises(DatasetFileError, match=re.escape("bad.pt")):
         Dataset.load(bad)
 
 

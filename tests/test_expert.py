@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-import lcil.expert
+import lcil.world.expert
 from lcil.cli import app
 from lcil.sim.mapfile import load_map
 from lcil.world.behaviors import BEHAVIORS, UnknownBehaviorError
@@ -21,10 +21,10 @@ LENGTHS = {
     "multi": (200, 500),
     "composite": (600, 1200),
     "ambiguous": (600, 800),
-    # issue 15's two-junction routes (not the thesis's): composite-like lengths
+    # the recombination split's two-junction routes (not the thesis's): composite-like lengths
     "recombination": (550, 800),
     "recombined": (600, 800),
-    # issue 15 item 2's one-junction routes: a 1000 px approach and one exit
+    # the transfer split's one-junction routes: a 1000 px approach and one exit
     "transfer": (200, 500),
     "transferred": (200, 500),
 }
@@ -95,14 +95,13 @@ def test_starts_follow_the_thesis_distribution():
     np.testing.assert_allclose(starts[:, 2], h, atol=1e-6)  # along the lane
 
 
-def test_starts_take_a_behavior_and_the_old_names_still_work():
+def test_starts_take_a_behavior_and_the_expert_module_offers_them():
     b = BEHAVIORS["multi/uturn_at_krucza"]
     with pytest.raises(TypeError, match="get_behavior"):
         sample_starts(b.id, 3, np.random.default_rng(0))
     with pytest.raises(TypeError, match="get_behavior"):
         behavior_rng(b.id, 0)
-    assert lcil.expert.sample_starts is sample_starts and lcil.expert.behavior_rng is behavior_rng
-    assert lcil.expert.demonstrate is demonstrate
+    assert lcil.world.expert.sample_starts is sample_starts and lcil.world.expert.behavior_rng is behavior_rng
     # demonstrate's starts are sample_starts on behavior_rng's stream
     first = np.stack([t.states[0] for t in demonstrate(b, 5, 4)])
     np.testing.assert_array_equal(first, sample_starts(b, 5, behavior_rng(b, 4)))

@@ -1,5 +1,5 @@
-"""Run folders to break: one finished and one half-finished smoke run, built once per module
-(each test cell copies the one it needs)."""
+"""Run folders to break: one finished and one half-finished smoke run, built once for the test
+run (each test cell copies the one it needs)."""
 
 import shutil
 from pathlib import Path
@@ -19,16 +19,26 @@ def _stop_after_first(epoch):
         raise _Stop
 
 
-@pytest.fixture(scope="module")
-def pristine(tmp_path_factory, one_torch_thread):
+def _train_pristine(root: Path) -> Path:
+    train(smoke_config(), root / "finished", progress=False)
+    try:
+        train(smoke_config(), root / "half-finished", progress=False, on_epoch_end=[_stop_after_first])
+    except _Stop:
+        return root
+    raise AssertionError("the half-finished run was not stopped after epoch 1")
+
+
+@pytest.fixture(scope="session")
+def pristine(built_once, torch_threads):
     """{"finished": run folder of 2 epochs, "half-finished": the same run stopped after epoch 1
-    (checkpoint of epoch 1, no `done`)}."""
-    root = tmp_path_factory.mktemp("pristine")
-    finished = train(smoke_config(), root / "finished", progress=False)
-    half = root / "half-finished"
-    with pytest.raises(_Stop):
-        train(smoke_config(), half, progress=False, on_epoch_end=[_stop_after_first])
-    return {"finished": Path(finished), "half-finished": half}
+    (checkpoint of epoch 1, no `done`)}, trained on one torch thread as the cells that retrain it."""
+
+    def build(root: Path) -> Path:
+        with torch_threads(1):
+            return _train_pristine(root)
+
+    root = built_once("pristine", build)
+    return {"finished": root / "finished", "half-finished": root / "half-finished"}
 
 
 @pytest.fixture

@@ -1,4 +1,4 @@
-"""Fault injection (issue 13, item 7): every run-folder file × every fault × a finished and a
+"""Fault injection: every run-folder file × every fault × a finished and a
 half-finished run × loading it, resuming it and reproducing it. Every cell ends in a named
 error (an lcil error type whose message names the damaged file) or in a correct, complete
 result (the undamaged run's actions, metrics and weights), never in a silent wrong one.

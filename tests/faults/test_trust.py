@@ -1,4 +1,4 @@
-"""The run folder is trusted only for what it proves (issue 13): one writer, a config-stamped
+"""The run folder is trusted only for what it proves: one writer, a config-stamped
 checkpoint, divergence as an error, strict-JSON metrics, a usable folder after a failed start,
 stale temp files removed, a full disk named, parse errors wrapped."""
 
@@ -7,6 +7,7 @@ import json
 import math
 import os
 import pickle
+import re
 import shutil
 import subprocess
 import sys
@@ -40,7 +41,7 @@ from lcil.train.data import synthetic_dataset
 from lcil.train.loop import check_finite
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
-ASSET = Path(__file__).parent.parent / "assets" / "run_before_redesign"
+ASSET = Path(__file__).parent.parent / "assets" / "legacy_run"
 SRC = str(Path(__file__).resolve().parents[2] / "src")
 
 
@@ -138,10 +139,11 @@ def test_a_checkpoint_of_another_config_is_never_resumed(tmp_path, data):
         train(_cfg(epochs=2, lr=1e30), tmp_path / "b", data=data, progress=False)
     b = tmp_path / "b"
     shutil.copy(a / "checkpoint.pt", b / "checkpoint.pt")
-    with pytest.raises(RunDirIntegrityError, match="checkpoint.pt: not in manifest.json"):  # the manifest sees the copy
+    # the manifest sees the copy
+    with pytest.raises(RunDirIntegrityError, match=re.escape("checkpoint.pt: not in manifest.json")):
         train(_cfg(epochs=2, lr=1e30), b, data=data, progress=False)
     (b / "manifest.json").unlink()  # a legacy folder: the checkpoint's own config hash still refuses it
-    with pytest.raises(RunConfigMismatchError, match="lr: checkpoint has 0.001, asked 1e"):
+    with pytest.raises(RunConfigMismatchError, match=re.escape("lr: checkpoint has 0.001, asked 1e")):
         train(_cfg(epochs=2, lr=1e30), b, data=data, progress=False)
     assert not (b / "done").exists()
 
@@ -260,7 +262,7 @@ def test_a_failed_device_check_writes_nothing(tmp_path, data, monkeypatch):
 
 def test_a_foreign_folder_is_never_written_into(tmp_path, data):
     (tmp_path / "thesis.tex").write_text("mine")
-    with pytest.raises(NotARunDirError, match="thesis.tex"):
+    with pytest.raises(NotARunDirError, match=re.escape("thesis.tex")):
         train(_cfg(), tmp_path, data=data, progress=False)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["thesis.tex"]
     result = CliRunner().invoke(
@@ -345,7 +347,7 @@ def test_reproduce_refuses_a_foreign_out_folder(tmp_path):
 def test_an_empty_grammar_and_an_empty_sentence_are_refused(tmp_path):
     with pytest.raises(GrammarError, match="no %behavior"):
         parse_grammar("", "empty.bnf")
-    with pytest.raises(GrammarError, match="eps.bnf:1: behaviour b: .* can derive a sentence of no words"):
+    with pytest.raises(GrammarError, match=r"eps\.bnf:1: behaviour b: .* can derive a sentence of no words"):
         parse_grammar("%behavior b multi <s>\n<s> ::= ε\n", "eps.bnf")  # ε only
     with pytest.raises(GrammarError, match="no words"):
         parse_grammar("%category verbs go\n%behavior b multi <s>\n<s> ::= ε | 'go'\n", "eps.bnf")
@@ -415,7 +417,7 @@ def test_an_edited_word_vector_file_is_checked_against_the_vocabulary_even_in_a_
     arrays["vectors"][3] *= -1.0
     with open(run / "word_vectors.npz", "wb") as f:
         np.savez(f, **arrays)
-    with pytest.raises(RunDirIntegrityError, match="word_vectors.npz: its words or vectors differ from .*vocab.pt"):
+    with pytest.raises(RunDirIntegrityError, match=r"word_vectors\.npz: its words or vectors differ from .*vocab\.pt"):
         Policy.load(run)
 
 
@@ -436,10 +438,10 @@ def test_an_unreadable_dagger_summary_or_demonstrations_file_is_a_named_error(tm
     shutil.copytree(ASSET, run)
     (run / "dagger.json").write_text("{not json")
     config = make_config("smoke", algo="lcil", experiment="multi-confusion", seeds=1, epochs=1)
-    with pytest.raises(RunDirIntegrityError, match="dagger.json: unreadable DAgger summary"):
+    with pytest.raises(RunDirIntegrityError, match=re.escape("dagger.json: unreadable DAgger summary")):
         dagger(config, run, rounds=1)
     assert not (run / "dagger_1").exists()
     bad = tmp_path / "left.npz"
     bad.write_bytes(b"not a zip at all")
-    with pytest.raises(DemonstrationFileError, match="left.npz: not a readable demonstrations file"):
+    with pytest.raises(DemonstrationFileError, match=re.escape("left.npz: not a readable demonstrations file")):
         load_demonstrations(bad)

@@ -1,6 +1,7 @@
-"""A run folder written by the code before the redesign (tests/assets/run_before_redesign:
-`lcil train --algo lcil --experiment multi-confusion --preset smoke --seeds 1 --epochs 1` at
-7ad3369) still loads as a policy and resumes, with the numbers an uninterrupted run gets."""
+"""A legacy run folder, as lcil wrote them before run folders had a manifest
+(tests/assets/legacy_run: `lcil train --algo lcil --experiment multi-confusion --preset smoke
+--seeds 1 --epochs 1` at 7ad3369), still loads as a policy and resumes, with the numbers an
+uninterrupted run gets."""
 
 import json
 import shutil
@@ -14,7 +15,7 @@ from lcil.models.cell import use_kernel
 from lcil.train import RunDir, make_config, read_metrics, train
 from lcil.train.data import Dataset
 
-ASSET = Path(__file__).parent / "assets" / "run_before_redesign"
+ASSET = Path(__file__).parent / "assets" / "legacy_run"
 
 
 def _strip(rows):
