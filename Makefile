@@ -59,7 +59,7 @@ test-gym-low: $(VENV_LOW)/.installed
 $(VENV_LOW)/.installed: pyproject.toml
 	test -x $(PY_LOW) || python3 -m venv $(VENV_LOW)
 	$(PY_LOW) -c "import torch" 2>/dev/null || $(PY_LOW) -m pip install -q "$(TORCH)"
-	$(PY_LOW) -m pip install -q -e ".[sb3,render]" "pytest>=8" "pytest-xdist>=3.5" "$(GYM_LOW)"
+	$(PY_LOW) -m pip install -q -e ".[sb3,render]" "pytest>=8" "pytest-xdist>=3.5" "pytest-timeout>=2.3" "filelock>=3.12" "$(GYM_LOW)"
 	$(PY_LOW) -c "import gymnasium; assert gymnasium.__version__ == '$(GYM_LOW)'.split('==')[1], gymnasium.__version__"
 	touch $@
 

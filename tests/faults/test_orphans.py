@@ -1,4 +1,4 @@
-"""Interrupting `lcil reproduce` (defect 1): Ctrl-C, SIGTERM or SIGKILL of the parent leaves no
+"""Interrupting `lcil reproduce`: Ctrl-C, SIGTERM or SIGKILL of the parent leaves no
 lcil process alive within a few seconds, the folders it trained in are free again, and a
 kill at a random moment followed by the same command gives the uninterrupted report."""
 

@@ -69,15 +69,20 @@ def _plain(text: str) -> str:
     return " ".join(text.replace("│", " ").replace("╭", " ").replace("╰", " ").split())
 
 
-# --- one writer (defect 2) ---------------------------------------------------------------
+# --- one writer ---------------------------------------------------------------
+
+
+#: A run folder's lock (`RunDir.lock`) as another process takes it: through `lcil.files`, which
+#: imports no torch, so that the other process starts in a second, not in several.
+OTHER_LOCK = 'FolderLock({folder!r}, "run folder")'
 
 
 def _hold_lock(folder: Path) -> subprocess.Popen:
     """Another process that holds the folder's lock until its stdin closes."""
     code = textwrap.dedent(f"""
         import sys
-        from lcil.train import RunDir
-        with RunDir({str(folder)!r}).lock():
+        from lcil.files import FolderLock
+        with {OTHER_LOCK.format(folder=str(folder))}:
             print("held", flush=True)
             sys.stdin.read()
     """)
@@ -113,7 +118,7 @@ def test_a_second_writer_is_refused_at_once_naming_the_holder(tmp_path, data):
 
 def test_a_training_run_holds_its_folders_lock(tmp_path, data):
     run = tmp_path / "run"
-    probe = f"from lcil.train import RunDir\nwith RunDir({str(run)!r}).lock(): pass"
+    probe = f"from lcil.files import FolderLock\nwith {OTHER_LOCK.format(folder=str(run))}: pass"
     seen = []
 
     def try_to_lock(epoch):
@@ -148,7 +153,7 @@ def test_a_checkpoint_of_another_config_is_never_resumed(tmp_path, data):
     assert not (b / "done").exists()
 
 
-# --- divergence (defect 5) -----------------------------------------------------------------
+# --- divergence -----------------------------------------------------------------
 
 
 def test_divergence_stops_training_with_the_epoch_and_seeds(tmp_path, data):
@@ -201,7 +206,7 @@ def test_metrics_are_strict_json_even_with_non_finite_values(tmp_path):
     assert row == {"epoch": 1, "seed": 0, "test_mse": None, "test_bleu": None, "train_loss": 0.5}
 
 
-# --- done and the metrics (defect 4) ----------------------------------------------------------
+# --- done and the metrics ----------------------------------------------------------
 
 
 def test_done_records_epochs_per_seed_and_metrics_are_checked_complete(tmp_path, data):
@@ -229,7 +234,7 @@ def test_a_resume_with_lost_metrics_lines_is_refused(tmp_path, data):
     assert not (run / "done").exists()
 
 
-# --- the folder: a failed start, foreign files, temp files, a full disk (defect 8) ------------
+# --- the folder: a failed start, foreign files, temp files, a full disk ------------
 
 
 def test_a_failed_start_does_not_block_the_corrected_command(tmp_path, data):
@@ -308,7 +313,7 @@ def test_parse_errors_of_the_packages_files_are_its_own_errors(tmp_path):
         read_metrics(run)
 
 
-# --- usage errors (defect 8) --------------------------------------------------------------------
+# --- usage errors --------------------------------------------------------------------
 
 
 @pytest.mark.parametrize(
@@ -341,7 +346,7 @@ def test_reproduce_refuses_a_foreign_out_folder(tmp_path):
     assert result.exit_code == 2 and "notes.txt" in _plain(result.output)
 
 
-# --- the language and the policy (defect 8) ------------------------------------------------------
+# --- the language and the policy ------------------------------------------------------
 
 
 def test_an_empty_grammar_and_an_empty_sentence_are_refused(tmp_path):
