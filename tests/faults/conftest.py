@@ -20,25 +20,40 @@ def _stop_after_first(epoch):
 
 
 def _train_pristine(root: Path) -> Path:
-    train(smoke_config(), root / "finished", progress=False)
+    cache = root / "cache"
+    train(smoke_config(), root / "finished", progress=False, cache_dir=cache)
     try:
-        train(smoke_config(), root / "half-finished", progress=False, on_epoch_end=[_stop_after_first])
+        train(smoke_config(), root / "half-finished", progress=False, on_epoch_end=[_stop_after_first], cache_dir=cache)
     except _Stop:
         return root
     raise AssertionError("the half-finished run was not stopped after epoch 1")
 
 
 @pytest.fixture(scope="session")
-def pristine(built_once, torch_threads):
-    """{"finished": run folder of 2 epochs, "half-finished": the same run stopped after epoch 1
-    (checkpoint of epoch 1, no `done`)}, trained on one torch thread as the cells that retrain it."""
+def pristine_root(built_once, torch_threads):
+    """The folder of the pristine runs and of the data cache they were trained from, trained on
+    one torch thread as the cells that retrain them."""
 
     def build(root: Path) -> Path:
         with torch_threads(1):
             return _train_pristine(root)
 
-    root = built_once("pristine", build)
-    return {"finished": root / "finished", "half-finished": root / "half-finished"}
+    return built_once("pristine", build)
+
+
+@pytest.fixture(scope="session")
+def pristine(pristine_root):
+    """{"finished": run folder of 2 epochs, "half-finished": the same run stopped after epoch 1
+    (checkpoint of epoch 1, no `done`)}."""
+    return {"finished": pristine_root / "finished", "half-finished": pristine_root / "half-finished"}
+
+
+@pytest.fixture(scope="session")
+def data_cache(pristine_root):
+    """The data cache (`train(cache_dir=...)`) that holds the pristine runs' dataset and word
+    vectors: what `lcil reproduce` keeps for its grid, so that a run it empties and trains again
+    does not build its data again."""
+    return pristine_root / "cache"
 
 
 @pytest.fixture

@@ -24,8 +24,7 @@ def empty(path: Path) -> None:
 
 
 def garbage(path: Path) -> None:
-    rng = random.Random(path.name)
-    path.write_bytes(bytes(rng.randrange(256) for _ in range(max(64, path.stat().st_size))))
+    path.write_bytes(random.Random(path.name).randbytes(max(64, path.stat().st_size)))
 
 
 def _flip_zip_payload(path: Path, n: int = 100) -> None:

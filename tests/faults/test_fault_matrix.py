@@ -4,8 +4,8 @@ error (an lcil error type whose message names the damaged file) or in a correct,
 result (the undamaged run's actions, metrics and weights), never in a silent wrong one.
 
 "reproduce" is what `lcil reproduce` does with a run of its grid (`runner.check_run`, then
-the trainer): a run whose files fail their check is emptied and trained again, so its cells
-must all end in the correct, complete result.
+the trainer, with the grid's data cache): a run whose files fail their check is emptied and
+trained again, so its cells must all end in the correct, complete result.
 
 Cells: 8 files × 4 faults × 2 states × 3 actions, less the half-finished run's `done` (it has
 none) = 180. The same for a legacy folder (no manifest, as written before it existed), with
@@ -23,7 +23,7 @@ from lcil.experiments.runner import check_run
 from lcil.train import CheckpointError, RunConfigMismatchError, RunDir, load_checkpoint, read_metrics, train
 from lcil.train.data import Dataset
 
-pytestmark = pytest.mark.usefixtures("one_torch_thread")
+pytestmark = [pytest.mark.slow, pytest.mark.usefixtures("one_torch_thread")]  # ≈ 300 cells, a third retraining
 
 #: The files of the smoke L-CIL run (ST-CIL's sentence embeddings are tracked too, but this
 #: run has none).
@@ -92,20 +92,22 @@ def test_the_matrix_has_every_cell():
 
 
 @pytest.mark.parametrize("name,fault,state,action", CELLS, ids=["-".join(c) for c in CELLS])
-def test_a_damaged_file_gives_a_named_error_or_the_correct_result(copy_run, expected, name, fault, state, action):
-    _cell(copy_run(state), expected, name, fault, state, action)
+def test_a_damaged_file_gives_a_named_error_or_the_correct_result(
+    copy_run, expected, data_cache, name, fault, state, action
+):
+    _cell(copy_run(state), expected, data_cache, name, fault, state, action)
 
 
 @pytest.mark.parametrize("name,fault,state,action", LEGACY_CELLS, ids=["-".join(c) for c in LEGACY_CELLS])
 def test_a_damaged_legacy_file_gives_a_named_error_or_the_correct_result(
-    copy_run, expected, name, fault, state, action
+    copy_run, expected, data_cache, name, fault, state, action
 ):
     run = copy_run(state)
     (run / RunDir.MANIFEST).unlink()
-    _cell(run, expected, name, fault, state, action)
+    _cell(run, expected, data_cache, name, fault, state, action)
 
 
-def _cell(run, expected, name, fault, state, action):
+def _cell(run, expected, data_cache, name, fault, state, action):
     inject(run / name, fault)
     was_done = (run / RunDir.DONE).exists()
     try:
@@ -115,7 +117,7 @@ def _cell(run, expected, name, fault, state, action):
             train(smoke_config(), run, progress=False)
         else:
             check_run(RunDir(run))
-            train(smoke_config(), run, progress=False)
+            train(smoke_config(), run, progress=False, cache_dir=data_cache)
     except NAMED_ERRORS as e:
         assert action != "reproduce" or RunDir(run).read_manifest() is None, (
             f"reproduce must retrain a run whose files fail their check, not stop: {e}"
