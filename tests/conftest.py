@@ -10,6 +10,17 @@ from pathlib import Path
 import pytest
 from filelock import FileLock
 
+#: Session fixtures that train (a smoke reproduce, the fault tests' smoke runs): a test that
+#: needs one is `slow`, whichever module it is in.
+TRAINED_FIXTURES = ("smoke_report", "pristine")
+
+
+@pytest.hookimpl(tryfirst=True)  # before `-m` deselects by mark
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    for item in items:
+        if any(name in getattr(item, "fixturenames", ()) for name in TRAINED_FIXTURES):
+            item.add_marker(pytest.mark.slow)
+
 
 @contextmanager
 def _torch_threads(n: int) -> Iterator[None]:

@@ -1,5 +1,8 @@
 """The expert, its demonstrations and `lcil world` (lcil.world.expert, .starts, .demonstrations, .overlap)."""
 
+import pickle
+from pathlib import Path
+
 import numpy as np
 import pytest
 from typer.testing import CliRunner
@@ -30,10 +33,32 @@ LENGTHS = {
 }
 
 
+class _SharedDemonstrations:
+    """{(behaviour, seed): demonstrate(behaviour, 100, seed)}, each driven when a test first asks
+    for it and once for all xdist workers (`built_once`: pickled, so read back bit for bit)."""
+
+    def __init__(self, built_once):
+        self._built_once = built_once
+        self._read: dict[tuple[str, int], list[Trajectory]] = {}
+
+    def __getitem__(self, key: tuple[str, int]) -> list[Trajectory]:
+        if key not in self._read:
+            bid, seed = key
+
+            def drive(folder: Path) -> Path:
+                path = folder / "trajectories.pkl"
+                path.write_bytes(pickle.dumps(demonstrate(bid, 100, seed)))
+                return path
+
+            path = self._built_once(f"demonstrations-{bid.replace('/', '-')}-{seed}", drive)
+            self._read[key] = pickle.loads(path.read_bytes())
+        return self._read[key]
+
+
 @pytest.fixture(scope="module")
-def demos():
+def demos(built_once):
     """The thesis's demonstration set for three seeds: {(behaviour, seed): trajectories}."""
-    return {(b, s): demonstrate(b, 100, s) for b in IDS for s in SEEDS}
+    return _SharedDemonstrations(built_once)
 
 
 @pytest.mark.parametrize("seed", SEEDS)
