@@ -34,6 +34,7 @@ def test_noise_is_seeded_and_zero_noise_is_the_plain_expert():
         make_config("smoke", dart_noise=float("nan"))
 
 
+@pytest.mark.slow  # trains
 def test_dataset_trains_on_noisy_driving_and_tests_on_clean():
     plain = build_dataset(DataConfig(trajectories=2, train_fraction=0.5, step_stride=5))
     dart = build_dataset(DataConfig(trajectories=2, train_fraction=0.5, step_stride=5, dart_noise=0.3))

@@ -47,6 +47,7 @@ def test_an_old_run_folder_loads_as_a_policy(tmp_path):
     assert policy.seeds == [0] and policy.algo == "lcil"
 
 
+@pytest.mark.slow  # resumes the old run and trains a fresh one to compare
 def test_an_old_run_folder_resumes_as_if_never_interrupted(tmp_path):
     run = shutil.copytree(ASSET, tmp_path / "old")
     before = read_metrics(run)

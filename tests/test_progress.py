@@ -2,6 +2,8 @@
 
 import re
 
+import pytest
+
 from lcil.progress import Progress, duration
 
 
@@ -51,6 +53,7 @@ def _lcil(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "lcil", *args], capture_output=True, text=True, timeout=300)
 
 
+@pytest.mark.slow  # `lcil world` in a child process
 def test_world_through_a_pipe_prints_one_line_per_behaviour(tmp_path):
     res = _lcil("world", "--out", str(tmp_path / "w"), "--n", "1")
     assert res.returncode == 0, res.stderr
@@ -60,6 +63,7 @@ def test_world_through_a_pipe_prints_one_line_per_behaviour(tmp_path):
     assert "\r" not in res.stdout + res.stderr  # no bar redrawn
 
 
+@pytest.mark.slow  # `lcil world` in a child process
 def test_world_quiet_prints_only_the_map(tmp_path):
     res = _lcil("world", "--out", str(tmp_path / "w"), "--n", "1", "--quiet")
     assert res.returncode == 0, res.stderr
@@ -67,6 +71,7 @@ def test_world_quiet_prints_only_the_map(tmp_path):
     assert len(list((tmp_path / "w").rglob("*.npz"))) == len(BEHAVIORS)
 
 
+@pytest.mark.slow  # two training runs of 3 epochs
 def test_train_prints_one_line_per_epoch_and_quiet_only_the_run(tmp_path):
     args = ["train", "--algo", "bc", "--experiment", "multi-confusion", "--preset", "smoke", "--epochs", "3"]
     loud = CliRunner().invoke(app, [*args, "--out", str(tmp_path / "a")])

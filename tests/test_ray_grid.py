@@ -118,6 +118,7 @@ def _unlocked(folder) -> bool:
         return False
 
 
+@pytest.mark.slow  # a Ray cluster training the grid
 def test_grid_on_two_nodes_survives_a_killed_node_with_the_pool_numbers(cluster, tmp_path, one_torch_thread):
     c, workers = cluster
     smoke = get_preset("smoke")

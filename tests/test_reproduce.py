@@ -235,6 +235,7 @@ def test_reproduce_quiet_prints_only_the_report_path(smoke_report, tmp_path):
     assert result.output.splitlines() == [f"report: {out / 'report.md'}"]
 
 
+@pytest.mark.slow  # starts worker processes
 def test_parallel_map_keeps_order_and_raises_a_jobs_error():
     calls = [((k, 10), {}) for k in (0, 3, 10, 7)]
     assert parallel_map(wilson, calls, jobs=2, cost=[0, 3, 10, 7]) == [wilson(*a) for a, _ in calls]

@@ -64,6 +64,7 @@ def test_two_seeds_of_an_independent_run_have_their_own_data(independent):
     assert w1.meta["seed"] == independent_data_seed(0, 1)
 
 
+@pytest.mark.slow  # trains a smoke run
 def test_a_shared_data_run_gives_every_seed_the_same_data(tmp_path):
     run = _smoke(tmp_path, "shared", "shared")
     assert not (run / RunDir.SEED_DATA).exists()
@@ -92,6 +93,7 @@ def test_a_policy_of_seed_1_reads_seed_1s_word_vectors(independent):
     assert not np.allclose(both.embed(sents)[1], one.embed(sents), atol=1e-4)
 
 
+@pytest.mark.slow  # trains two smoke runs
 def test_same_seed_same_numbers_and_a_seeds_data_do_not_depend_on_its_neighbours(tmp_path, independent):
     again = _smoke(tmp_path, "again", "independent")
     strip = lambda rows: [{k: v for k, v in r.items() if k != "seconds"} for r in rows]  # noqa: E731
@@ -172,6 +174,7 @@ def test_one_dataset_for_an_independent_run_is_refused(tmp_path):
         )
 
 
+@pytest.mark.slow  # trains a smoke run
 def test_a_changed_seed_data_file_is_caught_on_resume(tmp_path):
     run = _smoke(tmp_path, "run", "independent", algo="cil")
     path = RunDir(run).seed_data(1, False).dataset

@@ -143,6 +143,7 @@ def test_the_best_trial_prints_as_flags_lcil_train_takes(finished_sweep, tmp_pat
     assert ours == theirs
 
 
+@pytest.mark.slow  # an Optuna study of two trainings
 def test_pruned_trials_stop_early_and_count_as_finished(tmp_path, monkeypatch):
     monkeypatch.setattr(
         sweep_module, "make_pruner", lambda cfg, optuna: optuna.pruners.ThresholdPruner(upper=0.0, n_warmup_steps=2)

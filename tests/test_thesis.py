@@ -129,6 +129,7 @@ def test_raw_state_input_is_the_identity_map():
     assert norm.state_scale == tuple(ds.state_scale)
 
 
+@pytest.mark.slow  # trains the run twice
 def test_lcil_f_on_composite_confusion_is_the_same_run_in_train_and_in_reproduce(tmp_path):
     smoke = get_preset("smoke")
     spec = next(s for s in grid(smoke) if s.algo == "lcil-f" and s.train_experiment == "composite-confusion")

@@ -125,6 +125,7 @@ def test_a_bad_value_is_a_usage_error_naming_its_option(tmp_path, option, value,
     assert not (tmp_path / "x").exists()  # refused before anything is written
 
 
+@pytest.mark.slow  # `lcil train` in a child process
 def test_train_through_a_pipe_prints_one_line_per_epoch_and_the_final_error(tmp_path):
     """Unattended (a log file, nohup, a cluster job): no bar, but a line per epoch."""
     out = tmp_path / "run"

@@ -126,6 +126,7 @@ def test_lcil_transfer_prints_where_the_branch_is_new_and_refuses_other_runs(tmp
     assert r.exit_code == 2 and "not transfer" in r.output
 
 
+@pytest.mark.slow  # trains, then drives the closed loop
 def test_cil_trains_on_transfer_and_is_told_the_training_right_turn(tmp_path):
     """Smoke plumbing: the dataset (the test behaviour cut to its junction, stored under the
     training right turn's index), CIL trains, its closed loop gives the right turn's one-hot,

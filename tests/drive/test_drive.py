@@ -45,6 +45,7 @@ def test_gif_has_one_frame_per_step_and_the_verdict_is_closed_loops(smoke_run, t
     assert "result: " + d.result in d.describe()
 
 
+@pytest.mark.slow  # renders a GIF of a whole episode
 def test_cli_drive_writes_gif_and_still_and_prints_the_verdict(smoke_run, tmp_path):
     out = tmp_path / "u.gif"
     res = CliRunner().invoke(

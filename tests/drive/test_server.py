@@ -64,6 +64,7 @@ def test_drive_route_returns_the_verdict_and_the_path(server):
     assert status == 400 and "no word this learner knows" in data["error"]
 
 
+@pytest.mark.slow  # starts a browser
 def test_page_in_headless_chromium(server, tmp_path):
     sync_api = pytest.importorskip("playwright.sync_api", reason="the browser test needs the extra `browser`")
     if not (Path(CHROMIUM).exists() or shutil.which(CHROMIUM)):

@@ -11,6 +11,7 @@ from lcil.train import ConfigError, make_config, read_metrics, train
 from lcil.train.loop import epoch_line
 
 
+@pytest.mark.slow  # trains with the probe, then drives the closed loop
 @pytest.mark.parametrize("algo", ["cil", pytest.param("elcil", marks=pytest.mark.slow)])
 def test_probe_equals_closed_loop_on_the_same_checkpoint(tmp_path, algo, one_torch_thread):
     config = make_config(

@@ -53,6 +53,7 @@ def test_export_reloads_with_equal_observations_actions_and_instructions(minari_
     assert env.spec.id == "lcil/Warsaw-v0" and isinstance(env.unwrapped, WarsawEnv)
 
 
+@pytest.mark.slow  # drives and exports every behaviour
 def test_default_exports_all_nine_behaviours():
     ds = export_minari("lcil/all-v0", n=1)
     got = []

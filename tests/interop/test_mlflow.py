@@ -58,6 +58,7 @@ def _runs(client, view="ACTIVE_ONLY"):
     return client.search_runs([experiment.experiment_id], run_view_type=getattr(ViewType, view))
 
 
+@pytest.mark.slow  # MLflow, and a training run resumed
 def test_every_metric_and_the_config_read_back_and_a_resumed_run_is_one_mlflow_run(tmp_path, client_at):
     out = tmp_path / "run"
     _train(out, "mlflow", "--epochs", "1")
@@ -88,6 +89,7 @@ def test_every_metric_and_the_config_read_back_and_a_resumed_run_is_one_mlflow_r
     assert load_dict(f"{logged.info.artifact_uri}/config.json") == config
 
 
+@pytest.mark.slow  # MLflow beside TensorBoard, a training run
 def test_a_store_of_ones_own_beside_tensorboard_and_network_stores_refused(tmp_path, client_at):
     store = tmp_path / "store"
     _train(tmp_path / "a", f"tensorboard,mlflow={store}")

@@ -47,6 +47,7 @@ def _train(out, *extra):
     return RunDir(out)
 
 
+@pytest.mark.slow  # TensorBoard, and a training run resumed
 def test_every_metric_and_the_config_are_mirrored_and_a_resumed_run_gets_one_log(tmp_path):
     out = tmp_path / "run"
     _train(out, "--epochs", "1")

@@ -75,6 +75,7 @@ def _metrics(run: RunDir) -> list[dict]:
     return [{k: v for k, v in r.items() if k != "seconds"} for r in run.read_metrics()]
 
 
+@pytest.mark.slow  # a Minari export of every behaviour, then training
 def test_a_minari_export_gives_the_tensors_of_the_same_demonstrations_and_its_instructions(minari_home):
     demos = load_demos(DATASET)
     generated, read = build_dataset(SMOKE), build_dataset(SMOKE, demos)
