@@ -1,4 +1,4 @@
-"""The run folder is trusted only for what it proves (issue 13): one writer, a config-stamped
+"""The run folder is trusted only for what it proves: one writer, a config-stamped
 checkpoint, divergence as an error, strict-JSON metrics, a usable folder after a failed start,
 stale temp files removed, a full disk named, parse errors wrapped."""
 
@@ -7,6 +7,7 @@ import json
 import math
 import os
 import pickle
+import re
 import shutil
 import subprocess
 import sys
@@ -40,7 +41,7 @@ from lcil.train.data import synthetic_dataset
 from lcil.train.loop import check_finite
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
-ASSET = Path(__file__).parent.parent / "assets" / "run_before_redesign"
+ASSET = Path(__file__).parent.parent / "assets" / "legacy_run"
 SRC = str(Path(__file__).resolve().parents[2] / "src")
 
 
@@ -68,15 +69,20 @@ def _plain(text: str) -> str:
     return " ".join(text.replace("│", " ").replace("╭", " ").replace("╰", " ").split())
 
 
-# --- one writer (defect 2) ---------------------------------------------------------------
+# --- one writer ---------------------------------------------------------------
+
+
+#: A run folder's lock (`RunDir.lock`) as another process takes it: through `lcil.files`, which
+#: imports no torch, so that the other process starts in a second, not in several.
+OTHER_LOCK = 'FolderLock({folder!r}, "run folder")'
 
 
 def _hold_lock(folder: Path) -> subprocess.Popen:
     """Another process that holds the folder's lock until its stdin closes."""
     code = textwrap.dedent(f"""
         import sys
-        from lcil.train import RunDir
-        with RunDir({str(folder)!r}).lock():
+        from lcil.files import FolderLock
+        with {OTHER_LOCK.format(folder=str(folder))}:
             print("held", flush=True)
             sys.stdin.read()
     """)
@@ -112,7 +118,7 @@ def test_a_second_writer_is_refused_at_once_naming_the_holder(tmp_path, data):
 
 def test_a_training_run_holds_its_folders_lock(tmp_path, data):
     run = tmp_path / "run"
-    probe = f"from lcil.train import RunDir\nwith RunDir({str(run)!r}).lock(): pass"
+    probe = f"from lcil.files import FolderLock\nwith {OTHER_LOCK.format(folder=str(run))}: pass"
     seen = []
 
     def try_to_lock(epoch):
@@ -138,15 +144,16 @@ def test_a_checkpoint_of_another_config_is_never_resumed(tmp_path, data):
         train(_cfg(epochs=2, lr=1e30), tmp_path / "b", data=data, progress=False)
     b = tmp_path / "b"
     shutil.copy(a / "checkpoint.pt", b / "checkpoint.pt")
-    with pytest.raises(RunDirIntegrityError, match="checkpoint.pt: not in manifest.json"):  # the manifest sees the copy
+    # the manifest sees the copy
+    with pytest.raises(RunDirIntegrityError, match=re.escape("checkpoint.pt: not in manifest.json")):
         train(_cfg(epochs=2, lr=1e30), b, data=data, progress=False)
     (b / "manifest.json").unlink()  # a legacy folder: the checkpoint's own config hash still refuses it
-    with pytest.raises(RunConfigMismatchError, match="lr: checkpoint has 0.001, asked 1e"):
+    with pytest.raises(RunConfigMismatchError, match=re.escape("lr: checkpoint has 0.001, asked 1e")):
         train(_cfg(epochs=2, lr=1e30), b, data=data, progress=False)
     assert not (b / "done").exists()
 
 
-# --- divergence (defect 5) -----------------------------------------------------------------
+# --- divergence -----------------------------------------------------------------
 
 
 def test_divergence_stops_training_with_the_epoch_and_seeds(tmp_path, data):
@@ -199,7 +206,7 @@ def test_metrics_are_strict_json_even_with_non_finite_values(tmp_path):
     assert row == {"epoch": 1, "seed": 0, "test_mse": None, "test_bleu": None, "train_loss": 0.5}
 
 
-# --- done and the metrics (defect 4) ----------------------------------------------------------
+# --- done and the metrics ----------------------------------------------------------
 
 
 def test_done_records_epochs_per_seed_and_metrics_are_checked_complete(tmp_path, data):
@@ -227,7 +234,7 @@ def test_a_resume_with_lost_metrics_lines_is_refused(tmp_path, data):
     assert not (run / "done").exists()
 
 
-# --- the folder: a failed start, foreign files, temp files, a full disk (defect 8) ------------
+# --- the folder: a failed start, foreign files, temp files, a full disk ------------
 
 
 def test_a_failed_start_does_not_block_the_corrected_command(tmp_path, data):
@@ -260,7 +267,7 @@ def test_a_failed_device_check_writes_nothing(tmp_path, data, monkeypatch):
 
 def test_a_foreign_folder_is_never_written_into(tmp_path, data):
     (tmp_path / "thesis.tex").write_text("mine")
-    with pytest.raises(NotARunDirError, match="thesis.tex"):
+    with pytest.raises(NotARunDirError, match=re.escape("thesis.tex")):
         train(_cfg(), tmp_path, data=data, progress=False)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["thesis.tex"]
     result = CliRunner().invoke(
@@ -306,7 +313,7 @@ def test_parse_errors_of_the_packages_files_are_its_own_errors(tmp_path):
         read_metrics(run)
 
 
-# --- usage errors (defect 8) --------------------------------------------------------------------
+# --- usage errors --------------------------------------------------------------------
 
 
 @pytest.mark.parametrize(
@@ -339,13 +346,13 @@ def test_reproduce_refuses_a_foreign_out_folder(tmp_path):
     assert result.exit_code == 2 and "notes.txt" in _plain(result.output)
 
 
-# --- the language and the policy (defect 8) ------------------------------------------------------
+# --- the language and the policy ------------------------------------------------------
 
 
 def test_an_empty_grammar_and_an_empty_sentence_are_refused(tmp_path):
     with pytest.raises(GrammarError, match="no %behavior"):
         parse_grammar("", "empty.bnf")
-    with pytest.raises(GrammarError, match="eps.bnf:1: behaviour b: .* can derive a sentence of no words"):
+    with pytest.raises(GrammarError, match=r"eps\.bnf:1: behaviour b: .* can derive a sentence of no words"):
         parse_grammar("%behavior b multi <s>\n<s> ::= ε\n", "eps.bnf")  # ε only
     with pytest.raises(GrammarError, match="no words"):
         parse_grammar("%category verbs go\n%behavior b multi <s>\n<s> ::= ε | 'go'\n", "eps.bnf")
@@ -415,7 +422,7 @@ def test_an_edited_word_vector_file_is_checked_against_the_vocabulary_even_in_a_
     arrays["vectors"][3] *= -1.0
     with open(run / "word_vectors.npz", "wb") as f:
         np.savez(f, **arrays)
-    with pytest.raises(RunDirIntegrityError, match="word_vectors.npz: its words or vectors differ from .*vocab.pt"):
+    with pytest.raises(RunDirIntegrityError, match=r"word_vectors\.npz: its words or vectors differ from .*vocab\.pt"):
         Policy.load(run)
 
 
@@ -436,10 +443,10 @@ def test_an_unreadable_dagger_summary_or_demonstrations_file_is_a_named_error(tm
     shutil.copytree(ASSET, run)
     (run / "dagger.json").write_text("{not json")
     config = make_config("smoke", algo="lcil", experiment="multi-confusion", seeds=1, epochs=1)
-    with pytest.raises(RunDirIntegrityError, match="dagger.json: unreadable DAgger summary"):
+    with pytest.raises(RunDirIntegrityError, match=re.escape("dagger.json: unreadable DAgger summary")):
         dagger(config, run, rounds=1)
     assert not (run / "dagger_1").exists()
     bad = tmp_path / "left.npz"
     bad.write_bytes(b"not a zip at all")
-    with pytest.raises(DemonstrationFileError, match="left.npz: not a readable demonstrations file"):
+    with pytest.raises(DemonstrationFileError, match=re.escape("left.npz: not a readable demonstrations file")):
         load_demonstrations(bad)
