@@ -47,6 +47,7 @@ import os
 import platform
 import time
 from pathlib import Path
+from typing import ClassVar
 
 import numpy as np
 import torch
@@ -357,7 +358,9 @@ def time_eval(family: str, n_seeds: int, table, exp: dict) -> float:
     n_sent = table.vectors.shape[0]
 
     class _DS:  # what `evaluate` reads of a dataset: the tokens, for BLEU
-        tokens = [[table.words[w] for w in table.tokens[i, : table.lengths[i]].tolist()] for i in range(n_sent)]
+        tokens: ClassVar[list[list[str]]] = [
+            [table.words[w] for w in table.tokens[i, : table.lengths[i]].tolist()] for i in range(n_sent)
+        ]
 
     t0 = time.perf_counter()
     evaluate(model, _DS, splits, table)
