@@ -15,8 +15,8 @@ from lcil.evaluate.rates import matrix_rate
 from lcil.evaluate.swap import InstructionSwap, SwapDecision
 from lcil.experiments.grid import grid, run_dir_name, train_config
 from lcil.experiments.recombination import BranchChoice, ambiguity_check, branch_choice, dagger_round_of, run_label
-from lcil.experiments.reproduce import _issue15_sections
 from lcil.experiments.runner import RunRecord
+from lcil.experiments.studies import Reproduction, merge_sections, run_studies
 from lcil.metrics.intervals import wilson
 from lcil.presets import get_preset
 from lcil.registry import COLUMNS, EXPERIMENTS, get_experiment
@@ -97,13 +97,13 @@ def test_recombination_is_an_opt_in_experiment_of_the_grid():
     assert all(r.epochs == quick.epochs_for("recombination") for r in runs)
 
 
-def test_generalise_trains_every_method_on_both_of_issue_15s_splits_beside_quicks_grid():
+def test_generalise_trains_every_method_on_both_splits_beside_quicks_grid():
     quick, gen = get_preset("quick"), get_preset("generalise")
     runs = grid(gen)
     for exp in ("recombination", "transfer"):
         mine = [r for r in runs if r.train_experiment == exp]
         assert {r.algo for r in mine} == set(get_experiment(exp).algorithms) | set(quick.beyond_thesis)
-        assert {r.seeds for r in mine} == {5}  # BC too: the issue asks for 5 seeds per method
+        assert {r.seeds for r in mine} == {5}  # BC too: 5 seeds per method
     observation = {r.train_experiment: train_config(r, gen).observation for r in runs}
     assert observation.pop("transfer") == "local" and set(observation.values()) == {"ego"}
 
@@ -222,7 +222,11 @@ def test_the_report_gets_the_recombination_table_at_smoke_scale(tmp_path):
         records.append(RunRecord(s, cfg, train(cfg, tmp_path / s.algo, progress=False), "trained"))
     # EL-CIL's run has DAgger rounds (as the generalise preset's closed loop gives them): its last is a row too.
     dagger(records[1].config, records[1].dir, dagger_config=DaggerConfig(rounds=2, max_steps=20), progress=False)
-    ((title, md),) = _issue15_sections(p, records, jobs=2)  # no transfer runs: no transfer section
+    # The split's studies on these runs: no transfer runs, so no transfer section.
+    parts = run_studies(Reproduction(p, tmp_path, trained=records, jobs=2), ["ambiguity", "recombination", "transfer"])
+    ((title, md),) = merge_sections(parts)
+    assert "Recombination" in title and "| test behaviour | decision point |" in md  # the ambiguity check first
+    assert md.index("| test behaviour | decision point |") < md.index("| method | seeds |")
     assert "Recombination" in title and "| method | seeds | MSE T | MSE N |" in md
     assert "| BC | 2 | " in md and "| EL-CIL | 2 | " in md and "| EL-CIL + DAgger 2 † | 2 | " in md
     assert "DAgger 1" not in md

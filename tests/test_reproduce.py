@@ -12,9 +12,9 @@ from lcil.cli import app
 from lcil.experiments import grid, reproduce, run_grid
 from lcil.experiments.closed_loop import reproduce_section
 from lcil.experiments.parallel import parallel_map, run_jobs
-from lcil.experiments.reproduce import _figure_data, _figure_jobs, _thesis_runs
 from lcil.experiments.results import embedding_runs
 from lcil.experiments.rollouts import rollout_plan
+from lcil.experiments.studies.thesis_figures import figure_data, figure_jobs, thesis_runs
 from lcil.metrics.intervals import wilson
 from lcil.presets import get_preset
 from lcil.train.rundir import RunDir
@@ -116,7 +116,7 @@ def test_smoke_report_has_table_figures_and_findings(smoke_report):
         assert finding in text
     assert "## Differences from the thesis" in text and "lr: 0.001 (thesis: 3e-05;" in text
     assert "Wall time of this invocation" in text
-    # issue 15's ambiguity check: one row per decision point of the recombined behaviour
+    # the recombination split's ambiguity check: one row per decision point of the recombined behaviour
     assert "## Recombination: a split the state cannot tell apart" in text
     assert text.count("| left_then_right | ") == 2 and "| swietokrzyska_krucza | left |" in text
 
@@ -210,15 +210,14 @@ def test_tsne_and_rollouts_are_the_same_on_one_or_two_processes(smoke_report):
     give the data that one process gives, byte for byte; one progress line per job."""
     preset = get_preset("smoke")
     records = run_grid(preset, smoke_report.parent, train_fn=_fake_train([]), log=None)
-    jobs = _figure_jobs(preset, records)
+    jobs = figure_jobs(preset, records)
     # the t-SNE of the thesis's language learners only (ST-CIL's rows stand beside them)
-    assert len(jobs) == len(embedding_runs(_thesis_runs(records))) + len(rollout_plan(preset, records)) == 4 + 8
+    assert len(jobs) == len(embedding_runs(thesis_runs(records))) + len(rollout_plan(preset, records)) == 4 + 8
     data, lines = {}, {}
     for n in (1, 2):
         lines[n] = []
-        emb, rolled = _figure_data(
-            records, rollout_plan(preset, records), run_jobs(jobs, "t-SNE and rollouts", lines[n].append, n, 1)
-        )
+        got = figure_data(jobs, run_jobs(jobs, "t-SNE and rollouts", lines[n].append, n, 1))
+        emb, rolled = got.embeddings, got.rolled
         data[n] = json.dumps(_plain({"embeddings": emb, "rollouts": rolled}))
         assert set(emb.points) == {"elcil", "lcil", "elcil-f", "lcil-f"}
         assert rolled["multi"] and rolled["composite"] and len(rolled["ambiguous"]) == 6

@@ -158,14 +158,31 @@ class Experiment:
     test_area: str = "ambiguous_area"
     """Where the test-only behaviour's trajectories are kept as test data: "ambiguous_area"
     (the map's, thesis §7.2.3) or "decisions" (near each of its decision points)."""
+    studies: tuple[str, ...] = ()
+    """What `lcil reproduce` measures and reports of it after training, in the report's order:
+    names of modules of `lcil.experiments.studies` (or dotted paths of modules outside the
+    package), each with a `STUDY`. A study decides itself whether a preset asks for it."""
 
+
+THESIS_STUDIES: tuple[str, ...] = (
+    "thesis_figures",
+    "closed_loop",
+    "dagger",
+    "paraphrases",
+    "ablation",
+    "curves_beyond_thesis",
+)
+"""The studies of the thesis's experiments: Figs. 6–17, the closed loop with its DAgger rounds
+and paraphrases, a preset's ablation, and the learning curves beyond the thesis."""
 
 EXPERIMENTS: Mapping[str, Experiment] = {
     e.id: e
     for e in (
-        Experiment("multi-confusion", "Multi", "multi", None, 100, ("bc", "cil", "elcil", "lcil")),
-        Experiment("composite-confusion", "Comp", "composite", None, 100, ALGORITHM_IDS),
-        Experiment("composite-ambiguous", "Amb", "composite", "ambiguous", 200, ALGORITHM_IDS),
+        Experiment(
+            "multi-confusion", "Multi", "multi", None, 100, ("bc", "cil", "elcil", "lcil"), studies=THESIS_STUDIES
+        ),
+        Experiment("composite-confusion", "Comp", "composite", None, 100, ALGORITHM_IDS, studies=THESIS_STUDIES),
+        Experiment("composite-ambiguous", "Amb", "composite", "ambiguous", 200, ALGORITHM_IDS, studies=THESIS_STUDIES),
         # Issue 15: trained on three two-decision behaviours, tested on a fourth that
         # recombines their manoeuvres where the state cannot tell them apart (behaviors.toml).
         Experiment(
@@ -177,6 +194,7 @@ EXPERIMENTS: Mapping[str, Experiment] = {
             ALGORITHM_IDS + ("film-cil", "lcil-wm"),
             thesis=False,
             test_area="decisions",
+            studies=("ambiguity", "recombination"),
         ),
         # Issue 15 item 2: a right turn trained at one junction, tested at another that the
         # training behaviours only go straight through (behaviors.toml).
@@ -189,6 +207,7 @@ EXPERIMENTS: Mapping[str, Experiment] = {
             ALGORITHM_IDS + ("film-cil", "lcil-wm"),
             thesis=False,
             test_area="decisions",
+            studies=("transfer",),
         ),
     )
 }

@@ -95,7 +95,7 @@ def reproduce(
         "quick",
         help="quick (default, ~15 min on 2 CPU cores), thesis (as written), tuned (thesis sizes, our choices), "
         "drive (quick's sizes with the driving levers, and their ablation table), generalise "
-        "(quick plus issue 15's recombination and transfer splits for every learner), or smoke.",
+        "(quick plus the recombination and transfer splits for every learner), or smoke.",
     ),
     out: str = typer.Option(None, help="Output folder (default runs/<preset>); re-running resumes."),
     device: str = typer.Option("auto", help="cpu, cuda or auto."),
@@ -112,7 +112,9 @@ def reproduce(
         False, "--quiet", "-q", help="No progress (bars or lines): only errors and the final path."
     ),
 ) -> None:
-    """Train the thesis's experiment grid, then write Table 8.1, Figures 6–18 and report.md (ST-CIL and the paraphrases beside the thesis)."""
+    """Train the preset's grid, run its studies (the thesis's figures, the closed loop with DAgger and the
+    paraphrases, the ablation, the recombination and transfer splits) and write report.md with Table 8.1,
+    chapter 8's findings and Figures 6–18 (ST-CIL beside the thesis's learners)."""
     if executor not in ("pool", "ray"):
         raise typer.BadParameter(f"unknown executor {executor!r}; valid: pool, ray", param_hint="--executor")
     if address is not None and executor != "ray":

@@ -1,5 +1,5 @@
-"""`lcil recombination` and `lcil transfer`: issue 15's checks and each experiment's table,
-printed as the report prints them (`lcil.experiments.recombination`).
+"""`lcil recombination` and `lcil transfer`: the two splits' checks of their data and their runs'
+tables, printed as the report prints them (`lcil.experiments.recombination`).
 
 Registered on the `lcil` app by importing this module (`lcil.cli`).
 """
@@ -47,9 +47,10 @@ def recombination(
     episodes: int = typer.Option(100, min=1, help=_EPISODES_HELP),
     seed: int = typer.Option(0, min=0, help=_SEED_HELP),
 ) -> None:
-    """Print issue 15's checks: per decision point of the recombined test behaviour, classifier accuracy on
-    the state before it (at chance?); then each run's row of the experiment's table, its closed-loop branch
-    choice and the instruction swap there (a learner that ignores the instruction scores exactly 50%)."""
+    """Print whether the state alone tells the recombination split's branches apart: per decision point of
+    the recombined test behaviour, classifier accuracy on the state before it (at chance?); then each run's
+    row of the split's table, its closed-loop branch choice and the instruction swap there (a learner that
+    ignores the instruction scores exactly 50%)."""
     for r in runs or ():
         _check_run(r)
     rows = [recombination_row(r, episodes, seed) for r in runs or ()]
@@ -67,9 +68,9 @@ def transfer(
     episodes: int = typer.Option(100, min=1, help=_EPISODES_HELP),
     seed: int = typer.Option(0, min=0, help=_SEED_HELP),
 ) -> None:
-    """Print issue 15 item 2's experiment: where the test behaviour's right turn is new (the training
-    behaviours only go straight through its junction; the right turn is trained at another), then each
-    run's row of the table, its closed-loop branch choice there and the instruction swap."""
+    """Print where the transfer split's test behaviour takes a branch its junction never trained (the
+    training behaviours only go straight through it; the right turn is trained at another junction), then
+    each run's row of the split's table, its closed-loop branch choice there and the instruction swap."""
     for r in runs or ():
         _check_run(r, TRANSFER)
     typer.echo(transfer_section([recombination_row(r, episodes, seed) for r in runs or ()]))

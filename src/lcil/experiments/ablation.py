@@ -8,7 +8,7 @@ nothing sharing the grid run's folder. Here they are evaluated closed-loop
 — a folder the closed-loop section already evaluates is not driven twice — and rendered by
 `lcil.report.ablation` into the report's "Ablation" section, with `ablation.json` (per-seed
 rates, `lcil.report.closed_loop.summary_json`) beside it. The evaluations are jobs of the
-closed-loop stage's worker pool (`jobs`) or Ray tasks (`evaluate_with`). A preset without an
+closed-loop stage (`lcil.experiments.stages`: the worker pool or Ray tasks). A preset without an
 ablation gets no runs, no jobs and no section.
 """
 
@@ -18,12 +18,12 @@ import json
 from collections.abc import Collection, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 from lcil.evaluate.suite import RunEval, RunRef, evaluate_run
 from lcil.experiments.closed_loop import evaluation_cost
 from lcil.experiments.parallel import Job
 from lcil.experiments.runner import RunRecord
+from lcil.experiments.stages import Evaluation
 from lcil.files import atomic_write_text
 from lcil.presets import Preset
 from lcil.report.ablation import ablation_section
@@ -68,7 +68,7 @@ class AblationPlan:
     max_steps: int | None
 
     def jobs(self) -> list[Job]:
-        """The evaluations of `todo`, as jobs of a worker pool (`lcil.experiments.parallel`)."""
+        """The evaluations of `todo`, as jobs of a stage (`lcil.experiments.stages.run_stage`)."""
         return [
             Job(
                 evaluate_run,
@@ -76,21 +76,10 @@ class AblationPlan:
                 {"max_steps": self.max_steps},
                 evaluation_cost(r.spec.algo, r.spec.seeds),
                 f"closed loop (ablation, {r.spec.levers}): {_ref(r).label} ({r.spec.train_experiment})",
+                Evaluation(_ref(r), self.n_episodes, self.seed, self.max_steps),
             )
             for r in self.todo
         ]
-
-    def evaluate_with(self, executor: Any, threads: int) -> list[RunEval]:
-        """The evaluations of `todo` as tasks of `executor` (`lcil.experiments.ray_grid.RayExecutor`)."""
-        refs = [_ref(r) for r in self.todo]
-        return executor.evaluate_all(
-            refs,
-            self.n_episodes,
-            self.seed,
-            self.max_steps,
-            threads,
-            [evaluation_cost(r.spec.algo, r.spec.seeds) for r in self.todo],
-        )
 
     def by_dir(self, results: Sequence[RunEval], evaluated: Sequence[RunEval] = ()) -> dict[Path, RunEval]:
         """Run folder → evaluation, of the results of `jobs()` (in their order) and of the

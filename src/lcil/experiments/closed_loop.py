@@ -22,14 +22,14 @@ from pathlib import Path
 from typing import Any
 
 from lcil.dagger import DaggerConfig, dagger
-from lcil.evaluate.paraphrases import load_paraphrases
+from lcil.evaluate.paraphrases import ParaphraseResult, load_paraphrases
 from lcil.evaluate.suite import EXPERT, RunEval, RunRef, evaluate_run
-from lcil.experiments.parallel import Job, run_jobs
-from lcil.experiments.paraphrases import paraphrase_calls, paraphrase_json, paraphrase_plan
+from lcil.experiments.parallel import Job
+from lcil.experiments.paraphrases import ParaphraseJob, paraphrase_calls, paraphrase_json, paraphrase_plan
 from lcil.experiments.runner import RunRecord
+from lcil.experiments.stages import DaggerRounds, Evaluation, run_stage
 from lcil.files import atomic_write_text
 from lcil.presets import Preset
-from lcil.progress import Progress
 from lcil.registry import ALGORITHMS
 from lcil.report.closed_loop import closed_loop_section, summary_json
 from lcil.report.paraphrases import paraphrase_section
@@ -79,26 +79,45 @@ class ClosedLoopPlan:
     dagger_cost: list[float]
     """per DAgger run: its rounds and its last round's evaluation"""
 
-    def jobs(self) -> list[Job]:
-        """Every evaluation, and every DAgger run's rounds followed by its evaluation, as
-        independent jobs of a worker pool (`lcil.experiments.parallel.run_jobs`)."""
+    def evaluation_jobs(self) -> list[Job]:
+        """The evaluation of every ref, as jobs of a stage (`lcil.experiments.stages.run_stage`)."""
         n, seed, kw = self.n_episodes, self.seed, {"max_steps": self.max_steps}
-        k = self.dagger_config.rounds
         return [
-            Job(evaluate_run, (ref, n, seed), kw, c, f"closed loop: {ref.label} ({ref.experiment})")
+            Job(
+                evaluate_run,
+                (ref, n, seed),
+                kw,
+                c,
+                f"closed loop: {ref.label} ({ref.experiment})",
+                Evaluation(ref, n, seed, self.max_steps),
+            )
             for ref, c in zip(self.refs, self.cost)
-        ] + [
+        ]
+
+    def dagger_jobs(self) -> list[Job]:
+        """Every DAgger run's rounds followed by its last round's evaluation, as jobs of a
+        stage; each job's result is (the last round's folder, its evaluation)."""
+        n, seed, kw, k = self.n_episodes, self.seed, {"max_steps": self.max_steps}, self.dagger_config.rounds
+        return [
             Job(
                 dagger_then_evaluate,
                 (r, self.dagger_config, n, seed),
                 kw,
                 c,
                 f"DAgger: {k} round(s) of {r.dir.name}, then its closed loop",
+                DaggerRounds(
+                    r, self.dagger_config, n, seed, self.max_steps, evaluation_cost(r.spec.algo, r.spec.seeds)
+                ),
             )
             for r, c in zip(self.dagger_runs, self.dagger_cost)
         ]
 
-    def evals(self, results: Sequence) -> list[RunEval]:
+    def jobs(self) -> list[Job]:
+        """Every evaluation, and every DAgger run's rounds followed by its evaluation, as
+        independent jobs of one stage."""
+        return self.evaluation_jobs() + self.dagger_jobs()
+
+    def evals(self, results: Sequence[Any]) -> list[RunEval]:
         """The `RunEval`s, in the section's order, of the results of `jobs()`."""
         return list(results[: len(self.refs)]) + [ev for _, ev in results[len(self.refs) :]]
 
@@ -147,62 +166,56 @@ def reproduce_section(
     threads: int = 1,
     executor: Any = None,
 ) -> tuple[str, list[tuple[str, str]]]:
-    """The closed-loop section (`plan`, then `write_section`): `jobs` worker processes take
-    every job of the plan at once, costliest first; with `executor` (a
-    `lcil.experiments.ray_grid.RayExecutor`) the DAgger rounds are Ray tasks, then the
-    evaluations. `log` gets one line per finished job (a bar instead on a terminal)."""
+    """The closed-loop section of `records` alone (`plan`, then `write_section`, then the
+    paraphrases): `jobs` worker processes take every job of the plan at once, costliest
+    first; with `executor` (a `lcil.experiments.ray_grid.RayExecutor`) the DAgger rounds are
+    its tasks, then the evaluations. `log` gets one line per finished job (a bar instead on
+    a terminal). `lcil reproduce` runs the same jobs as studies (`lcil.experiments.studies`)."""
     p = plan(preset, records, dagger_rounds, seed)
     n, k = p.n_episodes, p.dagger_config.rounds
-    title = f"closed loop, {n} episodes per behaviour and seed"
-    if executor is None:
-        evals = p.evals(
-            run_jobs(p.jobs(), title + (f", DAgger {k} round(s)" if p.dagger_runs else ""), log, jobs, threads)
-        )
-        md, figures = write_section(out_dir, evals, n, seed)
-        return md + paraphrase_subsection(out_dir, preset, evals, log, jobs, threads), figures
-    chosen, names = p.dagger_runs, [f"DAgger: {k} round(s) of {r.dir.name}" for r in p.dagger_runs]
-    with Progress(len(chosen), f"DAgger, {k} round(s) a run", log=log, total_weight=sum(p.dagger_cost)) as progress:
-        lasts = executor.dagger_all(
-            [(r.config, r.dir) for r in chosen],
-            p.dagger_config,
-            threads,
-            p.dagger_cost,
-            lambda i, _: progress.step(names[i], p.dagger_cost[i]),
-        )
-    refs = p.refs + [
-        RunRef(r.spec.algo, r.spec.train_experiment, last, dagger_round=k) for r, last in zip(chosen, lasts)
-    ]
-    cost = p.cost + [evaluation_cost(r.spec.algo, r.spec.seeds) for r in chosen]
-    with Progress(len(refs), title, log=log, total_weight=sum(cost)) as progress:
-        evals = executor.evaluate_all(
-            refs,
-            n,
-            seed,
-            p.max_steps,
-            threads,
-            cost,
-            lambda i, _: progress.step(f"closed loop: {refs[i].label} ({refs[i].experiment})", cost[i]),
-        )
+    title = f"closed loop, {n} episodes per behaviour and seed" + (f", DAgger {k} round(s)" if p.dagger_runs else "")
+    evals = p.evals(run_stage(p.jobs(), title, log, jobs, threads, executor))
     md, figures = write_section(out_dir, evals, n, seed)
-    return md + paraphrase_subsection(out_dir, preset, evals, log, jobs, threads), figures
+    para = paraphrase_plan_of(preset, evals)
+    if para is None:
+        return md, figures
+    return md + "\n" + para.write(out_dir, run_stage(para.jobs, para.title, log, jobs, threads)), figures
 
 
-def paraphrase_subsection(
-    out_dir: Path,
-    preset: Preset,
-    evals: Sequence[RunEval],
-    log: Callable[[str], None] | None = None,
-    jobs: int = 1,
-    threads: int = 1,
-) -> str:
-    """The paraphrase measurement of the evaluated runs (`lcil.experiments.paraphrases`): a
-    stage of `jobs` workers after the DAgger rounds whose last rounds it reads;
-    `paraphrases.json` and the report's subsection ("" when the preset measures none)."""
+@dataclass
+class ParaphrasePlan:
+    """The paraphrase measurement of evaluated runs (`lcil.experiments.paraphrases`): a stage
+    after the DAgger rounds whose last rounds it reads."""
+
+    preset: Preset
+    evals: list[RunEval]
+    runs: list[ParaphraseJob]
+    skipped: list[str]
+    jobs: list[Job]
+
+    @property
+    def title(self) -> str:
+        return f"paraphrases, {self.preset.paraphrase_episodes} episode(s) per paraphrase and seed"
+
+    def write(self, out_dir: Path, results: Sequence[ParaphraseResult]) -> str:
+        """`paraphrases.json` and the report's subsection, of the results of `jobs`."""
+        atomic_write_text(
+            Path(out_dir) / "paraphrases.json", json.dumps(paraphrase_json(self.runs, results), indent=1) + "\n"
+        )
+        rows: dict[str, dict[str, ParaphraseResult]] = {}
+        for j, r in zip(self.runs, results):
+            rows.setdefault(j.ref.label, {})[j.policy] = r
+        return paraphrase_section(self.evals, rows, self.preset.paraphrase_episodes, load_paraphrases(), self.skipped)
+
+
+def paraphrase_plan_of(preset: Preset, evals: Sequence[RunEval]) -> ParaphrasePlan | None:
+    """The paraphrase measurement of the evaluated runs (their last DAgger rounds included);
+    None when the preset measures none or no run drives them."""
     if not preset.paraphrase_episodes:
-        return ""
+        return None
     para_jobs, skipped = paraphrase_plan(preset, [ev.ref for ev in evals])
     if not para_jobs:
-        return ""
+        return None
     e, n = preset.paraphrase_episodes, max(preset.closed_loop_episodes, 1)
     # A paraphrase job drives 6 sentences × e starts per behaviour against an evaluation's
     # ≈ 3 × n (test, new-word, swaps).
@@ -210,11 +223,4 @@ def paraphrase_subsection(
         Job(fn, args, kwargs, evaluation_cost(j.ref.algo, 1) * 2 * e / n, f"paraphrases: {j.ref.label} ({j.policy})")
         for j, (fn, args, kwargs) in zip(para_jobs, paraphrase_calls(preset, para_jobs))
     ]
-    results = run_jobs(work, f"paraphrases, {e} episode(s) per paraphrase and seed", log, jobs, threads)
-    atomic_write_text(
-        Path(out_dir) / "paraphrases.json", json.dumps(paraphrase_json(para_jobs, results), indent=1) + "\n"
-    )
-    rows: dict = {}
-    for j, r in zip(para_jobs, results):
-        rows.setdefault(j.ref.label, {})[j.policy] = r
-    return "\n" + paraphrase_section(evals, rows, e, load_paraphrases(), skipped)
+    return ParaphrasePlan(preset, list(evals), para_jobs, skipped, work)

@@ -123,6 +123,8 @@ class Job:
     kwargs: dict
     cost: float
     what: str
+    remote: object = None
+    """How an executor runs it instead of the pool (`lcil.experiments.stages`); None: the pool only."""
 
 
 def run_jobs(

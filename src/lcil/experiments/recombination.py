@@ -1,4 +1,4 @@
-"""Issue 15's recombination experiment: its ambiguity check, its closed loop and its table.
+"""The recombination and transfer splits: the ambiguity check, each run's closed loop and the table.
 
 `ambiguity_check(experiment)` runs `lcil.world.ambiguity.decision_ambiguity` on each
 test-only behaviour of the experiment against its training behaviours: per decision point,
@@ -13,7 +13,7 @@ swap scores it at exactly 50%. `recombination_row(run_dir)` adds the run's offli
 MSE: a row of the experiment's table (`lcil.report.recombination`).
 `recombination_section` renders all of it for the report and `lcil recombination`.
 
-The transfer experiment (issue 15 item 2) is measured the same way (`branch_choice` and
+The transfer experiment is measured the same way (`branch_choice` and
 `recombination_row` read the run's experiment): its test behaviour turns right at a
 junction that the training behaviours only go straight through, with the training right
 turn's sentences. `new_branches` says where its branch is new; `transfer_section` renders
@@ -232,10 +232,10 @@ def new_branches(experiment: str = TRANSFER) -> list[tuple[str, Decision, tuple[
     ]
 
 
-def transfer_section(rows: Sequence[RecombinationRow] = ()) -> str:
-    """The transfer experiment's section: where its test behaviour's branch was trained, then
-    (with runs) `runs_markdown`."""
-    train_ids, _ = experiment_behaviors(TRANSFER)
+def new_branches_markdown(experiment: str = TRANSFER) -> str:
+    """Where the test behaviour's branch is new (`new_branches`): the table that opens the
+    transfer experiment's section."""
+    train_ids, _ = experiment_behaviors(get_experiment(experiment).id)
     lines = [
         "Where the test behaviour's branch is new: at each of its decision points, the branches the training "
         "behaviours arriving on the same lane take there, and the training behaviours that take its branch "
@@ -244,7 +244,7 @@ def transfer_section(rows: Sequence[RecombinationRow] = ()) -> str:
         "| test behaviour | decision point | from lane | its branch | trained there | trained elsewhere |",
         "|---|---|---|---|---|---|",
     ]
-    for b, d, there in new_branches(TRANSFER):
+    for b, d, there in new_branches(experiment):
         elsewhere = [
             f"{t} (at {e.at})"
             for t in train_ids
@@ -255,4 +255,10 @@ def transfer_section(rows: Sequence[RecombinationRow] = ()) -> str:
             f"| {b} | {d.at} | {d.lane_in} | {d.branch} | {', '.join(there) or 'nothing'} | "
             f"{', '.join(elsewhere) or 'nowhere'} |"
         )
-    return "\n".join(lines) + ("\n\n" + runs_markdown(rows, TRANSFER) if rows else "")
+    return "\n".join(lines)
+
+
+def transfer_section(rows: Sequence[RecombinationRow] = ()) -> str:
+    """The transfer experiment's section: where its test behaviour's branch was trained, then
+    (with runs) `runs_markdown`."""
+    return new_branches_markdown(TRANSFER) + ("\n\n" + runs_markdown(rows, TRANSFER) if rows else "")

@@ -4,9 +4,9 @@ One study searches the settings of one algorithm on one experiment: learning rat
 teacher forcing, sentence-loss weight, the freezing rule's setting (and the world-model
 weight of `lcil-wm`), each only where the algorithm reads it (`SEARCH_SPACE`, filtered by
 `lcil.experiments.deviations.reads`); with `search_freezing` also the freezing rule itself,
-as the choice between the algorithm and its frozen variant (`lcil` ↔ `lcil-f`). Every trial is an ordinary training run of
-`lcil.train` in `OUT/runs/<experiment>__<algo>__<config hash>` (kept: its metrics, its
-checkpoint, its policy), so a trial is exactly `lcil train` with the flags `train_flags`
+as the choice between the algorithm and its frozen variant (`lcil` ↔ `lcil-f`). Every trial is
+an ordinary training run of `lcil.train` in `OUT/runs/<experiment>__<algo>__<config hash>`
+(kept: its metrics, its checkpoint, its policy), so a trial is exactly `lcil train` with the flags `train_flags`
 gives.
 
 The objective (`Objective`) is a metric column of the run, averaged over its seeds at each
@@ -35,6 +35,7 @@ batch, so there pruning informs the study but stops no task.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import shlex
 from collections.abc import Callable, Mapping, Sequence
@@ -431,10 +432,8 @@ def _train_one(cfg: SweepConfig, study, optuna, say) -> None:
 
 def _train_batch(cfg: SweepConfig, study, optuna, executor, n: int, say) -> None:
     batch = [_ask(study, cfg) for _ in range(n)]
-    try:
+    with contextlib.suppress(TrainingDivergedError):  # told below: a run without all its epochs is pruned
         executor.train_all([(config, run_dir) for _, _, config, run_dir in batch], cfg.threads or 1, say=say)
-    except TrainingDivergedError:
-        pass  # told below: a run without all its epochs is pruned
     for trial, params, _config, run_dir in batch:
         reporter = _Reporter(trial, run_dir, cfg.objective, False, optuna)
         reporter()

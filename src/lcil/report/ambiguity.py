@@ -1,4 +1,4 @@
-"""Markdown of the recombination experiment's checks (issue 15), computed in
+"""Markdown of the recombination experiment's checks, computed in
 `lcil.experiments.recombination`: the state-ambiguity check at each decision point of the
 test behaviour, and the closed-loop branch choice of trained runs there."""
 

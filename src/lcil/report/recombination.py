@@ -1,4 +1,4 @@
-"""# The recombination and transfer experiments' table and instruction swap (issue 15), Table 8.1's way
+"""# The recombination and transfer experiments' table and instruction swap, Table 8.1's way
 
 `recombination_table(rows, experiment)`: one row per run trained on `--experiment recombination`
 (or `transfer`): the offline test MSE on the test-only behaviour (seen and new words; mean ± 95%
