@@ -97,7 +97,7 @@ class TrainConfig:
     """What the networks read of the car: "state" (the pose ⟨x, y, θ, v⟩, the thesis) or "ego" (the pose,
     the 8 road-edge beams and the lane under the car: lateral offset, heading error, distance to the next
     junction; no route knowledge, `lcil.sim.features`) or "local" (ego with x, y and θ read as 0: the road
-    around the car, not where on the map it is; beyond the thesis, issue 15 item 2)."""
+    around the car, not where on the map it is; beyond the thesis: the inputs of the transfer split)."""
     hidden: int = 128
     """Feed-forward width (Table 6.1)."""
     gru_hidden: int = 32
