@@ -60,6 +60,7 @@ import zlib
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
@@ -70,7 +71,7 @@ from lcil.files import atomic_write_json
 from lcil.policy import Policy
 from lcil.sim.dynamics import wrap_angle
 from lcil.train import RunDir, RunDirIntegrityError, TrainConfig, train
-from lcil.train.data import SampleSet
+from lcil.train.data import Dataset, SampleSet
 from lcil.world.behaviors import get_behavior
 from lcil.world.expert import Expert
 from lcil.world.starts import sample_starts
@@ -132,7 +133,7 @@ def dagger_runs(out_dir: str | Path) -> list[Path]:
 # -- one round's data ---------------------------------------------------------------------
 
 
-def _train_rows(dataset, behavior_index: int) -> np.ndarray:
+def _train_rows(dataset: Dataset, behavior_index: int) -> np.ndarray:
     """Sentence rows of a behaviour's training trajectories, in order of first use."""
     tr = dataset.splits["train"]
     m = tr.behavior.numpy() == behavior_index
@@ -142,15 +143,15 @@ def _train_rows(dataset, behavior_index: int) -> np.ndarray:
 
 
 def collect(
-    policy,
-    dataset,
+    policy: Policy,
+    dataset: Dataset | list[Dataset],
     n_episodes: int,
     seed: int,
     round_index: int,
     stride: int = 1,
     max_label_offset: float = 100.0,
     max_steps: int | None = None,
-):
+) -> tuple[SampleSet | list[SampleSet], dict[str, int]]:
     """The learner's episodes on every training behaviour, labelled by the expert.
 
     `dataset`: the run's dataset, or (an independent-data run) a list of each seed row's own:
@@ -160,16 +161,17 @@ def collect(
     """
     cond = policy_conditioning(policy)
     own = isinstance(dataset, list)
-    datasets = dataset if own else [dataset]
-    parts: list[list] = [[] for _ in datasets]
-    counts = {}
+    datasets = dataset if isinstance(dataset, list) else [dataset]
+    parts: list[list[tuple[np.ndarray, ...]]] = [[] for _ in datasets]
+    counts: dict[str, int] = {}
     for i, bid in enumerate(datasets[0].train_behaviors):
         rows = [_train_rows(d, i) for d in datasets]
         if any(len(r) == 0 for r in rows):
             continue
         ep_rows = [r[np.arange(n_episodes) % len(r)] for r in rows]
-        told = [[d.sentences[r] for r in er] for d, er in zip(datasets, ep_rows)]
-        told = [bid] * n_episodes if cond == "behavior" else (told if own else told[0])
+        per_row = [[d.sentences[r] for r in er] for d, er in zip(datasets, ep_rows)]
+        # one list of sentences for every seed row, or (an independent-data run) one per row
+        told: Any = [bid] * n_episodes if cond == "behavior" else (per_row if own else per_row[0])
         rng = np.random.default_rng([int(seed), int(round_index), zlib.crc32(bid.encode()), _DAGGER_STREAM])
         starts = sample_starts(get_behavior(bid), n_episodes, rng)
         res = closed_loop(
@@ -177,6 +179,7 @@ def collect(
         )
         expert = Expert(bid)
         counts[bid] = 0
+        assert res.trajectories is not None  # kept: keep_trajectories
         for row, per_seed in enumerate(res.trajectories):
             target = row if own else 0
             st_parts, row_parts = [], []
@@ -195,7 +198,7 @@ def collect(
     return (news if own else news[0]), counts
 
 
-def _sample_set(parts) -> SampleSet:
+def _sample_set(parts: Sequence[tuple[np.ndarray, ...]]) -> SampleSet:
     cat = [np.concatenate([p[k] for p in parts]) if parts else np.zeros((0,)) for k in range(4)]
     return SampleSet(
         states=torch.from_numpy(cat[0].reshape(-1, 4).astype(np.float32)),
@@ -205,7 +208,7 @@ def _sample_set(parts) -> SampleSet:
     )
 
 
-def aggregate(dataset, new):
+def aggregate(dataset: Dataset, new: SampleSet) -> Dataset:
     """The dataset with `new` samples appended to its training split (other splits unchanged)."""
     tr = dataset.splits["train"]
     merged = SampleSet(
@@ -258,7 +261,7 @@ def dagger(
     n_train = int(round(config.trajectories * config.train_fraction))
     episodes = dc.episodes or max(1, math.ceil(n_train / config.seeds))
     per_round = dc.epochs or (max(1, config.epochs // 2) if dc.warm_start else config.epochs)
-    summary = {
+    summary: dict[str, Any] = {
         "dagger": asdict(dc),
         "episodes": episodes,
         "epochs_per_round": per_round,
@@ -288,7 +291,7 @@ def dagger(
         rd = base_dir.dagger_round(k)
         epochs = prev_epochs + per_round if dc.warm_start else per_round
         cfg_k = dataclasses.replace(config, epochs=epochs)
-        added = None
+        added: dict[str, int] | None = None
         if not rd.dataset.exists():
             say(f"DAgger round {k}/{dc.rounds}: {episodes} episodes per behaviour per seed, expert labels")
             rd.path.mkdir(parents=True, exist_ok=True)
@@ -301,7 +304,7 @@ def dagger(
                 prev.copy_to(rd, RunDir.RESUME_FILES)
             policy = Policy.load_all(prev.path, device=config.device)
             bases = [p.load_dataset() for p, _ in homes]
-            news, counts = collect(
+            collected, counts = collect(
                 policy,
                 bases if len(bases) > 1 else bases[0],
                 episodes,
@@ -311,11 +314,11 @@ def dagger(
                 dc.max_label_offset,
                 dc.max_steps,
             )
-            news = news if len(bases) > 1 else [news]
+            news = collected if isinstance(collected, list) else [collected]
             added = {"total": sum(len(n) for n in news), **counts}
             # The first seed's dataset (the folder's own) written last: marks the round's data complete.
-            for (_, r), base, new in list(zip(homes, bases, news))[::-1]:
-                r.save_dataset(aggregate(base, new))
+            for (_, r), base, samples in list(zip(homes, bases, news))[::-1]:
+                r.save_dataset(aggregate(base, samples))
         train(
             cfg_k,
             rd.path,

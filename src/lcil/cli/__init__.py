@@ -5,7 +5,7 @@
 | `commands` | the commands (`app`); each parses its options and calls one function of the package |
 | `options` | typer options generated from a dataclass's fields and their docstrings |
 | `sweep` | `lcil sweep` (registered on `app` when imported) |
-| `recombination` | `lcil recombination` and `lcil transfer`: the two splits' checks and tables (registered the same way) |
+| `recombination` | `lcil recombination` and `lcil transfer`: the two splits' checks and tables (registered so too) |
 """
 
 from lcil.cli import recombination as _recombination  # noqa: F401  (registers `lcil recombination`, `lcil transfer`)

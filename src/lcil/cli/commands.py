@@ -13,6 +13,7 @@ import os
 import sys
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import typer
 
@@ -31,9 +32,9 @@ from lcil.experiments.ray_grid import RayExecutor, RayMissingError
 from lcil.experiments.runner import check_out_dir
 from lcil.files import DiskFullError, FolderLockedError
 from lcil.interop.minari_dataset import ExportError, export_minari
-from lcil.interop.tracking import TrackingError, make_tracker
+from lcil.interop.tracking import Trackers, TrackingError, make_tracker
+from lcil.lang import GrammarError
 from lcil.lang.encoder import EncoderUnavailableError
-from lcil.lang.grammar import GrammarError
 from lcil.lang.stats import lang_stats_report
 from lcil.lang.unknown import NoKnownWordError, UnknownPolicyError, check_policy
 from lcil.lang.word2vec import OutOfVocabularyError
@@ -243,7 +244,7 @@ def train_command(
     # The whole command's process, DAgger's rollouts included.
     with torch_threads(threads), run_errors():
         try:
-            extra = {"on_epoch_end": [tracker.sync]} if tracker is not None else {}
+            extra: dict[str, Any] = {"on_epoch_end": [tracker.sync]} if tracker is not None else {}
             if config.probe_every:  # the closed-loop probe drives the policy: a hook from the layer above train
                 extra["eval_hooks"] = probe_hooks(config)
             shown = {"log": None, "progress": False} if quiet else {"log": typer.echo}
@@ -276,7 +277,7 @@ def _demos(settings: dict) -> Demos | None:
     try:
         demos = load_demos(settings["demos"])
         if "trajectories" not in settings and settings["experiment"] in EXPERIMENTS:  # else make_config names it
-            behaviors = functools.reduce(operator.iadd, experiment_behaviors(settings["experiment"]), [])
+            behaviors: list[str] = functools.reduce(operator.iadd, experiment_behaviors(settings["experiment"]), [])
             demos.check_covers(behaviors, 2)  # one to train on, one to test on
             settings["trajectories"] = min(demos.count(b) for b in behaviors)
     except DemosError as e:
@@ -297,7 +298,7 @@ def _check_demos(demos: Demos, config: TrainConfig) -> None:
     )
 
 
-def _tracker(name: str | None, out: str):
+def _tracker(name: str | None, out: str) -> Trackers | None:
     """`--log`'s tracker (None without one); a usage error for an unknown or missing one."""
     if name is None:
         return None
@@ -399,7 +400,7 @@ def export_command(
 # --- driving from a sentence -----------------------------------------------------------------
 
 
-def _load_policy(run: str, seed: int, unknown: str):
+def _load_policy(run: str, seed: int, unknown: str) -> Policy:
     """The run's policy of one seed, or a usage error naming what is wrong."""
 
     try:
@@ -483,7 +484,9 @@ def serve(
         server = make_server(DriveApp(policy, run, seed), host, port)
     except OSError as e:
         raise typer.BadParameter(f"cannot listen on {host}:{port} ({e.strerror or e})", param_hint="--port") from None
-    typer.echo(f"serving {run} on http://{server.server_address[0]}:{server.server_address[1]}/ (Ctrl-C stops)")
+    host_name, port_number = server.server_address[:2]
+    shown = host_name.decode() if isinstance(host_name, bytes) else host_name
+    typer.echo(f"serving {run} on http://{shown}:{port_number}/ (Ctrl-C stops)")
     try:
         server.serve_forever()
     except KeyboardInterrupt:

@@ -24,7 +24,7 @@ import itertools
 import textwrap
 import typing
 from collections.abc import Callable, Iterable
-from typing import Any, Optional
+from typing import Any
 
 import typer
 
@@ -36,7 +36,10 @@ SCALARS = (str, int, float)
 def field_docs(cls: type) -> dict[str, str]:
     """{field name: its docstring} of a dataclass, read from its source."""
     tree = ast.parse(textwrap.dedent(inspect.getsource(cls)))
-    body = tree.body[0].body
+    node = tree.body[0]
+    if not isinstance(node, ast.ClassDef):
+        raise TypeError(f"{cls!r} is not a class defined by a class statement")
+    body = node.body
     docs = {}
     for node, after in itertools.pairwise(body):
         if (
@@ -86,7 +89,7 @@ def config_options(cls: type, required: Iterable[str] = ()) -> Callable[[Callabl
             )
             generated.append(
                 inspect.Parameter(
-                    name, inspect.Parameter.KEYWORD_ONLY, default=option, annotation=kind if needed else Optional[kind]
+                    name, inspect.Parameter.KEYWORD_ONLY, default=option, annotation=kind if needed else kind | None
                 )
             )
         names = {name for name, _ in fields}
@@ -98,7 +101,7 @@ def config_options(cls: type, required: Iterable[str] = ()) -> Callable[[Callabl
             return fn(settings=settings, **kwargs)
 
         params = generated + [p.replace(kind=inspect.Parameter.KEYWORD_ONLY) for p in own]
-        command.__signature__ = inspect.Signature(params)
+        typing.cast(Any, command).__signature__ = inspect.Signature(params)  # what typer reads
         command.__annotations__ = {p.name: p.annotation for p in params}
         return command
 

@@ -101,7 +101,7 @@ def plan(preset: Preset, records: Sequence[RunRecord], evaluated: Collection[Pat
 
 def write_section(out_dir: Path, preset: Preset, p: AblationPlan, evals: Mapping[Path, RunEval]) -> str:
     """`ablation.json` (lever set → per-seed rates of its runs) and the section's Markdown."""
-    runs = [(r.spec.levers, evals[r.dir]) for r in p.records]
+    runs = [(r.spec.levers or "", evals[r.dir]) for r in p.records]  # an ablation run has its lever set
     per_set: dict[str, list[RunEval]] = {}
     for levers, ev in runs:
         per_set.setdefault(levers, []).append(ev)

@@ -97,7 +97,7 @@ def _spec(preset: Preset, experiment: str, algo: str) -> RunSpec | None:
     epochs = preset.epochs_for(experiment)
     if shared and experiment == "composite-confusion":
         return None
-    serves = (ReadPoint(experiment, epochs),)
+    serves: tuple[ReadPoint, ...] = (ReadPoint(experiment, epochs),)
     if shared and experiment == "composite-ambiguous":
         comp = preset.epochs_for("composite-confusion")
         serves = (ReadPoint("composite-confusion", comp),) + serves
@@ -125,10 +125,11 @@ def ablation_grid(preset: Preset) -> list[RunSpec]:
     (composite-confusion: the shared composite run, where the preset shares it). A run whose
     config equals a grid run's has its folder (`run_dir_name`): `run_grid` trains it once.
     Empty for a preset without an ablation."""
-    runs = []
+    runs: list[RunSpec] = []
     for exp, algos in preset.ablation_runs.items():
         for algo in algos:
             spec = _spec(preset, exp, algo) or _spec(preset, "composite-ambiguous", algo)
+            assert spec is not None  # composite-ambiguous always has a run of its own
             runs += [dataclasses.replace(spec, levers=name) for name in preset.ablation]
     return runs
 
@@ -158,7 +159,8 @@ _UNHASHED_FIELDS = frozenset({"device", "out_dir", "progress"})
 
 def config_dict(config: Any) -> dict[str, Any]:
     """A JSON-ready dict of a (dataclass) training config."""
-    d = dataclasses.asdict(config) if dataclasses.is_dataclass(config) else dict(config)
+    is_instance = dataclasses.is_dataclass(config) and not isinstance(config, type)
+    d = dataclasses.asdict(config) if is_instance else dict(config)
     return json.loads(json.dumps(d, sort_keys=True, default=str))
 
 

@@ -93,7 +93,7 @@ def parallel_calls(
         return results
     order = sorted(range(len(calls)), key=lambda i: -(cost[i] if cost is not None else 0.0))
     with worker_pool(min(jobs, len(calls))) as pool:
-        futures = {pool.submit(run_in_worker, *calls[i], threads): i for i in order}
+        futures = {pool.submit(run_in_worker, calls[i][0], calls[i][1], calls[i][2], threads): i for i in order}
         for f in as_completed(futures):
             i = futures[f]
             results[i] = f.result()

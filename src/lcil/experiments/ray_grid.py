@@ -36,7 +36,7 @@ from lcil.dagger import DaggerConfig, dagger
 from lcil.device import torch_threads
 from lcil.evaluate.probe import probe_hooks
 from lcil.evaluate.suite import RunEval, RunRef, evaluate_run
-from lcil.files import LOCK_NAME, atomic_write_bytes, is_temp_name
+from lcil.files import LOCK_NAME, FolderLock, atomic_write_bytes, is_temp_name
 from lcil.train import TrainConfig, train
 from lcil.train.rundir import RunDir
 
@@ -80,7 +80,7 @@ class _FolderKeeper:
 
     def __init__(self) -> None:
         self.last_node: dict[str, str] = {}
-        self.locks: dict[str, object] = {}
+        self.locks: dict[str, FolderLock] = {}
 
     def fetch(self, run_dir: str, tree: bool = False, lock: bool = True) -> dict[str, bytes]:
         if lock and run_dir not in self.locks:  # a retried task fetches again: the lock is held already
@@ -109,7 +109,9 @@ class _Mirror:
     """A task's scratch copy of a driver-held run folder: `sync()` sends the files that
     changed since the fetch (or the last sync) and waits until the driver wrote them."""
 
-    def __init__(self, ray, keeper, run_dir: str, scratch: Path, tree: bool = False, lock: bool = True) -> None:
+    def __init__(
+        self, ray: Any, keeper: Any, run_dir: str, scratch: Path, tree: bool = False, lock: bool = True
+    ) -> None:
         self.ray, self.keeper, self.run_dir, self.scratch, self.tree = ray, keeper, run_dir, scratch, tree
         self.node_id = ray.get_runtime_context().get_node_id()
         held = ray.get(keeper.fetch.remote(run_dir, tree, lock))
@@ -124,7 +126,7 @@ class _Mirror:
             self.sent.update({n: _digest(d) for n, d in changed.items()})
 
 
-def _train_task(config: dict, run_dir: str, threads: int, keeper) -> str:
+def _train_task(config: dict[str, Any], run_dir: str, threads: int, keeper: Any) -> str:
     """One training run on whichever node Ray chose; returns the node's id."""
     import ray  # lazily: the optional extra, present on every node of a Ray cluster
 
@@ -137,7 +139,7 @@ def _train_task(config: dict, run_dir: str, threads: int, keeper) -> str:
     return mirror.node_id
 
 
-def _dagger_task(config: dict, run_dir: str, dagger_config: dict, threads: int, keeper) -> str:
+def _dagger_task(config: dict[str, Any], run_dir: str, dagger_config: dict[str, Any], threads: int, keeper: Any) -> str:
     """A finished run's DAgger rounds (resuming what the driver holds of them); returns the
     last round's folder relative to the run's."""
     import ray  # lazily: the optional extra, present on every node of a Ray cluster
@@ -156,7 +158,9 @@ def _dagger_task(config: dict, run_dir: str, dagger_config: dict, threads: int, 
         return Path(last).relative_to(mirror.scratch).as_posix()
 
 
-def _evaluate_task(ref: RunRef, n_episodes: int, seed: int, max_steps: int | None, threads: int, keeper) -> RunEval:
+def _evaluate_task(
+    ref: RunRef, n_episodes: int, seed: int, max_steps: int | None, threads: int, keeper: Any
+) -> RunEval:
     """The closed-loop evaluation of one run (a scratch copy of its folder); the result names
     the driver's folder."""
     import ray  # lazily: the optional extra, present on every node of a Ray cluster
@@ -191,9 +195,10 @@ class RayExecutor:
             raise RayMissingError('--executor ray needs Ray: pip install "lcil[ray]"') from None
         self.address = address
         self.max_retries = max_retries
-        self.keeper = None
+        self.keeper: Any = None
+        """the `_FolderKeeper` actor, once connected"""
 
-    def _connect(self):
+    def _connect(self) -> Any:
         import ray  # lazily: the optional extra `ray`
 
         if not ray.is_initialized():
@@ -209,8 +214,13 @@ class RayExecutor:
         return ray
 
     def _run(
-        self, ray, task, calls: Sequence[tuple], cost: Sequence[float] | None, on_done: Callable[[int, Any], None]
-    ) -> list:
+        self,
+        ray: Any,
+        task: Any,
+        calls: Sequence[tuple[Any, ...]],
+        cost: Sequence[float] | None,
+        on_done: Callable[[int, Any], None],
+    ) -> list[Any]:
         """`task.remote(*call, keeper)` for every call, costliest first; results in the calls'
         order, `on_done(i, result)` as each arrives (a task's own error is raised here)."""
         order = sorted(range(len(calls)), key=lambda i: -(cost[i] if cost is not None else 0.0))
@@ -224,7 +234,7 @@ class RayExecutor:
             on_done(i, results[i])
         return results
 
-    def _task(self, ray, fn, threads: int, gpus: int = 0):
+    def _task(self, ray: Any, fn: Callable[..., Any], threads: int, gpus: int = 0) -> Any:
         return ray.remote(fn).options(
             num_cpus=threads, num_gpus=gpus, max_retries=self.max_retries, retry_exceptions=False
         )
@@ -287,4 +297,5 @@ class RayExecutor:
         """The node that last sent files of `run_dir`, None before any did."""
         import ray  # lazily: the optional extra `ray`
 
-        return ray.get(self.keeper.node_of.remote(os.fspath(run_dir)))
+        node: str | None = ray.get(self.keeper.node_of.remote(os.fspath(run_dir)))
+        return node

@@ -27,6 +27,7 @@ import json
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -87,7 +88,7 @@ def branch_choice(
     n_episodes: int = 50,
     seed: int = 0,
     max_steps: int | None = None,
-    policy=None,
+    policy: Any = None,
     behaviors: Sequence[str] | None = None,
 ) -> list[BranchChoice]:
     """Closed-loop success and following of a run (every seed, Wilson intervals over the

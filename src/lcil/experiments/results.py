@@ -12,6 +12,7 @@ import contextlib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -22,6 +23,7 @@ from lcil.metrics.tsne import centroid_distances, tsne_2d
 from lcil.policy import Policy
 from lcil.registry import ALGORITHMS, COLUMNS, Column, get_algorithm
 from lcil.train import read_metrics
+from lcil.train.data import Dataset
 from lcil.train.rundir import RunDir
 
 
@@ -125,7 +127,7 @@ class EmbeddingResults:
     that behaviour's centroid (32-d embedding space)."""
 
 
-def _test_sentences(dataset, seed: int) -> tuple[list[str], list[str]]:
+def _test_sentences(dataset: Dataset, seed: int) -> tuple[list[str], list[str]]:
     """Every test sentence (the grammar's 20 per behaviour, however few trajectories the
     preset pairs them with) of the dataset's behaviours, and the behaviour of each."""
     sents, labels = [], []
@@ -171,7 +173,8 @@ def embed_run(rec: RunRecord, ambiguous: str = "ambiguous/second_left") -> RunEm
     # each seed its own test sentences (independent seeds); as many per behaviour, in one order
     pools = [_test_sentences(dataset, d) for d in policy.data_seeds]
     sents, labels = pools[0]
-    told = sents if len(set(policy.data_seeds)) == 1 else [s for s, _ in pools]
+    # one list for all seeds, or each seed its own (`Policy.load_all` embeds per seed)
+    told: Any = sents if len(set(policy.data_seeds)) == 1 else [s for s, _ in pools]
     emb = np.asarray(policy.embed(told))  # (S, N, 32)
     per_seed = [centroid_distances(e, labels, ambiguous) for e in emb]
     bow = _mean_word_vectors(sents, rec.dir)

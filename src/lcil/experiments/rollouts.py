@@ -18,6 +18,7 @@ from lcil.policy import Policy
 from lcil.presets import Preset
 from lcil.registry import ALGORITHM_IDS
 from lcil.sim.rollout import default_max_steps, rollout
+from lcil.train.data import Dataset
 from lcil.train.rundir import RunDir
 from lcil.world.behaviors import Behavior, collection_behaviors, get_behavior
 from lcil.world.expert import Expert
@@ -27,7 +28,7 @@ AMBIGUOUS_ROLLOUT_STEPS = 200
 """Steps of the partial ambiguous rollouts (Fig. 17): enough to cross the area (≈ 450 px)."""
 
 
-def test_starts(dataset, split: str = "test") -> list[tuple[np.ndarray, str, str]]:
+def test_starts(dataset: Dataset, split: str = "test") -> list[tuple[np.ndarray, str, str]]:
     """(start state (4,), sentence, behaviour id) of every trajectory of a split.
 
     A split stores its trajectories one after another, each with its own sentence, so a
@@ -67,7 +68,7 @@ def _rollout_policy(
     cue = behavior.id if algo == "cil" else sentence
     act_rows = policy.instructed([cue])  # the instruction is encoded once, not at every step
 
-    def act(states):
+    def act(states: np.ndarray) -> np.ndarray:
         return act_rows(states, np.zeros(len(states), dtype=np.int64))
 
     r = rollout(act, starts, behavior.path(), max_steps=max_steps)

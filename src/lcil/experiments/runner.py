@@ -162,7 +162,7 @@ def run_grid(
     if train_fn is not None or jobs <= 1 or n <= 1:
         if train_fn is None:
 
-            def train_fn(config, run_dir):
+            def train_fn(config: Any, run_dir: Path) -> Any:
                 return train(config, run_dir, progress=progress, cache_dir=cache, eval_hooks=probe_hooks(config))
 
         for i, rec in enumerate(todo, 1):
@@ -176,9 +176,9 @@ def run_grid(
             started(i, rec, queued=True)
             kwargs = {"progress": False, "cache_dir": cache, "eval_hooks": probe_hooks(rec.config)}
             futures[pool.submit(run_in_worker, train, (rec.config, rec.dir), kwargs, t)] = rec
-        with Progress(n, "training runs", log=log, total_weight=sum(_cost(r.spec) for r in order)) as progress:
+        with Progress(n, "training runs", log=log, total_weight=sum(_cost(r.spec) for r in order)) as bar:
             for f in as_completed(futures):
                 f.result()  # a run's error stops the grid here (worker_pool stops the others)
                 rec = futures[f]
-                progress.step(f"finished {rec.dir.name}", weight=_cost(rec.spec))
+                bar.step(f"finished {rec.dir.name}", weight=_cost(rec.spec))
     return records

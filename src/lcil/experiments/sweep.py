@@ -71,7 +71,7 @@ class OptunaMissingError(ImportError):
     """`lcil sweep` without Optuna installed."""
 
 
-def require_optuna():
+def require_optuna() -> Any:
     try:
         import optuna  # lazily: the optional extra `optuna`
     except ImportError:
@@ -90,9 +90,9 @@ class Dimension:
     """"log" (float, log-uniform), "float" (uniform), "int" or "choice"."""
     low: float = 0.0
     high: float = 0.0
-    choices: tuple = ()
+    choices: tuple[Any, ...] = ()
 
-    def suggest(self, trial, epochs: int) -> Any:
+    def suggest(self, trial: Any, epochs: int) -> Any:
         if self.kind == "choice":
             return trial.suggest_categorical(self.name, list(self.choices))
         if self.kind == "int":
@@ -301,12 +301,12 @@ class SweepResult:
         return shlex.join(["lcil", "train", *self.flags])
 
 
-def _finished(study, optuna) -> int:
+def _finished(study: Any, optuna: Any) -> int:
     states = (optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED)
     return len(study.get_trials(deepcopy=False, states=states))
 
 
-def make_pruner(cfg: SweepConfig, optuna):
+def make_pruner(cfg: SweepConfig, optuna: Any) -> Any:
     """The median rule once `startup_trials` trials are finished, from each trial's second epoch."""
     if not cfg.prune:
         return optuna.pruners.NopPruner()
@@ -315,7 +315,7 @@ def make_pruner(cfg: SweepConfig, optuna):
     )  # steps are epochs, from 1
 
 
-def _open_study(cfg: SweepConfig, optuna):
+def _open_study(cfg: SweepConfig, optuna: Any) -> Any:
     cfg.out.mkdir(parents=True, exist_ok=True)
     storage = optuna.storages.RDBStorage(f"sqlite:///{(cfg.out / STUDY_FILE).resolve()}")
     sampler = optuna.samplers.TPESampler(seed=cfg.seed, n_startup_trials=cfg.startup_trials)
@@ -338,7 +338,7 @@ def _open_study(cfg: SweepConfig, optuna):
     return study, storage
 
 
-def _retry_interrupted(study, storage, optuna, say: Callable[[str], None]) -> None:
+def _retry_interrupted(study: Any, storage: Any, optuna: Any, say: Callable[[str], None]) -> None:
     """Trials left running by a killed sweep: failed, and their settings enqueued again."""
     for t in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,)):
         storage.set_trial_state_values(t._trial_id, optuna.trial.TrialState.FAIL)  # the id storages take
@@ -349,7 +349,7 @@ def _retry_interrupted(study, storage, optuna, say: Callable[[str], None]) -> No
 class _Reporter:
     """Reports a trial's epochs to Optuna once each, from its run's metrics; prunes if asked."""
 
-    def __init__(self, trial, run_dir: Path, objective: Objective, prune: bool, optuna) -> None:
+    def __init__(self, trial: Any, run_dir: Path, objective: Objective, prune: bool, optuna: Any) -> None:
         self.trial, self.run_dir, self.objective, self.prune, self.optuna = trial, run_dir, objective, prune, optuna
         self.reported: dict[int, float] = {}
         # A non-finite epoch value counts as the worst one (Optuna would fail a trial told NaN).
@@ -374,7 +374,7 @@ def _describe(params: Mapping[str, Any]) -> str:
     return " ".join(f"{k}={v:.3g}" if isinstance(v, float) else f"{k}={v}" for k, v in params.items())
 
 
-def _ask(study, cfg: SweepConfig):
+def _ask(study: Any, cfg: SweepConfig) -> tuple[Any, dict[str, Any], TrainConfig, Path]:
     """A new trial with its settings, config and run folder (recorded on the trial)."""
     trial = study.ask()
     epochs = cfg.base_config().epochs
@@ -390,7 +390,15 @@ def _ask(study, cfg: SweepConfig):
     return trial, params, config, run_dir
 
 
-def _tell(study, trial, reporter: _Reporter, optuna, say, params, pruned: str | None = None) -> None:
+def _tell(
+    study: Any,
+    trial: Any,
+    reporter: _Reporter,
+    optuna: Any,
+    say: Callable[[str], None],
+    params: dict[str, Any],
+    pruned: str | None = None,
+) -> None:
     state = optuna.trial.TrialState
     if pruned is not None or reporter.last is None:
         study.tell(trial, state=state.PRUNED)
@@ -400,7 +408,7 @@ def _tell(study, trial, reporter: _Reporter, optuna, say, params, pruned: str | 
     say(f"trial {trial.number}: {_describe(params)} → {reporter.objective.metric} {reporter.last:.4g}")
 
 
-def _train_one(cfg: SweepConfig, study, optuna, say) -> None:
+def _train_one(cfg: SweepConfig, study: Any, optuna: Any, say: Callable[[str], None]) -> None:
     trial, params, config, run_dir = _ask(study, cfg)
     reporter = _Reporter(trial, run_dir, cfg.objective, cfg.prune, optuna)
     try:
@@ -430,7 +438,7 @@ def _train_one(cfg: SweepConfig, study, optuna, say) -> None:
     _tell(study, trial, reporter, optuna, say, params)
 
 
-def _train_batch(cfg: SweepConfig, study, optuna, executor, n: int, say) -> None:
+def _train_batch(cfg: SweepConfig, study: Any, optuna: Any, executor: Any, n: int, say: Callable[[str], None]) -> None:
     batch = [_ask(study, cfg) for _ in range(n)]
     with contextlib.suppress(TrainingDivergedError):  # told below: a run without all its epochs is pruned
         executor.train_all([(config, run_dir) for _, _, config, run_dir in batch], cfg.threads or 1, say=say)
@@ -441,7 +449,7 @@ def _train_batch(cfg: SweepConfig, study, optuna, executor, n: int, say) -> None
         _tell(study, trial, reporter, optuna, say, params, None if complete else "did not finish")
 
 
-def run_sweep(cfg: SweepConfig, say: Callable[[str], None] = lambda s: None, executor=None) -> SweepResult:
+def run_sweep(cfg: SweepConfig, say: Callable[[str], None] = lambda s: None, executor: Any = None) -> SweepResult:
     """Run (or resume) the sweep of `cfg` until `cfg.trials` trials are finished.
 
     `SweepError` for a folder holding another sweep or an objective the runs do not write;
@@ -459,7 +467,7 @@ def run_sweep(cfg: SweepConfig, say: Callable[[str], None] = lambda s: None, exe
         return _result(cfg, study, optuna)
 
 
-def _result(cfg: SweepConfig, study, optuna) -> SweepResult:
+def _result(cfg: SweepConfig, study: Any, optuna: Any) -> SweepResult:
     complete = study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))
     if not complete:
         return SweepResult(_finished(study, optuna), None, None, None, None, cfg.preset)

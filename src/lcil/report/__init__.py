@@ -10,7 +10,7 @@ trains nothing and loads no model. The figures follow chapter 8 of the thesis:
 | `fig12_bleu.png` | Fig. 12 | BLEU per epoch for L-CIL and L-CIL f |
 | `fig13_tsne.png`, `fig14_tsne_frozen.png` | Figs. 13–14 | t-SNE of test-sentence embeddings |
 | `fig15_rollouts_multi.png` … `fig17_rollouts_ambiguous.png` | Figs. 15–17 | rollouts on the map |
-| `fig18_beyond_thesis.png` | – | test MSE per epoch of the learners beyond the thesis (ST-CIL) beside EL-CIL and L-CIL |
+| `fig18_beyond_thesis.png` | – | test MSE per epoch of the learners beyond the thesis beside EL-CIL and L-CIL |
 | `fig_closed_loop_*.png`, `closed_loop.json` | – | the closed-loop evaluation |
 | `ablation.json` | – | the ablation's per-seed rates (presets with an ablation: `drive`) |
 

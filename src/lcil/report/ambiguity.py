@@ -5,6 +5,7 @@ test behaviour, and the closed-loop branch choice of trained runs there."""
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 from lcil.world.ambiguity import DecisionAmbiguity
 
@@ -39,7 +40,7 @@ def ambiguity_markdown(checks: Sequence[DecisionAmbiguity]) -> str:
     return "\n".join(lines)
 
 
-def branch_choice_markdown(runs) -> str:
+def branch_choice_markdown(runs: Sequence[tuple[str, Sequence[Any]]]) -> str:
     """`runs`: (label, [BranchChoice]) pairs: success, following and the instructed branch's
     share at each decision point (of the cars that reached it), Wilson 95% intervals."""
     lines = [

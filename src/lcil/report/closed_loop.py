@@ -68,7 +68,7 @@ def summary_table(evals: Sequence[RunEval]) -> str:
                 c = label if k == "test" else f"{label} LG"
                 if c not in cols:
                     cols.append(c)
-    rows = {}
+    rows: dict[str, dict[str, str]] = {}
     for ev in in_row_order(evals):
         if ev.ref.algo == EXPERT:
             continue

@@ -13,6 +13,7 @@ import textwrap
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -257,7 +258,7 @@ def figure_rollouts(
     `auto_zoom` > 0, the tracks' bounding box plus that many pixels."""
     if draw_map is None:
 
-        def draw_map(ax):
+        def draw_map(ax: Any) -> None:
             draw_shipped_map(ax, street_names=zoom is None)
 
     n = len(panels)

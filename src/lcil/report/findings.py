@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from scipy import stats as st
@@ -47,11 +48,11 @@ def _p(p: float) -> str:
     return "p < 0.001" if p < 1e-3 else f"p = {p:.3f}"
 
 
-def _mean(x) -> float:
+def _mean(x: Any) -> float:
     return float(np.mean(np.asarray(x, dtype=np.float64)))
 
 
-def _paired_p(a, b) -> float:
+def _paired_p(a: Any, b: Any) -> float:
     """Two-sided paired t-test p-value (seed i of `a` with seed i of `b`)."""
     a = np.asarray(a, dtype=np.float64).ravel()
     b = np.asarray(b, dtype=np.float64).ravel()
@@ -141,8 +142,8 @@ def finding_cil_fails_ambiguous(finals: Mapping[str, Mapping[str, np.ndarray]]) 
         f.evidence = "No CIL or no other runs in the Amb column."
         return f
     means = {a: _mean(v) for a, v in col.items()}
-    best = min(means, key=means.get)
-    highest = max(means, key=means.get) == "cil"
+    best = min(means, key=lambda a: means[a])
+    highest = max(means, key=lambda a: means[a]) == "cil"
     p = welch_pvalue(col["cil"], col[best])
     f.status = REPRODUCED if highest and p < 0.05 else PARTLY if highest else NOT_REPRODUCED
     others = ", ".join(f"{ALGORITHMS[a].label} {fmt_value(m)}" for a, m in means.items() if a != "cil")
@@ -219,7 +220,7 @@ def finding_ambiguous_embeddings(
         f.evidence = "No sentence embeddings were measured."
         return f
 
-    def name(a):
+    def name(a: str) -> str:
         return labels().get(a, a)
 
     text = [
@@ -263,10 +264,10 @@ def finding_bleu(
         "one or two: partly.",
     )
 
-    def groups(algo):
+    def groups(algo: str) -> tuple[Any, Any]:
         d = bleu.get(algo, {})
         if train_key in d:
-            train_mean = np.asarray(d[train_key], dtype=np.float64)  # (seeds, epochs)
+            train_mean: Any = np.asarray(d[train_key], dtype=np.float64)  # (seeds, epochs)
         else:
             train = [np.asarray(v, dtype=np.float64) for k, v in d.items() if k != ambiguous]
             train_mean = np.mean(train, axis=0) if train else None

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -63,7 +64,7 @@ def _mse_cells(rows: Sequence[RecombinationRow]) -> dict[str, dict]:
     return marked
 
 
-def _rate_cell(choice, what: str) -> str:
+def _rate_cell(choice: Any, what: str) -> str:
     if choice is None:
         return "–"
     if what == "swap":
@@ -86,9 +87,9 @@ def recombination_table(rows: Sequence[RecombinationRow], experiment: str = "rec
     train_ids, test_ids = experiment_behaviors(experiment)
     lines = [
         f"Trained on {', '.join(f'`{b}`' for b in train_ids)}, tested on {', '.join(f'`{b}`' for b in test_ids)} "
-        "(T: seen-word test sentences, N: sentences with the held-out words). Test MSE: offline, on the test behaviour's "
-        "states near its decision points, at the last epoch; mean ± 95% t half-width over seeds, lowest mean "
-        "bold and * where Welch's p < 0.05 against it (rows marked " + BEYOND_MARK + " are beside that "
+        "(T: seen-word test sentences, N: sentences with the held-out words). Test MSE: offline, on the test "
+        "behaviour's states near its decision points, at the last epoch; mean ± 95% t half-width over seeds, "
+        "lowest mean bold and * where Welch's p < 0.05 against it (rows marked " + BEYOND_MARK + " are beside that "
         "marking). Success and following: whole-route closed-loop episodes from the thesis's start "
         "distribution. Swap: the instruction swap — at each decision point the same approach starts "
         "driven once per branch there, told the sentence that asks for it; over the starts whose car took "

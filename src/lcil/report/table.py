@@ -49,8 +49,8 @@ def thesis_table_markdown(columns: Sequence[str], algos: Sequence[str]) -> str:
     """The thesis's Table 8.1 with its lowest mean per column in bold."""
     best = {}
     for c in columns:
-        vals = {a: _thesis_value(a, c) for a in algos if _thesis_value(a, c) is not None}
-        best[c] = min(vals, key=vals.get) if vals else None
+        vals = {a: v for a in algos if (v := _thesis_value(a, c)) is not None}
+        best[c] = min(vals, key=lambda a: vals[a]) if vals else None
     rows = ["| thesis | " + " | ".join(columns) + " |", "|---" * (len(columns) + 1) + "|"]
     for a in algos:
         cells = []

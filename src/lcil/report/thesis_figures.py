@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from matplotlib.axes import Axes
@@ -154,12 +155,12 @@ def tsne_figures(
     return made
 
 
-def _tracks(rs, color: str | None = None) -> list[Track]:
+def _tracks(rs: Any, color: str | None = None) -> list[Track]:
     c = color or BEHAVIOR_COLORS.get(rs.behavior, "#333333")
     return [Track(p[:, :2], c, o) for p, o in zip(rs.paths, rs.outcomes)]
 
 
-def _caption(rs) -> str:
+def _caption(rs: Any) -> str:
     if rs.algo == "cil":
         return f"behaviour id {rs.sentence} (CIL: an unused one-hot slot)"
     if rs.algo == "bc":
