@@ -1,4 +1,4 @@
-"""Issue 15's recombination split: behaviours, sentences, the ambiguity check, the plumbing."""
+"""The recombination split: behaviours, sentences, the ambiguity check, the plumbing."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Issue 15 item 2's transfer split: a right turn trained at one junction, tested at another."""
+"""The transfer split: a right turn trained at one junction, tested at another."""
 
 from __future__ import annotations
 

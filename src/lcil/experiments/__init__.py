@@ -10,7 +10,12 @@
 | `closed_loop` | the closed-loop section: DAgger rounds, evaluation, `closed_loop.json` |
 | `ablation` | a preset's ablation (each lever on and off): its runs' evaluation, `ablation.json`, its section |
 | `paraphrases` | which runs drive the shipped paraphrases under which unknown-word policies, `paraphrases.json` |
-| `reproduce` | `lcil reproduce`: all of the above, then `report.md` |
+| `recombination` | the recombination and transfer splits: ambiguity check, branch choice, swap, table rows |
+| `parallel` | the one worker pool (training runs, DAgger rounds, evaluations, figures) |
+| `stages` | one stage of jobs: in the pool, or its evaluations and DAgger rounds on an executor |
+| `ray_grid` | the runs, DAgger rounds and evaluations as Ray tasks |
+| `studies` | what `lcil reproduce` measures and reports after training: one module per study |
+| `reproduce` | `lcil reproduce`: train the grid, run the studies, write `report.md` |
 
 The experiments, algorithms and Table 8.1's columns are `lcil.registry`'s; the presets
 `lcil.presets`'. The names below are re-exported for the CLI, the tests and the benchmarks.

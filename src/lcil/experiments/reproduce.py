@@ -163,7 +163,7 @@ def _train_study_write(r: Reproduction, train_fn: TrainFn | None) -> Path:
         progress=None if r.log is not None else False,  # log=None: quiet
     )
     r.say("reading metrics ...")
-    _ = r.offline
+    _ = r.offline  # read once, here: the studies' jobs and the report read it
     data = report_data(r, run_studies(r, study_names()))
     path = write_report(r.out, data)
     r.say(f"wrote {path} ({data.wall_seconds:.0f} s)")
