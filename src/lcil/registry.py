@@ -183,7 +183,7 @@ EXPERIMENTS: Mapping[str, Experiment] = {
         ),
         Experiment("composite-confusion", "Comp", "composite", None, 100, ALGORITHM_IDS, studies=THESIS_STUDIES),
         Experiment("composite-ambiguous", "Amb", "composite", "ambiguous", 200, ALGORITHM_IDS, studies=THESIS_STUDIES),
-        # Issue 15: trained on three two-decision behaviours, tested on a fourth that
+        # Trained on three two-decision behaviours, tested on a fourth that
         # recombines their manoeuvres where the state cannot tell them apart (behaviors.toml).
         Experiment(
             "recombination",
@@ -196,7 +196,7 @@ EXPERIMENTS: Mapping[str, Experiment] = {
             test_area="decisions",
             studies=("ambiguity", "recombination"),
         ),
-        # Issue 15 item 2: a right turn trained at one junction, tested at another that the
+        # A right turn trained at one junction, tested at another that the
         # training behaviours only go straight through (behaviors.toml).
         Experiment(
             "transfer",
