@@ -13,6 +13,7 @@ import os
 import sys
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import typer
 
@@ -31,9 +32,9 @@ from lcil.experiments.ray_grid import RayExecutor, RayMissingError
 from lcil.experiments.runner import check_out_dir
 from lcil.files import DiskFullError, FolderLockedError
 from lcil.interop.minari_dataset import ExportError, export_minari
-from lcil.interop.tracking import TrackingError, make_tracker
+from lcil.interop.tracking import Trackers, TrackingError, make_tracker
+from lcil.lang import GrammarError
 from lcil.lang.encoder import EncoderUnavailableError
-from lcil.lang.grammar import GrammarError
 from lcil.lang.stats import lang_stats_report
 from lcil.lang.unknown import NoKnownWordError, UnknownPolicyError, check_policy
 from lcil.lang.word2vec import OutOfVocabularyError
@@ -95,7 +96,7 @@ def reproduce(
         "quick",
         help="quick (default, ~15 min on 2 CPU cores), thesis (as written), tuned (thesis sizes, our choices), "
         "drive (quick's sizes with the driving levers, and their ablation table), generalise "
-        "(quick plus issue 15's recombination and transfer splits for every learner), or smoke.",
+        "(quick plus the recombination and transfer splits for every learner), or smoke.",
     ),
     out: str = typer.Option(None, help="Output folder (default runs/<preset>); re-running resumes."),
     device: str = typer.Option("auto", help="cpu, cuda or auto."),
@@ -112,7 +113,9 @@ def reproduce(
         False, "--quiet", "-q", help="No progress (bars or lines): only errors and the final path."
     ),
 ) -> None:
-    """Train the thesis's experiment grid, then write Table 8.1, Figures 6–18 and report.md (ST-CIL and the paraphrases beside the thesis)."""
+    """Train the preset's grid, run its studies (the thesis's figures, the closed loop with DAgger and the
+    paraphrases, the ablation, the recombination and transfer splits) and write report.md with Table 8.1,
+    chapter 8's findings and Figures 6–18 (ST-CIL beside the thesis's learners)."""
     if executor not in ("pool", "ray"):
         raise typer.BadParameter(f"unknown executor {executor!r}; valid: pool, ray", param_hint="--executor")
     if address is not None and executor != "ray":
@@ -241,7 +244,7 @@ def train_command(
     # The whole command's process, DAgger's rollouts included.
     with torch_threads(threads), run_errors():
         try:
-            extra = {"on_epoch_end": [tracker.sync]} if tracker is not None else {}
+            extra: dict[str, Any] = {"on_epoch_end": [tracker.sync]} if tracker is not None else {}
             if config.probe_every:  # the closed-loop probe drives the policy: a hook from the layer above train
                 extra["eval_hooks"] = probe_hooks(config)
             shown = {"log": None, "progress": False} if quiet else {"log": typer.echo}
@@ -274,7 +277,7 @@ def _demos(settings: dict) -> Demos | None:
     try:
         demos = load_demos(settings["demos"])
         if "trajectories" not in settings and settings["experiment"] in EXPERIMENTS:  # else make_config names it
-            behaviors = functools.reduce(operator.iadd, experiment_behaviors(settings["experiment"]), [])
+            behaviors: list[str] = functools.reduce(operator.iadd, experiment_behaviors(settings["experiment"]), [])
             demos.check_covers(behaviors, 2)  # one to train on, one to test on
             settings["trajectories"] = min(demos.count(b) for b in behaviors)
     except DemosError as e:
@@ -295,7 +298,7 @@ def _check_demos(demos: Demos, config: TrainConfig) -> None:
     )
 
 
-def _tracker(name: str | None, out: str):
+def _tracker(name: str | None, out: str) -> Trackers | None:
     """`--log`'s tracker (None without one); a usage error for an unknown or missing one."""
     if name is None:
         return None
@@ -397,7 +400,7 @@ def export_command(
 # --- driving from a sentence -----------------------------------------------------------------
 
 
-def _load_policy(run: str, seed: int, unknown: str):
+def _load_policy(run: str, seed: int, unknown: str) -> Policy:
     """The run's policy of one seed, or a usage error naming what is wrong."""
 
     try:
@@ -481,7 +484,9 @@ def serve(
         server = make_server(DriveApp(policy, run, seed), host, port)
     except OSError as e:
         raise typer.BadParameter(f"cannot listen on {host}:{port} ({e.strerror or e})", param_hint="--port") from None
-    typer.echo(f"serving {run} on http://{server.server_address[0]}:{server.server_address[1]}/ (Ctrl-C stops)")
+    host_name, port_number = server.server_address[:2]
+    shown = host_name.decode() if isinstance(host_name, bytes) else host_name
+    typer.echo(f"serving {run} on http://{shown}:{port_number}/ (Ctrl-C stops)")
     try:
         server.serve_forever()
     except KeyboardInterrupt:
