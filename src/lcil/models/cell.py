@@ -31,7 +31,7 @@ import os
 import platform
 import shutil
 import subprocess
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import torch
@@ -95,7 +95,11 @@ def _build() -> ctypes.CDLL | bool:
         "gru_decoder_forward": "iiiiii" + "p" * 8 + "i" + "p" * 5,
         "gru_decoder_backward": "iiiiii" + "p" * 15,
     }
-    expand = {"i": [i64], "p": [ptr], "a": [ptr, i64, i64]}
+    expand: dict[str, list[type[ctypes.c_int64] | type[ctypes.c_void_p]]] = {
+        "i": [i64],
+        "p": [ptr],
+        "a": [ptr, i64, i64],
+    }
     for name, kind in kinds.items():
         for suffix in ("f32", "f64"):
             fn = getattr(lib, f"{name}_{suffix}")
@@ -104,7 +108,7 @@ def _build() -> ctypes.CDLL | bool:
     return lib
 
 
-def function(name: str, dtype: torch.dtype):
+def function(name: str, dtype: torch.dtype) -> Callable[..., int]:
     """The compiled function `name` for `dtype` (float32 or float64); only where `enabled`."""
     global _lib
     if _lib is None:
@@ -145,7 +149,7 @@ def usable(*ts: torch.Tensor) -> bool:
     )
 
 
-def _args(t: torch.Tensor | None) -> tuple:
+def _args(t: torch.Tensor | None) -> tuple[int | None, int, int]:
     if t is None:
         return (None, 0, 0)
     return (t.data_ptr(), t.stride(0), t.stride(1))

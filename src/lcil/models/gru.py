@@ -61,6 +61,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any, TypeAlias
 
 import torch
 from torch import nn
@@ -68,6 +69,9 @@ from torch import nn
 from lcil.models import cell
 from lcil.models.layers import fill_bias, fill_weight
 from lcil.models.sequence import EncoderSequence, rz_folded, sequence_usable
+
+Feedback: TypeAlias = Callable[[int, torch.Tensor | None], torch.Tensor]
+"""A decoder's next input `x_t = feedback(t, out_{t−1})` (`out_{−1}` = None)."""
 
 
 def active_prefix(lengths: torch.Tensor | None, L: int, N: int) -> list[int]:
@@ -115,10 +119,10 @@ class SeedGRU(nn.Module):
             or gru.hidden_size != self.hidden_size
         ):
             raise ValueError("load_torch_gru needs a one-layer unidirectional nn.GRU of the same sizes")
-        self.w_ih[s] = gru.weight_ih_l0.t()
-        self.w_hh[s] = gru.weight_hh_l0.t()
-        self.b_ih[s, 0] = gru.bias_ih_l0
-        self.b_hh[s, 0] = gru.bias_hh_l0
+        self.w_ih[s] = gru.get_parameter("weight_ih_l0").t()
+        self.w_hh[s] = gru.get_parameter("weight_hh_l0").t()
+        self.b_ih[s, 0] = gru.get_parameter("bias_ih_l0")
+        self.b_hh[s, 0] = gru.get_parameter("bias_hh_l0")
 
     def cell(self, gi: torch.Tensor, h: torch.Tensor) -> torch.Tensor:
         """One step from projected inputs `gi (S, N, 3H)` (`x W_ih + b_ih`) and state `h (S, N, H)` (plain autograd)."""
@@ -170,6 +174,10 @@ def _with_ones(x: torch.Tensor) -> torch.Tensor:
     return torch.cat([x, x.new_ones(*x.shape[:-1], 1)], -1)
 
 
+StepSaved: TypeAlias = torch.Tensor | tuple[torch.Tensor, torch.Tensor, torch.Tensor]
+"""What `_gates` keeps of a step for the backward: the kernel's `[r | z | n | q]`, or `(rz, n, q)`."""
+
+
 def _gates(
     gx: torch.Tensor,
     gh: torch.Tensor,
@@ -177,7 +185,7 @@ def _gates(
     b_hn: torch.Tensor,
     h_out: torch.Tensor,
     gx_add: torch.Tensor | None = None,
-):
+) -> StepSaved:
     """One GRU step without autograd, the new state written into `h_out`.
 
     `gx (S, n, 3H)` the input's share `x W_ih + b_ih + [b_hr, b_hz, 0]` (plus `gx_add` if
@@ -202,7 +210,9 @@ def _gates(
     return rz, n, ghn.mul_(torch.addcmul(r, r, r, value=-1))
 
 
-def _gate_gradients(saved, dh: torch.Tensor, d: torch.Tensor | None, h_new: torch.Tensor, g: torch.Tensor):
+def _gate_gradients(
+    saved: StepSaved, dh: torch.Tensor, d: torch.Tensor | None, h_new: torch.Tensor, g: torch.Tensor
+) -> torch.Tensor:
     """Step t's gate gradients written into `g (S, n, 4H)` from `dh = ∂/∂h_{t+1}` and what
     `_gates` saved; returns `dh z (+ d)`, the state before's gradient except through `W_hh`."""
     H = dh.shape[-1]
@@ -269,7 +279,7 @@ class _Grads:
 def _backward_through_time(
     Hs: torch.Tensor,
     X: torch.Tensor,
-    saved: list,
+    saved: list[StepSaved | None],
     w_hh: torch.Tensor,
     prefix: list[int],
     grads: _Grads,
@@ -296,19 +306,29 @@ def _backward_through_time(
     # Rows of w_hhᵀ in the order of the gate gradients' first 3H columns: n, r, z, behind
     # w_outᵀ's: one product back-propagates the recurrence and the read-out of a state.
     w_t = torch.cat([w_hh[..., 2 * H :], w_hh[..., : 2 * H]], -1).transpose(1, 2)
-    w_cat = w_t.contiguous() if O == 0 else torch.cat([w_out.transpose(1, 2), w_t], 1)
+    if O == 0:
+        w_cat = w_t.contiguous()
+    else:
+        assert w_out is not None, "a read-out's gradient d_out needs its weight w_out"
+        w_cat = torch.cat([w_out.transpose(1, 2), w_t], 1)
     w_t = w_cat[:, O:]
-    w_x_t = None if dX is None else w_x.transpose(1, 2).contiguous()
+    # Where the inputs' gradient goes, and the weight it comes back through.
+    input_grad = None
+    if dX is not None:
+        assert w_x is not None, "the inputs' gradient dX needs their weight w_x"
+        input_grad = dX, w_x.transpose(1, 2).contiguous()
     hs, xs = Hs.unbind(1), X.unbind(1)
-    d_outs = None if d_out is None else d_out.unbind(1)
+    d_outs: tuple[torch.Tensor, ...] = () if d_out is None else d_out.unbind(1)  # read only where O > 0
     # One step's [∂out_{t−1} | gate gradients], reused (stays in cache).
     scratch = Hs.new_empty(S, N, O + 4 * H)
     d_w_out_extra = None
+    dh: torch.Tensor | None
     if O:
         m = prefix[L - 1]
         dh = torch.bmm(d_outs[L - 1][:, :m], w_cat[:, :O])
         d_w_out_extra = torch.bmm(hs[L][:, :m].transpose(1, 2), d_outs[L - 1][:, :m])
     else:
+        assert inject is not None, "without a read-out, gradient reaches the states only through inject"
         dh = inject(L - 1, prefix[L - 1])
     for t in range(L - 1, -1, -1):
         n_t = prefix[t]
@@ -317,12 +337,15 @@ def _backward_through_time(
         if n_t == 0 or dh is None:  # nothing reached this step: its input state gets only `d`
             dh = d
             continue
+        step = saved[t]
+        assert step is not None  # `_gates` ran on every step with rows (n_t > 0)
         lhs = scratch[:, :n_t]
         g = lhs[..., O:]
-        base = _gate_gradients(saved[t], dh, None if d is None else d[:, :n_t], hs[t + 1][:, :n_t], g)
+        base = _gate_gradients(step, dh, None if d is None else d[:, :n_t], hs[t + 1][:, :n_t], g)
         grads.add(g, xs[t][:, :n_t])
-        if dX is not None:
-            torch.bmm(g[..., H:], w_x_t, out=dX[:, t, :n_t])
+        if input_grad is not None:
+            dX_all, w_x_t = input_grad
+            torch.bmm(g[..., H:], w_x_t, out=dX_all[:, t, :n_t])
         h_prev = hs[t][:, :n_t].transpose(1, 2)
         if O and t > 0:  # the state before step t is read out as out_{t−1}
             lhs[..., :O] = d_outs[t - 1][:, :n_t]
@@ -339,11 +362,13 @@ def _backward_through_time(
             dh[:, :n_t] = carry
             dh_rest, hs_rest = d_outs[t - 1][:, n_t:m], hs[t][:, n_t:m]
             torch.bmm(dh_rest, w_cat[:, :O], out=dh[:, n_t:])
+            assert d_w_out_extra is not None  # started above wherever there is a read-out (O > 0)
             d_w_out_extra.baddbmm_(hs_rest.transpose(1, 2), dh_rest)
         else:
             dh = dh.new_zeros(S, m, H) if d is None else d
             dh[:, :n_t] = carry
     if O:
+        assert d_w_out_extra is not None  # started above wherever there is a read-out (O > 0)
         grads.w_hh[..., :O] += d_w_out_extra
     return dh if dh is not None else Hs.new_zeros(S, N, H)
 
@@ -357,8 +382,20 @@ class GRURecurrence(torch.autograd.Function):
     and the state after each row's last step `(S, N, H)`.
     """
 
+    # `ctx: Any` as in torch's own signatures: `FunctionCtx` declares neither `saved_tensors`,
+    # `needs_input_grad` nor the attributes set here.
     @staticmethod
-    def forward(ctx, x, h0, w_ih, w_hh, b_ih, b_hh, lengths, prefix):
+    def forward(
+        ctx: Any,
+        x: torch.Tensor,
+        h0: torch.Tensor,
+        w_ih: torch.Tensor,
+        w_hh: torch.Tensor,
+        b_ih: torch.Tensor,
+        b_hh: torch.Tensor,
+        lengths: torch.Tensor | None,
+        prefix: list[int],
+    ) -> tuple[torch.Tensor, torch.Tensor]:
         S, L, N, _ = x.shape
         H = h0.shape[-1]
         X = _with_ones(x)
@@ -366,7 +403,7 @@ class GRURecurrence(torch.autograd.Function):
         b_hn = b_hh[..., 2 * H :]
         Hs = x.new_empty(S, L + 1, N, H)
         Hs[:, 0] = h0
-        saved = []
+        saved: list[StepSaved | None] = []
         for t in range(L):
             n_t = prefix[t]
             if n_t == 0:
@@ -383,16 +420,18 @@ class GRURecurrence(torch.autograd.Function):
         return Hs[:, 1:], h_last
 
     @staticmethod
-    def backward(ctx, d_outs, d_last):
+    def backward(ctx: Any, d_outs: torch.Tensor | None, d_last: torch.Tensor | None) -> tuple[torch.Tensor | None, ...]:
         X, Hs, w_ih, w_hh, lengths = ctx.saved_tensors
         S, L1, N, H = Hs.shape
         L, D = L1 - 1, w_ih.shape[1]
-        ends = None
+        # Per step, read only where both d_last and lengths are given.
+        ends: tuple[torch.Tensor, ...] = ()
+        has_end: list[bool] = []
         if d_last is not None and lengths is not None:
             # ends[:, t] = 1 where a row's last real step is t: d_last enters its state there.
-            ends = (lengths.unsqueeze(1) == torch.arange(1, L + 1, device=lengths.device).view(1, L, 1)).unsqueeze(-1)
-            has_end = ends.flatten(2).any(-1).any(0).tolist()
-            ends = ends.to(Hs.dtype).unbind(1)
+            is_end = (lengths.unsqueeze(1) == torch.arange(1, L + 1, device=lengths.device).view(1, L, 1)).unsqueeze(-1)
+            has_end = is_end.flatten(2).any(-1).any(0).tolist()
+            ends = is_end.to(Hs.dtype).unbind(1)
 
         def inject(t: int, m: int) -> torch.Tensor | None:
             d = None
@@ -442,7 +481,9 @@ class TeacherForcing:
     def write(self, t: int, out: torch.Tensor | None, x: torch.Tensor) -> None:
         if t == 0:
             x.zero_()
-        elif self._weights is None:
+            return
+        assert out is not None  # every step after the first has the previous one's output
+        if self._weights is None:
             x.copy_(out)
         else:
             torch.lerp(out, self._words[t - 1][:, : x.shape[1]], self._weights[t], out=x)
@@ -462,7 +503,19 @@ class FeedbackRecurrence(torch.autograd.Function):
     """
 
     @staticmethod
-    def forward(ctx, gi_fixed, h0, w_x, w_hh, b_hh, w_out, b_out, feedback, L, prefix):
+    def forward(
+        ctx: Any,
+        gi_fixed: torch.Tensor,
+        h0: torch.Tensor,
+        w_x: torch.Tensor,
+        w_hh: torch.Tensor,
+        b_hh: torch.Tensor,
+        w_out: torch.Tensor,
+        b_out: torch.Tensor,
+        feedback: Feedback,
+        L: int,
+        prefix: list[int],
+    ) -> torch.Tensor:
         S, N, H = h0.shape
         D, O = w_x.shape[1], w_out.shape[-1]
         Hs = h0.new_empty(S, L + 1, N, H)
@@ -473,7 +526,9 @@ class FeedbackRecurrence(torch.autograd.Function):
         gf, b_hn = gi_fixed + rz_folded(b_hh), b_hh[..., 2 * H :]
         w_ho = torch.cat([w_hh, w_out], -1)  # a state's recurrent product and read-out in one
         hs, xs, os = Hs.unbind(1), X.unbind(1), outs.unbind(1)
-        saved, out, fast = [], None, isinstance(feedback, TeacherForcing)
+        saved: list[StepSaved | None] = []
+        out: torch.Tensor | None = None
+        teacher = feedback if isinstance(feedback, TeacherForcing) else None
         for t in range(L):
             n_t = prefix[t]
             if n_t == 0:
@@ -488,8 +543,8 @@ class FeedbackRecurrence(torch.autograd.Function):
                 out = torch.add(p[..., 3 * H :], b_out, out=os[t - 1][:, :m])[:, :n_t]
                 gh = p[:, :n_t, : 3 * H]
             x = xs[t][:, :n_t, :D]
-            if fast:
-                feedback.write(t, out, x)
+            if teacher is not None:
+                teacher.write(t, out, x)
             else:
                 x.copy_(feedback(t, out)[:, :n_t])
             saved.append(_gates(torch.bmm(x, w_x), gh, h, b_hn, hs[t + 1][:, :n_t], gf[:, :n_t]))
@@ -500,7 +555,7 @@ class FeedbackRecurrence(torch.autograd.Function):
         return outs
 
     @staticmethod
-    def backward(ctx, d_out):
+    def backward(ctx: Any, d_out: torch.Tensor) -> tuple[torch.Tensor | None, ...]:
         w_x, w_hh, w_out, X, Hs = ctx.saved_tensors
         S, L, N, O = d_out.shape
         H, D = Hs.shape[-1], w_x.shape[1]
@@ -530,5 +585,15 @@ class FeedbackGRU:
     `apply(gi_fixed, h0, w_x, w_hh, b_hh, w_out, b_out, feedback, L)`."""
 
     @staticmethod
-    def apply(gi_fixed, h0, w_x, w_hh, b_hh, w_out, b_out, feedback: Callable, L: int) -> torch.Tensor:
+    def apply(
+        gi_fixed: torch.Tensor,
+        h0: torch.Tensor,
+        w_x: torch.Tensor,
+        w_hh: torch.Tensor,
+        b_hh: torch.Tensor,
+        w_out: torch.Tensor,
+        b_out: torch.Tensor,
+        feedback: Feedback,
+        L: int,
+    ) -> torch.Tensor:
         return FeedbackRecurrence.apply(gi_fixed, h0, w_x, w_hh, b_hh, w_out, b_out, feedback, L, [h0.shape[1]] * L)

@@ -20,6 +20,8 @@ and each is deterministic: same inputs, same numbers.
 
 from __future__ import annotations
 
+from typing import Any, Protocol
+
 import torch
 
 from lcil.models import cell
@@ -55,12 +57,34 @@ def _check(rc: int, name: str) -> None:
         raise ValueError(f"{name}: hidden size too large for the compiled kernel")
 
 
+class TaughtWords(Protocol):
+    """What the compiled decoder reads of its feedback, a `lcil.models.gru.TeacherForcing` (named
+    by its shape: this module sits below `lcil.models.gru`)."""
+
+    target: torch.Tensor
+    """(S, ≥L, N, D) the words, time-major."""
+    teach: torch.Tensor | None
+    """(S, ≥L) 0/1 per seed and step (None: never)."""
+
+
 class EncoderSequence(torch.autograd.Function):
     """`lcil.models.gru.GRURecurrence`: `(x (S, L, N, D) time-major, h0, w_ih, w_hh, b_ih, b_hh,
     lengths, prefix)` → `(states after each step (S, L, N, H), last states (S, N, H))`."""
 
+    # `ctx: Any` as in torch's own signatures: `FunctionCtx` declares neither `saved_tensors`,
+    # `needs_input_grad` nor the attributes set here.
     @staticmethod
-    def forward(ctx, x, h0, w_ih, w_hh, b_ih, b_hh, lengths, prefix):
+    def forward(
+        ctx: Any,
+        x: torch.Tensor,
+        h0: torch.Tensor,
+        w_ih: torch.Tensor,
+        w_hh: torch.Tensor,
+        b_ih: torch.Tensor,
+        b_hh: torch.Tensor,
+        lengths: torch.Tensor | None,
+        prefix: list[int],
+    ) -> tuple[torch.Tensor, torch.Tensor]:
         S, L, N, D = x.shape
         H = h0.shape[-1]
         x, w_ih, w_hh = x.contiguous(), w_ih.contiguous(), w_hh.contiguous()
@@ -86,7 +110,7 @@ class EncoderSequence(torch.autograd.Function):
         return Hs[:, 1:], h_last
 
     @staticmethod
-    def backward(ctx, d_outs, d_last):
+    def backward(ctx: Any, d_outs: torch.Tensor | None, d_last: torch.Tensor | None) -> tuple[torch.Tensor | None, ...]:
         x, w_ih, w_hh, Hs, saved, lengths = ctx.saved_tensors
         S, L, N, D = x.shape
         H = Hs.shape[-1]
@@ -129,7 +153,19 @@ class DecoderSequence(torch.autograd.Function):
     word size): `(gi_fixed, h0, w_x, w_hh, b_hh, w_out, b_out, feedback, L, prefix)` → `(S, L, N, O)`."""
 
     @staticmethod
-    def forward(ctx, gi_fixed, h0, w_x, w_hh, b_hh, w_out, b_out, feedback, L, prefix):
+    def forward(
+        ctx: Any,
+        gi_fixed: torch.Tensor,
+        h0: torch.Tensor,
+        w_x: torch.Tensor,
+        w_hh: torch.Tensor,
+        b_hh: torch.Tensor,
+        w_out: torch.Tensor,
+        b_out: torch.Tensor,
+        feedback: TaughtWords,
+        L: int,
+        prefix: list[int],
+    ) -> torch.Tensor:
         S, N, H = h0.shape
         D, O = w_x.shape[1], w_out.shape[-1]
         if O != D:
@@ -176,7 +212,7 @@ class DecoderSequence(torch.autograd.Function):
         return outs
 
     @staticmethod
-    def backward(ctx, d_out):
+    def backward(ctx: Any, d_out: torch.Tensor) -> tuple[torch.Tensor | None, ...]:
         X, w_x, w_hh, w_out, Hs, saved = ctx.saved_tensors
         S, L, N, D = X.shape
         H, O = Hs.shape[-1], w_out.shape[-1]
