@@ -64,7 +64,7 @@ def test_embed_and_decode(lcil_run, data):
 
 
 def test_out_of_vocabulary_word_names_the_word(lcil_run):
-    p = Policy.load(lcil_run)
+    p = Policy.load(lcil_run, unknown="refuse")
     with pytest.raises(OutOfVocabularyError, match="zebra"):
         p.act(np.zeros((1, 4)), ["w0 zebra w1"])
     with pytest.raises(ValueError, match="sentences"):
@@ -172,6 +172,7 @@ def test_cli_smoke_run_acts_and_resumes(smoke_run):
     # Any sentence of the grammar works, not only the dataset's.
     fresh = sentences("multi/uturn_at_krucza", "test", seed=5)[:3]
     assert policy.act(np.zeros((3, 4)) + [1500, 1600, 0, 5], fresh).shape == (3, 2)
+    policy.unknown = "refuse"
     with pytest.raises(OutOfVocabularyError, match="skateboard"):
         policy.act(np.zeros((1, 4)), ["turn left at the skateboard"])
     # Same folder again: finished, nothing retrained; another setting: refused, exit 1.

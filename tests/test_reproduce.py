@@ -276,7 +276,7 @@ def test_a_second_reproduce_on_one_output_folder_is_refused(tmp_path):
 from lcil import Policy  # noqa: E402
 from lcil.evaluate.paraphrases import paraphrase_success  # noqa: E402
 from lcil.lang import encoder  # noqa: E402
-from lcil.lang.unknown import UNKNOWN_POLICIES  # noqa: E402
+from lcil.lang.unknown import CONCRETE_POLICIES  # noqa: E402
 from lcil.report.table import fmt_value  # noqa: E402
 from lcil.train import read_metrics  # noqa: E402
 
@@ -326,7 +326,7 @@ def test_smoke_paraphrase_section_is_what_a_direct_call_measures(smoke_report):
     out, preset = smoke_report.parent, get_preset("smoke")
     para = json.loads((out / "paraphrases.json").read_text())
     assert set(para) == {"EL-CIL", "L-CIL", "ST-CIL"}
-    assert list(para["EL-CIL"]["policies"]) == list(UNKNOWN_POLICIES)
+    assert list(para["EL-CIL"]["policies"]) == list(CONCRETE_POLICIES)
     assert list(para["ST-CIL"]["policies"]) == ["as typed"]
     run = next((out / "runs").glob("multi-confusion__elcil__*"))
     direct = paraphrase_success(
@@ -344,13 +344,13 @@ def test_smoke_paraphrase_section_is_what_a_direct_call_measures(smoke_report):
         "learner",
         "test sentences",
         "new-word sentences",
-        *UNKNOWN_POLICIES,
+        *CONCRETE_POLICIES,
         "as typed",
     ]
     row = _row(text, "| learner | test sentences |", "EL-CIL")
-    assert row[2 + UNKNOWN_POLICIES.index("spelling")].startswith(direct.rate.cell())
+    assert row[2 + CONCRETE_POLICIES.index("spelling")].startswith(direct.rate.cell())
     st = _row(text, "| learner | test sentences |", "ST-CIL")  # reads any word: no policy
-    assert st[2:-1] == ["–"] * len(UNKNOWN_POLICIES) and st[-1] != "–"
+    assert st[2:-1] == ["–"] * len(CONCRETE_POLICIES) and st[-1] != "–"
 
 
 @pytest.mark.slow

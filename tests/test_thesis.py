@@ -159,6 +159,7 @@ def test_a_train_corpus_policy_reads_held_out_words_as_the_trainer_did(tmp_path)
     held = set(policy.word_vectors.meta["held_out"]) - set(policy.word_vectors.words)
     new_word = [s for s in sentences(policy.behaviors[0], "new_word", seed=0, n=20) if held & set(s.lower().split())]
     assert new_word and policy.act(np.full((1, 4), 300, np.float32), new_word[:1]).shape == (2, 1, 2)
+    policy.unknown = "refuse"
     with pytest.raises(OutOfVocabularyError, match="straigth"):
         policy.act(np.full((1, 4), 300, np.float32), ["go straigth"])
 

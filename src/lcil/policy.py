@@ -18,8 +18,10 @@ Loading uses weights-only deserialisation (`torch.load(..., weights_only=True)`:
 code runs); a corrupt, truncated or incompatible checkpoint raises `CheckpointError`, and a
 file that does not match the run folder's manifest its subclass `RunDirIntegrityError`. A
 sentence with a word the run's word vectors do not know raises the language module's
-`OutOfVocabularyError`, which names the word — the default unknown-word policy,
-"refuse"; `Policy.load(..., unknown="drop" | "spelling" | "vector" | "encoder")` picks
+`OutOfVocabularyError`, which names the word, only under the "refuse" unknown-word
+policy; the default, "auto", reads everyday words (the pretrained encoder's nearest training
+sentence where the encoder is installed, else respelt misspellings and other words dropped).
+`Policy.load(..., unknown="refuse" | "drop" | "spelling" | "vector" | "encoder")` picks
 another (`lcil.lang.unknown`), and `rewrite(sentences)` says what it makes of each
 sentence. ST-CIL reads any word (its pretrained encoder sees the sentence as typed).
 """
@@ -38,7 +40,7 @@ from numpy.typing import ArrayLike
 from lcil.device import resolve_device
 from lcil.lang import sentences as split_sentences
 from lcil.lang.tokenizer import UNK_TOKEN, tokenize
-from lcil.lang.unknown import Rewrite, check_policy, rewrite
+from lcil.lang.unknown import DEFAULT_POLICY, Rewrite, check_policy, rewrite
 from lcil.lang.word2vec import OutOfVocabularyError, WordVectors
 from lcil.models import ModelSpec, SeedPolicyNet, SentenceTable, build_model
 from lcil.sim.features import observation_features
@@ -110,7 +112,7 @@ class Policy:
         word_vectors: WordVectors | None = None,
         all_seeds: bool = False,
         device: torch.device | str = "cpu",
-        unknown: str = "refuse",
+        unknown: str = DEFAULT_POLICY,
         seed_vectors: Sequence[tuple[np.ndarray, WordVectors | None]] | None = None,
     ) -> None:
         self.device = torch.device(device)
@@ -143,7 +145,7 @@ class Policy:
     # --- loading ------------------------------------------------------------------------
     @classmethod
     def load(
-        cls, run_dir: str | os.PathLike[str], seed: int | None = 0, device: str = "cpu", unknown: str = "refuse"
+        cls, run_dir: str | os.PathLike[str], seed: int | None = 0, device: str = "cpu", unknown: str = DEFAULT_POLICY
     ) -> Policy:
         """The policy of one seed of a run (`seed=None`: all seeds, batched); `unknown`: the
         unknown-word policy."""
@@ -188,7 +190,7 @@ class Policy:
         )
 
     @classmethod
-    def load_all(cls, run_dir: str | os.PathLike[str], device: str = "cpu", unknown: str = "refuse") -> Policy:
+    def load_all(cls, run_dir: str | os.PathLike[str], device: str = "cpu", unknown: str = DEFAULT_POLICY) -> Policy:
         """All seeds of a run: `act` returns `(S, B, 2)`."""
         return cls.load(run_dir, seed=None, device=device, unknown=unknown)
 

@@ -79,12 +79,15 @@ def _said(res) -> str:
 
 def test_cli_drive_bad_input_is_a_usage_error(smoke_run, tmp_path):
     runner = CliRunner()
-    res = runner.invoke(app, ["drive", "please turn left", "--run", str(smoke_run), "--out", str(tmp_path / "a.gif")])
+    res = runner.invoke(
+        app,
+        ["drive", "please turn left", "--run", str(smoke_run), "--unknown", "refuse", "--out", str(tmp_path / "a.gif")],
+    )
     assert res.exit_code == 2 and "'please'" in _said(res) and "Traceback" not in res.output
     res = runner.invoke(app, ["drive", "turn left", "--run", str(tmp_path), "--out", str(tmp_path / "a.gif")])
     assert res.exit_code == 2 and "not a trained run folder" in _said(res)
     res = runner.invoke(app, ["drive", "turn left", "--run", str(smoke_run), "--unknown", "guess"])
-    assert res.exit_code == 2 and "valid: refuse, drop" in _said(res)
+    assert res.exit_code == 2 and "valid: auto, refuse, drop" in _said(res)
     res = runner.invoke(app, ["drive", "turn left", "--run", str(smoke_run), "--start", "nowhere"])
     assert res.exit_code == 2 and "--start" in _said(res)
     assert not (tmp_path / "a.gif").exists()
@@ -96,7 +99,19 @@ def test_cli_drive_bad_input_is_a_usage_error(smoke_run, tmp_path):
 
 def test_refuse_names_the_word(smoke_run):
     with pytest.raises(OutOfVocabularyError, match="'onto'"):
-        drive(Policy.load(smoke_run), "turn right onto krucza", max_steps=5)
+        drive(Policy.load(smoke_run, unknown="refuse"), "turn right onto krucza", max_steps=5)
+
+
+@pytest.mark.slow  # loads the pretrained encoder and renders a GIF
+def test_cli_drives_an_everyday_sentence_with_no_flag(smoke_run, tmp_path):
+    out = tmp_path / "right.gif"
+    res = CliRunner().invoke(
+        app, ["drive", "hang a right onto Krucza and keep going", "--run", str(smoke_run), "--out", str(out)]
+    )
+    assert res.exit_code == 0, res.output
+    assert "words changed:" in res.output and "no words changed" not in res.output
+    assert "'an'" not in res.output  # "hang" is a word, never respelt as another
+    assert out.exists()
 
 
 def test_starts_and_matches():

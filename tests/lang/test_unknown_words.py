@@ -34,10 +34,38 @@ def test_drop_and_spelling_report_what_they_changed():
     assert r.tokens == ("turn", "right") and r.changes == (("please", None), ("onto", None), ("krutcha", None))
     assert r.describe() == "dropped 'please', 'onto', 'krutcha'"
     r = rewrite("please turn right onto krutcha", KNOWN, "spelling")
-    assert r.tokens == ("turn", "right", "to", "krucza")
-    assert ("krutcha", "krucza") in r.changes and ("please", None) in r.changes
+    assert r.tokens == ("turn", "right", "krucza")
+    assert ("krutcha", "krucza") in r.changes and ("please", None) in r.changes and ("onto", None) in r.changes
     assert "'krutcha' → 'krucza'" in r.describe()
-    assert nearest_spelling("strait", KNOWN) == "straight" and nearest_spelling("xyzzy", KNOWN) is None
+    assert nearest_spelling("stright", KNOWN) == "straight" and nearest_spelling("xyzzy", KNOWN) is None
+
+
+def test_spelling_respells_misspellings_but_never_an_english_word():
+    # difflib alone makes 'hang' 'an'-like and 'onto' 'to': both are words the learner does not know
+    assert nearest_spelling("hang", KNOWN + ["an"]) is None and nearest_spelling("onto", KNOWN) is None
+    assert nearest_spelling("strait", KNOWN) is None  # an English word, however close to 'straight'
+    r = rewrite("hang a rigth onto krucza", KNOWN + ["an"], "spelling")
+    assert r.tokens == ("right", "krucza") and ("hang", None) in r.changes and ("rigth", "right") in r.changes
+
+
+def test_refuse_suggests_a_spelling_only_for_a_misspelling():
+    with pytest.raises(OutOfVocabularyError) as e:
+        rewrite("hang right", KNOWN + ["an"], "refuse")
+    assert e.value.word == "hang" and e.value.suggestion is None
+
+
+def test_auto_is_the_encoder_where_installed_and_spelling_without_it(monkeypatch):
+    from lcil.lang import encoder
+
+    enc = _Letters()
+    monkeypatch.setattr(encoder, "available", lambda: True)
+    r = rewrite("go strait", KNOWN, candidates=["go straight", "turn left"], encoder=enc)
+    assert r.policy == "encoder" and r.tokens == ("go", "straight")
+    r = rewrite("go stright", KNOWN, encoder=enc)  # no candidate sentences: nothing for the encoder to pick
+    assert r.policy == "spelling" and r.tokens == ("go", "straight")
+    monkeypatch.setattr(encoder, "available", lambda: False)
+    r = rewrite("please go stright", KNOWN, candidates=["go straight"])
+    assert r.policy == "spelling" and r.tokens == ("go", "straight") and ("please", None) in r.changes
 
 
 def test_a_sentence_left_without_words_is_refused_and_bad_names_are_listed():
@@ -45,7 +73,7 @@ def test_a_sentence_left_without_words_is_refused_and_bad_names_are_listed():
         rewrite("please hurry", KNOWN, "drop")
     with pytest.raises(NoKnownWordError, match="has no words"):
         rewrite("?!", KNOWN, "drop")
-    with pytest.raises(UnknownPolicyError, match="valid: refuse, drop, spelling, vector, encoder"):
+    with pytest.raises(UnknownPolicyError, match="valid: auto, refuse, drop, spelling, vector, encoder"):
         rewrite("turn", KNOWN, "guess")
     with pytest.raises(ValueError, match="candidate sentences"):
         rewrite("turn around", KNOWN, "encoder", candidates=[])

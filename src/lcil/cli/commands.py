@@ -36,7 +36,7 @@ from lcil.interop.tracking import Trackers, TrackingError, make_tracker
 from lcil.lang import GrammarError
 from lcil.lang.encoder import EncoderUnavailableError
 from lcil.lang.stats import lang_stats_report
-from lcil.lang.unknown import NoKnownWordError, UnknownPolicyError, check_policy
+from lcil.lang.unknown import DEFAULT_POLICY, NoKnownWordError, UnknownPolicyError, check_policy
 from lcil.lang.word2vec import OutOfVocabularyError
 from lcil.policy import Policy, SeedNotInRunError
 from lcil.presets import UnknownPresetError, get_preset
@@ -429,10 +429,11 @@ def drive(
     ),
     out: str = typer.Option("drive.gif", help="The animation (GIF); a PNG still of the path is written beside it."),
     unknown: str = typer.Option(
-        "refuse",
-        help="Unknown words: refuse (name the word), drop, spelling (nearest "
-        "spelling), vector (nearest word by the pretrained encoder), encoder (nearest "
-        'known sentence by it). See README, "Unknown words".',
+        DEFAULT_POLICY,
+        help="Unknown words: auto (encoder where the pretrained encoder is installed, else "
+        "spelling), refuse (name the word), drop, spelling (respell misspellings, drop other "
+        "words), vector (nearest word by the pretrained encoder), encoder (nearest known "
+        "sentence by it). Every changed word is printed.",
     ),
     behavior: str = typer.Option(
         None, help="Judge against this behaviour id instead of the one the sentence is read as."
@@ -472,7 +473,7 @@ def serve(
     run: str = typer.Option(..., help="A trained run folder (lcil train --out)."),
     seed: int = typer.Option(0, help="Which of the run's seeds drives; also draws the starts."),
     unknown: str = typer.Option(
-        "refuse", help="Unknown words: refuse, drop, spelling, vector or encoder (as lcil drive)."
+        DEFAULT_POLICY, help="Unknown words: auto, refuse, drop, spelling, vector or encoder (as lcil drive)."
     ),
     host: str = typer.Option("127.0.0.1", help="Address to listen on (default: this machine only)."),
     port: int = typer.Option(8765, min=0, max=65535, help="Port (0: any free one)."),

@@ -4,9 +4,9 @@ The shipped paraphrases (`scenarios/paraphrases.toml`) are of the Multi behaviou
 the language learners' Multi runs drive them: each one's last DAgger round where the
 preset has DAgger rounds on Multi (the policy the closed-loop section ends with), else the
 run itself. The thesis's learners drive them once per unknown-word policy
-(`lcil.lang.unknown.UNKNOWN_POLICIES`); a learner that reads text through the pretrained
-encoder (ST-CIL) once, the sentences as typed. The `vector` and `encoder` policies need
-the optional `encoder` extra: without it they are left out, with a line saying so.
+(`lcil.lang.unknown.CONCRETE_POLICIES`; the default, `auto`, is one of them); a learner
+that reads text through the pretrained encoder (ST-CIL) once, the sentences as typed. The
+`vector` and `encoder` policies need the optional `encoder` extra: without it they are left out, with a line saying so.
 
 `paraphrase_calls` gives the jobs (`lcil.evaluate.paraphrases.evaluate_paraphrases`, run
 in the same pool as the closed-loop evaluations); `paraphrase_json` is `paraphrases.json`.
@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from lcil.evaluate.paraphrases import ParaphraseResult, evaluate_paraphrases
 from lcil.evaluate.suite import EXPERT, RunRef
 from lcil.lang import encoder
-from lcil.lang.unknown import UNKNOWN_POLICIES
+from lcil.lang.unknown import CONCRETE_POLICIES
 from lcil.presets import Preset
 from lcil.registry import ALGORITHMS
 
@@ -60,7 +60,7 @@ def paraphrase_plan(preset: Preset, refs: Sequence[RunRef]) -> tuple[list[Paraph
         if ALGORITHMS[ref.algo].reads_text:
             jobs.append(ParaphraseJob(ref, AS_TYPED))
         else:
-            jobs += [ParaphraseJob(ref, p) for p in UNKNOWN_POLICIES if have_encoder or p not in NEEDS_ENCODER]
+            jobs += [ParaphraseJob(ref, p) for p in CONCRETE_POLICIES if have_encoder or p not in NEEDS_ENCODER]
     skipped = []
     if not have_encoder and last:
         skipped.append(

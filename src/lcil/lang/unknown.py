@@ -6,16 +6,21 @@ can read, and says what it changed:
 
 | policy | what happens to a word outside `known` |
 |---|---|
-| `refuse` (default) | `OutOfVocabularyError`, naming the first such word (and the nearest spelling) |
+| `auto` (default) | `encoder` where the pretrained encoder is installed (and candidates given), else `spelling` |
+| `refuse` | `OutOfVocabularyError`, naming the first such word (and, for a misspelling, the nearest spelling) |
 | `drop` | removed; a sentence with no known word left is refused |
-| `spelling` | replaced by the known word of the closest spelling (`difflib` ratio ≥ `SPELLING_CUTOFF`), else removed |
+| `spelling` | a misspelling replaced by the known word of the closest spelling (`SPELLING_CUTOFF`), else removed |
 | `vector` | replaced by the known word whose pretrained-encoder embedding (`lcil.lang.encoder`) is nearest (cosine) |
 | `encoder` | the whole sentence replaced by the pretrained encoder's nearest candidate (the run's training sentences) |
 
 A sentence whose words are all known is left alone by every policy. `vector` and
 `encoder` need the optional `encoder` extra (`EncoderUnavailableError` says how to
-install it). A learner that reads text through the pretrained encoder itself (ST-CIL)
-needs no policy: every word reaches its encoder.
+install it). `spelling` respells only a misspelling, a word no English dictionary holds
+(`pyspellchecker`'s English word list), as the known word of the closest spelling
+(`difflib` ratio ≥ `SPELLING_CUTOFF`), and removes any other unknown word: "hang" and
+"onto" are English words the learner does not know, so they are dropped rather than
+turned into "an" and "to". A learner that reads text through the pretrained encoder
+itself (ST-CIL) needs no policy: every word reaches its encoder.
 
 ```python
 r = rewrite("please turn right onto krucza", known=words, policy="drop")
@@ -28,17 +33,25 @@ r.describe()  # "dropped 'please', 'onto'"
 from __future__ import annotations
 
 import difflib
+import functools
 from collections.abc import Callable, Collection, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
+from lcil.lang import encoder as pretrained
 from lcil.lang.encoder import SentenceEncoder, default_encoder
 from lcil.lang.tokenizer import SPECIAL_TOKENS, tokenize
 from lcil.lang.word2vec import OutOfVocabularyError
 
-UNKNOWN_POLICIES: tuple[str, ...] = ("refuse", "drop", "spelling", "vector", "encoder")
+UNKNOWN_POLICIES: tuple[str, ...] = ("auto", "refuse", "drop", "spelling", "vector", "encoder")
 """Every unknown-word policy, default first."""
+
+DEFAULT_POLICY = UNKNOWN_POLICIES[0]
+"""What a policy, `lcil drive` and `lcil serve` use unless told otherwise."""
+
+CONCRETE_POLICIES: tuple[str, ...] = UNKNOWN_POLICIES[1:]
+"""The policies that say what to do with a word; `auto` picks one of them (`resolve_policy`)."""
 
 SPELLING_CUTOFF = 0.6
 """`spelling`: the least `difflib.SequenceMatcher` ratio that counts as a misspelling."""
@@ -93,8 +106,32 @@ def check_policy(policy: str) -> str:
     return policy
 
 
+def resolve_policy(policy: str, *, have_candidates: bool = True) -> str:
+    """The concrete policy `policy` stands for: `auto` is `encoder` where the pretrained
+    encoder is installed and there are candidate sentences to choose from, else `spelling`."""
+    if check_policy(policy) != "auto":
+        return policy
+    return "encoder" if have_candidates and pretrained.available() else "spelling"
+
+
+@functools.cache
+def _dictionary() -> Callable[[str], bool]:
+    from spellchecker import SpellChecker  # loads a 1.5 MB word list: only when a word is unknown
+
+    words = SpellChecker(language="en", distance=1).word_frequency
+    return words.__contains__
+
+
+def is_english_word(word: str) -> bool:
+    """Whether an English dictionary (`pyspellchecker`'s) holds `word` (lower case)."""
+    return _dictionary()(word.lower())
+
+
 def nearest_spelling(word: str, known: Sequence[str], cutoff: float = SPELLING_CUTOFF) -> str | None:
-    """The known word spelt most like `word` (ratio ≥ cutoff), or None."""
+    """The known word spelt most like `word` (ratio ≥ cutoff), or None — None as well for an
+    English word, which is not a misspelling of another ("hang" is not "an")."""
+    if is_english_word(word):
+        return None
     close = difflib.get_close_matches(word, list(known), n=1, cutoff=cutoff)
     return close[0] if close else None
 
@@ -106,7 +143,7 @@ def _encoder() -> SentenceEncoder:
 def rewrite(
     sentence: str,
     known: Collection[str],
-    policy: str = "refuse",
+    policy: str = DEFAULT_POLICY,
     *,
     candidates: Sequence[str] | Callable[[], Sequence[str]] | None = None,
     encoder: SentenceEncoder | None = None,
@@ -128,6 +165,7 @@ def rewrite(
     unknown = [w for w in tokens if w not in kset]
     if not unknown:
         return Rewrite(sentence, tuple(tokens), (), policy)
+    policy = resolve_policy(policy, have_candidates=candidates is not None)
     if policy == "refuse":
         raise OutOfVocabularyError(unknown[0], nearest_spelling(unknown[0], vocab), " of this learner")
     if policy == "encoder":

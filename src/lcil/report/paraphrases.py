@@ -75,8 +75,11 @@ def paraphrase_section(
         "round where the preset has DAgger rounds). The thesis's learners read only the grammar's words, so "
         "each drives once per unknown-word policy (`lcil.lang.unknown`: refuse, drop, nearest spelling, "
         "nearest word by the pretrained encoder's vector, nearest training sentence by the pretrained "
-        "encoder); a refused paraphrase fails all of its episodes. ST-CIL (beyond the thesis) reads every "
-        "word through its pretrained encoder: one column, the sentences as typed. Cells as above: "
+        "encoder); a refused paraphrase fails all of its episodes. The default policy, `auto`, is the encoder's "
+        "nearest training sentence where the encoder is installed, else the spelling policy, which respells "
+        "only misspellings (words no English dictionary holds) and drops other unknown words. ST-CIL (beyond "
+        "the thesis) reads every word through its pretrained encoder: one column, the sentences as typed. Cells "
+        "as above: "
         "`mean ± h (lo–hi)` in %; the first columns are the same policies' success on the grammar's test and "
         "new-word sentences of the same behaviours.",
         "",
