@@ -74,6 +74,8 @@ class ParaphraseResult:
     """the policy's seeds (rows of `per_seed`)"""
     per_seed: dict[str, list[int]] = field(default_factory=dict)
     """per behaviour: successes of each seed"""
+    per_seed_following: dict[str, list[int]] = field(default_factory=dict)
+    """per behaviour: episodes of each seed that took the instructed branch at every decision point"""
     episodes_per_seed: dict[str, int] = field(default_factory=dict)
     """per behaviour: episodes each seed drove (refused paraphrases' included)"""
     refused: dict[str, int] = field(default_factory=dict)
@@ -99,6 +101,15 @@ class ParaphraseResult:
         n = sum(self.episodes_per_seed.values())
         k = np.array([sum(v[i] for v in self.per_seed.values()) for i in range(len(self.seeds))], dtype=float)
         return Rate(k / n if n else np.zeros(0), *self.total)
+
+    @property
+    def following(self) -> Rate:
+        """Per seed the share of its episodes that followed the instruction (`Rate.cell`); a
+        refused paraphrase's episodes count as not followed."""
+        n = sum(self.episodes_per_seed.values())
+        by_bid = self.per_seed_following.values()
+        k = np.array([sum(v[i] for v in by_bid) for i in range(len(self.seeds))], dtype=float)
+        return Rate(k / n if n else np.zeros(0), int(k.sum()), n * len(self.seeds))
 
     @property
     def interval(self) -> Interval:
@@ -143,14 +154,15 @@ def paraphrase_success(
                 read.append(sentence)
             except (OutOfVocabularyError, NoKnownWordError):
                 pass
-        ok = np.zeros(len(seeds), dtype=int)
+        ok = followed = np.zeros(len(seeds), dtype=int)
         if read:
             instr = [bid if cond == "behavior" else s for s in read for _ in range(episodes)]
             r = closed_loop(
                 policy, b, len(instr), seed, instr, starts=np.concatenate([starts] * len(read)), max_steps=max_steps
             )
-            ok = r.success.sum(axis=1)
+            ok, followed = r.success.sum(axis=1), r.following.sum(axis=1)
         res.per_seed[bid] = [int(x) for x in ok]
+        res.per_seed_following[bid] = [int(x) for x in followed]
         res.episodes_per_seed[bid] = episodes * len(table[bid])
         res.refused[bid] = len(table[bid]) - len(read)
     return res

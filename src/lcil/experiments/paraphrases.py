@@ -94,6 +94,7 @@ def paraphrase_json(jobs: Sequence[ParaphraseJob], results: Sequence[ParaphraseR
             "seeds": r.seeds,
             "episodes_per_seed": r.episodes_per_seed,
             "successes_per_seed": r.per_seed,
+            "following_per_seed": r.per_seed_following,
             "refused": r.refused,
         }
     return out
