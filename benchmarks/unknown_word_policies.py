@@ -49,6 +49,11 @@ def _summary(r: Rate) -> dict:
     }
 
 
+def _commit() -> str:
+    git = ["git", "rev-parse", "--short", "HEAD"]
+    return subprocess.run(git, capture_output=True, text=True, cwd=Path(__file__).parent).stdout.strip()
+
+
 def _run_of(folder: Path, algo: str) -> Path:
     found = sorted(folder.glob(f"runs/multi-confusion__{algo}__*"))
     if not found:
@@ -65,9 +70,7 @@ def main() -> None:
     policies = [p for p in unknown.CONCRETE_POLICIES if encoder.available() or p not in ("vector", "encoder")]
     out: dict = {
         "command": f"benchmarks/unknown_word_policies.py {args.folder} --episodes {args.episodes}",
-        "commit": (
-            subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True)
-        .stdout.strip(),
+        "commit": _commit(),
         "date": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "machine": {"platform": platform.platform(), "cpus": os.cpu_count(), "torch": torch.__version__},
         "load_avg_1min_start": os.getloadavg()[0],
