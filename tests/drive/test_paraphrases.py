@@ -43,7 +43,8 @@ def smoke_run(tmp_path_factory):
 
 def test_refused_paraphrases_fail_and_dropping_words_drives_them(smoke_run):
     table = {"multi/uturn_at_krucza": ["please do a u-turn", "do a u-turn"]}
-    refuse = paraphrase_success(Policy.load_all(smoke_run, unknown="refuse"), episodes=2, paraphrases=table, max_steps=20)
+    refusing = Policy.load_all(smoke_run, unknown="refuse")
+    refuse = paraphrase_success(refusing, episodes=2, paraphrases=table, max_steps=20)
     assert refuse.total[1] == 8 and refuse.total[0] <= 4  # the refused one fails its 4 episodes
     assert refuse.refused == {"multi/uturn_at_krucza": 1}
     assert refuse.following.n == 8 and refuse.following.k <= 4  # nor does it follow anything
