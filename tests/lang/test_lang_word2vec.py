@@ -135,3 +135,23 @@ def test_cache_dir(tmp_path):
 def test_bad_corpus():
     with pytest.raises(ValueError, match="corpus"):
         lang.WordVectors.train("multi", corpus="everything")
+
+
+def test_the_trained_corpus_holds_no_sentence_only_a_test_only_behaviour_says():
+    from lcil.lang.grammar import load_grammar
+    from lcil.lang.word2vec import TEST_ONLY_PREFIXES
+
+    g = load_grammar()
+    behaviours = g.collection_behaviors("recombination")
+    test_only = [b for b in behaviours if b.startswith(TEST_ONLY_PREFIXES)]
+    assert test_only and len(test_only) < len(behaviours)
+
+    def said_by(bids):
+        return {" ".join(g.key_words(row)) for b in bids for row in g.language(b).keys}
+
+    only_test = said_by(test_only) - said_by([b for b in behaviours if b not in test_only])
+    every = {" ".join(s) for s in corpus_sentences("recombination", "all", 0)}
+    trained = {" ".join(s) for s in corpus_sentences("recombination", "trained", 0)}
+    assert only_test & every  # the default corpus has them: the option changes something
+    assert not only_test & trained
+    assert {w for s in trained for w in s.split()} == {w for s in every for w in s.split()}  # every word kept

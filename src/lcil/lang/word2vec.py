@@ -18,6 +18,10 @@ Table 6.1) on a collection's sentences and keeps the result as a plain float32 m
   vectors to move far from their initialisation.)
 - `corpus="seen"`: as "all", without every sentence that contains a held-out word: a
   full-sized corpus in which the held-out words never occur (they are out of vocabulary).
+- `corpus="trained"`: as "all", without the sentences of the collection's test-only
+  behaviours (`TEST_ONLY_PREFIXES`: the ambiguous one, the recombined and transferred
+  ones): nothing a learner is tested on as an unseen behaviour shapes the vectors it
+  reads. A word only those behaviours use has no vector (out of vocabulary).
 
 ## Determinism
 
@@ -58,7 +62,7 @@ from lcil.lang.grammar import PAD, load_grammar
 from lcil.lang.splits import LanguageConfig, held_out_words, split_indices
 from lcil.lang.tokenizer import EOS_TOKEN, PAD_TOKEN, SOS_TOKEN, SPECIAL_TOKENS, UNK_TOKEN, tokenize
 
-CORPORA = ("all", "train", "seen")
+CORPORA = ("all", "train", "seen", "trained")
 _FORMAT = "lcil-word-vectors-1"
 
 
@@ -321,6 +325,8 @@ def corpus_sentences(
             rows.extend(behavior_keys[split_indices(b, seed, lang)["train"]])
         rows = [rows[i] for i in rng.permutation(len(rows))]
         return [words[r[r != PAD]].tolist() for r in rows]
+    if corpus == "trained":
+        behaviors = [b for b in behaviors if not b.startswith(TEST_ONLY_PREFIXES)]
     keys = [g.language(b).keys for b in behaviors]
     if corpus == "seen":  # drop every sentence with a held-out word in it
         held = [g.word_ids[w] for w in held_out_words(collection, lang)]

@@ -132,7 +132,7 @@ class TrainConfig:
     thesis)."""
     word_vector_corpus: str = "all"
     """word2vec corpus: "all" sentences of the collection, "seen" (all but those with a held-out
-    word) or "train" (the train split only)."""
+    word), "train" (the train split only) or "trained" (all but the test-only behaviours')."""
     device: str = "auto"
     """"cpu", "cuda" or "auto" (cuda when available)."""
     demos: str = ""

@@ -88,7 +88,7 @@ LANGUAGE_COLLECTION = {
     "recombination": "recombination",
     "transfer": "transfer",
 }
-WORD_VECTOR_CORPORA = ("all", "train", "seen")
+WORD_VECTOR_CORPORA = ("all", "train", "seen", "trained")
 MAX_SPEED = 20.0  # px / step, the simulator's speed limit
 DATASET_FORMAT = 1
 #: Vocabulary rows a decoder output is never read as (zero or mean vectors, not words).
@@ -124,7 +124,7 @@ class DataConfig:
     """Seed of the demonstrations' starts and of the sentence splits."""
     word_vector_corpus: str = "all"
     """word2vec corpus: "all" generated sentences of the collection, "seen" (all but those with a
-    held-out word) or "train" (the train split only)."""
+    held-out word), "train" (the train split only) or "trained" (all but the test-only behaviours')."""
     word_vector_seed: int = 0
     """word2vec seed."""
     dart_noise: float = 0.0
