@@ -20,6 +20,7 @@ from lcil.evaluate.verifier import NONE_BRANCH, EpisodeOutcome
 from lcil.lang.tokenizer import tokenize
 from lcil.lang.unknown import Rewrite
 from lcil.policy import Policy
+from lcil.sim.road import RoadMap
 from lcil.world.behaviors import BEHAVIORS, get_behavior
 
 
@@ -80,6 +81,25 @@ class Drive:
             "progress": float(o.progress),
         }
 
+    def summary(self) -> str:
+        """The verdict in one sentence (`summarize`)."""
+        return summarize(self.behavior, self.outcome)
+
+    def read_words(self) -> list[dict]:
+        """The sentence's words, each with what the learner read of it: `{"word", "read",
+        "changed"}` (`read` None: dropped); under "encoder" every word was replaced."""
+        changes = dict(self.rewrite.changes)
+        whole = self.rewrite.policy == "encoder" and self.rewrite.changed
+        out = []
+        for w in tokenize(self.sentence):
+            if whole:
+                out.append({"word": w, "read": None, "changed": True})
+            elif w in changes:
+                out.append({"word": w, "read": changes[w], "changed": True})
+            else:
+                out.append({"word": w, "read": w, "changed": False})
+        return out
+
     def describe(self) -> str:
         """The verdict in a few lines, as `lcil drive` prints it."""
         o = self.outcome
@@ -100,6 +120,88 @@ class Drive:
             + (", stood still" if o.stalled and not o.success else "")
         )
         return "\n".join(lines)
+
+
+_BRANCH_WORDS = {
+    "left": "turned left",
+    "right": "turned right",
+    "straight": "went straight on",
+    "uturn": "made a U-turn",
+    "exit1": "took the first exit",
+    "exit2": "took the second exit",
+    "exit3": "took the third exit",
+}
+_BRANCH_NOUNS = {
+    "left": "a left turn",
+    "right": "a right turn",
+    "straight": "going straight on",
+    "uturn": "a U-turn",
+    "exit1": "the first exit",
+    "exit2": "the second exit",
+    "exit3": "the third exit",
+}
+_ENDINGS = {
+    "off_road": "left the road",
+    "stalled": "stopped",
+    "timeout": "ran out of time",
+}
+
+
+def _street(roadmap: RoadMap, lane: str | None) -> str:
+    seg = roadmap.segments.get(lane.split(":")[0]) if lane else None
+    return seg.name if seg is not None and seg.name else ""
+
+
+def _node_name(roadmap: RoadMap, node: str) -> str:
+    if roadmap.roundabout is not None and node == roadmap.roundabout.id:
+        return roadmap.roundabout.name or "the roundabout"
+    j = roadmap.junctions.get(node)
+    return f"the junction {j.name}" if j is not None and j.name else f"the junction {node}"
+
+
+def summarize(behavior: str, outcome: EpisodeOutcome) -> str:
+    """What the car did, in one sentence: "Turned right onto Krucza, then stopped 52 % along
+    the route: it stood still." """
+    roadmap = get_behavior(behavior).path().roadmap
+    parts: list[str] = []
+    before = ""  # the decision point the car never reached
+    for d in outcome.decisions:
+        where = _node_name(roadmap, d.at)
+        if d.executed is None:
+            if d.reached:
+                parts.append(f"reached {where}")
+            else:
+                before = where
+            break
+        lane_out = next((lane for node, _, lane in outcome.transitions if node == d.at), None)
+        street = _street(roadmap, lane_out)
+        did = _BRANCH_WORDS.get(d.executed, f"took the {d.executed} branch")
+        if d.at == getattr(roadmap.roundabout, "id", None):
+            did += " at the roundabout"
+        if street and d.executed != "uturn":
+            did += f" along {street}" if d.executed == "straight" else f" onto {street}"
+        if d.executed != d.instructed:
+            did += f" instead of {_BRANCH_NOUNS.get(d.instructed, d.instructed)}"
+        parts.append(did)
+    progress = f"{round(outcome.progress * 100)} % along the route"
+    stood = outcome.failure == "stalled" or (outcome.stalled and not outcome.success)
+    if outcome.success:
+        end = "completed the route"
+    elif outcome.failure == "wrong_branch":
+        end = f"the wrong way, {progress}"
+    else:
+        end = f"{_ENDINGS.get(str(outcome.failure), 'stopped')} {progress}"
+        end += f", before {before}" if before else ""
+        end += ": it stood still" if stood else ""
+    if not parts:
+        text = end
+    elif outcome.success:
+        text = ", ".join(parts) + " and " + end
+    elif outcome.failure == "wrong_branch":
+        text = ", ".join(parts) + ": " + end
+    else:
+        text = ", ".join(parts) + ", then " + end
+    return text[0].upper() + text[1:] + "."
 
 
 def matching_behaviors(lanes: Sequence[str]) -> tuple[str, ...]:
