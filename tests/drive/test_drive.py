@@ -10,7 +10,7 @@ from typer.testing import CliRunner
 
 from lcil import Policy
 from lcil.cli import app
-from lcil.drive.animate import write_gif
+from lcil.drive.animate import frame_steps, write_gif
 from lcil.drive.episode import drive, matching_behaviors
 from lcil.drive.intent import StartError, infer_behavior, start_state
 from lcil.evaluate import closed_loop
@@ -28,7 +28,7 @@ def smoke_run(tmp_path_factory):
     return train(config, tmp_path_factory.mktemp("drive") / "elcil", progress=False)
 
 
-def test_gif_has_one_frame_per_step_and_the_verdict_is_closed_loops(smoke_run, tmp_path):
+def test_gif_shows_the_episode_and_holds_its_end_and_the_verdict_is_closed_loops(smoke_run, tmp_path):
     policy = Policy.load(smoke_run, seed=0)
     sentence = sentences("multi/left_at_krucza", "test", seed=0)[0]
     d = drive(policy, sentence, seed=3, max_steps=120)
@@ -41,8 +41,24 @@ def test_gif_has_one_frame_per_step_and_the_verdict_is_closed_loops(smoke_run, t
     assert np.array_equal(d.trajectory, ref.trajectories[0][0])
     path = write_gif(d, tmp_path / "left.gif", width=160)
     with Image.open(path) as im:
-        assert im.n_frames == d.steps == len(d.trajectory)
+        assert im.n_frames == len(frame_steps(d.trajectory))
+        first = im.info["duration"]
+        im.seek(im.n_frames - 1)
+        assert im.info["duration"] > 10 * first  # the end, with the verdict, stays up
     assert "result: " + d.result in d.describe()
+    assert d.summary().endswith(".") and "\n" not in d.summary()
+
+
+def test_a_stall_is_a_few_frames_and_a_long_drive_is_cut_to_the_frame_limit():
+    moving_then_still = np.zeros((511, 4))
+    moving_then_still[:11, 0] = np.arange(11.0)  # 1 px a step for 10 steps
+    moving_then_still[11:, 0] = 10.0  # then standing still for 500
+    assert frame_steps(moving_then_still, still_frames=12) == [*range(23), 510]
+    long = np.zeros((1000, 4))
+    long[:, 1] = np.arange(1000.0)
+    steps = frame_steps(long, max_frames=300)
+    assert steps[0] == 0 and steps[-1] == 999 and len(steps) <= 301
+    assert steps == sorted(set(steps))
 
 
 @pytest.mark.slow  # renders a GIF of a whole episode
@@ -66,9 +82,9 @@ def test_cli_drive_writes_gif_and_still_and_prints_the_verdict(smoke_run, tmp_pa
     assert res.exit_code == 0, res.output
     assert "words changed: dropped 'please'" in res.output
     assert "lanes driven: alley_east:W" in res.output and "at alley_krucza:" in res.output
-    steps = int(res.output.split("animation: ")[1].split("(")[1].split(" frames")[0])
     with Image.open(out) as im:
-        assert im.n_frames == steps
+        assert 2 <= im.n_frames <= 301
+    assert out.stat().st_size < 1_000_000  # a whole episode, a stall of hundreds of steps included
     assert out.with_suffix(".png").stat().st_size > 10_000
 
 

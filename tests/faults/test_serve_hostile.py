@@ -58,13 +58,17 @@ def _request(port: int, method: str, path: str, body: bytes | None = None, heade
         conn.close()
 
 
-def _closed_or_answered(sock: socket.socket) -> bytes | None:
+def _closed_or_answered(sock: socket.socket, deadline: float | None = None) -> bytes | None:
     """What the server sent before closing `sock` (b"" for a plain close); None if it held the
-    connection open for all of `WAIT`."""
-    sock.settimeout(WAIT)
+    connection open until `deadline` (`time.monotonic()`; default: `WAIT` from now)."""
+    end = time.monotonic() + WAIT if deadline is None else deadline
     got = b""
     try:
-        while chunk := sock.recv(4096):
+        while True:
+            sock.settimeout(max(0.1, end - time.monotonic()))
+            chunk = sock.recv(4096)
+            if not chunk:
+                break
             got += chunk
     except TimeoutError:
         return None
@@ -98,7 +102,8 @@ def test_stalled_clients_are_disconnected_and_the_page_still_answers(port):
     try:
         for s in stalled:
             s.sendall(b"POST /drive HTTP/1.1\r\nHost: 127.0.0.1\r\n")  # and then nothing
-        answers = [_closed_or_answered(s) for s in stalled]
+        deadline = time.monotonic() + WAIT  # one wait for all of them
+        answers = [_closed_or_answered(s, deadline) for s in stalled]
     finally:
         for s in stalled:
             s.close()
@@ -162,7 +167,9 @@ def test_own_origin_is_served(port):
 
 def test_form_post_a_foreign_page_may_send_unasked_is_refused(port):
     # text/plain needs no CORS preflight: any page could send it without the browser asking.
-    status, data = _request(port, "POST", "/drive", b'{"sentence": "turn left"}', headers={"Content-Type": "text/plain"})
+    status, data = _request(
+        port, "POST", "/drive", b'{"sentence": "turn left"}', headers={"Content-Type": "text/plain"}
+    )
     assert status == 415 and "application/json" in data["error"]
 
 

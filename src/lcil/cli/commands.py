@@ -463,7 +463,7 @@ def drive(
     gif = write_gif(result, out)
     still = write_still(result, Path(out).with_suffix(".png"))
     typer.echo(result.describe())
-    typer.echo(f"animation: {gif} ({result.steps} frames)")
+    typer.echo(f"animation: {gif} ({result.steps} steps)")
     typer.echo(f"still: {still}")
 
 

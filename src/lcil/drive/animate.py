@@ -1,10 +1,13 @@
 """A driven episode as pictures: a GIF of the car, and a PNG still of its whole path.
 
-`write_gif(drive, path)` draws one frame per step of the episode (frame k: the state
-before the k-th action), each with the instruction and "step k / steps" written on it,
-over a picture of the map around the route (`lcil.viz.raster`): the route as a faint
-line, the path so far, the car as an arrow. Frames are drawn with Pillow, so an
-episode of the verifier's time limit (under a thousand steps) takes a few seconds.
+`write_gif(drive, path)` replays the episode over a picture of the map around the route
+(`lcil.viz.raster`): the planned route dashed, the start, the path so far, the car as an
+arrow; above it the instruction as typed and as the learner read it, below it a legend.
+It shows every step while the car moves but only `STILL_FRAMES` of each stretch where it
+stands still, and at most `MAX_FRAMES` frames in all, so a stalled episode of the verifier's
+whole time limit is a few seconds, not hundreds of near-identical frames; its last frame
+says what happened in one sentence (`Drive.summary`) and stays up for `END_HOLD_MS`. The
+frames share one palette, so a typical episode's GIF is a few hundred kB.
 `write_still(drive, path)` draws the whole path on the map in matplotlib, coloured by the
 verdict, through `lcil.viz.figures.save_figure`.
 """
@@ -12,6 +15,7 @@ verdict, through `lcil.viz.figures.save_figure`.
 from __future__ import annotations
 
 import os
+from collections.abc import Sequence
 from pathlib import Path
 
 import matplotlib
@@ -19,7 +23,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
-from PIL import Image, ImageDraw, ImageFont
+from PIL import Image, ImageColor, ImageDraw, ImageFont
 
 from lcil.drive.episode import Drive
 from lcil.files import atomic_path
@@ -30,9 +34,19 @@ from lcil.viz.style import OUTCOME_COLORS
 from lcil.world.behaviors import get_behavior
 
 FPS = 30
-"""Frames per second of the GIF (one frame per simulator step)."""
+"""Frames per second of the GIF while the car moves (one frame per simulator step)."""
+MAX_FRAMES = 300
+"""frames of a GIF at most (10 s at `FPS`); a longer episode is shown every few steps"""
+STILL_FRAMES = 12
+"""frames that show one stretch of standing still"""
+STILL_PX = 0.1
+"""map px a step moves at most to count as standing still (the verifier's stall speed)"""
+END_HOLD_MS = 2500
+"""ms the last frame, with the verdict, stays up before the GIF loops"""
 
-_BAND = 38  # px of text band above the map in each frame
+_ROUTE, _PATH, _CAR, _START = (244, 169, 0), (31, 95, 191), (230, 57, 70), (42, 157, 143)
+_INK, _MUTED = (29, 35, 48), (93, 102, 120)
+_LEGEND = 24  # px of legend band under the map
 
 
 def _font(size: int) -> ImageFont.FreeTypeFont | ImageFont.ImageFont:
@@ -46,48 +60,160 @@ def _clip(text: str, limit: int) -> str:
     return text if len(text) <= limit else text[: limit - 1] + "…"
 
 
-def gif_frames(drive: Drive, width: int = 420) -> list[Image.Image]:
-    """One RGB frame per step of `drive` (see the module docstring)."""
+def _wrap(text: str, font: ImageFont.FreeTypeFont | ImageFont.ImageFont, width: float, lines: int) -> list[str]:
+    """`text` in at most `lines` lines of at most `width` px (the last one clipped)."""
+    out: list[str] = []
+    words = text.split()
+    while words and len(out) < lines:
+        line = words.pop(0)
+        while words and font.getlength(line + " " + words[0]) <= width:
+            line += " " + words.pop(0)
+        out.append(line)
+    if words:
+        last = out[-1]
+        while last and font.getlength(last + " …") > width:
+            last = last[:-1]
+        out[-1] = last.rstrip() + " …"
+    return out
+
+
+def frame_steps(
+    trajectory: np.ndarray, max_frames: int = MAX_FRAMES, still_frames: int = STILL_FRAMES, still_px: float = STILL_PX
+) -> list[int]:
+    """The steps the GIF shows (see the module docstring); the first and the last always."""
+    xy = np.asarray(trajectory, dtype=np.float64)[:, :2]
+    n = len(xy)
+    moved = np.hypot(*np.diff(xy, axis=0).T) if n > 1 else np.zeros(0)
+    keep, still = [0], 0
+    for k in range(1, n):
+        still = still + 1 if moved[k - 1] < still_px else 0
+        if still <= still_frames:
+            keep.append(k)
+    if len(keep) > max_frames:
+        picks = np.unique(np.linspace(0, len(keep) - 1, max_frames).round().astype(int))
+        keep = [keep[i] for i in picks]
+    if keep[-1] != n - 1:
+        keep.append(n - 1)
+    return keep
+
+
+def _dashed(
+    d: ImageDraw.ImageDraw, points: np.ndarray, fill: tuple[int, int, int], width: int, dash: float = 7.0
+) -> None:
+    """The polyline `points` (N, 2) as dashes `dash` px long, as far apart."""
+    along = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(points, axis=0).T))])
+    on = (along // dash).astype(int) % 2 == 0
+    start = None
+    for i in range(len(points)):
+        if on[i] and start is None:
+            start = i
+        if start is not None and (not on[i] or i == len(points) - 1):
+            if i > start:
+                d.line([tuple(p) for p in points[start : i + 1]], fill=fill, width=width)
+            start = None
+
+
+def _legend(d: ImageDraw.ImageDraw, top: int, font: ImageFont.FreeTypeFont | ImageFont.ImageFont) -> None:
+    x, y = 6, top + _LEGEND // 2
+    for kind, label in (("route", "planned route"), ("path", "driven"), ("start", "start"), ("car", "car")):
+        if kind == "route":
+            for dx in (0, 9):
+                d.line([(x + dx, y), (x + dx + 6, y)], fill=_ROUTE, width=3)
+            x += 18
+        elif kind == "path":
+            d.line([(x, y), (x + 16, y)], fill=_PATH, width=2)
+            x += 18
+        elif kind == "start":
+            d.ellipse([x, y - 4, x + 8, y + 4], fill=_START, outline=(255, 255, 255))
+            x += 11
+        else:
+            d.polygon([(x + 10, y), (x, y - 4), (x, y + 4)], fill=_CAR, outline=(40, 40, 40))
+            x += 13
+        d.text((x + 2, y), label, fill=_MUTED, font=font, anchor="lm")
+        x += int(font.getlength(label)) + 14
+
+
+def gif_frames(drive: Drive, width: int = 420) -> tuple[list[Image.Image], list[int]]:
+    """The GIF's RGB frames and the step each one shows (`frame_steps`)."""
     traj = np.asarray(drive.trajectory, dtype=np.float64)
     route = get_behavior(drive.behavior).path().points
     raster = map_raster(view_around(np.vstack([traj[:, :2], route])), width=width)
     w, h = raster.size
-    base = Image.new("RGB", (w, h + _BAND), "white")
-    base.paste(Image.fromarray(raster.image), (0, _BAND))
-    ImageDraw.Draw(base).line([tuple(p) for p in (raster.to_pixels(route) + (0, _BAND))], fill=(255, 255, 255), width=3)
-    px = raster.to_pixels(traj[:, :2]) + (0, _BAND)
     font, small = _font(13), _font(11)
-    title = _clip(drive.sentence, max(20, w // 7))
-    colour = OUTCOME_COLORS.get(drive.result, "#1f5fbf")
+    head = [f"“{drive.sentence}”"]
+    if drive.rewrite.changed:
+        head.append(f"read as: {drive.rewrite.text}")
+    title = [line for text in head for line in _wrap(text, font if text is head[0] else small, w - 12, 2)]
+    band = 8 + 16 * len(title) + 18  # the title's lines, then the status line
+    summary = _wrap(drive.summary(), small, w - 12, 3)
+    tail = max(_LEGEND, 6 + 14 * len(summary))  # the last frame's verdict replaces the legend
+    base = Image.new("RGB", (w, band + h + tail), "white")
+    base.paste(Image.fromarray(raster.image), (0, band))
+    d = ImageDraw.Draw(base)
+    rp = raster.to_pixels(route) + (0, band)
+    _dashed(d, rp, _ROUTE, 3)
+    px = raster.to_pixels(traj[:, :2]) + (0, band)
+    x0, y0 = px[0]
+    d.ellipse([x0 - 5, y0 - 5, x0 + 5, y0 + 5], fill=_START, outline=(255, 255, 255), width=2)
+    y = 4
+    for i, line in enumerate(title):
+        d.text((6, y), line, fill=_INK if i == 0 else _MUTED, font=font if i == 0 else small)
+        y += 16
+    steps = frame_steps(traj)
     n = len(traj)
     L = max(6.0, 45.0 * raster.scale)  # the car's length in image px (45 px on the map)
+    colour = ImageColor.getrgb(OUTCOME_COLORS.get(drive.result, "#1f5fbf"))
     frames = []
-    for k in range(n):
+    for k in steps:
+        last = k == steps[-1]
         im = base.copy()
         d = ImageDraw.Draw(im)
         if k > 0:
-            d.line([tuple(p) for p in px[: k + 1]], fill=(31, 95, 191), width=2)
-        x, y = px[k]
+            d.line([tuple(p) for p in px[: k + 1]], fill=colour if last else _PATH, width=2)
+        x, yk = px[k]
         th = traj[k, 2]
         u = np.array([np.sin(th), np.cos(th)])  # the simulator's heading convention (lcil.sim.dynamics)
         nrm = np.array([-u[1], u[0]])
-        tip, back = np.array([x, y]) + u * L / 2, np.array([x, y]) - u * L / 2
-        d.polygon(
-            [tuple(tip), tuple(back + nrm * L / 3), tuple(back - nrm * L / 3)], fill=(230, 57, 70), outline=(40, 40, 40)
-        )
-        d.text((6, 3), title, fill=(20, 20, 20), font=font)
-        status = f"step {k + 1} / {n}" + (f"   {drive.result}" if k == n - 1 else "")
-        d.text((6, 20), status, fill=colour if k == n - 1 else (90, 90, 90), font=small)
+        tip, back = np.array([x, yk]) + u * L / 2, np.array([x, yk]) - u * L / 2
+        d.polygon([tuple(tip), tuple(back + nrm * L / 3), tuple(back - nrm * L / 3)], fill=_CAR, outline=(40, 40, 40))
+        status = f"step {k + 1} / {n}" + (f"   {drive.result.replace('_', ' ')}" if last else "")
+        d.text((6, band - 17), status, fill=colour if last else _MUTED, font=small)
+        if last:
+            for i, line in enumerate(summary):
+                d.text((6, band + h + 4 + 14 * i), line, fill=colour, font=small)
+        else:
+            _legend(d, band + h, small)
         frames.append(im)
-    return frames
+    return frames, steps
+
+
+def _durations(steps: Sequence[int], fps: int) -> list[int]:
+    """ms per frame: a frame per step moving; the last one held `END_HOLD_MS`."""
+    return [int(1000 / fps)] * (len(steps) - 1) + [END_HOLD_MS]
+
+
+def _palette(picture: Image.Image, extra: Sequence[tuple[int, int, int]]) -> Image.Image:
+    """A palette image: `picture`'s colours (quantized) and the colours the frames draw."""
+    drawn = [_ROUTE, _PATH, _CAR, _START, _INK, _MUTED, (40, 40, 40), (255, 255, 255), *extra]
+    own = picture.quantize(colors=256 - len(drawn), method=Image.Quantize.MEDIANCUT).getpalette() or []
+    colours = [c for rgb in drawn for c in rgb] + own[: 3 * (256 - len(drawn))]
+    out = Image.new("P", (1, 1))
+    out.putpalette(colours + [0] * (768 - len(colours)))
+    return out
 
 
 def write_gif(drive: Drive, path: str | os.PathLike, width: int = 420, fps: int = FPS) -> Path:
-    """Write the episode's GIF (one frame per step) atomically; returns the path."""
-    frames = gif_frames(drive, width)
+    """Write the episode's GIF (see the module docstring) atomically; returns the path."""
+    frames, steps = gif_frames(drive, width)
+    # One palette for every frame: the map's own colours, and exactly those drawn over it.
+    # The GIF then stores each frame as its difference from the one before.
+    palette = _palette(frames[0], [ImageColor.getrgb(c) for c in OUTCOME_COLORS.values()])
+    coded = [f.quantize(palette=palette, dither=Image.Dither.NONE) for f in frames]
     path = Path(path)
     with atomic_path(path) as tmp:
-        frames[0].save(tmp, format="GIF", save_all=True, append_images=frames[1:], duration=int(1000 / fps), loop=0)
+        coded[0].save(
+            tmp, format="GIF", save_all=True, append_images=coded[1:], duration=_durations(steps, fps), loop=0
+        )
     return path
 
 
@@ -102,14 +228,10 @@ def write_still(drive: Drive, path: str | os.PathLike) -> Path:
     )
     colour = OUTCOME_COLORS.get(drive.result, "#1f5fbf")
     ax.plot(traj[:, 0], traj[:, 1], color=colour, lw=2.2, zorder=4, label=f"driven: {drive.result}")
-    ax.plot(*traj[0, :2], marker="o", color=colour, ms=6, zorder=5)
-    ax.plot(*traj[-1, :2], marker="s", color=colour, ms=6, zorder=5)
+    ax.plot(*traj[0, :2], ls="", marker="o", color="#2a9d8f", mec="white", ms=8, zorder=5, label="start")
+    ax.plot(*traj[-1, :2], ls="", marker="s", color=colour, mec="white", ms=7, zorder=5, label="end")
     ax.legend(loc="lower left", fontsize=8, framealpha=0.9)
-    ax.set_title(
-        _clip(drive.sentence, 70)
-        + f"\n{drive.result}, {drive.steps} steps"
-        + (f" — matches {', '.join(drive.matches)}" if drive.matches else ""),
-        fontsize=9,
-    )
+    read = f"\nread as: {_clip(drive.rewrite.text, 70)}" if drive.rewrite.changed else ""
+    ax.set_title(f"“{_clip(drive.sentence, 70)}”{read}\n{_clip(drive.summary(), 110)}", fontsize=9)
     ax.tick_params(labelsize=7)
     return save_figure(fig, path)

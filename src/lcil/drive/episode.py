@@ -156,7 +156,9 @@ def _node_name(roadmap: RoadMap, node: str) -> str:
     if roadmap.roundabout is not None and node == roadmap.roundabout.id:
         return roadmap.roundabout.name or "the roundabout"
     j = roadmap.junctions.get(node)
-    return f"the junction {j.name}" if j is not None and j.name else f"the junction {node}"
+    if j is None or not j.name:
+        return f"the junction {node}"
+    return "the junction of " + " and ".join(n.strip() for n in j.name.split("×"))
 
 
 def summarize(behavior: str, outcome: EpisodeOutcome) -> str:

@@ -29,6 +29,7 @@ that sends nothing for `idle_timeout` seconds, or has not sent its whole request
 
 from __future__ import annotations
 
+import contextlib
 import io
 import ipaddress
 import json
@@ -55,6 +56,7 @@ from lcil.lang.unknown import UNKNOWN_POLICIES, NoKnownWordError
 from lcil.lang.word2vec import OutOfVocabularyError
 from lcil.policy import Policy
 from lcil.sim.mapfile import load_map
+from lcil.sim.road import Segment
 from lcil.train.rundir import RunDir
 from lcil.viz.raster import MapRaster, map_raster
 from lcil.world.behaviors import get_behavior
@@ -189,29 +191,46 @@ def example_sentences(behaviors: Sequence[str], seed: int = 0) -> list[dict]:
 def map_labels(raster: MapRaster) -> list[dict]:
     """The street names and the roundabout's, placed in image px for the page to draw:
     each street's name along its longest segment, between the junctions at its ends
-    (`room`: the px it may take), and the roundabout's beside the circle, not in it."""
+    (`room`: the px it may take), and the roundabout's above the circle, not in it."""
     m = load_map()
+
+    def kept(node: str) -> float:  # map px a node's road takes at a segment's end
+        if m.roundabout is not None and node == m.roundabout.id:
+            return m.roundabout.outer_radius
+        return m.lane_width if m.nodes[node].kind == "junction" else 0.0
+
+    def room(seg: Segment) -> float:
+        return float(np.hypot(*np.subtract(seg.b, seg.a))) - kept(seg.from_node) - kept(seg.to_node)
+
     out = []
     for st in m.streets.values():
         if not st.name:
             continue
-        seg = max((m.segments[i] for i in st.segments), key=lambda s: float(np.hypot(*np.subtract(s.b, s.a))))
+        seg = max((m.segments[i] for i in st.segments), key=room)
         a, b = raster.to_pixels(np.array([seg.a, seg.b]))
-        (x, y), (dx, dy) = (a + b) / 2, b - a
+        u = np.subtract(seg.b, seg.a) / np.hypot(*np.subtract(seg.b, seg.a))
+        mid = (a + b) / 2 + (kept(seg.from_node) - kept(seg.to_node)) / 2 * raster.scale * u
+        dx, dy = b - a
         angle = float(np.arctan2(dy, dx))
         if angle > np.pi / 2:
             angle -= np.pi
         elif angle <= -np.pi / 2:
             angle += np.pi
-        room = float(np.hypot(dx, dy)) - 2 * m.lane_width * raster.scale * 2
-        out.append({"text": st.name, "x": float(x), "y": float(y), "angle": angle, "room": room, "kind": "street"})
+        out.append(
+            {
+                "text": st.name,
+                "x": float(mid[0]),
+                "y": float(mid[1]),
+                "angle": angle,
+                "room": (room(seg) - 8.0) * raster.scale,
+                "kind": "street",
+            }
+        )
     if m.roundabout is not None:
         r = m.roundabout
         ((cx, cy),) = raster.to_pixels(np.array([r.centre]))
         outer = r.outer_radius * raster.scale
-        out.append(
-            {"text": "roundabout", "x": float(cx - outer - 4), "y": float(cy - outer - 2), "angle": 0.0, "kind": "place"}
-        )
+        out.append({"text": "roundabout", "x": float(cx), "y": float(cy - outer - 9), "angle": 0.0, "kind": "place"})
     return out
 
 
@@ -342,17 +361,13 @@ def _handler(
             self._deadline.start()
 
         def _cut_off(self) -> None:
-            try:
+            with contextlib.suppress(OSError):
                 self.connection.shutdown(socket.SHUT_RDWR)
-            except OSError:
-                pass
 
         def finish(self) -> None:
             self._deadline.cancel()
-            try:
+            with contextlib.suppress(OSError):
                 super().finish()
-            except OSError:
-                pass
 
         def log_message(self, format: str, *args: Any) -> None:
             pass  # a quiet server: the terminal shows the URL only
@@ -430,10 +445,8 @@ def _handler(
                 self._deadline.cancel()  # the request is in; driving takes what it takes
                 self._json(HTTPStatus.OK, _drive_request(app, body))
             except RequestError as e:
-                try:
+                with contextlib.suppress(OSError):  # the client may be gone
                     self._refuse(e)
-                except OSError:
-                    pass  # the client is gone
 
     return Handler
 
@@ -449,10 +462,8 @@ class DriveServer(ThreadingHTTPServer):
 
     def process_request(self, request: Any, client_address: Any) -> None:
         if not self.slots.acquire(blocking=False):
-            try:
+            with contextlib.suppress(OSError):
                 request.sendall(b"HTTP/1.0 503 Service Unavailable\r\nContent-Length: 0\r\nConnection: close\r\n\r\n")
-            except OSError:
-                pass
             self.shutdown_request(request)
             return
         super().process_request(request, client_address)
