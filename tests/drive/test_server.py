@@ -64,6 +64,23 @@ def test_drive_route_returns_the_verdict_and_the_path(server):
     assert status == 400 and "no word this learner knows" in data["error"]
 
 
+def test_drive_route_refuses_choices_the_page_does_not_offer(server):
+    with urllib.request.urlopen(server + "/info", timeout=120) as r:
+        info = json.loads(r.read())
+    assert [run["name"] for run in info["runs"]] == ["elcil"] and info["runs"][0]["seeds"] == [0]
+    assert info["unknown"] == "drop" and "refuse" in info["unknown_policies"]
+    for choice, said in (
+        ({"run": "../elsewhere"}, "no run '../elsewhere' here; runs: elcil"),
+        ({"seed": 7}, "seed 7 is not in run"),
+        ({"seed": "0"}, '"seed" is a whole number'),
+        ({"unknown": "guess"}, "no unknown-word policy 'guess'"),
+    ):
+        status, data = _post(server, json.dumps({"sentence": "turn left", **choice}).encode())
+        assert status == 400 and said in data["error"], (choice, data)
+    status, data = _post(server, json.dumps({"sentence": "please turn left", "unknown": "refuse"}).encode())
+    assert status == 400 and "'please'" in data["error"]
+
+
 _COUNT_COLOUR = """([r, g, b]) => {
     const c = document.getElementById('map');
     const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;

@@ -162,7 +162,7 @@ def gif_frames(drive: Drive, width: int = 420) -> tuple[list[Image.Image], list[
     steps = frame_steps(traj)
     n = len(traj)
     L = max(6.0, 45.0 * raster.scale)  # the car's length in image px (45 px on the map)
-    colour = ImageColor.getrgb(OUTCOME_COLORS.get(drive.result, "#1f5fbf"))
+    colour = _rgb(OUTCOME_COLORS.get(drive.result, "#1f5fbf"))
     frames = []
     for k in steps:
         last = k == steps[-1]
@@ -192,6 +192,11 @@ def _durations(steps: Sequence[int], fps: int) -> list[int]:
     return [int(1000 / fps)] * (len(steps) - 1) + [END_HOLD_MS]
 
 
+def _rgb(colour: str) -> tuple[int, int, int]:
+    r, g, b = ImageColor.getrgb(colour)[:3]
+    return r, g, b
+
+
 def _palette(picture: Image.Image, extra: Sequence[tuple[int, int, int]]) -> Image.Image:
     """A palette image: `picture`'s colours (quantized) and the colours the frames draw."""
     drawn = [_ROUTE, _PATH, _CAR, _START, _INK, _MUTED, (40, 40, 40), (255, 255, 255), *extra]
@@ -207,7 +212,7 @@ def write_gif(drive: Drive, path: str | os.PathLike, width: int = 420, fps: int 
     frames, steps = gif_frames(drive, width)
     # One palette for every frame: the map's own colours, and exactly those drawn over it.
     # The GIF then stores each frame as its difference from the one before.
-    palette = _palette(frames[0], [ImageColor.getrgb(c) for c in OUTCOME_COLORS.values()])
+    palette = _palette(frames[0], [_rgb(c) for c in OUTCOME_COLORS.values()])
     coded = [f.quantize(palette=palette, dither=Image.Dither.NONE) for f in frames]
     path = Path(path)
     with atomic_path(path) as tmp:

@@ -55,8 +55,8 @@ from lcil.lang.encoder import available as encoder_available
 from lcil.lang.unknown import UNKNOWN_POLICIES, NoKnownWordError
 from lcil.lang.word2vec import OutOfVocabularyError
 from lcil.policy import Policy
+from lcil.sim.elements import Segment
 from lcil.sim.mapfile import load_map
-from lcil.sim.road import Segment
 from lcil.train.rundir import RunDir
 from lcil.viz.raster import MapRaster, map_raster
 from lcil.world.behaviors import get_behavior
