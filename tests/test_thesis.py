@@ -8,7 +8,7 @@ import pytest
 import torch
 
 from lcil.experiments import deviations
-from lcil.experiments.deviations import reads
+from lcil.experiments.deviations import readings, reads
 from lcil.experiments.grid import config_dict, grid, train_config
 from lcil.lang import sentences
 from lcil.lang.splits import held_out_words
@@ -17,7 +17,16 @@ from lcil.models import ModelSpec, build_model
 from lcil.policy import Policy
 from lcil.presets import DRIVING_LEVERS, LANGUAGE_LEVERS, get_preset
 from lcil.registry import EXPERIMENTS
-from lcil.thesis import NOT_THESIS_SETTINGS, differences, fixed_differences, get_setting, thesis_settings
+from lcil.thesis import (
+    NOT_THESIS_SETTINGS,
+    STATUSES,
+    differences,
+    fixed_differences,
+    get_setting,
+    place_exists,
+    thesis_contents,
+    thesis_settings,
+)
 from lcil.train import TrainConfig, make_config, model_spec, train
 from lcil.train.data import synthetic_dataset
 
@@ -41,15 +50,108 @@ def test_rows_that_need_a_reading_record_it_and_their_alternatives_are_valid_con
 
 def test_fixed_rows_say_what_the_code_does():
     assert get_setting("word_dim").package == str(Word2VecConfig().vector_size)
-    assert [d.setting.name for d in fixed_differences()] == ["language"]
+    cfg = Word2VecConfig()
+    assert f"window {cfg.window}, {cfg.epochs} epochs" in get_setting("word2vec_training").package
+    assert ("CBOW" if cfg.sg == 0 else "skip-gram") in get_setting("word2vec_training").package
+    assert f"{cfg.max_sentences:,}".replace(",", " ") in get_setting("word2vec_training").package
+    assert [d.setting.name for d in fixed_differences()] == [
+        "actions",
+        "expert",
+        "sub_vocabularies",
+        "word_categories",
+        "sentence_length",
+        "ambiguous_similarity",
+        "new_word_ambiguous_set",
+        "language",
+    ]
+
+
+def test_every_row_quotes_the_thesis_at_a_place_its_contents_have():
+    assert thesis_contents()["sections"]["8.1.3"] == "Experiment 3: Composite-ambiguous"
+    for s in thesis_settings():
+        assert s.status in STATUSES, s.name
+        assert s.quote.strip(), f"{s.name}: no quote of the thesis's words"
+        assert s.places, f"{s.name}: no place"
+        for place in s.places:
+            assert place_exists(place), f"{s.name}: {place!r} is not in the thesis's table of contents"
+        if s.is_reading:
+            assert s.reading, f"{s.name}: the thesis is {s.status} but the row gives no reading"
+
+
+def test_places_the_thesis_does_not_have_are_rejected():
+    # the freezing rows once cited these; the thesis's chapter 8 has §8.1 and §8.2 only
+    for place in ("§8.3", "§8.4", "Table 6.2", "eq. 6.6", "Figure 18", "8.1.3", "section 8.1.3"):
+        assert not place_exists(place), place
+    for place in ("§8.1.3", "Table 8.1", "eq. 8.1", "Figure 12", "Algorithm 3", "Grammar 1"):
+        assert place_exists(place), place
+
+
+def test_the_freezing_rows_read_section_8_1_3():
+    ef, lf = get_setting("freeze_after_epochs"), get_setting("freeze_patience")
+    assert ef.places == ("§8.1.3",) and lf.places == ("§8.1.3",)
+    assert "fixed amount of 20 epochs" in ef.quote and ef.value == 20 and ef.status == "stated"
+    assert "3 consecutive increases of the sentence loss" in lf.quote and lf.value == 3
+
+
+# (setting, value the thesis states, words of it that must be in the row's quote): typed from the
+# thesis, not read from the record, so a record that drifts from the thesis fails here
+THESIS_SAYS = [
+    ("hidden", 128, "128"),
+    ("gru_hidden", 32, "32"),
+    ("batch_size", 128, "128"),
+    ("lr", 3e-5, "3e-5"),
+    ("seeds", {"*": 10, "bc": 5}, "10 independent runs (5 for BC)"),
+    ("trajectories", 100, "100 trajectories"),
+    ("train_fraction", 0.8, "80 and 20"),
+    ("epochs", {"*": 100, "composite-ambiguous": 200}, "200 epochs"),
+    ("freeze_after_epochs", 20, "20 epochs"),
+    ("freeze_patience", 3, "3 consecutive increases"),
+    ("sentence_loss", "ce", "cross-entropy"),
+    ("init", "thesis-variance", "initialization"),
+]
+
+
+@pytest.mark.parametrize("name, value, words", THESIS_SAYS)
+def test_the_record_holds_what_the_thesis_says(name, value, words):
+    s = get_setting(name)
+    assert s.value == value and words in s.quote
 
 
 @pytest.mark.parametrize("exp", list(EXPERIMENTS))
 def test_the_thesis_preset_is_the_record(exp):
+    said = {n: v for n, v, _ in THESIS_SAYS}
     for algo in EXPERIMENTS[exp].algorithms:
         seeds = get_preset("thesis").seeds_for(algo)
-        cfg = make_config("thesis", algo=algo, experiment=exp, seeds=seeds)
-        assert differences(cfg.to_dict(), fixed=False) == [], (algo, exp)
+        cfg = make_config("thesis", algo=algo, experiment=exp, seeds=seeds).to_dict()
+        assert differences(cfg, fixed=False) == [], (algo, exp)
+        # and the values themselves are the thesis's words, not only the record's
+        for name in ("hidden", "gru_hidden", "batch_size", "lr", "trajectories", "train_fraction", "init"):
+            assert cfg[name] == said[name], (algo, exp, name)
+        assert cfg["epochs"] == (200 if exp == "composite-ambiguous" else 100)
+        assert cfg["freeze_after_epochs"] == 20 and cfg["freeze_patience"] == 3
+        assert seeds == (5 if algo == "bc" else 10)
+
+
+def test_the_thesis_preset_lists_every_reading_it_takes():
+    names = [line.split(":", 1)[0] for line in readings(get_preset("thesis"))]
+    assert names == [
+        "seed_data",
+        "init",
+        "sentence_loss",
+        "state_input",
+        "word_vector_corpus",
+        "freeze_patience",
+        "word2vec_training",
+        "action_module_depth",
+        "action_head",
+    ]
+    sentence_loss = next(line for line in readings(get_preset("thesis")) if line.startswith("sentence_loss"))
+    assert "[lcil, lcil-f]" in sentence_loss and "§8.1.5" in sentence_loss
+    # a preset that leaves the reading for an alternative lists it as a departure, not as a reading
+    thesis = get_preset("thesis")
+    changed = dataclasses.replace(thesis, train={**thesis.train, "init": "default"})
+    assert not any(line.startswith("init:") for line in readings(changed))
+    assert any(line.startswith("init: 'default'") for line in deviations(changed))
 
 
 @pytest.mark.parametrize(
@@ -89,7 +191,7 @@ def test_shared_data_is_a_departure_of_every_run_and_independent_data_none():
     assert not any(d.startswith("seed_data") for d in deviations(thesis))
     shared = dataclasses.replace(thesis, train={**thesis.train, "seed_data": "shared"})
     rows = [d for d in deviations(shared) if "[fixed in the code]" not in d]
-    assert len(rows) == 1 and rows[0].startswith("seed_data: 'shared' (thesis: 'independent'; §8.1)")
+    assert len(rows) == 1 and rows[0].startswith("seed_data: 'shared' (thesis: 'independent'; §8.1; §6.1: \"")
     assert "[all runs]" in rows[0] and "alternative reading" in rows[0]
 
 

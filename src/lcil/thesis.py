@@ -1,10 +1,13 @@
 """The thesis's settings as data (`scenarios/thesis_settings.toml`) and a config's differences from them.
 
-Every setting the thesis states is one `ThesisSetting`: its value (in `TrainConfig` terms where
-a field holds it, per algorithm or per experiment where the thesis varies it), where the thesis
-says so, and, where the text is ambiguous, garbled or silent, the reading taken and its
-alternatives. `differences(config)` compares one run's config (a plain dict, so this base
-module needs nothing above it) against the record, row by row; the report's "Differences
+Every setting the thesis states, reads ambiguously or leaves unsaid is one `ThesisSetting`: its
+value (in `TrainConfig` terms where a field holds it, per algorithm or per experiment where the
+thesis varies it), the thesis's own words it reads (`quote`) and the exact places that say so
+(`where`, each one of the thesis's table of contents, `scenarios/thesis_contents.toml`), whether
+the thesis states it, is ambiguous, is silent or the row is lcil's own (`status`), and, where the
+text is ambiguous, garbled or silent, the reading taken and its alternatives.
+`differences(config)` compares one run's config (a plain dict, so this base module needs
+nothing above it) against the record, row by row; the report's "Differences
 from the thesis" section is made of these rows (`lcil.experiments.deviations`).
 """
 
@@ -19,6 +22,22 @@ from typing import Any
 
 #: The record's file, shipped with the package.
 SETTINGS_FILE = "thesis_settings.toml"
+#: The thesis's table of contents (numbers and titles of its sections, tables, figures, equations).
+CONTENTS_FILE = "thesis_contents.toml"
+#: What the thesis does with a setting: states it, words it ambiguously, says nothing of it, or
+#: the row is a setting of lcil's own extensions (at the value that turns them off).
+STATUSES = ("stated", "ambiguous", "silent", "beyond")
+#: Statuses whose rows are readings of ours, listed in the report beside the departures.
+READING_STATUSES = ("ambiguous", "silent")
+#: How `where` names each kind of place (`"§8.1.3"`, `"Table 6.1"`, `"eq. 6.4"`, ...).
+_PLACE_KINDS = {
+    "§": "sections",
+    "Table ": "tables",
+    "Figure ": "figures",
+    "eq. ": "equations",
+    "Algorithm ": "algorithms",
+    "Grammar ": "grammars",
+}
 #: TrainConfig fields that are not settings of the thesis: what runs, where, under which seed, on which
 #: demonstrations, and what is measured while it trains (the closed-loop probe changes no number of the learner).
 NOT_THESIS_SETTINGS = frozenset(
@@ -59,7 +78,11 @@ class ThesisSetting:
     thesis: str
     """The thesis's own words."""
     where: str
-    """Section, table or equation."""
+    """The exact places, "; "-separated: sections, tables, figures, equations (`places`)."""
+    quote: str = ""
+    """The thesis's own words the row reads, verbatim ("" only where the thesis is silent)."""
+    status: str = "stated"
+    """One of `STATUSES`."""
     value: Any = None
     """The thesis's value in config terms (`by`: a mapping per algo / experiment, "*" the rest)."""
     by: str | None = None
@@ -73,6 +96,16 @@ class ThesisSetting:
     """Fixed rows: what the code does."""
     same: bool = True
     """Fixed rows: whether that is the thesis's setting."""
+
+    @property
+    def places(self) -> tuple[str, ...]:
+        """`where` split into its places: `("Table 6.1", "§6.2")`."""
+        return tuple(p.strip() for p in self.where.split(";") if p.strip())
+
+    @property
+    def is_reading(self) -> bool:
+        """Whether the row's value is a reading of ours (the thesis ambiguous or silent)."""
+        return self.status in READING_STATUSES
 
     def expected(self, algo: str, experiment: str) -> Any:
         """The thesis's value for a run of `algo` on `experiment`."""
@@ -101,6 +134,8 @@ def _row(d: Mapping[str, Any]) -> ThesisSetting:
         raise ThesisRecordError(f"{SETTINGS_FILE}: setting {d.get('name', '?')!r} lacks {missing}")
     d = dict(d)
     d["alternatives"] = tuple(Alternative(a["value"], a["reading"]) for a in d.get("alternatives", ()))
+    if d.get("status", "stated") not in STATUSES:
+        raise ThesisRecordError(f"{SETTINGS_FILE}: setting {d['name']!r}: status must be one of {STATUSES}")
     if d.get("by") not in (None, "algo", "experiment"):
         raise ThesisRecordError(f"{SETTINGS_FILE}: setting {d['name']!r}: by must be 'algo' or 'experiment'")
     if d.get("field", True) and "value" not in d:
@@ -113,6 +148,21 @@ def thesis_settings() -> tuple[ThesisSetting, ...]:
     """Every row of the shipped record, in its order."""
     text = resources.files("lcil").joinpath("scenarios", SETTINGS_FILE).read_text(encoding="utf-8")
     return tuple(_row(d) for d in tomllib.loads(text)["setting"])
+
+
+@functools.cache
+def thesis_contents() -> dict[str, dict[str, str]]:
+    """The thesis's table of contents: kind ("sections", "tables", ...) → {number: title}."""
+    text = resources.files("lcil").joinpath("scenarios", CONTENTS_FILE).read_text(encoding="utf-8")
+    return {kind: dict(rows) for kind, rows in tomllib.loads(text).items()}
+
+
+def place_exists(place: str) -> bool:
+    """Whether `place` ("§8.1.3", "Table 6.1", "eq. 6.4", ...) is in the thesis's table of contents."""
+    for prefix, kind in _PLACE_KINDS.items():
+        if place.startswith(prefix):
+            return place[len(prefix) :] in thesis_contents().get(kind, {})
+    return False
 
 
 def get_setting(name: str) -> ThesisSetting:
@@ -139,7 +189,7 @@ def _same(ours: Any, theirs: Any) -> bool:
 
 
 def fixed_differences() -> list[Difference]:
-    """The rows fixed in the code (no config field) where the code is not the thesis (Python 2.7)."""
+    """The rows fixed in the code (no config field) where the code is not the thesis."""
     return [Difference(s, s.package, s.thesis) for s in thesis_settings() if not s.field and not s.same]
 
 
@@ -164,6 +214,8 @@ def differences(config: Mapping[str, Any], fixed: bool = True) -> list[Differenc
 
 __all__ = [
     "NOT_THESIS_SETTINGS",
+    "READING_STATUSES",
+    "STATUSES",
     "Alternative",
     "Difference",
     "ThesisRecordError",
@@ -171,6 +223,8 @@ __all__ = [
     "differences",
     "fixed_differences",
     "get_setting",
+    "place_exists",
+    "thesis_contents",
     "thesis_settings",
     "thesis_values",
 ]

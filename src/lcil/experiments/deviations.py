@@ -4,7 +4,10 @@ Printed in the report's "Differences from the thesis" section. Each run of the g
 (`lcil.experiments.grid`) is trained with an actual `TrainConfig`; every read point of it
 (the experiment whose columns it fills, at the epoch they are read) is compared with the
 shipped record of the thesis's settings (`lcil.thesis`, `scenarios/thesis_settings.toml`).
-A row is listed once per distinct (our value, thesis value), with the runs it concerns.
+A row is listed once per distinct (our value, thesis value), with the runs it concerns, with
+the thesis's own words and where they stand. Beside the departures, `readings(preset)` lists
+every row where the thesis is ambiguous or silent and the runs take the record's reading: the
+settings no line of the thesis fixes, whose value is ours even where it is the record's.
 """
 
 from __future__ import annotations
@@ -14,7 +17,7 @@ from typing import Any
 from lcil.experiments.grid import config_dict, grid, train_config
 from lcil.presets import Preset
 from lcil.registry import ALGORITHMS, EXPERIMENTS
-from lcil.thesis import Difference, differences, fixed_differences
+from lcil.thesis import Difference, ThesisSetting, differences, fixed_differences, thesis_settings
 
 #: Settings only some algorithms read (`lcil.registry`): a run of another one does not depart in them.
 _READ_BY = {
@@ -66,18 +69,59 @@ def run_differences(
     return differences(d, fixed=fixed)
 
 
+def _words(s: ThesisSetting) -> str:
+    """`Table 6.1; §6.2: "the learning rate was set to 3e-5"` (the places alone where the thesis is silent)."""
+    return f'{s.where}: "{s.quote}"' if s.quote else s.where
+
+
 def describe(diff: Difference, runs: str) -> str:
-    """One line of the report: `lr: 0.001 (thesis: 3e-05; Table 6.1; §6.2) [all runs]`, plus readings."""
+    """One line of the report: `lr: 0.001 (thesis: 3e-05; Table 6.1; §6.2: "…") [all runs]`, plus readings."""
     s = diff.setting
     if not s.field:
-        line = f"{s.name}: {diff.ours} (thesis: {s.thesis}; {s.where}) [fixed in the code]"
+        line = f"{s.name}: {diff.ours} (thesis: {s.thesis}; {_words(s)}) [fixed in the code]"
     else:
-        line = f"{s.name}: {_fmt(diff.ours)} (thesis: {_fmt(diff.theirs)}; {s.where}) [{runs}]"
+        line = f"{s.name}: {_fmt(diff.ours)} (thesis: {_fmt(diff.theirs)}; {_words(s)}) [{runs}]"
     if diff.known_alternative:
         line += f"; ours is the record's alternative reading: {diff.known_alternative}"
     if s.reading:
         line += f"; the thesis's reading: {s.reading}"
     return line
+
+
+def _read_points(preset: Preset) -> list[tuple[str, str, dict[str, Any]]]:
+    """(algo, experiment, config as a dict read at that point) for every read point of the grid."""
+    out = []
+    for spec in grid(preset):
+        cfg = config_dict(train_config(spec, preset))
+        for rp in spec.serves:
+            out.append((spec.algo, rp.experiment, {**cfg, "experiment": rp.experiment, "epochs": rp.epoch}))
+    return out
+
+
+def describe_reading(s: ThesisSetting, runs: str) -> str:
+    """One line of the readings: `init: 'thesis-variance' (the thesis is ambiguous; Table 6.1: "…") [all runs]; …`."""
+    value = repr(s.value) if s.field and s.by is None else s.package if not s.field else "the record's value"
+    line = f"{s.name}: {value} (the thesis is {s.status}; {_words(s)}) [{runs or 'fixed in the code'}]"
+    return line + (f"; the reading: {s.reading}" if s.reading else "")
+
+
+def readings(preset: Preset) -> list[str]:
+    """Every row of the record where the thesis is ambiguous or silent and some run of `preset`
+    takes the record's reading (a run that departs from it is listed by `deviations`)."""
+    points = _read_points(preset)
+    all_runs = {(a, e) for a, e, _ in points}
+    departed = {(d.setting.name, a, e) for a, e, c in points for d in differences(c, fixed=False)}
+    out = []
+    for s in thesis_settings():
+        if not s.is_reading:
+            continue
+        if not s.field:
+            out.append(describe_reading(s, ""))
+            continue
+        runs = {(a, e) for a, e, _ in points if reads(a, s.name) and (s.name, a, e) not in departed}
+        if runs:
+            out.append(describe_reading(s, _runs(runs, all_runs)))
+    return out
 
 
 def deviations(preset: Preset) -> list[str]:

@@ -32,7 +32,7 @@ from typing import Any
 
 from lcil.device import default_jobs, describe_machine, torch_threads
 from lcil.experiments.ablation import unique_runs
-from lcil.experiments.deviations import deviations
+from lcil.experiments.deviations import deviations, readings
 from lcil.experiments.grid import without_missing_extras
 from lcil.experiments.runner import TrainFn, check_out_dir, print_line, run_grid
 from lcil.experiments.studies import Reproduction, Section, merge_sections, run_studies, study_names
@@ -201,6 +201,7 @@ def report_data(r: Reproduction, parts: Sequence[Section]) -> ReportData:
         findings=findings,
         figures=[f for part in parts for f in part.figures],
         deviations=deviations(r.preset),
+        readings=readings(r.preset),
         wall_seconds=time.perf_counter() - r.started,
         train_seconds=train_seconds,
         runs=[(rec.dir.name, rec.status) for rec in runs],

@@ -55,6 +55,8 @@ class ReportData:
     """Rows after Table 8.1's: learners beyond the thesis (algorithm ids; cells in `marked`)."""
     skipped: Sequence[str] = ()
     """One line per learner beyond the thesis the preset lists but this invocation left out."""
+    readings: Sequence[str] = ()
+    """The record's rows where the thesis is ambiguous or silent and the runs take its reading."""
 
 
 def _duration(s: float) -> str:
@@ -131,11 +133,20 @@ def render_report(data: ReportData) -> str:
         "## Differences from the thesis",
         "",
         "Each run's actual training config against the thesis's record of its settings "
-        "(`scenarios/thesis_settings.toml`: value, where the thesis states it, the reading taken).",
+        "(`scenarios/thesis_settings.toml`: value, the thesis's own words and the section that states them, "
+        "the reading taken), then what the code fixes: every departure that remains.",
         "",
     ]
     out += [f"- {d}" for d in data.deviations] or ["- none: every run has the thesis's settings."]
     out.append("")
+    if data.readings:
+        out += [
+            "Readings: where the thesis is ambiguous or silent, the value every run takes is the record's "
+            "reading, not the thesis's word; a run that departs even from that is listed above.",
+            "",
+            *[f"- {r}" for r in data.readings],
+            "",
+        ]
     if data.notes:
         out += ["## Notes", ""] + [f"- {n}" for n in data.notes] + [""]
     out += ["## Runs", "", "| run folder | this invocation |", "|---|---|"]
