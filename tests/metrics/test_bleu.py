@@ -72,3 +72,51 @@ def test_corpus_bleu_shared_reference_list_counts_like_copies():
     hyps = [["a", "b", "c", "d"], ["a", "b", "c", "e"]]
     refs = [["a", "b", "c", "d"], ["z", "b", "c", "e"]]
     assert corpus_bleu(hyps, [refs, refs]) == pytest.approx(corpus_bleu(hyps, [list(refs), list(refs)]))
+
+
+def _grammar_pairs():
+    """Same-length (reference, decoded) pairs from the grammar's sentences: each composite test
+    sentence against a copy with some of its words replaced by the words of another sentence."""
+    from lcil.lang import sentences
+    from lcil.lang.tokenizer import tokenize
+
+    refs = [tokenize(s) for s in sentences("composite/u_shape", "test", seed=0, n=20)]
+    others = [tokenize(s) for s in sentences("composite/second_right", "test", seed=0, n=20)]
+    pairs = []
+    for i, (r, o) in enumerate(zip(refs, others)):
+        hyp = [o[j % len(o)] if j % (2 + i % 5) == i % 2 else w for j, w in enumerate(r)]
+        pairs.append((r, hyp))
+    return pairs
+
+
+def test_eq_8_1_matches_sacrebleu_on_same_length_sentences():
+    sacrebleu = pytest.importorskip("sacrebleu")  # the dev extra installs it
+    scored = 0
+    for ref, hyp in _grammar_pairs():
+        ref_s = sacrebleu.sentence_bleu(
+            " ".join(hyp), [" ".join(ref)], smooth_method="none", tokenize="none", use_effective_order=True
+        )
+        assert sentence_bleu(ref, hyp) == pytest.approx(ref_s.score / 100, abs=1e-9), (ref, hyp)
+        scored += sentence_bleu(ref, hyp) > 0
+    assert scored >= 10  # the pairs are not all zeros, where any two implementations agree
+
+
+def test_corpus_bleu_matches_sacrebleu_on_the_grammars_sentences():
+    sacrebleu = pytest.importorskip("sacrebleu")
+    from lcil.lang import sentences
+    from lcil.lang.tokenizer import tokenize
+
+    hyps = [tokenize(s) for s in sentences("ambiguous/second_left", "test", seed=0, n=20)]
+    refs = [tokenize(s) for s in sentences("composite/u_shape", "test", seed=0, n=5)]
+    ours = corpus_bleu(hyps, [refs] * len(hyps))
+    streams = [[" ".join(r)] * len(hyps) for r in refs]
+    theirs = sacrebleu.corpus_bleu(
+        [" ".join(h) for h in hyps], streams, smooth_method="none", tokenize="none", force=True
+    )
+    assert 0 < ours < 1 and ours == pytest.approx(theirs.score / 100, abs=1e-9)
+    # one reference each, of other lengths than their hypotheses: the brevity penalty is exercised too
+    one = [[refs[i % len(refs)]] for i in range(len(hyps))]
+    theirs1 = sacrebleu.corpus_bleu(
+        [" ".join(h) for h in hyps], [[" ".join(r[0]) for r in one]], smooth_method="none", tokenize="none", force=True
+    )
+    assert corpus_bleu(hyps, one) == pytest.approx(theirs1.score / 100, abs=1e-9)

@@ -1,15 +1,20 @@
 """Confidence intervals for closed-loop rates.
 
-Two kinds of uncertainty sit in a closed-loop success rate, and the report shows both:
+Two kinds of uncertainty sit in a closed-loop success rate:
 
-- **across episodes** — for one trained policy, the rate is k successes out of n
-  episodes, a binomial proportion. The Wilson score interval is used because it stays
-  inside [0, 1] and keeps its coverage at rates of 0 % and 100 % (which closed-loop
-  driving produces often), where the textbook Wald interval collapses to a point.
-- **across seeds** — for one algorithm, each training seed gives one rate; the spread
-  of those rates is summarised by the mean and the same Student-t interval that the
-  report uses for offline MSE (`lcil.metrics.stats`), so both tables read alike.
+- **across seeds** — the headline. For one algorithm, each training seed gives one rate;
+  the spread of those rates is summarised by the mean and the same Student-t interval that
+  the report uses for offline MSE (`lcil.metrics.stats`), so both tables read alike. The
+  seeds are the independent replications (§8.1), so this is the interval a claim about the
+  algorithm may rest on.
+- **over episodes pooled** — k successes out of n episodes of every seed together, a
+  binomial proportion with the Wilson score interval (SciPy's `binomtest(...).proportion_ci`),
+  which stays inside [0, 1] and keeps its coverage at 0 % and 100 %. It treats 5 seeds × 20
+  episodes as 100 independent trials, which they are not (episodes of one seed share its
+  policy), so it is narrower than the seeds justify: the report labels it "pooled" and never
+  prints it without the per-seed interval.
 
+`binomial_pvalue` (SciPy's exact binomial test) tests a pooled rate against a chance rate;
 Spearman's rank correlation (offline MSE against closed-loop success) is SciPy's.
 """
 
@@ -54,15 +59,24 @@ def wilson(successes: int, n: int, confidence: float = 0.95) -> Interval:
         raise ValueError(f"wilson: need 0 <= successes <= n, got successes={successes}, n={n}")
     if n == 0:
         return Interval(float("nan"), 0.0, 1.0, 0)
-    z = float(_sps.norm.ppf(0.5 + confidence / 2))
-    p = successes / n
-    denom = 1.0 + z * z / n
-    centre = (p + z * z / (2 * n)) / denom
-    half = z / denom * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
+    ci = _sps.binomtest(successes, n).proportion_ci(confidence, method="wilson")
     # At k = 0 or k = n the formula lands on 0 / 1 up to rounding; pin it exactly.
-    low = 0.0 if successes == 0 else max(0.0, centre - half)
-    high = 1.0 if successes == n else min(1.0, centre + half)
+    low = 0.0 if successes == 0 else max(0.0, float(ci.low))
+    high = 1.0 if successes == n else min(1.0, float(ci.high))
+    p = successes / n
     return Interval(p, float(low), float(high), n)
+
+
+def binomial_pvalue(successes: int, n: int, chance: float) -> float:
+    """Two-sided p-value of SciPy's exact binomial test of `successes` out of `n` against the
+    rate `chance`; NaN when there is no trial."""
+    if n < 0 or successes < 0 or successes > n:
+        raise ValueError(f"binomial_pvalue: need 0 <= successes <= n, got successes={successes}, n={n}")
+    if not 0.0 <= chance <= 1.0:
+        raise ValueError(f"binomial_pvalue: chance must lie in [0, 1], got {chance}")
+    if n == 0:
+        return float("nan")
+    return float(_sps.binomtest(successes, n, chance).pvalue)
 
 
 def seed_interval(values: ArrayLike, confidence: float = 0.95) -> Interval:

@@ -6,8 +6,8 @@ runs (seeds) with a 95% confidence interval (§8.1):
     b_i = mean(X_i) ± t_{.975, n-1} · sqrt(Var(X_i) / n)
 
 with `Var` the sample variance (ddof = 1) and `n` the number of seeds (the thesis wrote
-10 and 9 degrees of freedom because it had 10 runs). This is exactly
-`scipy.stats.t.interval(0.95, n - 1, loc=mean, scale=sem)`.
+10 and 9 degrees of freedom because it had 10 runs). `t_interval` is
+`scipy.stats.t.interval(0.95, n - 1, loc=mean, scale=scipy.stats.sem(x))`.
 
 Table 8.1 marks the lowest mean of each column in bold and puts an asterisk on every
 method whose mean differs significantly from it; we decide "significantly" with Welch's
@@ -75,9 +75,12 @@ def t_interval(samples: ArrayLike, axis: int = 0, confidence: float = CONFIDENCE
     if n == 1:
         nan = np.full_like(mean, np.nan)
         return MeanInterval(mean, nan, nan.copy(), 1)
-    sem = np.sqrt(x.var(axis=axis, ddof=1) / n)
-    t = _st.t.ppf(0.5 + confidence / 2.0, df=n - 1)
-    return MeanInterval(mean, mean - t * sem, mean + t * sem, n)
+    sem = np.asarray(_st.sem(x, axis=axis, ddof=1))
+    # scipy's interval is NaN at scale 0; seeds that agree exactly have an interval of width 0
+    spread = sem > 0
+    low, high = _st.t.interval(confidence, n - 1, loc=mean, scale=np.where(spread, sem, 1.0))
+    low, high = np.where(spread, low, mean), np.where(spread, high, mean)
+    return MeanInterval(mean, low, high, n)
 
 
 def welch_pvalue(a: ArrayLike, b: ArrayLike) -> float:
