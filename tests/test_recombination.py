@@ -197,13 +197,15 @@ def test_recombination_table_rows_marks_and_empty_cells():
     assert bc[2].startswith("0.050*") and bc[3] == "–"  # BC: worse than the best (Welch), no new-word cell
     assert lcil[2].startswith("**0.021") and lcil[3].startswith("**0.031")  # best of the thesis's rows
     assert not film[2].startswith("**")  # beside: never bold, though lower
-    assert bc[4] == matrix_rate(np.array(ok, dtype=bool)).cell() and bc[4].startswith("88 ± ")  # 7/8 episodes
-    assert (
-        bc[8] == "50 ± 0 (28–72); 100% counted"
-        and lcil[8].startswith("100 ± 0")
-        and lcil[9].rstrip(" |").startswith("50")
-    )
-    assert bc[9].rstrip(" |") == "–" and film[8] == "–" and film[9].rstrip(" |") == "–"
+    # seeds 3/4 and 4/4: mean 87.5, t half-width t(.975, 1) · 0.125 = 12.706 · 0.125 = 1.588; Wilson on 7 of 8
+    assert bc[4] == "88 ± 159 (pooled 53–98)"
+    # the blind policy: 50 % in both seeds (8 of 16 pooled, Wilson 28–72), every start counted, so no penalty
+    assert bc[8] == "50 ± 0 (pooled 28–72); 100% counted; crash-penalised 50 ± 0 (pooled 28–72)"
+    assert lcil[8].startswith("100 ± 0 (pooled ") and lcil[9].startswith("50 ± 0 (pooled ")
+    # its own branch (right at alley_krucza): the blind policy commits to it, the follower takes it
+    assert bc[10] == "right 100 ± 0" and lcil[10] == "right 100 ± 0" and lcil[11].rstrip(" |") == "right 100 ± 0"
+    assert bc[9] == "–" and bc[11].rstrip(" |") == "–"
+    assert film[8] == film[9] == film[10] == "–" and film[11].rstrip(" |") == "–"
     with pytest.raises(ValueError, match="unique"):
         recombination_table(rows + rows[:1])
 
@@ -234,8 +236,13 @@ def test_the_report_gets_the_recombination_table_at_smoke_scale(tmp_path):
     (bc,) = branch_choice(records[0].dir, n_episodes=3, seed=0)
     for d in bc.swap.decisions:  # told either branch, BC's cars are the same cars
         assert (d.counted[0] == d.counted[1]).all() and ((d.hits[0] | d.hits[1]) == d.counted[0]).all()
-        if d.counted.any():
-            assert d.rate().mean == 0.5
+        # the floor, exactly: each seed's crash-penalised share is half the share of its starts that count
+        assert np.array_equal(d.penalised_per_seed(), d.paired.mean(axis=1) / 2)
+    counted = [d for d in bc.swap.decisions if d.paired.any()]
+    assert counted, "BC's cars took no compared branch at any decision: the swap's floor went unchecked"
+    for d in counted:  # every seed that counted a start scores the floor, 50 %, exactly
+        mine = d.per_seed()[d.paired.any(axis=1)]
+        assert mine.size and np.all(mine == 0.5)
 
 
 def test_lcil_recombination_refuses_a_run_of_another_experiment(tmp_path):

@@ -116,10 +116,35 @@ def test_findings_not_reproduced_when_the_shape_differs():
     assert finding_bc_worst(f).status == NOT_REPRODUCED
     assert finding_conditional_close(f).status == PARTLY  # Multi spread 5.3×, Comp fine
     assert finding_cil_fails_ambiguous(f).status == NOT_REPRODUCED
-    assert finding_freezing_helps(f).status in (PARTLY, NOT_REPRODUCED)
+    # Amb: both frozen variants worse, Comp LG and Amb LG: both better: lower in 4 of 6, partly
+    assert finding_freezing_helps(f).status == PARTLY
+    worse = {a: _seeds(0.2) for a in ("elcil-f", "lcil-f")}
+    f_worse = _finals(**{c: {**_finals()[c], **worse} for c in ("Comp LG", "Amb", "Amb LG")})
+    assert finding_freezing_helps(f_worse).status == NOT_REPRODUCED
     # BC worst but indistinguishable from L-CIL: partly
     f2 = _finals(Multi={"bc": _seeds(0.030, 5), "cil": _seeds(0.021), "elcil": _seeds(0.017), "lcil": _seeds(0.0299)})
     assert finding_bc_worst(f2).status == PARTLY
+
+
+def test_the_close_rule_is_the_thesiss_own_spread_per_column():
+    # Multi 1.9× apart: within the lenient 2× the rule once had, beyond the thesis's 1.71× in Multi
+    multi = {"bc": _seeds(0.06, 5), "cil": _seeds(0.019), "elcil": _seeds(0.010), "lcil": _seeds(0.015)}
+    f = finding_conditional_close(_finals(Multi=multi))
+    assert f.status == PARTLY and "Multi 1.71×" in f.test and "1.90× (limit 1.71×: beyond)" in f.evidence
+    # Comp at 1.99×: inside the thesis's own Comp spread (2.0×)
+    comp = {"cil": _seeds(0.008), "elcil": _seeds(0.0159), "lcil": _seeds(0.012)}
+    assert finding_conditional_close(_finals(Comp=comp)).status == REPRODUCED
+    assert finding_conditional_close(_finals(Multi=multi), max_ratio={"Multi": 2.0, "Comp": 2.0}).status == REPRODUCED
+
+
+def test_the_at_chance_column_is_a_binomial_test_on_the_episodes_that_took_a_branch():
+    from lcil.evaluate.rates import Rate
+    from lcil.report.closed_loop import _chance_test
+
+    # 38 of 100 against 1/3: two-sided exact p, the sum of P(X = k) over every k no likelier than 38, 0.340
+    assert _chance_test(Rate(np.array([0.3, 0.46]), 38, 100), 1 / 3) == "38/100, p = 0.340"
+    assert _chance_test(Rate(np.array([0.9, 0.9]), 90, 100), 1 / 3) == "90/100, p < 0.001"
+    assert _chance_test(Rate(np.zeros(0), 0, 0), 1 / 3) == "–"
 
 
 def test_embedding_finding():
@@ -151,7 +176,10 @@ def test_bleu_finding():
     assert finding_bleu(bleu).status == REPRODUCED
     bleu["lcil"]["composite/u_shape"] = 0.5 - 0.2 * ep + noise()
     bleu["lcil"]["composite/second_right"] = 0.5 - 0.2 * ep + noise()
-    assert finding_bleu(bleu).status != REPRODUCED
+    # (a) and (b) fail (the training BLEU falls), (c) holds (L-CIL f higher): partly
+    assert finding_bleu(bleu).status == PARTLY
+    bleu["lcil-f"] = {k: 0.05 + noise() for k in bleu["lcil-f"]}  # (c) fails too
+    assert finding_bleu(bleu).status == NOT_REPRODUCED
 
 
 def test_tables_mark_best_and_significance():

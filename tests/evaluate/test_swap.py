@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lcil.evaluate.swap import SwapDecision, SwapInputError, instruction_swap, swap_sources
+from lcil.evaluate.swap import InstructionSwap, SwapDecision, SwapInputError, instruction_swap, swap_sources
 from lcil.experiments.recombination import APPROACH_START, branch_choice
 from lcil.train.data import experiment_behaviors
 from lcil.world.behaviors import get_behavior
@@ -100,3 +100,29 @@ def test_only_starts_counted_under_every_instruction_count():
         "n", ("left", "straight"), ("a/x", "a/y"), np.array([[[True, False]], [[False, False]]]), counted
     )  # took "left" from start 0 whatever it was told
     assert blind.rate().mean == 0.5 and (blind.rate().k, blind.rate().n) == (1, 2)
+
+
+def test_the_crash_penalised_share_fails_a_start_that_fails_under_any_instruction():
+    """The same two starts: the share is 100 % on start 0 alone, while the crash-penalised share
+    counts start 1 (off the road when told the first branch) as a failed swap for both branches:
+    (1/2 + 1/2) / 2 = 50 %, every start pooled: 2 hits of 4."""
+    hits = np.array([[[True, False]], [[True, True]]])
+    counted = np.array([[[True, False]], [[True, True]]])
+    d = SwapDecision("n", ("left", "straight"), ("a/x", "a/y"), hits, counted)
+    assert d.penalised_shares().tolist() == [[0.5], [0.5]]
+    assert d.penalised_rate().mean == 0.5 and (d.penalised_rate().k, d.penalised_rate().n) == (2, 4)
+    assert d.branch_rate(0).mean == 1.0  # the test behaviour's own branch, over the counted starts
+    blind = SwapDecision(
+        "n", ("left", "straight"), ("a/x", "a/y"), np.array([[[True, False]], [[False, False]]]), counted
+    )
+    assert blind.penalised_rate().mean == 0.25  # below the 50 % floor once its crash counts
+    swap = InstructionSwap("t", "test", (d, blind))
+    assert swap.penalised_per_seed().tolist() == [0.375] and swap.penalised_rate().n == 8
+    assert [(at, br, r.mean) for at, br, r in swap.own_branch_rates()] == [("n", "left", 1.0), ("n", "left", 1.0)]
+
+
+def test_a_policy_that_never_fails_loses_nothing_to_the_penalty(approach):
+    swap = instruction_swap(Follower(), TEST, TRAIN, approach)
+    assert swap.penalised_rate().mean == swap.rate().mean == 1.0
+    blind = instruction_swap(Expert(TEST), TEST, TRAIN, approach)
+    assert blind.penalised_rate().mean == blind.rate().mean == 0.5  # the floor, whatever it commits to

@@ -1,8 +1,9 @@
 """# The numbers of the closed-loop evaluation, computed from a suite's episodes
 
-Each rate carries two intervals (`Rate.cell`): the mean over seeds with the half-width of
-the 95% Student-t interval across seeds, then the 95% Wilson interval over all episodes
-of all seeds pooled. Besides success and instruction-following rates, this module
+Each rate carries two intervals (`Rate.cell`): the headline, the mean over seeds with the
+half-width of the 95% Student-t interval across seeds, then, labelled "pooled", the 95% Wilson
+interval over all episodes of all seeds pooled (narrower than the seeds justify: episodes of
+one seed share its policy; `lcil.metrics.intervals`). Besides success and instruction-following rates, this module
 counts outcomes, builds the instructed × executed manoeuvre counts at a start group's
 decision point, the language-sensitivity check (`Sensitivity`, with its chance level
 1/k) and the offline-against-online points. It renders nothing (`lcil.report.closed_loop`
@@ -42,13 +43,16 @@ class Rate:
         return float(np.mean(self.per_seed)) if self.per_seed.size else float("nan")
 
     def cell(self) -> str:
+        """`67 ± 44 (pooled 57–75)`: the per-seed mean ± t half-width, then the pooled Wilson
+        interval; with one seed, `67 (1 seed; pooled 57–75)`, the pooled never alone."""
         if self.n == 0:
             return "–"
         t = seed_interval(self.per_seed)
         w = wilson(self.k, self.n)
         half = (t.high - t.low) / 2
         pm = f" ± {100 * half:.0f}" if np.isfinite(half) else ""
-        return f"{100 * self.mean:.0f}{pm} ({100 * w.low:.0f}–{100 * w.high:.0f})"
+        seeds = "" if np.isfinite(half) else f"{self.per_seed.size} seed; "
+        return f"{100 * self.mean:.0f}{pm} ({seeds}pooled {100 * w.low:.0f}–{100 * w.high:.0f})"
 
 
 def rate(ev: RunEval, behaviors: Sequence[str], kind: str, what: str = "success") -> Rate:

@@ -19,7 +19,21 @@ car left the road, or took a branch nobody asked for, under some instruction are
 counted (`SwapDecision.coverage` says how many were). Every instructed branch has the
 same counted starts, so the pooled share (all seeds' counted starts, Wilson interval) is
 balanced too; the per-seed shares give the mean over seeds and its Student-t interval
-(`lcil.evaluate.rates.Rate`).
+(`lcil.evaluate.rates.Rate`), the headline.
+
+Two readings guard the measure against flattering:
+
+- **50 % is the metric's floor, not evidence.** Any policy that ignores its instruction and
+  keeps the road scores exactly 1/k, whatever the split, so a score of 50 % says nothing about
+  whether the state tells the branches apart; only the margin above it measures following.
+- **Dropped starts cost nothing in the share.** A policy that crashes under one instruction
+  and follows the other scores 100 % on what remains. The crash-penalised share
+  (`penalised_rate`) counts every start: one whose car left the road or took a branch nobody
+  asked for under any instruction is a failed swap for every branch (per seed it is the
+  share times the seed's coverage). The report prints it, and the coverage, beside the share.
+
+`SwapDecision.branch_rate(0)` is the test behaviour's own branch alone at each decision: the
+balanced share averages it with the branches the training instructions ask for.
 """
 
 from __future__ import annotations
@@ -94,6 +108,21 @@ class SwapDecision:
         """Share of the starts (every seed) that count."""
         return float(self.paired.mean()) if self.paired.size else float("nan")
 
+    def penalised_shares(self) -> np.ndarray:
+        """(k, S) share of each seed's starts, every one, whose car took the instructed branch and a
+        compared branch under every other instruction (a start that fails anywhere fails here)."""
+        n = self.paired.shape[1]
+        k = (self.hits & self.paired).sum(axis=2)
+        return k / n if n else np.full(k.shape, np.nan)
+
+    def penalised_per_seed(self) -> np.ndarray:
+        """(S,) crash-penalised balanced share: the mean of `penalised_shares` over the branches."""
+        return self.penalised_shares().mean(axis=0)
+
+    def penalised_rate(self) -> Rate:
+        """The crash-penalised share over seeds (t) and over every start pooled (Wilson)."""
+        return _rate(self.penalised_per_seed(), [self.hits & self.paired], [np.ones_like(self.hits, dtype=bool)])
+
 
 def _rate(per_seed: np.ndarray, hits: Sequence[np.ndarray], counted: Sequence[np.ndarray]) -> Rate:
     ok = per_seed[np.isfinite(per_seed)]
@@ -122,6 +151,23 @@ class InstructionSwap:
             [d.hits & d.paired for d in self.decisions],
             [np.broadcast_to(d.paired, d.hits.shape) for d in self.decisions],
         )
+
+    def penalised_per_seed(self) -> np.ndarray:
+        """(S,) each seed's crash-penalised share, averaged over the decision points."""
+        return _nanmean(np.stack([d.penalised_per_seed() for d in self.decisions]), axis=0)
+
+    def penalised_rate(self) -> Rate:
+        """The crash-penalised share over seeds (t) and over every start of every decision pooled (Wilson)."""
+        return _rate(
+            self.penalised_per_seed(),
+            [d.hits & d.paired for d in self.decisions],
+            [np.ones_like(d.hits, dtype=bool) for d in self.decisions],
+        )
+
+    def own_branch_rates(self) -> list[tuple[str, str, Rate]]:
+        """(decision point, the test behaviour's branch there, the share of the counted starts told
+        the test behaviour's own instruction whose car took it), per decision."""
+        return [(d.at, d.branches[0], d.branch_rate(0)) for d in self.decisions]
 
     @property
     def coverage(self) -> float:

@@ -7,6 +7,9 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
+import numpy as np
+
+from lcil.metrics.intervals import seed_interval
 from lcil.world.ambiguity import DecisionAmbiguity
 
 
@@ -40,14 +43,29 @@ def ambiguity_markdown(checks: Sequence[DecisionAmbiguity]) -> str:
     return "\n".join(lines)
 
 
+def _seed_headline(per_seed: Sequence[Any], pooled: Any) -> str:
+    """`67 ± 44 (pooled 57–75)` from one interval per seed (its estimate) and the pooled Wilson
+    interval: the mean over the seeds that had episodes with its t half-width, the pooled beside it."""
+    est = np.array([s.estimate for s in per_seed if s.n > 0], dtype=float)
+    if est.size == 0:
+        return f"– (pooled {pooled.fmt()})" if pooled.n else "–"
+    t = seed_interval(est)
+    half = (t.high - t.low) / 2
+    head = f"{100 * t.estimate:.0f} ± {100 * half:.0f}" if np.isfinite(half) else f"{100 * t.estimate:.0f} (1 seed;"
+    sep = " (" if np.isfinite(half) else " "
+    return f"{head}{sep}pooled {100 * pooled.low:.0f}–{100 * pooled.high:.0f})"
+
+
 def branch_choice_markdown(runs: Sequence[tuple[str, Sequence[Any]]]) -> str:
     """`runs`: (label, [BranchChoice]) pairs: success, following and the instructed branch's
-    share at each decision point (of the cars that reached it), Wilson 95% intervals."""
+    share at each decision point (of the cars that took a branch there): the mean over seeds
+    ± t half-width, the headline, and beside it the Wilson 95% interval of every seed pooled."""
     lines = [
-        "Closed loop on the test behaviour, every seed pooled. Success and following: whole-route episodes "
+        "Closed loop on the test behaviour. Success and following: whole-route episodes "
         "from the thesis's start distribution. Branches: episodes started on the expert's states "
-        "250 px before each decision point; the share of the cars that took a branch there (n) that "
-        "took the instructed one.",
+        "250 px before each decision point; the share of the cars that took a branch there (n, every seed) "
+        "that took the instructed one. Each: mean over seeds ± 95% t half-width (pooled: the Wilson 95% "
+        "interval of every seed's episodes together, narrower than the seeds justify), in %.",
         "",
         "| run | behaviour | sentences | success | following | branches |",
         "|---|---|---|---|---|---|",
@@ -56,12 +74,11 @@ def branch_choice_markdown(runs: Sequence[tuple[str, Sequence[Any]]]) -> str:
         for bc in choices:
             seeds = bc.per_seed or [()] * len(bc.decisions)
             branches = "; ".join(
-                f"{at} {br}: {iv.fmt()} (n={iv.n}; per seed "
+                f"{at} {br}: {_seed_headline(ps, iv)} (n={iv.n}; per seed "
                 f"{'/'.join('–' if s.n == 0 else f'{100 * s.estimate:.0f}' for s in ps)})"
                 for (at, br, iv), ps in zip(bc.decisions, seeds)
             )
-            lines.append(
-                f"| {label} | {_short(bc.behavior)} | {bc.split} | {bc.success.fmt()} | "
-                f"{bc.following.fmt()} | {branches} |"
-            )
+            success = bc.success_rate.cell() if bc.success_rate is not None else f"pooled {bc.success.fmt()}"
+            following = bc.following_rate.cell() if bc.following_rate is not None else f"pooled {bc.following.fmt()}"
+            lines.append(f"| {label} | {_short(bc.behavior)} | {bc.split} | {success} | {following} | {branches} |")
     return "\n".join(lines)

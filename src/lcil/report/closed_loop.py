@@ -33,6 +33,7 @@ from matplotlib.lines import Line2D
 from lcil.evaluate.rates import (
     OUTCOMES,
     SENSITIVITY_FIELDS,
+    Rate,
     confusion,
     experiment_behaviors,
     in_row_order,
@@ -44,7 +45,7 @@ from lcil.evaluate.rates import (
     sensitivity,
 )
 from lcil.evaluate.suite import EXPERT, RunEval
-from lcil.metrics.intervals import spearman
+from lcil.metrics.intervals import binomial_pvalue, spearman
 from lcil.registry import ALGORITHMS
 from lcil.sim.mapfile import load_map
 from lcil.viz.figures import save_figure
@@ -149,8 +150,9 @@ def sensitivity_table(evals: Sequence[RunEval]) -> str:
     """Per algorithm and start group: following, branch accuracy and the swap check, with chance."""
     out = [
         "| algorithm | run | behaviours sharing a start | chance | following | right branch, of those that took "
-        "one | new instruction followed (swap) | branch changed (swap) |",
-        "|---|---|---|---|---|---|---|---|",
+        "one | right branch against chance: k/n, binomial p | new instruction followed (swap) | branch changed "
+        "(swap) |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for ev in in_row_order(evals):
         if ev.ref.algo == EXPERT:
@@ -160,13 +162,29 @@ def sensitivity_table(evals: Sequence[RunEval]) -> str:
         for s in sens:
             names = ", ".join(f"`{short_behavior(b)}`" for b in s.group)
             cells = [s.rate(f).cell() for f in SENSITIVITY_FIELDS]
+            cells.insert(2, _chance_test(s.rate("accuracy"), s.chance))
             out.append(f"| {ev.ref.label} | {run} | {names} | {_pct(s.chance)} | " + " | ".join(cells) + " |")
         if len(sens) > 1:
             n = sum(s.rate("following").n for s in sens)
             chance = sum(s.rate("following").n * s.chance for s in sens) / n if n else float("nan")
             cells = [pooled_rate(sens, f).cell() for f in SENSITIVITY_FIELDS]
+            # the groups' chance rates differ: the pooled count is tested against their mean weighted by the
+            # episodes that took a branch in each (the expected hits of a blind policy, divided by n)
+            n_acc = sum(s.rate("accuracy").n for s in sens)
+            chance_acc = sum(s.rate("accuracy").n * s.chance for s in sens) / n_acc if n_acc else float("nan")
+            cells.insert(2, _chance_test(pooled_rate(sens, "accuracy"), chance_acc))
             out.append(f"| {ev.ref.label} | {run} | all groups | {_pct(chance)} | " + " | ".join(cells) + " |")
     return "\n".join(out)
+
+
+def _chance_test(r: Rate, chance: float) -> str:
+    """`38/100, p = 0.310`: hits of the episodes that took a branch, and the exact binomial test of
+    that count against `chance` (two-sided; every seed's episodes pooled, so it tests the pooled
+    rate, not the algorithm across seeds)."""
+    if r.n == 0 or not np.isfinite(chance):
+        return "–"
+    p = binomial_pvalue(r.k, r.n, chance)
+    return f"{r.k}/{r.n}, " + ("p < 0.001" if p < 1e-3 else f"p = {p:.3f}")
 
 
 def offline_online_table(points: dict[str, list[tuple[str, float, float]]]) -> str:
@@ -326,10 +344,12 @@ def closed_loop_section(
         "(reference length at 2 px/step + 100 steps); **following** = the instructed branch taken at "
         "every decision point of the route.",
         "",
-        "Cells read `mean ± h (lo–hi)` in %: the mean over seeds ± the half-width of the 95% Student-t "
-        "interval across seeds, then the 95% Wilson interval over all episodes of all seeds pooled. (Where "
-        "seeds count different numbers of episodes, as for *right branch* below, the mean of the seeds' "
-        "shares can differ from the pooled share the Wilson interval is about.)",
+        "Cells read `mean ± h (pooled lo–hi)` in %: the headline is the mean over seeds ± the half-width "
+        "of the 95% Student-t interval across seeds (the seeds are the independent replications); in "
+        "brackets, labelled pooled, the 95% Wilson interval over all episodes of all seeds pooled, which "
+        "treats every episode as independent and is narrower than the seeds justify. (Where seeds count "
+        "different numbers of episodes, as for *right branch* below, the mean of the seeds' shares can "
+        "differ from the pooled share the Wilson interval is about.)",
         "",
         *_beyond_lines(evals),
         "### Success / instruction-following, over each column's behaviours",
@@ -366,7 +386,11 @@ def closed_loop_section(
         "and with the new instruction. **Chance** = 1/k: a policy blind to its instruction drives a start the "
         "same way whatever it is told, so it follows (or follows the swapped instruction) on at most 1/k of "
         "the starts, takes the right branch on 1/k of them in expectation (the instructions are spread "
-        "evenly over the group), and never changes branch.",
+        "evenly over the group), and never changes branch. Whether *right branch* is at chance is a test, "
+        "not a reading of the numbers: the hits of the episodes that took a branch (every seed's together) "
+        "against 1/k, SciPy's exact two-sided binomial test, its p-value printed (for all groups, against "
+        "the groups' chance rates weighted by their episodes); p ≥ 0.05 does not show the choice is blind, "
+        "only that these episodes cannot tell it from chance.",
         "",
         sensitivity_table(evals),
         "",

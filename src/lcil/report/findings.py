@@ -91,8 +91,18 @@ def finding_bc_worst(finals: Mapping[str, Mapping[str, np.ndarray]]) -> Finding:
     return f
 
 
-def finding_conditional_close(finals: Mapping[str, Mapping[str, np.ndarray]], max_ratio: float = 2.0) -> Finding:
-    """The conditional methods' means lie within `max_ratio` of each other on Multi and Comp."""
+#: Table 8.1's own spread of the conditional methods' means (largest over smallest) in each
+#: confusion column: Multi 0.029 / 0.017, Comp 0.016 / 0.008. The thesis calls these "similar";
+#: a spread wider than the thesis's own in a column is further apart than anything it called close.
+THESIS_CONDITIONAL_SPREAD = {"Multi": 0.029 / 0.017, "Comp": 0.016 / 0.008}
+
+
+def finding_conditional_close(
+    finals: Mapping[str, Mapping[str, np.ndarray]], max_ratio: Mapping[str, float] | None = None
+) -> Finding:
+    """The conditional methods' means lie within the thesis's own spread of each other on Multi
+    and Comp (`THESIS_CONDITIONAL_SPREAD`, or `max_ratio` per column)."""
+    limits = dict(THESIS_CONDITIONAL_SPREAD if max_ratio is None else max_ratio)
     f = Finding(
         "Conditional methods close to one another",
         "CIL, EL-CIL and L-CIL (and the frozen variants) perform similarly on the confusion "
@@ -100,8 +110,12 @@ def finding_conditional_close(finals: Mapping[str, Mapping[str, np.ndarray]], ma
         "1.7×; Comp 0.008–0.016, 2.0×).",
         NOT_MEASURED,
         "",
-        f"In both Multi and Comp, the largest conditional mean is at most {max_ratio:g}× the "
-        "smallest (the thesis's own spread: 1.7× and 2.0×); one column only: partly.",
+        "In each of Multi and Comp, the largest conditional mean is at most the thesis's own spread "
+        "in that column times the smallest ("
+        + ", ".join(f"{c} {r:.2f}×" for c, r in limits.items())
+        + ": Table 8.1's largest over smallest, which the thesis calls similar; a wider spread is further "
+        "apart than anything it called close). Both columns: reproduced; one: partly; measured in one "
+        "column only: partly at best.",
     )
     lines = []
     oks = []
@@ -112,11 +126,11 @@ def finding_conditional_close(finals: Mapping[str, Mapping[str, np.ndarray]], ma
         means = {a: _mean(v) for a, v in col.items()}
         lo, hi = min(means.values()), max(means.values())
         ratio = hi / lo if lo > 0 else float("inf")
-        oks.append(ratio <= max_ratio)
+        oks.append(ratio <= limits[c])
         lines.append(
             f"{c}: "
             + ", ".join(f"{ALGORITHMS[a].label} {fmt_value(m)}" for a, m in means.items())
-            + f" → spread {ratio:.2f}×"
+            + f" → spread {ratio:.2f}× (limit {limits[c]:.2f}×: {'within' if oks[-1] else 'beyond'})"
         )
     if not oks:
         f.evidence = "No conditional runs in Multi or Comp."

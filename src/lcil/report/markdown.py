@@ -120,7 +120,7 @@ def render_report(data: ReportData) -> str:
             f"### {i}. {f.title}: **{f.status}**",
             "",
             f"- Thesis: {f.thesis}",
-            f"- Test: {f.test}",
+            f"- Decision rule (fixed before the numbers): {f.test}",
             f"- Ours: {f.evidence}",
             "",
         ]

@@ -4,8 +4,9 @@
 (or `transfer`): the offline test MSE on the test-only behaviour (seen and new words; mean ± 95%
 t half-width over seeds, Table 8.1's bold and asterisks, `lcil.report.table.cell_markdown`),
 its closed-loop success and following on the whole route and the instruction swap
-(`lcil.evaluate.swap`), each rate as `lcil.evaluate.rates.Rate.cell` prints it: mean over
-seeds ± t half-width (Wilson interval of the pooled episodes). `swap_markdown(rows)`: the
+(`lcil.evaluate.swap`) with its coverage, its crash-penalised share and the test behaviour's
+own branch per decision, each rate as `lcil.evaluate.rates.Rate.cell` prints it: mean over
+seeds ± t half-width (pooled: the Wilson interval of the pooled episodes). `swap_markdown(rows)`: the
 swap per decision point and instructed branch. The numbers are computed in
 `lcil.experiments.recombination`.
 """
@@ -70,9 +71,21 @@ def _rate_cell(choice: Any, what: str) -> str:
     if what == "swap":
         if choice.swap is None:
             return "–"
-        return f"{choice.swap.rate().cell()}; {_pct(choice.swap.coverage)}% counted"
+        sw = choice.swap
+        return f"{sw.rate().cell()}; {_pct(sw.coverage)}% counted; crash-penalised {sw.penalised_rate().cell()}"
+    if what == "own":
+        if choice.swap is None:
+            return "–"
+        return "; ".join(f"{br} {_mean_pm(r)}" for _at, br, r in choice.swap.own_branch_rates())
     r = getattr(choice, f"{what}_rate", None)
     return r.cell() if r is not None else "–"
+
+
+def _mean_pm(r: Any) -> str:
+    """`95 ± 9`: a rate's per-seed mean and t half-width alone (its cell's pooled part left to the swap table)."""
+    if r.n == 0:
+        return "–"
+    return r.cell().split(" (", 1)[0]
 
 
 def recombination_table(rows: Sequence[RecombinationRow], experiment: str = "recombination") -> str:
@@ -93,18 +106,26 @@ def recombination_table(rows: Sequence[RecombinationRow], experiment: str = "rec
         "marking). Success and following: whole-route closed-loop episodes from the thesis's start "
         "distribution. Swap: the instruction swap — at each decision point the same approach starts "
         "driven once per branch there, told the sentence that asks for it; over the starts whose car took "
-        "one of those branches under every instruction, the share of instructed branches taken, balanced "
-        "over the branches (a policy that ignores its instruction scores exactly 50%). Rates: mean over "
-        "seeds ± 95% t half-width (Wilson 95% interval of all episodes, or counted starts, pooled), in %.",
+        "one of those branches under every instruction (the share of the starts that did: `counted`), the "
+        "share of instructed branches taken, balanced over the branches. 50% is the metric's floor, not "
+        "evidence: any policy that ignores its instruction and keeps the road scores exactly 50%, whatever "
+        "the split; only the margin above it measures following. Crash-penalised: the same share over every "
+        "start, a start that fails under any instruction counting as a failed swap. Own branch: at each "
+        "decision, the share of the counted starts told the test behaviour's own sentence whose car took its "
+        "branch (the balanced swap averages it with the training sentences' branches). Rates: mean over "
+        "seeds ± 95% t half-width, the headline; in brackets, labelled pooled, the Wilson 95% interval of "
+        "all episodes (or starts) of all seeds pooled, which treats them as independent and is narrower than "
+        "the seeds justify; in %.",
         "",
-        "| method | seeds | MSE T | MSE N | success T | success N | following T | following N | swap T | swap N |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| method | seeds | MSE T | MSE N | success T | success N | following T | following N | swap T | swap N "
+        "| own branch T | own branch N |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         by = {c.split: c for c in r.choices}
         mark = f" {BEYOND_MARK}" if r.beside else ""
         cells = [cell_markdown(marked.get(s, {}).get(r.label)) for s in SPLITS]
-        for what in ("success", "following", "swap"):
+        for what in ("success", "following", "swap", "own"):
             cells += [_rate_cell(by.get(s), what) for s in SPLITS]
         lines.append(f"| {r.label}{mark} | {r.seeds} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
@@ -122,10 +143,14 @@ def swap_markdown(rows: Sequence[RecombinationRow]) -> str:
         "branch, told the sentence (CIL: the behaviour id) of the behaviour in brackets. Per instructed "
         "branch, the share of the counted starts (those whose car took one of the compared branches under "
         "every instruction) whose car took it; balanced: "
-        "their mean (chance 50%); coverage: the share of the starts (every seed) that count.",
+        "their mean (50%, the floor any instruction-blind policy scores); coverage: the share of the starts "
+        "(every seed) that count; crash-penalised: the balanced share over every start, a start that fails "
+        "under any instruction a failed swap. Rates: mean over seeds ± 95% t half-width (pooled: Wilson over "
+        "every seed's starts together).",
         "",
-        "| run | sentences | decision | instructed branch: share taken | balanced | per seed | coverage |",
-        "|---|---|---|---|---|---|---|",
+        "| run | sentences | decision | instructed branch: share taken | balanced | per seed | coverage "
+        "| crash-penalised |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         for c in [*r.choices, *r.control]:
@@ -138,6 +163,7 @@ def swap_markdown(rows: Sequence[RecombinationRow]) -> str:
                 )
                 lines.append(
                     f"| {r.label} | {c.split} | {d.at} | {shares} | {d.rate().cell()} | "
-                    f"{'/'.join(_pct(x) for x in d.per_seed())} | {_pct(d.coverage)}% |"
+                    f"{'/'.join(_pct(x) for x in d.per_seed())} | {_pct(d.coverage)}% | "
+                    f"{d.penalised_rate().cell()} |"
                 )
     return "\n".join(lines)
