@@ -120,3 +120,34 @@ def test_bad_settings_are_named():
         DaggerConfig(rounds=-1)
     with pytest.raises(DaggerConfigError, match="max_label_offset"):
         DaggerConfig(max_label_offset=0)
+
+
+@pytest.mark.parametrize("experiment", ["composite-ambiguous", "recombination"])
+def test_rounds_on_an_experiment_with_a_test_only_behaviour_never_aggregate_its_states(tmp_path, experiment):
+    """The ambiguous (recombined) behaviour is never trained on (§7.2.3): a DAgger round drives
+    the learner on the training behaviours only, so it adds none of the test-only behaviour's
+    states, labels or sentences, and its offline test set stays as it was."""
+    from lcil.train import make_config
+    from lcil.world.expert import Expert
+
+    cfg = make_config("smoke", algo="bc", experiment=experiment, seeds=2, device="cpu")
+    last = dagger(
+        cfg, tmp_path / "bc", rounds=1, dagger_config=DaggerConfig(max_steps=200), progress=False, cache_dir=tmp_path
+    )
+    d0, d1 = _train(tmp_path / "bc"), _train(last)
+    test_only = d0.behaviors[d0.n_train_behaviors :]
+    assert test_only and all(b.split("/", 1)[0] in ("ambiguous", "recombined") for b in test_only)
+    new = slice(len(d0.splits["train"]), len(d1.splits["train"]))
+    tr = d1.splits["train"]
+    behavior, sentence = tr.behavior[new].numpy(), tr.sentence[new].numpy()
+    assert behavior.size > 0  # the round added states, of the training behaviours alone
+    assert set(behavior.tolist()) == set(range(d0.n_train_behaviors))
+    assert all(d0.sentence_behavior[r] < d0.n_train_behaviors for r in set(sentence.tolist()))
+    # the added states are labelled by their own behaviour's expert, never by the test-only one's
+    states, actions = tr.states[new].numpy(), tr.actions[new].numpy()
+    for i, b in enumerate(d0.train_behaviors):
+        m = behavior == i
+        np.testing.assert_allclose(actions[m], Expert(b).act(states[m]), atol=1e-6)
+    summary = json.loads((tmp_path / "bc" / "dagger.json").read_text())
+    assert not set(summary["rounds"][1]["added"]) & set(test_only)
+    torch.testing.assert_close(d1.splits["test"].states, d0.splits["test"].states)

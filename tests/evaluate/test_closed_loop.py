@@ -141,6 +141,30 @@ def test_instructed_equals_act(smoke_runs):
 def test_cil_is_told_the_behaviour_id(smoke_runs):
     from lcil import Policy
 
-    res = closed_loop(Policy.load_all(smoke_runs["cil"]), "multi/uturn_at_krucza", 3, seed=0, max_steps=150)
+    policy = Policy.load_all(smoke_runs["cil"])
+    res = closed_loop(policy, "multi/uturn_at_krucza", 3, seed=0, max_steps=150, keep_trajectories=True)
     assert res.instructions == ["multi/uturn_at_krucza"] * 3 and res.split is None
     assert sum(res.failures.values()) + int(res.success.sum()) == 6
+    # the id reaches the network: told it explicitly, the same cars; told another behaviour's, other cars
+    told = closed_loop(
+        policy,
+        "multi/uturn_at_krucza",
+        3,
+        0,
+        sentences=["multi/uturn_at_krucza"] * 3,
+        max_steps=150,
+        keep_trajectories=True,
+    )
+    other = closed_loop(
+        policy,
+        "multi/uturn_at_krucza",
+        3,
+        0,
+        sentences=["multi/left_at_krucza"] * 3,
+        max_steps=150,
+        keep_trajectories=True,
+    )
+    same = [np.array_equal(a, b) for ra, rb in zip(res.trajectories, told.trajectories) for a, b in zip(ra, rb)]
+    moved = [np.array_equal(a, b) for ra, rb in zip(res.trajectories, other.trajectories) for a, b in zip(ra, rb)]
+    assert len(same) == 6 and all(same)
+    assert len(moved) == 6 and not any(moved)

@@ -86,9 +86,24 @@ def expected(pristine):
     }
 
 
-def test_the_matrix_has_every_cell():
-    assert len(CELLS) == 180 and len(LEGACY_CELLS) == 117
-    assert len(FILES) == 8 and set(FILES) >= {"checkpoint.pt", "dataset.pt", "word_vectors.npz", "metrics.jsonl"}
+def test_the_matrix_has_every_cell(pristine):
+    """The cells are read off the run folders the trainer writes, not off the matrix's own lists:
+    a file the trainer starts writing, or one a state has that the matrix skips, fails here."""
+    on_disk = {
+        state: {p.name for p in run.iterdir() if p.is_file() and p.name != "lock"} for state, run in pristine.items()
+    }
+    assert set(FILES) == on_disk["finished"]  # every file of a finished run, and the manifest among them
+    assert on_disk["finished"] - on_disk["half-finished"] == {RunDir.DONE}
+    for state, names in on_disk.items():
+        for name in names:
+            for fault in FAULTS:
+                for action in ACTIONS:
+                    assert (name, fault, state, action) in CELLS, (name, fault, state, action)
+                    legacy = name != RunDir.MANIFEST and fault != "flip"
+                    assert ((name, fault, state, action) in LEGACY_CELLS) == legacy, (name, fault, state, action)
+    # 8 files × 4 faults × 3 actions finished, 7 × 4 × 3 half-finished; legacy: 7 × 3 × 3 and 6 × 3 × 3
+    assert (len(FAULTS), len(ACTIONS)) == (4, 3)
+    assert len(CELLS) == 8 * 4 * 3 + 7 * 4 * 3 == 180 and len(LEGACY_CELLS) == 7 * 3 * 3 + 6 * 3 * 3 == 117
 
 
 @pytest.mark.parametrize("name,fault,state,action", CELLS, ids=["-".join(c) for c in CELLS])

@@ -1,9 +1,8 @@
 """Interrupting `lcil reproduce`: Ctrl-C, SIGTERM or SIGKILL of the parent leaves no
 lcil process alive within a few seconds, the folders it trained in are free again, and a
-kill at a random moment followed by the same command gives the uninterrupted report."""
+kill at any of several moments of the grid followed by the same command gives the uninterrupted report."""
 
 import os
-import random
 import re
 import signal
 import subprocess
@@ -105,19 +104,31 @@ def comparable(report: Path) -> str:
     return re.sub(r"^(\| `[^`]+` \|) [^|]+ \|$", r"\1 - |", text, flags=re.M)
 
 
+def _has_metrics(out: Path) -> bool:
+    return any(p.stat().st_size > 0 for p in (out / "runs").glob("*/metrics.jsonl"))
+
+
+#: Moments of a smoke reproduce to kill it at, each read off what it has written so far (not off the
+#: clock, so a failure names a moment that the next run of the test reaches again): a run's folder
+#: made but no epoch logged yet; an epoch logged, mid-training; a run finished, the grid going on.
+KILL_MOMENTS = {
+    "a run folder started": lambda out: any((out / "runs").glob("*/config.json")),
+    "an epoch logged": _has_metrics,
+    "a run done": lambda out: any((out / "runs").glob("*/done")),
+}
+
+
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="counts processes through /proc")
-def test_a_kill_at_a_random_moment_then_the_same_command_gives_the_uninterrupted_report(tmp_path, smoke_report):
-    seed = time.time_ns() % 10_000
-    at = random.Random(seed).uniform(3.0, 30.0)
+@pytest.mark.parametrize("moment", list(KILL_MOMENTS))
+def test_a_kill_at_any_moment_then_the_same_command_gives_the_uninterrupted_report(tmp_path, smoke_report, moment):
     parent = start_reproduce(tmp_path)
     try:
-        try:
-            parent.wait(timeout=at)
-        except subprocess.TimeoutExpired:
-            os.kill(parent.pid, signal.SIGKILL)
-            parent.wait(timeout=30)
+        reached = wait_until(lambda: KILL_MOMENTS[moment](tmp_path) or parent.poll() is not None, 600, step=0.05)
+        assert reached and parent.poll() is None, f"the reproduce ended before {moment}"
+        os.kill(parent.pid, signal.SIGKILL)
+        parent.wait(timeout=30)
         assert wait_until(lambda: session_processes(parent.pid) == [], 10), (
-            f"killed at {at:.1f} s (seed {seed}): still alive {session_processes(parent.pid)}"
+            f"killed at {moment}: still alive {session_processes(parent.pid)}"
         )
     finally:
         for pid in session_processes(parent.pid):
@@ -125,5 +136,5 @@ def test_a_kill_at_a_random_moment_then_the_same_command_gives_the_uninterrupted
     again = subprocess.run(
         reproduce_command(tmp_path), capture_output=True, text=True, env={**os.environ, "PYTHONPATH": SRC}, timeout=600
     )
-    assert again.returncode == 0, f"killed at {at:.1f} s (seed {seed}): {again.stderr[-2000:]}"
-    assert comparable(tmp_path / "report.md") == comparable(smoke_report), f"killed at {at:.1f} s (seed {seed})"
+    assert again.returncode == 0, f"killed at {moment}: {again.stderr[-2000:]}"
+    assert comparable(tmp_path / "report.md") == comparable(smoke_report), f"killed at {moment}"

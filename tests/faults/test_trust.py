@@ -131,11 +131,26 @@ def test_a_training_run_holds_its_folders_lock(tmp_path, data):
     assert seen == [(1, True)]
 
 
+def _other_process_can_lock(folder: Path) -> bool:
+    """Whether another process can take `folder`'s lock now (it exits 1 on FolderLockedError)."""
+    probe = f"from lcil.files import FolderLock\nwith {OTHER_LOCK.format(folder=str(folder))}: pass"
+    r = subprocess.run(
+        [sys.executable, "-c", probe], capture_output=True, text=True, env={**os.environ, "PYTHONPATH": SRC}
+    )
+    assert r.returncode in (0, 1), r.stderr
+    assert (r.returncode == 1) == ("FolderLockedError" in r.stderr), r.stderr
+    return r.returncode == 0
+
+
 def test_the_lock_is_reentrant_in_one_process(tmp_path):
-    with FolderLock(tmp_path), FolderLock(tmp_path):
-        pass
+    with FolderLock(tmp_path):
+        with FolderLock(tmp_path):  # the same process takes it again without blocking on itself
+            assert not _other_process_can_lock(tmp_path)
+        # the inner block's exit leaves the outer one holding it
+        assert not _other_process_can_lock(tmp_path)
+    assert _other_process_can_lock(tmp_path)  # the outer block's exit releases it
     with FolderLock(tmp_path):  # released: taken again
-        pass
+        assert not _other_process_can_lock(tmp_path)
 
 
 def test_a_checkpoint_of_another_config_is_never_resumed(tmp_path, data):

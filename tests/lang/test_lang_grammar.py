@@ -127,9 +127,15 @@ def test_every_behaviour_has_a_grammar_and_collections_match(grammar):
     assert grammar.collection_behaviors("transfer") == BEHAVIORS[13:]
 
 
-def test_grammar_ids_match_the_behaviour_file_when_present(grammar):
-    behaviors = pytest.importorskip("lcil.world.behaviors")
-    assert set(grammar.behaviors) == set(behaviors.BEHAVIORS)
+def test_grammar_ids_match_the_behaviour_file(grammar):
+    from lcil.world.behaviors import BEHAVIORS  # the package's own module: a failure to import is a failure
+
+    assert set(grammar.behaviors) == set(BEHAVIORS)
+    # the thesis's nine (6 multi, 2 composite, the ambiguous one) are among them
+    assert {b.split("/", 1)[0] for b in BEHAVIORS} >= {"multi", "composite", "ambiguous"}
+    assert (
+        sum(b.startswith("multi/") for b in BEHAVIORS) == 6 and sum(b.startswith("composite/") for b in BEHAVIORS) == 2
+    )
 
 
 def test_counts_exceed_the_thesis_and_are_exact(grammar):

@@ -6,8 +6,8 @@ overrides) trains some of its learners once more under every lever set
 (`lcil.evaluate.suite.RunEval`), one row per column (Multi, Comp, Amb), learner and lever
 set: the offline test MSE at the run's last epoch (mean ± 95 % t half-width over seeds),
 closed-loop success and following with the test sentences and success with the new-word
-sentences (`lcil.evaluate.rates.Rate.cell`: mean ± t over seeds, Wilson over the pooled
-episodes) and the failure kinds of the test episodes. It drives no car.
+sentences (`lcil.evaluate.rates.Rate.cell`: mean ± t over seeds, then, labelled pooled, the
+Wilson interval over the pooled episodes) and the failure kinds of the test episodes. It drives no car.
 """
 
 from __future__ import annotations
@@ -95,8 +95,9 @@ def ablation_section(
         f"(start stream seed {seed}), judged as there. Test MSE: the column's offline test action MSE at the "
         "run's last epoch (the closed-loop policy's; for a shared composite run the longer run's end), mean "
         "± 95% t half-width over seeds. Success, following (test sentences) and new-word success: `mean ± h "
-        "(lo–hi)` in %, the mean over seeds ± the 95% t half-width, then the 95% Wilson interval of all "
-        "seeds' episodes pooled. Failure kinds: shares of the test episodes, all seeds pooled.",
+        "(pooled lo–hi)` in %, the headline the mean over seeds ± the 95% t half-width, then, labelled pooled, "
+        "the 95% Wilson interval of all seeds' episodes pooled (narrower than the seeds justify). Failure kinds: "
+        "shares of the test episodes, all seeds pooled.",
         "",
         ablation_table(runs, list(ablation)),
     ]

@@ -4,7 +4,7 @@
 (`lcil.evaluate.suite.evaluate_run`) into the section's Markdown and its figures:
 
 1. **success and instruction-following** per algorithm × behaviour × sentence kind
-   (test / new-word), each as `mean ± t-half-width (Wilson low–high)` (`lcil.evaluate.rates.Rate`);
+   (test / new-word), each as `mean ± t-half-width (pooled Wilson low–high)` (`lcil.evaluate.rates.Rate`);
 2. **failure kinds** (`lcil.evaluate.verifier`);
 3. **instructed × executed manoeuvre** at each decision point where behaviours that share
    a start part ways (the Krucza junction, the roundabout, Marszalkowska);

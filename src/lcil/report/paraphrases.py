@@ -1,8 +1,8 @@
 """# The report's paraphrase section: closed-loop success on instructions in the user's own words
 
 `paraphrase_table(results, reference)` renders `lcil.evaluate.paraphrases.ParaphraseResult`s
-as learner × unknown-word policy cells `mean ± h (lo–hi)` in % (mean over seeds ± the
-95% Student-t half-width, then the 95% Wilson interval of every episode pooled: the
+as learner × unknown-word policy cells `mean ± h (pooled lo–hi)` in % (mean over seeds ± the
+95% Student-t half-width, then, labelled pooled, the 95% Wilson interval of every episode: the
 closed-loop tables' cells, `lcil.evaluate.rates.Rate.cell`), with the refused paraphrases
 counted; `reference` adds the same runs' success on the grammar's test and new-word
 sentences. `paraphrase_section` is the Markdown `lcil reproduce` shows.
@@ -77,7 +77,8 @@ def paraphrase_section(
         "nearest word by the pretrained encoder's vector, nearest training sentence by the pretrained "
         "encoder); a refused paraphrase fails all of its episodes. ST-CIL (beyond the thesis) reads every "
         "word through its pretrained encoder: one column, the sentences as typed. Cells as above: "
-        "`mean ± h (lo–hi)` in %; the first columns are the same policies' success on the grammar's test and "
+        "`mean ± h (pooled lo–hi)` in %, the per-seed interval the headline; the first columns are the same "
+        "policies' success on the grammar's test and "
         "new-word sentences of the same behaviours.",
         "",
         paraphrase_table(results, reference),
