@@ -167,4 +167,4 @@ def test_cil_is_told_the_behaviour_id(smoke_runs):
     same = [np.array_equal(a, b) for ra, rb in zip(res.trajectories, told.trajectories) for a, b in zip(ra, rb)]
     moved = [np.array_equal(a, b) for ra, rb in zip(res.trajectories, other.trajectories) for a, b in zip(ra, rb)]
     assert len(same) == 6 and all(same)
-    assert len(moved) == 6 and not any(moved)
+    assert len(moved) == 6 and not all(moved)  # (a car can drive the same until the cars' branches part)

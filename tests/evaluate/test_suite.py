@@ -119,3 +119,18 @@ def test_dagger_runs_only_on_the_presets_experiments(tmp_path, monkeypatch):
         ("composite-ambiguous", 0),
         ("multi-confusion", 1),
     ]
+
+
+def test_the_sensitivity_table_tests_the_right_branch_against_chance(evals):
+    from lcil.report.closed_loop import sensitivity_table
+
+    def cells(ev):
+        rows = [ln.split(" | ") for ln in sensitivity_table([ev]).splitlines() if "`" in ln or "all groups" in ln]
+        return {r[2]: r[6] for r in rows}  # behaviours sharing a start → "k/n, binomial p"
+
+    # deaf: the group of 4 at Krucza all turn right, so 1 of 4 instructions is right in every start: 6 of 24 =
+    # 1/4 exactly, the two-sided exact p 1; the obedient policy: 24 of 24 against 1/4, p = 0.25^24 < 0.001
+    deaf, obedient = cells(evals["deaf"]), cells(evals["obedient"])
+    krucza = next(k for k in deaf if k.count("`") == 8)
+    assert deaf[krucza] == "6/24, p = 1.000"
+    assert obedient[krucza] == "24/24, p < 0.001"

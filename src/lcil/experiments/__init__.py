@@ -4,7 +4,7 @@
 |---|---|
 | `grid` | the runs of a preset (`RunSpec`, `ReadPoint`), their `TrainConfig`s and folder names (config hash) |
 | `runner` | `run_grid`: trains the grid under `OUT/runs/`, resuming, optionally in worker processes |
-| `deviations` | how a preset's runs differ from the thesis's record (`lcil.thesis`), read off their configs |
+| `deviations` | how a preset's runs differ from the thesis's record (`lcil.thesis`), and the readings they take |
 | `results` | Table 8.1's numbers, curves, BLEU and sentence embeddings read from the runs |
 | `rollouts` | seed-0 rollouts of the runs for Figs. 15–17 |
 | `closed_loop` | the closed-loop section: DAgger rounds, evaluation, `closed_loop.json` |
@@ -22,7 +22,7 @@ The experiments, algorithms and Table 8.1's columns are `lcil.registry`'s; the p
 """
 
 from lcil.device import default_jobs, default_threads
-from lcil.experiments.deviations import deviations
+from lcil.experiments.deviations import deviations, readings
 from lcil.experiments.grid import (
     ReadPoint,
     RunSpec,
@@ -60,6 +60,7 @@ __all__ = [
     "metric_curves",
     "read_embeddings",
     "read_offline",
+    "readings",
     "reproduce",
     "rollouts",
     "run_dir_name",
