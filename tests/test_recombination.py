@@ -83,6 +83,8 @@ def test_ambiguity_markdown_marks_a_decision_off_chance():
     md = ambiguity_markdown([ok, bad])
     rows = [r for r in md.splitlines() if r.startswith(f"| {TEST.split('/')[1]}")]
     assert len(rows) == 2 and rows[0].endswith("| yes |") and rows[1].endswith("| **no** |")
+    # 100 and 104 of 200 against 1/2: exact two-sided p 1 and 0.621; 180 of 200: far below 0.001
+    assert "| p = 1.000; p = 0.621 | yes |" in rows[0] and "| p = 1.000; p < 0.001 | **no** |" in rows[1]
     assert ok.at_chance and not bad.at_chance
 
 

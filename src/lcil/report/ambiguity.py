@@ -9,12 +9,16 @@ from typing import Any
 
 import numpy as np
 
-from lcil.metrics.intervals import seed_interval
+from lcil.metrics.intervals import binomial_pvalue, seed_interval
 from lcil.world.ambiguity import DecisionAmbiguity
 
 
 def _short(bid: str) -> str:
     return bid.split("/", 1)[-1]
+
+
+def _p(p: float) -> str:
+    return "–" if not np.isfinite(p) else "p < 0.001" if p < 1e-3 else f"p = {p:.3f}"
 
 
 def ambiguity_markdown(checks: Sequence[DecisionAmbiguity]) -> str:
@@ -29,16 +33,22 @@ def ambiguity_markdown(checks: Sequence[DecisionAmbiguity]) -> str:
         f"⟨x, y, θ, v⟩ {c0.distance:g} px before the junction box (5-fold cross-validated logistic "
         f"regression and 15-nearest-neighbours, {c0.n // len(c0.behaviors)} expert demonstrations each; "
         f"Wilson 95% intervals over the states). At chance, the state carries no hint of the branch: "
-        f"a learner that takes the test behaviour's branches there reads them from the sentence.",
+        f"a learner that takes the test behaviour's branches there reads them from the sentence. "
+        f"*At chance*: chance lies inside both intervals; beside it, each classifier's correct states "
+        f"tested against chance (SciPy's exact two-sided binomial test, the states taken as independent).",
         "",
-        "| test behaviour | decision point | its branch | compared (branch) | logistic | 15-NN | chance | at chance |",
-        "|---|---|---|---|---|---|---|---|",
+        "| test behaviour | decision point | its branch | compared (branch) | logistic | 15-NN | chance "
+        "| binomial p (logistic; 15-NN) | at chance |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for c in checks:
         compared = ", ".join(f"{_short(b)} ({br})" for b, br in zip(c.behaviors, c.branches))
+        ps = "; ".join(
+            _p(binomial_pvalue(round(acc * c.n), c.n, c.chance)) for acc in (c.accuracy_logistic, c.accuracy_knn)
+        )
         lines.append(
             f"| {_short(c.behavior)} | {c.at} | {c.branch} | {compared} | {c.interval('logistic').fmt()} | "
-            f"{c.interval('knn').fmt()} | {100 * c.chance:.0f}% | {'yes' if c.at_chance else '**no**'} |"
+            f"{c.interval('knn').fmt()} | {100 * c.chance:.0f}% | {ps} | {'yes' if c.at_chance else '**no**'} |"
         )
     return "\n".join(lines)
 
