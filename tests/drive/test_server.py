@@ -150,7 +150,7 @@ def test_page_in_headless_chromium(server, tmp_path):
         finally:
             browser.close()
     assert n_examples >= 4 and 0 < n_paraphrases < n_examples
-    assert policies[:3] == ["refuse", "drop", "spelling"] and seeds == ["0"]
+    assert policies[:4] == ["auto", "refuse", "drop", "spelling"] and seeds == ["0"]
     for b in boxes:  # every name on the map lies inside it, and a street's fits between its junctions
         assert b["x0"] >= 0 and b["x1"] <= canvas[0] and b["y0"] >= 0 and b["y1"] <= canvas[1], b
         assert b["room"] is None or b["width"] <= b["room"], b
