@@ -15,8 +15,9 @@ actions = policy.act(states, ["turn right at krucza street and drive straight"] 
   → L-CIL's reconstructions, decoded to words.
 
 Loading uses weights-only deserialisation (`torch.load(..., weights_only=True)`: no pickled
-code runs); a corrupt, truncated or incompatible checkpoint raises `CheckpointError`, and a
-file that does not match the run folder's manifest its subclass `RunDirIntegrityError`. A
+code runs); a corrupt, truncated or incompatible checkpoint, or one whose weights are not
+finite (a run that diverged), raises `CheckpointError`, and a file that does not match the
+run folder's manifest its subclass `RunDirIntegrityError`. A
 sentence with a word the run's word vectors do not know raises the language module's
 `OutOfVocabularyError`, which names the word — the default unknown-word policy,
 "refuse"; `Policy.load(..., unknown="drop" | "spelling" | "vector" | "encoder")` picks
@@ -44,6 +45,7 @@ from lcil.models import ModelSpec, SeedPolicyNet, SentenceTable, build_model
 from lcil.sim.features import observation_features
 from lcil.sim.mapfile import load_map
 from lcil.train.data import sentence_table
+from lcil.train.divergence import SHARED_STATE, non_finite_seeds, seeds_text
 from lcil.train.embeddings import with_sentence_embeddings
 from lcil.train.rundir import CheckpointError, RunDir, restore_model
 from lcil.train.seeded import concat_tables, independent_data_seed, union_vocabulary
@@ -51,8 +53,6 @@ from lcil.world.behaviors import BEHAVIORS, get_behavior
 
 __all__ = ["CheckpointError", "Policy", "SeedNotInRunError"]
 
-#: State-dict entries that are not stacked over seeds.
-_SHARED = ("state_shift", "state_scale")
 
 Instructions = Sequence[str] | Sequence[Sequence[str]]
 """One instruction per input (sentences or behaviour ids), or (`per_seed_instructions`) one such
@@ -90,7 +90,7 @@ class SeedNotInRunError(KeyError):
 def _slice_seed(model: SeedPolicyNet, s: int) -> SeedPolicyNet:
     spec = ModelSpec.from_dict({**model.spec.to_dict(), "n_seeds": 1})
     one = build_model(spec)
-    state = {k: (v if k in _SHARED else v[s : s + 1]) for k, v in model.state_dict().items()}
+    state = {k: (v if k in SHARED_STATE else v[s : s + 1]) for k, v in model.state_dict().items()}
     one.load_state_dict(state)
     return one
 
@@ -157,6 +157,12 @@ class Policy:
             if seed not in seeds:
                 raise SeedNotInRunError(f"seed {seed} is not in run {run_dir}; its seeds: {seeds}")
             model, seeds = _slice_seed(model, seeds.index(seed)), [seed]
+        diverged, _ = non_finite_seeds(model.state_dict(), seeds)
+        if diverged:  # its actions would be NaN, whatever it is asked
+            raise CheckpointError(
+                f"{rd.checkpoint}: the weights of seed(s) {seeds_text(diverged)} are not finite: the run "
+                "diverged (it was trained before lcil checked the weights); train it again with a lower --lr"
+            )
         run_seeds = list(ckpt["seeds"])
         dirs = [rd]
         if ckpt["config"].get("seed_data", "shared") == "independent":  # each seed its own vocabulary

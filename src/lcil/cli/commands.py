@@ -7,6 +7,7 @@ itself lives in the modules (this file holds no logic of its own).
 from __future__ import annotations
 
 import contextlib
+import errno
 import functools
 import operator
 import os
@@ -68,6 +69,9 @@ RUN_ERRORS = (
     DaggerConfigError,
 )
 
+#: What the filesystem says of a path lcil may not write: said as such, not as a traceback.
+UNWRITABLE = (errno.EACCES, errno.EPERM, errno.EROFS, errno.ENOTDIR, errno.EISDIR)
+
 app = typer.Typer(
     add_completion=False,
     no_args_is_help=True,
@@ -127,6 +131,7 @@ def reproduce(
         raise typer.BadParameter(str(e), param_hint="--preset") from None
     _check_device(device)
     _check_out(out)
+    check_writable(out if out is not None else Path("runs") / preset)
     if out is not None:
         try:
             check_out_dir(out)
@@ -157,6 +162,24 @@ def _check_device(device: str) -> None:
 def _check_out(out: str | None) -> None:
     if out is not None and not out.strip():
         raise typer.BadParameter("an empty folder name; give the folder to write (e.g. runs/demo)", param_hint="--out")
+    if out is not None:
+        check_writable(out)
+
+
+def check_writable(out: str | os.PathLike[str], option: str = "--out") -> None:
+    """A usage error unless `out` can be written (or created) by this process: its nearest
+    existing folder is a folder, and one it may write in (not a read-only filesystem)."""
+    path = Path(out).expanduser()
+    near = path
+    while not os.path.lexists(near) and near.parent != near:
+        near = near.parent
+    if near != path and not near.is_dir():
+        raise typer.BadParameter(f"{path} cannot be created: {near} is a file, not a folder", param_hint=option)
+    folder = near if near.is_dir() else near.parent
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise typer.BadParameter(
+            f"{path} cannot be written: {folder} is read-only or not writable by this user", param_hint=option
+        )
 
 
 def ray_executor(executor: str, address: str | None) -> RayExecutor | None:
@@ -176,6 +199,11 @@ def run_errors() -> Iterator[None]:
         yield
     except RUN_ERRORS as e:
         typer.echo(f"error: {e}", err=True)
+        raise typer.Exit(1) from None
+    except OSError as e:
+        if e.errno not in UNWRITABLE:
+            raise
+        typer.echo(f"error: cannot write {e.filename or 'a file'}: {e.strerror or e}", err=True)
         raise typer.Exit(1) from None
     except KeyboardInterrupt:
         typer.echo("interrupted: run the same command again to resume", err=True)
@@ -315,8 +343,11 @@ def final_test_error(run: RunDir) -> str:
     if not rows:
         return f"no epochs trained: {run.metrics} is missing or empty"
     last = max(r["epoch"] for r in rows)
-    values = [r["test_mse"] for r in rows if r["epoch"] == last]
-    return f"test_mse at epoch {last} (mean of {len(values)} seeds): {sum(values) / len(values):.4f}"
+    values = [r.get("test_mse") for r in rows if r["epoch"] == last]
+    finite = [v for v in values if isinstance(v, (int, float))]  # metrics.jsonl writes a non-finite one as null
+    if len(finite) < len(values):
+        return f"test_mse at epoch {last}: not finite for {len(values) - len(finite)} of {len(values)} seeds"
+    return f"test_mse at epoch {last} (mean of {len(values)} seeds): {sum(finite) / len(finite):.4f}"
 
 
 def _bad_value(e: ConfigError) -> typer.BadParameter:
@@ -350,6 +381,7 @@ def world(
 ) -> None:
     """Generate the thesis's demonstration set (9 behaviours × n) and draw the map with the expert's routes."""
 
+    _check_out(out)
     summary = write_world(out, n=n, seed=seed, log=None if quiet else typer.echo)
     if quiet:
         typer.echo(f"map: {summary['map']}")
@@ -440,6 +472,13 @@ def drive(
 ) -> None:
     """Drive a trained policy from a sentence; write a GIF and a still, print the verifier's verdict."""
 
+    for path in (Path(out), Path(out).with_suffix(".png")):
+        if path.is_dir():
+            raise typer.BadParameter(
+                f"{path} is a folder; --out names the animation's file (e.g. {Path(out) / 'drive.gif'})",
+                param_hint="--out",
+            )
+        check_writable(path)
     policy = _load_policy(run, seed, unknown)
     try:
         result = drive_sentence(policy, sentence, seed=seed, start=start, behavior=behavior)
@@ -460,8 +499,13 @@ def drive(
         raise typer.BadParameter(str(e), param_hint="--unknown") from None
     except ValueError as e:  # e.g. an instruction with no words
         raise typer.BadParameter(str(e), param_hint="SENTENCE") from None
-    gif = write_gif(result, out)
-    still = write_still(result, Path(out).with_suffix(".png"))
+    try:
+        gif = write_gif(result, out)
+        still = write_still(result, Path(out).with_suffix(".png"))
+    except OSError as e:
+        if e.errno not in UNWRITABLE:
+            raise
+        raise typer.BadParameter(f"cannot write {e.filename or out}: {e.strerror or e}", param_hint="--out") from None
     typer.echo(result.describe())
     typer.echo(f"animation: {gif} ({result.steps} frames)")
     typer.echo(f"still: {still}")

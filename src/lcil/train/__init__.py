@@ -15,18 +15,19 @@ run = train(make_config("smoke", algo="lcil", experiment="multi-confusion", seed
 | `freezer` | per-seed encoder freezing of the "f" variants |
 | `seeded` | independent seeds: each seed's own data, batched as one model |
 | `loop` | `train`, `train_epoch`, `make_optimizer`: the batched, resumable loop |
+| `divergence` | `TrainingDivergedError`: a loss or weights no longer finite |
 
 This package re-exports the public names of its modules, so `lcil.train.train` and the
 others keep their old addresses.
 """
 
 from lcil.train.config import ConfigError, TrainConfig, make_config
+from lcil.train.divergence import TrainingDivergedError
 from lcil.train.freezer import Freezer
 from lcil.train.loop import (
     PROBE_METRICS,
     EpochContext,
     EvalHook,
-    TrainingDivergedError,
     condition_ids,
     make_optimizer,
     model_spec,

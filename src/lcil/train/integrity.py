@@ -73,6 +73,28 @@ def config_fingerprint(config: TrainConfig | Mapping[str, Any]) -> str:
     return hashlib.sha256(json.dumps(d, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
 
 
+def config_differences(old: Mapping[str, Any], new: Mapping[str, Any]) -> list[str]:
+    """The settings, besides `RESUMABLE_FIELDS`, in which two configs (dicts) differ."""
+    return sorted(k for k in set(old) | set(new) if k not in RESUMABLE_FIELDS and old.get(k) != new.get(k))
+
+
+def check_checkpoint_config(ckpt: Mapping[str, Any], config: TrainConfig, path: str | os.PathLike) -> None:
+    """`RunConfigMismatchError` if the checkpoint (at `path`) is of another config than `config`
+    (its `config_hash`; a legacy checkpoint's own "config")."""
+    found, want = ckpt.get("config_hash") or config_fingerprint(ckpt["config"]), config_fingerprint(config)
+    if found != want and "config" in ckpt and config_fingerprint(ckpt["config"]) == want:
+        found = want  # saved before a field existed: its config, with today's defaults, is this one
+    if found != want:
+        old, new = with_new_defaults(ckpt.get("config") or {}), config.to_dict()
+        details = (
+            "; ".join(f"{k}: checkpoint has {old.get(k)!r}, asked {new.get(k)!r}" for k in config_differences(old, new))
+            or "its config_hash differs"
+        )
+        raise RunConfigMismatchError(
+            f"{path} is a checkpoint of another config ({details}); it is never resumed: use another --out folder"
+        )
+
+
 def file_sha256(path: str | os.PathLike) -> str:
     h = hashlib.sha256()
     with open(path, "rb") as f:

@@ -25,8 +25,9 @@ checkpoint (`lcil.train.rundir`) and ends with bit-identical numbers (except `se
 `train` holds the folder's lock while it trains (a second process on it refuses at once),
 verifies the folder's files against their manifest before it reads any, resumes only a
 checkpoint of its own config whose metrics hold every earlier epoch × seed, and stops with
-`TrainingDivergedError` (naming the epoch and the seeds) at the first epoch whose loss is
-not finite: that epoch is not written, and neither is `done`.
+`TrainingDivergedError` (naming the epoch and the seeds) at the first epoch whose loss, or
+whose weights after its last step, are not finite (`lcil.train.divergence`): that epoch is
+not written, and neither is `done`.
 """
 
 from __future__ import annotations
@@ -59,45 +60,13 @@ from lcil.train.data import (
     train_word_vectors,
 )
 from lcil.train.demos import Demos, load_checked_demos
+from lcil.train.divergence import check_finite, check_finite_weights
 from lcil.train.embeddings import with_sentence_embeddings
 from lcil.train.freezer import Freezer
 from lcil.train.next_state import demonstration_next_observations
 from lcil.train.offline import evaluate
 from lcil.train.rundir import CheckpointError, RunDir
 from lcil.train.seeded import SeedData, SeededSplit, batch, held_step, merge, seed_counts
-
-
-class TrainingDivergedError(RuntimeError):
-    """The loss became non-finite (NaN or inf): the run stopped before writing that epoch."""
-
-    def __init__(self, message: str, epoch: int, seeds: Sequence[int]) -> None:
-        super().__init__(message)
-        self.epoch = epoch
-        self.seeds = list(seeds)
-
-    # It crosses from a `reproduce` worker to its parent.
-    def __reduce__(self) -> tuple[type, tuple[str, int, list[int]]]:
-        return type(self), (self.args[0], self.epoch, self.seeds)
-
-
-def check_finite(epoch: int, seeds: Sequence[int], metrics: Mapping[str, Sequence[float]], run_dir: Path) -> None:
-    """`TrainingDivergedError` if a training loss of the epoch is not finite for some seed."""
-    bad = sorted(
-        {seeds[s] for k, v in metrics.items() if k.startswith("train_") for s, x in enumerate(v) if not np.isfinite(x)}
-    )
-    if bad:
-        kept = f"epochs 1–{epoch - 1} are kept" if epoch > 1 else "no epoch is kept"
-        raise TrainingDivergedError(
-            f"{run_dir}: training diverged at epoch {epoch}: the loss of seed(s) {seeds_text(bad)} is not finite; "
-            f"the run stopped ({kept}, it is not marked done). Lower the learning rate (--lr)"
-            + (" and train into another --out folder" if epoch > 1 else ""),
-            epoch,
-            bad,
-        )
-
-
-def seeds_text(seeds: Sequence[int]) -> str:
-    return ", ".join(str(s) for s in seeds)
 
 
 @dataclass
@@ -551,6 +520,7 @@ def _train_locked(
             per = n_batches if seed_batches is None else seed_batches
             metrics: dict[str, Sequence[float]] = {k: (v / per).tolist() for k, v in sums.items()}
             check_finite(epoch, seeds, metrics, run_dir)
+            check_finite_weights(epoch, seeds, model.state_dict(), run_dir)  # a step's overflow shows in no loss
             metrics.update(evaluate(model, dataset, eval_sets, table))
             freezer.end_of_epoch(epoch, metrics)
             ctx = EpochContext(epoch, config, model, dataset, table, seeds, device, run_dir)

@@ -9,6 +9,7 @@
   written atomically
 - `done`: written when the configured epochs are finished: the epochs and the seeds
 - `manifest.json`: the SHA-256 of each file above, rewritten atomically with each of them
+- `lcil.json`: lcil's mark on the folder (`lcil.train.marker`): a run folder, with a manifest
 - `lock`: the writer's lock file (`lcil.files.FolderLock`): pid, host and command of the last holder
 - `seed_data/seed-<k>/`: independent-data runs: seed k's own dataset, vocabulary and word
   vectors, with their manifest (`lcil.train.seeded`; the first seed's are the folder's own)
@@ -23,6 +24,9 @@ code runs); an unusable one raises `CheckpointError`.
 
 ## Trust
 
+- Only lcil's folders: `check_usable` (before the trainer writes anything) and `reset`
+  refuse a folder that is not new, empty or an lcil run folder (marked as one, or from before
+  the marker with an lcil manifest or checkpoint): a user's folder is never written into or emptied.
 - One writer: `lock()` (the trainer holds it while it trains); a second process refuses at
   once with `lcil.files.FolderLockedError`, naming the holder.
 - Integrity: every write of a run file goes through `_commit`, which stages the new files,
@@ -30,7 +34,8 @@ code runs); an unusable one raises `CheckpointError`.
   them as current. So after a kill at any moment each file matches either its current or
   its pending hash, and anything else (flipped bytes, a truncated or edited file) fails
   `verify` with `RunDirIntegrityError`, naming the file. A folder without a manifest
-  (written before it existed) is "legacy": read unverified, as before.
+  (written before it existed) is "legacy": read unverified, as before; but one whose marker
+  records a manifest lost it, and fails `verify` too (`lcil.train.manifest`).
 - Completeness: `done` records the epochs and seeds finished, and the metrics are checked
   to hold every (epoch, seed) before they are used (`check_metrics`).
 - The checkpoint carries `config_hash` (`config_fingerprint`): a checkpoint of another
@@ -62,27 +67,30 @@ from lcil.files import (
 )
 from lcil.lang.word2vec import WordVectors, WordVectorsFileError
 from lcil.models import SeedPolicyNet
+from lcil.train.completion import check_complete, done_text, metrics_text, parse_done, parse_metrics
 from lcil.train.config import TrainConfig
 from lcil.train.data import Dataset, DatasetFileError
+from lcil.train.divergence import check_checkpoint_weights
 
 # The checks a run folder's files go through, kept in their own module (re-exported here).
 from lcil.train.integrity import (
     CHECKPOINT_FORMAT,
     MANIFEST_FORMAT,
-    RESUMABLE_FIELDS,
     CheckpointError,
     NotARunDirError,
     RunConfigMismatchError,
     RunDirIntegrityError,
-    _finite,
+    check_checkpoint_config,
+    config_differences,
     config_fingerprint,
     file_sha256,
     load_checkpoint,
     restore_model,
     with_new_defaults,
 )
-
-_SEED_KEY = re.compile(r"^[0-9]+$")
+from lcil.train.integrity import RESUMABLE_FIELDS as RESUMABLE_FIELDS
+from lcil.train.manifest import check_files, read_manifest
+from lcil.train.marker import MARKER_NAME, RUN_FOLDER, Marker, read_marker, write_marker
 
 
 class RunDir:
@@ -100,6 +108,7 @@ class RunDir:
     TENSORBOARD = "tensorboard"  # a folder derived from metrics.jsonl (lcil.interop.tracking): not in the manifest
     MLFLOW = "mlruns"  # the same, for MLflow
     MANIFEST = "manifest.json"
+    MARKER = MARKER_NAME  # lcil's mark on its folders (`lcil.train.marker`): not in the manifest
     LOCK = LOCK_NAME
     DAGGER_ROUND_PREFIX = "dagger_"
     SEED_DATA = "seed_data"
@@ -197,41 +206,77 @@ class RunDir:
         """The folder's exclusive writer lock (a context manager, re-entrant in one process)."""
         return FolderLock(self.path, "run folder")
 
+    #: Names that are folders in a run folder (any other known name is a file).
+    FOLDERS = (TENSORBOARD, MLFLOW, SEED_DATA)
+
     def check_usable(self) -> None:
-        """`NotARunDirError` unless the folder is new, empty, or holds only run-folder files
-        (a foreign folder's files are never overwritten)."""
+        """`NotARunDirError` unless the folder is new, empty, or an lcil run folder: marked as
+        one (`lcil.train.marker`), or, written before the marker, holding an lcil manifest or
+        checkpoint; and holding only run-folder files. A foreign folder is never written into."""
         if not self.path.exists():
             return
         if not self.path.is_dir():
             raise NotARunDirError(f"{self.path} is a file, not a run folder; give --out a new or empty folder")
-        known = set(self.TRACKED) | {
-            self.MANIFEST,
-            self.LOCK,
-            self.DAGGER_SUMMARY,
-            self.TENSORBOARD,
-            self.MLFLOW,
-            self.SEED_DATA,
-        }
+        entries = [p for p in self.path.iterdir() if p.name != self.LOCK and not is_temp_name(p.name)]
+        if not entries:  # new, or a start that failed at once (its lock alone)
+            return
+        known = set(self.TRACKED) | {self.MANIFEST, self.MARKER, self.DAGGER_SUMMARY, *self.FOLDERS}
         foreign = sorted(
             p.name
-            for p in self.path.iterdir()
-            if p.name not in known
-            and not is_temp_name(p.name)
-            and not (p.is_dir() and re.fullmatch(rf"{self.DAGGER_ROUND_PREFIX}[0-9]+", p.name))
+            for p in entries
+            if p.name not in known and not (p.is_dir() and re.fullmatch(rf"{self.DAGGER_ROUND_PREFIX}[0-9]+", p.name))
         )
-        if foreign:
+        misplaced = sorted(p.name for p in entries if p.name in known and p.is_dir() != (p.name in self.FOLDERS))
+        if foreign or misplaced:
             shown = ", ".join(foreign[:5]) + (", ..." if len(foreign) > 5 else "")
+            held = f"it holds {shown}" if foreign else ""
+            wrong = "; ".join(f"its {n} is a {'folder' if n not in self.FOLDERS else 'file'}" for n in misplaced)
             raise NotARunDirError(
-                f"{self.path} is not an lcil run folder (it holds {shown}); give --out a new or "
-                "empty folder, or one an lcil run wrote"
+                f"{self.path} is not an lcil run folder ({'; '.join(x for x in (held, wrong) if x)}); give --out a "
+                "new or empty folder, or one an lcil run wrote"
             )
+        marker = read_marker(self.path)
+        if marker is not None and marker.kind != RUN_FOLDER:
+            raise NotARunDirError(f"{self.path} is an lcil {marker.kind}, not a run folder; give --out another folder")
+        why = None if marker is not None else self._unmarked_reason()
+        if why is not None:
+            raise NotARunDirError(
+                f"{self.path} is not an lcil run folder: it has no {self.MARKER} (the mark lcil leaves on its "
+                f"run folders) and {why}; lcil never writes into or empties a folder it did not write: give "
+                "--out a new or empty folder, or one an lcil run wrote"
+            )
+
+    def _unmarked_reason(self) -> str | None:
+        """None if this unmarked folder is a run folder of an lcil from before the marker (it holds
+        lcil's manifest, or else lcil's checkpoint); else why it is not taken for one."""
+        if self.manifest.exists():
+            try:
+                self.read_manifest()
+            except RunDirIntegrityError:
+                return f"its {self.MANIFEST} is not an lcil manifest"
+            return None
+        if self.checkpoint.exists():
+            try:
+                load_checkpoint(self.checkpoint)
+            except CheckpointError as e:
+                return f"its {self.CHECKPOINT} is not a readable lcil checkpoint ({e})"
+            return None
+        return f"it holds neither an lcil {self.MANIFEST} nor an lcil {self.CHECKPOINT}"
+
+    def _mark(self, manifest: bool) -> None:
+        """Write the folder's marker if it does not say so already."""
+        if read_marker(self.path) != Marker(RUN_FOLDER, manifest):
+            write_marker(self.path, Marker(RUN_FOLDER, manifest))
 
     def remove_stale_temps(self) -> list[str]:
         """Delete temp files left by an interrupted write (hold `lock()`)."""
         return remove_stale_temps(self.path)
 
     def reset(self) -> None:
-        """Delete the run's files and DAgger rounds (hold `lock()`): the folder starts afresh."""
+        """Delete the run's files and DAgger rounds (hold `lock()`): the folder starts afresh;
+        `NotARunDirError` (nothing deleted) unless it is an lcil run folder (`check_usable`)."""
+        self.check_usable()
+        self._mark(manifest=False)  # before the manifest goes: the folder stays marked as lcil's
         for name in (*self.TRACKED, self.MANIFEST, self.DAGGER_SUMMARY):
             (self.path / name).unlink(missing_ok=True)
         for r in self.path.glob(f"{self.DAGGER_ROUND_PREFIX}*"):
@@ -245,21 +290,9 @@ class RunDir:
     # --- the manifest ---------------------------------------------------------------------
 
     def read_manifest(self) -> dict | None:
-        """The manifest ({"files": {name: sha256}, "pending": {...}}), None for a legacy folder."""
-        if not self.manifest.exists():
-            return None
-        try:
-            m = json.loads(self.manifest.read_text(encoding="utf-8"))
-            if not (
-                isinstance(m, dict)
-                and m.get("format") == MANIFEST_FORMAT
-                and isinstance(m.get("files"), dict)
-                and isinstance(m.get("pending", {}), dict)
-            ):
-                raise ValueError("not a manifest of format 1")
-        except (OSError, ValueError) as e:
-            raise RunDirIntegrityError(f"{self.manifest}: unreadable manifest ({e}); {self._advice()}") from None
-        return m
+        """The manifest ({"files": {name: sha256}, "pending": {...}}), None for a legacy folder
+        (`lcil.train.manifest.read_manifest`: a lost one is an integrity error)."""
+        return read_manifest(self.manifest, self._advice())
 
     def _advice(self) -> str:
         return (
@@ -286,26 +319,7 @@ class RunDir:
         m = self.read_manifest()
         if m is None:
             return False
-        files, pending = m["files"], m.get("pending", {})
-        for name in names:
-            accepted = {h for h in (files.get(name), pending.get(name)) if h}
-            path = self.path / name
-            if not accepted:
-                if path.exists():
-                    raise RunDirIntegrityError(
-                        f"{path}: not in {self.MANIFEST}, so not written by this run (copied in?); {self._advice()}"
-                    )
-                continue  # not written yet
-            if not path.exists():
-                if name in pending and name not in files:
-                    continue  # killed before a first version was moved into place
-                raise RunDirIntegrityError(f"{path}: missing, though {self.MANIFEST} lists it; {self._advice()}")
-            if file_sha256(path) not in accepted:
-                raise RunDirIntegrityError(
-                    f"{path}: its content does not match its SHA-256 in {self.MANIFEST} (the "
-                    f"file, or {self.MANIFEST}, was changed or corrupted after it was "
-                    f"written); {self._advice()}"
-                )
+        check_files(m, self.manifest, names, self._advice())
         return True
 
     def _commit(self, writers: Mapping[str, Callable[[str], object]]) -> None:
@@ -326,6 +340,7 @@ class RunDir:
                 write(tmp)
                 staged[name] = (tmp, file_sha256(tmp))
             self._write_manifest(files, {n: h for n, (_, h) in staged.items()})
+            self._mark(manifest=True)  # after the manifest: a kill in between leaves a manifest, unrecorded
             for name, (tmp, h) in staged.items():
                 commit(tmp, self.path / name)
                 files[name] = h
@@ -351,30 +366,12 @@ class RunDir:
 
     def mark_done(self, epochs: int, seeds: Iterable[int] | None = None) -> None:
         """Write `done`: the epochs finished by each seed."""
-        body: dict[str, Any] = {"epochs": int(epochs)}
-        if seeds is not None:
-            body["seeds"] = {str(s): int(epochs) for s in seeds}
-        text = json.dumps(body) + "\n"
+        text = done_text(epochs, seeds)
         self._commit({self.DONE: lambda tmp: Path(tmp).write_text(text, encoding="utf-8")})
 
     def read_done(self) -> dict[int, int] | None:
-        """{seed: epochs finished} from `done` (None if not done). A legacy `done` (epochs only)
-        takes its seeds from `config.json`."""
-        if not self.done.exists():
-            return None
-        try:
-            body = json.loads(self.done.read_text(encoding="utf-8"))
-            epochs = int(body["epochs"])
-            if "seeds" in body:
-                seeds = body["seeds"]
-                if not (isinstance(seeds, dict) and all(_SEED_KEY.match(k) for k in seeds)):
-                    raise ValueError("seeds is not {seed: epochs}")
-                return {int(k): int(v) for k, v in seeds.items()}
-            cfg = json.loads(self.config.read_text(encoding="utf-8"))
-            first, n = int(cfg.get("first_seed", 0)), int(cfg["seeds"])
-        except (OSError, ValueError, KeyError, TypeError) as e:
-            raise RunDirIntegrityError(f"{self.done}: unreadable ({type(e).__name__}: {e}); {self._advice()}") from None
-        return dict.fromkeys(range(first, first + n), epochs)
+        """{seed: epochs finished} from `done` (None if not done); a legacy one's seeds from `config.json`."""
+        return parse_done(self.done, self.config, self._advice())
 
     def clear_done(self) -> None:
         m = self.read_manifest()
@@ -390,42 +387,12 @@ class RunDir:
     def read_metrics(self, upto_epoch: int | None = None) -> list[dict]:
         """The rows of `metrics.jsonl` (none if absent), up to `upto_epoch` if given;
         `RunDirIntegrityError` naming the line if one is not a metrics row."""
-        if not self.metrics.exists():
-            return []
-        rows = []
-        try:
-            text = self.metrics.read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as e:
-            raise RunDirIntegrityError(f"{self.metrics}: unreadable ({e}); {self._advice()}") from None
-        for i, line in enumerate(text.splitlines(), 1):
-            if not line.strip():
-                continue
-            try:
-                row = json.loads(line)
-                if not (isinstance(row, dict) and isinstance(row["epoch"], int) and isinstance(row["seed"], int)):
-                    raise ValueError("not a row with an int epoch and seed")
-            except (ValueError, KeyError) as e:
-                raise RunDirIntegrityError(
-                    f"{self.metrics}, line {i}: not a metrics row ({e}); {self._advice()}"
-                ) from None
-            rows.append(row)
+        rows = parse_metrics(self.metrics, self._advice())
         return rows if upto_epoch is None else [r for r in rows if r["epoch"] <= upto_epoch]
 
     def check_metrics(self, rows: list[dict], epochs: int, seeds: Iterable[int]) -> None:
         """`RunDirIntegrityError` unless `rows` hold exactly one row per (epoch, seed), epochs 1..`epochs`."""
-        want = {(e, s) for e in range(1, epochs + 1) for s in seeds}
-        have = [(r["epoch"], r["seed"]) for r in rows]
-        missing = sorted(want - set(have))
-        extra = sorted(set(have) - want) or sorted({k for k in have if have.count(k) > 1})
-        if missing or extra:
-            what = (
-                f"lacks {len(missing)} (epoch, seed) row(s), e.g. {missing[:3]}"
-                if missing
-                else f"has unexpected or repeated rows, e.g. {extra[:3]}"
-            )
-            raise RunDirIntegrityError(
-                f"{self.metrics}: incomplete for epochs 1–{epochs} × seeds {sorted(seeds)}: {what}; {self._advice()}"
-            )
+        check_complete(self.metrics, rows, epochs, seeds, self._advice())
 
     def read_checked_metrics(self) -> list[dict]:
         """The metrics, verified against the manifest and complete: every epoch × seed that
@@ -450,7 +417,7 @@ class RunDir:
 
     @staticmethod
     def _metrics_writer(rows: list[dict]) -> Callable[[str], object]:
-        text = "".join(json.dumps({k: _finite(v) for k, v in r.items()}, allow_nan=False) + "\n" for r in rows)
+        text = metrics_text(rows)
         return lambda tmp: Path(tmp).write_text(text, encoding="utf-8")
 
     def check_config(self, config: TrainConfig) -> None:
@@ -466,7 +433,7 @@ class RunDir:
             except (OSError, ValueError) as e:
                 raise RunDirIntegrityError(f"{self.config}: unreadable ({e}); {self._advice()}") from None
             old = with_new_defaults(old)
-            diff = sorted(k for k in set(old) | set(new) if k not in RESUMABLE_FIELDS and old.get(k) != new.get(k))
+            diff = config_differences(old, new)
             if diff and not (self.has_checkpoint or self.has_started):
                 self.reset()
             elif diff:
@@ -493,6 +460,7 @@ class RunDir:
     def save_checkpoint(self, state: Mapping[str, Any], metrics: list[dict] | None = None) -> None:
         """Write the checkpoint (stamped with `CHECKPOINT_FORMAT` and, from its "config",
         `config_hash`) and, if given, the metrics rows, as one step of the manifest."""
+        check_checkpoint_weights(state, self.checkpoint)  # the trainer stops before this (a divergence)
         blob = {"format": CHECKPOINT_FORMAT, **state}
         if "config" in state:
             blob["config_hash"] = config_fingerprint(state["config"])
@@ -503,21 +471,8 @@ class RunDir:
 
     def check_checkpoint_config(self, ckpt: Mapping[str, Any], config: TrainConfig) -> None:
         """`RunConfigMismatchError` if the checkpoint is of another config than `config`
-        (its `config_hash`; a legacy checkpoint's own "config")."""
-        found, want = ckpt.get("config_hash") or config_fingerprint(ckpt["config"]), config_fingerprint(config)
-        if found != want and "config" in ckpt and config_fingerprint(ckpt["config"]) == want:
-            found = want  # saved before a field existed: its config, with today's defaults, is this one
-        if found != want:
-            old, new = with_new_defaults(ckpt.get("config") or {}), config.to_dict()
-            diff = sorted(k for k in set(old) | set(new) if k not in RESUMABLE_FIELDS and old.get(k) != new.get(k))
-            details = (
-                "; ".join(f"{k}: checkpoint has {old.get(k)!r}, asked {new.get(k)!r}" for k in diff)
-                or "its config_hash differs"
-            )
-            raise RunConfigMismatchError(
-                f"{self.checkpoint} is a checkpoint of another config ({details}); it is "
-                "never resumed: use another --out folder"
-            )
+        (`lcil.train.integrity.check_checkpoint_config`)."""
+        check_checkpoint_config(ckpt, config, self.checkpoint)
 
     def restore_model(self) -> SeedPolicyNet:
         """The seed-batched model of the checkpoint (CPU)."""
