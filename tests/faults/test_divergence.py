@@ -110,4 +110,5 @@ def test_a_policy_with_non_finite_weights_is_refused_naming_the_checkpoint(tmp_p
 
 def test_a_finite_policy_still_loads(tmp_path):
     policy = Policy.load(shutil.copytree(ASSET, tmp_path / "old"))
-    assert np.isfinite(policy.act(np.zeros((1, 4), np.float32), ["turn right at krucza street and drive straight"])).all()
+    sentence = "turn right at krucza street and drive straight"
+    assert np.isfinite(policy.act(np.zeros((1, 4), np.float32), [sentence])).all()

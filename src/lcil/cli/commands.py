@@ -30,7 +30,7 @@ from lcil.drive.server import DriveApp, make_server
 from lcil.evaluate.probe import probe_hooks
 from lcil.experiments import reproduce as _reproduce
 from lcil.experiments.ray_grid import RayExecutor, RayMissingError
-from lcil.experiments.runner import check_out_dir
+from lcil.experiments.report_folder import check_out_dir
 from lcil.files import DiskFullError, FolderLockedError
 from lcil.interop.minari_dataset import ExportError, export_minari
 from lcil.interop.tracking import Trackers, TrackingError, make_tracker

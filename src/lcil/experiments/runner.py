@@ -25,12 +25,12 @@ from lcil.device import default_threads
 from lcil.evaluate.probe import probe_hooks
 from lcil.experiments.grid import RunSpec, ablation_grid, grid, run_dir_name, train_config
 from lcil.experiments.parallel import run_in_worker, worker_pool
-from lcil.files import LOCK_NAME
+from lcil.experiments.report_folder import RUNS, claim_report_folder
 from lcil.presets import Preset
 from lcil.progress import Progress
 from lcil.registry import ALGORITHMS
 from lcil.train import train
-from lcil.train.rundir import NotARunDirError, RunDir, RunDirIntegrityError
+from lcil.train.rundir import RunDir, RunDirIntegrityError
 
 
 @dataclass
@@ -62,22 +62,6 @@ DATA_CACHE = "data_cache"
 def _cost(spec: RunSpec) -> float:
     algo = ALGORITHMS.get(spec.algo)
     return (algo.cost if algo is not None else 1.0) * spec.epochs * spec.seeds
-
-
-def check_out_dir(out_dir: str | Path) -> None:
-    """`lcil.train.rundir.NotARunDirError` unless `out_dir` is new, empty, or a folder
-    `reproduce` wrote (it has `runs/` or `report.md`): a foreign folder is never written into."""
-    out = Path(out_dir)
-    if not out.exists():
-        return
-    if not out.is_dir():
-        raise NotARunDirError(f"{out} is a file; give --out a new or empty folder")
-    names = {p.name for p in out.iterdir()} - {LOCK_NAME}  # a lock alone: a start that failed at once
-    if names and not names & {"runs", "report.md"}:
-        shown = ", ".join(sorted(names)[:5])
-        raise NotARunDirError(
-            f"{out} is not a folder lcil reproduce wrote (it holds {shown}); give --out a new or empty folder"
-        )
 
 
 def check_run(run_dir: RunDir, log: Callable[[str], None] | None = None) -> None:
@@ -116,8 +100,8 @@ def run_grid(
     `train_fn`). `executor` (e.g. `lcil.experiments.ray_grid.RayExecutor`) trains them
     elsewhere instead, also longest first. Records come back in grid order.
     """
-    check_out_dir(out_dir)
-    root = Path(out_dir) / "runs"
+    claim_report_folder(out_dir)
+    root = Path(out_dir) / RUNS
     # The runs of one experiment train on the same data (each seed's own, under independent
     # seeds): each dataset and word-vector set is built once for the grid, not once per run.
     cache = os.environ.get("LCIL_CACHE_DIR") or str(Path(out_dir) / DATA_CACHE)
