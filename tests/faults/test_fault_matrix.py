@@ -7,10 +7,13 @@ result (the undamaged run's actions, metrics and weights), never in a silent wro
 the trainer, with the grid's data cache): a run whose files fail their check is emptied and
 trained again, so its cells must all end in the correct, complete result.
 
-Cells: 8 files × 4 faults × 2 states × 3 actions, less the half-finished run's `done` (it has
-none) = 180. The same for a legacy folder (no manifest, as written before it existed), with
-the faults that break a file's structure (a legacy file's content cannot be verified, so
-`flip` is left out): 7 files × 3 faults × 2 × 3, less `done` = 117. 297 cells in all.
+Cells: 9 files (the run's 7, its manifest and lcil's marker `lcil.json`) × 4 faults × 2 states
+× 3 actions, less the half-finished run's `done` (it has none) = 204. The same for a legacy
+folder (no manifest and no marker, as written before they existed), with the faults that break
+a file's structure (a legacy file's content cannot be verified, so `flip` is left out): 7 files
+× 3 faults × 2 × 3, less `done` = 117. And a folder that lost its manifest (deleted: its marker
+still records one) with a run file's bytes flipped: 7 files × 2 × 3, less `done` = 39, each a
+named error naming the lost manifest, or (reproduce) the run trained again. 360 cells in all.
 """
 
 import numpy as np
@@ -20,7 +23,15 @@ import torch
 from faults import FAULTS, inject, smoke_config
 from lcil import Policy
 from lcil.experiments.runner import check_run
-from lcil.train import CheckpointError, RunConfigMismatchError, RunDir, load_checkpoint, read_metrics, train
+from lcil.train import (
+    CheckpointError,
+    NotARunDirError,
+    RunConfigMismatchError,
+    RunDir,
+    load_checkpoint,
+    read_metrics,
+    train,
+)
 from lcil.train.data import Dataset
 
 pytestmark = [pytest.mark.slow, pytest.mark.usefixtures("one_torch_thread")]  # ≈ 300 cells, a third retraining
@@ -28,7 +39,7 @@ pytestmark = [pytest.mark.slow, pytest.mark.usefixtures("one_torch_thread")]  # 
 #: The files of the smoke L-CIL run (ST-CIL's sentence embeddings are tracked too, but this
 #: run has none).
 RUN_FILES = tuple(n for n in RunDir.TRACKED if n != RunDir.SENTENCE_EMBEDDINGS)
-FILES = (*RUN_FILES, RunDir.MANIFEST)
+FILES = (*RUN_FILES, RunDir.MANIFEST, RunDir.MARKER)
 STATES = ("finished", "half-finished")
 ACTIONS = ("load", "resume", "reproduce")
 CELLS = [
@@ -48,7 +59,16 @@ LEGACY_CELLS = [
     for action in ACTIONS
     if not (state == "half-finished" and name == RunDir.DONE)
 ]
-NAMED_ERRORS = (CheckpointError, RunConfigMismatchError)
+MANIFEST_LOST_CELLS = [
+    (name, "flip", state, action)
+    for name in RUN_FILES
+    for state in STATES
+    for action in ACTIONS
+    if not (state == "half-finished" and name == RunDir.DONE)
+]
+#: NotARunDirError: a legacy folder whose checkpoint is unreadable no longer proves it is lcil's
+#: (it has no marker and no manifest), so it is refused as a folder lcil did not write.
+NAMED_ERRORS = (CheckpointError, RunConfigMismatchError, NotARunDirError)
 
 
 def _strip(rows):
@@ -87,8 +107,8 @@ def expected(pristine):
 
 
 def test_the_matrix_has_every_cell():
-    assert len(CELLS) == 180 and len(LEGACY_CELLS) == 117
-    assert len(FILES) == 8 and set(FILES) >= {"checkpoint.pt", "dataset.pt", "word_vectors.npz", "metrics.jsonl"}
+    assert len(CELLS) == 204 and len(LEGACY_CELLS) == 117 and len(MANIFEST_LOST_CELLS) == 39
+    assert len(FILES) == 9 and set(FILES) >= {"checkpoint.pt", "dataset.pt", "word_vectors.npz", "metrics.jsonl"}
 
 
 @pytest.mark.parametrize("name,fault,state,action", CELLS, ids=["-".join(c) for c in CELLS])
@@ -104,10 +124,22 @@ def test_a_damaged_legacy_file_gives_a_named_error_or_the_correct_result(
 ):
     run = copy_run(state)
     (run / RunDir.MANIFEST).unlink()
-    _cell(run, expected, data_cache, name, fault, state, action)
+    (run / RunDir.MARKER).unlink()
+    _cell(run, expected, data_cache, name, fault, state, action, legacy=True)
 
 
-def _cell(run, expected, data_cache, name, fault, state, action):
+@pytest.mark.parametrize("name,fault,state,action", MANIFEST_LOST_CELLS, ids=["-".join(c) for c in MANIFEST_LOST_CELLS])
+def test_a_flipped_file_of_a_folder_that_lost_its_manifest_gives_a_named_error_or_the_correct_result(
+    copy_run, expected, data_cache, name, fault, state, action
+):
+    run = copy_run(state)
+    (run / RunDir.MANIFEST).unlink()  # the marker still records that the folder has one
+    _cell(run, expected, data_cache, name, fault, state, action, named=RunDir.MANIFEST)
+
+
+def _cell(run, expected, data_cache, name, fault, state, action, legacy=False, named=None):
+    """`named`: the file the error must name (default: the damaged one)."""
+    named = named or name
     inject(run / name, fault)
     was_done = (run / RunDir.DONE).exists()
     try:
@@ -119,10 +151,10 @@ def _cell(run, expected, data_cache, name, fault, state, action):
             check_run(RunDir(run))
             train(smoke_config(), run, progress=False, cache_dir=data_cache)
     except NAMED_ERRORS as e:
-        assert action != "reproduce" or RunDir(run).read_manifest() is None, (
+        assert action != "reproduce" or legacy, (
             f"reproduce must retrain a run whose files fail their check, not stop: {e}"
         )
-        assert name in str(e), f"the error does not name the damaged file {name}: {e}"
+        assert named in str(e), f"the error does not name the file {named}: {e}"
         assert (run / RunDir.DONE).exists() == was_done  # a refused resume finishes nothing
         return
     # No error: then the result must be the correct, complete one.

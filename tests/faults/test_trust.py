@@ -19,7 +19,7 @@ import pytest
 from typer.testing import CliRunner
 
 import lcil.files as files_module
-from faults import smoke_config
+from faults import flip, smoke_config
 from lcil import Policy
 from lcil.cli.commands import app
 from lcil.experiments import run_grid
@@ -147,7 +147,8 @@ def test_a_checkpoint_of_another_config_is_never_resumed(tmp_path, data):
     # the manifest sees the copy
     with pytest.raises(RunDirIntegrityError, match=re.escape("checkpoint.pt: not in manifest.json")):
         train(_cfg(epochs=2, lr=1e30), b, data=data, progress=False)
-    (b / "manifest.json").unlink()  # a legacy folder: the checkpoint's own config hash still refuses it
+    (b / "manifest.json").unlink()  # a legacy folder (no marker recording a manifest either): the
+    (b / RunDir.MARKER).unlink()  # checkpoint's own config hash still refuses it
     with pytest.raises(RunConfigMismatchError, match=re.escape("lr: checkpoint has 0.001, asked 1e")):
         train(_cfg(epochs=2, lr=1e30), b, data=data, progress=False)
     assert not (b / "done").exists()
@@ -213,7 +214,8 @@ def test_done_records_epochs_per_seed_and_metrics_are_checked_complete(tmp_path,
     run = train(_cfg(), tmp_path / "run", data=data, progress=False)
     assert json.loads((run / "done").read_text()) == {"epochs": 2, "seeds": {"0": 2, "1": 2}}
     legacy = shutil.copytree(run, tmp_path / "legacy")
-    (legacy / "manifest.json").unlink()
+    (legacy / "manifest.json").unlink()  # a folder from before the manifest (and the marker)
+    (legacy / RunDir.MARKER).unlink()
     lines = (legacy / "metrics.jsonl").read_text().splitlines()
     (legacy / "metrics.jsonl").write_text("\n".join(lines[:2]) + "\n")  # epoch 1 only: "as if it were the last"
     with pytest.raises(RunDirIntegrityError, match=r"metrics.jsonl: incomplete for epochs 1–2 × seeds \[0, 1\]"):
@@ -225,7 +227,8 @@ def test_done_records_epochs_per_seed_and_metrics_are_checked_complete(tmp_path,
 
 def test_a_resume_with_lost_metrics_lines_is_refused(tmp_path, data):
     run = train(_cfg(epochs=2), tmp_path / "run", data=data, progress=False)
-    (run / "manifest.json").unlink()  # legacy: only the completeness check stands
+    (run / "manifest.json").unlink()  # legacy (no manifest, no marker): only the completeness check stands
+    (run / RunDir.MARKER).unlink()
     (run / "done").unlink()
     lines = (run / "metrics.jsonl").read_text().splitlines()
     (run / "metrics.jsonl").write_text("\n".join(lines[2:]) + "\n")  # epoch 1's rows lost
@@ -369,6 +372,19 @@ def test_policy_acts_on_an_empty_batch_and_refuses_non_finite_states():
     states[1, 2] = np.nan
     with pytest.raises(ValueError, match=r"row\(s\) \[1\]"):
         policy.act(states, ["turn right at krucza street and drive straight"] * 2)
+
+
+def test_a_deleted_manifest_does_not_turn_the_integrity_checks_off(tmp_path, pristine):
+    """Flipped bytes in the checkpoint, and the manifest that would catch them deleted: the
+    folder's marker recorded a manifest, so its loss is itself an integrity error."""
+    run = shutil.copytree(pristine["finished"], tmp_path / "run", ignore=shutil.ignore_patterns("lock"))
+    (run / "manifest.json").unlink()
+    flip(run / "checkpoint.pt")
+    with pytest.raises(RunDirIntegrityError, match=r"manifest\.json: missing, though lcil\.json records"):
+        Policy.load(run)
+    with pytest.raises(RunDirIntegrityError, match=r"manifest\.json: missing"):
+        train(smoke_config(), run, progress=False)
+    assert (run / "done").exists() and not (run / "manifest.json").exists()  # refused: nothing rewritten
 
 
 def test_the_smoke_run_folder_files_are_all_covered_by_the_manifest(tmp_path, pristine):
