@@ -230,7 +230,12 @@ class RunDir:
         if foreign or misplaced:
             shown = ", ".join(foreign[:5]) + (", ..." if len(foreign) > 5 else "")
             held = f"it holds {shown}" if foreign else ""
-            wrong = "; ".join(f"its {n} is a {'folder' if n not in self.FOLDERS else 'file'}" for n in misplaced)
+            wrong = "; ".join(
+                f"its {n} is a file where lcil keeps a folder"
+                if n in self.FOLDERS
+                else f"its {n} is a folder where lcil keeps a file"
+                for n in misplaced
+            )
             raise NotARunDirError(
                 f"{self.path} is not an lcil run folder ({'; '.join(x for x in (held, wrong) if x)}); give --out a "
                 "new or empty folder, or one an lcil run wrote"
