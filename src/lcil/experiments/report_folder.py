@@ -61,7 +61,8 @@ def _unmarked_reason(out: Path) -> str | None:
 
 
 def claim_report_folder(out_dir: str | Path) -> Path:
-    """`check_out_dir`, then create the folder and mark it as a report folder; returns it."""
+    """`check_out_dir`, then create the folder and mark it as a report folder (under the
+    folder's lock, as `run_grid` does, so that a refused command writes nothing); returns it."""
     out = Path(out_dir)
     check_out_dir(out)
     out.mkdir(parents=True, exist_ok=True)

@@ -34,7 +34,7 @@ from lcil.device import default_jobs, describe_machine, torch_threads
 from lcil.experiments.ablation import unique_runs
 from lcil.experiments.deviations import deviations
 from lcil.experiments.grid import without_missing_extras
-from lcil.experiments.report_folder import claim_report_folder
+from lcil.experiments.report_folder import check_out_dir
 from lcil.experiments.runner import TrainFn, print_line, run_grid
 from lcil.experiments.studies import Reproduction, Section, merge_sections, run_studies, study_names
 from lcil.experiments.studies.thesis_figures import embeddings
@@ -141,7 +141,8 @@ def reproduce(
             skipped=skipped,
             started=started,
         )
-        claim_report_folder(folder)  # before the lock file: a foreign folder gets nothing written into it
+        check_out_dir(folder)  # before the lock file: a foreign folder gets nothing written into it
+        folder.mkdir(parents=True, exist_ok=True)
         # One `lcil reproduce` per output folder at a time (each run folder has its own lock too).
         with FolderLock(folder, "lcil reproduce output folder"):
             return _train_study_write(r, train_fn)
