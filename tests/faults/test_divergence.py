@@ -16,7 +16,7 @@ import torch
 from typer.testing import CliRunner
 
 from lcil import Policy
-from lcil.cli.commands import app
+from lcil.cli.commands import app, final_test_error
 from lcil.train import CheckpointError, RunDir, TrainingDivergedError, load_checkpoint, make_config, train
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
@@ -112,3 +112,11 @@ def test_a_finite_policy_still_loads(tmp_path):
     policy = Policy.load(shutil.copytree(ASSET, tmp_path / "old"))
     sentence = "turn right at krucza street and drive straight"
     assert np.isfinite(policy.act(np.zeros((1, 4), np.float32), [sentence])).all()
+
+
+def test_the_final_line_says_a_non_finite_test_error_instead_of_failing(tmp_path):
+    rd = RunDir(tmp_path)
+    rd.write_metrics([{"epoch": 1, "seed": 0, "test_mse": math.inf}, {"epoch": 1, "seed": 1, "test_mse": 0.5}])
+    assert final_test_error(rd) == "test_mse at epoch 1: not finite for 1 of 2 seeds"
+    rd.write_metrics([{"epoch": 1, "seed": 0, "test_mse": 0.25}, {"epoch": 1, "seed": 1, "test_mse": 0.5}])
+    assert final_test_error(rd) == "test_mse at epoch 1 (mean of 2 seeds): 0.3750"
