@@ -119,6 +119,8 @@ class RunDir:
     LANGUAGE_FILES = (VOCAB, WORD_VECTORS, SENTENCE_EMBEDDINGS)
     #: The training state after the last epoch: what a warm-started run continues from.
     RESUME_FILES = (CHECKPOINT, METRICS)
+    #: Names that are folders in a run folder (any other known name is a file).
+    FOLDERS = (TENSORBOARD, MLFLOW, SEED_DATA)
 
     def __init__(self, path: str | os.PathLike) -> None:
         self.path = Path(path)
@@ -205,9 +207,6 @@ class RunDir:
     def lock(self) -> FolderLock:
         """The folder's exclusive writer lock (a context manager, re-entrant in one process)."""
         return FolderLock(self.path, "run folder")
-
-    #: Names that are folders in a run folder (any other known name is a file).
-    FOLDERS = (TENSORBOARD, MLFLOW, SEED_DATA)
 
     def check_usable(self) -> None:
         """`NotARunDirError` unless the folder is new, empty, or an lcil run folder: marked as
