@@ -26,6 +26,7 @@ from lcil.evaluate.probe import probe_hooks
 from lcil.experiments.grid import RunSpec, ablation_grid, grid, run_dir_name, train_config
 from lcil.experiments.parallel import run_in_worker, worker_pool
 from lcil.experiments.report_folder import RUNS, claim_report_folder
+from lcil.experiments.report_folder import check_out_dir as check_out_dir  # its old address
 from lcil.presets import Preset
 from lcil.progress import Progress
 from lcil.registry import ALGORITHMS
