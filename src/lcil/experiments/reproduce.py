@@ -34,7 +34,8 @@ from lcil.device import default_jobs, describe_machine, torch_threads
 from lcil.experiments.ablation import unique_runs
 from lcil.experiments.deviations import deviations, readings
 from lcil.experiments.grid import without_missing_extras
-from lcil.experiments.runner import TrainFn, check_out_dir, print_line, run_grid
+from lcil.experiments.report_folder import check_out_dir
+from lcil.experiments.runner import TrainFn, print_line, run_grid
 from lcil.experiments.studies import Reproduction, Section, merge_sections, run_studies, study_names
 from lcil.experiments.studies.thesis_figures import embeddings
 from lcil.files import FolderLock
