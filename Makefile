@@ -1,11 +1,12 @@
 # Two commands do everything on a fresh machine:
 #   make reproduce   set up .venv, then run the main job (lcil reproduce, quick preset)
-#   make test        set up .venv, run `make lint`, then the whole test suite; then the env
+#   make test        set up .venv, run `make lint`, build the docs (strict), then the whole test suite; then the env
 #                    tests again on the lowest supported gymnasium (GYM_LOW), in .venv-gym-low
 # While working on the code:
 #   make test-fast   every test not marked `slow` (no training beyond a few steps, no
 #                    reproduce, no fault matrix, no Ray/Optuna/MLflow/browser): after each change
 #   make lint        ruff (lint and format) and mypy, with the settings in pyproject.toml
+#   make docs        the documentation site (MkDocs) into site/
 VENV   ?= .venv
 PY     := $(VENV)/bin/python
 # torch 2.13.0 (CPU) lies on this kind of machine's disk; any torch the user already
@@ -17,7 +18,7 @@ GYM_LOW ?= gymnasium==0.29.1
 VENV_LOW ?= .venv-gym-low
 PY_LOW := $(VENV_LOW)/bin/python
 
-.PHONY: setup reproduce lint test test-fast test-gym-low bench clean
+.PHONY: setup reproduce lint test test-fast test-gym-low bench docs clean
 
 # What ruff checks and formats (mypy's files are in pyproject.toml).
 LINTED := src tests benchmarks examples
@@ -40,6 +41,7 @@ reproduce: setup
 # so that they never share the two cores with the parallel suite (under that load a Ctrl-C'd
 # reproduce has twice taken over 30 s to stop; cause not proven).
 test: setup lint
+	$(VENV)/bin/mkdocs build --strict --quiet
 	$(PYTEST) --deselect tests/faults/test_orphans.py::test_interrupting_reproduce_leaves_no_process
 	$(PY) -m pytest -q -p no:cacheprovider "tests/faults/test_orphans.py::test_interrupting_reproduce_leaves_no_process"
 	$(MAKE) test-gym-low
@@ -63,9 +65,13 @@ $(VENV_LOW)/.installed: pyproject.toml
 	$(PY_LOW) -c "import gymnasium; assert gymnasium.__version__ == '$(GYM_LOW)'.split('==')[1], gymnasium.__version__"
 	touch $@
 
+# The documentation site, into site/ (its pages' results tables: python docs/render_results.py).
+docs: setup
+	$(VENV)/bin/mkdocs build --strict
+
 bench: setup
 	$(PY) -m pip install -q -e ".[bench]"
 	for f in benchmarks/bench_*.py; do $(PY) $$f || exit 1; done
 
 clean:
-	rm -rf $(VENV) $(VENV_LOW) runs
+	rm -rf $(VENV) $(VENV_LOW) runs site

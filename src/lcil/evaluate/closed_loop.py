@@ -100,7 +100,7 @@ class ClosedLoopResult:
     seeds: list[int]
     """training seeds of the policy, in row order ([0] for a single policy or the expert)"""
     outcomes: list[list[EpisodeOutcome]]
-    """[seed row][episode] verdicts of the verifier"""
+    """`[seed row][episode]` verdicts of the verifier"""
     starts: np.ndarray
     """(n, 4) float32 start states (the same for every seed)"""
     instructions: list[str] | list[list[str]] | None
@@ -109,7 +109,7 @@ class ClosedLoopResult:
     split: str | None = None
     """"test" / "new_word" when the sentences came from that split, else None"""
     trajectories: list[list[np.ndarray]] | None = None
-    """[seed row][episode] (T, 4) states driven, when asked for (`keep_trajectories`)"""
+    """`[seed row][episode]` (T, 4) states driven, when asked for (`keep_trajectories`)"""
     time_limit: int = 0
     """steps allowed"""
 

@@ -1,0 +1,285 @@
+"""Render the results tables of the README and the documentation site from the results files.
+
+Every measured number the pages quote lives in a results file under version control:
+
+- `benchmarks/results/*.json`, written by the benchmark scripts;
+- `docs/results/quick_report.json`, collected from a `lcil reproduce` report by
+  `docs/collect_report.py`;
+- `docs/results/earlier_readme.json`, the tables of an earlier README whose runs are gone
+  (marked so on every table);
+- `src/lcil/scenarios/thesis_settings.toml`, the thesis's settings (read through `lcil.thesis`).
+
+A page asks for a table with a marker pair; everything between the two lines is this script's:
+
+    <!-- results: earlier driving-levers -->
+    ...
+    <!-- /results -->
+
+`python docs/render_results.py` rewrites the pages; `--check` rewrites nothing and exits 1
+naming every page that differs from what the files give (the test suite runs that check).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import re
+import sys
+from collections.abc import Callable, Iterable, Sequence
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parent.parent
+RESULTS = ROOT / "docs" / "results"
+BENCH = ROOT / "benchmarks" / "results"
+
+MARKER = re.compile(r"^<!-- results: (?P<spec>[^>]*?) -->\n(?P<body>.*?)^<!-- /results -->$", re.S | re.M)
+
+
+class ResultsError(ValueError):
+    """A marker names no known table, or a results file lacks what a table reads."""
+
+
+def _load(path: Path) -> dict[str, Any]:
+    return json.loads(path.read_text(encoding="utf-8"))
+
+
+def table(headers: Sequence[str], rows: Iterable[Sequence[Any]]) -> str:
+    """A Markdown table."""
+    out = ["| " + " | ".join(headers) + " |", "|" + "---|" * len(headers)]
+    out += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
+    return "\n".join(out)
+
+
+def _provenance(*parts: str) -> str:
+    return "*" + "; ".join(p for p in parts if p) + ".*"
+
+
+# --- the tables of an earlier README -------------------------------------------------------
+
+
+def earlier(table_id: str) -> str:
+    """One table of `earlier_readme.json`, with its command and where it comes from."""
+    doc = _load(RESULTS / "earlier_readme.json")
+    found = [t for t in doc["tables"] if t["id"] == table_id]
+    if not found:
+        known = ", ".join(t["id"] for t in doc["tables"])
+        raise ResultsError(f"earlier_readme.json has no table {table_id!r}; known: {known}")
+    t = found[0]
+    out = [table(t["headers"], t["rows"]), ""]
+    if t.get("command"):
+        out += ["```bash", t["command"], "```", ""]
+    out.append(_provenance(f"From an earlier version (commit {doc['commit']})", doc["machine"], doc["date"]))
+    return "\n".join(out)
+
+
+# --- the quick report ----------------------------------------------------------------------
+
+
+def _report() -> dict[str, Any]:
+    return _load(RESULTS / "quick_report.json")
+
+
+def _report_provenance(doc: dict[str, Any]) -> str:
+    return _provenance(
+        f"`{doc['command']}` on {doc['machine']}",
+        f"commit {doc['commit']}",
+        doc["date"],
+        f"wall time {doc['wall_time']}",
+    )
+
+
+def report_part(part: str) -> str:
+    """A part of the collected quick report: its Table 8.1, the thesis's, the findings, the closed loop."""
+    doc = _report()
+    if part == "provenance":
+        return _report_provenance(doc)
+    if part == "findings":
+        rows = [(f["number"], f["title"], f"**{f['verdict']}**") for f in doc["findings"]]
+        return "\n".join([doc["findings_summary"], "", table(["", "finding of chapter 8", "here"], rows)])
+    if part == "teaser":
+        # The README's teaser: the closed-loop success on the seen-word columns and the findings' count.
+        t = doc["tables"]["closed-loop"]
+        keep = [i for i, h in enumerate(t["headers"]) if i == 0 or h in ("Multi", "Comp", "Amb")]
+        rows = [[r[i].split(" / ")[0] for i in keep] for r in t["rows"]]
+        return "\n".join(
+            [
+                table([t["headers"][i] for i in keep], rows),
+                "",
+                f"Closed-loop success in %, mean ± 95 % t over seeds (Wilson of the pooled episodes). "
+                f"{doc['findings_summary']}",
+                "",
+                _report_provenance(doc),
+            ]
+        )
+    if part not in doc["tables"]:
+        raise ResultsError(f"quick_report.json has no table {part!r}; known: {', '.join(doc['tables'])}")
+    t = doc["tables"][part]
+    return "\n".join([table(t["headers"], t["rows"]), "", _report_provenance(doc)])
+
+
+# --- the benchmarks ------------------------------------------------------------------------
+
+
+def _bench_provenance(d: dict[str, Any], script: str, when: str) -> str:
+    m = d.get("machine", d)
+    return _provenance(
+        f"`benchmarks/{script}.py`",
+        f"Python {m.get('python', '?')}, {m.get('cpus', '?')} CPUs, {m.get('platform', '?')}",
+        when,
+    )
+
+
+def bench(name: str) -> str:
+    """A table of one benchmark's results file."""
+    if name == "sim":
+        d = _load(BENCH / "bench_sim.json")
+        s, tg, met = d["summary"], d["targets"], d["met"]
+        rows = [
+            (k, f"{v:,.4g}", f"{tg[k]:,.4g}" if k in tg else "–", ("yes" if met[k] else "**no**") if k in met else "–")
+            for k, v in s.items()
+        ]
+        return "\n".join([table(["measure", "value", "target", "met"], rows), "", _bench_provenance(d, "bench_sim", d["time"])])
+    if name == "train":
+        d = _load(BENCH / "bench_train.json")
+        rows = []
+        for length, r in d["lcil"].items():
+            for threads, t in r["threads"].items():
+                batched, stepwise, base = (
+                    t["batched_samples_seeds_per_s"],
+                    t["stepwise_samples_seeds_per_s"],
+                    t["baseline_samples_seeds_per_s"],
+                )
+                rows.append(
+                    (length, threads, f"{batched:,.0f}", f"{stepwise:,.0f}", f"{base:,.0f}", f"{batched / base:.1f}×")
+                )
+        headers = [
+            "sentences",
+            "threads",
+            "batched, compiled GRU",
+            "batched, stepwise GRU",
+            "one seed at a time",
+            "speed-up",
+        ]
+        note = (
+            f"L-CIL at thesis settings (batch {d['batch']}, {d['seeds']} seeds), samples × seeds per second; "
+            f"torch {d['torch']}, load {d['load_avg_1min_start']:.2g} at the start."
+        )
+        return "\n".join([table(headers, rows), "", note, "", _bench_provenance(d, "bench_train", "")])
+    if name == "grid":
+        d = _load(BENCH / "bench_train.json")
+        rows = [
+            ("as `lcil reproduce` trains it", f"{d['grid_hours_experiments_py']:.1f}", f"{d['grid_hours_experiments_py_stepwise']:.1f}"),
+            ("as 165 separate runs", f"{d['grid_hours_165_runs']:.1f}", f"{d['grid_hours_165_runs_stepwise']:.1f}"),
+        ]
+        out = [table(["the thesis grid", "hours, compiled GRU", "hours, stepwise GRU"], rows), ""]
+        out.append(f"One process at {d['grid_threads']} torch thread(s), from the per-batch times above.")
+        rows = []
+        for f in ("estimate_thesis_grid", "estimate_thesis_grid_rescaled"):
+            e = _load(BENCH / f"{f}.json")
+            rows.append((f"`{f}.json`", f"{e['serial_s'] / 3600:.1f}", f"{e['makespan_s'] / 3600:.1f}", e["jobs"]))
+        out += ["", table(["estimate", "hours in one process", "hours on `jobs` processes", "jobs"], rows)]
+        out += ["", "`estimate_thesis_grid.py` trains one epoch of every run at full settings and extrapolates; "
+                "`--rescale` scales the last estimate by `bench_train.py`'s side-by-side ratios."]
+        out += ["", _bench_provenance(d, "bench_train", "")]
+        return "\n".join(out)
+    raise ResultsError(f"no benchmark table {name!r}; known: sim, train, grid")
+
+
+# --- the thesis's settings -----------------------------------------------------------------
+
+
+def _value(v: Any) -> str:
+    if isinstance(v, dict):
+        return ", ".join(f"{k}: {_value(x)}" for k, x in v.items())
+    if isinstance(v, (list, tuple)):
+        return "(" + ", ".join(_value(x) for x in v) + ")"
+    return f"`{v}`" if v is not None else "–"
+
+
+def thesis_settings_table() -> str:
+    """The thesis's settings beside the `tuned` defaults and the `quick` preset's values."""
+    from lcil.thesis import thesis_settings
+    from lcil.train.config import TrainConfig, make_config
+
+    tuned = TrainConfig()
+    quick = make_config("quick", algo="lcil", experiment="multi-confusion")
+    rows = []
+    for s in thesis_settings():
+        if s.field:
+            ours = (_value(getattr(tuned, s.name)), _value(getattr(quick, s.name)))
+        else:
+            ours = (s.package, s.package)
+        reading = s.reading.replace("\n", " ").replace("|", "\\|") if s.reading else ""
+        rows.append((f"`{s.name}`", s.what, s.where, _value(s.value) if s.field else s.thesis, *ours, reading))
+    headers = ["setting", "what", "where", "the thesis (`thesis` preset)", "`tuned`", "`quick` (L-CIL, Multi)", "reading taken"]
+    note = _provenance("Generated from `src/lcil/scenarios/thesis_settings.toml` through `lcil.thesis`, and from `TrainConfig` and `lcil.presets`")
+    return "\n".join([table(headers, rows), "", note])
+
+
+# --- pages ---------------------------------------------------------------------------------
+
+SOURCES: dict[str, Callable[[str], str]] = {
+    "earlier": earlier,
+    "report": report_part,
+    "bench": bench,
+    "thesis": lambda what: thesis_settings_table() if what == "settings" else _unknown("thesis", what),
+}
+
+
+def _unknown(kind: str, what: str) -> str:
+    raise ResultsError(f"no {kind} table {what!r}")
+
+
+def render_spec(spec: str) -> str:
+    kind, _, what = spec.strip().partition(" ")
+    if kind not in SOURCES:
+        raise ResultsError(f"unknown results source {kind!r} in marker {spec!r}; known: {', '.join(SOURCES)}")
+    return SOURCES[kind](what.strip())
+
+
+def render_page(text: str) -> str:
+    """The page with every marker pair's content rendered afresh."""
+    return MARKER.sub(lambda m: f"<!-- results: {m['spec']} -->\n{render_spec(m['spec'])}\n<!-- /results -->", text)
+
+
+def pages(root: Path = ROOT) -> list[Path]:
+    """Every page that may hold markers: the README and the site's pages."""
+    return [root / "README.md", *sorted((root / "docs").rglob("*.md"))]
+
+
+@dataclasses.dataclass(frozen=True)
+class Stale:
+    page: Path
+    rendered: str
+
+
+def stale_pages(root: Path = ROOT) -> list[Stale]:
+    """The pages whose tables differ from what the results files give."""
+    out = []
+    for p in pages(root):
+        text = p.read_text(encoding="utf-8")
+        new = render_page(text)
+        if new != text:
+            out.append(Stale(p, new))
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--check", action="store_true", help="rewrite nothing; exit 1 naming every stale page")
+    args = ap.parse_args(argv)
+    stale = stale_pages()
+    for s in stale:
+        rel = s.page.relative_to(ROOT)
+        if args.check:
+            print(f"{rel}: its tables differ from the results files (run python docs/render_results.py)")
+        else:
+            s.page.write_text(s.rendered, encoding="utf-8")
+            print(f"{rel}: tables rendered")
+    return 1 if args.check and stale else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
