@@ -107,8 +107,8 @@ def report_part(part: str) -> str:
             [
                 table([t["headers"][i] for i in keep], rows),
                 "",
-                f"Closed-loop success in %, mean ± 95 % t over seeds (Wilson of the pooled episodes). "
-                f"{doc['findings_summary']}",
+                "Closed-loop success in %, mean ± 95 % t over seeds (Wilson of the pooled episodes). "
+                f"Chapter 8's {doc['findings_summary'].removeprefix('Summary, ')}",
                 "",
                 _report_provenance(doc),
             ]
@@ -140,7 +140,9 @@ def bench(name: str) -> str:
             (k, f"{v:,.4g}", f"{tg[k]:,.4g}" if k in tg else "–", ("yes" if met[k] else "**no**") if k in met else "–")
             for k, v in s.items()
         ]
-        return "\n".join([table(["measure", "value", "target", "met"], rows), "", _bench_provenance(d, "bench_sim", d["time"])])
+        return "\n".join(
+            [table(["measure", "value", "target", "met"], rows), "", _bench_provenance(d, "bench_sim", d["time"])]
+        )
     if name == "train":
         d = _load(BENCH / "bench_train.json")
         rows = []
@@ -170,7 +172,11 @@ def bench(name: str) -> str:
     if name == "grid":
         d = _load(BENCH / "bench_train.json")
         rows = [
-            ("as `lcil reproduce` trains it", f"{d['grid_hours_experiments_py']:.1f}", f"{d['grid_hours_experiments_py_stepwise']:.1f}"),
+            (
+                "as `lcil reproduce` trains it",
+                f"{d['grid_hours_experiments_py']:.1f}",
+                f"{d['grid_hours_experiments_py_stepwise']:.1f}",
+            ),
             ("as 165 separate runs", f"{d['grid_hours_165_runs']:.1f}", f"{d['grid_hours_165_runs_stepwise']:.1f}"),
         ]
         out = [table(["the thesis grid", "hours, compiled GRU", "hours, stepwise GRU"], rows), ""]
@@ -180,8 +186,11 @@ def bench(name: str) -> str:
             e = _load(BENCH / f"{f}.json")
             rows.append((f"`{f}.json`", f"{e['serial_s'] / 3600:.1f}", f"{e['makespan_s'] / 3600:.1f}", e["jobs"]))
         out += ["", table(["estimate", "hours in one process", "hours on `jobs` processes", "jobs"], rows)]
-        out += ["", "`estimate_thesis_grid.py` trains one epoch of every run at full settings and extrapolates; "
-                "`--rescale` scales the last estimate by `bench_train.py`'s side-by-side ratios."]
+        out += [
+            "",
+            "`estimate_thesis_grid.py` trains one epoch of every run at full settings and extrapolates; "
+            "`--rescale` scales the last estimate by `bench_train.py`'s side-by-side ratios.",
+        ]
         out += ["", _bench_provenance(d, "bench_train", "")]
         return "\n".join(out)
     raise ResultsError(f"no benchmark table {name!r}; known: sim, train, grid")
@@ -213,8 +222,17 @@ def thesis_settings_table() -> str:
             ours = (s.package, s.package)
         reading = s.reading.replace("\n", " ").replace("|", "\\|") if s.reading else ""
         rows.append((f"`{s.name}`", s.what, s.where, _value(s.value) if s.field else s.thesis, *ours, reading))
-    headers = ["setting", "what", "where", "the thesis (`thesis` preset)", "`tuned`", "`quick` (L-CIL, Multi)", "reading taken"]
-    note = _provenance("Generated from `src/lcil/scenarios/thesis_settings.toml` through `lcil.thesis`, and from `TrainConfig` and `lcil.presets`")
+    headers = [
+        "setting",
+        "what",
+        "where",
+        "the thesis (`thesis` preset)",
+        "`tuned`",
+        "`quick` (L-CIL, Multi)",
+        "reading taken",
+    ]
+    record = "Generated from `src/lcil/scenarios/thesis_settings.toml` through `lcil.thesis`"
+    note = _provenance(record, "the other columns from `TrainConfig` and `lcil.presets`")
     return "\n".join([table(headers, rows), "", note])
 
 
