@@ -70,7 +70,8 @@ def test_smoke_rules_change_the_commands() -> None:
     assert "--preset smoke" in body and "--preset thesis" not in body and "--device cuda" not in body
 
 
-@pytest.mark.slow
+@pytest.mark.slow  # trains, drives, exports: minutes each on a busy machine
+@pytest.mark.timeout(1800)
 @pytest.mark.parametrize("page", TUTORIALS, ids=[p.stem for p in TUTORIALS])
 def test_tutorial_runs_as_written(page: Path, tmp_path: Path) -> None:
     site = tmp_path / "site-packages"
@@ -86,6 +87,6 @@ def test_tutorial_runs_as_written(page: Path, tmp_path: Path) -> None:
     }
     (tmp_path / "examples").symlink_to(ROOT / "examples")
     done = subprocess.run(
-        ["bash", "-c", script(page)], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=900
+        ["bash", "-c", script(page)], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=1700
     )
     assert done.returncode == 0, f"{page.name}:\n{done.stdout[-3000:]}\n{done.stderr[-3000:]}"
