@@ -1,9 +1,11 @@
 """`lcil train --log mlflow`: every per-epoch metric of metrics.jsonl and the config, read back
-through MLflow's client API from a local store; stores that are not local are refused."""
+through MLflow's client API from a local store (by default an SQLite database in the run
+folder); stores that are not local are refused."""
 
 from __future__ import annotations
 
 import json
+import os
 import sys
 
 import pytest
@@ -64,7 +66,12 @@ def test_every_metric_and_the_config_read_back_and_a_resumed_run_is_one_mlflow_r
     _train(out, "mlflow", "--epochs", "1")
     result = _train(out, "mlflow", "--epochs", "2")  # resumes: the MLflow run rebuilt from metrics.jsonl
     run = RunDir(out)
-    client = client_at(run.mlflow.resolve().as_uri())
+    # The default store is an SQLite database in the run folder: no file store, no opt-in needed.
+    assert "MLFLOW_ALLOW_FILE_STORE" not in os.environ
+    assert (out / "mlruns" / "mlflow.db").is_file()
+    uri = f"sqlite:///{(out / 'mlruns' / 'mlflow.db').resolve()}"
+    assert f"--backend-store-uri {uri}" in result.output
+    client = client_at(uri)
     [logged] = _runs(client)
     assert logged.data.tags[RUN_DIR_TAG] == str(out.resolve()) and logged.info.status == "FINISHED"
     assert f"mlflow: run {logged.info.run_id}" in result.output
@@ -87,6 +94,7 @@ def test_every_metric_and_the_config_read_back_and_a_resumed_run_is_one_mlflow_r
     from mlflow.artifacts import load_dict
 
     assert load_dict(f"{logged.info.artifact_uri}/config.json") == config
+    assert logged.info.artifact_uri.startswith((out / "mlruns" / "artifacts").resolve().as_uri())
 
 
 @pytest.mark.slow  # MLflow beside TensorBoard, a training run

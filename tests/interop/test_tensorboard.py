@@ -17,8 +17,9 @@ from tensorboard.backend.event_processing.event_accumulator import EventAccumula
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
-def _events(run: RunDir) -> EventAccumulator:
-    acc = EventAccumulator(str(run.tensorboard), size_guidance={"scalars": 0, "tensors": 0})
+def _events(run: RunDir, seed: int) -> EventAccumulator:
+    """One seed's TensorBoard run: its own folder, so that TensorBoard overlays the seeds."""
+    acc = EventAccumulator(str(run.tensorboard / f"seed_{seed}"), size_guidance={"scalars": 0, "tensors": 0})
     acc.Reload()
     return acc
 
@@ -54,21 +55,26 @@ def test_every_metric_and_the_config_are_mirrored_and_a_resumed_run_gets_one_log
     run = _train(out, "--epochs", "2")  # resumes: epoch 2 only, the log rebuilt from metrics.jsonl
     rows = run.read_metrics()
     assert sorted({r["epoch"] for r in rows}) == [1, 2]
-    acc = _events(run)
-    assert [e.step for e in acc.Scalars("train_loss/seed_0")] == [1, 2]
-    tags = set(acc.Tags()["scalars"])
-    for row in rows:
-        for name, value in row.items():
-            if name in ("epoch", "seed"):
-                continue
-            tag = f"{name}/seed_{row['seed']}"
-            assert tag in tags, tag
-            [event] = [e for e in acc.Scalars(tag) if e.step == row["epoch"]]
-            assert event.value == pytest.approx(value, rel=1e-6)
-    assert {int(t.rsplit("_", 1)[1]) for t in tags} == {0, 1}
-    text = acc.Tensors("config/text_summary")[0].tensor_proto.string_val[0].decode()
+    assert sorted(p.name for p in run.tensorboard.iterdir()) == ["seed_0", "seed_1"]
     config = json.loads(run.config.read_text())
-    assert f'"algo": "{config["algo"]}"' in text and f'"epochs": {config["epochs"]}' in text
+    for seed in (0, 1):
+        acc = _events(run, seed)
+        assert [e.step for e in acc.Scalars("train_loss")] == [1, 2]
+        tags = set(acc.Tags()["scalars"])
+        expected = set()
+        for row in (r for r in rows if r["seed"] == seed):
+            for name, value in row.items():
+                if name in ("epoch", "seed"):
+                    continue
+                expected.add(name)
+                [event] = [e for e in acc.Scalars(name) if e.step == row["epoch"]]
+                assert event.value == pytest.approx(value, rel=1e-6)
+        assert tags == expected
+        text = acc.Tensors("config/text_summary")[0].tensor_proto.string_val[0].decode()
+        assert f'"algo": "{config["algo"]}"' in text and f'"epochs": {config["epochs"]}' in text
+    # the seeds' runs hold their own numbers
+    first, second = (_events(run, s).Scalars("train_loss")[0].value for s in (0, 1))
+    assert first != second
 
 
 def test_an_unknown_tracker_is_a_usage_error(tmp_path):

@@ -207,7 +207,8 @@ def train_command(
         None,
         "--log",
         help="Also mirror every epoch's metrics and the config to: tensorboard "
-        "(<out>/tensorboard/), mlflow (a local store, <out>/mlruns/, or mlflow=FOLDER), or both "
+        "(<out>/tensorboard/, one run per seed), mlflow (a local SQLite store, <out>/mlruns/mlflow.db, or "
+        "mlflow=STORE: an sqlite: URI, or a folder for MLflow's file store), or both "
         "(tensorboard,mlflow); metrics.jsonl stays the record.",
     ),
     quiet: bool = typer.Option(
@@ -348,7 +349,8 @@ def world(
         False, "--quiet", "-q", help="No progress (bars or lines): only errors and the final path."
     ),
 ) -> None:
-    """Generate the thesis's demonstration set (9 behaviours × n) and draw the map with the expert's routes."""
+    """Generate the demonstration set (17 behaviours × n: the thesis's 9, the recombination and transfer splits' 8)
+    and draw the map with the expert's routes."""
 
     summary = write_world(out, n=n, seed=seed, log=None if quiet else typer.echo)
     if quiet:
@@ -364,7 +366,10 @@ def export_command(
         help="The Minari dataset id to write, e.g. lcil/warsaw-expert-v0 (under MINARI_DATASETS_PATH).",
     ),
     behavior: list[str] = typer.Option(
-        None, "--behavior", help="A behaviour id to export (repeat it); default: all nine."
+        None,
+        "--behavior",
+        help="A behaviour id to export (repeat it); default: all 17 (the thesis's 9, the "
+        "recombination and transfer splits' 8).",
     ),
     n: int = typer.Option(10, min=1, help="Demonstrations per behaviour."),
     seed: int = typer.Option(0, min=0, help="Seed of the starts (as lcil world) and of the instructions."),

@@ -1,7 +1,7 @@
 """The expert's demonstrations as a Minari dataset (`lcil export --format minari`).
 
 `export_minari(dataset_id, behaviors=None, n=10, seed=0)` takes `n` demonstrations of
-each chosen behaviour (default: all nine) from `lcil.world.expert.demonstrate(b, n, seed)`
+each chosen behaviour (default: every behaviour of `behaviors.toml`) from `lcil.world.expert.demonstrate(b, n, seed)`
 — the same starts and actions as `lcil world --n n --seed seed` — and replays each
 through `lcil/Warsaw-v0` under Minari's `DataCollector(record_infos=True)`, from the
 demonstration's first state (`lcil.interop.replay`). So each episode holds
@@ -65,7 +65,7 @@ def export_minari(
 ) -> MinariDataset:
     """Write the expert's demonstrations as the Minari dataset `dataset_id`; return it.
 
-    `behaviors`: ids (default: all nine); `n` demonstrations of each; `features` the env's
+    `behaviors`: ids (default: every behaviour); `n` demonstrations of each; `features` the env's
     ("pose" or "beams"). An existing dataset of that id raises `ExportError` unless
     `overwrite`.
     """

@@ -2,8 +2,9 @@
 
 `TensorBoardMirror(run_dir).sync()` writes every row of the run's `metrics.jsonl` (one
 per epoch and seed: losses, test errors, BLEU, and any closed-loop probe columns) as
-scalars `<metric>/seed_<s>` at step = epoch, and the run's `config.json` as the text
-`config`, into `RunDir.tensorboard` (`<run>/tensorboard/`). `metrics.jsonl` stays the
+scalars `<metric>` at step = epoch, one TensorBoard run per seed (`<run>/tensorboard/seed_<s>/`,
+so that TensorBoard overlays the seeds), and the run's `config.json` as the text `config` in
+each. `metrics.jsonl` stays the
 source of truth: the mirror starts afresh from it each time it is opened (a resumed run
 gets one consistent event log), and `sync()` adds the rows written since. `lcil train
 --log tensorboard` calls it after every epoch. TensorBoard is an optional extra
@@ -12,12 +13,15 @@ gets one consistent event log), and `sync()` adds the rows written since. `lcil 
 `MlflowMirror(run_dir, uri=None)` does the same into a local MLflow store: one MLflow run
 (named after the folder, tagged `lcil.run_dir` with its absolute path) in the experiment
 "lcil", each metric `<metric>/seed_<s>` at step = epoch, every config field a parameter and
-`config.json` an artifact. The store is `<run>/mlruns/` (a file store) unless `uri` names
-another local one: a folder or `file:` URI, or an `sqlite:` database; nothing goes over the
-network. Opened again (a resumed run), it deletes that folder's earlier MLflow run and logs
-a new one from `metrics.jsonl`. MLflow is an optional extra (`pip install "lcil[mlflow]"`,
-which is `mlflow-skinny`), loaded lazily. MLflow 3 refuses file stores unless
-`MLFLOW_ALLOW_FILE_STORE` is true; the mirror sets it (unless set) for its own process.
+`config.json` an artifact. The store is an SQLite database, MLflow's recommended backend,
+`sqlite:///<run>/mlruns/mlflow.db` (its artifacts beside it, `<run>/mlruns/artifacts/`), unless
+`uri` names another local one: an `sqlite:` database, or a folder or `file:` URI for MLflow's
+file store; nothing goes over the network. Opened again (a resumed run), it deletes that
+folder's earlier MLflow run and logs a new one from `metrics.jsonl`. MLflow is an optional
+extra (`pip install "lcil[mlflow]"`: `mlflow-skinny`, and SQLAlchemy and Alembic for the
+SQLite store), loaded lazily. MLflow 3 refuses file stores unless
+`MLFLOW_ALLOW_FILE_STORE` is true; the mirror sets it (unless set) for its own process when
+asked for one.
 
 `make_tracker("tensorboard,mlflow=DIR", run_dir)` gives the trackers `lcil train --log` asks for.
 """
@@ -46,6 +50,8 @@ _NOT_METRICS = ("epoch", "seed")
 #: The MLflow experiment the runs are logged in, and the tag naming each one's run folder.
 MLFLOW_EXPERIMENT = "lcil"
 RUN_DIR_TAG = "lcil.run_dir"
+#: The SQLite database of a run folder's own MLflow store, in `RunDir.mlflow` (`<run>/mlruns/`).
+MLFLOW_DATABASE = "mlflow.db"
 
 
 class TrackingError(ValueError):
@@ -82,42 +88,48 @@ def _summary_writer() -> type[SummaryWriter]:
 
 
 class TensorBoardMirror:
-    """Mirrors a run folder's metrics and config into TensorBoard event files."""
+    """Mirrors a run folder's metrics and config into TensorBoard event files, one run per seed."""
 
     def __init__(self, run_dir: str | os.PathLike[str]) -> None:
         self._writer_class = _summary_writer()  # fails here, before any training, if tensorboard is missing
         self.run = RunDir(run_dir)
         # opened at the first sync: the folder is then a run's (config.json written)
-        self._writer: SummaryWriter | None = None
+        self._writers: dict[int, SummaryWriter] | None = None
         self._written: set[tuple[int, int]] = set()
-        self._config_written = False
-
-    def _open(self) -> SummaryWriter:
-        if self._writer is None:
-            shutil.rmtree(self.run.tensorboard, ignore_errors=True)  # rebuilt from metrics.jsonl
-            self.run.tensorboard.mkdir(parents=True, exist_ok=True)
-            self._writer = self._writer_class(log_dir=str(self.run.tensorboard))
-        return self._writer
 
     @property
     def log_dir(self) -> Path:
         return self.run.tensorboard
 
+    def seed_dir(self, seed: int) -> Path:
+        """The TensorBoard run of one seed."""
+        return self.run.tensorboard / f"seed_{seed}"
+
+    def _writer(self, writers: dict[int, SummaryWriter], seed: int) -> SummaryWriter:
+        if seed not in writers:
+            writer = self._writer_class(log_dir=str(self.seed_dir(seed)))
+            if self.run.config.exists():
+                config = json.loads(self.run.config.read_text())
+                writer.add_text("config", "```\n" + json.dumps(config, indent=2, sort_keys=True) + "\n```", 0)
+            writers[seed] = writer
+        return writers[seed]
+
     def sync(self, epoch: int | None = None) -> int:
-        """Write the metric rows not yet mirrored (and the config, once); returns how many.
+        """Write the metric rows not yet mirrored (each seed's run with the config, once); returns how many.
 
         `epoch` is ignored: the signature of `lcil.train.train`'s `on_epoch_end` hooks."""
-        writer = self._open()
-        if not self._config_written and self.run.config.exists():
-            config = json.loads(self.run.config.read_text())
-            writer.add_text("config", "```\n" + json.dumps(config, indent=2, sort_keys=True) + "\n```", 0)
-            self._config_written = True
+        if self._writers is None:
+            shutil.rmtree(self.run.tensorboard, ignore_errors=True)  # rebuilt from metrics.jsonl
+            self._writers = {}
+        self.run.tensorboard.mkdir(parents=True, exist_ok=True)
         new = 0
         for (epoch, seed), values in new_rows(self.run, self._written):
+            writer = self._writer(self._writers, seed)
             for name, value in values.items():
-                writer.add_scalar(f"{name}/seed_{seed}", value, epoch)
+                writer.add_scalar(name, value, epoch)
             new += 1
-        writer.flush()
+        for writer in self._writers.values():
+            writer.flush()
         return new
 
     def where(self) -> str:
@@ -125,8 +137,8 @@ class TensorBoardMirror:
         return f"tensorboard: tensorboard --logdir {self.log_dir}"
 
     def close(self) -> None:
-        if self._writer is not None:
-            self._writer.close()
+        for writer in (self._writers or {}).values():
+            writer.close()
 
     def __enter__(self) -> TensorBoardMirror:
         return self
@@ -166,7 +178,7 @@ class MlflowMirror:
     def __init__(self, run_dir: str | os.PathLike[str], uri: str | None = None) -> None:
         client_class, self._entities = _mlflow()  # fails here, before any training, if MLflow is missing
         self.run = RunDir(run_dir)
-        self.uri = local_store_uri(uri if uri else self.run.mlflow)
+        self.uri = local_store_uri(uri) if uri else self.default_uri(self.run)
         if self.uri.startswith("file:"):
             # MLflow 3 refuses file stores ("maintenance mode") without this opt-in; a user's own setting wins.
             os.environ.setdefault("MLFLOW_ALLOW_FILE_STORE", "true")
@@ -176,14 +188,32 @@ class MlflowMirror:
         self._written: set[tuple[int, int]] = set()
         self._config_written = False
 
+    @staticmethod
+    def default_uri(run: RunDir) -> str:
+        """The run folder's own store: an SQLite database in `<run>/mlruns/`."""
+        return f"sqlite:///{(run.mlflow / MLFLOW_DATABASE).resolve()}"
+
+    def _artifact_location(self) -> str | None:
+        """Where a new experiment of an SQLite store keeps its artifacts: beside the database
+        (MLflow's own default is `./mlruns` of the working directory). None: the store's default."""
+        parsed = urlparse(self.uri)
+        if parsed.scheme != "sqlite" or not parsed.path.strip("/"):
+            return None
+        database = Path(parsed.path[1:] if parsed.path.startswith("//") else parsed.path)
+        return (database.parent / "artifacts").resolve().as_uri()
+
     def check(self) -> None:
         """`TrackingError` unless the store can be opened (before any training)."""
         if self._client is None:
             try:
+                if self.uri == self.default_uri(self.run):
+                    self.run.mlflow.mkdir(parents=True, exist_ok=True)
                 client = self._client_class(tracking_uri=self.uri)
                 experiment = client.get_experiment_by_name(MLFLOW_EXPERIMENT)
                 self._experiment_id = (
-                    experiment.experiment_id if experiment else client.create_experiment(MLFLOW_EXPERIMENT)
+                    experiment.experiment_id
+                    if experiment
+                    else client.create_experiment(MLFLOW_EXPERIMENT, artifact_location=self._artifact_location())
                 )
             except Exception as e:  # MLflow's own errors: a store it refuses or cannot write
                 raise TrackingError(
@@ -308,6 +338,7 @@ def make_tracker(spec: str | None, run_dir: str | os.PathLike[str]) -> Trackers 
 
 
 __all__ = [
+    "MLFLOW_DATABASE",
     "MLFLOW_EXPERIMENT",
     "RUN_DIR_TAG",
     "TRACKERS",
