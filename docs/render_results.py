@@ -127,7 +127,7 @@ def _bench_provenance(d: dict[str, Any], script: str, when: str) -> str:
     return _provenance(
         f"`benchmarks/{script}.py`",
         f"Python {m.get('python', '?')}, {m.get('cpus', '?')} CPUs, {m.get('platform', '?')}",
-        when,
+        when or "the file records no date",
     )
 
 
