@@ -72,7 +72,12 @@ def main() -> None:
         "command": f"benchmarks/unknown_word_policies.py {args.folder} --episodes {args.episodes}",
         "commit": _commit(),
         "date": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-        "machine": {"platform": platform.platform(), "cpus": os.cpu_count(), "torch": torch.__version__},
+        "machine": {
+            "platform": platform.platform(),
+            "python": platform.python_version(),
+            "cpus": os.cpu_count(),
+            "torch": torch.__version__,
+        },
         "load_avg_1min_start": os.getloadavg()[0],
         "episodes_per_paraphrase_and_seed": args.episodes,
         "default": unknown.resolve_policy(unknown.DEFAULT_POLICY),

@@ -193,7 +193,26 @@ def bench(name: str) -> str:
         ]
         out += ["", _bench_provenance(d, "bench_train", "")]
         return "\n".join(out)
-    raise ResultsError(f"no benchmark table {name!r}; known: sim, train, grid")
+    if name == "unknown-words":
+        d = _load(BENCH / "unknown_word_policies.json")
+        rows = []
+        for algo, r in d["learners"].items():
+            for policy, p in r["policies"].items():
+                rows.append((algo, policy, _pct_seed(p["success"]), _pct_seed(p["following"]), p["refused"]))
+        headers = ["learner", "unknown-word policy", "success", "following", "paraphrases refused"]
+        note = (
+            f"The shipped paraphrases, {d['episodes_per_paraphrase_and_seed']} start(s) per paraphrase and seed, "
+            "every seed of the quick report's Multi runs; mean ± 95 % t half-width over seeds, the Wilson "
+            f"interval of the episodes pooled over seeds in brackets; the default, `auto`, is `{d['default']}` "
+            f"here. Load {d['load_avg_1min_start']:.0f} at the start."
+        )
+        return "\n".join([table(headers, rows), "", note, "", _bench_provenance(d, "unknown_word_policies", d["date"])])
+    raise ResultsError(f"no benchmark table {name!r}; known: sim, train, grid, unknown-words")
+
+
+def _pct_seed(s: dict[str, Any]) -> str:
+    lo, hi = s["pooled_episodes_wilson"]
+    return f"{100 * s['mean']:.0f} ± {100 * s['seed_t_half_width']:.0f} (pooled {100 * lo:.0f}–{100 * hi:.0f})"
 
 
 # --- the thesis's settings -----------------------------------------------------------------
