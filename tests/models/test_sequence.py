@@ -1,6 +1,8 @@
 """The compiled whole-sequence recurrences (lcil.models.sequence) against the stepwise ones and
 against finite differences: same outputs, same gradients, same numbers twice."""
 
+import platform
+
 import pytest
 import torch
 from test_cell import _check_gradient, _decoder_inputs, _encoder_inputs, _live, needs_kernel
@@ -82,6 +84,8 @@ def test_float32_agrees_with_stepwise_and_repeats_bit_for_bit():
 
 def test_seed_gru_runs_the_compiled_recurrence_on_cpu_and_the_stepwise_one_without_the_kernel():
     gru = SeedGRU(2, 3, 4)
+    for s in range(2):  # made with torch.empty: uninitialised weights may be anything, NaN included
+        gru.init_seed(s, torch.Generator().manual_seed(s), "default")
     x = torch.randn(2, 5, 6, 3, requires_grad=True)
     _, h = gru(x, torch.tensor([6, 4, 3, 2, 1]))
     assert type(h.grad_fn).__name__ == "EncoderSequenceBackward"
@@ -114,3 +118,35 @@ def test_cuda_runs_the_stepwise_recurrences_and_agrees_with_the_compiled_cpu_one
     _, h_gpu = gru.cuda()(x.cuda(), lengths.cuda())
     assert type(h_gpu.grad_fn).__name__ == "GRURecurrenceBackward"
     assert torch.allclose(h_cpu, h_gpu.cpu(), atol=1e-5)
+
+
+#: A target every CPU of the architecture runs, against which the native build is compared.
+GENERIC_TARGET = {"x86_64": "x86-64", "AMD64": "x86-64", "aarch64": "armv8-a", "arm64": "armv8-a"}
+
+
+@pytest.mark.slow  # compiles the kernels twice
+def test_a_generic_build_gives_the_native_builds_numbers_bit_for_bit(tmp_path, monkeypatch):
+    """No fast-math, no contraction: the instruction set compiled for changes no bit (float32,
+    whole recurrences and the stepwise loops' step kernels, forward and backward)."""
+    generic = GENERIC_TARGET.get(platform.machine())
+    if generic is None:
+        pytest.skip(f"no generic target known for {platform.machine()}")
+    monkeypatch.setenv("LCIL_KERNEL_DIR", str(tmp_path))
+    builds = {target: cell.build(target) for target in ("native", generic)}
+    assert all(builds.values()), "both builds compile"
+
+    def run():
+        x, h0, params, lengths, prefix = _encoder_inputs(torch.float32, seed=7)
+        dargs, feedback, L, dprefix = _decoder_inputs(torch.float32, seed=8)
+        loss, last = _encoder_loss(EncoderSequence, x, h0, params, lengths, prefix)
+        out = DecoderSequence.apply(*dargs, feedback, L, dprefix)
+        step_loss, step_last = _encoder_loss(GRURecurrence, x, h0, params, lengths, prefix)
+        total = loss + out.square().sum() + step_loss
+        return [last.detach(), out.detach(), step_last.detach(), *torch.autograd.grad(total, [x, h0, *params, *dargs])]
+
+    results = []
+    for lib in builds.values():
+        with cell.use_library(lib):
+            results.append(run())
+    for a, b in zip(*results):
+        assert torch.equal(a, b)

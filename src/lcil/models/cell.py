@@ -16,6 +16,31 @@ Where they cannot be used (no compiler, a CUDA tensor, a dtype other than float3
 the same equations as torch operations, so the code is device-agnostic; the paths agree to
 float rounding (tested).
 
+## Reproducibility across CPUs
+
+The kernels' numbers do not depend on the CPU, the instruction set the compiler targets or
+the compiler: in float32 (what training runs) every build gives the same bits. They are
+compiled without `-ffast-math` and with `-ffp-contract=off` (`FLAGS`), so each addition and
+multiplication is the one IEEE operation the C source writes, in the order it writes it:
+vectorising only runs independent rows' and columns' operations side by side, never
+reorders a sum, and never fuses a multiply-add. The float32 exponential is the kernels'
+own polynomial (no C library call), so no `libm` version enters either. `-march=native`
+therefore only sets the speed (tested: a generic x86-64 build and the native one give
+bit-identical recurrences and gradients). In float64 (tests only) `exp` and `tanh` come
+from the C library, whose results may differ between its versions.
+
+The two options kept beside the ISO defaults change no value: `-fno-trapping-math` (no
+floating-point exception flags to preserve, which lets `floorf` vectorise) and
+`-fno-math-errno`. `-ffast-math` also set the processor's flush-to-zero and
+denormals-are-zero modes for the whole process when the library was loaded (gcc links
+`crtfastmath.o`), so torch's own operations rounded differently once the kernels were in
+use; without it they keep IEEE denormals.
+
+What this does not cover: torch's operations around the recurrences (the action network's
+products, Adam) pick their own kernels per CPU (`ATEN_CPU_CAPABILITY`, oneDNN/MKL), which may
+sum in another order on another instruction set; machines of one CPU model and one torch
+build give the same numbers.
+
 Layouts of the step kernels: every tensor argument is `(S, n, k)` with a contiguous last
 dimension (seed and row strides may be anything, e.g. a row range of a time-major buffer).
 `saved` holds `[r | z | n | q]` per row, `q = (h W_hn + b_hn) r (1 − r)`; a gate-gradient
@@ -39,9 +64,11 @@ import torch
 from lcil.files import atomic_path
 
 SOURCES = [Path(__file__).with_name("kernels") / name for name in ("gru_cell.c", "gru_sequence.c")]
-# -ffast-math lets the compiler reorder and vectorise; inf and NaN keep their meaning, so a
-# diverging loss still shows as non-finite.
-FLAGS = ["-O3", "-march=native", "-ffast-math", "-fno-finite-math-only", "-shared", "-fPIC", "-std=c99"]
+#: No `-ffast-math`, no contraction: the results are the C source's IEEE operations whatever
+#: the target (see "Reproducibility across CPUs"); the two `-fno-` options change no value.
+FLAGS = ["-O3", "-ffp-contract=off", "-fno-trapping-math", "-fno-math-errno", "-shared", "-fPIC", "-std=c99"]
+#: The instruction set compiled for: the fastest here; the numbers are the same on any (tested).
+TARGET = "native"
 
 _lib: ctypes.CDLL | bool | None = None  # None: not tried yet; False: unavailable
 _switch: list[bool] = []
@@ -65,18 +92,23 @@ def _cpu_signature() -> bytes:
     return ("\n".join(picked) + platform.machine() + platform.processor()).encode()
 
 
-def _build() -> ctypes.CDLL | bool:
+def build(target: str = TARGET) -> ctypes.CDLL | bool:
+    """The kernels compiled for `-march=target` (built once into `kernel_dir()`, then loaded from
+    there); False where they cannot be (no compiler, an unknown target). `function` and
+    `enabled` use the `TARGET` build; `use_library` swaps another in (tests compare builds)."""
     compiler = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
     if compiler is None or not all(p.is_file() for p in SOURCES):
         return False
-    key = b"".join(p.read_bytes() for p in SOURCES) + " ".join([compiler, *FLAGS]).encode() + _cpu_signature()
+    flags = [*FLAGS, f"-march={target}"]
+    cpu = _cpu_signature() if target == "native" else b""
+    key = b"".join(p.read_bytes() for p in SOURCES) + " ".join([compiler, *flags]).encode() + cpu
     digest = hashlib.sha256(key).hexdigest()[:16]
     lib_path = kernel_dir() / f"gru-{digest}.so"
     try:
         if not lib_path.is_file():
             with atomic_path(lib_path) as tmp:  # two processes building at once: the last wins, both whole
                 subprocess.run(
-                    [compiler, *FLAGS, *map(str, SOURCES), "-o", tmp, "-lm"],
+                    [compiler, *flags, *map(str, SOURCES), "-o", tmp, "-lm"],
                     check=True,
                     capture_output=True,
                     timeout=120,
@@ -112,7 +144,7 @@ def function(name: str, dtype: torch.dtype) -> Callable[..., int]:
     """The compiled function `name` for `dtype` (float32 or float64); only where `enabled`."""
     global _lib
     if _lib is None:
-        _lib = _build()
+        _lib = build()
     if _lib is False:
         raise RuntimeError("lcil.models.cell: the compiled GRU kernels are not available here")
     return getattr(_lib, f"{name}_{'f32' if dtype == torch.float32 else 'f64'}")
@@ -124,8 +156,20 @@ def enabled() -> bool:
     if (_switch[-1] if _switch else os.environ.get("LCIL_FUSED_CELL", "1") != "0") is False:
         return False
     if _lib is None:
-        _lib = _build()
+        _lib = build()
     return _lib is not False
+
+
+@contextlib.contextmanager
+def use_library(lib: ctypes.CDLL) -> Iterator[None]:
+    """Run the kernels of `lib` (a `build` result) for a block instead of the `TARGET` build."""
+    global _lib
+    kept = _lib
+    _lib = lib
+    try:
+        yield
+    finally:
+        _lib = kept
 
 
 @contextlib.contextmanager
