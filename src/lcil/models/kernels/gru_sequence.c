@@ -41,14 +41,68 @@ static inline float tanh_f32(float x) { return 1.0f - 2.0f / (1.0f + exp_f32(2.0
 static inline double sigmoid_f64(double x) { return 1.0 / (1.0 + exp(-x)); }
 static inline double tanh_f64(double x) { return tanh(x); }
 
+/* 64 bytes of lanes (one AVX-512 register, two AVX2 ones, four SSE or NEON ones): GCC's vector
+   extension, lane by lane the same IEEE operations whatever the target. */
+typedef float vec_f32 __attribute__((vector_size(64)));
+typedef double vec_f64 __attribute__((vector_size(64)));
+typedef float half_f32 __attribute__((vector_size(32)));
+typedef double half_f64 __attribute__((vector_size(32)));
+
 #define HELPERS(T, SFX)                                                                            \
-/* out[0:W] += a[0:K] · w (K × W, row-major) */                                                  \
+/* out[0:W] += a[0:K] · w (K × W, row-major), a column block of two vector registers at a time,  \
+   its sums kept in registers over k (a stack array would be loaded and stored at every k); each   \
+   element is still out[j] + a[0] w[0][j] + a[1] w[1][j] + …, in that order. */                   \
 static inline __attribute__((always_inline)) void axpy_rows_##SFX(int64_t K, int64_t W, const T *restrict a, const T *restrict w,       \
                             T *restrict out) {                                                   \
-    for (int64_t k = 0; k < K; k++) {                                                            \
-        T ak = a[k];                                                                             \
-        const T *restrict wk = w + k * W;                                                        \
-        for (int64_t j = 0; j < W; j++) out[j] += ak * wk[j];                                    \
+    const int64_t VL = (int64_t)(sizeof(vec_##SFX) / sizeof(T));                                 \
+    int64_t j = 0;                                                                               \
+    /* six independent sums in flight hide the adds' latency (each sum's order is fixed) */      \
+    for (; j + 6 * VL <= W; j += 6 * VL) {                                                       \
+        vec_##SFX c[6], v;                                                                       \
+        for (int b = 0; b < 6; b++) memcpy(&c[b], out + j + b * VL, sizeof v);                   \
+        for (int64_t k = 0; k < K; k++) {                                                        \
+            for (int b = 0; b < 6; b++) {                                                        \
+                memcpy(&v, w + k * W + j + b * VL, sizeof v);                                    \
+                c[b] += a[k] * v;                                                                \
+            }                                                                                    \
+        }                                                                                        \
+        for (int b = 0; b < 6; b++) memcpy(out + j + b * VL, &c[b], sizeof v);                   \
+    }                                                                                            \
+    for (; j + 2 * VL <= W; j += 2 * VL) {                                                       \
+        vec_##SFX c0, c1, w0, w1;                                                                \
+        memcpy(&c0, out + j, sizeof c0);                                                         \
+        memcpy(&c1, out + j + VL, sizeof c1);                                                    \
+        for (int64_t k = 0; k < K; k++) {                                                        \
+            memcpy(&w0, w + k * W + j, sizeof w0);                                               \
+            memcpy(&w1, w + k * W + j + VL, sizeof w1);                                          \
+            c0 += a[k] * w0;                                                                     \
+            c1 += a[k] * w1;                                                                     \
+        }                                                                                        \
+        memcpy(out + j, &c0, sizeof c0);                                                         \
+        memcpy(out + j + VL, &c1, sizeof c1);                                                    \
+    }                                                                                            \
+    for (; j + VL <= W; j += VL) {                                                               \
+        vec_##SFX c0, w0;                                                                        \
+        memcpy(&c0, out + j, sizeof c0);                                                         \
+        for (int64_t k = 0; k < K; k++) {                                                        \
+            memcpy(&w0, w + k * W + j, sizeof w0);                                               \
+            c0 += a[k] * w0;                                                                     \
+        }                                                                                        \
+        memcpy(out + j, &c0, sizeof c0);                                                         \
+    }                                                                                            \
+    for (; j + VL / 2 <= W; j += VL / 2) { /* e.g. the decoder's read-out: 8 words' columns */   \
+        half_##SFX c0, w0;                                                                       \
+        memcpy(&c0, out + j, sizeof c0);                                                         \
+        for (int64_t k = 0; k < K; k++) {                                                        \
+            memcpy(&w0, w + k * W + j, sizeof w0);                                               \
+            c0 += a[k] * w0;                                                                     \
+        }                                                                                        \
+        memcpy(out + j, &c0, sizeof c0);                                                         \
+    }                                                                                            \
+    for (; j < W; j++) {                                                                         \
+        T c = out[j];                                                                            \
+        for (int64_t k = 0; k < K; k++) c += a[k] * w[k * W + j];                                \
+        out[j] = c;                                                                              \
     }                                                                                            \
 }                                                                                                \
 /* out[0:K] += w (K × W) · g[0:W] */                                                             \
@@ -113,9 +167,43 @@ static inline __attribute__((always_inline)) void transpose_##SFX(int64_t K, int
     for (int64_t k = 0; k < K; k++)                                                                 \
         for (int64_t j = 0; j < W; j++) wt[j * K + k] = w[k * W + j];                               \
 }                                                                                                   \
-/* acc (K × W) += A (n × K, row stride lda)ᵀ · B (n × W): a row of acc summed in registers over rows */\
+/* acc (K × W) += A (n × K, row stride lda)ᵀ · B (n × W): a tile of four rows of acc by six     \
+   vector registers of columns summed in registers over the rows of B (each row of B read once     \
+   per tile, 24 independent sums in flight); every element is still summed over i in order, so     \
+   the numbers are those of one element at a time. */                                              \
 static inline __attribute__((always_inline)) void gemm_tn_##SFX(int64_t n, int64_t K, int64_t lda, int64_t W, const T *restrict A, const T *restrict B, T *restrict acc) {\
-    for (int64_t k = 0; k < K; k++) {                                                               \
+    const int64_t VL = (int64_t)(sizeof(vec_##SFX) / sizeof(T));                                   \
+    int64_t k = 0;                                                                                  \
+    for (; k + 4 <= K; k += 4) {                                                                    \
+        int64_t j = 0;                                                                              \
+        for (; j + 6 * VL <= W; j += 6 * VL) {                                                      \
+            vec_##SFX c[4][6], v;                                                                   \
+            for (int r = 0; r < 4; r++)                                                             \
+                for (int b = 0; b < 6; b++) memcpy(&c[r][b], acc + (k + r) * W + j + b * VL, sizeof v); \
+            for (int64_t i = 0; i < n; i++) {                                                       \
+                const T *restrict a = A + i * lda + k;                                              \
+                const T *restrict bi = B + i * W + j;                                               \
+                for (int b = 0; b < 6; b++) {                                                       \
+                    memcpy(&v, bi + b * VL, sizeof v);                                              \
+                    for (int r = 0; r < 4; r++) c[r][b] += a[r] * v;                                \
+                }                                                                                   \
+            }                                                                                       \
+            for (int r = 0; r < 4; r++)                                                             \
+                for (int b = 0; b < 6; b++) memcpy(acc + (k + r) * W + j + b * VL, &c[r][b], sizeof v); \
+        }                                                                                           \
+        for (; j < W; j++) {                                                                        \
+            T c0 = acc[k * W + j], c1 = acc[(k + 1) * W + j];                                       \
+            T c2 = acc[(k + 2) * W + j], c3 = acc[(k + 3) * W + j];                                 \
+            for (int64_t i = 0; i < n; i++) {                                                       \
+                const T *restrict a = A + i * lda + k;                                              \
+                T bj = B[i * W + j];                                                                \
+                c0 += a[0] * bj; c1 += a[1] * bj; c2 += a[2] * bj; c3 += a[3] * bj;                 \
+            }                                                                                       \
+            acc[k * W + j] = c0; acc[(k + 1) * W + j] = c1;                                         \
+            acc[(k + 2) * W + j] = c2; acc[(k + 3) * W + j] = c3;                                   \
+        }                                                                                           \
+    }                                                                                               \
+    for (; k < K; k++) {                                                                            \
         T r[W];                                                                                     \
         for (int64_t j = 0; j < W; j++) r[j] = acc[k * W + j];                                      \
         for (int64_t i = 0; i < n; i++) {                                                           \
