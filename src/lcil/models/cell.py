@@ -111,7 +111,7 @@ def build(target: str = TARGET) -> ctypes.CDLL | bool:
                     [compiler, *flags, *map(str, SOURCES), "-o", tmp, "-lm"],
                     check=True,
                     capture_output=True,
-                    timeout=120,
+                    timeout=600,  # ~10 s of CPU; minutes on a loaded machine
                 )
         lib = ctypes.CDLL(str(lib_path))
     except (OSError, subprocess.SubprocessError):
