@@ -41,12 +41,24 @@ static inline float tanh_f32(float x) { return 1.0f - 2.0f / (1.0f + exp_f32(2.0
 static inline double sigmoid_f64(double x) { return 1.0 / (1.0 + exp(-x)); }
 static inline double tanh_f64(double x) { return tanh(x); }
 
-/* 64 bytes of lanes (one AVX-512 register, two AVX2 ones, four SSE or NEON ones): GCC's vector
-   extension, lane by lane the same IEEE operations whatever the target. */
-typedef float vec_f32 __attribute__((vector_size(64)));
-typedef double vec_f64 __attribute__((vector_size(64)));
-typedef float half_f32 __attribute__((vector_size(32)));
-typedef double half_f64 __attribute__((vector_size(32)));
+/* One vector register of lanes (GCC's vector extension; lane by lane the same IEEE operations
+   whatever the target): wider than the hardware's, GCC splits it through memory. A tile of the
+   weight gradients is four rows by TILE_COLS registers: 24 of AVX-512's 32, 12 of AVX's 16. */
+#if defined(__AVX512F__)
+#define VBYTES 64
+#define TILE_COLS 6
+#elif defined(__AVX__)
+#define VBYTES 32
+#define TILE_COLS 3
+#else
+#define VBYTES 16
+#define TILE_COLS 3
+#endif
+typedef float vec_f32 __attribute__((vector_size(VBYTES)));
+typedef double vec_f64 __attribute__((vector_size(VBYTES)));
+/* Half a register, for the decoder's 8-wide read-out (used from 32-byte registers up). */
+typedef float half_f32 __attribute__((vector_size(VBYTES >= 32 ? VBYTES / 2 : VBYTES)));
+typedef double half_f64 __attribute__((vector_size(VBYTES >= 32 ? VBYTES / 2 : VBYTES)));
 
 #define HELPERS(T, SFX)                                                                            \
 /* out[0:W] += a[0:K] · w (K × W, row-major), a column block of two vector registers at a time,  \
@@ -90,7 +102,7 @@ static inline __attribute__((always_inline)) void axpy_rows_##SFX(int64_t K, int
         }                                                                                        \
         memcpy(out + j, &c0, sizeof c0);                                                         \
     }                                                                                            \
-    for (; j + VL / 2 <= W; j += VL / 2) { /* e.g. the decoder's read-out: 8 words' columns */   \
+    for (; VBYTES >= 32 && j + VL / 2 <= W; j += VL / 2) { /* e.g. the decoder's read-out */   \
         half_##SFX c0, w0;                                                                       \
         memcpy(&c0, out + j, sizeof c0);                                                         \
         for (int64_t k = 0; k < K; k++) {                                                        \
@@ -167,29 +179,29 @@ static inline __attribute__((always_inline)) void transpose_##SFX(int64_t K, int
     for (int64_t k = 0; k < K; k++)                                                                 \
         for (int64_t j = 0; j < W; j++) wt[j * K + k] = w[k * W + j];                               \
 }                                                                                                   \
-/* acc (K × W) += A (n × K, row stride lda)ᵀ · B (n × W): a tile of four rows of acc by six     \
+/* acc (K × W) += A (n × K, row stride lda)ᵀ · B (n × W): a tile of four rows of acc by TILE_COLS\
    vector registers of columns summed in registers over the rows of B (each row of B read once     \
-   per tile, 24 independent sums in flight); every element is still summed over i in order, so     \
+   per tile, 4 TILE_COLS independent sums in flight); every element is still summed over i in order, so     \
    the numbers are those of one element at a time. */                                              \
 static inline __attribute__((always_inline)) void gemm_tn_##SFX(int64_t n, int64_t K, int64_t lda, int64_t W, const T *restrict A, const T *restrict B, T *restrict acc) {\
     const int64_t VL = (int64_t)(sizeof(vec_##SFX) / sizeof(T));                                   \
     int64_t k = 0;                                                                                  \
     for (; k + 4 <= K; k += 4) {                                                                    \
         int64_t j = 0;                                                                              \
-        for (; j + 6 * VL <= W; j += 6 * VL) {                                                      \
-            vec_##SFX c[4][6], v;                                                                   \
+        for (; j + TILE_COLS * VL <= W; j += TILE_COLS * VL) {                                                      \
+            vec_##SFX c[4][TILE_COLS], v;                                                                   \
             for (int r = 0; r < 4; r++)                                                             \
-                for (int b = 0; b < 6; b++) memcpy(&c[r][b], acc + (k + r) * W + j + b * VL, sizeof v); \
+                for (int b = 0; b < TILE_COLS; b++) memcpy(&c[r][b], acc + (k + r) * W + j + b * VL, sizeof v); \
             for (int64_t i = 0; i < n; i++) {                                                       \
                 const T *restrict a = A + i * lda + k;                                              \
                 const T *restrict bi = B + i * W + j;                                               \
-                for (int b = 0; b < 6; b++) {                                                       \
+                for (int b = 0; b < TILE_COLS; b++) {                                                       \
                     memcpy(&v, bi + b * VL, sizeof v);                                              \
                     for (int r = 0; r < 4; r++) c[r][b] += a[r] * v;                                \
                 }                                                                                   \
             }                                                                                       \
             for (int r = 0; r < 4; r++)                                                             \
-                for (int b = 0; b < 6; b++) memcpy(acc + (k + r) * W + j + b * VL, &c[r][b], sizeof v); \
+                for (int b = 0; b < TILE_COLS; b++) memcpy(acc + (k + r) * W + j + b * VL, &c[r][b], sizeof v); \
         }                                                                                           \
         for (; j < W; j++) {                                                                        \
             T c0 = acc[k * W + j], c1 = acc[(k + 1) * W + j];                                       \
