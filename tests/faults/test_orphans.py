@@ -48,20 +48,20 @@ def reproduce_command(out: Path, *options: str) -> list[str]:
     return [sys.executable, "-m", "lcil", "reproduce", "--preset", "smoke", "--out", str(out), *options]
 
 
-def _as_from_a_terminal() -> None:
-    """SIGINT as a terminal's foreground job has it. A process started in the background by a
-    non-interactive shell (`make test &`, a CI runner) inherits SIGINT ignored, and Python then
-    installs no KeyboardInterrupt handler: the Ctrl-C is lost and the reproduce runs on to its
-    end (measured: exit 0 after 140 s at a load of 4, where a slow stop was suspected)."""
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
+def _inheriting_sigint(disposition: signal.Handlers):
+    """A child's SIGINT as `disposition`: SIG_DFL as a terminal's foreground job has it; SIG_IGN
+    as a process started in the background by a non-interactive shell (`make test &`, a CI
+    runner) inherits it, where Python then installs no KeyboardInterrupt handler of its own."""
+    return lambda: signal.signal(signal.SIGINT, disposition)
 
 
-def start_reproduce(out: Path, *options: str) -> subprocess.Popen:
-    """`lcil reproduce --preset smoke` in a session of its own (so its processes are countable)."""
+def start_reproduce(out: Path, *options: str, sigint: signal.Handlers = signal.SIG_DFL) -> subprocess.Popen:
+    """`lcil reproduce --preset smoke` in a session of its own (so its processes are countable),
+    its SIGINT inherited as `sigint`."""
     return subprocess.Popen(
         reproduce_command(out, *options),
         start_new_session=True,
-        preexec_fn=_as_from_a_terminal,
+        preexec_fn=_inheriting_sigint(sigint),
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
         env={**os.environ, "PYTHONPATH": SRC},
@@ -71,7 +71,15 @@ def start_reproduce(out: Path, *options: str) -> subprocess.Popen:
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="counts processes through /proc")
 @pytest.mark.parametrize("how", ["SIGKILL", "SIGTERM", "Ctrl-C"])
 def test_interrupting_reproduce_leaves_no_process(tmp_path, how):
-    parent = start_reproduce(tmp_path, "--jobs", "2")
+    interrupt_reproduce_and_count_what_is_left(tmp_path, how)
+
+
+def interrupt_reproduce_and_count_what_is_left(
+    tmp_path: Path, how: str, sigint: signal.Handlers = signal.SIG_DFL, *options: str
+) -> None:
+    """A reproduce (its SIGINT inherited as `sigint`) stopped by `how` once its two workers
+    train: it ends by the signal, leaves no process, and every run folder is free."""
+    parent = start_reproduce(tmp_path, "--jobs", "2", *options, sigint=sigint)
     try:
         # the two training workers (and the resource tracker) are up and training
         assert wait_until(

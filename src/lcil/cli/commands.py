@@ -40,6 +40,7 @@ from lcil.lang.unknown import NoKnownWordError, UnknownPolicyError, check_policy
 from lcil.lang.word2vec import OutOfVocabularyError
 from lcil.policy import Policy, SeedNotInRunError
 from lcil.presets import UnknownPresetError, get_preset
+from lcil.processes import restore_interrupt
 from lcil.sim.features import BUILTIN_FEATURES
 from lcil.train import (
     CheckpointError,
@@ -88,6 +89,7 @@ def main(
     ),
 ) -> None:
     """Language-conditional imitation learning on a Monicar-style car in central Warsaw."""
+    restore_interrupt()  # Ctrl-C stops every command, even one started with SIGINT ignored (`lcil ... &`)
 
 
 @app.command()

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 from typing import Any, TypeVar
 
 from lcil.device import torch_threads
-from lcil.processes import exit_with_parent
+from lcil.processes import exit_with_parent, stop_processes
 from lcil.progress import Progress
 
 T = TypeVar("T")
@@ -32,16 +32,10 @@ T = TypeVar("T")
 
 def _stop_workers(pool: ProcessPoolExecutor) -> None:
     """Cancel queued runs and terminate the running workers (the parent stops on an error or
-    an interrupt and must not leave them training)."""
+    an interrupt and must not leave them training), one grace period for all of them."""
     procs = list(getattr(pool, "_processes", {}).values())  # the executor has no public handle on them
     pool.shutdown(wait=False, cancel_futures=True)
-    for p in procs:
-        if p.is_alive():
-            p.terminate()
-    for p in procs:
-        p.join(timeout=5)
-        if p.is_alive():
-            p.kill()
+    stop_processes(procs)
 
 
 @contextlib.contextmanager
