@@ -273,6 +273,8 @@ def test_a_killed_sweep_resumes_to_its_trials(tmp_path):
     assert done == 3
     states = {t.number: t.state for t in trials}
     assert states[killed_run.number] == optuna.trial.TrialState.FAIL
+    finished = [t for t in trials if t.state in (optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED)]
+    assert len({json.dumps(t.params, sort_keys=True) for t in finished}) == 3  # no finished trial's settings again
     (retry,) = [t for t in trials if t.number > killed_run.number and t.params == killed_run.params]
     assert retry.state in (optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED)
     assert retry.user_attrs["run"] == killed_run.user_attrs["run"]

@@ -23,8 +23,14 @@ them failed and enqueues their settings again, so each retried trial resumes its
 folder from the last checkpoint (the trainer resumes bit for bit); it then goes on until
 the study has `trials` finished (complete or pruned) trials in all. A trial whose training
 diverges is pruned, the trainer's message kept as its `diverged` attribute. The sampler
-(TPE, seeded) is deterministic for an uninterrupted sweep; a resumed one draws on from a
-fresh sampler state.
+(TPE) draws trial n's settings from a generator seeded by (`seed`, n) and from the study's
+trials so far: an uninterrupted sweep is deterministic, and a resumed one draws for its new
+trials what an uninterrupted one would for their numbers, never again the first trials'
+settings (a sampler seeded once, started afresh on resuming, would).
+
+A study file that is not a readable Optuna study (truncated, overwritten, flipped bytes)
+is refused naming it (`StudyFileError`); moving it away starts the sweep over, and the runs
+under `OUT/runs` are not trained again where a new trial draws their settings.
 
 ## Ray
 
@@ -38,6 +44,7 @@ from __future__ import annotations
 import contextlib
 import math
 import shlex
+import sqlite3
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, fields
 from pathlib import Path
@@ -65,6 +72,20 @@ class SweepError(ValueError):
     def __init__(self, message: str, option: str | None = None) -> None:
         super().__init__(message)
         self.option = option
+
+
+class StudyFileError(SweepError):
+    """The study file of a sweep folder is damaged (not an SQLite database lcil can read as
+    an Optuna study): its path, what is wrong and how to start over."""
+
+    def __init__(self, path: Path, problem: str) -> None:
+        super().__init__(
+            f"the study file {path} is damaged ({problem}), so this sweep cannot resume from it; "
+            f"to start the sweep over, move it away (or delete it: rm {shlex.quote(str(path))}) and "
+            f"run the same command again (runs already trained under {path.parent / 'runs'} are not trained again)",
+            "--out",
+        )
+        self.path = path
 
 
 class OptunaMissingError(ImportError):
@@ -315,18 +336,87 @@ def make_pruner(cfg: SweepConfig, optuna: Any) -> Any:
     )  # steps are epochs, from 1
 
 
+_SQLITE_HEADER = b"SQLite format 3\x00"
+_OPTUNA_TABLES = {"studies", "trials", "trial_params", "trial_values"}
+
+
+def study_file_problem(path: Path) -> str | None:
+    """What makes `path` unreadable as an Optuna study file (None: nothing; no file is fine)."""
+    if not path.exists():
+        return None
+    with path.open("rb") as f:
+        head = f.read(len(_SQLITE_HEADER))
+    if not head:
+        return "it is empty"
+    if head != _SQLITE_HEADER:
+        return "it is not an SQLite database"
+    try:
+        with contextlib.closing(sqlite3.connect(path)) as db:
+            check = [row[0] for row in db.execute("PRAGMA quick_check")]
+            tables = {row[0] for row in db.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+    except sqlite3.Error as e:
+        return f"SQLite: {e}"
+    if check != ["ok"]:
+        return f"SQLite: {'; '.join(check[:3])}"
+    if tables and not tables >= _OPTUNA_TABLES:
+        return "it holds no Optuna study"
+    return None
+
+
+def _trial_seeded_sampler(cfg: SweepConfig, optuna: Any) -> Any:
+    """TPE whose draws for trial n come from a generator seeded by (`cfg.seed`, n)."""
+
+    class TrialSeededTPE(optuna.samplers.BaseSampler):
+        def __init__(self) -> None:
+            self._by_trial: dict[int, Any] = {}
+
+        def _of(self, trial: Any) -> Any:
+            if trial.number not in self._by_trial:
+                seed = int(np.random.SeedSequence([cfg.seed, trial.number]).generate_state(1)[0])
+                self._by_trial[trial.number] = optuna.samplers.TPESampler(
+                    seed=seed, n_startup_trials=cfg.startup_trials
+                )
+            return self._by_trial[trial.number]
+
+        def infer_relative_search_space(self, study: Any, trial: Any) -> Any:
+            return self._of(trial).infer_relative_search_space(study, trial)
+
+        def sample_relative(self, study: Any, trial: Any, search_space: Any) -> Any:
+            return self._of(trial).sample_relative(study, trial, search_space)
+
+        def sample_independent(self, study: Any, trial: Any, param_name: str, param_distribution: Any) -> Any:
+            return self._of(trial).sample_independent(study, trial, param_name, param_distribution)
+
+        def before_trial(self, study: Any, trial: Any) -> None:
+            self._of(trial).before_trial(study, trial)
+
+        def after_trial(self, study: Any, trial: Any, state: Any, values: Any) -> None:
+            self._of(trial).after_trial(study, trial, state, values)
+            self._by_trial.pop(trial.number, None)
+
+    return TrialSeededTPE()
+
+
 def _open_study(cfg: SweepConfig, optuna: Any) -> Any:
     cfg.out.mkdir(parents=True, exist_ok=True)
-    storage = optuna.storages.RDBStorage(f"sqlite:///{(cfg.out / STUDY_FILE).resolve()}")
-    sampler = optuna.samplers.TPESampler(seed=cfg.seed, n_startup_trials=cfg.startup_trials)
-    study = optuna.create_study(
-        storage=storage,
-        study_name=STUDY_NAME,
-        direction=cfg.objective.direction,
-        sampler=sampler,
-        pruner=make_pruner(cfg, optuna),
-        load_if_exists=True,
-    )
+    path = cfg.out / STUDY_FILE
+    problem = study_file_problem(path)
+    if problem is not None:
+        raise StudyFileError(path, problem)
+    from sqlalchemy.exc import SQLAlchemyError  # lazily: Optuna's storage layer
+
+    try:
+        storage = optuna.storages.RDBStorage(f"sqlite:///{path.resolve()}")
+        study = optuna.create_study(
+            storage=storage,
+            study_name=STUDY_NAME,
+            direction=cfg.objective.direction,
+            sampler=_trial_seeded_sampler(cfg, optuna),
+            pruner=make_pruner(cfg, optuna),
+            load_if_exists=True,
+        )
+    except (SQLAlchemyError, sqlite3.Error) as e:  # damage the quick check did not see
+        raise StudyFileError(path, f"{type(e).__name__}: {str(e).splitlines()[0]}") from None
     held = study.user_attrs.get("sweep")
     if held is None:
         study.set_user_attr("sweep", cfg.identity())
@@ -488,6 +578,7 @@ __all__ = [
     "Dimension",
     "Objective",
     "OptunaMissingError",
+    "StudyFileError",
     "SweepConfig",
     "SweepError",
     "SweepResult",
