@@ -16,8 +16,13 @@ optional extra (`pip install "minari[hdf5]"`), loaded lazily.
 
 from __future__ import annotations
 
+import contextlib
+import os
+import shutil
+import tempfile
 import warnings
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from pathlib import Path
 from types import ModuleType
 from typing import TYPE_CHECKING
 
@@ -67,7 +72,8 @@ def export_minari(
 
     `behaviors`: ids (default: all nine); `n` demonstrations of each; `features` the env's
     ("pose" or "beams"). An existing dataset of that id raises `ExportError` unless
-    `overwrite`.
+    `overwrite`; then the new one replaces it once written whole (interrupted before, the old
+    one is left as it was).
     """
     minari = _minari()
     try:
@@ -81,37 +87,74 @@ def export_minari(
         raise ExportError(f"n must be >= 1, got {n}")
     if not isinstance(features, str):
         raise ExportError("features must be a name ('pose', 'beams' or 'ego'): the dataset records the env's arguments")
-    if dataset_id in minari.list_local_datasets():
-        if not overwrite:
-            raise ExportError(
-                f"Minari dataset {dataset_id!r} exists; delete it (minari delete {dataset_id}) "
-                "or overwrite it (--overwrite)"
-            )
-        minari.delete_dataset(dataset_id)
-    env = gym.make(ENV_ID, features=features)
-    buffers: list[EpisodeBuffer] = []
-    for bid in ids:
-        for traj in demonstrate(bid, int(n), int(seed)):
-            k = len(buffers)
-            buffers.append(_episode_buffer(minari, env, bid, traj, episode_seed(seed, k), k))
-        if log is not None:
-            log(f"{bid:32s} {n:4d} episodes")
-    with warnings.catch_warnings():  # Minari's advice to give a code link and an e-mail: lcil has neither
-        warnings.filterwarnings("ignore", message=r"`(code_permalink|author_email)` is set to None")
-        dataset = minari.create_dataset_from_buffers(
-            dataset_id=dataset_id,
-            buffer=buffers,
-            env=env,
-            eval_env=env,
-            algorithm_name="lcil expert (lcil.world.expert.demonstrate)",
-            author="lcil",
-            description=(
-                f"{n} expert demonstrations of each of {len(ids)} behaviours of lcil/Warsaw-v0 (seed {seed}, "
-                f"features {features!r}), each with a grammar sentence as its instruction."
-            ),
+    final = minari.storage.get_dataset_path(dataset_id)
+    if (final.exists() or dataset_id in minari.list_local_datasets()) and not overwrite:
+        raise ExportError(
+            f"Minari dataset {dataset_id!r} exists; delete it (minari delete {dataset_id}) "
+            "or overwrite it (--overwrite)"
         )
-    env.close()
-    return dataset
+    env = gym.make(ENV_ID, features=features)
+    # The new dataset is written beside the old one (a hidden folder of Minari's root, which
+    # Minari's listing skips) and swapped in at the end: interrupted, the old one is whole.
+    staging = Path(tempfile.mkdtemp(prefix=".lcil-export-", dir=minari.storage.get_dataset_path()))
+    try:
+        buffers: list[EpisodeBuffer] = []
+        for bid in ids:
+            for traj in demonstrate(bid, int(n), int(seed)):
+                k = len(buffers)
+                buffers.append(_episode_buffer(minari, env, bid, traj, episode_seed(seed, k), k))
+            if log is not None:
+                log(f"{bid:32s} {n:4d} episodes")
+        with _datasets_root(staging), warnings.catch_warnings():
+            # Minari's advice to give a code link and an e-mail: lcil has neither
+            warnings.filterwarnings("ignore", message=r"`(code_permalink|author_email)` is set to None")
+            minari.create_dataset_from_buffers(
+                dataset_id=dataset_id,
+                buffer=buffers,
+                env=env,
+                eval_env=env,
+                algorithm_name="lcil expert (lcil.world.expert.demonstrate)",
+                author="lcil",
+                description=(
+                    f"{n} expert demonstrations of each of {len(ids)} behaviours of lcil/Warsaw-v0 (seed {seed}, "
+                    f"features {features!r}), each with a grammar sentence as its instruction."
+                ),
+            )
+        namespace = minari.dataset.minari_dataset.parse_dataset_id(dataset_id)[0]
+        if namespace is not None and namespace not in minari.namespace.list_local_namespaces():
+            minari.namespace.create_namespace(namespace)
+        _swap_in(staging / dataset_id, final, staging / "replaced")
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+        env.close()
+    return minari.load_dataset(dataset_id)
+
+
+@contextlib.contextmanager
+def _datasets_root(path: Path) -> Iterator[None]:
+    """Minari's datasets folder (`MINARI_DATASETS_PATH`) is `path` meanwhile."""
+    before = os.environ.get("MINARI_DATASETS_PATH")
+    os.environ["MINARI_DATASETS_PATH"] = str(path)
+    try:
+        yield
+    finally:
+        if before is None:
+            del os.environ["MINARI_DATASETS_PATH"]
+        else:
+            os.environ["MINARI_DATASETS_PATH"] = before
+
+
+def _swap_in(new: Path, final: Path, aside: Path) -> None:
+    """Move the folder `new` to `final`; an old `final` goes to `aside` first (same disk), and
+    comes back if the move is interrupted."""
+    if final.exists():
+        os.rename(final, aside)
+    try:
+        os.rename(new, final)
+    except BaseException:
+        if aside.exists() and not final.exists():
+            os.rename(aside, final)
+        raise
 
 
 def _episode_buffer(
