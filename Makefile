@@ -36,12 +36,10 @@ $(VENV)/.installed: pyproject.toml
 reproduce: setup
 	$(VENV)/bin/lcil reproduce --out $(OUT)
 
-# The interrupt tests count a reproduce's processes and signal them: run alone, after the rest,
-# so that they never share the two cores with the parallel suite (under that load a Ctrl-C'd
-# reproduce has twice taken over 30 s to stop; cause not proven).
+# The fault suite (tests/faults: kills, interrupts, damaged files) is part of the one run;
+# its slow cells are marked `slow`, so `make test-fast` leaves them out.
 test: setup lint
-	$(PYTEST) --deselect tests/faults/test_orphans.py::test_interrupting_reproduce_leaves_no_process
-	$(PY) -m pytest -q -p no:cacheprovider "tests/faults/test_orphans.py::test_interrupting_reproduce_leaves_no_process"
+	$(PYTEST)
 	$(MAKE) test-gym-low
 
 test-fast: setup

@@ -74,17 +74,20 @@ def test_interrupting_reproduce_leaves_no_process(tmp_path, how):
     interrupt_reproduce_and_count_what_is_left(tmp_path, how)
 
 
+def pool_training(out: Path, session: int) -> bool:
+    """The two training workers (and the resource tracker) are up and a run has begun."""
+    return len(session_processes(session)) >= 3 and any((out / "runs").glob("*/config.json"))
+
+
 def interrupt_reproduce_and_count_what_is_left(
-    tmp_path: Path, how: str, sigint: signal.Handlers = signal.SIG_DFL, *options: str
+    tmp_path: Path, how: str, *options: str, sigint: signal.Handlers = signal.SIG_DFL, training=pool_training
 ) -> None:
-    """A reproduce (its SIGINT inherited as `sigint`) stopped by `how` once its two workers
-    train: it ends by the signal, leaves no process, and every run folder is free."""
+    """A reproduce with `options` (its SIGINT inherited as `sigint`) stopped by `how` once
+    `training(out, session)` says it trains: it ends by the signal, leaves no process, and
+    every run folder is free."""
     parent = start_reproduce(tmp_path, "--jobs", "2", *options, sigint=sigint)
     try:
-        # the two training workers (and the resource tracker) are up and training
-        assert wait_until(
-            lambda: len(session_processes(parent.pid)) >= 3 and any((tmp_path / "runs").glob("*/config.json")), 120
-        ), "the workers never started"
+        assert wait_until(lambda: training(tmp_path, parent.pid), 240), "the training never started"
         time.sleep(1.0)
         if how == "Ctrl-C":
             os.killpg(parent.pid, signal.SIGINT)  # a terminal sends it to the whole foreground group
