@@ -164,11 +164,6 @@ def _reap_when_parent_dies(parent: int, roots: list[int]) -> None:
         if pid in table:
             seen[pid] = table[pid][1]
     while True:
-        ready, _, _ = select.select([sys.stdin.fileno()], [], [], WATCHDOG_SECONDS)
-        if ready and os.read(sys.stdin.fileno(), 64) in (b"", b"reap\n"):
-            break  # the parent died (its end of the pipe closed) or asked
-        if os.getppid() != parent:
-            break
         table = _process_table()
         seen = {pid: start for pid, start in seen.items() if table.get(pid, (0, ""))[1] == start}
         grown = True
@@ -176,6 +171,11 @@ def _reap_when_parent_dies(parent: int, roots: list[int]) -> None:
             new = {p: s for p, (pp, s) in table.items() if pp in seen and p not in seen and p != os.getpid()}
             seen.update(new)
             grown = bool(new)
+        if os.getppid() != parent:
+            break
+        ready, _, _ = select.select([sys.stdin.fileno()], [], [], WATCHDOG_SECONDS)
+        if ready and os.read(sys.stdin.fileno(), 64) in (b"", b"reap\n"):
+            parent = -1  # it died (its end of the pipe closed) or asked: one last look, then reap
     table = _process_table()
     for pid, start in seen.items():
         if table.get(pid, (0, ""))[1] == start:

@@ -1,9 +1,8 @@
 """Interrupting `lcil reproduce`: Ctrl-C, SIGTERM or SIGKILL of the parent leaves no
 lcil process alive within a few seconds, the folders it trained in are free again, and a
-kill at a random moment followed by the same command gives the uninterrupted report."""
+kill mid-grid followed by the same command gives the uninterrupted report."""
 
 import os
-import random
 import re
 import signal
 import subprocess
@@ -55,16 +54,19 @@ def _inheriting_sigint(disposition: signal.Handlers):
     return lambda: signal.signal(signal.SIGINT, disposition)
 
 
-def start_reproduce(out: Path, *options: str, sigint: signal.Handlers = signal.SIG_DFL) -> subprocess.Popen:
+def start_reproduce(
+    out: Path, *options: str, sigint: signal.Handlers = signal.SIG_DFL, stdout: int = subprocess.DEVNULL
+) -> subprocess.Popen:
     """`lcil reproduce --preset smoke` in a session of its own (so its processes are countable),
-    its SIGINT inherited as `sigint`."""
+    its SIGINT inherited as `sigint`; its output (progress lines, unbuffered) to `stdout`."""
     return subprocess.Popen(
         reproduce_command(out, *options),
         start_new_session=True,
         preexec_fn=_inheriting_sigint(sigint),
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-        env={**os.environ, "PYTHONPATH": SRC},
+        stdout=stdout,
+        stderr=subprocess.STDOUT if stdout == subprocess.PIPE else subprocess.DEVNULL,
+        text=True,
+        env={**os.environ, "PYTHONPATH": SRC, "PYTHONUNBUFFERED": "1"},
     )
 
 
@@ -116,19 +118,26 @@ def comparable(report: Path) -> str:
     return re.sub(r"^(\| `[^`]+` \|) [^|]+ \|$", r"\1 - |", text, flags=re.M)
 
 
+#: The progress line after which the reproduce is killed: its first training run is done,
+#: the others are under way (a checkpoint or two each), nothing of the studies is written.
+KILL_AFTER = re.compile(r"^\[1/\d+\] finished ")
+
+
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="counts processes through /proc")
-def test_a_kill_at_a_random_moment_then_the_same_command_gives_the_uninterrupted_report(tmp_path, smoke_report):
-    seed = time.time_ns() % 10_000
-    at = random.Random(seed).uniform(3.0, 30.0)
-    parent = start_reproduce(tmp_path)
+def test_a_kill_mid_grid_then_the_same_command_gives_the_uninterrupted_report(tmp_path, smoke_report):
+    parent = start_reproduce(tmp_path, stdout=subprocess.PIPE)
+    seen = []
     try:
-        try:
-            parent.wait(timeout=at)
-        except subprocess.TimeoutExpired:
-            os.kill(parent.pid, signal.SIGKILL)
-            parent.wait(timeout=30)
+        assert parent.stdout is not None
+        for line in parent.stdout:
+            seen.append(line)
+            if KILL_AFTER.match(line):
+                break
+        os.kill(parent.pid, signal.SIGKILL)
+        parent.wait(timeout=30)
+        assert KILL_AFTER.match(seen[-1]), f"ended before the line the kill waits for: {seen[-5:]}"
         assert wait_until(lambda: session_processes(parent.pid) == [], 10), (
-            f"killed at {at:.1f} s (seed {seed}): still alive {session_processes(parent.pid)}"
+            f"still alive after the kill: {session_processes(parent.pid)}"
         )
     finally:
         for pid in session_processes(parent.pid):
@@ -136,5 +145,5 @@ def test_a_kill_at_a_random_moment_then_the_same_command_gives_the_uninterrupted
     again = subprocess.run(
         reproduce_command(tmp_path), capture_output=True, text=True, env={**os.environ, "PYTHONPATH": SRC}, timeout=600
     )
-    assert again.returncode == 0, f"killed at {at:.1f} s (seed {seed}): {again.stderr[-2000:]}"
-    assert comparable(tmp_path / "report.md") == comparable(smoke_report), f"killed at {at:.1f} s (seed {seed})"
+    assert again.returncode == 0, again.stderr[-2000:]
+    assert comparable(tmp_path / "report.md") == comparable(smoke_report)

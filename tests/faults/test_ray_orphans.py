@@ -2,13 +2,63 @@
 leaves no process of the local Ray cluster it started (its raylet's agents included), and
 the folders it trained in are free again."""
 
+import os
+import signal
+import subprocess
 import sys
 from pathlib import Path
 
 import pytest
-from test_orphans import interrupt_reproduce_and_count_what_is_left, session_processes
+from test_orphans import SRC, interrupt_reproduce_and_count_what_is_left, session_processes, wait_until
 
-pytest.importorskip("ray")
+#: A parent that starts a tree (a child with a child of its own, as a raylet and its agents),
+#: hands it to a `Reaper`, prints the tree's pids once both are up, then (argument "reap")
+#: asks the reaper to kill it, and sleeps.
+_PARENT_OF_A_TREE = """
+import subprocess, sys, time
+from lcil.processes import Reaper, children
+sleeper = [sys.executable, "-c", "import time; time.sleep(600)"]
+parent_of_sleeper = f"import subprocess, time; subprocess.Popen({sleeper!r}); time.sleep(600)"
+child = subprocess.Popen([sys.executable, "-c", parent_of_sleeper])
+while not children(child.pid):
+    time.sleep(0.05)
+reaper = Reaper.start([child.pid])
+print(child.pid, *children(child.pid), flush=True)
+if sys.argv[1] == "reap":
+    reaper.reap()
+time.sleep(600)
+"""
+
+
+def _alive(pid: int) -> bool:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="counts processes through /proc")
+@pytest.mark.parametrize("how", ["SIGKILL of the parent", "reap"])
+def test_the_reaper_kills_the_tree_it_was_given(how):
+    parent = subprocess.Popen(
+        [sys.executable, "-c", _PARENT_OF_A_TREE, how.split()[0]],
+        stdout=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+        env={**os.environ, "PYTHONPATH": SRC},
+    )
+    tree = []
+    try:
+        tree = [int(p) for p in parent.stdout.readline().split()]
+        assert len(tree) == 2, tree
+        if how == "SIGKILL of the parent":
+            os.kill(parent.pid, signal.SIGKILL)
+        assert wait_until(lambda: not any(_alive(p) for p in tree), 10), f"alive after {how}: {tree}"
+    finally:
+        for pid in [*tree, parent.pid]:
+            if _alive(pid):
+                os.kill(pid, signal.SIGKILL)
+        parent.wait()
 
 
 def _cmdline(pid: int) -> bytes:
@@ -27,4 +77,5 @@ def _ray_training(out: Path, session: int) -> bool:
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="counts processes through /proc")
 @pytest.mark.parametrize("how", ["SIGKILL", "SIGTERM", "Ctrl-C"])
 def test_interrupting_a_ray_reproduce_leaves_no_process_of_its_cluster(tmp_path, how):
+    pytest.importorskip("ray")
     interrupt_reproduce_and_count_what_is_left(tmp_path, how, "--executor", "ray", training=_ray_training)

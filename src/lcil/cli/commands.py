@@ -135,7 +135,7 @@ def reproduce(
         except NotARunDirError as e:
             raise typer.BadParameter(str(e), param_hint="--out") from None
     runner = ray_executor(executor, address)
-    with run_errors():
+    with run_errors(), runner or contextlib.nullcontext():  # the executor's cluster shut down on every exit
         path = _reproduce(
             preset=preset,
             out=out,

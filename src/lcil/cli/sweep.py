@@ -6,6 +6,7 @@ Registered on the `lcil` app by importing this module (`lcil.cli`); kept apart f
 
 from __future__ import annotations
 
+import contextlib
 from pathlib import Path
 
 import typer
@@ -124,7 +125,7 @@ def sweep(
         f"searching {', '.join(searched)} of {' / '.join(cfg.algorithms())} on {experiment} "
         f"({cfg.objective.direction} {cfg.objective.metric})"
     )
-    with run_errors():
+    with run_errors(), runner or contextlib.nullcontext():  # the executor's cluster shut down on every exit
         try:
             result = run_sweep(cfg, say=typer.echo, executor=runner)
         except SweepError as e:

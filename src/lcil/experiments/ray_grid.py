@@ -37,6 +37,7 @@ from lcil.device import torch_threads
 from lcil.evaluate.probe import probe_hooks
 from lcil.evaluate.suite import RunEval, RunRef, evaluate_run
 from lcil.files import LOCK_NAME, FolderLock, atomic_write_bytes, is_temp_name
+from lcil.processes import Reaper, children
 from lcil.train import TrainConfig, train
 from lcil.train.rundir import RunDir
 
@@ -186,6 +187,10 @@ class RayExecutor:
     "host:6379"); None starts a local one of its own (or joins, if this process already did
     `ray.init`), never a cluster that something else left running on this machine. `max_retries`: how
     often a task lost with its node is retried.
+
+    Use it as a context manager (or call `close`): on leaving, on an error or an interrupt
+    too, the cluster it started is shut down. A local cluster it started also dies with
+    this process however it dies (`lcil.processes.Reaper`).
     """
 
     def __init__(self, address: str | None = None, max_retries: int = 3) -> None:
@@ -197,12 +202,23 @@ class RayExecutor:
         self.max_retries = max_retries
         self.keeper: Any = None
         """the `_FolderKeeper` actor, once connected"""
+        self.reaper: Reaper | None = None
+        """the watchdog of the local cluster this executor started (None: it started none)"""
+        self.started = False
+        """whether this executor started the cluster it runs on (and so shuts it down)"""
 
     def _connect(self) -> Any:
         import ray  # lazily: the optional extra `ray`
 
         if not ray.is_initialized():
+            before = set(children(os.getpid()))
             ray.init(address=self.address or "local", log_to_driver=False, include_dashboard=False)
+            self.started = True
+            if self.address is None:
+                # Ray fate-shares the processes it starts here with this one, but not the agents
+                # its raylet starts: killed (SIGKILL) or exiting without `close`, this process
+                # would leave them running, adopted by init.
+                self.reaper = Reaper.start(set(children(os.getpid())) - before)
         if self.keeper is None:
             from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy  # lazily: part of ray
 
@@ -212,6 +228,24 @@ class RayExecutor:
                 scheduling_strategy=NodeAffinitySchedulingStrategy(here, soft=False)
             ).remote()
         return ray
+
+    def close(self) -> None:
+        """Shut down the cluster this executor started (a cluster it joined is left running);
+        what the local one leaves is killed."""
+        if self.started:
+            import ray  # lazily: the optional extra `ray`
+
+            ray.shutdown()
+            self.started, self.keeper = False, None
+        if self.reaper is not None:
+            self.reaper.reap()
+            self.reaper = None
+
+    def __enter__(self) -> RayExecutor:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
 
     def _run(
         self,
