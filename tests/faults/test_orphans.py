@@ -105,7 +105,7 @@ def interrupt_reproduce_and_count_what_is_left(
             os.kill(pid, signal.SIGKILL)
         if parent.poll() is None:
             parent.kill()
-    for run in (tmp_path / "runs").iterdir():
+    for run in tmp_path.glob("runs/*"):
         with FolderLock(run):  # the next run can take every folder at once
             pass
 

@@ -14,7 +14,7 @@ from lcil.experiments import parallel
 @pytest.mark.slow
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="counts processes through /proc")
 def test_ctrl_c_stops_a_reproduce_that_inherited_sigint_ignored(tmp_path):
-    interrupt_reproduce_and_count_what_is_left(tmp_path, "Ctrl-C", signal.SIG_IGN)
+    interrupt_reproduce_and_count_what_is_left(tmp_path, "Ctrl-C", sigint=signal.SIG_IGN)
 
 
 class _DeafWorker:

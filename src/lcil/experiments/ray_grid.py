@@ -27,7 +27,9 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import os
+import signal
 import tempfile
+import threading
 from collections.abc import Callable, Sequence
 from pathlib import Path, PurePosixPath
 from typing import Any
@@ -212,9 +214,14 @@ class RayExecutor:
 
         if not ray.is_initialized():
             before = set(children(os.getpid()))
+            terminate = signal.getsignal(signal.SIGTERM)
             ray.init(address=self.address or "local", log_to_driver=False, include_dashboard=False)
             self.started = True
             if self.address is None:
+                if terminate is not None and threading.current_thread() is threading.main_thread():
+                    # Ray's SIGTERM handler tears its node down and exits through an abort; SIGTERM
+                    # ends lcil as without Ray, and the reaper below kills what the cluster leaves.
+                    signal.signal(signal.SIGTERM, terminate)
                 # Ray fate-shares the processes it starts here with this one, but not the agents
                 # its raylet starts: killed (SIGKILL) or exiting without `close`, this process
                 # would leave them running, adopted by init.
