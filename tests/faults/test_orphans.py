@@ -123,6 +123,7 @@ def comparable(report: Path) -> str:
 KILL_AFTER = re.compile(r"^\[1/\d+\] finished ")
 
 
+@pytest.mark.timeout(1200)  # up to three smoke reproduces: the uninterrupted one, the killed one, the rerun
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="counts processes through /proc")
 def test_a_kill_mid_grid_then_the_same_command_gives_the_uninterrupted_report(tmp_path, smoke_report):
     parent = start_reproduce(tmp_path, stdout=subprocess.PIPE)
