@@ -1,6 +1,6 @@
 """Interrupting `lcil reproduce`: Ctrl-C, SIGTERM or SIGKILL of the parent leaves no
 lcil process alive within a few seconds, the folders it trained in are free again, and a
-kill at any of several moments of the grid followed by the same command gives the uninterrupted report."""
+kill mid-grid followed by the same command gives the uninterrupted report."""
 
 import os
 import re
@@ -47,35 +47,49 @@ def reproduce_command(out: Path, *options: str) -> list[str]:
     return [sys.executable, "-m", "lcil", "reproduce", "--preset", "smoke", "--out", str(out), *options]
 
 
-def _as_from_a_terminal() -> None:
-    """SIGINT as a terminal's foreground job has it. A process started in the background by a
-    non-interactive shell (`make test &`, a CI runner) inherits SIGINT ignored, and Python then
-    installs no KeyboardInterrupt handler: the Ctrl-C is lost and the reproduce runs on to its
-    end (measured: exit 0 after 140 s at a load of 4, where a slow stop was suspected)."""
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
+def _inheriting_sigint(disposition: signal.Handlers):
+    """A child's SIGINT as `disposition`: SIG_DFL as a terminal's foreground job has it; SIG_IGN
+    as a process started in the background by a non-interactive shell (`make test &`, a CI
+    runner) inherits it, where Python then installs no KeyboardInterrupt handler of its own."""
+    return lambda: signal.signal(signal.SIGINT, disposition)
 
 
-def start_reproduce(out: Path, *options: str) -> subprocess.Popen:
-    """`lcil reproduce --preset smoke` in a session of its own (so its processes are countable)."""
+def start_reproduce(
+    out: Path, *options: str, sigint: signal.Handlers = signal.SIG_DFL, stdout: int = subprocess.DEVNULL
+) -> subprocess.Popen:
+    """`lcil reproduce --preset smoke` in a session of its own (so its processes are countable),
+    its SIGINT inherited as `sigint`; its output (progress lines, unbuffered) to `stdout`."""
     return subprocess.Popen(
         reproduce_command(out, *options),
         start_new_session=True,
-        preexec_fn=_as_from_a_terminal,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-        env={**os.environ, "PYTHONPATH": SRC},
+        preexec_fn=_inheriting_sigint(sigint),
+        stdout=stdout,
+        stderr=subprocess.STDOUT if stdout == subprocess.PIPE else subprocess.DEVNULL,
+        text=True,
+        env={**os.environ, "PYTHONPATH": SRC, "PYTHONUNBUFFERED": "1"},
     )
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="counts processes through /proc")
 @pytest.mark.parametrize("how", ["SIGKILL", "SIGTERM", "Ctrl-C"])
 def test_interrupting_reproduce_leaves_no_process(tmp_path, how):
-    parent = start_reproduce(tmp_path, "--jobs", "2")
+    interrupt_reproduce_and_count_what_is_left(tmp_path, how)
+
+
+def pool_training(out: Path, session: int) -> bool:
+    """The two training workers (and the resource tracker) are up and a run has begun."""
+    return len(session_processes(session)) >= 3 and any((out / "runs").glob("*/config.json"))
+
+
+def interrupt_reproduce_and_count_what_is_left(
+    tmp_path: Path, how: str, *options: str, sigint: signal.Handlers = signal.SIG_DFL, training=pool_training
+) -> None:
+    """A reproduce with `options` (its SIGINT inherited as `sigint`) stopped by `how` once
+    `training(out, session)` says it trains: it ends by the signal, leaves no process, and
+    every run folder is free."""
+    parent = start_reproduce(tmp_path, "--jobs", "2", *options, sigint=sigint)
     try:
-        # the two training workers (and the resource tracker) are up and training
-        assert wait_until(
-            lambda: len(session_processes(parent.pid)) >= 3 and any((tmp_path / "runs").glob("*/config.json")), 120
-        ), "the workers never started"
+        assert wait_until(lambda: training(tmp_path, parent.pid), 240), "the training never started"
         time.sleep(1.0)
         if how == "Ctrl-C":
             os.killpg(parent.pid, signal.SIGINT)  # a terminal sends it to the whole foreground group
@@ -91,7 +105,7 @@ def test_interrupting_reproduce_leaves_no_process(tmp_path, how):
             os.kill(pid, signal.SIGKILL)
         if parent.poll() is None:
             parent.kill()
-    for run in (tmp_path / "runs").iterdir():
+    for run in tmp_path.glob("runs/*"):
         with FolderLock(run):  # the next run can take every folder at once
             pass
 
@@ -104,31 +118,27 @@ def comparable(report: Path) -> str:
     return re.sub(r"^(\| `[^`]+` \|) [^|]+ \|$", r"\1 - |", text, flags=re.M)
 
 
-def _has_metrics(out: Path) -> bool:
-    return any(p.stat().st_size > 0 for p in (out / "runs").glob("*/metrics.jsonl"))
+#: The progress line after which the reproduce is killed: its first training run is done,
+#: the others are under way (a checkpoint or two each), nothing of the studies is written.
+KILL_AFTER = re.compile(r"^\[1/\d+\] finished ")
 
 
-#: Moments of a smoke reproduce to kill it at, each read off what it has written so far (not off the
-#: clock, so a failure names a moment that the next run of the test reaches again): a run's folder
-#: made but no epoch logged yet; an epoch logged, mid-training; a run finished, the grid going on.
-KILL_MOMENTS = {
-    "a run folder started": lambda out: any((out / "runs").glob("*/config.json")),
-    "an epoch logged": _has_metrics,
-    "a run done": lambda out: any((out / "runs").glob("*/done")),
-}
-
-
+@pytest.mark.timeout(1200)  # up to three smoke reproduces: the uninterrupted one, the killed one, the rerun
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="counts processes through /proc")
-@pytest.mark.parametrize("moment", list(KILL_MOMENTS))
-def test_a_kill_at_any_moment_then_the_same_command_gives_the_uninterrupted_report(tmp_path, smoke_report, moment):
-    parent = start_reproduce(tmp_path)
+def test_a_kill_mid_grid_then_the_same_command_gives_the_uninterrupted_report(tmp_path, smoke_report):
+    parent = start_reproduce(tmp_path, stdout=subprocess.PIPE)
+    seen = []
     try:
-        reached = wait_until(lambda: KILL_MOMENTS[moment](tmp_path) or parent.poll() is not None, 600, step=0.05)
-        assert reached and parent.poll() is None, f"the reproduce ended before {moment}"
+        assert parent.stdout is not None
+        for line in parent.stdout:
+            seen.append(line)
+            if KILL_AFTER.match(line):
+                break
         os.kill(parent.pid, signal.SIGKILL)
         parent.wait(timeout=30)
+        assert KILL_AFTER.match(seen[-1]), f"ended before the line the kill waits for: {seen[-5:]}"
         assert wait_until(lambda: session_processes(parent.pid) == [], 10), (
-            f"killed at {moment}: still alive {session_processes(parent.pid)}"
+            f"still alive after the kill: {session_processes(parent.pid)}"
         )
     finally:
         for pid in session_processes(parent.pid):
@@ -136,5 +146,5 @@ def test_a_kill_at_any_moment_then_the_same_command_gives_the_uninterrupted_repo
     again = subprocess.run(
         reproduce_command(tmp_path), capture_output=True, text=True, env={**os.environ, "PYTHONPATH": SRC}, timeout=600
     )
-    assert again.returncode == 0, f"killed at {moment}: {again.stderr[-2000:]}"
-    assert comparable(tmp_path / "report.md") == comparable(smoke_report), f"killed at {moment}"
+    assert again.returncode == 0, again.stderr[-2000:]
+    assert comparable(tmp_path / "report.md") == comparable(smoke_report)

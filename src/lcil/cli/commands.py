@@ -41,6 +41,7 @@ from lcil.lang.unknown import DEFAULT_POLICY, NoKnownWordError, UnknownPolicyErr
 from lcil.lang.word2vec import OutOfVocabularyError
 from lcil.policy import Policy, SeedNotInRunError
 from lcil.presets import UnknownPresetError, get_preset
+from lcil.processes import restore_interrupt
 from lcil.sim.features import BUILTIN_FEATURES
 from lcil.train import (
     CheckpointError,
@@ -92,6 +93,7 @@ def main(
     ),
 ) -> None:
     """Language-conditional imitation learning on a Monicar-style car in central Warsaw."""
+    restore_interrupt()  # Ctrl-C stops every command, even one started with SIGINT ignored (`lcil ... &`)
 
 
 @app.command()
@@ -138,7 +140,7 @@ def reproduce(
         except NotARunDirError as e:
             raise typer.BadParameter(str(e), param_hint="--out") from None
     runner = ray_executor(executor, address)
-    with run_errors():
+    with run_errors(), runner or contextlib.nullcontext():  # the executor's cluster shut down on every exit
         path = _reproduce(
             preset=preset,
             out=out,
