@@ -61,8 +61,8 @@ from lcil.train import Freezer, TrainConfig, evaluate, make_optimizer, train_epo
 from lcil.train.data import SampleSet, sentence_table
 
 B, S, S_BC = 128, 10, 5
-TARGET = 10.0  # batched vs one seed at a time, samples × seeds per second (issue 16; issue 4 asked 5)
-TARGET_MATMUL_FRACTION = 0.5  # the hot loop's FLOP/s against a 2048² matmul's (issue 16)
+TARGET = 10.0  # batched vs one seed at a time, samples × seeds per second (an earlier target was 5×)
+TARGET_MATMUL_FRACTION = 0.5  # the hot loop's FLOP/s against a 2048² matmul's
 #: The batched trainer's GRU paths: today's default (whole recurrences compiled, lcil.models.sequence)
 #: and the stepwise torch loops it replaced (lcil.models.gru; what CUDA and machines without a C
 #: compiler still run).
