@@ -264,7 +264,10 @@ def train_command(
         raise typer.BadParameter(str(e), param_hint="--dagger") from None
     _check_out(out)
     try:
-        RunDir(out).check_usable()
+        if tracker is not None:  # its store may live in the folder: the folder is lcil's before the store is made
+            RunDir(out).claim()
+        else:
+            RunDir(out).check_usable()
     except NotARunDirError as e:
         raise typer.BadParameter(str(e), param_hint="--out") from None
     if tracker is not None:

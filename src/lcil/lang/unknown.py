@@ -116,7 +116,7 @@ def resolve_policy(policy: str, *, have_candidates: bool = True) -> str:
 
 @functools.cache
 def _dictionary() -> Callable[[str], bool]:
-    from spellchecker import SpellChecker  # loads a 1.5 MB word list: only when a word is unknown
+    from spellchecker import SpellChecker  # lazily: it loads a 1.5 MB word list, needed only for an unknown word
 
     words = SpellChecker(language="en", distance=1).word_frequency
     return words.__contains__

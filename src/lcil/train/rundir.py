@@ -216,8 +216,7 @@ class RunDir:
             return
         if not self.path.is_dir():
             raise NotARunDirError(f"{self.path} is a file, not a run folder; give --out a new or empty folder")
-        entries = [p for p in self.path.iterdir() if p.name != self.LOCK and not is_temp_name(p.name)]
-        if not entries:  # new, or a start that failed at once (its lock alone)
+        if not (entries := self._entries()):  # new, or a start that failed at once (its lock alone)
             return
         known = set(self.TRACKED) | {self.MANIFEST, self.MARKER, self.DAGGER_SUMMARY, *self.FOLDERS}
         foreign = sorted(
@@ -266,6 +265,16 @@ class RunDir:
                 return f"its {self.CHECKPOINT} is not a readable lcil checkpoint ({e})"
             return None
         return f"it holds neither an lcil {self.MANIFEST} nor an lcil {self.CHECKPOINT}"
+
+    def claim(self) -> None:
+        """`check_usable`, then mark a new or empty folder lcil's before `--log`'s store is made in it."""
+        self.check_usable()
+        with self.lock():
+            if not self._entries():
+                self._mark(manifest=False)
+
+    def _entries(self) -> list[Path]:
+        return [p for p in self.path.iterdir() if p.name != self.LOCK and not is_temp_name(p.name)]
 
     def _mark(self, manifest: bool) -> None:
         """Write the folder's marker if it does not say so already."""
