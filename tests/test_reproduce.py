@@ -147,13 +147,6 @@ def test_reproduce_refuses_a_bad_executor_as_a_usage_error(args, says, tmp_path)
     assert not (tmp_path / "runs").exists()
 
 
-def test_reproduce_names_the_command_of_another_worlds_grid(tmp_path):
-    result = CliRunner().invoke(app, ["reproduce", "--preset", "babyai", "--out", str(tmp_path / "x")])
-    assert result.exit_code == 2
-    assert "lcil world-train --preset babyai --out DIR" in " ".join(result.output.replace("│", " ").split())
-    assert not (tmp_path / "x").exists()
-
-
 def test_closed_loop_section_is_the_same_on_one_or_two_processes(smoke_report, tmp_path):
     """DAgger rounds and evaluations of different runs in parallel change nothing; either way
     the log gets one progress line per job (an evaluation; a run's rounds, then its evaluation)."""

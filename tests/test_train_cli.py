@@ -115,7 +115,7 @@ def test_left_out_options_take_the_presets_values(tmp_path, monkeypatch):
         ("--word-vector-corpus", "web", "valid: all, train"),
         ("--threads", "0", "threads must be >= 1"),
         ("--dagger", "-1", "rounds must be >= 0"),
-        ("--world", "babyai", "lcil world-train --world babyai"),  # another world's runs have their command
+        ("--world", "babyai", "--experiment, --preset: Warsaw's options, not a babyai run's"),
         ("--world", "mars", "worlds: warsaw, babyai"),
     ],
 )

@@ -1,5 +1,6 @@
-"""The BabyAI grid of `lcil world-train --preset`, the collector of its folders and the table
-the worlds guide renders from them beside the papers' numbers."""
+"""The BabyAI grids of `lcil reproduce --preset` and `lcil world-train --preset`, the collector of
+their folders and the table the report and the worlds guide render from them beside the papers'
+numbers."""
 
 from __future__ import annotations
 
@@ -13,7 +14,15 @@ import pytest
 from typer.testing import CliRunner
 
 from lcil.cli import app
+from lcil.report.worlds import (
+    WorldRunsError,
+    autoencoder_table,
+    collect_world_runs,
+    to_99,
+    world_runs_table,
+)
 from lcil.worlds import WorldError
+from lcil.worlds.babyai import PUBLISHED
 from lcil.worlds.grids import WorldRun, get_grid
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -29,7 +38,6 @@ def _script(name: str, path: Path) -> ModuleType:
 
 
 collector = _script("collect_world_runs", ROOT / "benchmarks" / "collect_world_runs.py")
-render = _script("render_results_for_worlds", ROOT / "docs" / "render_results.py")
 
 
 def test_the_babyai_grid_is_four_levels_by_five_learners_and_bcs_demonstration_sweep():
@@ -40,7 +48,8 @@ def test_the_babyai_grid_is_four_levels_by_five_learners_and_bcs_demonstration_s
     sweep = sorted(r.demos for r in grid if r.level == "BabyAI-GoToRedBallGrey-v0" and r.algo == "bc")
     assert sweep == [250, 500, 1000, 2000]
     assert len({r.folder for r in grid}) == len(grid)
-    assert grid[0].folder == "GoToRedBallGrey-bc-d1000"
+    assert grid.runs[0].folder == "GoToRedBallGrey-bc-d1000"
+    assert (grid.seeds, grid.epochs, grid.eval_episodes) == (3, 20, 512)  # the table's runs were made so
 
 
 def test_the_held_out_word_grid_leaves_a_colour_then_an_object_type_out_of_gotolocal_for_every_learner():
@@ -81,12 +90,12 @@ def _run(folder: Path, algo: str, demos: int, success: list[float], task: str = 
 
 
 def test_the_collector_lets_a_run_folder_replace_an_included_row_and_copies_the_published_numbers(tmp_path):
-    older = collector.collect([_run(tmp_path / "a", "bc", 1000, [0.1, 0.2])])
+    older = collect_world_runs([_run(tmp_path / "a", "bc", 1000, [0.1, 0.2])])
     (tmp_path / "older.json").write_text(json.dumps(older))
     newer = _run(tmp_path / "b", "bc", 1000, [0.3, 0.4])
     other = _run(tmp_path / "c", "bc", 500, [0.05, 0.1])
     (tmp_path / "published.json").write_text(json.dumps({"numbers": [], "sources": {}}))
-    got = collector.collect([newer, other], [tmp_path / "older.json"], tmp_path / "published.json")
+    got = collect_world_runs([newer, other], [tmp_path / "older.json"], tmp_path / "published.json")
     assert [r["success"]["success"] for r in got["runs"]] == [[0.3, 0.4], [0.05, 0.1]]
     assert got["published"] == {"numbers": [], "sources": {}}
 
@@ -102,8 +111,8 @@ def test_the_results_file_records_its_command_commit_machine_and_load(tmp_path):
 
 def test_the_collector_refuses_an_unfinished_folder_by_name(tmp_path):
     (tmp_path / "half").mkdir()
-    with pytest.raises(SystemExit, match="half"):
-        collector.collect([tmp_path / "half"])
+    with pytest.raises(WorldRunsError, match="half"):
+        collect_world_runs([tmp_path / "half"])
 
 
 def test_demonstrations_to_99_percent_is_the_smallest_count_whose_mean_reaches_it():
@@ -111,12 +120,12 @@ def test_demonstrations_to_99_percent_is_the_smallest_count_whose_mean_reaches_i
         {"config": {"demos": n}, "success": {"success": s}}
         for n, s in [(250, [0.9, 0.92]), (500, [0.99, 0.995]), (1000, [1.0, 0.98])]
     ]
-    assert render._to_99(rows) == "500 (of 250, 500, 1,000)"
-    assert render._to_99(rows[:1]) == "not reached up to 250"
+    assert to_99(rows) == "500 (of 250, 500, 1,000)"
+    assert to_99(rows[:1]) == "not reached up to 250"
 
 
 def test_the_table_sets_the_papers_numbers_beside_ours_and_says_what_it_did_not_find(tmp_path):
-    runs = collector.collect([_run(tmp_path / "a", "lcil", 1000, [0.5, 0.6, 0.55])])
+    runs = collect_world_runs([_run(tmp_path / "a", "lcil", 1000, [0.5, 0.6, 0.55])])
     runs["published"] = {
         "sources": {"babyai-1.0": {"paper": "Chevalier-Boisvert et al.", "version": "arXiv:1810.08272v4"}},
         "numbers": [
@@ -124,14 +133,14 @@ def test_the_table_sets_the_papers_numbers_beside_ours_and_says_what_it_did_not_
              "high": 193200, "source": "babyai-1.0", "table": "sample efficiency (Table 3)"},
         ],
     }  # fmt: skip
-    text = render._world_runs_table(runs)
+    text = world_runs_table(runs)
     assert "| GoToLocal | L-CIL | 1,000 | 3 | 55.0 [" in text
     assert "| GoToLocal | BabyAI 1.0 model (published) | 1,000,000 | – | not found | – | 148,500–193,200 |" in text
     assert "not reached up to 1,000" in text
 
 
 def test_the_table_marks_each_published_number_checked_in_the_papers_text_or_not(tmp_path):
-    runs = collector.collect([_run(tmp_path / "a", "lcil", 1000, [0.5, 0.6, 0.55])])
+    runs = collect_world_runs([_run(tmp_path / "a", "lcil", 1000, [0.5, 0.6, 0.55])])
     runs["published"] = {
         "sources": {"babyai-1.1": {"paper": "Hui et al.", "version": "arXiv:2007.12770"}},
         "numbers": [
@@ -141,7 +150,7 @@ def test_the_table_marks_each_published_number_checked_in_the_papers_text_or_not
              "source": "babyai-1.1", "table": "Table 4 (1 M demonstrations)", "checked_against_paper": False},
         ],
     }  # fmt: skip
-    text = render._world_runs_table(runs)
+    text = world_runs_table(runs)
     rows = {x.split(" | ")[1]: x.split(" | ")[-1] for x in text.splitlines() if "(published)" in x}
     assert rows["BabyAI 1.1 model (published)"] == "[1.1] Table 4 (checked in the paper's text) |"
     assert rows["BabyAI 1.0 model (published)"] == "[1.1] Table 4 (unchecked) |"
@@ -149,7 +158,7 @@ def test_the_table_marks_each_published_number_checked_in_the_papers_text_or_not
 
 
 def test_every_published_number_names_its_paper_version_and_table_and_a_checked_one_quotes_the_paper():
-    published = json.loads((ROOT / "benchmarks" / "babyai_published.json").read_text())
+    published = json.loads(PUBLISHED.read_text())
     numbers = published["numbers"]
     assert numbers
     for n in numbers:
@@ -164,9 +173,9 @@ def test_every_published_number_names_its_paper_version_and_table_and_a_checked_
 
 
 def test_st_cil_without_the_encoder_extra_is_a_usage_error_naming_it(tmp_path, monkeypatch):
-    import lcil.cli.worlds as world_cli
+    import lcil.cli.world_run as world_run
 
-    monkeypatch.setattr(world_cli, "encoder_available", lambda: False)
+    monkeypatch.setattr(world_run, "encoder_available", lambda: False)
     res = CliRunner().invoke(app, ["world-train", "--algo", "st-cil", "--out", str(tmp_path / "run")])
     assert res.exit_code == 2, res.output
     assert "lcil[encoder]" in res.output and not (tmp_path / "run").exists()
@@ -183,7 +192,7 @@ def test_a_held_out_word_run_shows_the_levels_own_episodes_then_each_split(tmp_p
     }
     (run / "success.json").write_text(json.dumps({**success, "splits": splits}))
     plain = _run(tmp_path / "b", "elcil", 1000, [0.4, 0.45])
-    text = render._world_runs_table(collector.collect([plain, run]))
+    text = world_runs_table(collect_world_runs([plain, run]))
     lines = [x for x in text.splitlines() if x.startswith("| GoToLocal | EL-CIL")]
     assert [x.split(" | ")[1] for x in lines] == [
         "EL-CIL",
@@ -207,7 +216,7 @@ def test_the_auto_encoder_table_sets_l_cil_beside_el_cil_per_level_and_held_out_
         splits = {"BabyAI-GoToLocal-v0 new-words": {"success": new_words}}
         (run / "success.json").write_text(json.dumps({**success, "splits": splits}))
         held.append(run)
-    text = render._autoencoder_table(collector.collect([el, lc, bc, *held]))
+    text = autoencoder_table(collect_world_runs([el, lc, bc, *held]))
     rows = [x.split(" | ") for x in text.splitlines() if x.startswith("| GoToLocal")]
     assert [r[1] for r in rows] == ["the level's own", "the level's own, purple held out", "new-words, purple held out"]
     assert [r[5] for r in rows] == ["+20.0", "+0.0", "+20.0"]
@@ -221,7 +230,7 @@ def test_the_auto_encoder_table_sets_l_cil_beside_el_cil_per_level_and_held_out_
 
 def test_the_held_out_word_grid_gives_each_run_a_world_without_its_words(tmp_path, monkeypatch):
     pytest.importorskip("minigrid")
-    import lcil.cli.worlds as world_cli
+    import lcil.experiments.worlds as world_grid
 
     seen = []
 
@@ -229,7 +238,7 @@ def test_the_held_out_word_grid_gives_each_run_a_world_without_its_words(tmp_pat
         seen.append((world.level, world.held_out_words, config.algo, folder.name))
         return {"mean": 0.5}
 
-    monkeypatch.setattr(world_cli, "train_in_world", fake_train)
+    monkeypatch.setattr(world_grid, "train_in_world", fake_train)
     res = CliRunner().invoke(app, ["world-train", "--preset", "babyai-words", "--out", str(tmp_path)])
     assert res.exit_code == 0, res.output
     assert seen == [(r.level, r.held_out_words, r.algo, r.folder) for r in get_grid("babyai-words")]

@@ -6,6 +6,7 @@
 | `options` | typer options generated from a dataclass's fields and their docstrings |
 | `sweep` | `lcil sweep` (registered on `app` when imported) |
 | `recombination` | `lcil recombination` and `lcil transfer`: the two splits' checks and tables (registered so too) |
+| `world_run` | one run in another world (`lcil world-train`, `lcil train --world babyai`) |
 | `worlds` | `lcil world-train`: a learner trained and judged in another world, e.g. BabyAI (registered so too) |
 """
 

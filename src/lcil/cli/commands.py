@@ -20,6 +20,7 @@ import typer
 
 import lcil
 from lcil.cli.options import config_options, option_name
+from lcil.cli.world_run import train_world_run, world_grid
 from lcil.dagger import DaggerConfig, DaggerConfigError
 from lcil.dagger import dagger as run_dagger
 from lcil.device import DeviceError, check_threads, resolve_device, torch_threads
@@ -33,6 +34,7 @@ from lcil.evaluate.probe import probe_hooks
 from lcil.experiments import reproduce as _reproduce
 from lcil.experiments.ray_grid import RayExecutor, RayMissingError
 from lcil.experiments.report_folder import check_out_dir
+from lcil.experiments.worlds import reproduce_world_grid
 from lcil.files import DiskFullError, FolderLockedError
 from lcil.interop.minari_dataset import ExportError, export_minari
 from lcil.interop.tracking import Trackers, TrackingError, make_tracker
@@ -133,12 +135,9 @@ def reproduce(
     if address is not None and executor != "ray":
         raise typer.BadParameter("--address needs --executor ray", param_hint="--address")
 
-    if preset in WORLD_GRIDS:  # the grid of another world is no preset of Warsaw's report
-        raise typer.BadParameter(
-            f"{preset!r} is a grid of runs in another world, which has no Warsaw report: train it with "
-            f"`lcil world-train --preset {preset} --out DIR`",
-            param_hint="--preset",
-        )
+    if preset in WORLD_GRIDS:  # another world's grid: its runs and its own report
+        _reproduce_world_grid(preset, out, device=device, seeds=seeds, jobs=jobs, dagger=dagger, quiet=quiet)
+        return
     try:
         get_preset(preset)
     except UnknownPresetError as e:
@@ -163,6 +162,27 @@ def reproduce(
             executor=runner,
             **({"log": None} if quiet else {}),
         )
+    typer.echo(f"report: {path}")
+
+
+def _reproduce_world_grid(
+    name: str, out: str | None, *, device: str, seeds: int | None, jobs: int | None, dagger: int | None, quiet: bool
+) -> None:
+    """`lcil reproduce --preset babyai`: the world's grid trained (resuming), its report written."""
+    if device not in ("auto", "cpu"):
+        raise typer.BadParameter(f"a world's grid trains on the CPU, not {device!r}", param_hint="--device")
+    if dagger:
+        raise typer.BadParameter("a world's grid has no DAgger rounds; leave --dagger out", param_hint="--dagger")
+    grid = world_grid(name, "--preset")
+    _check_out(out)
+    folder = Path(out) if out is not None else Path("runs") / name
+    check_writable(folder)
+    try:
+        check_out_dir(folder)
+    except NotARunDirError as e:
+        raise typer.BadParameter(str(e), param_hint="--out") from None
+    with run_errors():
+        path = reproduce_world_grid(grid, folder, seeds=seeds, jobs=jobs, log=None if quiet else typer.echo)
     typer.echo(f"report: {path}")
 
 
@@ -230,17 +250,19 @@ def run_errors() -> Iterator[None]:
 
 
 @app.command("train")
-@config_options(TrainConfig, required=("algo", "experiment"))
+@config_options(TrainConfig, required=("algo",))
 def train_command(
     settings: dict,
     out: str = typer.Option(..., help="Run folder (config, metrics, checkpoint); re-running it resumes."),
     world: str = typer.Option(
         "warsaw",
-        help="The world: lcil train trains in Warsaw; another world's runs train with "
-        "`lcil world-train --world NAME` (e.g. babyai).",
+        help=f"The world: {', '.join(WORLDS)}. In babyai (the optional extra babyai) a run takes --level, "
+        "--algo, --demos (a count of the bot's episodes), --seeds, --epochs, --lr and --data-seed; "
+        "`lcil world-train --help` has every option of a world's run.",
     ),
+    level: str = typer.Option(None, help="babyai: the level, e.g. BabyAI-GoToLocal-v0 (default GoToRedBallGrey)."),
     preset: str = typer.Option(
-        "quick",
+        None,
         help="quick (default: minutes on a CPU), thesis (as written: hours), tuned "
         "(thesis sizes, our choices) or smoke (seconds); every option left out takes the preset's value.",
     ),
@@ -262,20 +284,21 @@ def train_command(
         False, "--quiet", "-q", help="No progress (bars or lines): only errors and the final path."
     ),
 ) -> None:
-    """Train one algorithm on one experiment, all its seeds at once (see README, "Training")."""
+    """Train one algorithm on one experiment, all its seeds at once (see README, "Training"); with
+    --world babyai, on one BabyAI level from the bot's demonstrations, judged by the level's own success."""
     if world != "warsaw":
-        known = ", ".join(WORLDS)
-        hint = (
-            f"lcil train trains in the Warsaw world; train in {world} with `lcil world-train --world {world} "
-            "--level LEVEL --algo ALGO --demos N --out DIR` (see `lcil world-train --help`)"
-            if world in WORLDS
-            else f"unknown world {world!r}; worlds: {known}"
+        _train_in_another_world(world, level, settings, out, preset=preset, dagger=dagger, log=log)
+        return
+    if level is not None:
+        raise typer.BadParameter("--level is a BabyAI level: give it with --world babyai", param_hint="--level")
+    if "experiment" not in settings:
+        raise typer.BadParameter(
+            f"a Warsaw run needs an experiment: {', '.join(EXPERIMENTS)}", param_hint="--experiment"
         )
-        raise typer.BadParameter(hint, param_hint="--world")
     tracker = _tracker(log, out)
     demos = _demos(settings)
     try:
-        config = make_config(preset, **settings)
+        config = make_config(preset or "quick", **settings)
     except ConfigError as e:
         raise _bad_value(e) from None
     if demos is not None:
@@ -326,6 +349,47 @@ def train_command(
     typer.echo(f"run: {path}")
     if not quiet:
         typer.echo(final_test_error(RunDir(path)))
+
+
+WORLD_RUN_SETTINGS = ("algo", "demos", "seeds", "epochs", "lr", "data_seed")
+"""The options of `lcil train` a run in another world than Warsaw takes (with `--level`)."""
+
+
+def _train_in_another_world(
+    world: str, level: str | None, settings: dict, out: str, *, preset: str | None, dagger: int, log: str | None
+) -> None:
+    """`lcil train --world babyai ...`: the run `lcil world-train` trains, from `lcil train`'s options."""
+    if world not in WORLDS:
+        raise typer.BadParameter(f"unknown world {world!r}; worlds: {', '.join(WORLDS)}", param_hint="--world")
+    warsaw_only = [k for k in settings if k not in WORLD_RUN_SETTINGS]
+    warsaw_only += [name for name, given in (("preset", preset), ("dagger", dagger), ("log", log)) if given]
+    if warsaw_only:
+        shown = ", ".join(option_name(k) for k in warsaw_only)
+        raise typer.BadParameter(
+            f"{shown}: Warsaw's option{'s' if len(warsaw_only) > 1 else ''}, not a {world} run's; a {world} run "
+            f"takes --level and {', '.join(option_name(k) for k in WORLD_RUN_SETTINGS)} "
+            f"(`lcil world-train --help` has the rest; its grids: `lcil reproduce --preset {world}`)",
+            param_hint="--world",
+        )
+    raw = settings.get("demos", "1000")
+    try:
+        demos = int(raw)
+    except ValueError:
+        raise typer.BadParameter(
+            f"in {world} --demos counts the expert's episodes (e.g. 10000), not a file: got {raw!r}",
+            param_hint="--demos",
+        ) from None
+    train_world_run(
+        world=world,
+        level=level or "BabyAI-GoToRedBallGrey-v0",
+        algo=settings["algo"],
+        demos=demos,
+        out=out,
+        seeds=settings.get("seeds", 3),
+        epochs=settings.get("epochs", 20),
+        lr=settings.get("lr", 1e-3),
+        data_seed=settings.get("data_seed", 0),
+    )
 
 
 def _demos(settings: dict) -> Demos | None:

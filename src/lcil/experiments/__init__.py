@@ -16,6 +16,7 @@
 | `ray_grid` | the runs, DAgger rounds and evaluations as Ray tasks |
 | `studies` | what `lcil reproduce` measures and reports after training: one module per study |
 | `reproduce` | `lcil reproduce`: train the grid, run the studies, write `report.md` |
+| `worlds` | `lcil reproduce --preset babyai`: another world's grid trained, collected, its `report.md` |
 
 The experiments, algorithms and Table 8.1's columns are `lcil.registry`'s; the presets
 `lcil.presets`'. The names below are re-exported for the CLI, the tests and the benchmarks.

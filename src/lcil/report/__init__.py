@@ -23,6 +23,7 @@ trains nothing and loads no model. The figures follow chapter 8 of the thesis:
 | `markdown` | `ReportData`, `render_report`, `write_report` |
 | `closed_loop` | the closed-loop section's tables, figures and `closed_loop.json` |
 | `paraphrases` | the paraphrase table (learner × unknown-word policy) of the closed-loop section |
+| `worlds` | a world's grid: its runs collected, the table beside the BabyAI papers, its report |
 | `ablation` | the "Ablation" section: per column, learner and lever set, MSE, success, following, failure kinds |
 
 The names below are re-exported so `from lcil.report import render_report` keeps working.

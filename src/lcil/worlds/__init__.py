@@ -8,10 +8,11 @@
 | `samples` | a world's episodes as training samples, its instructions as a sentence table |
 | `acting` | a trained learner's seed as a policy of the world |
 | `learn` | `train_in_world`: train a learner in a world, judge it, write the run folder |
-| `grids` | named grids of world runs (`lcil world-train --preset babyai`) |
+| `grids` | named grids of world runs and their settings (`lcil reproduce --preset babyai`) |
 
-`lcil train` and `lcil reproduce` stay Warsaw's own path; this package is the second one,
-over the same learners and the same training loop.
+Warsaw's runs keep their own path (`lcil.train`, `lcil.experiments.reproduce`); this package is
+the second one, over the same learners and the same training loop: `lcil train --world babyai`
+and `lcil reproduce --preset babyai` reach it.
 """
 
 from __future__ import annotations

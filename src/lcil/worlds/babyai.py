@@ -32,6 +32,7 @@ import contextlib
 import importlib
 import importlib.metadata
 import io
+from pathlib import Path
 from typing import Any, cast
 
 import numpy as np
@@ -48,6 +49,8 @@ from lcil.worlds.protocol import (
 
 EXTRA = "babyai"
 """The optional extra that installs minigrid."""
+PUBLISHED = Path(__file__).with_name("babyai_published.json")
+"""The BabyAI papers' imitation-learning numbers, each with its paper, version, table and where it was read."""
 VIEW = ObservationSpace((7, 7, 3), "the agent's 7×7 symbolic view: object type, colour and door state of each cell")
 ACTIONS = ActionSpace("discrete", 7, ("left", "right", "forward", "pickup", "drop", "toggle", "done"))
 SYMBOLS = (11, 6, 3)

@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from lcil.files import atomic_torch_save, atomic_write_json, atomic_write_text
+from lcil.files import FolderLock, atomic_torch_save, atomic_write_json, atomic_write_text
 from lcil.metrics.intervals import rate_seed_interval
 from lcil.models import ModelSpec, SeedPolicyNet, build_model
 from lcil.registry import Learner, get_algorithm
@@ -176,7 +176,11 @@ def train_in_world(world: World, config: WorldRunConfig, out: str | Path) -> dic
     told another one (`derangement`: what it reaches without its instruction's information),
     under "misinstructed"; and on each of the world's `splits`, under "splits"."""
     folder = Path(out)
-    folder.mkdir(parents=True, exist_ok=True)
+    with FolderLock(folder, "world run folder"):  # one writer per run folder
+        return _train_and_judge(world, config, folder)
+
+
+def _train_and_judge(world: World, config: WorldRunConfig, folder: Path) -> dict[str, Any]:
     atomic_write_json(
         folder / "config.json",
         {
