@@ -170,3 +170,32 @@ def test_a_run_with_held_out_words_is_judged_on_each_split_too(level, tmp_path, 
     assert all(len(part["success"]) == 2 for part in judged["splits"].values())
     saved = json.loads((tmp_path / "config.json").read_text())
     assert saved["held_out_words"] == ["purple"] and saved["splits"] == list(world.splits)
+
+
+def test_a_run_keeps_its_demonstrations_and_reads_them_back_when_trained_again(
+    level, tmp_path, monkeypatch, one_torch_thread
+):
+    config = WorldRunConfig(algo="bc", demos=6, seeds=1, epochs=1, eval_episodes=2, batch_size=16)
+    train_model(level, config, tmp_path)
+    drawn = level.demonstrations(LEVEL, 6, seed=0)
+    with np.load(tmp_path / "demonstrations.npz") as z:
+        assert np.array_equal(z["observations"], drawn.observations) and np.array_equal(z["actions"], drawn.actions)
+    before = (tmp_path / "metrics.jsonl").read_text()
+
+    def no_bot(*args, **kwargs):
+        raise AssertionError("the bot was asked again")
+
+    monkeypatch.setattr(level, "demonstrations", no_bot)
+    train_model(level, config, tmp_path)
+    assert (tmp_path / "metrics.jsonl").read_text() == before
+
+
+def test_demonstrations_drawn_for_another_run_or_unreadable_are_refused_by_name(level, tmp_path):
+    from lcil.worlds import WorldError, stored
+
+    stored.demonstrations(level, LEVEL, 3, 0, tmp_path)
+    with pytest.raises(WorldError, match=r"demonstrations\.npz holds demonstrations drawn for"):
+        stored.demonstrations(level, LEVEL, 4, 0, tmp_path)
+    (tmp_path / "demonstrations.npz").write_bytes(b"not a zip")
+    with pytest.raises(WorldError, match="not a readable demonstrations file"):
+        stored.demonstrations(level, LEVEL, 3, 0, tmp_path)

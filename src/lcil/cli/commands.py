@@ -36,7 +36,8 @@ from lcil.experiments.ray_grid import RayExecutor, RayMissingError
 from lcil.experiments.report_folder import check_out_dir
 from lcil.experiments.worlds import reproduce_world_grid
 from lcil.files import DiskFullError, FolderLockedError
-from lcil.interop.minari_dataset import ExportError, export_minari
+from lcil.interop.minari_babyai import export_babyai_minari
+from lcil.interop.minari_dataset import DEFAULT_DATASET_ID, ExportError, export_minari
 from lcil.interop.tracking import Trackers, TrackingError, make_tracker
 from lcil.lang import GrammarError
 from lcil.lang.encoder import EncoderUnavailableError
@@ -62,7 +63,7 @@ from lcil.train.data import EXPERIMENTS, experiment_behaviors
 from lcil.train.demos import Demos, DemosError, load_demos
 from lcil.world.behaviors import UnknownBehaviorError
 from lcil.world.demonstrations import write_world
-from lcil.worlds import WORLDS
+from lcil.worlds import WORLDS, WorldError, WorldUnavailableError
 from lcil.worlds.grids import GRIDS as WORLD_GRIDS
 
 #: Errors of a run that the user can act on: one line naming the problem, exit 1, no traceback.
@@ -490,7 +491,8 @@ def export_command(
     out: str = typer.Option(
         "lcil/warsaw-expert-v0",
         "--out",
-        help="The Minari dataset id to write, e.g. lcil/warsaw-expert-v0 (under MINARI_DATASETS_PATH).",
+        help="The Minari dataset id to write, e.g. lcil/warsaw-expert-v0 (under MINARI_DATASETS_PATH; "
+        "--world babyai: lcil/babyai-<level>-v0 by default).",
     ),
     behavior: list[str] = typer.Option(
         None,
@@ -506,11 +508,20 @@ def export_command(
         "the beams and the lane under the car: what --observation ego learners read).",
     ),
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing dataset of that id."),
+    world: str = typer.Option(
+        "warsaw", help="warsaw (the expert's routes) or babyai (the bot's solved episodes of --level; extra babyai)."
+    ),
+    level: str = typer.Option(None, help="babyai: the level, e.g. BabyAI-GoToLocal-v0 (default GoToRedBallGrey)."),
 ) -> None:
     """Write the expert's demonstrations, with their instructions, as a dataset for other tools (Minari)."""
 
     if format != "minari":
         raise typer.BadParameter(f"unknown format {format!r}; formats: minari", param_hint="--format")
+    if world != "warsaw":
+        _export_world(world, level, out, n=n, seed=seed, overwrite=overwrite, behavior=behavior, features=features)
+        return
+    if level is not None:
+        raise typer.BadParameter("--level is a BabyAI level: give it with --world babyai", param_hint="--level")
     if features not in BUILTIN_FEATURES:
         raise typer.BadParameter(
             f"unknown features {features!r}; features: {', '.join(BUILTIN_FEATURES)}", param_hint="--features"
@@ -521,6 +532,34 @@ def export_command(
         )
     except UnknownBehaviorError as e:
         raise typer.BadParameter(str(e), param_hint="--behavior") from None
+    except ExportError as e:
+        raise typer.BadParameter(str(e), param_hint="--out") from None
+    typer.echo(
+        f"minari dataset {out}: {dataset.total_episodes} episodes, {dataset.total_steps} steps "
+        f"(minari.load_dataset({out!r}))"
+    )
+
+
+def _export_world(
+    world: str, level: str | None, out: str, *, n: int, seed: int, overwrite: bool, behavior: list[str], features: str
+) -> None:
+    """`lcil export --world babyai`: the bot's episodes of a level, the very ones its runs train on."""
+    if world != "babyai":
+        raise typer.BadParameter(f"unknown world {world!r}; worlds: {', '.join(WORLDS)}", param_hint="--world")
+    if behavior or features != "pose":
+        raise typer.BadParameter(
+            "--behavior and --features are Warsaw's; a BabyAI export takes --level", param_hint="--world"
+        )
+    if out == DEFAULT_DATASET_ID:
+        out = f"lcil/babyai-{(level or 'BabyAI-GoToRedBallGrey-v0').removeprefix('BabyAI-').lower()}"
+    try:
+        dataset = export_babyai_minari(
+            out, level or "BabyAI-GoToRedBallGrey-v0", n=n, seed=seed, overwrite=overwrite, log=typer.echo
+        )
+    except WorldUnavailableError as e:
+        raise typer.BadParameter(str(e), param_hint="--world") from None
+    except WorldError as e:
+        raise typer.BadParameter(str(e), param_hint="--level") from None
     except ExportError as e:
         raise typer.BadParameter(str(e), param_hint="--out") from None
     typer.echo(

@@ -1,114 +1,104 @@
-"""A BabyAI level's bot demonstrations as a Minari dataset.
+"""The BabyAI bot's demonstrations of a level as a Minari dataset (`lcil export --world babyai`).
 
-`export_babyai_minari(dataset_id, level, n, seed)` writes the episodes
-`BabyAIWorld(level).demonstrations(level, n, seed)` trains on — the same level seeds, the bot's
-failures left out — as Minari episode buffers of the level itself: each episode's
-T + 1 observations (the 7×7×3 view, the agent's direction and the mission), the bot's T actions,
-the level's rewards and its terminations. Minari cannot store minigrid's `MissionSpace`, so the
-mission is recorded as a `gymnasium.spaces.Text` of the Baby Language's characters.
+`export_babyai_minari(dataset_id, level, n, seed)` writes the bot's first `n` solved episodes of
+demonstration seed `seed` (`lcil.worlds.babyai.BabyAIWorld.bot_episodes`): the very episodes an
+`lcil train --world babyai --demos n --data-seed seed` run trains on, each whole as the level's
+env gave it (T + 1 observations: the 7×7×3 view, the direction and the mission; the T bot
+actions, rewards, terminations and truncations). Its `recover_environment()` is the level.
 
-Needs the `babyai` extra and Minari (`pip install "minari[hdf5]"`); writes under
-`MINARI_DATASETS_PATH` (default `~/.minari/datasets`).
+The mission is recorded as a gymnasium `Text` (minigrid's own `MissionSpace` is not one Minari
+can store), over the Baby Language's letters.
 """
 
 from __future__ import annotations
 
-import importlib
-import warnings
-from typing import TYPE_CHECKING, Any
+from collections.abc import Callable
+from types import ModuleType
+from typing import TYPE_CHECKING
 
 import gymnasium as gym
 import numpy as np
 
-from lcil.interop.minari_dataset import ExportError, _minari
-from lcil.worlds.babyai import BabyAIWorld, _reset, episode_seed
+from lcil.interop.minari_dataset import ExportError, check_dataset_id, load_minari, write_dataset
+from lcil.worlds.babyai import BabyAIWorld, BotEpisode
 
-if TYPE_CHECKING:  # Minari ships no type information: this reads as Any
+if TYPE_CHECKING:  # Minari ships no type information: these read as Any
     from minari import MinariDataset
+    from minari.data_collector import EpisodeBuffer
 
-MISSION_CHARACTERS = "abcdefghijklmnopqrstuvwxyz ,"
-"""Every character a Baby Language mission uses."""
-MISSION_LENGTH = 512
-"""The longest mission the dataset's Text space admits."""
-
-
-class TextMission(gym.ObservationWrapper):
-    """A BabyAI level whose observation space declares its mission as Text (Minari stores that)."""
-
-    def __init__(self, env: gym.Env) -> None:
-        super().__init__(env)
-        parts = dict(env.observation_space.spaces)  # type: ignore[attr-defined]
-        parts["mission"] = gym.spaces.Text(MISSION_LENGTH, min_length=0, charset=MISSION_CHARACTERS)
-        self.observation_space = gym.spaces.Dict(parts)
-
-    def observation(self, observation: Any) -> Any:
-        return observation
+MISSION_CHARSET = " ',abcdefghijklmnopqrstuvwxyz"
+"""Every character of a Baby Language mission."""
+MISSION_LENGTH = 256
 
 
-def _bot_episode(env: Any, level_seed: int, episode_id: int, minari: Any) -> Any:
-    """The bot's episode on the level seeded `level_seed` as Minari's EpisodeBuffer, or None where it fails."""
-    obs = _reset(env, level_seed)
-    bot = importlib.import_module("minigrid.utils.baby_ai_bot").BabyAIBot(env.unwrapped)
-    seen, actions, rewards, terminations, truncations = [obs], [], [], [], []
-    done, reward = False, 0.0
-    while not done:
-        actions.append(int(bot.replan()))
-        obs, reward, terminated, truncated, _ = env.step(actions[-1])
-        seen.append(obs)
-        rewards.append(float(reward))
-        terminations.append(bool(terminated))
-        truncations.append(bool(truncated))
-        done = terminated or truncated
-    if reward <= 0:
-        return None
-    return minari.data_collector.EpisodeBuffer(
-        id=episode_id,
-        seed=level_seed,
-        observations={
-            "image": np.stack([o["image"] for o in seen]).astype(np.uint8),
-            "direction": np.array([o["direction"] for o in seen], dtype=np.int64),
-            "mission": [o["mission"] for o in seen],
-        },
-        actions=np.asarray(actions, dtype=np.int64),
-        rewards=np.asarray(rewards, dtype=np.float64),
-        terminations=np.asarray(terminations),
-        truncations=np.asarray(truncations),
-        infos={},
+def observation_space(level_env: gym.Env) -> gym.spaces.Dict:
+    """The level's observation space with its mission as a `Text` Minari can store."""
+    space = level_env.observation_space
+    assert isinstance(space, gym.spaces.Dict)
+    return gym.spaces.Dict(
+        {
+            "direction": space["direction"],
+            "image": space["image"],
+            "mission": gym.spaces.Text(max_length=MISSION_LENGTH, charset=MISSION_CHARSET),
+        }
     )
 
 
 def export_babyai_minari(
-    dataset_id: str, level: str = "BabyAI-GoToRedBallGrey-v0", n: int = 10, seed: int = 0
+    dataset_id: str,
+    level: str = "BabyAI-GoToRedBallGrey-v0",
+    n: int = 10,
+    seed: int = 0,
+    overwrite: bool = False,
+    log: Callable[[str], None] | None = None,
 ) -> MinariDataset:
-    """Write `n` bot demonstrations of `level` (demonstration seed `seed`) as the Minari dataset
-    `dataset_id`; return it. An existing dataset of that id raises `ExportError`."""
-    minari = _minari()
+    """Write the bot's first `n` solved episodes of `level` (demonstration seed `seed`) as the
+    Minari dataset `dataset_id`; return it. `ExportError` for a bad or taken id (unless
+    `overwrite`) or a bad count; `lcil.worlds.WorldError` for an unknown level."""
+    world = BabyAIWorld(level)
+    minari = load_minari()
+    check_dataset_id(minari, dataset_id, overwrite)
     if int(n) < 1:
         raise ExportError(f"n must be >= 1, got {n}")
-    if dataset_id in minari.list_local_datasets():
-        raise ExportError(f"Minari dataset {dataset_id!r} exists; delete it (minari delete {dataset_id})")
-    world = BabyAIWorld(level)
-    env = TextMission(gym.make(level))
-    buffers: list[Any] = []
-    index = 0
-    while len(buffers) < n:
-        if index >= 2 * n:  # as BabyAIWorld.demonstrations
-            raise ExportError(f"the bot solved only {len(buffers)} of {index} episodes of {level}")
-        episode = _bot_episode(env, episode_seed(seed, index, held_out=False), len(buffers), minari)
-        index += 1
-        if episode is not None:
-            buffers.append(episode)
+    env = gym.make(level)
     try:
-        with warnings.catch_warnings():  # Minari's advice to give a code link and an e-mail: lcil has neither
-            warnings.filterwarnings("ignore", message=r"`(code_permalink|author_email)` is set to None")
-            return minari.create_dataset_from_buffers(
-                dataset_id=dataset_id,
-                buffer=buffers,
-                env=env,
-                eval_env=env,
-                algorithm_name="BabyAI bot (minigrid.utils.baby_ai_bot)",
-                author="lcil",
-                description=f"{n} bot demonstrations of {level} ({world.source}), demonstration seed {seed}.",
-            )
+
+        def buffers() -> list[EpisodeBuffer]:
+            made = [_buffer(minari, k, ep) for k, ep in enumerate(world.bot_episodes(int(n), int(seed)))]
+            if log is not None:
+                log(f"{level}: {len(made)} bot episodes, {sum(len(b.actions) for b in made)} steps")
+            return made
+
+        return write_dataset(
+            dataset_id,
+            buffers,
+            env=level,
+            eval_env=level,
+            observation_space=observation_space(env),
+            action_space=env.action_space,
+            algorithm_name="the BabyAI bot (minigrid.utils.baby_ai_bot.BabyAIBot)",
+            description=(
+                f"The BabyAI bot's first {n} solved episodes of {level} (lcil's demonstration seed {seed}, "
+                f"{world.source}), each with its mission: the demonstrations lcil's learners train on."
+            ),
+        )
     finally:
         env.close()
+
+
+def _buffer(minari: ModuleType, k: int, ep: BotEpisode) -> EpisodeBuffer:
+    obs = ep.observations
+    return minari.data_collector.EpisodeBuffer(
+        id=k,
+        seed=ep.seed,
+        observations={
+            "direction": np.asarray([o["direction"] for o in obs], dtype=np.int64),
+            "image": np.stack([o["image"] for o in obs]).astype(np.uint8),
+            "mission": [o["mission"] for o in obs],
+        },
+        actions=np.asarray(ep.actions, dtype=np.int64),
+        rewards=np.asarray(ep.rewards, dtype=np.float64),
+        terminations=np.asarray(ep.terminations),
+        truncations=np.asarray(ep.truncations),
+        infos={},
+    )

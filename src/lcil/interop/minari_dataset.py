@@ -46,7 +46,7 @@ class ExportError(ValueError):
     """The export cannot be written (the dataset exists, Minari is missing, a bad argument)."""
 
 
-def _minari() -> ModuleType:
+def load_minari() -> ModuleType:
     try:
         import minari  # lazily: an optional extra (pip install "minari[hdf5]")
     except ImportError as e:
@@ -75,11 +75,8 @@ def export_minari(
     `overwrite`; then the new one replaces it once written whole (interrupted before, the old
     one is left as it was).
     """
-    minari = _minari()
-    try:
-        minari.dataset.minari_dataset.parse_dataset_id(dataset_id)
-    except (ValueError, TypeError) as e:
-        raise ExportError(f"not a Minari dataset id: {dataset_id!r} ({e})") from None
+    minari = load_minari()
+    check_dataset_id(minari, dataset_id, overwrite)
     ids = list(BEHAVIORS) if behaviors is None else [get_behavior(b).id for b in behaviors]
     if not ids:
         raise ExportError("no behaviours to export")
@@ -87,46 +84,69 @@ def export_minari(
         raise ExportError(f"n must be >= 1, got {n}")
     if not isinstance(features, str):
         raise ExportError("features must be a name ('pose', 'beams' or 'ego'): the dataset records the env's arguments")
+    env = gym.make(ENV_ID, features=features)
+    try:
+
+        def buffers() -> list[EpisodeBuffer]:
+            made: list[EpisodeBuffer] = []
+            for bid in ids:
+                for traj in demonstrate(bid, int(n), int(seed)):
+                    k = len(made)
+                    made.append(_episode_buffer(minari, env, bid, traj, episode_seed(seed, k), k))
+                if log is not None:
+                    log(f"{bid:32s} {n:4d} episodes")
+            return made
+
+        return write_dataset(
+            dataset_id,
+            buffers,
+            env=env,
+            eval_env=env,
+            algorithm_name="lcil expert (lcil.world.expert.demonstrate)",
+            description=(
+                f"{n} expert demonstrations of each of {len(ids)} behaviours of lcil/Warsaw-v0 (seed {seed}, "
+                f"features {features!r}), each with a grammar sentence as its instruction."
+            ),
+        )
+    finally:
+        env.close()
+
+
+def check_dataset_id(minari: ModuleType, dataset_id: str, overwrite: bool) -> None:
+    """`ExportError` unless `dataset_id` is a Minari id that is free (or may be `overwrite`n)."""
+    try:
+        minari.dataset.minari_dataset.parse_dataset_id(dataset_id)
+    except (ValueError, TypeError) as e:
+        raise ExportError(f"not a Minari dataset id: {dataset_id!r} ({e})") from None
     final = minari.storage.get_dataset_path(dataset_id)
     if (final.exists() or dataset_id in minari.list_local_datasets()) and not overwrite:
         raise ExportError(
             f"Minari dataset {dataset_id!r} exists; delete it (minari delete {dataset_id}) "
             "or overwrite it (--overwrite)"
         )
-    env = gym.make(ENV_ID, features=features)
-    # The new dataset is written beside the old one (a hidden folder of Minari's root, which
-    # Minari's listing skips) and swapped in at the end: interrupted, the old one is whole.
+
+
+def write_dataset(dataset_id: str, buffers: Callable[[], list[EpisodeBuffer]], **create: object) -> MinariDataset:
+    """The episodes `buffers()` makes written as the Minari dataset `dataset_id` (checked by
+    `check_dataset_id` first), `create` passed to `minari.create_dataset_from_buffers`; the dataset.
+
+    The new dataset is written beside the old one (a hidden folder of Minari's root, which
+    Minari's listing skips) and swapped in at the end: interrupted, the old one is whole."""
+    minari = load_minari()
+    final = minari.storage.get_dataset_path(dataset_id)
     staging = Path(tempfile.mkdtemp(prefix=".lcil-export-", dir=minari.storage.get_dataset_path()))
     try:
-        buffers: list[EpisodeBuffer] = []
-        for bid in ids:
-            for traj in demonstrate(bid, int(n), int(seed)):
-                k = len(buffers)
-                buffers.append(_episode_buffer(minari, env, bid, traj, episode_seed(seed, k), k))
-            if log is not None:
-                log(f"{bid:32s} {n:4d} episodes")
+        made = buffers()
         with _datasets_root(staging), warnings.catch_warnings():
             # Minari's advice to give a code link and an e-mail: lcil has neither
             warnings.filterwarnings("ignore", message=r"`(code_permalink|author_email)` is set to None")
-            minari.create_dataset_from_buffers(
-                dataset_id=dataset_id,
-                buffer=buffers,
-                env=env,
-                eval_env=env,
-                algorithm_name="lcil expert (lcil.world.expert.demonstrate)",
-                author="lcil",
-                description=(
-                    f"{n} expert demonstrations of each of {len(ids)} behaviours of lcil/Warsaw-v0 (seed {seed}, "
-                    f"features {features!r}), each with a grammar sentence as its instruction."
-                ),
-            )
+            minari.create_dataset_from_buffers(dataset_id=dataset_id, buffer=made, author="lcil", **create)
         namespace = minari.dataset.minari_dataset.parse_dataset_id(dataset_id)[0]
         if namespace is not None and namespace not in minari.namespace.list_local_namespaces():
             minari.namespace.create_namespace(namespace)
         _swap_in(staging / dataset_id, final, staging / "replaced")
     finally:
         shutil.rmtree(staging, ignore_errors=True)
-        env.close()
     return minari.load_dataset(dataset_id)
 
 
@@ -178,4 +198,4 @@ def _episode_buffer(
     )
 
 
-__all__ = ["DEFAULT_DATASET_ID", "ExportError", "episode_seed", "export_minari"]
+__all__ = ["DEFAULT_DATASET_ID", "ExportError", "check_dataset_id", "episode_seed", "export_minari", "write_dataset"]

@@ -7,6 +7,7 @@
 | `babyai` | `BabyAIWorld`: a BabyAI level, its bot and its own success (the `babyai` extra) |
 | `samples` | a world's episodes as training samples, its instructions as a sentence table |
 | `acting` | a trained learner's seed as a policy of the world |
+| `stored` | a run's demonstrations kept in its run folder, checked when read back |
 | `learn` | `train_in_world`: train a learner in a world, judge it, write the run folder |
 | `grids` | named grids of world runs and their settings (`lcil reproduce --preset babyai`) |
 

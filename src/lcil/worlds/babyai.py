@@ -32,6 +32,8 @@ import contextlib
 import importlib
 import importlib.metadata
 import io
+from collections.abc import Iterator
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, cast
 
@@ -205,25 +207,39 @@ class BabyAIWorld:
 
     def demonstrations(self, task: str, count: int, seed: int) -> Episodes:
         self._check(task, count)
-        env, index = self._env(), 0
-        parts: list[Episodes] = []
-        while len(parts) < count:
+        parts = [
+            _episode([o["image"] for o in ep.observations[:-1]], ep.actions, ep.mission)
+            for ep in self.bot_episodes(count, seed)
+        ]
+        return Episodes.concatenate(parts)
+
+    def bot_episodes(self, count: int, seed: int) -> Iterator[BotEpisode]:
+        """The bot's first `count` solved episodes of demonstration seed `seed`, each whole (every
+        observation, the last one too, with its actions and rewards), in order; episodes whose
+        mission says a held-out word are left out as the bot's failures are."""
+        env, index, solved = self._env(), 0, 0
+        while solved < count:
             if index >= _MAX_TRIES * count:
-                raise WorldError(f"the bot solved only {len(parts)} of {index} episodes of {self.level}")
-            obs = _reset(env, episode_seed(seed, index, held_out=False))
+                raise WorldError(f"the bot solved only {solved} of {index} episodes of {self.level}")
+            level_seed = episode_seed(seed, index, held_out=False)
+            obs = _reset(env, level_seed)
             index += 1
             if self.held_out_words and self.uses_held_out_word(obs["mission"]):
                 continue
-            bot, images, actions, done, reward = self._bot(env), [], [], False, 0.0
+            bot, ep = self._bot(env), BotEpisode(level_seed, obs["mission"], [obs], [], [], [], [])
+            done = False
             while not done:
                 action = int(bot.replan())
-                images.append(obs["image"])
-                actions.append(action)
                 obs, reward, terminated, truncated, _ = env.step(action)
+                ep.observations.append(obs)
+                ep.actions.append(action)
+                ep.rewards.append(float(reward))
+                ep.terminations.append(bool(terminated))
+                ep.truncations.append(bool(truncated))
                 done = terminated or truncated
-            if reward > 0:
-                parts.append(_episode(images, actions, obs["mission"]))
-        return Episodes.concatenate(parts)
+            if ep.rewards[-1] > 0:
+                solved += 1
+                yield ep
 
     def expert_labels(self, task: str, policy: WorldPolicy, n_episodes: int, seed: int) -> Episodes:
         self._check(task, n_episodes)
@@ -261,6 +277,20 @@ class BabyAIWorld:
                     still.append(i)
             running = still
         return success
+
+
+@dataclass
+class BotEpisode:
+    """One episode the bot drove: its level seed, its mission, and every step as the env gave it."""
+
+    seed: int
+    mission: str
+    observations: list[dict[str, Any]]
+    """The T + 1 observations (image, direction, mission), the first after the reset."""
+    actions: list[int]
+    rewards: list[float]
+    terminations: list[bool]
+    truncations: list[bool]
 
 
 def _episode(images: list[np.ndarray], actions: list[int], mission: str) -> Episodes:

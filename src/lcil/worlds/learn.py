@@ -40,6 +40,7 @@ from lcil.metrics.intervals import rate_seed_interval
 from lcil.models import ModelSpec, SeedPolicyNet, build_model
 from lcil.registry import Learner, get_algorithm
 from lcil.train import Freezer, TrainConfig, train_epoch
+from lcil.worlds import stored
 from lcil.worlds.acting import Misinstructed, SeedActor, derangement
 from lcil.worlds.protocol import World, WorldError, WorldPolicy
 from lcil.worlds.samples import instruction_table, sample_set, word_table
@@ -120,9 +121,11 @@ def _seed_generator(seed: int, purpose: int) -> torch.Generator:
 
 def train_model(world: World, config: WorldRunConfig, out: Path | None = None) -> tuple[SeedPolicyNet, list[str]]:
     """The trained seed-batched model and the distinct instructions of its demonstrations; each
-    epoch's per-seed losses written to `out/metrics.jsonl`."""
+    epoch's per-seed losses written to `out/metrics.jsonl`, the demonstrations kept in
+    `out/demonstrations.npz` (read back from there when a run is trained again: `lcil.worlds.stored`)."""
     task = config.task or world.tasks[0]
-    samples, sentences = sample_set(world, world.demonstrations(task, config.demos, config.data_seed))
+    demos = stored.demonstrations(world, task, config.demos, config.data_seed, out)
+    samples, sentences = sample_set(world, demos)
     table = instruction_table(world, sentences, get_algorithm(config.algo).reads_text)
     model = build_model(world_model_spec(world, config, len(word_table(world)[0])))
     seeds = list(range(config.first_seed, config.first_seed + config.seeds))
