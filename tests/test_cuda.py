@@ -49,3 +49,25 @@ def test_train_on_cuda_without_a_gpu_is_a_usage_error(tmp_path):
     assert "Invalid value for --device" in said and "'cuda' requested but torch sees no CUDA device" in said
     assert "Traceback" not in res.output
     assert not (tmp_path / "run").exists()  # nothing written
+
+
+@gpu
+def test_a_babyai_run_trains_and_is_judged_on_cuda(tmp_path):
+    pytest.importorskip("minigrid")
+    from lcil.worlds import WorldRunConfig, get_world, train_in_world
+
+    world = get_world("babyai", level="BabyAI-GoToLocal-v0")
+    config = WorldRunConfig(algo="lcil", demos=20, seeds=2, epochs=2, eval_episodes=8, batch_size=32, device="cuda")
+    judged = train_in_world(world, config, tmp_path / "run")
+    assert len(judged["success"]) == 2 and all(0.0 <= r <= 1.0 for r in judged["success"])
+    saved = torch.load(tmp_path / "run" / "model.pt", map_location="cpu")
+    assert all(v.device.type == "cpu" for v in saved["model"].values())  # loads on a machine without a GPU
+
+
+@no_gpu
+def test_a_babyai_run_on_cuda_without_a_gpu_is_a_usage_error(tmp_path):
+    pytest.importorskip("minigrid")
+    args = ["train", "--world", "babyai", "--algo", "bc", "--device", "cuda", "--out", str(tmp_path / "run")]
+    result = CliRunner().invoke(app, args)
+    assert result.exit_code == 2 and "cuda" in result.output
+    assert not (tmp_path / "run").exists()

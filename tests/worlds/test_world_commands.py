@@ -94,7 +94,7 @@ def test_reproduce_trains_a_worlds_grid_writes_its_report_and_resumes(tmp_path, 
 
 @pytest.mark.parametrize(
     "extra,option",
-    [(["--device", "cuda"], "--device"), (["--dagger", "1"], "--dagger")],
+    [(["--device", "tpu"], "--device"), (["--dagger", "1"], "--dagger")],
 )
 def test_reproduce_of_a_worlds_grid_refuses_what_it_cannot_do(tmp_path, extra, option):
     result = CliRunner().invoke(app, ["reproduce", "--preset", "babyai", *extra, "--out", str(tmp_path / "x")])

@@ -170,8 +170,7 @@ def _reproduce_world_grid(
     name: str, out: str | None, *, device: str, seeds: int | None, jobs: int | None, dagger: int | None, quiet: bool
 ) -> None:
     """`lcil reproduce --preset babyai`: the world's grid trained (resuming), its report written."""
-    if device not in ("auto", "cpu"):
-        raise typer.BadParameter(f"a world's grid trains on the CPU, not {device!r}", param_hint="--device")
+    _check_device(device)
     if dagger:
         raise typer.BadParameter("a world's grid has no DAgger rounds; leave --dagger out", param_hint="--dagger")
     grid = world_grid(name, "--preset")
@@ -183,7 +182,9 @@ def _reproduce_world_grid(
     except NotARunDirError as e:
         raise typer.BadParameter(str(e), param_hint="--out") from None
     with run_errors():
-        path = reproduce_world_grid(grid, folder, seeds=seeds, jobs=jobs, log=None if quiet else typer.echo)
+        path = reproduce_world_grid(
+            grid, folder, seeds=seeds, jobs=jobs, device=device, log=None if quiet else typer.echo
+        )
     typer.echo(f"report: {path}")
 
 
@@ -352,7 +353,7 @@ def train_command(
         typer.echo(final_test_error(RunDir(path)))
 
 
-WORLD_RUN_SETTINGS = ("algo", "demos", "seeds", "epochs", "lr", "data_seed")
+WORLD_RUN_SETTINGS = ("algo", "demos", "seeds", "epochs", "lr", "data_seed", "device")
 """The options of `lcil train` a run in another world than Warsaw takes (with `--level`)."""
 
 
@@ -390,6 +391,7 @@ def _train_in_another_world(
         epochs=settings.get("epochs", 20),
         lr=settings.get("lr", 1e-3),
         data_seed=settings.get("data_seed", 0),
+        device=settings.get("device", "auto"),
     )
 
 

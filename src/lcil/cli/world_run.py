@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import typer
 
+from lcil.device import DeviceError, resolve_device
 from lcil.lang.encoder import INSTALL_HINT
 from lcil.lang.encoder import available as encoder_available
 from lcil.registry import UnknownAlgorithmError, get_algorithm
@@ -28,6 +29,7 @@ def train_world_run(
     eval_episodes: int = 512,
     data_seed: int = 0,
     eval_seed: int = 0,
+    device: str = "auto",
 ) -> None:
     """One learner trained and judged in `world` into `out`, its success said; bad settings are usage errors."""
     if not algo:
@@ -41,9 +43,13 @@ def train_world_run(
         hint = "--world" if world not in WORLDS else "--held-out-words" if "held-out" in str(e) else "--level"
         raise typer.BadParameter(str(e), param_hint=hint) from None
     try:
+        resolve_device(device)
+    except DeviceError as e:
+        raise typer.BadParameter(str(e), param_hint="--device") from None
+    try:
         config = WorldRunConfig(
             algo=algo, task=task, demos=demos, seeds=seeds, epochs=epochs, lr=lr,
-            eval_episodes=eval_episodes, data_seed=data_seed, eval_seed=eval_seed,
+            eval_episodes=eval_episodes, data_seed=data_seed, eval_seed=eval_seed, device=device,
         )  # fmt: skip
     except UnknownAlgorithmError as e:
         raise typer.BadParameter(str(e), param_hint="--algo") from None

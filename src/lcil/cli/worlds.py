@@ -15,6 +15,7 @@ import typer
 
 from lcil.cli.commands import _check_out, app
 from lcil.cli.world_run import train_world_run, world_grid
+from lcil.device import DeviceError, resolve_device
 from lcil.experiments.worlds import run_settings, runnable, train_world_grid
 from lcil.worlds import WORLDS
 from lcil.worlds.grids import GRIDS
@@ -49,6 +50,7 @@ def world_train(
     data_seed: int = typer.Option(0, help="Picks the demonstrations."),
     eval_seed: int = typer.Option(0, help="Picks the held-out episodes (the same for every learner)."),
     jobs: int = typer.Option(1, min=1, help="--preset: runs trained at once (one per CPU core at most helps)."),
+    device: str = typer.Option("auto", help="cpu, cuda or auto (cuda where torch sees one)."),
     out: str = typer.Option(..., help="Run folder: config.json, metrics.jsonl, model.pt, success.json."),
 ) -> None:
     """Train one learner in a world from its expert's demonstrations and judge every seed by the
@@ -61,15 +63,19 @@ def world_train(
         given = {"seeds": seeds, "epochs": epochs, "eval_episodes": eval_episodes}
         settings: dict[str, float] = {**run_settings(grid), **{k: v for k, v in given.items() if v is not None}}
         settings |= {"lr": lr, "data_seed": data_seed, "eval_seed": eval_seed}
+        try:
+            resolve_device(device)
+        except DeviceError as e:
+            raise typer.BadParameter(str(e), param_hint="--device") from None
         runs, left_out = runnable(grid)
         for line in left_out:
             typer.echo(line)
-        train_world_grid(runs, Path(out), settings, jobs, typer.echo)
+        train_world_grid(runs, Path(out), {**settings, "device": device}, jobs, typer.echo)
         typer.echo(f"grid: {out}")
         return
     train_world_run(
         world=world, level=level, collection=collection, held_out_words=held_out_words, task=task, algo=algo,
         demos=demos, seeds=3 if seeds is None else seeds, epochs=20 if epochs is None else epochs, lr=lr,
         eval_episodes=512 if eval_episodes is None else eval_episodes, data_seed=data_seed, eval_seed=eval_seed,
-        out=out,
+        device=device, out=out,
     )  # fmt: skip

@@ -85,7 +85,12 @@ def train_world_grid(
 
 
 def reproduce_world_grid(
-    grid: WorldGrid, out: str | Path | None = None, seeds: int | None = None, jobs: int | None = None, log: Log = print
+    grid: WorldGrid,
+    out: str | Path | None = None,
+    seeds: int | None = None,
+    jobs: int | None = None,
+    device: str = "auto",
+    log: Log = print,
 ) -> Path:
     """`lcil reproduce --preset <grid>`: train, collect, write `results.json` and `report.md`; the report's path."""
     started = time.perf_counter()
@@ -96,17 +101,21 @@ def reproduce_world_grid(
         for line in left_out:
             if log is not None:
                 log(line)
-        n_jobs = default_jobs("cpu", 1) if jobs is None else jobs
+        n_jobs = default_jobs(device, 1) if jobs is None else jobs
         settings = run_settings(grid, seeds)
-        paths = train_world_grid(runs, folder / RUNS, settings, n_jobs, log)
-        command = f"lcil reproduce --preset {grid.name} --out {folder}" + (f" --seeds {seeds}" if seeds else "")
+        paths = train_world_grid(runs, folder / RUNS, {**settings, "device": device}, n_jobs, log)
+        command = (
+            f"lcil reproduce --preset {grid.name} --out {folder}"
+            + (f" --device {device}" if device != "auto" else "")
+            + (f" --seeds {seeds}" if seeds else "")
+        )
         results = {
             "command": command,
             "grid": grid.name,
             "about": grid.about,
             "settings": settings,
             "left_out": left_out,
-            "described_machine": describe_machine("cpu"),
+            "described_machine": describe_machine(device),
             "load_average": [round(x, 2) for x in os.getloadavg()],
             "wall_seconds": round(time.perf_counter() - started, 1),
             **collect_world_runs(paths, published=PUBLISHED),

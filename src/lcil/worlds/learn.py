@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from lcil.device import DEVICES, resolve_device
 from lcil.files import FolderLock, atomic_torch_save, atomic_write_json, atomic_write_text
 from lcil.metrics.intervals import rate_seed_interval
 from lcil.models import ModelSpec, SeedPolicyNet, build_model
@@ -71,6 +72,8 @@ class WorldRunConfig:
     """Held-out episodes the judge runs per seed (the BabyAI papers: 512)."""
     eval_seed: int = 0
     """Picks the held-out episodes: the same for every learner and seed."""
+    device: str = "auto"
+    """Where it trains and acts: cpu, cuda or auto (cuda where torch sees one)."""
 
     def __post_init__(self) -> None:
         for name in ("demos", "seeds", "epochs", "eval_episodes", "hidden", "gru_hidden"):
@@ -79,6 +82,8 @@ class WorldRunConfig:
         if self.batch_size < 2:
             raise WorldError(f"batch_size must be >= 2 (batch norm), got {self.batch_size}")
         check_learner(self.algo)
+        if self.device not in DEVICES:
+            raise WorldError(f"device: unknown value {self.device!r}; valid: {', '.join(DEVICES)}")
 
 
 def check_learner(algo: str) -> Learner:
@@ -125,18 +130,21 @@ def train_model(world: World, config: WorldRunConfig, out: Path | None = None) -
     `out/demonstrations.npz` (read back from there when a run is trained again: `lcil.worlds.stored`)."""
     task = config.task or world.tasks[0]
     demos = stored.demonstrations(world, task, config.demos, config.data_seed, out)
+    device = resolve_device(config.device)
     samples, sentences = sample_set(world, demos)
-    table = instruction_table(world, sentences, get_algorithm(config.algo).reads_text)
+    samples = samples.to(device)
+    table = instruction_table(world, sentences, get_algorithm(config.algo).reads_text).to(device)
     model = build_model(world_model_spec(world, config, len(word_table(world)[0])))
     seeds = list(range(config.first_seed, config.first_seed + config.seeds))
-    model.initialize(seeds, "default")
+    model.initialize(seeds, "default")  # on the CPU: the same first weights on any device
+    model.to(device)
     optimizer = torch.optim.Adam(model.parameters(), lr=config.lr)
-    freezer = Freezer(TrainConfig(algo=config.algo, seeds=config.seeds), model, torch.device("cpu"))
+    freezer = Freezer(TrainConfig(algo=config.algo, seeds=config.seeds), model, device)
     order = [_seed_generator(s, 1) for s in seeds]
     teacher = [_seed_generator(s, 2) for s in seeds]
     lines = []
     for epoch in range(1, config.epochs + 1):
-        perm = torch.stack([torch.randperm(len(samples), generator=g) for g in order])
+        perm = torch.stack([torch.randperm(len(samples), generator=g) for g in order]).to(device)
         sums = train_epoch(
             model, optimizer, freezer, samples, samples.sentence, table, perm,
             config.batch_size, teacher, config.teacher_forcing,
@@ -196,7 +204,8 @@ def _train_and_judge(world: World, config: WorldRunConfig, folder: Path) -> dict
     )
     model, instructions = train_model(world, config, folder)
     words, _ = word_table(world)
-    atomic_torch_save({"spec": model.spec.to_dict(), "model": model.state_dict(), "words": words}, folder / "model.pt")
+    state = {k: v.cpu() for k, v in model.state_dict().items()}  # loads on any machine
+    atomic_torch_save({"spec": model.spec.to_dict(), "model": state, "words": words}, folder / "model.pt")
     judgement: dict[str, Any] = {"task": config.task or world.tasks[0], "episodes": config.eval_episodes}
     judgement.update(judge_model(world, model, config))
     if len(instructions) > 1:
