@@ -111,7 +111,8 @@ def reproduce(
         "tuned (thesis sizes, our choices), "
         "drive (quick's sizes with the driving levers, and their ablation table), generalise "
         "(quick plus the recombination and transfer splits for every learner), chains (the chain benchmark "
-        "of learners trained on step instructions, alone), or smoke.",
+        "of learners trained on step instructions, alone), smoke, or a BabyAI grid "
+        f"({', '.join(WORLD_GRIDS)}: the extra babyai; its runs and report beside the BabyAI papers).",
     ),
     out: str = typer.Option(None, help="Output folder (default runs/<preset>); re-running resumes."),
     device: str = typer.Option("auto", help="cpu, cuda or auto."),
