@@ -57,8 +57,10 @@ def test_the_options_are_the_config_fields():
         assert params[option_name(name)].help == docs[name]
     assert all(algo in params["--algo"].help for algo in ALGORITHMS)  # read from the registry
     assert {"--batch-size", "--sentence-loss", "--teacher-forcing", "--word-vector-corpus"} <= set(params)
-    assert params["--preset"].default == "quick" and params["--dagger"].default == 0
-    assert params["--algo"].required and params["--experiment"].required and params["--out"].required
+    assert params["--preset"].default is None and "quick (default" in params["--preset"].help  # Warsaw's
+    assert params["--dagger"].default == 0
+    # --experiment is Warsaw's: a run there refuses to start without it, one in BabyAI takes a level instead
+    assert params["--algo"].required and not params["--experiment"].required and params["--out"].required
     help_text = _plain(CliRunner().invoke(app, ["train", "--help"]).output)
     assert "--batch-size" in help_text and "Samples per batch per seed (Table 6.1)." in help_text
 
