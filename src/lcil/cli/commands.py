@@ -521,8 +521,21 @@ def export_command(
     if format != "minari":
         raise typer.BadParameter(f"unknown format {format!r}; formats: minari", param_hint="--format")
     if world != "warsaw":
-        _export_world(world, level, out, n=n, seed=seed, overwrite=overwrite, behavior=behavior, features=features)
-        return
+        out, dataset = _export_world(
+            world, level, out, n=n, seed=seed, overwrite=overwrite, behavior=behavior, features=features
+        )
+    else:
+        dataset = _export_warsaw(out, level, n=n, seed=seed, overwrite=overwrite, behavior=behavior, features=features)
+    typer.echo(
+        f"minari dataset {out}: {dataset.total_episodes} episodes, {dataset.total_steps} steps "
+        f"(minari.load_dataset({out!r}))"
+    )
+
+
+def _export_warsaw(
+    out: str, level: str | None, *, n: int, seed: int, overwrite: bool, behavior: list[str], features: str
+) -> Any:
+    """`lcil export`: the Warsaw expert's demonstrations of the chosen behaviours; the dataset."""
     if level is not None:
         raise typer.BadParameter("--level is a BabyAI level: give it with --world babyai", param_hint="--level")
     if features not in BUILTIN_FEATURES:
@@ -530,23 +543,20 @@ def export_command(
             f"unknown features {features!r}; features: {', '.join(BUILTIN_FEATURES)}", param_hint="--features"
         )
     try:
-        dataset = export_minari(
+        return export_minari(
             out, behaviors=behavior or None, n=n, seed=seed, features=features, overwrite=overwrite, log=typer.echo
         )
     except UnknownBehaviorError as e:
         raise typer.BadParameter(str(e), param_hint="--behavior") from None
     except ExportError as e:
         raise typer.BadParameter(str(e), param_hint="--out") from None
-    typer.echo(
-        f"minari dataset {out}: {dataset.total_episodes} episodes, {dataset.total_steps} steps "
-        f"(minari.load_dataset({out!r}))"
-    )
 
 
 def _export_world(
     world: str, level: str | None, out: str, *, n: int, seed: int, overwrite: bool, behavior: list[str], features: str
-) -> None:
-    """`lcil export --world babyai`: the bot's episodes of a level, the very ones its runs train on."""
+) -> tuple[str, Any]:
+    """`lcil export --world babyai`: the bot's episodes of a level, the very ones its runs train on;
+    the dataset's id (the level's by default) and the dataset."""
     if world != "babyai":
         raise typer.BadParameter(f"unknown world {world!r}; worlds: {', '.join(WORLDS)}", param_hint="--world")
     if behavior or features != "pose":
@@ -556,19 +566,14 @@ def _export_world(
     if out == DEFAULT_DATASET_ID:
         out = f"lcil/babyai-{(level or 'BabyAI-GoToRedBallGrey-v0').removeprefix('BabyAI-').lower()}"
     try:
-        dataset = export_babyai_minari(
-            out, level or "BabyAI-GoToRedBallGrey-v0", n=n, seed=seed, overwrite=overwrite, log=typer.echo
-        )
+        level_id = level or "BabyAI-GoToRedBallGrey-v0"
+        return out, export_babyai_minari(out, level_id, n=n, seed=seed, overwrite=overwrite, log=typer.echo)
     except WorldUnavailableError as e:
         raise typer.BadParameter(str(e), param_hint="--world") from None
     except WorldError as e:
         raise typer.BadParameter(str(e), param_hint="--level") from None
     except ExportError as e:
         raise typer.BadParameter(str(e), param_hint="--out") from None
-    typer.echo(
-        f"minari dataset {out}: {dataset.total_episodes} episodes, {dataset.total_steps} steps "
-        f"(minari.load_dataset({out!r}))"
-    )
 
 
 # --- driving from a sentence -----------------------------------------------------------------
