@@ -23,11 +23,12 @@ from pathlib import Path
 from typing import Any
 
 from lcil.device import default_jobs, describe_machine
-from lcil.experiments.parallel import Job, run_jobs
+from lcil.experiments.parallel import Call, parallel_calls
 from lcil.experiments.report_folder import RUNS, claim_report_folder
 from lcil.files import FolderLock, atomic_write_json, atomic_write_text
 from lcil.lang.encoder import INSTALL_HINT
 from lcil.lang.encoder import available as encoder_available
+from lcil.progress import Progress
 from lcil.registry import get_algorithm
 from lcil.report.worlds import collect_world_runs, render_world_report
 from lcil.worlds import WorldRunConfig, get_world, train_in_world
@@ -74,13 +75,10 @@ def train_world_grid(
     """Every run of `runs` trained into `folder/<run>` (finished ones skipped), `jobs` at a time;
     one progress line per run to `log` (None: quiet). Returns the run folders."""
     paths = [folder / run.folder for run in runs]
-    work = [
-        Job(train_grid_run, (run, str(path), dict(settings)), {}, cost=float(run.demos), what=run.folder)
-        for run, path in zip(runs, paths)
-    ]
-    for line in run_jobs(work, "world runs", log, n_jobs=jobs):
-        if log is not None:
-            log(line)
+    calls: list[Call] = [(train_grid_run, (run, str(path), dict(settings)), {}) for run, path in zip(runs, paths)]
+    cost = [float(run.demos) for run in runs]
+    with Progress(len(runs), "world runs", log=log, total_weight=sum(cost)) as progress:
+        parallel_calls(calls, jobs, 1, cost, lambda i, said: progress.step(said, cost[i]))
     return paths
 
 
