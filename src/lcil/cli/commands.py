@@ -259,8 +259,8 @@ def train_command(
     out: str = typer.Option(..., help="Run folder (config, metrics, checkpoint); re-running it resumes."),
     world: str = typer.Option(
         "warsaw",
-        help=f"The world: {', '.join(WORLDS)}. In babyai (the optional extra babyai) a run takes --level, "
-        "--algo, --demos (a count of the bot's episodes), --seeds, --epochs, --lr and --data-seed; "
+        help=f"The world: {', '.join(WORLDS)}. A babyai run (the optional extra babyai) takes --level, "
+        "--demos as a count of the bot's episodes, and the learner, seeds, epochs, lr, data seed and device; "
         "`lcil world-train --help` has every option of a world's run.",
     ),
     level: str = typer.Option(None, help="babyai: the level, e.g. BabyAI-GoToLocal-v0 (default GoToRedBallGrey)."),
