@@ -2,7 +2,8 @@
 
 Run: `.venv/bin/python benchmarks/stcil_adapter.py [--out FOLDER] [--seeds 5]`. Writes
 `benchmarks/results/stcil_adapter.json` (after each learner, so a stopped run keeps what it
-measured).
+measured). `--set NAME=VALUE` (repeatable) trains every learner with a setting over the
+preset's (e.g. `--set sentences_per_trajectory=64`), `--results PATH` writes elsewhere.
 
 Each learner's Multi run is trained here as the quick preset trains it (`make_config("quick",
 ...)`: its sizes, the driving levers and, on Multi, the language levers: the behaviour loss
@@ -64,11 +65,12 @@ def _commit() -> str:
     return subprocess.run(git, capture_output=True, text=True, cwd=Path(__file__).parent).stdout.strip()
 
 
-def measure(algo: str, folder: Path, seeds: int) -> dict:
-    """Train (or reuse) `algo`'s Multi run under the quick preset and measure it."""
+def measure(algo: str, folder: Path, seeds: int, settings: dict | None = None) -> dict:
+    """Train (or reuse) `algo`'s Multi run under the quick preset (with `settings` over it) and measure it."""
     preset = get_preset(PRESET)
     t0 = time.perf_counter()
-    run = train(make_config(PRESET, algo=algo, experiment=EXPERIMENT, seeds=seeds), folder / algo, progress=False)
+    config = make_config(PRESET, algo=algo, experiment=EXPERIMENT, seeds=seeds, **(settings or {}))
+    run = train(config, folder / algo, progress=False)
     t1 = time.perf_counter()
     ev = evaluate_run(RunRef(algo, EXPERIMENT, Path(run)), preset.closed_loop_episodes, 0, keep_trajectories=False)
     t2 = time.perf_counter()
@@ -78,6 +80,7 @@ def measure(algo: str, folder: Path, seeds: int) -> dict:
     out: dict = {
         "label": ALGORITHMS[algo].label,
         "run": str(run),
+        "settings_over_preset": settings or {},
         "paraphrases_read": "as typed" if policy == "refuse" else policy,
     }
     for kind in ("test", "new_word"):
@@ -91,12 +94,31 @@ def measure(algo: str, folder: Path, seeds: int) -> dict:
     return out
 
 
+def _setting(text: str) -> tuple[str, object]:
+    name, sep, value = text.partition("=")
+    if not sep or not name:
+        raise SystemExit(f"--set {text!r}: expected NAME=VALUE")
+    try:
+        return name, json.loads(value)
+    except json.JSONDecodeError:
+        return name, value
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=Path("runs/stcil_adapter"), help="where the runs are trained")
     ap.add_argument("--seeds", type=int, default=get_preset(PRESET).seeds, help="seeds per learner (quick: 5)")
     ap.add_argument("--learners", default=",".join(LEARNERS), help="comma-separated learner ids")
+    ap.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="a training setting over the quick preset's, for every learner (VALUE read as JSON, else a string)",
+    )
+    ap.add_argument("--results", type=Path, default=RESULTS, help="where the JSON results are written")
     args = ap.parse_args()
+    settings = dict(_setting(s) for s in args.set)
     torch.set_num_threads(1)
     learners = [a.strip() for a in args.learners.split(",") if a.strip()]
     unknown_ids = [a for a in learners if a not in ALGORITHMS]
@@ -104,7 +126,9 @@ def main() -> None:
         raise SystemExit(f"unknown learner(s) {unknown_ids}; valid: {', '.join(ALGORITHMS)}")
     preset = get_preset(PRESET)
     out: dict = {
-        "command": f"benchmarks/stcil_adapter.py --out {args.out} --seeds {args.seeds} --learners {','.join(learners)}",
+        "command": f"benchmarks/stcil_adapter.py --out {args.out} --seeds {args.seeds} --learners {','.join(learners)}"
+        + "".join(f" --set {s}" for s in args.set)
+        + ("" if args.results == RESULTS else f" --results {args.results}"),
         "commit": _commit(),
         "date": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "machine": {
@@ -122,12 +146,12 @@ def main() -> None:
         "learners": {},
     }
     for algo in learners:
-        out["learners"][algo] = r = measure(algo, args.out, args.seeds)
+        out["learners"][algo] = r = measure(algo, args.out, args.seeds, settings)
         out["load_avg_1min_end"] = os.getloadavg()[0]
-        RESULTS.write_text(json.dumps(out, indent=1) + "\n")
+        args.results.write_text(json.dumps(out, indent=1) + "\n")
         cells = "  ".join(f"{k} {r[k]['success']['cell']}" for k in ("test", "new_word", "paraphrases"))
         print(f"{algo:15s} {cells}", flush=True)
-    print(f"wrote {RESULTS}")
+    print(f"wrote {args.results}")
 
 
 if __name__ == "__main__":
