@@ -39,7 +39,7 @@ from lcil.lang import unknown
 from lcil.metrics.intervals import seed_interval, wilson
 from lcil.presets import get_preset
 from lcil.registry import ALGORITHMS
-from lcil.train import make_config, train
+from lcil.train import ConfigError, make_config, train
 
 RESULTS = Path(__file__).parent / "results" / "stcil_adapter.json"
 LEARNERS = ("st-cil", "st-cil-adapter", "elcil")
@@ -124,6 +124,11 @@ def main() -> None:
     unknown_ids = [a for a in learners if a not in ALGORITHMS]
     if unknown_ids:
         raise SystemExit(f"unknown learner(s) {unknown_ids}; valid: {', '.join(ALGORITHMS)}")
+    for algo in learners:  # a bad --set is a usage error before anything trains
+        try:
+            make_config(PRESET, algo=algo, experiment=EXPERIMENT, seeds=args.seeds, **settings)
+        except ConfigError as e:
+            raise SystemExit(f"--set: {e}") from None
     preset = get_preset(PRESET)
     out: dict = {
         "command": f"benchmarks/stcil_adapter.py --out {args.out} --seeds {args.seeds} --learners {','.join(learners)}"
