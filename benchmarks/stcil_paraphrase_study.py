@@ -117,7 +117,9 @@ def make_split(seed: int) -> Split:
     return Split(train, more, {"test": test, "new_word": new, "template": templ_val, "_template_train": templ_train})
 
 
-def word_dropout(sentences: list[tuple[str, int]], rng: np.random.Generator, p: float = 0.15, copies: int = 3):
+def word_dropout(
+    sentences: list[tuple[str, int]], rng: np.random.Generator, p: float = 0.15, copies: int = 3
+) -> list[tuple[str, int]]:
     out = list(sentences)
     for s, y in sentences:
         words = s.split()
