@@ -212,12 +212,23 @@ def bench(name: str) -> str:
         return _chain_table(_load(BENCH / "chain_table.json"))
     if name == "stcil-adapter":
         return _stcil_adapter_table(_load(BENCH / "stcil_adapter.json"))
+    if name == "stcil-paraphrase-study":
+        return _paraphrase_study_table(_load(BENCH / "stcil_paraphrase_study.json"))
+    if name == "stcil-paraphrase-closed-loop":
+        return _paraphrase_closed_loop_table(
+            {
+                "as shipped": _load(BENCH / "stcil_paraphrase_closed_loop_base.json"),
+                "64 training sentences per trajectory": _load(BENCH / "stcil_paraphrase_closed_loop_more.json"),
+                "the encoder's last layer fine-tuned": _load(BENCH / "stcil_finetuned_encoder.json"),
+            }
+        )
     if name == "chain-preset":
         return _chain_preset_table(_load(BENCH / "chains.json"))
     if name == "chain-dart":
         return _chain_preset_table(_load(BENCH / "chain_table_dart.json"))
     raise ResultsError(
         f"no benchmark table {name!r}; known: sim, train, grid, unknown-words, experts, babyai, babyai-autoencoder, "
+        "stcil-paraphrase-study, stcil-paraphrase-closed-loop, "
         "chains, chain-preset, chain-dart, stcil-adapter"
     )
 
@@ -246,6 +257,62 @@ def _stcil_adapter_table(d: dict[str, Any]) -> str:
         f"{d.get('load_avg_1min_end', float('nan')):.0f} at the end."
     )
     return "\n".join([table(headers, rows), "", note, "", _bench_provenance(d, "stcil_adapter", d["date"])])
+
+
+PROXY_SETS = {"test": "test", "new_word": "new words", "template": "held-out template", "paraphrases": "paraphrases"}
+"""The proxy's sentence sets (`benchmarks/stcil_paraphrase_study.py`), in its order."""
+
+
+def _paraphrase_study_table(d: dict[str, Any]) -> str:
+    """The proxy of ST-CIL adapter's sentence reading: a behaviour classifier's accuracy per variant
+    on sentences it never trained on; the paraphrases read only for the variants chosen without them."""
+    rows = []
+    for variant, sets in d["variants"].items():
+        cells = [_seed_cell(sets[k]["per_seed"], 100) if k in sets else "–" for k in PROXY_SETS]
+        rows.append((f"`{variant}`", *cells))
+    note = (
+        f"Behaviour-classifier accuracy in %, mean ± 95 % t half-width over {d['seeds']} seeds. The variants "
+        "were compared on the new-word and held-out-template sentences only; the paraphrases were read after "
+        "the choice, for the chosen variants and the shipped one (–: not read). "
+        f"Command `{d['command']}` at commit {d['commit']}; load {d['load_avg_1min_start']:.0f} at the start."
+    )
+    headers = ["variant", *(f"{name} %" for name in PROXY_SETS.values())]
+    return "\n".join([table(headers, rows), "", note, "", _bench_provenance(d, "stcil_paraphrase_study", d["date"])])
+
+
+def _paraphrase_closed_loop_table(runs: dict[str, dict[str, Any]]) -> str:
+    """ST-CIL adapter in the closed loop as shipped and under each change the proxy chose: success on
+    test sentences, new words and the shipped paraphrases, and its u-turn paraphrases per seed."""
+    rows, commands = [], []
+    for what, d in runs.items():
+        (r,) = d["learners"].values()
+        uturn = r["paraphrase_successes_per_behavior"]["multi/uturn_at_krucza"]
+        per_seed = ", ".join(map(str, uturn["successes_per_seed"]))
+        rows.append(
+            (
+                what,
+                _pct_seed(r["test"]["success"]),
+                _pct_seed(r["new_word"]["success"]),
+                _pct_seed(r["paraphrases"]["success"]),
+                f"{per_seed} of {uturn['episodes_per_seed']}",
+            )
+        )
+        commands.append(f"`{d['command']}` (commit {d['commit']}, {d['date']}, load {d['load_avg_1min_start']:.0f})")
+    seeds = sorted({d["seeds"] for d in runs.values()})
+    note = (
+        f"Multi at the quick preset's sizes, {', '.join(map(str, seeds))} seeds, one core; success in %, mean over "
+        "seeds ± 95 % t half-width (the episodes pooled over seeds in brackets). Commands, in the rows' order: "
+        + "; ".join(commands)
+        + "."
+    )
+    headers = [
+        "ST-CIL adapter",
+        "test sentences",
+        "new words",
+        "shipped paraphrases",
+        "u-turn paraphrases won, per seed",
+    ]
+    return "\n".join([table(headers, rows), "", note])
 
 
 def _chain_table(d: dict[str, Any]) -> str:

@@ -17,8 +17,8 @@ Here the auxiliary behaviour loss (`lcil.models.elcil.add_behavior_loss`, EL-CIL
 each training sentence's behaviour from r at every sample, and a hidden layer of 128 lets
 the adapter bend the embedding space rather than only rotate it: on the frozen
 embeddings, a classifier with one hidden layer names the behaviour of more shipped
-paraphrases than a linear one (benchmarks/results/stcil_adapter.md has the closed-loop
-numbers).
+paraphrases than a linear one (docs/guides/learners.md renders the closed-loop
+numbers from benchmarks/results/stcil_adapter.json).
 
 The encoder stays frozen and outside the module, as for ST-CIL: each distinct sentence is
 embedded once before training (`lcil.train.embeddings`, cached in the run folder) and
