@@ -125,3 +125,13 @@ def test_world_train_takes_a_grids_own_settings_unless_an_option_says_otherwise(
     assert result.exit_code == 0, result.output
     assert {(c.seeds, c.epochs) for _, c, _ in seen} == {(1, 2)}
     assert sorted(f.rsplit("/", 1)[-1] for _, _, f in seen) == ["GoToRedBallGrey-bc-d20", "GoToRedBallGrey-elcil-d20"]
+
+
+def test_a_run_folder_holding_another_runs_demonstrations_is_an_error_not_a_traceback(tmp_path, one_torch_thread):
+    pytest.importorskip("minigrid")
+    run = ["world-train", "--algo", "bc", "--seeds", "1", "--epochs", "1", "--eval-episodes", "2"]
+    first = CliRunner().invoke(app, [*run, "--demos", "3", "--out", str(tmp_path / "run")])
+    assert first.exit_code == 0, first.output
+    again = CliRunner().invoke(app, [*run, "--demos", "4", "--out", str(tmp_path / "run")])
+    assert again.exit_code == 1 and again.exception is not None and isinstance(again.exception, SystemExit)
+    assert "holds demonstrations drawn for" in again.output

@@ -75,6 +75,7 @@ RUN_ERRORS = (
     TrainingDivergedError,
     DiskFullError,
     DaggerConfigError,
+    WorldError,  # a world run's folder that holds another run's demonstrations
 )
 
 #: What the filesystem says of a path lcil may not write: said as such, not as a traceback.
@@ -290,7 +291,8 @@ def train_command(
     """Train one algorithm on one experiment, all its seeds at once (see README, "Training"); with
     --world babyai, on one BabyAI level from the bot's demonstrations, judged by the level's own success."""
     if world != "warsaw":
-        _train_in_another_world(world, level, settings, out, preset=preset, dagger=dagger, log=log)
+        with run_errors():
+            _train_in_another_world(world, level, settings, out, preset=preset, dagger=dagger, log=log)
         return
     if level is not None:
         raise typer.BadParameter("--level is a BabyAI level: give it with --world babyai", param_hint="--level")

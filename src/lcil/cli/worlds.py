@@ -13,7 +13,7 @@ from pathlib import Path
 
 import typer
 
-from lcil.cli.commands import _check_out, app
+from lcil.cli.commands import _check_out, app, run_errors
 from lcil.cli.world_run import train_world_run, world_grid
 from lcil.device import DeviceError, resolve_device
 from lcil.experiments.worlds import run_settings, runnable, train_world_grid
@@ -70,12 +70,14 @@ def world_train(
         runs, left_out = runnable(grid)
         for line in left_out:
             typer.echo(line)
-        train_world_grid(runs, Path(out), {**settings, "device": device}, jobs, typer.echo)
+        with run_errors():
+            train_world_grid(runs, Path(out), {**settings, "device": device}, jobs, typer.echo)
         typer.echo(f"grid: {out}")
         return
-    train_world_run(
-        world=world, level=level, collection=collection, held_out_words=held_out_words, task=task, algo=algo,
-        demos=demos, seeds=3 if seeds is None else seeds, epochs=20 if epochs is None else epochs, lr=lr,
-        eval_episodes=512 if eval_episodes is None else eval_episodes, data_seed=data_seed, eval_seed=eval_seed,
-        device=device, out=out,
-    )  # fmt: skip
+    with run_errors():
+        train_world_run(
+            world=world, level=level, collection=collection, held_out_words=held_out_words, task=task, algo=algo,
+            demos=demos, seeds=3 if seeds is None else seeds, epochs=20 if epochs is None else epochs, lr=lr,
+            eval_episodes=512 if eval_episodes is None else eval_episodes, data_seed=data_seed, eval_seed=eval_seed,
+            device=device, out=out,
+        )  # fmt: skip
