@@ -135,3 +135,18 @@ def test_a_run_folder_holding_another_runs_demonstrations_is_an_error_not_a_trac
     again = CliRunner().invoke(app, [*run, "--demos", "4", "--out", str(tmp_path / "run")])
     assert again.exit_code == 1 and again.exception is not None and isinstance(again.exception, SystemExit)
     assert "holds demonstrations drawn for" in again.output
+
+
+def test_a_world_run_never_writes_into_a_warsaw_run_or_a_users_folder(tmp_path):
+    pytest.importorskip("minigrid")
+    (tmp_path / "mine").mkdir()
+    (tmp_path / "mine" / "notes.txt").write_text("a user's file")
+    (tmp_path / "warsaw").mkdir()
+    for name in ("lcil.json", "checkpoint.pt", "config.json"):
+        (tmp_path / "warsaw" / name).write_text("{}")
+    for folder in ("mine", "warsaw"):
+        before = sorted(p.name for p in (tmp_path / folder).iterdir())
+        args = ["train", "--world", "babyai", "--algo", "bc", "--out", str(tmp_path / folder)]
+        result = CliRunner().invoke(app, args)
+        assert result.exit_code == 2 and "is not a world run's folder" in _plain(result.output), result.output
+        assert sorted(p.name for p in (tmp_path / folder).iterdir()) == before

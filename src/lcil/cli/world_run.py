@@ -11,6 +11,7 @@ from lcil.lang.encoder import available as encoder_available
 from lcil.registry import UnknownAlgorithmError, get_algorithm
 from lcil.worlds import WORLDS, WorldError, WorldRunConfig, WorldUnavailableError, get_world, train_in_world
 from lcil.worlds.grids import WorldGrid, get_grid
+from lcil.worlds.learn import check_run_folder
 
 
 def train_world_run(
@@ -34,6 +35,14 @@ def train_world_run(
     """One learner trained and judged in `world` into `out`, its success said; bad settings are usage errors."""
     if not algo:
         raise typer.BadParameter("name a learner (--algo) or a grid (--preset)", param_hint="--algo")
+    if not out.strip():
+        raise typer.BadParameter(
+            "an empty folder name; give the folder to write (e.g. runs/gotolocal)", param_hint="--out"
+        )
+    try:
+        check_run_folder(out)
+    except WorldError as e:
+        raise typer.BadParameter(str(e), param_hint="--out") from None
     try:
         words = tuple(w.strip() for w in held_out_words.split(",") if w.strip())
         made = get_world(world, level=level, collection=collection, held_out_words=words)

@@ -36,7 +36,7 @@ import numpy as np
 import torch
 
 from lcil.device import DEVICES, resolve_device
-from lcil.files import FolderLock, atomic_torch_save, atomic_write_json, atomic_write_text
+from lcil.files import LOCK_NAME, FolderLock, atomic_torch_save, atomic_write_json, atomic_write_text, is_temp_name
 from lcil.metrics.intervals import rate_seed_interval
 from lcil.models import ModelSpec, SeedPolicyNet, build_model
 from lcil.registry import Learner, get_algorithm
@@ -180,6 +180,23 @@ def _held_out(world: World) -> tuple[str, ...]:
     return words
 
 
+RUN_FILES = frozenset({"config.json", "metrics.jsonl", "model.pt", "success.json", stored.FILE, LOCK_NAME})
+"""What a world run folder holds: anything else is another program's (or a Warsaw run's) folder."""
+
+
+def check_run_folder(out: str | Path) -> None:
+    """`WorldError` unless `out` is new, empty, or a world run's folder: nothing else is written into."""
+    folder = Path(out)
+    if not folder.exists():
+        return
+    if not folder.is_dir():
+        raise WorldError(f"{folder} is a file; give --out a new or empty folder")
+    foreign = sorted(p.name for p in folder.iterdir() if p.name not in RUN_FILES and not is_temp_name(p.name))
+    if foreign:
+        shown = ", ".join(foreign[:5]) + (", ..." if len(foreign) > 5 else "")
+        raise WorldError(f"{folder} is not a world run's folder (it holds {shown}); give --out a new or empty folder")
+
+
 def train_in_world(world: World, config: WorldRunConfig, out: str | Path) -> dict[str, Any]:
     """Train `config`'s learner in `world`, judge every seed, write the run folder `out`; the judgement.
 
@@ -187,6 +204,7 @@ def train_in_world(world: World, config: WorldRunConfig, out: str | Path) -> dic
     told another one (`derangement`: what it reaches without its instruction's information),
     under "misinstructed"; and on each of the world's `splits`, under "splits"."""
     folder = Path(out)
+    check_run_folder(folder)  # before the lock file: a foreign folder gets nothing written into it
     with FolderLock(folder, "world run folder"):  # one writer per run folder
         return _train_and_judge(world, config, folder)
 
