@@ -87,8 +87,6 @@ def world_grid(name: str, option: str) -> WorldGrid:
     try:
         grid = get_grid(name)
         get_world("babyai", level=grid.runs[0].level)  # the extra, checked before anything is written
-    except WorldUnavailableError as e:
-        raise typer.BadParameter(str(e), param_hint=option) from None
-    except WorldError as e:
+    except (WorldUnavailableError, WorldError) as e:
         raise typer.BadParameter(str(e), param_hint=option) from None
     return grid
