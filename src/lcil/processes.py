@@ -164,23 +164,49 @@ def _reap_when_parent_dies(parent: int, roots: list[int]) -> None:
         if pid in table:
             seen[pid] = table[pid][1]
     while True:
-        table = _process_table()
-        seen = {pid: start for pid, start in seen.items() if table.get(pid, (0, ""))[1] == start}
-        grown = True
-        while grown:  # the trees' new processes, down to the leaves
-            new = {p: s for p, (pp, s) in table.items() if pp in seen and p not in seen and p != os.getpid()}
-            seen.update(new)
-            grown = bool(new)
+        seen = _grow(seen, _process_table())
         if os.getppid() != parent:
             break
         ready, _, _ = select.select([sys.stdin.fileno()], [], [], WATCHDOG_SECONDS)
         if ready and os.read(sys.stdin.fileno(), 64) in (b"", b"reap\n"):
             parent = -1  # it died (its end of the pipe closed) or asked: one last look, then reap
-    table = _process_table()
-    for pid, start in seen.items():
-        if table.get(pid, (0, ""))[1] == start:
-            with contextlib.suppress(OSError):
-                os.kill(pid, signal.SIGKILL)
+    _kill_trees(seen)
+
+
+def _grow(seen: dict[int, str], table: dict[int, tuple[int, str]]) -> dict[int, str]:
+    """`seen` without the processes that ended, with every live descendant of the rest."""
+    seen = {pid: start for pid, start in seen.items() if table.get(pid, (0, ""))[1] == start}
+    grown = True
+    while grown:  # the trees' new processes, down to the leaves
+        new = {p: s for p, (pp, s) in table.items() if pp in seen and p not in seen and p != os.getpid()}
+        seen.update(new)
+        grown = bool(new)
+    return seen
+
+
+def _signal(pids: Iterable[int], sig: signal.Signals) -> None:
+    for pid in pids:
+        with contextlib.suppress(OSError):  # it ended in between
+            os.kill(pid, sig)
+
+
+def _kill_trees(seen: dict[int, str]) -> None:
+    """Stop every process of the trees, then kill them all.
+
+    Killing a tree that is still starting processes (a raylet spawning workers) loses the race:
+    a child started between the last look and its parent's death is adopted by init and lives
+    on. A stopped process starts nothing, and its children keep it as their parent, so the
+    trees are frozen first, looked at again until the look finds nothing new, and only then
+    killed."""
+    stopped: set[int] = set()
+    while True:
+        seen = _grow(seen, _process_table())
+        new = set(seen) - stopped
+        if not new:
+            break
+        _signal(new, signal.SIGSTOP)
+        stopped |= new
+    _signal(seen, signal.SIGKILL)
 
 
 if __name__ == "__main__":

@@ -6,10 +6,13 @@ import os
 import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
 from test_orphans import SRC, interrupt_reproduce_and_count_what_is_left, session_processes, wait_until
+
+from lcil.processes import Reaper
 
 #: A parent that starts a tree (a child with a child of its own, as a raylet and its agents),
 #: hands it to a `Reaper`, prints the tree's pids once both are up, then (argument "reap")
@@ -59,6 +62,41 @@ def test_the_reaper_kills_the_tree_it_was_given(how):
             if _alive(pid):
                 os.kill(pid, signal.SIGKILL)
         parent.wait()
+
+
+#: A tree that keeps starting processes while it is reaped, as a raylet spawning workers: a
+#: child that forks a sleeping grandchild every millisecond.
+_FORKER = """
+import os, time
+for _ in range(5000):
+    if os.fork() == 0:
+        time.sleep(600)
+        os._exit(0)
+    time.sleep(0.001)
+time.sleep(600)
+"""
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="counts processes through /proc")
+def test_the_reaper_kills_a_tree_that_keeps_starting_processes():
+    tag = f"lcil-reaper-test-{os.getpid()}"
+    root = subprocess.Popen([sys.executable, "-c", _FORKER, tag], env={**os.environ, "PYTHONPATH": SRC})
+
+    def tagged() -> list[int]:
+        return [p for p in session_processes(os.getsid(0)) if tag.encode() in _cmdline(p)]
+
+    try:
+        assert wait_until(lambda: len(tagged()) > 50, 30), "the tree never grew"
+        reaper = Reaper.start([root.pid])
+        assert reaper is not None
+        time.sleep(0.5)  # the reaper has looked at the tree while it grows
+        reaper.reap()
+        assert wait_until(lambda: tagged() == [], 10), f"{len(tagged())} processes of the tree outlived the reap"
+    finally:
+        for pid in tagged():
+            os.kill(pid, signal.SIGKILL)
+        root.kill()
+        root.wait()
 
 
 def _cmdline(pid: int) -> bytes:
