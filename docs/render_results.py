@@ -224,12 +224,14 @@ def bench(name: str) -> str:
         )
     if name == "chain-preset":
         return _chain_preset_table(_load(BENCH / "chains.json"))
+    if name == "thesis-grid":
+        return _grid_progress_tables(_load(BENCH / "thesis_grid" / "progress.json"))
     if name == "chain-dart":
         return _chain_preset_table(_load(BENCH / "chain_table_dart.json"))
     raise ResultsError(
         f"no benchmark table {name!r}; known: sim, train, grid, unknown-words, experts, babyai, babyai-autoencoder, "
         "stcil-paraphrase-study, stcil-paraphrase-closed-loop, "
-        "chains, chain-preset, chain-dart, stcil-adapter"
+        "chains, chain-preset, chain-dart, stcil-adapter, thesis-grid"
     )
 
 
@@ -397,6 +399,62 @@ def _autoencoder_table(d: dict[str, Any]) -> str:
     from lcil.report.worlds import autoencoder_table
 
     return "\n".join([autoencoder_table(d), "", _world_runs_provenance(d)])
+
+
+WHATS = ("success", "following")
+KINDS = {"test": "test", "new_word": "new words"}
+"""The closed loop's sentence kinds, as the tables name them."""
+
+
+def _grid_progress_tables(d: dict[str, Any]) -> str:
+    """A long grid as it trains (`benchmarks/thesis_grid_progress.py`): every run's epochs, then
+    each finished run's closed loop per column and sentence kind beside its offline MSE."""
+    import numpy as np
+
+    from lcil.evaluate.rates import Rate
+    from lcil.registry import labels
+
+    names = labels()
+    progress = [
+        (
+            names.get(r["algo"], r["algo"]),
+            f"`{r['experiment']}`",
+            r["seeds"],
+            f"{r['epochs_done']} of {r['epochs']}" + (" (done)" if r["done"] else ""),
+            f"{r['epoch_seconds'] / 3600:.1f}",
+        )
+        for r in d["runs"]
+    ]
+    finished = []
+    for r in d["runs"]:
+        if not r["done"]:
+            continue
+        for column, kinds in r["closed_loop"].items():
+            for kind, cells in kinds.items():
+                s, f = (Rate(np.array(cells[w]["per_seed"]), cells[w]["k"], cells[w]["n"]).cell() for w in WHATS)
+                mse = _seed_cell(cells["mse"]["per_seed"], digits=4) if "mse" in cells else "–"
+                learner = names.get(r["algo"], r["algo"])
+                finished.append((learner, f"`{r['experiment']}`", column, KINDS[kind], s, f, mse))
+    parts = [
+        table(["learner", "trained on", "seeds", "epochs", "hours of its epochs"], progress),
+        "",
+        f"{d['runs_done']} of {len(d['runs'])} runs of `{d['command']}` finished when collected (code at "
+        f"{d['grid_code_commit'] or 'an unrecorded commit'}). Hours: the wall time of the run's epochs, its seeds "
+        "trained together, two runs at a time beside other work (so not a speed measurement).",
+    ]
+    if finished:
+        headers = ["learner", "trained on", "column", "sentences", "success %", "following %", "MSE, last epoch"]
+        parts += [
+            "",
+            table(headers, finished),
+            "",
+            f"{d['closed_loop_episodes_per_behavior_and_seed']} closed-loop episodes per behaviour, sentence kind and "
+            "seed, as `lcil reproduce` runs them; mean over seeds ± 95 % t half-width, the Wilson interval of the "
+            "episodes pooled over seeds in brackets. MSE: the column's offline error with those sentences at the "
+            "last epoch (Amb: at the states where the training behaviours part), mean ± t over seeds.",
+        ]
+    parts += ["", _provenance(f"`{d['collected_by']}`", d["machine"], d["date"], f"load {d['load_avg_1min']:.1f}")]
+    return "\n".join(parts)
 
 
 def _seed_cell(values: Sequence[float], scale: float = 1.0, digits: int = 0) -> str:

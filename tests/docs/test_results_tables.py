@@ -52,3 +52,22 @@ def test_a_hand_edited_number_is_found(tmp_path: Path) -> None:
 def test_an_unknown_table_is_named() -> None:
     with pytest.raises(render.ResultsError, match="no-such-table"):
         render.render_page("<!-- results: earlier no-such-table -->\n<!-- /results -->\n")
+
+
+def test_a_grid_in_training_shows_every_runs_epochs_and_only_its_finished_runs_closed_loop() -> None:
+    cells = {"per_seed": [0.5, 0.7], "k": 6, "n": 10}
+    done = {"algo": "cil", "experiment": "multi-confusion", "seeds": 2, "epochs": 100, "epochs_done": 100}
+    done |= {"done": True, "epoch_seconds": 7200.0, "last_epoch": {"test_mse": [0.5, 0.5]}}
+    multi = {"success": cells, "following": cells, "mse": {"per_seed": [0.02, 0.04]}}
+    done |= {"closed_loop": {"Multi": {"test": multi}}}
+    training = {"algo": "lcil", "experiment": "composite-ambiguous", "seeds": 10, "epochs": 200, "epochs_done": 3}
+    training |= {"done": False, "epoch_seconds": 900.0}
+    doc = {"runs": [done, training], "runs_done": 1, "command": "lcil reproduce", "grid_code_commit": "abc"}
+    doc |= {"closed_loop_episodes_per_behavior_and_seed": 50, "collected_by": "x", "machine": "m", "date": "d"}
+    text = render._grid_progress_tables(doc | {"load_avg_1min": 2.0})
+    assert "| CIL | `multi-confusion` | 2 | 100 of 100 (done) | 2.0 |" in text
+    assert "| L-CIL | `composite-ambiguous` | 10 | 3 of 200 | 0.2 |" in text
+    # two seeds, 50 % and 70 %: t(0.975, 1) = 12.706 times the standard error 0.1; Wilson of 6 of 10: 31–83 %
+    cell = "60 ± 127 (pooled 31–83)"
+    assert f"| CIL | `multi-confusion` | Multi | test | {cell} | {cell} | 0.0300 ± 0.1271 |" in text
+    assert "L-CIL | `composite-ambiguous` | Amb" not in text and text.count("| L-CIL |") == 1
