@@ -162,6 +162,58 @@ def test_several_sentences_per_trajectory_take_turns_and_leave_the_test_splits_a
     assert len(set(first[:k])) == k and list(first[:k]) == list(first[k : 2 * k])
 
 
+def test_everyday_sentences_join_each_training_trajectorys_grammar_sentence_in_turn_and_never_a_test_split(multi):
+    import tomllib
+    from pathlib import Path
+
+    import lcil
+    from lcil.lang import tokenize
+
+    every = build_dataset(
+        DataConfig("multi-confusion", trajectories=5, train_fraction=0.6, step_stride=3, everyday_sentences=1)
+    )
+    with open(Path(lcil.__file__).parent / "scenarios" / "everyday_training.toml", "rb") as f:
+        written = {b["id"]: b["sentences"] for b in tomllib.load(f)["behavior"]}
+    one, tr = multi.splits["train"], every.splits["train"]
+    assert torch.equal(one.states, tr.states) and torch.equal(one.behavior, tr.behavior)
+    for name in ("test", "new_word"):  # the test splits are the grammar's alone
+        a, b = multi.splits[name], every.splits[name]
+        assert [multi.sentences[i] for i in a.sentence] == [every.sentences[i] for i in b.sentence]
+    for bi, behavior in enumerate(every.train_behaviors):
+        told = [every.sentences[i] for i in tr.sentence[tr.behavior == bi].numpy()]
+        grammar = {multi.sentences[i] for i in one.sentence[one.behavior == bi].numpy()}
+        # 3 training trajectories: each takes its grammar sentence and another of the everyday ones
+        everyday = set(told) - grammar
+        assert len(everyday) == 3 and everyday <= set(written[behavior])
+        assert all(every.sentence_behavior[every.sentences.index(s)] == bi for s in everyday)
+    first = [every.sentences[i] for i in tr.sentence[:4].numpy()]
+    assert first[0] == first[2] != first[1] == first[3] and first[1] in written[every.train_behaviors[0]]
+    assert all(tokenize(s) for s in first)
+    other_seed = build_dataset(
+        DataConfig("multi-confusion", trajectories=5, train_fraction=0.6, step_stride=3, everyday_sentences=1, seed=1)
+    )
+    first_behavior = set(written[every.train_behaviors[0]])
+    assert set(other_seed.sentences) & first_behavior != set(every.sentences) & first_behavior  # its own ones
+
+
+def test_a_faulty_everyday_sentence_file_is_refused_by_name(tmp_path):
+    from lcil.train.data import load_everyday_sentences
+
+    shipped = load_everyday_sentences()
+    assert {b.split("/")[0] for b in shipped} == {"multi"} and all(len(set(v)) == 30 for v in shipped.values())
+    held = tmp_path / "held.toml"
+    held.write_text('[[behavior]]\nid = "multi/uturn_at_krucza"\nsentences = ["flip a U-ey here"]\n')
+    with pytest.raises(DataConfigError, match="held-out word: \\['u-ey'\\]"):
+        load_everyday_sentences(held)
+    twice = tmp_path / "twice.toml"
+    twice.write_text(
+        '[[behavior]]\nid = "multi/uturn_at_krucza"\nsentences = ["Go on."]\n'
+        '[[behavior]]\nid = "multi/left_at_krucza"\nsentences = ["go on"]\n'
+    )
+    with pytest.raises(DataConfigError, match="given to multi/uturn_at_krucza and to multi/left_at_krucza"):
+        load_everyday_sentences(twice)
+
+
 def test_sentences_per_trajectory_must_be_positive_and_within_the_grammar():
     with pytest.raises(DataConfigError, match="sentences_per_trajectory"):
         DataConfig("multi-confusion", trajectories=5, sentences_per_trajectory=0)

@@ -234,6 +234,13 @@ def test_presets_and_bad_settings():
     with pytest.raises(ConfigError, match="train_fraction") as bad:
         make_config("smoke", trajectories=4, train_fraction=0.1)
     assert bad.value.field == "trajectories"  # the data-size message names trajectories first
+    with pytest.raises(ConfigError, match="everyday_sentences: elcil reads words through the grammar's") as bad:
+        make_config("smoke", algo="elcil", everyday_sentences=1)
+    assert bad.value.field == "everyday_sentences" and "st-cil-adapter" in str(bad.value)
+    with pytest.raises(ConfigError, match="everyday_sentences must be >= 0") as bad:
+        make_config("smoke", algo="st-cil-adapter", everyday_sentences=-1)
+    assert bad.value.field == "everyday_sentences"
+    assert make_config("smoke", algo="st-cil-adapter", everyday_sentences=2).data_config().everyday_sentences == 2
 
 
 def test_cosine_schedule_sets_each_epochs_rate(tmp_path, data):

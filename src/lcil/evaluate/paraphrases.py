@@ -35,8 +35,8 @@ from lcil.lang.unknown import NoKnownWordError, Rewrite
 from lcil.lang.word2vec import OutOfVocabularyError
 from lcil.metrics.intervals import Interval, wilson
 from lcil.policy import Policy
-from lcil.sim.mapfile import Fields, read_toml, shipped_path
-from lcil.world.behaviors import BEHAVIORS, get_behavior
+from lcil.sim.mapfile import shipped_path
+from lcil.world.behaviors import get_behavior, load_behavior_sentences
 
 DEFAULT_PARAPHRASES = "paraphrases.toml"
 
@@ -50,22 +50,7 @@ _EVAL_SEED = 7
 
 def load_paraphrases(path: str | os.PathLike | None = None) -> dict[str, list[str]]:
     """{behaviour id: its paraphrases}, in file order; a clear error for a bad file."""
-    data, source = read_toml(shipped_path(DEFAULT_PARAPHRASES) if path is None else Path(path))
-    f = Fields(source)
-    f.known(data, "", {"behavior"})
-    out: dict[str, list[str]] = {}
-    for i, bt in enumerate(f.get(data, "behavior", "", "list")):
-        w = f"behavior[{i}]"
-        bt = f.table(bt, w)
-        f.known(bt, w, {"id", "paraphrases"})
-        bid = f.get(bt, "id", w, "str")
-        if bid not in BEHAVIORS:
-            raise f.error(f"{w}.id", f"unknown behaviour {bid!r}; valid ids: {list(BEHAVIORS)}")
-        items = f.get(bt, "paraphrases", w, "list")
-        if not items or not all(isinstance(s, str) and s.strip() for s in items):
-            raise f.error(f"{w}.paraphrases", "expected a non-empty list of sentences")
-        out.setdefault(bid, []).extend(items)
-    return out
+    return load_behavior_sentences(shipped_path(DEFAULT_PARAPHRASES) if path is None else Path(path), "paraphrases")
 
 
 @dataclass

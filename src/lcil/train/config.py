@@ -138,6 +138,11 @@ class TrainConfig:
     word_vector_corpus: str = "all"
     """word2vec corpus: "all" sentences of the collection, "seen" (all but those with a held-out
     word), "train" (the train split only) or "trained" (all but the test-only behaviours')."""
+    everyday_sentences: int = 0
+    """Everyday sentences per training trajectory, beside its grammar sentences (0: none, the thesis):
+    `scenarios/everyday_training.toml`'s, taken in turn, written by an annotator who never saw the
+    shipped paraphrases (beyond the thesis; only a learner that reads text through the pretrained
+    encoder, since their words are not all the grammar's)."""
     device: str = "auto"
     """"cpu", "cuda" or "auto" (cuda when available)."""
     demos: str = ""
@@ -207,6 +212,13 @@ class TrainConfig:
                 f"{self.demos_sha256!r} for demos {self.demos!r}",
                 "demos_sha256",
             )
+        if self.everyday_sentences and not get_algorithm(self.algo).reads_text:
+            raise ConfigError(
+                f"everyday_sentences: {self.algo} reads words through the grammar's vocabulary, and the everyday "
+                "sentences' words are not all in it; only a learner that reads text through the pretrained encoder "
+                f"({', '.join(a.id for a in ALGORITHMS.values() if a.reads_text)}) trains on them",
+                "everyday_sentences",
+            )
         self.data_config()  # validates the data sizes
 
     def data_config(self, seed: int | None = None) -> DataConfig:
@@ -225,6 +237,7 @@ class TrainConfig:
                 dart_noise=self.dart_noise,
                 expert=self.expert,
                 sentences_per_trajectory=self.sentences_per_trajectory,
+                everyday_sentences=self.everyday_sentences,
                 # The "train" corpus is the train split of the sentence splits, which data_seed
                 # draws: word2vec must see the dataset's own train sentences, no test ones.
                 word_vector_seed=data_seed if (own or self.word_vector_corpus == "train") else 0,

@@ -56,6 +56,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import zlib
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -72,11 +73,11 @@ from lcil.lang.word2vec import WordVectors
 from lcil.models.base import SentenceTable
 from lcil.registry import EXPERIMENTS as REGISTERED_EXPERIMENTS
 from lcil.registry import UnknownExperimentError, get_experiment  # noqa: F401 (UnknownExperimentError: its old address)
-from lcil.sim.mapfile import load_map
+from lcil.sim.mapfile import load_map, shipped_path
 from lcil.sim.road import RoadMap
 from lcil.train.demos import Demonstration, Demos
 from lcil.train.samples import SampleSet, SplitBuilder
-from lcil.world.behaviors import collection_behaviors, get_behavior
+from lcil.world.behaviors import collection_behaviors, get_behavior, load_behavior_sentences
 from lcil.world.dart import DartNoiseError, check_noise, demonstrate_dart
 from lcil.world.expert import demonstrate
 from lcil.world.experts import UnknownExpertError, expert_type
@@ -143,6 +144,9 @@ class DataConfig:
     (1: one sentence per trajectory, the thesis; test and new-word trajectories keep one)."""
     expert: str = "smooth"
     """Who demonstrates: a name of `lcil.world.experts.EXPERTS`."""
+    everyday_sentences: int = 0
+    """Everyday sentences paired with each training trajectory of a behaviour that has them
+    (`scenarios/everyday_training.toml`, taken in turn), beside its grammar sentences (0: none)."""
 
     def __post_init__(self) -> None:
         check_experiment(self.experiment)
@@ -160,6 +164,8 @@ class DataConfig:
             raise DataConfigError(f"step_stride must be >= 1, got {self.step_stride}")
         if self.sentences_per_trajectory < 1:
             raise DataConfigError(f"sentences_per_trajectory must be >= 1, got {self.sentences_per_trajectory}")
+        if self.everyday_sentences < 0:
+            raise DataConfigError(f"everyday_sentences must be >= 0, got {self.everyday_sentences}")
         try:
             check_noise(self.dart_noise)
             expert_type(self.expert)
@@ -172,6 +178,7 @@ class DataConfig:
                 ("sentences_per_trajectory", 1),
                 ("expert", "smooth"),
                 ("word_vector_corpus", "all"),
+                ("everyday_sentences", 0),
             ):
                 if getattr(self, name) != only:
                     raise DataConfigError(
@@ -280,6 +287,31 @@ def state_normalization(bounds: tuple[float, ...]) -> tuple[tuple[float, ...], t
     return shift, scale
 
 
+EVERYDAY_SENTENCES = "everyday_training.toml"
+"""The shipped everyday training sentences (`DataConfig.everyday_sentences`)."""
+
+
+def load_everyday_sentences(path: str | Path | None = None) -> dict[str, list[str]]:
+    """{behaviour id: its everyday training sentences}; `DataConfigError` where one sentence is
+    given to two behaviours, or one uses a held-out word (the new-word test would read it)."""
+    found = load_behavior_sentences(shipped_path(EVERYDAY_SENTENCES) if path is None else Path(path), "sentences")
+    owner: dict[tuple[str, ...], str] = {}
+    for b, sentences in found.items():
+        held_out = set(lang.held_out_words(get_behavior(b).collection))
+        for s in sentences:
+            tokens = tuple(lang.tokenize(s))
+            if owner.setdefault(tokens, b) != b:
+                raise DataConfigError(f"everyday sentence {s!r} is given to {owner[tokens]} and to {b}")
+            if held := sorted(held_out & set(tokens)):
+                raise DataConfigError(f"everyday sentence {s!r} of {b} uses a held-out word: {held}")
+    return found
+
+
+def _everyday_order(n: int, seed: int, behavior: str) -> list[int]:
+    """A permutation of a behaviour's `n` everyday sentences, drawn from the data seed."""
+    return [int(i) for i in np.random.default_rng([seed, zlib.crc32(behavior.encode())]).permutation(n)]
+
+
 def _pool(lang: Any, behavior: str, split: str, n: int, seed: int) -> list[str]:
     try:
         pool = list(lang.sentences(behavior, split, seed=seed, n=n))
@@ -351,6 +383,7 @@ def build_dataset(config: DataConfig, demos: Demos | None = None) -> Dataset:
         b: {s: _pool(lang, b, s, n, config.seed) for s, n in (("train", n_tr * k), ("test", n_te), ("new_word", n_te))}
         for b in train_ids
     }
+    everyday = load_everyday_sentences() if config.everyday_sentences else {}
     for b in test_ids:
         n = config.trajectories
         seen = _pool(lang, b, "train", n_tr, config.seed) + _pool(lang, b, "test", n_te, config.seed)
@@ -371,14 +404,12 @@ def build_dataset(config: DataConfig, demos: Demos | None = None) -> Dataset:
             if config.dart_noise and demos is None
             else trajs
         )
+        # Each data seed takes the everyday sentences in its own order: seeds then see different ones.
+        own = [everyday[b][m] for m in _everyday_order(len(everyday.get(b, [])), config.seed, b)]
+        e = config.everyday_sentences if own else 0
         for j, d in enumerate(train_trajs[:n_tr]):
-            build.add(
-                "train",
-                d.trajectory.states,
-                d.trajectory.actions,
-                d.instruction or pools[b]["train"][j * k : (j + 1) * k],
-                i,
-            )
+            paired = pools[b]["train"][j * k : (j + 1) * k] + [own[(j * e + m) % len(own)] for m in range(e)]
+            build.add("train", d.trajectory.states, d.trajectory.actions, d.instruction or paired, i)
         for j, d in enumerate(trajs[n_tr:]):
             tr = d.trajectory
             build.add(prefix + "test", tr.states, tr.actions, d.instruction or pools[b]["test"][j], i)
@@ -431,7 +462,8 @@ def load_or_build_dataset(
     if cache_dir is None:
         return build(config, demos)
     fields = asdict(config)
-    for name, default in (("dart_noise", 0.0), ("sentences_per_trajectory", 1), ("expert", "smooth")):
+    later = (("dart_noise", 0.0), ("sentences_per_trajectory", 1), ("expert", "smooth"), ("everyday_sentences", 0))
+    for name, default in later:
         if fields[name] == default:  # settings added later: at their defaults the key (and cached files) stay as before
             del fields[name]
     key = [DATASET_FORMAT, fields] + ([demos.sha256] if demos is not None else [])

@@ -33,6 +33,7 @@ FINGERPRINT_DEFAULTS = {
     "observation": "state",
     "behavior_weight": 0.0,
     "sentences_per_trajectory": 1,
+    "everyday_sentences": 0,
 }
 
 

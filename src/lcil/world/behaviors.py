@@ -215,6 +215,27 @@ def get_behavior(behavior_id: str | Behavior) -> Behavior:
         raise UnknownBehaviorError(f"unknown behaviour {behavior_id!r}; valid ids: {list(BEHAVIORS)}") from None
 
 
+def load_behavior_sentences(path: PathLike, key: str) -> dict[str, list[str]]:
+    """{behaviour id: its sentences}, in file order, from a file of `[[behavior]]` tables
+    with an `id` and a list of sentences under `key`; a clear error for a bad file."""
+    data, source = read_toml(path)
+    f = Fields(source)
+    f.known(data, "", {"behavior"})
+    out: dict[str, list[str]] = {}
+    for i, bt in enumerate(f.get(data, "behavior", "", "list")):
+        w = f"behavior[{i}]"
+        bt = f.table(bt, w)
+        f.known(bt, w, {"id", key})
+        bid = f.get(bt, "id", w, "str")
+        if bid not in BEHAVIORS:
+            raise f.error(f"{w}.id", f"unknown behaviour {bid!r}; valid ids: {list(BEHAVIORS)}")
+        items = f.get(bt, key, w, "list")
+        if not items or not all(isinstance(s, str) and s.strip() for s in items):
+            raise f.error(f"{w}.{key}", "expected a non-empty list of sentences")
+        out.setdefault(bid, []).extend(items)
+    return out
+
+
 def collection_behaviors(name: str) -> list[Behavior]:
     """The behaviours of one collection, in file order; ValueError for an unknown name."""
     if name not in COLLECTIONS:
@@ -232,5 +253,6 @@ __all__ = [
     "UnknownBehaviorError",
     "collection_behaviors",
     "get_behavior",
+    "load_behavior_sentences",
     "load_behaviors",
 ]
