@@ -212,6 +212,10 @@ def bench(name: str) -> str:
         return _chain_table(_load(BENCH / "chain_table.json"))
     if name == "stcil-adapter":
         return _stcil_adapter_table(_load(BENCH / "stcil_adapter.json"))
+    if name == "stcil-everyday":
+        return _stcil_adapter_table(_load(BENCH / "stcil_everyday.json"))
+    if name == "everyday-sentences-study":
+        return _everyday_study_table(_load(BENCH / "everyday_sentences_study.json"))
     if name == "stcil-paraphrase-study":
         return _paraphrase_study_table(_load(BENCH / "stcil_paraphrase_study.json"))
     if name == "stcil-paraphrase-closed-loop":
@@ -231,7 +235,7 @@ def bench(name: str) -> str:
     raise ResultsError(
         f"no benchmark table {name!r}; known: sim, train, grid, unknown-words, experts, babyai, babyai-autoencoder, "
         "stcil-paraphrase-study, stcil-paraphrase-closed-loop, "
-        "chains, chain-preset, chain-dart, stcil-adapter, thesis-grid"
+        "chains, chain-preset, chain-dart, stcil-adapter, stcil-everyday, everyday-sentences-study, thesis-grid"
     )
 
 
@@ -259,6 +263,39 @@ def _stcil_adapter_table(d: dict[str, Any]) -> str:
         f"{d.get('load_avg_1min_end', float('nan')):.0f} at the end."
     )
     return "\n".join([table(headers, rows), "", note, "", _bench_provenance(d, "stcil_adapter", d["date"])])
+
+
+def _everyday_study_table(d: dict[str, Any]) -> str:
+    """The ST-CIL adapter per number of everyday sentences per training trajectory
+    (`benchmarks/everyday_sentences_study.py`): test sentences and held-out everyday ones."""
+    import numpy as np
+
+    from lcil.evaluate.rates import Rate
+
+    def cell(c: dict[str, Any]) -> str:
+        return Rate(np.array(c["per_seed"]), c["k"], c["n"]).cell()
+
+    rows = [
+        (
+            k,
+            cell(v["test"]["success"]),
+            cell(v["held_out_everyday"]["success"]),
+            cell(v["held_out_everyday"]["following"]),
+        )
+        for k, v in d["variants"].items()
+    ]
+    headers = ["everyday sentences per trajectory", "test sentences", "held-out everyday"]
+    headers += ["held-out everyday, following"]
+    note = (
+        f"The ST-CIL adapter's Multi run trained as the `{d['preset']}` preset trains it, {d['seeds']} seeds, on the "
+        f"first {d['trained_sentences_per_behavior']} everyday sentences of each behaviour; held out: its last "
+        f"{d['held_out_sentences_per_behavior']}, driven {d['episodes_per_held_out_sentence_and_seed']} times per "
+        f"sentence and seed, as the paraphrases are. Success in % (following where said), mean over seeds ± 95 % t "
+        f"half-width, the episodes pooled over seeds in brackets. Command `{d['command']}` at commit {d['commit']}; "
+        f"load {d['load_avg_1min_start']:.0f} at the start, {d.get('load_avg_1min_end', float('nan')):.0f} at the end."
+    )
+    where = _provenance("`benchmarks/everyday_sentences_study.py`", d["machine"], d["date"])
+    return "\n".join([table(headers, rows), "", note, "", where])
 
 
 PROXY_SETS = {"test": "test", "new_word": "new words", "template": "held-out template", "paraphrases": "paraphrases"}

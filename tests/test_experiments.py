@@ -81,6 +81,16 @@ def test_config_hash_changes_with_settings_not_device():
     assert len(base) == 10
 
 
+def test_a_setting_added_later_leaves_the_name_of_a_run_trained_before_it_at_its_default():
+    from lcil.train import make_config
+
+    config = make_config("quick", algo="elcil", experiment="multi-confusion")
+    assert config.everyday_sentences == 0
+    before = {k: v for k, v in dataclasses.asdict(config).items() if k != "everyday_sentences"}
+    assert config_hash(config) == config_hash(before)
+    assert config_hash(before | {"everyday_sentences": 2}) != config_hash(before)
+
+
 def test_learners_beyond_the_thesis_run_beside_it_except_in_the_thesis_preset():
     thesis = {(r.train_experiment, r.algo) for r in grid(get_preset("thesis"))}
     quick = {(r.train_experiment, r.algo) for r in grid(get_preset("quick"))}

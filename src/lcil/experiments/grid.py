@@ -155,6 +155,9 @@ def train_config(spec: RunSpec, preset: Preset, device: str = "auto") -> TrainCo
 
 _UNHASHED_FIELDS = frozenset({"device", "out_dir", "progress"})
 """Config fields that change where or how visibly a run executes, not what it computes."""
+_HASHED_UNLESS_DEFAULT = {"everyday_sentences": 0}
+"""Settings added after run folders were first named by this hash, with their defaults: at
+the default a setting is left out, so a run trained before it existed keeps its folder."""
 
 
 def config_dict(config: Any) -> dict[str, Any]:
@@ -166,7 +169,11 @@ def config_dict(config: Any) -> dict[str, Any]:
 
 def config_hash(config: Any) -> str:
     """First 10 hex digits of the SHA-256 of the config, execution-only fields excluded."""
-    d = {k: v for k, v in config_dict(config).items() if k not in _UNHASHED_FIELDS}
+    d = {
+        k: v
+        for k, v in config_dict(config).items()
+        if k not in _UNHASHED_FIELDS and not (k in _HASHED_UNLESS_DEFAULT and v == _HASHED_UNLESS_DEFAULT[k])
+    }
     blob = json.dumps(d, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(blob.encode()).hexdigest()[:10]
 

@@ -24,6 +24,11 @@ The encoder stays frozen and outside the module, as for ST-CIL: each distinct se
 embedded once before training (`lcil.train.embeddings`, cached in the run folder) and
 reaches the model as `SentenceTable.sentence_embeddings`; each batch's distinct sentences
 pass through the adapter once per seed. Any word reaches the encoder: no unknown words.
+
+Since any word reaches it, it also trains on everyday sentences beside the grammar's
+(`TrainConfig.everyday_sentences`, by default two per training trajectory where a behaviour
+has them: `scenarios/everyday_training.toml`, written by an annotator who never saw the
+shipped paraphrases).
 """
 
 from __future__ import annotations
@@ -108,5 +113,9 @@ LEARNER = register_learner(
         color="#bcbd22",
         extra="encoder",
         order=6,
+        # Everyday sentences beside the grammar's (where a behaviour has them): two per training
+        # trajectory, the number the held-out everyday sentences chose
+        # (`benchmarks/everyday_sentences_study.py`), never the shipped paraphrases.
+        defaults={"everyday_sentences": 2},
     )
 )
