@@ -457,7 +457,7 @@ def load_or_build_dataset(
     of the demonstrations' content, `demos.sha256`, when brought in).
 
     The key covers the `DataConfig` only: clear the cache after editing the map, the
-    behaviours, the expert or the grammar.
+    behaviours, the expert, the grammar or the everyday sentences.
     """
     if cache_dir is None:
         return build(config, demos)
