@@ -140,7 +140,7 @@ class TrainConfig:
     word), "train" (the train split only) or "trained" (all but the test-only behaviours')."""
     everyday_sentences: int = 0
     """Everyday sentences per training trajectory, beside its grammar sentences (0: none, the thesis):
-    `scenarios/everyday_training.toml`'s, taken in turn, written by an annotator who never saw the
+    `scenarios/everyday_training.toml`'s, in each data seed's own order, written by an annotator who never saw the
     shipped paraphrases (beyond the thesis; only a learner that reads text through the pretrained
     encoder, since their words are not all the grammar's)."""
     device: str = "auto"

@@ -6,7 +6,10 @@ trajectory is paired with one distinct *train* sentence of its behaviour, each t
 trajectory with one distinct *test* sentence (set T) and, again, with one distinct
 *new-word* sentence (set N: the same states, only the words change). Every step of a
 trajectory (or every `step_stride`-th) becomes one sample carrying its trajectory's
-sentence.
+sentence. Beyond the thesis, a training trajectory may carry several, its samples taking them
+in turn: `sentences_per_trajectory` of the grammar's and `everyday_sentences` of the everyday
+ones (`scenarios/everyday_training.toml`, a person's phrasings, for the learners that read
+text through the pretrained encoder).
 
 What each experiment trains on (D), what its `test` (T) and `new_word` (N) sets hold, and
 what else it is evaluated on:
@@ -146,7 +149,8 @@ class DataConfig:
     """Who demonstrates: a name of `lcil.world.experts.EXPERTS`."""
     everyday_sentences: int = 0
     """Everyday sentences paired with each training trajectory of a behaviour that has them
-    (`scenarios/everyday_training.toml`, taken in turn), beside its grammar sentences (0: none)."""
+    (`scenarios/everyday_training.toml`, taken in turn in an order drawn from `seed`), beside its
+    grammar sentences (0: none)."""
 
     def __post_init__(self) -> None:
         check_experiment(self.experiment)
