@@ -81,6 +81,7 @@ def test_tutorial_runs_as_written(page: Path, tmp_path: Path) -> None:
         "TUTORIAL_SITE": str(site),
         "PYTHONPATH": os.pathsep.join([str(site), str(ROOT / "src"), os.environ.get("PYTHONPATH", "")]),
         "MINARI_DATASETS_PATH": str(tmp_path / "minari"),
+        "SB3_LOGDIR": str(tmp_path / "sb3"),  # else SB3's logger leaves an SB3-<date> folder in the temp dir
         "OMP_NUM_THREADS": "1",
         "SDL_VIDEODRIVER": "dummy",
         "MPLBACKEND": "Agg",
