@@ -28,7 +28,7 @@ from pathlib import Path
 import torch
 
 from lcil.evaluate.paraphrases import evaluate_paraphrases
-from lcil.evaluate.rates import rate
+from lcil.evaluate.rates import Rate, rate
 from lcil.evaluate.suite import RunRef, evaluate_run
 from lcil.presets import get_preset
 from lcil.train import data, make_config, train
@@ -39,10 +39,7 @@ VALIDATION = 10
 """Everyday sentences of each behaviour held out (its last ones) to choose the variant on."""
 
 
-def _summary(r: object) -> dict:
-    from lcil.evaluate.rates import Rate
-
-    assert isinstance(r, Rate)
+def _summary(r: Rate) -> dict:
     return {"per_seed": [float(x) for x in r.per_seed], "k": r.k, "n": r.n, "cell": r.cell()}
 
 

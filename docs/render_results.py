@@ -268,19 +268,12 @@ def _stcil_adapter_table(d: dict[str, Any]) -> str:
 def _everyday_study_table(d: dict[str, Any]) -> str:
     """The ST-CIL adapter per number of everyday sentences per training trajectory
     (`benchmarks/everyday_sentences_study.py`): test sentences and held-out everyday ones."""
-    import numpy as np
-
-    from lcil.evaluate.rates import Rate
-
-    def cell(c: dict[str, Any]) -> str:
-        return Rate(np.array(c["per_seed"]), c["k"], c["n"]).cell()
-
     rows = [
         (
             k,
-            cell(v["test"]["success"]),
-            cell(v["held_out_everyday"]["success"]),
-            cell(v["held_out_everyday"]["following"]),
+            _rate_cell(v["test"]["success"]),
+            _rate_cell(v["held_out_everyday"]["success"]),
+            _rate_cell(v["held_out_everyday"]["following"]),
         )
         for k, v in d["variants"].items()
     ]
@@ -438,6 +431,15 @@ def _autoencoder_table(d: dict[str, Any]) -> str:
     return "\n".join([autoencoder_table(d), "", _world_runs_provenance(d)])
 
 
+def _rate_cell(c: dict[str, Any]) -> str:
+    """The report's cell (`lcil.evaluate.rates.Rate.cell`) of a rate stored as per-seed rates, k and n."""
+    import numpy as np
+
+    from lcil.evaluate.rates import Rate
+
+    return Rate(np.array(c["per_seed"]), c["k"], c["n"]).cell()
+
+
 WHATS = ("success", "following")
 KINDS = {"test": "test", "new_word": "new words"}
 """The closed loop's sentence kinds, as the tables name them."""
@@ -446,9 +448,6 @@ KINDS = {"test": "test", "new_word": "new words"}
 def _grid_progress_tables(d: dict[str, Any]) -> str:
     """A long grid as it trains (`benchmarks/thesis_grid_progress.py`): every run's epochs, then
     each finished run's closed loop per column and sentence kind beside its offline MSE."""
-    import numpy as np
-
-    from lcil.evaluate.rates import Rate
     from lcil.registry import labels
 
     names = labels()
@@ -468,7 +467,7 @@ def _grid_progress_tables(d: dict[str, Any]) -> str:
             continue
         for column, kinds in r["closed_loop"].items():
             for kind, cells in kinds.items():
-                s, f = (Rate(np.array(cells[w]["per_seed"]), cells[w]["k"], cells[w]["n"]).cell() for w in WHATS)
+                s, f = (_rate_cell(cells[w]) for w in WHATS)
                 mse = _seed_cell(cells["mse"]["per_seed"], digits=4) if "mse" in cells else "–"
                 learner = names.get(r["algo"], r["algo"])
                 finished.append((learner, f"`{r['experiment']}`", column, KINDS[kind], s, f, mse))
